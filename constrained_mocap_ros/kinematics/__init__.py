@@ -1,0 +1,36 @@
+"""Geometry core: twists ([omega, v]), exponential maps, kinematic trees and their Jacobians."""
+from __future__ import annotations
+
+from .errors import KinematicsError
+from .se3 import (
+    adjoint,
+    exp_se3,
+    exp_so3,
+    hat3,
+    hat6,
+    joint_twist,
+    log_se3,
+    log_so3,
+    transform_points,
+    vee3,
+    vee6,
+)
+from .tree import Joint, KinematicTree, Pose
+
+__all__ = [
+    'Joint',
+    'KinematicTree',
+    'KinematicsError',
+    'Pose',
+    'adjoint',
+    'exp_se3',
+    'exp_so3',
+    'hat3',
+    'hat6',
+    'joint_twist',
+    'log_se3',
+    'log_so3',
+    'transform_points',
+    'vee3',
+    'vee6',
+]

@@ -1,0 +1,240 @@
+"""Kinematic trees: a free 6-DOF root motion and revolute joint twists (paper eq. 3).
+
+Coordinates: every joint axis, joint point and surface point is given in the *reference
+configuration* (the model frame at zero joint angles). A point ``X`` on segment ``s`` moves to
+
+    X' = model2world * prod_{j in J(s)} exp(theta_j xi_j^) * X,
+
+where ``J(s)`` is the ordered list of joints from the root to ``s`` and ``xi_j = (omega_j, -omega_j x q_j)``.
+The pose is ``chi = (model2world, theta)``; its increments are ``6 + n`` numbers: a world-frame twist
+``[omega, v]`` that left-multiplies ``model2world``, then one angle increment per joint.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import KinematicsError
+from .se3 import exp_se3, hat3, joint_twist
+
+__all__ = ['Joint', 'KinematicTree', 'Pose']
+
+FloatArray = npt.NDArray[np.float64]
+
+# Tolerance on |axis| - 1 for a joint axis to count as unit length.
+UNIT_AXIS_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A revolute (zero-pitch) joint.
+
+    Attributes:
+        name: unique joint name; also its JointState and URDF name.
+        segment: index of the segment this joint moves (with its whole subtree).
+        axis: unit axis, shape (3,), reference configuration.
+        point: a point on the axis, shape (3,), in metres, reference configuration.
+        lower: lower limit (rad).
+        upper: upper limit (rad).
+    """
+
+    name: str
+    segment: int
+    axis: tuple[float, float, float]
+    point: tuple[float, float, float]
+    lower: float = -np.pi
+    upper: float = np.pi
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A pose of a kinematic tree.
+
+    Attributes:
+        model2world: shape (4, 4), the free root motion ``exp(theta xi^)`` as a matrix.
+        theta: shape (n,), joint angles (rad), in the tree's joint order.
+    """
+
+    model2world: FloatArray
+    theta: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+    def copy(self) -> Pose:
+        """Deep copy (the arrays of a frozen Pose are still mutable numpy arrays)."""
+        return Pose(self.model2world.copy(), self.theta.copy())
+
+
+class KinematicTree:
+    """An open kinematic tree of rigid segments joined by revolute joints.
+
+    Args:
+        segment_names: names of the S segments, parents before children.
+        parents: parent index of each segment, -1 for the root (exactly one root, index 0).
+        joints: the n joints; a segment's joints apply in the order listed, parent side first.
+        origins: shape (S, 3), the origin of each segment's frame in the reference configuration
+            (for TF output); defaults to the first joint point of the segment, or zero for the root.
+    """
+
+    def __init__(
+        self,
+        segment_names: Sequence[str],
+        parents: Sequence[int],
+        joints: Sequence[Joint],
+        *,
+        origins: npt.ArrayLike | None = None,
+    ) -> None:
+        self.segment_names = tuple(segment_names)
+        self.parents = tuple(int(p) for p in parents)
+        self.joints = tuple(joints)
+        nseg = len(self.segment_names)
+        if nseg == 0:
+            raise KinematicsError('a kinematic tree needs at least one segment')
+        if len(self.parents) != nseg:
+            msg = f'{len(self.parents)} parents given for {nseg} segments'
+            raise KinematicsError(msg)
+        if self.parents[0] != -1 or any(p == -1 for p in self.parents[1:]):
+            raise KinematicsError('segment 0 must be the only root (parent -1)')
+        for i, p in enumerate(self.parents[1:], start=1):
+            if not 0 <= p < i:
+                msg = f'segment {self.segment_names[i]!r}: parent index {p} must come before it'
+                raise KinematicsError(msg)
+        for j in self.joints:
+            if not 0 < j.segment < nseg:
+                msg = f'joint {j.name!r}: segment index {j.segment} is not a non-root segment'
+                raise KinematicsError(msg)
+            if abs(np.linalg.norm(j.axis) - 1.0) > UNIT_AXIS_TOLERANCE:
+                msg = f'joint {j.name!r}: axis {j.axis} is not unit length'
+                raise KinematicsError(msg)
+
+        self.n_joints = len(self.joints)
+        self.n_dof = 6 + self.n_joints
+        self.joint_names = tuple(j.name for j in self.joints)
+        self.axes = np.array([j.axis for j in self.joints], dtype=np.float64).reshape(-1, 3)
+        self.points = np.array([j.point for j in self.joints], dtype=np.float64).reshape(-1, 3)
+        self.twists = joint_twist(self.axes, self.points)
+        self.lower = np.array([j.lower for j in self.joints], dtype=np.float64)
+        self.upper = np.array([j.upper for j in self.joints], dtype=np.float64)
+        # Joints of each segment, in application order.
+        self.segment_joints: tuple[tuple[int, ...], ...] = tuple(
+            tuple(k for k, j in enumerate(self.joints) if j.segment == s) for s in range(nseg)
+        )
+        # affects[s, j]: joint j lies on the path from the root to segment s.
+        affects = np.zeros((nseg, self.n_joints), dtype=bool)
+        for s in range(1, nseg):
+            affects[s] = affects[self.parents[s]]
+            affects[s, list(self.segment_joints[s])] = True
+        self.affects = affects
+        if origins is None:
+            org = np.zeros((nseg, 3))
+            for s in range(1, nseg):
+                if self.segment_joints[s]:
+                    org[s] = self.points[self.segment_joints[s][0]]
+            self.origins = org
+        else:
+            self.origins = np.asarray(origins, dtype=np.float64).reshape(nseg, 3)
+
+    # ------------------------------------------------------------------ poses
+    def zero_pose(self) -> Pose:
+        """The reference configuration: identity root motion, all joint angles zero."""
+        return Pose(np.eye(4), np.zeros(self.n_joints))
+
+    def segment_index(self, name: str) -> int:
+        """Index of a segment by name."""
+        try:
+            return self.segment_names.index(name)
+        except ValueError:
+            msg = f'no segment named {name!r}'
+            raise KinematicsError(msg) from None
+
+    def _forward(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
+        """Reference-to-world transform of every segment and of every joint (after that joint)."""
+        theta = np.asarray(pose.theta, dtype=np.float64)
+        if theta.shape != (self.n_joints,):
+            msg = f'pose has {theta.shape} joint angles, the tree has {self.n_joints} joints'
+            raise KinematicsError(msg)
+        joint_exp = exp_se3(self.twists * theta[:, None])
+        seg = np.empty((len(self.segment_names), 4, 4))
+        after = np.empty((self.n_joints, 4, 4))
+        seg[0] = pose.model2world
+        for s in range(1, len(self.segment_names)):
+            g = seg[self.parents[s]]
+            for j in self.segment_joints[s]:
+                g = g @ joint_exp[j]
+                after[j] = g
+            seg[s] = g
+        return seg, after
+
+    def segment_transforms(self, pose: Pose) -> FloatArray:
+        """Reference-to-world motion of each segment, shape (S, 4, 4) (eq. 3 without the point)."""
+        return self._forward(pose)[0]
+
+    def segment_frames(self, pose: Pose) -> FloatArray:
+        """Each segment's own frame (origin at ``origins[s]``) to world, shape (S, 4, 4), for TF."""
+        seg = self.segment_transforms(pose)
+        frames = seg.copy()
+        frames[:, :3, 3] = np.einsum('sij,sj->si', seg[:, :3, :3], self.origins) + seg[:, :3, 3]
+        return frames
+
+    def world_joint_axes(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
+        """Current world axis and point of every joint: two arrays of shape (n, 3)."""
+        _, after = self._forward(pose)
+        axes = np.einsum('jik,jk->ji', after[:, :3, :3], self.axes)
+        points = np.einsum('jik,jk->ji', after[:, :3, :3], self.points) + after[:, :3, 3]
+        return axes, points
+
+    def transform_points(self, pose: Pose, segments: npt.ArrayLike, points: npt.ArrayLike) -> FloatArray:
+        """Move reference-configuration points to the world.
+
+        Args:
+            pose: the pose.
+            segments: shape (P,), segment index of each point.
+            points: shape (P, 3), reference-configuration coordinates (m).
+
+        Returns:
+            shape (P, 3), world coordinates (m).
+        """
+        seg = self.segment_transforms(pose)
+        s = np.asarray(segments, dtype=np.intp)
+        p = np.asarray(points, dtype=np.float64)
+        return np.einsum('pij,pj->pi', seg[s, :3, :3], p) + seg[s, :3, 3]
+
+    # --------------------------------------------------------------- derivatives
+    def point_jacobian(
+        self, pose: Pose, segments: npt.ArrayLike, world_points: npt.ArrayLike
+    ) -> FloatArray:
+        """Derivative of moved points with respect to the 6 + n pose increments.
+
+        For the root twist ``[omega, v]``: ``dX = omega x X + v``; for joint j on the point's chain:
+        ``dX = omega_j' x (X - q_j')`` with the joint's current world axis and point (the joint twist
+        moved to its place by the adjoint of the motion before it).
+
+        Args:
+            pose: the pose the points are at.
+            segments: shape (P,), segment index of each point.
+            world_points: shape (P, 3), the points' current world positions (m).
+
+        Returns:
+            shape (P, 3, 6 + n).
+        """
+        x = np.asarray(world_points, dtype=np.float64)
+        s = np.asarray(segments, dtype=np.intp)
+        jac = np.zeros((x.shape[0], 3, self.n_dof))
+        jac[:, :, :3] = -hat3(x)
+        jac[:, :, 3:6] = np.eye(3)
+        if self.n_joints:
+            axes, points = self.world_joint_axes(pose)
+            cols = np.cross(axes[None, :, :], x[:, None, :] - points[None, :, :])  # (P, n, 3)
+            cols *= self.affects[s][:, :, None]
+            jac[:, :, 6:] = np.swapaxes(cols, 1, 2)
+        return jac
+
+    def apply_increment(self, pose: Pose, chi: npt.ArrayLike, *, clamp_limits: bool = False) -> Pose:
+        """New pose after the increments ``chi`` (shape (6 + n,)): Rodrigues for the root twist."""
+        c = np.asarray(chi, dtype=np.float64)
+        model2world = exp_se3(c[:6]) @ pose.model2world
+        theta = pose.theta + c[6:]
+        if clamp_limits:
+            theta = np.clip(theta, self.lower, self.upper)
+        return Pose(model2world, theta)
