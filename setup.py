@@ -1,0 +1,102 @@
+"""Setup script of the ament_python package ``constrained_mocap_ros``.
+
+Works both for ``colcon build`` in a ROS 2 Jazzy workspace and for
+``pip install -e .`` into a plain virtualenv (see the Makefile).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = 'constrained_mocap_ros'
+HERE = Path(__file__).resolve().parent
+
+# ROS node executables: one name per node module constrained_mocap_ros/nodes/<name>.py
+# that defines main(). Adding a node = adding its name here (test/test_package.py
+# checks that this list and the node modules agree).
+NODE_EXECUTABLES: tuple[str, ...] = ()
+
+# Directories installed recursively to share/constrained_mocap_ros/<dir>/...
+SHARE_DIRS = ('config', 'launch', 'bags')
+
+
+def read_version() -> str:
+    """Return ``__version__`` of the package without importing it."""
+    text = (HERE / PACKAGE_NAME / '__init__.py').read_text(encoding='utf-8')
+    match = re.search(r"^__version__ = '([^']+)'", text, re.MULTILINE)
+    if match is None:
+        msg = f'{PACKAGE_NAME}/__init__.py: no __version__ line'
+        raise RuntimeError(msg)
+    return match.group(1)
+
+
+def share_data_files() -> list[tuple[str, list[str]]]:
+    """Return ``data_files`` entries for every file under SHARE_DIRS, keeping sub-folders."""
+    entries: list[tuple[str, list[str]]] = []
+    for top in SHARE_DIRS:
+        for dirpath, dirnames, filenames in os.walk(top):
+            dirnames[:] = sorted(d for d in dirnames if not d.startswith(('.', '__')))
+            files = sorted(
+                os.path.join(dirpath, name)
+                for name in filenames
+                if not name.startswith('.') and not name.endswith(('.pyc', '~'))
+            )
+            if files:
+                entries.append((os.path.join('share', PACKAGE_NAME, dirpath), files))
+    return entries
+
+
+# colcon and pip run setup.py with the package root as working directory;
+# data_files paths must be relative to it.
+os.chdir(HERE)
+
+setup(
+    name=PACKAGE_NAME,
+    version=read_version(),
+    description='Markerless multi-camera motion capture of athletes with sports gear, '
+    'with kinematic and gear constraints, as ROS 2 nodes',
+    long_description=(HERE / 'README.md').read_text(encoding='utf-8')
+    if (HERE / 'README.md').exists()
+    else '',
+    long_description_content_type='text/markdown',
+    license='Apache-2.0',
+    python_requires='>=3.11',
+    packages=find_packages(include=[PACKAGE_NAME, f'{PACKAGE_NAME}.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE_NAME}']),
+        (f'share/{PACKAGE_NAME}', ['package.xml']),
+        *share_data_files(),
+    ],
+    # Lower bounds = the minor versions tested; requirements-lock.txt has the exact
+    # tested set. The ROS 2 client library is NOT listed: it comes from /opt/ros/jazzy
+    # on a ROS machine, or from requirements-ros.txt (PyPI wheels) elsewhere.
+    install_requires=[
+        'numpy>=2.4',
+        'scipy>=1.17',
+        'opencv-python-headless>=5.1',
+        'rosbags>=0.11.9',
+        'PyYAML>=6.0',
+        'matplotlib>=3.11',
+        'tqdm>=4.70',
+    ],
+    extras_require={
+        'test': [
+            'pytest>=9.2',
+            'mcap>=1.6.0',
+            'yourdfpy>=0.0.60',
+            'colcon-common-extensions>=0.3.0',
+            'ros-jazzy-ament-package>=0.16.4',
+        ],
+    },
+    zip_safe=True,
+    entry_points={
+        'console_scripts': [
+            f'constrained-mocap = {PACKAGE_NAME}.cli:main',
+            *(f'{name} = {PACKAGE_NAME}.nodes.{name}:main' for name in NODE_EXECUTABLES),
+        ],
+    },
+)
