@@ -48,7 +48,7 @@ import yaml
 
 from .calibration import read_calibration
 from .errors import CameraError
-from .pinhole import Camera, check_rotation, look_at
+from .pinhole import DISTORTION_MODELS, Camera, check_rotation, look_at
 from .resources import find_package_file, resolve_url
 
 __all__ = ['Rig', 'load_rig', 'parse_rig', 'quaternion_to_matrix', 'rig_to_yaml']
@@ -340,6 +340,18 @@ def _parse_camera(node: Any, index: int, defaults: Mapping[str, Any], source: st
         d = intr.get('d', [])
         if not isinstance(d, list):
             msg = f'{where}.intrinsics.d must be a list of numbers, got {d!r}'
+            raise CameraError(msg)
+        if model not in DISTORTION_MODELS:
+            msg = (
+                f'{where}.intrinsics.distortion_model: unknown distortion_model {model!r}, '
+                f'expected one of {sorted(DISTORTION_MODELS)}'
+            )
+            raise CameraError(msg)
+        if len(d) != DISTORTION_MODELS[model]:
+            msg = (
+                f'{where}.intrinsics.d: distortion_model {model!r} needs '
+                f'{DISTORTION_MODELS[model]} coefficients in D, got {len(d)}: {d!r}'
+            )
             raise CameraError(msg)
     try:
         return Camera(
