@@ -13,7 +13,6 @@ from pathlib import Path
 from setuptools import find_packages, setup
 
 PACKAGE_NAME = 'constrained_mocap_ros'
-HERE = Path(__file__).resolve().parent
 
 # ROS node executables: one name per node module constrained_mocap_ros/nodes/<name>.py
 # that defines main(). Adding a node = adding its name here (test/test_package.py
@@ -26,7 +25,7 @@ SHARE_DIRS = ('config', 'launch', 'bags')
 
 def read_version() -> str:
     """Return ``__version__`` of the package without importing it."""
-    text = (HERE / PACKAGE_NAME / '__init__.py').read_text(encoding='utf-8')
+    text = Path(PACKAGE_NAME, '__init__.py').read_text(encoding='utf-8')
     match = re.search(r"^__version__ = '([^']+)'", text, re.MULTILINE)
     if match is None:
         msg = f'{PACKAGE_NAME}/__init__.py: no __version__ line'
@@ -50,17 +49,16 @@ def share_data_files() -> list[tuple[str, list[str]]]:
     return entries
 
 
-# colcon and pip run setup.py with the package root as working directory;
-# data_files paths must be relative to it.
-os.chdir(HERE)
-
+# All paths are relative to the working directory: pip and `colcon build` run setup.py
+# in the package root, `colcon build --symlink-install` in the build directory, where
+# colcon symlinks the package, setup.cfg and every data_files source.
 setup(
     name=PACKAGE_NAME,
     version=read_version(),
     description='Markerless multi-camera motion capture of athletes with sports gear, '
     'with kinematic and gear constraints, as ROS 2 nodes',
-    long_description=(HERE / 'README.md').read_text(encoding='utf-8')
-    if (HERE / 'README.md').exists()
+    long_description=Path('README.md').read_text(encoding='utf-8')
+    if Path('README.md').is_file()
     else '',
     long_description_content_type='text/markdown',
     license='Apache-2.0',
