@@ -1,0 +1,34 @@
+"""Region-based tracking: silhouettes, CIELab densities, contour forces and the per-frame Tracker.
+
+Pure Python (numpy, OpenCV, scipy); no ROS import. The ROS tracker node and the offline
+``constrained-mocap track`` command both run :class:`Tracker`.
+"""
+from __future__ import annotations
+
+from .densities import ColourDensities, DensityConfig, lab_bins
+from .errors import RegionError
+from .forces import ContourForces, ForceConfig, contour_forces
+from .silhouette import BACKGROUND_LABEL, PartTable, Silhouette, build_part_table, render_silhouette
+from .step import Correspondences, StepResult, solve_step
+from .tracker import FrameResult, Tracker, TrackerConfig
+
+__all__ = [
+    'BACKGROUND_LABEL',
+    'ColourDensities',
+    'ContourForces',
+    'Correspondences',
+    'DensityConfig',
+    'ForceConfig',
+    'FrameResult',
+    'PartTable',
+    'RegionError',
+    'Silhouette',
+    'StepResult',
+    'Tracker',
+    'TrackerConfig',
+    'build_part_table',
+    'contour_forces',
+    'lab_bins',
+    'render_silhouette',
+    'solve_step',
+]

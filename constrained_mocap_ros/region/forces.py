@@ -1,0 +1,130 @@
+"""Region forces on the silhouette contour (paper sec. 2.4.2) as point-line correspondences.
+
+For every visible contour sample ``q`` with surface point ``x`` (reference point on segment
+``s``), the colour evidence ``log p1_s - log p2`` is sampled at ``2 K`` positions along the outward
+normal, ``t_k = (k + 1/2) step`` for ``k = -K .. K - 1`` (px). The paper's rule shifts ``q``
+outward when ``p1(q) > p2(q)`` and inward otherwise; we make that decision, and the step length,
+robust by a 1-D two-region split of the samples: the shift is the boundary position ``t`` that
+maximises ``sum_{t_k < t} log(p1/p2) - sum_{t_k > t} log(p1/p2)`` (object inside, background
+outside). If the pixel at the contour looks like the object the best split lies outward, otherwise
+inward, so the direction is the paper's; the magnitude is where the evidence changes sign rather
+than a fixed step, which lets the forces cancel at the true contour.
+Each shifted point ``q' = q + t n`` back-projects to a Plücker line ``(n, m)`` through the camera;
+``(s, x, n, m, weight)`` is one point-line correspondence (paper eq. 5-7).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .densities import ColourDensities
+from .silhouette import Silhouette
+
+__all__ = ['ContourForces', 'ForceConfig', 'contour_forces']
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Log-ratio samples are clipped to +-this (one outlier pixel cannot dominate a split).
+LOG_RATIO_CLIP = 3.0
+
+
+@dataclass(frozen=True)
+class ForceConfig:
+    """Force parameters.
+
+    Attributes:
+        search_samples: K, samples on each side of the contour along the normal.
+        sample_step_px: distance between samples (px, at the level's resolution).
+        min_evidence: mean |log p1/p2| below which a sample gets the minimum weight.
+        min_weight: weight of an undecided sample (keeps it from pulling, keeps it in the count).
+    """
+
+    search_samples: int = 6
+    sample_step_px: float = 1.0
+    min_evidence: float = 0.5
+    min_weight: float = 0.1
+
+
+@dataclass(frozen=True)
+class ContourForces:
+    """Forces on one silhouette.
+
+    Attributes:
+        points: shape (N, 2), contour samples q (px).
+        shifted: shape (N, 2), shifted points q' (px).
+        shift: shape (N,), signed shift along the outward normal (px; > 0 outward).
+        weights: shape (N,), weights in [min_weight, 1].
+        segments: shape (N,), segment index.
+        ref_points: shape (N, 3), reference-configuration surface points (m).
+        evidence: shape (N,), log-ratio at the contour sample pair nearest q (mean of k=-1, 0).
+    """
+
+    points: FloatArray
+    shifted: FloatArray
+    shift: FloatArray
+    weights: FloatArray
+    segments: npt.NDArray[np.intp]
+    ref_points: FloatArray
+    evidence: FloatArray
+
+    @property
+    def n(self) -> int:
+        """Number of forces."""
+        return int(self.points.shape[0])
+
+
+def contour_forces(
+    silhouette: Silhouette,
+    bins: npt.NDArray[np.int32],
+    bins_origin: tuple[int, int],
+    densities: ColourDensities,
+    config: ForceConfig,
+) -> ContourForces:
+    """Compute the shift of every contour sample.
+
+    Args:
+        silhouette: silhouette at the current pose (same resolution as ``bins``).
+        bins: shape (H, W), colour bin indices of the crop (:func:`~.densities.lab_bins`).
+        bins_origin: ``(x, y)`` of ``bins[0, 0]`` in image pixels.
+        densities: the camera's colour densities (must be :attr:`~ColourDensities.ready`).
+        config: the force parameters.
+
+    Returns:
+        The forces (possibly empty).
+    """
+    q = silhouette.points
+    nrm = silhouette.normals
+    k = config.search_samples
+    step = config.sample_step_px
+    t = (np.arange(-k, k) + 0.5) * step  # (2K,)
+    pos = q[:, None, :] + t[None, :, None] * nrm[:, None, :]  # (N, 2K, 2)
+    ix = np.round(pos[..., 0]).astype(np.intp) - bins_origin[0]
+    iy = np.round(pos[..., 1]).astype(np.intp) - bins_origin[1]
+    h, w = bins.shape
+    inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
+    b = bins[np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)]
+    seg = np.broadcast_to(silhouette.segments[:, None], b.shape)
+    s = np.clip(densities.log_ratio(seg, b), -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+    s = np.where(inside, s, 0.0)
+    # score_j for a boundary before sample j (j = 0..2K): sum_{k<j} s_k - sum_{k>=j} s_k.
+    csum = np.concatenate([np.zeros((s.shape[0], 1)), np.cumsum(s, axis=1)], axis=1)
+    score = 2.0 * csum - csum[:, -1:]
+    # Ties (flat evidence) resolve to the smallest shift: prefer j nearest K.
+    boundary = np.arange(2 * k + 1) * step - k * step  # (2K+1,)
+    score = score - 1e-6 * np.abs(boundary)[None, :]
+    best = np.argmax(score, axis=1)
+    shift = boundary[best]
+    evidence_mag = np.mean(np.abs(s), axis=1)
+    weights = np.clip(evidence_mag / max(config.min_evidence, 1e-9), config.min_weight, 1.0)
+    shifted = q + shift[:, None] * nrm
+    return ContourForces(
+        points=q,
+        shifted=shifted,
+        shift=shift,
+        weights=weights,
+        segments=silhouette.segments,
+        ref_points=silhouette.ref_points,
+        evidence=0.5 * (s[:, k - 1] + s[:, k]) if s.shape[0] else np.zeros(0),
+    )

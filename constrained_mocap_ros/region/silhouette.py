@@ -1,0 +1,314 @@
+"""Silhouettes of a posed model in a camera: union of convex hulls, contour points, outward normals.
+
+A convex part (capsule, ellipsoid, box) projects to a convex region, so the model's silhouette is
+the union of the convex hulls of each part's projected vertices, and the hull vertices are exactly
+the surface points that generate the silhouette contour. Points between two hull vertices are
+sampled along the hull edge; their reference point is the same linear interpolation of the two
+vertices' reference points (a point on the mesh chord, within the mesh's facet error of the surface).
+Non-convex parts are approximated by their hull (documented limitation).
+
+Occlusion (chosen approach): a painter's algorithm over parts. Parts are filled into a uint8 label
+image of a region of interest (ROI) in far-to-near order of their mean depth, so each pixel carries
+the nearest part that covers it. A contour sample of part ``p`` is kept only if the pixel just
+inside it (``INSIDE_PX`` along the inward normal) is labelled ``p`` (not hidden by a nearer part) and
+the pixel just outside it (``OUTSIDE_PX`` along the outward normal) is background (the sample lies
+on the outer boundary of the union, where the energy of paper eq. 8 has its gradient). Contours of
+limbs in front of the torso are therefore not used, exactly as for the binary projection P(chi, q).
+Mean-depth ordering is wrong only for interpenetrating parts with very different extents; the
+overlap region of such parts is interior to the union anyway.
+
+Outward normals come from the hull polygon's edges (the hull is ordered counter-clockwise in the
+image, so the outward normal of edge ``a -> b`` is the edge direction rotated by -90 degrees).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from constrained_mocap_ros.model.types import Model
+
+__all__ = [
+    'BACKGROUND_LABEL',
+    'PartTable',
+    'Silhouette',
+    'build_part_table',
+    'render_silhouette',
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+
+#: Label of background pixels in :attr:`Silhouette.labels` (parts are 0..254).
+BACKGROUND_LABEL = 255
+#: Sub-pixel bits of cv2.fillConvexPoly coordinates (a quarter pixel).
+FILL_SHIFT = 2
+#: Visibility test offsets (px) along the inward / outward normal of a contour sample.
+INSIDE_PX = 1.5
+OUTSIDE_PX = 1.5
+
+
+@dataclass(frozen=True)
+class PartTable:
+    """The model's convex parts, flattened for vectorised projection.
+
+    Attributes:
+        part_segment: shape (P,), segment index of each part.
+        vertex_part: shape (V,), part index of each vertex.
+        vertex_segment: shape (V,), segment index of each vertex.
+        vertices: shape (V, 3), reference-configuration coordinates (m).
+        offsets: shape (P + 1,), vertices of part p are ``offsets[p]:offsets[p + 1]``.
+        n_segments: number of segments of the model.
+    """
+
+    part_segment: IntArray
+    vertex_part: IntArray
+    vertex_segment: IntArray
+    vertices: FloatArray
+    offsets: IntArray
+    n_segments: int
+
+    @property
+    def n_parts(self) -> int:
+        """Number of parts P."""
+        return int(self.part_segment.shape[0])
+
+
+def _hull_vertices(vertices: FloatArray, max_vertices: int) -> FloatArray:
+    """Vertices of the 3D convex hull, thinned to at most ``max_vertices`` by farthest-point sampling."""
+    pts = np.asarray(vertices, dtype=np.float64)
+    if pts.shape[0] > 4:
+        try:
+            from scipy.spatial import ConvexHull
+
+            pts = pts[np.sort(ConvexHull(pts).vertices)]
+        except Exception:  # degenerate (flat) parts keep all vertices
+            pass
+    if pts.shape[0] <= max_vertices:
+        return pts
+    # Farthest-point sampling keeps the outline even, unlike a stride.
+    chosen = [int(np.argmax(np.linalg.norm(pts - pts.mean(0), axis=1)))]
+    dist = np.linalg.norm(pts - pts[chosen[0]], axis=1)
+    for _ in range(max_vertices - 1):
+        k = int(np.argmax(dist))
+        chosen.append(k)
+        dist = np.minimum(dist, np.linalg.norm(pts - pts[k], axis=1))
+    return pts[np.sort(chosen)]
+
+
+def build_part_table(
+    model: Model, *, max_vertices_per_part: int = 96, include_gear: bool = True
+) -> PartTable:
+    """Flatten a model's segment parts into a :class:`PartTable`.
+
+    Args:
+        model: the model; every mesh of every segment becomes one part.
+        max_vertices_per_part: cap on vertices per part (3D hull vertices, farthest-point thinned).
+        include_gear: include gear segments (board, pedals); False tracks the athlete alone.
+
+    Returns:
+        The table (at most 255 parts).
+    """
+    part_segment, vertex_part, vertex_segment, verts, offsets = [], [], [], [], [0]
+    for s, seg in enumerate(model.segments):
+        if seg.gear and not include_gear:
+            continue
+        for mesh in seg.parts:
+            v = _hull_vertices(mesh.vertices, max_vertices_per_part)
+            p = len(part_segment)
+            part_segment.append(s)
+            vertex_part.append(np.full(v.shape[0], p, dtype=np.intp))
+            vertex_segment.append(np.full(v.shape[0], s, dtype=np.intp))
+            verts.append(v)
+            offsets.append(offsets[-1] + v.shape[0])
+    if len(part_segment) >= BACKGROUND_LABEL:
+        msg = f'model {model.name!r} has {len(part_segment)} parts; the label image holds 254'
+        raise ValueError(msg)
+    return PartTable(
+        part_segment=np.array(part_segment, dtype=np.intp),
+        vertex_part=np.concatenate(vertex_part) if verts else np.zeros(0, np.intp),
+        vertex_segment=np.concatenate(vertex_segment) if verts else np.zeros(0, np.intp),
+        vertices=np.concatenate(verts) if verts else np.zeros((0, 3)),
+        offsets=np.array(offsets, dtype=np.intp),
+        n_segments=len(model.segments),
+    )
+
+
+@dataclass(frozen=True)
+class Silhouette:
+    """The silhouette of the posed model in one camera image (or pyramid level).
+
+    Attributes:
+        roi: ``(x0, y0, w, h)`` of the label image in image pixels.
+        labels: shape (h, w) uint8, nearest part index per pixel, :data:`BACKGROUND_LABEL` outside.
+        points: shape (N, 2), visible outer-contour samples (px, image coordinates).
+        normals: shape (N, 2), unit outward contour normals in the image.
+        segments: shape (N,), segment index of each sample.
+        ref_points: shape (N, 3), reference-configuration surface point of each sample (m).
+        parts: shape (N,), part index of each sample.
+        area: number of silhouette pixels.
+    """
+
+    roi: tuple[int, int, int, int]
+    labels: npt.NDArray[np.uint8]
+    points: FloatArray
+    normals: FloatArray
+    segments: IntArray
+    ref_points: FloatArray
+    parts: IntArray
+    area: int
+
+    @property
+    def mask(self) -> npt.NDArray[np.bool_]:
+        """shape (h, w), True inside the silhouette (ROI coordinates)."""
+        return self.labels != BACKGROUND_LABEL
+
+    def full_mask(self, width: int, height: int) -> npt.NDArray[np.uint8]:
+        """The silhouette as a full-image uint8 mask (255 inside), shape (height, width)."""
+        out = np.zeros((height, width), np.uint8)
+        x0, y0, w, h = self.roi
+        out[y0:y0 + h, x0:x0 + w][self.mask] = 255
+        return out
+
+
+def _empty(roi: tuple[int, int, int, int] = (0, 0, 0, 0)) -> Silhouette:
+    return Silhouette(
+        roi=roi,
+        labels=np.full((roi[3], roi[2]), BACKGROUND_LABEL, np.uint8),
+        points=np.zeros((0, 2)),
+        normals=np.zeros((0, 2)),
+        segments=np.zeros(0, np.intp),
+        ref_points=np.zeros((0, 3)),
+        parts=np.zeros(0, np.intp),
+        area=0,
+    )
+
+
+def render_silhouette(
+    camera: object,
+    table: PartTable,
+    world_vertices: FloatArray,
+    *,
+    spacing_px: float = 4.0,
+    margin_px: int = 8,
+    clip_roi: tuple[int, int, int, int] | None = None,
+) -> Silhouette:
+    """Render the silhouette of the posed parts and sample its visible outer contour.
+
+    Args:
+        camera: a :class:`constrained_mocap_ros.camera.Camera` (its ``project_with_depth``,
+            ``width`` and ``height`` are used); a pyramid level is a ``camera.scaled(f)``.
+        table: the model's parts.
+        world_vertices: shape (V, 3), ``table.vertices`` moved to the world by the pose (m).
+        spacing_px: distance between contour samples along a hull edge (px).
+        margin_px: ROI margin around the projected model (px).
+        clip_roi: optional ``(x0, y0, w, h)`` the ROI is clipped to (the frame's crop).
+
+    Returns:
+        The silhouette; empty (no points, zero area) when no part is fully in front of the camera
+        or the model projects outside the image.
+    """
+    proj = camera.project_with_depth(world_vertices)
+    pix = proj.pixels
+    depth = proj.depth
+    offs = table.offsets
+    n_parts = table.n_parts
+    # A part is drawn only if all its vertices are in front (a hull of a part crossing the image
+    # plane is meaningless).
+    front = np.minimum.reduceat(proj.in_front.astype(np.int8), offs[:-1]) > 0 if n_parts else np.zeros(0, bool)
+    if not front.any():
+        return _empty()
+    ok = front[table.vertex_part]
+    px_ok = pix[ok]
+    x0 = int(np.floor(px_ok[:, 0].min())) - margin_px
+    y0 = int(np.floor(px_ok[:, 1].min())) - margin_px
+    x1 = int(np.ceil(px_ok[:, 0].max())) + margin_px + 1
+    y1 = int(np.ceil(px_ok[:, 1].max())) + margin_px + 1
+    bx0, by0, bx1, by1 = 0, 0, camera.width, camera.height
+    if clip_roi is not None:
+        bx0, by0 = clip_roi[0], clip_roi[1]
+        bx1, by1 = clip_roi[0] + clip_roi[2], clip_roi[1] + clip_roi[3]
+    x0, y0 = max(x0, bx0), max(y0, by0)
+    x1, y1 = min(x1, bx1), min(y1, by1)
+    if x1 <= x0 or y1 <= y0:
+        return _empty()
+    roi = (x0, y0, x1 - x0, y1 - y0)
+    labels = np.full((roi[3], roi[2]), BACKGROUND_LABEL, np.uint8)
+
+    part_depth = np.add.reduceat(depth, offs[:-1]) / np.maximum(np.diff(offs), 1)
+    order = [p for p in np.argsort(-part_depth) if front[p]]
+    scale = float(1 << FILL_SHIFT)
+    local = (pix - np.array([x0, y0])).astype(np.float32)
+    edge_a, edge_b, edge_part = [], [], []
+    for p in order:
+        lo, hi = offs[p], offs[p + 1]
+        pts = local[lo:hi]
+        hull = cv2.convexHull(pts, clockwise=False, returnPoints=False)
+        if hull is None or len(hull) < 3:
+            continue
+        idx = hull.reshape(-1)
+        poly = np.round(pts[idx] * scale).astype(np.int32)
+        cv2.fillConvexPoly(labels, poly, int(p), cv2.LINE_8, FILL_SHIFT)
+        gidx = idx.astype(np.intp) + lo
+        edge_a.append(gidx)
+        edge_b.append(np.roll(gidx, -1))
+        edge_part.append(np.full(gidx.shape[0], p, np.intp))
+    if not edge_a:
+        return _empty(roi)
+    ea = np.concatenate(edge_a)
+    eb = np.concatenate(edge_b)
+    epart = np.concatenate(edge_part)
+    pa, pb = pix[ea], pix[eb]
+    d = pb - pa
+    length = np.linalg.norm(d, axis=1)
+    keep = length > 1e-9
+    ea, eb, epart, pa, d, length = ea[keep], eb[keep], epart[keep], pa[keep], d[keep], length[keep]
+    # cv2.convexHull(clockwise=False) is counter-clockwise in a y-up frame, i.e. clockwise on
+    # screen (y down); verify with the signed area rather than trust the flag.
+    tangent = d / length[:, None]
+    normal = np.stack([tangent[:, 1], -tangent[:, 0]], axis=1)
+    centre = np.zeros((n_parts, 2))
+    np.add.at(centre, epart, pa)
+    centre /= np.maximum(np.bincount(epart, minlength=n_parts), 1)[:, None]
+    flip = np.einsum('ij,ij->i', normal, pa + 0.5 * d - centre[epart]) < 0
+    normal[flip] *= -1.0
+
+    nsamp = np.maximum(1, np.ceil(length / spacing_px).astype(np.intp))
+    rep = np.repeat(np.arange(ea.shape[0]), nsamp)
+    start = np.cumsum(nsamp) - nsamp
+    t = (np.arange(rep.shape[0]) - start[rep]) / nsamp[rep]
+    q = pa[rep] + t[:, None] * d[rep]
+    nrm = normal[rep]
+    part = epart[rep]
+    va = table.vertices[ea[rep]]
+    vb = table.vertices[eb[rep]]
+    ref = va + t[:, None] * (vb - va)
+
+    # Visibility: inside pixel carries this part, outside pixel is background (or off the ROI).
+    h, w = labels.shape
+    loc = q - np.array([x0, y0])
+    inside = np.round(loc - INSIDE_PX * nrm).astype(np.intp)
+    outside = np.round(loc + OUTSIDE_PX * nrm).astype(np.intp)
+    in_ok = (inside[:, 0] >= 0) & (inside[:, 0] < w) & (inside[:, 1] >= 0) & (inside[:, 1] < h)
+    vis = np.zeros(q.shape[0], bool)
+    ii = np.clip(inside, 0, [w - 1, h - 1])
+    vis[in_ok] = labels[ii[in_ok, 1], ii[in_ok, 0]] == part[in_ok]
+    out_in = (outside[:, 0] >= 0) & (outside[:, 0] < w) & (outside[:, 1] >= 0) & (outside[:, 1] < h)
+    oo = np.clip(outside, 0, [w - 1, h - 1])
+    out_bg = np.ones(q.shape[0], bool)
+    out_bg[out_in] = labels[oo[out_in, 1], oo[out_in, 0]] == BACKGROUND_LABEL
+    # Samples on the image border carry no information about the silhouette there.
+    in_image = (q[:, 0] >= 0) & (q[:, 0] <= camera.width - 1) & (q[:, 1] >= 0) & (q[:, 1] <= camera.height - 1)
+    sel = vis & out_bg & in_image & out_in
+    return Silhouette(
+        roi=roi,
+        labels=labels,
+        points=q[sel],
+        normals=nrm[sel],
+        segments=table.part_segment[part[sel]],
+        ref_points=ref[sel],
+        parts=part[sel],
+        area=int(np.count_nonzero(labels != BACKGROUND_LABEL)),
+    )

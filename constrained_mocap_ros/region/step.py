@@ -1,0 +1,129 @@
+"""One linearised pose step from point-line correspondences and point-point constraints.
+
+This is the region tracker's adapter to the solver: :func:`solve_step` uses
+``constrained_mocap_ros.solver`` when that package provides its per-iteration step API, and
+otherwise this file's compact normal-equation solve of the same system (paper eq. 6, 18, 19):
+
+* point-line rows (eq. 6): ``sqrt(w) (X'(chi) x n - m) = 0``, linearised with the tree's point
+  Jacobian, ``d(X x n) = -[n]_x dX``;
+* point-point rows (eq. 18/19): ``sqrt(w_c) (P^a(chi) - P^b(chi)) = 0`` for every pair of an
+  enabled constraint set (``P^b`` fixed for point-to-world sets); stacking both one-sided sets of
+  the paper with the other side frozen is, to first order, this one row block with ``J_a - J_b``;
+* Levenberg-Marquardt damping ``lambda * (diag(H) + 1)``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from constrained_mocap_ros.kinematics import Pose, hat3
+from constrained_mocap_ros.model.types import ConstraintSet, Model
+
+__all__ = ['Correspondences', 'StepResult', 'solve_step']
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Correspondences:
+    """Point-line correspondences of all cameras.
+
+    Attributes:
+        segments: shape (N,), segment index.
+        ref_points: shape (N, 3), reference-configuration points (m).
+        n: shape (N, 3), unit line directions (world).
+        m: shape (N, 3), line moments ``c x n`` (m).
+        weights: shape (N,), non-negative weights.
+    """
+
+    segments: npt.NDArray[np.intp]
+    ref_points: FloatArray
+    n: FloatArray
+    m: FloatArray
+    weights: FloatArray
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Result of one step.
+
+    Attributes:
+        increment: shape (6 + n,), pose increment (root twist [omega, v], then joint angles).
+        data_rms: RMS point-line distance before the step (m).
+        constraint_rms: RMS point-point distance before the step (m), 0 without constraints.
+    """
+
+    increment: FloatArray
+    data_rms: float
+    constraint_rms: float
+
+
+def solve_step(
+    model: Model,
+    pose: Pose,
+    corr: Correspondences,
+    constraint_sets: Sequence[ConstraintSet],
+    *,
+    constraint_weight_scale: float = 1.0,
+    damping: float = 1e-3,
+    data_weight: float = 1.0,
+) -> StepResult:
+    """Solve the damped normal equations of one Gauss-Newton step.
+
+    Args:
+        model: the model (its tree).
+        pose: the current pose.
+        corr: the image correspondences.
+        constraint_sets: the enabled constraint sets.
+        constraint_weight_scale: multiplies every set's weight.
+        damping: LM damping lambda.
+        data_weight: multiplies every correspondence weight (normalises the image term).
+
+    Returns:
+        The increment and the residuals before it.
+    """
+    tree = model.tree
+    dof = tree.n_dof
+    hess = np.zeros((dof, dof))
+    grad = np.zeros(dof)
+    data_rms = 0.0
+    if corr.segments.shape[0]:
+        x = tree.transform_points(pose, corr.segments, corr.ref_points)
+        r = np.cross(x, corr.n) - corr.m  # (N, 3)
+        jx = tree.point_jacobian(pose, corr.segments, x)  # (N, 3, D)
+        a = np.einsum('nij,njd->nid', -hat3(corr.n), jx)  # d(X x n) = -[n]_x dX
+        sw = np.sqrt(np.maximum(corr.weights, 0.0) * data_weight)
+        a = (a * sw[:, None, None]).reshape(-1, dof)
+        rw = (r * sw[:, None]).reshape(-1)
+        hess += a.T @ a
+        grad += a.T @ rw
+        data_rms = float(np.sqrt(np.mean(np.sum(r * r, axis=1))))
+    csq, ccount = 0.0, 0
+    for cset in constraint_sets:
+        if not cset.pairs:
+            continue
+        pa, pb = model.constraint_points(pose, cset)
+        seg_a = np.array([p.segment_a for p in cset.pairs], dtype=np.intp)
+        seg_b = np.array([p.segment_b for p in cset.pairs], dtype=np.intp)
+        ja = tree.point_jacobian(pose, seg_a, pa)
+        moving = seg_b >= 0
+        if moving.any():
+            jb = np.zeros_like(ja)
+            jb[moving] = tree.point_jacobian(pose, seg_b[moving], pb[moving])
+            ja = ja - jb
+        r = pa - pb
+        w = np.sqrt(cset.weight * constraint_weight_scale)
+        a = (w * ja).reshape(-1, dof)
+        hess += a.T @ a
+        grad += a.T @ (w * r).reshape(-1)
+        csq += float(np.sum(r * r))
+        ccount += r.shape[0]
+    hess += damping * (np.diag(np.diag(hess)) + np.eye(dof))
+    try:
+        inc = -np.linalg.solve(hess, grad)
+    except np.linalg.LinAlgError:
+        inc = -np.linalg.lstsq(hess, grad, rcond=None)[0]
+    return StepResult(inc, data_rms, float(np.sqrt(csq / ccount)) if ccount else 0.0)

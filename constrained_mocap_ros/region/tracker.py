@@ -1,0 +1,573 @@
+"""The per-frame region-based multi-camera tracker (paper sec. 2.4, 3.2).
+
+One :class:`Tracker` is the core object both the offline ``constrained-mocap track`` command and
+the ROS tracker node run. Per frame set:
+
+1. check each image (missing camera, wrong size, all black -> that camera is skipped and counted);
+2. predict the pose (constant velocity in pose space: the last root motion and joint-angle change
+   applied once more);
+3. coarse to fine over ``pyramid_levels`` (factor 2 each): render the silhouettes of all cameras,
+   compute contour forces against the colour densities, turn shifted points into Plücker lines and
+   solve one step of all cameras' point-line rows plus the enabled soft constraints; iterate until
+   the average pose change over the last (up to) three iterations is below ``epsilon`` (mean
+   displacement of the segment origins, m) or ``iterations`` is reached;
+4. confidence = silhouette agreement (fraction of contour samples whose inner neighbour looks like
+   the object and outer neighbour like the background) times a constraint-violation factor; below
+   ``confidence_threshold`` the frame is *lost*: densities are not updated, the velocity is reset,
+   and the next frame starts from the last good pose with ``recovery_search_scale`` times the
+   search range and one more pyramid level (the recovery path);
+5. if confident, blend the new segmentation into the colour densities.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any, Mapping, Sequence
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from constrained_mocap_ros.kinematics import Pose, exp_se3, log_se3
+from constrained_mocap_ros.model.types import ConstraintSet, Model
+
+from .densities import ColourDensities, DensityConfig, lab_bins
+from .errors import RegionError
+from .forces import ContourForces, ForceConfig, contour_forces
+from .silhouette import PartTable, Silhouette, build_part_table, render_silhouette
+from .step import Correspondences, solve_step
+
+__all__ = ['FrameResult', 'Tracker', 'TrackerConfig']
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Images whose maximum channel value is at most this count as all black.
+BLACK_LEVEL = 8
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker parameters; field names are the YAML keys and the ROS parameter names.
+
+    Attributes:
+        iterations: maximum solver iterations per pyramid level.
+        epsilon: stop when the mean segment-origin displacement over the last up-to-3 iterations
+            is below this (m).
+        pyramid_levels: number of image pyramid levels (1 = full resolution only).
+        density_bins: CIELab a/b bins.
+        l_bins: CIELab L bins.
+        forgetting: weight of the newest frame in the colour densities, (0, 1].
+        band_px: background band width (px, full resolution).
+        contour_spacing_px: contour sample spacing (px, at each level).
+        search_samples: K samples each side of the contour along the normal.
+        sample_step_px: distance between normal samples (px, at each level).
+        max_vertices_per_part: vertex cap per convex part for silhouettes.
+        roi_margin_px: margin of the per-frame crop around the predicted silhouette (px, full res).
+        use_constraints: master switch of the soft constraints.
+        disabled_constraints: names of constraint sets to leave out.
+        constraint_weight_scale: multiplies every constraint set's weight.
+        data_weight: weight of the image rows (per correspondence, before normalisation by count).
+        damping: Levenberg-Marquardt lambda.
+        max_step_m: a step moving any segment origin more than this is scaled down (m).
+        confidence_threshold: confidence below which a frame counts as lost.
+        constraint_tolerance_m: constraint distance at which the confidence factor is exp(-1) (m).
+        recovery_search_scale: search-range multiplier for frames after a lost frame.
+        constant_velocity: use constant-velocity prediction (else the last pose).
+        clamp_joint_limits: clamp joint angles to the model's limits after each step.
+        include_gear: track gear segments' silhouettes too.
+    """
+
+    iterations: int = 8
+    epsilon: float = 5e-4
+    pyramid_levels: int = 2
+    density_bins: int = 16
+    l_bins: int = 8
+    forgetting: float = 0.3
+    band_px: int = 20
+    contour_spacing_px: float = 3.0
+    search_samples: int = 5
+    sample_step_px: float = 1.0
+    max_vertices_per_part: int = 48
+    roi_margin_px: int = 32
+    use_constraints: bool = True
+    disabled_constraints: tuple[str, ...] = ()
+    constraint_weight_scale: float = 1.0
+    data_weight: float = 1.0
+    damping: float = 1e-3
+    max_step_m: float = 0.05
+    confidence_threshold: float = 0.35
+    constraint_tolerance_m: float = 0.05
+    recovery_search_scale: float = 2.0
+    constant_velocity: bool = True
+    clamp_joint_limits: bool = True
+    include_gear: bool = True
+
+    def __post_init__(self) -> None:
+        checks = {
+            'iterations': self.iterations >= 1,
+            'epsilon': self.epsilon > 0,
+            'pyramid_levels': 1 <= self.pyramid_levels <= 5,
+            'density_bins': 2 <= self.density_bins <= 64,
+            'l_bins': 1 <= self.l_bins <= 64,
+            'forgetting': 0 < self.forgetting <= 1,
+            'band_px': self.band_px >= 2,
+            'contour_spacing_px': self.contour_spacing_px > 0,
+            'search_samples': self.search_samples >= 1,
+            'sample_step_px': self.sample_step_px > 0,
+            'max_vertices_per_part': self.max_vertices_per_part >= 4,
+            'roi_margin_px': self.roi_margin_px >= 0,
+            'constraint_weight_scale': self.constraint_weight_scale >= 0,
+            'data_weight': self.data_weight > 0,
+            'damping': self.damping >= 0,
+            'max_step_m': self.max_step_m > 0,
+            'confidence_threshold': 0 <= self.confidence_threshold <= 1,
+            'constraint_tolerance_m': self.constraint_tolerance_m > 0,
+            'recovery_search_scale': self.recovery_search_scale >= 1,
+        }
+        for name, ok in checks.items():
+            if not ok:
+                msg = f'tracker config: {name} = {getattr(self, name)!r} is out of range'
+                raise RegionError(msg)
+        object.__setattr__(self, 'disabled_constraints', tuple(self.disabled_constraints))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], *, source: str = '<mapping>') -> TrackerConfig:
+        """Build from a YAML mapping (or ROS parameters); unknown keys are an error naming ``source``."""
+        known = {f.name: f for f in fields(cls)}
+        kwargs = {}
+        for key, value in values.items():
+            if key not in known:
+                msg = f'{source}: unknown tracker parameter {key!r} (known: {sorted(known)})'
+                raise RegionError(msg)
+            default = getattr(cls(), key)
+            try:
+                if isinstance(default, bool):
+                    if not isinstance(value, bool):
+                        raise TypeError
+                    kwargs[key] = value
+                elif isinstance(default, tuple):
+                    kwargs[key] = tuple(str(v) for v in (value or ()))
+                else:
+                    kwargs[key] = type(default)(value)
+            except (TypeError, ValueError) as err:
+                msg = f'{source}: tracker parameter {key!r} = {value!r} is not a {type(default).__name__}'
+                raise RegionError(msg) from err
+        return cls(**kwargs)
+
+    @classmethod
+    def from_yaml(cls, path: str) -> TrackerConfig:
+        """Load from a YAML file: either the mapping itself or ``{tracker: {ros__parameters: {...}}}``."""
+        import yaml
+
+        try:
+            with open(path, encoding='utf-8') as fh:
+                data = yaml.safe_load(fh) or {}
+        except (OSError, yaml.YAMLError) as err:
+            msg = f'{path}: cannot read tracker config: {err}'
+            raise RegionError(msg) from err
+        if isinstance(data, dict) and len(data) == 1 and isinstance(next(iter(data.values())), dict):
+            inner = next(iter(data.values()))
+            data = inner.get('ros__parameters', inner)
+        if not isinstance(data, dict):
+            msg = f'{path}: tracker config must be a mapping, got {type(data).__name__}'
+            raise RegionError(msg)
+        return cls.from_mapping(data, source=path)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (YAML/ROS-parameter friendly)."""
+        out = asdict(self)
+        out['disabled_constraints'] = list(self.disabled_constraints)
+        return out
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Result of one frame set.
+
+    Attributes:
+        stamp_ns: stamp of the frame set (ns).
+        pose: the estimated pose.
+        joint_names: the model's joint names.
+        joint_angles: shape (n,), rad.
+        segment_frames: shape (S, 4, 4), segment frame to world (for TF).
+        converged: the epsilon criterion was met at the finest level.
+        iterations: total solver iterations over all levels.
+        data_residual_px: mean |shift| of the contour forces at the last iteration (px, full res).
+        constraint_distances_mm: mean distance per constraint set name (mm) at the estimate.
+        confidence: in [0, 1].
+        lost: confidence below the threshold (or no usable camera).
+        recovering: the frame was processed on the recovery path.
+        cameras_used: names of cameras that contributed.
+        cameras_missing: names of cameras without a (usable) image.
+        reasons: human-readable reasons for bad cameras / frames.
+        n_correspondences: point-line correspondences at the last iteration.
+        timings_ms: time per stage (ms).
+    """
+
+    stamp_ns: int
+    pose: Pose
+    joint_names: tuple[str, ...]
+    joint_angles: FloatArray
+    segment_frames: FloatArray
+    converged: bool
+    iterations: int
+    data_residual_px: float
+    constraint_distances_mm: dict[str, float]
+    confidence: float
+    lost: bool
+    recovering: bool = False
+    cameras_used: tuple[str, ...] = ()
+    cameras_missing: tuple[str, ...] = ()
+    reasons: tuple[str, ...] = ()
+    n_correspondences: int = 0
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    def diagnostics(self) -> dict[str, Any]:
+        """JSON-serialisable per-frame diagnostics (what the track command writes)."""
+        return {
+            'stamp_ns': int(self.stamp_ns),
+            'converged': bool(self.converged),
+            'iterations': int(self.iterations),
+            'data_residual_px': round(float(self.data_residual_px), 4),
+            'constraint_distances_mm': {k: round(float(v), 3) for k, v in self.constraint_distances_mm.items()},
+            'confidence': round(float(self.confidence), 4),
+            'lost': bool(self.lost),
+            'recovering': bool(self.recovering),
+            'cameras_used': list(self.cameras_used),
+            'cameras_missing': list(self.cameras_missing),
+            'reasons': list(self.reasons),
+            'n_correspondences': int(self.n_correspondences),
+            'timings_ms': {k: round(float(v), 3) for k, v in self.timings_ms.items()},
+        }
+
+
+@dataclass
+class _View:
+    """Per-camera per-frame data at one pyramid level."""
+
+    camera: Any
+    scale: float
+    bins: npt.NDArray[np.int32]
+    origin: tuple[int, int]
+    crop: tuple[int, int, int, int]
+
+
+class Tracker:
+    """Region-based multi-camera tracker with soft constraints.
+
+    Args:
+        model: the body + gear model.
+        cameras: the calibrated cameras (a Rig or any sequence of Camera).
+        config: parameters.
+        initial_pose: starting pose (e.g. from an initial-pose file); default the model's
+            ``initial_pose`` or the zero pose.
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        cameras: Sequence[Any],
+        config: TrackerConfig | None = None,
+        initial_pose: Pose | None = None,
+    ) -> None:
+        self.model = model
+        self.cameras = list(cameras)
+        if not self.cameras:
+            raise RegionError('tracker needs at least one camera')
+        self.config = config or TrackerConfig()
+        known = {c.name for c in model.constraints}
+        unknown = set(self.config.disabled_constraints) - known
+        if unknown:
+            msg = f'tracker config: disabled_constraints names unknown sets {sorted(unknown)} (model has {sorted(known)})'
+            raise RegionError(msg)
+        self.table: PartTable = build_part_table(
+            model, max_vertices_per_part=self.config.max_vertices_per_part, include_gear=self.config.include_gear
+        )
+        self._density_cfg = DensityConfig(
+            density_bins=self.config.density_bins,
+            l_bins=self.config.l_bins,
+            forgetting=self.config.forgetting,
+            band_px=self.config.band_px,
+        )
+        self.densities = {c.name: ColourDensities(len(model.segments), self._density_cfg) for c in self.cameras}
+        self._levels = {}
+        start = initial_pose or model.initial_pose or model.tree.zero_pose()
+        self.reset(start)
+        self.counters: dict[str, int] = {
+            'frames': 0, 'frames_lost': 0, 'frames_no_data': 0, 'bad_images': 0,
+            'missing_camera': 0, 'wrong_size': 0, 'all_black': 0, 'recoveries': 0,
+        }
+
+    # ----------------------------------------------------------------------------- state
+    def reset(self, pose: Pose) -> None:
+        """Restart from ``pose``: no velocity, densities re-estimated at the next frame."""
+        self.pose = pose.copy()
+        self.last_good = pose.copy()
+        self._previous: Pose | None = None
+        self._recovering = False
+        for d in self.densities.values():
+            d.reset()
+
+    @property
+    def constraint_sets(self) -> list[ConstraintSet]:
+        """The constraint sets used in the solve (after the config's switches)."""
+        if not self.config.use_constraints:
+            return []
+        return [c for c in self.model.constraints if c.enabled and c.name not in self.config.disabled_constraints]
+
+    def _level_camera(self, camera: Any, level: int) -> Any:
+        key = (camera.name, level)
+        cam = self._levels.get(key)
+        if cam is None:
+            cam = camera if level == 0 else camera.scaled(0.5**level)
+            self._levels[key] = cam
+        return cam
+
+    def _predict(self) -> Pose:
+        if self._recovering or not self.config.constant_velocity or self._previous is None:
+            return self.pose.copy()
+        prev, cur = self._previous, self.pose
+        delta = cur.model2world @ np.linalg.inv(prev.model2world)
+        # Constant velocity in pose space: root motion delta and joint-angle change once more.
+        twist = log_se3(delta)
+        m2w = exp_se3(twist) @ cur.model2world
+        theta = cur.theta + (cur.theta - prev.theta)
+        if self.config.clamp_joint_limits:
+            theta = np.clip(theta, self.model.tree.lower, self.model.tree.upper)
+        return Pose(m2w, theta)
+
+    def _check_image(self, camera: Any, image: Any) -> tuple[npt.NDArray[np.uint8] | None, str]:
+        if image is None:
+            return None, 'missing_camera'
+        img = np.asarray(image)
+        if img.ndim == 2:
+            img = np.repeat(img[:, :, None], 3, axis=2)
+        if img.ndim != 3 or img.shape[2] not in (3, 4) or img.shape[:2] != (camera.height, camera.width):
+            return None, 'wrong_size'
+        if img.shape[2] == 4:
+            img = img[:, :, :3]
+        if img.dtype != np.uint8:
+            if np.issubdtype(img.dtype, np.floating) and img.size and float(np.nanmax(img)) <= 1.0:
+                img = img * 255.0
+            img = np.clip(np.nan_to_num(img), 0, 255).astype(np.uint8)
+        if int(img.max(initial=0)) <= BLACK_LEVEL:
+            return None, 'all_black'
+        return np.ascontiguousarray(img), ''
+
+    # ----------------------------------------------------------------------------- frame
+    def process(self, frame_set: Mapping[str, Any], stamp_ns: int = 0) -> FrameResult:
+        """Track one multi-camera frame set.
+
+        Args:
+            frame_set: camera name -> RGB image, shape (height, width, 3) uint8 (gray (H, W) and
+                float images in [0, 1] are accepted); missing or None entries are allowed.
+            stamp_ns: the frame set's stamp (ns).
+
+        Returns:
+            The frame result (never raises for bad images; they are reported in ``reasons``).
+        """
+        cfg = self.config
+        t_start = time.perf_counter()
+        timings = {'prepare': 0.0, 'silhouette': 0.0, 'forces': 0.0, 'solve': 0.0, 'densities': 0.0}
+        self.counters['frames'] += 1
+        reasons: list[str] = []
+        images: dict[str, npt.NDArray[np.uint8]] = {}
+        missing: list[str] = []
+        for cam in self.cameras:
+            img, why = self._check_image(cam, frame_set.get(cam.name))
+            if img is None:
+                missing.append(cam.name)
+                reasons.append(f'{cam.name}: {why}')
+                self.counters[why] += 1
+                if why != 'missing_camera':
+                    self.counters['bad_images'] += 1
+            else:
+                images[cam.name] = img
+        extra = sorted(set(frame_set) - {c.name for c in self.cameras})
+        if extra:
+            reasons.append(f'ignored unknown cameras {extra}')
+
+        pose = self._predict()
+        recovering = self._recovering
+        levels = cfg.pyramid_levels + (1 if recovering else 0)
+        search_scale = cfg.recovery_search_scale if recovering else 1.0
+        force_cfg = ForceConfig(
+            search_samples=max(1, int(round(cfg.search_samples * search_scale))),
+            sample_step_px=cfg.sample_step_px,
+        )
+        csets = self.constraint_sets
+
+        if not images:
+            self.counters['frames_no_data'] += 1
+            reasons.append('no usable camera image')
+            return self._result(stamp_ns, pose, False, 0, 0.0, 0.0, True, recovering, (), missing, reasons, 0, timings, t_start, keep_state=True)
+
+        # Per-frame crop around the predicted silhouette, aligned to the coarsest level.
+        t0 = time.perf_counter()
+        wv = self._world_vertices(pose)
+        align = 1 << (levels - 1)
+        views: dict[str, list[_View]] = {}
+        for cam in self.cameras:
+            if cam.name not in images:
+                continue
+            sil = render_silhouette(cam, self.table, wv, spacing_px=1e9, margin_px=0)
+            if sil.area == 0:
+                reasons.append(f'{cam.name}: model not in view')
+                continue
+            x0, y0, w, h = sil.roi
+            margin = int(cfg.roi_margin_px * search_scale) + cfg.band_px
+            cx0 = max(0, (x0 - margin) // align * align)
+            cy0 = max(0, (y0 - margin) // align * align)
+            cx1 = min(cam.width, x0 + w + margin)
+            cy1 = min(cam.height, y0 + h + margin)
+            crop_img = images[cam.name][cy0:cy1, cx0:cx1]
+            per_level = []
+            for lev in range(levels):
+                s = 0.5**lev
+                lcam = self._level_camera(cam, lev)
+                img_l = crop_img if lev == 0 else cv2.resize(crop_img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+                ox, oy = int(round(cx0 * s)), int(round(cy0 * s))
+                per_level.append(_View(lcam, s, lab_bins(img_l, self._density_cfg), (ox, oy), (ox, oy, img_l.shape[1], img_l.shape[0])))
+            views[cam.name] = per_level
+            dens = self.densities[cam.name]
+            if not dens.ready:
+                dens.update(per_level[0].bins, per_level[0].origin, render_silhouette(cam, self.table, wv, clip_roi=per_level[0].crop), self.table.part_segment)
+        timings['prepare'] += (time.perf_counter() - t0) * 1e3
+
+        total_iters = 0
+        converged = False
+        last_forces: dict[str, ContourForces] = {}
+        last_sils: dict[str, Silhouette] = {}
+        for lev in reversed(range(levels)):
+            changes: list[float] = []
+            converged = False
+            for _ in range(cfg.iterations):
+                wv = self._world_vertices(pose)
+                segs, refs, ns, ms, ws = [], [], [], [], []
+                last_forces, last_sils = {}, {}
+                for name, per_level in views.items():
+                    view = per_level[lev]
+                    if not self.densities[name].ready:
+                        continue
+                    t0 = time.perf_counter()
+                    sil = render_silhouette(view.camera, self.table, wv, spacing_px=cfg.contour_spacing_px, clip_roi=view.crop)
+                    t1 = time.perf_counter()
+                    timings['silhouette'] += (t1 - t0) * 1e3
+                    if sil.points.shape[0] == 0:
+                        continue
+                    fc = contour_forces(sil, view.bins, view.origin, self.densities[name], force_cfg)
+                    n, m = view.camera.plucker_lines(fc.shifted)
+                    timings['forces'] += (time.perf_counter() - t1) * 1e3
+                    last_forces[name], last_sils[name] = fc, sil
+                    segs.append(fc.segments)
+                    refs.append(fc.ref_points)
+                    ns.append(n)
+                    ms.append(m)
+                    ws.append(fc.weights)
+                if not segs:
+                    break
+                t0 = time.perf_counter()
+                corr = Correspondences(np.concatenate(segs), np.concatenate(refs), np.concatenate(ns), np.concatenate(ms), np.concatenate(ws))
+                # Normalise the image term by its count so constraint weights mean the same
+                # for 1 or 7 cameras and any resolution (one unit = the whole image evidence).
+                data_w = cfg.data_weight * 1000.0 / max(corr.segments.shape[0], 1)
+                step = solve_step(self.model, pose, corr, csets, constraint_weight_scale=cfg.constraint_weight_scale, damping=cfg.damping, data_weight=data_w)
+                new_pose, change = self._apply(pose, step.increment)
+                timings['solve'] += (time.perf_counter() - t0) * 1e3
+                pose = new_pose
+                total_iters += 1
+                changes.append(change)
+                if np.mean(changes[-3:]) < cfg.epsilon:
+                    converged = True
+                    break
+
+        # Confidence from the final silhouettes.
+        t0 = time.perf_counter()
+        agree, count, resid = 0.0, 0, 0.0
+        for name, fc in last_forces.items():
+            if fc.n == 0:
+                continue
+            s = 1.0 / last_sils[name].points.shape[0]
+            _ = s
+            agree += float(np.sum(self._agreement(fc, views[name][0], self.densities[name])))
+            count += fc.n
+            resid += float(np.sum(np.abs(fc.shift)))
+        dists = self.model.constraint_distances(pose)
+        used = [c.name for c in csets]
+        worst = max((float(np.max(dists[n])) for n in used if dists[n].size), default=0.0)
+        conf = (agree / count if count else 0.0) * float(np.exp(-worst / cfg.constraint_tolerance_m))
+        lost = conf < cfg.confidence_threshold
+        if lost:
+            reasons.append(f'low confidence {conf:.2f} < {cfg.confidence_threshold:.2f}')
+        elif self._recovering:
+            self.counters['recoveries'] += 1
+        if not lost:
+            # Adapt the densities to the final segmentation at full resolution.
+            wv = self._world_vertices(pose)
+            for name, per_level in views.items():
+                view = per_level[0]
+                sil = render_silhouette(view.camera, self.table, wv, spacing_px=1e9, clip_roi=view.crop)
+                self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment)
+        timings['densities'] += (time.perf_counter() - t0) * 1e3
+        level0_scale = 0.5 ** 0
+        resid_px = resid / count / level0_scale if count else 0.0
+        return self._result(stamp_ns, pose, converged, total_iters, resid_px, conf, lost, recovering,
+                            tuple(views), missing, reasons, count, timings, t_start)
+
+    def _agreement(self, fc: ContourForces, view: _View, dens: ColourDensities) -> FloatArray:
+        """Per-sample agreement: the contour split is within 1.5 px and the evidence is decided."""
+        return (np.abs(fc.shift) <= 1.5 * view.scale / view.scale) & (fc.weights > 0.5)
+
+    def _world_vertices(self, pose: Pose) -> FloatArray:
+        return self.model.tree.transform_points(pose, self.table.vertex_segment, self.table.vertices)
+
+    def _apply(self, pose: Pose, inc: FloatArray) -> tuple[Pose, float]:
+        tree = self.model.tree
+        before = tree.segment_frames(pose)[:, :3, 3]
+        new = tree.apply_increment(pose, inc, clamp_limits=self.config.clamp_joint_limits)
+        after = tree.segment_frames(new)[:, :3, 3]
+        disp = np.linalg.norm(after - before, axis=1)
+        if disp.max() > self.config.max_step_m:
+            inc = inc * (self.config.max_step_m / disp.max())
+            new = tree.apply_increment(pose, inc, clamp_limits=self.config.clamp_joint_limits)
+            after = tree.segment_frames(new)[:, :3, 3]
+            disp = np.linalg.norm(after - before, axis=1)
+        return new, float(disp.mean())
+
+    def _result(self, stamp_ns, pose, converged, iters, resid, conf, lost, recovering, used, missing,
+                reasons, count, timings, t_start, keep_state=False) -> FrameResult:
+        if lost:
+            self.counters['frames_lost'] += 0 if keep_state else 1
+        if not keep_state:
+            if lost:
+                # Recovery path: restart from the last good pose, no velocity, wider search.
+                self._recovering = True
+                self._previous = None
+                self.pose = self.last_good.copy()
+            else:
+                self._recovering = False
+                self._previous = self.pose
+                self.pose = pose.copy()
+                self.last_good = pose.copy()
+        timings = dict(timings)
+        timings['total'] = (time.perf_counter() - t_start) * 1e3
+        dists = self.model.constraint_distances(pose)
+        return FrameResult(
+            stamp_ns=int(stamp_ns),
+            pose=pose.copy(),
+            joint_names=self.model.joint_names,
+            joint_angles=np.array(pose.theta, dtype=np.float64),
+            segment_frames=self.model.tree.segment_frames(pose),
+            converged=bool(converged),
+            iterations=int(iters),
+            data_residual_px=float(resid),
+            constraint_distances_mm={k: float(np.mean(v)) * 1e3 for k, v in dists.items()},
+            confidence=float(conf),
+            lost=bool(lost),
+            recovering=bool(recovering),
+            cameras_used=tuple(used),
+            cameras_missing=tuple(missing),
+            reasons=tuple(reasons),
+            n_correspondences=int(count),
+            timings_ms=timings,
+        )
