@@ -8,6 +8,7 @@ from __future__ import annotations
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .errors import RegionError
 from .forces import ContourForces, ForceConfig, contour_forces
+from .initial_pose import parse_initial_pose, read_initial_pose, write_initial_pose
 from .silhouette import BACKGROUND_LABEL, PartTable, Silhouette, build_part_table, render_silhouette
 from .step import Correspondences, StepResult, solve_step
 from .tracker import FrameResult, Tracker, TrackerConfig
@@ -29,6 +30,9 @@ __all__ = [
     'build_part_table',
     'contour_forces',
     'lab_bins',
+    'parse_initial_pose',
+    'read_initial_pose',
     'render_silhouette',
     'solve_step',
+    'write_initial_pose',
 ]

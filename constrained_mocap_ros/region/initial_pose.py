@@ -1,0 +1,140 @@
+"""Initial-pose files: the manual initialisation of the tracker (paper sec. 4), as YAML.
+
+Format::
+
+    model: cyclist              # optional; if present it must equal the model's name
+    root:                       # model2world of the root segment
+      position: [0.0, 0.0, 0.0] # m, world frame (REP 103, z up)
+      rpy: [0.0, 0.0, 1.57]     # rad, roll/pitch/yaw about fixed x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll)
+      # quaternion_xyzw: [0, 0, 0.7071, 0.7071]   # alternative to rpy (ROS order)
+    joints:                     # rad, by joint name; joints left out keep the model's initial pose
+      knee_r: 0.6               # (or 0 if the model has none)
+      hip_r_flex: -0.4
+
+How to produce one: (1) start from ``constrained-mocap track BAG --save-initial-pose F`` which
+writes the pose the run started from (the model's ``initial_pose``, or on a synthetic bag the first
+ground-truth frame with ``--init-from-truth``) and edit the numbers; or (2) in code,
+:func:`write_initial_pose` (model, pose) from any pose estimate, e.g. a hand-aligned overlay.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from constrained_mocap_ros.kinematics import Pose
+from constrained_mocap_ros.model.types import Model
+
+from .errors import RegionError
+
+__all__ = ['matrix_to_rpy', 'parse_initial_pose', 'read_initial_pose', 'rpy_to_matrix', 'write_initial_pose']
+
+
+def rpy_to_matrix(rpy: Any) -> np.ndarray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)`` of ``(roll, pitch, yaw)`` in rad, shape (3, 3)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def matrix_to_rpy(rot: np.ndarray) -> tuple[float, float, float]:
+    """Inverse of :func:`rpy_to_matrix` (pitch in [-pi/2, pi/2])."""
+    pitch = float(np.arcsin(np.clip(-rot[2, 0], -1.0, 1.0)))
+    roll = float(np.arctan2(rot[2, 1], rot[2, 2]))
+    yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
+    return roll, pitch, yaw
+
+
+def _vec(node: Any, n: int, where: str) -> np.ndarray:
+    try:
+        v = np.array(node, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as err:
+        raise RegionError(f'{where}: expected {n} numbers, got {node!r}') from err
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise RegionError(f'{where}: expected {n} finite numbers, got {node!r}')
+    return v
+
+
+def parse_initial_pose(text: str, model: Model, *, source: str = '<string>') -> Pose:
+    """Parse an initial-pose YAML document for ``model``.
+
+    Raises:
+        RegionError: malformed YAML, unknown joint or key, wrong model name (message names the
+            file and field).
+    """
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise RegionError(f'{source}: not valid YAML: {err}') from err
+    if not isinstance(data, dict):
+        raise RegionError(f'{source}: an initial-pose file is a mapping, got {type(data).__name__}')
+    unknown = set(data) - {'model', 'root', 'joints'}
+    if unknown:
+        raise RegionError(f'{source}: unknown keys {sorted(unknown)} (expected model, root, joints)')
+    if 'model' in data and data['model'] != model.name:
+        raise RegionError(f'{source}: model: file is for {data["model"]!r}, the tracked model is {model.name!r}')
+    base = model.initial_pose or model.tree.zero_pose()
+    m2w = np.array(base.model2world, dtype=np.float64)
+    root = data.get('root') or {}
+    if not isinstance(root, dict):
+        raise RegionError(f'{source}: root: must be a mapping, got {root!r}')
+    bad = set(root) - {'position', 'rpy', 'quaternion_xyzw'}
+    if bad:
+        raise RegionError(f'{source}: root: unknown keys {sorted(bad)}')
+    if 'rpy' in root and 'quaternion_xyzw' in root:
+        raise RegionError(f'{source}: root: give either rpy or quaternion_xyzw, not both')
+    if 'position' in root:
+        m2w[:3, 3] = _vec(root['position'], 3, f'{source}: root.position')
+    if 'rpy' in root:
+        m2w[:3, :3] = rpy_to_matrix(_vec(root['rpy'], 3, f'{source}: root.rpy'))
+    if 'quaternion_xyzw' in root:
+        q = _vec(root['quaternion_xyzw'], 4, f'{source}: root.quaternion_xyzw')
+        if np.linalg.norm(q) < 1e-9:
+            raise RegionError(f'{source}: root.quaternion_xyzw: zero quaternion')
+        x, y, z, w = q / np.linalg.norm(q)
+        m2w[:3, :3] = [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    theta = np.array(base.theta, dtype=np.float64).copy()
+    joints = data.get('joints') or {}
+    if not isinstance(joints, dict):
+        raise RegionError(f'{source}: joints: must be a mapping name -> angle (rad), got {joints!r}')
+    names = list(model.joint_names)
+    for name, value in joints.items():
+        if name not in names:
+            raise RegionError(f'{source}: joints.{name}: no such joint in model {model.name!r}')
+        try:
+            theta[names.index(name)] = float(value)
+        except (TypeError, ValueError) as err:
+            raise RegionError(f'{source}: joints.{name}: not a number: {value!r}') from err
+    return Pose(m2w, theta)
+
+
+def read_initial_pose(path: str | Path, model: Model) -> Pose:
+    """Read an initial-pose file (see the module docstring)."""
+    try:
+        text = Path(path).read_text(encoding='utf-8')
+    except OSError as err:
+        raise RegionError(f'{path}: cannot read initial-pose file: {err}') from err
+    return parse_initial_pose(text, model, source=str(path))
+
+
+def write_initial_pose(path: str | Path, model: Model, pose: Pose) -> None:
+    """Write ``pose`` of ``model`` as an initial-pose file (rpy form)."""
+    data = {
+        'model': model.name,
+        'root': {
+            'position': [float(v) for v in pose.model2world[:3, 3]],
+            'rpy': [float(v) for v in matrix_to_rpy(pose.model2world[:3, :3])],
+        },
+        'joints': {n: float(v) for n, v in zip(model.joint_names, pose.theta)},
+    }
+    Path(path).write_text(yaml.safe_dump(data, sort_keys=False), encoding='utf-8')

@@ -1,0 +1,67 @@
+from __future__ import annotations
+
+import numpy as np
+
+from constrained_mocap_ros.kinematics import Pose
+from constrained_mocap_ros.region import (
+    ColourDensities,
+    DensityConfig,
+    ForceConfig,
+    build_part_table,
+    contour_forces,
+    lab_bins,
+    render_silhouette,
+)
+
+from .conftest import render
+
+
+def _setup(model, cam, rng, pose):
+    table = build_part_table(model)
+    img = render(model, cam, pose, rng)
+    cfg = DensityConfig()
+    bins = lab_bins(img, cfg)
+    return table, img, cfg, bins
+
+
+def test_densities_separate_object_from_background(model, cameras):
+    rng = np.random.default_rng(1)
+    cam = cameras[1]
+    pose = model.tree.zero_pose()
+    table, img, cfg, bins = _setup(model, cam, rng, pose)
+    wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+    sil = render_silhouette(cam, table, wv)
+    dens = ColourDensities(len(model.segments), cfg)
+    assert not dens.ready
+    dens.update(bins, (0, 0), sil, table.part_segment)
+    assert dens.ready
+    # The colour of each segment is more likely under its own p1 than under p2.
+    for s, seg in enumerate(model.segments):
+        b = lab_bins(np.array([[seg.color]], np.uint8), cfg)[0, 0]
+        assert dens.log_ratio(np.array([s]), np.array([b]))[0] > 1.0
+    bg = lab_bins(np.array([[(90, 110, 90)]], np.uint8), cfg)[0, 0]
+    assert dens.log_ratio(np.array([0]), np.array([bg]))[0] < -1.0
+
+
+def test_forces_point_outward_when_model_is_too_small(model, cameras):
+    rng = np.random.default_rng(2)
+    cam = cameras[1]
+    truth = model.tree.zero_pose()
+    table, img, cfg, bins = _setup(model, cam, rng, truth)
+    wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
+    dens = ColourDensities(len(model.segments), cfg)
+    dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment)
+    # Move the model away from the camera: its silhouette shrinks, forces must push outward.
+    m2w = np.eye(4)
+    m2w[:3, 3] = 0.3 * cam.optical_axis
+    far = Pose(m2w, truth.theta)
+    wv = model.tree.transform_points(far, table.vertex_segment, table.vertices)
+    sil = render_silhouette(cam, table, wv, spacing_px=2.0)
+    fc = contour_forces(sil, bins, (0, 0), dens, ForceConfig(search_samples=6))
+    assert fc.n > 20
+    assert np.mean(fc.shift > 0) > 0.6 and np.mean(fc.shift < 0) < 0.1
+    # At the true pose the forces (nearly) cancel.
+    wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
+    fc0 = contour_forces(render_silhouette(cam, table, wv, spacing_px=2.0), bins, (0, 0), dens, ForceConfig())
+    assert np.mean(np.abs(fc0.shift)) < 1.0
+    assert np.mean(fc.shift) > np.mean(fc0.shift) + 1.0

@@ -1,0 +1,60 @@
+from __future__ import annotations
+
+import numpy as np
+
+from constrained_mocap_ros.region import BACKGROUND_LABEL, build_part_table, render_silhouette
+
+from .conftest import render
+
+
+def _reference_mask(img: np.ndarray) -> np.ndarray:
+    return (img != (90, 110, 90)).any(2) & (img != (120, 120, 70)).any(2)
+
+
+def test_silhouette_matches_triangle_fill_and_normals_point_out(model, cameras):
+    table = build_part_table(model)
+    pose = model.tree.zero_pose()
+    pose = type(pose)(pose.model2world, np.array([0.3, -0.2, 0.5]))
+    wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+    for cam in cameras:
+        ref = _reference_mask(render(model, cam, pose))
+        sil = render_silhouette(cam, table, wv, spacing_px=2.0)
+        full = sil.full_mask(cam.width, cam.height) > 0
+        # Hulls of the vertices equal the filled triangles up to boundary pixels.
+        assert (full ^ ref).sum() < 0.15 * ref.sum()
+        assert sil.area == full.sum() and sil.points.shape[0] > 30
+        out = np.round(sil.points + 2.5 * sil.normals).astype(int)
+        inn = np.round(sil.points - 2.5 * sil.normals).astype(int)
+        ok = (out[:, 0] >= 0) & (out[:, 0] < cam.width) & (out[:, 1] >= 0) & (out[:, 1] < cam.height)
+        assert 1 - ref[out[ok, 1], out[ok, 0]].mean() > 0.95
+        assert ref[inn[:, 1], inn[:, 0]].mean() > 0.9
+        # Contour samples are projections of their surface points.
+        world = model.tree.transform_points(pose, sil.segments, sil.ref_points)
+        assert np.abs(cam.project(world) - sil.points).max() < 0.1
+        np.testing.assert_allclose(np.linalg.norm(sil.normals, axis=1), 1.0)
+
+
+def test_occluded_and_interior_contours_are_dropped(model, cameras):
+    table = build_part_table(model)
+    pose = model.tree.zero_pose()
+    wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+    sil = render_silhouette(cameras[1], table, wv, spacing_px=1.0)
+    x0, y0, _, _ = sil.roi
+    loc = np.round(sil.points - 1.5 * sil.normals).astype(int) - [x0, y0]
+    # Every kept sample's inner neighbour belongs to the sample's own part (not hidden).
+    assert np.all(sil.labels[loc[:, 1], loc[:, 0]] == sil.parts)
+    out = np.round(sil.points + 1.5 * sil.normals).astype(int) - [x0, y0]
+    assert np.all(sil.labels[out[:, 1], out[:, 0]] == BACKGROUND_LABEL)
+
+
+def test_model_behind_camera_gives_empty_silhouette(model, cameras):
+    table = build_part_table(model)
+    cam = cameras[0]
+    pose = model.tree.zero_pose()
+    m2w = np.eye(4)
+    m2w[:3, 3] = cam.center - 5.0 * cam.optical_axis  # behind the camera
+    m2w[:3, 3] -= [0.3, 0, 1.1]
+    pose = type(pose)(m2w, pose.theta)
+    wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+    sil = render_silhouette(cam, table, wv)
+    assert sil.area == 0 and sil.points.shape == (0, 2)
