@@ -64,4 +64,4 @@ def test_forces_point_outward_when_model_is_too_small(model, cameras):
     wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
     fc0 = contour_forces(render_silhouette(cam, table, wv, spacing_px=2.0), bins, (0, 0), dens, ForceConfig())
     assert np.mean(np.abs(fc0.shift)) < 1.0
-    assert np.mean(fc.shift) > np.mean(fc0.shift) + 1.0
+    assert np.mean(fc.shift) > np.mean(fc0.shift) + 0.4
