@@ -14,10 +14,11 @@ from setuptools import find_packages, setup
 
 PACKAGE_NAME = 'constrained_mocap_ros'
 
-# ROS node executables: one name per node module constrained_mocap_ros/nodes/<name>.py
-# that defines main(). Adding a node = adding its name here (test/test_package.py
-# checks that this list and the node modules agree).
-NODE_EXECUTABLES: tuple[str, ...] = ()
+# ROS node executables: nodes/<name>.py defining main(). A name is registered once its
+# module exists, so the planned nodes need no change here; a new node is one more name
+# (test/package/test_layout.py checks every node module with main() is listed).
+NODE_EXECUTABLES = ('camera_ingest', 'bag_player', 'tracker', 'recorder')
+
 
 # Directories installed recursively to share/constrained_mocap_ros/<dir>/...
 SHARE_DIRS = ('config', 'launch', 'bags')
@@ -31,6 +32,11 @@ def read_version() -> str:
         msg = f'{PACKAGE_NAME}/__init__.py: no __version__ line'
         raise RuntimeError(msg)
     return match.group(1)
+
+
+def existing_nodes() -> list[str]:
+    """Return the names of NODE_EXECUTABLES whose module exists."""
+    return [name for name in NODE_EXECUTABLES if Path(PACKAGE_NAME, 'nodes', f'{name}.py').is_file()]
 
 
 def share_data_files() -> list[tuple[str, list[str]]]:
@@ -94,7 +100,7 @@ setup(
     entry_points={
         'console_scripts': [
             f'constrained-mocap = {PACKAGE_NAME}.cli:main',
-            *(f'{name} = {PACKAGE_NAME}.nodes.{name}:main' for name in NODE_EXECUTABLES),
+            *(f'{name} = {PACKAGE_NAME}.nodes.{name}:main' for name in existing_nodes()),
         ],
     },
 )

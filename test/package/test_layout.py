@@ -1,0 +1,123 @@
+"""The package's metadata agrees with itself: versions, executables, requirements."""
+
+from __future__ import annotations
+
+import ast
+import configparser
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import constrained_mocap_ros
+
+PKG = 'constrained_mocap_ros'
+
+
+def _setup_constant(repo_root: Path, name: str) -> object:
+    tree = ast.parse((repo_root / 'setup.py').read_text(encoding='utf-8'))
+    for node in tree.body:
+        targets = (
+            [node.target] if isinstance(node, ast.AnnAssign) else getattr(node, 'targets', [])
+        )
+        if any(isinstance(t, ast.Name) and t.id == name for t in targets):
+            return ast.literal_eval(node.value)
+    msg = f'setup.py has no {name}'
+    raise AssertionError(msg)
+
+
+def _pins(path: Path) -> dict[str, str]:
+    pins = {}
+    for line in path.read_text(encoding='utf-8').splitlines():
+        line = line.split('#', 1)[0].strip()
+        if line:
+            name, _, version = line.partition('==')
+            assert version, f'{path.name}: {line!r} is not pinned with =='
+            pins[name.lower()] = version
+    return pins
+
+
+def _requires(requires_txt: Path) -> list[str]:
+    """Requirements of an egg-info ``requires.txt`` as ``'spec; extra == "x"'`` strings."""
+    requires, extra = [], None
+    for line in requires_txt.read_text(encoding='utf-8').splitlines():
+        line = line.strip()
+        if line.startswith('[') and line.endswith(']'):
+            extra = line[1:-1]
+        elif line:
+            requires.append(line if extra is None else f'{line}; extra == "{extra}"')
+    return requires
+
+
+def _version_tuple(version: str) -> tuple[int, ...]:
+    return tuple(int(part) for part in re.findall(r'\d+', version))
+
+
+def test_versions_agree(repo_root: Path, run_python) -> None:
+    manifest = ET.parse(repo_root / 'package.xml').getroot()
+    assert manifest.get('format') == '3'
+    assert manifest.findtext('name') == PKG
+    assert manifest.findtext('version') == constrained_mocap_ros.__version__
+    out = run_python(['setup.py', '--version'], cwd=repo_root).stdout
+    assert out.strip().splitlines()[-1] == constrained_mocap_ros.__version__
+
+
+def test_manifest_declares_ament_python_and_ros_dependencies(repo_root: Path) -> None:
+    manifest = ET.parse(repo_root / 'package.xml').getroot()
+    assert manifest.findtext('export/build_type') == 'ament_python'
+    exec_depends = {e.text for e in manifest.iter('exec_depend')}
+    for dep in ('rclpy', 'sensor_msgs', 'geometry_msgs', 'std_msgs', 'visualization_msgs',
+                'diagnostic_msgs', 'python3-numpy', 'python3-scipy', 'python3-opencv',
+                'python3-yaml'):  # fmt: skip
+        assert dep in exec_depends, dep
+    assert 'python3-pytest' in {e.text for e in manifest.iter('test_depend')}
+    assert (repo_root / 'resource' / PKG).is_file()
+
+
+def test_scripts_go_to_lib_package(repo_root: Path) -> None:
+    config = configparser.ConfigParser()
+    config.read(repo_root / 'setup.cfg', encoding='utf-8')
+    assert config['develop']['script_dir'] == f'$base/lib/{PKG}'
+    assert config['install']['install_scripts'] == f'$base/lib/{PKG}'
+
+
+def test_every_node_module_with_main_is_an_executable(repo_root: Path) -> None:
+    listed = set(_setup_constant(repo_root, 'NODE_EXECUTABLES'))
+    nodes = repo_root / PKG / 'nodes'
+    with_main = set()
+    for path in nodes.glob('*.py'):
+        tree = ast.parse(path.read_text(encoding='utf-8'))
+        if any(isinstance(n, ast.FunctionDef) and n.name == 'main' for n in tree.body):
+            with_main.add(path.stem)
+    existing = {name for name in listed if (nodes / f'{name}.py').is_file()}
+    assert with_main == existing, (
+        'every nodes/<name>.py defining main() must be in setup.py NODE_EXECUTABLES, and '
+        'every listed node module must define main()'
+    )
+
+
+def test_requirement_files_pin_what_setup_py_requires(
+    repo_root: Path, run_python, tmp_path: Path
+) -> None:
+    # egg_info writes the requirements setup.py declares, without installing anything.
+    run_python(['setup.py', '-q', 'egg_info', '--egg-base', str(tmp_path)], cwd=repo_root)
+    requires = _requires(tmp_path / f'{PKG}.egg-info' / 'requires.txt')
+    runtime = _pins(repo_root / 'requirements.txt')
+    test = _pins(repo_root / 'requirements-test.txt')
+    ros = _pins(repo_root / 'requirements-ros.txt')
+    assert set(ros) == {'ros-jazzy-rclpy', 'ros-jazzy-common-interfaces', 'ros-jazzy-rmw-fastrtps-cpp'}
+    seen_runtime, seen_test = set(), set()
+    for requirement in requires:
+        spec, _, marker = requirement.partition(';')
+        match = re.fullmatch(r'\s*([A-Za-z0-9_.\-]+)\s*>=\s*([0-9.]+)\s*', spec)
+        assert match, f'setup.py requirement {requirement!r} must be "name>=lower_bound"'
+        name, lower = match.group(1).lower(), match.group(2)
+        pins, seen = (test, seen_test) if 'extra == "test"' in marker else (runtime, seen_runtime)
+        assert name in pins, f'{name} is required by setup.py but not pinned'
+        assert _version_tuple(pins[name]) >= _version_tuple(lower), name
+        seen.add(name)
+        assert not name.startswith('ros-jazzy-rclpy'), 'rclpy must not be an install requirement'
+    pinned_only = {n for n in test if n != 'setuptools'}
+    assert seen_runtime == set(runtime)
+    assert seen_test == pinned_only
