@@ -1,0 +1,542 @@
+"""The soft-constrained pose optimiser: assemble rows, regularise, solve, apply (paper sections 2.3, 3.2).
+
+Every iteration stacks the point-line rows (eq. 6-7), the point-target rows, the soft constraint
+rows in both directions (eq. 18, 19) and, if asked, soft joint-limit rows into ``A chi = b`` with
+cost weights ``W`` (data weights times robust IRLS weights; constraint set weights), solves the
+damped normal equations ``(A^T W A + lambda D) chi = A^T W b``, bounds ``|chi|`` by a trust radius,
+applies the increment (Rodrigues for the root twist, :meth:`KinematicTree.apply_increment`) and
+re-transforms the model. The row producers live in :mod:`.rows`; nothing here knows what a row means.
+
+Cost (what the adaptive damping compares before and after a step)::
+
+    E(pose) = N * sum_i w_i rho(d_i)  +  sum_rows w_k |b_k|^2  (+ soft joint-limit rows)
+
+with ``d_i`` the point-line or point-target distance (m), ``rho`` the robust loss, ``N`` the data
+normalisation (``1 / sum_i w_i`` for 'mean'), and the constraint rows of both directions, so a
+point-point pair at distance ``c`` costs ``2 w c^2`` and a point-world pair ``w c^2``.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from constrained_mocap_ros.kinematics import KinematicTree, Pose
+
+from .config import SolverConfig
+from .data import Correspondences, PointTargets, clean_correspondences, clean_targets
+from .errors import SolverError
+from .robust import robust_cost, robust_weights
+from .rows import (
+    ConstraintArrays,
+    RowBlock,
+    constraint_residuals,
+    constraint_rows,
+    joint_limit_rows,
+    point_line_residuals,
+    point_line_rows,
+    point_target_residuals,
+    point_target_rows,
+    prepare_constraints,
+)
+
+__all__ = ['PoseSolver', 'SolveResult', 'StepInfo', 'resolve_model', 'solve', 'step']
+
+FloatArray = npt.NDArray[np.float64]
+
+# Relative floor of the Levenberg-Marquardt scaling diag(A^T W A): keeps a pose parameter that no
+# row observes (an occluded limb without constraints) damped instead of singular.
+DIAGONAL_FLOOR = 1e-9
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What one linearised step did.
+
+    Attributes:
+        chi: shape (6 + n,), the increment applied (zeros if the step was rejected).
+        step_norm: ``|chi|`` (rad / m mixed).
+        accepted: whether the pose changed.
+        converged: ``step_norm`` is below ``pose_change_tolerance``.
+        damping: the lambda to pass to the next step.
+        cost: the cost before the step.
+        cost_after: the cost after the step (NaN in 'fixed' damping mode, where it is not evaluated).
+        data_residual_rms: RMS point-line / point-target distance before the step (m).
+        n_data: number of usable data items (correspondences + targets).
+        n_dropped: items dropped as non-finite or degenerate.
+        attempts: linear solves tried (more than one when adaptive damping rejected a step).
+        status: one line for logs.
+    """
+
+    chi: FloatArray
+    step_norm: float
+    accepted: bool
+    converged: bool
+    damping: float
+    cost: float
+    cost_after: float
+    data_residual_rms: float
+    n_data: int
+    n_dropped: int
+    attempts: int
+    status: str
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """Result of an iterated solve.
+
+    Attributes:
+        pose: the final pose (never NaN: the input pose when nothing could be done).
+        converged: ``|chi|`` fell below the tolerance (and, for the explicit solver, the constraints
+            hold to ``hard_constraint_tolerance``).
+        iterations: linearised steps taken.
+        data_residual_rms: RMS point-line / point-target distance at ``pose`` (m), NaN without data.
+        constraint_distances_mm: per constraint set name (all sets the solver knows, used or not),
+            the distance between the two sides of every pair at ``pose`` (mm), shape (k,).
+        status: one line saying why it stopped.
+        cost: the cost at ``pose``.
+        n_data: usable data items.
+        n_dropped: data items dropped as non-finite or degenerate.
+    """
+
+    pose: Pose
+    converged: bool
+    iterations: int
+    data_residual_rms: float
+    constraint_distances_mm: dict[str, FloatArray] = field(repr=False)
+    status: str
+    cost: float = float('nan')
+    n_data: int = 0
+    n_dropped: int = 0
+
+    @property
+    def max_constraint_distance_mm(self) -> float:
+        """Largest pair distance over all sets (mm), 0 without constraints."""
+        values = [d.max() for d in self.constraint_distances_mm.values() if d.size]
+        return float(max(values)) if values else 0.0
+
+
+def resolve_model(model_or_tree: object, constraints: Sequence | None) -> tuple[KinematicTree, tuple]:
+    """The tree and constraint sets of a :class:`~constrained_mocap_ros.model.types.Model` or a tree.
+
+    Args:
+        model_or_tree: a Model (its ``tree`` and ``constraints``) or a KinematicTree.
+        constraints: constraint sets replacing the model's (required to have any with a bare tree).
+    """
+    if isinstance(model_or_tree, KinematicTree):
+        tree = model_or_tree
+        sets = tuple(constraints or ())
+    else:
+        tree = getattr(model_or_tree, 'tree', None)
+        if not isinstance(tree, KinematicTree):
+            msg = f'expected a Model or KinematicTree, got {type(model_or_tree).__name__}'
+            raise SolverError(msg)
+        sets = tuple(constraints) if constraints is not None else tuple(getattr(model_or_tree, 'constraints', ()))
+    names = [c.name for c in sets]
+    if len(set(names)) != len(names):
+        msg = f'duplicate constraint set names in {names}'
+        raise SolverError(msg)
+    return tree, sets
+
+
+def check_pose(tree: KinematicTree, pose: Pose) -> None:
+    """Raise SolverError unless ``pose`` fits ``tree`` and is finite."""
+    m2w = np.asarray(pose.model2world)
+    theta = np.asarray(pose.theta)
+    if m2w.shape != (4, 4) or theta.shape != (tree.n_joints,):
+        msg = (f'pose: model2world shape {m2w.shape} (want (4, 4)), theta shape {theta.shape} '
+               f'(want ({tree.n_joints},))')
+        raise SolverError(msg)
+    if not (np.isfinite(m2w).all() and np.isfinite(theta).all()):
+        raise SolverError('pose: model2world or theta contains NaN or inf')
+
+
+class Problem:
+    """One frame's cleaned data and constraint rows, with cost evaluation and row assembly.
+
+    Shared by the soft optimiser and the explicit solver; built by :meth:`PoseSolver.problem`.
+    """
+
+    def __init__(
+        self,
+        tree: KinematicTree,
+        config: SolverConfig,
+        corr: Correspondences | None,
+        targets: PointTargets | None,
+        cons: ConstraintArrays,
+    ) -> None:
+        self.tree = tree
+        self.config = config
+        self.n_dropped = 0
+        self.corr = None
+        self.targets = None
+        if corr is not None and len(corr):
+            self.corr, dropped = clean_correspondences(corr, len(tree.segment_names))
+            self.n_dropped += dropped
+        if targets is not None and len(targets):
+            self.targets, dropped = clean_targets(targets, len(tree.segment_names))
+            self.n_dropped += dropped
+        self.cons = cons
+        n_lines = len(self.corr) if self.corr is not None else 0
+        n_targets = len(self.targets) if self.targets is not None else 0
+        self.n_data = n_lines + n_targets
+        w_lines = self.corr.weights if self.corr is not None else np.zeros(0)
+        w_targets = self.targets.weights if self.targets is not None else np.zeros(0)
+        self.data_equations = 2 * np.count_nonzero(w_lines) + 3 * np.count_nonzero(w_targets)
+        total = float(w_lines.sum() + w_targets.sum())
+        self.data_scale = 1.0 / total if (config.data_normalization == 'mean' and total > 0) else 1.0
+
+    # ------------------------------------------------------------------ evaluation
+    def data_distances(self, pose: Pose) -> tuple[list, FloatArray]:
+        """Per data block: (world points, residual vectors); and all distances (m) stacked."""
+        parts = []
+        if self.corr is not None:
+            parts.append(point_line_residuals(self.tree, pose, self.corr))
+        if self.targets is not None:
+            parts.append(point_target_residuals(self.tree, pose, self.targets))
+        dist = np.concatenate([np.linalg.norm(r, axis=1) for _, r in parts]) if parts else np.zeros(0)
+        return parts, dist
+
+    def data_weights(self) -> FloatArray:
+        """User weights of all data items, stacked like :meth:`data_distances`."""
+        w = []
+        if self.corr is not None:
+            w.append(self.corr.weights)
+        if self.targets is not None:
+            w.append(self.targets.weights)
+        return np.concatenate(w) if w else np.zeros(0)
+
+    def data_cost(self, dist: FloatArray) -> float:
+        cfg = self.config
+        return self.data_scale * float(np.dot(self.data_weights(), robust_cost(dist, cfg.robust_loss, cfg.robust_scale)))
+
+    def constraint_cost(self, pose: Pose) -> float:
+        """Cost of the soft constraint rows (both directions) and soft joint-limit rows at ``pose``."""
+        cost = 0.0
+        if len(self.cons):
+            c = constraint_residuals(self.tree, pose, self.cons)
+            mult = np.where(self.cons.moving_b, 2.0, 1.0)
+            cost += float(np.dot(self.cons.weights * mult, np.einsum('ij,ij->i', c, c)))
+        if self.config.joint_limits == 'soft':
+            theta = np.asarray(pose.theta)
+            excess = theta - np.clip(theta, self.tree.lower, self.tree.upper)
+            cost += self.config.joint_limit_weight * float(np.dot(excess, excess))
+        return cost
+
+    def cost(self, pose: Pose) -> tuple[float, float]:
+        """Total cost and RMS data distance (m) at ``pose``."""
+        _, dist = self.data_distances(pose)
+        rms = float(np.sqrt(np.mean(dist**2))) if dist.size else float('nan')
+        return self.data_cost(dist) + self.constraint_cost(pose), rms
+
+    # ------------------------------------------------------------------ rows
+    def row_blocks(self, pose: Pose, *, soft_constraints: bool = True) -> tuple[list[RowBlock], float, float]:
+        """All row blocks at ``pose`` with their final weights (robust IRLS weights folded in).
+
+        Returns:
+            blocks, the cost at ``pose`` and the RMS data distance (m).
+        """
+        cfg = self.config
+        parts, dist = self.data_distances(pose)
+        cost = self.data_cost(dist)
+        rms = float(np.sqrt(np.mean(dist**2))) if dist.size else float('nan')
+        robust = robust_weights(dist, cfg.robust_loss, cfg.robust_scale) * self.data_scale
+        blocks: list[RowBlock] = []
+        offset = 0
+        if self.corr is not None:
+            world, _ = parts[0]
+            blk = point_line_rows(self.tree, pose, self.corr, world_points=world)
+            k = len(self.corr)
+            blocks.append(blk._replace(weights=blk.weights * robust[offset:offset + k]))
+            offset += k
+        if self.targets is not None:
+            world, _ = parts[-1]
+            blk = point_target_rows(self.tree, pose, self.targets, world_points=world)
+            k = len(self.targets)
+            blocks.append(blk._replace(weights=blk.weights * robust[offset:offset + k]))
+        if soft_constraints and len(self.cons):
+            blocks.append(constraint_rows(self.tree, pose, self.cons))
+        if cfg.joint_limits == 'soft':
+            limits = joint_limit_rows(self.tree, pose, cfg.joint_limit_weight)
+            if limits is not None:
+                blocks.append(limits)
+        if soft_constraints:
+            cost += self.constraint_cost(pose)
+        elif cfg.joint_limits == 'soft':
+            theta = np.asarray(pose.theta)
+            excess = theta - np.clip(theta, self.tree.lower, self.tree.upper)
+            cost += cfg.joint_limit_weight * float(np.dot(excess, excess))
+        return blocks, cost, rms
+
+    def normal_equations(self, blocks: Sequence[RowBlock]) -> tuple[FloatArray, FloatArray]:
+        """``H = A^T W A`` (D, D) and ``g = A^T W b`` (D,) of the stacked blocks."""
+        dof = self.tree.n_dof
+        hess = np.zeros((dof, dof))
+        grad = np.zeros(dof)
+        for blk in blocks:
+            k, r, _ = blk.jacobian.shape
+            if k == 0:
+                continue
+            a = blk.jacobian.reshape(k * r, dof)
+            b = blk.residual.reshape(k * r)
+            sw = np.repeat(np.sqrt(blk.weights), r)
+            aw = a * sw[:, None]
+            hess += aw.T @ aw
+            grad += aw.T @ (b * sw)
+        return hess, grad
+
+    def apply(self, pose: Pose, chi: FloatArray) -> Pose:
+        return self.tree.apply_increment(pose, chi, clamp_limits=self.config.joint_limits == 'clamp')
+
+
+def _bounded(chi: FloatArray, radius: float) -> FloatArray:
+    """Scale ``chi`` onto the trust radius if it is longer (an ill-posed frame cannot blow up)."""
+    norm = float(np.linalg.norm(chi))
+    return chi * (radius / norm) if norm > radius else chi
+
+
+def _damped_solve(hess: FloatArray, grad: FloatArray, damping: FloatArray) -> FloatArray | None:
+    try:
+        chi = np.linalg.solve(hess + np.diag(damping), grad)
+    except np.linalg.LinAlgError:
+        return None
+    return chi if np.all(np.isfinite(chi)) else None
+
+
+def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
+    """One accepted (or given-up) damped Gauss-Newton step on ``problem``."""
+    cfg = problem.config
+    dof = problem.tree.n_dof
+    blocks, cost, rms = problem.row_blocks(pose)
+    hess, grad = problem.normal_equations(blocks)
+    diag = np.diag(hess).copy()
+    common = dict(cost=cost, data_residual_rms=rms, n_data=problem.n_data, n_dropped=problem.n_dropped)
+    zero = np.zeros(dof)
+    if cfg.damping_mode == 'fixed':
+        chi = _damped_solve(hess, grad, np.full(dof, cfg.damping + DIAGONAL_FLOOR * max(diag.max(), 1.0)))
+        if chi is None:
+            return pose, StepInfo(zero, 0.0, False, False, lam, cost_after=cost, attempts=1,
+                                  status='linear solve failed', **common)
+        chi = _bounded(chi, cfg.max_step)
+        norm = float(np.linalg.norm(chi))
+        return problem.apply(pose, chi), StepInfo(
+            chi, norm, True, norm < cfg.pose_change_tolerance, lam, cost_after=float('nan'), attempts=1,
+            status='step', **common)
+    scale = np.maximum(diag, DIAGONAL_FLOOR * max(diag.max(), 1e-300))
+    attempts = 0
+    while True:
+        attempts += 1
+        chi = _damped_solve(hess, grad, lam * scale)
+        if chi is None:
+            lam *= cfg.damping_factor
+        else:
+            chi = _bounded(chi, cfg.max_step)
+            norm = float(np.linalg.norm(chi))
+            new_pose = problem.apply(pose, chi)
+            if norm < cfg.pose_change_tolerance:
+                # Below the threshold the cost comparison is round-off; take the step and stop.
+                cost_after, _ = problem.cost(new_pose)
+                return new_pose, StepInfo(chi, norm, True, True, max(lam / cfg.damping_factor, cfg.min_damping),
+                                          cost_after=cost_after, attempts=attempts, status='converged', **common)
+            cost_after, _ = problem.cost(new_pose)
+            if np.isfinite(cost_after) and cost_after <= cost:
+                return new_pose, StepInfo(chi, norm, True, False, max(lam / cfg.damping_factor, cfg.min_damping),
+                                          cost_after=cost_after, attempts=attempts, status='step', **common)
+            lam *= cfg.damping_factor
+        if lam > cfg.max_damping:
+            return pose, StepInfo(zero, 0.0, False, False, cfg.max_damping, cost_after=cost, attempts=attempts,
+                                  status=f'no step lowers the cost (damping above {cfg.max_damping:g})', **common)
+
+
+class PoseSolver:
+    """Soft-constrained pose solver for one model (or tree) and one configuration.
+
+    Args:
+        model_or_tree: a :class:`~constrained_mocap_ros.model.types.Model` or a
+            :class:`~constrained_mocap_ros.kinematics.KinematicTree`.
+        config: options; defaults to ``SolverConfig()``.
+        constraints: constraint sets replacing the model's (needed to have any with a bare tree).
+
+    Raises:
+        SolverError: ``config.enabled_constraints`` names an unknown set.
+    """
+
+    def __init__(
+        self,
+        model_or_tree: object,
+        *,
+        config: SolverConfig | None = None,
+        constraints: Sequence | None = None,
+    ) -> None:
+        self.tree, self.constraint_sets = resolve_model(model_or_tree, constraints)
+        self.config = config if config is not None else SolverConfig()
+        self._by_name = {c.name: c for c in self.constraint_sets}
+        if self.config.enabled_constraints is not None:
+            self._check_names(self.config.enabled_constraints, 'SolverConfig.enabled_constraints')
+        self._all = prepare_constraints(self.constraint_sets, len(self.tree.segment_names))
+
+    def _check_names(self, names: Sequence[str], where: str) -> None:
+        for name in names:
+            if name not in self._by_name:
+                msg = f'{where}: no constraint set named {name!r} (have: {", ".join(self._by_name) or "none"})'
+                raise SolverError(msg)
+
+    def active_constraint_sets(self, enabled_constraints: Sequence[str] | None = None) -> tuple:
+        """The constraint sets a solve uses: per-call names, else the config's, else each set's flag."""
+        if not self.config.use_constraints:
+            return ()
+        if enabled_constraints is not None:
+            if isinstance(enabled_constraints, str):
+                enabled_constraints = (enabled_constraints,)
+            self._check_names(enabled_constraints, 'enabled_constraints')
+            names = set(enabled_constraints)
+        elif self.config.enabled_constraints is not None:
+            names = set(self.config.enabled_constraints)
+        else:
+            names = {c.name for c in self.constraint_sets if c.enabled}
+        return tuple(c for c in self.constraint_sets if c.name in names)
+
+    def problem(
+        self,
+        correspondences: Correspondences | None = None,
+        *,
+        targets: PointTargets | None = None,
+        constraint_weights: Mapping[str, float] | None = None,
+        enabled_constraints: Sequence[str] | None = None,
+    ) -> Problem:
+        """Clean the data and stack the active constraint sets (done once per frame by ``solve``)."""
+        active = self.active_constraint_sets(enabled_constraints)
+        cons = prepare_constraints(active, len(self.tree.segment_names), weights=constraint_weights,
+                                   scale=self.config.constraint_weight_scale)
+        return Problem(self.tree, self.config, correspondences, targets, cons)
+
+    def constraint_distances_mm(self, pose: Pose) -> dict[str, FloatArray]:
+        """Pair distances (mm) of every constraint set at ``pose``, by set name."""
+        if not len(self._all):
+            return {name: np.zeros(0) for name in self._by_name}
+        d = np.linalg.norm(constraint_residuals(self.tree, pose, self._all), axis=1) * 1e3
+        return {name: d[self._all.set_index == i] for i, name in enumerate(self._all.names)}
+
+    def step(
+        self,
+        pose: Pose,
+        correspondences: Correspondences | None = None,
+        *,
+        targets: PointTargets | None = None,
+        constraint_weights: Mapping[str, float] | None = None,
+        enabled_constraints: Sequence[str] | None = None,
+        damping: float | None = None,
+    ) -> tuple[Pose, StepInfo]:
+        """One linearised step for the given correspondences (the tracker recomputes them between steps).
+
+        Args:
+            pose: the current pose.
+            correspondences: point-line data.
+            targets: point-target data.
+            constraint_weights: per-set weight overrides by name.
+            enabled_constraints: per-call list of constraint sets to use.
+            damping: lambda from the previous step's ``info.damping``; defaults to ``config.damping``.
+
+        Returns:
+            The new pose (the input pose if the step was rejected or impossible) and the step's info.
+
+        Raises:
+            SolverError: malformed pose or data.
+        """
+        check_pose(self.tree, pose)
+        problem = self.problem(correspondences, targets=targets, constraint_weights=constraint_weights,
+                               enabled_constraints=enabled_constraints)
+        lam = self.config.damping if damping is None else float(damping)
+        if problem.data_equations < self.config.min_data_equations:
+            cost, rms = problem.cost(pose)
+            return pose, StepInfo(np.zeros(self.tree.n_dof), 0.0, False, False, lam, cost, cost, rms,
+                                  problem.n_data, problem.n_dropped, 0, _too_few(problem, self.config))
+        return _step(problem, pose, lam)
+
+    def solve(
+        self,
+        pose: Pose,
+        correspondences: Correspondences | None = None,
+        *,
+        targets: PointTargets | None = None,
+        constraint_weights: Mapping[str, float] | None = None,
+        enabled_constraints: Sequence[str] | None = None,
+        max_iterations: int | None = None,
+    ) -> SolveResult:
+        """Iterate :meth:`step` on fixed data until ``|chi| < pose_change_tolerance`` or the cap.
+
+        Returns:
+            The result; ``converged`` is False (and the pose unchanged) with too few data equations.
+
+        Raises:
+            SolverError: malformed pose or data, unknown constraint names.
+        """
+        check_pose(self.tree, pose)
+        cfg = self.config
+        problem = self.problem(correspondences, targets=targets, constraint_weights=constraint_weights,
+                               enabled_constraints=enabled_constraints)
+        if problem.data_equations < cfg.min_data_equations:
+            return self._result(problem, pose, False, 0, _too_few(problem, cfg))
+        cap = cfg.max_iterations if max_iterations is None else int(max_iterations)
+        lam = cfg.damping
+        status = f'iteration cap ({cap}) reached'
+        converged = False
+        iterations = 0
+        for iterations in range(1, cap + 1):  # noqa: B007 (iterations is reported)
+            pose, info = _step(problem, pose, lam)
+            lam = info.damping
+            if info.converged:
+                converged, status = True, f'converged: |chi| = {info.step_norm:.2e} < {cfg.pose_change_tolerance:g}'
+                break
+            if not info.accepted:
+                status = info.status
+                break
+        return self._result(problem, pose, converged, iterations, status)
+
+    def _result(self, problem: Problem, pose: Pose, converged: bool, iterations: int, status: str) -> SolveResult:
+        cost, rms = problem.cost(pose)
+        return SolveResult(pose, converged, iterations, rms, self.constraint_distances_mm(pose), status,
+                           cost, problem.n_data, problem.n_dropped)
+
+
+def _too_few(problem: Problem, cfg: SolverConfig) -> str:
+    return (f'too few correspondences: {problem.data_equations} data equations from {problem.n_data} usable items '
+            f'({problem.n_dropped} dropped as non-finite), need {cfg.min_data_equations}')
+
+
+def solve(
+    model_or_tree: object,
+    pose: Pose,
+    correspondences: Correspondences | None = None,
+    *,
+    targets: PointTargets | None = None,
+    constraints: Sequence | None = None,
+    config: SolverConfig | None = None,
+    constraint_weights: Mapping[str, float] | None = None,
+    enabled_constraints: Sequence[str] | None = None,
+) -> SolveResult:
+    """Soft-constrained solve: ``PoseSolver(model_or_tree, config=..., constraints=...).solve(...)``."""
+    solver = PoseSolver(model_or_tree, config=config, constraints=constraints)
+    return solver.solve(pose, correspondences, targets=targets, constraint_weights=constraint_weights,
+                        enabled_constraints=enabled_constraints)
+
+
+def step(
+    model_or_tree: object,
+    pose: Pose,
+    correspondences: Correspondences | None = None,
+    *,
+    targets: PointTargets | None = None,
+    constraints: Sequence | None = None,
+    config: SolverConfig | None = None,
+    constraint_weights: Mapping[str, float] | None = None,
+    enabled_constraints: Sequence[str] | None = None,
+    damping: float | None = None,
+) -> tuple[Pose, StepInfo]:
+    """One linearised step: ``PoseSolver(...).step(...)`` (build the solver once in a loop instead)."""
+    solver = PoseSolver(model_or_tree, config=config, constraints=constraints)
+    return solver.step(pose, correspondences, targets=targets, constraint_weights=constraint_weights,
+                       enabled_constraints=enabled_constraints, damping=damping)

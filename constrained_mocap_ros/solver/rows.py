@@ -1,0 +1,271 @@
+"""Residual-row producers: each turns data or a constraint into linearised rows ``A chi ~ b``.
+
+A producer only produces rows (STYLE.md item 5); :mod:`.optimizer` assembles, weights, regularises and
+solves them. Rows come in :class:`RowBlock` groups of ``r`` rows per item (3 per point-line
+correspondence, 3 per point pair, 1 per joint limit), linear in the ``6 + n`` pose increments
+``chi = [omega, v, dtheta_1..dtheta_n]`` of :meth:`KinematicTree.apply_increment`: the linearised
+residual of an item is ``b_i - A_i chi``, and ``|b_i|`` is its current residual (a distance in m).
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from constrained_mocap_ros.kinematics import KinematicTree, Pose
+
+from .data import Correspondences, PointTargets
+from .errors import SolverError
+
+__all__ = [
+    'ConstraintArrays',
+    'RowBlock',
+    'constraint_jacobian',
+    'constraint_residuals',
+    'constraint_rows',
+    'joint_limit_rows',
+    'point_line_residuals',
+    'point_line_rows',
+    'point_target_residuals',
+    'point_target_rows',
+    'prepare_constraints',
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class RowBlock(NamedTuple):
+    """``k`` items of ``r`` linearised rows each.
+
+    Attributes:
+        name: what produced the rows ('point_line', 'point_target', 'constraints', 'joint_limits').
+        jacobian: shape (k, r, 6 + n), ``A``.
+        residual: shape (k, r), ``b`` (m, or rad for joint limits).
+        weights: shape (k,), cost weight of each item.
+        robust: whether the robust loss applies to the items (data rows) or not (constraint rows).
+    """
+
+    name: str
+    jacobian: FloatArray
+    residual: FloatArray
+    weights: FloatArray
+    robust: bool
+
+
+def _cross_columns(n: FloatArray, jac: FloatArray) -> FloatArray:
+    """``n_i x J_i[:, k]`` for every column k: n (P, 3), jac (P, 3, D) -> (P, 3, D), i.e. ``[n]x J``."""
+    out = np.empty_like(jac)
+    n0, n1, n2 = n[:, 0, None], n[:, 1, None], n[:, 2, None]
+    out[:, 0] = n1 * jac[:, 2] - n2 * jac[:, 1]
+    out[:, 1] = n2 * jac[:, 0] - n0 * jac[:, 2]
+    out[:, 2] = n0 * jac[:, 1] - n1 * jac[:, 0]
+    return out
+
+
+# ------------------------------------------------------------------------------------ data rows
+def point_line_residuals(tree: KinematicTree, pose: Pose, corr: Correspondences) -> tuple[FloatArray, FloatArray]:
+    """World points and point-line residual vectors ``X' x n - m`` (eq. 5).
+
+    Returns:
+        world points (P, 3) in m, residual vectors (P, 3); for unit ``n`` the residual's norm is the
+        point-line distance (m).
+    """
+    world = tree.transform_points(pose, corr.segments, corr.points)
+    return world, np.cross(world, corr.lines_n) - corr.lines_m
+
+
+def point_line_rows(
+    tree: KinematicTree, pose: Pose, corr: Correspondences, *, world_points: FloatArray | None = None
+) -> RowBlock:
+    """Linearised point-line rows (eq. 6-7): ``[n]x J(X') chi = X' x n - m``, three per correspondence.
+
+    With the model at the current pose, ``X'(chi) ~ X' + J chi`` and
+    ``(X' + J chi) x n - m = b - [n]x J chi`` with ``b = X' x n - m``; the three rows have rank two.
+
+    Args:
+        tree: the kinematic tree.
+        pose: the current pose.
+        corr: the correspondences (unit ``n``; see :func:`.data.clean_correspondences`).
+        world_points: the points at ``pose`` if already computed, shape (P, 3).
+    """
+    if world_points is None:
+        world_points = tree.transform_points(pose, corr.segments, corr.points)
+    jac = tree.point_jacobian(pose, corr.segments, world_points)
+    residual = np.cross(world_points, corr.lines_n) - corr.lines_m
+    return RowBlock('point_line', _cross_columns(corr.lines_n, jac), residual, corr.weights, True)
+
+
+def point_target_residuals(tree: KinematicTree, pose: Pose, targets: PointTargets) -> tuple[FloatArray, FloatArray]:
+    """World points and residual vectors ``T - X'`` (m) of point targets."""
+    world = tree.transform_points(pose, targets.segments, targets.points)
+    return world, targets.targets - world
+
+
+def point_target_rows(
+    tree: KinematicTree, pose: Pose, targets: PointTargets, *, world_points: FloatArray | None = None
+) -> RowBlock:
+    """Linearised point-target rows ``J(X') chi = T - X'``, three per target."""
+    if world_points is None:
+        world_points = tree.transform_points(pose, targets.segments, targets.points)
+    jac = tree.point_jacobian(pose, targets.segments, world_points)
+    return RowBlock('point_target', jac, targets.targets - world_points, targets.weights, True)
+
+
+# ------------------------------------------------------------------------------ constraint rows
+class ConstraintArrays(NamedTuple):
+    """The enabled point pairs of all constraint sets, stacked.
+
+    Attributes:
+        names: names of the sets, in order.
+        set_index: shape (k,), index into ``names`` of each pair.
+        segments_a: shape (k,), segment of side a.
+        points_a: shape (k, 3), reference coordinates of side a (m).
+        segments_b: shape (k,), segment of side b, -1 for a world point.
+        points_b: shape (k, 3), reference coordinates of side b, or its world position (m).
+        weights: shape (k,), cost weight of each pair (set weight times the scale).
+    """
+
+    names: tuple[str, ...]
+    set_index: npt.NDArray[np.intp]
+    segments_a: npt.NDArray[np.intp]
+    points_a: FloatArray
+    segments_b: npt.NDArray[np.intp]
+    points_b: FloatArray
+    weights: FloatArray
+
+    @property
+    def moving_b(self) -> npt.NDArray[np.bool_]:
+        """Pairs whose side b is on a segment (point-point), not fixed in the world."""
+        return self.segments_b >= 0
+
+    def __len__(self) -> int:
+        return int(self.set_index.shape[0])
+
+
+def prepare_constraints(
+    constraint_sets: Sequence,
+    n_segments: int,
+    *,
+    weights: Mapping[str, float] | None = None,
+    scale: float = 1.0,
+) -> ConstraintArrays:
+    """Stack constraint sets (:class:`~constrained_mocap_ros.model.types.ConstraintSet`) for row production.
+
+    Args:
+        constraint_sets: the sets to use (already filtered to the enabled ones).
+        n_segments: number of segments of the tree (index check).
+        weights: per-set weight overrides by name.
+        scale: factor on every weight.
+
+    Raises:
+        SolverError: unknown kind, bad segment index, negative weight, or an override naming no set.
+    """
+    weights = dict(weights or {})
+    known = {c.name for c in constraint_sets}
+    for name in weights:
+        if name not in known:
+            msg = f'constraint weight override: no enabled constraint set named {name!r} (have: {", ".join(sorted(known)) or "none"})'
+            raise SolverError(msg)
+    names, set_index, seg_a, pts_a, seg_b, pts_b, w = [], [], [], [], [], [], []
+    for cset in constraint_sets:
+        if cset.kind not in ('point_point', 'point_world'):
+            msg = f'constraint set {cset.name!r}: kind {cset.kind!r} is not supported by the solver'
+            raise SolverError(msg)
+        weight = float(weights.get(cset.name, cset.weight)) * scale
+        if not weight >= 0:
+            msg = f'constraint set {cset.name!r}: weight {weight!r} must be >= 0'
+            raise SolverError(msg)
+        index = len(names)
+        names.append(cset.name)
+        for pair in cset.pairs:
+            b = int(pair.segment_b) if cset.kind == 'point_point' else -1
+            if not 0 <= pair.segment_a < n_segments or not -1 <= b < n_segments:
+                msg = (f'constraint set {cset.name!r}: segment index {pair.segment_a} / {pair.segment_b} '
+                       f'out of range (the tree has {n_segments} segments)')
+                raise SolverError(msg)
+            set_index.append(index)
+            seg_a.append(int(pair.segment_a))
+            pts_a.append(pair.point_a)
+            seg_b.append(b)
+            pts_b.append(pair.point_b)
+            w.append(weight)
+    return ConstraintArrays(
+        tuple(names),
+        np.array(set_index, dtype=np.intp),
+        np.array(seg_a, dtype=np.intp),
+        np.array(pts_a, dtype=np.float64).reshape(-1, 3),
+        np.array(seg_b, dtype=np.intp),
+        np.array(pts_b, dtype=np.float64).reshape(-1, 3),
+        np.array(w, dtype=np.float64),
+    )
+
+
+def constraint_points(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> tuple[FloatArray, FloatArray]:
+    """World positions of sides a and b of every pair (eq. 16, 17): two (k, 3) arrays (m)."""
+    moving = cons.moving_b
+    segs = np.concatenate([cons.segments_a, cons.segments_b[moving]])
+    pts = np.concatenate([cons.points_a, cons.points_b[moving]])
+    world = tree.transform_points(pose, segs, pts)
+    k = len(cons)
+    world_b = cons.points_b.copy()
+    world_b[moving] = world[k:]
+    return world[:k], world_b
+
+
+def constraint_residuals(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> FloatArray:
+    """``P_a - P_b`` of every pair (eq. 15), shape (k, 3), m."""
+    a, b = constraint_points(tree, pose, cons)
+    return a - b
+
+
+def _side_jacobians(
+    tree: KinematicTree, pose: Pose, cons: ConstraintArrays
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    moving = cons.moving_b
+    a, b = constraint_points(tree, pose, cons)
+    segs = np.concatenate([cons.segments_a, cons.segments_b[moving]])
+    jac = tree.point_jacobian(pose, segs, np.concatenate([a, b[moving]]))
+    k = len(cons)
+    return a, b, jac[:k], jac[k:]
+
+
+def constraint_rows(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> RowBlock:
+    """Soft constraint rows, both directions with the other side held fixed (eq. 18, 19).
+
+    Side a moves onto the current side b: ``J_a chi = P_b - P_a``; for point-point pairs side b also
+    moves onto the current side a: ``J_b chi = P_a - P_b``. Each row block has its pair's weight.
+    """
+    a, b, jac_a, jac_b = _side_jacobians(tree, pose, cons)
+    moving = cons.moving_b
+    jacobian = np.concatenate([jac_a, jac_b])
+    residual = np.concatenate([b - a, (a - b)[moving]])
+    weights = np.concatenate([cons.weights, cons.weights[moving]])
+    return RowBlock('constraints', jacobian, residual, weights, False)
+
+
+def constraint_jacobian(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> tuple[FloatArray, FloatArray]:
+    """Exact linearisation of the hard constraints ``c(chi) = P_a - P_b = 0`` (both sides move).
+
+    Returns:
+        ``c`` shape (k, 3) (m) and ``dc/dchi = J_a - J_b`` shape (k, 3, 6 + n).
+    """
+    a, b, jac_a, jac_b = _side_jacobians(tree, pose, cons)
+    jac = jac_a.copy()
+    jac[cons.moving_b] -= jac_b
+    return a - b, jac
+
+
+# ------------------------------------------------------------------------------ joint limits
+def joint_limit_rows(tree: KinematicTree, pose: Pose, weight: float) -> RowBlock | None:
+    """Soft limit rows ``dtheta_j = limit_j - theta_j`` for joints outside their limits, or None."""
+    theta = np.asarray(pose.theta, dtype=np.float64)
+    target = np.clip(theta, tree.lower, tree.upper)
+    bad = np.flatnonzero(target != theta)
+    if bad.size == 0:
+        return None
+    jac = np.zeros((bad.size, 1, tree.n_dof))
+    jac[np.arange(bad.size), 0, 6 + bad] = 1.0
+    residual = (target - theta)[bad, None]
+    return RowBlock('joint_limits', jac, residual, np.full(bad.size, float(weight)), False)
