@@ -1,8 +1,9 @@
 """One linearised pose step from point-line correspondences and point-point constraints.
 
-This is the region tracker's adapter to the solver: :func:`solve_step` uses
-``constrained_mocap_ros.solver`` when that package provides its per-iteration step API, and
-otherwise this file's compact normal-equation solve of the same system (paper eq. 6, 18, 19):
+This is the region tracker's adapter to the solver: :class:`PoseStepper` uses
+``constrained_mocap_ros.solver.PoseSolver.step`` (the solver engineer's per-iteration API, with
+robust weights and adaptive LM damping) when it is importable, and otherwise :func:`solve_step`,
+this file's compact normal-equation solve of the same system (paper eq. 6, 18, 19):
 
 * point-line rows (eq. 6): ``sqrt(w) (X'(chi) x n - m) = 0``, linearised with the tree's point
   Jacobian, ``d(X x n) = -[n]_x dX``;
@@ -22,7 +23,7 @@ import numpy.typing as npt
 from constrained_mocap_ros.kinematics import Pose, hat3
 from constrained_mocap_ros.model.types import ConstraintSet, Model
 
-__all__ = ['Correspondences', 'StepResult', 'solve_step']
+__all__ = ['Correspondences', 'PoseStepper', 'StepResult', 'solve_step']
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -127,3 +128,75 @@ def solve_step(
     except np.linalg.LinAlgError:
         inc = -np.linalg.lstsq(hess, grad, rcond=None)[0]
     return StepResult(inc, data_rms, float(np.sqrt(csq / ccount)) if ccount else 0.0)
+
+
+class PoseStepper:
+    """One pose step per call, through the project solver when available (else :func:`solve_step`).
+
+    Args:
+        model: the model.
+        constraint_sets: the enabled constraint sets (empty: no constraints).
+        constraint_weight_scale: multiplies every set's weight.
+        damping: initial LM lambda.
+        robust_scale: distance (m) at which the solver's Huber loss starts to down-weight.
+        max_step: trust radius of one increment (rad / m).
+        backend: 'auto' (solver if importable), 'solver' or 'local'.
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        constraint_sets: Sequence[ConstraintSet],
+        *,
+        constraint_weight_scale: float = 1.0,
+        damping: float = 1e-3,
+        robust_scale: float = 0.02,
+        max_step: float = 0.2,
+        backend: str = 'auto',
+    ) -> None:
+        self.model = model
+        self.constraint_sets = tuple(constraint_sets)
+        self.constraint_weight_scale = constraint_weight_scale
+        self.damping = damping
+        self._solver = None
+        self._lam = damping
+        if backend in ('auto', 'solver'):
+            try:
+                from constrained_mocap_ros.solver.config import SolverConfig
+                from constrained_mocap_ros.solver.data import Correspondences as SolverCorrespondences
+                from constrained_mocap_ros.solver.optimizer import PoseSolver
+            except ImportError:
+                if backend == 'solver':
+                    raise
+            else:
+                names = tuple(c.name for c in self.constraint_sets)
+                cfg = SolverConfig(
+                    damping=damping,
+                    robust_scale=robust_scale,
+                    max_step=max_step,
+                    use_constraints=bool(names),
+                    enabled_constraints=names if names else None,
+                    constraint_weight_scale=constraint_weight_scale,
+                    data_normalization='mean',
+                    joint_limits='clamp',
+                )
+                self._solver = PoseSolver(model, config=cfg)
+                self._corr_cls = SolverCorrespondences
+        self.backend = 'solver' if self._solver is not None else 'local'
+
+    def reset(self) -> None:
+        """Forget the adaptive damping (start of a frame)."""
+        self._lam = self.damping
+
+    def step(self, pose: Pose, corr: Correspondences) -> tuple[Pose, float]:
+        """One step; returns the new pose and the RMS point-line distance before it (m)."""
+        if self._solver is not None:
+            sc = self._corr_cls(corr.segments, corr.ref_points, corr.n, corr.m, corr.weights)
+            new, info = self._solver.step(pose, sc, damping=self._lam)
+            self._lam = info.damping
+            return new, float(info.data_residual_rms)
+        total = float(np.sum(corr.weights)) or 1.0
+        res = solve_step(self.model, pose, corr, self.constraint_sets,
+                         constraint_weight_scale=self.constraint_weight_scale,
+                         damping=self.damping, data_weight=1.0 / total)
+        return self.model.tree.apply_increment(pose, res.increment, clamp_limits=True), res.data_rms

@@ -35,7 +35,7 @@ from .densities import ColourDensities, DensityConfig, lab_bins
 from .errors import RegionError
 from .forces import ContourForces, ForceConfig, contour_forces
 from .silhouette import PartTable, Silhouette, build_part_table, render_silhouette
-from .step import Correspondences, solve_step
+from .step import Correspondences, PoseStepper
 
 __all__ = ['FrameResult', 'Tracker', 'TrackerConfig']
 
@@ -66,8 +66,9 @@ class TrackerConfig:
         use_constraints: master switch of the soft constraints.
         disabled_constraints: names of constraint sets to leave out.
         constraint_weight_scale: multiplies every constraint set's weight.
-        data_weight: weight of the image rows (per correspondence, before normalisation by count).
-        damping: Levenberg-Marquardt lambda.
+        robust_scale: distance (m) at which the solver's robust loss down-weights a correspondence.
+        damping: initial Levenberg-Marquardt lambda.
+        solver_backend: 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
         max_step_m: a step moving any segment origin more than this is scaled down (m).
         confidence_threshold: confidence below which a frame counts as lost.
         constraint_tolerance_m: constraint distance at which the confidence factor is exp(-1) (m).
@@ -92,8 +93,9 @@ class TrackerConfig:
     use_constraints: bool = True
     disabled_constraints: tuple[str, ...] = ()
     constraint_weight_scale: float = 1.0
-    data_weight: float = 1.0
+    robust_scale: float = 0.02
     damping: float = 1e-3
+    solver_backend: str = 'auto'
     max_step_m: float = 0.05
     confidence_threshold: float = 0.35
     constraint_tolerance_m: float = 0.05
@@ -117,7 +119,8 @@ class TrackerConfig:
             'max_vertices_per_part': self.max_vertices_per_part >= 4,
             'roi_margin_px': self.roi_margin_px >= 0,
             'constraint_weight_scale': self.constraint_weight_scale >= 0,
-            'data_weight': self.data_weight > 0,
+            'robust_scale': self.robust_scale > 0,
+            'solver_backend': self.solver_backend in ('auto', 'solver', 'local'),
             'damping': self.damping >= 0,
             'max_step_m': self.max_step_m > 0,
             'confidence_threshold': 0 <= self.confidence_threshold <= 1,
@@ -291,6 +294,11 @@ class Tracker:
         )
         self.densities = {c.name: ColourDensities(len(model.segments), self._density_cfg) for c in self.cameras}
         self._levels = {}
+        self.stepper = PoseStepper(
+            model, self.constraint_sets, constraint_weight_scale=self.config.constraint_weight_scale,
+            damping=self.config.damping, robust_scale=self.config.robust_scale,
+            max_step=4 * self.config.max_step_m, backend=self.config.solver_backend,
+        )
         start = initial_pose or model.initial_pose or model.tree.zero_pose()
         self.reset(start)
         self.counters: dict[str, int] = {
@@ -436,6 +444,7 @@ class Tracker:
 
         total_iters = 0
         converged = False
+        self.stepper.reset()
         last_forces: dict[str, ContourForces] = {}
         last_sils: dict[str, Silhouette] = {}
         for lev in reversed(range(levels)):
@@ -468,11 +477,10 @@ class Tracker:
                     break
                 t0 = time.perf_counter()
                 corr = Correspondences(np.concatenate(segs), np.concatenate(refs), np.concatenate(ns), np.concatenate(ms), np.concatenate(ws))
-                # Normalise the image term by its count so constraint weights mean the same
-                # for 1 or 7 cameras and any resolution (one unit = the whole image evidence).
-                data_w = cfg.data_weight * 1000.0 / max(corr.segments.shape[0], 1)
-                step = solve_step(self.model, pose, corr, csets, constraint_weight_scale=cfg.constraint_weight_scale, damping=cfg.damping, data_weight=data_w)
-                new_pose, change = self._apply(pose, step.increment)
+                # The image term is a weighted mean over all cameras' correspondences, so the
+                # constraint weights mean the same for 1 or 7 cameras and any resolution.
+                stepped, _ = self.stepper.step(pose, corr)
+                new_pose, change = self._apply(pose, stepped)
                 timings['solve'] += (time.perf_counter() - t0) * 1e3
                 pose = new_pose
                 total_iters += 1
@@ -521,15 +529,16 @@ class Tracker:
     def _world_vertices(self, pose: Pose) -> FloatArray:
         return self.model.tree.transform_points(pose, self.table.vertex_segment, self.table.vertices)
 
-    def _apply(self, pose: Pose, inc: FloatArray) -> tuple[Pose, float]:
+    def _apply(self, pose: Pose, new: Pose) -> tuple[Pose, float]:
+        """Bound the step (max segment-origin displacement) and measure the pose change (m)."""
         tree = self.model.tree
         before = tree.segment_frames(pose)[:, :3, 3]
-        new = tree.apply_increment(pose, inc, clamp_limits=self.config.clamp_joint_limits)
         after = tree.segment_frames(new)[:, :3, 3]
         disp = np.linalg.norm(after - before, axis=1)
         if disp.max() > self.config.max_step_m:
-            inc = inc * (self.config.max_step_m / disp.max())
-            new = tree.apply_increment(pose, inc, clamp_limits=self.config.clamp_joint_limits)
+            f = self.config.max_step_m / disp.max()
+            twist = log_se3(new.model2world @ np.linalg.inv(pose.model2world))
+            new = Pose(exp_se3(f * twist) @ pose.model2world, pose.theta + f * (new.theta - pose.theta))
             after = tree.segment_frames(new)[:, :3, 3]
             disp = np.linalg.norm(after - before, axis=1)
         return new, float(disp.mean())
