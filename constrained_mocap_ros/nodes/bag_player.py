@@ -1,0 +1,327 @@
+"""bag_player: replay a rosbag2 (mcap or sqlite3) through rclpy with its original stamps.
+
+Messages are published as the serialized bytes stored in the bag (rclpy publishers
+accept ``bytes``), so header stamps and payloads are untouched and nothing is
+deserialised. Timing follows the bag's receive timestamps divided by ``rate``.
+
+Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brackets):
+    bag (str): Bag directory (or the .mcap/.db3 file's directory). Required.
+    rate (float, > 0): Playback speed factor [--rate]. Default 1.0.
+    loop (bool): Start again at the end [--loop]. Default false.
+    start_offset (float, s, >= 0): Skip this much of the bag's start [--start-offset].
+    start_paused (bool): Wait for ``false`` on ``~/pause`` (std_msgs/Bool) before
+        playing [--start-paused]; ``true`` there pauses again.
+    topics (str[]): Topics to play; empty = all [--topics].
+    remap (str[]): ``from:=to`` topic remappings [--remap]; ``--ros-args -r`` works too.
+    clock (bool): Publish rosgraph_msgs/Clock on /clock with the bag time [--clock].
+    qos_overrides (str): YAML ``{topic: {reliability, durability, history, depth}}``
+        [--qos-profile-overrides-path]; other topics use the bag's offered profiles.
+    wait_for_subscribers (int, >= 0): Before playing, wait until every flow topic has
+        this many matched subscriptions (``subscriber_timeout`` s at most).
+    ack_topic (str): Flow control: a std_msgs/Header topic on which the consumer
+        (the tracker) acknowledges each frame set by its stamp. Empty = none. With it
+        the player also waits for a first (``frame_id: ready``) message before playing.
+    ack_window (int, >= 1): Frame sets (distinct header stamps on flow topics) in
+        flight before the player waits for an ack.
+    ack_timeout (float, s): Give up waiting for one ack (logged, counted) after this.
+    flow_topics (str[]): Topics whose header stamps define frame sets; empty = every
+        sensor_msgs/Image and CompressedImage topic played.
+    exit_when_done (bool): Exit after the last message (and the last ack). Default true.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+from rcl_interfaces.msg import ParameterDescriptor, FloatingPointRange, IntegerRange
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool, Header
+
+from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
+from constrained_mocap_ros.nodes.common import (
+    NodeError,
+    exit_with,
+    message_class,
+    ns_to_time,
+    qos_from_dict,
+    qos_from_rosbags,
+    run_node,
+    time_to_ns,
+)
+
+__all__ = ['BagPlayer', 'main']
+
+_IMAGE_TYPES = ('sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage')
+# Ack topic QoS: reliable + transient local, so a 'ready' sent before the player
+# joined still arrives.
+ACK_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _declare(node: Node, name: str, value: Any, description: str, **ranges: Any) -> Any:
+    descriptor = ParameterDescriptor(description=description, **ranges)
+    if isinstance(value, list) and not value:
+        return node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value or []
+    return node.declare_parameter(name, value, descriptor).value
+
+
+class BagPlayer(Node):
+    """The bag_player node; playback runs in its own thread (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('bag_player')
+        p = {
+            'bag': _declare(self, 'bag', '', 'rosbag2 directory to play'),
+            'rate': _declare(
+                self, 'rate', 1.0, 'playback speed factor',
+                floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=1e3)],
+            ),
+            'loop': _declare(self, 'loop', False, 'replay from the start at the end'),
+            'start_offset': _declare(
+                self, 'start_offset', 0.0, 'seconds of the bag start to skip',
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)],
+            ),
+            'start_paused': _declare(self, 'start_paused', False, 'wait for false on ~/pause'),
+            'topics': _declare(self, 'topics', [], 'topics to play (empty: all)'),
+            'remap': _declare(self, 'remap', [], 'from:=to topic remappings'),
+            'clock': _declare(self, 'clock', False, 'publish /clock with the bag time'),
+            'qos_overrides': _declare(self, 'qos_overrides', '', 'QoS override YAML file'),
+            'wait_for_subscribers': _declare(
+                self, 'wait_for_subscribers', 0, 'matched subscriptions to wait for per flow topic',
+                integer_range=[IntegerRange(from_value=0, to_value=100)],
+            ),
+            'subscriber_timeout': _declare(self, 'subscriber_timeout', 10.0, 'seconds to wait for subscribers'),
+            'ack_topic': _declare(self, 'ack_topic', '', 'std_msgs/Header ack topic for flow control'),
+            'ack_window': _declare(
+                self, 'ack_window', 1, 'frame sets in flight before waiting for an ack',
+                integer_range=[IntegerRange(from_value=1, to_value=1000)],
+            ),
+            'ack_timeout': _declare(self, 'ack_timeout', 5.0, 'seconds to wait for one ack'),
+            'flow_topics': _declare(self, 'flow_topics', [], 'topics defining frame sets (empty: images)'),
+            'exit_when_done': _declare(self, 'exit_when_done', True, 'exit after the last message'),
+        }
+        self.params = p
+        if not p['bag']:
+            raise NodeError('bag_player: parameter bag is empty; pass --ros-args -p bag:=PATH')
+        from rosbags.rosbag2 import Reader, ReaderError
+
+        path = Path(p['bag'])
+        if path.is_file():
+            path = path.parent
+        try:
+            self._reader = Reader(path)
+            self._reader.open()
+        except (ReaderError, OSError) as err:
+            msg = f'bag_player: cannot open bag {str(path)!r}: {err}'
+            raise NodeError(msg) from err
+        remaps = {}
+        for item in p['remap']:
+            src, sep, dst = item.partition(':=')
+            if not sep or not src or not dst:
+                msg = f'bag_player: parameter remap entry {item!r} is not from:=to'
+                raise NodeError(msg)
+            remaps[src] = dst
+        overrides = self._load_overrides(p['qos_overrides'])
+        wanted = set(p['topics'])
+        unknown = wanted - {c.topic for c in self._reader.connections}
+        if unknown:
+            msg = f'bag_player: topics {sorted(unknown)} are not in bag {str(path)!r}'
+            raise NodeError(msg)
+        self._connections = [c for c in self._reader.connections if not wanted or c.topic in wanted]
+        self._pubs: dict[str, Any] = {}
+        self._pub_of_conn: dict[int, Any] = {}
+        self._flow_conns: set[int] = set()
+        flow = set(p['flow_topics'])
+        for conn in self._connections:
+            out_topic = remaps.get(conn.topic, conn.topic)
+            if out_topic not in self._pubs:
+                qos = overrides.get(conn.topic) or qos_from_rosbags(conn.ext.offered_qos_profiles)
+                self._pubs[out_topic] = self.create_publisher(message_class(conn.msgtype), out_topic, qos)
+            self._pub_of_conn[conn.id] = self._pubs[out_topic]
+            if (conn.topic in flow) if flow else conn.msgtype in _IMAGE_TYPES:
+                self._flow_conns.add(conn.id)
+        self._clock_pub = self.create_publisher(Clock, '/clock', 10) if p['clock'] else None
+        self._paused = threading.Event()
+        if p['start_paused']:
+            self._paused.set()
+        self.create_subscription(Bool, '~/pause', self._on_pause, 10)
+        self._ack_lock = threading.Condition()
+        self._in_flight: set[int] = set()
+        self._acked_ns: int | None = None
+        self._ready = not p['ack_topic']
+        if p['ack_topic']:
+            self.create_subscription(Header, p['ack_topic'], self._on_ack, ACK_QOS)
+        self.published = 0
+        self.ack_timeouts = 0
+        self.done = threading.Event()
+        self.exit_status = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._play_guarded, name='bag_player', daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ callbacks
+    def _load_overrides(self, filename: str) -> dict[str, QoSProfile]:
+        if not filename:
+            return {}
+        try:
+            data = yaml.safe_load(Path(filename).read_text(encoding='utf-8')) or {}
+        except (OSError, yaml.YAMLError) as err:
+            msg = f'bag_player: cannot read qos_overrides {filename!r}: {err}'
+            raise NodeError(msg) from err
+        if not isinstance(data, dict):
+            msg = f'bag_player: qos_overrides {filename!r} is not a mapping of topic -> profile'
+            raise NodeError(msg)
+        return {str(t): qos_from_dict(e or {}, where=f'{filename}: {t}') for t, e in data.items()}
+
+    def _on_pause(self, msg: Bool) -> None:
+        if msg.data:
+            self._paused.set()
+        else:
+            self._paused.clear()
+        self.get_logger().info('paused' if msg.data else 'resumed')
+
+    def _on_ack(self, msg: Header) -> None:
+        with self._ack_lock:
+            if msg.frame_id == 'ready':
+                self._ready = True
+            else:
+                stamp = time_to_ns(msg.stamp)
+                self._acked_ns = stamp if self._acked_ns is None else max(self._acked_ns, stamp)
+                self._in_flight = {s for s in self._in_flight if s > stamp}
+            self._ack_lock.notify_all()
+
+    # ------------------------------------------------------------------ playback
+    def _play_guarded(self) -> None:
+        try:
+            self._play()
+        except Exception as err:  # noqa: BLE001 - the thread must report, not vanish
+            self.get_logger().fatal(f'playback failed: {err!r}')
+            self.exit_status = 1
+        finally:
+            if self.exit_status or self.params['exit_when_done']:
+                self.done.set()
+
+    def _wait_start(self) -> None:
+        p = self.params
+        deadline = time.monotonic() + float(p['subscriber_timeout'])
+        need = int(p['wait_for_subscribers'])
+        flow_pubs = {id(self._pub_of_conn[c]): self._pub_of_conn[c] for c in self._flow_conns}.values()
+        while need and not self._stop.is_set():
+            counts = [pub.get_subscription_count() for pub in flow_pubs]
+            if all(n >= need for n in counts):
+                break
+            if time.monotonic() > deadline:
+                self.get_logger().warning(f'playing without {need} subscribers on every flow topic: {counts}')
+                break
+            time.sleep(0.02)
+        with self._ack_lock:
+            while not self._ready and not self._stop.is_set():
+                if not self._ack_lock.wait(timeout=max(0.0, deadline - time.monotonic())) and (
+                    time.monotonic() > deadline
+                ):
+                    self.get_logger().warning(f'no ready message on {p["ack_topic"]}; playing anyway')
+                    break
+        if self._paused.is_set():
+            self.get_logger().info('start paused: publish false on ~/pause to play')
+
+    def _wait_window(self, stamp: int) -> None:
+        """Block until frame set ``stamp`` may be sent (flow control)."""
+        p = self.params
+        if not p['ack_topic']:
+            return
+        with self._ack_lock:
+            if stamp in self._in_flight:
+                return
+            deadline = time.monotonic() + float(p['ack_timeout'])
+            while len(self._in_flight) >= int(p['ack_window']) and not self._stop.is_set():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    self.ack_timeouts += 1
+                    self.get_logger().warning(
+                        f'no ack for frame sets {sorted(self._in_flight)} within {p["ack_timeout"]} s; going on'
+                    )
+                    self._in_flight.clear()
+                    break
+                self._ack_lock.wait(timeout=left)
+            self._in_flight.add(stamp)
+
+    def _drain(self) -> None:
+        p = self.params
+        if p['ack_topic']:
+            deadline = time.monotonic() + float(p['ack_timeout'])
+            with self._ack_lock:
+                while self._in_flight and time.monotonic() < deadline and not self._stop.is_set():
+                    self._ack_lock.wait(timeout=0.05)
+                if self._in_flight:
+                    self.ack_timeouts += 1
+                    self.get_logger().warning(f'frame sets {sorted(self._in_flight)} never acknowledged')
+        for pub in self._pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=5.0))
+
+    def _play(self) -> None:
+        p = self.params
+        rate = float(p['rate'])
+        self._wait_start()
+        start = self._reader.start_time + int(float(p['start_offset']) * 1e9)
+        while not self._stop.is_set():
+            with self._ack_lock:
+                self._in_flight.clear()
+                self._acked_ns = None
+            wall0: float | None = None
+            bag0 = start
+            for conn, bag_ns, raw in self._reader.messages(connections=self._connections, start=start):
+                if self._stop.is_set():
+                    return
+                pause_began = None
+                while self._paused.is_set() and not self._stop.is_set():
+                    pause_began = pause_began or time.monotonic()
+                    time.sleep(0.02)
+                if wall0 is None:
+                    wall0 = time.monotonic()
+                if pause_began is not None:
+                    wall0 += time.monotonic() - pause_began
+                delay = wall0 + (bag_ns - bag0) / 1e9 / rate - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                if conn.id in self._flow_conns:
+                    try:
+                        stamp = header_stamp_ns(raw)
+                    except MsgconvError as err:
+                        self.get_logger().warning(f'{conn.topic}: {err}; not paced')
+                    else:
+                        waited = time.monotonic()
+                        self._wait_window(stamp)
+                        # Time spent waiting for the consumer shifts the schedule.
+                        wall0 += time.monotonic() - waited
+                if self._clock_pub is not None:
+                    self._clock_pub.publish(Clock(clock=ns_to_time(bag_ns)))
+                self._pub_of_conn[conn.id].publish(bytes(raw))
+                self.published += 1
+            if not p['loop']:
+                break
+        self._drain()
+        self.get_logger().info(f'played {self.published} messages ({self.ack_timeouts} ack timeouts)')
+
+    def close(self) -> None:
+        """Stop playback and close the bag."""
+        self._stop.set()
+        with self._ack_lock:
+            self._ack_lock.notify_all()
+        self._thread.join(timeout=2.0)
+        self._reader.close()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point ``bag_player``."""
+    exit_with(run_node(BagPlayer, args))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,209 @@
+"""Shared rclpy helpers of the nodes: node main skeleton, message classes, QoS, time.
+
+The main skeleton follows ros2/examples' minimal nodes: ``rclpy.init`` and
+``shutdown`` in ``try``/``finally``; ``KeyboardInterrupt`` and
+``ExternalShutdownException`` (rclpy's SIGINT/SIGTERM handlers shut the context down)
+end the spin quietly, then the node's ``close()`` runs, so recorders flush.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from constrained_mocap_ros.errors import MocapError
+from constrained_mocap_ros.msgconv import ns_to_sec_nsec, sec_nsec_to_ns
+
+__all__ = [
+    'NodeError',
+    'message_class',
+    'ns_to_time',
+    'qos_from_dict',
+    'qos_from_rosbags',
+    'qos_to_rosbags',
+    'run_node',
+    'time_to_ns',
+]
+
+
+class NodeError(MocapError):
+    """A node cannot start: bad parameter, unreadable file or unknown type."""
+
+
+def message_class(msgtype: str) -> type:
+    """Return the rclpy message class of ``'pkg/msg/Name'`` (or ``'pkg/Name'``).
+
+    Raises:
+        NodeError: The package or the type cannot be imported.
+    """
+    parts = msgtype.split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3:
+        msg = f'message type {msgtype!r} is not of the form pkg/msg/Name'
+        raise NodeError(msg)
+    try:
+        module = importlib.import_module(f'{parts[0]}.{parts[1]}')
+        return getattr(module, parts[2])
+    except (ImportError, AttributeError) as err:
+        msg = f'message type {msgtype!r} cannot be imported here: {err}'
+        raise NodeError(msg) from err
+
+
+def ns_to_time(stamp_ns: int) -> Time:
+    """Return a builtin_interfaces/Time for a stamp (ns)."""
+    sec, nanosec = ns_to_sec_nsec(stamp_ns)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def time_to_ns(stamp: Any) -> int:
+    """Return the stamp (ns) of a builtin_interfaces/Time."""
+    return sec_nsec_to_ns(stamp.sec, stamp.nanosec)
+
+
+_RELIABILITY = {
+    'reliable': ReliabilityPolicy.RELIABLE,
+    'best_effort': ReliabilityPolicy.BEST_EFFORT,
+    'system_default': ReliabilityPolicy.SYSTEM_DEFAULT,
+}
+_DURABILITY = {
+    'volatile': DurabilityPolicy.VOLATILE,
+    'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
+    'system_default': DurabilityPolicy.SYSTEM_DEFAULT,
+}
+_HISTORY = {
+    'keep_last': HistoryPolicy.KEEP_LAST,
+    'keep_all': HistoryPolicy.KEEP_ALL,
+    'system_default': HistoryPolicy.SYSTEM_DEFAULT,
+}
+
+
+def qos_from_rosbags(profiles: Sequence[Any], *, default_depth: int = 10) -> QoSProfile:
+    """Return the rclpy profile to offer for a topic recorded with rosbags ``Qos`` profiles.
+
+    Like ``ros2 bag play``: reliable and transient-local only if every recorded
+    publisher offered them; history keep-last with the largest recorded depth.
+    Deadline, lifespan and liveliness keep rclpy's defaults.
+
+    Args:
+        profiles: ``Connection.ext.offered_qos_profiles`` (rosbags ``Qos`` records).
+        default_depth: Depth when no profile or depth is recorded.
+    """
+    if not profiles:
+        return QoSProfile(depth=default_depth, reliability=ReliabilityPolicy.RELIABLE)
+    reliable = all(p.reliability.name == 'RELIABLE' for p in profiles)
+    transient = all(p.durability.name == 'TRANSIENT_LOCAL' for p in profiles)
+    depth = max([int(p.depth) for p in profiles] + [0]) or default_depth
+    return QoSProfile(
+        depth=depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
+
+
+def qos_to_rosbags(profile: QoSProfile) -> Any:
+    """Return a rosbags ``Qos`` record of an rclpy profile (to store in bag metadata)."""
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    def duration(value: Any) -> QosTime:
+        ns = int(value.nanoseconds) if hasattr(value, 'nanoseconds') else 0
+        sec, nsec = divmod(ns, 1_000_000_000)
+        return QosTime(sec, nsec)
+
+    return Qos(
+        history=QosHistory(int(profile.history)),
+        depth=int(profile.depth),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def qos_from_dict(entry: dict[str, Any], *, where: str) -> QoSProfile:
+    """Return a profile from a ``ros2 bag`` QoS override entry.
+
+    Args:
+        entry: ``{history, depth, reliability, durability}`` (names as in rosbag2's
+            ``--qos-profile-overrides-path`` YAML; missing keys keep defaults).
+        where: Text naming the file and topic, for error messages.
+
+    Raises:
+        NodeError: An unknown policy name.
+    """
+    try:
+        return QoSProfile(
+            depth=int(entry.get('depth', 10)),
+            history=_HISTORY[str(entry.get('history', 'keep_last')).lower()],
+            reliability=_RELIABILITY[str(entry.get('reliability', 'reliable')).lower()],
+            durability=_DURABILITY[str(entry.get('durability', 'volatile')).lower()],
+        )
+    except (KeyError, ValueError, TypeError) as err:
+        msg = f'{where}: bad QoS entry {entry!r}: {err}'
+        raise NodeError(msg) from err
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, threads: int = 2) -> int:
+    """Run one node until shutdown: the ``main()`` of every executable.
+
+    Args:
+        factory: Builds the node (after ``rclpy.init``). A node may define ``close()``
+            (called before destruction, also on SIGINT/SIGTERM) and ``done`` (an
+            object with ``is_set()``; the spin ends when it is set).
+        args: Command-line arguments incl. ``--ros-args``; ``None`` means ``sys.argv``.
+        threads: Executor threads.
+
+    Returns:
+        Exit status: 0, or 1 when the node could not start (the error is logged).
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = factory()
+        executor = MultiThreadedExecutor(num_threads=threads)
+        executor.add_node(node)
+        done = getattr(node, 'done', None)
+        while rclpy.ok() and (done is None or not done.is_set()):
+            executor.spin_once(timeout_sec=0.1)
+        status = int(getattr(node, 'exit_status', 0))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except MocapError as err:
+        # A start-up error (bad parameter or file): one clear line, exit status 1.
+        rclpy.logging.get_logger('constrained_mocap_ros').fatal(str(err))
+        status = 1
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return status
+
+
+def exit_with(status: int) -> None:
+    """Exit the process with ``status`` (console entry points return None on success)."""
+    if status:
+        sys.exit(status)

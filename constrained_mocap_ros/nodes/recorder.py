@@ -1,0 +1,258 @@
+"""recorder: record selected topics into a rosbag2 with rosbags, flushing safely on shutdown.
+
+Each topic is subscribed *raw* (serialized bytes, nothing deserialised) once a
+publisher of it is discovered, with a QoS adapted to the publishers like
+``ros2 bag record`` does (reliable / transient-local only if every publisher offers
+it); the offered profiles go into the bag's metadata. TF-like topics (the tracker's
+geometry_msgs/TransformStamped streams) are written as tf2_msgs/TFMessage on ``/tf``,
+one TFMessage per header stamp, so bag viewers show the skeleton.
+
+Every received message is handed to the writer in its callback; SIGINT/SIGTERM end the
+spin and :meth:`Recorder.close` writes the pending TF group and closes the bag.
+
+Parameters:
+    output (str): Bag directory to create (must not exist). Required.
+    storage (str): ``mcap`` or ``sqlite3``. Default ``mcap``.
+    topics (str[]): Topics to record, ``name`` or ``name:pkg/msg/Type``. Required.
+    tf_topics (str[]): Topics of TransformStamped written to ``/tf`` as TFMessage
+        instead of themselves. Default ``['/mocap/tf']``.
+    tf_output (str): Topic of the TFMessages in the bag. Default ``/tf``.
+    discovery_period (float, s): How often to look for publishers of missing topics.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from pathlib import Path
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
+from constrained_mocap_ros.nodes.common import NodeError, exit_with, message_class, qos_to_rosbags, run_node
+
+__all__ = ['Recorder', 'main']
+
+TF_TYPE = 'geometry_msgs/msg/TransformStamped'
+TFMESSAGE_TYPE = 'tf2_msgs/msg/TFMessage'
+
+
+class _BagThread:
+    """Owns the rosbags Writer in one thread (sqlite3 objects are bound to their thread).
+
+    Callbacks only enqueue; the unbounded queue never drops, and :meth:`close` writes
+    everything enqueued before it.
+    """
+
+    def __init__(self, path: Path, plugin: Any, typestore: Any, writer_error: type[Exception]) -> None:
+        from rosbags.rosbag2 import Writer
+
+        self._queue: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
+        self._typestore = typestore
+        self._conns: dict[str, Any] = {}
+        self._error: BaseException | None = None
+        opened = threading.Event()
+
+        def run() -> None:
+            try:
+                writer = Writer(path, version=9, storage_plugin=plugin)
+                writer.open()
+            except (writer_error, OSError) as err:
+                self._error = err
+                opened.set()
+                return
+            opened.set()
+            try:
+                while True:
+                    item = self._queue.get()
+                    if item[0] == 'close':
+                        break
+                    if item[0] == 'add':
+                        _, topic, msgtype, offered = item
+                        self._conns[topic] = writer.add_connection(
+                            topic, msgtype, typestore=self._typestore, offered_qos_profiles=offered
+                        )
+                    else:
+                        _, topic, stamp, raw = item
+                        writer.write(self._conns[topic], stamp, raw)
+            finally:
+                writer.close()
+
+        self._thread = threading.Thread(target=run, name='bag_writer', daemon=False)
+        self._thread.start()
+        opened.wait()
+        if self._error is not None:
+            msg = f'recorder: cannot create bag {str(path)!r}: {self._error}'
+            raise NodeError(msg) from self._error
+
+    def add_connection(self, topic: str, msgtype: str, offered: list[Any]) -> None:
+        self._queue.put(('add', topic, msgtype, offered))
+
+    def write(self, topic: str, stamp_ns: int, raw: bytes) -> None:
+        self._queue.put(('write', topic, stamp_ns, raw))
+
+    def close(self) -> None:
+        self._queue.put(('close',))
+        self._thread.join()
+
+
+class Recorder(Node):
+    """The recorder node (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder')
+
+        def declare(name: str, value: Any, description: str, **kw: Any) -> Any:
+            descriptor = ParameterDescriptor(description=description, **kw)
+            if isinstance(value, list):
+                got = self.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
+                return list(value if got is None else got)
+            return self.declare_parameter(name, value, descriptor).value
+
+        self.output = declare('output', '', 'bag directory to create')
+        storage = declare('storage', 'mcap', 'mcap or sqlite3')
+        topics = declare('topics', [], 'topics to record: name or name:pkg/msg/Type')
+        self.tf_topics = set(declare('tf_topics', ['/mocap/tf'], 'TransformStamped topics written to /tf'))
+        self.tf_output = declare('tf_output', '/tf', 'topic of the TFMessages in the bag')
+        period = declare(
+            'discovery_period', 0.1, 'seconds between publisher look-ups',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)],
+        )
+        if not self.output:
+            raise NodeError('recorder: parameter output is empty; pass --ros-args -p output:=DIR')
+        if not topics:
+            raise NodeError('recorder: parameter topics is empty')
+        from rosbags.rosbag2 import StoragePlugin, WriterError
+        from rosbags.typesys import Stores, get_typestore
+
+        plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+        if storage not in plugins:
+            msg = f'recorder: parameter storage is {storage!r}, expected one of {sorted(plugins)}'
+            raise NodeError(msg)
+        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._wanted: dict[str, str | None] = {}
+        for item in topics:
+            name, _, msgtype = item.partition(':')
+            self._wanted[name] = msgtype or None
+        self._writer = _BagThread(Path(self.output), plugins[storage], self._typestore, WriterError)
+        self._lock = threading.Lock()
+        self._connections: dict[str, Any] = {}
+        self._subs: dict[str, Any] = {}
+        self._tf_pending: tuple[int, int, list[Any]] | None = None
+        self._closed = False
+        self.counts: dict[str, int] = {}
+        self.create_timer(float(period), self._discover)
+        self._discover()
+
+    # ------------------------------------------------------------------ discovery
+    def _discover(self) -> None:
+        for topic, given in self._wanted.items():
+            if topic in self._subs:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            msgtype = given or infos[0].topic_type
+            qos = QoSProfile(
+                depth=max([i.qos_profile.depth for i in infos] + [100]),
+                history=HistoryPolicy.KEEP_LAST,
+                reliability=ReliabilityPolicy.RELIABLE
+                if all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+                else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL
+                if all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+                else DurabilityPolicy.VOLATILE,
+            )
+            try:
+                cls = message_class(msgtype)
+            except NodeError as err:
+                self.get_logger().error(f'{topic}: {err}; not recorded')
+                self._subs[topic] = None
+                continue
+            offered = [qos_to_rosbags(i.qos_profile) for i in infos]
+            with self._lock:
+                if topic in self.tf_topics and msgtype == TF_TYPE:
+                    if self.tf_output not in self._connections:
+                        self._writer.add_connection(self.tf_output, TFMESSAGE_TYPE, offered)
+                        self._connections[self.tf_output] = self.tf_output
+                    callback = self._tf_callback(topic)
+                else:
+                    self._writer.add_connection(topic, msgtype, offered)
+                    self._connections[topic] = topic
+                    callback = self._callback(topic)
+            self.counts[topic] = 0
+            self._subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+            self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    @property
+    def subscribed(self) -> bool:
+        """Whether every wanted topic has a subscription."""
+        return all(topic in self._subs for topic in self._wanted)
+
+    # ------------------------------------------------------------------ writing
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _callback(self, topic: str) -> Any:
+        def write(raw: bytes) -> None:
+            with self._lock:
+                if self._closed:
+                    return
+                self._writer.write(self._connections[topic], self._now_ns(), raw)
+                self.counts[topic] += 1
+
+        return write
+
+    def _tf_callback(self, topic: str) -> Any:
+        def collect(raw: bytes) -> None:
+            try:
+                stamp = header_stamp_ns(raw)
+                transform = self._typestore.deserialize_cdr(raw, TF_TYPE)
+            except (MsgconvError, Exception) as err:  # noqa: BLE001 - a bad message must not stop recording
+                self.get_logger().warning(f'{topic}: cannot read TransformStamped: {err}')
+                return
+            with self._lock:
+                if self._closed:
+                    return
+                self.counts[topic] += 1
+                if self._tf_pending is not None and self._tf_pending[0] != stamp:
+                    self._flush_tf()
+                if self._tf_pending is None:
+                    self._tf_pending = (stamp, self._now_ns(), [])
+                self._tf_pending[2].append(transform)
+
+        return collect
+
+    def _flush_tf(self) -> None:
+        """Write the pending TF group as one TFMessage (caller holds the lock)."""
+        if self._tf_pending is None:
+            return
+        _, received_ns, transforms = self._tf_pending
+        self._tf_pending = None
+        cls = self._typestore.types[TFMESSAGE_TYPE]
+        raw = self._typestore.serialize_cdr(cls(transforms=transforms), TFMESSAGE_TYPE)
+        self._writer.write(self._connections[self.tf_output], received_ns, raw)
+
+    def close(self) -> None:
+        """Write what is pending and close the bag (idempotent)."""
+        with self._lock:
+            if self._closed:
+                return
+            self._flush_tf()
+            self._closed = True
+            self._writer.close()
+        total = sum(self.counts.values())
+        self.get_logger().info(f'wrote {total} messages to {self.output}: {self.counts}')
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point ``recorder``."""
+    exit_with(run_node(Recorder, args))
+
+
+if __name__ == '__main__':
+    main()
