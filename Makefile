@@ -1,0 +1,59 @@
+# Two-command set-up on a machine with only Python 3 and pip:
+#   make demo   create/refresh .venv, install, run the main job
+#   make test   create/refresh .venv, install, run every test
+# Every ROS 2 process started from here runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# and a per-run ROS_DOMAIN_ID, so no DDS packet leaves loopback.
+
+PYTHON ?= python3
+VENV ?= .venv
+VPY := $(VENV)/bin/python
+STAMP := $(VENV)/.constrained_mocap_ros.stamp
+REQUIREMENTS := requirements.txt requirements-ros.txt requirements-test.txt requirements-lock.txt
+PYTEST_ARGS ?=
+
+# DDS isolation. Domain IDs 1..100 keep Fast DDS port numbers valid; one per make run
+# (the PID of the shell evaluating this), unless the caller sets ROS_DOMAIN_ID.
+ifndef ROS_DOMAIN_ID
+ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 100 + 1 )))
+endif
+export ROS_DOMAIN_ID
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+
+.PHONY: venv test demo bench clean
+
+venv: $(STAMP)
+
+# Re-installs only when setup.py, setup.cfg, package.xml or a requirements file changed.
+$(STAMP): setup.py setup.cfg package.xml $(REQUIREMENTS)
+	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --upgrade pip==26.3
+	$(VPY) -m pip install --quiet -c requirements-lock.txt \
+		-r requirements.txt -r requirements-ros.txt -r requirements-test.txt -e .
+	@touch $@
+
+# pytest exits 5 when it collected no test: that is not a failure of the suite.
+test: venv
+	@echo "ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) ROS_AUTOMATIC_DISCOVERY_RANGE=$(ROS_AUTOMATIC_DISCOVERY_RANGE)"
+	@rc=0; $(VPY) -m pytest test $(PYTEST_ARGS) || rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; rc=0; fi; exit $$rc
+
+# Until the demo issue lands: show what is installed and say what is missing.
+demo: venv
+	$(VENV)/bin/constrained-mocap --version
+	$(VENV)/bin/constrained-mocap info
+	@echo
+	@echo "NOT YET IMPLEMENTED: the demo pipeline (synthetic rosbag -> tracker with and"
+	@echo "without constraints -> accuracy report). This target only shows the installed"
+	@echo "package for now; 'make test' runs every test."
+
+bench: venv
+	@if $(VENV)/bin/constrained-mocap --help | grep -qE '^ +bench '; then \
+		$(VENV)/bin/constrained-mocap bench; \
+	else \
+		echo "NOT YET IMPLEMENTED: no 'constrained-mocap bench' subcommand exists yet."; exit 1; \
+	fi
+
+# Removes build products only; .venv stays (delete it by hand to start over).
+clean:
+	rm -rf build install log *.egg-info .pytest_cache
+	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
