@@ -1,0 +1,101 @@
+"""rosbag2 I/O with rosbags (mcap and sqlite3), numpy <-> message conversions; no rclpy.
+
+Bags written here carry per camera ``/<cam>/image_raw`` (sensor_msgs/Image) or
+``/<cam>/image_raw/compressed`` (sensor_msgs/CompressedImage) and ``/<cam>/camera_info``, and the
+model and rig descriptions on ``/mocap/model`` and ``/mocap/rig`` (std_msgs/String, latched QoS),
+with the offered QoS of every topic in the metadata.
+"""
+from __future__ import annotations
+
+from .errors import BagError
+from .messages import (
+    CAMERA_INFO,
+    COMPRESSED_IMAGE,
+    IMAGE,
+    IMAGE_ENCODINGS,
+    JOINT_STATE,
+    STRING,
+    TF_MESSAGE,
+    TRANSFORM_STAMPED,
+    JointStateRecord,
+    StampedTransform,
+    camera_info_to_msg,
+    compressed_image_to_msg,
+    header_to_msg,
+    image_from_msg,
+    image_to_msg,
+    joint_state_from_msg,
+    joint_state_to_msg,
+    ns_to_time,
+    rgb_from_msg,
+    string_from_msg,
+    string_to_msg,
+    tf_message_from_transforms,
+    tf_message_to_transforms,
+    time_to_ns,
+    transform_from_msg,
+    transform_to_msg,
+    typestore,
+)
+from .qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_DATA_QOS, default_qos, make_qos
+from .reader import BagMessage, BagReader, FrameSet, RawMessage, iter_frame_sets, read_bag_description, read_bag_rig
+from .topics import (
+    GROUND_TRUTH_JOINT_STATES_TOPIC,
+    GROUND_TRUTH_TF_TOPIC,
+    MODEL_TOPIC,
+    RIG_TOPIC,
+    camera_info_topic,
+    image_topic,
+)
+from .writer import STORAGES, BagWriter
+
+__all__ = [
+    'CAMERA_INFO',
+    'COMPRESSED_IMAGE',
+    'GROUND_TRUTH_JOINT_STATES_TOPIC',
+    'GROUND_TRUTH_TF_TOPIC',
+    'IMAGE',
+    'IMAGE_ENCODINGS',
+    'JOINT_STATE',
+    'LATCHED_QOS',
+    'MODEL_TOPIC',
+    'RELIABLE_QOS',
+    'RIG_TOPIC',
+    'SENSOR_DATA_QOS',
+    'STORAGES',
+    'STRING',
+    'TF_MESSAGE',
+    'TRANSFORM_STAMPED',
+    'BagError',
+    'BagMessage',
+    'BagReader',
+    'BagWriter',
+    'FrameSet',
+    'JointStateRecord',
+    'RawMessage',
+    'StampedTransform',
+    'camera_info_to_msg',
+    'camera_info_topic',
+    'compressed_image_to_msg',
+    'default_qos',
+    'header_to_msg',
+    'image_from_msg',
+    'image_to_msg',
+    'image_topic',
+    'iter_frame_sets',
+    'joint_state_from_msg',
+    'joint_state_to_msg',
+    'make_qos',
+    'ns_to_time',
+    'read_bag_description',
+    'read_bag_rig',
+    'rgb_from_msg',
+    'string_from_msg',
+    'string_to_msg',
+    'tf_message_from_transforms',
+    'tf_message_to_transforms',
+    'time_to_ns',
+    'transform_from_msg',
+    'transform_to_msg',
+    'typestore',
+]
