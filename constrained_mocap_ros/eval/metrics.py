@@ -1,0 +1,190 @@
+"""Accuracy metrics of a tracking run against ground truth (DESIGN.md sec. 6).
+
+All inputs are per-frame poses of the same model, matched by stamp. Distances in the returned
+numbers are millimetres, angles degrees.
+
+* MPJPE: mean over frames and body joints of the distance between estimated and true joint
+  centres; a joint centre is the origin of a non-gear, non-root segment's frame (its first joint
+  point), so multi-DOF joints (hip, shoulder) count once.
+* joint-angle error: mean over frames and joints of the wrapped ``|theta - theta_true|``.
+* constraint distance: mean over frames of the mean pair distance, per constraint set name.
+* circle-fit residual: the foot points of the model's constraint sets (the side on a body segment)
+  are fitted, per point, by a plane (SVD) and a circle in it (algebraic fit); the residual is the
+  RMS of the in-plane radial and the out-of-plane deviation.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from constrained_mocap_ros.kinematics import Pose
+from constrained_mocap_ros.model.types import Model
+
+__all__ = [
+    'TrajectoryPoint',
+    'circle_fit_residual',
+    'constraint_distance_series',
+    'foot_points',
+    'joint_angle_errors_deg',
+    'joint_centres',
+    'joint_position_errors_mm',
+    'summarize',
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TrajectoryPoint:
+    """A model point whose world trajectory is evaluated (e.g. a foot on a pedal).
+
+    Attributes:
+        name: label, ``<constraint set>:<segment>``.
+        segment: segment index.
+        point: shape (3,), reference-configuration coordinates (m).
+    """
+
+    name: str
+    segment: int
+    point: tuple[float, float, float]
+
+
+def joint_centres(model: Model, pose: Pose) -> FloatArray:
+    """World joint centres of the body, shape (J, 3) (m): origins of non-gear, non-root segments."""
+    frames = model.tree.segment_frames(pose)
+    idx = [s for s, seg in enumerate(model.segments) if s > 0 and not seg.gear]
+    if not idx:
+        idx = list(range(len(model.segments)))
+    return frames[idx, :3, 3]
+
+
+def joint_position_errors_mm(model: Model, estimates: Sequence[Pose], truths: Sequence[Pose]) -> FloatArray:
+    """Per-frame mean joint-position error (mm), shape (F,)."""
+    out = [np.mean(np.linalg.norm(joint_centres(model, e) - joint_centres(model, t), axis=1)) * 1e3
+           for e, t in zip(estimates, truths)]
+    return np.array(out, dtype=np.float64)
+
+
+def joint_angle_errors_deg(estimates: Sequence[Pose], truths: Sequence[Pose]) -> FloatArray:
+    """Per-frame mean wrapped joint-angle error (deg), shape (F,)."""
+    out = []
+    for e, t in zip(estimates, truths):
+        d = np.angle(np.exp(1j * (np.asarray(e.theta) - np.asarray(t.theta))))
+        out.append(float(np.degrees(np.mean(np.abs(d)))) if d.size else 0.0)
+    return np.array(out, dtype=np.float64)
+
+
+def constraint_distance_series(model: Model, poses: Sequence[Pose]) -> dict[str, FloatArray]:
+    """Per-frame mean pair distance (mm) of every constraint set, shape (F,) each."""
+    series: dict[str, list[float]] = {c.name: [] for c in model.constraints}
+    for pose in poses:
+        for name, d in model.constraint_distances(pose).items():
+            series[name].append(float(np.mean(d)) * 1e3 if d.size else 0.0)
+    return {k: np.array(v) for k, v in series.items()}
+
+
+def foot_points(model: Model) -> list[TrajectoryPoint]:
+    """Body-side points of the constraint sets that tie the body to gear (feet on pedals/bindings).
+
+    Hands on a fixed handlebar do not move on a circle and are left out: only sets whose other side
+    is a moving segment (``segment_b >= 0``) count. Falls back to segments named like 'foot'.
+    """
+    pts: list[TrajectoryPoint] = []
+    for cset in model.constraints:
+        for p in cset.pairs:
+            for seg, pt, other in ((p.segment_a, p.point_a, p.segment_b), (p.segment_b, p.point_b, p.segment_a)):
+                if seg >= 0 and other >= 0 and not model.segments[seg].gear and model.segments[other].gear:
+                    pts.append(TrajectoryPoint(f'{cset.name}:{model.segments[seg].name}', seg, tuple(pt)))
+    if not pts:
+        for s, seg in enumerate(model.segments):
+            if 'foot' in seg.name.lower() or 'boot' in seg.name.lower():
+                pts.append(TrajectoryPoint(seg.name, s, tuple(model.tree.origins[s])))
+    return pts
+
+
+def trajectories(model: Model, poses: Sequence[Pose], points: Sequence[TrajectoryPoint]) -> FloatArray:
+    """World positions of ``points`` over frames, shape (F, K, 3) (m)."""
+    if not points or not poses:
+        return np.zeros((len(poses), len(points), 3))
+    seg = np.array([p.segment for p in points], dtype=np.intp)
+    ref = np.array([p.point for p in points], dtype=np.float64)
+    return np.stack([model.tree.transform_points(pose, seg, ref) for pose in poses])
+
+
+def circle_fit_residual(points: npt.ArrayLike) -> tuple[float, FloatArray, float]:
+    """Fit a circle in 3D: plane by SVD, circle by the algebraic (Kasa) fit in the plane.
+
+    Args:
+        points: shape (F, 3), a trajectory (m).
+
+    Returns:
+        ``(rms_residual_m, centre (3,), radius_m)``; NaN residual for fewer than 4 points.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    if p.shape[0] < 4:
+        return float('nan'), np.full(3, np.nan), float('nan')
+    mean = p.mean(axis=0)
+    _, _, vt = np.linalg.svd(p - mean, full_matrices=False)
+    e1, e2, normal = vt[0], vt[1], vt[2]
+    x = (p - mean) @ e1
+    y = (p - mean) @ e2
+    z = (p - mean) @ normal
+    a = np.stack([x, y, np.ones_like(x)], axis=1)
+    sol, *_ = np.linalg.lstsq(a, x * x + y * y, rcond=None)
+    cx, cy = sol[0] / 2, sol[1] / 2
+    r = float(np.sqrt(max(sol[2] + cx * cx + cy * cy, 0.0)))
+    radial = np.hypot(x - cx, y - cy) - r
+    rms = float(np.sqrt(np.mean(radial**2 + z**2)))
+    return rms, mean + cx * e1 + cy * e2, r
+
+
+def summarize(
+    model: Model,
+    estimates: Sequence[Pose],
+    truths: Sequence[Pose],
+    *,
+    lost: Sequence[bool] | None = None,
+) -> dict[str, object]:
+    """The metrics dictionary written to ``metrics.json``.
+
+    Args:
+        model: the model.
+        estimates: estimated poses, matched frame by frame with ``truths``.
+        truths: ground-truth poses.
+        lost: per-frame lost flags from the tracker diagnostics.
+
+    Returns:
+        Keys ``frames``, ``mpjpe_mm``, ``p95_mm``, ``joint_angle_error_deg``,
+        ``constraint_distance_mm`` (by set), ``constraint_distance_truth_mm``,
+        ``circle_fit_residual_mm`` (by foot point, and ``mean``), ``frames_lost``.
+    """
+    errs = joint_position_errors_mm(model, estimates, truths)
+    per_joint = (np.concatenate([
+        np.linalg.norm(joint_centres(model, e) - joint_centres(model, t), axis=1) * 1e3
+        for e, t in zip(estimates, truths)]) if estimates else np.zeros(0))
+    ang = joint_angle_errors_deg(estimates, truths)
+    cd = constraint_distance_series(model, estimates)
+    cd_truth = constraint_distance_series(model, truths)
+    feet = foot_points(model)
+    traj = trajectories(model, estimates, feet)
+    circle = {}
+    for k, fp in enumerate(feet):
+        circle[fp.name] = circle_fit_residual(traj[:, k])[0] * 1e3
+    finite = [v for v in circle.values() if np.isfinite(v)]
+    circle['mean'] = float(np.mean(finite)) if finite else float('nan')
+    nan = float('nan')
+    return {
+        'frames': len(estimates),
+        'mpjpe_mm': float(np.mean(errs)) if errs.size else nan,
+        'p95_mm': float(np.percentile(per_joint, 95)) if per_joint.size else nan,
+        'max_frame_mpjpe_mm': float(np.max(errs)) if errs.size else nan,
+        'joint_angle_error_deg': float(np.mean(ang)) if ang.size else nan,
+        'constraint_distance_mm': {k: float(np.mean(v)) if v.size else nan for k, v in cd.items()},
+        'constraint_distance_truth_mm': {k: float(np.mean(v)) if v.size else nan for k, v in cd_truth.items()},
+        'circle_fit_residual_mm': circle,
+        'frames_lost': int(np.sum(lost)) if lost is not None else 0,
+    }
