@@ -22,6 +22,8 @@ PROG = 'constrained-mocap'
 
 # Module names under constrained_mocap_ros.tools, in the order --help lists them.
 COMMANDS: tuple[str, ...] = ('info',)
+COMMANDS += ('track',)
+COMMANDS += ('eval',)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -32,6 +32,7 @@ __all__ = [
     'joint_centres',
     'joint_position_errors_mm',
     'summarize',
+    'trajectories',
 ]
 
 FloatArray = npt.NDArray[np.float64]

@@ -1,0 +1,90 @@
+"""The paper's evaluation figures as PNG files (matplotlib, Agg backend).
+
+* :func:`plot_feet_trajectories`: feet trajectories in 3D, estimate vs ground truth (paper Fig. 10).
+* :func:`plot_constraint_distances`: constraint distance over time, with and without constraints
+  (paper Fig. 12, boot-binding; any constraint set).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ['plot_constraint_distances', 'plot_feet_trajectories']
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_feet_trajectories(
+    path: str | Path,
+    names: Sequence[str],
+    estimate: npt.NDArray[np.float64],
+    truth: npt.NDArray[np.float64] | None = None,
+    compare: npt.NDArray[np.float64] | None = None,
+    *,
+    title: str = 'Feet trajectories',
+) -> Path:
+    """3D trajectories of K points; arrays of shape (F, K, 3) in metres (plotted in mm)."""
+    plt = _plt()
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection='3d')
+    colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    for k, name in enumerate(names):
+        c = colors[k % len(colors)]
+        e = estimate[:, k] * 1e3
+        ax.plot(e[:, 0], e[:, 1], e[:, 2], color=c, lw=1.5, label=f'{name} (tracked)')
+        if truth is not None:
+            t = truth[:, k] * 1e3
+            ax.plot(t[:, 0], t[:, 1], t[:, 2], color=c, lw=0.8, ls='--', label=f'{name} (truth)')
+        if compare is not None:
+            q = compare[:, k] * 1e3
+            ax.plot(q[:, 0], q[:, 1], q[:, 2], color=c, lw=0.8, ls=':', label=f'{name} (no constraints)')
+    ax.set_xlabel('x (mm)')
+    ax.set_ylabel('y (mm)')
+    ax.set_zlabel('z (mm)')
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc='upper left')
+    out = Path(path)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_constraint_distances(
+    path: str | Path,
+    times_s: npt.NDArray[np.float64],
+    series: Mapping[str, npt.NDArray[np.float64]],
+    compare: Mapping[str, npt.NDArray[np.float64]] | None = None,
+    compare_times_s: npt.NDArray[np.float64] | None = None,
+    *,
+    title: str = 'Constraint distance',
+) -> Path:
+    """Distance (mm) of each constraint set over time, with constraints (solid) and without (dashed)."""
+    plt = _plt()
+    names = list(series)
+    fig, axes = plt.subplots(max(1, len(names)), 1, figsize=(8, 2.2 * max(1, len(names))), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], names):
+        ax.plot(times_s, series[name], lw=1.2, label='with constraints')
+        if compare is not None and name in compare:
+            ct = compare_times_s if compare_times_s is not None else times_s
+            ax.plot(ct, compare[name], lw=1.0, ls='--', label='without constraints')
+        ax.set_ylabel(f'{name}\n(mm)', fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[-1, 0].set_xlabel('time (s)')
+    axes[0, 0].set_title(title)
+    out = Path(path)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

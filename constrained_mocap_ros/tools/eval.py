@@ -1,0 +1,108 @@
+"""``constrained-mocap eval``: accuracy of a tracking result bag against a ground-truth bag.
+
+Prints and writes ``DIR/metrics.json`` (keys ``mpjpe_mm``, ``p95_mm``, ``joint_angle_error_deg``,
+``constraint_distance_mm`` by set name, ``circle_fit_residual_mm``, ``frames_lost``, and with
+``--compare`` the same under ``compare``) and the plots ``DIR/feet_trajectories.png`` (paper
+Fig. 10) and ``DIR/constraint_distance.png`` (paper Fig. 12, with and without constraints).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+__all__ = ['add_parser', 'evaluate', 'run']
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``eval`` subcommand."""
+    p = subparsers.add_parser(
+        'eval',
+        help='evaluate a tracking result bag against ground truth (metrics.json + plots)',
+        description='Compare /joint_states and /tf of RESULT_BAG with /ground_truth/* of the truth bag.',
+    )
+    p.add_argument('result', help='result bag written by `constrained-mocap track`')
+    p.add_argument('--truth', required=True, help='bag with /ground_truth/joint_states and /ground_truth/tf')
+    p.add_argument('--out', help='directory for metrics.json and the PNG plots (default: print only)')
+    p.add_argument('--compare', help='second result bag (e.g. tracked with --no-constraints) for side-by-side numbers and Fig. 12')
+    p.add_argument('--model', help='model name or YAML (default: from the result or truth bag)')
+    return p
+
+
+def _model(args: argparse.Namespace) -> Any:
+    from constrained_mocap_ros.bag import BagReader
+    from constrained_mocap_ros.eval.errors import EvalError
+    from constrained_mocap_ros.model.loader import load_model, load_model_text
+
+    if args.model:
+        return load_model(args.model)
+    for path in (args.result, args.truth):
+        with BagReader(path) as bag:
+            text, _ = bag.description()
+        if text:
+            return load_model_text(text, source=f'{path}:/mocap/model')
+    msg = f'no model stored in {args.result} or {args.truth}; pass --model'
+    raise EvalError(msg)
+
+
+def _load_run(path: str, model: Any, truth: dict) -> dict[str, Any]:
+    from constrained_mocap_ros.eval.errors import EvalError
+    from constrained_mocap_ros.eval.poses import read_diagnostics, read_pose_track
+    from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
+
+    est = read_pose_track(path, model, joint_topic=JOINT_STATES_TOPIC, tf_topic=TF_TOPIC)
+    stamps = sorted(set(est) & set(truth))
+    if not stamps:
+        msg = f'{path}: no frame stamps in common with the ground truth'
+        raise EvalError(msg)
+    diag = read_diagnostics(path, DIAGNOSTICS_TOPIC)
+    lost = [bool(diag.get(s, {}).get('lost', False)) for s in stamps]
+    return {'stamps': stamps, 'est': [est[s] for s in stamps], 'truth': [truth[s] for s in stamps], 'lost': lost}
+
+
+def evaluate(args: argparse.Namespace) -> dict[str, Any]:
+    """Compute metrics (and plots with ``--out``); returns the metrics dict."""
+    import numpy as np
+
+    from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC
+    from constrained_mocap_ros.eval.metrics import constraint_distance_series, foot_points, summarize, trajectories
+    from constrained_mocap_ros.eval.plots import plot_constraint_distances, plot_feet_trajectories
+    from constrained_mocap_ros.eval.poses import read_pose_track
+
+    model = _model(args)
+    truth = read_pose_track(args.truth, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
+    main = _load_run(args.result, model, truth)
+    metrics = summarize(model, main['est'], main['truth'], lost=main['lost'])
+    metrics['result'] = str(args.result)
+    cmp = None
+    if args.compare:
+        cmp = _load_run(args.compare, model, truth)
+        metrics['compare'] = summarize(model, cmp['est'], cmp['truth'], lost=cmp['lost'])
+        metrics['compare']['result'] = str(args.compare)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        feet = foot_points(model)
+        t0 = main['stamps'][0]
+        if feet:
+            plot_feet_trajectories(
+                out / 'feet_trajectories.png', [f.name for f in feet],
+                trajectories(model, main['est'], feet), trajectories(model, main['truth'], feet),
+                trajectories(model, cmp['est'], feet) if cmp else None,
+                title=f'{model.name}: feet trajectories (Fig. 10)')
+        if model.constraints:
+            times = (np.array(main['stamps']) - t0) * 1e-9
+            plot_constraint_distances(
+                out / 'constraint_distance.png', times, constraint_distance_series(model, main['est']),
+                constraint_distance_series(model, cmp['est']) if cmp else None,
+                (np.array(cmp['stamps']) - t0) * 1e-9 if cmp else None,
+                title=f'{model.name}: constraint distance (Fig. 12)')
+        (out / 'metrics.json').write_text(json.dumps(metrics, indent=2), encoding='utf-8')
+    return metrics
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``eval``; prints the metrics JSON."""
+    print(json.dumps(evaluate(args), indent=2))
+    return 0
