@@ -114,26 +114,30 @@ def _cloth_texture(rng: np.random.Generator, size_px: int, check_px: int, colour
 
 def _backdrop_outdoor(rng: np.random.Generator, w: int, h: int, clothes: Sequence[tuple[int, int, int]]) -> np.ndarray:
     """Panorama on a cylinder (x = arc length, y = height from the top): trees, houses, people."""
-    img = np.zeros((h, w, 3), dtype=np.float32)
-    img[:] = _colour((150, 170, 200))  # far haze
+    img = np.zeros((h, w, 4), dtype=np.float32)  # RGB + opacity (0 = sky shows through)
     # Tree line with irregular top.
     tops = (0.35 + 0.25 * _noise(rng, 1, w, (200, 40), (1.0, 0.5))[0]) * h
     rows = np.arange(h)[:, None]
     trees = rows > tops[None, :]
-    img[trees] = _colour((40, 80, 35))
+    img[trees] = (40, 80, 35, 255)
     for _ in range(int(w / 12)):  # crowns in several greens
         c = _jitter(rng, rng.choice(np.array([(35, 75, 30), (70, 110, 40), (90, 120, 60), (30, 60, 45)])), 15)
         x = int(rng.integers(0, w))
         y = int(rng.uniform(0.25, 0.7) * h)
-        cv2.ellipse(img, (x, y), (int(rng.integers(15, 60)), int(rng.integers(20, 70))), 0, 0, 360, c, -1)
+        cv2.ellipse(img, (x, y), (int(rng.integers(15, 60)), int(rng.integers(20, 70))), 0, 0, 360, (*c, 255), -1)
+    rgb = np.ascontiguousarray(img[..., :3])
+    alpha = img[..., 3].copy()
+    img = rgb
     # Houses, sheds, a fence, cars, bystanders.
     for _ in range(int(w / 300)):
         x = int(rng.integers(0, w))
         bw, bh = int(rng.integers(120, 320)), int(rng.integers(80, 200))
         c = _jitter(rng, rng.choice(np.array([(180, 170, 160), (150, 70, 50), (200, 190, 150), (120, 120, 130)])), 20)
         cv2.rectangle(img, (x, h - bh - 40), (x + bw, h - 40), c, -1)
+        cv2.rectangle(alpha, (x, h - bh - 40), (x + bw, h - 40), 255, -1)
         roof = np.array([[x - 10, h - bh - 40], [x + bw // 2, h - bh - 90], [x + bw + 10, h - bh - 40]], np.int32)
         cv2.fillConvexPoly(img, roof, _jitter(rng, (90, 50, 40), 20))
+        cv2.fillConvexPoly(alpha, roof, 255)
         for wx in range(x + 15, x + bw - 25, 40):
             for wy in range(h - bh - 25, h - 60, 45):
                 cv2.rectangle(img, (wx, wy), (wx + 20, wy + 25), _jitter(rng, (60, 80, 100), 20), -1)
@@ -147,7 +151,8 @@ def _backdrop_outdoor(rng: np.random.Generator, w: int, h: int, clothes: Sequenc
         cv2.rectangle(img, (x, h - ph), (x + int(rng.integers(12, 30)), h - ph // 2), c, -1)
         cv2.rectangle(img, (x + 2, h - ph // 2), (x + 20, h), _jitter(rng, (50, 50, 70), 20), -1)
         cv2.circle(img, (x + 10, h - ph - 8), 8, _jitter(rng, (200, 160, 130), 20), -1)
-    return _shade_noise(img, rng, 0.15)
+    alpha[h - 120:] = 255
+    return np.concatenate([_shade_noise(img, rng, 0.15), alpha[..., None]], axis=2)
 
 
 def _wall_texture(rng: np.random.Generator, w: int, h: int, clothes: Sequence[tuple[int, int, int]], kind: int) -> np.ndarray:
@@ -227,7 +232,10 @@ def _floor_lab(rng: np.random.Generator, size: int) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- meshes
-def box_segment(name: str, center: Sequence[float], size: Sequence[float], color: Sequence[int], yaw: float = 0.0) -> Segment:
+def box_segment(
+    name: str, center: Sequence[float], size: Sequence[float], color: Sequence[int], yaw: float = 0.0,
+    *, step: float = 0.1,
+) -> Segment:
     """A static box as a one-part Segment (world coordinates), for clutter.
 
     Args:
@@ -236,9 +244,10 @@ def box_segment(name: str, center: Sequence[float], size: Sequence[float], color
         size: shape (3,), edge lengths along its own x, y, z (m).
         color: RGB 0-255.
         yaw: rotation about world z (rad).
+        step: largest grid cell on a face (m).
 
     Returns:
-        The Segment (convex, flat-shaded: 4 vertices per face so normals are face normals).
+        The Segment (convex, flat-shaded: own vertices per face so normals are face normals).
     """
     from constrained_mocap_ros.model.types import Mesh, Segment
 
@@ -254,11 +263,20 @@ def box_segment(name: str, center: Sequence[float], size: Sequence[float], color
             u[(axis + 1) % 3] = 1.0
             v = np.cross(n, u)
             half = np.array([hx, hy, hz])
-            corners = [n * half + a * u * half + b * v * half for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+            # A grid of cells <= step on each face: small triangles, so clipping at the field of
+            # view border (render.safe_projection) leaves no visible holes.
+            nu = max(1, int(np.ceil(2 * abs(u @ half) / step)))
+            nv = max(1, int(np.ceil(2 * abs(v @ half) / step)))
             base = len(verts)
-            verts.extend(corners)
-            norms.extend([n] * 4)
-            faces.extend([(base, base + 1, base + 2), (base, base + 2, base + 3)])
+            for j in range(nv + 1):
+                for i in range(nu + 1):
+                    a, b = -1 + 2 * i / nu, -1 + 2 * j / nv
+                    verts.append(n * half + a * u * half + b * v * half)
+                    norms.append(n)
+            for j in range(nv):
+                for i in range(nu):
+                    q = base + j * (nu + 1) + i
+                    faces.extend([(q, q + 1, q + nu + 2), (q, q + nu + 2, q + nu + 1)])
     vw = np.asarray(verts) @ rot.T + np.asarray(center, dtype=np.float64)
     nw = np.asarray(norms) @ rot.T
     mesh = Mesh(vw, np.asarray(faces, dtype=np.int64), nw, convex=True)
@@ -313,6 +331,14 @@ class Environment:
                 t_cyl = (-b + np.sqrt(np.maximum(b * b - 4 * a * cc, 0))) / (2 * a)
             p_cyl = c + t_cyl[:, None] * dirs
             on_cyl = (t_cyl > 0) & (p_cyl[:, 2] >= 0) & (p_cyl[:, 2] <= self.height) & (t_cyl < t_ground)
+            btex = self.textures['backdrop']
+            ang = np.arctan2(p_cyl[:, 1], p_cyl[:, 0])
+            bx_all = ((ang + np.pi) / (2 * np.pi) * btex.shape[1]).astype(np.float32)
+            by_all = ((1.0 - p_cyl[:, 2] / self.height) * btex.shape[0]).astype(np.float32)
+            opaque = np.zeros(len(dirs), dtype=bool)
+            opaque[on_cyl] = _sample(btex[..., 3:].repeat(3, axis=2), bx_all[on_cyl], by_all[on_cyl],
+                                     wrap=True, period=btex.shape[1])[:, 0] > 127
+            on_cyl &= opaque
             on_ground = np.isfinite(t_ground) & ~on_cyl
             sky = ~on_cyl & ~on_ground
             # Ground: grass everywhere (tiled), the table cloth near the origin.
@@ -331,11 +357,8 @@ class Environment:
             t_hit[on_ground] = t_ground[on_ground]
             ground = on_ground
             # Backdrop: arc length and height.
-            btex = self.textures['backdrop']
-            ang = np.arctan2(p_cyl[on_cyl, 1], p_cyl[on_cyl, 0])
-            bx = ((ang + np.pi) / (2 * np.pi) * btex.shape[1]).astype(np.float32)
-            by = ((1.0 - p_cyl[on_cyl, 2] / self.height) * btex.shape[0]).astype(np.float32)
-            albedo[on_cyl] = _sample(btex, bx, by, wrap=True, period=btex.shape[1])
+            albedo[on_cyl] = _sample(np.ascontiguousarray(btex[..., :3]), bx_all[on_cyl], by_all[on_cyl],
+                                     wrap=True, period=btex.shape[1])
             normal[on_cyl] = np.stack([-p_cyl[on_cyl, 0], -p_cyl[on_cyl, 1], np.zeros(on_cyl.sum())], 1) / self.extent
             t_hit[on_cyl] = t_cyl[on_cyl]
             # Sky: gradient plus clouds, emissive.
@@ -464,7 +487,8 @@ def make_environment(
     rng = np.random.default_rng([seed, ENVIRONMENTS.index(kind), 7919])
     clothes = tuple(tuple(int(v) for v in c) for c in clothes)
     if kind == 'outdoor':
-        light = light or Light((0.45, -0.35, 0.82), ambient=0.28, diffuse=0.85)
+        # Low summer-evening sun (40 deg elevation): long hard shadows.
+        light = light or Light((0.60, -0.35, 0.64), ambient=0.2, diffuse=0.95)
         near = clothes[0] if clothes else (200, 40, 40)
         textures = {
             'grass': _grass_tile(rng),
@@ -473,10 +497,12 @@ def make_environment(
             'clouds': np.repeat(np.clip((_noise(rng, 128, 1024, (64, 16, 4), (1, .6, .3)) - 0.35) * 500, 0, 255)
                                 [..., None], 3, axis=2).astype(np.float32),
         }
+        # Outside the camera ring (r > 5 m): in the background of the views, never in front of a camera.
         clutter = [
-            box_segment('cooler_box', (2.2, 1.6, 0.2), (0.6, 0.4, 0.4), _jitter(rng, near, 20), 0.4),
-            box_segment('bench', (-2.4, 2.0, 0.22), (1.6, 0.4, 0.44), (120, 90, 60), -0.3),
-            box_segment('bag', (1.5, -2.3, 0.15), (0.5, 0.3, 0.3), _jitter(rng, clothes[-1] if clothes else (40, 40, 120), 20), 1.2),
+            box_segment('cooler_box', (4.4, 3.6, 0.2), (0.6, 0.4, 0.4), _jitter(rng, near, 20), 0.4),
+            box_segment('bench', (-5.4, 3.0, 0.22), (1.6, 0.4, 0.44), (120, 90, 60), -0.3),
+            box_segment('bag', (1.5, -5.3, 0.15), (0.5, 0.3, 0.3), _jitter(rng, clothes[-1] if clothes else (40, 40, 120), 20), 1.2),
+            box_segment('table', (-3.0, -5.0, 0.37), (1.2, 0.7, 0.74), (200, 200, 195), 0.2),
         ]
         return Environment(kind, light, tuple(static_meshes) + tuple(clutter), textures, 14.0, 7.0, 1.6)
     light = light or Light((-0.3, 0.5, 0.81), ambient=0.4, diffuse=0.7)

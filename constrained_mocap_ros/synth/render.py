@@ -37,8 +37,10 @@ __all__ = [
     'ModelLayer',
     'Raster',
     'apply_sensor',
+    'projected_roi',
     'rasterize',
     'render_meshes',
+    'safe_projection',
     'shadow_mask',
     'srgb_to_linear',
 ]
@@ -51,6 +53,8 @@ NEAR_CLIP = 0.05
 BARY_EPS = -1e-7
 #: Max number of (triangle, pixel) candidates evaluated at once (bounds memory, ~100 MB).
 CHUNK_CANDIDATES = 1 << 21
+#: Vertices beyond this multiple of the image corners' normalised radius are not projected.
+FOV_MARGIN = 1.3
 #: Display gamma: albedos are given as display values and shading is done in linear light.
 GAMMA = 2.2
 
@@ -292,6 +296,32 @@ def projected_roi(pixels: npt.ArrayLike, width: int, height: int, margin: int = 
     return x0, y0, max(x0, x1), max(y0, y1)
 
 
+def safe_projection(camera: Camera, points: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Project points, discarding those far outside the field of view.
+
+    A polynomial lens model folds points far outside the image back into it (the radial factor
+    turns over), so vertices whose normalised radius exceeds :data:`FOV_MARGIN` times that of the
+    image corners get NaN pixels; their triangles are not drawn.
+
+    Args:
+        camera: the camera.
+        points: shape (N, 3), world points (m).
+
+    Returns:
+        ``(pixels (N, 2) with NaN rows, depth (N,))``.
+    """
+    pc = camera.world_to_camera(points)
+    proj = camera.camera_to_pixels(pc)
+    corners = np.array([[0.0, 0.0], [camera.width - 1.0, 0.0], [0.0, camera.height - 1.0],
+                        [camera.width - 1.0, camera.height - 1.0]])
+    r2_max = float(np.max(np.sum(camera.undistort_pixels(corners) ** 2, axis=1))) * FOV_MARGIN ** 2
+    with np.errstate(divide='ignore', invalid='ignore'):
+        r2 = (pc[:, 0] ** 2 + pc[:, 1] ** 2) / pc[:, 2] ** 2
+    pixels = proj.pixels.copy()
+    pixels[~(r2 <= r2_max) | ~proj.in_front] = np.nan
+    return pixels, proj.depth
+
+
 def render_meshes(
     camera: Camera,
     meshes: MeshSet,
@@ -320,15 +350,15 @@ def render_meshes(
         The :class:`ModelLayer`.
     """
     v = np.asarray(vertices, dtype=np.float64)
-    proj = camera.project_with_depth(v)
+    pixels, depth = safe_projection(camera, v)
     if roi is None:
-        roi = projected_roi(proj.pixels, camera.width, camera.height)
+        roi = projected_roi(pixels, camera.width, camera.height)
     face_mask = None
     if cull_backfaces and len(meshes.faces):
         tri = v[meshes.faces]
         geo_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         face_mask = np.einsum('fi,fi->f', geo_n, tri.mean(axis=1) - camera.center) < 0.0
-    ras = rasterize(proj.pixels, proj.depth, meshes.faces, roi, inv_depth_init=inv_depth_init,
+    ras = rasterize(pixels, depth, meshes.faces, roi, inv_depth_init=inv_depth_init,
                     face_mask=face_mask)
     h, w = ras.face.shape
     ambient = np.zeros((h, w, 3), dtype=np.float32)
@@ -402,12 +432,12 @@ def shadow_mask(
         if convex:
             hull = cv2.convexHull(g[:, :2].astype(np.float32)).reshape(-1, 2)
             pts3 = np.concatenate([hull.astype(np.float64), np.zeros((len(hull), 1))], axis=1)
-            px = camera.project(pts3)
+            px = safe_projection(camera, pts3)[0]
             if np.all(np.isfinite(px)):
                 cv2.fillConvexPoly(mask, np.round(px * (1 << shift)).astype(np.int32), 1, cv2.LINE_8, shift)
         else:
             fc = meshes.faces[(meshes.faces[:, 0] >= start) & (meshes.faces[:, 0] < stop)]
-            px = camera.project(ground)
+            px = safe_projection(camera, ground)[0]
             tri = px[fc]
             ok = np.all(np.isfinite(tri).reshape(len(tri), -1), axis=1)
             polys.extend(np.round(t * (1 << shift)).astype(np.int32) for t in tri[ok])
