@@ -118,6 +118,12 @@ def test_requirement_files_pin_what_setup_py_requires(
         assert _version_tuple(pins[name]) >= _version_tuple(lower), name
         seen.add(name)
         assert not name.startswith('ros-jazzy-rclpy'), 'rclpy must not be an install requirement'
-    pinned_only = {n for n in test if n != 'setuptools'}
     assert seen_runtime == set(runtime)
-    assert seen_test == pinned_only
+    assert seen_test == set(test)
+
+
+def test_lock_file_agrees_with_the_requirement_files(repo_root: Path) -> None:
+    lock = {name.replace('_', '-'): v for name, v in _pins(repo_root / 'requirements-lock.txt').items()}
+    for requirements in ('requirements.txt', 'requirements-ros.txt', 'requirements-test.txt'):
+        for name, version in _pins(repo_root / requirements).items():
+            assert lock.get(name.replace('_', '-')) == version, f'{requirements}: {name}'
