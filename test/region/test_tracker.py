@@ -1,0 +1,140 @@
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from constrained_mocap_ros.kinematics import Pose, exp_se3
+from constrained_mocap_ros.region import (
+    RegionError,
+    Tracker,
+    TrackerConfig,
+    parse_initial_pose,
+    read_initial_pose,
+    write_initial_pose,
+)
+from constrained_mocap_ros.eval.metrics import joint_centres
+
+from .conftest import render
+
+
+def _truth(i: int) -> Pose:
+    m2w = exp_se3(np.array([0, 0, 0.01 * i, 0.004 * i, 0, 0]))
+    return Pose(m2w, np.array([0.3 * np.sin(0.1 * i), 0.2 * np.sin(0.07 * i), 0.4 * np.sin(0.13 * i)]))
+
+
+def _err_mm(model, a: Pose, b: Pose) -> float:
+    pts = np.array([[0, 0, 1.0], [0.45, 0, 1.2], [0.75, 0, 1.2]])
+    return float(np.mean(np.linalg.norm(
+        model.tree.transform_points(a, [0, 1, 2], pts) - model.tree.transform_points(b, [0, 1, 2], pts), axis=1)) * 1e3)
+
+
+def test_tracks_rendered_sequence_within_bound(model, cameras):
+    rng = np.random.default_rng(3)
+    tracker = Tracker(model, cameras, TrackerConfig(use_constraints=False), _truth(0))
+    errors = []
+    for i in range(10):
+        frame = {c.name: render(model, c, _truth(i), rng) for c in cameras}
+        res = tracker.process(frame, i * 10_000_000)
+        errors.append(_err_mm(model, res.pose, _truth(i)))
+        assert not res.lost and res.confidence > 0.5
+        assert res.cameras_used == tuple(c.name for c in cameras)
+    # 160x120 px images, ~1 px = 2.5 mm at 3 m: stay within 15 mm (prediction alone drifts > 30 mm).
+    assert max(errors) < 15.0
+    assert _err_mm(model, _truth(0), _truth(9)) > 30.0
+    assert tracker.counters['frames'] == 10 and tracker.counters['frames_lost'] == 0
+
+
+def test_bad_frames_are_counted_not_fatal(model, cameras):
+    rng = np.random.default_rng(4)
+    tracker = Tracker(model, cameras, TrackerConfig(use_constraints=False), _truth(0))
+    good = {c.name: render(model, c, _truth(0), rng) for c in cameras}
+    names = [c.name for c in cameras]
+    black = dict(good, **{names[0]: np.zeros_like(good[names[0]])})
+    wrong = dict(good, **{names[1]: good[names[1]][:50]})
+    missing = {k: v for k, v in good.items() if k != names[2]}
+    res = tracker.process(black, 1)
+    assert names[0] in res.cameras_missing and any('all_black' in r for r in res.reasons)
+    res = tracker.process(wrong, 2)
+    assert names[1] in res.cameras_missing and any('wrong_size' in r for r in res.reasons)
+    res = tracker.process(missing, 3)
+    assert names[2] in res.cameras_missing and not res.lost
+    res = tracker.process({}, 4)
+    assert res.lost and res.iterations == 0 and 'no usable camera image' in res.reasons
+    res = tracker.process({n: np.zeros((120, 160, 3), np.uint8) for n in names}, 5)
+    assert res.cameras_used == ()
+    c = tracker.counters
+    assert (c['all_black'], c['wrong_size'], c['missing_camera'], c['frames_no_data']) == (4, 1, 4, 2)
+    # The pose survived the bad frames.
+    res = tracker.process(good, 6)
+    assert _err_mm(model, res.pose, _truth(0)) < 10.0 and not res.lost
+
+
+def test_lost_frame_triggers_recovery_from_last_good_pose(model, cameras):
+    rng = np.random.default_rng(5)
+    cfg = TrackerConfig(use_constraints=False, confidence_threshold=0.5)
+    tracker = Tracker(model, cameras, cfg, _truth(0))
+    frame = {c.name: render(model, c, _truth(0), rng) for c in cameras}
+    assert not tracker.process(frame, 1).lost
+    good_pose = tracker.last_good.copy()
+    # Uniform noise images: nothing agrees with the silhouette.
+    noise = {c.name: rng.integers(0, 255, (c.height, c.width, 3), dtype=np.uint8) for c in cameras}
+    res = tracker.process(noise, 2)
+    assert res.lost and res.confidence < 0.5
+    np.testing.assert_allclose(tracker.pose.model2world, good_pose.model2world)
+    res = tracker.process(frame, 3)
+    assert res.recovering and not res.lost
+    assert tracker.counters['recoveries'] == 1 and tracker.counters['frames_lost'] == 1
+
+
+def test_constraints_pull_toward_world_point(model, cameras):
+    rng = np.random.default_rng(6)
+    # Truth violates the hand_bar constraint by 5 cm in x: with a strong constraint the estimate
+    # keeps the hand near the bar point, without it the hand follows the image.
+    truth = Pose(np.eye(4), np.array([0.0, 0.0, 0.0]))
+    shifted = Pose(exp_se3(np.array([0, 0, 0, 0.05, 0, 0])), truth.theta)
+    frame = {c.name: render(model, c, shifted, rng) for c in cameras}
+    dist = {}
+    for on in (True, False):
+        cfg = TrackerConfig(use_constraints=on, constraint_weight_scale=1000.0)
+        tracker = Tracker(model, cameras, cfg, truth)
+        res = tracker.process(frame, 1)
+        dist[on] = res.constraint_distances_mm['hand_bar']
+    assert dist[True] < 0.5 * dist[False]
+    assert dist[False] > 30.0
+
+
+def test_config_validation_and_yaml(tmp_path, model, cameras):
+    with pytest.raises(RegionError, match='epsilon'):
+        TrackerConfig(epsilon=0)
+    with pytest.raises(RegionError, match='unknown tracker parameter'):
+        TrackerConfig.from_mapping({'iterationz': 3})
+    with pytest.raises(RegionError, match='not a int'):
+        TrackerConfig.from_mapping({'iterations': 'many'})
+    path = tmp_path / 'tracker.yaml'
+    path.write_text('tracker:\n  ros__parameters:\n    iterations: 3\n    disabled_constraints: [hand_bar]\n')
+    cfg = TrackerConfig.from_yaml(str(path))
+    assert cfg.iterations == 3 and cfg.disabled_constraints == ('hand_bar',)
+    assert Tracker(model, cameras, cfg).constraint_sets == []
+    with pytest.raises(RegionError, match='unknown sets'):
+        Tracker(model, cameras, replace(cfg, disabled_constraints=('nope',)))
+
+
+def test_initial_pose_file_round_trip(tmp_path, model):
+    pose = Pose(exp_se3(np.array([0.1, -0.2, 0.3, 1.0, 2.0, 0.5])), np.array([0.1, -0.2, 0.3]))
+    path = tmp_path / 'init.yaml'
+    write_initial_pose(path, model, pose)
+    back = read_initial_pose(path, model)
+    np.testing.assert_allclose(back.model2world, pose.model2world, atol=1e-12)
+    np.testing.assert_allclose(back.theta, pose.theta)
+    q = parse_initial_pose('root:\n  position: [1, 2, 3]\n  quaternion_xyzw: [0, 0, 1, 0]\njoints:\n  elbow: 0.5\n', model)
+    np.testing.assert_allclose(q.model2world[:3, :3], np.diag([-1.0, -1.0, 1.0]), atol=1e-12)
+    np.testing.assert_allclose(q.theta, [0, 0, 0.5])
+    with pytest.raises(RegionError, match='joints.knee'):
+        parse_initial_pose('joints: {knee: 1}', model, source='f.yaml')
+    with pytest.raises(RegionError, match='for .other'):
+        parse_initial_pose('model: other', model)
+    with pytest.raises(RegionError, match='root.position'):
+        parse_initial_pose('root: {position: [1, 2]}', model)
+    assert joint_centres(model, pose).shape == (2, 3)
