@@ -156,7 +156,8 @@ class ColourDensities:
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * bpx + 1, 2 * bpx + 1))
         inner = cv2.erode(mask, kernel) > 0
         near = cv2.dilate(mask, kernel) > 0
-        big = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1, 2 * band + 1))
+        # A square band: a rectangular kernel is separable, ~10x faster than an ellipse this size.
+        big = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * band + 1, 2 * band + 1))
         outer = (cv2.dilate(mask, big) > 0) & ~near
 
         seg_lut = np.full(256, self.n_segments, np.intp)

@@ -35,6 +35,7 @@ __all__ = [
     'PartTable',
     'Silhouette',
     'build_part_table',
+    'projected_bbox',
     'render_silhouette',
 ]
 
@@ -186,6 +187,25 @@ def _empty(roi: tuple[int, int, int, int] = (0, 0, 0, 0)) -> Silhouette:
     )
 
 
+def projected_bbox(camera: object, table: PartTable, world_vertices: FloatArray) -> tuple[int, int, int, int] | None:
+    """Bounding box ``(x0, y0, w, h)`` (px, clipped to the image) of the parts in front, or None."""
+    proj = camera.project_with_depth(world_vertices)
+    offs = table.offsets
+    if table.n_parts == 0:
+        return None
+    front = np.minimum.reduceat(proj.in_front.astype(np.int8), offs[:-1]) > 0
+    if not front.any():
+        return None
+    px = proj.pixels[front[table.vertex_part]]
+    x0 = max(int(np.floor(px[:, 0].min())), 0)
+    y0 = max(int(np.floor(px[:, 1].min())), 0)
+    x1 = min(int(np.ceil(px[:, 0].max())) + 1, camera.width)
+    y1 = min(int(np.ceil(px[:, 1].max())) + 1, camera.height)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return (x0, y0, x1 - x0, y1 - y0)
+
+
 def render_silhouette(
     camera: object,
     table: PartTable,
@@ -253,7 +273,7 @@ def render_silhouette(
         cv2.fillConvexPoly(labels, poly, int(p), cv2.LINE_8, FILL_SHIFT)
         gidx = idx.astype(np.intp) + lo
         edge_a.append(gidx)
-        edge_b.append(np.roll(gidx, -1))
+        edge_b.append(np.concatenate([gidx[1:], gidx[:1]]))
         edge_part.append(np.full(gidx.shape[0], p, np.intp))
     if not edge_a:
         return _empty(roi)

@@ -34,7 +34,7 @@ from constrained_mocap_ros.model.types import ConstraintSet, Model
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .errors import RegionError
 from .forces import ContourForces, ForceConfig, contour_forces
-from .silhouette import PartTable, Silhouette, build_part_table, render_silhouette
+from .silhouette import PartTable, Silhouette, build_part_table, projected_bbox, render_silhouette
 from .step import Correspondences, PoseStepper
 
 __all__ = ['FrameResult', 'Tracker', 'TrackerConfig']
@@ -58,6 +58,7 @@ class TrackerConfig:
         l_bins: CIELab L bins.
         forgetting: weight of the newest frame in the colour densities, (0, 1].
         band_px: background band width (px, full resolution).
+        density_level: pyramid level the colour densities are estimated at (clipped to the levels).
         contour_spacing_px: contour sample spacing (px, at each level).
         search_samples: K samples each side of the contour along the normal.
         sample_step_px: distance between normal samples (px, at each level).
@@ -85,6 +86,7 @@ class TrackerConfig:
     l_bins: int = 8
     forgetting: float = 0.3
     band_px: int = 20
+    density_level: int = 1
     contour_spacing_px: float = 3.0
     search_samples: int = 5
     sample_step_px: float = 1.0
@@ -113,6 +115,7 @@ class TrackerConfig:
             'l_bins': 1 <= self.l_bins <= 64,
             'forgetting': 0 < self.forgetting <= 1,
             'band_px': self.band_px >= 2,
+            'density_level': 0 <= self.density_level <= 4,
             'contour_spacing_px': self.contour_spacing_px > 0,
             'search_samples': self.search_samples >= 1,
             'sample_step_px': self.sample_step_px > 0,
@@ -418,11 +421,11 @@ class Tracker:
         for cam in self.cameras:
             if cam.name not in images:
                 continue
-            sil = render_silhouette(cam, self.table, wv, spacing_px=1e9, margin_px=0)
-            if sil.area == 0:
+            bbox = projected_bbox(cam, self.table, wv)
+            if bbox is None:
                 reasons.append(f'{cam.name}: model not in view')
                 continue
-            x0, y0, w, h = sil.roi
+            x0, y0, w, h = bbox
             margin = int(cfg.roi_margin_px * search_scale) + cfg.band_px
             cx0 = max(0, (x0 - margin) // align * align)
             cy0 = max(0, (y0 - margin) // align * align)
@@ -439,7 +442,9 @@ class Tracker:
             views[cam.name] = per_level
             dens = self.densities[cam.name]
             if not dens.ready:
-                dens.update(per_level[0].bins, per_level[0].origin, render_silhouette(cam, self.table, wv, clip_roi=per_level[0].crop), self.table.part_segment)
+                dv = per_level[min(cfg.density_level, levels - 1)]
+                dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, spacing_px=1e9, clip_roi=dv.crop),
+                            self.table.part_segment, dv.scale)
         timings['prepare'] += (time.perf_counter() - t0) * 1e3
 
         total_iters = 0
@@ -510,12 +515,13 @@ class Tracker:
         elif self._recovering:
             self.counters['recoveries'] += 1
         if not lost:
-            # Adapt the densities to the final segmentation at full resolution.
+            # Adapt the densities to the final segmentation (at density_level: 4x fewer pixels
+            # per level, and colour statistics need no sub-pixel accuracy).
             wv = self._world_vertices(pose)
             for name, per_level in views.items():
-                view = per_level[0]
+                view = per_level[min(cfg.density_level, levels - 1)]
                 sil = render_silhouette(view.camera, self.table, wv, spacing_px=1e9, clip_roi=view.crop)
-                self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment)
+                self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale)
         timings['densities'] += (time.perf_counter() - t0) * 1e3
         level0_scale = 0.5 ** 0
         resid_px = resid / count / level0_scale if count else 0.0
