@@ -469,15 +469,15 @@ class Illumination:
         band_period_m: the band repeats every this many metres (m).
     """
 
-    gain_amplitudes: tuple[float, ...] = (0.22, 0.12)
-    gain_periods_s: tuple[float, ...] = (1.3, 0.41)
-    gain_phases: tuple[float, ...] = (0.0, 1.0)
-    tint_amplitude: float = 0.6
-    tint_period_s: float = 1.7
+    gain_amplitudes: tuple[float, ...] = (0.3, 0.12)
+    gain_periods_s: tuple[float, ...] = (0.9, 0.31)
+    gain_phases: tuple[float, ...] = (-np.pi / 2, 0.0)
+    tint_amplitude: float = 0.8
+    tint_period_s: float = 1.2
     band_direction: tuple[float, float] = (1.0, 0.3)
-    band_speed_m_s: float = 4.0
-    band_offset_m: float = -3.0
-    band_width_m: float = 2.5
+    band_speed_m_s: float = 5.0
+    band_offset_m: float = -1.0
+    band_width_m: float = 3.0
     band_depth: float = 0.8
     band_period_m: float = 14.0
 

@@ -67,8 +67,9 @@ class SceneSpec:
 SCENES: dict[str, SceneSpec] = {
     'cyclist': SceneSpec(
         'cyclist', 'lab', 'lab4',
-        Illumination(gain_amplitudes=(0.18, 0.08), gain_periods_s=(1.1, 0.37), tint_amplitude=0.45,
-                     tint_period_s=2.3, band_direction=(0.2, 1.0), band_speed_m_s=3.0, band_offset_m=-2.0,
+        Illumination(gain_amplitudes=(0.3, 0.1), gain_periods_s=(1.0, 0.33), gain_phases=(-np.pi / 2, 0.0),
+                     tint_amplitude=0.6,
+                     tint_period_s=1.5, band_direction=(0.2, 1.0), band_speed_m_s=3.0, band_offset_m=-0.5,
                      band_width_m=1.6, band_depth=0.7, band_period_m=8.0),
         motion_blur=1,
     ),
