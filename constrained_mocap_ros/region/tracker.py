@@ -90,7 +90,7 @@ class TrackerConfig:
     contour_spacing_px: float = 3.0
     search_samples: int = 5
     sample_step_px: float = 1.0
-    max_vertices_per_part: int = 48
+    max_vertices_per_part: int = 128
     roi_margin_px: int = 32
     use_constraints: bool = True
     disabled_constraints: tuple[str, ...] = ()
