@@ -1,0 +1,345 @@
+"""camera_ingest: publish V4L2 devices, video files or image folders as ROS camera topics.
+
+One node serves one or many cameras. With many, frames are read in lockstep: on each
+tick one frame is read from every source and all are published with the same stamp,
+so the tracker's synchronizer groups them exactly.
+
+Publishes, per camera ``<name>``: ``/<name>/image_raw`` (sensor_msgs/Image,
+sensor-data QoS), optionally ``/<name>/image_raw/compressed`` (JPEG
+sensor_msgs/CompressedImage), and ``/<name>/camera_info`` from a
+camera_calibration_parsers YAML (``file://``, ``package://`` URL or path), adjusted for
+the region of interest and the resize. Messages are built with the bag layer's
+converters and published as serialized bytes (no per-pixel Python work).
+
+Parameters:
+    cameras (str[]): Camera names. Required.
+    sources (str[]): One per camera: a V4L2 index (``0``) or device (``/dev/video0``),
+        a video file, an image folder (sorted *.png/*.jpg/...) or a glob pattern.
+    camera_info_urls (str[]): One per camera (or empty): calibration YAML URLs;
+        ``''`` = no CameraInfo for that camera.
+    frame_ids (str[]): One per camera (or empty = ``<name>_optical``).
+    rate (float, Hz, > 0): Publishing rate (the lockstep tick). Default 30.
+    encoding (str): ``rgb8``, ``bgr8`` or ``mono8``. Default ``rgb8``.
+    roi (int[4]): ``[x, y, width, height]`` crop applied first; zeros = full image.
+    resize (int[2]): ``[width, height]`` after the crop; zeros = no resize.
+    compressed (bool): Also publish JPEG CompressedImage. Default false.
+    jpeg_quality (int, 1..100): Default 90.
+    loop (bool): At the end of a file/folder start again; else stop. Default false.
+    exit_at_eof (bool): Exit when the sources ended (and loop is off). Default true.
+
+A source that cannot be opened (or a calibration that cannot be read) is a start-up
+error: logged with the camera, the source and the reason, reported on /diagnostics,
+and the node exits with status 1. A device that stops delivering frames while running
+is reported (log + /diagnostics WARN) and retried on every tick.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+from std_msgs.msg import Header
+
+from constrained_mocap_ros.errors import MocapError
+from constrained_mocap_ros.nodes.common import NodeError, exit_with, run_node
+
+__all__ = ['CameraIngest', 'FrameSource', 'main', 'open_source']
+
+IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff', '.ppm', '.pgm')
+
+
+class FrameSource:
+    """Frames (BGR uint8) from a V4L2 device, a video file or a list of image files.
+
+    Args:
+        spec: The source text (see the module docstring).
+        where: Names the camera in error messages.
+
+    Raises:
+        NodeError: The source cannot be opened.
+    """
+
+    def __init__(self, spec: str, *, where: str) -> None:
+        self.spec = spec
+        self.where = where
+        self.files: list[str] | None = None
+        self.capture: Any = None
+        self.index = 0
+        self.kind = ''
+        text = spec.strip()
+        if text.isdigit() or text.startswith('/dev/video'):
+            self.kind = 'device'
+            device: int | str = int(text) if text.isdigit() else text
+            self.capture = cv2.VideoCapture(device, cv2.CAP_V4L2)
+            if not self.capture.isOpened():
+                msg = f'{where}: cannot open V4L2 device {text!r} (missing, busy or no permission)'
+                raise NodeError(msg)
+        elif os.path.isdir(text) or any(ch in text for ch in '*?['):
+            self.kind = 'folder'
+            pattern = os.path.join(text, '*') if os.path.isdir(text) else text
+            self.files = sorted(f for f in glob.glob(pattern) if f.lower().endswith(IMAGE_SUFFIXES))
+            if not self.files:
+                msg = f'{where}: no image files ({", ".join(IMAGE_SUFFIXES)}) in {text!r}'
+                raise NodeError(msg)
+        else:
+            self.kind = 'video'
+            if not os.path.isfile(text):
+                msg = f'{where}: source {text!r} is neither a device, a folder, a glob nor an existing video file'
+                raise NodeError(msg)
+            self.capture = cv2.VideoCapture(text)
+            if not self.capture.isOpened():
+                msg = f'{where}: OpenCV cannot open video file {text!r} (unsupported codec or container?)'
+                raise NodeError(msg)
+
+    def read(self) -> np.ndarray | None:
+        """Return the next frame (BGR or gray uint8), or None at the end / on a read failure."""
+        if self.files is not None:
+            if self.index >= len(self.files):
+                return None
+            path = self.files[self.index]
+            self.index += 1
+            frame = cv2.imread(path, cv2.IMREAD_COLOR)
+            if frame is None:
+                msg = f'{self.where}: cannot read image file {path!r}'
+                raise NodeError(msg)
+            return frame
+        ok, frame = self.capture.read()
+        return frame if ok else None
+
+    def rewind(self) -> None:
+        """Start again at the first frame (files and folders)."""
+        if self.files is not None:
+            self.index = 0
+        elif self.kind == 'video':
+            self.capture.set(cv2.CAP_PROP_POS_FRAMES, 0)
+
+    def close(self) -> None:
+        """Release the device or file."""
+        if self.capture is not None:
+            self.capture.release()
+
+
+def open_source(spec: str, *, where: str) -> FrameSource:
+    """Open one source (see :class:`FrameSource`)."""
+    return FrameSource(spec, where=where)
+
+
+def adjust_camera(camera: Any, roi: tuple[int, int, int, int], size: tuple[int, int]) -> Any:
+    """The camera model of the cropped then resized image.
+
+    Args:
+        camera: The calibrated camera of the full image.
+        roi: ``(x, y, w, h)`` crop (px), zeros = none.
+        size: ``(w, h)`` after the crop (px), zeros = none.
+    """
+    k = np.array(camera.K, dtype=np.float64)
+    width, height = camera.width, camera.height
+    if any(roi):
+        x, y, w, h = roi
+        k[0, 2] -= x
+        k[1, 2] -= y
+        width, height = w, h
+    if any(size):
+        sx, sy = size[0] / width, size[1] / height
+        # Pixel centres: u' + 0.5 = s (u + 0.5).
+        k[0, 0] *= sx
+        k[0, 2] = (k[0, 2] + 0.5) * sx - 0.5
+        k[1, 1] *= sy
+        k[1, 2] = (k[1, 2] + 0.5) * sy - 0.5
+        width, height = size
+    return dataclasses.replace(camera, width=int(width), height=int(height), K=k)
+
+
+class CameraIngest(Node):
+    """The camera_ingest node (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('camera_ingest')
+        from constrained_mocap_ros.bag.messages import (
+            camera_info_to_msg,
+            compressed_image_to_msg,
+            image_to_msg,
+            typestore,
+        )
+        from constrained_mocap_ros.bag.topics import camera_info_topic, image_topic
+        from constrained_mocap_ros.camera import read_calibration
+
+        self._image_to_msg = image_to_msg
+        self._compressed_to_msg = compressed_image_to_msg
+        self._info_to_msg = camera_info_to_msg
+        self._ts = typestore()
+
+        def declare(name: str, value: Any, description: str, kind: Any = None, **kw: Any) -> Any:
+            desc = ParameterDescriptor(description=description, **kw)
+            if kind is not None:
+                got = self.declare_parameter(name, kind, desc).value
+                return value if got is None else got
+            return self.declare_parameter(name, value, desc).value
+
+        names = list(declare('cameras', [], 'camera names', Parameter.Type.STRING_ARRAY))
+        sources = list(declare('sources', [], 'one source per camera', Parameter.Type.STRING_ARRAY))
+        urls = list(declare('camera_info_urls', [], 'calibration YAML URL per camera', Parameter.Type.STRING_ARRAY))
+        frame_ids = list(declare('frame_ids', [], 'frame id per camera', Parameter.Type.STRING_ARRAY))
+        self.rate = declare(
+            'rate', 30.0, 'publishing rate (Hz)',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)],
+        )
+        self.encoding = declare('encoding', 'rgb8', 'rgb8, bgr8 or mono8')
+        roi = tuple(declare('roi', [0, 0, 0, 0], '[x, y, width, height] crop', Parameter.Type.INTEGER_ARRAY))
+        size = tuple(declare('resize', [0, 0], '[width, height] after the crop', Parameter.Type.INTEGER_ARRAY))
+        self.compressed = declare('compressed', False, 'also publish JPEG CompressedImage')
+        self.quality = declare(
+            'jpeg_quality', 90, 'JPEG quality', integer_range=[IntegerRange(from_value=1, to_value=100, step=1)]
+        )
+        self.loop = declare('loop', False, 'restart files and folders at their end')
+        self.exit_at_eof = declare('exit_at_eof', True, 'exit when the sources ended')
+        if not names:
+            raise NodeError('camera_ingest: parameter cameras is empty')
+        if len(sources) != len(names):
+            msg = f'camera_ingest: {len(names)} cameras {names} but {len(sources)} sources {sources}'
+            raise NodeError(msg)
+        for label, values in (('camera_info_urls', urls), ('frame_ids', frame_ids)):
+            if values and len(values) != len(names):
+                msg = f'camera_ingest: parameter {label} has {len(values)} entries for {len(names)} cameras'
+                raise NodeError(msg)
+        if self.encoding not in ('rgb8', 'bgr8', 'mono8'):
+            msg = f'camera_ingest: parameter encoding = {self.encoding!r}, expected rgb8, bgr8 or mono8'
+            raise NodeError(msg)
+        if len(roi) != 4 or len(size) != 2 or min(roi + size) < 0:
+            msg = f'camera_ingest: roi {list(roi)} must be 4 and resize {list(size)} 2 non-negative integers'
+            raise NodeError(msg)
+        self.roi: tuple[int, int, int, int] = roi  # type: ignore[assignment]
+        self.size: tuple[int, int] = size  # type: ignore[assignment]
+        self.names = names
+        self.frame_ids = frame_ids or [f'{n}_optical' for n in names]
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.sources: list[FrameSource] = []
+        self.cameras: list[Any] = []
+        try:
+            for i, (name, spec) in enumerate(zip(names, sources, strict=True)):
+                self.sources.append(open_source(spec, where=f'camera {name}'))
+                url = urls[i] if urls else ''
+                if url:
+                    calib = read_calibration(url, camera_name=name)
+                    cam = calib.to_camera(name=name)
+                    cam = adjust_camera(cam, self.roi, self.size)
+                    self.cameras.append(dataclasses.replace(cam, frame_id=self.frame_ids[i]))
+                else:
+                    self.cameras.append(None)
+        except MocapError as err:
+            self._report(DiagnosticStatus.ERROR, str(err))
+            for src in self.sources:
+                src.close()
+            raise NodeError(f'camera_ingest: {err}') from err
+        self.pub_image = [self.create_publisher(Image, image_topic(n), qos_profile_sensor_data) for n in names]
+        self.pub_compressed = (
+            [self.create_publisher(CompressedImage, image_topic(n, compressed=True), qos_profile_sensor_data) for n in names]
+            if self.compressed
+            else []
+        )
+        self.pub_info = [self.create_publisher(CameraInfo, camera_info_topic(n), qos_profile_sensor_data) for n in names]
+        self.frames = 0
+        self.read_failures = [0] * len(names)
+        self.done = threading.Event()
+        self.exit_status = 0
+        self.create_timer(1.0 / float(self.rate), self._tick)
+        self.create_timer(1.0, self._diagnostics)
+        self.get_logger().info(
+            f'publishing {names} from {[s.kind for s in self.sources]} at {self.rate} Hz ({self.encoding})'
+        )
+
+    def _report(self, level: int, message: str, values: dict[str, str] | None = None) -> None:
+        status = DiagnosticStatus(
+            level=level, name='camera_ingest', hardware_id=','.join(getattr(self, 'names', [])), message=message,
+            values=[KeyValue(key=k, value=v) for k, v in (values or {}).items()],
+        )
+        self.pub_diag.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+        if level >= DiagnosticStatus.ERROR:
+            self.get_logger().error(message)
+
+    def _convert(self, frame: np.ndarray) -> np.ndarray:
+        if any(self.roi):
+            x, y, w, h = self.roi
+            frame = frame[y : y + h, x : x + w]
+        if any(self.size):
+            frame = cv2.resize(frame, self.size, interpolation=cv2.INTER_AREA)
+        if frame.ndim == 2:
+            frame = cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
+        if self.encoding == 'rgb8':
+            return cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+        if self.encoding == 'mono8':
+            return cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        return frame
+
+    def _tick(self) -> None:
+        if self.done.is_set():
+            return
+        frames = [src.read() for src in self.sources]
+        ended = [i for i, f in enumerate(frames) if f is None]
+        if ended:
+            files = [i for i in ended if self.sources[i].kind != 'device']
+            devices = [i for i in ended if self.sources[i].kind == 'device']
+            for i in devices:
+                self.read_failures[i] += 1
+                self.get_logger().warning(f'camera {self.names[i]}: device {self.sources[i].spec!r} gave no frame')
+            if files:
+                if self.loop:
+                    for src in self.sources:
+                        src.rewind()
+                    frames = [src.read() for src in self.sources]
+                    if any(f is None for f in frames):
+                        return
+                else:
+                    self.get_logger().info(f'end of {[self.names[i] for i in files]} after {self.frames} frame sets')
+                    if self.exit_at_eof:
+                        self.done.set()
+                    return
+            else:
+                return  # lockstep: skip this tick rather than publish an incomplete set
+        stamp_msg = self.get_clock().now().to_msg()
+        stamp = stamp_msg.sec * 1_000_000_000 + stamp_msg.nanosec
+        for i, frame in enumerate(frames):
+            image = self._convert(frame)
+            msg = self._image_to_msg(image, stamp, self.frame_ids[i], encoding=self.encoding)
+            self.pub_image[i].publish(bytes(self._ts.serialize_cdr(msg, 'sensor_msgs/msg/Image')))
+            if self.pub_compressed:
+                rgb = image if self.encoding != 'bgr8' else cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+                cmsg = self._compressed_to_msg(rgb, stamp, self.frame_ids[i], quality=int(self.quality))
+                self.pub_compressed[i].publish(bytes(self._ts.serialize_cdr(cmsg, 'sensor_msgs/msg/CompressedImage')))
+            if self.cameras[i] is not None:
+                info = self._info_to_msg(self.cameras[i], stamp)
+                self.pub_info[i].publish(bytes(self._ts.serialize_cdr(info, 'sensor_msgs/msg/CameraInfo')))
+        self.frames += 1
+
+    def _diagnostics(self) -> None:
+        bad = [self.names[i] for i, n in enumerate(self.read_failures) if n]
+        level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
+        message = f'devices without frames: {bad}' if bad else 'ok'
+        self._report(level, message, {'frames': str(self.frames), 'rate_hz': str(self.rate)})
+
+    def close(self) -> None:
+        """Release the sources."""
+        for src in self.sources:
+            src.close()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point ``camera_ingest``."""
+    exit_with(run_node(CameraIngest, args))
+
+
+if __name__ == '__main__':
+    main()
