@@ -24,6 +24,7 @@ PROG = 'constrained-mocap'
 COMMANDS: tuple[str, ...] = ('info',)
 COMMANDS += ('track',)
 COMMANDS += ('eval',)
+COMMANDS += ('run',)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,60 @@
+# Tracker core parameters (region.TrackerConfig): the ROS parameter file of the tracker node
+# (`--params-file config/tracker.yaml`) and the `--config` of the offline `constrained-mocap track`,
+# so both run the same configuration. Keys are TrackerConfig field names; the node declares them
+# from the dataclass and validates every change with it. Node-side keys: config/tracker_node.yaml.
+tracker:
+  ros__parameters:
+    # maximum solver iterations per pyramid level.
+    iterations: 8
+    # stop when the mean segment-origin displacement over the last up-to-3 iterations is below this (m).
+    epsilon: 0.0005
+    # number of image pyramid levels (1 = full resolution only).
+    pyramid_levels: 2
+    # CIELab a/b bins.
+    density_bins: 16
+    # CIELab L bins.
+    l_bins: 8
+    # weight of the newest frame in the colour densities, (0, 1].
+    forgetting: 0.3
+    # background band width (px, full resolution).
+    band_px: 20
+    # pyramid level the colour densities are estimated at (clipped to the levels).
+    density_level: 1
+    # contour sample spacing (px, at each level).
+    contour_spacing_px: 3.0
+    # K samples each side of the contour along the normal.
+    search_samples: 5
+    # distance between normal samples (px, at each level).
+    sample_step_px: 1.0
+    # vertex cap per convex part for silhouettes.
+    max_vertices_per_part: 128
+    # margin of the per-frame crop around the predicted silhouette (px, full res).
+    roi_margin_px: 32
+    # master switch of the soft constraints.
+    use_constraints: true
+    # names of constraint sets to leave out.
+    disabled_constraints: []
+    # multiplies every constraint set's weight.
+    constraint_weight_scale: 1.0
+    # distance (m) at which the solver's robust loss down-weights a correspondence.
+    robust_scale: 0.02
+    # initial Levenberg-Marquardt lambda.
+    damping: 0.001
+    # 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
+    solver_backend: 'auto'
+    # a step moving any segment origin more than this is scaled down (m).
+    max_step_m: 0.05
+    # confidence below which a frame counts as lost.
+    confidence_threshold: 0.35
+    # constraint distance at which the confidence factor is exp(-1) (m).
+    constraint_tolerance_m: 0.05
+    # search-range multiplier for frames after a lost frame.
+    recovery_search_scale: 2.0
+    # use constant-velocity prediction (else the last pose).
+    constant_velocity: true
+    # clamp joint angles to the model's limits after each step.
+    clamp_joint_limits: true
+    # track gear segments' silhouettes too.
+    include_gear: true
+    # OpenBLAS threads of the process set by the tracker (0: leave unchanged); 1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
+    blas_threads: 1

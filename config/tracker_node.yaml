@@ -1,0 +1,46 @@
+# Tracker node parameters (nodes.tracker.TrackerNodeConfig): inputs, topics, synchronisation,
+# queueing. Pass together with config/tracker.yaml:
+#   tracker --ros-args --params-file config/tracker.yaml --params-file config/tracker_node.yaml
+# slop, partial_timeout, stale_timeout, diagnostics_period in seconds.
+tracker:
+  ros__parameters:
+    # Model name or YAML path; '' = from ``description_bag``.
+    model: ''
+    # Rig name or YAML path; '' = from ``description_bag``.
+    rig: ''
+    # A bag whose /mocap/model, /mocap/rig and first ground-truth pose give model, rig and initial pose, as the offline ``track`` does.
+    description_bag: ''
+    # Cameras to track (rig names); empty = every rig camera.
+    cameras: []
+    # Initial-pose YAML (region/initial_pose.py); overrides the bag.
+    initial_pose_file: ''
+    # Subscribe to ``<camera>/image_raw/compressed`` instead.
+    compressed: false
+    # ``best_effort`` (sensor-data QoS, matches every publisher) or ``reliable``.
+    image_reliability: 'best_effort'
+    # ``replay`` (queue every set; the player paces on acks) or ``live`` (bounded queue, the oldest set is dropped and counted).
+    mode: 'replay'
+    # Synchronizer queue per camera (message_filters queue_size).
+    queue_size: 10
+    # Largest stamp spread inside a frame set (s).
+    slop: 0.005
+    # Wait for a late camera before tracking without it (s); 0 = never.
+    partial_timeout: 0.3
+    # Fewest cameras a partial set needs.
+    min_cameras: 1
+    # Frame sets waiting for the worker in live mode.
+    work_queue_size: 2
+    # A camera silent this long is reported stale (s).
+    stale_timeout: 1.0
+    # Parent frame of the published poses.
+    world_frame: 'world'
+    # Topic of the TransformStamped segment poses.
+    tf_topic: '/mocap/tf'
+    # Flow-control acks for the player; '' = none.
+    ack_topic: '/mocap/tracker/ack'
+    # Send ``ready`` only when /joint_states has this many subscribers (so a recorder misses nothing).
+    wait_for_output_subscribers: 0
+    # Period of /diagnostics (s).
+    diagnostics_period: 1.0
+    # Publish the MarkerArray every N-th frame set; 0 = never.
+    marker_every: 1

@@ -1,0 +1,276 @@
+"""``constrained-mocap run``: start the node pipeline as separate processes (a ``ros2 launch`` stand-in).
+
+Replay: ``constrained-mocap run --bag BAG --record OUT`` starts the recorder, the tracker
+(``mode: replay``, model/rig/initial pose from the bag unless given) and the bag_player
+(flow control on the tracker's acks, so no frame set is lost), waits until the player
+has played the bag and the tracker acknowledged every frame set, then stops the tracker
+and the recorder with SIGINT (the recorder flushes) and exits with the worst status.
+
+Live: ``constrained-mocap run --source cam0=/dev/video0 --source cam1=clip.mp4 --model M
+--rig R [--record OUT]`` starts camera_ingest (all sources in lockstep), the tracker in
+``mode: live`` (drops the oldest frame sets when behind, and counts them) and, with
+``--record``, the recorder; it runs until SIGINT/SIGTERM, ``--duration`` or the end of
+file sources.
+
+SIGINT/SIGTERM to the launcher are forwarded (SIGINT) to every node. Every node gets
+the launcher's environment; ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaults to LOCALHOST and
+a missing ``ROS_DOMAIN_ID`` is set to a per-run value, so nothing leaves the machine
+unless the caller says so. This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from constrained_mocap_ros.errors import MocapError
+
+__all__ = ['DEFAULT_RECORD_TOPICS', 'RunError', 'add_parser', 'node_command', 'run']
+
+DEFAULT_RECORD_TOPICS = (
+    '/joint_states',
+    '/mocap/root_pose',
+    '/mocap/tf',
+    '/mocap/constraint_residuals',
+    '/diagnostics',
+)
+ACK_TOPIC = '/mocap/tracker/ack'
+
+
+class RunError(MocapError):
+    """The pipeline could not be started or a node failed."""
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``run`` subcommand."""
+    p = subparsers.add_parser(
+        'run',
+        help='run bag_player/camera_ingest -> tracker -> recorder as separate ROS 2 processes',
+        description='Start the live pipeline as separate processes (like ros2 launch). Replay a bag with '
+        '--bag, or ingest cameras with --source NAME=SOURCE; record the outputs with --record.',
+    )
+    p.add_argument('--bag', help='bag to replay (with flow control: no frame set is lost)')
+    p.add_argument('--source', action='append', default=[], metavar='NAME=SOURCE',
+                   help='live camera source (V4L2 index or /dev/videoN, video file, image folder); repeatable')
+    p.add_argument('--camera-info', action='append', default=[], metavar='NAME=URL',
+                   help='calibration YAML URL for a live camera; repeatable')
+    p.add_argument('--record', metavar='OUT', help='record the tracker outputs into this new bag')
+    p.add_argument('--record-topics', nargs='+', default=list(DEFAULT_RECORD_TOPICS), metavar='TOPIC',
+                   help=f'topics to record (default: {" ".join(DEFAULT_RECORD_TOPICS)})')
+    p.add_argument('--params', action='append', default=None, metavar='YAML',
+                   help="tracker parameter file (ROS --params-file), repeatable; default: the package's "
+                   'config/tracker.yaml and config/tracker_node.yaml')
+    p.add_argument('--model', help='model name or YAML (default: from the bag)')
+    p.add_argument('--rig', help='rig name or YAML (default: from the bag)')
+    p.add_argument('--set', action='append', default=[], metavar='NAME:=VALUE',
+                   help='extra tracker parameter (ROS -p syntax); repeatable')
+    p.add_argument('--rate', type=float, default=1.0, help='replay rate factor (default 1)')
+    p.add_argument('--fps', type=float, default=30.0, help='live ingest rate (Hz, default 30)')
+    p.add_argument('--duration', type=float, default=0.0, help='live: stop after this many seconds (0: never)')
+    p.add_argument('--ack-window', type=int, default=1, help='replay: frame sets in flight (default 1)')
+    p.add_argument('--use-sim-time', action='store_true', help='replay: player publishes /clock, nodes use it')
+    p.add_argument('--timeout', type=float, default=0.0, help='give up after this many seconds (0: never)')
+    p.add_argument('--log-dir', help='write each node\'s output to LOG_DIR/<node>.log (default: inherit)')
+    return p
+
+
+def node_command(name: str, params: list[str], *, params_files: list[str] = ()) -> list[str]:
+    """Command line of one node: ``python -m constrained_mocap_ros.nodes.<name> --ros-args ...``."""
+    cmd = [sys.executable, '-m', f'constrained_mocap_ros.nodes.{name}', '--ros-args']
+    for params_file in params_files:
+        cmd += ['--params-file', params_file]
+    for item in params:
+        cmd += ['-p', item]
+    return cmd
+
+
+def _yaml_list(items: list[str]) -> str:
+    return '[' + ', '.join(f"'{i}'" for i in items) + ']'
+
+
+def _environment() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if not env.get('ROS_DOMAIN_ID'):
+        env['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 1)
+    return env
+
+
+def _default_params() -> list[str]:
+    try:
+        from constrained_mocap_ros.paths import share_dir
+    except ImportError:
+        share_dir = None
+    candidates = []
+    if share_dir is not None:
+        try:
+            candidates.append(Path(share_dir()) / 'config' / 'tracker.yaml')
+        except Exception:  # noqa: BLE001 - fall back to the source tree
+            pass
+    candidates.append(Path(__file__).resolve().parents[2] / 'config' / 'tracker.yaml')
+    for path in candidates:
+        if path.is_file():
+            return [str(path), str(path.with_name('tracker_node.yaml'))]
+    return []
+
+
+class _Pipeline:
+    def __init__(self, env: dict[str, str], log_dir: str | None) -> None:
+        self.env = env
+        self.log_dir = Path(log_dir) if log_dir else None
+        if self.log_dir:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.stopping = False
+
+    def start(self, name: str, cmd: list[str]) -> subprocess.Popen:
+        out = None
+        if self.log_dir:
+            out = (self.log_dir / f'{name}.log').open('w', encoding='utf-8')
+        proc = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT if out else None)
+        self.procs[name] = proc
+        print(f'[run] started {name} (pid {proc.pid})', file=sys.stderr)
+        return proc
+
+    def stop(self, name: str, timeout: float = 15.0) -> int | None:
+        proc = self.procs.get(name)
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                print(f'[run] {name} did not stop within {timeout} s; killing it', file=sys.stderr)
+                proc.kill()
+                proc.wait()
+        return proc.returncode
+
+    def any_failed(self) -> str | None:
+        for name, proc in self.procs.items():
+            code = proc.poll()
+            if code not in (None, 0):
+                return name
+        return None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the pipeline; returns 0 if every node exited cleanly."""
+    if bool(args.bag) == bool(args.source):
+        raise RunError('run: give either --bag BAG (replay) or one or more --source NAME=SOURCE (live)')
+    env = _environment()
+    params_files = args.params or _default_params()
+    pipe = _Pipeline(env, args.log_dir)
+    received: list[int] = []
+
+    def forward(signum: int, _frame: Any) -> None:
+        received.append(signum)
+        pipe.stopping = True
+
+    old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    print(
+        f'[run] ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]} '
+        f'ROS_AUTOMATIC_DISCOVERY_RANGE={env["ROS_AUTOMATIC_DISCOVERY_RANGE"]} params={params_files}',
+        file=sys.stderr,
+    )
+    started = time.monotonic()
+    statuses: dict[str, int | None] = {}
+    try:
+        if args.record:
+            if Path(args.record).exists():
+                msg = f'run: --record {args.record} already exists'
+                raise RunError(msg)
+            pipe.start('recorder', node_command('recorder', [f'output:={args.record}', f'topics:={_yaml_list(args.record_topics)}']))
+        tracker_params = [
+            f'mode:={"replay" if args.bag else "live"}',
+            f'wait_for_output_subscribers:={1 if args.record else 0}',
+            f'ack_topic:={ACK_TOPIC}',
+        ]
+        if args.model:
+            tracker_params.append(f'model:={args.model}')
+        if args.rig:
+            tracker_params.append(f'rig:={args.rig}')
+        if args.bag:
+            tracker_params.append(f'description_bag:={args.bag}')
+        if args.use_sim_time:
+            tracker_params.append('use_sim_time:=true')
+        tracker_params += args.set
+        pipe.start('tracker', node_command('tracker', tracker_params, params_files=params_files))
+        if args.bag:
+            player_params = [
+                f'bag:={args.bag}', f'rate:={float(args.rate)}', f'ack_topic:={ACK_TOPIC}',
+                f'ack_window:={int(args.ack_window)}', 'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
+                'ack_timeout:=30.0',
+            ]
+            if args.use_sim_time:
+                player_params.append('clock:=true')
+            source = pipe.start('bag_player', node_command('bag_player', player_params))
+        else:
+            names, sources = [], []
+            for item in args.source:
+                name, sep, spec = item.partition('=')
+                if not sep or not name or not spec:
+                    msg = f'run: --source {item!r} is not NAME=SOURCE'
+                    raise RunError(msg)
+                names.append(name)
+                sources.append(spec)
+            infos = dict(i.partition('=')[::2] for i in args.camera_info)
+            ingest_params = [
+                f'cameras:={_yaml_list(names)}', f'sources:={_yaml_list(sources)}', f'rate:={float(args.fps)}',
+                f'camera_info_urls:={_yaml_list([infos.get(n, "") for n in names])}',
+            ]
+            source = pipe.start('camera_ingest', node_command('camera_ingest', ingest_params))
+        # Wait for the source to finish (player: bag played and acknowledged), a signal,
+        # the duration, the timeout or a failing node.
+        while source.poll() is None and not pipe.stopping:
+            failed = pipe.any_failed()
+            if failed:
+                print(f'[run] {failed} exited with status {pipe.procs[failed].returncode}', file=sys.stderr)
+                break
+            elapsed = time.monotonic() - started
+            if args.duration and not args.bag and elapsed > args.duration:
+                break
+            if args.timeout and elapsed > args.timeout:
+                print(f'[run] timeout after {args.timeout} s', file=sys.stderr)
+                break
+            time.sleep(0.05)
+        source_name = 'bag_player' if args.bag else 'camera_ingest'
+        statuses[source_name] = pipe.stop(source_name)
+        if not args.bag:
+            time.sleep(0.5)  # let the tracker finish the sets already queued
+        statuses['tracker'] = pipe.stop('tracker')
+        if args.record:
+            time.sleep(0.3)  # the last outputs are in flight on reliable topics
+            statuses['recorder'] = pipe.stop('recorder')
+    finally:
+        for name in list(pipe.procs):
+            if pipe.procs[name].poll() is None:
+                pipe.stop(name, timeout=5.0)
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    summary: dict[str, Any] = {'statuses': statuses, 'seconds': round(time.monotonic() - started, 2)}
+    if args.record and Path(args.record).exists():
+        summary['recorded'] = _message_counts(Path(args.record))
+    print(json.dumps(summary, indent=2))
+    # An interrupted run whose nodes all stopped cleanly is not a failure (exit 130 like a shell).
+    bad = [n for n, code in statuses.items() if code not in (0, None)]
+    if bad:
+        return 1
+    return 130 if received else 0
+
+
+def _message_counts(path: Path) -> dict[str, int]:
+    try:
+        from rosbags.rosbag2 import Reader
+
+        with Reader(path) as reader:
+            return {c.topic: c.msgcount for c in reader.connections}
+    except Exception as err:  # noqa: BLE001 - the summary must not hide the run's status
+        return {'error': str(err)}  # type: ignore[dict-item]
