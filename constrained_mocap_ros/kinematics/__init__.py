@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from .errors import KinematicsError
+from .grubler import coincidence_rows, grubler_dof, numerical_rank, point_contact_freedom
 from .se3 import (
     adjoint,
     exp_se3,
@@ -23,13 +24,17 @@ __all__ = [
     'KinematicsError',
     'Pose',
     'adjoint',
+    'coincidence_rows',
     'exp_se3',
     'exp_so3',
+    'grubler_dof',
     'hat3',
     'hat6',
     'joint_twist',
     'log_se3',
     'log_so3',
+    'numerical_rank',
+    'point_contact_freedom',
     'transform_points',
     'vee3',
     'vee6',
