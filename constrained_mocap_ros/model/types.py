@@ -6,11 +6,15 @@ root motion), except the world points of point-to-world constraints, which are i
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from constrained_mocap_ros.kinematics import KinematicTree, Pose
+
+if TYPE_CHECKING:
+    from .shapes import Shape
 
 __all__ = [
     'CONSTRAINT_KINDS',
@@ -56,6 +60,9 @@ class Segment:
         parts: the segment's surface, one mesh per primitive or mesh file (convex parts flagged).
         color: RGB, 0-255, for the synthetic renderer and overlays.
         gear: True for sports gear (board, pedals, crank), False for the athlete's body.
+        shapes: the shape records the parts were meshed from, one per part
+            (:mod:`constrained_mocap_ros.model.shapes`: Capsule, Ellipsoid, Box, TriangleMesh);
+            empty for segments built in code from meshes only. Used by the URDF export.
     """
 
     name: str
@@ -63,6 +70,7 @@ class Segment:
     parts: tuple[Mesh, ...]
     color: tuple[int, int, int] = (128, 128, 128)
     gear: bool = False
+    shapes: tuple[Shape, ...] = field(default=(), repr=False)
 
 
 @dataclass(frozen=True)
