@@ -16,15 +16,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
 from .densities import ColourDensities
 from .silhouette import Silhouette
 
-__all__ = ['ContourForces', 'ForceConfig', 'contour_forces']
+__all__ = ['ContourForces', 'ForceConfig', 'contour_forces', 'plucker_lines']
 
 FloatArray = npt.NDArray[np.float64]
+
+#: Undistortion iterations for the back-projection of shifted points. The camera module uses 100
+#: iterations to 1e-14 for exact round trips (~1.0 ms per 300 points); 10 iterations agree with
+#: it to ~1e-9 px on the shipped plumb_bob rigs at ~0.16 ms (measured), far below a pixel force.
+UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 1e-9)
 
 #: Log-ratio samples are clipped to +-this (one outlier pixel cannot dominate a split).
 LOG_RATIO_CLIP = 3.0
@@ -128,3 +134,32 @@ def contour_forces(
         ref_points=silhouette.ref_points,
         evidence=0.5 * (s[:, k - 1] + s[:, k]) if s.shape[0] else np.zeros(0),
     )
+
+
+def plucker_lines(camera: object, pixels: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """World Plücker lines ``(n, m)`` of distorted pixels, like ``Camera.plucker_lines``.
+
+    The same ray construction as the camera module's, with :data:`UNDISTORT_CRITERIA` instead of
+    its exact-round-trip criteria (the tracker back-projects thousands of points per frame).
+
+    Args:
+        camera: a :class:`~constrained_mocap_ros.camera.Camera`.
+        pixels: shape (N, 2), distorted pixel coordinates (px).
+
+    Returns:
+        ``(n, m)``: unit directions (N, 3) and moments ``c x n`` (N, 3), world frame.
+    """
+    px = np.ascontiguousarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
+    if px.shape[0] == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    if camera.has_distortion:
+        xy = cv2.undistortPoints(px, np.asarray(camera.K), np.asarray(camera.D), None, None, None,
+                                 UNDISTORT_CRITERIA).reshape(-1, 2)
+    else:
+        k = camera.K
+        xy = (px.reshape(-1, 2) - [k[0, 2], k[1, 2]]) / [k[0, 0], k[1, 1]]
+    rot = camera.camera2world[:3, :3]
+    d = xy @ rot[:, :2].T + rot[:, 2]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    c = camera.camera2world[:3, 3]
+    return d, np.cross(c, d)

@@ -31,9 +31,10 @@ import numpy.typing as npt
 from constrained_mocap_ros.kinematics import Pose, exp_se3, log_se3
 from constrained_mocap_ros.model.types import ConstraintSet, Model
 
+from .blas import set_blas_threads
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .errors import RegionError
-from .forces import ContourForces, ForceConfig, contour_forces
+from .forces import ContourForces, ForceConfig, contour_forces, plucker_lines
 from .silhouette import PartTable, Silhouette, build_part_table, projected_bbox, render_silhouette
 from .step import Correspondences, PoseStepper
 
@@ -77,6 +78,8 @@ class TrackerConfig:
         constant_velocity: use constant-velocity prediction (else the last pose).
         clamp_joint_limits: clamp joint angles to the model's limits after each step.
         include_gear: track gear segments' silhouettes too.
+        blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
+            1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     """
 
     iterations: int = 8
@@ -105,6 +108,7 @@ class TrackerConfig:
     constant_velocity: bool = True
     clamp_joint_limits: bool = True
     include_gear: bool = True
+    blas_threads: int = 1
 
     def __post_init__(self) -> None:
         checks = {
@@ -129,6 +133,7 @@ class TrackerConfig:
             'confidence_threshold': 0 <= self.confidence_threshold <= 1,
             'constraint_tolerance_m': self.constraint_tolerance_m > 0,
             'recovery_search_scale': self.recovery_search_scale >= 1,
+            'blas_threads': self.blas_threads >= 0,
         }
         for name, ok in checks.items():
             if not ok:
@@ -281,6 +286,8 @@ class Tracker:
         if not self.cameras:
             raise RegionError('tracker needs at least one camera')
         self.config = config or TrackerConfig()
+        if self.config.blas_threads > 0:
+            set_blas_threads(self.config.blas_threads)
         known = {c.name for c in model.constraints}
         unknown = set(self.config.disabled_constraints) - known
         if unknown:
@@ -289,6 +296,11 @@ class Tracker:
         self.table: PartTable = build_part_table(
             model, max_vertices_per_part=self.config.max_vertices_per_part, include_gear=self.config.include_gear
         )
+        vs = self.table.vertex_segment
+        cuts = np.flatnonzero(np.diff(vs)) + 1
+        starts = np.concatenate([[0], cuts]).astype(int)
+        ends = np.concatenate([cuts, [vs.shape[0]]]).astype(int)
+        self._segment_blocks = [(int(vs[a]), int(a), int(b)) for a, b in zip(starts, ends) if b > a]
         self._density_cfg = DensityConfig(
             density_bins=self.config.density_bins,
             l_bins=self.config.l_bins,
@@ -470,7 +482,7 @@ class Tracker:
                     if sil.points.shape[0] == 0:
                         continue
                     fc = contour_forces(sil, view.bins, view.origin, self.densities[name], force_cfg)
-                    n, m = view.camera.plucker_lines(fc.shifted)
+                    n, m = plucker_lines(view.camera, fc.shifted)
                     timings['forces'] += (time.perf_counter() - t1) * 1e3
                     last_forces[name], last_sils[name] = fc, sil
                     segs.append(fc.segments)
@@ -533,7 +545,13 @@ class Tracker:
         return (np.abs(fc.shift) <= 1.5 * view.scale / view.scale) & (fc.weights > 0.5)
 
     def _world_vertices(self, pose: Pose) -> FloatArray:
-        return self.model.tree.transform_points(pose, self.table.vertex_segment, self.table.vertices)
+        # Vertices are stored in contiguous blocks per segment: one small matmul per block is
+        # ~10x faster than the tree's per-point gather of 3x3 matrices.
+        seg2world = self.model.tree.segment_transforms(pose)
+        out = np.empty_like(self.table.vertices)
+        for s, lo, hi in self._segment_blocks:
+            out[lo:hi] = self.table.vertices[lo:hi] @ seg2world[s, :3, :3].T + seg2world[s, :3, 3]
+        return out
 
     def _apply(self, pose: Pose, new: Pose) -> tuple[Pose, float]:
         """Bound the step (max segment-origin displacement) and measure the pose change (m)."""
