@@ -25,6 +25,7 @@ COMMANDS: tuple[str, ...] = ('info',)
 COMMANDS += ('track',)
 COMMANDS += ('eval',)
 COMMANDS += ('run',)
+COMMANDS += ('model', 'export_urdf')
 
 
 def build_parser() -> argparse.ArgumentParser:
