@@ -44,6 +44,10 @@ FloatArray = npt.NDArray[np.float64]
 #: origin plus three points along the axes fix the segment's position and orientation.
 MARKER_OFFSETS = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.1]])
 
+#: Constraint tolerance of the IK (m): far below the requirement, above the numerical floor
+#: (~1e-8 m) of the projection onto redundant point sets.
+IK_CONSTRAINT_TOLERANCE = 1e-7
+
 #: Ground-truth requirement (m): every constraint pair of every frame closer than this.
 GROUND_TRUTH_TOLERANCE = 1e-4
 
@@ -129,12 +133,18 @@ def _markers(model: Model, weights: Mapping[str, float]) -> tuple[npt.NDArray[np
     return np.asarray(segs, dtype=np.intp), np.asarray(pts), np.asarray(wts)
 
 
-def constrained_ik(model: Model, desired: Pose, start: Pose, weights: Mapping[str, float]) -> Pose:
-    """The pose closest to ``desired`` (weighted marker distances) with every constraint exact.
+def constrained_ik(
+    model: Model,
+    desired: FloatArray,
+    start: Pose,
+    weights: Mapping[str, float],
+) -> Pose:
+    """The pose closest to the desired segment placements with every constraint exact.
 
     Args:
         model: the model (its enabled constraint sets are enforced as equalities).
-        desired: the scripted pose.
+        desired: shape (S, 4, 4), desired reference-to-world motion of every segment (usually the
+            forward kinematics of a scripted pose, with some segments overridden, e.g. a flat board).
         start: warm start (the previous frame's solution).
         weights: per-segment marker weights by name (default 1; 0 leaves a segment to the chain).
 
@@ -148,9 +158,13 @@ def constrained_ik(model: Model, desired: Pose, start: Pose, weights: Mapping[st
     from constrained_mocap_ros.solver.explicit import solve_explicit
 
     segs, pts, wts = _markers(model, weights)
-    targets = PointTargets(segs, pts, model.tree.transform_points(desired, segs, pts), wts)
-    config = SolverConfig(max_iterations=60, robust_loss='none', pose_change_tolerance=1e-9,
-                          hard_constraint_tolerance=1e-10)
+    g = np.asarray(desired, dtype=np.float64)[segs]
+    world = np.einsum('pij,pj->pi', g[:, :3, :3], pts) + g[:, :3, 3]
+    targets = PointTargets(segs, pts, world, wts)
+    # Warm-started from the previous frame, a dozen steps reach the scripted pose to < 1e-6 (it only
+    # guides the motion); the constraints are met exactly after every step regardless.
+    config = SolverConfig(max_iterations=12, robust_loss='none', pose_change_tolerance=1e-6,
+                          hard_constraint_tolerance=IK_CONSTRAINT_TOLERANCE)
     res = solve_explicit(model, start, targets=targets, config=config)
     worst = max((float(v.max()) for v in res.constraint_distances_mm.values() if v.size), default=0.0) * 1e-3
     if not worst < GROUND_TRUTH_TOLERANCE:
@@ -163,12 +177,13 @@ def constrained_ik(model: Model, desired: Pose, start: Pose, weights: Mapping[st
 def _scripted(
     name: str,
     model: Model,
-    script: Callable[[float], tuple[Pose, str]],
+    script: Callable[[float], tuple[Pose, FloatArray, str]],
     weights: Mapping[str, float],
     frames: int,
     rate_hz: float,
     start_ns: int,
 ) -> Motion:
+    """Sample ``script(t) -> (desired pose, desired segment motions, phase)`` and solve each frame."""
     if frames < 1:
         msg = f'motion {name!r}: frames must be >= 1, got {frames}'
         raise SynthError(msg)
@@ -177,10 +192,10 @@ def _scripted(
     poses, phases = [], []
     current = model.initial_pose.copy() if model.initial_pose is not None else model.tree.zero_pose()
     for k in range(frames):
-        desired, phase = script(k / rate_hz)
+        desired, segment2world, phase = script(k / rate_hz)
         if k == 0:
             current = desired
-        current = constrained_ik(model, desired, current, weights)
+        current = constrained_ik(model, segment2world, current, weights)
         poses.append(current)
         phases.append(phase)
     return Motion(name, model, stamps, tuple(poses), tuple(phases), MeshSet.from_segments(model.segments))
@@ -207,3 +222,195 @@ class _JointSetter:
             if i is not None:
                 th[i] = v
         return np.clip(th, self.lower, self.upper)
+
+
+def _root(position: npt.ArrayLike, rpy: npt.ArrayLike, pivot: npt.ArrayLike) -> FloatArray:
+    """model2world placing the reference point ``pivot`` at ``position``, turned by ``rpy`` about it."""
+    g = np.eye(4)
+    g[:3, :3] = rpy_to_matrix(*np.asarray(rpy, dtype=np.float64))
+    g[:3, 3] = np.asarray(position, dtype=np.float64) - g[:3, :3] @ np.asarray(pivot, dtype=np.float64)
+    return g
+
+
+def _about_axis(axis: str, angle: float, point: npt.ArrayLike) -> FloatArray:
+    """Rigid rotation by ``angle`` about the world axis 'x', 'y' or 'z' through ``point``."""
+    rpy = {'x': (angle, 0.0, 0.0), 'y': (0.0, angle, 0.0), 'z': (0.0, 0.0, angle)}[axis]
+    return _root(point, rpy, point)
+
+
+# ----------------------------------------------------------------------------- cyclist
+#: Bike geometry of config/models/cyclist.yaml (world frame): bottom bracket and the shift
+#: between the crank's reference coordinates and bike coordinates (reference = bike + shift).
+BOTTOM_BRACKET = np.array([0.0, 0.0, 0.30])
+CRANK_REFERENCE_SHIFT = np.array([-0.05, -0.02, -0.3125])
+
+
+@dataclass(frozen=True)
+class CyclistScript:
+    """Parameters of the pedalling motion (seeded variation is applied by :func:`cyclist_motion`).
+
+    Attributes:
+        cadence_rpm: crank revolutions per minute.
+        crank_phase: crank angle at t = 0 (rad; 0 = left crank arm forward, positive = pedalling).
+        seat: pelvis-origin position when sitting (m, world).
+        seated_pitch: pelvis pitch when sitting (rad, forward tilt positive).
+        stand_raise: pelvis raise when standing (m).
+        stand_forward: pelvis shift forward when standing (m).
+        stand_pitch: extra forward pelvis pitch when standing (rad).
+        sit_s: duration of a sitting phase (s).
+        stand_s: duration of a standing phase (s).
+        transition_s: duration of each sit <-> stand transition (s).
+        start_standing_after_s: time the first transition starts (s).
+        sway: trunk sway amplitude (rad) sitting; standing multiplies it by 3.
+        lean: lumbar flexion (rad) towards the bar.
+    """
+
+    cadence_rpm: float = 70.0
+    crank_phase: float = 0.0
+    seat: tuple[float, float, float] = (-0.17, 0.0, 1.02)
+    seated_pitch: float = 0.25
+    stand_raise: float = 0.07
+    stand_forward: float = 0.14
+    stand_pitch: float = 0.2
+    sit_s: float = 1.2
+    stand_s: float = 1.2
+    transition_s: float = 0.4
+    start_standing_after_s: float = 0.6
+    sway: float = 0.04
+    lean: float = 0.55
+
+    def standing(self, t: float) -> float:
+        """Standing fraction in [0, 1] at time ``t`` (s), smooth transitions."""
+        cycle = self.sit_s + self.stand_s + 2 * self.transition_s
+        u = (t - self.start_standing_after_s) % cycle if t >= self.start_standing_after_s else -1.0
+        if u < 0:
+            return 0.0
+        if u < self.transition_s:
+            return _smoothstep(u / self.transition_s)
+        u -= self.transition_s
+        if u < self.stand_s:
+            return 1.0
+        u -= self.stand_s
+        if u < self.transition_s:
+            return 1.0 - _smoothstep(u / self.transition_s)
+        return 0.0
+
+
+def cyclist_motion(
+    model: Model,
+    frames: int,
+    *,
+    rate_hz: float = 100.0,
+    seed: int = 0,
+    cadence_rpm: float = 70.0,
+    start_ns: int = 0,
+    script: CyclistScript | None = None,
+) -> Motion:
+    """A cyclist pedalling on the static bike, alternating sitting and standing phases.
+
+    Driven: the crank angle (constant cadence with a small seeded variation), the pelvis height,
+    forward shift and pitch (standing = raised and forward), trunk sway in step with the pedals, a
+    nodding head. Solved per frame by constrained IK: legs and arms follow so that the right foot
+    is on its pedal, the axle stays in the bottom bracket and the hands on the grips, exactly.
+
+    Args:
+        model: the cyclist model (config/models/cyclist.yaml: joint pedal_l_spindle, segment crank).
+        frames: number of frames.
+        rate_hz: frame rate (Hz).
+        seed: seeds the variation (crank phase, sway, cadence +-3 %, phase timing).
+        cadence_rpm: crank revolutions per minute.
+        start_ns: stamp of frame 0 (ns).
+        script: explicit parameters (seed variation is still applied to crank phase and sway).
+
+    Returns:
+        The Motion; phases are 'sitting', 'standing' or 'transition'.
+    """
+    if cadence_rpm <= 0:
+        msg = f'cyclist: cadence_rpm must be positive, got {cadence_rpm!r}'
+        raise SynthError(msg)
+    tree = model.tree
+    for needed in ('crank', 'pelvis', 'torso'):
+        tree.segment_index(needed)
+    rng = np.random.default_rng([seed, 11])
+    base = script or CyclistScript(cadence_rpm=cadence_rpm)
+    cadence = base.cadence_rpm * (1.0 + 0.03 * rng.uniform(-1, 1))
+    phase0 = base.crank_phase + rng.uniform(0, 2 * np.pi)
+    sway = base.sway * rng.uniform(0.8, 1.2)
+    sway_phase = rng.uniform(-0.3, 0.3)
+    pivot = tree.origins[tree.segment_index('pelvis')]
+    crank_idx = tree.segment_index('crank')
+    zero = Pose(np.eye(4), np.zeros(tree.n_joints))
+    setter = _JointSetter(model, zero)
+    omega = 2 * np.pi * cadence / 60.0
+    seat = np.asarray(base.seat, dtype=np.float64)
+    # The crank's reference coordinates are bike coordinates shifted: undo the shift, then turn.
+    unshift = np.eye(4)
+    unshift[:3, 3] = -CRANK_REFERENCE_SHIFT
+
+    def crank_angle(t: float) -> float:
+        return phase0 + omega * t
+
+    def desired(t: float) -> tuple[Pose, FloatArray, str]:
+        s = base.standing(t)
+        phi = crank_angle(t)
+        # Weight shifts onto the pedal going down: lateral sway at the crank frequency.
+        bend = sway * (1 + 2 * s) * np.sin(phi + sway_phase)
+        position = seat + np.array([base.stand_forward * s, 0.0,
+                                    base.stand_raise * s + 0.012 * s * np.cos(2 * phi)])
+        rpy = (0.5 * bend, base.seated_pitch + base.stand_pitch * s, 0.3 * bend)
+        root = _root(position, rpy, pivot)
+        theta = setter.theta({
+            'lumbar_flex': base.lean - 0.15 * s,
+            'lumbar_bend': -bend,
+            'lumbar_rot': 0.5 * bend,
+            'neck_flex': -0.45 + 0.05 * np.sin(2 * phi),
+            'hip_l_flex': 1.2, 'hip_r_flex': 1.2,
+            'knee_l': 1.3, 'knee_r': 1.3,
+            'shoulder_l_flex': 0.9, 'shoulder_r_flex': 0.9,
+            'elbow_l': 0.4, 'elbow_r': 0.4,
+        })
+        pose = Pose(root, theta)
+        seg = tree.segment_transforms(pose)
+        seg[crank_idx] = _about_axis('y', phi, BOTTOM_BRACKET) @ unshift
+        label = 'sitting' if s <= 0.0 else 'standing' if s >= 1.0 else 'transition'
+        return pose, seg, label
+
+    weights = {'pelvis': 30.0, 'crank': 30.0, 'torso': 5.0, 'head': 1.0, 'pedal_l': 0.0}
+    for name in tree.segment_names:
+        if name not in weights:
+            weights[name] = 0.05
+    return _scripted('cyclist', model, desired, weights, frames, rate_hz, start_ns)
+
+
+#: Motion generators by scene name.
+MOTIONS: dict[str, tuple[str, Callable[..., Motion]]] = {}
+
+
+def make_motion(scene: str, *, frames: int, rate_hz: float = 100.0, seed: int = 0, start_ns: int = 0,
+                **options: float) -> Motion:
+    """Load the scene's model and generate its motion.
+
+    Args:
+        scene: 'cyclist' or 'snowboard'.
+        frames: number of frames.
+        rate_hz: frame rate (Hz).
+        seed: seeds the variation.
+        start_ns: stamp of frame 0 (ns).
+        **options: passed to the generator (e.g. ``cadence_rpm`` for the cyclist).
+
+    Returns:
+        The Motion.
+
+    Raises:
+        SynthError: unknown scene.
+    """
+    from constrained_mocap_ros.model import load_model
+
+    if scene not in MOTIONS:
+        msg = f'motion for scene {scene!r} unknown, expected one of {sorted(MOTIONS)}'
+        raise SynthError(msg)
+    model_name, generator = MOTIONS[scene]
+    return generator(load_model(model_name), frames, rate_hz=rate_hz, seed=seed, start_ns=start_ns, **options)
+
+
+MOTIONS['cyclist'] = ('cyclist', cyclist_motion)

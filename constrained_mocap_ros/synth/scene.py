@@ -283,6 +283,8 @@ def synthesize(
     exposure_ms: float = 6.0,
     noise_sigma: float = 3.0,
     jpeg_quality: int = 90,
+    contact_sheet: str | Path | None = None,
+    sheet_frame: int | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> SynthResult:
     """Render a scene in a rig and write the rosbag2 (see the module docstring for its topics).
@@ -302,6 +304,8 @@ def synthesize(
         exposure_ms: exposure time the sub-frames span (ms).
         noise_sigma: sensor read noise (8-bit DN).
         jpeg_quality: JPEG quality with ``compressed``.
+        contact_sheet: also write the images of one frame set as a PNG contact sheet here.
+        sheet_frame: which frame set goes on the sheet (default the middle one).
         progress: called with the number of frame sets done after each frame set.
 
     Returns:
@@ -351,6 +355,9 @@ def synthesize(
     world = the_rig.world_frame
     out.parent.mkdir(parents=True, exist_ok=True)
     images = 0
+    sheet_k = frames // 2 if sheet_frame is None else min(max(int(sheet_frame), 0), frames - 1)
+    sheet_images: list = []
+    sheet_labels: list[str] = []
     with BagWriter(out, storage=storage) as bag:
         bag.write_description(int(nominal[0]), model_yaml=model.yaml_text or None, rig_yaml=the_rig.to_yaml())
         for k in range(frames):
@@ -370,9 +377,16 @@ def synthesize(
                 bag.write_camera_frame(view.camera, img, ev.stamp_ns, compressed=compressed,
                                        jpeg_quality=jpeg_quality)
                 images += 1
+                if contact_sheet is not None and k == sheet_k:
+                    sheet_images.append(img)
+                    sheet_labels.append(f'{view.camera.name}  t={(ev.stamp_ns - nominal[0]) * 1e-9:.2f}s')
             if progress is not None:
                 progress(k + 1)
     seconds = time.perf_counter() - t_start
+    if contact_sheet is not None and sheet_images:
+        from .sheet import write_contact_sheet
+
+        write_contact_sheet(contact_sheet, sheet_images, sheet_labels)
     size = sum(p.stat().st_size for p in out.rglob('*') if p.is_file())
     return SynthResult(out, frames, images, seconds, frames / max(seconds, 1e-9),
                        motion.max_constraint_violation(), size)
