@@ -16,6 +16,8 @@ Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brack
     clock (bool): Publish rosgraph_msgs/Clock on /clock with the bag time [--clock].
     qos_overrides (str): YAML ``{topic: {reliability, durability, history, depth}}``
         [--qos-profile-overrides-path]; other topics use the bag's offered profiles.
+    reliable (bool): Offer reliable QoS on every topic, whatever the bag recorded
+        (lossless replay into reliable subscribers; the launcher uses it).
     wait_for_subscribers (int, >= 0): Before playing, wait until every flow topic has
         this many matched subscriptions (``subscriber_timeout`` s at most).
     ack_topic (str): Flow control: a std_msgs/Header topic on which the consumer
@@ -93,6 +95,7 @@ class BagPlayer(Node):
             'remap': _declare(self, 'remap', [], 'from:=to topic remappings'),
             'clock': _declare(self, 'clock', False, 'publish /clock with the bag time'),
             'qos_overrides': _declare(self, 'qos_overrides', '', 'QoS override YAML file'),
+            'reliable': _declare(self, 'reliable', False, 'offer reliable QoS on every topic (lossless replay)'),
             'wait_for_subscribers': _declare(
                 self, 'wait_for_subscribers', 0, 'matched subscriptions to wait for per flow topic',
                 integer_range=[IntegerRange(from_value=0, to_value=100)],
@@ -143,6 +146,8 @@ class BagPlayer(Node):
             out_topic = remaps.get(conn.topic, conn.topic)
             if out_topic not in self._pubs:
                 qos = overrides.get(conn.topic) or qos_from_rosbags(conn.ext.offered_qos_profiles)
+                if p['reliable']:
+                    qos.reliability = ReliabilityPolicy.RELIABLE
                 self._pubs[out_topic] = self.create_publisher(message_class(conn.msgtype), out_topic, qos)
             self._pub_of_conn[conn.id] = self._pubs[out_topic]
             if (conn.topic in flow) if flow else conn.msgtype in _IMAGE_TYPES:
@@ -237,8 +242,8 @@ class BagPlayer(Node):
         if not p['ack_topic']:
             return
         with self._ack_lock:
-            if stamp in self._in_flight:
-                return
+            if stamp in self._in_flight or (self._acked_ns is not None and stamp <= self._acked_ns):
+                return  # part of a set in flight, or older than an acknowledged one
             deadline = time.monotonic() + float(p['ack_timeout'])
             while len(self._in_flight) >= int(p['ack_window']) and not self._stop.is_set():
                 left = deadline - time.monotonic()

@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
         if args.rig:
             tracker_params.append(f'rig:={args.rig}')
         if args.bag:
-            tracker_params.append(f'description_bag:={args.bag}')
+            tracker_params += [f'description_bag:={args.bag}', 'image_reliability:=reliable']
         if args.use_sim_time:
             tracker_params.append('use_sim_time:=true')
         tracker_params += args.set
@@ -207,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
             player_params = [
                 f'bag:={args.bag}', f'rate:={float(args.rate)}', f'ack_topic:={ACK_TOPIC}',
                 f'ack_window:={int(args.ack_window)}', 'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
-                'ack_timeout:=30.0',
+                'ack_timeout:=30.0', 'reliable:=true',
             ]
             if args.use_sim_time:
                 player_params.append('clock:=true')
