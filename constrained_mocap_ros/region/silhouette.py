@@ -258,28 +258,32 @@ def render_silhouette(
     labels = np.full((roi[3], roi[2]), BACKGROUND_LABEL, np.uint8)
 
     part_depth = np.add.reduceat(depth, offs[:-1]) / np.maximum(np.diff(offs), 1)
-    order = [p for p in np.argsort(-part_depth) if front[p]]
-    scale = float(1 << FILL_SHIFT)
+    order = [int(p) for p in np.argsort(-part_depth) if front[p]]
     local = (pix - np.array([x0, y0])).astype(np.float32)
-    edge_a, edge_b, edge_part = [], [], []
+    fixed = np.round(local * float(1 << FILL_SHIFT)).astype(np.int32)
+    offs_list = offs.tolist()
+    hulls, parts_used, starts = [], [], []
     for p in order:
-        lo, hi = offs[p], offs[p + 1]
-        pts = local[lo:hi]
-        hull = cv2.convexHull(pts, clockwise=False, returnPoints=False)
-        if hull is None or len(hull) < 3:
+        lo, hi = offs_list[p], offs_list[p + 1]
+        idx = cv2.convexHull(local[lo:hi], clockwise=False, returnPoints=False)
+        if idx is None or len(idx) < 3:
             continue
-        idx = hull.reshape(-1)
-        poly = np.round(pts[idx] * scale).astype(np.int32)
-        cv2.fillConvexPoly(labels, poly, int(p), cv2.LINE_8, FILL_SHIFT)
-        gidx = idx.astype(np.intp) + lo
-        edge_a.append(gidx)
-        edge_b.append(np.concatenate([gidx[1:], gidx[:1]]))
-        edge_part.append(np.full(gidx.shape[0], p, np.intp))
-    if not edge_a:
+        idx = idx.reshape(-1)
+        cv2.fillConvexPoly(labels, fixed[lo:hi][idx], p, cv2.LINE_8, FILL_SHIFT)
+        hulls.append(idx)
+        parts_used.append(p)
+        starts.append(lo)
+    if not hulls:
         return _empty(roi)
-    ea = np.concatenate(edge_a)
-    eb = np.concatenate(edge_b)
-    epart = np.concatenate(edge_part)
+    lens = np.fromiter((h.shape[0] for h in hulls), dtype=np.intp, count=len(hulls))
+    first = np.cumsum(lens) - lens
+    ea = np.concatenate(hulls).astype(np.intp) + np.repeat(np.array(starts, dtype=np.intp), lens)
+    # Successor of each hull vertex within its own hull (cyclic).
+    nxt = np.arange(ea.shape[0]) + 1
+    last = first + lens - 1
+    nxt[last] = first
+    eb = ea[nxt]
+    epart = np.repeat(np.array(parts_used, dtype=np.intp), lens)
     pa, pb = pix[ea], pix[eb]
     d = pb - pa
     length = np.linalg.norm(d, axis=1)
