@@ -382,6 +382,144 @@ def cyclist_motion(
     return _scripted('cyclist', model, desired, weights, frames, rate_hz, start_ns)
 
 
+
+# ----------------------------------------------------------------------------- snowboarder
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class SnowboardScript:
+    """Parameters of the jumping and turning motion.
+
+    One hop cycle: crouch (pelvis down), flight (board on a ballistic arc, a jump turn about the
+    vertical axis), landing (absorbing crouch), then standing with a slow carving sway.
+
+    Attributes:
+        cycle_s: duration of a hop cycle (s).
+        crouch_s: crouch before take-off (s).
+        flight_s: time in the air (s); the apex is ``g flight^2 / 8`` above the ground.
+        landing_s: absorbing crouch after landing (s).
+        crouch_depth: pelvis drop in the deepest crouch (m).
+        tuck: pelvis drop relative to the board during flight (knees pulled up) (m).
+        jump_turn: board yaw change per hop (rad); the direction alternates.
+        sway_yaw: yaw amplitude of the carving sway between hops (rad).
+        arm_swing: shoulder flexion amplitude (rad).
+    """
+
+    cycle_s: float = 1.0
+    crouch_s: float = 0.15
+    flight_s: float = 0.38
+    landing_s: float = 0.17
+    crouch_depth: float = 0.12
+    tuck: float = 0.07
+    jump_turn: float = np.pi / 2
+    sway_yaw: float = 0.18
+    arm_swing: float = 0.6
+
+
+def snowboard_motion(
+    model: Model,
+    frames: int,
+    *,
+    rate_hz: float = 100.0,
+    seed: int = 0,
+    start_ns: int = 0,
+    script: SnowboardScript | None = None,
+) -> Motion:
+    """A snowboarder hopping and turning on the spot (paper sec. 4.2: jumping around on a table cloth).
+
+    Driven: the board's height (ballistic hops) and yaw (jump turns and sway), the pelvis height
+    (crouch, tuck), trunk and arm motion. The legs are solved by constrained IK: the board stays
+    rigid to the left foot (tree) and the right boot in its binding (three point pairs, exact).
+
+    Args:
+        model: the snowboarder model (segment board rigid to foot_l, constraint right_boot_binding).
+        frames: number of frames.
+        rate_hz: frame rate (Hz).
+        seed: seeds the variation (hop heights, turn directions, arm phases).
+        start_ns: stamp of frame 0 (ns).
+        script: explicit parameters.
+
+    Returns:
+        The Motion; phases are 'crouch', 'flight', 'landing' or 'stand'.
+    """
+    tree = model.tree
+    for needed in ('board', 'pelvis'):
+        tree.segment_index(needed)
+    if model.initial_pose is None:
+        msg = f'snowboarder model {model.name!r} needs an initial_pose (standing on the board)'
+        raise SynthError(msg)
+    sc = script or SnowboardScript()
+    rng = np.random.default_rng([seed, 23])
+    n_hops = int(np.ceil(frames / rate_hz / sc.cycle_s)) + 1
+    hop_scale = rng.uniform(0.8, 1.15, n_hops)
+    turn_sign = np.where(rng.random(n_hops) < 0.5, -1.0, 1.0)
+    arm_phase = rng.uniform(0, 2 * np.pi, 2)
+    base = model.initial_pose
+    board_idx = tree.segment_index('board')
+    seg0 = tree.segment_transforms(base)
+    centre = seg0[board_idx][:3, :3] @ tree.origins[board_idx] + seg0[board_idx][:3, 3]
+    setter = _JointSetter(model, base)
+    # Yaw after k completed hops.
+    yaw_after = np.concatenate([[0.0], np.cumsum(turn_sign * sc.jump_turn)])
+
+    def hop_state(t: float) -> tuple[float, float, float, str]:
+        """(board height, pelvis drop, yaw, phase) at time t."""
+        k = int(t // sc.cycle_s)
+        u = t - k * sc.cycle_s
+        flight = sc.flight_s * np.sqrt(hop_scale[k])
+        yaw0 = yaw_after[k]
+        sway = sc.sway_yaw * np.sin(2 * np.pi * t / (2 * sc.cycle_s) + arm_phase[0])
+        if u < sc.crouch_s:
+            return 0.0, sc.crouch_depth * _smoothstep(u / sc.crouch_s), yaw0 + sway, 'crouch'
+        u -= sc.crouch_s
+        if u < flight:
+            v0 = GRAVITY * flight / 2
+            z = v0 * u - GRAVITY * u * u / 2
+            a = u / flight
+            drop = sc.crouch_depth * (1 - _smoothstep(min(a * 4, 1.0))) + sc.tuck * np.sin(np.pi * a)
+            return z, drop, yaw0 + turn_sign[k] * sc.jump_turn * _smoothstep(a) + sway, 'flight'
+        u -= flight
+        yaw1 = yaw_after[k + 1] + sway
+        if u < sc.landing_s:
+            return 0.0, sc.crouch_depth * np.sin(np.pi * u / sc.landing_s), yaw1, 'landing'
+        return 0.0, 0.0, yaw1, 'stand'
+
+    def desired(t: float) -> tuple[Pose, FloatArray, str]:
+        z, drop, yaw, label = hop_state(t)
+        turn = _about_axis('z', yaw, centre)
+        lift = np.eye(4)
+        lift[2, 3] = z
+        board = lift @ turn
+        pelvis_motion = board.copy()
+        pelvis_motion[2, 3] -= drop
+        # Crouching: lean the pelvis forward a little (about its own y axis).
+        pelvis_world = pelvis_motion @ seg0[0]
+        root = pelvis_world @ _about_axis('y', 1.2 * drop, tree.origins[0])
+        swing = sc.arm_swing * np.sin(2 * np.pi * t / 0.8 + arm_phase[1])
+        air = 1.0 if label == 'flight' else 0.0
+        theta = setter.theta({
+            'lumbar_flex': 0.15 + 1.5 * drop,
+            'lumbar_rot': -0.3 * np.sin(2 * np.pi * t / 1.6 + arm_phase[0]),
+            'neck_rot': 0.2 * np.sin(2 * np.pi * t / 1.3),
+            'shoulder_l_flex': 0.2 + swing, 'shoulder_r_flex': 0.2 - swing,
+            'shoulder_l_abd': 0.3 + 0.6 * air, 'shoulder_r_abd': 0.3 + 0.6 * air,
+            'elbow_l': 0.5 + 0.3 * np.cos(2 * np.pi * t / 0.8), 'elbow_r': 0.5 - 0.3 * np.cos(2 * np.pi * t / 0.8),
+            'knee_l': 0.45 + 3 * drop, 'knee_r': 0.45 + 3 * drop,
+            'hip_l_flex': 0.3 + 2 * drop, 'hip_r_flex': 0.3 + 2 * drop,
+        })
+        pose = Pose(root, theta)
+        seg = tree.segment_transforms(pose)
+        seg[board_idx] = board @ seg0[board_idx]
+        return pose, seg, label
+
+    weights = {'board': 30.0, 'pelvis': 30.0, 'torso': 5.0, 'head': 1.0}
+    for name in tree.segment_names:
+        if name not in weights:
+            weights[name] = 2.0 if any(p in name for p in ('arm', 'hand')) else 0.05
+    return _scripted('snowboard', model, desired, weights, frames, rate_hz, start_ns)
+
+
 #: Motion generators by scene name.
 MOTIONS: dict[str, tuple[str, Callable[..., Motion]]] = {}
 
@@ -414,3 +552,4 @@ def make_motion(scene: str, *, frames: int, rate_hz: float = 100.0, seed: int = 
 
 
 MOTIONS['cyclist'] = ('cyclist', cyclist_motion)
+MOTIONS['snowboard'] = ('snowboarder', snowboard_motion)
