@@ -25,7 +25,9 @@ COMMANDS: tuple[str, ...] = ('info',)
 COMMANDS += ('track',)
 COMMANDS += ('eval',)
 COMMANDS += ('run',)
+COMMANDS += ('bench_nodes',)
 COMMANDS += ('model', 'export_urdf')
+COMMANDS += ('synth',)
 
 
 def build_parser() -> argparse.ArgumentParser:
