@@ -14,6 +14,10 @@ from constrained_mocap_ros import cli
 from constrained_mocap_ros.errors import MocapError
 
 
+def _subparsers(parser: argparse.ArgumentParser) -> argparse._SubParsersAction:
+    return next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+
+
 def test_help_lists_every_command_without_importing_rclpy(run_python) -> None:
     code = (
         'import sys\n'
@@ -28,8 +32,8 @@ def test_help_lists_every_command_without_importing_rclpy(run_python) -> None:
     assert out.startswith('usage: constrained-mocap')
     assert 'exit 0' in out
     assert 'rclpy imported: False' in out
-    for name in cli.COMMANDS:
-        assert f'    {name}' in out
+    for verb in _subparsers(cli.build_parser()).choices:
+        assert f'    {verb}' in out, verb
 
 
 def test_version_matches_the_package(run_python) -> None:
@@ -50,9 +54,7 @@ def test_every_command_module_follows_the_contract() -> None:
         module = importlib.import_module(f'constrained_mocap_ros.tools.{name}')
         assert callable(module.add_parser), name
         assert callable(module.run), name
-    parser = cli.build_parser()
-    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    for verb, subparser in subparsers.choices.items():
+    for verb, subparser in _subparsers(cli.build_parser()).choices.items():
         assert callable(subparser.get_default('_run')), verb
 
 
