@@ -14,6 +14,7 @@ from __future__ import annotations
 from .config import SolverConfig
 from .data import Correspondences, PointTargets
 from .errors import SolverError
+from .explicit import solve_explicit
 from .optimizer import PoseSolver, SolveResult, StepInfo, solve, step
 
 __all__ = [
@@ -25,5 +26,6 @@ __all__ = [
     'SolverError',
     'StepInfo',
     'solve',
+    'solve_explicit',
     'step',
 ]

@@ -7,7 +7,7 @@ from typing import Any
 
 from .errors import SolverError
 
-__all__ = ['DAMPING_MODES', 'DATA_NORMALIZATIONS', 'JOINT_LIMIT_MODES', 'ROBUST_LOSSES', 'SolverConfig']
+__all__ = ['CONSTRAINT_ROWS', 'DAMPING_MODES', 'DATA_NORMALIZATIONS', 'JOINT_LIMIT_MODES', 'ROBUST_LOSSES', 'SolverConfig']
 
 #: Robust losses on the point-line / point-target distance.
 ROBUST_LOSSES = ('huber', 'cauchy', 'none')
@@ -20,6 +20,9 @@ JOINT_LIMIT_MODES = ('clamp', 'soft', 'none')
 #: 'mean': data weights are divided by their sum, so constraint weights mean the same whatever the
 #: number of correspondences; 'sum': plain sum over correspondences (the paper's stacked system).
 DATA_NORMALIZATIONS = ('mean', 'sum')
+#: 'paper': eq. 18 and 19, each side pulled onto the other with the other held fixed;
+#: 'relative': ``(J_a - J_b) chi = P_b - P_a`` (both sides move), the exact Gauss-Newton rows of the same cost.
+CONSTRAINT_ROWS = ('paper', 'relative')
 
 
 @dataclass(frozen=True)
@@ -33,6 +36,8 @@ class SolverConfig:
         max_iterations: iteration cap of ``solve``.
         pose_change_tolerance: convergence threshold on the increment norm ``|chi|`` (rad for the
             rotation and joint parts, m for the translation part).
+        cost_tolerance: also converged when an accepted step lowers the cost by less than this
+            fraction of it (a flat valley: weakly observed parameters drifting without gain).
         damping: initial Levenberg-Marquardt lambda (dimensionless, multiplies ``diag(A^T W A)``) in
             'adaptive' mode; the fixed Tikhonov weight (multiplies the identity) in 'fixed' mode.
         damping_mode: one of :data:`DAMPING_MODES`.
@@ -50,6 +55,8 @@ class SolverConfig:
         enabled_constraints: names of the constraint sets to use; None uses each set's own
             ``enabled`` flag.
         constraint_weight_scale: factor on every constraint set's own weight.
+        constraint_rows: one of :data:`CONSTRAINT_ROWS` (same cost and fixed point, different
+            convergence).
         data_normalization: one of :data:`DATA_NORMALIZATIONS`.
         min_data_equations: fewer independent data equations than this (2 per point-line
             correspondence, 3 per point target) gives a non-converged result without moving the pose.
@@ -61,6 +68,7 @@ class SolverConfig:
 
     max_iterations: int = 30
     pose_change_tolerance: float = 1e-8
+    cost_tolerance: float = 1e-10
     damping: float = 1e-4
     damping_mode: str = 'adaptive'
     damping_factor: float = 10.0
@@ -74,6 +82,7 @@ class SolverConfig:
     use_constraints: bool = True
     enabled_constraints: tuple[str, ...] | None = None
     constraint_weight_scale: float = 1.0
+    constraint_rows: str = 'relative'
     data_normalization: str = 'mean'
     min_data_equations: int = 6
     hard_constraint_tolerance: float = 1e-9
@@ -85,6 +94,7 @@ class SolverConfig:
             'robust_loss': ROBUST_LOSSES,
             'joint_limits': JOINT_LIMIT_MODES,
             'data_normalization': DATA_NORMALIZATIONS,
+            'constraint_rows': CONSTRAINT_ROWS,
         }
         for name, allowed in choices.items():
             value = getattr(self, name)
@@ -92,7 +102,7 @@ class SolverConfig:
                 msg = f'SolverConfig.{name}: {value!r} is not one of {", ".join(allowed)}'
                 raise SolverError(msg)
         positive = (
-            'pose_change_tolerance', 'damping_factor', 'max_damping', 'min_damping', 'max_step',
+            'pose_change_tolerance', 'cost_tolerance', 'damping_factor', 'max_damping', 'min_damping', 'max_step',
             'robust_scale', 'hard_constraint_tolerance', 'rank_tolerance',
         )
         for name in positive:

@@ -40,6 +40,7 @@ from .rows import (
     point_target_residuals,
     point_target_rows,
     prepare_constraints,
+    relative_constraint_rows,
 )
 
 __all__ = ['PoseSolver', 'SolveResult', 'StepInfo', 'resolve_model', 'solve', 'step']
@@ -59,7 +60,8 @@ class StepInfo:
         chi: shape (6 + n,), the increment applied (zeros if the step was rejected).
         step_norm: ``|chi|`` (rad / m mixed).
         accepted: whether the pose changed.
-        converged: ``step_norm`` is below ``pose_change_tolerance``.
+        converged: ``step_norm`` is below ``pose_change_tolerance``, or the accepted step lowered the
+            cost by less than ``cost_tolerance`` times the cost.
         damping: the lambda to pass to the next step.
         cost: the cost before the step.
         cost_after: the cost after the step (NaN in 'fixed' damping mode, where it is not evaluated).
@@ -258,7 +260,8 @@ class Problem:
             k = len(self.targets)
             blocks.append(blk._replace(weights=blk.weights * robust[offset:offset + k]))
         if soft_constraints and len(self.cons):
-            blocks.append(constraint_rows(self.tree, pose, self.cons))
+            rows = constraint_rows if cfg.constraint_rows == 'paper' else relative_constraint_rows
+            blocks.append(rows(self.tree, pose, self.cons))
         if cfg.joint_limits == 'soft':
             limits = joint_limit_rows(self.tree, pose, cfg.joint_limit_weight)
             if limits is not None:
@@ -343,8 +346,10 @@ def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
                                           cost_after=cost_after, attempts=attempts, status='converged', **common)
             cost_after, _ = problem.cost(new_pose)
             if np.isfinite(cost_after) and cost_after <= cost:
-                return new_pose, StepInfo(chi, norm, True, False, max(lam / cfg.damping_factor, cfg.min_damping),
-                                          cost_after=cost_after, attempts=attempts, status='step', **common)
+                flat = cost - cost_after <= cfg.cost_tolerance * cost
+                return new_pose, StepInfo(chi, norm, True, flat, max(lam / cfg.damping_factor, cfg.min_damping),
+                                          cost_after=cost_after, attempts=attempts,
+                                          status='converged (cost change)' if flat else 'step', **common)
             lam *= cfg.damping_factor
         if lam > cfg.max_damping:
             return pose, StepInfo(zero, 0.0, False, False, cfg.max_damping, cost_after=cost, attempts=attempts,
@@ -489,7 +494,11 @@ class PoseSolver:
             pose, info = _step(problem, pose, lam)
             lam = info.damping
             if info.converged:
-                converged, status = True, f'converged: |chi| = {info.step_norm:.2e} < {cfg.pose_change_tolerance:g}'
+                converged = True
+                if info.step_norm < cfg.pose_change_tolerance:
+                    status = f'converged: |chi| = {info.step_norm:.2e} < {cfg.pose_change_tolerance:g}'
+                else:
+                    status = f'converged: relative cost change below {cfg.cost_tolerance:g}'
                 break
             if not info.accepted:
                 status = info.status

@@ -25,6 +25,7 @@ __all__ = [
     'constraint_jacobian',
     'constraint_residuals',
     'constraint_rows',
+    'relative_constraint_rows',
     'joint_limit_rows',
     'point_line_residuals',
     'point_line_rows',
@@ -243,6 +244,20 @@ def constraint_rows(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> 
     residual = np.concatenate([b - a, (a - b)[moving]])
     weights = np.concatenate([cons.weights, cons.weights[moving]])
     return RowBlock('constraints', jacobian, residual, weights, False)
+
+
+def relative_constraint_rows(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> RowBlock:
+    """Constraint rows with both sides moving: ``(J_a - J_b) chi = P_b - P_a``, one block per pair.
+
+    The exact Gauss-Newton linearisation of the same cost as :func:`constraint_rows` (weight ``2 w``
+    for point-point pairs, whose two paper directions each cost ``w c^2``; ``w`` for point-world
+    pairs, where both forms coincide). Unlike eq. 18/19 it does not resist motions that move both
+    sides together (a root translation, a shared parent joint), so strongly weighted constraints
+    do not slow the data fit down.
+    """
+    c, jac = constraint_jacobian(tree, pose, cons)
+    weights = cons.weights * np.where(cons.moving_b, 2.0, 1.0)
+    return RowBlock('constraints', jac, -c, weights, False)
 
 
 def constraint_jacobian(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> tuple[FloatArray, FloatArray]:

@@ -1,0 +1,221 @@
+"""Explicitly (hard) constrained pose solve: the constraint sets as equalities (feasible null-space LM).
+
+The comparison the paper draws in section 3.2 ("a deviation of less than 5 mm to an explicitly
+modeled constrained kinematic chain"), and an inverse-kinematics solver for exact closed-chain
+ground truth: give point targets instead of (or with) point-line correspondences.
+
+Method (a projected Gauss-Newton / Levenberg-Marquardt on the constraint manifold):
+
+1. *Projection* onto ``c(pose) = P_a - P_b = 0`` (both sides move, ``dc = (J_a - J_b) chi``): Newton
+   steps with the minimum-norm solution of ``C chi = -c`` (SVD; redundant, rank-deficient
+   constraints are fine), each bounded by ``max_step``, until every pair is closer than
+   ``hard_constraint_tolerance`` (default 1e-9 m). Quadratic convergence.
+2. *Data step* at a feasible pose: the data rows (the soft solver's producers, robust weights
+   included) restricted to the null space ``N`` of ``C``: ``(N^T H N + lambda D) z = N^T g``,
+   ``chi = N z``, bounded by ``max_step``; then project again (1). The step is kept if the data cost
+   went down (lambda shrinks), else retried with a larger lambda.
+3. Stop when ``|chi| < pose_change_tolerance`` at a feasible pose, or when a step lowers the data
+   cost by less than ``cost_tolerance`` times it.
+
+Every accepted iterate satisfies the constraints, so the result does too, whatever the data.
+
+Joint limits (``respect_limits=True``): a joint that leaves its range becomes an equality
+``theta_j = limit`` for the rest of the solve (a simple active set that never releases).
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from constrained_mocap_ros.kinematics import Pose
+
+from .config import SolverConfig
+from .data import Correspondences, PointTargets
+from .optimizer import DIAGONAL_FLOOR, PoseSolver, Problem, SolveResult, check_pose
+from .rows import constraint_jacobian
+
+__all__ = ['solve_explicit']
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Newton iterations allowed for one projection onto the constraints (from a far start: the first).
+PROJECTION_ITERATIONS = 100
+
+
+class _Equalities:
+    """The hard constraints: active constraint pairs plus pinned joint limits."""
+
+    def __init__(self, problem: Problem, respect_limits: bool, start: Pose) -> None:
+        self.problem = problem
+        self.tree = problem.tree
+        self.respect_limits = respect_limits
+        self.pinned = np.full(self.tree.n_joints, np.nan)
+        self.update_limits(start)
+
+    def update_limits(self, pose: Pose) -> None:
+        """Pin every joint outside its range at the limit it crossed."""
+        if not self.respect_limits:
+            return
+        th = np.asarray(pose.theta)
+        low, high = th < self.tree.lower - 1e-12, th > self.tree.upper + 1e-12
+        new = np.isnan(self.pinned) & (low | high)
+        self.pinned[new & low] = self.tree.lower[new & low]
+        self.pinned[new & high] = self.tree.upper[new & high]
+
+    def evaluate(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
+        """Stacked violations (m / rad) and their Jacobian (rows, 6 + n)."""
+        dof = self.tree.n_dof
+        rows, jac = [np.zeros(0)], [np.zeros((0, dof))]
+        cons = self.problem.cons
+        if len(cons):
+            c, cj = constraint_jacobian(self.tree, pose, cons)
+            rows.append(c.reshape(-1))
+            jac.append(cj.reshape(-1, dof))
+        idx = np.flatnonzero(~np.isnan(self.pinned))
+        if idx.size:
+            rows.append(np.asarray(pose.theta)[idx] - self.pinned[idx])
+            lj = np.zeros((idx.size, dof))
+            lj[np.arange(idx.size), 6 + idx] = 1.0
+            jac.append(lj)
+        return np.concatenate(rows), np.concatenate(jac)
+
+    def null_space(self, jac: FloatArray, rank_tolerance: float) -> tuple[FloatArray, FloatArray, FloatArray, int]:
+        """SVD pieces of the Jacobian: U, s, V^T and its numerical rank."""
+        u, s, vt = np.linalg.svd(jac, full_matrices=True)
+        rank = int(np.count_nonzero(s > rank_tolerance * s[0])) if s.size and s[0] > 0 else 0
+        return u, s, vt, rank
+
+    def project(self, pose: Pose, cfg: SolverConfig, iterations: int) -> tuple[Pose, float, bool]:
+        """Minimum-norm Newton projection onto the equalities; returns (pose, worst violation, ok)."""
+        worst = 0.0
+        for _ in range(iterations):
+            c, jac = self.evaluate(pose)
+            worst = float(np.abs(c).max()) if c.size else 0.0
+            if worst <= cfg.hard_constraint_tolerance:
+                return pose, worst, True
+            u, s, vt, rank = self.null_space(jac, cfg.rank_tolerance)
+            if rank == 0:
+                return pose, worst, False
+            chi = -vt[:rank].T @ ((u[:, :rank].T @ c) / s[:rank])
+            norm = float(np.linalg.norm(chi))
+            if not np.isfinite(norm):
+                return pose, worst, False
+            if norm > cfg.max_step:
+                chi *= cfg.max_step / norm
+            pose = self.tree.apply_increment(pose, chi)
+            self.update_limits(pose)
+        c, _ = self.evaluate(pose)
+        worst = float(np.abs(c).max()) if c.size else 0.0
+        return pose, worst, worst <= cfg.hard_constraint_tolerance
+
+
+def solve_explicit(
+    model_or_tree: object,
+    pose: Pose,
+    correspondences: Correspondences | None = None,
+    *,
+    targets: PointTargets | None = None,
+    constraints: Sequence | None = None,
+    config: SolverConfig | None = None,
+    enabled_constraints: Sequence[str] | None = None,
+    respect_limits: bool = True,
+) -> SolveResult:
+    """Minimise the data term subject to the active constraint sets holding exactly.
+
+    Args:
+        model_or_tree: a Model or a KinematicTree.
+        pose: the starting pose (need not satisfy the constraints).
+        correspondences: point-line data (as for the soft solver).
+        targets: point-target data ``(segment, reference point, world target, weight)``: inverse
+            kinematics; directions the targets leave free stay close to ``pose``.
+        constraints: constraint sets replacing the model's.
+        config: solver options; uses max_iterations, pose_change_tolerance, damping (initial LM
+            lambda of the reduced problem), damping_factor, max_damping, max_step, the robust loss,
+            hard_constraint_tolerance, rank_tolerance, use_constraints / enabled_constraints. Set
+            weights are irrelevant here.
+        enabled_constraints: per-call list of the constraint sets to enforce.
+        respect_limits: keep joint angles inside their limits (active set), else ignore limits.
+
+    Returns:
+        A :class:`~constrained_mocap_ros.solver.SolveResult`: ``converged`` means ``|chi|`` fell below
+        ``pose_change_tolerance`` at a pose where every active pair is closer than
+        ``hard_constraint_tolerance``; ``cost`` is the data cost alone. If the constraints cannot be
+        met (e.g. a world point out of reach) the result is not converged and says so.
+
+    Raises:
+        SolverError: malformed pose or data, unknown constraint names.
+    """
+    solver = PoseSolver(model_or_tree, config=config, constraints=constraints)
+    cfg = solver.config
+    tree = solver.tree
+    check_pose(tree, pose)
+    problem = solver.problem(correspondences, targets=targets, enabled_constraints=enabled_constraints)
+    eq = _Equalities(problem, respect_limits, pose)
+
+    def data_cost(current: Pose) -> float:
+        _, dist = problem.data_distances(current)
+        return problem.data_cost(dist)
+
+    def result(current: Pose, converged: bool, iterations: int, status: str) -> SolveResult:
+        _, dist = problem.data_distances(current)
+        rms = float(np.sqrt(np.mean(dist**2))) if dist.size else float('nan')
+        return SolveResult(current, converged, iterations, rms, solver.constraint_distances_mm(current), status,
+                           problem.data_cost(dist), problem.n_data, problem.n_dropped)
+
+    if problem.data_equations == 0 and not len(problem.cons):
+        return result(pose, False, 0, 'nothing to solve: no usable data and no active constraints')
+
+    current, worst, ok = eq.project(pose, cfg, PROJECTION_ITERATIONS)
+    if not ok:
+        return result(current, False, 0, f'constraints cannot be met: worst violation {worst:.3e} m after projection')
+    cost = data_cost(current)
+    lam = cfg.damping
+    dof = tree.n_dof
+    for iteration in range(1, cfg.max_iterations + 1):
+        blocks, _, _ = problem.row_blocks(current, soft_constraints=False)
+        hess, grad = problem.normal_equations(blocks)
+        _, jac = eq.evaluate(current)
+        if jac.shape[0]:
+            _, _, vt, rank = eq.null_space(jac, cfg.rank_tolerance)
+            null = vt[rank:].T
+        else:
+            null = np.eye(dof)
+        if null.shape[1] == 0:
+            return result(current, True, iteration, 'converged: the constraints fix the pose completely')
+        h_z = null.T @ hess @ null
+        g_z = null.T @ grad
+        diag = np.diag(h_z).copy()
+        scale = np.maximum(diag, DIAGONAL_FLOOR * max(diag.max(), 1.0))
+        while True:
+            try:
+                z = np.linalg.solve(h_z + lam * np.diag(scale), g_z)
+            except np.linalg.LinAlgError:
+                z = None
+            if z is not None and np.all(np.isfinite(z)):
+                chi = null @ z
+                norm = float(np.linalg.norm(chi))
+                if norm > cfg.max_step:
+                    chi *= cfg.max_step / norm
+                    norm = cfg.max_step
+                if norm < cfg.pose_change_tolerance:
+                    return result(current, True, iteration,
+                                  f'converged: |chi| = {norm:.2e}, constraints within {worst:.1e} m')
+                trial, worst_trial, ok = eq.project(tree.apply_increment(current, chi), cfg, PROJECTION_ITERATIONS)
+                trial_cost = data_cost(trial) if ok else float('inf')
+                if trial_cost <= cost:
+                    flat = cost - trial_cost <= cfg.cost_tolerance * cost
+                    current, cost, worst = trial, trial_cost, worst_trial
+                    lam = max(lam / cfg.damping_factor, cfg.min_damping)
+                    if flat:
+                        return result(current, True, iteration,
+                                      f'converged: relative cost change below {cfg.cost_tolerance:g}, '
+                                      f'constraints within {worst:.1e} m')
+                    break
+            lam *= cfg.damping_factor
+            if lam > cfg.max_damping:
+                return result(current, True, iteration,
+                              f'converged: no feasible step lowers the data cost, constraints within {worst:.1e} m')
+    return result(current, False, cfg.max_iterations,
+                  f'iteration cap ({cfg.max_iterations}) reached; constraints within {worst:.1e} m')
