@@ -23,8 +23,9 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 venv: $(STAMP)
 
-# Re-installs only when setup.py, setup.cfg, package.xml or a requirements file changed.
-$(STAMP): setup.py setup.cfg package.xml $(REQUIREMENTS)
+# Re-installs only when setup.py, setup.cfg, package.xml or a requirements file changed,
+# or a file was added to/removed from nodes/ (a new node module is a new command).
+$(STAMP): setup.py setup.cfg package.xml $(REQUIREMENTS) constrained_mocap_ros/nodes
 	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install --quiet --upgrade pip==26.3
 	$(VPY) -m pip install --quiet -c requirements-lock.txt \
