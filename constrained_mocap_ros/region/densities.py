@@ -1,14 +1,17 @@
 """CIELab colour densities of object (p1) and background (p2), per camera, adapted over time.
 
-Choice (and why): the object density is kept **per segment**, the background density **locally**
-in a band around the silhouette.
+Choice (and why): the object density is kept **per segment**, the background density **locally**:
+per segment too, from the band of background pixels nearest to that segment.
 
 * Athletes and gear are multi-coloured (jacket, trousers, boots, board, bike parts). One global p1
   is the mixture of all of them and overlaps a cluttered background far more than each segment's
   own colour does; a contour sample of segment ``s`` is judged with ``p1_s`` (falling back to the
   all-segment p1 while a segment has too few visible pixels, e.g. when it is occluded).
-* Only the background next to the contour matters for the decision at the contour, and a band is
-  what the force search can reach; a whole-image p2 is dominated by far-away clutter.
+* Only the background next to the contour matters for the decision at the contour. A single band
+  around the whole silhouette was measured too weak on the synthetic lab scene: the beige wall
+  behind the head is a small share of the band (floor dominates), so skin looked like object and
+  the head contour was pushed outward at the true pose (mean |force| ~3 px). With the band split by
+  nearest segment (one ``cv2.distanceTransformWithLabels``), the head's p2 is the wall behind it.
 * Light changes and hard shadows mostly change CIELab lightness L, little the chroma (a, b): L gets
   fewer bins than a and b (``l_bins``), histograms are smoothed, and both densities forget the past
   exponentially (``forgetting`` = weight of the newest frame) so slow light changes are followed.
@@ -16,6 +19,7 @@ in a band around the silhouette.
 
 Histograms are counted with one ``np.bincount`` over a precomputed bin-index image (one lookup
 table per channel), which gives all segment histograms in one pass; cost is linear in ROI pixels.
+Occluders (static world objects, e.g. the bike frame) belong to neither region.
 """
 from __future__ import annotations
 
@@ -47,6 +51,7 @@ class DensityConfig:
         boundary_px: pixels next to the contour left out of both regions (px).
         min_segment_pixels: a segment's own p1 is used once it had this many pixels.
         smoothing: Gaussian sigma of the histogram smoothing (bins).
+        chroma_scale: scale of the tanh compression of the a, b axes (8-bit Lab units).
     """
 
     density_bins: int = 16
@@ -55,7 +60,8 @@ class DensityConfig:
     band_px: int = 20
     boundary_px: int = 2
     min_segment_pixels: int = 40
-    smoothing: float = 0.8
+    smoothing: float = 0.6
+    chroma_scale: float = 40.0
 
 
 def lab_bins(rgb: npt.NDArray[np.uint8], config: DensityConfig) -> npt.NDArray[np.int32]:
@@ -69,10 +75,23 @@ def lab_bins(rgb: npt.NDArray[np.uint8], config: DensityConfig) -> npt.NDArray[n
         shape (H, W) int32, ``iL * a_bins * b_bins + ia * b_bins + ib``.
     """
     lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab)
+    lut_l, lut_a, lut_b = _luts(config)
+    return lut_l[lab[..., 0]] + lut_a[lab[..., 1]] + lut_b[lab[..., 2]]
+
+
+def _luts(config: DensityConfig) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.int32], npt.NDArray[np.int32]]:
+    """Per-channel bin lookup tables, pre-multiplied by the channel strides.
+
+    Chroma uses a tanh-compressed axis: 8-bit Lab a, b of natural colours crowd around the neutral
+    128 (skin a=133 b=144 vs a beige wall a=130 b=133, measured on the synthetic lab scene), so
+    uniform 16-unit bins merge them; bins of ~``chroma_scale / density_bins * 2`` units near
+    neutral separate them while saturated colours still get their own (wider) bins.
+    """
     nb = config.density_bins
     lut_l = (np.arange(256) * config.l_bins // 256).astype(np.int32) * (nb * nb)
-    lut_c = (np.arange(256) * nb // 256).astype(np.int32)
-    return lut_l[lab[..., 0]] + lut_c[lab[..., 1]] * nb + lut_c[lab[..., 2]]
+    x = np.tanh((np.arange(256) - 128.0) / config.chroma_scale)
+    lut_c = np.clip(np.floor((x + 1.0) * 0.5 * nb), 0, nb - 1).astype(np.int32)
+    return lut_l, lut_c * nb, lut_c
 
 
 def _smooth(hist: FloatArray, shape: tuple[int, int, int], sigma: float) -> FloatArray:
@@ -87,7 +106,10 @@ def _smooth(hist: FloatArray, shape: tuple[int, int, int], sigma: float) -> Floa
 
 
 class ColourDensities:
-    """p1 per segment and p2 of the band around the silhouette, for one camera.
+    """p1 per segment and local p2 per segment (the band next to it), for one camera.
+
+    Row ``s`` of the density tables is segment ``s``; row ``n_segments`` pools all segments
+    (the fallback for segments seen with too few pixels).
 
     Args:
         n_segments: number of model segments.
@@ -99,12 +121,10 @@ class ColourDensities:
         self.n_segments = n_segments
         self.shape = (config.l_bins, config.density_bins, config.density_bins)
         self.n_bins = int(np.prod(self.shape))
-        # Row s: segment s; row n_segments: all segments together.
         self.log_p1: FloatArray | None = None
         self.log_p2: FloatArray | None = None
-        self._p1: FloatArray | None = None
-        self._p2: FloatArray | None = None
-        self._seg_pixels = np.zeros(n_segments + 1)
+        self._p = [None, None]  # running p1, p2 tables, each (S + 1, n_bins)
+        self._seen = [np.zeros(n_segments + 1), np.zeros(n_segments + 1)]
         self.updates = 0
 
     @property
@@ -116,6 +136,32 @@ class ColourDensities:
         """Forget everything (e.g. after tracking loss)."""
         self.__init__(self.n_segments, self.config)  # type: ignore[misc]
 
+    def _blend(self, k: int, hist: FloatArray) -> None:
+        cfg = self.config
+        counts = hist.sum(axis=1)
+        new = _smooth(hist, self.shape, cfg.smoothing)
+        seen = counts >= cfg.min_segment_pixels
+        if self._p[k] is None:
+            self._p[k] = new
+            self._seen[k] = counts.copy()
+            return
+        old = self._p[k]
+        a = cfg.forgetting
+        first = seen & (self._seen[k] < cfg.min_segment_pixels)
+        keep = seen & ~first
+        old[keep] = (1 - a) * old[keep] + a * new[keep]
+        old[first] = new[first]
+        # Rows never seen with enough pixels follow the newest estimate (they are not used anyway).
+        never = ~seen & (self._seen[k] < cfg.min_segment_pixels)
+        old[never] = new[never]
+        self._seen[k] = np.maximum(self._seen[k], counts)
+
+    def _logs(self, k: int) -> FloatArray:
+        log = np.log(self._p[k])
+        weak = self._seen[k][: self.n_segments] < self.config.min_segment_pixels
+        log[: self.n_segments][weak] = log[self.n_segments]
+        return log
+
     def update(
         self,
         bins: npt.NDArray[np.int32],
@@ -126,11 +172,15 @@ class ColourDensities:
     ) -> None:
         """Blend in the histograms of the current segmentation.
 
+        Object pixels (eroded by ``boundary_px``) count for their segment's p1; background pixels
+        between ``boundary_px`` and ``band_px`` from the silhouette count for the p2 of the segment
+        they are nearest to (``cv2.distanceTransformWithLabels``). Occluder pixels count for neither.
+
         Args:
             bins: shape (H, W), bin indices of a crop of the image (from :func:`lab_bins`).
             bins_origin: ``(x, y)`` of ``bins[0, 0]`` in image pixels.
             silhouette: the silhouette at the current pose, at the same resolution as ``bins``.
-            part_segment: shape (P,), segment of each part (``PartTable.part_segment``).
+            part_segment: shape (P,), segment of each part (``PartTable.part_segment``; -1 occluder).
             scale: resolution of ``bins`` relative to full resolution (band widths scale with it).
         """
         cfg = self.config
@@ -138,7 +188,6 @@ class ColourDensities:
         if w == 0 or h == 0 or silhouette.area == 0:
             return
         band = max(2, int(round(cfg.band_px * scale)))
-        # Extend the ROI by the band, clipped to the crop of `bins`.
         bx, by = bins_origin
         bh, bw = bins.shape
         ex0, ey0 = max(x0 - band, bx), max(y0 - band, by)
@@ -151,51 +200,36 @@ class ColourDensities:
         if sx1 > sx0 and sy1 > sy0:
             labels[sy0 - ey0:sy1 - ey0, sx0 - ex0:sx1 - ex0] = silhouette.labels[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
         crop = bins[ey0 - by:ey1 - by, ex0 - bx:ex1 - bx]
-        mask = (labels != BACKGROUND_LABEL).astype(np.uint8)
+        # Segment per pixel: >= 0 model, -1 background, -2 occluder.
+        seg_lut = np.full(256, -1, np.intp)
+        seg_lut[: part_segment.shape[0]] = np.where(part_segment >= 0, part_segment, -2)
+        seg_img = seg_lut[labels]
+        obj = seg_img >= 0
+        if not obj.any():
+            return
         bpx = max(1, int(round(cfg.boundary_px * max(scale, 0.5))))
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * bpx + 1, 2 * bpx + 1))
-        inner = cv2.erode(mask, kernel) > 0
-        near = cv2.dilate(mask, kernel) > 0
-        # A square band: a rectangular kernel is separable, ~10x faster than an ellipse this size.
-        big = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * band + 1, 2 * band + 1))
-        outer = (cv2.dilate(mask, big) > 0) & ~near
-
-        seg_lut = np.full(256, self.n_segments, np.intp)
-        seg_lut[: part_segment.shape[0]] = part_segment
-        seg_of = seg_lut[labels[inner]]
-        fg_bins = crop[inner]
-        nb = self.n_bins
-        hist1 = np.bincount(seg_of * nb + fg_bins, minlength=(self.n_segments + 1) * nb).astype(np.float64)
-        hist1 = hist1.reshape(self.n_segments + 1, nb)
-        hist1[self.n_segments] = hist1[: self.n_segments].sum(axis=0)
-        counts = hist1.sum(axis=1)
-        hist2 = np.bincount(crop[outer], minlength=nb).astype(np.float64)[None, :]
-        if counts[self.n_segments] < cfg.min_segment_pixels or hist2.sum() < cfg.min_segment_pixels:
+        inner = cv2.erode(obj.astype(np.uint8), kernel) > 0
+        src = np.where(obj, 0, 1).astype(np.uint8)
+        dist, lab = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
+        zero_idx = np.flatnonzero(obj.ravel())
+        nearest = seg_img.ravel()[zero_idx[np.clip(lab.ravel() - 1, 0, zero_idx.shape[0] - 1)]].reshape(obj.shape)
+        ring = (seg_img == -1) & (dist > bpx) & (dist <= band)
+        nb, ns = self.n_bins, self.n_segments
+        hist1 = np.bincount(seg_img[inner] * nb + crop[inner], minlength=(ns + 1) * nb).astype(np.float64).reshape(ns + 1, nb)
+        hist2 = np.bincount(nearest[ring] * nb + crop[ring], minlength=(ns + 1) * nb).astype(np.float64).reshape(ns + 1, nb)
+        hist1[ns] = hist1[:ns].sum(axis=0)
+        hist2[ns] = hist2[:ns].sum(axis=0)
+        if hist1[ns].sum() < cfg.min_segment_pixels or hist2[ns].sum() < cfg.min_segment_pixels:
             return
-        new1 = _smooth(hist1, self.shape, cfg.smoothing)
-        new2 = _smooth(hist2, self.shape, cfg.smoothing)
-        if self._p1 is None:
-            self._p1, self._p2 = new1, new2
-            self._seg_pixels = counts.copy()
-        else:
-            a = cfg.forgetting
-            # Segments not seen in this frame keep their old density.
-            seen = counts >= cfg.min_segment_pixels
-            self._p1[seen] = (1 - a) * self._p1[seen] + a * new1[seen]
-            unseen_new = ~seen & (self._seg_pixels < cfg.min_segment_pixels) & (counts > 0)
-            self._p1[unseen_new] = new1[unseen_new]
-            self._p2 = (1 - a) * self._p2 + a * new2
-            self._seg_pixels = np.maximum(self._seg_pixels, counts)
-        log1 = np.log(self._p1)
-        # Segments never seen with enough pixels use the all-segment density.
-        weak = self._seg_pixels[: self.n_segments] < cfg.min_segment_pixels
-        log1[: self.n_segments][weak] = log1[self.n_segments]
-        self.log_p1 = log1
-        self.log_p2 = np.log(self._p2[0])
+        self._blend(0, hist1)
+        self._blend(1, hist2)
+        self.log_p1 = self._logs(0)
+        self.log_p2 = self._logs(1)
         self.updates += 1
 
     def log_ratio(self, segments: npt.NDArray[np.intp], bins: npt.NDArray[np.int32]) -> FloatArray:
-        """``log p1_s(c) - log p2(c)`` for samples of segments ``segments`` with colour bins ``bins``.
+        """``log p1_s(c) - log p2_s(c)`` for samples of segments ``segments`` with colour bins ``bins``.
 
         Args:
             segments: shape (...,), segment index per sample (broadcast against ``bins``).
@@ -204,10 +238,10 @@ class ColourDensities:
         Returns:
             The log ratio, same shape as ``bins``; positive = looks like the object.
         """
-        return self.log_p1[segments, bins] - self.log_p2[bins]
+        return self.log_p1[segments, bins] - self.log_p2[segments, bins]
 
     def pixel_probability(self, bins: npt.NDArray[np.int32]) -> FloatArray:
-        """Posterior of 'object' with the all-segment p1 and equal priors, same shape as ``bins``."""
+        """Posterior of 'object' with the pooled p1, p2 and equal priors, same shape as ``bins``."""
         l1 = self.log_p1[self.n_segments][bins]
-        l2 = self.log_p2[bins]
+        l2 = self.log_p2[self.n_segments][bins]
         return 1.0 / (1.0 + np.exp(np.clip(l2 - l1, -50, 50)))

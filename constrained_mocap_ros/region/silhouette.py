@@ -55,11 +55,14 @@ OUTSIDE_PX = 1.5
 class PartTable:
     """The model's convex parts, flattened for vectorised projection.
 
+    Parts with segment index -1 are *occluders*: static world objects (e.g. the bike frame), whose
+    vertices are stored in world coordinates. They hide model contours but generate none.
+
     Attributes:
-        part_segment: shape (P,), segment index of each part.
+        part_segment: shape (P,), segment index of each part (-1: occluder).
         vertex_part: shape (V,), part index of each vertex.
         vertex_segment: shape (V,), segment index of each vertex.
-        vertices: shape (V, 3), reference-configuration coordinates (m).
+        vertices: shape (V, 3), reference-configuration coordinates (m); world for occluders.
         offsets: shape (P + 1,), vertices of part p are ``offsets[p]:offsets[p + 1]``.
         n_segments: number of segments of the model.
     """
@@ -75,6 +78,25 @@ class PartTable:
     def n_parts(self) -> int:
         """Number of parts P."""
         return int(self.part_segment.shape[0])
+
+    def posed_vertices(self, seg2world: FloatArray) -> FloatArray:
+        """World positions of all vertices for segment motions ``seg2world`` (S, 4, 4) (m).
+
+        Vertices are stored in contiguous blocks per segment: one small matmul per block is ~10x
+        faster than a per-point gather of 3x3 matrices. Occluder vertices are copied.
+        """
+        out = self.vertices.copy()
+        vs = self.vertex_segment
+        if vs.shape[0] == 0:
+            return out
+        cuts = np.flatnonzero(np.diff(vs)) + 1
+        starts = np.concatenate([[0], cuts])
+        ends = np.concatenate([cuts, [vs.shape[0]]])
+        for lo, hi in zip(starts.tolist(), ends.tolist()):
+            seg = int(vs[lo])
+            if seg >= 0:
+                out[lo:hi] = self.vertices[lo:hi] @ seg2world[seg, :3, :3].T + seg2world[seg, :3, 3]
+        return out
 
 
 def _hull_vertices(vertices: FloatArray, max_vertices: int) -> FloatArray:
@@ -100,7 +122,8 @@ def _hull_vertices(vertices: FloatArray, max_vertices: int) -> FloatArray:
 
 
 def build_part_table(
-    model: Model, *, max_vertices_per_part: int = 96, include_gear: bool = True
+    model: Model, *, max_vertices_per_part: int = 96, include_gear: bool = True,
+    include_world_objects: bool = False,
 ) -> PartTable:
     """Flatten a model's segment parts into a :class:`PartTable`.
 
@@ -108,6 +131,8 @@ def build_part_table(
         model: the model; every mesh of every segment becomes one part.
         max_vertices_per_part: cap on vertices per part (3D hull vertices, farthest-point thinned).
         include_gear: include gear segments (board, pedals); False tracks the athlete alone.
+        include_world_objects: append the model's static world objects as occluder parts
+            (segment -1, world coordinates); use :meth:`PartTable.posed_vertices` to pose them.
 
     Returns:
         The table (at most 255 parts).
@@ -124,6 +149,16 @@ def build_part_table(
             vertex_segment.append(np.full(v.shape[0], s, dtype=np.intp))
             verts.append(v)
             offsets.append(offsets[-1] + v.shape[0])
+    if include_world_objects:
+        for obj in model.world_objects:
+            for mesh in obj.parts:
+                v = _hull_vertices(mesh.vertices, max_vertices_per_part)
+                p = len(part_segment)
+                part_segment.append(-1)
+                vertex_part.append(np.full(v.shape[0], p, dtype=np.intp))
+                vertex_segment.append(np.full(v.shape[0], -1, dtype=np.intp))
+                verts.append(v)
+                offsets.append(offsets[-1] + v.shape[0])
     if len(part_segment) >= BACKGROUND_LABEL:
         msg = f'model {model.name!r} has {len(part_segment)} parts; the label image holds 254'
         raise ValueError(msg)
@@ -149,7 +184,7 @@ class Silhouette:
         segments: shape (N,), segment index of each sample.
         ref_points: shape (N, 3), reference-configuration surface point of each sample (m).
         parts: shape (N,), part index of each sample.
-        area: number of silhouette pixels.
+        area: number of silhouette pixels (model parts only).
     """
 
     roi: tuple[int, int, int, int]
@@ -161,10 +196,15 @@ class Silhouette:
     parts: IntArray
     area: int
 
+    occluder_parts: tuple[int, ...] = ()
+
     @property
     def mask(self) -> npt.NDArray[np.bool_]:
-        """shape (h, w), True inside the silhouette (ROI coordinates)."""
-        return self.labels != BACKGROUND_LABEL
+        """shape (h, w), True inside the model's silhouette (ROI coordinates; occluders excluded)."""
+        m = self.labels != BACKGROUND_LABEL
+        for p in self.occluder_parts:
+            m &= self.labels != p
+        return m
 
     def full_mask(self, width: int, height: int) -> npt.NDArray[np.uint8]:
         """The silhouette as a full-image uint8 mask (255 inside), shape (height, width)."""
@@ -172,6 +212,12 @@ class Silhouette:
         x0, y0, w, h = self.roi
         out[y0:y0 + h, x0:x0 + w][self.mask] = 255
         return out
+
+
+def _model_lut(table: PartTable) -> npt.NDArray[np.bool_]:
+    lut = np.zeros(256, bool)
+    lut[: table.n_parts] = table.part_segment >= 0
+    return lut
 
 
 def _empty(roi: tuple[int, int, int, int] = (0, 0, 0, 0)) -> Silhouette:
@@ -196,7 +242,10 @@ def projected_bbox(camera: object, table: PartTable, world_vertices: FloatArray)
     front = np.minimum.reduceat(proj.in_front.astype(np.int8), offs[:-1]) > 0
     if not front.any():
         return None
-    px = proj.pixels[front[table.vertex_part]]
+    sel = front[table.vertex_part] & (table.vertex_segment >= 0)
+    if not sel.any():
+        return None
+    px = proj.pixels[sel]
     x0 = max(int(np.floor(px[:, 0].min())), 0)
     y0 = max(int(np.floor(px[:, 1].min())), 0)
     x1 = min(int(np.ceil(px[:, 0].max())) + 1, camera.width)
@@ -240,7 +289,9 @@ def render_silhouette(
     front = np.minimum.reduceat(proj.in_front.astype(np.int8), offs[:-1]) > 0 if n_parts else np.zeros(0, bool)
     if not front.any():
         return _empty()
-    ok = front[table.vertex_part]
+    ok = front[table.vertex_part] & (table.vertex_segment >= 0)
+    if not ok.any():
+        return _empty()
     px_ok = pix[ok]
     x0 = int(np.floor(px_ok[:, 0].min())) - margin_px
     y0 = int(np.floor(px_ok[:, 1].min())) - margin_px
@@ -262,6 +313,7 @@ def render_silhouette(
     local = (pix - np.array([x0, y0])).astype(np.float32)
     fixed = np.round(local * float(1 << FILL_SHIFT)).astype(np.int32)
     offs_list = offs.tolist()
+    part_segment = table.part_segment.tolist()
     hulls, parts_used, starts = [], [], []
     for p in order:
         lo, hi = offs_list[p], offs_list[p + 1]
@@ -270,9 +322,12 @@ def render_silhouette(
             continue
         idx = idx.reshape(-1)
         cv2.fillConvexPoly(labels, fixed[lo:hi][idx], p, cv2.LINE_8, FILL_SHIFT)
+        if part_segment[p] < 0:
+            continue  # an occluder hides what is behind it but has no contour forces
         hulls.append(idx)
         parts_used.append(p)
         starts.append(lo)
+    occluders = tuple(p for p in order if part_segment[p] < 0)
     if not hulls:
         return _empty(roi)
     lens = np.fromiter((h.shape[0] for h in hulls), dtype=np.intp, count=len(hulls))
@@ -334,5 +389,6 @@ def render_silhouette(
         segments=table.part_segment[part[sel]],
         ref_points=ref[sel],
         parts=part[sel],
-        area=int(np.count_nonzero(labels != BACKGROUND_LABEL)),
+        area=int(np.count_nonzero(_model_lut(table)[labels])),
+        occluder_parts=occluders,
     )

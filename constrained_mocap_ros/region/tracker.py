@@ -78,6 +78,7 @@ class TrackerConfig:
         constant_velocity: use constant-velocity prediction (else the last pose).
         clamp_joint_limits: clamp joint angles to the model's limits after each step.
         include_gear: track gear segments' silhouettes too.
+        world_occluders: the model's static world objects (bike frame) hide model contours.
         blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
             1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     """
@@ -89,7 +90,7 @@ class TrackerConfig:
     l_bins: int = 8
     forgetting: float = 0.3
     band_px: int = 20
-    density_level: int = 1
+    density_level: int = 0
     contour_spacing_px: float = 3.0
     search_samples: int = 5
     sample_step_px: float = 1.0
@@ -108,6 +109,7 @@ class TrackerConfig:
     constant_velocity: bool = True
     clamp_joint_limits: bool = True
     include_gear: bool = True
+    world_occluders: bool = True
     blas_threads: int = 1
 
     def __post_init__(self) -> None:
@@ -294,13 +296,9 @@ class Tracker:
             msg = f'tracker config: disabled_constraints names unknown sets {sorted(unknown)} (model has {sorted(known)})'
             raise RegionError(msg)
         self.table: PartTable = build_part_table(
-            model, max_vertices_per_part=self.config.max_vertices_per_part, include_gear=self.config.include_gear
+            model, max_vertices_per_part=self.config.max_vertices_per_part, include_gear=self.config.include_gear,
+            include_world_objects=self.config.world_occluders,
         )
-        vs = self.table.vertex_segment
-        cuts = np.flatnonzero(np.diff(vs)) + 1
-        starts = np.concatenate([[0], cuts]).astype(int)
-        ends = np.concatenate([cuts, [vs.shape[0]]]).astype(int)
-        self._segment_blocks = [(int(vs[a]), int(a), int(b)) for a, b in zip(starts, ends) if b > a]
         self._density_cfg = DensityConfig(
             density_bins=self.config.density_bins,
             l_bins=self.config.l_bins,
@@ -545,13 +543,7 @@ class Tracker:
         return (np.abs(fc.shift) <= 1.5 * view.scale / view.scale) & (fc.weights > 0.5)
 
     def _world_vertices(self, pose: Pose) -> FloatArray:
-        # Vertices are stored in contiguous blocks per segment: one small matmul per block is
-        # ~10x faster than the tree's per-point gather of 3x3 matrices.
-        seg2world = self.model.tree.segment_transforms(pose)
-        out = np.empty_like(self.table.vertices)
-        for s, lo, hi in self._segment_blocks:
-            out[lo:hi] = self.table.vertices[lo:hi] @ seg2world[s, :3, :3].T + seg2world[s, :3, 3]
-        return out
+        return self.table.posed_vertices(self.model.tree.segment_transforms(pose))
 
     def _apply(self, pose: Pose, new: Pose) -> tuple[Pose, float]:
         """Bound the step (max segment-origin displacement) and measure the pose change (m)."""
