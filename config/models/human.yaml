@@ -113,6 +113,10 @@ segments:
     shapes:
       - {type: box, center: [0.055, -0.09, 0.04], size: [0.27, 0.1, 0.08]}
 
+# Standing at the world origin in the reference pose.
+initial_pose:
+  root: {position: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}
+
 joints:
   - {name: lumbar_flex, segment: torso, axis: [0.0, 1.0, 0.0], point: [-0.02, 0.0, 1.03], limits: [-0.5, 1.3]}  # positive: lean forward
   - {name: lumbar_bend, segment: torso, axis: [-1.0, 0.0, 0.0], point: [-0.02, 0.0, 1.03], limits: [-0.5, 0.5]}  # positive: bend to the left

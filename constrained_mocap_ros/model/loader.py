@@ -87,7 +87,7 @@ from .shapes import (
     rpy_matrix,
     shape_center,
 )
-from .types import CONSTRAINT_KINDS, ConstraintSet, Model, PointPair, Segment
+from .types import CONSTRAINT_KINDS, ConstraintSet, Mesh, Model, PointPair, Segment
 
 __all__ = [
     'RESERVED_CONSTRAINT_KINDS',
@@ -123,6 +123,9 @@ _SHAPE_KEYS = {
     'mesh': (set(), {'file', 'vertices', 'faces', 'scale', 'rpy', 'offset', 'convex'}),
 }
 _NOVALUE = object()
+# libyaml's parser when PyYAML has it (several times faster; model files are parsed often).
+_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+_YAML_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 
 # ------------------------------------------------------------------------------ locations
@@ -306,7 +309,7 @@ def model_path(name_or_path: str | os.PathLike[str], *, relative_to: Path | None
 # ------------------------------------------------------------------------------ documents
 def _parse_yaml(text: str, source: str) -> dict[str, Any]:
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_YAML_LOADER)  # noqa: S506 - a safe loader
     except yaml.YAMLError as err:
         msg = f'{source}: not valid YAML: {err}'
         raise ModelError(msg) from err
@@ -388,8 +391,8 @@ def _merge_document(data: dict[str, Any], source: str, base_dir: Path | None, ch
 
 
 # --------------------------------------------------------------------------------- shapes
-def _shape(raw: Any, loc: _Loc, resolution: MeshResolution) -> tuple[Shape, dict[str, Any]]:
-    """Parse one shape; returns it and its flattened (self-contained) dict."""
+def _shape(raw: Any, loc: _Loc, resolution: MeshResolution) -> tuple[Shape, dict[str, Any], Mesh]:
+    """Parse and mesh one shape; returns it, its flattened (self-contained) dict and its mesh."""
     if not isinstance(raw, Mapping):
         raise _fail(loc, 'expected a mapping with a type', raw)
     kind = raw.get('type')
@@ -413,8 +416,11 @@ def _shape(raw: Any, loc: _Loc, resolution: MeshResolution) -> tuple[Shape, dict
         flat = {'type': kind, 'center': list(center), extent_key: list(extent), 'rpy': list(rpy)}
     else:
         shape, flat = _mesh_shape(d, loc)
-    mesh_shape(shape, resolution)  # fail here, with the location, if meshing fails
-    return shape, flat
+    try:
+        mesh = mesh_shape(shape, resolution)
+    except ModelError as err:
+        raise _fail(loc, str(err)) from err
+    return shape, flat, mesh
 
 
 def _mesh_shape(d: dict[str, Any], loc: _Loc) -> tuple[TriangleMesh, dict[str, Any]]:
@@ -603,12 +609,14 @@ def _build(doc: _Doc, resolution: MeshResolution, source: str) -> Model:
     seg_index = {n: i for i, n in enumerate(seg_names)}
     parents = [-1 if it.data.get('parent') is None else seg_index[it.data['parent']] for it in seg_items]
     shapes_per_seg: list[list[Shape]] = []
+    meshes_per_seg: list[tuple[Mesh, ...]] = []
     flat_segments = []
     for it in seg_items:
         sloc = it.at('shapes')
         raw_shapes = _list(it.data.get('shapes', []), sloc)
         parsed = [_shape(s, sloc.sub(i), resolution) for i, s in enumerate(raw_shapes)]
         shapes_per_seg.append([p[0] for p in parsed])
+        meshes_per_seg.append(tuple(p[2] for p in parsed))
         flat = {'name': it.data['name'], 'parent': it.data.get('parent')}
         for key in ('origin',):
             if key in it.data:
@@ -672,12 +680,12 @@ def _build(doc: _Doc, resolution: MeshResolution, source: str) -> Model:
         Segment(
             name=f['name'],
             parent=f['parent'],
-            parts=tuple(mesh_shape(sh, resolution) for sh in shapes),
+            parts=meshes,
             color=tuple(f['color']),  # type: ignore[arg-type]
             gear=f['gear'],
             shapes=tuple(shapes),
         )
-        for f, shapes in zip(flat_segments, shapes_per_seg)
+        for f, shapes, meshes in zip(flat_segments, shapes_per_seg, meshes_per_seg)
     )
 
     pose, flat_pose = _pose(doc, tree, tree.lower, tree.upper)
@@ -748,7 +756,7 @@ def _build(doc: _Doc, resolution: MeshResolution, source: str) -> Model:
         sloc = it.at('shapes')
         parsed = [_shape(s, sloc.sub(i), resolution) for i, s in enumerate(_list(it.data.get('shapes', []), sloc))]
         color = _color(it.data.get('color', [128, 128, 128]), it.at('color'))
-        world_objects.append(Segment(it.data['name'], None, tuple(mesh_shape(p[0], resolution) for p in parsed),
+        world_objects.append(Segment(it.data['name'], None, tuple(p[2] for p in parsed),
                                      color, gear=True, shapes=tuple(p[0] for p in parsed)))
         flat_world.append({'name': it.data['name'], 'color': list(color), 'shapes': [p[1] for p in parsed]})
 
@@ -760,7 +768,7 @@ def _build(doc: _Doc, resolution: MeshResolution, source: str) -> Model:
     flat_doc['world_objects'] = flat_world
     header = (f'# Model {name!r}, fully resolved (includes merged, mesh files inlined) from:\n'
               + ''.join(f'#   {f}\n' for f in doc.files))
-    yaml_text = header + yaml.safe_dump(flat_doc, sort_keys=False, default_flow_style=None, width=100)
+    yaml_text = header + yaml.dump(flat_doc, Dumper=_YAML_DUMPER, sort_keys=False, default_flow_style=None, width=100)
     return Model(
         name=name,
         description=description,
@@ -777,7 +785,7 @@ def _build(doc: _Doc, resolution: MeshResolution, source: str) -> Model:
 # ------------------------------------------------------------------------------ public API
 def resolve_model_document(name_or_path: str | os.PathLike[str]) -> dict[str, Any]:
     """The fully resolved document of a model file (what :attr:`Model.yaml_text` holds), as a dict."""
-    return yaml.safe_load(load_model(name_or_path).yaml_text)
+    return yaml.load(load_model(name_or_path).yaml_text, Loader=_YAML_LOADER)  # noqa: S506 - a safe loader
 
 
 def load_model(name_or_path: str | os.PathLike[str], *, resolution: MeshResolution | None = None) -> Model:

@@ -168,7 +168,10 @@ def capsule_mesh(capsule: Capsule, resolution: MeshResolution | None = None) -> 
     p1 = np.asarray(capsule.p1, dtype=np.float64)
     r = float(capsule.radius)
     axis = p1 - p0
-    frame = _orthonormal_frame(axis if np.linalg.norm(axis) > 0 else np.array([0.0, 0.0, 1.0]))
+    if np.linalg.norm(axis) < 1e-12:
+        # The two equators would coincide (zero-area faces): mesh a sphere instead.
+        return ellipsoid_mesh(Ellipsoid(capsule.p0, (r, r, r)), res)
+    frame = _orthonormal_frame(axis)
     m = max(1, res.rings // 2)
     # Latitudes of each cap's rings, the equators included; the bottom cap sits on p0, the top on p1.
     lat_bottom = -np.pi / 2 + np.arange(1, m + 1) * (np.pi / 2) / m

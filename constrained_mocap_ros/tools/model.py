@@ -124,7 +124,9 @@ def _print_text(info: dict[str, Any]) -> None:
         print(f"  {s['name']:<12} <- {parent:<18} joints: {joints}{gear}")
     print(f"joints ({len(info['joints'])}, JointState order):")
     for j in info['joint_details']:
-        print(f"  {j['name']:<18} {j['segment']:<11} axis {j['axis']}  point {j['point']}  limits {j['limits']}")
+        lo, hi = j['limits']
+        limits = 'continuous' if lo is None and hi is None else f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
+        print(f"  {j['name']:<18} {j['segment']:<11} axis {j['axis']}  point {j['point']}  limits {limits}")
     print(f"constraint sets ({len(info['constraints'])}):")
     for c in info['constraints']:
         state = 'enabled' if c['enabled'] else 'disabled'
@@ -137,9 +139,8 @@ def _print_text(info: dict[str, Any]) -> None:
     freedoms = ' + '.join(str(j['freedom']) for j in g['joints'])
     print(f"Grübler: N = {g['n_links']} links, g = {g['n_joints']} joints; "
           f"F = 6 (N - g) + sum f = 6 ({g['n_links']} - {g['n_joints']}) + ({freedoms}) = {info['dof_grubler']}")
-    print(f"  constraint joints: " + ', '.join(
-        f"{j['name']} f={j['freedom']}" for j in g['joints'] if j['kind'] == 'constraint') if any(
-        j['kind'] == 'constraint' for j in g['joints']) else '  constraint joints: none')
+    contacts = [f"{j['name']} f={j['freedom']}" for j in g['joints'] if j['kind'] == 'constraint']
+    print(f"  constraint joints: {', '.join(contacts) or 'none'}")
     print(f"numerical: 6 + n = {n['n_unknowns']} unknowns - rank {n['constraint_rank']} of {n['constraint_rows']} "
           f"constraint rows = {info['dof_numerical']}")
     verdict = 'agree' if info['dof_agree'] else 'DISAGREE (over- or under-constrained model)'
