@@ -138,6 +138,8 @@ def constrained_ik(
     desired: FloatArray,
     start: Pose,
     weights: Mapping[str, float],
+    *,
+    max_iterations: int = 12,
 ) -> Pose:
     """The pose closest to the desired segment placements with every constraint exact.
 
@@ -147,6 +149,7 @@ def constrained_ik(
             forward kinematics of a scripted pose, with some segments overridden, e.g. a flat board).
         start: warm start (the previous frame's solution).
         weights: per-segment marker weights by name (default 1; 0 leaves a segment to the chain).
+        max_iterations: solver steps (a warm start needs few; the first frame more).
 
     Returns:
         The ground-truth pose.
@@ -163,7 +166,7 @@ def constrained_ik(
     targets = PointTargets(segs, pts, world, wts)
     # Warm-started from the previous frame, a dozen steps reach the scripted pose to < 1e-6 (it only
     # guides the motion); the constraints are met exactly after every step regardless.
-    config = SolverConfig(max_iterations=12, robust_loss='none', pose_change_tolerance=1e-6,
+    config = SolverConfig(max_iterations=max_iterations, robust_loss='none', pose_change_tolerance=1e-6,
                           hard_constraint_tolerance=IK_CONSTRAINT_TOLERANCE)
     res = solve_explicit(model, start, targets=targets, config=config)
     worst = max((float(v.max()) for v in res.constraint_distances_mm.values() if v.size), default=0.0) * 1e-3
@@ -190,12 +193,15 @@ def _scripted(
     period_ns = 1e9 / rate_hz
     stamps = start_ns + np.round(np.arange(frames) * period_ns).astype(np.int64)
     poses, phases = [], []
-    current = model.initial_pose.copy() if model.initial_pose is not None else model.tree.zero_pose()
     for k in range(frames):
         desired, segment2world, phase = script(k / rate_hz)
         if k == 0:
-            current = desired
-        current = constrained_ik(model, segment2world, current, weights)
+            # The model's initial pose nearly satisfies the constraints: a good branch of the chain
+            # (knees forward); the first frame then converges fully onto the script.
+            current = model.initial_pose.copy() if model.initial_pose is not None else desired
+            current = constrained_ik(model, segment2world, current, weights, max_iterations=200)
+        else:
+            current = constrained_ik(model, segment2world, current, weights)
         poses.append(current)
         phases.append(phase)
     return Motion(name, model, stamps, tuple(poses), tuple(phases), MeshSet.from_segments(model.segments))
@@ -251,7 +257,8 @@ class CyclistScript:
 
     Attributes:
         cadence_rpm: crank revolutions per minute.
-        crank_phase: crank angle at t = 0 (rad; 0 = left crank arm forward, positive = pedalling).
+        crank_phase: crank angle at t = 0 relative to the model's initial pose (rad; positive =
+            pedalling forward; without an initial pose: absolute, 0 = left crank arm forward).
         seat: pelvis-origin position when sitting (m, world).
         seated_pitch: pelvis pitch when sitting (rad, forward tilt positive).
         stand_raise: pelvis raise when standing (m).
@@ -334,11 +341,16 @@ def cyclist_motion(
     rng = np.random.default_rng([seed, 11])
     base = script or CyclistScript(cadence_rpm=cadence_rpm)
     cadence = base.cadence_rpm * (1.0 + 0.03 * rng.uniform(-1, 1))
-    phase0 = base.crank_phase + rng.uniform(0, 2 * np.pi)
+    crank_idx = tree.segment_index('crank')
+    if model.initial_pose is not None:
+        # Start where the model's initial pose has the crank, so the first IK solve is local.
+        rot = tree.segment_transforms(model.initial_pose)[crank_idx][:3, :3]
+        phase0 = float(np.arctan2(rot[0, 2], rot[0, 0])) + base.crank_phase + rng.uniform(-0.2, 0.2)
+    else:
+        phase0 = base.crank_phase + rng.uniform(0, 2 * np.pi)
     sway = base.sway * rng.uniform(0.8, 1.2)
     sway_phase = rng.uniform(-0.3, 0.3)
     pivot = tree.origins[tree.segment_index('pelvis')]
-    crank_idx = tree.segment_index('crank')
     zero = Pose(np.eye(4), np.zeros(tree.n_joints))
     setter = _JointSetter(model, zero)
     omega = 2 * np.pi * cadence / 60.0
@@ -375,7 +387,7 @@ def cyclist_motion(
         label = 'sitting' if s <= 0.0 else 'standing' if s >= 1.0 else 'transition'
         return pose, seg, label
 
-    weights = {'pelvis': 30.0, 'crank': 30.0, 'torso': 5.0, 'head': 1.0, 'pedal_l': 0.0}
+    weights = {'pelvis': 30.0, 'crank': 300.0, 'torso': 5.0, 'head': 1.0, 'pedal_l': 0.0}
     for name in tree.segment_names:
         if name not in weights:
             weights[name] = 0.05
