@@ -21,7 +21,16 @@ import numpy.typing as npt
 
 from .backgrounds import BackgroundLayer, Environment, make_environment
 from .errors import SynthError
-from .render import Illumination, Light, MeshSet, apply_sensor, projected_roi, render_meshes, shadow_mask
+from .render import (
+    Illumination,
+    Light,
+    MeshSet,
+    apply_sensor,
+    projected_roi,
+    render_meshes,
+    safe_projection,
+    shadow_mask,
+)
 
 if TYPE_CHECKING:
     from constrained_mocap_ros.camera import Camera, Rig
@@ -104,6 +113,7 @@ class CameraView:
         self.illumination = illumination
         self.noise_sigma = noise_sigma
         self.background: BackgroundLayer = environment.render(camera)
+        self._base = self.background.ambient + self.background.emissive
 
     def radiance(
         self,
@@ -124,25 +134,33 @@ class CameraView:
         bg = self.background
         ill = self.illumination
         band = ill.band_visibility(bg.world_xy, t)
-        acc = np.zeros_like(bg.ambient)
+        m = max(len(posed), 1)
+        vis_sum = np.zeros(bg.ground.shape, dtype=np.float32)
         sil = np.zeros(bg.ground.shape, dtype=bool)
+        layers = []
         for verts, norms in posed:
             shadow = shadow_mask(self.camera, self.meshes, verts, self.light).astype(bool) & bg.ground
             vis = np.where(shadow, np.float32(0.0), band)
-            img = bg.ambient + bg.direct * vis[..., None] + bg.emissive
-            proj = self.camera.project(verts)
-            x0, y0, x1, y1 = projected_roi(proj, self.camera.width, self.camera.height)
+            vis_sum += vis
+            pixels, _ = safe_projection(self.camera, verts)
+            x0, y0, x1, y1 = projected_roi(pixels, self.camera.width, self.camera.height)
             if x1 > x0 and y1 > y0:
                 layer = render_meshes(self.camera, self.meshes, verts, norms, self.light, roi=(x0, y0, x1, y1),
                                       inv_depth_init=bg.inv_depth[y0:y1, x0:x1])
-                centre = verts.mean(axis=0)[:2]
-                vis_model = ill.band_visibility(centre[None, :], t)[0]
-                roi = img[y0:y1, x0:x1]
-                m = layer.mask
-                roi[m] = layer.ambient[m] + layer.direct[m] * vis_model
-                sil[y0:y1, x0:x1] |= m
-            acc += img
-        acc *= np.float32(ill.gain(t) / max(len(posed), 1))
+                vis_model = ill.band_visibility(verts.mean(axis=0)[None, :2], t)[0]
+                layers.append((layer, vis[y0:y1, x0:x1], vis_model))
+                sil[y0:y1, x0:x1] |= layer.mask
+        # Background once with the mean visibility; each sub-frame's athlete replaces its share.
+        acc = self._base + bg.direct * (vis_sum * np.float32(1.0 / m))[..., None]
+        for layer, vis_roi, vis_model in layers:
+            mk = layer.mask
+            y0, x0 = layer.y0, layer.x0
+            h, w = mk.shape
+            roi = acc[y0:y0 + h, x0:x0 + w]
+            under = self._base[y0:y0 + h, x0:x0 + w][mk] + bg.direct[y0:y0 + h, x0:x0 + w][mk] * vis_roi[mk][:, None]
+            athlete = layer.ambient[mk] + layer.direct[mk] * vis_model
+            roi[mk] += (athlete - under) * np.float32(1.0 / m)
+        acc *= np.float32(ill.gain(t))
         acc *= ill.tint(t)[None, None, :]
         return acc, sil
 
