@@ -76,3 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MocapError as err:
         print(f'{PROG} {args.command}: error: {err}', file=sys.stderr)
         return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
