@@ -164,6 +164,7 @@ class PoseStepper:
             try:
                 from constrained_mocap_ros.solver.config import SolverConfig
                 from constrained_mocap_ros.solver.data import Correspondences as SolverCorrespondences
+                from constrained_mocap_ros.solver.data import PointTargets
                 from constrained_mocap_ros.solver.optimizer import PoseSolver
             except ImportError:
                 if backend == 'solver':
@@ -182,18 +183,31 @@ class PoseStepper:
                 )
                 self._solver = PoseSolver(model, config=cfg)
                 self._corr_cls = SolverCorrespondences
+                self._targets_cls = PointTargets
         self.backend = 'solver' if self._solver is not None else 'local'
+        self.last_status = ''
+        self.last_accepted = True
 
     def reset(self) -> None:
         """Forget the adaptive damping (start of a frame)."""
         self._lam = self.damping
 
-    def step(self, pose: Pose, corr: Correspondences) -> tuple[Pose, float]:
-        """One step; returns the new pose and the RMS point-line distance before it (m)."""
+    def step(self, pose: Pose, corr: Correspondences, prior: tuple | None = None) -> tuple[Pose, float]:
+        """One step; returns the new pose and the RMS point-line distance before it (m).
+
+        Args:
+            pose: current pose.
+            corr: image correspondences.
+            prior: optional ``(segments, ref_points, world_targets, weights)`` point targets (a
+                temporal prior toward the predicted pose), solver backend only.
+        """
         if self._solver is not None:
             sc = self._corr_cls(corr.segments, corr.ref_points, corr.n, corr.m, corr.weights)
-            new, info = self._solver.step(pose, sc, damping=self._lam)
+            targets = self._targets_cls(*prior) if prior is not None else None
+            new, info = self._solver.step(pose, sc, targets=targets, damping=self._lam)
             self._lam = info.damping
+            self.last_status = str(info.status)
+            self.last_accepted = bool(info.accepted)
             return new, float(info.data_residual_rms)
         total = float(np.sum(corr.weights)) or 1.0
         res = solve_step(self.model, pose, corr, self.constraint_sets,

@@ -44,6 +44,7 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Images whose maximum channel value is at most this count as all black.
 BLACK_LEVEL = 8
+DEBUG = False
 
 
 @dataclass(frozen=True)
@@ -52,8 +53,9 @@ class TrackerConfig:
 
     Attributes:
         iterations: maximum solver iterations per pyramid level.
-        epsilon: stop when the mean segment-origin displacement over the last up-to-3 iterations
-            is below this (m).
+        epsilon: stop when the largest segment-origin displacement of an iteration, averaged
+            over the last three iterations, is below this (m).
+        min_iterations: iterations per level before the epsilon test applies.
         pyramid_levels: number of image pyramid levels (1 = full resolution only).
         density_bins: CIELab a/b bins.
         l_bins: CIELab L bins.
@@ -70,6 +72,8 @@ class TrackerConfig:
         constraint_weight_scale: multiplies every constraint set's weight.
         robust_scale: distance (m) at which the solver's robust loss down-weights a correspondence.
         damping: initial Levenberg-Marquardt lambda.
+        prior_weight: total weight of the temporal prior (two points per segment toward the
+            predicted pose) relative to the total weight of the image correspondences (0: off).
         solver_backend: 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
         max_step_m: a step moving any segment origin more than this is scaled down (m).
         confidence_threshold: confidence below which a frame counts as lost.
@@ -85,6 +89,7 @@ class TrackerConfig:
 
     iterations: int = 8
     epsilon: float = 5e-4
+    min_iterations: int = 3
     pyramid_levels: int = 2
     density_bins: int = 16
     l_bins: int = 8
@@ -101,6 +106,7 @@ class TrackerConfig:
     constraint_weight_scale: float = 1.0
     robust_scale: float = 0.02
     damping: float = 1e-3
+    prior_weight: float = 0.05
     solver_backend: str = 'auto'
     max_step_m: float = 0.05
     confidence_threshold: float = 0.35
@@ -116,6 +122,7 @@ class TrackerConfig:
         checks = {
             'iterations': self.iterations >= 1,
             'epsilon': self.epsilon > 0,
+            'min_iterations': 1 <= self.min_iterations <= self.iterations,
             'pyramid_levels': 1 <= self.pyramid_levels <= 5,
             'density_bins': 2 <= self.density_bins <= 64,
             'l_bins': 1 <= self.l_bins <= 64,
@@ -131,6 +138,7 @@ class TrackerConfig:
             'robust_scale': self.robust_scale > 0,
             'solver_backend': self.solver_backend in ('auto', 'solver', 'local'),
             'damping': self.damping >= 0,
+            'prior_weight': self.prior_weight >= 0,
             'max_step_m': self.max_step_m > 0,
             'confidence_threshold': 0 <= self.confidence_threshold <= 1,
             'constraint_tolerance_m': self.constraint_tolerance_m > 0,
@@ -299,6 +307,13 @@ class Tracker:
             model, max_vertices_per_part=self.config.max_vertices_per_part, include_gear=self.config.include_gear,
             include_world_objects=self.config.world_occluders,
         )
+        segs, pts = [], []
+        for si, seg in enumerate(model.segments):
+            verts = np.concatenate([m.vertices for m in seg.parts]) if seg.parts else np.zeros((0, 3))
+            segs += [si, si]
+            pts += [model.tree.origins[si], verts.mean(axis=0) if verts.size else model.tree.origins[si] + [0, 0, 0.1]]
+        self._prior_segments = np.array(segs, dtype=np.intp)
+        self._prior_points = np.array(pts, dtype=np.float64)
         self._density_cfg = DensityConfig(
             density_bins=self.config.density_bins,
             l_bins=self.config.l_bins,
@@ -460,6 +475,9 @@ class Tracker:
         total_iters = 0
         converged = False
         self.stepper.reset()
+        # Temporal prior: two points per segment pulled (weakly, robustly) to the prediction;
+        # it keeps weakly observed freedoms (the knee swivel with the foot on the pedal) in place.
+        prior_targets = self.model.tree.transform_points(pose, self._prior_segments, self._prior_points)
         last_forces: dict[str, ContourForces] = {}
         last_sils: dict[str, Silhouette] = {}
         for lev in reversed(range(levels)):
@@ -494,13 +512,22 @@ class Tracker:
                 corr = Correspondences(np.concatenate(segs), np.concatenate(refs), np.concatenate(ns), np.concatenate(ms), np.concatenate(ws))
                 # The image term is a weighted mean over all cameras' correspondences, so the
                 # constraint weights mean the same for 1 or 7 cameras and any resolution.
-                stepped, _ = self.stepper.step(pose, corr)
+                prior = None
+                if cfg.prior_weight > 0:
+                    w = cfg.prior_weight * float(corr.weights.sum()) / self._prior_points.shape[0]
+                    prior = (self._prior_segments, self._prior_points, prior_targets,
+                             np.full(self._prior_points.shape[0], w))
+                stepped, _ = self.stepper.step(pose, corr, prior)
+                if DEBUG:
+                    print(lev, self.stepper.last_accepted, self.stepper.last_status, self.stepper._lam)
                 new_pose, change = self._apply(pose, stepped)
                 timings['solve'] += (time.perf_counter() - t0) * 1e3
                 pose = new_pose
                 total_iters += 1
                 changes.append(change)
-                if np.mean(changes[-3:]) < cfg.epsilon:
+                # Paper: stop when the average pose change over (up to) three iterations is
+                # below epsilon; we require the three (min_iterations) before testing.
+                if len(changes) >= cfg.min_iterations and np.mean(changes[-3:]) < cfg.epsilon:
                     converged = True
                     break
 
@@ -557,7 +584,7 @@ class Tracker:
             new = Pose(exp_se3(f * twist) @ pose.model2world, pose.theta + f * (new.theta - pose.theta))
             after = tree.segment_frames(new)[:, :3, 3]
             disp = np.linalg.norm(after - before, axis=1)
-        return new, float(disp.mean())
+        return new, float(disp.max())
 
     def _result(self, stamp_ns, pose, converged, iters, resid, conf, lost, recovering, used, missing,
                 reasons, count, timings, t_start, keep_state=False) -> FrameResult:
