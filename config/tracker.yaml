@@ -2,12 +2,15 @@
 # (`--params-file config/tracker.yaml`) and the `--config` of the offline `constrained-mocap track`,
 # so both run the same configuration. Keys are TrackerConfig field names; the node declares them
 # from the dataclass and validates every change with it. Node-side keys: config/tracker_node.yaml.
+# Generated from the dataclass defaults: constrained-mocap run --write-params config
 tracker:
   ros__parameters:
     # maximum solver iterations per pyramid level.
     iterations: 8
-    # stop when the mean segment-origin displacement over the last up-to-3 iterations is below this (m).
+    # stop when the largest segment-origin displacement of an iteration, averaged over the last three iterations, is below this (m).
     epsilon: 0.0005
+    # iterations per level before the epsilon test applies.
+    min_iterations: 3
     # number of image pyramid levels (1 = full resolution only).
     pyramid_levels: 2
     # CIELab a/b bins.
@@ -19,7 +22,7 @@ tracker:
     # background band width (px, full resolution).
     band_px: 20
     # pyramid level the colour densities are estimated at (clipped to the levels).
-    density_level: 1
+    density_level: 0
     # contour sample spacing (px, at each level).
     contour_spacing_px: 3.0
     # K samples each side of the contour along the normal.
@@ -41,7 +44,7 @@ tracker:
     # initial Levenberg-Marquardt lambda.
     damping: 0.001
     # 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
-    solver_backend: 'auto'
+    solver_backend: auto
     # a step moving any segment origin more than this is scaled down (m).
     max_step_m: 0.05
     # confidence below which a frame counts as lost.
@@ -56,5 +59,7 @@ tracker:
     clamp_joint_limits: true
     # track gear segments' silhouettes too.
     include_gear: true
+    # the model's static world objects (bike frame) hide model contours.
+    world_occluders: true
     # OpenBLAS threads of the process set by the tracker (0: leave unchanged); 1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     blas_threads: 1

@@ -2,6 +2,7 @@
 # queueing. Pass together with config/tracker.yaml:
 #   tracker --ros-args --params-file config/tracker.yaml --params-file config/tracker_node.yaml
 # slop, partial_timeout, stale_timeout, diagnostics_period in seconds.
+# Generated from the dataclass defaults: constrained-mocap run --write-params config
 tracker:
   ros__parameters:
     # Model name or YAML path; '' = from ``description_bag``.
@@ -17,9 +18,9 @@ tracker:
     # Subscribe to ``<camera>/image_raw/compressed`` instead.
     compressed: false
     # ``best_effort`` (sensor-data QoS, matches every publisher) or ``reliable``.
-    image_reliability: 'best_effort'
+    image_reliability: best_effort
     # ``replay`` (queue every set; the player paces on acks) or ``live`` (bounded queue, the oldest set is dropped and counted).
-    mode: 'replay'
+    mode: replay
     # Synchronizer queue per camera (message_filters queue_size).
     queue_size: 10
     # Largest stamp spread inside a frame set (s).
@@ -33,14 +34,16 @@ tracker:
     # A camera silent this long is reported stale (s).
     stale_timeout: 1.0
     # Parent frame of the published poses.
-    world_frame: 'world'
+    world_frame: world
     # Topic of the TransformStamped segment poses.
-    tf_topic: '/mocap/tf'
+    tf_topic: /mocap/tf
     # Flow-control acks for the player; '' = none.
-    ack_topic: '/mocap/tracker/ack'
+    ack_topic: /mocap/tracker/ack
     # Send ``ready`` only when /joint_states has this many subscribers (so a recorder misses nothing).
     wait_for_output_subscribers: 0
     # Period of /diagnostics (s).
     diagnostics_period: 1.0
     # Publish the MarkerArray every N-th frame set; 0 = never.
     marker_every: 1
+    # Decode and validate frame sets and acknowledge them without running the core or publishing results (transport benchmark only).
+    dry_run: false

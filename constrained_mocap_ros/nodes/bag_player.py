@@ -137,7 +137,19 @@ class BagPlayer(Node):
         if unknown:
             msg = f'bag_player: topics {sorted(unknown)} are not in bag {str(path)!r}'
             raise NodeError(msg)
-        self._connections = [c for c in self._reader.connections if not wanted or c.topic in wanted]
+        self._connections = []
+        for conn in self._reader.connections:
+            if wanted and conn.topic not in wanted:
+                continue
+            try:
+                message_class(conn.msgtype)
+            except NodeError as err:
+                if wanted:
+                    raise
+                # E.g. tf2_msgs/TFMessage without its Python package: play the rest.
+                self.get_logger().warning(f'not playing {conn.topic}: {err}')
+                continue
+            self._connections.append(conn)
         self._pubs: dict[str, Any] = {}
         self._pub_of_conn: dict[int, Any] = {}
         self._flow_conns: set[int] = set()

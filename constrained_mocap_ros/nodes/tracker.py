@@ -56,7 +56,7 @@ from constrained_mocap_ros.nodes.bag_player import ACK_QOS
 from constrained_mocap_ros.nodes.common import NodeError, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.sync import ApproximateTimeSynchronizer, FrameSet
 
-__all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'main', 'run_core']
+__all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'default_parameter_files', 'main', 'parameter_yaml', 'run_core']
 
 
 # ---------------------------------------------------------------------------------- core adapter
@@ -158,6 +158,8 @@ class TrackerNodeConfig:
             many subscribers (so a recorder misses nothing).
         diagnostics_period: Period of /diagnostics (s).
         marker_every: Publish the MarkerArray every N-th frame set; 0 = never.
+        dry_run: Decode and validate frame sets and acknowledge them without running
+            the core or publishing results (transport benchmark only).
     """
 
     model: str = ''
@@ -180,6 +182,7 @@ class TrackerNodeConfig:
     wait_for_output_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
     diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     marker_every: int = dataclasses.field(default=1, metadata=_range(0, 100000))
+    dry_run: bool = False
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -208,6 +211,47 @@ def _descriptor(f: dataclasses.Field, default: Any, doc: str) -> ParameterDescri
     if f.metadata and 'choices' in f.metadata:
         desc.additional_constraints = f'one of {", ".join(f.metadata["choices"])}'
     return desc
+
+
+# ---------------------------------------------------------------------------------- parameter files
+CORE_YAML_HEADER = (
+    '# Tracker core parameters (region.TrackerConfig): the ROS parameter file of the tracker node\n'
+    '# (`--params-file config/tracker.yaml`) and the `--config` of the offline `constrained-mocap track`,\n'
+    '# so both run the same configuration. Keys are TrackerConfig field names; the node declares them\n'
+    '# from the dataclass and validates every change with it. Node-side keys: config/tracker_node.yaml.\n'
+    '# Generated from the dataclass defaults: constrained-mocap run --write-params config\n'
+)
+NODE_YAML_HEADER = (
+    '# Tracker node parameters (nodes.tracker.TrackerNodeConfig): inputs, topics, synchronisation,\n'
+    '# queueing. Pass together with config/tracker.yaml:\n'
+    '#   tracker --ros-args --params-file config/tracker.yaml --params-file config/tracker_node.yaml\n'
+    '# slop, partial_timeout, stale_timeout, diagnostics_period in seconds.\n'
+    '# Generated from the dataclass defaults: constrained-mocap run --write-params config\n'
+)
+
+
+def parameter_yaml(defaults: dict[str, Any], docs: dict[str, str], header: str, node_name: str = 'tracker') -> str:
+    """ROS 2 parameter-file text ``{node: {ros__parameters: defaults}}`` with one comment per key."""
+    import yaml
+
+    lines = [header.rstrip('\n'), f'{node_name}:', '  ros__parameters:']
+    for key, value in defaults.items():
+        if docs.get(key):
+            lines.append(f'    # {docs[key]}')
+        if isinstance(value, tuple):
+            value = list(value)
+        text = yaml.safe_dump({key: value}, default_flow_style=True, width=10_000).strip()
+        lines.append(f'    {text[1:-1]}')
+    return '\n'.join(lines) + '\n'
+
+
+def default_parameter_files() -> dict[str, str]:
+    """``{'tracker.yaml': text, 'tracker_node.yaml': text}`` from the dataclass defaults."""
+    node_defaults = {f.name: getattr(TrackerNodeConfig(), f.name) for f in dataclasses.fields(TrackerNodeConfig)}
+    return {
+        'tracker.yaml': parameter_yaml(core_config_defaults(), core_config_docs(), CORE_YAML_HEADER),
+        'tracker_node.yaml': parameter_yaml(node_defaults, NODE_DOCS, NODE_YAML_HEADER),
+    }
 
 
 # ---------------------------------------------------------------------------------- helpers
@@ -607,13 +651,17 @@ class TrackerNode(Node):
         if len(images) < len(self.camera_names):
             self.counters['sets_incomplete'] += 1
         stamp = frame_set.stamp_ns
-        result = run_core(self.core, images, stamp)
-        self._publish(result, stamp)
+        if self.node_cfg.dry_run:
+            result = self._last_result
+        else:
+            result = run_core(self.core, images, stamp)
+            self._publish(result, stamp)
         done = time.monotonic()
         self._pipeline_ms.append((done - queued_at) * 1e3)
         self._latencies.append((self.get_clock().now().nanoseconds - stamp) / 1e6)
         self._published_times.append(done)
-        self._converged.append(bool(getattr(result, 'converged', False)))
+        if result is not None:
+            self._converged.append(bool(result.converged))
         self._last_result = result
         self.counters['sets_tracked'] += 1
         self._ack(stamp, 'done')

@@ -78,6 +78,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--use-sim-time', action='store_true', help='replay: player publishes /clock, nodes use it')
     p.add_argument('--timeout', type=float, default=0.0, help='give up after this many seconds (0: never)')
     p.add_argument('--log-dir', help='write each node\'s output to LOG_DIR/<node>.log (default: inherit)')
+    p.add_argument('--write-params', metavar='DIR',
+                   help='write tracker.yaml and tracker_node.yaml with the dataclass defaults into DIR and exit')
     return p
 
 
@@ -163,6 +165,8 @@ class _Pipeline:
 
 def run(args: argparse.Namespace) -> int:
     """Run the pipeline; returns 0 if every node exited cleanly."""
+    if args.write_params:
+        return _write_params(Path(args.write_params))
     if bool(args.bag) == bool(args.source):
         raise RunError('run: give either --bag BAG (replay) or one or more --source NAME=SOURCE (live)')
     env = _environment()
@@ -264,6 +268,17 @@ def run(args: argparse.Namespace) -> int:
     if bad:
         return 1
     return 130 if received else 0
+
+
+def _write_params(folder: Path) -> int:
+    # The generator lives with the dataclasses (nodes/tracker.py, which imports rclpy).
+    from constrained_mocap_ros.nodes.tracker import default_parameter_files
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in default_parameter_files().items():
+        (folder / name).write_text(text, encoding='utf-8')
+        print(folder / name)
+    return 0
 
 
 def _message_counts(path: Path) -> dict[str, int]:

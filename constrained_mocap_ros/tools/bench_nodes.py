@@ -1,0 +1,229 @@
+"""``constrained-mocap bench-nodes``: end-to-end latency and sustained rate of the node pipeline over DDS.
+
+For each camera count (4: lab4 rig + cyclist, 7: outdoor7 rig + snowboarder) and each
+mode, it runs camera_ingest (image folders in lockstep, stamped with the current time,
+looping) -> tracker (``mode: live``, drops the oldest sets when behind) -> recorder as
+separate processes on loopback DDS for ``--seconds``, then reads the recorded bag:
+
+* latency: recorder receive time of each ``/joint_states`` minus its header stamp
+  (the images' ingest time), i.e. image stamp -> result delivered to a subscriber (ms);
+* sustained rate: ``/joint_states`` messages per second after the warm-up;
+* dropped / partial frame sets and the tracker's own latency from its last
+  ``/diagnostics``.
+
+Modes: ``core`` runs the real tracker core; ``transport`` runs the tracker node with
+``dry_run`` (decode + validate + sync, no core), which bounds what DDS and the node
+plumbing cost; its latency is measured on the diagnostics (no /joint_states in dry runs).
+
+Images come from a synthetic bag (``--bag``, or rendered here with the synth package
+when importable) so the core works on realistic frames; otherwise seeded noise.
+Prints a table and writes JSON (``--json-out``). Not a test: numbers depend on the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ['add_parser', 'run']
+
+SETUPS = {4: ('lab4', 'cyclist', 'cyclist'), 7: ('outdoor7', 'snowboarder', 'snowboard')}
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``bench-nodes`` subcommand."""
+    p = subparsers.add_parser(
+        'bench-nodes',
+        help='benchmark end-to-end latency and sustained rate of ingest -> tracker -> recorder over DDS',
+        description='Run camera_ingest -> tracker -> recorder over loopback DDS for 4 and 7 cameras and '
+        'report image-stamp -> /joint_states latency and the sustained rate (prints + JSON).',
+    )
+    p.add_argument('--cameras', type=int, nargs='+', default=[4, 7], choices=sorted(SETUPS))
+    p.add_argument('--modes', nargs='+', default=['transport', 'core'], choices=['transport', 'core'])
+    p.add_argument('--resolution', default='320x240', help='image size WxH (default 320x240)')
+    p.add_argument('--fps', type=float, default=30.0, help='ingest rate (Hz, default 30)')
+    p.add_argument('--seconds', type=float, default=10.0, help='measured time per run (s, default 10)')
+    p.add_argument('--warmup', type=float, default=3.0, help='seconds ignored at the start (default 3)')
+    p.add_argument('--frames', type=int, default=20, help='distinct frames per camera (looped, default 20)')
+    p.add_argument('--bag', help='synthetic bag to take frames from (default: render one, else noise)')
+    p.add_argument('--json-out', default='bench_nodes.json', help='JSON result file (default bench_nodes.json)')
+    return p
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if not env.get('ROS_DOMAIN_ID'):
+        env['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 1)
+    return env
+
+
+def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, work: Path) -> tuple[Path, str]:
+    """Write per-camera PNG folders; return (rig yaml path, image source description)."""
+    import cv2
+
+    from constrained_mocap_ros.camera import load_rig
+
+    rig_name, _, scene = SETUPS[n_cams]
+    rig = load_rig(rig_name).scaled_to(*size)
+    rig_path = work / f'{rig_name}_{size[0]}x{size[1]}.yaml'
+    rig_path.write_text(rig.to_yaml(), encoding='utf-8')
+    source = 'noise'
+    images: dict[str, list[np.ndarray]] = {c.name: [] for c in rig.cameras}
+    bag_path = Path(bag) if bag else None
+    if bag_path is None:
+        try:
+            from constrained_mocap_ros.tools import synth
+
+            parser = argparse.ArgumentParser()
+            synth.add_parser(parser.add_subparsers())
+            bag_path = work / f'synth_{n_cams}'
+            args = parser.parse_args(['synth', '--scene', scene, '--frames', str(frames), '--resolution',
+                                      f'{size[0]}x{size[1]}', '--out', str(bag_path), '--json'])
+            with open(os.devnull, 'w') as sink:
+                old, sys.stdout = sys.stdout, sink
+                try:
+                    synth.run(args)
+                finally:
+                    sys.stdout = old
+        except Exception as err:  # noqa: BLE001 - fall back to noise, and say so
+            print(f'[bench-nodes] synthetic frames unavailable ({err!r}); using noise', file=sys.stderr)
+            bag_path = None
+    if bag_path is not None:
+        from constrained_mocap_ros.bag import BagReader
+
+        with BagReader(bag_path) as reader:
+            for fs in reader.iter_frame_sets(rig.names):
+                for name, (_, img) in fs.images.items():
+                    if img.shape[:2] == (size[1], size[0]):
+                        images[name].append(img)
+        source = f'bag {bag_path}'
+    if any(len(v) == 0 for v in images.values()):
+        rng = np.random.default_rng(0)
+        images = {c.name: [rng.integers(0, 256, (size[1], size[0], 3), dtype=np.uint8) for _ in range(frames)]
+                  for c in rig.cameras}
+        source = 'noise'
+    for name, imgs in images.items():
+        folder = work / 'frames' / str(n_cams) / name
+        folder.mkdir(parents=True, exist_ok=True)
+        for i, img in enumerate(imgs[:frames]):
+            cv2.imwrite(str(folder / f'{i:05d}.png'), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    return rig_path, source
+
+
+def _node(name: str, params: list[str]) -> list[str]:
+    cmd = [sys.executable, '-m', f'constrained_mocap_ros.nodes.{name}', '--ros-args']
+    for item in params:
+        cmd += ['-p', item]
+    return cmd
+
+
+def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, work: Path) -> dict[str, Any]:
+    from rosbags.rosbag2 import Reader
+
+    from constrained_mocap_ros.bag import typestore
+
+    env = _env()
+    _, model, _ = SETUPS[n_cams]
+    names = [f'cam{i}' for i in range(n_cams)]
+    out = work / f'rec_{n_cams}_{mode}'
+    logs = work / 'logs'
+    logs.mkdir(exist_ok=True)
+    procs: list[subprocess.Popen] = []
+
+    def start(name: str, cmd: list[str]) -> subprocess.Popen:
+        log = (logs / f'{name}_{n_cams}_{mode}.log').open('w')
+        proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+        procs.append(proc)
+        return proc
+
+    folders = [str(work / 'frames' / str(n_cams) / n) for n in names]
+    start('recorder', _node('recorder', [f'output:={out}', "topics:=['/joint_states', '/diagnostics']"]))
+    start('tracker', _node('tracker', [
+        f'model:={model}', f'rig:={rig_path}', 'mode:=live', "ack_topic:=''", 'marker_every:=0',
+        f'dry_run:={"true" if mode == "transport" else "false"}', 'diagnostics_period:=0.5',
+        'wait_for_output_subscribers:=0', 'partial_timeout:=0.2',
+    ]))
+    time.sleep(4.0)  # let the tracker load the model and build its core
+    ingest = start('camera_ingest', _node('camera_ingest', [
+        f"cameras:=[{', '.join(repr(n) for n in names)}]", f"sources:=[{', '.join(repr(f) for f in folders)}]",
+        f'rate:={float(args.fps)}', 'loop:=true',
+    ]))
+    time.sleep(args.warmup + args.seconds)
+    for proc in [ingest, *procs[:2][::-1]]:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    ts = typestore()
+    lat, recv = [], []
+    last_diag: dict[str, str] = {}
+    with Reader(out) as reader:
+        t_first = None
+        for conn, t_recv, raw in reader.messages():
+            msg = ts.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic == '/joint_states':
+                stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                recv.append(t_recv)
+                lat.append((t_recv - stamp) / 1e6)
+            else:
+                for status in msg.status:
+                    if status.name == 'tracker: pipeline':
+                        last_diag = {kv.key: kv.value for kv in status.values}
+            t_first = t_first or t_recv
+    result: dict[str, Any] = {'cameras': n_cams, 'mode': mode, 'resolution': args.resolution, 'ingest_fps': args.fps}
+    if recv:
+        t0 = recv[0] + args.warmup * 1e9
+        keep = [i for i, t in enumerate(recv) if t >= t0]
+        if len(keep) >= 2:
+            span = (recv[keep[-1]] - recv[keep[0]]) / 1e9
+            result['rate_hz'] = round((len(keep) - 1) / span, 2) if span > 0 else 0.0
+            sel = np.array([lat[i] for i in keep])
+            result['latency_ms'] = {'mean': round(float(sel.mean()), 2), 'p50': round(float(np.median(sel)), 2),
+                                    'p95': round(float(np.percentile(sel, 95)), 2), 'max': round(float(sel.max()), 2)}
+    elif last_diag:
+        rate = float(last_diag.get('rate_hz', 'nan'))
+        result['rate_hz'] = round(rate, 2)
+        result['latency_ms'] = {'mean': float(last_diag.get('latency_stamp_to_publish_ms_mean', 'nan'))}
+    for key in ('sets_tracked', 'sets_dropped', 'sets_partial', 'sync_messages_dropped',
+                'latency_stamp_to_publish_ms_mean', 'latency_receive_to_publish_ms_mean', 'rate_hz'):
+        if key in last_diag:
+            result.setdefault('tracker_diagnostics', {})[key] = last_diag[key]
+    return result
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark; prints a table and writes JSON."""
+    w, _, h = args.resolution.partition('x')
+    size = (int(w), int(h))
+    results = []
+    with tempfile.TemporaryDirectory(prefix='bench_nodes_') as tmp:
+        work = Path(tmp)
+        for n in args.cameras:
+            rig_path, source = _frames(n, size, args.frames, args.bag, work)
+            for mode in args.modes:
+                res = _one_run(n, mode, rig_path, args, work)
+                res['images'] = source
+                results.append(res)
+                print(json.dumps(res), file=sys.stderr)
+    print(f'{"cams":>4} {"mode":>9} {"rate Hz":>8} {"lat mean":>9} {"p95":>7} {"dropped":>8}  images')
+    for r in results:
+        lat = r.get('latency_ms', {})
+        diag = r.get('tracker_diagnostics', {})
+        print(f'{r["cameras"]:>4} {r["mode"]:>9} {r.get("rate_hz", float("nan")):>8} {lat.get("mean", float("nan")):>9} '
+              f'{lat.get("p95", float("nan")):>7} {diag.get("sets_dropped", "?"):>8}  {r["images"]}')
+    Path(args.json_out).write_text(json.dumps({'benchmark': 'bench-nodes', 'results': results}, indent=2), encoding='utf-8')
+    print(f'wrote {args.json_out}')
+    return 0

@@ -1,0 +1,48 @@
+"""bag_player -> tracker -> recorder (via ``constrained-mocap run``) equals the offline ``track`` and the truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from constrained_mocap_ros.bag import BagReader
+from constrained_mocap_ros.eval.metrics import joint_position_errors_mm
+from constrained_mocap_ros.eval.poses import read_pose_track
+from constrained_mocap_ros.tools.track import load_model_for_bag
+
+FRAMES = 8
+# Per-frame mean joint-position error bound (mm) of the tracker on this small (160x120) bag;
+# the offline track of the same bag stays well below it.
+BOUND_MM = 50.0
+
+
+def test_replayed_pipeline_matches_offline_track_and_ground_truth(tmp_path: Path, run_python):
+    bag = tmp_path / 'synth'
+    run_python(['-m', 'constrained_mocap_ros', 'synth', '--frames', str(FRAMES), '--resolution', '160x120',
+                '--out', str(bag), '--json'], timeout=120)
+    offline = tmp_path / 'offline'
+    run_python(['-m', 'constrained_mocap_ros', 'track', str(bag), '--out', str(offline), '--no-progress'], timeout=120)
+    live = tmp_path / 'live'
+    done = run_python(['-m', 'constrained_mocap_ros', 'run', '--bag', str(bag), '--record', str(live), '--rate', '2',
+                       '--timeout', '150'], timeout=180)
+    summary = json.loads(done.stdout)
+    assert summary['statuses'] == {'bag_player': 0, 'tracker': 0, 'recorder': 0}
+    assert summary['recorded']['/joint_states'] == FRAMES
+    assert summary['recorded']['/tf'] == FRAMES
+
+    with BagReader(bag) as reader:
+        model = load_model_for_bag(reader, None)
+    truth = read_pose_track(bag, model, joint_topic='/ground_truth/joint_states', tf_topic='/ground_truth/tf')
+    ours = read_pose_track(live, model, joint_topic='/joint_states', tf_topic='/tf')
+    theirs = read_pose_track(offline, model, joint_topic='/joint_states', tf_topic='/tf')
+    assert sorted(ours) == sorted(theirs) == sorted(truth)[: len(ours)]
+    assert len(ours) == FRAMES
+    for stamp in ours:
+        # Same core, same frames, same order: the same numbers.
+        np.testing.assert_allclose(ours[stamp].theta, theirs[stamp].theta, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(ours[stamp].model2world, theirs[stamp].model2world, rtol=0, atol=1e-9)
+    stamps = sorted(ours)
+    errors = joint_position_errors_mm(model, [ours[s] for s in stamps], [truth[s] for s in stamps])
+    assert float(np.max(errors)) < BOUND_MM, errors
