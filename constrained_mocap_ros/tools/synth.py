@@ -44,6 +44,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument('--motion-blur', type=int, default=None, metavar='N',
                         help='sub-frame renders averaged per image (default: scene default; 1 = off)')
     parser.add_argument('--noise', type=float, default=3.0, help='sensor noise std (8-bit DN, default 3)')
+    parser.add_argument('--jpeg-quality', type=int, default=90, help='JPEG quality with --compressed (default 90)')
+    parser.add_argument('--contact-sheet', default=None, metavar='PNG',
+                        help='also write one frame set (all cameras) as a PNG contact sheet')
+    parser.add_argument('--sheet-frame', type=int, default=None, metavar='K',
+                        help='frame set on the contact sheet (default: the middle one)')
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
     return parser
 
@@ -61,7 +66,9 @@ def run(args: argparse.Namespace) -> int:
         result = synthesize(
             args.scene, args.rig, args.frames, args.resolution, args.out, seed=args.seed,
             jitter_ms=args.jitter_ms, drop_rate=args.drop_rate, compressed=args.compressed,
-            storage=args.storage, motion_blur=args.motion_blur, noise_sigma=args.noise, progress=progress,
+            storage=args.storage, motion_blur=args.motion_blur, noise_sigma=args.noise,
+            jpeg_quality=args.jpeg_quality, contact_sheet=args.contact_sheet, sheet_frame=args.sheet_frame,
+            progress=progress,
         )
     summary = {
         'path': str(result.path),
