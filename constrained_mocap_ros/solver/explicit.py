@@ -42,6 +42,8 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Newton iterations allowed for one projection onto the constraints (from a far start: the first).
 PROJECTION_ITERATIONS = 100
+#: A projection stops as stalled after this many Newton steps that do not halve the violation.
+STALL_ITERATIONS = 4
 
 
 class _Equalities:
@@ -90,11 +92,18 @@ class _Equalities:
     def project(self, pose: Pose, cfg: SolverConfig, iterations: int) -> tuple[Pose, float, bool]:
         """Minimum-norm Newton projection onto the equalities; returns (pose, worst violation, ok)."""
         worst = 0.0
+        best, stalled = float('inf'), 0
         for _ in range(iterations):
             c, jac = self.evaluate(pose)
             worst = float(np.abs(c).max()) if c.size else 0.0
             if worst <= cfg.hard_constraint_tolerance:
                 return pose, worst, True
+            # Inconsistent constraints (e.g. rounded world points) converge to a least-squares
+            # residual instead of zero: stop once Newton no longer halves the violation.
+            stalled = stalled + 1 if worst > 0.5 * best else 0
+            best = min(best, worst)
+            if stalled >= STALL_ITERATIONS:
+                return pose, worst, False
             u, s, vt, rank = self.null_space(jac, cfg.rank_tolerance)
             if rank == 0:
                 return pose, worst, False
@@ -142,7 +151,9 @@ def solve_explicit(
         A :class:`~constrained_mocap_ros.solver.SolveResult`: ``converged`` means ``|chi|`` fell below
         ``pose_change_tolerance`` at a pose where every active pair is closer than
         ``hard_constraint_tolerance``; ``cost`` is the data cost alone. If the constraints cannot be
-        met (e.g. a world point out of reach) the result is not converged and says so.
+        met exactly (a world point out of reach, or world points rounded in a model file) the
+        solve continues on the least-squares constraint set, and the result is not converged and
+        says so in ``status``.
 
     Raises:
         SolverError: malformed pose or data, unknown constraint names.
@@ -167,9 +178,11 @@ def solve_explicit(
     if problem.data_equations == 0 and not len(problem.cons):
         return result(pose, False, 0, 'nothing to solve: no usable data and no active constraints')
 
-    current, worst, ok = eq.project(pose, cfg, PROJECTION_ITERATIONS)
-    if not ok:
-        return result(current, False, 0, f'constraints cannot be met: worst violation {worst:.3e} m after projection')
+    current, worst, feasible = eq.project(pose, cfg, PROJECTION_ITERATIONS)
+    # Without an exact solution, iterate on the least-squares constraint set the projection found.
+    limit = cfg.hard_constraint_tolerance if feasible else 1.5 * worst
+    inconsistent = '' if feasible else (
+        f'; constraints cannot be met exactly: best violation {worst:.3e} m > {cfg.hard_constraint_tolerance:g} m')
     cost = data_cost(current)
     lam = cfg.damping
     dof = tree.n_dof
@@ -183,7 +196,7 @@ def solve_explicit(
         else:
             null = np.eye(dof)
         if null.shape[1] == 0:
-            return result(current, True, iteration, 'converged: the constraints fix the pose completely')
+            return result(current, feasible, iteration, 'converged: the constraints fix the pose completely' + inconsistent)
         h_z = null.T @ hess @ null
         g_z = null.T @ grad
         diag = np.diag(h_z).copy()
@@ -200,22 +213,23 @@ def solve_explicit(
                     chi *= cfg.max_step / norm
                     norm = cfg.max_step
                 if norm < cfg.pose_change_tolerance:
-                    return result(current, True, iteration,
-                                  f'converged: |chi| = {norm:.2e}, constraints within {worst:.1e} m')
-                trial, worst_trial, ok = eq.project(tree.apply_increment(current, chi), cfg, PROJECTION_ITERATIONS)
-                trial_cost = data_cost(trial) if ok else float('inf')
+                    return result(current, feasible, iteration,
+                                  f'converged: |chi| = {norm:.2e}, constraints within {worst:.1e} m' + inconsistent)
+                trial, worst_trial, _ = eq.project(tree.apply_increment(current, chi), cfg, PROJECTION_ITERATIONS)
+                trial_cost = data_cost(trial) if worst_trial <= limit else float('inf')
                 if trial_cost <= cost:
                     flat = cost - trial_cost <= cfg.cost_tolerance * cost
                     current, cost, worst = trial, trial_cost, worst_trial
                     lam = max(lam / cfg.damping_factor, cfg.min_damping)
                     if flat:
-                        return result(current, True, iteration,
+                        return result(current, feasible, iteration,
                                       f'converged: relative cost change below {cfg.cost_tolerance:g}, '
-                                      f'constraints within {worst:.1e} m')
+                                      f'constraints within {worst:.1e} m' + inconsistent)
                     break
             lam *= cfg.damping_factor
             if lam > cfg.max_damping:
-                return result(current, True, iteration,
-                              f'converged: no feasible step lowers the data cost, constraints within {worst:.1e} m')
+                return result(current, feasible, iteration,
+                              f'converged: no feasible step lowers the data cost, constraints within {worst:.1e} m'
+                              + inconsistent)
     return result(current, False, cfg.max_iterations,
-                  f'iteration cap ({cfg.max_iterations}) reached; constraints within {worst:.1e} m')
+                  f'iteration cap ({cfg.max_iterations}) reached; constraints within {worst:.1e} m' + inconsistent)

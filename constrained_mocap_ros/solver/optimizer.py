@@ -301,12 +301,50 @@ def _bounded(chi: FloatArray, radius: float) -> FloatArray:
     return chi * (radius / norm) if norm > radius else chi
 
 
-def _damped_solve(hess: FloatArray, grad: FloatArray, damping: FloatArray) -> FloatArray | None:
-    try:
-        chi = np.linalg.solve(hess + np.diag(damping), grad)
-    except np.linalg.LinAlgError:
+def _damped_solve(
+    hess: FloatArray,
+    grad: FloatArray,
+    damping: FloatArray,
+    limits: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+) -> FloatArray | None:
+    """Solve ``(H + diag(damping)) chi = g``; None if singular or non-finite.
+
+    Args:
+        limits: ``(theta, lower, upper)`` in 'clamp' mode. A joint whose increment would leave its
+            range gets the increment that lands exactly on the limit (zero if it is already there),
+            and the other unknowns are re-solved with it fixed, so the step the linear model
+            predicts is the step the clamp lets through (otherwise the damping would creep towards
+            an active limit in ever smaller steps).
+    """
+    dof = grad.shape[0]
+    mat = hess + np.diag(damping)
+    free = np.ones(dof, dtype=bool)
+    chi = np.zeros(dof)
+    for _ in range(dof):
+        rhs = grad[free] - mat[np.ix_(free, ~free)] @ chi[~free]
+        try:
+            chi[free] = np.linalg.solve(mat[np.ix_(free, free)], rhs)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(chi)):
+            return None
+        if limits is None:
+            return chi
+        theta, lower, upper = limits
+        new = theta + chi[6:]
+        out = free[6:] & ((new < lower) | (new > upper))
+        if not out.any():
+            return chi
+        idx = 6 + np.flatnonzero(out)
+        chi[idx] = np.clip(new[out], lower[out], upper[out]) - theta[out]
+        free[idx] = False
+    return chi
+
+
+def _limits(problem: Problem, pose: Pose) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    if problem.config.joint_limits != 'clamp' or problem.tree.n_joints == 0:
         return None
-    return chi if np.all(np.isfinite(chi)) else None
+    return np.asarray(pose.theta, dtype=np.float64), problem.tree.lower, problem.tree.upper
 
 
 def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
@@ -319,7 +357,8 @@ def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
     common = dict(cost=cost, data_residual_rms=rms, n_data=problem.n_data, n_dropped=problem.n_dropped)
     zero = np.zeros(dof)
     if cfg.damping_mode == 'fixed':
-        chi = _damped_solve(hess, grad, np.full(dof, cfg.damping + DIAGONAL_FLOOR * max(diag.max(), 1.0)))
+        limits = _limits(problem, pose)
+        chi = _damped_solve(hess, grad, np.full(dof, cfg.damping + DIAGONAL_FLOOR * max(diag.max(), 1.0)), limits)
         if chi is None:
             return pose, StepInfo(zero, 0.0, False, False, lam, cost_after=cost, attempts=1,
                                   status='linear solve failed', **common)
@@ -329,10 +368,11 @@ def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
             chi, norm, True, norm < cfg.pose_change_tolerance, lam, cost_after=float('nan'), attempts=1,
             status='step', **common)
     scale = np.maximum(diag, DIAGONAL_FLOOR * max(diag.max(), 1e-300))
+    limits = _limits(problem, pose)
     attempts = 0
     while True:
         attempts += 1
-        chi = _damped_solve(hess, grad, lam * scale)
+        chi = _damped_solve(hess, grad, lam * scale, limits)
         if chi is None:
             lam *= cfg.damping_factor
         else:
