@@ -122,6 +122,16 @@ def contour_forces(
     score = score - 1e-6 * np.abs(boundary)[None, :]
     best = np.argmax(score, axis=1)
     shift = boundary[best]
+    # Sub-pixel: parabola through the split scores around the best split (interior splits only);
+    # integer shifts quantise the forces to whole pixels (~6 mm at 3 m for VGA) so they never cancel.
+    rows = np.arange(score.shape[0])
+    inner = (best > 0) & (best < 2 * k)
+    if inner.any():
+        r, b = rows[inner], best[inner]
+        sm, s0, sp = score[r, b - 1], score[r, b], score[r, b + 1]
+        den = sm - 2.0 * s0 + sp
+        delta = np.where(den < -1e-9, 0.5 * (sm - sp) / np.where(den < -1e-9, den, -1.0), 0.0)
+        shift[inner] += np.clip(delta, -0.5, 0.5) * step
     evidence_mag = np.mean(np.abs(s), axis=1)
     weights = np.clip(evidence_mag / max(config.min_evidence, 1e-9), config.min_weight, 1.0)
     shifted = q + shift[:, None] * nrm

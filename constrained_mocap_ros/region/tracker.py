@@ -87,16 +87,16 @@ class TrackerConfig:
             1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     """
 
-    iterations: int = 8
-    epsilon: float = 5e-4
-    min_iterations: int = 3
-    pyramid_levels: int = 2
+    iterations: int = 6
+    epsilon: float = 1e-3
+    min_iterations: int = 2
+    pyramid_levels: int = 1
     density_bins: int = 16
     l_bins: int = 8
     forgetting: float = 0.3
     band_px: int = 20
     density_level: int = 0
-    contour_spacing_px: float = 3.0
+    contour_spacing_px: float = 5.0
     search_samples: int = 5
     sample_step_px: float = 1.0
     max_vertices_per_part: int = 128
