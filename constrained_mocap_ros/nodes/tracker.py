@@ -593,6 +593,8 @@ class TrackerNode(Node):
             try:
                 self._process(frame_set, queued_at)
             except Exception as err:  # noqa: BLE001 - survive anything one frame set does
+                if self._stop.is_set() or not self.context.ok():
+                    return  # shutting down: publishing fails, nothing to report
                 self.counters['processing_errors'] += 1
                 self.get_logger().error(f'frame set {frame_set.stamp_ns} failed: {err!r}')
                 self._ack(frame_set.stamp_ns, 'dropped')

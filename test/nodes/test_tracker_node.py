@@ -20,7 +20,7 @@ T0 = 1_700_000_000_000_000_000
 PERIOD = 40_000_000
 FRAMES = 10
 # Fast core settings: the test is about the node plumbing, not accuracy.
-FAST = ['iterations:=1', 'pyramid_levels:=1', 'search_samples:=2']
+FAST = ['iterations:=1', 'min_iterations:=1', 'pyramid_levels:=1', 'search_samples:=2']
 
 
 def node(name: str, *params: str) -> list[str]:
@@ -78,11 +78,20 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
     )
     logs = {}
     try:
-        player = subprocess.run(
+        player = subprocess.Popen(
             node('bag_player', f'bag:={bag}', 'ack_topic:=/mocap/tracker/ack', 'wait_for_subscribers:=1',
                  'subscriber_timeout:=60.0', 'reliable:=true', 'ack_timeout:=20.0'),
-            env=ros_env, capture_output=True, text=True, timeout=120, check=False,
+            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )
+        deadline = time.monotonic() + 120
+        while player.poll() is None and time.monotonic() < deadline:
+            if procs['tracker'].poll() is not None:  # fail fast, showing why the tracker stopped
+                player.kill()
+                raise AssertionError(procs['tracker'].communicate()[0])
+            time.sleep(0.1)
+        if player.poll() is None:
+            player.kill()
+        player.stdout, player.stderr = player.communicate()
         assert player.returncode == 0, player.stdout + player.stderr
         assert '0 ack timeouts' in player.stderr, player.stderr
         time.sleep(1.0)  # a few more diagnostics periods: cam3 is now stale
