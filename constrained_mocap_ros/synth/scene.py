@@ -303,6 +303,7 @@ def synthesize(
     jpeg_quality: int = 90,
     contact_sheet: str | Path | None = None,
     sheet_frame: int | None = None,
+    cadence_rpm: float = 70.0,
     progress: Callable[[int], None] | None = None,
 ) -> SynthResult:
     """Render a scene in a rig and write the rosbag2 (see the module docstring for its topics).
@@ -324,6 +325,7 @@ def synthesize(
         jpeg_quality: JPEG quality with ``compressed``.
         contact_sheet: also write the images of one frame set as a PNG contact sheet here.
         sheet_frame: which frame set goes on the sheet (default the middle one).
+        cadence_rpm: the cyclist's cadence (crank revolutions per minute; cyclist scene only).
         progress: called with the number of frame sets done after each frame set.
 
     Returns:
@@ -363,7 +365,8 @@ def synthesize(
     t_start = time.perf_counter()
     nominal, events = frame_schedule(frames, len(the_rig.cameras), rate, seed=seed, jitter_ms=jitter_ms,
                                      drop_rate=drop_rate)
-    motion = make_motion(scene, frames=frames, rate_hz=rate, seed=seed, start_ns=int(nominal[0]))
+    options = {'cadence_rpm': cadence_rpm} if scene == 'cyclist' else {}
+    motion = make_motion(scene, frames=frames, rate_hz=rate, seed=seed, start_ns=int(nominal[0]), **options)
     model = motion.model
     views = build_views(model, the_rig, spec, seed=seed, noise_sigma=noise_sigma)
     exposure_ns = int(exposure_ms * 1e6)

@@ -43,6 +43,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='rosbag2 storage')
     parser.add_argument('--motion-blur', type=int, default=None, metavar='N',
                         help='sub-frame renders averaged per image (default: scene default; 1 = off)')
+    parser.add_argument('--cadence-rpm', type=float, default=70.0, help='cyclist cadence (rpm, default 70)')
     parser.add_argument('--noise', type=float, default=3.0, help='sensor noise std (8-bit DN, default 3)')
     parser.add_argument('--jpeg-quality', type=int, default=90, help='JPEG quality with --compressed (default 90)')
     parser.add_argument('--contact-sheet', default=None, metavar='PNG',
@@ -67,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
             args.scene, args.rig, args.frames, args.resolution, args.out, seed=args.seed,
             jitter_ms=args.jitter_ms, drop_rate=args.drop_rate, compressed=args.compressed,
             storage=args.storage, motion_blur=args.motion_blur, noise_sigma=args.noise,
-            jpeg_quality=args.jpeg_quality, contact_sheet=args.contact_sheet, sheet_frame=args.sheet_frame,
+            jpeg_quality=args.jpeg_quality, cadence_rpm=args.cadence_rpm, contact_sheet=args.contact_sheet, sheet_frame=args.sheet_frame,
             progress=progress,
         )
     summary = {

@@ -116,7 +116,7 @@ def test_bad_options_raise(tmp_path):
 
 def test_cli_writes_a_bag(tmp_path, capsys):
     out = tmp_path / 'cli'
-    rc = main(['synth', '--scene', 'cyclist', '--frames', '2', '--resolution', f'{W}x{H}', '--out', str(out),
+    rc = main(['synth', '--scene', 'cyclist', '--cadence-rpm', '90', '--frames', '2', '--resolution', f'{W}x{H}', '--out', str(out),
                '--compressed', '--json'])
     assert rc == 0
     text = capsys.readouterr().out
