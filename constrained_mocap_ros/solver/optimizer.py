@@ -9,11 +9,12 @@ re-transforms the model. The row producers live in :mod:`.rows`; nothing here kn
 
 Cost (what the adaptive damping compares before and after a step)::
 
-    E(pose) = N * sum_i w_i rho(d_i)  +  sum_rows w_k |b_k|^2  (+ soft joint-limit rows)
+    E(pose) = N * sum_i w_i rho(d_i)  +  sum_pairs w_k |P_a - P_b|^2  (+ soft joint-limit rows)
 
 with ``d_i`` the point-line or point-target distance (m), ``rho`` the robust loss, ``N`` the data
-normalisation (``1 / sum_i w_i`` for 'mean'), and the constraint rows of both directions, so a
-point-point pair at distance ``c`` costs ``2 w c^2`` and a point-world pair ``w c^2``.
+normalisation (``1 / sum_i w_i`` for 'mean'), ``w_k`` the constraint set's weight. Its gradient is
+that of both the paper's two-direction rows and the 'relative' rows, so both have E's minimum as
+their fixed point.
 """
 from __future__ import annotations
 
@@ -216,12 +217,11 @@ class Problem:
         return self.data_scale * float(np.dot(self.data_weights(), robust_cost(dist, cfg.robust_loss, cfg.robust_scale)))
 
     def constraint_cost(self, pose: Pose) -> float:
-        """Cost of the soft constraint rows (both directions) and soft joint-limit rows at ``pose``."""
+        """Constraint energy ``sum w |P_a - P_b|^2`` and soft joint-limit cost at ``pose``."""
         cost = 0.0
         if len(self.cons):
             c = constraint_residuals(self.tree, pose, self.cons)
-            mult = np.where(self.cons.moving_b, 2.0, 1.0)
-            cost += float(np.dot(self.cons.weights * mult, np.einsum('ij,ij->i', c, c)))
+            cost += float(np.dot(self.cons.weights, np.einsum('ij,ij->i', c, c)))
         if self.config.joint_limits == 'soft':
             theta = np.asarray(pose.theta)
             excess = theta - np.clip(theta, self.tree.lower, self.tree.upper)

@@ -237,6 +237,8 @@ def constraint_rows(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> 
 
     Side a moves onto the current side b: ``J_a chi = P_b - P_a``; for point-point pairs side b also
     moves onto the current side a: ``J_b chi = P_a - P_b``. Each row block has its pair's weight.
+    Their gradient is that of the energy ``sum_pairs w |P_a - P_b|^2`` (both directions together
+    give ``2 w (J_a - J_b)^T (P_a - P_b)``), which is what the optimiser evaluates as their cost.
     """
     a, b, jac_a, jac_b = _side_jacobians(tree, pose, cons)
     moving = cons.moving_b
@@ -249,15 +251,15 @@ def constraint_rows(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> 
 def relative_constraint_rows(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> RowBlock:
     """Constraint rows with both sides moving: ``(J_a - J_b) chi = P_b - P_a``, one block per pair.
 
-    The exact Gauss-Newton linearisation of the same cost as :func:`constraint_rows` (weight ``2 w``
-    for point-point pairs, whose two paper directions each cost ``w c^2``; ``w`` for point-world
-    pairs, where both forms coincide). Unlike eq. 18/19 it does not resist motions that move both
-    sides together (a root translation, a shared parent joint), so strongly weighted constraints
-    do not slow the data fit down.
+    The exact Gauss-Newton rows of the constraint energy ``sum_pairs w |P_a - P_b|^2``. The paper's
+    rows (:func:`constraint_rows`) have the same gradient, hence the same fixed point, but the
+    Hessian ``w (J_a^T J_a + J_b^T J_b)`` instead of ``w (J_a - J_b)^T (J_a - J_b)``: they resist
+    motions that move both sides together (a root translation, a shared parent joint) and, for
+    sides on independent branches, ask each side to move all the way onto the other (the pair
+    swaps and the distance does not shrink), so strongly weighted constraints converge slowly.
     """
     c, jac = constraint_jacobian(tree, pose, cons)
-    weights = cons.weights * np.where(cons.moving_b, 2.0, 1.0)
-    return RowBlock('constraints', jac, -c, weights, False)
+    return RowBlock('constraints', jac, -c, cons.weights, False)
 
 
 def constraint_jacobian(tree: KinematicTree, pose: Pose, cons: ConstraintArrays) -> tuple[FloatArray, FloatArray]:
