@@ -103,6 +103,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         prof = cProfile.Profile()
         prof.enable()
     t_loop = time.perf_counter()
+    c_loop = time.process_time()
     errors = []
     from constrained_mocap_ros.eval.metrics import joint_centres
 
@@ -116,6 +117,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         if stamp in truth:
             errors.append(float(np.mean(np.linalg.norm(joint_centres(model, res.pose) - joint_centres(model, truth[stamp]), axis=1))) * 1e3)
     loop_s = time.perf_counter() - t_loop
+    cpu_s = time.process_time() - c_loop
     top = []
     if prof is not None:
         import io
@@ -140,6 +142,9 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         'iterations_mean': float(np.mean(iters)) if n else float('nan'),
         'stage_ms_per_frame': {key: v / n for key, v in stages.items()} if n else {},
         'ratio_to_camera_rate': fps / CAMERA_RATE_FPS,
+        # CPU time of this process: robust to other load on the shared machine (fps is wall time).
+        'cpu_ms_per_frame': cpu_s / n * 1e3 if n else float('nan'),
+        'fps_cpu': n / cpu_s if cpu_s > 0 else float('nan'),
         'mpjpe_mm': float(np.mean(errors)) if errors else float('nan'),
         'constraints': [c.name for c in tracker.constraint_sets],
         'synth_seconds': synth_s,

@@ -28,6 +28,7 @@ __all__ = [
     'circle_fit_residual',
     'constraint_distance_series',
     'foot_points',
+    'foot_segment_points',
     'joint_angle_errors_deg',
     'joint_centres',
     'joint_position_errors_mm',
@@ -100,10 +101,15 @@ def foot_points(model: Model) -> list[TrajectoryPoint]:
                 if seg >= 0 and other >= 0 and not model.segments[seg].gear and model.segments[other].gear:
                     pts.append(TrajectoryPoint(f'{cset.name}:{model.segments[seg].name}', seg, tuple(pt)))
     if not pts:
-        for s, seg in enumerate(model.segments):
-            if 'foot' in seg.name.lower() or 'boot' in seg.name.lower():
-                pts.append(TrajectoryPoint(seg.name, s, tuple(model.tree.origins[s])))
+        pts = foot_segment_points(model)
     return pts
+
+
+def foot_segment_points(model: Model) -> list[TrajectoryPoint]:
+    """Origins (ankles) of the segments named like 'foot' or 'boot', for the Fig. 10 plot."""
+    return [TrajectoryPoint(seg.name, s, tuple(model.tree.origins[s]))
+            for s, seg in enumerate(model.segments)
+            if 'foot' in seg.name.lower() or 'boot' in seg.name.lower()]
 
 
 def trajectories(model: Model, poses: Sequence[Pose], points: Sequence[TrajectoryPoint]) -> FloatArray:

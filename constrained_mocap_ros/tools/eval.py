@@ -66,7 +66,13 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
 
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC
-    from constrained_mocap_ros.eval.metrics import constraint_distance_series, foot_points, summarize, trajectories
+    from constrained_mocap_ros.eval.metrics import (
+        constraint_distance_series,
+        foot_points,
+        foot_segment_points,
+        summarize,
+        trajectories,
+    )
     from constrained_mocap_ros.eval.plots import plot_constraint_distances, plot_feet_trajectories
     from constrained_mocap_ros.eval.poses import read_pose_track
 
@@ -83,7 +89,10 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
+        # Fig. 10: the constrained foot points plus both ankles.
         feet = foot_points(model)
+        names = {f.name for f in feet}
+        feet += [f for f in foot_segment_points(model) if f.name not in names]
         t0 = main['stamps'][0]
         if feet:
             plot_feet_trajectories(
