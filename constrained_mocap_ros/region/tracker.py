@@ -63,6 +63,8 @@ class TrackerConfig:
         band_px: background band width (px, full resolution).
         density_level: pyramid level the colour densities are estimated at (clipped to the levels).
         contour_spacing_px: contour sample spacing (px, at each level).
+        silhouette_every: re-render silhouettes every this many iterations (in between, the
+            contour points are re-projected at the new pose).
         search_samples: K samples each side of the contour along the normal.
         sample_step_px: distance between normal samples (px, at each level).
         max_vertices_per_part: vertex cap per convex part for silhouettes.
@@ -97,6 +99,7 @@ class TrackerConfig:
     band_px: int = 20
     density_level: int = 0
     contour_spacing_px: float = 5.0
+    silhouette_every: int = 2
     search_samples: int = 5
     sample_step_px: float = 1.0
     max_vertices_per_part: int = 128
@@ -130,6 +133,7 @@ class TrackerConfig:
             'band_px': self.band_px >= 2,
             'density_level': 0 <= self.density_level <= 4,
             'contour_spacing_px': self.contour_spacing_px > 0,
+            'silhouette_every': self.silhouette_every >= 1,
             'search_samples': self.search_samples >= 1,
             'sample_step_px': self.sample_step_px > 0,
             'max_vertices_per_part': self.max_vertices_per_part >= 4,
@@ -483,8 +487,16 @@ class Tracker:
         for lev in reversed(range(levels)):
             changes: list[float] = []
             converged = False
-            for _ in range(cfg.iterations):
-                wv = self._world_vertices(pose)
+            cached: dict[str, Silhouette] = {}
+            for it in range(cfg.iterations):
+                # Re-render the silhouettes every `silhouette_every` iterations; in between, the
+                # same contour generators are re-projected at the new pose (their normals kept):
+                # contour generators move little within one frame's iterations.
+                render = it % cfg.silhouette_every == 0
+                if render:
+                    wv = self._world_vertices(pose)
+                else:
+                    seg2world = self.model.tree.segment_transforms(pose)
                 segs, refs, ns, ms, ws = [], [], [], [], []
                 last_forces, last_sils = {}, {}
                 for name, per_level in views.items():
@@ -492,7 +504,15 @@ class Tracker:
                     if not self.densities[name].ready:
                         continue
                     t0 = time.perf_counter()
-                    sil = render_silhouette(view.camera, self.table, wv, spacing_px=cfg.contour_spacing_px, clip_roi=view.crop)
+                    if render or name not in cached:
+                        if not render:
+                            wv = self._world_vertices(pose)
+                        sil = render_silhouette(view.camera, self.table, wv, spacing_px=cfg.contour_spacing_px, clip_roi=view.crop)
+                        cached[name] = sil
+                    else:
+                        sil = cached[name]
+                        world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]
+                        sil = replace(sil, points=view.camera.project(world))
                     t1 = time.perf_counter()
                     timings['silhouette'] += (t1 - t0) * 1e3
                     if sil.points.shape[0] == 0:
