@@ -141,6 +141,8 @@ class PoseStepper:
         robust_scale: distance (m) at which the solver's Huber loss starts to down-weight.
         max_step: trust radius of one increment (rad / m).
         backend: 'auto' (solver if importable), 'solver' or 'local'.
+        damping_mode: the solver's 'adaptive' (LM with a cost check per step) or 'fixed'
+            (Tikhonov, one linear solve, no cost re-evaluation: cheaper per step).
     """
 
     def __init__(
@@ -153,6 +155,7 @@ class PoseStepper:
         robust_scale: float = 0.02,
         max_step: float = 0.2,
         backend: str = 'auto',
+        damping_mode: str = 'adaptive',
     ) -> None:
         self.model = model
         self.constraint_sets = tuple(constraint_sets)
@@ -180,6 +183,7 @@ class PoseStepper:
                     constraint_weight_scale=constraint_weight_scale,
                     data_normalization='mean',
                     joint_limits='clamp',
+                    damping_mode=damping_mode,
                 )
                 self._solver = PoseSolver(model, config=cfg)
                 self._corr_cls = SolverCorrespondences

@@ -73,7 +73,8 @@ class TrackerConfig:
         disabled_constraints: names of constraint sets to leave out.
         constraint_weight_scale: multiplies every constraint set's weight.
         robust_scale: distance (m) at which the solver's robust loss down-weights a correspondence.
-        damping: initial Levenberg-Marquardt lambda.
+        damping: initial Levenberg-Marquardt lambda ('adaptive') or Tikhonov weight ('fixed').
+        damping_mode: the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
         prior_weight: total weight of the temporal prior (two points per segment toward the
             predicted pose) relative to the total weight of the image correspondences (0: off).
         solver_backend: 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
@@ -109,6 +110,7 @@ class TrackerConfig:
     constraint_weight_scale: float = 1.0
     robust_scale: float = 0.02
     damping: float = 1e-3
+    damping_mode: str = 'adaptive'
     prior_weight: float = 0.05
     solver_backend: str = 'auto'
     max_step_m: float = 0.05
@@ -142,6 +144,7 @@ class TrackerConfig:
             'robust_scale': self.robust_scale > 0,
             'solver_backend': self.solver_backend in ('auto', 'solver', 'local'),
             'damping': self.damping >= 0,
+            'damping_mode': self.damping_mode in ('adaptive', 'fixed'),
             'prior_weight': self.prior_weight >= 0,
             'max_step_m': self.max_step_m > 0,
             'confidence_threshold': 0 <= self.confidence_threshold <= 1,
@@ -330,6 +333,7 @@ class Tracker:
             model, self.constraint_sets, constraint_weight_scale=self.config.constraint_weight_scale,
             damping=self.config.damping, robust_scale=self.config.robust_scale,
             max_step=4 * self.config.max_step_m, backend=self.config.solver_backend,
+            damping_mode=self.config.damping_mode,
         )
         start = initial_pose or model.initial_pose or model.tree.zero_pose()
         self.reset(start)
