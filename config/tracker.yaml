@@ -6,13 +6,13 @@
 tracker:
   ros__parameters:
     # maximum solver iterations per pyramid level.
-    iterations: 8
+    iterations: 6
     # stop when the largest segment-origin displacement of an iteration, averaged over the last three iterations, is below this (m).
-    epsilon: 0.0005
+    epsilon: 0.001
     # iterations per level before the epsilon test applies.
-    min_iterations: 3
+    min_iterations: 2
     # number of image pyramid levels (1 = full resolution only).
-    pyramid_levels: 2
+    pyramid_levels: 1
     # CIELab a/b bins.
     density_bins: 16
     # CIELab L bins.
@@ -24,7 +24,9 @@ tracker:
     # pyramid level the colour densities are estimated at (clipped to the levels).
     density_level: 0
     # contour sample spacing (px, at each level).
-    contour_spacing_px: 3.0
+    contour_spacing_px: 5.0
+    # re-render silhouettes every this many iterations (in between, the contour points are re-projected at the new pose).
+    silhouette_every: 2
     # K samples each side of the contour along the normal.
     search_samples: 5
     # distance between normal samples (px, at each level).
@@ -41,8 +43,12 @@ tracker:
     constraint_weight_scale: 1.0
     # distance (m) at which the solver's robust loss down-weights a correspondence.
     robust_scale: 0.02
-    # initial Levenberg-Marquardt lambda.
+    # initial Levenberg-Marquardt lambda ('adaptive') or Tikhonov weight ('fixed').
     damping: 0.001
+    # the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
+    damping_mode: adaptive
+    # total weight of the temporal prior (two points per segment toward the predicted pose) relative to the total weight of the image correspondences (0: off).
+    prior_weight: 0.05
     # 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
     solver_backend: auto
     # a step moving any segment origin more than this is scaled down (m).

@@ -206,9 +206,8 @@ class BagPlayer(Node):
 
     def _on_ack(self, msg: Header) -> None:
         with self._ack_lock:
-            if msg.frame_id == 'ready':
-                self._ready = True
-            else:
+            self._ready = True  # a consumer that acknowledges is ready
+            if msg.frame_id != 'ready':
                 stamp = time_to_ns(msg.stamp)
                 self._acked_ns = stamp if self._acked_ns is None else max(self._acked_ns, stamp)
                 self._in_flight = {s for s in self._in_flight if s > stamp}

@@ -59,6 +59,11 @@ from constrained_mocap_ros.sync import ApproximateTimeSynchronizer, FrameSet
 __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'default_parameter_files', 'main', 'parameter_yaml', 'run_core']
 
 
+#: A backwards stamp jump larger than this (ns) restarts a camera's stream instead of
+#: counting as out-of-order (a looping bag or a camera reset).
+TIME_JUMP_NS = 1_000_000_000
+
+
 # ---------------------------------------------------------------------------------- core adapter
 def build_core(model: Any, cameras: list[Any], values: dict[str, Any], initial_pose: Any) -> Any:
     """Build the tracker core (the one place that knows its constructor).
@@ -506,6 +511,10 @@ class TrackerNode(Node):
                 if self._throttle(f'{name}/unreadable'):
                     self.get_logger().warning(f'{name}: dropped an unreadable image message: {err}')
                 return
+            if stats.last_stamp_ns is not None and stats.last_stamp_ns - stamp > TIME_JUMP_NS:
+                # A jump back by more than a second is a restart (bag loop, camera reset), not jitter.
+                self.get_logger().info(f'{name}: stamps jumped back {(stats.last_stamp_ns - stamp) / 1e9:.1f} s; restarting')
+                stats.last_stamp_ns = None
             if stats.last_stamp_ns is not None and stamp <= stats.last_stamp_ns:
                 stats.out_of_order += 1
                 if self._throttle(f'{name}/order'):
