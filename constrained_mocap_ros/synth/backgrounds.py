@@ -116,7 +116,7 @@ def _backdrop_outdoor(rng: np.random.Generator, w: int, h: int, clothes: Sequenc
     """Panorama on a cylinder (x = arc length, y = height from the top): trees, houses, people."""
     img = np.zeros((h, w, 4), dtype=np.float32)  # RGB + opacity (0 = sky shows through)
     # Tree line with irregular top.
-    tops = (0.35 + 0.25 * _noise(rng, 1, w, (200, 40), (1.0, 0.5))[0]) * h
+    tops = np.clip(0.35 + 0.25 * _noise(rng, 1, w, (200, 40), (1.0, 0.5))[0], 0.1, 0.62) * h
     rows = np.arange(h)[:, None]
     trees = rows > tops[None, :]
     img[trees] = (40, 80, 35, 255)
