@@ -62,6 +62,7 @@ class TrackerConfig:
         forgetting: weight of the newest frame in the colour densities, (0, 1].
         band_px: background band width (px, full resolution).
         density_level: pyramid level the colour densities are estimated at (clipped to the levels).
+        density_interval: adapt the colour densities every this many confident frames.
         contour_spacing_px: contour sample spacing (px, at each level).
         silhouette_every: re-render silhouettes every this many iterations (in between, the
             contour points are re-projected at the new pose).
@@ -99,6 +100,7 @@ class TrackerConfig:
     forgetting: float = 0.3
     band_px: int = 20
     density_level: int = 0
+    density_interval: int = 2
     contour_spacing_px: float = 5.0
     silhouette_every: int = 2
     search_samples: int = 5
@@ -134,6 +136,7 @@ class TrackerConfig:
             'forgetting': 0 < self.forgetting <= 1,
             'band_px': self.band_px >= 2,
             'density_level': 0 <= self.density_level <= 4,
+            'density_interval': self.density_interval >= 1,
             'contour_spacing_px': self.contour_spacing_px > 0,
             'silhouette_every': self.silhouette_every >= 1,
             'search_samples': self.search_samples >= 1,
@@ -349,6 +352,7 @@ class Tracker:
         self.last_good = pose.copy()
         self._previous: Pose | None = None
         self._recovering = False
+        self._frames_since_density = 0
         for d in self.densities.values():
             d.reset()
 
@@ -575,7 +579,9 @@ class Tracker:
             reasons.append(f'low confidence {conf:.2f} < {cfg.confidence_threshold:.2f}')
         elif self._recovering:
             self.counters['recoveries'] += 1
-        if not lost:
+        self._frames_since_density += 1
+        if not lost and self._frames_since_density >= cfg.density_interval:
+            self._frames_since_density = 0
             # Adapt the densities to the final segmentation (at density_level: 4x fewer pixels
             # per level, and colour statistics need no sub-pixel accuracy).
             wv = self._world_vertices(pose)
