@@ -58,3 +58,42 @@ def test_model_behind_camera_gives_empty_silhouette(model, cameras):
     wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
     sil = render_silhouette(cam, table, wv)
     assert sil.area == 0 and sil.points.shape == (0, 2)
+
+
+def test_world_object_occludes_model_contours(model, cameras):
+    from dataclasses import replace
+
+    from constrained_mocap_ros.model.types import Segment
+
+    from .conftest import ellipsoid
+
+    cam = cameras[1]
+    # A big ellipsoid between the camera and the forearm.
+    centre = 0.5 * (cam.center + np.array([0.6, 0.0, 1.2]))
+    blocker = Segment('pillar', None, (ellipsoid(centre, [0.05, 0.05, 0.4]),))
+    occluded = replace(model, world_objects=(blocker,))
+    pose = model.tree.zero_pose()
+    free = build_part_table(model)
+    table = build_part_table(occluded, include_world_objects=True)
+    assert table.n_parts == free.n_parts + 1 and table.part_segment[-1] == -1
+    wv_free = free.posed_vertices(model.tree.segment_transforms(pose))
+    wv = table.posed_vertices(model.tree.segment_transforms(pose))
+    np.testing.assert_allclose(wv[-table.vertices.shape[0] + free.vertices.shape[0]:], table.vertices[free.vertices.shape[0]:])
+    a = render_silhouette(cam, free, wv_free, spacing_px=1.0)
+    b = render_silhouette(cam, table, wv, spacing_px=1.0)
+    assert b.points.shape[0] < a.points.shape[0]
+    assert b.area < a.area and b.mask.sum() == b.area
+    assert set(b.segments) <= {0, 1, 2}
+
+
+def test_fast_plucker_lines_match_camera(cameras):
+    from constrained_mocap_ros.camera import load_rig
+    from constrained_mocap_ros.region.forces import plucker_lines
+
+    rng = np.random.default_rng(8)
+    for cam in [cameras[0], *load_rig('outdoor7')]:
+        px = rng.uniform([0, 0], [cam.width, cam.height], (50, 2))
+        n, m = plucker_lines(cam, px)
+        n2, m2 = cam.plucker_lines(px)
+        np.testing.assert_allclose(n, n2, atol=1e-9)
+        np.testing.assert_allclose(m, m2, atol=1e-8)
