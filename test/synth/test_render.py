@@ -97,3 +97,17 @@ def test_environments_are_textured_not_flat():
         assert bg.ground.any()
         assert img.reshape(-1, 3).std(axis=0).min() > 10.0  # texture, not a flat colour
         assert len(np.unique(img.reshape(-1, 3) // 16, axis=0)) > 20
+
+
+def test_points_far_outside_the_view_are_not_folded_back_by_distortion():
+    from constrained_mocap_ros.synth.render import safe_projection
+
+    k = np.array([[100.0, 0.0, 49.5], [0.0, 100.0, 39.5], [0.0, 0.0, 1.0]])
+    cam = Camera('cam', 100, 80, k, 'plumb_bob', np.array([-0.3, 0.05, 0.0, 0.0, 0.0]),
+                 camera2world=look_at((0.0, 0.0, 0.0), (0.0, 1.0, 0.0)))
+    # 80 degrees off axis the lens polynomial is meaningless (it folds back or explodes): dropped.
+    far_side = np.array([[np.sin(1.4) * 5, np.cos(1.4) * 5, 0.0]])
+    assert np.all(np.isfinite(cam.project(far_side)))
+    assert np.all(np.isnan(safe_projection(cam, far_side)[0]))
+    centre = np.array([[0.0, 3.0, 0.0]])
+    assert np.allclose(safe_projection(cam, centre)[0], cam.project(centre))
