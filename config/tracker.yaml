@@ -23,6 +23,8 @@ tracker:
     band_px: 20
     # pyramid level the colour densities are estimated at (clipped to the levels).
     density_level: 0
+    # adapt the colour densities every this many confident frames.
+    density_interval: 2
     # contour sample spacing (px, at each level).
     contour_spacing_px: 5.0
     # re-render silhouettes every this many iterations (in between, the contour points are re-projected at the new pose).

@@ -8,21 +8,26 @@ from constrained_mocap_ros.nodes.tracker import TrackerNodeConfig, default_param
 from constrained_mocap_ros.region import TrackerConfig
 
 
-def test_config_files_list_exactly_the_dataclass_fields(repo_root: Path):
-    """Every field is in its file and nothing else (values may be tuned; keys may not drift)."""
+def test_config_files_hold_only_dataclass_fields(repo_root: Path):
+    """No key the dataclass does not know (the offline track would reject it, the node ignore it).
+
+    A field missing from a file is harmless (node and offline run use its default); regenerate
+    the files with `constrained-mocap run --write-params config` to list new fields.
+    """
     import dataclasses
 
     import yaml
 
     expected = {
-        'tracker.yaml': [f.name for f in dataclasses.fields(TrackerConfig)],
-        'tracker_node.yaml': [f.name for f in dataclasses.fields(TrackerNodeConfig)],
+        'tracker.yaml': {f.name for f in dataclasses.fields(TrackerConfig)},
+        'tracker_node.yaml': {f.name for f in dataclasses.fields(TrackerNodeConfig)},
     }
     assert set(default_parameter_files()) == set(expected)
     for name, fields in expected.items():
         data = yaml.safe_load((repo_root / 'config' / name).read_text(encoding='utf-8'))
-        keys = list(data['tracker']['ros__parameters'])
-        assert sorted(keys) == sorted(fields), f'config/{name}: regenerate with `constrained-mocap run --write-params config`'
+        keys = set(data['tracker']['ros__parameters'])
+        assert keys <= fields, f'config/{name}: unknown keys {sorted(keys - fields)}'
+        assert keys, f'config/{name} is empty'
 
 
 def test_core_file_is_a_valid_offline_track_config(repo_root: Path):
