@@ -1,0 +1,95 @@
+"""camera_ingest over DDS: image folders in lockstep, CameraInfo adjusted for ROI + resize, clear errors."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+
+from constrained_mocap_ros.bag import typestore
+from constrained_mocap_ros.camera import read_calibration
+
+CALIBRATION = 'package://constrained_mocap_ros/config/cameras/lab4_cam0.yaml'
+
+
+def node(name: str, *params: str) -> list[str]:
+    args = [sys.executable, '-m', f'constrained_mocap_ros.nodes.{name}', '--ros-args']
+    for p in params:
+        args += ['-p', p]
+    return args
+
+
+def test_folders_are_published_in_lockstep_with_adjusted_camera_info(tmp_path: Path, ros_env: dict[str, str]):
+    rng = np.random.default_rng(5)
+    folders = []
+    for cam in ('left', 'right'):
+        folder = tmp_path / cam
+        folder.mkdir()
+        for i in range(3):
+            cv2.imwrite(str(folder / f'{i:03d}.png'), rng.integers(0, 256, (480, 640, 3), dtype=np.uint8))
+        folders.append(folder)
+    out = tmp_path / 'out'
+    recorder = subprocess.Popen(
+        node('recorder', f'output:={out}', 'topics:=[/left/image_raw, /right/image_raw, /left/camera_info]'),
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    ingest = subprocess.Popen(
+        node('camera_ingest', 'cameras:=[left, right]', f'sources:=[{folders[0]}, {folders[1]}]',
+             f"camera_info_urls:=['{CALIBRATION}', '']", 'rate:=5.0', 'loop:=true', 'roi:=[0, 0, 320, 240]',
+             'resize:=[160, 120]', 'encoding:=bgr8'),
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    try:
+        # The recorder subscribes once it discovers the publishers; then a few looped sets.
+        time.sleep(6.0)
+    finally:
+        ingest.send_signal(signal.SIGINT)
+        ingest_log, _ = ingest.communicate(timeout=20)
+        recorder.send_signal(signal.SIGINT)
+        rec_log, _ = recorder.communicate(timeout=20)
+    assert ingest.returncode == 0, ingest_log
+    assert recorder.returncode == 0, rec_log
+    ts = typestore()
+    stamps: dict[str, list[int]] = {}
+    info = None
+    with Reader(out) as reader:
+        for conn, _, raw in reader.messages():
+            msg = ts.deserialize_cdr(raw, conn.msgtype)
+            stamps.setdefault(conn.topic, []).append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+            if conn.topic == '/left/camera_info':
+                info = msg
+            else:
+                assert (msg.width, msg.height, msg.encoding) == (160, 120, 'bgr8')
+                assert msg.header.frame_id == conn.topic.split('/')[1] + '_optical'
+    assert len(stamps['/left/image_raw']) >= 3
+    # Lockstep: both cameras carry the same stamps (the recorder may have joined one tick apart).
+    common = set(stamps['/left/image_raw']) & set(stamps['/right/image_raw'])
+    assert len(common) >= len(stamps['/left/image_raw']) - 1
+    assert set(stamps['/left/camera_info']) <= set(stamps['/left/image_raw'])
+    calib = read_calibration(CALIBRATION)
+    k = np.asarray(info.k).reshape(3, 3)
+    assert (info.width, info.height) == (160, 120)
+    np.testing.assert_allclose(k[0, 0], calib.K[0, 0] * 0.5)
+    np.testing.assert_allclose(k[0, 2], (calib.K[0, 2] + 0.5) * 0.5 - 0.5)
+
+
+@pytest.mark.parametrize(
+    ('source', 'text'),
+    [('/nonexistent/clip.mp4', 'neither a device'), ('EMPTY', 'no image files')],
+)
+def test_unopenable_source_exits_with_a_clear_message(tmp_path: Path, ros_env: dict[str, str], source, text):
+    if source == 'EMPTY':
+        source = str(tmp_path)
+    done = subprocess.run(
+        node('camera_ingest', 'cameras:=[cam0]', f'sources:=[{source}]'),
+        env=ros_env, capture_output=True, text=True, timeout=30, check=False,
+    )
+    assert done.returncode == 1
+    assert 'camera cam0' in done.stderr and text in done.stderr
