@@ -83,6 +83,14 @@ class _Equalities:
             jac.append(lj)
         return np.concatenate(rows), np.concatenate(jac)
 
+    def worst(self, c: FloatArray) -> float:
+        """Largest violation: pair distance (m) for constraint pairs, |angle| (rad) for pinned limits."""
+        if c.size == 0:
+            return 0.0
+        k = 3 * len(self.problem.cons)
+        pairs = np.linalg.norm(c[:k].reshape(-1, 3), axis=1) if k else np.zeros(0)
+        return float(max(pairs.max(initial=0.0), np.abs(c[k:]).max(initial=0.0)))
+
     def null_space(self, jac: FloatArray, rank_tolerance: float) -> tuple[FloatArray, FloatArray, FloatArray, int]:
         """SVD pieces of the Jacobian: U, s, V^T and its numerical rank."""
         u, s, vt = np.linalg.svd(jac, full_matrices=True)
@@ -93,9 +101,10 @@ class _Equalities:
         """Minimum-norm Newton projection onto the equalities; returns (pose, worst violation, ok)."""
         worst = 0.0
         best, stalled = float('inf'), 0
+        self.update_limits(pose)
         for _ in range(iterations):
             c, jac = self.evaluate(pose)
-            worst = float(np.abs(c).max()) if c.size else 0.0
+            worst = self.worst(c)
             if worst <= cfg.hard_constraint_tolerance:
                 return pose, worst, True
             # Inconsistent constraints (e.g. rounded world points) converge to a least-squares
@@ -115,8 +124,7 @@ class _Equalities:
                 chi *= cfg.max_step / norm
             pose = self.tree.apply_increment(pose, chi)
             self.update_limits(pose)
-        c, _ = self.evaluate(pose)
-        worst = float(np.abs(c).max()) if c.size else 0.0
+        worst = self.worst(self.evaluate(pose)[0])
         return pose, worst, worst <= cfg.hard_constraint_tolerance
 
 
@@ -215,8 +223,11 @@ def solve_explicit(
                 if norm < cfg.pose_change_tolerance:
                     return result(current, feasible, iteration,
                                   f'converged: |chi| = {norm:.2e}, constraints within {worst:.1e} m' + inconsistent)
+                pinned = eq.pinned.copy()
                 trial, worst_trial, _ = eq.project(tree.apply_increment(current, chi), cfg, PROJECTION_ITERATIONS)
                 trial_cost = data_cost(trial) if worst_trial <= limit else float('inf')
+                if not trial_cost <= cost:
+                    eq.pinned = pinned  # limits crossed by a rejected trial stay free
                 if trial_cost <= cost:
                     flat = cost - trial_cost <= cfg.cost_tolerance * cost
                     current, cost, worst = trial, trial_cost, worst_trial

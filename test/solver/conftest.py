@@ -6,10 +6,15 @@ import pytest
 
 from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.model import load_model, shipped_models
+from constrained_mocap_ros.region.blas import set_blas_threads
 from constrained_mocap_ros.solver import PointTargets, SolverConfig, solve_explicit
 from constrained_mocap_ros.solver.problems import random_pose, ring_views, surface_samples, synthetic_correspondences
 
 SHIPPED = shipped_models()
+
+# The solver's normal equations are small; multi-threaded OpenBLAS on the shared 2-core machine is
+# up to 60x slower on them than one thread (measured), so these tests run single-threaded.
+set_blas_threads(1)
 
 
 @pytest.fixture(scope='module')
