@@ -55,6 +55,9 @@ BARY_EPS = -1e-7
 CHUNK_CANDIDATES = 1 << 21
 #: Vertices beyond this multiple of the image corners' normalised radius are not projected.
 FOV_MARGIN = 1.3
+#: Relative albedo variation across the athlete's clothes and skin (folds, seams), and its seed.
+FABRIC_VARIATION = 0.12
+FABRIC_SEED = 2027
 #: Display gamma: albedos are given as display values and shading is done in linear light.
 GAMMA = 2.2
 
@@ -211,8 +214,10 @@ class MeshSet:
         normals: shape (V, 3), unit vertex normals.
         faces: shape (F, 3), global vertex indices.
         vertex_segment: shape (V,), index of the segment each vertex belongs to.
-        face_albedo: shape (F, 3), float32 RGB albedo in [0, 1].
+        face_albedo: shape (F, 3), float32 linear RGB albedo of each face's segment colour.
         parts: one ``(vertex_start, vertex_stop, convex)`` per mesh part (for cast shadows).
+        vertex_shade: shape (V,), float32 albedo multiplier per vertex (fabric folds and seams on
+            the body, 1 on gear), interpolated across faces; seeded, so renders stay deterministic.
     """
 
     vertices: FloatArray
@@ -221,11 +226,18 @@ class MeshSet:
     vertex_segment: npt.NDArray[np.intp]
     face_albedo: npt.NDArray[np.float32]
     parts: tuple[tuple[int, int, bool], ...]
+    vertex_shade: npt.NDArray[np.float32] | None = None
 
     @classmethod
-    def from_segments(cls, segments: Sequence[Segment]) -> MeshSet:
-        """Concatenate the parts of ``segments`` (segment index = position in the sequence)."""
-        verts, norms, faces, vseg, albedo, parts = [], [], [], [], [], []
+    def from_segments(cls, segments: Sequence[Segment], *, fabric: float = FABRIC_VARIATION) -> MeshSet:
+        """Concatenate the parts of ``segments`` (segment index = position in the sequence).
+
+        Args:
+            segments: the segments.
+            fabric: relative albedo variation on non-gear segments (0 = flat colours).
+        """
+        verts, norms, faces, vseg, albedo, parts, shade = [], [], [], [], [], [], []
+        rng = np.random.default_rng(FABRIC_SEED)
         offset = 0
         for s, seg in enumerate(segments):
             colour = srgb_to_linear(np.asarray(seg.color, dtype=np.float32) / 255.0)
@@ -238,12 +250,15 @@ class MeshSet:
                 vseg.append(np.full(len(v), s, dtype=np.intp))
                 albedo.append(np.broadcast_to(colour, (len(fc), 3)))
                 parts.append((offset, offset + len(v), bool(mesh.convex)))
+                amount = 0.0 if seg.gear else fabric
+                shade.append((1.0 + amount * rng.uniform(-1.0, 1.0, len(v))).astype(np.float32))
                 offset += len(v)
         if not verts:
             return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3), np.int64),
                        np.zeros(0, np.intp), np.zeros((0, 3), np.float32), ())
         return cls(np.concatenate(verts), np.concatenate(norms), np.concatenate(faces),
-                   np.concatenate(vseg), np.concatenate(albedo).astype(np.float32), tuple(parts))
+                   np.concatenate(vseg), np.concatenate(albedo).astype(np.float32), tuple(parts),
+                   np.concatenate(shade))
 
     def posed(self, segment2world: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """World vertices and normals for per-segment motions.
@@ -372,6 +387,8 @@ def render_meshes(
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
         lambert = np.clip(n @ light.unit(), 0.0, None).astype(np.float32)
         alb = meshes.face_albedo[fid]
+        if meshes.vertex_shade is not None:
+            alb = alb * np.einsum('pk,pk->p', lam, meshes.vertex_shade[meshes.faces[fid]])[:, None]
         ambient[mask] = alb * np.float32(light.ambient)
         direct[mask] = alb * (np.float32(light.diffuse) * lambert)[:, None]
     return ModelLayer(ambient, direct, mask, ras.inv_depth, ras.face, ras.x0, ras.y0)
