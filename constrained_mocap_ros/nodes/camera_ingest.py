@@ -47,6 +47,7 @@ import cv2
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
@@ -256,7 +257,7 @@ class CameraIngest(Node):
         self.done = threading.Event()
         self.exit_status = 0
         self.create_timer(1.0 / float(self.rate), self._tick)
-        self.create_timer(1.0, self._diagnostics)
+        self.create_timer(1.0, self._diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'publishing {names} from {[s.kind for s in self.sources]} at {self.rate} Hz ({self.encoding})'
         )

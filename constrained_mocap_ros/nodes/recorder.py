@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -145,7 +146,7 @@ class Recorder(Node):
         self._tf_pending: tuple[int, int, list[Any]] | None = None
         self._closed = False
         self.counts: dict[str, int] = {}
-        self.create_timer(float(period), self._discover)
+        self.create_timer(float(period), self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._discover()
 
     # ------------------------------------------------------------------ discovery

@@ -43,6 +43,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped, TransformStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -387,10 +388,13 @@ class TrackerNode(Node):
             self.create_subscription(CameraInfo, camera_info_topic(name), self._info_callback(name), qos_profile_sensor_data)
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_timer(cfg.diagnostics_period, self._publish_diagnostics)
+        # Wall-clock timers: with use_sim_time the node clock stands still until /clock runs,
+        # but readiness, partial-set timeouts and diagnostics must not wait for it.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(cfg.diagnostics_period, self._publish_diagnostics, clock=steady)
         if self.sync.partial_timeout_ns is not None:
-            self.create_timer(max(0.005, cfg.partial_timeout / 4), self._poll_sync)
-        self.create_timer(0.05, self._maybe_ready)
+            self.create_timer(max(0.005, cfg.partial_timeout / 4), self._poll_sync, clock=steady)
+        self.create_timer(0.05, self._maybe_ready, clock=steady)
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._work_loop, name='tracker_worker', daemon=True)
         self._worker.start()

@@ -50,3 +50,35 @@ def test_replayed_pipeline_matches_offline_track_and_ground_truth(tmp_path: Path
     stamps = sorted(ours)
     errors = joint_position_errors_mm(model, [ours[s] for s in stamps], [truth[s] for s in stamps])
     assert float(np.max(errors)) < BOUND_MM, errors
+
+
+def test_use_sim_time_follows_the_players_clock(tmp_path: Path, run_python):
+    bag = tmp_path / 'synth'
+    run_python(['-m', 'constrained_mocap_ros', 'synth', '--frames', '3', '--resolution', '80x60', '--out', str(bag),
+                '--json'], timeout=120)
+    out = tmp_path / 'sim'
+    run_python(['-m', 'constrained_mocap_ros', 'run', '--bag', str(bag), '--record', str(out), '--use-sim-time',
+                '--set', 'diagnostics_period:=0.05', '--record-topics', '/joint_states', '/diagnostics', '/clock',
+                '--timeout', '100'], timeout=150)
+    from rosbags.rosbag2 import Reader
+
+    from constrained_mocap_ros.bag import typestore
+
+    ts = typestore()
+    with Reader(bag) as reader:
+        start, end = reader.start_time, reader.end_time
+    clock, diag_stamps, joints = [], [], 0
+    with Reader(out) as reader:
+        for conn, _, raw in reader.messages():
+            msg = ts.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic == '/clock':
+                clock.append(msg.clock.sec * 10**9 + msg.clock.nanosec)
+            elif conn.topic == '/diagnostics':
+                diag_stamps.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+            else:
+                joints += 1
+    assert joints == 3
+    assert clock and min(clock) >= start and max(clock) <= end
+    # The tracker's clock is the bag's: its diagnostics carry bag-time stamps, not wall time.
+    assert diag_stamps and all(s <= end for s in diag_stamps)
+    assert any(s >= start for s in diag_stamps)
