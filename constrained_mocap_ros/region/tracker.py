@@ -34,7 +34,7 @@ from constrained_mocap_ros.model.types import ConstraintSet, Model
 from .blas import set_blas_threads
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .errors import RegionError
-from .forces import ContourForces, ForceConfig, contour_forces, plucker_lines
+from .forces import LOG_RATIO_CLIP, ContourForces, ForceConfig, contour_forces, plucker_lines
 from .silhouette import PartTable, Silhouette, build_part_table, projected_bbox, render_silhouette
 from .step import Correspondences, PoseStepper
 
@@ -85,6 +85,12 @@ class TrackerConfig:
         recovery_search_scale: search-range multiplier for frames after a lost frame.
         constant_velocity: use constant-velocity prediction (else the last pose).
         clamp_joint_limits: clamp joint angles to the model's limits after each step.
+        limb_search: run the limb hypothesis search for limbs whose contour disagrees.
+        limb_agreement: contour agreement of a segment below which its limb is searched.
+        limb_min_samples: a segment needs this many contour samples to be judged.
+        limb_search_deltas: joint-angle offsets tried (rad, both signs).
+        limb_energy_gain: region-energy gain per contour sample a hypothesis must bring.
+        limb_search_max_segments: segments searched per frame (worst first).
         include_gear: track gear segments' silhouettes too.
         world_occluders: the model's static world objects (bike frame) hide model contours.
         blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
@@ -121,6 +127,12 @@ class TrackerConfig:
     recovery_search_scale: float = 2.0
     constant_velocity: bool = True
     clamp_joint_limits: bool = True
+    limb_search: bool = True
+    limb_agreement: float = 0.4
+    limb_min_samples: int = 6
+    limb_search_deltas: tuple[float, ...] = (0.3, 0.6)
+    limb_energy_gain: float = 1.0
+    limb_search_max_segments: int = 2
     include_gear: bool = True
     world_occluders: bool = True
     blas_threads: int = 1
@@ -160,6 +172,7 @@ class TrackerConfig:
                 msg = f'tracker config: {name} = {getattr(self, name)!r} is out of range'
                 raise RegionError(msg)
         object.__setattr__(self, 'disabled_constraints', tuple(self.disabled_constraints))
+        object.__setattr__(self, 'limb_search_deltas', tuple(float(v) for v in self.limb_search_deltas))
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], *, source: str = '<mapping>') -> TrackerConfig:
@@ -177,7 +190,8 @@ class TrackerConfig:
                         raise TypeError
                     kwargs[key] = value
                 elif isinstance(default, tuple):
-                    kwargs[key] = tuple(str(v) for v in (value or ()))
+                    conv = float if default and isinstance(default[0], float) else str
+                    kwargs[key] = tuple(conv(v) for v in (value or ()))
                 else:
                     kwargs[key] = type(default)(value)
             except (TypeError, ValueError) as err:
@@ -208,6 +222,7 @@ class TrackerConfig:
         """Plain dict (YAML/ROS-parameter friendly)."""
         out = asdict(self)
         out['disabled_constraints'] = list(self.disabled_constraints)
+        out['limb_search_deltas'] = list(self.limb_search_deltas)
         return out
 
 
@@ -270,6 +285,17 @@ class FrameResult:
             'n_correspondences': int(self.n_correspondences),
             'timings_ms': {k: round(float(v), 3) for k, v in self.timings_ms.items()},
         }
+
+
+@dataclass
+class _Refine:
+    """What one frame's refinement iterations share."""
+
+    views: dict
+    force_cfg: ForceConfig
+    prior_targets: FloatArray
+    timings: dict
+    ratio: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -342,7 +368,7 @@ class Tracker:
         self.reset(start)
         self.counters: dict[str, int] = {
             'frames': 0, 'frames_lost': 0, 'frames_no_data': 0, 'bad_images': 0,
-            'missing_camera': 0, 'wrong_size': 0, 'all_black': 0, 'recoveries': 0,
+            'missing_camera': 0, 'wrong_size': 0, 'all_black': 0, 'recoveries': 0, 'limb_searches': 0,
         }
 
     # ----------------------------------------------------------------------------- state
@@ -484,15 +510,67 @@ class Tracker:
                             self.table.part_segment, dv.scale)
         timings['prepare'] += (time.perf_counter() - t0) * 1e3
 
-        total_iters = 0
-        converged = False
         self.stepper.reset()
         # Temporal prior: two points per segment pulled (weakly, robustly) to the prediction;
         # it keeps weakly observed freedoms (the knee swivel with the foot on the pedal) in place.
         prior_targets = self.model.tree.transform_points(pose, self._prior_segments, self._prior_points)
+        ctx = _Refine(views, force_cfg, prior_targets, timings)
+        pose, total_iters, converged, last_forces, last_sils = self._refine(pose, ctx, range(levels - 1, -1, -1))
+        if cfg.limb_search:
+            t0 = time.perf_counter()
+            found = self._limb_search(pose, ctx, last_forces)
+            timings['limb_search'] = (time.perf_counter() - t0) * 1e3
+            if found is not None:
+                reasons.append(f'limb search moved {found[1]}')
+                self.counters['limb_searches'] += 1
+                pose, it2, converged, last_forces, last_sils = self._refine(found[0], ctx, [0])
+                total_iters += it2
+
+        # Confidence from the final silhouettes.
+        t0 = time.perf_counter()
+        agree, count, resid = 0.0, 0, 0.0
+        for name, fc in last_forces.items():
+            if fc.n == 0:
+                continue
+            s = 1.0 / last_sils[name].points.shape[0]
+            _ = s
+            agree += float(np.sum(self._agreement(fc, views[name][0], self.densities[name])))
+            count += fc.n
+            resid += float(np.sum(np.abs(fc.shift)))
+        dists = self.model.constraint_distances(pose)
+        used = [c.name for c in csets]
+        worst = max((float(np.max(dists[n])) for n in used if dists[n].size), default=0.0)
+        conf = (agree / count if count else 0.0) * float(np.exp(-worst / cfg.constraint_tolerance_m))
+        lost = conf < cfg.confidence_threshold
+        if lost:
+            reasons.append(f'low confidence {conf:.2f} < {cfg.confidence_threshold:.2f}')
+        elif self._recovering:
+            self.counters['recoveries'] += 1
+        self._frames_since_density += 1
+        if not lost and self._frames_since_density >= cfg.density_interval:
+            self._frames_since_density = 0
+            # Adapt the densities to the final segmentation (at density_level: 4x fewer pixels
+            # per level, and colour statistics need no sub-pixel accuracy).
+            wv = self._world_vertices(pose)
+            for name, per_level in views.items():
+                view = per_level[min(cfg.density_level, levels - 1)]
+                sil = render_silhouette(view.camera, self.table, wv, spacing_px=1e9, clip_roi=view.crop)
+                self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale)
+        timings['densities'] += (time.perf_counter() - t0) * 1e3
+        level0_scale = 0.5 ** 0
+        resid_px = resid / count / level0_scale if count else 0.0
+        return self._result(stamp_ns, pose, converged, total_iters, resid_px, conf, lost, recovering,
+                            tuple(views), missing, reasons, count, timings, t_start)
+
+    def _refine(self, pose: Pose, ctx: _Refine, levels: Any) -> tuple:
+        """The force / solve iterations over the given pyramid levels (coarse first)."""
+        cfg = self.config
+        views, force_cfg, prior_targets, timings = ctx.views, ctx.force_cfg, ctx.prior_targets, ctx.timings
+        total_iters = 0
+        converged = False
         last_forces: dict[str, ContourForces] = {}
         last_sils: dict[str, Silhouette] = {}
-        for lev in reversed(range(levels)):
+        for lev in levels:
             changes: list[float] = []
             converged = False
             cached: dict[str, Silhouette] = {}
@@ -559,41 +637,83 @@ class Tracker:
                     converged = True
                     break
 
-        # Confidence from the final silhouettes.
-        t0 = time.perf_counter()
-        agree, count, resid = 0.0, 0, 0.0
-        for name, fc in last_forces.items():
+        return pose, total_iters, converged, last_forces, last_sils
+
+    def _region_energy(self, pose: Pose, ctx: _Refine) -> float:
+        """Sum of ``log p1 - log p2`` (pooled, clipped) over the model's pixels in all cameras.
+
+        Up to a constant this is minus the energy of paper eq. 8, so larger is better.
+        """
+        wv = self._world_vertices(pose)
+        lut = np.zeros(256, bool)
+        lut[: self.table.n_parts] = self.table.part_segment >= 0
+        total = 0.0
+        for name, per_level in ctx.views.items():
+            view = per_level[0]
+            dens = self.densities[name]
+            if not dens.ready:
+                continue
+            ratio = ctx.ratio.get(name)
+            if ratio is None:
+                s_all = dens.n_segments
+                ratio = np.clip(dens.log_p1[s_all][view.bins] - dens.log_p2[s_all][view.bins], -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+                ctx.ratio[name] = ratio
+            sil = render_silhouette(view.camera, self.table, wv, spacing_px=1e9, clip_roi=view.crop)
+            if sil.area == 0:
+                continue
+            x0, y0, w, h = sil.roi
+            ox, oy = view.origin
+            sub = ratio[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w]
+            total += float(sub[lut[sil.labels]].sum())
+        return total
+
+    def _limb_search(self, pose: Pose, ctx: _Refine, forces: Mapping[str, ContourForces]) -> tuple[Pose, str] | None:
+        """Wider search for limbs whose contour disagrees with the image (the recovery of a limb).
+
+        Segments (with joints) whose contour-sample agreement is below ``limb_agreement`` get a
+        coordinate search over their own and their parent's joints (``+-limb_search_deltas`` rad);
+        a hypothesis is kept if it raises the region energy by more than ``limb_energy_gain`` of
+        the limb's contour length. Returns the new pose and a description, or None.
+        """
+        cfg = self.config
+        tree = self.model.tree
+        nseg = len(self.model.segments)
+        agree = np.zeros(nseg)
+        count = np.zeros(nseg)
+        for fc in forces.values():
             if fc.n == 0:
                 continue
-            s = 1.0 / last_sils[name].points.shape[0]
-            _ = s
-            agree += float(np.sum(self._agreement(fc, views[name][0], self.densities[name])))
-            count += fc.n
-            resid += float(np.sum(np.abs(fc.shift)))
-        dists = self.model.constraint_distances(pose)
-        used = [c.name for c in csets]
-        worst = max((float(np.max(dists[n])) for n in used if dists[n].size), default=0.0)
-        conf = (agree / count if count else 0.0) * float(np.exp(-worst / cfg.constraint_tolerance_m))
-        lost = conf < cfg.confidence_threshold
-        if lost:
-            reasons.append(f'low confidence {conf:.2f} < {cfg.confidence_threshold:.2f}')
-        elif self._recovering:
-            self.counters['recoveries'] += 1
-        self._frames_since_density += 1
-        if not lost and self._frames_since_density >= cfg.density_interval:
-            self._frames_since_density = 0
-            # Adapt the densities to the final segmentation (at density_level: 4x fewer pixels
-            # per level, and colour statistics need no sub-pixel accuracy).
-            wv = self._world_vertices(pose)
-            for name, per_level in views.items():
-                view = per_level[min(cfg.density_level, levels - 1)]
-                sil = render_silhouette(view.camera, self.table, wv, spacing_px=1e9, clip_roi=view.crop)
-                self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale)
-        timings['densities'] += (time.perf_counter() - t0) * 1e3
-        level0_scale = 0.5 ** 0
-        resid_px = resid / count / level0_scale if count else 0.0
-        return self._result(stamp_ns, pose, converged, total_iters, resid_px, conf, lost, recovering,
-                            tuple(views), missing, reasons, count, timings, t_start)
+            ok = (np.abs(fc.shift) <= 1.5) & (fc.weights > 0.5)
+            agree += np.bincount(fc.segments, weights=ok.astype(float), minlength=nseg)
+            count += np.bincount(fc.segments, minlength=nseg)
+        frac = np.where(count >= cfg.limb_min_samples, agree / np.maximum(count, 1), 1.0)
+        candidates = [s for s in np.argsort(frac) if frac[s] < cfg.limb_agreement and tree.segment_joints[s]]
+        if not candidates:
+            return None
+        best_pose, base = pose, self._region_energy(pose, ctx)
+        moved = []
+        for s in candidates[: cfg.limb_search_max_segments]:
+            joints = list(tree.segment_joints[s])
+            parent = tree.parents[s]
+            if parent > 0:
+                joints = list(tree.segment_joints[parent]) + joints
+            gain_needed = cfg.limb_energy_gain * max(count[s], 1.0)
+            for j in joints:
+                trial_best = None
+                for delta in cfg.limb_search_deltas:
+                    for sign in (-1.0, 1.0):
+                        theta = best_pose.theta.copy()
+                        theta[j] = np.clip(theta[j] + sign * delta, tree.lower[j], tree.upper[j])
+                        trial = Pose(best_pose.model2world, theta)
+                        e = self._region_energy(trial, ctx)
+                        if e > base + gain_needed and (trial_best is None or e > trial_best[1]):
+                            trial_best = (trial, e)
+                if trial_best is not None:
+                    best_pose, base = trial_best
+                    moved.append(tree.joint_names[j])
+        if not moved:
+            return None
+        return best_pose, ', '.join(moved)
 
     def _agreement(self, fc: ContourForces, view: _View, dens: ColourDensities) -> FloatArray:
         """Per-sample agreement: the contour split is within 1.5 px and the evidence is decided."""
