@@ -37,6 +37,7 @@ import math
 import re
 import threading
 import time
+import traceback
 from typing import Any
 
 import numpy as np
@@ -609,7 +610,8 @@ class TrackerNode(Node):
                 if self._stop.is_set() or not self.context.ok():
                     return  # shutting down: publishing fails, nothing to report
                 self.counters['processing_errors'] += 1
-                self.get_logger().error(f'frame set {frame_set.stamp_ns} failed: {err!r}')
+                detail = traceback.format_exc() if self._throttle('traceback') else ''
+                self.get_logger().error(f'frame set {frame_set.stamp_ns} failed: {err!r}\n{detail}'.rstrip())
                 self._ack(frame_set.stamp_ns, 'dropped')
 
     @property
