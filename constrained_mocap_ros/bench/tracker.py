@@ -16,8 +16,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 __all__ = ['add_arguments', 'add_parser', 'bench', 'main', 'run']
 
 #: The camera rate the benchmark compares against (frame sets per second).
@@ -56,6 +54,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def bench(args: argparse.Namespace) -> dict[str, Any]:
     """Run the benchmark; returns the result dict."""
     from dataclasses import replace
+
+    import numpy as np
 
     import yaml
 
@@ -158,6 +158,10 @@ def run(args: argparse.Namespace) -> int:
     for line in result['profile_top']:
         print(line)
     short = {k: v for k, v in result.items() if k != 'profile_top'}
+    print(f"{'cameras':>7} {'size':>9} {'fps':>6} {'fps_cpu':>7} {'lat_ms':>7} {'p95_ms':>7} {'iters':>5} {'mpjpe':>6}")
+    print(f"{result['cameras']:>7} {result['resolution']:>9} {result['fps']:6.1f} {result['fps_cpu']:7.1f} "
+          f"{result['latency_ms_mean']:7.1f} {result['latency_ms_p95']:7.1f} {result['iterations_mean']:5.1f} "
+          f"{result['mpjpe_mm']:6.1f}")
     print(json.dumps(short, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2), encoding='utf-8')
