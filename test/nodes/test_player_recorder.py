@@ -152,3 +152,59 @@ def test_player_reports_a_missing_bag_clearly(tmp_path: Path, ros_env: dict[str,
     )
     assert player.returncode == 1
     assert 'cannot open bag' in player.stderr + player.stdout
+
+
+def test_player_start_paused_resume_clock_and_qos_override(tmp_path: Path, ros_env: dict[str, str]):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Bool
+
+    src = tmp_path / 'src'
+    write_bag(src, 5, storage=StoragePlugin.MCAP)
+    overrides = tmp_path / 'qos.yaml'
+    overrides.write_text('/cam0/image_raw: {reliability: best_effort, depth: 3}\n', encoding='utf-8')
+    out = tmp_path / 'out'
+    recorder = subprocess.Popen(
+        node('recorder', f'output:={out}', 'topics:=[/cam0/image_raw, /cam1/image_raw, /clock]'),
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    player = subprocess.Popen(
+        node('bag_player', f'bag:={src}', 'start_paused:=true', 'clock:=true', f'qos_overrides:={overrides}',
+             'wait_for_subscribers:=1', 'rate:=5.0'),
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        probe = rclpy.create_node('pause_probe', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(probe)
+        pause = probe.create_publisher(Bool, '/bag_player/pause', 10)
+        deadline = time.monotonic() + 60
+        while pause.get_subscription_count() < 1 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert player.poll() is None, 'the player did not wait while paused'
+        time.sleep(1.0)  # recorder discovery; the player is still paused
+        pause.publish(Bool(data=False))
+        log, _ = player.communicate(timeout=60)
+        probe.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        if player.poll() is None:
+            player.kill()
+        time.sleep(0.5)
+        recorder.send_signal(signal.SIGINT)
+        rec_log, _ = recorder.communicate(timeout=20)
+    assert player.returncode == 0, log
+    assert 'resumed' in log
+    assert recorder.returncode == 0, rec_log
+    with Reader(out) as reader:
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+        clock = [TS.deserialize_cdr(raw, 'rosgraph_msgs/msg/Clock').clock for c, _, raw in reader.messages()
+                 if c.topic == '/clock']
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert qos['/cam0/image_raw'][0].reliability.name == 'BEST_EFFORT'
+    assert qos['/cam1/image_raw'][0].reliability.name == 'RELIABLE'
+    assert counts['/cam1/image_raw'] == 5
+    clock_ns = [c.sec * 10**9 + c.nanosec for c in clock]
+    assert clock_ns == sorted(clock_ns) and clock_ns[0] >= 10**9
