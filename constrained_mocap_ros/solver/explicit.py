@@ -20,7 +20,8 @@ Method (a projected Gauss-Newton / Levenberg-Marquardt on the constraint manifol
 Every accepted iterate satisfies the constraints, so the result does too, whatever the data.
 
 Joint limits (``respect_limits=True``): a joint that leaves its range becomes an equality
-``theta_j = limit`` for the rest of the solve (a simple active set that never releases).
+``theta_j = limit`` (an active set); a pinned joint is released when the step computed without its
+pin would move it back into its range.
 """
 from __future__ import annotations
 
@@ -194,9 +195,8 @@ def solve_explicit(
     cost = data_cost(current)
     lam = cfg.damping
     dof = tree.n_dof
-    for iteration in range(1, cfg.max_iterations + 1):
-        blocks, _, _ = problem.row_blocks(current, soft_constraints=False)
-        hess, grad = problem.normal_equations(blocks)
+    def reduced_system(hess, grad):
+        """Null space of the current equalities and the reduced normal equations, or None if none."""
         _, jac = eq.evaluate(current)
         if jac.shape[0]:
             _, _, vt, rank = eq.null_space(jac, cfg.rank_tolerance)
@@ -204,11 +204,35 @@ def solve_explicit(
         else:
             null = np.eye(dof)
         if null.shape[1] == 0:
-            return result(current, feasible, iteration, 'converged: the constraints fix the pose completely' + inconsistent)
+            return None
         h_z = null.T @ hess @ null
-        g_z = null.T @ grad
         diag = np.diag(h_z).copy()
-        scale = np.maximum(diag, DIAGONAL_FLOOR * max(diag.max(), 1.0))
+        return null, h_z, null.T @ grad, np.maximum(diag, DIAGONAL_FLOOR * max(diag.max(), 1.0))
+
+    def reduced_step(system, lam):
+        null, h_z, g_z, scale = system
+        try:
+            z = np.linalg.solve(h_z + lam * np.diag(scale), g_z)
+        except np.linalg.LinAlgError:
+            return None
+        return null @ z if np.all(np.isfinite(z)) else None
+
+    for iteration in range(1, cfg.max_iterations + 1):
+        blocks, _, _ = problem.row_blocks(current, soft_constraints=False)
+        hess, grad = problem.normal_equations(blocks)
+        # Release a pinned limit if the step without that pin moves the joint back into its range.
+        for j in np.flatnonzero(~np.isnan(eq.pinned)):
+            held = eq.pinned[j]
+            eq.pinned[j] = np.nan
+            system = reduced_system(hess, grad)
+            chi = reduced_step(system, lam) if system is not None else None
+            inward = chi is not None and (chi[6 + j] > 0 if held <= tree.lower[j] else chi[6 + j] < 0)
+            if not inward:
+                eq.pinned[j] = held
+        system = reduced_system(hess, grad)
+        if system is None:
+            return result(current, feasible, iteration, 'converged: the constraints fix the pose completely' + inconsistent)
+        null, h_z, g_z, scale = system
         while True:
             try:
                 z = np.linalg.solve(h_z + lam * np.diag(scale), g_z)
