@@ -295,7 +295,6 @@ class _Refine:
     force_cfg: ForceConfig
     prior_targets: FloatArray
     timings: dict
-    ratio: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -640,31 +639,29 @@ class Tracker:
         return pose, total_iters, converged, last_forces, last_sils
 
     def _region_energy(self, pose: Pose, ctx: _Refine) -> float:
-        """Sum of ``log p1 - log p2`` (pooled, clipped) over the model's pixels in all cameras.
+        """Sum over the model's pixels in all cameras of ``log p1_s - log p2_s`` (clipped).
 
-        Up to a constant this is minus the energy of paper eq. 8, so larger is better.
+        ``s`` is the segment covering the pixel (per-segment densities, as the forces use). Up to a
+        constant this is minus the energy of paper eq. 8, so larger is better.
         """
         wv = self._world_vertices(pose)
-        lut = np.zeros(256, bool)
-        lut[: self.table.n_parts] = self.table.part_segment >= 0
+        seg_lut = np.full(256, -1, np.intp)
+        seg_lut[: self.table.n_parts] = self.table.part_segment
         total = 0.0
         for name, per_level in ctx.views.items():
             view = per_level[0]
             dens = self.densities[name]
             if not dens.ready:
                 continue
-            ratio = ctx.ratio.get(name)
-            if ratio is None:
-                s_all = dens.n_segments
-                ratio = np.clip(dens.log_p1[s_all][view.bins] - dens.log_p2[s_all][view.bins], -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
-                ctx.ratio[name] = ratio
             sil = render_silhouette(view.camera, self.table, wv, spacing_px=1e9, clip_roi=view.crop)
             if sil.area == 0:
                 continue
             x0, y0, w, h = sil.roi
             ox, oy = view.origin
-            sub = ratio[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w]
-            total += float(sub[lut[sil.labels]].sum())
+            seg = seg_lut[sil.labels]
+            inside = seg >= 0
+            b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]
+            total += float(np.clip(dens.log_ratio(seg[inside], b), -LOG_RATIO_CLIP, LOG_RATIO_CLIP).sum())
         return total
 
     def _limb_search(self, pose: Pose, ctx: _Refine, forces: Mapping[str, ContourForces]) -> tuple[Pose, str] | None:

@@ -138,3 +138,20 @@ def test_initial_pose_file_round_trip(tmp_path, model):
     with pytest.raises(RegionError, match='root.position'):
         parse_initial_pose('root: {position: [1, 2]}', model)
     assert joint_centres(model, pose).shape == (2, 3)
+
+
+def test_limb_search_recovers_a_limb_far_off(model, cameras):
+    rng = np.random.default_rng(9)
+    truth = Pose(np.eye(4), np.array([0.0, 0.0, 0.9]))
+    frame = {c.name: render(model, c, truth, rng) for c in cameras}
+    errors = {}
+    for search in (True, False):
+        tracker = Tracker(model, cameras, TrackerConfig(use_constraints=False, limb_search=search), truth)
+        tracker.process(frame, 0)  # colour densities from the true segmentation
+        # The elbow is 0.9 rad off (far beyond the contour search range), no velocity.
+        tracker.pose = Pose(np.eye(4), np.zeros(3))
+        tracker._previous = None
+        res = tracker.process(frame, 1)
+        errors[search] = abs(res.pose.theta[2] - 0.9)
+        assert ('limb search moved elbow' in res.reasons) == search
+    assert errors[True] < 0.1 and errors[False] > 0.5
