@@ -42,6 +42,7 @@ from .rows import (
     point_target_rows,
     prepare_constraints,
     relative_constraint_rows,
+    segment_twist_map,
 )
 
 __all__ = ['PoseSolver', 'SolveResult', 'StepInfo', 'resolve_model', 'solve', 'step']
@@ -176,11 +177,14 @@ class Problem:
         self.n_dropped = 0
         self.corr = None
         self.targets = None
+        # Sorted by segment once, so the per-segment accumulation of the normal equations slices.
         if corr is not None and len(corr):
             self.corr, dropped = clean_correspondences(corr, len(tree.segment_names))
+            self.corr = self.corr.subset(np.argsort(self.corr.segments, kind='stable'))
             self.n_dropped += dropped
         if targets is not None and len(targets):
             self.targets, dropped = clean_targets(targets, len(tree.segment_names))
+            self.targets = self.targets.subset(np.argsort(self.targets.segments, kind='stable'))
             self.n_dropped += dropped
         self.cons = cons
         n_lines = len(self.corr) if self.corr is not None else 0
@@ -248,15 +252,16 @@ class Problem:
         robust = robust_weights(dist, cfg.robust_loss, cfg.robust_scale) * self.data_scale
         blocks: list[RowBlock] = []
         offset = 0
+        tmap = segment_twist_map(self.tree, pose) if parts else None
         if self.corr is not None:
             world, _ = parts[0]
-            blk = point_line_rows(self.tree, pose, self.corr, world_points=world)
+            blk = point_line_rows(self.tree, pose, self.corr, world_points=world, twist_map=tmap)
             k = len(self.corr)
             blocks.append(blk._replace(weights=blk.weights * robust[offset:offset + k]))
             offset += k
         if self.targets is not None:
             world, _ = parts[-1]
-            blk = point_target_rows(self.tree, pose, self.targets, world_points=world)
+            blk = point_target_rows(self.tree, pose, self.targets, world_points=world, twist_map=tmap)
             k = len(self.targets)
             blocks.append(blk._replace(weights=blk.weights * robust[offset:offset + k]))
         if soft_constraints and len(self.cons):
@@ -275,20 +280,37 @@ class Problem:
         return blocks, cost, rms
 
     def normal_equations(self, blocks: Sequence[RowBlock]) -> tuple[FloatArray, FloatArray]:
-        """``H = A^T W A`` (D, D) and ``g = A^T W b`` (D,) of the stacked blocks."""
+        """``H = A^T W A`` (D, D) and ``g = A^T W b`` (D,) of the stacked blocks.
+
+        Factored blocks (rows through segment twists) are accumulated per segment as 6 x 6
+        matrices and mapped once: ``H += T_s^T (sum_i w_i L_i^T L_i) T_s`` — O(k) work instead of
+        O(k D^2), the same numbers.
+        """
         dof = self.tree.n_dof
         hess = np.zeros((dof, dof))
         grad = np.zeros(dof)
         for blk in blocks:
-            k, r, _ = blk.jacobian.shape
+            k, r, cols = blk.jacobian.shape
             if k == 0:
                 continue
-            a = blk.jacobian.reshape(k * r, dof)
-            b = blk.residual.reshape(k * r)
-            sw = np.repeat(np.sqrt(blk.weights), r)
-            aw = a * sw[:, None]
-            hess += aw.T @ aw
-            grad += aw.T @ (b * sw)
+            sw = np.sqrt(blk.weights)
+            rows = blk.jacobian * sw[:, None, None]
+            rhs = blk.residual * sw[:, None]
+            if blk.twist_map is None:
+                a = rows.reshape(k * r, cols)
+                hess += a.T @ a
+                grad += a.T @ rhs.reshape(k * r)
+                continue
+            segs = blk.segments
+            if np.any(segs[1:] < segs[:-1]):
+                order = np.argsort(segs, kind='stable')
+                segs, rows, rhs = segs[order], rows[order], rhs[order]
+            starts = np.flatnonzero(np.diff(segs)) + 1
+            for lo, hi in zip(np.concatenate([[0], starts]), np.concatenate([starts, [k]])):
+                a = rows[lo:hi].reshape(-1, cols)
+                tmap = blk.twist_map[segs[lo]]
+                hess += tmap.T @ (a.T @ a) @ tmap
+                grad += tmap.T @ (a.T @ rhs[lo:hi].reshape(-1))
         return hess, grad
 
     def apply(self, pose: Pose, chi: FloatArray) -> Pose:

@@ -40,12 +40,21 @@ FloatArray = npt.NDArray[np.float64]
 class RowBlock(NamedTuple):
     """``k`` items of ``r`` linearised rows each.
 
+    Rows on model points may come factored through the segment twists: every point of segment ``s``
+    moves as ``dX = G(X) T_s chi`` with ``G(X) = [-[X]x, I]`` (3 x 6) and ``T_s`` (6 x (6 + n)) the
+    world twists of the root and of the joints on the path to ``s`` (:func:`segment_twist_map`).
+    Then ``jacobian`` holds the rows in twist coordinates, shape (k, r, 6), and ``A_i =
+    jacobian_i @ twist_map[segments_i]``; the optimiser can accumulate ``A^T W A`` as one 6 x 6
+    matrix per segment instead of a (k r) x (6 + n) product (see :meth:`dense` for the plain form).
+
     Attributes:
         name: what produced the rows ('point_line', 'point_target', 'constraints', 'joint_limits').
-        jacobian: shape (k, r, 6 + n), ``A``.
+        jacobian: shape (k, r, 6 + n), ``A``; or (k, r, 6) when factored.
         residual: shape (k, r), ``b`` (m, or rad for joint limits).
         weights: shape (k,), cost weight of each item.
         robust: whether the robust loss applies to the items (data rows) or not (constraint rows).
+        segments: factored form only: shape (k,), segment of each item.
+        twist_map: factored form only: shape (S, 6, 6 + n).
     """
 
     name: str
@@ -53,6 +62,44 @@ class RowBlock(NamedTuple):
     residual: FloatArray
     weights: FloatArray
     robust: bool
+    segments: npt.NDArray[np.intp] | None = None
+    twist_map: FloatArray | None = None
+
+    def dense(self) -> FloatArray:
+        """The rows ``A``, shape (k, r, 6 + n), whichever form the block is in."""
+        if self.twist_map is None:
+            return self.jacobian
+        return np.einsum('kri,kij->krj', self.jacobian, self.twist_map[self.segments])
+
+
+def segment_twist_map(tree: KinematicTree, pose: Pose) -> FloatArray:
+    """``T_s`` of every segment at ``pose``, shape (S, 6, 6 + n).
+
+    Columns: the root twist ``[omega, v]`` (identity), then joint j's current world twist
+    ``(omega_j', -omega_j' x q_j')`` where joint j moves segment s, zero elsewhere; so that
+    ``[-[X]x, I] T_s`` is the point Jacobian of :meth:`KinematicTree.point_jacobian`.
+    """
+    nseg = len(tree.segment_names)
+    out = np.zeros((nseg, 6, tree.n_dof))
+    out[:, :, :6] = np.eye(6)
+    if tree.n_joints:
+        axes, points = tree.world_joint_axes(pose)
+        twists = np.concatenate([axes, -np.cross(axes, points)], axis=1)  # (n, 6)
+        out[:, :, 6:] = np.swapaxes(tree.affects[:, :, None] * twists[None, :, :], 1, 2)
+    return out
+
+
+def point_twist_jacobian(world_points: FloatArray) -> FloatArray:
+    """``G(X) = [-[X]x, I]``: the motion of points under a world twist, (P, 3) -> (P, 3, 6)."""
+    p = world_points.shape[0]
+    out = np.zeros((p, 3, 6))
+    x, y, z = world_points[:, 0], world_points[:, 1], world_points[:, 2]
+    # -[X]x: omega -> omega x X.
+    out[:, 0, 1], out[:, 0, 2] = z, -y
+    out[:, 1, 0], out[:, 1, 2] = -z, x
+    out[:, 2, 0], out[:, 2, 1] = y, -x
+    out[:, 0, 3] = out[:, 1, 4] = out[:, 2, 5] = 1.0
+    return out
 
 
 def _cross_columns(n: FloatArray, jac: FloatArray) -> FloatArray:
@@ -78,7 +125,12 @@ def point_line_residuals(tree: KinematicTree, pose: Pose, corr: Correspondences)
 
 
 def point_line_rows(
-    tree: KinematicTree, pose: Pose, corr: Correspondences, *, world_points: FloatArray | None = None
+    tree: KinematicTree,
+    pose: Pose,
+    corr: Correspondences,
+    *,
+    world_points: FloatArray | None = None,
+    twist_map: FloatArray | None = None,
 ) -> RowBlock:
     """Linearised point-line rows (eq. 6-7): ``[n]x J(X') chi = X' x n - m``, three per correspondence.
 
@@ -90,12 +142,18 @@ def point_line_rows(
         pose: the current pose.
         corr: the correspondences (unit ``n``; see :func:`.data.clean_correspondences`).
         world_points: the points at ``pose`` if already computed, shape (P, 3).
+        twist_map: :func:`segment_twist_map` at ``pose`` if already computed.
+
+    Returns:
+        The rows in the factored form ``[n]x G(X') T_s`` (see :class:`RowBlock`).
     """
     if world_points is None:
         world_points = tree.transform_points(pose, corr.segments, corr.points)
-    jac = tree.point_jacobian(pose, corr.segments, world_points)
+    if twist_map is None:
+        twist_map = segment_twist_map(tree, pose)
     residual = np.cross(world_points, corr.lines_n) - corr.lines_m
-    return RowBlock('point_line', _cross_columns(corr.lines_n, jac), residual, corr.weights, True)
+    rows = _cross_columns(corr.lines_n, point_twist_jacobian(world_points))
+    return RowBlock('point_line', rows, residual, corr.weights, True, corr.segments, twist_map)
 
 
 def point_target_residuals(tree: KinematicTree, pose: Pose, targets: PointTargets) -> tuple[FloatArray, FloatArray]:
@@ -105,13 +163,20 @@ def point_target_residuals(tree: KinematicTree, pose: Pose, targets: PointTarget
 
 
 def point_target_rows(
-    tree: KinematicTree, pose: Pose, targets: PointTargets, *, world_points: FloatArray | None = None
+    tree: KinematicTree,
+    pose: Pose,
+    targets: PointTargets,
+    *,
+    world_points: FloatArray | None = None,
+    twist_map: FloatArray | None = None,
 ) -> RowBlock:
-    """Linearised point-target rows ``J(X') chi = T - X'``, three per target."""
+    """Linearised point-target rows ``J(X') chi = T - X'``, three per target (factored form)."""
     if world_points is None:
         world_points = tree.transform_points(pose, targets.segments, targets.points)
-    jac = tree.point_jacobian(pose, targets.segments, world_points)
-    return RowBlock('point_target', jac, targets.targets - world_points, targets.weights, True)
+    if twist_map is None:
+        twist_map = segment_twist_map(tree, pose)
+    return RowBlock('point_target', point_twist_jacobian(world_points), targets.targets - world_points,
+                    targets.weights, True, targets.segments, twist_map)
 
 
 # ------------------------------------------------------------------------------ constraint rows

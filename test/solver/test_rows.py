@@ -49,14 +49,34 @@ def test_point_line_rows_linearise_the_residual() -> None:
         Correspondences.from_rays(seg, pts, centre + rng.normal(size=(40, 3)), rng.normal(size=(40, 3))),
         len(tree.segment_names))
     blk = point_line_rows(tree, pose, corr)
-    assert blk.jacobian.shape == (40, 3, tree.n_dof) and blk.robust
+    dense = blk.dense()
+    assert dense.shape == (40, 3, tree.n_dof) and blk.robust
+    # The factored rows are [n]x J with the tree's point Jacobian J.
+    world = tree.transform_points(pose, corr.segments, corr.points)
+    jac = tree.point_jacobian(pose, corr.segments, world)
+    np.testing.assert_allclose(dense, np.cross(corr.lines_n[:, :, None], jac, axis=1), atol=1e-12)
     chi = rng.normal(scale=1e-6, size=tree.n_dof)
     _, after = point_line_residuals(tree, tree.apply_increment(pose, chi), corr)
     # Linear model: residual(chi) = b - A chi.
-    predicted = blk.residual - blk.jacobian @ chi
+    predicted = blk.residual - dense @ chi
     np.testing.assert_allclose(after, predicted, atol=1e-11)
     # Rank two per correspondence ([n]x annihilates n).
-    assert np.linalg.matrix_rank(blk.jacobian[0]) == 2
+    assert np.linalg.matrix_rank(dense[0]) == 2
+
+
+def test_factored_normal_equations_equal_the_dense_ones() -> None:
+    from constrained_mocap_ros.solver import PoseSolver
+
+    rng, tree, pose, seg, pts = _setup(5)
+    corr = Correspondences.from_rays(seg, pts, rng.normal(size=(40, 3)) * 3, rng.normal(size=(40, 3)),
+                                     rng.uniform(0.5, 2.0, 40))
+    problem = PoseSolver(tree).problem(corr)
+    blocks, _, _ = problem.row_blocks(pose)
+    hess, grad = problem.normal_equations(blocks)
+    dense = [b._replace(jacobian=b.dense(), segments=None, twist_map=None) for b in blocks]
+    hess_d, grad_d = problem.normal_equations(dense)
+    np.testing.assert_allclose(hess, hess_d, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(grad, grad_d, rtol=1e-10, atol=1e-12)
 
 
 def test_point_target_rows_linearise_the_residual() -> None:
@@ -65,7 +85,7 @@ def test_point_target_rows_linearise_the_residual() -> None:
     blk = point_target_rows(tree, pose, targets)
     chi = rng.normal(scale=1e-6, size=tree.n_dof)
     after = targets.targets - tree.transform_points(tree.apply_increment(pose, chi), seg, pts)
-    np.testing.assert_allclose(after, blk.residual - blk.jacobian @ chi, atol=1e-11)
+    np.testing.assert_allclose(after, blk.residual - blk.dense() @ chi, atol=1e-11)
 
 
 def _constraints(tree) -> list[ConstraintSet]:
