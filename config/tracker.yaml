@@ -65,6 +65,18 @@ tracker:
     constant_velocity: true
     # clamp joint angles to the model's limits after each step.
     clamp_joint_limits: true
+    # run the limb hypothesis search for limbs whose contour disagrees.
+    limb_search: true
+    # contour agreement of a segment below which its limb is searched.
+    limb_agreement: 0.4
+    # a segment needs this many contour samples to be judged.
+    limb_min_samples: 6
+    # joint-angle offsets tried (rad, both signs).
+    limb_search_deltas: [0.3, 0.6]
+    # region-energy gain per contour sample a hypothesis must bring.
+    limb_energy_gain: 2.0
+    # segments searched per frame (worst first).
+    limb_search_max_segments: 2
     # track gear segments' silhouettes too.
     include_gear: true
     # the model's static world objects (bike frame) hide model contours.

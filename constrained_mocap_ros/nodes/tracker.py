@@ -45,6 +45,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped, TransformStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -208,6 +209,22 @@ class TrackerNodeConfig:
 NODE_DOCS = _attribute_docs(TrackerNodeConfig.__doc__ or '')
 
 
+def _array_type(f: dataclasses.Field, default: Any) -> Parameter.Type:
+    """ROS array type of a sequence field, from its elements or else its annotation.
+
+    Declaring with the type (not the value) lets an empty default be overridden.
+    """
+    text = str(f.type)
+    sample = default[0] if default else None
+    if isinstance(sample, bool) or 'bool' in text:
+        return Parameter.Type.BOOL_ARRAY
+    if isinstance(sample, float) or 'float' in text:
+        return Parameter.Type.DOUBLE_ARRAY
+    if isinstance(sample, int) or 'int' in text:
+        return Parameter.Type.INTEGER_ARRAY
+    return Parameter.Type.STRING_ARRAY
+
+
 def _descriptor(f: dataclasses.Field, default: Any, doc: str) -> ParameterDescriptor:
     desc = ParameterDescriptor(description=doc)
     rng = f.metadata.get('range') if f.metadata else None
@@ -316,8 +333,13 @@ class TrackerNode(Node):
     def __init__(self) -> None:
         super().__init__('tracker')
         self._throttle = _Throttle()
-        self.node_cfg = self._declare_node_params()
-        self.core_values = self._declare_core_params()
+        try:
+            self.node_cfg = self._declare_node_params()
+            self.core_values = self._declare_core_params()
+        except (ParameterException, MocapError) as err:
+            # Wrong type (e.g. `slop: 0` for a double: write 0.0) or out of range: one clear line.
+            msg = f'tracker: bad parameter: {err}'
+            raise NodeError(msg) from err
         self.model, rig_cameras, self.initial_pose = self._load_inputs()
         wanted = list(self.node_cfg.cameras) or [c.name for c in rig_cameras]
         by_name = {c.name: c for c in rig_cameras}
@@ -412,8 +434,8 @@ class TrackerNode(Node):
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
             desc = _descriptor(f, default, NODE_DOCS.get(f.name, ''))
             if isinstance(default, tuple):
-                value = self.declare_parameter(f.name, Parameter.Type.STRING_ARRAY, desc).value
-                values[f.name] = tuple(value or ())
+                value = self.declare_parameter(f.name, _array_type(f, default), desc).value
+                values[f.name] = tuple(default if value is None else value)
             else:
                 values[f.name] = self.declare_parameter(f.name, default, desc).value
         return TrackerNodeConfig(**values)
@@ -425,9 +447,9 @@ class TrackerNode(Node):
         for f in core_config_fields():
             default = defaults[f.name]
             desc = _descriptor(f, default, docs.get(f.name, ''))
-            if isinstance(default, list):
-                value = self.declare_parameter(f.name, Parameter.Type.STRING_ARRAY, desc).value
-                values[f.name] = list(value or ())
+            if isinstance(default, (list, tuple)):
+                value = self.declare_parameter(f.name, _array_type(f, default), desc).value
+                values[f.name] = list(default if value is None else value)
             else:
                 values[f.name] = self.declare_parameter(f.name, default, desc).value
         # Validate now: a bad value in the YAML is a start-up error naming the parameter.
