@@ -17,12 +17,14 @@
    (1 px) are solved with soft constraints (the default solver options) and with the constraints as
    equalities (:func:`~constrained_mocap_ros.solver.solve_explicit`); the distance between the two
    poses is the largest over 2000 surface points and all joint centres (mm). The paper reports
-   < 5 mm. The same problems are also solved with the paper's eq. 18/19 rows
-   (``constraint_rows='paper'``) to show their convergence.
+   < 5 mm. The same problems are also solved in the paper's own setup (eq. 18/19 rows, data summed
+   over correspondences) and with eq. 18/19 rows under the default mean-normalised data, where
+   their over-stiff common-mode Hessian stalls them.
 3. The planar pedal example: largest |theta_2 - closed form| over its feasible range.
 
-JSON keys: ``speedup_vs_scipy``, ``soft_vs_explicit_mm`` (largest distance seen), ``speed`` (one row
-per problem), ``dof_sweep``, ``soft_vs_explicit`` (one row per pose), ``planar``, ``settings``.
+JSON keys: ``speedup_vs_scipy``, ``soft_vs_explicit_mm`` (largest distance seen, default solver),
+``soft_vs_explicit_mm_paper_setup``, ``speed`` (one row per problem), ``dof_sweep``,
+``soft_vs_explicit`` (one row per pose), ``planar``, ``settings``.
 """
 from __future__ import annotations
 
@@ -58,6 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument('--poses', type=int, default=3, help='poses per model for soft vs explicit (default 3)')
     parser.add_argument('--pixel-noise', type=float, default=1.0, help='pixel noise sigma (px, default 1)')
     parser.add_argument('--no-scipy', action='store_true', help='skip the scipy comparison')
+    parser.add_argument('--repeat', type=int, default=2,
+                        help='time every solve (ours and scipy alike) this many times, keep the fastest (default 2)')
     parser.add_argument('--blas-threads', type=int, default=1,
                         help='OpenBLAS threads (default 1: on a shared 2-core machine more threads make '
                         'the small normal equations much slower); 0 leaves the library default')
@@ -165,15 +169,17 @@ def _scipy_solve(solver, problem, start, method: str):
     return res, time.perf_counter() - t0
 
 
-def _speed_row(label: str, model, count: int, rng, noise: float, with_scipy: bool) -> dict[str, Any]:
+def _speed_row(label: str, model, count: int, rng, noise: float, with_scipy: bool, repeat: int) -> dict[str, Any]:
     from constrained_mocap_ros.solver import PoseSolver, SolverConfig
 
     truth, corr, start = _problem(model, count, rng, noise)
     cfg = SolverConfig(robust_loss='none', joint_limits='none', max_iterations=100)
     solver = PoseSolver(model, config=cfg)
-    t0 = time.perf_counter()
-    ours = solver.solve(start, corr)
-    t_ours = time.perf_counter() - t0
+    t_ours = float('inf')
+    for _ in range(max(repeat, 1)):
+        t0 = time.perf_counter()
+        ours = solver.solve(start, corr)
+        t_ours = min(t_ours, time.perf_counter() - t0)
     tree = solver.tree
     row: dict[str, Any] = {
         'model': label, 'dof': tree.n_dof, 'correspondences': len(corr),
@@ -184,14 +190,27 @@ def _speed_row(label: str, model, count: int, rng, noise: float, with_scipy: boo
     if with_scipy:
         problem = solver.problem(corr)
         for method in ('trf', 'lm'):
-            res, t = _scipy_solve(solver, problem, start, method)
+            t = float('inf')
+            for _ in range(max(repeat, 1)):
+                res, dt = _scipy_solve(solver, problem, start, method)
+                t = min(t, dt)
             row[f'scipy_{method}_s'] = t
             row[f'scipy_{method}_nfev'] = int(res.nfev)
             row[f'scipy_{method}_njev'] = int(res.njev) if res.njev is not None else None
             row[f'scipy_{method}_cost'] = float(2.0 * res.cost)  # scipy's cost is half the sum of squares
             row[f'ratio_{method}'] = t / t_ours
         row['ratio_best_scipy'] = min(row['ratio_trf'], row['ratio_lm'])
+        best = min(row['scipy_trf_cost'], row['scipy_lm_cost'])
+        row['cost_relative_difference'] = abs(row['ours_cost'] - best) / best if best > 0 else 0.0
     return row
+
+
+#: Soft-constrained variants compared with the explicit solve: name -> SolverConfig overrides.
+SOFT_VARIANTS = {
+    'default': {},  # 'relative' rows, data weights normalised to a mean
+    'paper': {'constraint_rows': 'paper', 'data_normalization': 'sum'},  # eq. 18/19 rows, summed data
+    'paper_rows_mean': {'constraint_rows': 'paper'},  # eq. 18/19 rows with the default normalisation
+}
 
 
 def _soft_vs_explicit(model, label: str, rng, poses: int, noise: float) -> list[dict[str, Any]]:
@@ -203,33 +222,33 @@ def _soft_vs_explicit(model, label: str, rng, poses: int, noise: float) -> list[
     tree = model.tree
     rows = []
     seg, pts = surface_samples(model, rng, 2000)
+
+    def gap(a, b):
+        surf = np.linalg.norm(tree.transform_points(a, seg, pts) - tree.transform_points(b, seg, pts), axis=1)
+        joints = np.linalg.norm(tree.segment_frames(a)[:, :3, 3] - tree.segment_frames(b)[:, :3, 3], axis=1)
+        return 1e3 * float(max(surf.max(), joints.max()))
+
     for k in range(poses):
         truth, corr, start = _problem(model, 3000, rng, noise)
         t0 = time.perf_counter()
-        soft = PoseSolver(model).solve(start, corr)
-        t_soft = time.perf_counter() - t0
-        t0 = time.perf_counter()
         hard = solve_explicit(model, start, corr, config=SolverConfig(max_iterations=100))
-        t_hard = time.perf_counter() - t0
-        paper = PoseSolver(model, config=SolverConfig(constraint_rows='paper', max_iterations=100)).solve(start, corr)
-
-        def gap(a, b):
-            surf = np.linalg.norm(tree.transform_points(a, seg, pts) - tree.transform_points(b, seg, pts), axis=1)
-            joints = np.linalg.norm(tree.segment_frames(a)[:, :3, 3] - tree.segment_frames(b)[:, :3, 3], axis=1)
-            return 1e3 * float(max(surf.max(), joints.max()))
-
-        rows.append({
-            'model': label, 'pose': k,
-            'soft_vs_explicit_mm': gap(soft.pose, hard.pose),
-            'soft_vs_truth_mm': gap(soft.pose, truth), 'explicit_vs_truth_mm': gap(hard.pose, truth),
-            'soft_constraint_max_mm': soft.max_constraint_distance_mm,
+        row: dict[str, Any] = {
+            'model': label, 'pose': k, 'explicit_s': time.perf_counter() - t0,
+            'explicit_iterations': hard.iterations, 'explicit_converged': hard.converged,
+            'explicit_status': hard.status, 'explicit_vs_truth_mm': gap(hard.pose, truth),
             'explicit_constraint_max_mm': hard.max_constraint_distance_mm,
-            'soft_iterations': soft.iterations, 'soft_converged': soft.converged, 'soft_s': t_soft,
-            'explicit_iterations': hard.iterations, 'explicit_converged': hard.converged, 'explicit_s': t_hard,
-            'explicit_status': hard.status,
-            'paper_rows_iterations': paper.iterations, 'paper_rows_converged': paper.converged,
-            'paper_rows_vs_explicit_mm': gap(paper.pose, hard.pose),
-        })
+        }
+        for variant, overrides in SOFT_VARIANTS.items():
+            t0 = time.perf_counter()
+            soft = PoseSolver(model, config=SolverConfig(max_iterations=100, **overrides)).solve(start, corr)
+            key = 'soft' if variant == 'default' else variant
+            row.update({
+                f'{key}_vs_explicit_mm': gap(soft.pose, hard.pose), f'{key}_vs_truth_mm': gap(soft.pose, truth),
+                f'{key}_constraint_max_mm': soft.max_constraint_distance_mm,
+                f'{key}_iterations': soft.iterations, f'{key}_converged': soft.converged,
+                f'{key}_s': time.perf_counter() - t0,
+            })
+        rows.append(row)
     return rows
 
 
@@ -286,7 +305,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
             models[f'synthetic{joints}'] = synthetic_tree(joints, rng)
     t_start = time.perf_counter()
 
-    _print(f'solver benchmark: 4 ring cameras, {args.pixel_noise:g} px noise, BLAS threads: {blas}')
+    _print(f'solver benchmark: 4 ring cameras, {args.pixel_noise:g} px noise, BLAS threads: {blas}, '
+           f'fastest of {args.repeat} runs')
     head = (f'{"model":<14}{"dof":>4}{"corr":>7}{"pairs":>6}{"iters":>6}{"ours s":>9}{"ms/it":>8}'
             + ('' if args.no_scipy else f'{"trf s":>8}{"ratio":>7}{"lm s":>8}{"ratio":>7}{"cost ours":>11}{"cost scipy":>11}'))
     _print(head)
@@ -302,14 +322,14 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     speed = []
     for name, model in models.items():
         for count in args.sizes:
-            row = _speed_row(name, model, count, rng, args.pixel_noise, not args.no_scipy)
+            row = _speed_row(name, model, count, rng, args.pixel_noise, not args.no_scipy, args.repeat)
             speed.append(row)
             show(row)
     _print('DOF sweep (synthetic chains, no constraints):')
     sweep = []
     for joints in args.dof_joints:
         tree = synthetic_tree(joints, rng)
-        row = _speed_row(f'chain{joints}', tree, args.dof_size, rng, args.pixel_noise, not args.no_scipy)
+        row = _speed_row(f'chain{joints}', tree, args.dof_size, rng, args.pixel_noise, not args.no_scipy, args.repeat)
         sweep.append(row)
         show(row)
 
@@ -318,16 +338,20 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         if name in available:
             pairs.extend(_soft_vs_explicit(models.get(name) or load_model(name), name, rng, args.poses, args.pixel_noise))
     if pairs:
-        _print('soft vs explicit (3000 lines, noisy; distances max over 2000 surface points and joint centres, mm):')
-        _print(f'{"model":<12}{"pose":>5}{"soft-expl":>10}{"soft-truth":>11}{"expl-truth":>11}{"soft c mm":>10}'
-               f'{"expl c mm":>10}{"it soft":>8}{"it expl":>8}{"paper it":>9}{"paper-expl":>11}')
+        _print('soft vs explicit (3000 lines, 1 px noise; pose distance = max over 2000 surface points and all joint '
+               'centres, mm; c = largest constraint pair distance, mm; it = iterations, * = hit the 100 cap):')
+        _print(f'{"":<17}{"---- default ----":>24}{"-- paper setup --":>24}{"paper rows, mean":>24}{"-- explicit --":>18}')
+        _print(f'{"model":<12}{"pose":>5}' + f'{"dist":>9}{"c":>9}{"it":>6}' * 3 + f'{"c":>10}{"it":>4}{"truth":>8}')
+
+        def cell(r, key):
+            star = '' if r[f'{key}_converged'] else '*'
+            return f'{r[f"{key}_vs_explicit_mm"]:>9.3f}{r[f"{key}_constraint_max_mm"]:>9.3f}{r[f"{key}_iterations"]:>5}{star:1}'
+
         for r in pairs:
-            _print(f'{r["model"]:<12}{r["pose"]:>5}{r["soft_vs_explicit_mm"]:>10.3f}{r["soft_vs_truth_mm"]:>11.2f}'
-                   f'{r["explicit_vs_truth_mm"]:>11.2f}{r["soft_constraint_max_mm"]:>10.4f}'
-                   f'{r["explicit_constraint_max_mm"]:>10.1e}{r["soft_iterations"]:>8}{r["explicit_iterations"]:>8}'
-                   f'{r["paper_rows_iterations"]:>8}{"" if r["paper_rows_converged"] else "*"}'
-                   f'{r["paper_rows_vs_explicit_mm"]:>11.2f}')
-        _print('  (* = paper rows hit the 100-iteration cap)')
+            _print(f'{r["model"]:<12}{r["pose"]:>5}' + cell(r, 'soft') + cell(r, 'paper') + cell(r, 'paper_rows_mean')
+                   + f'{r["explicit_constraint_max_mm"]:>10.1e}{r["explicit_iterations"]:>4}{r["explicit_vs_truth_mm"]:>8.2f}')
+        _print('  default: exact (J_a - J_b) constraint rows, data weights normalised to a mean (set weights as in the '
+               'model file); paper setup: eq. 18/19 rows, data summed over correspondences')
     planar = _planar()
     _print(f'planar pedal: theta_1 in [{planar["theta1_range_rad"][0]:.4f}, {planar["theta1_range_rad"][1]:.4f}] rad, '
            f'max |theta_2 - closed form| = {planar["max_theta2_error_rad"]:.1e} rad, '
@@ -338,13 +362,14 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         'benchmark': 'solver',
         'speedup_vs_scipy': float(np.median(ratios)) if ratios else None,
         'soft_vs_explicit_mm': max((r['soft_vs_explicit_mm'] for r in pairs), default=None),
+        'soft_vs_explicit_mm_paper_setup': max((r['paper_vs_explicit_mm'] for r in pairs), default=None),
         'speed': speed,
         'dof_sweep': sweep,
         'soft_vs_explicit': pairs,
         'planar': planar,
         'settings': {
             'sizes': args.sizes, 'models': list(models), 'pixel_noise_px': args.pixel_noise,
-            'cameras': 4, 'blas_threads': blas, 'seed': args.seed,
+            'cameras': 4, 'blas_threads': blas, 'seed': args.seed, 'repeat': args.repeat,
             'scipy': 'least_squares, default tolerances, analytic Jacobian (SE(3) left Jacobian of the root '
                      'parameterisation by central differences), same residuals and cost as ours',
         },
@@ -353,7 +378,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     if ratios:
         _print(f'speedup_vs_scipy (median of scipy time / ours, faster scipy method): {result["speedup_vs_scipy"]:.1f}')
     if pairs:
-        _print(f'soft_vs_explicit_mm (largest): {result["soft_vs_explicit_mm"]:.3f}')
+        _print(f'soft_vs_explicit_mm (largest, default solver): {result["soft_vs_explicit_mm"]:.3f}; '
+               f'paper setup: {result["soft_vs_explicit_mm_paper_setup"]:.3f}')
     _print(f'total {result["seconds"]:.1f} s')
     return result
 
