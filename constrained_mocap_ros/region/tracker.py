@@ -76,7 +76,7 @@ class TrackerConfig:
         robust_scale: distance (m) at which the solver's robust loss down-weights a correspondence.
         damping: initial Levenberg-Marquardt lambda ('adaptive') or Tikhonov weight ('fixed').
         damping_mode: the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
-        prior_weight: total weight of the temporal prior (two points per segment toward the
+        prior_weight: total weight of the temporal prior (three points per segment toward the
             predicted pose) relative to the total weight of the image correspondences (0: off).
         solver_backend: 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
         max_step_m: a step moving any segment origin more than this is scaled down (m).
@@ -91,6 +91,9 @@ class TrackerConfig:
         limb_search_deltas: joint-angle offsets tried (rad, both signs).
         limb_energy_gain: region-energy gain per contour sample a hypothesis must bring.
         limb_search_max_segments: segments searched per frame (worst first).
+        limb_chain_depth: segments of a searched limb chain (the segment and its ancestors).
+        limb_hidden_interval: every this many frames also search segments with too few contour
+            samples (hidden limbs); 0 never.
         include_gear: track gear segments' silhouettes too.
         world_occluders: the model's static world objects (bike frame) hide model contours.
         blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
@@ -131,8 +134,10 @@ class TrackerConfig:
     limb_agreement: float = 0.4
     limb_min_samples: int = 6
     limb_search_deltas: tuple[float, ...] = (0.3, 0.6)
-    limb_energy_gain: float = 1.0
+    limb_energy_gain: float = 2.0
     limb_search_max_segments: int = 2
+    limb_chain_depth: int = 3
+    limb_hidden_interval: int = 5
     include_gear: bool = True
     world_occluders: bool = True
     blas_threads: int = 1
@@ -342,11 +347,22 @@ class Tracker:
             model, max_vertices_per_part=self.config.max_vertices_per_part, include_gear=self.config.include_gear,
             include_world_objects=self.config.world_occluders,
         )
+        # Temporal-prior points, three per segment: its origin, its centroid and the vertex
+        # farthest from the origin-centroid line (so the prior also holds the rotation about a
+        # limb's long axis, e.g. shoulder rotation, which two on-axis points cannot).
         segs, pts = [], []
         for si, seg in enumerate(model.segments):
+            org = model.tree.origins[si]
             verts = np.concatenate([m.vertices for m in seg.parts]) if seg.parts else np.zeros((0, 3))
-            segs += [si, si]
-            pts += [model.tree.origins[si], verts.mean(axis=0) if verts.size else model.tree.origins[si] + [0, 0, 0.1]]
+            if not verts.size:
+                continue
+            cen = verts.mean(axis=0)
+            axis = cen - org
+            axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 1e-9 else np.array([0.0, 0.0, 1.0])
+            rel = verts - org
+            off = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
+            segs += [si, si, si]
+            pts += [org, cen, verts[int(np.argmax(off))]]
         self._prior_segments = np.array(segs, dtype=np.intp)
         self._prior_points = np.array(pts, dtype=np.float64)
         self._density_cfg = DensityConfig(
@@ -510,7 +526,7 @@ class Tracker:
         timings['prepare'] += (time.perf_counter() - t0) * 1e3
 
         self.stepper.reset()
-        # Temporal prior: two points per segment pulled (weakly, robustly) to the prediction;
+        # Temporal prior: three points per segment pulled (weakly, robustly) to the prediction;
         # it keeps weakly observed freedoms (the knee swivel with the foot on the pedal) in place.
         prior_targets = self.model.tree.transform_points(pose, self._prior_segments, self._prior_points)
         ctx = _Refine(views, force_cfg, prior_targets, timings)
@@ -520,10 +536,14 @@ class Tracker:
             found = self._limb_search(pose, ctx, last_forces)
             timings['limb_search'] = (time.perf_counter() - t0) * 1e3
             if found is not None:
-                reasons.append(f'limb search moved {found[1]}')
-                self.counters['limb_searches'] += 1
-                pose, it2, converged, last_forces, last_sils = self._refine(found[0], ctx, [0])
-                total_iters += it2
+                # Keep the hypothesis only if, refined, its contour agrees better overall.
+                before = self._overall_agreement(last_forces)
+                cand = self._refine(found[0], ctx, [0])
+                total_iters += cand[1]
+                if self._overall_agreement(cand[3]) > before:
+                    reasons.append(f'limb search moved {found[1]}')
+                    self.counters['limb_searches'] += 1
+                    pose, _, converged, last_forces, last_sils = cand
 
         # Confidence from the final silhouettes.
         t0 = time.perf_counter()
@@ -638,6 +658,15 @@ class Tracker:
 
         return pose, total_iters, converged, last_forces, last_sils
 
+    @staticmethod
+    def _overall_agreement(forces: Mapping[str, ContourForces]) -> float:
+        """Fraction of all contour samples whose force is decided and within 1.5 px."""
+        agree = count = 0
+        for fc in forces.values():
+            agree += int(np.count_nonzero((np.abs(fc.shift) <= 1.5) & (fc.weights > 0.5)))
+            count += fc.n
+        return agree / count if count else 0.0
+
     def _region_energy(self, pose: Pose, ctx: _Refine) -> float:
         """Sum over the model's pixels in all cameras of ``log p1_s - log p2_s`` (clipped).
 
@@ -684,16 +713,30 @@ class Tracker:
             agree += np.bincount(fc.segments, weights=ok.astype(float), minlength=nseg)
             count += np.bincount(fc.segments, minlength=nseg)
         frac = np.where(count >= cfg.limb_min_samples, agree / np.maximum(count, 1), 1.0)
+        # A limb hidden inside the body's silhouette (e.g. a forearm folded onto the upper arm)
+        # has no contour and hence no force: every `limb_hidden_interval` frames, segments with
+        # too few samples are searched too (most often legitimately occluded: then no hypothesis
+        # gains enough energy and nothing moves).
+        if cfg.limb_hidden_interval and self.counters['frames'] % cfg.limb_hidden_interval == 0:
+            frac = np.where(count < cfg.limb_min_samples, 0.0, frac)
+        frac[0] = 1.0
         candidates = [s for s in np.argsort(frac) if frac[s] < cfg.limb_agreement and tree.segment_joints[s]]
         if not candidates:
             return None
         best_pose, base = pose, self._region_energy(pose, ctx)
         moved = []
+        searched: set[int] = set()
         for s in candidates[: cfg.limb_search_max_segments]:
-            joints = list(tree.segment_joints[s])
-            parent = tree.parents[s]
-            if parent > 0:
-                joints = list(tree.segment_joints[parent]) + joints
+            # The joints of the segment and of up to limb_chain_depth - 1 ancestors, proximal
+            # first: a hand that disagrees is often wrong because its shoulder is.
+            chain, cur = [], s
+            while cur > 0 and len(chain) < cfg.limb_chain_depth:
+                chain.insert(0, cur)
+                cur = tree.parents[cur]
+            if any(c in searched for c in chain):
+                continue
+            searched.update(chain)
+            joints = [j for c in chain for j in tree.segment_joints[c]]
             gain_needed = cfg.limb_energy_gain * max(count[s], 1.0)
             for j in joints:
                 trial_best = None
