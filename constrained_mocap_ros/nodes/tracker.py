@@ -381,6 +381,14 @@ class TrackerNode(Node):
         self.pub_joints = self.create_publisher(JointState, '/joint_states', 10)
         self.pub_root = self.create_publisher(PoseStamped, '/mocap/root_pose', 10)
         self.pub_tf = self.create_publisher(TransformStamped, cfg.tf_topic, 1000)
+        try:  # A real ROS 2 install has tf2_msgs: then also publish /tf for RViz and tf2 listeners.
+            from tf2_msgs.msg import TFMessage
+
+            self._tf_message = TFMessage
+            self.pub_real_tf = self.create_publisher(TFMessage, '/tf', 100)
+        except ImportError:
+            self._tf_message = None
+            self.pub_real_tf = None
         self.pub_markers = self.create_publisher(MarkerArray, '/mocap/markers', 5)
         self.pub_residuals = self.create_publisher(JointState, '/mocap/constraint_residuals', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -716,6 +724,7 @@ class TrackerNode(Node):
         q = _quaternion_xyzw(m2w[:3, :3])
         pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w = q
         self.pub_root.publish(pose)
+        transforms = []
         for name, frame in zip(self.model.tree.segment_names, result.segment_frames, strict=True):
             tf = TransformStamped(header=header, child_frame_id=name)
             tf.transform.translation.x, tf.transform.translation.y, tf.transform.translation.z = (
@@ -724,6 +733,9 @@ class TrackerNode(Node):
             r = _quaternion_xyzw(frame[:3, :3])
             tf.transform.rotation.x, tf.transform.rotation.y, tf.transform.rotation.z, tf.transform.rotation.w = r
             self.pub_tf.publish(tf)
+            transforms.append(tf)
+        if self.pub_real_tf is not None:
+            self.pub_real_tf.publish(self._tf_message(transforms=transforms))
         residuals = JointState(header=header)
         residuals.name = list(result.constraint_distances_mm)
         residuals.position = [float(v) / 1e3 for v in result.constraint_distances_mm.values()]

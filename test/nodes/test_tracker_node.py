@@ -68,7 +68,7 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
     out = tmp_path / 'out'
     procs = {}
     procs['recorder'] = subprocess.Popen(
-        node('recorder', f'output:={out}', 'topics:=[/joint_states, /diagnostics, /mocap/tf]'),
+        node('recorder', f'output:={out}', 'topics:=[/joint_states, /diagnostics, /mocap/tf, /mocap/markers, /mocap/root_pose]'),
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     procs['tracker'] = subprocess.Popen(
@@ -111,7 +111,7 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
     assert 'tracking with the others' in tracker_log
 
     ts = typestore()
-    joint_states, diagnostics = [], []
+    joint_states, diagnostics, markers, roots = [], [], [], []
     with Reader(out) as reader:
         for conn, _, raw in reader.messages():
             msg = ts.deserialize_cdr(raw, conn.msgtype)
@@ -119,10 +119,18 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
                 joint_states.append(msg)
             elif conn.topic == '/diagnostics':
                 diagnostics.append(msg)
+            elif conn.topic == '/mocap/markers':
+                markers.append(msg)
+            elif conn.topic == '/mocap/root_pose':
+                roots.append(msg)
     # ... survived: every frame set was tracked, stamps in order ...
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in joint_states]
     assert stamps == [T0 + k * PERIOD for k in range(FRAMES)]
     assert len(joint_states[0].name) == len(load_model('cyclist').joint_names)
+    assert len(markers) == len(roots) == FRAMES
+    assert markers[0].markers[0].points and markers[0].markers[0].header.frame_id == 'world'
+    q = roots[0].pose.orientation
+    assert abs(q.x**2 + q.y**2 + q.z**2 + q.w**2 - 1.0) < 1e-9
     # ... and counted in the diagnostics, which also say cam3 stopped.
     last = {s.name: s for s in diagnostics[-1].status}
     pipeline = {kv.key: kv.value for kv in last['tracker: pipeline'].values}
