@@ -82,3 +82,34 @@ def test_use_sim_time_follows_the_players_clock(tmp_path: Path, run_python):
     # The tracker's clock is the bag's: its diagnostics carry bag-time stamps, not wall time.
     assert diag_stamps and all(s <= end for s in diag_stamps)
     assert any(s >= start for s in diag_stamps)
+
+
+def test_live_form_ingests_folders_and_tracks_until_the_sources_end(tmp_path: Path, run_python):
+    """``run --source``: camera_ingest -> tracker (live) -> recorder; exits when the folders end."""
+    import cv2
+
+    bag = tmp_path / 'synth'
+    run_python(['-m', 'constrained_mocap_ros', 'synth', '--frames', '6', '--resolution', '80x60', '--out', str(bag),
+                '--json'], timeout=120)
+    with BagReader(bag) as reader:
+        rig = reader.rig()
+        sources = []
+        for name in rig.names:
+            (tmp_path / name).mkdir()
+            sources.append(f'{name}={tmp_path / name}')
+        for k, fs in enumerate(reader.iter_frame_sets(rig.names)):
+            for name, (_, image) in fs.images.items():
+                cv2.imwrite(str(tmp_path / name / f'{k:03d}.png'), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    rig_file = tmp_path / 'rig.yaml'
+    rig_file.write_text(rig.to_yaml(), encoding='utf-8')
+    out = tmp_path / 'live'
+    args = ['-m', 'constrained_mocap_ros', 'run', '--record', str(out), '--model', 'cyclist', '--rig', str(rig_file),
+            '--fps', '5', '--timeout', '120']
+    for item in sources:
+        args += ['--source', item]
+    done = run_python(args, timeout=150)
+    summary = json.loads(done.stdout)
+    assert summary['statuses'] == {'camera_ingest': 0, 'tracker': 0, 'recorder': 0}
+    # Live mode may drop sets when the tracker is behind (they are counted); some are tracked.
+    assert summary['recorded']['/joint_states'] >= 1
+    assert summary['recorded']['/diagnostics'] >= 1
