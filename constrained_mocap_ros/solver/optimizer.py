@@ -217,19 +217,24 @@ class Problem:
         return np.concatenate(w) if w else np.zeros(0)
 
     def data_cost(self, dist: FloatArray) -> float:
+        """Normalised robust data cost of the stacked distances (m) of :meth:`data_distances`."""
         cfg = self.config
         return self.data_scale * float(np.dot(self.data_weights(), robust_cost(dist, cfg.robust_loss, cfg.robust_scale)))
 
+    def limit_cost(self, pose: Pose) -> float:
+        """Soft joint-limit cost ``w sum excess^2`` at ``pose`` (0 unless ``joint_limits == 'soft'``)."""
+        if self.config.joint_limits != 'soft':
+            return 0.0
+        theta = np.asarray(pose.theta)
+        excess = theta - np.clip(theta, self.tree.lower, self.tree.upper)
+        return self.config.joint_limit_weight * float(np.dot(excess, excess))
+
     def constraint_cost(self, pose: Pose) -> float:
-        """Constraint energy ``sum w |P_a - P_b|^2`` and soft joint-limit cost at ``pose``."""
-        cost = 0.0
+        """Constraint energy ``sum w |P_a - P_b|^2`` plus the soft joint-limit cost at ``pose``."""
+        cost = self.limit_cost(pose)
         if len(self.cons):
             c = constraint_residuals(self.tree, pose, self.cons)
             cost += float(np.dot(self.cons.weights, np.einsum('ij,ij->i', c, c)))
-        if self.config.joint_limits == 'soft':
-            theta = np.asarray(pose.theta)
-            excess = theta - np.clip(theta, self.tree.lower, self.tree.upper)
-            cost += self.config.joint_limit_weight * float(np.dot(excess, excess))
         return cost
 
     def cost(self, pose: Pose) -> tuple[float, float]:
@@ -241,6 +246,10 @@ class Problem:
     # ------------------------------------------------------------------ rows
     def row_blocks(self, pose: Pose, *, soft_constraints: bool = True) -> tuple[list[RowBlock], float, float]:
         """All row blocks at ``pose`` with their final weights (robust IRLS weights folded in).
+
+        Args:
+            pose: the current pose.
+            soft_constraints: include the constraint rows (the explicit solver leaves them out).
 
         Returns:
             blocks, the cost at ``pose`` and the RMS data distance (m).
@@ -271,12 +280,7 @@ class Problem:
             limits = joint_limit_rows(self.tree, pose, cfg.joint_limit_weight)
             if limits is not None:
                 blocks.append(limits)
-        if soft_constraints:
-            cost += self.constraint_cost(pose)
-        elif cfg.joint_limits == 'soft':
-            theta = np.asarray(pose.theta)
-            excess = theta - np.clip(theta, self.tree.lower, self.tree.upper)
-            cost += cfg.joint_limit_weight * float(np.dot(excess, excess))
+        cost += self.constraint_cost(pose) if soft_constraints else self.limit_cost(pose)
         return blocks, cost, rms
 
     def normal_equations(self, blocks: Sequence[RowBlock]) -> tuple[FloatArray, FloatArray]:
@@ -314,6 +318,7 @@ class Problem:
         return hess, grad
 
     def apply(self, pose: Pose, chi: FloatArray) -> Pose:
+        """``pose`` moved by ``chi``, clamped to the joint limits in 'clamp' mode."""
         return self.tree.apply_increment(pose, chi, clamp_limits=self.config.joint_limits == 'clamp')
 
 
