@@ -38,14 +38,11 @@ test: venv
 	@rc=0; $(VPY) -m pytest test $(PYTEST_ARGS) || rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; rc=0; fi; exit $$rc
 
-# Until the demo issue lands: show what is installed and say what is missing.
+# The main job: the sample bags through bag_player -> tracker -> recorder (separate ROS 2
+# processes), with and without constraints, then the report. DEMO_ARGS=--full for the long run.
+DEMO_ARGS ?=
 demo: venv
-	$(VENV)/bin/constrained-mocap --version
-	$(VENV)/bin/constrained-mocap info
-	@echo
-	@echo "NOT YET IMPLEMENTED: the demo pipeline (synthetic rosbag -> tracker with and"
-	@echo "without constraints -> accuracy report). This target only shows the installed"
-	@echo "package for now; 'make test' runs every test."
+	$(VENV)/bin/constrained-mocap demo $(DEMO_ARGS)
 
 bench: venv
 	@if $(VENV)/bin/constrained-mocap --help | grep -qE '^ +bench '; then \

@@ -29,6 +29,7 @@ COMMANDS += ('bench_nodes',)
 COMMANDS += ('model', 'export_urdf')
 COMMANDS += ('synth',)
 COMMANDS += ('bench',)
+COMMANDS += ('demo',)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,46 @@
+"""``constrained-mocap demo``: the main job (what ``make demo`` runs).
+
+Replays the shipped sample bags (seven-camera snowboarder, then four-camera cyclist) through
+bag_player -> tracker -> recorder as separate ROS 2 processes, with and without constraints,
+evaluates both against the ground truth and writes one HTML report. ``--full`` first generates
+and then tracks the longer 300-frame VGA sequences.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+__all__ = ['add_parser', 'run']
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``demo`` subcommand."""
+    p = subparsers.add_parser(
+        'demo', help='track the sample bags with and without constraints and write the report',
+        description='Replay the sample bags through the ROS 2 pipeline (separate processes) with and '
+        'without constraints, evaluate against ground truth, and write out/demo/report.html.')
+    p.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
+    p.add_argument('--full', action='store_true',
+                   help='generate and track the 300-frame VGA sequences instead of the 30-frame samples')
+    p.add_argument('--bag', action='append', default=[], metavar='BAG',
+                   help='track this bag instead of the samples (repeatable; synthetic bags with ground truth)')
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the demo; prints progress, the wall time and the report path."""
+    from constrained_mocap_ros.report.demo import DemoScene, full_scenes, run_demo, sample_scenes
+
+    start = time.monotonic()
+    out = Path(args.out)
+    if args.bag:
+        scenes = tuple(DemoScene(Path(b).name, Path(b).name, Path(b).resolve(), closeups=True) for b in args.bag)
+    elif args.full:
+        scenes = full_scenes(out)
+    else:
+        scenes = sample_scenes()
+    report = run_demo(out, scenes, progress=lambda line: print(line, flush=True))
+    print(f'[demo] finished in {time.monotonic() - start:.1f} s wall time')
+    print(f'[demo] report: {report}')
+    return 0
