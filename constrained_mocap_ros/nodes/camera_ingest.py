@@ -35,6 +35,7 @@ is reported (log + /diagnostics WARN) and retried on every tick.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import glob
 import os
@@ -47,6 +48,7 @@ import cv2
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -253,11 +255,17 @@ class CameraIngest(Node):
         )
         self.pub_info = [self.create_publisher(CameraInfo, camera_info_topic(n), qos_profile_sensor_data) for n in names]
         self.frames = 0
+        self._read_ms: collections.deque[float] = collections.deque(maxlen=100)
+        self._publish_ms: collections.deque[float] = collections.deque(maxlen=100)
         self.read_failures = [0] * len(names)
         self.done = threading.Event()
         self.exit_status = 0
         self.create_timer(1.0 / float(self.rate), self._tick)
-        self.create_timer(1.0, self._diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Own callback group: a saturated frame timer must not starve the diagnostics.
+        self.create_timer(
+            1.0, self._diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME),
+            callback_group=MutuallyExclusiveCallbackGroup(),
+        )
         self.get_logger().info(
             f'publishing {names} from {[s.kind for s in self.sources]} at {self.rate} Hz ({self.encoding})'
         )
@@ -288,6 +296,7 @@ class CameraIngest(Node):
     def _tick(self) -> None:
         if self.done.is_set():
             return
+        t_read = time.perf_counter()
         frames = [src.read() for src in self.sources]
         ended = [i for i, f in enumerate(frames) if f is None]
         if ended:
@@ -310,6 +319,7 @@ class CameraIngest(Node):
                     return
             else:
                 return  # lockstep: skip this tick rather than publish an incomplete set
+        t_stamp = time.perf_counter()
         stamp_msg = self.get_clock().now().to_msg()
         stamp = stamp_msg.sec * 1_000_000_000 + stamp_msg.nanosec
         for i, frame in enumerate(frames):
@@ -324,12 +334,19 @@ class CameraIngest(Node):
                 info = self._info_to_msg(self.cameras[i], stamp)
                 self.pub_info[i].publish(bytes(self._ts.serialize_cdr(info, 'sensor_msgs/msg/CameraInfo')))
         self.frames += 1
+        done = time.perf_counter()
+        self._read_ms.append((t_stamp - t_read) * 1e3)
+        self._publish_ms.append((done - t_stamp) * 1e3)
 
     def _diagnostics(self) -> None:
         bad = [self.names[i] for i, n in enumerate(self.read_failures) if n]
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         message = f'devices without frames: {bad}' if bad else 'ok'
-        self._report(level, message, {'frames': str(self.frames), 'rate_hz': str(self.rate)})
+        read = np.mean(self._read_ms) if self._read_ms else float('nan')
+        publish = np.mean(self._publish_ms) if self._publish_ms else float('nan')
+        # publish_ms = stamp -> last camera published: the ingest's share of the end-to-end latency.
+        self._report(level, message, {'frames': str(self.frames), 'rate_hz': str(self.rate),
+                                      'read_ms': f'{read:.2f}', 'publish_ms': f'{publish:.2f}'})
 
     def close(self) -> None:
         """Release the sources."""

@@ -44,6 +44,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped, TransformStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
@@ -421,11 +422,13 @@ class TrackerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Wall-clock timers: with use_sim_time the node clock stands still until /clock runs,
         # but readiness, partial-set timeouts and diagnostics must not wait for it.
+        # Their own callback group, so a burst of image callbacks cannot starve them.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(cfg.diagnostics_period, self._publish_diagnostics, clock=steady)
+        timers = MutuallyExclusiveCallbackGroup()
+        self.create_timer(cfg.diagnostics_period, self._publish_diagnostics, clock=steady, callback_group=timers)
         if self.sync.partial_timeout_ns is not None:
-            self.create_timer(max(0.005, cfg.partial_timeout / 4), self._poll_sync, clock=steady)
-        self.create_timer(0.05, self._maybe_ready, clock=steady)
+            self.create_timer(max(0.005, cfg.partial_timeout / 4), self._poll_sync, clock=steady, callback_group=timers)
+        self.create_timer(0.05, self._maybe_ready, clock=steady, callback_group=timers)
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._work_loop, name='tracker_worker', daemon=True)
         self._worker.start()
@@ -870,7 +873,11 @@ class TrackerNode(Node):
         return DiagnosticArray(header=header, status=[main, *cam_status])
 
     def _publish_diagnostics(self) -> None:
-        self.pub_diag.publish(self.diagnostics())
+        try:
+            array = self.diagnostics()
+        except RuntimeError:  # a counter dict grew under us (worker thread): next period
+            return
+        self.pub_diag.publish(array)
 
     def close(self) -> None:
         """Stop the worker (pending frame sets are abandoned) and log the totals."""

@@ -152,7 +152,7 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     start('tracker', _node('tracker', [
         f'model:={model}', f'rig:={rig_path}', 'mode:=live', "ack_topic:=''", 'marker_every:=0',
         f'dry_run:={"true" if mode == "transport" else "false"}', 'diagnostics_period:=0.5',
-        'wait_for_output_subscribers:=0', 'partial_timeout:=0.2',
+        'wait_for_output_subscribers:=0', 'partial_timeout:=1.0',
     ]))
     time.sleep(4.0)  # let the tracker load the model and build its core
     ingest = start('camera_ingest', _node('camera_ingest', [
@@ -170,6 +170,7 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     ts = typestore()
     lat, recv = [], []
     last_diag: dict[str, str] = {}
+    ingest_diag: dict[str, str] = {}
     with Reader(out) as reader:
         t_first = None
         for conn, t_recv, raw in reader.messages():
@@ -182,6 +183,8 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
                 for status in msg.status:
                     if status.name == 'tracker: pipeline':
                         last_diag = {kv.key: kv.value for kv in status.values}
+                    elif status.name == 'camera_ingest':
+                        ingest_diag = {kv.key: kv.value for kv in status.values}
             t_first = t_first or t_recv
     result: dict[str, Any] = {'cameras': n_cams, 'mode': mode, 'resolution': args.resolution, 'ingest_fps': args.fps}
     if recv:
@@ -201,6 +204,8 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
                 'latency_stamp_to_publish_ms_mean', 'latency_receive_to_publish_ms_mean', 'rate_hz'):
         if key in last_diag:
             result.setdefault('tracker_diagnostics', {})[key] = last_diag[key]
+    if ingest_diag:
+        result['ingest'] = {k: ingest_diag[k] for k in ('read_ms', 'publish_ms') if k in ingest_diag}
     return result
 
 
