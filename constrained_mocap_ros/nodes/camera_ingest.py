@@ -26,6 +26,10 @@ Parameters:
     jpeg_quality (int, 1..100): Default 90.
     loop (bool): At the end of a file/folder start again; else stop. Default false.
     exit_at_eof (bool): Exit when the sources ended (and loop is off). Default true.
+    preload (bool): Decode image-folder frames once at start (keeps file decoding out of
+        benchmarks). Default false.
+    reliable (bool): Publish images reliable instead of with sensor-data (best-effort)
+        QoS: large images over UDP lose fragments under load when best effort.
 
 A source that cannot be opened (or a calibration that cannot be read) is a start-up
 error: logged with the camera, the source and the reason, reported on /diagnostics,
@@ -52,7 +56,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
@@ -75,8 +79,9 @@ class FrameSource:
         NodeError: The source cannot be opened.
     """
 
-    def __init__(self, spec: str, *, where: str) -> None:
+    def __init__(self, spec: str, *, where: str, preload: bool = False) -> None:
         self.spec = spec
+        self._cache: list[np.ndarray] | None = None
         self.where = where
         self.files: list[str] | None = None
         self.capture: Any = None
@@ -97,6 +102,8 @@ class FrameSource:
             if not self.files:
                 msg = f'{where}: no image files ({", ".join(IMAGE_SUFFIXES)}) in {text!r}'
                 raise NodeError(msg)
+            if preload:
+                self._cache = [self._imread(path) for path in self.files]
         else:
             self.kind = 'video'
             if not os.path.isfile(text):
@@ -114,13 +121,18 @@ class FrameSource:
                 return None
             path = self.files[self.index]
             self.index += 1
-            frame = cv2.imread(path, cv2.IMREAD_COLOR)
-            if frame is None:
-                msg = f'{self.where}: cannot read image file {path!r}'
-                raise NodeError(msg)
-            return frame
+            if self._cache is not None:
+                return self._cache[self.index - 1]
+            return self._imread(path)
         ok, frame = self.capture.read()
         return frame if ok else None
+
+    def _imread(self, path: str) -> np.ndarray:
+        frame = cv2.imread(path, cv2.IMREAD_COLOR)
+        if frame is None:
+            msg = f'{self.where}: cannot read image file {path!r}'
+            raise NodeError(msg)
+        return frame
 
     def rewind(self) -> None:
         """Start again at the first frame (files and folders)."""
@@ -135,9 +147,9 @@ class FrameSource:
             self.capture.release()
 
 
-def open_source(spec: str, *, where: str) -> FrameSource:
+def open_source(spec: str, *, where: str, preload: bool = False) -> FrameSource:
     """Open one source (see :class:`FrameSource`)."""
-    return FrameSource(spec, where=where)
+    return FrameSource(spec, where=where, preload=preload)
 
 
 def adjust_camera(camera: Any, roi: tuple[int, int, int, int], size: tuple[int, int]) -> Any:
@@ -209,6 +221,8 @@ class CameraIngest(Node):
         )
         self.loop = declare('loop', False, 'restart files and folders at their end')
         self.exit_at_eof = declare('exit_at_eof', True, 'exit when the sources ended')
+        reliable = declare('reliable', False, 'reliable instead of sensor-data (best-effort) QoS')
+        preload = declare('preload', False, 'decode image folders once at start (benchmarks)')
         if not names:
             raise NodeError('camera_ingest: parameter cameras is empty')
         if len(sources) != len(names):
@@ -233,7 +247,7 @@ class CameraIngest(Node):
         self.cameras: list[Any] = []
         try:
             for i, (name, spec) in enumerate(zip(names, sources, strict=True)):
-                self.sources.append(open_source(spec, where=f'camera {name}'))
+                self.sources.append(open_source(spec, where=f'camera {name}', preload=preload))
                 url = urls[i] if urls else ''
                 if url:
                     calib = read_calibration(url, camera_name=name)
@@ -247,7 +261,8 @@ class CameraIngest(Node):
             for src in self.sources:
                 src.close()
             raise NodeError(f'camera_ingest: {err}') from err
-        self.pub_image = [self.create_publisher(Image, image_topic(n), qos_profile_sensor_data) for n in names]
+        qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE) if reliable else qos_profile_sensor_data
+        self.pub_image = [self.create_publisher(Image, image_topic(n), qos) for n in names]
         self.pub_compressed = (
             [self.create_publisher(CompressedImage, image_topic(n, compressed=True), qos_profile_sensor_data) for n in names]
             if self.compressed

@@ -56,6 +56,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--warmup', type=float, default=3.0, help='seconds ignored at the start (default 3)')
     p.add_argument('--frames', type=int, default=20, help='distinct frames per camera (looped, default 20)')
     p.add_argument('--bag', help='synthetic bag to take frames from (default: render one, else noise)')
+    p.add_argument('--qos', choices=['reliable', 'best_effort'], default='reliable',
+                   help='image QoS of ingest and tracker (default reliable)')
     p.add_argument('--json-out', default='bench_nodes.json', help='JSON result file (default bench_nodes.json)')
     return p
 
@@ -152,12 +154,12 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     start('tracker', _node('tracker', [
         f'model:={model}', f'rig:={rig_path}', 'mode:=live', "ack_topic:=''", 'marker_every:=0',
         f'dry_run:={"true" if mode == "transport" else "false"}', 'diagnostics_period:=0.5',
-        'wait_for_output_subscribers:=0', 'partial_timeout:=1.0',
+        'wait_for_output_subscribers:=0', 'partial_timeout:=1.0', f'image_reliability:={args.qos}',
     ]))
     time.sleep(4.0)  # let the tracker load the model and build its core
     ingest = start('camera_ingest', _node('camera_ingest', [
         f"cameras:=[{', '.join(repr(n) for n in names)}]", f"sources:=[{', '.join(repr(f) for f in folders)}]",
-        f'rate:={float(args.fps)}', 'loop:=true',
+        f'rate:={float(args.fps)}', 'loop:=true', f'reliable:={"true" if args.qos == "reliable" else "false"}', 'preload:=true',
     ]))
     time.sleep(args.warmup + args.seconds)
     for proc in [ingest, *procs[:2][::-1]]:
@@ -186,7 +188,8 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
                     elif status.name == 'camera_ingest':
                         ingest_diag = {kv.key: kv.value for kv in status.values}
             t_first = t_first or t_recv
-    result: dict[str, Any] = {'cameras': n_cams, 'mode': mode, 'resolution': args.resolution, 'ingest_fps': args.fps}
+    result: dict[str, Any] = {'cameras': n_cams, 'mode': mode, 'resolution': args.resolution, 'ingest_fps': args.fps,
+                              'qos': args.qos}
     if recv:
         t0 = recv[0] + args.warmup * 1e9
         keep = [i for i, t in enumerate(recv) if t >= t0]
