@@ -22,7 +22,7 @@ image, so the outward normal of edge ``a -> b`` is the edge direction rotated by
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -263,6 +263,7 @@ def render_silhouette(
     spacing_px: float = 4.0,
     margin_px: int = 8,
     clip_roi: tuple[int, int, int, int] | None = None,
+    labels_only: bool = False,
 ) -> Silhouette:
     """Render the silhouette of the posed parts and sample its visible outer contour.
 
@@ -274,6 +275,7 @@ def render_silhouette(
         spacing_px: distance between contour samples along a hull edge (px).
         margin_px: ROI margin around the projected model (px).
         clip_roi: optional ``(x0, y0, w, h)`` the ROI is clipped to (the frame's crop).
+        labels_only: fill the label image only, no contour samples (for region energies).
 
     Returns:
         The silhouette; empty (no points, zero area) when no part is fully in front of the camera
@@ -330,6 +332,9 @@ def render_silhouette(
     occluders = tuple(p for p in order if part_segment[p] < 0)
     if not hulls:
         return _empty(roi)
+    if labels_only:
+        return replace(_empty(roi), labels=labels, area=int(np.count_nonzero(_model_lut(table)[labels])),
+                       occluder_parts=occluders)
     lens = np.fromiter((h.shape[0] for h in hulls), dtype=np.intp, count=len(hulls))
     first = np.cumsum(lens) - lens
     ea = np.concatenate(hulls).astype(np.intp) + np.repeat(np.array(starts, dtype=np.intp), lens)

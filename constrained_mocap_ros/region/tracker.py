@@ -521,7 +521,7 @@ class Tracker:
             dens = self.densities[cam.name]
             if not dens.ready:
                 dv = per_level[min(cfg.density_level, levels - 1)]
-                dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, spacing_px=1e9, clip_roi=dv.crop),
+                dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True),
                             self.table.part_segment, dv.scale)
         timings['prepare'] += (time.perf_counter() - t0) * 1e3
 
@@ -573,7 +573,7 @@ class Tracker:
             wv = self._world_vertices(pose)
             for name, per_level in views.items():
                 view = per_level[min(cfg.density_level, levels - 1)]
-                sil = render_silhouette(view.camera, self.table, wv, spacing_px=1e9, clip_roi=view.crop)
+                sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
                 self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale)
         timings['densities'] += (time.perf_counter() - t0) * 1e3
         level0_scale = 0.5 ** 0
@@ -682,7 +682,7 @@ class Tracker:
             dens = self.densities[name]
             if not dens.ready:
                 continue
-            sil = render_silhouette(view.camera, self.table, wv, spacing_px=1e9, clip_roi=view.crop)
+            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
             if sil.area == 0:
                 continue
             x0, y0, w, h = sil.roi
