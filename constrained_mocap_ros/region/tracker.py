@@ -96,6 +96,7 @@ class TrackerConfig:
             samples (hidden limbs); 0 never.
         include_gear: track gear segments' silhouettes too.
         world_occluders: the model's static world objects (bike frame) hide model contours.
+        threads: worker threads for the per-camera silhouettes and forces (1: none).
         blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
             1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     """
@@ -140,6 +141,7 @@ class TrackerConfig:
     limb_hidden_interval: int = 5
     include_gear: bool = True
     world_occluders: bool = True
+    threads: int = 1
     blas_threads: int = 1
 
     def __post_init__(self) -> None:
@@ -171,6 +173,7 @@ class TrackerConfig:
             'constraint_tolerance_m': self.constraint_tolerance_m > 0,
             'recovery_search_scale': self.recovery_search_scale >= 1,
             'blas_threads': self.blas_threads >= 0,
+            'threads': 1 <= self.threads <= 16,
         }
         for name, ok in checks.items():
             if not ok:
@@ -373,6 +376,12 @@ class Tracker:
         )
         self.densities = {c.name: ColourDensities(len(model.segments), self._density_cfg) for c in self.cameras}
         self._levels = {}
+        self._pool = None
+        if self.config.threads > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            # OpenCV and the larger numpy operations release the GIL: cameras overlap partly.
+            self._pool = ThreadPoolExecutor(max_workers=self.config.threads, thread_name_prefix='region')
         self.stepper = PoseStepper(
             model, self.constraint_sets, constraint_weight_scale=self.config.constraint_weight_scale,
             damping=self.config.damping, robust_scale=self.config.robust_scale,
@@ -598,33 +607,41 @@ class Tracker:
                 # same contour generators are re-projected at the new pose (their normals kept):
                 # contour generators move little within one frame's iterations.
                 render = it % cfg.silhouette_every == 0
+                seg2world = None
                 if render:
                     wv = self._world_vertices(pose)
                 else:
                     seg2world = self.model.tree.segment_transforms(pose)
                 segs, refs, ns, ms, ws = [], [], [], [], []
                 last_forces, last_sils = {}, {}
-                for name, per_level in views.items():
-                    view = per_level[lev]
-                    if not self.densities[name].ready:
-                        continue
+                if not render:
+                    wv = None
+                jobs = [(name, per_level[lev]) for name, per_level in views.items() if self.densities[name].ready]
+
+                def one(job, render=render, wv=wv, seg2world=seg2world if not render else None, cached=cached):
+                    name, view = job
                     t0 = time.perf_counter()
                     if render or name not in cached:
-                        if not render:
-                            wv = self._world_vertices(pose)
-                        sil = render_silhouette(view.camera, self.table, wv, spacing_px=cfg.contour_spacing_px, clip_roi=view.crop)
+                        verts = wv if wv is not None else self._world_vertices(pose)
+                        sil = render_silhouette(view.camera, self.table, verts, spacing_px=cfg.contour_spacing_px, clip_roi=view.crop)
                         cached[name] = sil
                     else:
                         sil = cached[name]
                         world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]
                         sil = replace(sil, points=view.camera.project(world))
                     t1 = time.perf_counter()
-                    timings['silhouette'] += (t1 - t0) * 1e3
                     if sil.points.shape[0] == 0:
-                        continue
+                        return name, None, sil, None, None, t1 - t0, 0.0
                     fc = contour_forces(sil, view.bins, view.origin, self.densities[name], force_cfg)
                     n, m = plucker_lines(view.camera, fc.shifted)
-                    timings['forces'] += (time.perf_counter() - t1) * 1e3
+                    return name, fc, sil, n, m, t1 - t0, time.perf_counter() - t1
+
+                results = list(self._pool.map(one, jobs)) if self._pool is not None else [one(j) for j in jobs]
+                for name, fc, sil, n, m, t_sil, t_force in results:
+                    timings['silhouette'] += t_sil * 1e3
+                    timings['forces'] += t_force * 1e3
+                    if fc is None:
+                        continue
                     last_forces[name], last_sils[name] = fc, sil
                     segs.append(fc.segments)
                     refs.append(fc.ref_points)
