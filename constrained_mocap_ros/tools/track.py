@@ -129,7 +129,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         if args.save_initial_pose:
             write_initial_pose(args.save_initial_pose, model, initial or model.tree.zero_pose())
         tracker = Tracker(model, list(rig), cfg, initial)
-        total = bag.message_counts.get(f'/{rig.names[0]}/image_raw') or bag.message_counts.get(
+        total = bag.message_counts().get(f'/{rig.names[0]}/image_raw') or bag.message_counts().get(
             f'/{rig.names[0]}/image_raw/compressed') or None
         if args.max_frames:
             total = min(total or args.max_frames, args.max_frames)
