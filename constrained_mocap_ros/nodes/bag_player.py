@@ -218,6 +218,8 @@ class BagPlayer(Node):
         try:
             self._play()
         except Exception as err:  # noqa: BLE001 - the thread must report, not vanish
+            if self._stop.is_set() or not self.context.ok():
+                return  # interrupted (SIGINT/SIGTERM): publishing fails, that is no error
             self.get_logger().fatal(f'playback failed: {err!r}')
             self.exit_status = 1
         finally:
