@@ -49,7 +49,7 @@ tracker:
     damping: 0.001
     # the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
     damping_mode: adaptive
-    # total weight of the temporal prior (two points per segment toward the predicted pose) relative to the total weight of the image correspondences (0: off).
+    # total weight of the temporal prior (three points per segment toward the predicted pose) relative to the total weight of the image correspondences (0: off).
     prior_weight: 0.05
     # 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
     solver_backend: auto
@@ -74,12 +74,18 @@ tracker:
     # joint-angle offsets tried (rad, both signs).
     limb_search_deltas: [0.3, 0.6]
     # region-energy gain per contour sample a hypothesis must bring.
-    limb_energy_gain: 2.0
+    limb_energy_gain: 1.0
     # segments searched per frame (worst first).
-    limb_search_max_segments: 2
+    limb_search_max_segments: 4
+    # segments of a searched limb chain (the segment and its ancestors).
+    limb_chain_depth: 2
+    # every this many frames also search segments with too few contour samples (hidden limbs); 0 never.
+    limb_hidden_interval: 5
     # track gear segments' silhouettes too.
     include_gear: true
     # the model's static world objects (bike frame) hide model contours.
     world_occluders: true
+    # worker threads for the per-camera silhouettes and forces (1: none).
+    threads: 1
     # OpenBLAS threads of the process set by the tracker (0: leave unchanged); 1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     blas_threads: 1

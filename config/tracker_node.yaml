@@ -39,8 +39,10 @@ tracker:
     tf_topic: /mocap/tf
     # Flow-control acks for the player; '' = none.
     ack_topic: /mocap/tracker/ack
-    # Send ``ready`` only when /joint_states has this many subscribers (so a recorder misses nothing).
+    # Send ``ready`` only when every topic of ``wait_for_outputs`` has this many subscribers (so a recorder misses nothing).
     wait_for_output_subscribers: 0
+    # Output topics the ``ready`` condition looks at.
+    wait_for_outputs: [/joint_states]
     # Period of /diagnostics (s).
     diagnostics_period: 1.0
     # Publish the MarkerArray every N-th frame set; 0 = never.

@@ -61,6 +61,7 @@ def generate_launch_description() -> LaunchDescription:
                 'image_reliability': PythonExpression(["'best_effort' if '", live, "' == 'true' else 'reliable'"]),
                 'ack_topic': ACK_TOPIC,
                 'wait_for_output_subscribers': PythonExpression(["1 if '", record, "' else 0"]),
+                'wait_for_outputs': RECORD_TOPICS,
             },
         ],
     )

@@ -163,8 +163,9 @@ class TrackerNodeConfig:
         world_frame: Parent frame of the published poses.
         tf_topic: Topic of the TransformStamped segment poses.
         ack_topic: Flow-control acks for the player; '' = none.
-        wait_for_output_subscribers: Send ``ready`` only when /joint_states has this
-            many subscribers (so a recorder misses nothing).
+        wait_for_output_subscribers: Send ``ready`` only when every topic of
+            ``wait_for_outputs`` has this many subscribers (so a recorder misses nothing).
+        wait_for_outputs: Output topics the ``ready`` condition looks at.
         diagnostics_period: Period of /diagnostics (s).
         marker_every: Publish the MarkerArray every N-th frame set; 0 = never.
         dry_run: Decode and validate frame sets and acknowledge them without running
@@ -189,6 +190,7 @@ class TrackerNodeConfig:
     tf_topic: str = '/mocap/tf'
     ack_topic: str = '/mocap/tracker/ack'
     wait_for_output_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
+    wait_for_outputs: tuple[str, ...] = ('/joint_states',)
     diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     marker_every: int = dataclasses.field(default=1, metadata=_range(0, 100000))
     dry_run: bool = False
@@ -395,6 +397,15 @@ class TrackerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.pub_ack = self.create_publisher(Header, cfg.ack_topic, ACK_QOS) if cfg.ack_topic else None
         self._ready_sent = False
+        outputs = {
+            '/joint_states': self.pub_joints, '/mocap/root_pose': self.pub_root, cfg.tf_topic: self.pub_tf,
+            '/mocap/markers': self.pub_markers, '/mocap/constraint_residuals': self.pub_residuals,
+            '/diagnostics': self.pub_diag,
+        }
+        unknown = [t for t in cfg.wait_for_outputs if t not in outputs]
+        if unknown:
+            self.get_logger().warning(f'wait_for_outputs: {unknown} are not tracker outputs ({sorted(outputs)})')
+        self._ready_publishers = [outputs[t] for t in cfg.wait_for_outputs if t in outputs]
 
         # Subscriptions.
         if cfg.image_reliability == 'reliable':
@@ -618,7 +629,8 @@ class TrackerNode(Node):
     def _maybe_ready(self) -> None:
         if self._ready_sent or self.pub_ack is None:
             return
-        if self.pub_joints.get_subscription_count() < self.node_cfg.wait_for_output_subscribers:
+        need = self.node_cfg.wait_for_output_subscribers
+        if need and any(pub.get_subscription_count() < need for pub in self._ready_publishers):
             return
         self._ready_sent = True
         self.pub_ack.publish(Header(frame_id='ready'))

@@ -42,6 +42,9 @@ DEFAULT_RECORD_TOPICS = (
     '/diagnostics',
 )
 ACK_TOPIC = '/mocap/tracker/ack'
+TRACKER_OUTPUTS = (
+    '/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/markers', '/mocap/constraint_residuals', '/diagnostics',
+)
 
 
 class RunError(MocapError):
@@ -195,6 +198,7 @@ def run(args: argparse.Namespace) -> int:
         tracker_params = [
             f'mode:={"replay" if args.bag else "live"}',
             f'wait_for_output_subscribers:={1 if args.record else 0}',
+            f'wait_for_outputs:={_yaml_list([t for t in args.record_topics if t in TRACKER_OUTPUTS] or ["/joint_states"])}',
             f'ack_topic:={ACK_TOPIC}',
         ]
         if args.model:

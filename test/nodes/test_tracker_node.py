@@ -73,6 +73,7 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
     )
     procs['tracker'] = subprocess.Popen(
         node('tracker', f'description_bag:={bag}', 'partial_timeout:=0.3', 'wait_for_output_subscribers:=1',
+             "wait_for_outputs:=['/joint_states', '/diagnostics', '/mocap/tf', '/mocap/markers', '/mocap/root_pose']",
              'image_reliability:=reliable', 'diagnostics_period:=0.2', 'stale_timeout:=0.5', *FAST),
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
