@@ -376,6 +376,8 @@ class Tracker:
         )
         self.densities = {c.name: ColourDensities(len(model.segments), self._density_cfg) for c in self.cameras}
         self._levels = {}
+        neutral = model.initial_pose.theta if model.initial_pose is not None else np.zeros(model.tree.n_joints)
+        self._neutral = np.array(neutral, dtype=np.float64)
         self._pool = None
         if self.config.threads > 1:
             from concurrent.futures import ThreadPoolExecutor
@@ -755,16 +757,30 @@ class Tracker:
             searched.update(chain)
             joints = [j for c in chain for j in tree.segment_joints[c]]
             gain_needed = cfg.limb_energy_gain * max(count[s], 1.0)
+            # First the whole chain at the model's neutral angles: several coupled joints can be
+            # wrong at once (a folded, axially twisted arm), which one-joint moves cannot undo.
+            theta = best_pose.theta.copy()
+            theta[joints] = np.clip(self._neutral[joints], tree.lower[joints], tree.upper[joints])
+            trial = Pose(best_pose.model2world, theta)
+            e = self._region_energy(trial, ctx)
+            if e > base + gain_needed:
+                best_pose, base = trial, e
+                moved.append(f'{tree.segment_names[s]} chain reset')
             for j in joints:
                 trial_best = None
-                for delta in cfg.limb_search_deltas:
-                    for sign in (-1.0, 1.0):
-                        theta = best_pose.theta.copy()
-                        theta[j] = np.clip(theta[j] + sign * delta, tree.lower[j], tree.upper[j])
-                        trial = Pose(best_pose.model2world, theta)
-                        e = self._region_energy(trial, ctx)
-                        if e > base + gain_needed and (trial_best is None or e > trial_best[1]):
-                            trial_best = (trial, e)
+                # Offsets around the current angle, and the model's neutral angle (a limb folded
+                # far from it, e.g. an elbow at its limit, is out of reach of small offsets).
+                values = [best_pose.theta[j] + sign * d for d in cfg.limb_search_deltas for sign in (-1.0, 1.0)]
+                values.append(self._neutral[j])
+                for value in values:
+                    theta = best_pose.theta.copy()
+                    theta[j] = np.clip(value, tree.lower[j], tree.upper[j])
+                    if abs(theta[j] - best_pose.theta[j]) < 1e-3:
+                        continue
+                    trial = Pose(best_pose.model2world, theta)
+                    e = self._region_energy(trial, ctx)
+                    if e > base + gain_needed and (trial_best is None or e > trial_best[1]):
+                        trial_best = (trial, e)
                 if trial_best is not None:
                     best_pose, base = trial_best
                     moved.append(tree.joint_names[j])
