@@ -37,13 +37,13 @@ def test_folders_are_published_in_lockstep_with_adjusted_camera_info(tmp_path: P
         folders.append(folder)
     out = tmp_path / 'out'
     recorder = subprocess.Popen(
-        node('recorder', f'output:={out}', 'topics:=[/left/image_raw, /right/image_raw, /left/camera_info]'),
+        node('recorder', f'output:={out}', 'topics:=[/left/image_raw, /right/image_raw, /left/camera_info, /left/image_raw/compressed]'),
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     ingest = subprocess.Popen(
         node('camera_ingest', 'cameras:=[left, right]', f'sources:=[{folders[0]}, {folders[1]}]',
              f"camera_info_urls:=['{CALIBRATION}', '']", 'rate:=5.0', 'loop:=true', 'roi:=[0, 0, 320, 240]',
-             'resize:=[160, 120]', 'encoding:=bgr8'),
+             'resize:=[160, 120]', 'encoding:=bgr8', 'compressed:=true'),
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     try:
@@ -65,6 +65,9 @@ def test_folders_are_published_in_lockstep_with_adjusted_camera_info(tmp_path: P
             stamps.setdefault(conn.topic, []).append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
             if conn.topic == '/left/camera_info':
                 info = msg
+            elif conn.topic.endswith('/compressed'):
+                decoded = cv2.imdecode(np.asarray(msg.data, dtype=np.uint8), cv2.IMREAD_COLOR)
+                assert decoded.shape == (120, 160, 3) and 'jpeg' in msg.format
             else:
                 assert (msg.width, msg.height, msg.encoding) == (160, 120, 'bgr8')
                 assert msg.header.frame_id == conn.topic.split('/')[1] + '_optical'
@@ -73,6 +76,7 @@ def test_folders_are_published_in_lockstep_with_adjusted_camera_info(tmp_path: P
     common = set(stamps['/left/image_raw']) & set(stamps['/right/image_raw'])
     assert len(common) >= len(stamps['/left/image_raw']) - 1
     assert set(stamps['/left/camera_info']) <= set(stamps['/left/image_raw'])
+    assert stamps['/left/image_raw/compressed']
     calib = read_calibration(CALIBRATION)
     k = np.asarray(info.k).reshape(3, 3)
     assert (info.width, info.height) == (160, 120)
