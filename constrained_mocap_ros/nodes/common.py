@@ -24,6 +24,7 @@ from constrained_mocap_ros.msgconv import ns_to_sec_nsec, sec_nsec_to_ns
 
 __all__ = [
     'NodeError',
+    'closing_logger',
     'message_class',
     'ns_to_time',
     'qos_from_dict',
@@ -160,6 +161,16 @@ def qos_from_dict(entry: dict[str, Any], *, where: str) -> QoSProfile:
     except (KeyError, ValueError, TypeError) as err:
         msg = f'{where}: bad QoS entry {entry!r}: {err}'
         raise NodeError(msg) from err
+
+
+def closing_logger(node: Node) -> Any:
+    """The node's logger, or after shutdown a same-named logger that does not publish to /rosout.
+
+    (After SIGINT the context is gone; the node logger would report that it cannot publish.)
+    """
+    if node.context.ok():
+        return node.get_logger()
+    return rclpy.logging.get_logger(f'constrained_mocap_ros.{node.get_name()}')
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, threads: int = 2) -> int:

@@ -34,7 +34,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
-from constrained_mocap_ros.nodes.common import NodeError, exit_with, message_class, qos_to_rosbags, run_node
+from constrained_mocap_ros.nodes.common import (
+    NodeError,
+    closing_logger,
+    exit_with,
+    message_class,
+    qos_to_rosbags,
+    run_node,
+)
 
 __all__ = ['Recorder', 'main']
 
@@ -247,7 +254,7 @@ class Recorder(Node):
             self._closed = True
             self._writer.close()
         total = sum(self.counts.values())
-        self.get_logger().info(f'wrote {total} messages to {self.output}: {self.counts}')
+        closing_logger(self).info(f'wrote {total} messages to {self.output}: {self.counts}')
 
 
 def main(args: list[str] | None = None) -> None:

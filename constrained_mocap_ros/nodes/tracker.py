@@ -57,7 +57,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
-from constrained_mocap_ros.nodes.common import NodeError, exit_with, ns_to_time, run_node
+from constrained_mocap_ros.nodes.common import NodeError, closing_logger, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.sync import ApproximateTimeSynchronizer, FrameSet
 
 __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'default_parameter_files', 'main', 'parameter_yaml', 'run_core']
@@ -897,7 +897,7 @@ class TrackerNode(Node):
         with self._work_cv:
             self._work_cv.notify_all()
         self._worker.join(timeout=5.0)
-        self.get_logger().info(f'tracker totals: {dict(self.counters)}')
+        closing_logger(self).info(f'tracker totals: {dict(self.counters)}')
 
 
 def main(args: list[str] | None = None) -> None:
