@@ -136,11 +136,16 @@ class ColourDensities:
         """Forget everything (e.g. after tracking loss)."""
         self.__init__(self.n_segments, self.config)  # type: ignore[misc]
 
-    def _blend(self, k: int, hist: FloatArray) -> None:
+    def _blend(self, k: int, hist: FloatArray, trusted: npt.NDArray[np.bool_] | None = None) -> None:
         cfg = self.config
         counts = hist.sum(axis=1)
         new = _smooth(hist, self.shape, cfg.smoothing)
         seen = counts >= cfg.min_segment_pixels
+        if trusted is not None and self._p[k] is not None:
+            # An untrusted segment (its contour disagrees with the image) keeps its densities:
+            # learning from a wrong segmentation would make the error self-confirming.
+            seen[: self.n_segments] &= trusted
+            counts = np.where(np.concatenate([trusted, [True]]), counts, 0.0)
         if self._p[k] is None:
             self._p[k] = new
             self._seen[k] = counts.copy()
@@ -169,6 +174,7 @@ class ColourDensities:
         silhouette: Silhouette,
         part_segment: npt.NDArray[np.intp],
         scale: float = 1.0,
+        trusted: npt.NDArray[np.bool_] | None = None,
     ) -> None:
         """Blend in the histograms of the current segmentation.
 
@@ -182,6 +188,7 @@ class ColourDensities:
             silhouette: the silhouette at the current pose, at the same resolution as ``bins``.
             part_segment: shape (P,), segment of each part (``PartTable.part_segment``; -1 occluder).
             scale: resolution of ``bins`` relative to full resolution (band widths scale with it).
+            trusted: shape (S,), segments whose densities may be updated (default all).
         """
         cfg = self.config
         x0, y0, w, h = silhouette.roi
@@ -222,8 +229,8 @@ class ColourDensities:
         hist2[ns] = hist2[:ns].sum(axis=0)
         if hist1[ns].sum() < cfg.min_segment_pixels or hist2[ns].sum() < cfg.min_segment_pixels:
             return
-        self._blend(0, hist1)
-        self._blend(1, hist2)
+        self._blend(0, hist1, trusted)
+        self._blend(1, hist2, trusted)
         self.log_p1 = self._logs(0)
         self.log_p2 = self._logs(1)
         self.updates += 1

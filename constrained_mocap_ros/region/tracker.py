@@ -582,10 +582,12 @@ class Tracker:
             # Adapt the densities to the final segmentation (at density_level: 4x fewer pixels
             # per level, and colour statistics need no sub-pixel accuracy).
             wv = self._world_vertices(pose)
+            trusted = self._segment_agreement(last_forces) >= cfg.limb_agreement
             for name, per_level in views.items():
                 view = per_level[min(cfg.density_level, levels - 1)]
                 sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
-                self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale)
+                self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale,
+                                            trusted=trusted)
         timings['densities'] += (time.perf_counter() - t0) * 1e3
         level0_scale = 0.5 ** 0
         resid_px = resid / count / level0_scale if count else 0.0
@@ -677,6 +679,19 @@ class Tracker:
 
         return pose, total_iters, converged, last_forces, last_sils
 
+    def _segment_agreement(self, forces: Mapping[str, ContourForces]) -> FloatArray:
+        """Per segment: fraction of its contour samples that agree (1 with too few samples)."""
+        nseg = len(self.model.segments)
+        agree = np.zeros(nseg)
+        count = np.zeros(nseg)
+        for fc in forces.values():
+            if fc.n == 0:
+                continue
+            ok = (np.abs(fc.shift) <= 1.5) & (fc.weights > 0.5)
+            agree += np.bincount(fc.segments, weights=ok.astype(float), minlength=nseg)
+            count += np.bincount(fc.segments, minlength=nseg)
+        return np.where(count >= self.config.limb_min_samples, agree / np.maximum(count, 1), 1.0)
+
     @staticmethod
     def _overall_agreement(forces: Mapping[str, ContourForces]) -> float:
         """Fraction of all contour samples whose force is decided and within 1.5 px."""
@@ -757,33 +772,39 @@ class Tracker:
             searched.update(chain)
             joints = [j for c in chain for j in tree.segment_joints[c]]
             gain_needed = cfg.limb_energy_gain * max(count[s], 1.0)
-            # First the whole chain at the model's neutral angles: several coupled joints can be
-            # wrong at once (a folded, axially twisted arm), which one-joint moves cannot undo.
-            theta = best_pose.theta.copy()
-            theta[joints] = np.clip(self._neutral[joints], tree.lower[joints], tree.upper[joints])
-            trial = Pose(best_pose.model2world, theta)
-            e = self._region_energy(trial, ctx)
-            if e > base + gain_needed:
-                best_pose, base = trial, e
-                moved.append(f'{tree.segment_names[s]} chain reset')
-            for j in joints:
-                trial_best = None
-                # Offsets around the current angle, and the model's neutral angle (a limb folded
-                # far from it, e.g. an elbow at its limit, is out of reach of small offsets).
-                values = [best_pose.theta[j] + sign * d for d in cfg.limb_search_deltas for sign in (-1.0, 1.0)]
-                values.append(self._neutral[j])
-                for value in values:
-                    theta = best_pose.theta.copy()
-                    theta[j] = np.clip(value, tree.lower[j], tree.upper[j])
-                    if abs(theta[j] - best_pose.theta[j]) < 1e-3:
-                        continue
-                    trial = Pose(best_pose.model2world, theta)
-                    e = self._region_energy(trial, ctx)
-                    if e > base + gain_needed and (trial_best is None or e > trial_best[1]):
-                        trial_best = (trial, e)
-                if trial_best is not None:
-                    best_pose, base = trial_best
-                    moved.append(tree.joint_names[j])
+            # Coordinate search from the current angles and from the whole chain at the model's
+            # neutral angles (several coupled joints can be wrong at once, e.g. a folded, axially
+            # twisted arm, which one-joint moves from the current angles cannot undo); the better
+            # end point wins. The region energy is sharply peaked, so the neutral start is judged
+            # after its search, not before.
+            reset = best_pose.theta.copy()
+            reset[joints] = np.clip(self._neutral[joints], tree.lower[joints], tree.upper[joints])
+            reset_pose = Pose(best_pose.model2world, reset)
+            runs = []
+            for start, e0, label in ((best_pose, base, []), (reset_pose, self._region_energy(reset_pose, ctx),
+                                                             [f'{tree.segment_names[s]} chain reset'])):
+                cur_pose, cur_e, cur_moved = start, e0, list(label)
+                for j in joints:
+                    trial_best = None
+                    values = [cur_pose.theta[j] + sign * d for d in cfg.limb_search_deltas for sign in (-1.0, 1.0)]
+                    values.append(self._neutral[j])
+                    for value in values:
+                        theta = cur_pose.theta.copy()
+                        theta[j] = np.clip(value, tree.lower[j], tree.upper[j])
+                        if abs(theta[j] - cur_pose.theta[j]) < 1e-3:
+                            continue
+                        trial = Pose(cur_pose.model2world, theta)
+                        e = self._region_energy(trial, ctx)
+                        if e > cur_e + gain_needed and (trial_best is None or e > trial_best[1]):
+                            trial_best = (trial, e)
+                    if trial_best is not None:
+                        cur_pose, cur_e = trial_best
+                        cur_moved.append(tree.joint_names[j])
+                runs.append((cur_e, cur_pose, cur_moved))
+            e_best, p_best, m_best = max(runs, key=lambda r: r[0])
+            if e_best > base + gain_needed and m_best:
+                best_pose, base = p_best, e_best
+                moved += m_best
         if not moved:
             return None
         return best_pose, ', '.join(moved)
