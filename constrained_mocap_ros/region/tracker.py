@@ -134,11 +134,11 @@ class TrackerConfig:
     limb_search: bool = True
     limb_agreement: float = 0.4
     limb_min_samples: int = 6
-    limb_search_deltas: tuple[float, ...] = (0.3, 0.6)
+    limb_search_deltas: tuple[float, ...] = (0.4,)
     limb_energy_gain: float = 1.0
     limb_search_max_segments: int = 4
     limb_chain_depth: int = 2
-    limb_hidden_interval: int = 5
+    limb_hidden_interval: int = 0
     include_gear: bool = True
     world_occluders: bool = True
     threads: int = 1
