@@ -92,6 +92,10 @@ class TrackerConfig:
         limb_energy_gain: region-energy gain per contour sample a hypothesis must bring.
         limb_search_max_segments: segments searched per frame (worst first).
         limb_chain_depth: segments of a searched limb chain (the segment and its ancestors).
+        limb_retry_interval: while a segment keeps disagreeing, search it again after this many
+            frames (it is searched at once when its agreement drops). 1 (every frame) is needed to
+            recover the snowboarder's arms (100 frames: 6.8 mm; 2: 34.7 mm); 10 suits the cyclist,
+            whose hands/feet disagree chronically (60 frames: 3.8 mm at 64 instead of ~150 ms).
         limb_hidden_interval: every this many frames also search segments with too few contour
             samples (hidden limbs); 0 never.
         include_gear: track gear segments' silhouettes too.
@@ -138,6 +142,7 @@ class TrackerConfig:
     limb_energy_gain: float = 1.0
     limb_search_max_segments: int = 4
     limb_chain_depth: int = 2
+    limb_retry_interval: int = 1
     limb_hidden_interval: int = 0
     include_gear: bool = True
     world_occluders: bool = True
@@ -173,6 +178,7 @@ class TrackerConfig:
             'constraint_tolerance_m': self.constraint_tolerance_m > 0,
             'recovery_search_scale': self.recovery_search_scale >= 1,
             'blas_threads': self.blas_threads >= 0,
+            'limb_retry_interval': self.limb_retry_interval >= 1,
             'threads': 1 <= self.threads <= 16,
         }
         for name, ok in checks.items():
@@ -376,6 +382,8 @@ class Tracker:
         )
         self.densities = {c.name: ColourDensities(len(model.segments), self._density_cfg) for c in self.cameras}
         self._levels = {}
+        self._limb_low = np.zeros(len(model.segments), bool)
+        self._limb_last = np.full(len(model.segments), -10**9)
         neutral = model.initial_pose.theta if model.initial_pose is not None else np.zeros(model.tree.n_joints)
         self._neutral = np.array(neutral, dtype=np.float64)
         self._pool = None
@@ -754,7 +762,16 @@ class Tracker:
         if cfg.limb_hidden_interval and self.counters['frames'] % cfg.limb_hidden_interval == 0:
             frac = np.where(count < cfg.limb_min_samples, 0.0, frac)
         frac[0] = 1.0
-        candidates = [s for s in np.argsort(frac) if frac[s] < cfg.limb_agreement and tree.segment_joints[s]]
+        low = frac < cfg.limb_agreement
+        # Hysteresis: a segment is searched when its agreement drops, then again only every
+        # limb_retry_interval frames while it stays low (some segments disagree chronically,
+        # e.g. a hand on the handlebar, where searching every frame only costs time).
+        frame = self.counters['frames']
+        due = low & (~self._limb_low | (frame - self._limb_last >= cfg.limb_retry_interval))
+        self._limb_low = low
+        candidates = [s for s in np.argsort(frac) if due[s] and tree.segment_joints[s]]
+        for c in candidates[: cfg.limb_search_max_segments]:
+            self._limb_last[c] = frame
         if not candidates:
             return None
         best_pose, base = pose, self._region_energy(pose, ctx)
