@@ -509,7 +509,9 @@ def snowboard_motion(
         pelvis_world = pelvis_motion @ seg0[0]
         root = pelvis_world @ _about_axis('y', 1.2 * drop, tree.origins[0])
         swing = sc.arm_swing * np.sin(2 * np.pi * t / 0.8 + arm_phase[1])
-        air = 1.0 if label == 'flight' else 0.0
+        # Arms open with the height of the hop (0 on the ground, 1 at the apex of a full hop): a
+        # step at take-off would move the hands ~0.3 m in one 10 ms frame, faster than any athlete.
+        air = float(np.clip(z / (GRAVITY * sc.flight_s**2 / 8.0), 0.0, 1.0))
         theta = setter.theta({
             'lumbar_flex': 0.15 + 1.5 * drop,
             'lumbar_rot': -0.3 * np.sin(2 * np.pi * t / 1.6 + arm_phase[0]),
