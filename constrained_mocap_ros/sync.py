@@ -24,9 +24,12 @@ message_filters. Two additions, both off by default, serve a live tracker:
   emits those sets; the tracker then tracks with the cameras it has and reports the
   missing ones.
 * ``drop_stale``: after a set is emitted, queued messages with a stamp below the
-  set's smallest stamp are dropped (and counted), so emitted sets never go back in
-  time. Partial mode turns this on, since a partial set emitted after its timeout
-  must not be followed by an older one.
+  set's smallest stamp are dropped (and counted), and so is every later message that
+  would have fitted an emitted set (stamp within the slop of its smallest stamp, or not
+  after its largest): emitted sets never go back in time, and a camera that arrives after
+  its partial set was emitted does not seed a second set for the same frame. A jump back
+  by more than :data:`RESTART_JUMP_NS` is a restart (a looping bag), not a stale message.
+  Partial mode turns this on.
 
 Every dropped message is counted per input in :attr:`SyncStats.dropped`.
 """
@@ -40,9 +43,13 @@ from typing import Any, Generic, TypeVar
 
 from constrained_mocap_ros.errors import MocapError
 
-__all__ = ['ApproximateTimeSynchronizer', 'FrameSet', 'SyncError', 'SyncStats']
+__all__ = ['RESTART_JUMP_NS', 'ApproximateTimeSynchronizer', 'FrameSet', 'SyncError', 'SyncStats']
 
 K = TypeVar('K', bound=Hashable)
+
+#: A stamp this far (ns) below the last emitted set restarts the stream (a looping bag or a
+#: camera reset) instead of counting as stale; the tracker node uses the same one second.
+RESTART_JUMP_NS = 1_000_000_000
 
 
 class SyncError(MocapError):
@@ -167,6 +174,8 @@ class ApproximateTimeSynchronizer(Generic[K]):
             received=dict.fromkeys(keys, 0), dropped=dict.fromkeys(keys, 0), missing=dict.fromkeys(keys, 0)
         )
         self._now_ns = 0
+        # (smallest, largest) stamp of the last emitted set, for drop_stale.
+        self._emitted: tuple[int, int] | None = None
 
     # ------------------------------------------------------------------ queries
     def queued(self, key: K) -> list[int]:
@@ -202,6 +211,13 @@ class ApproximateTimeSynchronizer(Generic[K]):
         out: list[FrameSet[K]] = []
         if self.partial_timeout_ns is not None:
             out.extend(self.poll(self._now_ns))
+        if self.drop_stale and self._emitted is not None:
+            lo, hi = self._emitted
+            if stamp_ns < lo - RESTART_JUMP_NS:
+                self._emitted = None
+            elif stamp_ns <= hi or stamp_ns - lo < self.slop_ns:
+                self.stats.dropped[key] += 1
+                return out
         if stamp_ns in queue:
             self.stats.dropped[key] += 1
         queue[stamp_ns] = _Entry(msg, self._now_ns)
@@ -301,6 +317,7 @@ class ApproximateTimeSynchronizer(Generic[K]):
             self.stats.complete_sets += 1
         if self.drop_stale:
             oldest = min(ordered.values())
+            self._emitted = (oldest, max(ordered.values()))
             for key, queue in self._queues.items():
                 for stamp in [s for s in queue if s < oldest]:
                     del queue[stamp]

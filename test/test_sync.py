@@ -191,6 +191,25 @@ def test_partial_mode_never_goes_back_in_time():
     assert sets == []
 
 
+def test_camera_arriving_after_its_partial_set_does_not_make_a_second_set():
+    # Under load one camera's image of a frame comes after the partial timeout: the frame was
+    # tracked without it, so the late image must not seed a set of its own for the same frame
+    # (a replayed 8-frame bag once gave 9 results that way).
+    sync = ApproximateTimeSynchronizer(['a', 'b'], queue_size=5, slop_ns=2 * MS, partial_timeout_ns=10 * MS)
+    sets = sync.add('a', 0, 'a0', now_ns=0)
+    sets += sync.poll(11 * MS)
+    assert [s.missing for s in sets] == [('b',)]
+    assert sync.add('b', MS, 'b0-late', now_ns=12 * MS) == []
+    assert sync.poll(100 * MS) == []
+    assert sync.stats.dropped['b'] == 1
+    # The next frame pairs normally, and a looping bag (stamps back by > 1 s) starts over.
+    assert [s.complete for s in sync.add('a', 10 * MS, 'a1', now_ns=101 * MS) + sync.add('b', 10 * MS, 'b1', now_ns=101 * MS)] == [True]
+    sync.add('a', 5 * 10**9, 'a2', now_ns=102 * MS)
+    sync.add('b', 5 * 10**9, 'b2', now_ns=102 * MS)
+    looped = sync.add('a', 0, 'a0-again', now_ns=103 * MS) + sync.add('b', 0, 'b0-again', now_ns=103 * MS)
+    assert [s.complete for s in looped] == [True]
+
+
 def test_min_inputs_drops_lonely_seeds():
     sync = ApproximateTimeSynchronizer(['a', 'b', 'c'], queue_size=5, slop_ns=MS, partial_timeout_ns=5, min_inputs=2)
     sync.add('a', 0, 'a', now_ns=0)
