@@ -118,13 +118,6 @@ def full_scenes(out_dir: Path, *, frames: int = FULL_FRAMES, resolution: tuple[i
     return tuple(out)
 
 
-def _bag_is_compressed(bag: Path) -> bool:
-    from constrained_mocap_ros.bag import BagReader
-
-    with BagReader(bag) as reader:
-        return any(t.endswith('/image_raw/compressed') for t in reader.topics)
-
-
 def run_pipeline(bag: Path, record: Path, *, constraints: bool, log_dir: Path,
                  env: dict[str, str] | None = None, timeout: float = PIPELINE_TIMEOUT_S) -> None:
     """Replay ``bag`` through player -> tracker -> recorder (separate processes) into ``record``.
@@ -136,8 +129,6 @@ def run_pipeline(bag: Path, record: Path, *, constraints: bool, log_dir: Path,
     cmd = [sys.executable, '-m', 'constrained_mocap_ros', 'run', '--bag', str(bag), '--record', str(record),
            '--log-dir', str(log_dir), '--set', f'use_constraints:={"true" if constraints else "false"}',
            '--timeout', str(timeout)]
-    if _bag_is_compressed(bag):
-        cmd += ['--set', 'compressed:=true']
     log_dir.mkdir(parents=True, exist_ok=True)
     with open(log_dir / 'run.log', 'w', encoding='utf-8') as log:
         done = subprocess.run(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, check=False,

@@ -42,6 +42,10 @@ DEFAULT_RECORD_TOPICS = (
     '/diagnostics',
 )
 ACK_TOPIC = '/mocap/tracker/ack'
+#: Partial-set timeout of the tracker in replay (s). The player sends one frame set and waits
+#: for its ack, so a camera is missing only where the bag lacks its frame; a long wait costs
+#: only those frames, while the live default (0.3 s) let a loaded machine split a set.
+REPLAY_PARTIAL_TIMEOUT_S = 3.0
 TRACKER_OUTPUTS = (
     '/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/markers', '/mocap/constraint_residuals', '/diagnostics',
 )
@@ -206,7 +210,12 @@ def run(args: argparse.Namespace) -> int:
         if args.rig:
             tracker_params.append(f'rig:={args.rig}')
         if args.bag:
-            tracker_params += [f'description_bag:={args.bag}', 'image_reliability:=reliable']
+            # Absolute: the nodes need not share the launcher's working directory.
+            args.bag = str(Path(args.bag).resolve())
+            tracker_params += [f'description_bag:={args.bag}', 'image_reliability:=reliable',
+                               f'partial_timeout:={REPLAY_PARTIAL_TIMEOUT_S}']
+            if _has_compressed_images(args.bag):
+                tracker_params.append('compressed:=true')
         if args.use_sim_time:
             tracker_params.append('use_sim_time:=true')
         tracker_params += args.set
@@ -272,6 +281,14 @@ def run(args: argparse.Namespace) -> int:
     if bad:
         return 1
     return 130 if received else 0
+
+
+def _has_compressed_images(bag: str) -> bool:
+    """Whether the bag carries its images as ``<camera>/image_raw/compressed``."""
+    from constrained_mocap_ros.bag import BagReader
+
+    with BagReader(bag) as reader:
+        return any(topic.endswith('/image_raw/compressed') for topic in reader.topics)
 
 
 def _write_params(folder: Path) -> int:
