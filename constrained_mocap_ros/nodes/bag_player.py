@@ -20,6 +20,9 @@ Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brack
         (lossless replay into reliable subscribers; the launcher uses it).
     wait_for_subscribers (int, >= 0): Before playing, wait until every flow topic has
         this many matched subscriptions (``subscriber_timeout`` s at most).
+    clock_subscribers (int, >= 0): With ``clock``, also wait for this many /clock
+        subscriptions (e.g. the sim-time nodes plus a recorder of /clock), so a short bag's
+        clock is not over before they have discovered it.
     ack_topic (str): Flow control: a std_msgs/Header topic on which the consumer
         (the tracker) acknowledges each frame set by its stamp. Empty = none. With it
         the player also waits for a first (``frame_id: ready``) message before playing.
@@ -98,6 +101,10 @@ class BagPlayer(Node):
             'reliable': _declare(self, 'reliable', False, 'offer reliable QoS on every topic (lossless replay)'),
             'wait_for_subscribers': _declare(
                 self, 'wait_for_subscribers', 0, 'matched subscriptions to wait for per flow topic',
+                integer_range=[IntegerRange(from_value=0, to_value=100)],
+            ),
+            'clock_subscribers': _declare(
+                self, 'clock_subscribers', 0, 'matched /clock subscriptions to wait for (with clock)',
                 integer_range=[IntegerRange(from_value=0, to_value=100)],
             ),
             'subscriber_timeout': _declare(self, 'subscriber_timeout', 10.0, 'seconds to wait for subscribers'),
@@ -231,9 +238,11 @@ class BagPlayer(Node):
         deadline = time.monotonic() + float(p['subscriber_timeout'])
         need = int(p['wait_for_subscribers'])
         flow_pubs = {id(self._pub_of_conn[c]): self._pub_of_conn[c] for c in self._flow_conns}.values()
-        while need and not self._stop.is_set():
+        clock_need = int(p['clock_subscribers']) if self._clock_pub is not None else 0
+        while (need or clock_need) and not self._stop.is_set():
             counts = [pub.get_subscription_count() for pub in flow_pubs]
-            if all(n >= need for n in counts):
+            clock_count = self._clock_pub.get_subscription_count() if clock_need else 0
+            if all(n >= need for n in counts) and clock_count >= clock_need:
                 break
             if time.monotonic() > deadline:
                 self.get_logger().warning(f'playing without {need} subscribers on every flow topic: {counts}')

@@ -227,7 +227,8 @@ def run(args: argparse.Namespace) -> int:
                 'ack_timeout:=30.0', 'reliable:=true',
             ]
             if args.use_sim_time:
-                player_params.append('clock:=true')
+                # The tracker, and the recorder when it records /clock, must see the clock first.
+                player_params += ['clock:=true', f'clock_subscribers:={1 + ("/clock" in args.record_topics and bool(args.record))}']
             source = pipe.start('bag_player', node_command('bag_player', player_params))
         else:
             names, sources = [], []
