@@ -687,8 +687,8 @@ class Tracker:
 
         return pose, total_iters, converged, last_forces, last_sils
 
-    def _segment_agreement(self, forces: Mapping[str, ContourForces]) -> FloatArray:
-        """Per segment: fraction of its contour samples that agree (1 with too few samples)."""
+    def _contour_agreement(self, forces: Mapping[str, ContourForces]) -> tuple[FloatArray, FloatArray]:
+        """Per segment: agreeing contour samples (small shift, confident) and all its samples."""
         nseg = len(self.model.segments)
         agree = np.zeros(nseg)
         count = np.zeros(nseg)
@@ -698,6 +698,11 @@ class Tracker:
             ok = (np.abs(fc.shift) <= 1.5) & (fc.weights > 0.5)
             agree += np.bincount(fc.segments, weights=ok.astype(float), minlength=nseg)
             count += np.bincount(fc.segments, minlength=nseg)
+        return agree, count
+
+    def _segment_agreement(self, forces: Mapping[str, ContourForces]) -> FloatArray:
+        """Per segment: fraction of its contour samples that agree (1 with too few samples)."""
+        agree, count = self._contour_agreement(forces)
         return np.where(count >= self.config.limb_min_samples, agree / np.maximum(count, 1), 1.0)
 
     @staticmethod
@@ -745,15 +750,7 @@ class Tracker:
         """
         cfg = self.config
         tree = self.model.tree
-        nseg = len(self.model.segments)
-        agree = np.zeros(nseg)
-        count = np.zeros(nseg)
-        for fc in forces.values():
-            if fc.n == 0:
-                continue
-            ok = (np.abs(fc.shift) <= 1.5) & (fc.weights > 0.5)
-            agree += np.bincount(fc.segments, weights=ok.astype(float), minlength=nseg)
-            count += np.bincount(fc.segments, minlength=nseg)
+        agree, count = self._contour_agreement(forces)
         frac = np.where(count >= cfg.limb_min_samples, agree / np.maximum(count, 1), 1.0)
         # A limb hidden inside the body's silhouette (e.g. a forearm folded onto the upper arm)
         # has no contour and hence no force: every `limb_hidden_interval` frames, segments with
