@@ -3,9 +3,11 @@ from __future__ import annotations
 
 from .errors import EvalError
 from .metrics import (
+    Circle,
     TrajectoryPoint,
     circle_fit_residual,
     constraint_distance_series,
+    fit_circle,
     foot_points,
     joint_angle_errors_deg,
     joint_centres,
@@ -16,10 +18,12 @@ from .metrics import (
 from .poses import pose_from_frames, read_diagnostics, read_pose_track
 
 __all__ = [
+    'Circle',
     'EvalError',
     'TrajectoryPoint',
     'circle_fit_residual',
     'constraint_distance_series',
+    'fit_circle',
     'foot_points',
     'joint_angle_errors_deg',
     'joint_centres',

@@ -15,7 +15,7 @@ numbers are millimetres, angles degrees.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -25,7 +25,9 @@ from constrained_mocap_ros.model.types import Model
 
 __all__ = [
     'TrajectoryPoint',
+    'Circle',
     'circle_fit_residual',
+    'fit_circle',
     'constraint_distance_series',
     'foot_points',
     'foot_segment_points',
@@ -121,19 +123,36 @@ def trajectories(model: Model, poses: Sequence[Pose], points: Sequence[Trajector
     return np.stack([model.tree.transform_points(pose, seg, ref) for pose in poses])
 
 
-def circle_fit_residual(points: npt.ArrayLike) -> tuple[float, FloatArray, float]:
+class Circle(NamedTuple):
+    """A circle in 3D fitted to a trajectory.
+
+    Attributes:
+        rms_m: RMS distance of the points from the circle (m), in and out of its plane.
+        centre: shape (3,), centre (m).
+        normal: shape (3,), unit normal of the circle's plane.
+        radius_m: radius (m).
+    """
+
+    rms_m: float
+    centre: FloatArray
+    normal: FloatArray
+    radius_m: float
+
+
+def fit_circle(points: npt.ArrayLike) -> Circle:
     """Fit a circle in 3D: plane by SVD, circle by the algebraic (Kasa) fit in the plane.
 
     Args:
         points: shape (F, 3), a trajectory (m).
 
     Returns:
-        ``(rms_residual_m, centre (3,), radius_m)``; NaN residual for fewer than 4 points.
+        The circle; NaN fields for fewer than 4 finite points.
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     p = p[np.all(np.isfinite(p), axis=1)]
     if p.shape[0] < 4:
-        return float('nan'), np.full(3, np.nan), float('nan')
+        nan3 = np.full(3, np.nan)
+        return Circle(float('nan'), nan3, nan3.copy(), float('nan'))
     mean = p.mean(axis=0)
     _, _, vt = np.linalg.svd(p - mean, full_matrices=False)
     e1, e2, normal = vt[0], vt[1], vt[2]
@@ -146,7 +165,13 @@ def circle_fit_residual(points: npt.ArrayLike) -> tuple[float, FloatArray, float
     r = float(np.sqrt(max(sol[2] + cx * cx + cy * cy, 0.0)))
     radial = np.hypot(x - cx, y - cy) - r
     rms = float(np.sqrt(np.mean(radial**2 + z**2)))
-    return rms, mean + cx * e1 + cy * e2, r
+    return Circle(rms, mean + cx * e1 + cy * e2, normal, r)
+
+
+def circle_fit_residual(points: npt.ArrayLike) -> tuple[float, FloatArray, float]:
+    """``(rms_residual_m, centre (3,), radius_m)`` of :func:`fit_circle`."""
+    c = fit_circle(points)
+    return c.rms_m, c.centre, c.radius_m
 
 
 def summarize(

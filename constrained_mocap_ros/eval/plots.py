@@ -32,8 +32,13 @@ def plot_feet_trajectories(
     compare: npt.NDArray[np.float64] | None = None,
     *,
     title: str = 'Feet trajectories',
+    circles: Sequence[tuple[str, object]] = (),
 ) -> Path:
-    """3D trajectories of K points; arrays of shape (F, K, 3) in metres (plotted in mm)."""
+    """3D trajectories of K points; arrays of shape (F, K, 3) in metres (plotted in mm).
+
+    ``circles`` are ``(label, eval.metrics.Circle)`` pairs drawn as thin black circles (the pedal
+    circle fitted to a tracked foot, paper Fig. 10).
+    """
     plt = _plt()
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection='3d')
@@ -48,6 +53,15 @@ def plot_feet_trajectories(
         if compare is not None:
             q = compare[:, k] * 1e3
             ax.plot(q[:, 0], q[:, 1], q[:, 2], color=c, lw=0.8, ls=':', label=f'{name} (no constraints)')
+    for label, circle in circles:
+        normal = np.asarray(circle.normal, dtype=np.float64)
+        e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(normal, e1)
+        phi = np.linspace(0.0, 2.0 * np.pi, 121)[:, None]
+        ring = (np.asarray(circle.centre) + circle.radius_m * (np.cos(phi) * e1 + np.sin(phi) * e2)) * 1e3
+        ax.plot(ring[:, 0], ring[:, 1], ring[:, 2], color='black', lw=0.8,
+                label=f'{label}: fitted circle r={circle.radius_m * 1e3:.0f} mm, rms {circle.rms_m * 1e3:.1f} mm')
     ax.set_xlabel('x (mm)')
     ax.set_ylabel('y (mm)')
     ax.set_zlabel('z (mm)')

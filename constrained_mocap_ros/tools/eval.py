@@ -14,6 +14,9 @@ from typing import Any
 
 __all__ = ['add_parser', 'evaluate', 'run']
 
+#: A foot path is drawn with its fitted circle when the fit's RMS is below this fraction of the radius.
+CIRCLE_PLOT_MAX_RMS_FRACTION = 0.25
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``eval`` subcommand."""
@@ -68,6 +71,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC
     from constrained_mocap_ros.eval.metrics import (
         constraint_distance_series,
+        fit_circle,
         foot_points,
         foot_segment_points,
         summarize,
@@ -91,15 +95,24 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         out.mkdir(parents=True, exist_ok=True)
         # Fig. 10: the constrained foot points plus both ankles.
         feet = foot_points(model)
+        n_constrained = len(feet)  # the points the constraints hold on the gear
         names = {f.name for f in feet}
         feet += [f for f in foot_segment_points(model) if f.name not in names]
         t0 = main['stamps'][0]
         if feet:
+            est_feet = trajectories(model, main['est'], feet)
+            # The pedal circle of Fig. 10: fitted to each constrained foot point whose path is a circle at all
+            # (RMS below a quarter of the radius; a hopping boot's path is not).
+            circles = []
+            for k, f in enumerate(feet[:n_constrained]):
+                c = fit_circle(est_feet[:, k])
+                if np.isfinite(c.rms_m) and c.rms_m < CIRCLE_PLOT_MAX_RMS_FRACTION * c.radius_m:
+                    circles.append((f.name, c))
             plot_feet_trajectories(
                 out / 'feet_trajectories.png', [f.name for f in feet],
-                trajectories(model, main['est'], feet), trajectories(model, main['truth'], feet),
+                est_feet, trajectories(model, main['truth'], feet),
                 trajectories(model, cmp['est'], feet) if cmp else None,
-                title=f'{model.name}: feet trajectories (Fig. 10)')
+                title=f'{model.name}: feet trajectories (Fig. 10)', circles=circles)
         if model.constraints:
             times = (np.array(main['stamps']) - t0) * 1e-9
             plot_constraint_distances(

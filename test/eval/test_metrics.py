@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from constrained_mocap_ros.eval import circle_fit_residual, joint_angle_errors_deg, summarize
+from constrained_mocap_ros.eval import circle_fit_residual, fit_circle, joint_angle_errors_deg, summarize
 from constrained_mocap_ros.eval.plots import plot_constraint_distances, plot_feet_trajectories
 from constrained_mocap_ros.kinematics import Pose, exp_se3
 from constrained_mocap_ros.model.types import ConstraintSet, PointPair
@@ -21,6 +21,16 @@ def test_circle_fit_recovers_radius_and_residual():
     # Three noise axes of 2 mm: radial + out-of-plane RMS ~ 2 * sqrt(2) mm.
     assert 0.002 < rms < 0.0035 and abs(radius - 0.17) < 0.002
     assert np.isnan(circle_fit_residual(pts[:3])[0])
+    # The plane normal (for drawing the fitted pedal circle) is the rotated z axis, up to sign.
+    assert abs(abs(fit_circle(pts).normal @ rot[:, 2]) - 1.0) < 1e-9
+
+
+def test_feet_plot_draws_the_fitted_circle(tmp_path):
+    t = np.linspace(0, 2 * np.pi, 50, endpoint=False)
+    path = np.stack([0.17 * np.cos(t), np.zeros_like(t), 0.3 + 0.17 * np.sin(t)], 1)[:, None, :]
+    plain = plot_feet_trajectories(tmp_path / 'plain.png', ['foot'], path)
+    ringed = plot_feet_trajectories(tmp_path / 'ring.png', ['foot'], path, circles=[('foot', fit_circle(path[:, 0]))])
+    assert ringed.stat().st_size != plain.stat().st_size
 
 
 def test_summary_numbers_for_known_offsets(model):
