@@ -98,10 +98,15 @@ def foot_points(model: Model) -> list[TrajectoryPoint]:
     """
     pts: list[TrajectoryPoint] = []
     for cset in model.constraints:
+        found = []
         for p in cset.pairs:
             for seg, pt, other in ((p.segment_a, p.point_a, p.segment_b), (p.segment_b, p.point_b, p.segment_a)):
                 if seg >= 0 and other >= 0 and not model.segments[seg].gear and model.segments[other].gear:
-                    pts.append(TrajectoryPoint(f'{cset.name}:{model.segments[seg].name}', seg, tuple(pt)))
+                    found.append((f'{cset.name}:{model.segments[seg].name}', seg, tuple(pt)))
+        # Several points of one set (a boot held at three points) get distinct names: they are
+        # metric keys and plot labels.
+        for k, (name, seg, pt) in enumerate(found):
+            pts.append(TrajectoryPoint(f'{name}#{k}' if len(found) > 1 else name, seg, pt))
     if not pts:
         pts = foot_segment_points(model)
     return pts
