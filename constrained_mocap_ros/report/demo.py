@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -276,8 +277,6 @@ def run_demo(out_dir: Path, scenes: tuple[DemoScene, ...], *, progress: Progress
             tag = 'with_constraints' if constraints else 'without_constraints'
             record = folder / tag
             if record.exists():
-                import shutil
-
                 shutil.rmtree(record)
             progress(f'[demo] {scene.key}: bag_player -> tracker ({tag.replace("_", " ")}) -> recorder')
             t = time.monotonic()
