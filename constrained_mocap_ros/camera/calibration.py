@@ -152,6 +152,23 @@ def _matrix(data: dict[str, Any], key: str, shape: tuple[int, int] | None, sourc
     return values.reshape(rows, cols) if shape is not None else values
 
 
+def load_yaml_mapping(text: str, source: str) -> dict[str, Any]:
+    """Parse YAML text whose top level must be a mapping (calibration and rig files).
+
+    Raises:
+        CameraError: invalid YAML or another top-level type (the message names ``source``).
+    """
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        msg = f'{source}: invalid YAML: {err}'
+        raise CameraError(msg) from err
+    if not isinstance(data, dict):
+        msg = f'{source}: expected a mapping at the top level, got {type(data).__name__}'
+        raise CameraError(msg)
+    return data
+
+
 def parse_calibration(text: str, *, source: str = '<string>') -> Calibration:
     """Parse the text of a calibration YAML file.
 
@@ -165,14 +182,7 @@ def parse_calibration(text: str, *, source: str = '<string>') -> Calibration:
     Raises:
         CameraError: invalid YAML or a missing/invalid field (the message names source and field).
     """
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        msg = f'{source}: invalid YAML: {err}'
-        raise CameraError(msg) from err
-    if not isinstance(data, dict):
-        msg = f'{source}: expected a mapping at the top level, got {type(data).__name__}'
-        raise CameraError(msg)
+    data = load_yaml_mapping(text, source)
     for key in ('image_width', 'image_height'):
         value = data.get(key)
         if isinstance(value, bool) or not isinstance(value, int) or value <= 0:

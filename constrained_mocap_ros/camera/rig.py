@@ -46,7 +46,7 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
-from .calibration import read_calibration
+from .calibration import load_yaml_mapping, read_calibration
 from .errors import CameraError
 from .pinhole import DISTORTION_MODELS, Camera, check_rotation, look_at
 from .resources import find_package_file, resolve_url
@@ -385,14 +385,7 @@ def parse_rig(text: str, *, source: str = '<string>', base_dir: Path | str | Non
     Raises:
         CameraError: invalid YAML, field or value (the message names source and field).
     """
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        msg = f'{source}: invalid YAML: {err}'
-        raise CameraError(msg) from err
-    if not isinstance(data, Mapping):
-        msg = f'{source}: expected a mapping at the top level, got {type(data).__name__}'
-        raise CameraError(msg)
+    data = load_yaml_mapping(text, source)
     unknown = set(data) - _TOP_KEYS
     if unknown:
         msg = f'{source}: unknown field(s) {sorted(unknown)}; allowed: {sorted(_TOP_KEYS)}'
