@@ -15,7 +15,7 @@ from .metrics import (
     summarize,
     trajectories,
 )
-from .poses import pose_from_frames, read_diagnostics, read_pose_track
+from .poses import pose_from_frames, read_diagnostics, read_frame_stamps, read_pose_track
 
 __all__ = [
     'Circle',
@@ -30,6 +30,7 @@ __all__ = [
     'joint_position_errors_mm',
     'pose_from_frames',
     'read_diagnostics',
+    'read_frame_stamps',
     'read_pose_track',
     'summarize',
     'trajectories',

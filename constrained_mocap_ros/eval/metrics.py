@@ -23,6 +23,8 @@ import numpy.typing as npt
 from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.model.types import Model
 
+from .errors import EvalError
+
 __all__ = [
     'TrajectoryPoint',
     'Circle',
@@ -185,6 +187,7 @@ def summarize(
     truths: Sequence[Pose],
     *,
     lost: Sequence[bool] | None = None,
+    missing: int = 0,
 ) -> dict[str, object]:
     """The metrics dictionary written to ``metrics.json``.
 
@@ -193,12 +196,18 @@ def summarize(
         estimates: estimated poses, matched frame by frame with ``truths``.
         truths: ground-truth poses.
         lost: per-frame lost flags from the tracker diagnostics.
+        missing: frame sets the tracker was given (ground truth and images at the stamp) that
+            have no result at all; they count as lost.
 
     Returns:
-        Keys ``frames``, ``mpjpe_mm``, ``p95_mm``, ``joint_angle_error_deg``,
+        Keys ``frames`` (evaluated), ``mpjpe_mm``, ``p95_mm``, ``joint_angle_error_deg``,
         ``constraint_distance_mm`` (by set), ``constraint_distance_truth_mm``,
-        ``circle_fit_residual_mm`` (by foot point, and ``mean``), ``frames_lost``.
+        ``circle_fit_residual_mm`` (by foot point, and ``mean``), ``frames_lost`` (reported lost
+        plus missing) and ``frames_missing``.
     """
+    if missing < 0:
+        msg = f'summarize: missing = {missing} frames is negative'
+        raise EvalError(msg)
     errs = joint_position_errors_mm(model, estimates, truths)
     per_joint = (np.concatenate([
         np.linalg.norm(joint_centres(model, e) - joint_centres(model, t), axis=1) * 1e3
@@ -223,5 +232,6 @@ def summarize(
         'constraint_distance_mm': {k: float(np.mean(v)) if v.size else nan for k, v in cd.items()},
         'constraint_distance_truth_mm': {k: float(np.mean(v)) if v.size else nan for k, v in cd_truth.items()},
         'circle_fit_residual_mm': circle,
-        'frames_lost': int(np.sum(lost)) if lost is not None else 0,
+        'frames_lost': (int(np.sum(lost)) if lost is not None else 0) + int(missing),
+        'frames_missing': int(missing),
     }

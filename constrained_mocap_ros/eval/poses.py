@@ -15,7 +15,7 @@ import numpy as np
 from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.model.types import Model
 
-__all__ = ['pose_from_frames', 'read_diagnostics', 'read_pose_track']
+__all__ = ['pose_from_frames', 'read_diagnostics', 'read_frame_stamps', 'read_pose_track']
 
 
 def pose_from_frames(model: Model, root_frame: np.ndarray, names: list[str], positions: np.ndarray) -> Pose:
@@ -77,3 +77,33 @@ def read_diagnostics(path: str | Path, topic: str) -> dict[int, dict]:
             d = json.loads(string_from_msg(item.msg))
             out[int(d.get('stamp_ns', item.stamp_ns))] = d
     return out
+
+
+def read_frame_stamps(path: str | Path) -> set[int]:
+    """Header stamps (ns) of every camera image in a bag: the frame sets a tracker is given.
+
+    A stamp counts when at least one camera has an image at it (the tracker processes partial
+    sets). Only the header stamp is read from each image's CDR bytes; nothing is decoded.
+
+    Returns:
+        The stamps; empty when the bag has no ``/<cam>/image_raw`` (or ``/compressed``) topic.
+    """
+    from constrained_mocap_ros.bag import BagReader, image_topic
+    from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
+
+    from .errors import EvalError
+
+    stamps: set[int] = set()
+    with BagReader(path) as bag:
+        topics = bag.topics
+        wanted = [t for name in bag.camera_names() for t in (image_topic(name), image_topic(name, compressed=True))
+                  if t in topics]
+        if not wanted:
+            return stamps
+        for item in bag.raw_messages(wanted):
+            try:
+                stamps.add(header_stamp_ns(item.data))
+            except MsgconvError as err:
+                msg = f'bag {path}: topic {item.topic}: image at {item.stamp_ns} ns has no readable header: {err}'
+                raise EvalError(msg) from err
+    return stamps

@@ -47,6 +47,8 @@ def metric_rows(metrics: dict, *, circle_fit: bool) -> list[tuple[str, str, Any,
                     metrics.get('circle_fit_residual_mm', {}).get('mean'),
                     cmp.get('circle_fit_residual_mm', {}).get('mean')))
     out.append(('frames_lost', 'frames lost', metrics.get('frames_lost'), cmp.get('frames_lost')))
+    out.append(('frames_missing', 'of these, frames with no result at all', metrics.get('frames_missing'),
+                cmp.get('frames_missing')))
     out.append(('frames', 'frames evaluated', metrics.get('frames'), cmp.get('frames')))
     return out
 

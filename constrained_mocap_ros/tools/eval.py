@@ -1,18 +1,24 @@
 """``constrained-mocap eval``: accuracy of a tracking result bag against a ground-truth bag.
 
 Prints and writes ``DIR/metrics.json`` (keys ``mpjpe_mm``, ``p95_mm``, ``joint_angle_error_deg``,
-``constraint_distance_mm`` by set name, ``circle_fit_residual_mm``, ``frames_lost``, and with
-``--compare`` the same under ``compare``) and the plots ``DIR/feet_trajectories.png`` (paper
+``constraint_distance_mm`` by set name, ``circle_fit_residual_mm``, ``frames_lost``,
+``frames_missing``, and with ``--compare`` the same under ``compare``) and the plots ``DIR/feet_trajectories.png`` (paper
 Fig. 10) and ``DIR/constraint_distance.png`` (paper Fig. 12, with and without constraints).
+
+Result and truth are matched by stamp. A frame set the tracker was given (a ground-truth stamp
+with an image of at least one camera in the truth bag) but that has no pose in the result bag is
+*missing*: ``frames_missing`` counts those, and ``frames_lost`` is the frames the tracker reported
+lost plus the missing ones. The accuracy numbers cover the matched frames (``frames``).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ['add_parser', 'evaluate', 'run']
+__all__ = ['add_parser', 'evaluate', 'expected_stamps', 'run']
 
 #: A foot path is drawn with its fitted circle when the fit's RMS is below this fraction of the radius.
 CIRCLE_PLOT_MAX_RMS_FRACTION = 0.25
@@ -49,7 +55,18 @@ def _model(args: argparse.Namespace) -> Any:
     raise EvalError(msg)
 
 
-def _load_run(path: str, model: Any, truth: dict) -> dict[str, Any]:
+def expected_stamps(truth_bag: str, truth: dict) -> set[int]:
+    """Stamps the tracker was given: ground-truth stamps with an image of at least one camera.
+
+    A truth bag without image topics (poses only) expects every ground-truth stamp.
+    """
+    from constrained_mocap_ros.eval.poses import read_frame_stamps
+
+    images = read_frame_stamps(truth_bag)
+    return set(truth) & images if images else set(truth)
+
+
+def _load_run(path: str, model: Any, truth: dict, expected: set[int]) -> dict[str, Any]:
     from constrained_mocap_ros.eval.errors import EvalError
     from constrained_mocap_ros.eval.poses import read_diagnostics, read_pose_track
     from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
@@ -61,7 +78,16 @@ def _load_run(path: str, model: Any, truth: dict) -> dict[str, Any]:
         raise EvalError(msg)
     diag = read_diagnostics(path, DIAGNOSTICS_TOPIC)
     lost = [bool(diag.get(s, {}).get('lost', False)) for s in stamps]
-    return {'stamps': stamps, 'est': [est[s] for s in stamps], 'truth': [truth[s] for s in stamps], 'lost': lost}
+    missing = sorted(expected - set(est))
+    return {'stamps': stamps, 'est': [est[s] for s in stamps], 'truth': [truth[s] for s in stamps], 'lost': lost,
+            'missing': missing, 'expected': len(expected)}
+
+
+def _report_missing(path: str, run: dict[str, Any]) -> None:
+    if run['missing']:
+        shown = ', '.join(str(s) for s in run['missing'][:5]) + (', ...' if len(run['missing']) > 5 else '')
+        print(f'eval: {path}: {len(run["missing"])} of {run["expected"]} frame sets of the truth bag have no '
+              f'result (counted as lost): stamps {shown}', file=sys.stderr)
 
 
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
@@ -82,13 +108,16 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
 
     model = _model(args)
     truth = read_pose_track(args.truth, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
-    main = _load_run(args.result, model, truth)
-    metrics = summarize(model, main['est'], main['truth'], lost=main['lost'])
+    expected = expected_stamps(args.truth, truth)
+    main = _load_run(args.result, model, truth, expected)
+    _report_missing(args.result, main)
+    metrics = summarize(model, main['est'], main['truth'], lost=main['lost'], missing=len(main['missing']))
     metrics['result'] = str(args.result)
     cmp = None
     if args.compare:
-        cmp = _load_run(args.compare, model, truth)
-        metrics['compare'] = summarize(model, cmp['est'], cmp['truth'], lost=cmp['lost'])
+        cmp = _load_run(args.compare, model, truth, expected)
+        _report_missing(args.compare, cmp)
+        metrics['compare'] = summarize(model, cmp['est'], cmp['truth'], lost=cmp['lost'], missing=len(cmp['missing']))
         metrics['compare']['result'] = str(args.compare)
     if args.out:
         out = Path(args.out)

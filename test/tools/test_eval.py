@@ -1,0 +1,127 @@
+"""``constrained-mocap eval``: frame sets given to the tracker but absent from the result count as lost."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from constrained_mocap_ros.bag import (
+    GROUND_TRUTH_JOINT_STATES_TOPIC,
+    GROUND_TRUTH_TF_TOPIC,
+    BagWriter,
+    image_to_msg,
+    joint_state_to_msg,
+    string_to_msg,
+    tf_message_from_transforms,
+)
+from constrained_mocap_ros.kinematics import Pose
+from constrained_mocap_ros.model.loader import load_model
+from constrained_mocap_ros.report.html import metric_rows
+from constrained_mocap_ros.tools.eval import evaluate, expected_stamps
+from constrained_mocap_ros.tools.eval import run as run_eval
+from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
+
+T0 = 1_000_000_000
+PERIOD = 10_000_000
+FRAMES = 12
+#: Frame without any camera image in the truth bag: the tracker never saw it, so it is not missing.
+NO_IMAGES = 11
+#: Frame with only cam1's image (a partial set): the tracker was given it.
+PARTIAL = 3
+
+
+@pytest.fixture(scope='module')
+def model():
+    return load_model('cyclist')
+
+
+def _poses(model, rng: np.random.Generator) -> list[Pose]:
+    base = model.initial_pose or model.tree.zero_pose()
+    out = []
+    for k in range(FRAMES):
+        m2w = np.array(base.model2world, dtype=np.float64)
+        m2w[:3, 3] += [0.01 * k, 0.0, 0.0]
+        out.append(Pose(m2w, np.asarray(base.theta) + rng.normal(0, 0.01, model.tree.n_joints)))
+    return out
+
+
+def _write_poses(writer: BagWriter, model, joint_topic: str, tf_topic: str, stamp: int, pose: Pose) -> None:
+    frames = model.tree.segment_frames(pose)
+    writer.write(joint_topic, joint_state_to_msg(model.joint_names, pose.theta, stamp), stamp)
+    writer.write(tf_topic, tf_message_from_transforms(
+        {name: frames[i] for i, name in enumerate(model.tree.segment_names)}, parent='world', stamp_ns=stamp), stamp)
+
+
+def write_truth(path: Path, model, poses: list[Pose]) -> None:
+    rng = np.random.default_rng(5)
+    with BagWriter(path) as writer:
+        writer.write_description(T0 - 1, model_yaml=model.yaml_text)
+        for k, pose in enumerate(poses):
+            stamp = T0 + k * PERIOD
+            for cam in ('cam0', 'cam1'):
+                if k == NO_IMAGES or (k == PARTIAL and cam == 'cam0'):
+                    continue
+                image = rng.integers(0, 256, (6, 8, 3), dtype=np.uint8)
+                writer.write(f'/{cam}/image_raw', image_to_msg(image, stamp, f'{cam}_optical'), stamp)
+            _write_poses(writer, model, GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, stamp, pose)
+
+
+def write_result(path: Path, model, poses: list[Pose], *, drop: set[int], lost: set[int]) -> None:
+    """A result bag as ``track`` writes it: the truth poses shifted by 5 mm, frames in ``drop`` left out."""
+    with BagWriter(path) as writer:
+        writer.write_description(T0 - 1, model_yaml=model.yaml_text)
+        for k, pose in enumerate(poses):
+            if k in drop:
+                continue
+            stamp = T0 + k * PERIOD
+            m2w = np.array(pose.model2world)
+            m2w[:3, 3] += [0.0, 0.005, 0.0]
+            _write_poses(writer, model, JOINT_STATES_TOPIC, TF_TOPIC, stamp, Pose(m2w, pose.theta))
+            writer.write(DIAGNOSTICS_TOPIC, string_to_msg(json.dumps({'stamp_ns': stamp, 'lost': k in lost})), stamp)
+
+
+def _args(result: Path, truth: Path, **kw) -> argparse.Namespace:
+    return argparse.Namespace(result=str(result), truth=str(truth), out=kw.get('out'),
+                              compare=kw.get('compare'), model=None)
+
+
+def test_frames_missing_from_the_result_bag_count_as_lost(tmp_path: Path, model, capsys):
+    poses = _poses(model, np.random.default_rng(2))
+    truth = tmp_path / 'truth'
+    write_truth(truth, model, poses)
+    full, dropped = tmp_path / 'full', tmp_path / 'dropped'
+    write_result(full, model, poses, drop=set(), lost={7})
+    # Frames 1, PARTIAL and 9 had images: the tracker should have produced them. NO_IMAGES had
+    # none: no result expected there.
+    write_result(dropped, model, poses, drop={1, PARTIAL, 9, NO_IMAGES}, lost={7})
+
+    assert expected_stamps(str(truth), {T0 + k * PERIOD: None for k in range(FRAMES)}) == {
+        T0 + k * PERIOD for k in range(FRAMES) if k != NO_IMAGES}
+
+    m = evaluate(_args(full, truth))
+    assert m['frames'] == FRAMES and m['frames_missing'] == 0 and m['frames_lost'] == 1
+    m = evaluate(_args(dropped, truth, compare=str(full), out=str(tmp_path / 'eval')))
+    assert m['frames'] == FRAMES - 4
+    assert m['frames_missing'] == 3
+    assert m['frames_lost'] == 3 + 1  # missing plus the one the tracker reported lost
+    assert m['compare']['frames_missing'] == 0 and m['compare']['frames_lost'] == 1
+    # The accuracy numbers still cover the matched frames: the 5 mm shift of the root.
+    assert m['mpjpe_mm'] == pytest.approx(5.0, abs=1e-6)
+    stored = json.loads((tmp_path / 'eval' / 'metrics.json').read_text(encoding='utf-8'))
+    assert stored['frames_missing'] == 3 and stored['frames_lost'] == 4
+
+    # The command prints the counts (JSON on stdout) and names the missing stamps on stderr.
+    capsys.readouterr()
+    assert run_eval(_args(dropped, truth)) == 0
+    out, err = capsys.readouterr()
+    printed = json.loads(out)
+    assert printed['frames_missing'] == 3 and printed['frames_lost'] == 4
+    assert '3 of 11 frame sets' in err and str(T0 + PERIOD) in err and str(T0 + NO_IMAGES * PERIOD) not in err
+
+    # The HTML report's table shows both counts with the values eval computed.
+    rows = {key: (with_v, without_v) for key, _, with_v, without_v in metric_rows(m, circle_fit=True)}
+    assert rows['frames_missing'] == (3, 0)
+    assert rows['frames_lost'] == (4, 1)
