@@ -1,7 +1,8 @@
 """``constrained-mocap run``: start the node pipeline as separate processes (a ``ros2 launch`` stand-in).
 
 Replay: ``constrained-mocap run --bag BAG --record OUT`` starts the recorder, the tracker
-(``mode: replay``, model/rig/initial pose from the bag unless given) and the bag_player
+(``mode: replay``, model/rig/initial pose from the bag unless given, ``compressed:=true`` when
+the bag's cameras carry JPEG images: :func:`bag_images_compressed`) and the bag_player
 (flow control on the tracker's acks, so no frame set is lost), waits until the player
 has played the bag and the tracker acknowledged every frame set, then stops the tracker
 and the recorder with SIGINT (the recorder flushes) and exits with the worst status.
@@ -32,7 +33,8 @@ from typing import Any
 
 from constrained_mocap_ros.errors import MocapError
 
-__all__ = ['DEFAULT_RECORD_TOPICS', 'RunError', 'add_parser', 'node_command', 'run']
+__all__ = ['DEFAULT_RECORD_TOPICS', 'RunError', 'add_parser', 'bag_images_compressed', 'node_command', 'run',
+           'tracker_parameters']
 
 DEFAULT_RECORD_TOPICS = (
     '/joint_states',
@@ -194,31 +196,15 @@ def run(args: argparse.Namespace) -> int:
     started = time.monotonic()
     statuses: dict[str, int | None] = {}
     try:
+        if args.bag:
+            # Absolute: the nodes need not share the launcher's working directory.
+            args.bag = str(Path(args.bag).resolve())
+        tracker_params = tracker_parameters(args)  # reads the bag: fails before any node starts
         if args.record:
             if Path(args.record).exists():
                 msg = f'run: --record {args.record} already exists'
                 raise RunError(msg)
             pipe.start('recorder', node_command('recorder', [f'output:={args.record}', f'topics:={_yaml_list(args.record_topics)}']))
-        tracker_params = [
-            f'mode:={"replay" if args.bag else "live"}',
-            f'wait_for_output_subscribers:={1 if args.record else 0}',
-            f'wait_for_outputs:={_yaml_list([t for t in args.record_topics if t in TRACKER_OUTPUTS] or ["/joint_states"])}',
-            f'ack_topic:={ACK_TOPIC}',
-        ]
-        if args.model:
-            tracker_params.append(f'model:={args.model}')
-        if args.rig:
-            tracker_params.append(f'rig:={args.rig}')
-        if args.bag:
-            # Absolute: the nodes need not share the launcher's working directory.
-            args.bag = str(Path(args.bag).resolve())
-            tracker_params += [f'description_bag:={args.bag}', 'image_reliability:=reliable',
-                               f'partial_timeout:={REPLAY_PARTIAL_TIMEOUT_S}']
-            if _has_compressed_images(args.bag):
-                tracker_params.append('compressed:=true')
-        if args.use_sim_time:
-            tracker_params.append('use_sim_time:=true')
-        tracker_params += args.set
         pipe.start('tracker', node_command('tracker', tracker_params, params_files=params_files))
         if args.bag:
             player_params = [
@@ -284,12 +270,66 @@ def run(args: argparse.Namespace) -> int:
     return 130 if received else 0
 
 
-def _has_compressed_images(bag: str) -> bool:
-    """Whether the bag carries its images as ``<camera>/image_raw/compressed``."""
-    from constrained_mocap_ros.bag import BagReader
+def tracker_parameters(args: argparse.Namespace) -> list[str]:
+    """The tracker's ``-p name:=value`` items for a ``run`` command line (``args`` as parsed).
+
+    In replay the tracker subscribes to the image transport the bag carries
+    (:func:`bag_images_compressed`); ``--set`` items come last and win.
+
+    Raises:
+        RunError: the bag mixes raw-only and JPEG-only cameras.
+    """
+    params = [
+        f'mode:={"replay" if args.bag else "live"}',
+        f'wait_for_output_subscribers:={1 if args.record else 0}',
+        f'wait_for_outputs:={_yaml_list([t for t in args.record_topics if t in TRACKER_OUTPUTS] or ["/joint_states"])}',
+        f'ack_topic:={ACK_TOPIC}',
+    ]
+    if args.model:
+        params.append(f'model:={args.model}')
+    if args.rig:
+        params.append(f'rig:={args.rig}')
+    if args.bag:
+        params += [f'description_bag:={args.bag}', 'image_reliability:=reliable',
+                   f'partial_timeout:={REPLAY_PARTIAL_TIMEOUT_S}']
+        if bag_images_compressed(args.bag):
+            params.append('compressed:=true')
+    if args.use_sim_time:
+        params.append('use_sim_time:=true')
+    return params + list(args.set)
+
+
+def bag_images_compressed(bag: str | Path) -> bool:
+    """Whether the tracker must subscribe to JPEG images to replay ``bag``.
+
+    The cameras are the bag's rig cameras with images (else every camera with an image topic).
+    Raw ``/<cam>/image_raw`` (sensor_msgs/Image) on every camera wins, as in the offline
+    ``track``; else ``/<cam>/image_raw/compressed`` (sensor_msgs/CompressedImage) on every camera
+    means compressed. A bag without camera images gives False.
+
+    Raises:
+        RunError: some cameras have only raw and others only compressed images; the tracker
+            takes one transport for all cameras.
+        BagError: the bag cannot be read.
+    """
+    from constrained_mocap_ros.bag import COMPRESSED_IMAGE, IMAGE, BagReader, image_topic
 
     with BagReader(bag) as reader:
-        return any(topic.endswith('/image_raw/compressed') for topic in reader.topics)
+        topics = reader.topics
+        present = reader.camera_names()
+        rig = reader.rig()
+    cameras = [n for n in rig.names if n in present] if rig is not None else present
+    raw = [n for n in cameras if topics.get(image_topic(n)) == IMAGE]
+    jpeg = [n for n in cameras if topics.get(image_topic(n, compressed=True)) == COMPRESSED_IMAGE]
+    if len(raw) == len(cameras):
+        return False
+    if len(jpeg) == len(cameras):
+        return True
+    only_raw = sorted(set(raw) - set(jpeg))
+    only_jpeg = sorted(set(jpeg) - set(raw))
+    msg = (f'run: bag {bag}: cameras {only_raw} have only raw images and {only_jpeg} only JPEG images; '
+           'the tracker takes one image transport for all its cameras')
+    raise RunError(msg)
 
 
 def _write_params(folder: Path) -> int:

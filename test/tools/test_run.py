@@ -1,0 +1,72 @@
+"""``constrained-mocap run``: the tracker's parameters follow the bag's image transport."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from constrained_mocap_ros.bag import BagWriter, compressed_image_to_msg, image_to_msg
+from constrained_mocap_ros.camera import load_rig
+from constrained_mocap_ros.tools import run as run_tool
+from constrained_mocap_ros.tools.run import RunError, bag_images_compressed, tracker_parameters
+
+T0 = 1_000_000_000
+
+
+def write_bag(path: Path, transports: dict[str, tuple[str, ...]], *, rig: bool = True) -> Path:
+    """One frame per camera; ``transports``: camera -> ('raw',), ('jpeg',) or both."""
+    rng = np.random.default_rng(9)
+    image = rng.integers(0, 256, (6, 8, 3), dtype=np.uint8)
+    lab4 = load_rig('lab4')
+    with BagWriter(path) as writer:
+        if rig:
+            writer.write_description(T0 - 1, rig_yaml=lab4.to_yaml())
+        for cam, kinds in transports.items():
+            if 'raw' in kinds:
+                writer.write(f'/{cam}/image_raw', image_to_msg(image, T0, f'{cam}_optical'), T0)
+            if 'jpeg' in kinds:
+                writer.write(f'/{cam}/image_raw/compressed', compressed_image_to_msg(image, T0, f'{cam}_optical'), T0)
+    return path
+
+
+def parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    run_tool.add_parser(parser.add_subparsers())
+    return parser.parse_args(['run', *argv])
+
+
+CAMS = ('cam0', 'cam1', 'cam2', 'cam3')
+
+
+def test_jpeg_bags_make_the_tracker_subscribe_to_compressed_images(tmp_path: Path):
+    jpeg = write_bag(tmp_path / 'jpeg', {c: ('jpeg',) for c in CAMS})
+    raw = write_bag(tmp_path / 'raw', {c: ('raw',) for c in CAMS})
+    both = write_bag(tmp_path / 'both', {c: ('raw', 'jpeg') for c in CAMS})
+    no_rig = write_bag(tmp_path / 'no_rig', {'left': ('jpeg',), 'right': ('jpeg',)}, rig=False)
+    # A rig camera the bag has no images of does not count (the tracker is told which it has).
+    partial_rig = write_bag(tmp_path / 'partial', {'cam0': ('jpeg',), 'cam2': ('jpeg',)})
+    assert bag_images_compressed(jpeg) and bag_images_compressed(no_rig) and bag_images_compressed(partial_rig)
+    assert not bag_images_compressed(raw)
+    assert not bag_images_compressed(both)  # raw wins, as in the offline track
+
+    params = tracker_parameters(parse('--bag', str(jpeg), '--record', str(tmp_path / 'out')))
+    assert 'compressed:=true' in params and f'description_bag:={jpeg}' in params
+    assert 'compressed:=true' not in tracker_parameters(parse('--bag', str(raw)))
+    # --set comes last, so the caller can still override the detection.
+    params = tracker_parameters(parse('--bag', str(jpeg), '--set', 'compressed:=false'))
+    assert params.index('compressed:=false') > params.index('compressed:=true')
+    # Live sources: no bag to look at.
+    assert not any(p.startswith('compressed') for p in tracker_parameters(parse('--source', 'cam0=0')))
+
+
+def test_a_bag_mixing_raw_only_and_jpeg_only_cameras_is_refused_before_any_node_starts(tmp_path: Path, monkeypatch):
+    mixed = write_bag(tmp_path / 'mixed', {'cam0': ('raw',), 'cam1': ('jpeg',), 'cam2': ('raw', 'jpeg'), 'cam3': ('raw',)})
+    with pytest.raises(RunError, match=r"\['cam0', 'cam3'\] have only raw .*\['cam1'\] only JPEG"):
+        bag_images_compressed(mixed)
+    started = []
+    monkeypatch.setattr(run_tool._Pipeline, 'start', lambda self, name, cmd: started.append(name))
+    with pytest.raises(RunError, match='one image transport'):
+        run_tool.run(parse('--bag', str(mixed), '--record', str(tmp_path / 'out')))
+    assert started == []
