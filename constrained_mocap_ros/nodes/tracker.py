@@ -24,6 +24,15 @@ stamped vector: ``name`` = constraint set, ``position`` = mean distance in m),
 ``ack_topic`` (std_msgs/Header, stamp = frame-set stamp; ``frame_id`` ``ready`` once at
 start, then ``done`` or ``dropped``).
 
+Model and rig come from the parameters ``model``/``rig`` or ``description_bag``; what they
+leave open comes from ``/mocap/model`` and ``/mocap/rig`` (std_msgs/String, latched QoS, as
+bag_player replays them): until both have arrived and the core is built, frame sets are
+dropped, counted (``sets_dropped_waiting``) and acknowledged as ``dropped``, ``ready`` is not
+sent, and /diagnostics says "waiting for /mocap/model and /mocap/rig". A description the
+loader rejects is logged and reported on /diagnostics (ERROR, naming the topic and the
+loader's message); the node keeps waiting for a valid one. Once tracking, a different
+description is ignored (logged).
+
 Parameters: the tracker core's :class:`~constrained_mocap_ros.region.TrackerConfig`
 fields (one source of truth: declared from the dataclass, validated by it on change;
 a change rebuilds the core from the current pose) plus :class:`TrackerNodeConfig`.
@@ -49,9 +58,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, JointState
-from std_msgs.msg import ColorRGBA, Header
+from std_msgs.msg import ColorRGBA, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from constrained_mocap_ros.errors import MocapError
@@ -66,6 +75,9 @@ __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'default_parameter_
 #: A backwards stamp jump larger than this (ns) restarts a camera's stream instead of
 #: counting as out-of-order (a looping bag or a camera reset).
 TIME_JUMP_NS = 1_000_000_000
+#: QoS of the /mocap/model and /mocap/rig subscriptions: latched (reliable, transient local, last
+#: message), as bag writers record them and bag_player offers them, so a late tracker still gets them.
+DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 # ---------------------------------------------------------------------------------- core adapter
@@ -143,11 +155,14 @@ class TrackerNodeConfig:
     """Node-side parameters of the tracker (names are the ROS parameter names).
 
     Attributes:
-        model: Model name or YAML path; '' = from ``description_bag``.
-        rig: Rig name or YAML path; '' = from ``description_bag``.
+        model: Model name or YAML path; '' = from ``description_bag``, or without it from
+            the /mocap/model topic (latched std_msgs/String).
+        rig: Rig name or YAML path; '' = from ``description_bag``, or without it from the
+            /mocap/rig topic (latched std_msgs/String).
         description_bag: A bag whose /mocap/model, /mocap/rig and first ground-truth
             pose give model, rig and initial pose, as the offline ``track`` does.
-        cameras: Cameras to track (rig names); empty = every rig camera.
+        cameras: Cameras to track (rig names); empty = every rig camera (then a tracker
+            waiting for /mocap/rig subscribes to the images only once the rig arrived).
         initial_pose_file: Initial-pose YAML (region/initial_pose.py); overrides the bag.
         compressed: Subscribe to ``<camera>/image_raw/compressed`` instead.
         image_reliability: ``best_effort`` (sensor-data QoS, matches every publisher)
@@ -343,33 +358,31 @@ class TrackerNode(Node):
             # Wrong type (e.g. `slop: 0` for a double: write 0.0) or out of range: one clear line.
             msg = f'tracker: bad parameter: {err}'
             raise NodeError(msg) from err
-        self.model, rig_cameras, self.initial_pose = self._load_inputs()
-        wanted = list(self.node_cfg.cameras) or [c.name for c in rig_cameras]
-        by_name = {c.name: c for c in rig_cameras}
-        unknown = [c for c in wanted if c not in by_name]
-        if unknown:
-            msg = f'tracker parameter cameras: {unknown} not in the rig (rig has {sorted(by_name)})'
-            raise NodeError(msg)
-        self.cameras = [by_name[c] for c in wanted]
-        self.camera_names = tuple(wanted)
-        try:
-            self.core = build_core(self.model, self.cameras, self.core_values, self.initial_pose)
-        except MocapError as err:
-            msg = f'tracker: cannot build the tracker core: {err}'
-            raise NodeError(msg) from err
         from constrained_mocap_ros.bag import typestore
 
         self._typestore = typestore()
         cfg = self.node_cfg
+        # Filled in by _build once model and rig are known: at start-up from the parameters, or
+        # later from /mocap/model and /mocap/rig. Until then frame sets are dropped (and counted).
+        self.model: Any = None
+        self.cameras: list[Any] = []
+        self.initial_pose: Any = None
+        self.core: Any = None
+        self._camera_by_name: dict[str, Any] = {}
+        self._marker_cache: Any = None
+        # Cameras come from the parameter, else from the rig: subscriptions wait for it.
+        self.camera_names: tuple[str, ...] = tuple(cfg.cameras)
+        self.sync: ApproximateTimeSynchronizer[str] | None = None
+        self.cam_stats: dict[str, _CameraStats] = {}
         self._sync_lock = threading.Lock()
-        self.sync: ApproximateTimeSynchronizer[str] = ApproximateTimeSynchronizer(
-            self.camera_names,
-            queue_size=cfg.queue_size,
-            slop_ns=int(round(cfg.slop * 1e9)),
-            partial_timeout_ns=int(round(cfg.partial_timeout * 1e9)) if cfg.partial_timeout > 0 else None,
-            min_inputs=min(cfg.min_cameras, len(self.camera_names)),
-        )
-        self.cam_stats = {name: _CameraStats() for name in self.camera_names}
+        model, rig, sources = self._load_inputs()
+        #: Per input ('model', 'rig'): the value, where it came from, the last text received on
+        #: its topic and why the last rejected one was refused.
+        self._inputs: dict[str, Any] = {'model': model, 'rig': rig}
+        self._input_source: dict[str, str] = sources
+        self._input_text: dict[str, str | None] = {'model': None, 'rig': None}
+        self._input_error: dict[str, str] = {'model': '', 'rig': ''}
+        self._build_error = ''
         self.counters = collections.Counter()
         self._work: collections.deque[tuple[FrameSet[str], float]] = collections.deque()
         self._work_cv = threading.Condition()
@@ -409,26 +422,33 @@ class TrackerNode(Node):
 
         # Subscriptions.
         if cfg.image_reliability == 'reliable':
-            image_qos = QoSProfile(depth=max(10, cfg.queue_size), reliability=ReliabilityPolicy.RELIABLE)
+            self._image_qos = QoSProfile(depth=max(10, cfg.queue_size), reliability=ReliabilityPolicy.RELIABLE)
         else:
-            image_qos = QoSProfile(
+            self._image_qos = QoSProfile(
                 depth=max(qos_profile_sensor_data.depth, cfg.queue_size),
                 reliability=ReliabilityPolicy.BEST_EFFORT,
                 durability=qos_profile_sensor_data.durability,
                 history=qos_profile_sensor_data.history,
             )
-        from constrained_mocap_ros.bag.topics import camera_info_topic, image_topic
-
         self._image_type = 'sensor_msgs/msg/CompressedImage' if cfg.compressed else 'sensor_msgs/msg/Image'
-        for name in self.camera_names:
-            self.create_subscription(
-                CompressedImage if cfg.compressed else Image,
-                image_topic(name, compressed=cfg.compressed),
-                self._image_callback(name),
-                image_qos,
-                raw=True,
+        if self.camera_names:
+            self._subscribe_cameras()
+        if model is not None and rig is not None:
+            try:
+                self._build(model, rig)
+            except MocapError as err:
+                text = str(err)
+                raise NodeError(text if text.startswith('tracker') else f'tracker: {text}') from err
+        else:
+            from constrained_mocap_ros.bag.topics import MODEL_TOPIC, RIG_TOPIC
+
+            for kind, topic in (('model', MODEL_TOPIC), ('rig', RIG_TOPIC)):
+                if self._inputs[kind] is None:
+                    self.create_subscription(String, topic, self._description_callback(kind, topic), DESCRIPTION_QOS)
+            self.get_logger().info(
+                f'{self._waiting_text()} (std_msgs/String, transient local), which parameters model, rig '
+                'and description_bag leave open; frame sets are dropped until then'
             )
-            self.create_subscription(CameraInfo, camera_info_topic(name), self._info_callback(name), qos_profile_sensor_data)
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Wall-clock timers: with use_sim_time the node clock stands still until /clock runs,
@@ -437,17 +457,129 @@ class TrackerNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         timers = MutuallyExclusiveCallbackGroup()
         self.create_timer(cfg.diagnostics_period, self._publish_diagnostics, clock=steady, callback_group=timers)
-        if self.sync.partial_timeout_ns is not None:
+        if cfg.partial_timeout > 0:
             self.create_timer(max(0.005, cfg.partial_timeout / 4), self._poll_sync, clock=steady, callback_group=timers)
         self.create_timer(0.05, self._maybe_ready, clock=steady, callback_group=timers)
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._work_loop, name='tracker_worker', daemon=True)
         self._worker.start()
+
+    # ------------------------------------------------------------------ model, rig and core
+    def _subscribe_cameras(self) -> None:
+        """Synchronizer, per-camera counters and subscriptions of :attr:`camera_names`."""
+        from constrained_mocap_ros.bag.topics import camera_info_topic, image_topic
+
+        cfg = self.node_cfg
+        self.cam_stats = {name: _CameraStats() for name in self.camera_names}
+        self.sync = ApproximateTimeSynchronizer(
+            self.camera_names,
+            queue_size=cfg.queue_size,
+            slop_ns=int(round(cfg.slop * 1e9)),
+            partial_timeout_ns=int(round(cfg.partial_timeout * 1e9)) if cfg.partial_timeout > 0 else None,
+            min_inputs=min(cfg.min_cameras, len(self.camera_names)),
+        )
+        for name in self.camera_names:
+            self.create_subscription(
+                CompressedImage if cfg.compressed else Image,
+                image_topic(name, compressed=cfg.compressed),
+                self._image_callback(name),
+                self._image_qos,
+                raw=True,
+            )
+            self.create_subscription(CameraInfo, camera_info_topic(name), self._info_callback(name), qos_profile_sensor_data)
+
+    def _build(self, model: Any, rig: Any) -> None:
+        """Initial pose, cameras and tracker core for ``model`` and ``rig``; then frame sets are tracked.
+
+        Raises:
+            MocapError: a camera of the ``cameras`` parameter is not in the rig, the initial
+                pose file does not fit the model, or the core rejects the inputs.
+        """
+        cfg = self.node_cfg
+        rig_cameras = list(rig.cameras)
+        wanted = list(cfg.cameras) or [c.name for c in rig_cameras]
+        by_name = {c.name: c for c in rig_cameras}
+        unknown = [c for c in wanted if c not in by_name]
+        if unknown:
+            msg = f'tracker parameter cameras: {unknown} not in the rig (rig has {sorted(by_name)})'
+            raise NodeError(msg)
+        initial = None
+        if cfg.description_bag:
+            initial = self._truth_initial_pose(cfg.description_bag, model)
+        if cfg.initial_pose_file:
+            from constrained_mocap_ros.region import read_initial_pose
+
+            initial = read_initial_pose(cfg.initial_pose_file, model)
+        cameras = [by_name[c] for c in wanted]
+        try:
+            core = build_core(model, cameras, self.core_values, initial)
+        except MocapError as err:
+            msg = f'tracker: cannot build the tracker core: {err}'
+            raise NodeError(msg) from err
+        self.model, self.cameras, self.initial_pose = model, cameras, initial
+        self._camera_by_name = {c.name: c for c in cameras}
         self._marker_cache = self._marker_geometry()
+        self._rebuild = None  # the core was just built from the current parameters
+        if self.sync is None:
+            self.camera_names = tuple(wanted)
+            self._subscribe_cameras()
+        self._build_error = ''
+        self.core = core  # last: from here on frame sets are tracked
         self.get_logger().info(
-            f'tracking model {self.model.name!r} with cameras {list(self.camera_names)} '
+            f'tracking model {model.name!r} ({self._input_source["model"]}) with cameras {list(self.camera_names)} '
+            f'of rig {getattr(rig, "name", "")!r} ({self._input_source["rig"]}) '
             f'(mode {cfg.mode}, slop {cfg.slop * 1e3:.1f} ms, partial_timeout {cfg.partial_timeout:.3f} s)'
         )
+
+    def _waiting_text(self) -> str:
+        """``waiting for /mocap/model and /mocap/rig`` (the inputs still missing), with rejections."""
+        from constrained_mocap_ros.bag.topics import MODEL_TOPIC, RIG_TOPIC
+
+        missing = [t for k, t in (('model', MODEL_TOPIC), ('rig', RIG_TOPIC)) if self._inputs[k] is None]
+        text = f'waiting for {" and ".join(missing)}' if missing else 'model and rig received'
+        problems = [e for e in (self._input_error['model'], self._input_error['rig'], self._build_error) if e]
+        return '; '.join([text, *problems])
+
+    def _description_callback(self, kind: str, topic: str) -> Any:
+        """Callback of ``/mocap/model`` or ``/mocap/rig``: load, report a rejection, build when complete."""
+
+        def on_description(msg: String) -> None:
+            text = str(msg.data)
+            if text == self._input_text[kind]:
+                return  # the same description again (a looping player, a second publisher)
+            self._input_text[kind] = text
+            if self.core is not None:
+                if self._throttle(f'{topic}/ignored'):
+                    self.get_logger().warning(
+                        f'{topic}: a different {kind} arrived while tracking; ignored (restart the node to change it)'
+                    )
+                return
+            try:
+                if kind == 'model':
+                    from constrained_mocap_ros.model.loader import load_model_text
+
+                    value = load_model_text(text, source=topic)
+                else:
+                    from constrained_mocap_ros.camera import parse_rig
+
+                    value = parse_rig(text, source=topic)
+            except Exception as err:  # noqa: BLE001 - any bad message is reported, never fatal
+                detail = str(err) if isinstance(err, MocapError) else repr(err)
+                self._input_error[kind] = f'{kind} on {topic} rejected: {detail}'
+                self.counters[f'{kind}_rejected'] += 1
+                self.get_logger().error(f'{self._input_error[kind]}; still waiting for a valid one')
+                return
+            self._inputs[kind], self._input_source[kind], self._input_error[kind] = value, topic, ''
+            self.get_logger().info(f'{kind} {getattr(value, "name", "")!r} received on {topic}')
+            if self._inputs['model'] is not None and self._inputs['rig'] is not None:
+                try:
+                    self._build(self._inputs['model'], self._inputs['rig'])
+                except MocapError as err:
+                    self._build_error = f'cannot track with the received model and rig: {err}'
+                    self.counters['build_failures'] += 1
+                    self.get_logger().error(self._build_error)
+
+        return on_description
 
     # ------------------------------------------------------------------ parameters
     def _declare_node_params(self) -> TrackerNodeConfig:
@@ -500,38 +632,41 @@ class TrackerNode(Node):
         self.get_logger().info(f'tracker parameters changed: {changes}; rebuilding the core')
         return SetParametersResult(successful=True)
 
-    def _load_inputs(self) -> tuple[Any, list[Any], Any]:
+    def _load_inputs(self) -> tuple[Any, Any, dict[str, str]]:
+        """Model and rig from the parameters: ``(model, rig, sources)``.
+
+        ``model`` or ``rig`` is None when its parameter and ``description_bag`` are empty: it
+        comes from its topic then. ``description_bag`` must hold what the parameters leave out.
+        """
+        from constrained_mocap_ros.bag.topics import MODEL_TOPIC, RIG_TOPIC
         from constrained_mocap_ros.camera import load_rig
 
         cfg = self.node_cfg
-        model = rig = initial = None
+        model = rig = None
+        sources = {'model': MODEL_TOPIC, 'rig': RIG_TOPIC}
         try:
             from constrained_mocap_ros.model.loader import load_model
 
             if cfg.model:
-                model = load_model(cfg.model)
+                model, sources['model'] = load_model(cfg.model), f'parameter model {cfg.model}'
             if cfg.rig:
-                rig = load_rig(cfg.rig)
+                rig, sources['rig'] = load_rig(cfg.rig), f'parameter rig {cfg.rig}'
             if cfg.description_bag:
                 from constrained_mocap_ros.bag import BagReader
                 from constrained_mocap_ros.tools.track import load_model_for_bag
 
                 with BagReader(cfg.description_bag) as bag:
                     if model is None:
-                        model = load_model_for_bag(bag, None)
+                        model, sources['model'] = load_model_for_bag(bag, None), f'description_bag {cfg.description_bag}'
                     if rig is None:
-                        rig = bag.rig()
-                initial = self._truth_initial_pose(cfg.description_bag, model)
-            if cfg.initial_pose_file:
-                from constrained_mocap_ros.region import read_initial_pose
-
-                initial = read_initial_pose(cfg.initial_pose_file, model)
+                        rig, sources['rig'] = bag.rig(), f'description_bag {cfg.description_bag}'
+                if rig is None:
+                    msg = f'tracker: description_bag {cfg.description_bag} has no rig on {RIG_TOPIC}; set parameter rig'
+                    raise NodeError(msg)
         except MocapError as err:
             msg = f'tracker: {err}'
             raise NodeError(msg) from err
-        if model is None or rig is None:
-            raise NodeError('tracker: set parameters model and rig, or description_bag')
-        return model, list(rig.cameras), initial
+        return model, rig, sources
 
     @staticmethod
     def _truth_initial_pose(path: str, model: Any) -> Any:
@@ -582,16 +717,16 @@ class TrackerNode(Node):
 
     def _info_callback(self, name: str) -> Any:
         stats = self.cam_stats[name]
-        camera = self.cameras[self.camera_names.index(name)]
 
         def on_info(msg: CameraInfo) -> None:
+            camera = self._camera_by_name.get(name)  # None until the rig is known
             values = np.concatenate([np.asarray(msg.k, float), np.asarray(msg.d, float), np.asarray(msg.p, float)])
             problem = ''
             if not np.all(np.isfinite(values)):
                 problem = 'CameraInfo has NaN/inf in k, d or p'
             elif msg.k[0] <= 0 or msg.k[4] <= 0:
                 problem = f'CameraInfo focal lengths k[0]={msg.k[0]}, k[4]={msg.k[4]} not positive'
-            elif (msg.width, msg.height) != (camera.width, camera.height):
+            elif camera is not None and (msg.width, msg.height) != (camera.width, camera.height):
                 problem = f'CameraInfo size {msg.width}x{msg.height} != rig camera {camera.width}x{camera.height}'
             if problem:
                 stats.malformed['camera_info'] += 1
@@ -605,6 +740,8 @@ class TrackerNode(Node):
         return on_info
 
     def _poll_sync(self) -> None:
+        if self.sync is None:
+            return  # no cameras yet (waiting for the rig)
         with self._sync_lock:
             sets = self.sync.poll(time.monotonic_ns())
         self._enqueue(sets)
@@ -615,6 +752,16 @@ class TrackerNode(Node):
         now = time.monotonic()
         with self._work_cv:
             for frame_set in sets:
+                if self.core is None:
+                    self.counters['sets_dropped'] += 1
+                    self.counters['sets_dropped_waiting'] += 1
+                    self._ack(frame_set.stamp_ns, 'dropped')
+                    if self._throttle('waiting'):
+                        self.get_logger().warning(
+                            f'frame set {frame_set.stamp_ns} dropped: {self._waiting_text()} '
+                            f'({self.counters["sets_dropped_waiting"]} so far)'
+                        )
+                    continue
                 if self.node_cfg.mode == 'live' and len(self._work) >= self.node_cfg.work_queue_size:
                     old, _ = self._work.popleft()
                     self.counters['sets_dropped'] += 1
@@ -627,7 +774,7 @@ class TrackerNode(Node):
             self._work_cv.notify()
 
     def _maybe_ready(self) -> None:
-        if self._ready_sent or self.pub_ack is None:
+        if self._ready_sent or self.pub_ack is None or self.core is None:
             return
         need = self.node_cfg.wait_for_output_subscribers
         if need and any(pub.get_subscription_count() < need for pub in self._ready_publishers):
@@ -802,7 +949,7 @@ class TrackerNode(Node):
         lat = list(self._latencies)
         pipe = list(self._pipeline_ms)
         res = self._last_result
-        stats = self.sync.stats
+        sync = self.sync
         values = {
             'rate_hz': f'{rate:.2f}',
             'latency_stamp_to_publish_ms_mean': f'{np.mean(lat):.2f}' if lat else 'nan',
@@ -813,7 +960,8 @@ class TrackerNode(Node):
             'sets_partial': str(self.counters['sets_partial']),
             'sets_incomplete': str(self.counters['sets_incomplete']),
             'sets_dropped': str(self.counters['sets_dropped']),
-            'sync_messages_dropped': str(sum(stats.dropped.values())),
+            'sets_dropped_waiting': str(self.counters['sets_dropped_waiting']),
+            'sync_messages_dropped': str(sum(sync.stats.dropped.values())) if sync is not None else '0',
             'processing_errors': str(self.counters['processing_errors']),
             'queue_depth': str(self.queue_depth),
             'converged_ratio': f'{np.mean(self._converged):.3f}' if self._converged else 'nan',
@@ -824,6 +972,14 @@ class TrackerNode(Node):
             'malformed_total': str(sum(sum(s.malformed.values()) for s in self.cam_stats.values())),
             'out_of_order_total': str(sum(s.out_of_order for s in self.cam_stats.values())),
         }
+        for kind in ('model', 'rig'):
+            if self._input_error[kind]:
+                values[kind] = self._input_error[kind]
+            elif self._inputs[kind] is None:
+                values[kind] = f'waiting ({self._input_source[kind]})'
+            else:
+                values[kind] = f'{getattr(self._inputs[kind], "name", "")} ({self._input_source[kind]})'
+        
         if res is not None:
             for name, mm in res.constraint_distances_mm.items():
                 values[f'constraint_mm/{name}'] = f'{mm:.2f}'
@@ -864,15 +1020,20 @@ class TrackerNode(Node):
             cam_status.append(status)
         level = DiagnosticStatus.OK
         messages = []
+        if self.core is None:
+            # Not tracking yet: say what is missing; a rejected description is an error.
+            errors = any(self._input_error.values()) or bool(self._build_error)
+            level = DiagnosticStatus.ERROR if errors else DiagnosticStatus.WARN
+            messages.append(f'{self._waiting_text()}; {self.counters["sets_dropped_waiting"]} frame sets dropped')
         if stale:
-            level = DiagnosticStatus.WARN
+            level = max(level, DiagnosticStatus.WARN)
             messages.append(f'cameras stale: {",".join(stale)}; tracking with the others')
         if self.counters['sets_partial']:
             messages.append(f'{self.counters["sets_partial"]} partial sets')
         if res is not None and res.lost:
-            level = DiagnosticStatus.WARN
+            level = max(level, DiagnosticStatus.WARN)
             messages.append('tracking lost')
-        if len(stale) == len(self.cam_stats):
+        if self.cam_stats and len(stale) == len(self.cam_stats):
             level = DiagnosticStatus.ERROR
         main = DiagnosticStatus(
             level=level,

@@ -178,6 +178,9 @@ def run(args: argparse.Namespace) -> int:
         return _write_params(Path(args.write_params))
     if bool(args.bag) == bool(args.source):
         raise RunError('run: give either --bag BAG (replay) or one or more --source NAME=SOURCE (live)')
+    if args.source and not (args.model and args.rig):
+        print('[run] no --model/--rig: the tracker waits for them on /mocap/model and /mocap/rig '
+              '(latched std_msgs/String) and drops frame sets until both arrived', file=sys.stderr)
     env = _environment()
     params_files = args.params or _default_params()
     pipe = _Pipeline(env, args.log_dir)
