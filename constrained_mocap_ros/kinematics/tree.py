@@ -26,6 +26,8 @@ FloatArray = npt.NDArray[np.float64]
 
 # Tolerance on |axis| - 1 for a joint axis to count as unit length.
 UNIT_AXIS_TOLERANCE = 1e-6
+#: Forward-kinematics results kept per tree (see ``KinematicTree._forward``).
+FK_CACHE_SIZE = 16
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,7 @@ class KinematicTree:
                 raise KinematicsError(msg)
 
         self.n_joints = len(self.joints)
+        self._fk_cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
         self.n_dof = 6 + self.n_joints
         self.joint_names = tuple(j.name for j in self.joints)
         self.axes = np.array([j.axis for j in self.joints], dtype=np.float64).reshape(-1, 3)
@@ -149,15 +152,35 @@ class KinematicTree:
             raise KinematicsError(msg) from None
 
     def _forward(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
-        """Reference-to-world transform of every segment and of every joint (after that joint)."""
+        """Reference-to-world transform of every segment and of every joint (after that joint).
+
+        The last few results are kept, keyed by the pose's bytes (a tracker frame asks for the
+        same pose's transforms several times: silhouettes, Jacobians, step bounds); the cached
+        arrays are read-only and the public methods return copies or new arrays.
+        """
         theta = np.asarray(pose.theta, dtype=np.float64)
         if theta.shape != (self.n_joints,):
             msg = f'pose has {theta.shape} joint angles, the tree has {self.n_joints} joints'
             raise KinematicsError(msg)
+        m2w = np.asarray(pose.model2world, dtype=np.float64)
+        key = m2w.tobytes() + theta.tobytes()
+        cache = self._fk_cache
+        hit = cache.get(key)
+        if hit is not None:
+            return hit
+        out = self._forward_uncached(m2w, theta)
+        for a in out:
+            a.flags.writeable = False
+        if len(cache) >= FK_CACHE_SIZE:
+            cache.clear()
+        cache[key] = out
+        return out
+
+    def _forward_uncached(self, model2world: FloatArray, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
         joint_exp = exp_se3(self.twists * theta[:, None])
         seg = np.empty((len(self.segment_names), 4, 4))
         after = np.empty((self.n_joints, 4, 4))
-        seg[0] = pose.model2world
+        seg[0] = model2world
         for s in range(1, len(self.segment_names)):
             g = seg[self.parents[s]]
             for j in self.segment_joints[s]:
@@ -168,11 +191,11 @@ class KinematicTree:
 
     def segment_transforms(self, pose: Pose) -> FloatArray:
         """Reference-to-world motion of each segment, shape (S, 4, 4) (eq. 3 without the point)."""
-        return self._forward(pose)[0]
+        return self._forward(pose)[0].copy()
 
     def segment_frames(self, pose: Pose) -> FloatArray:
         """Each segment's own frame (origin at ``origins[s]``) to world, shape (S, 4, 4), for TF."""
-        seg = self.segment_transforms(pose)
+        seg = self._forward(pose)[0]
         frames = seg.copy()
         frames[:, :3, 3] = np.einsum('sij,sj->si', seg[:, :3, :3], self.origins) + seg[:, :3, 3]
         return frames
@@ -195,7 +218,7 @@ class KinematicTree:
         Returns:
             shape (P, 3), world coordinates (m).
         """
-        seg = self.segment_transforms(pose)
+        seg = self._forward(pose)[0]
         s = np.asarray(segments, dtype=np.intp)
         p = np.asarray(points, dtype=np.float64)
         return np.einsum('pij,pj->pi', seg[s, :3, :3], p) + seg[s, :3, 3]
