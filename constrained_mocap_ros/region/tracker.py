@@ -21,10 +21,9 @@ the ROS tracker node run. Per frame set:
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Mapping, Sequence
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -32,10 +31,12 @@ from constrained_mocap_ros.kinematics import Pose, exp_se3, log_se3
 from constrained_mocap_ros.model.types import ConstraintSet, Model
 
 from .blas import set_blas_threads
-from .densities import ColourDensities, DensityConfig, lab_bins
+from .camera_group import CameraForces, CameraGroup, GroupSettings
+from .camera_worker import CameraWorker, CameraWorkerError, LocalGroup, call_all
+from .densities import DensityConfig
 from .errors import RegionError
-from .forces import LOG_RATIO_CLIP, ContourForces, ForceConfig, contour_forces, plucker_lines
-from .silhouette import PartTable, Silhouette, build_part_table, projected_bbox, render_silhouette
+from .forces import ContourForces, ForceConfig
+from .silhouette import PartTable, build_part_table
 from .step import Correspondences, PoseStepper
 
 __all__ = ['FrameResult', 'Tracker', 'TrackerConfig']
@@ -101,6 +102,9 @@ class TrackerConfig:
         include_gear: track gear segments' silhouettes too.
         world_occluders: the model's static world objects (bike frame) hide model contours.
         threads: worker threads for the per-camera silhouettes and forces (1: none).
+        workers: worker processes for the per-camera work (silhouettes, forces, region energies,
+            densities); the cameras are split between them and the tracker's own process
+            (0: all cameras in this process). 1 uses both cores of a 2-core machine.
         blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
             1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     """
@@ -147,6 +151,7 @@ class TrackerConfig:
     include_gear: bool = True
     world_occluders: bool = True
     threads: int = 1
+    workers: int = 0
     blas_threads: int = 1
 
     def __post_init__(self) -> None:
@@ -180,6 +185,7 @@ class TrackerConfig:
             'blas_threads': self.blas_threads >= 0,
             'limb_retry_interval': self.limb_retry_interval >= 1,
             'threads': 1 <= self.threads <= 16,
+            'workers': 0 <= self.workers <= 16,
         }
         for name, ok in checks.items():
             if not ok:
@@ -305,21 +311,9 @@ class FrameResult:
 class _Refine:
     """What one frame's refinement iterations share."""
 
-    views: dict
     force_cfg: ForceConfig
     prior_targets: FloatArray
     timings: dict
-
-
-@dataclass
-class _View:
-    """Per-camera per-frame data at one pyramid level."""
-
-    camera: Any
-    scale: float
-    bins: npt.NDArray[np.int32]
-    origin: tuple[int, int]
-    crop: tuple[int, int, int, int]
 
 
 class Tracker:
@@ -374,24 +368,25 @@ class Tracker:
             pts += [org, cen, verts[int(np.argmax(off))]]
         self._prior_segments = np.array(segs, dtype=np.intp)
         self._prior_points = np.array(pts, dtype=np.float64)
-        self._density_cfg = DensityConfig(
-            density_bins=self.config.density_bins,
-            l_bins=self.config.l_bins,
-            forgetting=self.config.forgetting,
+        self._group_settings = GroupSettings(
+            density=DensityConfig(
+                density_bins=self.config.density_bins,
+                l_bins=self.config.l_bins,
+                forgetting=self.config.forgetting,
+                band_px=self.config.band_px,
+            ),
+            contour_spacing_px=self.config.contour_spacing_px,
+            roi_margin_px=self.config.roi_margin_px,
             band_px=self.config.band_px,
+            density_level=self.config.density_level,
+            threads=self.config.threads,
         )
-        self.densities = {c.name: ColourDensities(len(model.segments), self._density_cfg) for c in self.cameras}
-        self._levels = {}
+        self._groups: list[Any] = []
+        self._start_groups()
         self._limb_low = np.zeros(len(model.segments), bool)
         self._limb_last = np.full(len(model.segments), -10**9)
         neutral = model.initial_pose.theta if model.initial_pose is not None else np.zeros(model.tree.n_joints)
         self._neutral = np.array(neutral, dtype=np.float64)
-        self._pool = None
-        if self.config.threads > 1:
-            from concurrent.futures import ThreadPoolExecutor
-
-            # OpenCV and the larger numpy operations release the GIL: cameras overlap partly.
-            self._pool = ThreadPoolExecutor(max_workers=self.config.threads, thread_name_prefix='region')
         self.stepper = PoseStepper(
             model, self.constraint_sets, constraint_weight_scale=self.config.constraint_weight_scale,
             damping=self.config.damping, robust_scale=self.config.robust_scale,
@@ -403,7 +398,68 @@ class Tracker:
         self.counters: dict[str, int] = {
             'frames': 0, 'frames_lost': 0, 'frames_no_data': 0, 'bad_images': 0,
             'missing_camera': 0, 'wrong_size': 0, 'all_black': 0, 'recoveries': 0, 'limb_searches': 0,
+            'worker_failures': 0,
         }
+
+    # ----------------------------------------------------------------------------- camera groups
+    def _start_groups(self) -> None:
+        """Split the cameras between ``workers`` worker processes and this process.
+
+        Round robin, workers first, so this process (which also solves) gets the smaller share.
+        A worker that cannot start is reported by :class:`CameraWorkerError` (the tracker cannot
+        work as configured).
+        """
+        n = min(self.config.workers, len(self.cameras) - 1)
+        shares = [self.cameras[k::n + 1] for k in range(n + 1)]
+        nseg = len(self.model.segments)
+        groups: list[Any] = []
+        try:
+            for share in shares[:n]:
+                groups.append(CameraWorker(share, self.table, nseg, self._group_settings, self.config.blas_threads))
+        except CameraWorkerError:
+            for g in groups:
+                g.close()
+            raise
+        groups.append(LocalGroup(CameraGroup(shares[n], self.table, nseg, self._group_settings)))
+        self._groups = groups
+
+    def _fall_back(self, err: CameraWorkerError) -> str:
+        """Move a failed worker's cameras into this process (their densities start afresh)."""
+        self.counters['worker_failures'] += 1
+        failed = [g for g in self._groups if isinstance(g, CameraWorker) and tuple(g.names) == err.names]
+        for g in failed or [g for g in self._groups if isinstance(g, CameraWorker)]:
+            g.close()
+            self._groups.remove(g)
+            self._groups.insert(0, LocalGroup(CameraGroup(
+                [c for c in self.cameras if c.name in g.names], self.table, len(self.model.segments), self._group_settings)))
+        first = str(err).splitlines()[0]
+        return f'{first}; its cameras {list(err.names)} now run in the tracker process'
+
+    @property
+    def group_cameras(self) -> list[list[str]]:
+        """Camera names per group: one list per worker process, then this process's."""
+        return [list(g.names) for g in self._groups]
+
+    def close(self) -> None:
+        """Stop the worker processes and threads (the tracker cannot process frames after this)."""
+        for g in self._groups:
+            g.close()
+        self._groups = []
+
+    def __enter__(self) -> Tracker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    def _call(self, method: str, *args: Any, per_group: Sequence[tuple] | None = None) -> list[Any]:
+        return call_all(self._groups, method, *args, per_group=per_group)
 
     # ----------------------------------------------------------------------------- state
     def reset(self, pose: Pose) -> None:
@@ -413,8 +469,7 @@ class Tracker:
         self._previous: Pose | None = None
         self._recovering = False
         self._frames_since_density = 0
-        for d in self.densities.values():
-            d.reset()
+        self._call('reset')
 
     @property
     def constraint_sets(self) -> list[ConstraintSet]:
@@ -422,14 +477,6 @@ class Tracker:
         if not self.config.use_constraints:
             return []
         return [c for c in self.model.constraints if c.enabled and c.name not in self.config.disabled_constraints]
-
-    def _level_camera(self, camera: Any, level: int) -> Any:
-        key = (camera.name, level)
-        cam = self._levels.get(key)
-        if cam is None:
-            cam = camera if level == 0 else camera.scaled(0.5**level)
-            self._levels[key] = cam
-        return cam
 
     def _predict(self) -> Pose:
         if self._recovering or not self.config.constant_velocity or self._previous is None:
@@ -510,46 +557,42 @@ class Tracker:
             reasons.append('no usable camera image')
             return self._result(stamp_ns, pose, False, 0, 0.0, 0.0, True, recovering, (), missing, reasons, 0, timings, t_start, keep_state=True)
 
+        # A worker that fails moves its cameras into this process; the frame is then tracked again
+        # from the same prediction (at most once per worker, so this loop ends).
+        for _ in range(len(self._groups)):
+            try:
+                return self._track(pose, images, levels, search_scale, force_cfg, recovering, csets,
+                                   reasons, missing, stamp_ns, timings, t_start)
+            except CameraWorkerError as err:
+                if not any(isinstance(g, CameraWorker) for g in self._groups):
+                    raise
+                reasons.append(self._fall_back(err))
+        return self._track(pose, images, levels, search_scale, force_cfg, recovering, csets,
+                           reasons, missing, stamp_ns, timings, t_start)
+
+    def _track(self, pose, images, levels, search_scale, force_cfg, recovering, csets, reasons, missing,
+               stamp_ns, timings, t_start) -> FrameResult:
+        """Steps 3-5 of the module docstring for one frame set with at least one usable image."""
+        cfg = self.config
+        tree = self.model.tree
         # Per-frame crop around the predicted silhouette, aligned to the coarsest level.
         t0 = time.perf_counter()
-        wv = self._world_vertices(pose)
-        align = 1 << (levels - 1)
-        views: dict[str, list[_View]] = {}
-        for cam in self.cameras:
-            if cam.name not in images:
-                continue
-            bbox = projected_bbox(cam, self.table, wv)
-            if bbox is None:
-                reasons.append(f'{cam.name}: model not in view')
-                continue
-            x0, y0, w, h = bbox
-            margin = int(cfg.roi_margin_px * search_scale) + cfg.band_px
-            cx0 = max(0, (x0 - margin) // align * align)
-            cy0 = max(0, (y0 - margin) // align * align)
-            cx1 = min(cam.width, x0 + w + margin)
-            cy1 = min(cam.height, y0 + h + margin)
-            crop_img = images[cam.name][cy0:cy1, cx0:cx1]
-            per_level = []
-            for lev in range(levels):
-                s = 0.5**lev
-                lcam = self._level_camera(cam, lev)
-                img_l = crop_img if lev == 0 else cv2.resize(crop_img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
-                ox, oy = int(round(cx0 * s)), int(round(cy0 * s))
-                per_level.append(_View(lcam, s, lab_bins(img_l, self._density_cfg), (ox, oy), (ox, oy, img_l.shape[1], img_l.shape[0])))
-            views[cam.name] = per_level
-            dens = self.densities[cam.name]
-            if not dens.ready:
-                dv = per_level[min(cfg.density_level, levels - 1)]
-                dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True),
-                            self.table.part_segment, dv.scale)
+        seg2world = tree.segment_transforms(pose)
+        prepared = self._call('prepare', per_group=[
+            ({n: images[n] for n in g.names if n in images}, seg2world, levels, search_scale) for g in self._groups])
+        views: list[str] = []
+        for names, why in prepared:
+            views += names
+            reasons += why
+        views = [c.name for c in self.cameras if c.name in views]
         timings['prepare'] += (time.perf_counter() - t0) * 1e3
 
         self.stepper.reset()
         # Temporal prior: three points per segment pulled (weakly, robustly) to the prediction;
         # it keeps weakly observed freedoms (the knee swivel with the foot on the pedal) in place.
-        prior_targets = self.model.tree.transform_points(pose, self._prior_segments, self._prior_points)
-        ctx = _Refine(views, force_cfg, prior_targets, timings)
-        pose, total_iters, converged, last_forces, last_sils = self._refine(pose, ctx, range(levels - 1, -1, -1))
+        prior_targets = tree.transform_points(pose, self._prior_segments, self._prior_points)
+        ctx = _Refine(force_cfg, prior_targets, timings)
+        pose, total_iters, converged, last_forces = self._refine(pose, ctx, range(levels - 1, -1, -1))
         if cfg.limb_search:
             t0 = time.perf_counter()
             found = self._limb_search(pose, ctx, last_forces)
@@ -562,17 +605,15 @@ class Tracker:
                 if self._overall_agreement(cand[3]) > before:
                     reasons.append(f'limb search moved {found[1]}')
                     self.counters['limb_searches'] += 1
-                    pose, _, converged, last_forces, last_sils = cand
+                    pose, _, converged, last_forces = cand
 
         # Confidence from the final silhouettes.
         t0 = time.perf_counter()
         agree, count, resid = 0.0, 0, 0.0
-        for name, fc in last_forces.items():
+        for fc in last_forces.values():
             if fc.n == 0:
                 continue
-            s = 1.0 / last_sils[name].points.shape[0]
-            _ = s
-            agree += float(np.sum(self._agreement(fc, views[name][0], self.densities[name])))
+            agree += float(np.sum(self._agreement(fc)))
             count += fc.n
             resid += float(np.sum(np.abs(fc.shift)))
         dists = self.model.constraint_distances(pose)
@@ -589,76 +630,48 @@ class Tracker:
             self._frames_since_density = 0
             # Adapt the densities to the final segmentation (at density_level: 4x fewer pixels
             # per level, and colour statistics need no sub-pixel accuracy).
-            wv = self._world_vertices(pose)
             trusted = self._segment_agreement(last_forces) >= cfg.limb_agreement
-            for name, per_level in views.items():
-                view = per_level[min(cfg.density_level, levels - 1)]
-                sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
-                self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale,
-                                            trusted=trusted)
+            self._call('update_densities', tree.segment_transforms(pose), trusted)
         timings['densities'] += (time.perf_counter() - t0) * 1e3
-        level0_scale = 0.5 ** 0
-        resid_px = resid / count / level0_scale if count else 0.0
+        resid_px = resid / count if count else 0.0
         return self._result(stamp_ns, pose, converged, total_iters, resid_px, conf, lost, recovering,
                             tuple(views), missing, reasons, count, timings, t_start)
 
     def _refine(self, pose: Pose, ctx: _Refine, levels: Any) -> tuple:
-        """The force / solve iterations over the given pyramid levels (coarse first)."""
+        """The force / solve iterations over the given pyramid levels (coarse first).
+
+        Returns:
+            ``(pose, iterations, converged, forces by camera at the last iteration)``.
+        """
         cfg = self.config
-        views, force_cfg, prior_targets, timings = ctx.views, ctx.force_cfg, ctx.prior_targets, ctx.timings
+        force_cfg, prior_targets, timings = ctx.force_cfg, ctx.prior_targets, ctx.timings
         total_iters = 0
         converged = False
         last_forces: dict[str, ContourForces] = {}
-        last_sils: dict[str, Silhouette] = {}
         for lev in levels:
             changes: list[float] = []
             converged = False
-            cached: dict[str, Silhouette] = {}
             for it in range(cfg.iterations):
                 # Re-render the silhouettes every `silhouette_every` iterations; in between, the
                 # same contour generators are re-projected at the new pose (their normals kept):
                 # contour generators move little within one frame's iterations.
                 render = it % cfg.silhouette_every == 0
-                seg2world = None
-                if render:
-                    wv = self._world_vertices(pose)
-                else:
-                    seg2world = self.model.tree.segment_transforms(pose)
+                seg2world = self.model.tree.segment_transforms(pose)
+                per_camera: list[CameraForces] = [cf for group in self._call('forces', lev, seg2world, render, force_cfg)
+                                                  for cf in group]
                 segs, refs, ns, ms, ws = [], [], [], [], []
-                last_forces, last_sils = {}, {}
-                if not render:
-                    wv = None
-                jobs = [(name, per_level[lev]) for name, per_level in views.items() if self.densities[name].ready]
-
-                def one(job, render=render, wv=wv, seg2world=seg2world if not render else None, cached=cached):
-                    name, view = job
-                    t0 = time.perf_counter()
-                    if render or name not in cached:
-                        verts = wv if wv is not None else self._world_vertices(pose)
-                        sil = render_silhouette(view.camera, self.table, verts, spacing_px=cfg.contour_spacing_px, clip_roi=view.crop)
-                        cached[name] = sil
-                    else:
-                        sil = cached[name]
-                        world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]
-                        sil = replace(sil, points=view.camera.project(world))
-                    t1 = time.perf_counter()
-                    if sil.points.shape[0] == 0:
-                        return name, None, sil, None, None, t1 - t0, 0.0
-                    fc = contour_forces(sil, view.bins, view.origin, self.densities[name], force_cfg)
-                    n, m = plucker_lines(view.camera, fc.shifted)
-                    return name, fc, sil, n, m, t1 - t0, time.perf_counter() - t1
-
-                results = list(self._pool.map(one, jobs)) if self._pool is not None else [one(j) for j in jobs]
-                for name, fc, sil, n, m, t_sil, t_force in results:
-                    timings['silhouette'] += t_sil * 1e3
-                    timings['forces'] += t_force * 1e3
-                    if fc is None:
+                last_forces = {}
+                for cf in per_camera:
+                    timings['silhouette'] += cf.silhouette_ms
+                    timings['forces'] += cf.forces_ms
+                    if cf.forces is None:
                         continue
-                    last_forces[name], last_sils[name] = fc, sil
+                    fc = cf.forces
+                    last_forces[cf.name] = fc
                     segs.append(fc.segments)
                     refs.append(fc.ref_points)
-                    ns.append(n)
-                    ms.append(m)
+                    ns.append(cf.n)
+                    ms.append(cf.m)
                     ws.append(fc.weights)
                 if not segs:
                     break
@@ -685,7 +698,7 @@ class Tracker:
                     converged = True
                     break
 
-        return pose, total_iters, converged, last_forces, last_sils
+        return pose, total_iters, converged, last_forces
 
     def _contour_agreement(self, forces: Mapping[str, ContourForces]) -> tuple[FloatArray, FloatArray]:
         """Per segment: agreeing contour samples (small shift, confident) and all its samples."""
@@ -720,25 +733,7 @@ class Tracker:
         ``s`` is the segment covering the pixel (per-segment densities, as the forces use). Up to a
         constant this is minus the energy of paper eq. 8, so larger is better.
         """
-        wv = self._world_vertices(pose)
-        seg_lut = np.full(256, -1, np.intp)
-        seg_lut[: self.table.n_parts] = self.table.part_segment
-        total = 0.0
-        for name, per_level in ctx.views.items():
-            view = per_level[0]
-            dens = self.densities[name]
-            if not dens.ready:
-                continue
-            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
-            if sil.area == 0:
-                continue
-            x0, y0, w, h = sil.roi
-            ox, oy = view.origin
-            seg = seg_lut[sil.labels]
-            inside = seg >= 0
-            b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]
-            total += float(np.clip(dens.log_ratio(seg[inside], b), -LOG_RATIO_CLIP, LOG_RATIO_CLIP).sum())
-        return total
+        return float(sum(self._call('region_energy', self.model.tree.segment_transforms(pose))))
 
     def _limb_search(self, pose: Pose, ctx: _Refine, forces: Mapping[str, ContourForces]) -> tuple[Pose, str] | None:
         """Wider search for limbs whose contour disagrees with the image (the recovery of a limb).
@@ -823,12 +818,10 @@ class Tracker:
             return None
         return best_pose, ', '.join(moved)
 
-    def _agreement(self, fc: ContourForces, view: _View, dens: ColourDensities) -> FloatArray:
+    @staticmethod
+    def _agreement(fc: ContourForces) -> npt.NDArray[np.bool_]:
         """Per-sample agreement: the contour split is within 1.5 px and the evidence is decided."""
-        return (np.abs(fc.shift) <= 1.5 * view.scale / view.scale) & (fc.weights > 0.5)
-
-    def _world_vertices(self, pose: Pose) -> FloatArray:
-        return self.table.posed_vertices(self.model.tree.segment_transforms(pose))
+        return (np.abs(fc.shift) <= 1.5) & (fc.weights > 0.5)
 
     def _apply(self, pose: Pose, new: Pose) -> tuple[Pose, float]:
         """Bound the step (max segment-origin displacement) and measure the pose change (m)."""

@@ -1,0 +1,286 @@
+"""The per-camera half of the tracker: crops, pyramid, colour densities, silhouettes and forces.
+
+Everything the tracker does camera by camera lives in :class:`CameraGroup`, which owns a subset of
+the rig's cameras and their state (colour densities, the frame's crops and bin images, the cached
+silhouettes between re-renders). The tracker keeps the pose, the prediction and the solve, and talks
+to its groups only through the methods below, whose arguments and results are plain, picklable data
+(segment motions, correspondences, energies): so one group can run in this process and the others in
+worker processes (:mod:`.camera_worker`) with no change to the tracking logic.
+
+Segment motions are passed as ``seg2world``, shape (S, 4, 4) (``KinematicTree.segment_transforms``):
+a group needs no kinematics, only the model's part table.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Any, Mapping, Sequence
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from .densities import ColourDensities, DensityConfig, lab_bins
+from .forces import LOG_RATIO_CLIP, ContourForces, ForceConfig, contour_forces, plucker_lines
+from .silhouette import PartTable, Silhouette, projected_bbox, render_silhouette
+
+__all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GroupSettings:
+    """What a camera group needs of the tracker's configuration (a picklable subset).
+
+    Attributes:
+        density: the colour-density parameters.
+        contour_spacing_px: contour sample spacing (px, at each level).
+        roi_margin_px: margin of the per-frame crop around the predicted silhouette (px, full res).
+        band_px: background band width (px, full resolution).
+        density_level: pyramid level the colour densities are estimated at.
+        threads: worker threads for this group's cameras (1: none).
+    """
+
+    density: DensityConfig
+    contour_spacing_px: float
+    roi_margin_px: int
+    band_px: int
+    density_level: int
+    threads: int = 1
+
+
+@dataclass
+class View:
+    """One camera's data of the current frame at one pyramid level.
+
+    Attributes:
+        camera: the camera at this level's resolution.
+        scale: resolution relative to full resolution (0.5 ** level).
+        bins: shape (h, w), colour bin indices of the crop.
+        origin: ``(x, y)`` of ``bins[0, 0]`` in this level's pixels.
+        crop: ``(x0, y0, w, h)`` of the crop in this level's pixels.
+    """
+
+    camera: Any
+    scale: float
+    bins: npt.NDArray[np.int32]
+    origin: tuple[int, int]
+    crop: tuple[int, int, int, int]
+
+
+@dataclass(frozen=True)
+class CameraForces:
+    """One camera's contour forces at the current pose, as the tracker's solve needs them.
+
+    Attributes:
+        name: camera name.
+        forces: the contour forces (shifts, weights, segments, reference points).
+        n: shape (N, 3), world Plücker directions of the shifted points.
+        m: shape (N, 3), their moments (m).
+        silhouette_ms: time spent rendering / re-projecting the silhouette (ms).
+        forces_ms: time spent on the forces and the back-projection (ms).
+    """
+
+    name: str
+    forces: ContourForces | None
+    n: FloatArray
+    m: FloatArray
+    silhouette_ms: float
+    forces_ms: float
+
+
+class CameraGroup:
+    """Per-camera state and work of the tracker for a subset of the rig's cameras.
+
+    Args:
+        cameras: this group's cameras.
+        table: the model's part table (silhouettes).
+        n_segments: number of model segments (densities are per segment).
+        settings: the group's parameters.
+    """
+
+    def __init__(self, cameras: Sequence[Any], table: PartTable, n_segments: int, settings: GroupSettings) -> None:
+        self.cameras = list(cameras)
+        self.table = table
+        self.settings = settings
+        self.n_segments = int(n_segments)
+        self.densities = {c.name: ColourDensities(self.n_segments, settings.density) for c in self.cameras}
+        self._levels: dict[tuple[str, int], Any] = {}
+        self._views: dict[str, list[View]] = {}
+        self._cached: dict[str, Silhouette] = {}
+        self._pool = None
+        if settings.threads > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            # OpenCV and the larger numpy operations release the GIL: cameras overlap partly.
+            self._pool = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix='region')
+        self._seg_lut = np.full(256, -1, np.intp)
+        self._seg_lut[: table.n_parts] = table.part_segment
+
+    @property
+    def names(self) -> list[str]:
+        """This group's camera names."""
+        return [c.name for c in self.cameras]
+
+    def reset(self) -> None:
+        """Forget the colour densities (they are re-estimated at the next frame)."""
+        for d in self.densities.values():
+            d.reset()
+
+    def close(self) -> None:
+        """Stop the thread pool, if any."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False)
+            self._pool = None
+
+    def _level_camera(self, camera: Any, level: int) -> Any:
+        key = (camera.name, level)
+        cam = self._levels.get(key)
+        if cam is None:
+            cam = camera if level == 0 else camera.scaled(0.5**level)
+            self._levels[key] = cam
+        return cam
+
+    def _map(self, fn: Any, items: Sequence[Any]) -> list[Any]:
+        return list(self._pool.map(fn, items)) if self._pool is not None else [fn(i) for i in items]
+
+    # ------------------------------------------------------------------------- per frame
+    def prepare(
+        self, images: Mapping[str, npt.NDArray[np.uint8]], seg2world: FloatArray, levels: int, search_scale: float,
+    ) -> tuple[list[str], list[str]]:
+        """Crop, downsample and bin this frame's images around the predicted silhouette.
+
+        Cameras whose densities are not ready yet estimate them from the predicted segmentation.
+
+        Args:
+            images: camera name -> checked RGB image (this group's cameras that have one).
+            seg2world: shape (S, 4, 4), predicted segment motions.
+            levels: pyramid levels of this frame.
+            search_scale: the frame's search-range multiplier (widens the crop).
+
+        Returns:
+            ``(cameras with a view, reasons)``: the reasons name cameras that see no model.
+        """
+        cfg = self.settings
+        wv = self.table.posed_vertices(seg2world)
+        align = 1 << (levels - 1)
+        self._views = {}
+        self._cached = {}
+        reasons = []
+        for cam in self.cameras:
+            if cam.name not in images:
+                continue
+            bbox = projected_bbox(cam, self.table, wv)
+            if bbox is None:
+                reasons.append(f'{cam.name}: model not in view')
+                continue
+            x0, y0, w, h = bbox
+            margin = int(cfg.roi_margin_px * search_scale) + cfg.band_px
+            cx0 = max(0, (x0 - margin) // align * align)
+            cy0 = max(0, (y0 - margin) // align * align)
+            cx1 = min(cam.width, x0 + w + margin)
+            cy1 = min(cam.height, y0 + h + margin)
+            crop_img = images[cam.name][cy0:cy1, cx0:cx1]
+            per_level = []
+            for lev in range(levels):
+                s = 0.5**lev
+                lcam = self._level_camera(cam, lev)
+                img_l = crop_img if lev == 0 else cv2.resize(crop_img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+                ox, oy = int(round(cx0 * s)), int(round(cy0 * s))
+                per_level.append(View(lcam, s, lab_bins(img_l, cfg.density), (ox, oy), (ox, oy, img_l.shape[1], img_l.shape[0])))
+            self._views[cam.name] = per_level
+            dens = self.densities[cam.name]
+            if not dens.ready:
+                dv = per_level[min(cfg.density_level, levels - 1)]
+                dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True),
+                            self.table.part_segment, dv.scale)
+        return list(self._views), reasons
+
+    def forces(self, level: int, seg2world: FloatArray, render: bool, force_cfg: ForceConfig) -> list[CameraForces]:
+        """Contour forces of every ready camera at pyramid ``level`` for the pose ``seg2world``.
+
+        Args:
+            level: pyramid level.
+            seg2world: shape (S, 4, 4), current segment motions.
+            render: re-render the silhouettes; otherwise the contour generators of the last
+                render at this level are re-projected at the new pose (their normals kept).
+            force_cfg: the force parameters.
+
+        Returns:
+            One entry per camera with a view and ready densities (forces None: no contour).
+        """
+        wv = self.table.posed_vertices(seg2world) if render else None
+        jobs = [(name, per_level[level]) for name, per_level in self._views.items() if self.densities[name].ready]
+
+        def one(job: tuple[str, View]) -> CameraForces:
+            name, view = job
+            t0 = time.perf_counter()
+            key = f'{name}/{level}'
+            sil = self._cached.get(key)
+            if wv is not None or sil is None:
+                verts = wv if wv is not None else self.table.posed_vertices(seg2world)
+                sil = render_silhouette(view.camera, self.table, verts, spacing_px=self.settings.contour_spacing_px,
+                                        clip_roi=view.crop)
+                self._cached[key] = sil
+            else:
+                world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]
+                sil = replace(sil, points=view.camera.project(world))
+            t1 = time.perf_counter()
+            if sil.points.shape[0] == 0:
+                return CameraForces(name, None, np.zeros((0, 3)), np.zeros((0, 3)), (t1 - t0) * 1e3, 0.0)
+            fc = contour_forces(sil, view.bins, view.origin, self.densities[name], force_cfg)
+            n, m = plucker_lines(view.camera, fc.shifted)
+            return CameraForces(name, fc, n, m, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3)
+
+        return self._map(one, jobs)
+
+    def region_energy(self, seg2world: FloatArray) -> float:
+        """Sum over the model's pixels in this group's cameras of ``log p1_s - log p2_s`` (clipped).
+
+        ``s`` is the segment covering the pixel (per-segment densities, as the forces use). Up to a
+        constant this is minus the energy of paper eq. 8, so larger is better. Full resolution.
+        """
+        wv = self.table.posed_vertices(seg2world)
+        total = 0.0
+        for name, per_level in self._views.items():
+            view = per_level[0]
+            dens = self.densities[name]
+            if not dens.ready:
+                continue
+            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
+            if sil.area == 0:
+                continue
+            x0, y0, w, h = sil.roi
+            ox, oy = view.origin
+            seg = self._seg_lut[sil.labels]
+            inside = seg >= 0
+            b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]
+            total += float(np.clip(dens.log_ratio(seg[inside], b), -LOG_RATIO_CLIP, LOG_RATIO_CLIP).sum())
+        return total
+
+    def update_densities(self, seg2world: FloatArray, trusted: npt.NDArray[np.bool_] | None) -> None:
+        """Blend the segmentation at ``seg2world`` into every viewed camera's colour densities.
+
+        Args:
+            seg2world: shape (S, 4, 4), the frame's final segment motions.
+            trusted: shape (S,), segments whose densities may be updated (None: all).
+        """
+        wv = self.table.posed_vertices(seg2world)
+        cfg = self.settings
+        for name, per_level in self._views.items():
+            view = per_level[min(cfg.density_level, len(per_level) - 1)]
+            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
+            self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale, trusted=trusted)
+
+    # ------------------------------------------------------------------------- dispatch
+    def call(self, method: str, args: tuple) -> Any:
+        """Run one of :data:`REMOTE_METHODS` by name (what a worker process executes)."""
+        if method not in REMOTE_METHODS:
+            msg = f'camera group: {method!r} is not a group method ({sorted(REMOTE_METHODS)})'
+            raise ValueError(msg)
+        return getattr(self, method)(*args)
+
+
+#: The methods a tracker calls on its groups (locally or in a worker process).
+REMOTE_METHODS = frozenset({'prepare', 'forces', 'region_energy', 'update_densities', 'reset'})

@@ -1,0 +1,115 @@
+"""Camera groups in worker processes: same results as in one process, and survival of a dead worker."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from constrained_mocap_ros.kinematics import Pose, exp_se3
+from constrained_mocap_ros.region import Tracker, TrackerConfig
+from constrained_mocap_ros.region.camera_group import GroupSettings
+from constrained_mocap_ros.region.camera_worker import CameraWorker, CameraWorkerError, ImageSlots
+from constrained_mocap_ros.region.densities import DensityConfig
+from constrained_mocap_ros.region.silhouette import build_part_table
+
+from .conftest import render
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _truth(i: int) -> Pose:
+    m2w = exp_se3(np.array([0, 0, 0.01 * i, 0.004 * i, 0, 0]))
+    return Pose(m2w, np.array([0.3 * np.sin(0.1 * i), 0.2 * np.sin(0.07 * i), 0.4 * np.sin(0.13 * i)]))
+
+
+def _frames(model, cameras, n: int, seed: int) -> list[dict[str, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    return [{c.name: render(model, c, _truth(i), rng) for c in cameras} for i in range(n)]
+
+
+def test_worker_processes_give_the_single_process_result(model, cameras):
+    frames = _frames(model, cameras, 6, seed=11)
+    results = {}
+    for workers in (0, 2):
+        with Tracker(model, cameras, TrackerConfig(workers=workers), _truth(0)) as tracker:
+            assert len(tracker.group_cameras) == workers + 1
+            assert sorted(n for g in tracker.group_cameras for n in g) == sorted(c.name for c in cameras)
+            results[workers] = [tracker.process(f, i) for i, f in enumerate(frames)]
+    for a, b in zip(results[0], results[2]):
+        assert a.iterations == b.iterations and a.lost == b.lost
+        np.testing.assert_allclose(b.pose.model2world, a.pose.model2world, atol=1e-9)
+        np.testing.assert_allclose(b.joint_angles, a.joint_angles, atol=1e-9)
+        assert b.n_correspondences == a.n_correspondences
+        assert b.cameras_used == a.cameras_used
+
+
+def test_dead_worker_moves_its_cameras_into_the_tracker_process(model, cameras):
+    frames = _frames(model, cameras, 6, seed=12)
+    with Tracker(model, cameras, TrackerConfig(workers=1), _truth(0)) as tracker:
+        for i in range(3):
+            assert not tracker.process(frames[i], i).lost
+        worker = tracker._groups[0]
+        assert isinstance(worker, CameraWorker)
+        os.kill(worker.process.pid, signal.SIGKILL)
+        worker.process.wait(timeout=10)
+        res = tracker.process(frames[3], 3)
+        assert tracker.counters['worker_failures'] == 1
+        assert any('camera worker' in r and 'now run in the tracker process' in r for r in res.reasons)
+        assert res.cameras_used == tuple(c.name for c in cameras)
+        assert len(tracker.group_cameras) == 2 and not any(isinstance(g, CameraWorker) for g in tracker._groups)
+        for i in range(4, 6):
+            res = tracker.process(frames[i], i)
+            assert not res.lost and res.cameras_used == tuple(c.name for c in cameras)
+
+
+def test_worker_error_names_the_worker_and_the_call(model, cameras):
+    table = build_part_table(model)
+    settings = GroupSettings(DensityConfig(), 5.0, 32, 20, 0)
+    worker = CameraWorker(cameras[:1], table, len(model.segments), settings)
+    try:
+        worker.submit('prepare', {}, np.zeros((2, 4, 4)), 1, 1.0)  # wrong number of segments
+        with pytest.raises(CameraWorkerError) as info:
+            worker.result()
+        assert info.value.names == (cameras[0].name,)
+        assert 'prepare failed' in str(info.value) and cameras[0].name in str(info.value)
+        worker.submit('reset')  # the worker survives its call's failure
+        assert worker.result() is None
+    finally:
+        worker.close()
+    assert worker.process.poll() is not None
+
+
+def test_image_slots_share_memory_between_two_mappings():
+    a = ImageSlots([('cam0', 4, 5), ('cam1', 2, 3)])
+    b = ImageSlots(a.layout, os.dup(a.fd))
+    img = np.arange(60, dtype=np.uint8).reshape(4, 5, 3)
+    assert a.write({'cam0': img}) == ('cam0',)
+    np.testing.assert_array_equal(b.read(['cam0'])['cam0'], img)
+    assert b.read(['cam1'])['cam1'].shape == (2, 3, 3)
+    a.close()
+    b.close()
+
+
+def test_workers_start_from_a_script_without_a_main_guard(tmp_path):
+    # multiprocessing's spawn would re-run this script in the worker and fail; our workers do not.
+    script = tmp_path / 'no_guard.py'
+    script.write_text(textwrap.dedent(f'''
+        import sys
+        sys.path.insert(0, {str(REPO / 'test' / 'region')!r})
+        from conftest import make_cameras, make_model
+        from constrained_mocap_ros.region import Tracker, TrackerConfig
+        model = make_model()
+        tracker = Tracker(model, make_cameras(), TrackerConfig(workers=1))
+        print('groups', len(tracker.group_cameras))
+        tracker.close()
+    '''), encoding='utf-8')
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120,
+                         cwd=tmp_path, env={**os.environ, 'PYTHONPATH': str(REPO)})
+    assert out.returncode == 0, out.stderr
+    assert 'groups 2' in out.stdout
