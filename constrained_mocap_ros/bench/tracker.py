@@ -6,6 +6,12 @@ in memory, and times :meth:`Tracker.process` over them (the first frame set, whi
 colour densities, is excluded). Prints and optionally writes JSON with ``fps`` (frame sets per
 second), latency mean / p95 (ms), the time per tracker stage, iterations per frame, the ratio to
 the rig's 100 fps, and, with ``--profile``, the top functions by own time.
+
+``--compare KEY=VALUE`` (repeatable) also runs a second tracker whose parameters differ by those
+values, frame by frame alternating with the first on the same frame sets, so both see the same load
+of the shared machine; the JSON gains ``compare`` (the same numbers for it) and ``speedup`` (ratio of
+the median frame latencies, first / second). ``fps_cpu`` counts this process's CPU time only, so it
+is not comparable for trackers with ``workers`` > 0 (their worker processes' time is not in it).
 """
 from __future__ import annotations
 
@@ -40,6 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument('--no-constraints', action='store_true')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help='override a tracker parameter (YAML value)')
+    parser.add_argument('--compare', action='append', default=[], metavar='KEY=VALUE',
+                        help='also time a tracker with these overrides, interleaved frame by frame (YAML value)')
     parser.add_argument('--profile', action='store_true', help='cProfile the timed loop, print the top 15')
     parser.add_argument('--json', help='write the result JSON to this file')
     return parser
@@ -51,13 +59,22 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return add_arguments(p)
 
 
+def _overrides(items: list[str], flag: str) -> dict[str, Any]:
+    """``KEY=VALUE`` items (YAML values) as a dict; a malformed item exits naming ``flag``."""
+    import yaml
+
+    over = {}
+    for item in items:
+        if '=' not in item:
+            raise SystemExit(f'{flag} {item!r}: expected KEY=VALUE')
+        key, value = item.split('=', 1)
+        over[key] = yaml.safe_load(value)
+    return over
+
+
 def bench(args: argparse.Namespace) -> dict[str, Any]:
     """Run the benchmark; returns the result dict."""
     from dataclasses import replace
-
-    import numpy as np
-
-    import yaml
 
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
     from constrained_mocap_ros.camera import load_rig
@@ -83,73 +100,104 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
             sets = [(fs.stamp_ns, {n: img for n, (_, img) in fs.images.items()}) for fs in bag.iter_frame_sets()]
         truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
     synth_s = time.perf_counter() - t0
-    cfg = TrackerConfig()
-    over = {}
-    for item in args.set:
-        key, value = item.split('=', 1)
-        over[key] = yaml.safe_load(value)
-    if over:
-        cfg = TrackerConfig.from_mapping({**cfg.to_dict(), **over}, source='--set')
+    cfg = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), **_overrides(args.set, '--set')}, source='--set')
     if args.no_constraints:
         cfg = replace(cfg, use_constraints=False)
-    tracker = Tracker(model, list(stored_rig), cfg, truth[min(truth)])
-    tracker.process(sets[0][1], sets[0][0])
-    latencies, iters = [], []
-    stages: dict[str, float] = {}
-    prof = None
-    if args.profile:
-        import cProfile
-
-        prof = cProfile.Profile()
-        prof.enable()
-    t_loop = time.perf_counter()
-    c_loop = time.process_time()
-    errors = []
-    from constrained_mocap_ros.eval.metrics import joint_centres
-
-    for stamp, frame in sets[1:]:
-        t = time.perf_counter()
-        res = tracker.process(frame, stamp)
-        latencies.append((time.perf_counter() - t) * 1e3)
-        iters.append(res.iterations)
-        for key, value in res.timings_ms.items():
-            stages[key] = stages.get(key, 0.0) + value
-        if stamp in truth:
-            errors.append(float(np.mean(np.linalg.norm(joint_centres(model, res.pose) - joint_centres(model, truth[stamp]), axis=1))) * 1e3)
-    loop_s = time.perf_counter() - t_loop
-    cpu_s = time.process_time() - c_loop
-    top = []
-    if prof is not None:
-        import io
-        import pstats
-
-        prof.disable()
-        buf = io.StringIO()
-        pstats.Stats(prof, stream=buf).sort_stats('tottime').print_stats(15)
-        top = buf.getvalue().splitlines()
-    n = len(latencies)
-    fps = n / loop_s if loop_s > 0 else float('nan')
-    return {
+    configs = [cfg]
+    if args.compare:
+        configs.append(TrackerConfig.from_mapping({**cfg.to_dict(), **_overrides(args.compare, '--compare')},
+                                                  source='--compare'))
+    trackers = [Tracker(model, list(stored_rig), c, truth[min(truth)]) for c in configs]
+    try:
+        runs = _time_trackers(trackers, sets, truth, model, args.profile)
+    finally:
+        for t in trackers:
+            t.close()
+    result = {
         'benchmark': 'tracker',
         'scene': args.scene,
         'rig': rig_name,
         'cameras': k,
         'resolution': f'{args.resolution[0]}x{args.resolution[1]}',
-        'frames': n,
-        'fps': fps,
-        'latency_ms_mean': float(np.mean(latencies)) if n else float('nan'),
-        'latency_ms_p95': float(np.percentile(latencies, 95)) if n else float('nan'),
-        'iterations_mean': float(np.mean(iters)) if n else float('nan'),
-        'stage_ms_per_frame': {key: v / n for key, v in stages.items()} if n else {},
-        'ratio_to_camera_rate': fps / CAMERA_RATE_FPS,
-        # CPU time of this process: robust to other load on the shared machine (fps is wall time).
-        'cpu_ms_per_frame': cpu_s / n * 1e3 if n else float('nan'),
-        'fps_cpu': n / cpu_s if cpu_s > 0 else float('nan'),
-        'mpjpe_mm': float(np.mean(errors)) if errors else float('nan'),
-        'constraints': [c.name for c in tracker.constraint_sets],
+        **runs[0],
+        'constraints': [c.name for c in trackers[0].constraint_sets],
         'synth_seconds': synth_s,
-        'profile_top': top,
     }
+    if len(runs) > 1:
+        result['compare'] = {'overrides': _overrides(args.compare, '--compare'), **runs[1]}
+        result['compare'].pop('profile_top', None)
+        result['speedup'] = runs[0]['latency_ms_median'] / runs[1]['latency_ms_median']
+    return result
+
+
+def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dict, model: Any,
+                   profile: bool) -> list[dict[str, Any]]:
+    """Time each tracker over ``sets[1:]`` (after a density-estimating first set), interleaved."""
+    import numpy as np
+
+    from constrained_mocap_ros.eval.metrics import joint_centres
+
+    for tracker in trackers:
+        tracker.process(sets[0][1], sets[0][0])
+    lat: list[list[float]] = [[] for _ in trackers]
+    iters: list[list[int]] = [[] for _ in trackers]
+    errors: list[list[float]] = [[] for _ in trackers]
+    stages: list[dict[str, float]] = [{} for _ in trackers]
+    prof = None
+    if profile:
+        import cProfile
+
+        prof = cProfile.Profile()
+    cpu = [0.0 for _ in trackers]
+    for stamp, frame in sets[1:]:
+        for i, tracker in enumerate(trackers):
+            if prof is not None and i == 0:
+                prof.enable()
+            c = time.process_time()
+            t = time.perf_counter()
+            res = tracker.process(frame, stamp)
+            lat[i].append((time.perf_counter() - t) * 1e3)
+            cpu[i] += time.process_time() - c
+            if prof is not None and i == 0:
+                prof.disable()
+            iters[i].append(res.iterations)
+            for key, value in res.timings_ms.items():
+                stages[i][key] = stages[i].get(key, 0.0) + value
+            if stamp in truth:
+                errors[i].append(float(np.mean(np.linalg.norm(
+                    joint_centres(model, res.pose) - joint_centres(model, truth[stamp]), axis=1))) * 1e3)
+    top = []
+    if prof is not None:
+        import io
+        import pstats
+
+        buf = io.StringIO()
+        pstats.Stats(prof, stream=buf).sort_stats('tottime').print_stats(15)
+        top = buf.getvalue().splitlines()
+    out = []
+    for i, tracker in enumerate(trackers):
+        n = len(lat[i])
+        loop_s = sum(lat[i]) / 1e3
+        fps = n / loop_s if loop_s > 0 else float('nan')
+        out.append({
+            'frames': n,
+            'fps': fps,
+            'latency_ms_mean': float(np.mean(lat[i])) if n else float('nan'),
+            'latency_ms_median': float(np.median(lat[i])) if n else float('nan'),
+            'latency_ms_p95': float(np.percentile(lat[i], 95)) if n else float('nan'),
+            'iterations_mean': float(np.mean(iters[i])) if n else float('nan'),
+            'stage_ms_per_frame': {key: v / n for key, v in stages[i].items()} if n else {},
+            'ratio_to_camera_rate': fps / CAMERA_RATE_FPS,
+            # CPU time of this process: robust to other load on the shared machine (fps is wall
+            # time), but blind to worker processes (workers > 0).
+            'cpu_ms_per_frame': cpu[i] / n * 1e3 if n else float('nan'),
+            'fps_cpu': n / cpu[i] if cpu[i] > 0 else float('nan'),
+            'mpjpe_mm': float(np.mean(errors[i])) if errors[i] else float('nan'),
+            'workers': tracker.config.workers,
+            'camera_groups': tracker.group_cameras,
+            'profile_top': top if i == 0 else [],
+        })
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -158,10 +206,15 @@ def run(args: argparse.Namespace) -> int:
     for line in result['profile_top']:
         print(line)
     short = {k: v for k, v in result.items() if k != 'profile_top'}
-    print(f"{'cameras':>7} {'size':>9} {'fps':>6} {'fps_cpu':>7} {'lat_ms':>7} {'p95_ms':>7} {'iters':>5} {'mpjpe':>6}")
-    print(f"{result['cameras']:>7} {result['resolution']:>9} {result['fps']:6.1f} {result['fps_cpu']:7.1f} "
-          f"{result['latency_ms_mean']:7.1f} {result['latency_ms_p95']:7.1f} {result['iterations_mean']:5.1f} "
-          f"{result['mpjpe_mm']:6.1f}")
+    print(f"{'run':>8} {'cameras':>7} {'size':>9} {'fps':>6} {'fps_cpu':>7} {'lat_ms':>7} {'med_ms':>7} "
+          f"{'p95_ms':>7} {'iters':>5} {'mpjpe':>6}")
+    rows = [('set', result)] + ([('compare', result['compare'])] if 'compare' in result else [])
+    for label, r in rows:
+        print(f"{label:>8} {result['cameras']:>7} {result['resolution']:>9} {r['fps']:6.1f} {r['fps_cpu']:7.1f} "
+              f"{r['latency_ms_mean']:7.1f} {r['latency_ms_median']:7.1f} {r['latency_ms_p95']:7.1f} "
+              f"{r['iterations_mean']:5.1f} {r['mpjpe_mm']:6.1f}")
+    if 'speedup' in result:
+        print(f"speedup (median latency set / compare): {result['speedup']:.2f}")
     print(json.dumps(short, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2), encoding='utf-8')
