@@ -72,20 +72,24 @@ tracker:
     # a segment needs this many contour samples to be judged.
     limb_min_samples: 6
     # joint-angle offsets tried (rad, both signs).
-    limb_search_deltas: [0.3, 0.6]
+    limb_search_deltas: [0.4]
     # region-energy gain per contour sample a hypothesis must bring.
     limb_energy_gain: 1.0
     # segments searched per frame (worst first).
     limb_search_max_segments: 4
     # segments of a searched limb chain (the segment and its ancestors).
     limb_chain_depth: 2
+    # while a segment keeps disagreeing, search it again after this many frames (it is searched at once when its agreement drops). 1 (every frame) is needed to recover the snowboarder's arms (100 frames: 6.8 mm; 2: 34.7 mm); 10 suits the cyclist, whose hands/feet disagree chronically (60 frames: 3.8 mm at 64 instead of ~150 ms).
+    limb_retry_interval: 1
     # every this many frames also search segments with too few contour samples (hidden limbs); 0 never.
-    limb_hidden_interval: 5
+    limb_hidden_interval: 0
     # track gear segments' silhouettes too.
     include_gear: true
     # the model's static world objects (bike frame) hide model contours.
     world_occluders: true
     # worker threads for the per-camera silhouettes and forces (1: none).
     threads: 1
+    # worker processes for the per-camera work (silhouettes, forces, region energies, densities); the cameras are split between them and the tracker's own process (0: all cameras in this process). 1 uses both cores of a 2-core machine.
+    workers: 0
     # OpenBLAS threads of the process set by the tracker (0: leave unchanged); 1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     blas_threads: 1

@@ -5,13 +5,13 @@
 # Generated from the dataclass defaults: constrained-mocap run --write-params config
 tracker:
   ros__parameters:
-    # Model name or YAML path; '' = from ``description_bag``.
+    # Model name or YAML path; '' = from ``description_bag``, or without it from the /mocap/model topic (latched std_msgs/String).
     model: ''
-    # Rig name or YAML path; '' = from ``description_bag``.
+    # Rig name or YAML path; '' = from ``description_bag``, or without it from the /mocap/rig topic (latched std_msgs/String).
     rig: ''
     # A bag whose /mocap/model, /mocap/rig and first ground-truth pose give model, rig and initial pose, as the offline ``track`` does.
     description_bag: ''
-    # Cameras to track (rig names); empty = every rig camera.
+    # Cameras to track (rig names); empty = every rig camera (then a tracker waiting for /mocap/rig subscribes to the images only once the rig arrived).
     cameras: []
     # Initial-pose YAML (region/initial_pose.py); overrides the bag.
     initial_pose_file: ''

@@ -44,3 +44,12 @@ def test_node_config_rejects_out_of_range_values():
         TrackerNodeConfig(slop=-1.0)
     with pytest.raises(NodeError, match='mode'):
         TrackerNodeConfig(mode='fast')
+
+
+def test_shipped_files_are_the_generated_defaults(repo_root: Path):
+    """`constrained-mocap run` loads config/tracker*.yaml: a stale value there would make the ROS
+    pipeline track with other parameters than the offline `track` (it once ran limb_search_deltas
+    [0.3, 0.6] against the default [0.4]). Regenerate with `constrained-mocap run --write-params config`."""
+    for name, text in default_parameter_files().items():
+        shipped = (repo_root / 'config' / name).read_text(encoding='utf-8')
+        assert shipped == text, f'config/{name} differs from the dataclass defaults; regenerate it'
