@@ -4,6 +4,14 @@ Messages are published as the serialized bytes stored in the bag (rclpy publishe
 accept ``bytes``), so header stamps and payloads are untouched and nothing is
 deserialised. Timing follows the bag's receive timestamps divided by ``rate``.
 
+*Leading latched messages*: every message on a topic offered transient local (latched, e.g.
+the bag's ``/mocap/model`` and ``/mocap/rig``) that comes before the first frame-set message
+(without flow topics: the latched messages at the very start) is published at once, before
+the player waits for subscribers, ``ready`` or ``~/pause``; their publishers keep all of them
+for late subscribers. A consumer that needs these descriptions before it can subscribe to the
+images or send ``ready`` (a tracker without model/rig parameters) so gets them; the waits
+would otherwise stall each other until ``subscriber_timeout``.
+
 Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brackets):
     bag (str): Bag directory (or the .mcap/.db3 file's directory). Required.
     rate (float, > 0): Playback speed factor [--rate]. Default 1.0.
@@ -161,16 +169,29 @@ class BagPlayer(Node):
         self._pub_of_conn: dict[int, Any] = {}
         self._flow_conns: set[int] = set()
         flow = set(p['flow_topics'])
+        profiles: dict[str, tuple[Any, QoSProfile]] = {}  # out topic -> (message type, QoS)
+        topic_of_conn: dict[int, str] = {}
         for conn in self._connections:
             out_topic = remaps.get(conn.topic, conn.topic)
-            if out_topic not in self._pubs:
+            if out_topic not in profiles:
                 qos = overrides.get(conn.topic) or qos_from_rosbags(conn.ext.offered_qos_profiles)
                 if p['reliable']:
                     qos.reliability = ReliabilityPolicy.RELIABLE
-                self._pubs[out_topic] = self.create_publisher(message_class(conn.msgtype), out_topic, qos)
-            self._pub_of_conn[conn.id] = self._pubs[out_topic]
+                profiles[out_topic] = (message_class(conn.msgtype), qos)
+            topic_of_conn[conn.id] = out_topic
             if (conn.topic in flow) if flow else conn.msgtype in _IMAGE_TYPES:
                 self._flow_conns.add(conn.id)
+        self._start_ns = self._reader.start_time + int(float(p['start_offset']) * 1e9)
+        latched = {c.id for c in self._connections if profiles[topic_of_conn[c.id]][1].durability
+                   == DurabilityPolicy.TRANSIENT_LOCAL}
+        #: The leading latched messages as (position in the first pass, connection, raw bytes).
+        self._leading = self._leading_latched(latched)
+        for out_topic, (cls, qos) in profiles.items():
+            kept = sum(1 for _, c, _ in self._leading if topic_of_conn[c.id] == out_topic)
+            qos.depth = max(qos.depth, kept)  # a late subscriber gets every one of them
+            self._pubs[out_topic] = self.create_publisher(cls, out_topic, qos)
+        for conn_id, out_topic in topic_of_conn.items():
+            self._pub_of_conn[conn_id] = self._pubs[out_topic]
         self._clock_pub = self.create_publisher(Clock, '/clock', 10) if p['clock'] else None
         self._paused = threading.Event()
         if p['start_paused']:
@@ -189,6 +210,25 @@ class BagPlayer(Node):
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._play_guarded, name='bag_player', daemon=True)
         self._thread.start()
+
+    def _leading_latched(self, latched: set[int]) -> list[tuple[int, Any, bytes]]:
+        """Messages of ``latched`` connections before the first flow message (see module docstring).
+
+        Without flow connections only the latched messages at the very start count.
+
+        Returns:
+            ``(position in the first pass, connection, raw CDR bytes)`` per message, in bag order.
+        """
+        out = []
+        if not latched:
+            return out
+        messages = self._reader.messages(connections=self._connections, start=self._start_ns)
+        for index, (conn, _, raw) in enumerate(messages):
+            if conn.id in self._flow_conns or (not self._flow_conns and conn.id not in latched):
+                break
+            if conn.id in latched:
+                out.append((index, conn, bytes(raw)))
+        return out
 
     # ------------------------------------------------------------------ callbacks
     def _load_overrides(self, filename: str) -> dict[str, QoSProfile]:
@@ -295,17 +335,28 @@ class BagPlayer(Node):
     def _play(self) -> None:
         p = self.params
         rate = float(p['rate'])
+        # The descriptions first: a consumer may need them before it subscribes or says ready.
+        for _, conn, raw in self._leading:
+            self._pub_of_conn[conn.id].publish(raw)
+            self.published += 1
+        if self._leading:
+            topics = sorted({c.topic for _, c, _ in self._leading})
+            self.get_logger().info(f'published {len(self._leading)} leading latched messages on {topics}')
+        skip = {index for index, _, _ in self._leading}  # already published (first pass only)
         self._wait_start()
-        start = self._reader.start_time + int(float(p['start_offset']) * 1e9)
+        start = self._start_ns
         while not self._stop.is_set():
             with self._ack_lock:
                 self._in_flight.clear()
                 self._acked_ns = None
             wall0: float | None = None
             bag0 = start
-            for conn, bag_ns, raw in self._reader.messages(connections=self._connections, start=start):
+            messages = self._reader.messages(connections=self._connections, start=start)
+            for index, (conn, bag_ns, raw) in enumerate(messages):
                 if self._stop.is_set():
                     return
+                if index in skip:
+                    continue
                 pause_began = None
                 while self._paused.is_set() and not self._stop.is_set():
                     pause_began = pause_began or time.monotonic()
@@ -331,6 +382,7 @@ class BagPlayer(Node):
                     self._clock_pub.publish(Clock(clock=ns_to_time(bag_ns)))
                 self._pub_of_conn[conn.id].publish(bytes(raw))
                 self.published += 1
+            skip = set()
             if not p['loop']:
                 break
         self._drain()

@@ -226,3 +226,50 @@ def test_a_tracker_started_after_the_player_published_gets_the_latched_descripti
             codes['tracker'] = tracker.stop()
     assert codes == {'player': 0, 'tracker': 0}, player.text + (tracker.text if tracker else '')
     assert f"with cameras {list(rig.names)}" in tracker.text, tracker.text
+
+
+def test_a_waiting_tracker_and_a_flow_controlled_player_do_not_stall_each_other(tmp_path: Path,
+                                                                                ros_env: dict[str, str]):
+    """No model/rig/description_bag/cameras: the tracker needs /mocap/rig before it subscribes to the
+    images and both descriptions before it sends ready; the player publishes the bag's leading latched
+    descriptions before it waits for those, so all frame sets are tracked without any wait timing out."""
+    from rosbags.rosbag2 import Reader
+
+    rng = np.random.default_rng(29)
+    rig = load_rig('lab4').scaled_to(80, 60)
+    bag = tmp_path / 'replay'
+    stamps = [T0 + k * PERIOD for k in range(3)]
+    with BagWriter(bag) as writer:
+        writer.write_description(T0, model_yaml=load_model('cyclist').yaml_text, rig_yaml=rig.to_yaml())
+        for stamp in stamps:
+            for camera in rig.cameras:
+                writer.write_camera_frame(camera, rng.integers(0, 256, (camera.height, camera.width, 3), np.uint8), stamp)
+    out = tmp_path / 'out'
+    recorder = start(node_cmd('recorder', f'output:={out}', 'topics:=[/joint_states]'), ros_env)
+    tracker = start(node_cmd('tracker', 'wait_for_output_subscribers:=1', 'image_reliability:=reliable',
+                             'partial_timeout:=3.0', *FAST), ros_env)
+    player = start(node_cmd('bag_player', f'bag:={bag}', f'ack_topic:={ACK}', 'wait_for_subscribers:=1',
+                            'subscriber_timeout:=60.0', 'ack_timeout:=30.0', 'reliable:=true'), ros_env)
+    codes = {}
+    try:
+        deadline = time.monotonic() + 3 * TIMEOUT_S
+        while player.proc.poll() is None:
+            assert tracker.proc.poll() is None, tracker.text
+            assert time.monotonic() < deadline, player.text + tracker.text
+            time.sleep(0.1)
+        codes['player'] = player.stop()
+        time.sleep(0.5)  # the last joint states are in flight on a reliable topic
+    finally:
+        codes.update(tracker=tracker.stop(), recorder=recorder.stop())
+        codes.setdefault('player', player.stop())
+    assert codes == {'player': 0, 'tracker': 0, 'recorder': 0}, player.text + tracker.text + recorder.text
+    # Neither the subscriber wait nor the wait for 'ready' ran into subscriber_timeout.
+    assert 'playing without' not in player.text and 'no ready message' not in player.text, player.text
+    assert '(0 ack timeouts)' in player.text, player.text
+    assert 'published 2 leading latched messages' in player.text, player.text
+    assert "tracking model 'cyclist' (/mocap/model)" in tracker.text, tracker.text
+    assert 'dropped: waiting' not in tracker.text, tracker.text
+    ts = typestore()
+    with Reader(out) as reader:
+        got = [ts.deserialize_cdr(raw, c.msgtype).header.stamp for c, _, raw in reader.messages()]
+    assert [s.sec * 10**9 + s.nanosec for s in got] == stamps
