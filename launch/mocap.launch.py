@@ -27,7 +27,8 @@ from launch_ros.actions import Node
 
 PACKAGE = 'constrained_mocap_ros'
 ACK_TOPIC = '/mocap/tracker/ack'
-RECORD_TOPICS = ['/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/constraint_residuals', '/diagnostics']
+RECORD_TOPICS = ['/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/constraint_residuals', '/mocap/diagnostics',
+                 '/diagnostics']
 
 
 def generate_launch_description() -> LaunchDescription:

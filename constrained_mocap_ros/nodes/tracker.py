@@ -20,6 +20,9 @@ frame set; the recorder writes them as tf2_msgs/TFMessage on /tf, since tf2_msgs
 be imported here), ``/mocap/markers`` (visualization_msgs/MarkerArray of the posed
 model), ``/mocap/constraint_residuals`` (sensor_msgs/JointState used as a named,
 stamped vector: ``name`` = constraint set, ``position`` = mean distance in m),
+``/mocap/diagnostics`` (std_msgs/String, one JSON object per tracked frame set: the core's
+``FrameResult.diagnostics()``, exactly what the offline ``track`` writes to its result bag, so
+``eval`` reads the frames the tracker reported lost from either kind of result bag),
 ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) and the flow-control acks on
 ``ack_topic`` (std_msgs/Header, stamp = frame-set stamp; ``frame_id`` ``ready`` once at
 start, then ``done`` or ``dropped``).
@@ -42,6 +45,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import json
 import math
 import re
 import threading
@@ -408,12 +412,15 @@ class TrackerNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, '/mocap/markers', 5)
         self.pub_residuals = self.create_publisher(JointState, '/mocap/constraint_residuals', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC
+
+        self.pub_frame_diag = self.create_publisher(String, DIAGNOSTICS_TOPIC, 100)
         self.pub_ack = self.create_publisher(Header, cfg.ack_topic, ACK_QOS) if cfg.ack_topic else None
         self._ready_sent = False
         outputs = {
             '/joint_states': self.pub_joints, '/mocap/root_pose': self.pub_root, cfg.tf_topic: self.pub_tf,
             '/mocap/markers': self.pub_markers, '/mocap/constraint_residuals': self.pub_residuals,
-            '/diagnostics': self.pub_diag,
+            '/diagnostics': self.pub_diag, DIAGNOSTICS_TOPIC: self.pub_frame_diag,
         }
         unknown = [t for t in cfg.wait_for_outputs if t not in outputs]
         if unknown:
@@ -902,6 +909,8 @@ class TrackerNode(Node):
         residuals.name = list(result.constraint_distances_mm)
         residuals.position = [float(v) / 1e3 for v in result.constraint_distances_mm.values()]
         self.pub_residuals.publish(residuals)
+        # The per-frame JSON of the offline track (confidence, lost, reasons, ...).
+        self.pub_frame_diag.publish(String(data=json.dumps(result.diagnostics())))
         every = self.node_cfg.marker_every
         if every and self.counters['sets_tracked'] % every == 0:
             self.pub_markers.publish(self._markers(result, header))

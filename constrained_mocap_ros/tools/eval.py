@@ -9,6 +9,11 @@ Result and truth are matched by stamp. A frame set the tracker was given (a grou
 with an image of at least one camera in the truth bag) but that has no pose in the result bag is
 *missing*: ``frames_missing`` counts those, and ``frames_lost`` is the frames the tracker reported
 lost plus the missing ones. The accuracy numbers cover the matched frames (``frames``).
+
+The frames the tracker reported lost come from the per-frame JSON on ``/mocap/diagnostics``
+(``lost``, by ``stamp_ns``), which the offline ``track`` writes and the tracker node publishes
+(``constrained-mocap run`` records it): both kinds of result bag are read the same way. Matched
+frames without such a record count as not lost, and stderr says how many there are.
 """
 from __future__ import annotations
 
@@ -80,10 +85,16 @@ def _load_run(path: str, model: Any, truth: dict, expected: set[int]) -> dict[st
     lost = [bool(diag.get(s, {}).get('lost', False)) for s in stamps]
     missing = sorted(expected - set(est))
     return {'stamps': stamps, 'est': [est[s] for s in stamps], 'truth': [truth[s] for s in stamps], 'lost': lost,
-            'missing': missing, 'expected': len(expected)}
+            'missing': missing, 'expected': len(expected), 'no_diagnostics': sum(s not in diag for s in stamps)}
 
 
 def _report_missing(path: str, run: dict[str, Any]) -> None:
+    if run['no_diagnostics']:
+        from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC
+
+        print(f'eval: {path}: {run["no_diagnostics"]} of {len(run["stamps"])} result frames have no per-frame '
+              f'diagnostics on {DIAGNOSTICS_TOPIC}; whether the tracker lost them is unknown (counted as not lost)',
+              file=sys.stderr)
     if run['missing']:
         shown = ', '.join(str(s) for s in run['missing'][:5]) + (', ...' if len(run['missing']) > 5 else '')
         print(f'eval: {path}: {len(run["missing"])} of {run["expected"]} frame sets of the truth bag have no '

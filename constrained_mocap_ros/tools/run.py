@@ -41,6 +41,7 @@ DEFAULT_RECORD_TOPICS = (
     '/mocap/root_pose',
     '/mocap/tf',
     '/mocap/constraint_residuals',
+    '/mocap/diagnostics',
     '/diagnostics',
 )
 ACK_TOPIC = '/mocap/tracker/ack'
@@ -49,7 +50,8 @@ ACK_TOPIC = '/mocap/tracker/ack'
 #: only those frames, while the live default (0.3 s) let a loaded machine split a set.
 REPLAY_PARTIAL_TIMEOUT_S = 3.0
 TRACKER_OUTPUTS = (
-    '/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/markers', '/mocap/constraint_residuals', '/diagnostics',
+    '/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/markers', '/mocap/constraint_residuals',
+    '/mocap/diagnostics', '/diagnostics',
 )
 
 

@@ -113,3 +113,72 @@ def test_live_form_ingests_folders_and_tracks_until_the_sources_end(tmp_path: Pa
     # Live mode may drop sets when the tracker is behind (they are counted); some are tracked.
     assert summary['recorded']['/joint_states'] >= 1
     assert summary['recorded']['/diagnostics'] >= 1
+
+
+def _write_bag_with_a_black_frame(path: Path, frames: int, black: int) -> list[int]:
+    """Cyclist on lab4 at 80x60: noise images, ground truth = the model's initial pose, and at
+    frame ``black`` every camera all black (the core has no usable image: it reports the frame lost)."""
+    from constrained_mocap_ros.bag import (
+        GROUND_TRUTH_JOINT_STATES_TOPIC,
+        GROUND_TRUTH_TF_TOPIC,
+        BagWriter,
+        joint_state_to_msg,
+        tf_message_from_transforms,
+    )
+    from constrained_mocap_ros.camera import load_rig
+    from constrained_mocap_ros.model.loader import load_model
+
+    rng = np.random.default_rng(23)
+    model = load_model('cyclist')
+    rig = load_rig('lab4').scaled_to(80, 60)
+    pose = model.initial_pose or model.tree.zero_pose()
+    seg_frames = model.tree.segment_frames(pose)
+    t0, period = 1_000_000_000, 10_000_000
+    stamps = [t0 + k * period for k in range(frames)]
+    with BagWriter(path) as writer:
+        writer.write_description(t0, model_yaml=model.yaml_text, rig_yaml=rig.to_yaml())
+        for k, stamp in enumerate(stamps):
+            writer.write(GROUND_TRUTH_JOINT_STATES_TOPIC, joint_state_to_msg(model.joint_names, pose.theta, stamp), stamp)
+            writer.write(GROUND_TRUTH_TF_TOPIC, tf_message_from_transforms(
+                {name: seg_frames[i] for i, name in enumerate(model.tree.segment_names)}, parent='world',
+                stamp_ns=stamp), stamp)
+            for camera in rig.cameras:
+                image = rng.integers(0, 256, (camera.height, camera.width, 3), dtype=np.uint8)
+                writer.write_camera_frame(camera, np.zeros_like(image) if k == black else image, stamp)
+    return stamps
+
+
+def test_frames_the_node_reports_lost_reach_eval_as_from_the_offline_track(tmp_path: Path, run_python):
+    """The tracker node publishes the per-frame JSON on /mocap/diagnostics, ``run`` records it and
+    ``eval`` counts the lost frame of a replayed result bag as it does for the offline one."""
+    import argparse
+
+    from constrained_mocap_ros.eval.poses import read_diagnostics
+    from constrained_mocap_ros.tools.eval import evaluate
+
+    bag = tmp_path / 'black'
+    stamps = _write_bag_with_a_black_frame(bag, 4, black=2)
+    # Fast core; nothing but the black frame is lost (confidence is never below 0).
+    fast = ['iterations=1', 'min_iterations=1', 'pyramid_levels=1', 'search_samples=2', 'limb_search=false',
+            'confidence_threshold=0.0']
+    live = tmp_path / 'live'
+    run_args = ['-m', 'constrained_mocap_ros', 'run', '--bag', str(bag), '--record', str(live), '--timeout', '100']
+    for item in fast:
+        run_args += ['--set', item.replace('=', ':=')]
+    summary = json.loads(run_python(run_args, timeout=150).stdout)
+    assert summary['statuses'] == {'bag_player': 0, 'tracker': 0, 'recorder': 0}
+    assert summary['recorded']['/mocap/diagnostics'] == 4
+    offline = tmp_path / 'offline'
+    track_args = ['-m', 'constrained_mocap_ros', 'track', str(bag), '--out', str(offline), '--no-progress']
+    for item in fast:
+        track_args += ['--set', item]
+    run_python(track_args, timeout=120)
+
+    diag = read_diagnostics(live, '/mocap/diagnostics')
+    assert sorted(diag) == stamps
+    assert [s for s in stamps if diag[s]['lost']] == [stamps[2]]
+    assert 'no usable camera image' in diag[stamps[2]]['reasons']
+    assert set(diag[stamps[0]]) == set(read_diagnostics(offline, '/mocap/diagnostics')[stamps[0]])
+    m = evaluate(argparse.Namespace(result=str(live), truth=str(bag), out=None, compare=str(offline), model=None))
+    assert (m['frames'], m['frames_missing'], m['frames_lost']) == (4, 0, 1)
+    assert (m['compare']['frames'], m['compare']['frames_missing'], m['compare']['frames_lost']) == (4, 0, 1)

@@ -69,8 +69,10 @@ def write_truth(path: Path, model, poses: list[Pose]) -> None:
             _write_poses(writer, model, GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, stamp, pose)
 
 
-def write_result(path: Path, model, poses: list[Pose], *, drop: set[int], lost: set[int]) -> None:
-    """A result bag as ``track`` writes it: the truth poses shifted by 5 mm, frames in ``drop`` left out."""
+def write_result(path: Path, model, poses: list[Pose], *, drop: set[int], lost: set[int],
+                 diagnostics: bool = True) -> None:
+    """A result bag as ``track`` writes it: the truth poses shifted by 5 mm, frames in ``drop`` left out
+    (``diagnostics=False``: without the per-frame JSON, as the ROS pipeline recorded before it had one)."""
     with BagWriter(path) as writer:
         writer.write_description(T0 - 1, model_yaml=model.yaml_text)
         for k, pose in enumerate(poses):
@@ -80,7 +82,8 @@ def write_result(path: Path, model, poses: list[Pose], *, drop: set[int], lost: 
             m2w = np.array(pose.model2world)
             m2w[:3, 3] += [0.0, 0.005, 0.0]
             _write_poses(writer, model, JOINT_STATES_TOPIC, TF_TOPIC, stamp, Pose(m2w, pose.theta))
-            writer.write(DIAGNOSTICS_TOPIC, string_to_msg(json.dumps({'stamp_ns': stamp, 'lost': k in lost})), stamp)
+            if diagnostics:
+                writer.write(DIAGNOSTICS_TOPIC, string_to_msg(json.dumps({'stamp_ns': stamp, 'lost': k in lost})), stamp)
 
 
 def _args(result: Path, truth: Path, **kw) -> argparse.Namespace:
@@ -125,3 +128,16 @@ def test_frames_missing_from_the_result_bag_count_as_lost(tmp_path: Path, model,
     rows = {key: (with_v, without_v) for key, _, with_v, without_v in metric_rows(m, circle_fit=True)}
     assert rows['frames_missing'] == (3, 0)
     assert rows['frames_lost'] == (4, 1)
+
+
+def test_a_result_bag_without_per_frame_diagnostics_is_named_on_stderr(tmp_path: Path, model, capsys):
+    poses = _poses(model, np.random.default_rng(4))
+    truth, bare = tmp_path / 'truth', tmp_path / 'bare'
+    write_truth(truth, model, poses)
+    write_result(bare, model, poses, drop={NO_IMAGES}, lost={7}, diagnostics=False)
+    capsys.readouterr()
+    m = evaluate(_args(bare, truth))
+    err = capsys.readouterr().err
+    # Nothing says frame 7 was lost: it cannot be counted, and eval says so.
+    assert m['frames_lost'] == 0 and m['frames_missing'] == 0
+    assert f'11 of 11 result frames have no per-frame diagnostics on {DIAGNOSTICS_TOPIC}' in err
