@@ -214,10 +214,12 @@ class Silhouette:
         return out
 
 
-def _model_lut(table: PartTable) -> npt.NDArray[np.bool_]:
-    lut = np.zeros(256, bool)
-    lut[: table.n_parts] = table.part_segment >= 0
-    return lut
+def _model_area(table: PartTable, labels: npt.NDArray[np.uint8], occluders: tuple[int, ...]) -> int:
+    """Pixels of ``labels`` covered by model parts (not background, not an occluder)."""
+    if not occluders:
+        return int(np.count_nonzero(labels != BACKGROUND_LABEL))
+    counts = np.bincount(labels.ravel(), minlength=256)
+    return int(counts[: table.n_parts][table.part_segment >= 0].sum())
 
 
 def _empty(roi: tuple[int, int, int, int] = (0, 0, 0, 0)) -> Silhouette:
@@ -333,7 +335,7 @@ def render_silhouette(
     if not hulls:
         return _empty(roi)
     if labels_only:
-        return replace(_empty(roi), labels=labels, area=int(np.count_nonzero(_model_lut(table)[labels])),
+        return replace(_empty(roi), labels=labels, area=_model_area(table, labels, occluders),
                        occluder_parts=occluders)
     lens = np.fromiter((h.shape[0] for h in hulls), dtype=np.intp, count=len(hulls))
     first = np.cumsum(lens) - lens
@@ -394,6 +396,6 @@ def render_silhouette(
         segments=table.part_segment[part[sel]],
         ref_points=ref[sel],
         parts=part[sel],
-        area=int(np.count_nonzero(_model_lut(table)[labels])),
+        area=_model_area(table, labels, occluders),
         occluder_parts=occluders,
     )
