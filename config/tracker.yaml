@@ -89,7 +89,7 @@ tracker:
     world_occluders: true
     # worker threads for the per-camera silhouettes and forces (1: none).
     threads: 1
-    # worker processes for the per-camera work (silhouettes, forces, region energies, densities); the cameras are split between them and the tracker's own process (0: all cameras in this process). 1 uses both cores of a 2-core machine.
-    workers: 0
+    # worker processes for the per-camera work (silhouettes, forces, region energies, densities); the cameras are split between them and the tracker's own process. -1: one per usable core beyond the first (at most one per camera beyond the tracker's own share; 1 on a 2-core machine); 0: all cameras in this process.
+    workers: -1
     # OpenBLAS threads of the process set by the tracker (0: leave unchanged); 1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     blas_threads: 1

@@ -20,6 +20,7 @@ the ROS tracker node run. Per frame set:
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Mapping, Sequence
@@ -103,8 +104,9 @@ class TrackerConfig:
         world_occluders: the model's static world objects (bike frame) hide model contours.
         threads: worker threads for the per-camera silhouettes and forces (1: none).
         workers: worker processes for the per-camera work (silhouettes, forces, region energies,
-            densities); the cameras are split between them and the tracker's own process
-            (0: all cameras in this process). 1 uses both cores of a 2-core machine.
+            densities); the cameras are split between them and the tracker's own process.
+            -1: one per usable core beyond the first (at most one per camera beyond the tracker's
+            own share; 1 on a 2-core machine); 0: all cameras in this process.
         blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
             1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     """
@@ -151,7 +153,7 @@ class TrackerConfig:
     include_gear: bool = True
     world_occluders: bool = True
     threads: int = 1
-    workers: int = 0
+    workers: int = -1
     blas_threads: int = 1
 
     def __post_init__(self) -> None:
@@ -185,7 +187,7 @@ class TrackerConfig:
             'blas_threads': self.blas_threads >= 0,
             'limb_retry_interval': self.limb_retry_interval >= 1,
             'threads': 1 <= self.threads <= 16,
-            'workers': 0 <= self.workers <= 16,
+            'workers': -1 <= self.workers <= 16,
         }
         for name, ok in checks.items():
             if not ok:
@@ -382,6 +384,9 @@ class Tracker:
             threads=self.config.threads,
         )
         self._groups: list[Any] = []
+        #: Problems of the camera workers (start failures, fall-backs), newest last.
+        self.notes: list[str] = []
+        self._pending_reasons: list[str] = []
         self._start_groups()
         self._limb_low = np.zeros(len(model.segments), bool)
         self._limb_last = np.full(len(model.segments), -10**9)
@@ -403,23 +408,32 @@ class Tracker:
 
     # ----------------------------------------------------------------------------- camera groups
     def _start_groups(self) -> None:
-        """Split the cameras between ``workers`` worker processes and this process.
+        """Split the cameras between the worker processes and this process.
 
         Round robin, workers first, so this process (which also solves) gets the smaller share.
-        A worker that cannot start is reported by :class:`CameraWorkerError` (the tracker cannot
-        work as configured).
+        If a worker cannot start, every camera runs in this process and the reason is reported
+        with the next frame (``FrameResult.reasons``) and in :attr:`notes`.
         """
-        n = min(self.config.workers, len(self.cameras) - 1)
+        n = self.config.workers
+        if n < 0:
+            try:
+                cores = len(os.sched_getaffinity(0))
+            except (AttributeError, OSError):
+                cores = os.cpu_count() or 1
+            n = cores - 1
+        n = max(0, min(n, len(self.cameras) - 1))
         shares = [self.cameras[k::n + 1] for k in range(n + 1)]
         nseg = len(self.model.segments)
         groups: list[Any] = []
         try:
             for share in shares[:n]:
                 groups.append(CameraWorker(share, self.table, nseg, self._group_settings, self.config.blas_threads))
-        except CameraWorkerError:
+        except CameraWorkerError as err:
             for g in groups:
                 g.close()
-            raise
+            groups, shares, n = [], [self.cameras], 0
+            self.notes.append(f'{str(err).splitlines()[0]}; tracking every camera in the tracker process')
+            self._pending_reasons.append(self.notes[-1])
         groups.append(LocalGroup(CameraGroup(shares[n], self.table, nseg, self._group_settings)))
         self._groups = groups
 
@@ -433,7 +447,8 @@ class Tracker:
             self._groups.insert(0, LocalGroup(CameraGroup(
                 [c for c in self.cameras if c.name in g.names], self.table, len(self.model.segments), self._group_settings)))
         first = str(err).splitlines()[0]
-        return f'{first}; its cameras {list(err.names)} now run in the tracker process'
+        self.notes.append(f'{first}; its cameras {list(err.names)} now run in the tracker process')
+        return self.notes[-1]
 
     @property
     def group_cameras(self) -> list[list[str]]:
@@ -525,7 +540,8 @@ class Tracker:
         t_start = time.perf_counter()
         timings = {'prepare': 0.0, 'silhouette': 0.0, 'forces': 0.0, 'solve': 0.0, 'densities': 0.0}
         self.counters['frames'] += 1
-        reasons: list[str] = []
+        reasons: list[str] = self._pending_reasons
+        self._pending_reasons = []
         images: dict[str, npt.NDArray[np.uint8]] = {}
         missing: list[str] = []
         for cam in self.cameras:

@@ -113,3 +113,28 @@ def test_workers_start_from_a_script_without_a_main_guard(tmp_path):
                          cwd=tmp_path, env={**os.environ, 'PYTHONPATH': str(REPO)})
     assert out.returncode == 0, out.stderr
     assert 'groups 2' in out.stdout
+
+
+def test_worker_that_cannot_start_leaves_every_camera_in_the_tracker_process(model, cameras, monkeypatch):
+    import constrained_mocap_ros.region.camera_worker as camera_worker
+
+    monkeypatch.setattr(camera_worker.sys, 'executable', '/nonexistent/python3')
+    frames = _frames(model, cameras, 2, seed=13)
+    with Tracker(model, cameras, TrackerConfig(workers=1), _truth(0)) as tracker:
+        assert tracker.group_cameras == [[c.name for c in cameras]]
+        assert tracker.notes and '/nonexistent/python3' in tracker.notes[0]
+        first = tracker.process(frames[0], 0)
+        assert any('tracking every camera in the tracker process' in r for r in first.reasons)
+        second = tracker.process(frames[1], 1)
+        assert not any('tracker process' in r for r in second.reasons) and not second.lost
+
+
+def test_automatic_worker_count_follows_the_usable_cores(model, cameras, monkeypatch):
+    monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0, 1}, raising=False)
+    with Tracker(model, cameras, TrackerConfig(workers=-1)) as tracker:
+        assert len(tracker.group_cameras) == 2
+    monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0}, raising=False)
+    with Tracker(model, cameras, TrackerConfig(workers=-1)) as tracker:
+        assert tracker.group_cameras == [[c.name for c in cameras]]
+    with Tracker(model, cameras[:1], TrackerConfig(workers=4)) as tracker:
+        assert tracker.group_cameras == [[cameras[0].name]]  # one camera: nothing to split
