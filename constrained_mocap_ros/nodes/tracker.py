@@ -100,6 +100,13 @@ def build_core(model: Any, cameras: list[Any], values: dict[str, Any], initial_p
     return Tracker(model, cameras, config, initial_pose)
 
 
+def close_core(core: Any) -> None:
+    """Release the core's worker processes (a core without ``close`` or None is left alone)."""
+    close = getattr(core, 'close', None)
+    if close is not None:
+        close()
+
+
 def run_core(core: Any, images: dict[str, np.ndarray], stamp_ns: int) -> Any:
     """Track one frame set (camera -> RGB uint8 (H, W, 3)); returns the core's FrameResult."""
     return core.process(images, stamp_ns)
@@ -850,7 +857,8 @@ class TrackerNode(Node):
         if self._rebuild is not None:
             values, self._rebuild = self._rebuild, None
             pose = getattr(self.core, 'pose', self.initial_pose)
-            self.core = build_core(self.model, self.cameras, values, pose)
+            old, self.core = self.core, build_core(self.model, self.cameras, values, pose)
+            close_core(old)
         images: dict[str, np.ndarray] = {}
         for name, raw in frame_set.messages.items():
             rgb = self._decode(name, raw)
@@ -981,6 +989,12 @@ class TrackerNode(Node):
             'malformed_total': str(sum(sum(s.malformed.values()) for s in self.cam_stats.values())),
             'out_of_order_total': str(sum(s.out_of_order for s in self.cam_stats.values())),
         }
+        core = self.core
+        if core is not None and hasattr(core, 'group_cameras'):
+            values['camera_groups'] = ' | '.join(','.join(g) for g in core.group_cameras)
+            values['camera_worker_failures'] = str(core.counters.get('worker_failures', 0))
+            if core.notes:
+                values['camera_workers'] = core.notes[-1]
         for kind in ('model', 'rig'):
             if self._input_error[kind]:
                 values[kind] = self._input_error[kind]
@@ -1067,6 +1081,7 @@ class TrackerNode(Node):
         with self._work_cv:
             self._work_cv.notify_all()
         self._worker.join(timeout=5.0)
+        close_core(self.core)
         closing_logger(self).info(f'tracker totals: {dict(self.counters)}')
 
 
