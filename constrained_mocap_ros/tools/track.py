@@ -141,25 +141,28 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         n = lost = 0
         conf_sum = 0.0
         world = rig.world_frame
-        with BagWriter(out) as writer:
-            writer.write_description(bag.start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
-            for fs in bag.iter_frame_sets(rig.names, complete_only=False):
-                frame = {name: img for name, (_, img) in fs.images.items()}
-                res = tracker.process(frame, fs.stamp_ns)
-                stamp = fs.stamp_ns
-                writer.write(JOINT_STATES_TOPIC, joint_state_to_msg(model.joint_names, res.joint_angles, stamp), stamp)
-                writer.write(TF_TOPIC, tf_message_from_transforms(
-                    {name: res.segment_frames[i] for i, name in enumerate(model.tree.segment_names)},
-                    parent=world, stamp_ns=stamp), stamp)
-                writer.write(DIAGNOSTICS_TOPIC, string_to_msg(json.dumps(res.diagnostics())), stamp)
-                n += 1
-                lost += int(res.lost)
-                conf_sum += res.confidence
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(conf=f'{res.confidence:.2f}', lost=lost)
-                if args.max_frames and n >= args.max_frames:
-                    break
+        try:
+            with BagWriter(out) as writer:
+                writer.write_description(bag.start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
+                for fs in bag.iter_frame_sets(rig.names, complete_only=False):
+                    frame = {name: img for name, (_, img) in fs.images.items()}
+                    res = tracker.process(frame, fs.stamp_ns)
+                    stamp = fs.stamp_ns
+                    writer.write(JOINT_STATES_TOPIC, joint_state_to_msg(model.joint_names, res.joint_angles, stamp), stamp)
+                    writer.write(TF_TOPIC, tf_message_from_transforms(
+                        {name: res.segment_frames[i] for i, name in enumerate(model.tree.segment_names)},
+                        parent=world, stamp_ns=stamp), stamp)
+                    writer.write(DIAGNOSTICS_TOPIC, string_to_msg(json.dumps(res.diagnostics())), stamp)
+                    n += 1
+                    lost += int(res.lost)
+                    conf_sum += res.confidence
+                    if bar is not None:
+                        bar.update(1)
+                        bar.set_postfix(conf=f'{res.confidence:.2f}', lost=lost)
+                    if args.max_frames and n >= args.max_frames:
+                        break
+        finally:
+            tracker.close()  # its camera worker processes
         if bar is not None:
             bar.close()
     return {
@@ -169,6 +172,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         'initial_pose': init_source,
         'constraints': [c.name for c in tracker.constraint_sets],
         'counters': dict(tracker.counters),
+        'camera_groups': tracker.group_cameras,
         'solver_backend': tracker.stepper.backend,
         'out': str(out),
     }
