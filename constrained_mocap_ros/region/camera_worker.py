@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import mmap
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -42,8 +43,11 @@ from .silhouette import PartTable
 
 __all__ = ['CameraWorker', 'CameraWorkerError', 'LocalGroup']
 
-#: Seconds a worker gets to start (import numpy, OpenCV, build its group) and to answer a call.
-WORKER_TIMEOUT_S = 60.0
+#: Seconds a worker gets to start (a fresh interpreter importing numpy, OpenCV and this package).
+WORKER_START_TIMEOUT_S = 60.0
+#: Seconds a worker gets to answer one call (calls take milliseconds; a stalled worker is failed
+#: and its cameras move into the tracker process).
+WORKER_CALL_TIMEOUT_S = 10.0
 
 
 class CameraWorkerError(RegionError):
@@ -214,7 +218,7 @@ class CameraWorker:
             msg = f'camera worker {self._names}: cannot send its cameras: {err!r}'
             raise CameraWorkerError(msg, self._names) from err
         try:
-            self._wait('start')
+            self._wait('start', WORKER_START_TIMEOUT_S)
         except CameraWorkerError:
             self.close()
             raise
@@ -224,10 +228,11 @@ class CameraWorker:
         """The worker's camera names."""
         return list(self._names)
 
-    def _wait(self, what: str) -> Any:
+    def _wait(self, what: str, timeout: float | None = None) -> Any:
+        timeout = WORKER_CALL_TIMEOUT_S if timeout is None else timeout
         try:
-            if not self._conn.poll(WORKER_TIMEOUT_S):
-                msg = f'camera worker {self._names}: no answer to {what} within {WORKER_TIMEOUT_S:.0f} s'
+            if not self._conn.poll(timeout):
+                msg = f'camera worker {self._names}: no answer to {what} within {timeout:.0f} s'
                 raise CameraWorkerError(msg, self._names)
             status, value = self._conn.recv()
         except (EOFError, OSError) as err:
@@ -315,4 +320,7 @@ def main(fd: int, slots_fd: int = -1) -> None:
         fd: the socket to the tracker.
         slots_fd: the memfd of the image slots (-1: images come pickled).
     """
+    # Ctrl-C in a terminal reaches the whole process group: the tracker process handles it and
+    # closes the socket, which ends this loop; the worker itself ignores it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _serve(Connection(fd), slots_fd)

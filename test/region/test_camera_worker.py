@@ -138,3 +138,23 @@ def test_automatic_worker_count_follows_the_usable_cores(model, cameras, monkeyp
         assert tracker.group_cameras == [[c.name for c in cameras]]
     with Tracker(model, cameras[:1], TrackerConfig(workers=4)) as tracker:
         assert tracker.group_cameras == [[cameras[0].name]]  # one camera: nothing to split
+
+
+def test_stalled_worker_times_out_and_its_cameras_move_in(model, cameras, monkeypatch):
+    import constrained_mocap_ros.region.camera_worker as camera_worker
+
+    frames = _frames(model, cameras, 3, seed=14)
+    with Tracker(model, cameras, TrackerConfig(workers=1), _truth(0)) as tracker:
+        tracker.process(frames[0], 0)
+        worker = tracker._groups[0]
+        monkeypatch.setattr(camera_worker, 'WORKER_CALL_TIMEOUT_S', 0.5)
+        os.kill(worker.process.pid, signal.SIGSTOP)
+        try:
+            res = tracker.process(frames[1], 1)
+        finally:
+            if worker.process.poll() is None:
+                os.kill(worker.process.pid, signal.SIGCONT)
+        assert any('no answer' in r and 'now run in the tracker process' in r for r in res.reasons)
+        assert tracker.counters['worker_failures'] == 1
+        assert res.cameras_used == tuple(c.name for c in cameras) and not res.lost
+    assert worker.process.poll() is not None  # the stalled worker was stopped, not left behind
