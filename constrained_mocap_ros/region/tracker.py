@@ -67,7 +67,9 @@ class TrackerConfig:
         density_interval: adapt the colour densities every this many confident frames.
         contour_spacing_px: contour sample spacing (px, at each level).
         silhouette_every: re-render silhouettes every this many iterations (in between, the
-            contour points are re-projected at the new pose).
+            contour points are re-projected at the new pose). 3 renders twice in 6 iterations; on
+            300-frame VGA bags it was as accurate as 2 and 6 (snowboarder 6.03 / 6.08 / 6.06 mm,
+            cyclist 6.01 / 6.05 / 6.05 mm for 3 / 2 / 6) and ~1.2x faster than 2.
         search_samples: K samples each side of the contour along the normal.
         sample_step_px: distance between normal samples (px, at each level).
         max_vertices_per_part: vertex cap per convex part for silhouettes.
@@ -122,7 +124,7 @@ class TrackerConfig:
     density_level: int = 0
     density_interval: int = 2
     contour_spacing_px: float = 5.0
-    silhouette_every: int = 2
+    silhouette_every: int = 3
     search_samples: int = 5
     sample_step_px: float = 1.0
     max_vertices_per_part: int = 128
