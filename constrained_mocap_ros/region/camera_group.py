@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .densities import ColourDensities, DensityConfig, lab_bins
-from .forces import LOG_RATIO_CLIP, ContourForces, ForceConfig, contour_forces, plucker_lines
+from .forces import ContourForces, ForceConfig, contour_forces, plucker_lines
 from .silhouette import PartTable, Silhouette, projected_bbox, render_silhouette
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
@@ -256,7 +256,7 @@ class CameraGroup:
             seg = self._seg_lut[sil.labels]
             inside = seg >= 0
             b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]
-            total += float(np.clip(dens.log_ratio(seg[inside], b), -LOG_RATIO_CLIP, LOG_RATIO_CLIP).sum())
+            total += float(dens.clipped_log_ratio(seg[inside], b).sum())
         return total
 
     def update_densities(self, seg2world: FloatArray, trusted: npt.NDArray[np.bool_] | None) -> None:

@@ -31,12 +31,14 @@ import numpy.typing as npt
 
 from .silhouette import BACKGROUND_LABEL, Silhouette
 
-__all__ = ['ColourDensities', 'DensityConfig', 'lab_bins']
+__all__ = ['LOG_RATIO_CLIP', 'ColourDensities', 'DensityConfig', 'lab_bins']
 
 FloatArray = npt.NDArray[np.float64]
 
 #: Probability floor of a smoothed, normalised histogram bin (keeps log p finite).
 DENSITY_FLOOR = 1e-6
+#: Log-ratio samples are clipped to +-this (one outlier pixel cannot dominate a split or an energy).
+LOG_RATIO_CLIP = 3.0
 
 
 @dataclass(frozen=True)
@@ -123,6 +125,7 @@ class ColourDensities:
         self.n_bins = int(np.prod(self.shape))
         self.log_p1: FloatArray | None = None
         self.log_p2: FloatArray | None = None
+        self._clipped_ratio: FloatArray | None = None
         self._p = [None, None]  # running p1, p2 tables, each (S + 1, n_bins)
         self._seen = [np.zeros(n_segments + 1), np.zeros(n_segments + 1)]
         self.updates = 0
@@ -233,6 +236,7 @@ class ColourDensities:
         self._blend(1, hist2, trusted)
         self.log_p1 = self._logs(0)
         self.log_p2 = self._logs(1)
+        self._clipped_ratio = np.clip(self.log_p1 - self.log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
         self.updates += 1
 
     def log_ratio(self, segments: npt.NDArray[np.intp], bins: npt.NDArray[np.int32]) -> FloatArray:
@@ -246,6 +250,14 @@ class ColourDensities:
             The log ratio, same shape as ``bins``; positive = looks like the object.
         """
         return self.log_p1[segments, bins] - self.log_p2[segments, bins]
+
+    def clipped_log_ratio(self, segments: npt.NDArray[np.intp], bins: npt.NDArray[np.int32]) -> FloatArray:
+        """:meth:`log_ratio` clipped to ``+-LOG_RATIO_CLIP``, from a table made at each update.
+
+        What the contour forces and the region energy use: one lookup instead of two lookups,
+        a subtraction and a clip per sample.
+        """
+        return self._clipped_ratio[segments, bins]
 
     def pixel_probability(self, bins: npt.NDArray[np.int32]) -> FloatArray:
         """Posterior of 'object' with the pooled p1, p2 and equal priors, same shape as ``bins``."""

@@ -32,9 +32,6 @@ FloatArray = npt.NDArray[np.float64]
 #: it to ~1e-9 px on the shipped plumb_bob rigs at ~0.16 ms (measured), far below a pixel force.
 UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 1e-9)
 
-#: Log-ratio samples are clipped to +-this (one outlier pixel cannot dominate a split).
-LOG_RATIO_CLIP = 3.0
-
 
 @dataclass(frozen=True)
 class ForceConfig:
@@ -112,7 +109,7 @@ def contour_forces(
     inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
     b = bins[np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)]
     seg = np.broadcast_to(silhouette.segments[:, None], b.shape)
-    s = np.clip(densities.log_ratio(seg, b), -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+    s = densities.clipped_log_ratio(seg, b)
     s = np.where(inside, s, 0.0)
     # score_j for a boundary before sample j (j = 0..2K): sum_{k<j} s_k - sum_{k>=j} s_k.
     csum = np.concatenate([np.zeros((s.shape[0], 1)), np.cumsum(s, axis=1)], axis=1)
