@@ -35,7 +35,9 @@ Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brack
         (the tracker) acknowledges each frame set by its stamp. Empty = none. With it
         the player also waits for a first (``frame_id: ready``) message before playing.
     ack_window (int, >= 1): Frame sets (distinct header stamps on flow topics) in
-        flight before the player waits for an ack.
+        flight before the player waits for an ack. Default 2: the player publishes (and the
+        tracker decodes) the next set while the tracker tracks one; a tracker in replay mode
+        queues them, never drops.
     ack_timeout (float, s): Give up waiting for one ack (logged, counted) after this.
     flow_topics (str[]): Topics whose header stamps define frame sets; empty = every
         sensor_msgs/Image and CompressedImage topic played.
@@ -118,7 +120,7 @@ class BagPlayer(Node):
             'subscriber_timeout': _declare(self, 'subscriber_timeout', 10.0, 'seconds to wait for subscribers'),
             'ack_topic': _declare(self, 'ack_topic', '', 'std_msgs/Header ack topic for flow control'),
             'ack_window': _declare(
-                self, 'ack_window', 1, 'frame sets in flight before waiting for an ack',
+                self, 'ack_window', 2, 'frame sets in flight before waiting for an ack',
                 integer_range=[IntegerRange(from_value=1, to_value=1000)],
             ),
             'ack_timeout': _declare(self, 'ack_timeout', 5.0, 'seconds to wait for one ack'),

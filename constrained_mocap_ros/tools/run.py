@@ -85,7 +85,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--rate', type=float, default=1.0, help='replay rate factor (default 1)')
     p.add_argument('--fps', type=float, default=30.0, help='live ingest rate (Hz, default 30)')
     p.add_argument('--duration', type=float, default=0.0, help='live: stop after this many seconds (0: never)')
-    p.add_argument('--ack-window', type=int, default=1, help='replay: frame sets in flight (default 1)')
+    p.add_argument('--ack-window', type=int, default=2,
+                   help='replay: frame sets in flight (default 2: the next set is published and decoded '
+                   'while one is tracked; replay never drops)')
     p.add_argument('--use-sim-time', action='store_true', help='replay: player publishes /clock, nodes use it')
     p.add_argument('--timeout', type=float, default=0.0, help='give up after this many seconds (0: never)')
     p.add_argument('--log-dir', help='write each node\'s output to LOG_DIR/<node>.log (default: inherit)')
