@@ -214,7 +214,8 @@ def run(args: argparse.Namespace) -> int:
               f"{r['latency_ms_mean']:7.1f} {r['latency_ms_median']:7.1f} {r['latency_ms_p95']:7.1f} "
               f"{r['iterations_mean']:5.1f} {r['mpjpe_mm']:6.1f}")
     if 'speedup' in result:
-        print(f"speedup (median latency set / compare): {result['speedup']:.2f}")
+        print(f"speedup = median latency set / compare = {result['speedup']:.2f} "
+              f"(> 1: the --compare configuration is faster)")
     print(json.dumps(short, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2), encoding='utf-8')
