@@ -71,7 +71,12 @@ def _env() -> dict[str, str]:
 
 
 def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, work: Path) -> tuple[Path, str]:
-    """Write per-camera PNG folders; return (rig yaml path, image source description)."""
+    """Write per-camera PNG folders; return (rig yaml path, image source description).
+
+    With a synthetic bag, also writes ``initial_pose_<n>.yaml`` (its first ground-truth pose) for
+    the tracker, which otherwise starts from the model's neutral pose, never locks on to the
+    frames and measures its recovery path instead of tracking.
+    """
     import cv2
 
     from constrained_mocap_ros.camera import load_rig
@@ -110,6 +115,7 @@ def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, wo
                     if img.shape[:2] == (size[1], size[0]):
                         images[name].append(img)
         source = f'bag {bag_path}'
+        _write_initial_pose(bag_path, work / f'initial_pose_{n_cams}.yaml')
     if any(len(v) == 0 for v in images.values()):
         rng = np.random.default_rng(0)
         images = {c.name: [rng.integers(0, 256, (size[1], size[0], 3), dtype=np.uint8) for _ in range(frames)]
@@ -121,6 +127,23 @@ def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, wo
         for i, img in enumerate(imgs[:frames]):
             cv2.imwrite(str(folder / f'{i:05d}.png'), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     return rig_path, source
+
+
+def _write_initial_pose(bag_path: Path, out: Path) -> None:
+    """The bag's first ground-truth pose as an initial-pose file (nothing without ground truth)."""
+    from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
+    from constrained_mocap_ros.eval.poses import read_pose_track
+    from constrained_mocap_ros.model.loader import load_model_text
+    from constrained_mocap_ros.region import write_initial_pose
+
+    with BagReader(bag_path) as reader:
+        model_yaml, _ = reader.description()
+        if model_yaml is None or GROUND_TRUTH_JOINT_STATES_TOPIC not in reader.topics:
+            return
+    model = load_model_text(model_yaml, source=f'{bag_path}:/mocap/model')
+    truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
+    if truth:
+        write_initial_pose(out, model, truth[min(truth)])
 
 
 def _node(name: str, params: list[str]) -> list[str]:
@@ -151,8 +174,10 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
 
     folders = [str(work / 'frames' / str(n_cams) / n) for n in names]
     start('recorder', _node('recorder', [f'output:={out}', "topics:=['/joint_states', '/diagnostics']"]))
+    initial = work / f'initial_pose_{n_cams}.yaml'
     start('tracker', _node('tracker', [
         f'model:={model}', f'rig:={rig_path}', 'mode:=live', "ack_topic:=''", 'marker_every:=0',
+        *([f'initial_pose_file:={initial}'] if initial.is_file() else []),
         f'dry_run:={"true" if mode == "transport" else "false"}', 'diagnostics_period:=0.5',
         'wait_for_output_subscribers:=0', 'partial_timeout:=1.0', f'image_reliability:={args.qos}',
     ]))
