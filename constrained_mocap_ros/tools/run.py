@@ -16,7 +16,11 @@ file sources.
 SIGINT/SIGTERM to the launcher are forwarded (SIGINT) to every node. Every node gets
 the launcher's environment; ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaults to LOCALHOST and
 a missing ``ROS_DOMAIN_ID`` is set to a per-run value, so nothing leaves the machine
-unless the caller says so. This module does not import rclpy.
+unless the caller says so. Unless the caller names a Fast DDS profile file, the nodes get
+:data:`FASTDDS_PROFILE` (:func:`fastdds_profile_file`): reliable writers send a heartbeat
+every 100 ms instead of every 3 s, so a lost image (several raw images of one frame set
+overflow Fast DDS's 512 KB shared-memory segment) is repaired in ~0.1 s, not in ~3 s, which
+also split replayed frame sets at the 3 s partial timeout. This module does not import rclpy.
 """
 
 from __future__ import annotations
@@ -27,14 +31,15 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 from constrained_mocap_ros.errors import MocapError
 
-__all__ = ['DEFAULT_RECORD_TOPICS', 'RunError', 'add_parser', 'bag_images_compressed', 'node_command', 'run',
-           'tracker_parameters']
+__all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser', 'bag_images_compressed',
+           'fastdds_profile_file', 'node_command', 'node_environment', 'run', 'tracker_parameters']
 
 DEFAULT_RECORD_TOPICS = (
     '/joint_states',
@@ -49,6 +54,20 @@ ACK_TOPIC = '/mocap/tracker/ack'
 #: for its ack, so a camera is missing only where the bag lacks its frame; a long wait costs
 #: only those frames, while the live default (0.3 s) let a loaded machine split a set.
 REPLAY_PARTIAL_TIMEOUT_S = 3.0
+#: Fast DDS profile of the node processes: only the heartbeat period of every data writer
+#: (no transport, peer or discovery setting: DDS stays where ROS_AUTOMATIC_DISCOVERY_RANGE puts
+#: it). A reliable reader asks for a lost sample only after the writer's next heartbeat, 3 s by
+#: default; the player sends nothing more until the set is acknowledged, so each loss cost ~3 s.
+FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<!-- Written by constrained-mocap run: reliable writers repair a lost sample within ~0.1 s. -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="constrained_mocap_ros_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
+</profiles>
+"""
 TRACKER_OUTPUTS = (
     '/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/markers', '/mocap/constraint_residuals',
     '/mocap/diagnostics', '/diagnostics',
@@ -110,11 +129,32 @@ def _yaml_list(items: list[str]) -> str:
     return '[' + ', '.join(f"'{i}'" for i in items) + ']'
 
 
-def _environment() -> dict[str, str]:
-    env = dict(os.environ)
+def fastdds_profile_file() -> Path:
+    """Write :data:`FASTDDS_PROFILE` to a per-user file in the temp directory; returns its path."""
+    uid = os.getuid() if hasattr(os, 'getuid') else 0
+    path = Path(tempfile.gettempdir()) / f'constrained_mocap_ros_fastdds_{uid}.xml'
+    if not path.is_file() or path.read_text(encoding='utf-8') != FASTDDS_PROFILE:
+        # Concurrent runs write the same text; the rename makes each write atomic.
+        tmp = path.with_name(f'{path.name}.{os.getpid()}.tmp')
+        tmp.write_text(FASTDDS_PROFILE, encoding='utf-8')
+        tmp.replace(path)
+    return path
+
+
+def node_environment(base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment of the node processes: ``base`` (default ``os.environ``) plus the DDS settings.
+
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaults to LOCALHOST, an empty ``ROS_DOMAIN_ID`` becomes a
+    per-run value, and with Fast DDS (the default RMW) and no profile file of the caller's,
+    ``FASTRTPS_DEFAULT_PROFILES_FILE`` names :func:`fastdds_profile_file`.
+    """
+    env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if not env.get('ROS_DOMAIN_ID'):
         env['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 1)
+    fastdds = env.get('RMW_IMPLEMENTATION', '') in ('', 'rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
+    if fastdds and not (env.get('FASTRTPS_DEFAULT_PROFILES_FILE') or env.get('FASTDDS_DEFAULT_PROFILES_FILE')):
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(fastdds_profile_file())
     return env
 
 
@@ -185,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
     if args.source and not (args.model and args.rig):
         print('[run] no --model/--rig: the tracker waits for them on /mocap/model and /mocap/rig '
               '(latched std_msgs/String) and drops frame sets until both arrived', file=sys.stderr)
-    env = _environment()
+    env = node_environment()
     params_files = args.params or _default_params()
     pipe = _Pipeline(env, args.log_dir)
     received: list[int] = []
@@ -197,7 +237,8 @@ def run(args: argparse.Namespace) -> int:
     old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     print(
         f'[run] ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]} '
-        f'ROS_AUTOMATIC_DISCOVERY_RANGE={env["ROS_AUTOMATIC_DISCOVERY_RANGE"]} params={params_files}',
+        f'ROS_AUTOMATIC_DISCOVERY_RANGE={env["ROS_AUTOMATIC_DISCOVERY_RANGE"]} '
+        f'FASTRTPS_DEFAULT_PROFILES_FILE={env.get("FASTRTPS_DEFAULT_PROFILES_FILE", "")} params={params_files}',
         file=sys.stderr,
     )
     started = time.monotonic()

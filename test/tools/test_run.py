@@ -70,3 +70,32 @@ def test_a_bag_mixing_raw_only_and_jpeg_only_cameras_is_refused_before_any_node_
     with pytest.raises(RunError, match='one image transport'):
         run_tool.run(parse('--bag', str(mixed), '--record', str(tmp_path / 'out')))
     assert started == []
+
+
+def test_the_nodes_get_a_fastdds_profile_with_a_short_heartbeat_unless_the_caller_has_one(tmp_path: Path,
+                                                                                          monkeypatch):
+    import xml.etree.ElementTree as ET
+
+    monkeypatch.setattr(run_tool.tempfile, 'gettempdir', lambda: str(tmp_path))
+    base = {'ROS_DOMAIN_ID': '17'}
+    env = run_tool.node_environment(base)
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST' and env['ROS_DOMAIN_ID'] == '17'
+    profile = Path(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
+    assert profile.parent == tmp_path and profile.read_text(encoding='utf-8') == run_tool.FASTDDS_PROFILE
+    root = ET.fromstring(run_tool.FASTDDS_PROFILE.encode())
+    ns = '{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}'
+    # Only the writers' timing: no transport, participant or discovery settings that could move DDS off loopback.
+    assert [child.tag for child in root] == [f'{ns}data_writer']
+    period = root.find(f'{ns}data_writer/{ns}times/{ns}heartbeatPeriod')
+    assert int(period.find(f'{ns}sec').text) + int(period.find(f'{ns}nanosec').text) * 1e-9 == pytest.approx(0.1)
+    assert base == {'ROS_DOMAIN_ID': '17'}  # the caller's mapping is not modified
+    # A stale file is rewritten.
+    profile.write_text('<profiles/>', encoding='utf-8')
+    assert run_tool.node_environment(base)['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(profile)
+    assert profile.read_text(encoding='utf-8') == run_tool.FASTDDS_PROFILE
+    # The caller's own profile, or another RMW, is left alone.
+    for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE'):
+        env = run_tool.node_environment({**base, name: '/etc/mine.xml'})
+        assert env[name] == '/etc/mine.xml' and len([k for k in env if k.endswith('_DEFAULT_PROFILES_FILE')]) == 1
+    assert 'FASTRTPS_DEFAULT_PROFILES_FILE' not in run_tool.node_environment({**base, 'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'})
+    assert run_tool.node_environment({'ROS_DOMAIN_ID': ''})['ROS_DOMAIN_ID'] != ''
