@@ -23,10 +23,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ['add_parser', 'evaluate', 'expected_stamps', 'run']
+__all__ = ['add_parser', 'evaluate', 'expected_stamps', 'pedal_circles', 'run']
 
 #: A foot path is drawn with its fitted circle when the fit's RMS is below this fraction of the radius.
 CIRCLE_PLOT_MAX_RMS_FRACTION = 0.25
+#: ... and when the ground truth of that point moves on a circle: its fit's RMS is below this
+#: fraction of the radius (a foot on a pedal: ~1e-7; any short path of a hopping snowboard boot
+#: fits some arc to a few percent, which is no pedal circle).
+TRUTH_CIRCLE_MAX_RMS_FRACTION = 0.01
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -71,6 +75,33 @@ def expected_stamps(truth_bag: str, truth: dict) -> set[int]:
     return set(truth) & images if images else set(truth)
 
 
+def pedal_circles(names: list[str], estimate: Any, truth: Any) -> list[tuple[str, Any]]:
+    """The circles of Fig. 10: ``(name, eval.metrics.Circle)`` fitted to each estimated point path.
+
+    A point gets one when its ground-truth path is a circle (:data:`TRUTH_CIRCLE_MAX_RMS_FRACTION`,
+    a foot on a pedal crank) and the estimated path is close to one
+    (:data:`CIRCLE_PLOT_MAX_RMS_FRACTION`).
+
+    Args:
+        names: K point names.
+        estimate: shape (F, K, 3), tracked point paths (m).
+        truth: shape (F, K, 3), the same points in the ground truth (m).
+    """
+    import numpy as np
+
+    from constrained_mocap_ros.eval.metrics import fit_circle
+
+    out = []
+    for k, name in enumerate(names):
+        real = fit_circle(truth[:, k])
+        if not (np.isfinite(real.rms_m) and real.rms_m < TRUTH_CIRCLE_MAX_RMS_FRACTION * real.radius_m):
+            continue
+        c = fit_circle(estimate[:, k])
+        if np.isfinite(c.rms_m) and c.rms_m < CIRCLE_PLOT_MAX_RMS_FRACTION * c.radius_m:
+            out.append((name, c))
+    return out
+
+
 def _load_run(path: str, model: Any, truth: dict, expected: set[int]) -> dict[str, Any]:
     from constrained_mocap_ros.eval.errors import EvalError
     from constrained_mocap_ros.eval.poses import read_diagnostics, read_pose_track
@@ -108,7 +139,6 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC
     from constrained_mocap_ros.eval.metrics import (
         constraint_distance_series,
-        fit_circle,
         foot_points,
         foot_segment_points,
         summarize,
@@ -141,16 +171,14 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         t0 = main['stamps'][0]
         if feet:
             est_feet = trajectories(model, main['est'], feet)
-            # The pedal circle of Fig. 10: fitted to each constrained foot point whose path is a circle at all
-            # (RMS below a quarter of the radius; a hopping boot's path is not).
-            circles = []
-            for k, f in enumerate(feet[:n_constrained]):
-                c = fit_circle(est_feet[:, k])
-                if np.isfinite(c.rms_m) and c.rms_m < CIRCLE_PLOT_MAX_RMS_FRACTION * c.radius_m:
-                    circles.append((f.name, c))
+            truth_feet = trajectories(model, main['truth'], feet)
+            # The pedal circle of Fig. 10, for the constrained foot points that move on one.
+            circles = pedal_circles([f.name for f in feet[:n_constrained]], est_feet[:, :n_constrained],
+                                    truth_feet[:, :n_constrained])
+            labels = [f.name for f in feet[:n_constrained]] + [f'{f.name} ankle' for f in feet[n_constrained:]]
             plot_feet_trajectories(
-                out / 'feet_trajectories.png', [f.name for f in feet],
-                est_feet, trajectories(model, main['truth'], feet),
+                out / 'feet_trajectories.png', labels,
+                est_feet, truth_feet,
                 trajectories(model, cmp['est'], feet) if cmp else None,
                 title=f'{model.name}: feet trajectories (Fig. 10)', circles=circles)
         if model.constraints:

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from constrained_mocap_ros.eval import circle_fit_residual, fit_circle, joint_angle_errors_deg, summarize
 from constrained_mocap_ros.eval.plots import plot_constraint_distances, plot_feet_trajectories
@@ -70,3 +71,29 @@ def test_foot_points_use_body_side_of_gear_constraints(model):
     m = replace(model, segments=tuple(segs), constraints=(*model.constraints, pedal))
     pts = foot_points(m)
     assert [p.name for p in pts] == ['foot_pedal:forearm']
+
+
+def test_fig10_circles_only_for_points_whose_true_path_is_a_circle():
+    from constrained_mocap_ros.eval.plots import equal_scale_limits
+    from constrained_mocap_ros.tools.eval import pedal_circles
+
+    rng = np.random.default_rng(11)
+    t = np.linspace(0.0, 1.5, 30)
+    pedal = np.stack([0.17 * np.cos(t), np.full_like(t, -0.11), 0.3 + 0.17 * np.sin(t)], 1)
+    # A boot hopping for 0.3 s: a parabola, which some arc fits to a few millimetres.
+    s = np.linspace(0.0, 0.3, 30)
+    hop = np.stack([0.2 * s, np.full_like(s, -0.25), 0.02 + 1.2 * s - 4.9 * s**2], 1)
+    truth = np.stack([pedal, hop], axis=1)
+    estimate = truth + rng.normal(0.0, 0.002, truth.shape)
+    circles = pedal_circles(['pedal', 'hop'], estimate, truth)
+    assert [name for name, _ in circles] == ['pedal']
+    assert abs(circles[0][1].radius_m - 0.17) < 0.005
+    # A tracked path far from any circle gets none even on a pedal.
+    assert pedal_circles(['pedal'], rng.normal(0.0, 0.3, (30, 1, 3)), pedal[:, None]) == []
+
+    # Equal scale on every axis: the box aspect is the limits' spans (a flat axis gets a tenth of the largest).
+    limits, aspect = equal_scale_limits([pedal * 1e3, np.full((1, 3), np.nan)])
+    np.testing.assert_allclose(limits[:, 1] - limits[:, 0], aspect)
+    spans = np.ptp(pedal * 1e3, axis=0) * 1.05
+    np.testing.assert_allclose(aspect[[0, 2]], spans[[0, 2]])
+    assert aspect[1] == pytest.approx(0.1 * aspect.max())
