@@ -162,6 +162,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
                     if args.max_frames and n >= args.max_frames:
                         break
         finally:
+            groups = tracker.group_cameras
             tracker.close()  # its camera worker processes
         if bar is not None:
             bar.close()
@@ -172,7 +173,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         'initial_pose': init_source,
         'constraints': [c.name for c in tracker.constraint_sets],
         'counters': dict(tracker.counters),
-        'camera_groups': tracker.group_cameras,
+        'camera_groups': groups,
         'solver_backend': tracker.stepper.backend,
         'out': str(out),
     }

@@ -5,6 +5,7 @@ import json
 
 import pytest
 
+from constrained_mocap_ros.camera import load_rig
 from constrained_mocap_ros.cli import main
 from constrained_mocap_ros.eval.poses import read_diagnostics
 from constrained_mocap_ros.synth.scene import synthesize
@@ -56,5 +57,8 @@ def test_dropped_camera_frames_are_counted_not_fatal(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     assert summary['frames'] == 6
     assert summary['counters']['missing_camera'] > 0
+    # Every rig camera is tracked, in exactly one group (worker processes first, then this one).
+    tracked = [name for group in summary['camera_groups'] for name in group]
+    assert sorted(tracked) == sorted(load_rig('lab4').names)
     diag = read_diagnostics(tmp_path / 'res', '/mocap/diagnostics')
     assert any(d['cameras_missing'] for d in diag.values())
