@@ -34,9 +34,16 @@ def test_a_new_sport_is_one_yaml_file(run_python, tmp_path: Path) -> None:
     assert [c['name'] for c in info['constraints']] == ['right_hand_on_bar', 'feet_on_floor']
     assert info['dof_grubler'] == info['dof_numerical'] == 19
     out = tmp_path / 'lifter.urdf'
-    run_python([*CLI, 'export-urdf', str(sport), '-o', str(out)])
+    printed = run_python([*CLI, 'export-urdf', str(sport), '-o', str(out)]).stdout
     urdf = yourdfpy.URDF.load(str(out), load_meshes=False)
     assert set(urdf.actuated_joint_names) == set(info['joints'])
+    # The summary counts what the file holds: 16 segments, 16 helpers for the six 3-DOF and four 2-DOF
+    # segments, 30 revolute joints and a fixed one for the barbell.
+    helpers = len(urdf.robot.links) - len(info['segments'])
+    fixed = len(urdf.robot.joints) - len(info['joints'])
+    assert printed.strip() == (f'wrote {out}: 16 segment links + {helpers} helper links, '
+                               f'30 moving joints (the JointState names) + {fixed} fixed')
+    assert helpers == 16 and fixed == 1
 
 
 def test_bad_model_exits_1_with_the_message(run_python, tmp_path: Path) -> None:
