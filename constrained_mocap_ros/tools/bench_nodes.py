@@ -17,7 +17,7 @@ plumbing cost; its latency is measured on the diagnostics (no /joint_states in d
 
 Images come from a synthetic bag (``--bag``, or rendered here with the synth package
 when importable) so the core works on realistic frames; otherwise seeded noise.
-Prints a table and writes JSON (``--json-out``). Not a test: numbers depend on the machine.
+Prints a table and writes JSON (``--json FILE``, also ``--json-out``). Not a test: numbers depend on the machine.
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--bag', help='synthetic bag to take frames from (default: render one, else noise)')
     p.add_argument('--qos', choices=['reliable', 'best_effort'], default='reliable',
                    help='image QoS of ingest and tracker (default reliable)')
-    p.add_argument('--json-out', default='bench_nodes.json', help='JSON result file (default bench_nodes.json)')
+    p.add_argument('--json', '--json-out', dest='json_out', default='bench_nodes.json', metavar='FILE',
+                   help='JSON result file (default bench_nodes.json); --json as for bench solver|tracker')
     return p
 
 
