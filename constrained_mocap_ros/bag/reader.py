@@ -65,10 +65,10 @@ class RawMessage(NamedTuple):
 
 
 class FrameSet(NamedTuple):
-    """Images of several cameras with equal header stamps.
+    """Images of several cameras with equal (or, with a slop, close) header stamps.
 
     Attributes:
-        stamp_ns: the common header stamp (ns).
+        stamp_ns: the common header stamp (ns); with a slop, the newest image stamp.
         images: camera name -> (header stamp (ns), RGB uint8 array (H, W, 3)).
         camera_infos: camera name -> latest sensor_msgs/CameraInfo seen for it (rosbags message).
         missing: cameras without an image at this stamp (empty for a complete set).
@@ -304,8 +304,9 @@ class BagReader:
         *,
         complete_only: bool = True,
         max_pending: int = MAX_PENDING_FRAME_SETS,
+        slop_ns: int = 0,
     ) -> Iterator[FrameSet]:
-        """Group the cameras' images by equal header stamp (exact time synchronisation).
+        """Group the cameras' images by header stamp: equal stamps, or stamps closer than ``slop_ns``.
 
         Images are decoded only for the frame sets yielded. An image whose stamp is not newer
         than the last frame set yielded is dropped (it arrived too late).
@@ -316,6 +317,11 @@ class BagReader:
             complete_only: yield only sets with every camera; otherwise also partial sets (their
                 ``missing`` names the absent cameras).
             max_pending: incomplete sets waiting for late images before the oldest is given up.
+            slop_ns: 0 = exact synchronisation (a hardware-triggered rig). Otherwise a software-
+                synchronised rig: an image joins the waiting set of the nearest first stamp less
+                than ``slop_ns`` away that has no image of its camera yet, and a set's
+                ``stamp_ns`` is its newest image stamp (as the tracker node's synchroniser
+                stamps a set); each image keeps its own stamp in ``images``.
 
         Yields:
             Frame sets in stamp order.
@@ -352,10 +358,19 @@ class BagReader:
             images = {}
             for cam in cameras:
                 if cam in group:
-                    topic, msg = group[cam]
-                    images[cam] = (stamp, rgb_from_msg(msg, topic=topic))
+                    topic, msg, own = group[cam]
+                    images[cam] = (own, rgb_from_msg(msg, topic=topic))
             missing = tuple(c for c in cameras if c not in group)
-            return FrameSet(stamp, images, {c: infos[c] for c in cameras if c in infos}, missing)
+            newest = max(own for _, _, own in group.values())
+            return FrameSet(newest, images, {c: infos[c] for c in cameras if c in infos}, missing)
+
+        def set_of(cam: str, stamp: int) -> int:
+            """Key (first stamp) of the waiting set the image joins; a new key if none fits."""
+            if slop_ns > 0:
+                fits = [k for k, g in pending.items() if abs(stamp - k) < slop_ns and cam not in g]
+                if fits:
+                    return min(fits, key=lambda k: (abs(stamp - k), k))
+            return stamp
 
         # A complete set waits until every camera with a camera_info topic has sent one (a
         # recorder may log an image before its camera_info) or the next image arrives.
@@ -374,8 +389,10 @@ class BagReader:
             stamp = time_to_ns(item.msg.header.stamp)
             if stamp <= last_yielded:
                 continue
-            group = pending.setdefault(stamp, {})
-            group[cam] = (item.topic, item.msg)
+            key = set_of(cam, stamp)
+            group = pending.setdefault(key, {})
+            group[cam] = (item.topic, item.msg, stamp)
+            stamp = key
             if len(group) == len(cameras):
                 for older in sorted(s for s in pending if s < stamp):
                     if complete_only:
@@ -422,7 +439,9 @@ def iter_frame_sets(
     *,
     complete_only: bool = True,
     max_pending: int = MAX_PENDING_FRAME_SETS,
+    slop_ns: int = 0,
 ) -> Iterator[FrameSet]:
     """Frame sets of a bag; see :meth:`BagReader.iter_frame_sets`."""
     with BagReader(path) as bag:
-        yield from bag.iter_frame_sets(cameras, complete_only=complete_only, max_pending=max_pending)
+        yield from bag.iter_frame_sets(cameras, complete_only=complete_only, max_pending=max_pending,
+                                       slop_ns=slop_ns)

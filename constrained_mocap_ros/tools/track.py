@@ -19,11 +19,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ['DIAGNOSTICS_TOPIC', 'JOINT_STATES_TOPIC', 'TF_TOPIC', 'add_parser', 'load_model_for_bag', 'run', 'track_bag']
+__all__ = ['DEFAULT_SLOP_MS', 'DIAGNOSTICS_TOPIC', 'JOINT_STATES_TOPIC', 'TF_TOPIC', 'add_parser', 'load_model_for_bag', 'run', 'track_bag']
 
 JOINT_STATES_TOPIC = '/joint_states'
 TF_TOPIC = '/tf'
 DIAGNOSTICS_TOPIC = '/mocap/diagnostics'
+#: Default ``--slop`` (ms): the tracker node's ``slop`` parameter default, so a software-synchronised
+#: bag (``synth --jitter-ms``) is grouped into frame sets offline as in the ROS pipeline.
+DEFAULT_SLOP_MS = 5.0
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -45,6 +48,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="do not initialise from the bag's first ground-truth frame")
     p.add_argument('--save-initial-pose', help='write the pose the run starts from as an initial-pose file')
     p.add_argument('--max-frames', type=int, default=0, help='stop after this many frame sets (0: all)')
+    p.add_argument('--slop', type=float, default=DEFAULT_SLOP_MS, metavar='MS',
+                   help='images of different cameras less than this apart form one frame set (ms, default '
+                   f'{DEFAULT_SLOP_MS:g} as the tracker node; 0: equal stamps only)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='override one tracker parameter (YAML value), repeatable')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -102,6 +108,10 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
     if out.exists():
         msg = f'output {out} already exists'
         raise RegionError(msg)
+    slop_ms = float(getattr(args, 'slop', DEFAULT_SLOP_MS))
+    if not slop_ms >= 0.0:
+        msg = f'--slop must be >= 0 ms, got {slop_ms!r}'
+        raise RegionError(msg)
     with BagReader(args.bag) as bag:
         model = load_model_for_bag(bag, args.model)
         rig = load_rig(args.rig) if args.rig else bag.rig()
@@ -144,7 +154,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         try:
             with BagWriter(out) as writer:
                 writer.write_description(bag.start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
-                for fs in bag.iter_frame_sets(rig.names, complete_only=False):
+                for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6)):
                     frame = {name: img for name, (_, img) in fs.images.items()}
                     res = tracker.process(frame, fs.stamp_ns)
                     stamp = fs.stamp_ns
@@ -175,6 +185,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         'counters': dict(tracker.counters),
         'camera_groups': groups,
         'solver_backend': tracker.stepper.backend,
+        'slop_ms': slop_ms,
         'out': str(out),
     }
 

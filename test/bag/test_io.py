@@ -223,6 +223,32 @@ def test_frame_sets_with_drops_and_late_images(tmp_path: Path) -> None:
     assert partial[3].missing == ('cam0',) and len(partial[3].images) == 3
 
 
+def test_frame_sets_with_a_slop_group_jittered_stamps(tmp_path: Path) -> None:
+    """Software synchronisation: each camera stamps its image itself, a few ms off the frame clock."""
+    rng = np.random.default_rng(26)
+    rig = small_rig()
+    path = tmp_path / 'bag'
+    jitter = {0: [-1_500_000, 0, 2_000_000, 500_000], 1: [1_000_000, -2_000_000, 0, 1_500_000],
+              2: [0, 3_000_000, -1_000_000, 0]}
+    with BagWriter(path) as bag:
+        for i, offsets in jitter.items():
+            for cam, offset in zip(rig, offsets):
+                if (i, cam.name) == (2, 'cam1'):
+                    continue  # dropped
+                img = rng.integers(0, 256, (cam.height, cam.width, 3), dtype=np.uint8)
+                stamp = T0 + i * PERIOD_NS + offset
+                bag.write_camera_frame(cam, img, stamp, log_ns=stamp)
+    # Exact synchronisation: only frame 2's cam0 and cam3 share a stamp, every other image is alone.
+    assert len(list(iter_frame_sets(path, complete_only=False))) == 10
+    sets = list(iter_frame_sets(path, complete_only=False, slop_ns=5_000_000))
+    assert [len(s.images) for s in sets] == [4, 4, 3] and sets[2].missing == ('cam1',)
+    for i, fs in enumerate(sets):
+        own = {name: stamp for name, (stamp, _) in fs.images.items()}
+        expected = {cam.name: T0 + i * PERIOD_NS + o for cam, o in zip(rig, jitter[i]) if cam.name in own}
+        assert own == expected and fs.stamp_ns == max(expected.values())  # stamped like the node's sets
+    assert [s.stamp_ns for s in iter_frame_sets(path, slop_ns=5_000_000)] == [sets[0].stamp_ns, sets[1].stamp_ns]
+
+
 def test_camera_info_logged_after_image_is_attached(tmp_path: Path) -> None:
     rig = small_rig().subset(['cam0', 'cam1'])
     path = tmp_path / 'bag'
