@@ -5,8 +5,11 @@ Prints and writes ``DIR/metrics.json`` (keys ``mpjpe_mm``, ``p95_mm``, ``joint_a
 ``frames_missing``, and with ``--compare`` the same under ``compare``) and the plots ``DIR/feet_trajectories.png`` (paper
 Fig. 10) and ``DIR/constraint_distance.png`` (paper Fig. 12, with and without constraints).
 
-Result and truth are matched by stamp. A frame set the tracker was given (a ground-truth stamp
-with an image of at least one camera in the truth bag) but that has no pose in the result bag is
+Result and truth are matched by stamp: each ground-truth stamp with the nearest result stamp
+less than ``--stamp-tolerance`` (default half the ground-truth frame period) away, so frame sets
+of a software-synchronised bag (``synth --jitter-ms``; a set is stamped with its newest image)
+find their ground truth. A frame set the tracker was given (a ground-truth stamp with an image
+of at least one camera near it in the truth bag) but that has no pose in the result bag is
 *missing*: ``frames_missing`` counts those, and ``frames_lost`` is the frames the tracker reported
 lost plus the missing ones. The accuracy numbers cover the matched frames (``frames``).
 
@@ -23,7 +26,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ['add_parser', 'evaluate', 'expected_stamps', 'pedal_circles', 'run']
+__all__ = ['add_parser', 'evaluate', 'expected_stamps', 'match_stamps', 'pedal_circles', 'run', 'stamp_tolerance_ns']
 
 #: A foot path is drawn with its fitted circle when the fit's RMS is below this fraction of the radius.
 CIRCLE_PLOT_MAX_RMS_FRACTION = 0.25
@@ -45,7 +48,44 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--out', help='directory for metrics.json and the PNG plots (default: print only)')
     p.add_argument('--compare', help='second result bag (e.g. tracked with --no-constraints) for side-by-side numbers and Fig. 12')
     p.add_argument('--model', help='model name or YAML (default: from the result or truth bag)')
+    p.add_argument('--stamp-tolerance', type=float, default=None, metavar='MS',
+                   help='a result frame matches the nearest ground-truth stamp less than this away (ms; default '
+                   'half the ground-truth frame period; 0: equal stamps only). A software-synchronised bag '
+                   '(synth --jitter-ms) has image stamps off the ground-truth ones')
     return p
+
+
+def stamp_tolerance_ns(truth_stamps: Any) -> int:
+    """Half the median ground-truth frame period (ns); 0 for fewer than two stamps."""
+    import numpy as np
+
+    ordered = np.unique(np.asarray(sorted(truth_stamps), dtype=np.int64))
+    return int(np.median(np.diff(ordered)) // 2) if len(ordered) > 1 else 0
+
+
+def _nearest(sorted_stamps: list[int], stamp: int) -> list[int]:
+    import bisect
+
+    i = bisect.bisect_left(sorted_stamps, stamp)
+    return sorted_stamps[max(0, i - 1):i + 1]
+
+
+def match_stamps(stamps: Any, truth_stamps: Any, tolerance_ns: int) -> dict[int, int]:
+    """Pair ground-truth stamps with result stamps: ``{truth stamp: result stamp}``, one-to-one.
+
+    Each pair is nearest-first and less than ``tolerance_ns`` apart (equal stamps always match;
+    ``tolerance_ns`` 0 matches equal stamps only).
+    """
+    truth_sorted = sorted(set(truth_stamps))
+    pairs = sorted((abs(s - t), t, s) for s in set(stamps) for t in _nearest(truth_sorted, s)
+                   if s == t or abs(s - t) < tolerance_ns)
+    out: dict[int, int] = {}
+    used: set[int] = set()
+    for _, t, s in pairs:
+        if t not in out and s not in used:
+            out[t] = s
+            used.add(s)
+    return out
 
 
 def _model(args: argparse.Namespace) -> Any:
@@ -64,15 +104,19 @@ def _model(args: argparse.Namespace) -> Any:
     raise EvalError(msg)
 
 
-def expected_stamps(truth_bag: str, truth: dict) -> set[int]:
-    """Stamps the tracker was given: ground-truth stamps with an image of at least one camera.
+def expected_stamps(truth_bag: str, truth: dict, tolerance_ns: int = 0) -> set[int]:
+    """Stamps the tracker was given: ground-truth stamps with an image of at least one camera
+    (at that stamp, or less than ``tolerance_ns`` from it).
 
     A truth bag without image topics (poses only) expects every ground-truth stamp.
     """
     from constrained_mocap_ros.eval.poses import read_frame_stamps
 
     images = read_frame_stamps(truth_bag)
-    return set(truth) & images if images else set(truth)
+    if not images:
+        return set(truth)
+    ordered = sorted(images)
+    return {t for t in truth if any(s == t or abs(s - t) < tolerance_ns for s in _nearest(ordered, t))}
 
 
 def pedal_circles(names: list[str], estimate: Any, truth: Any) -> list[tuple[str, Any]]:
@@ -102,24 +146,33 @@ def pedal_circles(names: list[str], estimate: Any, truth: Any) -> list[tuple[str
     return out
 
 
-def _load_run(path: str, model: Any, truth: dict, expected: set[int]) -> dict[str, Any]:
+def _load_run(path: str, model: Any, truth: dict, expected: set[int], tolerance_ns: int = 0) -> dict[str, Any]:
     from constrained_mocap_ros.eval.errors import EvalError
     from constrained_mocap_ros.eval.poses import read_diagnostics, read_pose_track
     from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
 
     est = read_pose_track(path, model, joint_topic=JOINT_STATES_TOPIC, tf_topic=TF_TOPIC)
-    stamps = sorted(set(est) & set(truth))
+    match = match_stamps(est, truth, tolerance_ns)  # truth stamp -> result stamp
+    stamps = sorted(match)
     if not stamps:
-        msg = f'{path}: no frame stamps in common with the ground truth'
+        near = f'within {tolerance_ns * 1e-6:g} ms of' if tolerance_ns else 'equal to'
+        msg = (f'{path}: no frame stamp {near} a ground-truth stamp ({len(est)} result frames, '
+               f'{len(truth)} ground-truth frames); see --stamp-tolerance')
         raise EvalError(msg)
     diag = read_diagnostics(path, DIAGNOSTICS_TOPIC)
-    lost = [bool(diag.get(s, {}).get('lost', False)) for s in stamps]
-    missing = sorted(expected - set(est))
-    return {'stamps': stamps, 'est': [est[s] for s in stamps], 'truth': [truth[s] for s in stamps], 'lost': lost,
-            'missing': missing, 'expected': len(expected), 'no_diagnostics': sum(s not in diag for s in stamps)}
+    lost = [bool(diag.get(match[s], {}).get('lost', False)) for s in stamps]
+    missing = sorted(expected - set(match))
+    return {'stamps': stamps, 'est': [est[match[s]] for s in stamps], 'truth': [truth[s] for s in stamps],
+            'lost': lost, 'missing': missing, 'expected': len(expected),
+            'no_diagnostics': sum(match[s] not in diag for s in stamps), 'unmatched': len(est) - len(match),
+            'tolerance_ns': tolerance_ns}
 
 
 def _report_missing(path: str, run: dict[str, Any]) -> None:
+    if run['unmatched']:
+        print(f'eval: {path}: {run["unmatched"]} result frames have no ground-truth stamp within '
+              f'{run["tolerance_ns"] * 1e-6:g} ms (or one nearer to another result frame); not evaluated',
+              file=sys.stderr)
     if run['no_diagnostics']:
         from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC
 
@@ -144,19 +197,25 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         summarize,
         trajectories,
     )
+    from constrained_mocap_ros.eval.errors import EvalError
     from constrained_mocap_ros.eval.plots import plot_constraint_distances, plot_feet_trajectories
     from constrained_mocap_ros.eval.poses import read_pose_track
 
     model = _model(args)
     truth = read_pose_track(args.truth, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
-    expected = expected_stamps(args.truth, truth)
-    main = _load_run(args.result, model, truth, expected)
+    tolerance_ms = getattr(args, 'stamp_tolerance', None)
+    if tolerance_ms is not None and not tolerance_ms >= 0.0:
+        msg = f'--stamp-tolerance must be >= 0 ms, got {tolerance_ms!r}'
+        raise EvalError(msg)
+    tolerance = stamp_tolerance_ns(truth) if tolerance_ms is None else round(tolerance_ms * 1e6)
+    expected = expected_stamps(args.truth, truth, tolerance)
+    main = _load_run(args.result, model, truth, expected, tolerance)
     _report_missing(args.result, main)
     metrics = summarize(model, main['est'], main['truth'], lost=main['lost'], missing=len(main['missing']))
     metrics['result'] = str(args.result)
     cmp = None
     if args.compare:
-        cmp = _load_run(args.compare, model, truth, expected)
+        cmp = _load_run(args.compare, model, truth, expected, tolerance)
         _report_missing(args.compare, cmp)
         metrics['compare'] = summarize(model, cmp['est'], cmp['truth'], lost=cmp['lost'], missing=len(cmp['missing']))
         metrics['compare']['result'] = str(args.compare)

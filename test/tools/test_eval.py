@@ -20,7 +20,8 @@ from constrained_mocap_ros.bag import (
 from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.model.loader import load_model
 from constrained_mocap_ros.report.html import metric_rows
-from constrained_mocap_ros.tools.eval import evaluate, expected_stamps
+from constrained_mocap_ros.eval.errors import EvalError
+from constrained_mocap_ros.tools.eval import evaluate, expected_stamps, match_stamps, stamp_tolerance_ns
 from constrained_mocap_ros.tools.eval import run as run_eval
 from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
 
@@ -70,15 +71,16 @@ def write_truth(path: Path, model, poses: list[Pose]) -> None:
 
 
 def write_result(path: Path, model, poses: list[Pose], *, drop: set[int], lost: set[int],
-                 diagnostics: bool = True) -> None:
+                 diagnostics: bool = True, offsets: dict[int, int] | None = None) -> None:
     """A result bag as ``track`` writes it: the truth poses shifted by 5 mm, frames in ``drop`` left out
-    (``diagnostics=False``: without the per-frame JSON, as the ROS pipeline recorded before it had one)."""
+    (``diagnostics=False``: without the per-frame JSON, as the ROS pipeline recorded before it had one;
+    ``offsets``: frame -> ns added to its stamp, as a software-synchronised set is stamped)."""
     with BagWriter(path) as writer:
         writer.write_description(T0 - 1, model_yaml=model.yaml_text)
         for k, pose in enumerate(poses):
             if k in drop:
                 continue
-            stamp = T0 + k * PERIOD
+            stamp = T0 + k * PERIOD + (offsets or {}).get(k, 0)
             m2w = np.array(pose.model2world)
             m2w[:3, 3] += [0.0, 0.005, 0.0]
             _write_poses(writer, model, JOINT_STATES_TOPIC, TF_TOPIC, stamp, Pose(m2w, pose.theta))
@@ -88,7 +90,7 @@ def write_result(path: Path, model, poses: list[Pose], *, drop: set[int], lost: 
 
 def _args(result: Path, truth: Path, **kw) -> argparse.Namespace:
     return argparse.Namespace(result=str(result), truth=str(truth), out=kw.get('out'),
-                              compare=kw.get('compare'), model=None)
+                              compare=kw.get('compare'), model=None, stamp_tolerance=kw.get('stamp_tolerance'))
 
 
 def test_frames_missing_from_the_result_bag_count_as_lost(tmp_path: Path, model, capsys):
@@ -141,3 +143,28 @@ def test_a_result_bag_without_per_frame_diagnostics_is_named_on_stderr(tmp_path:
     # Nothing says frame 7 was lost: it cannot be counted, and eval says so.
     assert m['frames_lost'] == 0 and m['frames_missing'] == 0
     assert f'11 of 11 result frames have no per-frame diagnostics on {DIAGNOSTICS_TOPIC}' in err
+
+
+def test_result_frames_stamped_off_the_ground_truth_clock_match_the_nearest_truth_stamp(tmp_path: Path, model,
+                                                                                        capsys):
+    """A software-synchronised set carries its newest image's stamp, a few ms after the truth stamp."""
+    poses = _poses(model, np.random.default_rng(6))
+    truth, jittered = tmp_path / 'truth', tmp_path / 'jittered'
+    write_truth(truth, model, poses)
+    offsets = {k: (k % 4) * 1_000_000 for k in range(FRAMES)}  # 0..3 ms
+    write_result(jittered, model, poses, drop={NO_IMAGES}, lost={5}, offsets=offsets)
+    m = evaluate(_args(jittered, truth))  # default: half the 10 ms period
+    assert m['frames'] == FRAMES - 1 and m['frames_missing'] == 0 and m['frames_lost'] == 1
+    assert m['mpjpe_mm'] == pytest.approx(5.0, abs=1e-6)  # each frame against its own ground truth
+    m = evaluate(_args(jittered, truth, stamp_tolerance=2.5))
+    assert m['frames'] == 9 and m['frames_missing'] == 2  # frames 3 and 7 (3 ms off) no longer match
+    assert '2 result frames have no ground-truth stamp within 2.5 ms' in capsys.readouterr().err
+    assert evaluate(_args(jittered, truth, stamp_tolerance=0.0))['frames'] == 3  # the 0 ms ones
+    all_off = tmp_path / 'all_off'
+    write_result(all_off, model, poses, drop=set(), lost=set(), offsets={k: 1_000_000 for k in range(FRAMES)})
+    with pytest.raises(EvalError, match='no frame stamp equal to a ground-truth stamp'):
+        evaluate(_args(all_off, truth, stamp_tolerance=0.0))
+    # One-to-one, nearest first: two result stamps near one truth stamp give one pair.
+    assert match_stamps([102, 104, 111], [100, 110], 5) == {100: 102, 110: 111}
+    assert match_stamps([100, 110], [100, 110], 0) == {100: 100, 110: 110}
+    assert stamp_tolerance_ns([T0, T0 + PERIOD, T0 + 2 * PERIOD]) == PERIOD // 2
