@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument('--resolution', type=_resolution, default=(640, 480), metavar='WxH',
                         help='image size (default 640x480)')
     parser.add_argument('--frames', type=int, default=20, help='timed frame sets (default 20)')
+    parser.add_argument('--stride', type=int, default=1, metavar='K',
+                        help='track every K-th frame set of a K times longer sequence (a slower rig, or a '
+                        'live tracker that keeps up with every K-th set; default 1)')
     parser.add_argument('--scene', choices=('snowboard', 'cyclist'), default='snowboard')
     parser.add_argument('--no-constraints', action='store_true')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
@@ -89,7 +92,10 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     if not 1 <= k <= len(rig):
         raise SystemExit(f'--cameras must be 1..{len(rig)} for {rig_name}, got {k}')
     rig = rig.subset(rig.names[:k])
-    frames = int(args.frames) + 1
+    stride = int(args.stride)
+    if stride < 1:
+        raise SystemExit(f'--stride must be >= 1, got {stride}')
+    frames = int(args.frames) * stride + 1
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         bag_path = Path(tmp) / 'bench_bag'
@@ -97,7 +103,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         with BagReader(bag_path) as bag:
             model = load_model_text(bag.description()[0], source=f'{bag_path}:/mocap/model')
             stored_rig = bag.rig()
-            sets = [(fs.stamp_ns, {n: img for n, (_, img) in fs.images.items()}) for fs in bag.iter_frame_sets()]
+            sets = [(fs.stamp_ns, {n: img for n, (_, img) in fs.images.items()})
+                    for i, fs in enumerate(bag.iter_frame_sets()) if i % stride == 0]
         truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
     synth_s = time.perf_counter() - t0
     cfg = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), **_overrides(args.set, '--set')}, source='--set')
@@ -119,6 +126,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         'rig': rig_name,
         'cameras': k,
         'resolution': f'{args.resolution[0]}x{args.resolution[1]}',
+        'stride': stride,
         **runs[0],
         'constraints': [c.name for c in trackers[0].constraint_sets],
         'synth_seconds': synth_s,
@@ -141,6 +149,7 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
         tracker.process(sets[0][1], sets[0][0])
     lat: list[list[float]] = [[] for _ in trackers]
     iters: list[list[int]] = [[] for _ in trackers]
+    lost = [0 for _ in trackers]
     errors: list[list[float]] = [[] for _ in trackers]
     stages: list[dict[str, float]] = [{} for _ in trackers]
     prof = None
@@ -161,6 +170,7 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
             if prof is not None and i == 0:
                 prof.disable()
             iters[i].append(res.iterations)
+            lost[i] += int(res.lost)
             for key, value in res.timings_ms.items():
                 stages[i][key] = stages[i].get(key, 0.0) + value
             if stamp in truth:
@@ -186,6 +196,7 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
             'latency_ms_median': float(np.median(lat[i])) if n else float('nan'),
             'latency_ms_p95': float(np.percentile(lat[i], 95)) if n else float('nan'),
             'iterations_mean': float(np.mean(iters[i])) if n else float('nan'),
+            'frames_lost': lost[i],
             'stage_ms_per_frame': {key: v / n for key, v in stages[i].items()} if n else {},
             'ratio_to_camera_rate': fps / CAMERA_RATE_FPS,
             # CPU time of this process: robust to other load on the shared machine (fps is wall
@@ -207,12 +218,12 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     short = {k: v for k, v in result.items() if k != 'profile_top'}
     print(f"{'run':>8} {'cameras':>7} {'size':>9} {'fps':>6} {'fps_cpu':>7} {'lat_ms':>7} {'med_ms':>7} "
-          f"{'p95_ms':>7} {'iters':>5} {'mpjpe':>6}")
+          f"{'p95_ms':>7} {'iters':>5} {'mpjpe':>6} {'lost':>5}")
     rows = [('set', result)] + ([('compare', result['compare'])] if 'compare' in result else [])
     for label, r in rows:
         print(f"{label:>8} {result['cameras']:>7} {result['resolution']:>9} {r['fps']:6.1f} {r['fps_cpu']:7.1f} "
               f"{r['latency_ms_mean']:7.1f} {r['latency_ms_median']:7.1f} {r['latency_ms_p95']:7.1f} "
-              f"{r['iterations_mean']:5.1f} {r['mpjpe_mm']:6.1f}")
+              f"{r['iterations_mean']:5.1f} {r['mpjpe_mm']:6.1f} {r['frames_lost']:5d}")
     if 'speedup' in result:
         print(f"speedup = median latency set / compare = {result['speedup']:.2f} "
               f"(> 1: the --compare configuration is faster)")

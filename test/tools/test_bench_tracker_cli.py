@@ -1,0 +1,30 @@
+"""`constrained-mocap bench tracker`: the JSON a user scripts against (not its speed)."""
+from __future__ import annotations
+
+import json
+import math
+
+from constrained_mocap_ros.cli import main
+
+
+def test_bench_tracker_writes_fps_compare_and_stride(tmp_path, capsys):
+    out = tmp_path / 'bt.json'
+    code = main(['bench', 'tracker', '--cameras', '2', '--resolution', '160x120', '--frames', '2', '--stride', '2',
+                 '--compare', 'workers=0', '--json', str(out)])
+    assert code == 0
+    result = json.loads(out.read_text(encoding='utf-8'))
+    assert result['stride'] == 2 and result['frames'] == 2 and result['cameras'] == 2
+    assert result['fps'] > 0 and math.isfinite(result['latency_ms_median'])
+    assert result['frames_lost'] >= 0 and math.isfinite(result['mpjpe_mm'])
+    assert sorted(n for g in result['camera_groups'] for n in g) == ['cam0', 'cam1']
+    assert result['compare']['overrides'] == {'workers': 0}
+    assert result['compare']['workers'] == 0 and result['compare']['camera_groups'] == [['cam0', 'cam1']]
+    assert result['speedup'] > 0
+    assert 'speedup' in capsys.readouterr().out
+
+
+def test_bench_tracker_rejects_a_malformed_override(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit, match='--compare'):
+        main(['bench', 'tracker', '--cameras', '1', '--resolution', '160x120', '--frames', '1', '--compare', 'workers'])
