@@ -41,6 +41,10 @@ Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brack
     ack_timeout (float, s): Give up waiting for one ack (logged, counted) after this.
     flow_topics (str[]): Topics whose header stamps define frame sets; empty = every
         sensor_msgs/Image and CompressedImage topic played.
+    flow_slop (float, s, >= 0): A flow stamp less than this after (or before) the first stamp
+        of a set in flight belongs to that set (a software-synchronised rig stamps each camera's
+        image itself). Give it the tracker's ``slop``; the launcher does. Default 0: a frame set
+        is one exact stamp.
     exit_when_done (bool): Exit after the last message (and the last ack). Default true.
 """
 
@@ -72,12 +76,23 @@ from constrained_mocap_ros.nodes.common import (
     time_to_ns,
 )
 
-__all__ = ['BagPlayer', 'main']
+__all__ = ['BagPlayer', 'main', 'starts_frame_set']
 
 _IMAGE_TYPES = ('sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage')
 # Ack topic QoS: reliable + transient local, so a 'ready' sent before the player
 # joined still arrives.
 ACK_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def starts_frame_set(stamp: int, in_flight: set[int], acked_ns: int | None, slop_ns: int = 0) -> bool:
+    """Whether a flow message stamped ``stamp`` (ns) opens a new frame set (and waits for the window).
+
+    Not when it is older than the newest acknowledged set, or belongs to a set in flight (keyed by
+    its first stamp): the same stamp, or with ``slop_ns`` > 0 less than ``slop_ns`` away from it.
+    """
+    if stamp in in_flight or (acked_ns is not None and stamp <= acked_ns):
+        return False
+    return not (slop_ns > 0 and any(abs(stamp - first) < slop_ns for first in in_flight))
 
 
 def _declare(node: Node, name: str, value: Any, description: str, **ranges: Any) -> Any:
@@ -125,6 +140,10 @@ class BagPlayer(Node):
             ),
             'ack_timeout': _declare(self, 'ack_timeout', 5.0, 'seconds to wait for one ack'),
             'flow_topics': _declare(self, 'flow_topics', [], 'topics defining frame sets (empty: images)'),
+            'flow_slop': _declare(
+                self, 'flow_slop', 0.0, 'flow stamps closer than this (s) to a set in flight belong to it',
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
+            ),
             'exit_when_done': _declare(self, 'exit_when_done', True, 'exit after the last message'),
         }
         self.params = p
@@ -305,8 +324,9 @@ class BagPlayer(Node):
         p = self.params
         if not p['ack_topic']:
             return
+        slop_ns = round(float(p['flow_slop']) * 1e9)
         with self._ack_lock:
-            if stamp in self._in_flight or (self._acked_ns is not None and stamp <= self._acked_ns):
+            if not starts_frame_set(stamp, self._in_flight, self._acked_ns, slop_ns):
                 return  # part of a set in flight, or older than an acknowledged one
             deadline = time.monotonic() + float(p['ack_timeout'])
             while len(self._in_flight) >= int(p['ack_window']) and not self._stop.is_set():

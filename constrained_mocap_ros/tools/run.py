@@ -39,7 +39,8 @@ from typing import Any
 from constrained_mocap_ros.errors import MocapError
 
 __all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser', 'bag_images_compressed',
-           'fastdds_profile_file', 'node_command', 'node_environment', 'run', 'tracker_parameters']
+           'fastdds_profile_file', 'node_command', 'node_environment', 'run', 'tracker_parameters',
+           'tracker_slop_s']
 
 DEFAULT_RECORD_TOPICS = (
     '/joint_states',
@@ -259,6 +260,8 @@ def run(args: argparse.Namespace) -> int:
                 f'bag:={args.bag}', f'rate:={float(args.rate)}', f'ack_topic:={ACK_TOPIC}',
                 f'ack_window:={int(args.ack_window)}', 'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
                 'ack_timeout:=30.0', 'reliable:=true',
+                # The player's frame sets are the tracker's: a jittered bag's images of one set in flight.
+                f'flow_slop:={tracker_slop_s(params_files, args.set)}',
             ]
             if args.use_sim_time:
                 # The tracker, and the recorder when it records /clock, must see the clock first.
@@ -345,6 +348,39 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
     if args.use_sim_time:
         params.append('use_sim_time:=true')
     return params + list(args.set)
+
+
+#: The tracker node's ``slop`` default (s), when neither a parameter file nor ``--set`` gives one.
+DEFAULT_TRACKER_SLOP_S = 0.005
+
+
+def tracker_slop_s(params_files: list[str], sets: list[str]) -> float:
+    """The tracker's ``slop`` (s) from its parameter files and ``--set`` items (the last one wins).
+
+    Parameter files are read as ROS reads them (``tracker:``, ``/tracker:`` or ``/**:`` then
+    ``ros__parameters``); unreadable ones are skipped (the tracker reports them).
+    """
+    import yaml
+
+    slop = DEFAULT_TRACKER_SLOP_S
+    for name in params_files:
+        try:
+            data = yaml.safe_load(Path(name).read_text(encoding='utf-8')) or {}
+        except (OSError, yaml.YAMLError):
+            continue
+        for key in ('/**', 'tracker', '/tracker'):
+            node = data.get(key) if isinstance(data, dict) else None
+            params = node.get('ros__parameters') if isinstance(node, dict) else None
+            if isinstance(params, dict) and isinstance(params.get('slop'), (int, float)):
+                slop = float(params['slop'])
+    for item in sets:
+        name, sep, value = item.partition(':=')
+        if sep and name.strip() == 'slop':
+            try:
+                slop = float(value)
+            except ValueError:
+                pass  # the tracker refuses it with its own message
+    return slop
 
 
 def bag_images_compressed(bag: str | Path) -> bool:

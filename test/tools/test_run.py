@@ -99,3 +99,13 @@ def test_the_nodes_get_a_fastdds_profile_with_a_short_heartbeat_unless_the_calle
         assert env[name] == '/etc/mine.xml' and len([k for k in env if k.endswith('_DEFAULT_PROFILES_FILE')]) == 1
     assert 'FASTRTPS_DEFAULT_PROFILES_FILE' not in run_tool.node_environment({**base, 'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'})
     assert run_tool.node_environment({'ROS_DOMAIN_ID': ''})['ROS_DOMAIN_ID'] != ''
+
+
+def test_the_player_groups_frame_sets_with_the_trackers_slop(tmp_path: Path, repo_root: Path):
+    shipped = [str(repo_root / 'config' / 'tracker.yaml'), str(repo_root / 'config' / 'tracker_node.yaml')]
+    assert run_tool.tracker_slop_s(shipped, []) == pytest.approx(0.005)
+    mine = tmp_path / 'mine.yaml'
+    mine.write_text('/**:\n  ros__parameters:\n    slop: 0.012\n', encoding='utf-8')
+    assert run_tool.tracker_slop_s([*shipped, str(mine)], []) == pytest.approx(0.012)
+    assert run_tool.tracker_slop_s([*shipped, str(mine)], ['slop:=0.02', 'iterations:=4']) == pytest.approx(0.02)
+    assert run_tool.tracker_slop_s([str(tmp_path / 'absent.yaml')], ['slop:=fast']) == run_tool.DEFAULT_TRACKER_SLOP_S
