@@ -117,8 +117,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def node_command(name: str, params: list[str], *, params_files: list[str] = ()) -> list[str]:
-    """Command line of one node: ``python -m constrained_mocap_ros.nodes.<name> --ros-args ...``."""
-    cmd = [sys.executable, '-m', f'constrained_mocap_ros.nodes.{name}', '--ros-args']
+    """Command line of one node: ``python -P -m constrained_mocap_ros.nodes.<name> --ros-args ...``.
+
+    ``-P``: the working directory is not put first on ``sys.path``, so a launcher started inside
+    another checkout (which has its own ``constrained_mocap_ros/`` folder) still runs the nodes of
+    the package it belongs to.
+    """
+    cmd = [sys.executable, '-P', '-m', f'constrained_mocap_ros.nodes.{name}', '--ros-args']
     for params_file in params_files:
         cmd += ['--params-file', params_file]
     for item in params:

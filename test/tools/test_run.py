@@ -109,3 +109,19 @@ def test_the_player_groups_frame_sets_with_the_trackers_slop(tmp_path: Path, rep
     assert run_tool.tracker_slop_s([*shipped, str(mine)], []) == pytest.approx(0.012)
     assert run_tool.tracker_slop_s([*shipped, str(mine)], ['slop:=0.02', 'iterations:=4']) == pytest.approx(0.02)
     assert run_tool.tracker_slop_s([str(tmp_path / 'absent.yaml')], ['slop:=fast']) == run_tool.DEFAULT_TRACKER_SLOP_S
+
+
+def test_nodes_do_not_import_a_constrained_mocap_ros_folder_in_the_working_directory(tmp_path: Path, ros_env):
+    import subprocess
+
+    import constrained_mocap_ros
+
+    decoy = tmp_path / 'constrained_mocap_ros'
+    decoy.mkdir()
+    (decoy / '__init__.py').write_text("raise SystemExit('decoy package imported')\n", encoding='utf-8')
+    cmd = run_tool.node_command('recorder', ['output:=x'])
+    assert cmd[cmd.index('-m') + 1] == 'constrained_mocap_ros.nodes.recorder'
+    probe = [*cmd[:cmd.index('-m')], '-c', 'import constrained_mocap_ros; print(constrained_mocap_ros.__file__)']
+    done = subprocess.run(probe, cwd=tmp_path, env=ros_env, capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 0, done.stderr
+    assert Path(done.stdout.strip()) == Path(constrained_mocap_ros.__file__)
