@@ -200,7 +200,9 @@ class CameraWorker:
         env['PYTHONPATH'] = os.pathsep.join([root, *filter(None, [env.get('PYTHONPATH')])])
         try:
             self.process = subprocess.Popen(
-                [sys.executable, '-c', f'import {__name__} as w; w.main({theirs.fileno()}, {slots_fd})'],
+                # -P: no working-directory entry on sys.path, so a stray constrained_mocap_ros
+                # folder where the user runs cannot shadow the package the tracker imported.
+                [sys.executable, '-P', '-c', f'import {__name__} as w; w.main({theirs.fileno()}, {slots_fd})'],
                 pass_fds=(theirs.fileno(), *([slots_fd] if slots_fd >= 0 else [])), env=env, stdin=subprocess.DEVNULL,
             )
         except OSError as err:
