@@ -98,7 +98,12 @@ def test_image_slots_share_memory_between_two_mappings():
 
 def test_workers_start_from_a_script_without_a_main_guard(tmp_path):
     # multiprocessing's spawn would re-run this script in the worker and fail; our workers do not.
-    script = tmp_path / 'no_guard.py'
+    # A broken constrained_mocap_ros folder in the working directory must not reach the worker.
+    shadow = tmp_path / 'constrained_mocap_ros'
+    shadow.mkdir()
+    (shadow / '__init__.py').write_text("raise ImportError('shadow package imported')\n", encoding='utf-8')
+    (tmp_path / 'scripts').mkdir()
+    script = tmp_path / 'scripts' / 'no_guard.py'
     script.write_text(textwrap.dedent(f'''
         import sys
         sys.path.insert(0, {str(REPO / 'test' / 'region')!r})
