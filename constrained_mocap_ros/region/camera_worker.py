@@ -13,11 +13,14 @@ worker answers ``('ok', result)`` or ``('error', text)``. Arguments and results 
 and small records, pickled; the images of ``prepare`` (the only large argument, 0.9 MB per VGA
 camera) go through shared memory instead: one anonymous ``memfd`` per worker with a fixed slot per
 camera (the tracker checks every image against its camera's size), so a frame costs one copy into
-the slot, not a pickle, a socket write and a read. A worker is a fresh interpreter (``python -c`` calling :func:`main`
-with the inherited socket), not a fork: safe in a process that runs rclpy's
-threads, and, unlike ``multiprocessing``'s spawn method, it does not re-import the caller's main
-module, so a user script without an ``if __name__ == '__main__'`` guard works. A worker exits when
-its socket closes, so a tracker that dies, however it dies, takes its workers with it.
+the slot, not a pickle, a socket write and a read.
+
+A worker is a fresh interpreter (``python -P -c`` calling :func:`main` with the inherited socket),
+not a fork: safe in a process that runs rclpy's threads; unlike ``multiprocessing``'s spawn method
+it does not re-import the caller's main module, so a user script without an
+``if __name__ == '__main__'`` guard works; ``-P`` keeps a stray package folder in the working
+directory from shadowing this one. A worker exits when its socket closes, so a tracker that dies,
+however it dies, takes its workers with it.
 
 A worker that dies or cannot answer raises :class:`CameraWorkerError` in the tracker, which then
 moves that worker's cameras into its own process and carries on (see ``Tracker.process``).
@@ -41,7 +44,7 @@ from .camera_group import CameraGroup, GroupSettings
 from .errors import RegionError
 from .silhouette import PartTable
 
-__all__ = ['CameraWorker', 'CameraWorkerError', 'LocalGroup']
+__all__ = ['CameraWorker', 'CameraWorkerError', 'ImageSlots', 'LocalGroup', 'call_all', 'main']
 
 #: Seconds a worker gets to start (a fresh interpreter importing numpy, OpenCV and this package).
 WORKER_START_TIMEOUT_S = 60.0
