@@ -17,6 +17,11 @@ the ROS tracker node run. Per frame set:
    and the next frame starts from the last good pose with ``recovery_search_scale`` times the
    search range and one more pyramid level (the recovery path);
 5. if confident, blend the new segmentation into the colour densities.
+
+Everything done camera by camera in 3-5 (crops, bins, silhouettes, forces, region energies,
+densities) runs in :class:`~.camera_group.CameraGroup` objects, one in this process and, with
+``workers``, others in worker processes (:mod:`.camera_worker`); the tracker keeps the pose, the
+prediction, the solve and the decisions.
 """
 from __future__ import annotations
 
