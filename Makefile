@@ -44,12 +44,11 @@ DEMO_ARGS ?=
 demo: venv
 	$(VENV)/bin/constrained-mocap demo $(DEMO_ARGS)
 
+# The speed benchmarks with their JSON under out/bench/ (numbers, never test assertions).
 bench: venv
-	@if $(VENV)/bin/constrained-mocap --help | grep -qE '^ +bench '; then \
-		$(VENV)/bin/constrained-mocap bench; \
-	else \
-		echo "NOT YET IMPLEMENTED: no 'constrained-mocap bench' subcommand exists yet."; exit 1; \
-	fi
+	mkdir -p out/bench
+	$(VENV)/bin/constrained-mocap bench solver --json out/bench/solver.json
+	$(VENV)/bin/constrained-mocap bench tracker --cameras 7 --resolution 640x480 --compare workers=0 --json out/bench/tracker.json
 
 # Removes build products only; .venv stays (delete it by hand to start over).
 clean:
