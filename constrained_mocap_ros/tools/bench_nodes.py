@@ -64,10 +64,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def _env() -> dict[str, str]:
-    env = dict(os.environ)
+    """The nodes' environment of ``constrained-mocap run`` (per-run domain, its Fast DDS profile), loopback only."""
+    from constrained_mocap_ros.tools.run import node_environment
+
+    env = node_environment()
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    if not env.get('ROS_DOMAIN_ID'):
-        env['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 1)
     return env
 
 
@@ -148,10 +149,10 @@ def _write_initial_pose(bag_path: Path, out: Path) -> None:
 
 
 def _node(name: str, params: list[str]) -> list[str]:
-    cmd = [sys.executable, '-m', f'constrained_mocap_ros.nodes.{name}', '--ros-args']
-    for item in params:
-        cmd += ['-p', item]
-    return cmd
+    """A node's command line, as ``constrained-mocap run`` builds it."""
+    from constrained_mocap_ros.tools.run import node_command
+
+    return node_command(name, params)
 
 
 def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, work: Path) -> dict[str, Any]:
