@@ -20,7 +20,7 @@
 
 include: human.yaml
 name: cyclist
-description: Human on a static fitness bike; pedal crank as one extra joint; seven point-point constraints.
+description: Human on a static fitness bike; pedal crank as one extra joint; three constraint sets, seven points (hands and axle to the world, right foot to its pedal).
 
 segments:
   - name: pedal_l                     # rigid to the left foot (clipless pedal)
