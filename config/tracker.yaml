@@ -63,6 +63,8 @@ tracker:
     recovery_search_scale: 2.0
     # use constant-velocity prediction (else the last pose).
     constant_velocity: true
+    # a frame more than this after the previous tracked one (dropped sets, a slower rig) gets one more pyramid level, as the recovery path does (ms; 0: never). Every 4th frame of the 100 Hz snowboarder (40 ms): 133.5 mm and 34 of 75 frames lost with one level, 14.7 mm and none lost with two; every 2nd (20 ms) tracks with one.
+    gap_level_ms: 25.0
     # clamp joint angles to the model's limits after each step.
     clamp_joint_limits: true
     # run the limb hypothesis search for limbs whose contour disagrees.

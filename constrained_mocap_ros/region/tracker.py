@@ -93,6 +93,10 @@ class TrackerConfig:
         constraint_tolerance_m: constraint distance at which the confidence factor is exp(-1) (m).
         recovery_search_scale: search-range multiplier for frames after a lost frame.
         constant_velocity: use constant-velocity prediction (else the last pose).
+        gap_level_ms: a frame more than this after the previous tracked one (dropped sets, a
+            slower rig) gets one more pyramid level, as the recovery path does (ms; 0: never).
+            Every 4th frame of the 100 Hz snowboarder (40 ms): 133.5 mm and 34 of 75 frames lost
+            with one level, 14.7 mm and none lost with two; every 2nd (20 ms) tracks with one.
         clamp_joint_limits: clamp joint angles to the model's limits after each step.
         limb_search: run the limb hypothesis search for limbs whose contour disagrees.
         limb_agreement: contour agreement of a segment below which its limb is searched.
@@ -147,6 +151,7 @@ class TrackerConfig:
     constraint_tolerance_m: float = 0.05
     recovery_search_scale: float = 2.0
     constant_velocity: bool = True
+    gap_level_ms: float = 25.0
     clamp_joint_limits: bool = True
     limb_search: bool = True
     limb_agreement: float = 0.4
@@ -191,6 +196,7 @@ class TrackerConfig:
             'confidence_threshold': 0 <= self.confidence_threshold <= 1,
             'constraint_tolerance_m': self.constraint_tolerance_m > 0,
             'recovery_search_scale': self.recovery_search_scale >= 1,
+            'gap_level_ms': self.gap_level_ms >= 0,
             'blas_threads': self.blas_threads >= 0,
             'limb_retry_interval': self.limb_retry_interval >= 1,
             'threads': 1 <= self.threads <= 16,
@@ -272,6 +278,8 @@ class FrameResult:
         confidence: in [0, 1].
         lost: confidence below the threshold (or no usable camera).
         recovering: the frame was processed on the recovery path.
+        levels: pyramid levels the frame was refined over (one more on the recovery path or
+            after a gap of more than ``gap_level_ms``).
         cameras_used: names of cameras that contributed.
         cameras_missing: names of cameras without a (usable) image.
         reasons: human-readable reasons for bad cameras / frames.
@@ -291,6 +299,7 @@ class FrameResult:
     confidence: float
     lost: bool
     recovering: bool = False
+    levels: int = 1
     cameras_used: tuple[str, ...] = ()
     cameras_missing: tuple[str, ...] = ()
     reasons: tuple[str, ...] = ()
@@ -308,6 +317,7 @@ class FrameResult:
             'confidence': round(float(self.confidence), 4),
             'lost': bool(self.lost),
             'recovering': bool(self.recovering),
+            'levels': int(self.levels),
             'cameras_used': list(self.cameras_used),
             'cameras_missing': list(self.cameras_missing),
             'reasons': list(self.reasons),
@@ -489,6 +499,8 @@ class Tracker:
         self.pose = pose.copy()
         self.last_good = pose.copy()
         self._previous: Pose | None = None
+        # Stamp (ns) of the frame self.pose was tracked in (None: unknown), for gap_level_ms.
+        self._pose_stamp: int | None = None
         self._recovering = False
         self._frames_since_density = 0
         self._call('reset')
@@ -567,7 +579,8 @@ class Tracker:
 
         pose = self._predict()
         recovering = self._recovering
-        levels = cfg.pyramid_levels + (1 if recovering else 0)
+        gap = self._pose_stamp is not None and cfg.gap_level_ms > 0 and stamp_ns - self._pose_stamp > cfg.gap_level_ms * 1e6
+        levels = cfg.pyramid_levels + (1 if recovering or gap else 0)
         search_scale = cfg.recovery_search_scale if recovering else 1.0
         force_cfg = ForceConfig(
             search_samples=max(1, int(round(cfg.search_samples * search_scale))),
@@ -658,7 +671,7 @@ class Tracker:
         timings['densities'] += (time.perf_counter() - t0) * 1e3
         resid_px = resid / count if count else 0.0
         return self._result(stamp_ns, pose, converged, total_iters, resid_px, conf, lost, recovering,
-                            tuple(views), missing, reasons, count, timings, t_start)
+                            tuple(views), missing, reasons, count, timings, t_start, levels=levels)
 
     def _refine(self, pose: Pose, ctx: _Refine, levels: Any) -> tuple:
         """The force / solve iterations over the given pyramid levels (coarse first).
@@ -861,7 +874,7 @@ class Tracker:
         return new, float(disp.max())
 
     def _result(self, stamp_ns, pose, converged, iters, resid, conf, lost, recovering, used, missing,
-                reasons, count, timings, t_start, keep_state=False) -> FrameResult:
+                reasons, count, timings, t_start, keep_state=False, levels=0) -> FrameResult:
         if lost:
             self.counters['frames_lost'] += 0 if keep_state else 1
         if not keep_state:
@@ -874,6 +887,7 @@ class Tracker:
                 self._recovering = False
                 self._previous = self.pose
                 self.pose = pose.copy()
+                self._pose_stamp = int(stamp_ns)
                 self.last_good = pose.copy()
         timings = dict(timings)
         timings['total'] = (time.perf_counter() - t_start) * 1e3
@@ -891,6 +905,7 @@ class Tracker:
             confidence=float(conf),
             lost=bool(lost),
             recovering=bool(recovering),
+            levels=int(levels),
             cameras_used=tuple(used),
             cameras_missing=tuple(missing),
             reasons=tuple(reasons),

@@ -155,3 +155,15 @@ def test_limb_search_recovers_a_limb_far_off(model, cameras):
         errors[search] = abs(res.pose.theta[2] - 0.9)
         assert ('limb search moved elbow' in res.reasons) == search
     assert errors[True] < 0.1 and errors[False] > 0.5
+
+
+def test_a_gap_between_frames_adds_a_pyramid_level(model, cameras):
+    rng = np.random.default_rng(21)
+    frames = [{c.name: render(model, c, _truth(i), rng) for c in cameras} for i in range(4)]
+    ms = 1_000_000
+    with Tracker(model, cameras, TrackerConfig(use_constraints=False), _truth(0)) as tracker:
+        levels = [tracker.process(frames[i], stamp).levels for i, stamp in enumerate((0, 10 * ms, 20 * ms, 60 * ms))]
+    assert levels == [1, 1, 1, 2]  # 40 ms > gap_level_ms (25): one more level, like the recovery path
+    with Tracker(model, cameras, TrackerConfig(use_constraints=False, gap_level_ms=0.0), _truth(0)) as tracker:
+        levels = [tracker.process(frames[i], stamp).levels for i, stamp in enumerate((0, 10 * ms, 20 * ms, 60 * ms))]
+    assert levels == [1, 1, 1, 1]
