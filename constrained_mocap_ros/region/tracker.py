@@ -593,9 +593,9 @@ class Tracker:
             reasons.append('no usable camera image')
             return self._result(stamp_ns, pose, False, 0, 0.0, 0.0, True, recovering, (), missing, reasons, 0, timings, t_start, keep_state=True)
 
-        # A worker that fails moves its cameras into this process; the frame is then tracked again
-        # from the same prediction (at most once per worker, so this loop ends).
-        for _ in range(len(self._groups)):
+        # A worker that fails moves its cameras into this process and the frame is tracked again
+        # from the same prediction; every fall-back removes a worker, so this loop ends.
+        while True:
             try:
                 return self._track(pose, images, levels, search_scale, force_cfg, recovering, csets,
                                    reasons, missing, stamp_ns, timings, t_start)
@@ -603,8 +603,6 @@ class Tracker:
                 if not any(isinstance(g, CameraWorker) for g in self._groups):
                     raise
                 reasons.append(self._fall_back(err))
-        return self._track(pose, images, levels, search_scale, force_cfg, recovering, csets,
-                           reasons, missing, stamp_ns, timings, t_start)
 
     def _track(self, pose, images, levels, search_scale, force_cfg, recovering, csets, reasons, missing,
                stamp_ns, timings, t_start) -> FrameResult:
