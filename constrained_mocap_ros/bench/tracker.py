@@ -63,16 +63,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def _overrides(items: list[str], flag: str) -> dict[str, Any]:
-    """``KEY=VALUE`` items (YAML values) as a dict; a malformed item exits naming ``flag``."""
-    import yaml
+    """``track``'s ``--set`` parsing; a malformed item exits naming ``flag``, as the other checks here."""
+    from constrained_mocap_ros.region.errors import RegionError
+    from constrained_mocap_ros.tools.track import parse_overrides
 
-    over = {}
-    for item in items:
-        if '=' not in item:
-            raise SystemExit(f'{flag} {item!r}: expected KEY=VALUE')
-        key, value = item.split('=', 1)
-        over[key] = yaml.safe_load(value)
-    return over
+    try:
+        return parse_overrides(items, flag)
+    except RegionError as err:
+        raise SystemExit(str(err)) from err
 
 
 def bench(args: argparse.Namespace) -> dict[str, Any]:
@@ -111,9 +109,9 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     if args.no_constraints:
         cfg = replace(cfg, use_constraints=False)
     configs = [cfg]
-    if args.compare:
-        configs.append(TrackerConfig.from_mapping({**cfg.to_dict(), **_overrides(args.compare, '--compare')},
-                                                  source='--compare'))
+    compare = _overrides(args.compare, '--compare')
+    if compare:
+        configs.append(TrackerConfig.from_mapping({**cfg.to_dict(), **compare}, source='--compare'))
     trackers = [Tracker(model, list(stored_rig), c, truth[min(truth)]) for c in configs]
     try:
         runs = _time_trackers(trackers, sets, truth, model, args.profile)
@@ -132,7 +130,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         'synth_seconds': synth_s,
     }
     if len(runs) > 1:
-        result['compare'] = {'overrides': _overrides(args.compare, '--compare'), **runs[1]}
+        result['compare'] = {'overrides': compare, **runs[1]}
         result['compare'].pop('profile_top', None)
         result['speedup'] = runs[0]['latency_ms_median'] / runs[1]['latency_ms_median']
     return result

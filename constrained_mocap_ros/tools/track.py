@@ -71,7 +71,12 @@ def load_model_for_bag(bag: Any, name_or_path: str | None) -> Any:
     return load_model_text(model_yaml, source=f'{bag.path}:/mocap/model')
 
 
-def _overrides(items: list[str]) -> dict[str, Any]:
+def parse_overrides(items: list[str], flag: str = '--set') -> dict[str, Any]:
+    """``KEY=VALUE`` tracker-parameter items (YAML values) as a dict.
+
+    Raises:
+        RegionError: an item without ``=``, naming ``flag``.
+    """
     import yaml
 
     from constrained_mocap_ros.region.errors import RegionError
@@ -79,7 +84,7 @@ def _overrides(items: list[str]) -> dict[str, Any]:
     out = {}
     for item in items:
         if '=' not in item:
-            msg = f'--set {item!r}: expected KEY=VALUE'
+            msg = f'{flag} {item!r}: expected KEY=VALUE'
             raise RegionError(msg)
         key, value = item.split('=', 1)
         out[key.strip()] = yaml.safe_load(value)
@@ -119,7 +124,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
             msg = f'bag {args.bag}: no rig stored on /mocap/rig; pass --rig'
             raise RegionError(msg)
         cfg = TrackerConfig.from_yaml(args.config) if args.config else TrackerConfig()
-        over = _overrides(args.set)
+        over = parse_overrides(args.set)
         if over:
             cfg = TrackerConfig.from_mapping({**cfg.to_dict(), **over}, source='--set')
         if args.no_constraints:
