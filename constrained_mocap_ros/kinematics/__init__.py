@@ -16,6 +16,13 @@ from .se3 import (
     vee3,
     vee6,
 )
+from .rotations import (
+    matrix_from_quaternion,
+    matrix_from_rpy,
+    matrix_taking_z_to,
+    quaternion_from_matrix,
+    rpy_from_matrix,
+)
 from .tree import Joint, KinematicTree, Pose
 
 __all__ = [
@@ -33,8 +40,13 @@ __all__ = [
     'joint_twist',
     'log_se3',
     'log_so3',
+    'matrix_from_quaternion',
+    'matrix_from_rpy',
+    'matrix_taking_z_to',
     'numerical_rank',
     'point_contact_freedom',
+    'quaternion_from_matrix',
+    'rpy_from_matrix',
     'transform_points',
     'vee3',
     'vee6',
