@@ -381,11 +381,13 @@ class Camera:
     # ----------------------------------------------------------------------------------------
     # Back-projection
 
-    def undistort_pixels(self, pixels: npt.ArrayLike) -> FloatArray:
+    def undistort_pixels(self, pixels: npt.ArrayLike, *, criteria: tuple[int, int, float] | None = None) -> FloatArray:
         """Map distorted pixels to undistorted normalised coordinates with ``cv2.undistortPoints``.
 
         Args:
             pixels: shape (N, 2), distorted pixel coordinates (px).
+            criteria: ``cv2.undistortPoints`` termination criteria ``(type, iterations, eps)``;
+                None: :data:`UNDISTORT_CRITERIA` (exact round trips).
 
         Returns:
             shape (N, 2), normalised coordinates ``(x/z, y/z)`` in the optical frame.
@@ -398,7 +400,7 @@ class Camera:
             return np.stack([(px[:, 0] - k[0, 2]) / k[0, 0], (px[:, 1] - k[1, 2]) / k[1, 1]], axis=1)
         out = cv2.undistortPoints(
             px.reshape(-1, 1, 2), np.asarray(self.K), np.asarray(self.D),
-            R=None, P=None, criteria=UNDISTORT_CRITERIA,
+            R=None, P=None, criteria=UNDISTORT_CRITERIA if criteria is None else criteria,
         )
         return out.reshape(-1, 2).astype(np.float64)
 
@@ -419,7 +421,9 @@ class Camera:
         origins = np.broadcast_to(self.camera2world[:3, 3], dirs.shape).copy()
         return origins, dirs
 
-    def plucker_lines(self, pixels: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    def plucker_lines(
+        self, pixels: npt.ArrayLike, *, criteria: tuple[int, int, float] | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
         """Plücker coordinates of the viewing rays of pixels, in the world.
 
         A point ``x`` lies on line ``(n, m)`` iff ``x × n - m = 0`` (paper eq. 5), and
@@ -427,13 +431,19 @@ class Camera:
 
         Args:
             pixels: shape (N, 2), distorted pixel coordinates (px).
+            criteria: undistortion criteria (see :meth:`undistort_pixels`); a tracker that
+                back-projects thousands of points per frame passes fewer iterations.
 
         Returns:
             ``(n, m)``: unit directions shape (N, 3) and moments ``m = c × n`` shape (N, 3) (m),
             ``c`` the camera centre.
         """
-        origins, n = self.pixel_rays(pixels)
-        return n, np.cross(origins, n)
+        xy = self.undistort_pixels(pixels, criteria=criteria)
+        rot = self.camera2world[:3, :3]
+        # R (x, y, 1) normalised in the world: n is a unit vector to round-off, as eq. 5 assumes.
+        n = xy @ rot[:, :2].T + rot[:, 2]
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        return n, np.cross(self.camera2world[:3, 3], n)
 
     # ----------------------------------------------------------------------------------------
     # Variants
