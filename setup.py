@@ -86,6 +86,7 @@ setup(
         'PyYAML>=6.0',
         'matplotlib>=3.11',
         'tqdm>=4.70',
+        'threadpoolctl>=3.8',
     ],
     extras_require={
         'test': [
