@@ -25,30 +25,12 @@ import numpy as np
 import yaml
 
 from constrained_mocap_ros.kinematics import Pose
+from constrained_mocap_ros.kinematics.rotations import matrix_from_quaternion, matrix_from_rpy, rpy_from_matrix
 from constrained_mocap_ros.model.types import Model
 
 from .errors import RegionError
 
-__all__ = ['matrix_to_rpy', 'parse_initial_pose', 'read_initial_pose', 'rpy_to_matrix', 'write_initial_pose']
-
-
-def rpy_to_matrix(rpy: Any) -> np.ndarray:
-    """``Rz(yaw) Ry(pitch) Rx(roll)`` of ``(roll, pitch, yaw)`` in rad, shape (3, 3)."""
-    r, p, y = (float(v) for v in rpy)
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
-
-
-def matrix_to_rpy(rot: np.ndarray) -> tuple[float, float, float]:
-    """Inverse of :func:`rpy_to_matrix` (pitch in [-pi/2, pi/2])."""
-    pitch = float(np.arcsin(np.clip(-rot[2, 0], -1.0, 1.0)))
-    roll = float(np.arctan2(rot[2, 1], rot[2, 2]))
-    yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
-    return roll, pitch, yaw
+__all__ = ['parse_initial_pose', 'read_initial_pose', 'write_initial_pose']
 
 
 def _vec(node: Any, n: int, where: str) -> np.ndarray:
@@ -92,17 +74,12 @@ def parse_initial_pose(text: str, model: Model, *, source: str = '<string>') -> 
     if 'position' in root:
         m2w[:3, 3] = _vec(root['position'], 3, f'{source}: root.position')
     if 'rpy' in root:
-        m2w[:3, :3] = rpy_to_matrix(_vec(root['rpy'], 3, f'{source}: root.rpy'))
+        m2w[:3, :3] = matrix_from_rpy(_vec(root['rpy'], 3, f'{source}: root.rpy'))
     if 'quaternion_xyzw' in root:
         q = _vec(root['quaternion_xyzw'], 4, f'{source}: root.quaternion_xyzw')
         if np.linalg.norm(q) < 1e-9:
             raise RegionError(f'{source}: root.quaternion_xyzw: zero quaternion')
-        x, y, z, w = q / np.linalg.norm(q)
-        m2w[:3, :3] = [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
+        m2w[:3, :3] = matrix_from_quaternion(q)
     theta = np.array(base.theta, dtype=np.float64).copy()
     joints = data.get('joints') or {}
     if not isinstance(joints, dict):
@@ -133,7 +110,7 @@ def write_initial_pose(path: str | Path, model: Model, pose: Pose) -> None:
         'model': model.name,
         'root': {
             'position': [float(v) for v in pose.model2world[:3, 3]],
-            'rpy': [float(v) for v in matrix_to_rpy(pose.model2world[:3, :3])],
+            'rpy': [float(v) for v in rpy_from_matrix(pose.model2world[:3, :3])],
         },
         'joints': {n: float(v) for n, v in zip(model.joint_names, pose.theta)},
     }

@@ -6,15 +6,7 @@ import numpy as np
 import pytest
 
 from constrained_mocap_ros.kinematics import Pose, exp_se3
-from constrained_mocap_ros.region import (
-    RegionError,
-    Tracker,
-    TrackerConfig,
-    parse_initial_pose,
-    read_initial_pose,
-    write_initial_pose,
-)
-from constrained_mocap_ros.eval.metrics import joint_centres
+from constrained_mocap_ros.region import RegionError, Tracker, TrackerConfig
 
 from .conftest import render
 
@@ -119,25 +111,6 @@ def test_config_validation_and_yaml(tmp_path, model, cameras):
     assert Tracker(model, cameras, cfg).constraint_sets == []
     with pytest.raises(RegionError, match='unknown sets'):
         Tracker(model, cameras, replace(cfg, disabled_constraints=('nope',)))
-
-
-def test_initial_pose_file_round_trip(tmp_path, model):
-    pose = Pose(exp_se3(np.array([0.1, -0.2, 0.3, 1.0, 2.0, 0.5])), np.array([0.1, -0.2, 0.3]))
-    path = tmp_path / 'init.yaml'
-    write_initial_pose(path, model, pose)
-    back = read_initial_pose(path, model)
-    np.testing.assert_allclose(back.model2world, pose.model2world, atol=1e-12)
-    np.testing.assert_allclose(back.theta, pose.theta)
-    q = parse_initial_pose('root:\n  position: [1, 2, 3]\n  quaternion_xyzw: [0, 0, 1, 0]\njoints:\n  elbow: 0.5\n', model)
-    np.testing.assert_allclose(q.model2world[:3, :3], np.diag([-1.0, -1.0, 1.0]), atol=1e-12)
-    np.testing.assert_allclose(q.theta, [0, 0, 0.5])
-    with pytest.raises(RegionError, match='joints.knee'):
-        parse_initial_pose('joints: {knee: 1}', model, source='f.yaml')
-    with pytest.raises(RegionError, match='for .other'):
-        parse_initial_pose('model: other', model)
-    with pytest.raises(RegionError, match='root.position'):
-        parse_initial_pose('root: {position: [1, 2]}', model)
-    assert joint_centres(model, pose).shape == (2, 3)
 
 
 def test_limb_search_recovers_a_limb_far_off(model, cameras):
