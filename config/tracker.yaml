@@ -51,8 +51,6 @@ tracker:
     damping_mode: adaptive
     # total weight of the temporal prior (three points per segment toward the predicted pose) relative to the total weight of the image correspondences (0: off).
     prior_weight: 0.05
-    # 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
-    solver_backend: auto
     # a step moving any segment origin more than this is scaled down (m).
     max_step_m: 0.05
     # confidence below which a frame counts as lost.

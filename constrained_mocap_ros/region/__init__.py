@@ -5,26 +5,24 @@ Pure Python (numpy, OpenCV, scipy); no ROS import. The ROS tracker node and the 
 """
 from __future__ import annotations
 
+from .config import TrackerConfig
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .errors import RegionError
 from .forces import ContourForces, ForceConfig, contour_forces
 from .initial_pose import parse_initial_pose, read_initial_pose, write_initial_pose
 from .silhouette import BACKGROUND_LABEL, PartTable, Silhouette, build_part_table, render_silhouette
-from .step import Correspondences, StepResult, solve_step
-from .tracker import FrameResult, Tracker, TrackerConfig
+from .tracker import FrameResult, Tracker
 
 __all__ = [
     'BACKGROUND_LABEL',
     'ColourDensities',
     'ContourForces',
-    'Correspondences',
     'DensityConfig',
     'ForceConfig',
     'FrameResult',
     'PartTable',
     'RegionError',
     'Silhouette',
-    'StepResult',
     'Tracker',
     'TrackerConfig',
     'build_part_table',
@@ -33,6 +31,5 @@ __all__ = [
     'parse_initial_pose',
     'read_initial_pose',
     'render_silhouette',
-    'solve_step',
     'write_initial_pose',
 ]

@@ -4,8 +4,9 @@ Everything the tracker does camera by camera lives in :class:`CameraGroup`, whic
 the rig's cameras and their state (colour densities, the frame's crops and bin images, the cached
 silhouettes between re-renders). The tracker keeps the pose, the prediction and the solve, and talks
 to its groups only through the methods below, whose arguments and results are plain, picklable data
-(segment motions, correspondences, energies): so one group can run in this process and the others in
-worker processes (:mod:`.camera_worker`) with no change to the tracking logic.
+(segment motions, correspondences, energies), sent as the call records of :mod:`.group_calls`: so
+one group can run in this process and the others in worker processes (:mod:`.camera_worker`) with
+no change to the tracking logic.
 
 Segment motions are passed as ``seg2world``, shape (S, 4, 4) (``KinematicTree.segment_transforms``):
 a group needs no kinematics, only the model's part table.
@@ -14,19 +15,27 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Any, Mapping, Sequence
+from typing import Callable, Mapping, Sequence, TypeVar
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.camera import Camera
+from constrained_mocap_ros.solver.data import Correspondences
+
 from .densities import ColourDensities, DensityConfig, lab_bins
-from .forces import ContourForces, ForceConfig, contour_forces, plucker_lines
+from .forces import ContourForces, ForceConfig, contour_correspondences, contour_forces
 from .silhouette import PartTable, Silhouette, projected_bbox, render_silhouette
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
 
 FloatArray = npt.NDArray[np.float64]
+ItemT = TypeVar('ItemT')
+ResultT = TypeVar('ResultT')
+
+#: No correspondences (a camera whose silhouette has no contour).
+_NO_ROWS = Correspondences(np.zeros(0, np.intp), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
 
 
 @dataclass(frozen=True)
@@ -62,7 +71,7 @@ class View:
         crop: ``(x0, y0, w, h)`` of the crop in this level's pixels.
     """
 
-    camera: Any
+    camera: Camera
     scale: float
     bins: npt.NDArray[np.int32]
     origin: tuple[int, int]
@@ -75,17 +84,15 @@ class CameraForces:
 
     Attributes:
         name: camera name.
-        forces: the contour forces (shifts, weights, segments, reference points).
-        n: shape (N, 3), world Plücker directions of the shifted points.
-        m: shape (N, 3), their moments (m).
+        forces: the contour forces (shifts, weights, segments, reference points); None: no contour.
+        correspondences: the forces' point-line rows for the solver (empty without forces).
         silhouette_ms: time spent rendering / re-projecting the silhouette (ms).
         forces_ms: time spent on the forces and the back-projection (ms).
     """
 
     name: str
     forces: ContourForces | None
-    n: FloatArray
-    m: FloatArray
+    correspondences: Correspondences
     silhouette_ms: float
     forces_ms: float
 
@@ -100,13 +107,13 @@ class CameraGroup:
         settings: the group's parameters.
     """
 
-    def __init__(self, cameras: Sequence[Any], table: PartTable, n_segments: int, settings: GroupSettings) -> None:
+    def __init__(self, cameras: Sequence[Camera], table: PartTable, n_segments: int, settings: GroupSettings) -> None:
         self.cameras = list(cameras)
         self.table = table
         self.settings = settings
         self.n_segments = int(n_segments)
         self.densities = {c.name: ColourDensities(self.n_segments, settings.density) for c in self.cameras}
-        self._levels: dict[tuple[str, int], Any] = {}
+        self._levels: dict[tuple[str, int], Camera] = {}
         self._views: dict[str, list[View]] = {}
         self._cached: dict[str, Silhouette] = {}
         self._pool = None
@@ -134,7 +141,7 @@ class CameraGroup:
             self._pool.shutdown(wait=False)
             self._pool = None
 
-    def _level_camera(self, camera: Any, level: int) -> Any:
+    def _level_camera(self, camera: Camera, level: int) -> Camera:
         key = (camera.name, level)
         cam = self._levels.get(key)
         if cam is None:
@@ -142,7 +149,7 @@ class CameraGroup:
             self._levels[key] = cam
         return cam
 
-    def _map(self, fn: Any, items: Sequence[Any]) -> list[Any]:
+    def _map(self, fn: Callable[[ItemT], ResultT], items: Sequence[ItemT]) -> list[ResultT]:
         return list(self._pool.map(fn, items)) if self._pool is not None else [fn(i) for i in items]
 
     # ------------------------------------------------------------------------- per frame
@@ -228,10 +235,10 @@ class CameraGroup:
                 sil = replace(sil, points=view.camera.project(world))
             t1 = time.perf_counter()
             if sil.points.shape[0] == 0:
-                return CameraForces(name, None, np.zeros((0, 3)), np.zeros((0, 3)), (t1 - t0) * 1e3, 0.0)
+                return CameraForces(name, None, _NO_ROWS, (t1 - t0) * 1e3, 0.0)
             fc = contour_forces(sil, view.bins, view.origin, self.densities[name], force_cfg)
-            n, m = plucker_lines(view.camera, fc.shifted)
-            return CameraForces(name, fc, n, m, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3)
+            rows = contour_correspondences(fc, view.camera)
+            return CameraForces(name, fc, rows, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3)
 
         return self._map(one, jobs)
 
@@ -272,15 +279,3 @@ class CameraGroup:
             view = per_level[min(cfg.density_level, len(per_level) - 1)]
             sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
             self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale, trusted=trusted)
-
-    # ------------------------------------------------------------------------- dispatch
-    def call(self, method: str, args: tuple) -> Any:
-        """Run one of :data:`REMOTE_METHODS` by name (what a worker process executes)."""
-        if method not in REMOTE_METHODS:
-            msg = f'camera group: {method!r} is not a group method ({sorted(REMOTE_METHODS)})'
-            raise ValueError(msg)
-        return getattr(self, method)(*args)
-
-
-#: The methods a tracker calls on its groups (locally or in a worker process).
-REMOTE_METHODS = frozenset({'prepare', 'forces', 'region_energy', 'update_densities', 'reset'})

@@ -7,10 +7,12 @@ process and starts ``k`` worker processes holding one group each; every call is 
 first and collected after, so the groups compute at the same time and the tracker process works on
 its own group meanwhile.
 
-Protocol (one :class:`multiprocessing.connection.Connection` over a Unix socket pair per worker):
-the tracker first sends the group's construction arguments, then ``(method, args)`` per call; the
-worker answers ``('ok', result)`` or ``('error', text)``. Arguments and results are numpy arrays
-and small records, pickled; the images of ``prepare`` (the only large argument, 0.9 MB per VGA
+A :class:`CameraWorker` is a :class:`~.group_calls.GroupHost`, as the in-process
+:class:`~.group_calls.LocalGroup` is. Wire protocol (one :class:`multiprocessing.connection.Connection`
+over a Unix socket pair per worker): the tracker first sends the group's construction arguments,
+then one :mod:`.group_calls` record per call; the worker runs it on its group and answers
+``('ok', result)`` or ``('error', text)``. Records and results are numpy arrays and small records,
+pickled; the images of :class:`~.group_calls.Prepare` (the only large argument, 0.9 MB per VGA
 camera) go through shared memory instead: one anonymous ``memfd`` per worker with a fixed slot per
 camera (the tracker checks every image against its camera's size), so a frame costs one copy into
 the slot, not a pickle, a socket write and a read.
@@ -35,61 +37,26 @@ import subprocess
 import sys
 import traceback
 from multiprocessing.connection import Connection
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from constrained_mocap_ros.camera import Camera
+
 from .camera_group import CameraGroup, GroupSettings
-from .errors import RegionError
+from .errors import CameraWorkerError
+from .group_calls import GROUP_CALLS, GroupCall, Prepare
 from .silhouette import PartTable
 
-__all__ = ['CameraWorker', 'CameraWorkerError', 'ImageSlots', 'LocalGroup', 'call_all', 'main']
+__all__ = ['CameraWorker', 'CameraWorkerError', 'ImageSlots', 'main']
 
 #: Seconds a worker gets to start (a fresh interpreter importing numpy, OpenCV and this package).
 WORKER_START_TIMEOUT_S = 60.0
 #: Seconds a worker gets to answer one call (calls take milliseconds; a stalled worker is failed
 #: and its cameras move into the tracker process).
 WORKER_CALL_TIMEOUT_S = 10.0
-
-
-class CameraWorkerError(RegionError):
-    """A camera worker process failed (died, timed out, or raised).
-
-    Attributes:
-        names: the failed worker's cameras.
-    """
-
-    def __init__(self, message: str, names: Sequence[str] = ()) -> None:
-        super().__init__(message)
-        self.names = tuple(names)
-
-
-class LocalGroup:
-    """A camera group in the tracker's own process, with the worker's submit / result interface."""
-
-    def __init__(self, group: CameraGroup) -> None:
-        self.group = group
-        self._pending: tuple[str, tuple] | None = None
-
-    @property
-    def names(self) -> list[str]:
-        """The group's camera names."""
-        return self.group.names
-
-    def submit(self, method: str, *args: Any) -> None:
-        """Remember a call; it runs in :meth:`result` (while the workers compute theirs)."""
-        self._pending = (method, args)
-
-    def result(self) -> Any:
-        """Run the remembered call and return its result."""
-        method, args = self._pending
-        self._pending = None
-        return self.group.call(method, args)
-
-    def close(self) -> None:
-        """Release the group's threads."""
-        self.group.close()
 
 
 class ImageSlots:
@@ -137,7 +104,7 @@ class ImageSlots:
 
 
 class _InSlots(tuple):
-    """``prepare``'s images argument when the images are in the worker's :class:`ImageSlots`."""
+    """:class:`~.group_calls.Prepare`'s images when they are in the worker's :class:`ImageSlots`."""
 
 
 def _serve(conn: Connection, slots_fd: int = -1) -> None:
@@ -159,13 +126,16 @@ def _serve(conn: Connection, slots_fd: int = -1) -> None:
     conn.send(('ok', None))
     while True:
         try:
-            method, args = conn.recv()
+            call = conn.recv()
         except (EOFError, OSError, KeyboardInterrupt):
             return
-        if method == 'prepare' and isinstance(args[0], _InSlots) and slots is not None:
-            args = (slots.read(args[0]), *args[1:])
+        if isinstance(call, Prepare) and isinstance(call.images, _InSlots) and slots is not None:
+            call = replace(call, images=slots.read(call.images))
         try:
-            out = ('ok', group.call(method, args))
+            if not isinstance(call, GROUP_CALLS):
+                msg = f'camera worker: {type(call).__name__} is not a group call ({[c.__name__ for c in GROUP_CALLS]})'
+                raise TypeError(msg)
+            out = ('ok', call.run(group))
         except Exception:  # noqa: BLE001 - the tracker decides what a failure means
             out = ('error', traceback.format_exc())
         try:
@@ -175,7 +145,7 @@ def _serve(conn: Connection, slots_fd: int = -1) -> None:
 
 
 class CameraWorker:
-    """A camera group in a worker process.
+    """A camera group in a worker process (a :class:`~.group_calls.GroupHost`).
 
     Args:
         cameras: the worker's cameras.
@@ -188,7 +158,9 @@ class CameraWorker:
         CameraWorkerError: the process did not start or its group could not be built.
     """
 
-    def __init__(self, cameras: Sequence[Any], table: PartTable, n_segments: int, settings: GroupSettings,
+    in_process = False
+
+    def __init__(self, cameras: Sequence[Camera], table: PartTable, n_segments: int, settings: GroupSettings,
                  blas_threads: int = 1) -> None:
         self._names = [c.name for c in cameras]
         try:
@@ -215,7 +187,7 @@ class CameraWorker:
         finally:
             theirs.close()
         self._conn = Connection(ours.detach())
-        self._pending: str | bool = False
+        self._pending = ''  # what the submitted call is (for messages); '' none
         try:
             self._conn.send((list(cameras), table, int(n_segments), settings, int(blas_threads)))
         except OSError as err:
@@ -249,21 +221,21 @@ class CameraWorker:
             raise CameraWorkerError(msg, self._names)
         return value
 
-    def submit(self, method: str, *args: Any) -> None:
+    def submit(self, call: GroupCall[Any]) -> None:
         """Send a call; collect it with :meth:`result`."""
-        if method == 'prepare' and self._slots is not None:
-            args = (_InSlots(self._slots.write(args[0])), *args[1:])
+        if isinstance(call, Prepare) and self._slots is not None:
+            call = replace(call, images=_InSlots(self._slots.write(call.images)))
         try:
-            self._conn.send((method, args))
+            self._conn.send(call)
         except (OSError, ValueError) as err:
-            msg = f'camera worker {self._names}: cannot send {method}: {err!r}'
+            msg = f'camera worker {self._names}: cannot send {call.what}: {err!r}'
             raise CameraWorkerError(msg, self._names) from err
-        self._pending = method
+        self._pending = call.what
 
     def result(self) -> Any:
         """Wait for the answer to the last :meth:`submit`."""
-        method, self._pending = self._pending, False
-        return self._wait(str(method))
+        what, self._pending = self._pending, ''
+        return self._wait(what)
 
     def close(self) -> None:
         """Stop the worker (closing the socket ends its loop)."""
@@ -279,43 +251,6 @@ class CameraWorker:
         if self._slots is not None:
             self._slots.close()
             self._slots = None
-
-
-def call_all(groups: Sequence[Any], method: str, *args: Any, per_group: Sequence[tuple] | None = None) -> list[Any]:
-    """Call ``method`` on every group at the same time; results in group order.
-
-    Args:
-        groups: :class:`LocalGroup` / :class:`CameraWorker` objects.
-        method: the group method.
-        *args: arguments for every group.
-        per_group: instead of ``args``, one argument tuple per group.
-
-    Raises:
-        CameraWorkerError: the first failure, after every other group's answer was collected
-            (so no answer is left in a pipe).
-    """
-    error: CameraWorkerError | None = None
-    sent = []
-    for i, g in enumerate(groups):
-        try:
-            g.submit(method, *(per_group[i] if per_group is not None else args))
-            sent.append(True)
-        except CameraWorkerError as err:
-            error = error or err
-            sent.append(False)
-    results: list[Any] = [None] * len(groups)
-    # Local groups compute now, while the workers compute theirs; then the workers' answers.
-    order = sorted(range(len(groups)), key=lambda i: not isinstance(groups[i], LocalGroup))
-    for i in order:
-        if not sent[i] or error is not None and isinstance(groups[i], LocalGroup):
-            continue
-        try:
-            results[i] = groups[i].result()
-        except CameraWorkerError as err:
-            error = error or err
-    if error is not None:
-        raise error
-    return results
 
 
 def main(fd: int, slots_fd: int = -1) -> None:

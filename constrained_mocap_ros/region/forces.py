@@ -10,7 +10,8 @@ outside). If the pixel at the contour looks like the object the best split lies 
 inward, so the direction is the paper's; the magnitude is where the evidence changes sign rather
 than a fixed step, which lets the forces cancel at the true contour.
 Each shifted point ``q' = q + t n`` back-projects to a Plücker line ``(n, m)`` through the camera;
-``(s, x, n, m, weight)`` is one point-line correspondence (paper eq. 5-7).
+``(s, x, n, m, weight)`` is one point-line correspondence (paper eq. 5-7), emitted as the solver's
+:class:`~constrained_mocap_ros.solver.data.Correspondences` (:func:`contour_correspondences`).
 """
 from __future__ import annotations
 
@@ -20,14 +21,17 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.camera import Camera
+from constrained_mocap_ros.solver.data import Correspondences
+
 from .densities import ColourDensities
 from .silhouette import Silhouette
 
-__all__ = ['ContourForces', 'ForceConfig', 'contour_forces', 'plucker_lines']
+__all__ = ['ContourForces', 'ForceConfig', 'contour_correspondences', 'contour_forces']
 
 FloatArray = npt.NDArray[np.float64]
 
-#: Undistortion iterations for the back-projection of shifted points. The camera module uses 100
+#: Undistortion criteria for the back-projection of shifted points. The camera module uses 100
 #: iterations to 1e-14 for exact round trips (~1.0 ms per 300 points); 10 iterations agree with
 #: it to ~1e-9 px on the shipped plumb_bob rigs at ~0.16 ms (measured), far below a pixel force.
 UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 1e-9)
@@ -143,30 +147,19 @@ def contour_forces(
     )
 
 
-def plucker_lines(camera: object, pixels: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """World Plücker lines ``(n, m)`` of distorted pixels, like ``Camera.plucker_lines``.
+def contour_correspondences(forces: ContourForces, camera: Camera) -> Correspondences:
+    """The solver's point-line rows of one camera's forces (paper eq. 5-7).
 
-    The same ray construction as the camera module's, with :data:`UNDISTORT_CRITERIA` instead of
-    its exact-round-trip criteria (the tracker back-projects thousands of points per frame).
+    Each shifted point ``q'`` back-projects to the Plücker line ``(n, m)`` of its viewing ray
+    (:meth:`Camera.plucker_lines` with :data:`UNDISTORT_CRITERIA`); the row asks the surface point
+    (segment ``s``, reference point ``x``) to lie on it, with the force's weight.
 
     Args:
-        camera: a :class:`~constrained_mocap_ros.camera.Camera`.
-        pixels: shape (N, 2), distorted pixel coordinates (px).
+        forces: the camera's contour forces.
+        camera: the camera at the forces' resolution.
 
     Returns:
-        ``(n, m)``: unit directions (N, 3) and moments ``c x n`` (N, 3), world frame.
+        One correspondence per force.
     """
-    px = np.ascontiguousarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
-    if px.shape[0] == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    if camera.has_distortion:
-        xy = cv2.undistortPoints(px, np.asarray(camera.K), np.asarray(camera.D), None, None, None,
-                                 UNDISTORT_CRITERIA).reshape(-1, 2)
-    else:
-        k = camera.K
-        xy = (px.reshape(-1, 2) - [k[0, 2], k[1, 2]]) / [k[0, 0], k[1, 1]]
-    rot = camera.camera2world[:3, :3]
-    d = xy @ rot[:, :2].T + rot[:, 2]
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    c = camera.camera2world[:3, 3]
-    return d, np.cross(c, d)
+    n, m = camera.plucker_lines(forces.shifted, criteria=UNDISTORT_CRITERIA)
+    return Correspondences(forces.segments, forces.ref_points, n, m, forces.weights)

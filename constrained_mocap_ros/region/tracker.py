@@ -20,245 +20,44 @@ the ROS tracker node run. Per frame set:
 
 Everything done camera by camera in 3-5 (crops, bins, silhouettes, forces, region energies,
 densities) runs in :class:`~.camera_group.CameraGroup` objects, one in this process and, with
-``workers``, others in worker processes (:mod:`.camera_worker`); the tracker keeps the pose, the
-prediction, the solve and the decisions.
+``workers``, others in worker processes (:mod:`.camera_worker`), reached through the call records
+of :mod:`.group_calls`; the tracker keeps the pose, the prediction, the solve (:mod:`.step`) and
+the decisions. The confidence is scored in :mod:`.confidence`; after the refinement, limbs whose
+contour disagrees are searched (:mod:`.limb_search`). The settings are :class:`~.config.TrackerConfig`.
 """
 from __future__ import annotations
 
 import os
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.camera import Camera
 from constrained_mocap_ros.kinematics import Pose, exp_se3, log_se3
 from constrained_mocap_ros.model.types import ConstraintSet, Model
+from constrained_mocap_ros.solver import Correspondences, PointTargets
 
 from .blas import set_blas_threads
-from .camera_group import CameraForces, CameraGroup, GroupSettings
-from .camera_worker import CameraWorker, CameraWorkerError, LocalGroup, call_all
-from .densities import DensityConfig
-from .errors import RegionError
+from .camera_group import CameraGroup
+from .camera_worker import CameraWorker
+from .confidence import agreement_fraction, frame_score, segment_agreement
+from .config import TrackerConfig
+from .errors import CameraWorkerError, RegionError
 from .forces import ContourForces, ForceConfig
+from .group_calls import Forces, GroupHost, LocalGroup, Prepare, RegionEnergy, Reset, UpdateDensities, call_all, call_each
+from .limb_search import LimbSearch
 from .silhouette import PartTable, build_part_table
-from .step import Correspondences, PoseStepper
+from .step import PoseStepper
 
-__all__ = ['FrameResult', 'Tracker', 'TrackerConfig']
+__all__ = ['FrameResult', 'Tracker']
 
 FloatArray = npt.NDArray[np.float64]
 
 #: Images whose maximum channel value is at most this count as all black.
 BLACK_LEVEL = 8
-DEBUG = False
-
-
-@dataclass(frozen=True)
-class TrackerConfig:
-    """Tracker parameters; field names are the YAML keys and the ROS parameter names.
-
-    Attributes:
-        iterations: maximum solver iterations per pyramid level.
-        epsilon: stop when the largest segment-origin displacement of an iteration, averaged
-            over the last three iterations, is below this (m).
-        min_iterations: iterations per level before the epsilon test applies.
-        pyramid_levels: number of image pyramid levels (1 = full resolution only).
-        density_bins: CIELab a/b bins.
-        l_bins: CIELab L bins.
-        forgetting: weight of the newest frame in the colour densities, (0, 1].
-        band_px: background band width (px, full resolution).
-        density_level: pyramid level the colour densities are estimated at (clipped to the levels).
-        density_interval: adapt the colour densities every this many confident frames.
-        contour_spacing_px: contour sample spacing (px, at each level).
-        silhouette_every: re-render silhouettes every this many iterations (in between, the
-            contour points are re-projected at the new pose). 3 renders twice in 6 iterations; on
-            300-frame VGA bags it was as accurate as 2 and 6 (snowboarder 6.03 / 6.08 / 6.06 mm,
-            cyclist 6.01 / 6.05 / 6.05 mm for 3 / 2 / 6) and ~1.2x faster than 2.
-        search_samples: K samples each side of the contour along the normal.
-        sample_step_px: distance between normal samples (px, at each level).
-        max_vertices_per_part: vertex cap per convex part for silhouettes.
-        roi_margin_px: margin of the per-frame crop around the predicted silhouette (px, full res).
-        use_constraints: master switch of the soft constraints.
-        disabled_constraints: names of constraint sets to leave out.
-        constraint_weight_scale: multiplies every constraint set's weight.
-        robust_scale: distance (m) at which the solver's robust loss down-weights a correspondence.
-        damping: initial Levenberg-Marquardt lambda ('adaptive') or Tikhonov weight ('fixed').
-        damping_mode: the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
-        prior_weight: total weight of the temporal prior (three points per segment toward the
-            predicted pose) relative to the total weight of the image correspondences (0: off).
-        solver_backend: 'auto' (the project solver if importable), 'solver' or 'local' (region.step).
-        max_step_m: a step moving any segment origin more than this is scaled down (m).
-        confidence_threshold: confidence below which a frame counts as lost.
-        constraint_tolerance_m: constraint distance at which the confidence factor is exp(-1) (m).
-        recovery_search_scale: search-range multiplier for frames after a lost frame.
-        constant_velocity: use constant-velocity prediction (else the last pose).
-        gap_level_ms: a frame more than this after the previous tracked one (dropped sets, a
-            slower rig) gets one more pyramid level, as the recovery path does (ms; 0: never).
-            Every 4th frame of the 100 Hz snowboarder (40 ms): 133.5 mm and 34 of 75 frames lost
-            with one level, 14.7 mm and none lost with two; every 2nd (20 ms) tracks with one.
-        clamp_joint_limits: clamp joint angles to the model's limits after each step.
-        limb_search: run the limb hypothesis search for limbs whose contour disagrees.
-        limb_agreement: contour agreement of a segment below which its limb is searched.
-        limb_min_samples: a segment needs this many contour samples to be judged.
-        limb_search_deltas: joint-angle offsets tried (rad, both signs).
-        limb_energy_gain: region-energy gain per contour sample a hypothesis must bring.
-        limb_search_max_segments: segments searched per frame (worst first).
-        limb_chain_depth: segments of a searched limb chain (the segment and its ancestors).
-        limb_retry_interval: while a segment keeps disagreeing, search it again after this many
-            frames (it is searched at once when its agreement drops). 1 (every frame) is needed to
-            recover the snowboarder's arms (100 frames: 6.8 mm; 2: 34.7 mm); 10 suits the cyclist,
-            whose hands/feet disagree chronically (60 frames: 3.8 mm at 64 instead of ~150 ms).
-        limb_hidden_interval: every this many frames also search segments with too few contour
-            samples (hidden limbs); 0 never.
-        include_gear: track gear segments' silhouettes too.
-        world_occluders: the model's static world objects (bike frame) hide model contours.
-        threads: worker threads for the per-camera silhouettes and forces (1: none).
-        workers: worker processes for the per-camera work (silhouettes, forces, region energies,
-            densities); the cameras are split between them and the tracker's own process.
-            -1: one per usable core beyond the first (at most one per camera beyond the tracker's
-            own share; 1 on a 2-core machine); 0: all cameras in this process.
-        blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
-            1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
-    """
-
-    iterations: int = 6
-    epsilon: float = 1e-3
-    min_iterations: int = 2
-    pyramid_levels: int = 1
-    density_bins: int = 16
-    l_bins: int = 8
-    forgetting: float = 0.3
-    band_px: int = 20
-    density_level: int = 0
-    density_interval: int = 2
-    contour_spacing_px: float = 5.0
-    silhouette_every: int = 3
-    search_samples: int = 5
-    sample_step_px: float = 1.0
-    max_vertices_per_part: int = 128
-    roi_margin_px: int = 32
-    use_constraints: bool = True
-    disabled_constraints: tuple[str, ...] = ()
-    constraint_weight_scale: float = 1.0
-    robust_scale: float = 0.02
-    damping: float = 1e-3
-    damping_mode: str = 'adaptive'
-    prior_weight: float = 0.05
-    solver_backend: str = 'auto'
-    max_step_m: float = 0.05
-    confidence_threshold: float = 0.35
-    constraint_tolerance_m: float = 0.05
-    recovery_search_scale: float = 2.0
-    constant_velocity: bool = True
-    gap_level_ms: float = 25.0
-    clamp_joint_limits: bool = True
-    limb_search: bool = True
-    limb_agreement: float = 0.4
-    limb_min_samples: int = 6
-    limb_search_deltas: tuple[float, ...] = (0.4,)
-    limb_energy_gain: float = 1.0
-    limb_search_max_segments: int = 4
-    limb_chain_depth: int = 2
-    limb_retry_interval: int = 1
-    limb_hidden_interval: int = 0
-    include_gear: bool = True
-    world_occluders: bool = True
-    threads: int = 1
-    workers: int = -1
-    blas_threads: int = 1
-
-    def __post_init__(self) -> None:
-        checks = {
-            'iterations': self.iterations >= 1,
-            'epsilon': self.epsilon > 0,
-            'min_iterations': 1 <= self.min_iterations <= self.iterations,
-            'pyramid_levels': 1 <= self.pyramid_levels <= 5,
-            'density_bins': 2 <= self.density_bins <= 64,
-            'l_bins': 1 <= self.l_bins <= 64,
-            'forgetting': 0 < self.forgetting <= 1,
-            'band_px': self.band_px >= 2,
-            'density_level': 0 <= self.density_level <= 4,
-            'density_interval': self.density_interval >= 1,
-            'contour_spacing_px': self.contour_spacing_px > 0,
-            'silhouette_every': self.silhouette_every >= 1,
-            'search_samples': self.search_samples >= 1,
-            'sample_step_px': self.sample_step_px > 0,
-            'max_vertices_per_part': self.max_vertices_per_part >= 4,
-            'roi_margin_px': self.roi_margin_px >= 0,
-            'constraint_weight_scale': self.constraint_weight_scale >= 0,
-            'robust_scale': self.robust_scale > 0,
-            'solver_backend': self.solver_backend in ('auto', 'solver', 'local'),
-            'damping': self.damping >= 0,
-            'damping_mode': self.damping_mode in ('adaptive', 'fixed'),
-            'prior_weight': self.prior_weight >= 0,
-            'max_step_m': self.max_step_m > 0,
-            'confidence_threshold': 0 <= self.confidence_threshold <= 1,
-            'constraint_tolerance_m': self.constraint_tolerance_m > 0,
-            'recovery_search_scale': self.recovery_search_scale >= 1,
-            'gap_level_ms': self.gap_level_ms >= 0,
-            'blas_threads': self.blas_threads >= 0,
-            'limb_retry_interval': self.limb_retry_interval >= 1,
-            'threads': 1 <= self.threads <= 16,
-            'workers': -1 <= self.workers <= 16,
-        }
-        for name, ok in checks.items():
-            if not ok:
-                msg = f'tracker config: {name} = {getattr(self, name)!r} is out of range'
-                raise RegionError(msg)
-        object.__setattr__(self, 'disabled_constraints', tuple(self.disabled_constraints))
-        object.__setattr__(self, 'limb_search_deltas', tuple(float(v) for v in self.limb_search_deltas))
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any], *, source: str = '<mapping>') -> TrackerConfig:
-        """Build from a YAML mapping (or ROS parameters); unknown keys are an error naming ``source``."""
-        known = {f.name: f for f in fields(cls)}
-        kwargs = {}
-        for key, value in values.items():
-            if key not in known:
-                msg = f'{source}: unknown tracker parameter {key!r} (known: {sorted(known)})'
-                raise RegionError(msg)
-            default = getattr(cls(), key)
-            try:
-                if isinstance(default, bool):
-                    if not isinstance(value, bool):
-                        raise TypeError
-                    kwargs[key] = value
-                elif isinstance(default, tuple):
-                    conv = float if default and isinstance(default[0], float) else str
-                    kwargs[key] = tuple(conv(v) for v in (value or ()))
-                else:
-                    kwargs[key] = type(default)(value)
-            except (TypeError, ValueError) as err:
-                msg = f'{source}: tracker parameter {key!r} = {value!r} is not a {type(default).__name__}'
-                raise RegionError(msg) from err
-        return cls(**kwargs)
-
-    @classmethod
-    def from_yaml(cls, path: str) -> TrackerConfig:
-        """Load from a YAML file: either the mapping itself or ``{tracker: {ros__parameters: {...}}}``."""
-        import yaml
-
-        try:
-            with open(path, encoding='utf-8') as fh:
-                data = yaml.safe_load(fh) or {}
-        except (OSError, yaml.YAMLError) as err:
-            msg = f'{path}: cannot read tracker config: {err}'
-            raise RegionError(msg) from err
-        if isinstance(data, dict) and len(data) == 1 and isinstance(next(iter(data.values())), dict):
-            inner = next(iter(data.values()))
-            data = inner.get('ros__parameters', inner)
-        if not isinstance(data, dict):
-            msg = f'{path}: tracker config must be a mapping, got {type(data).__name__}'
-            raise RegionError(msg)
-        return cls.from_mapping(data, source=path)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict (YAML/ROS-parameter friendly)."""
-        out = asdict(self)
-        out['disabled_constraints'] = list(self.disabled_constraints)
-        out['limb_search_deltas'] = list(self.limb_search_deltas)
-        return out
 
 
 @dataclass(frozen=True)
@@ -326,13 +125,77 @@ class FrameResult:
         }
 
 
-@dataclass
-class _Refine:
-    """What one frame's refinement iterations share."""
+@dataclass(frozen=True)
+class _Frame:
+    """One frame set's settings and bookkeeping, shared by the steps of :meth:`Tracker.process`.
 
+    Attributes:
+        stamp_ns: the frame set's stamp (ns).
+        t_start: ``time.perf_counter()`` at the start of the frame (s).
+        recovering: the frame runs on the recovery path.
+        levels: pyramid levels of the frame.
+        search_scale: search-range multiplier of the frame.
+        force_cfg: the contour-force settings of the frame.
+        constraint_sets: the enabled constraint sets.
+        missing: cameras without a usable image.
+        reasons: reasons for bad cameras / frames (grows while the frame is tracked).
+        timings: time per stage (ms; grows while the frame is tracked).
+    """
+
+    stamp_ns: int
+    t_start: float
+    recovering: bool
+    levels: int
+    search_scale: float
     force_cfg: ForceConfig
-    prior_targets: FloatArray
-    timings: dict
+    constraint_sets: tuple[ConstraintSet, ...]
+    missing: tuple[str, ...]
+    reasons: list[str]
+    timings: dict[str, float]
+
+
+@dataclass(frozen=True)
+class _Refined:
+    """The outcome of the refinement iterations over some pyramid levels.
+
+    Attributes:
+        pose: the refined pose.
+        iterations: solver iterations run.
+        converged: the epsilon criterion was met at the last level.
+        forces: the contour forces by camera at the last iteration.
+    """
+
+    pose: Pose
+    iterations: int
+    converged: bool
+    forces: dict[str, ContourForces]
+
+
+@dataclass(frozen=True)
+class _Estimate:
+    """A frame's estimate, as the result reports it.
+
+    Attributes:
+        pose: the estimated pose.
+        converged: the epsilon criterion was met at the finest level.
+        iterations: total solver iterations.
+        residual_px: mean |shift| of the final contour forces (px).
+        confidence: in [0, 1].
+        lost: confidence below the threshold (or no usable camera).
+        cameras_used: names of the cameras that contributed.
+        n_correspondences: contour samples at the last iteration.
+        levels: pyramid levels the frame was refined over (0: not refined).
+    """
+
+    pose: Pose
+    converged: bool = False
+    iterations: int = 0
+    residual_px: float = 0.0
+    confidence: float = 0.0
+    lost: bool = True
+    cameras_used: tuple[str, ...] = ()
+    n_correspondences: int = 0
+    levels: int = 0
 
 
 class Tracker:
@@ -349,7 +212,7 @@ class Tracker:
     def __init__(
         self,
         model: Model,
-        cameras: Sequence[Any],
+        cameras: Sequence[Camera],
         config: TrackerConfig | None = None,
         initial_pose: Pose | None = None,
     ) -> None:
@@ -387,34 +250,15 @@ class Tracker:
             pts += [org, cen, verts[int(np.argmax(off))]]
         self._prior_segments = np.array(segs, dtype=np.intp)
         self._prior_points = np.array(pts, dtype=np.float64)
-        self._group_settings = GroupSettings(
-            density=DensityConfig(
-                density_bins=self.config.density_bins,
-                l_bins=self.config.l_bins,
-                forgetting=self.config.forgetting,
-                band_px=self.config.band_px,
-            ),
-            contour_spacing_px=self.config.contour_spacing_px,
-            roi_margin_px=self.config.roi_margin_px,
-            band_px=self.config.band_px,
-            density_level=self.config.density_level,
-            threads=self.config.threads,
-        )
-        self._groups: list[Any] = []
+        self._group_settings = self.config.group_settings()
+        self._groups: list[GroupHost] = []
         #: Problems of the camera workers (start failures, fall-backs), newest last.
         self.notes: list[str] = []
         self._pending_reasons: list[str] = []
         self._start_groups()
-        self._limb_low = np.zeros(len(model.segments), bool)
-        self._limb_last = np.full(len(model.segments), -10**9)
         neutral = model.initial_pose.theta if model.initial_pose is not None else np.zeros(model.tree.n_joints)
-        self._neutral = np.array(neutral, dtype=np.float64)
-        self.stepper = PoseStepper(
-            model, self.constraint_sets, constraint_weight_scale=self.config.constraint_weight_scale,
-            damping=self.config.damping, robust_scale=self.config.robust_scale,
-            max_step=4 * self.config.max_step_m, backend=self.config.solver_backend,
-            damping_mode=self.config.damping_mode,
-        )
+        self.limb_search = LimbSearch(model.tree, neutral, self.config.limb_search_config())
+        self.stepper = PoseStepper(model, self.config.solver_config([c.name for c in self.constraint_sets]))
         start = initial_pose or model.initial_pose or model.tree.zero_pose()
         self.reset(start)
         self.counters: dict[str, int] = {
@@ -441,7 +285,7 @@ class Tracker:
         n = max(0, min(n, len(self.cameras) - 1))
         shares = [self.cameras[k::n + 1] for k in range(n + 1)]
         nseg = len(self.model.segments)
-        groups: list[Any] = []
+        groups: list[GroupHost] = []
         try:
             for share in shares[:n]:
                 groups.append(CameraWorker(share, self.table, nseg, self._group_settings, self.config.blas_threads))
@@ -457,8 +301,9 @@ class Tracker:
     def _fall_back(self, err: CameraWorkerError) -> str:
         """Move a failed worker's cameras into this process (their densities start afresh)."""
         self.counters['worker_failures'] += 1
-        failed = [g for g in self._groups if isinstance(g, CameraWorker) and tuple(g.names) == err.names]
-        for g in failed or [g for g in self._groups if isinstance(g, CameraWorker)]:
+        workers = [g for g in self._groups if not g.in_process]
+        failed = [g for g in workers if tuple(g.names) == err.names]
+        for g in failed or workers:
             g.close()
             self._groups.remove(g)
             self._groups.insert(0, LocalGroup(CameraGroup(
@@ -490,9 +335,6 @@ class Tracker:
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass
 
-    def _call(self, method: str, *args: Any, per_group: Sequence[tuple] | None = None) -> list[Any]:
-        return call_all(self._groups, method, *args, per_group=per_group)
-
     # ----------------------------------------------------------------------------- state
     def reset(self, pose: Pose) -> None:
         """Restart from ``pose``: no velocity, densities re-estimated at the next frame."""
@@ -503,7 +345,7 @@ class Tracker:
         self._pose_stamp: int | None = None
         self._recovering = False
         self._frames_since_density = 0
-        self._call('reset')
+        call_all(self._groups, Reset())
 
     @property
     def constraint_sets(self) -> list[ConstraintSet]:
@@ -525,7 +367,7 @@ class Tracker:
             theta = np.clip(theta, self.model.tree.lower, self.model.tree.upper)
         return Pose(m2w, theta)
 
-    def _check_image(self, camera: Any, image: Any) -> tuple[npt.NDArray[np.uint8] | None, str]:
+    def _check_image(self, camera: Camera, image: Any) -> tuple[npt.NDArray[np.uint8] | None, str]:
         if image is None:
             return None, 'missing_camera'
         img = np.asarray(image)
@@ -580,44 +422,44 @@ class Tracker:
         pose = self._predict()
         recovering = self._recovering
         gap = self._pose_stamp is not None and cfg.gap_level_ms > 0 and stamp_ns - self._pose_stamp > cfg.gap_level_ms * 1e6
-        levels = cfg.pyramid_levels + (1 if recovering or gap else 0)
         search_scale = cfg.recovery_search_scale if recovering else 1.0
-        force_cfg = ForceConfig(
-            search_samples=max(1, int(round(cfg.search_samples * search_scale))),
-            sample_step_px=cfg.sample_step_px,
+        frame = _Frame(
+            stamp_ns=int(stamp_ns), t_start=t_start, recovering=recovering,
+            levels=cfg.pyramid_levels + (1 if recovering or gap else 0), search_scale=search_scale,
+            force_cfg=cfg.force_config(search_scale), constraint_sets=tuple(self.constraint_sets),
+            missing=tuple(missing), reasons=reasons, timings=timings,
         )
-        csets = self.constraint_sets
 
         if not images:
             self.counters['frames_no_data'] += 1
             reasons.append('no usable camera image')
-            return self._result(stamp_ns, pose, False, 0, 0.0, 0.0, True, recovering, (), missing, reasons, 0, timings, t_start, keep_state=True)
+            return self._result(frame, _Estimate(pose), keep_state=True)
 
         # A worker that fails moves its cameras into this process and the frame is tracked again
         # from the same prediction; every fall-back removes a worker, so this loop ends.
         while True:
             try:
-                return self._track(pose, images, levels, search_scale, force_cfg, recovering, csets,
-                                   reasons, missing, stamp_ns, timings, t_start)
+                return self._track(pose, images, frame)
             except CameraWorkerError as err:
-                if not any(isinstance(g, CameraWorker) for g in self._groups):
+                if not any(not g.in_process for g in self._groups):
                     raise
                 reasons.append(self._fall_back(err))
 
-    def _track(self, pose, images, levels, search_scale, force_cfg, recovering, csets, reasons, missing,
-               stamp_ns, timings, t_start) -> FrameResult:
+    def _track(self, pose: Pose, images: Mapping[str, npt.NDArray[np.uint8]], frame: _Frame) -> FrameResult:
         """Steps 3-5 of the module docstring for one frame set with at least one usable image."""
         cfg = self.config
         tree = self.model.tree
+        timings = frame.timings
         # Per-frame crop around the predicted silhouette, aligned to the coarsest level.
         t0 = time.perf_counter()
         seg2world = tree.segment_transforms(pose)
-        prepared = self._call('prepare', per_group=[
-            ({n: images[n] for n in g.names if n in images}, seg2world, levels, search_scale) for g in self._groups])
+        prepared = call_each(self._groups, [
+            Prepare({n: images[n] for n in g.names if n in images}, seg2world, frame.levels, frame.search_scale)
+            for g in self._groups])
         views: list[str] = []
         for names, why in prepared:
             views += names
-            reasons += why
+            frame.reasons.extend(why)
         views = [c.name for c in self.cameras if c.name in views]
         timings['prepare'] += (time.perf_counter() - t0) * 1e3
 
@@ -625,38 +467,30 @@ class Tracker:
         # Temporal prior: three points per segment pulled (weakly, robustly) to the prediction;
         # it keeps weakly observed freedoms (the knee swivel with the foot on the pedal) in place.
         prior_targets = tree.transform_points(pose, self._prior_segments, self._prior_points)
-        ctx = _Refine(force_cfg, prior_targets, timings)
-        pose, total_iters, converged, last_forces = self._refine(pose, ctx, range(levels - 1, -1, -1))
+        refined = self._refine(pose, prior_targets, frame, range(frame.levels - 1, -1, -1))
+        total_iters = refined.iterations
         if cfg.limb_search:
             t0 = time.perf_counter()
-            found = self._limb_search(pose, ctx, last_forces)
+            found = self.limb_search.search(refined.pose, refined.forces, self.counters['frames'], self._region_energy)
             timings['limb_search'] = (time.perf_counter() - t0) * 1e3
             if found is not None:
                 # Keep the hypothesis only if, refined, its contour agrees better overall.
-                before = self._overall_agreement(last_forces)
-                cand = self._refine(found[0], ctx, [0])
-                total_iters += cand[1]
-                if self._overall_agreement(cand[3]) > before:
-                    reasons.append(f'limb search moved {found[1]}')
+                before = agreement_fraction(refined.forces)
+                cand = self._refine(found[0], prior_targets, frame, [0])
+                total_iters += cand.iterations
+                if agreement_fraction(cand.forces) > before:
+                    frame.reasons.append(f'limb search moved {found[1]}')
                     self.counters['limb_searches'] += 1
-                    pose, _, converged, last_forces = cand
+                    refined = cand
+        pose, last_forces = refined.pose, refined.forces
 
         # Confidence from the final silhouettes.
         t0 = time.perf_counter()
-        agree, count, resid = 0.0, 0, 0.0
-        for fc in last_forces.values():
-            if fc.n == 0:
-                continue
-            agree += float(np.sum(self._agreement(fc)))
-            count += fc.n
-            resid += float(np.sum(np.abs(fc.shift)))
-        dists = self.model.constraint_distances(pose)
-        used = [c.name for c in csets]
-        worst = max((float(np.max(dists[n])) for n in used if dists[n].size), default=0.0)
-        conf = (agree / count if count else 0.0) * float(np.exp(-worst / cfg.constraint_tolerance_m))
-        lost = conf < cfg.confidence_threshold
+        score = frame_score(last_forces, self.model.constraint_distances(pose),
+                            [c.name for c in frame.constraint_sets], cfg.constraint_tolerance_m)
+        lost = score.confidence < cfg.confidence_threshold
         if lost:
-            reasons.append(f'low confidence {conf:.2f} < {cfg.confidence_threshold:.2f}')
+            frame.reasons.append(f'low confidence {score.confidence:.2f} < {cfg.confidence_threshold:.2f}')
         elif self._recovering:
             self.counters['recoveries'] += 1
         self._frames_since_density += 1
@@ -664,21 +498,26 @@ class Tracker:
             self._frames_since_density = 0
             # Adapt the densities to the final segmentation (at density_level: 4x fewer pixels
             # per level, and colour statistics need no sub-pixel accuracy).
-            trusted = self._segment_agreement(last_forces) >= cfg.limb_agreement
-            self._call('update_densities', tree.segment_transforms(pose), trusted)
+            trusted = segment_agreement(last_forces, len(self.model.segments), cfg.limb_min_samples) >= cfg.limb_agreement
+            call_all(self._groups, UpdateDensities(tree.segment_transforms(pose), trusted))
         timings['densities'] += (time.perf_counter() - t0) * 1e3
-        resid_px = resid / count if count else 0.0
-        return self._result(stamp_ns, pose, converged, total_iters, resid_px, conf, lost, recovering,
-                            tuple(views), missing, reasons, count, timings, t_start, levels=levels)
+        return self._result(frame, _Estimate(
+            pose, converged=refined.converged, iterations=total_iters, residual_px=score.residual_px,
+            confidence=score.confidence, lost=lost, cameras_used=tuple(views), n_correspondences=score.n_samples,
+            levels=frame.levels,
+        ))
 
-    def _refine(self, pose: Pose, ctx: _Refine, levels: Any) -> tuple:
+    def _refine(self, pose: Pose, prior_targets: FloatArray, frame: _Frame, levels: Sequence[int]) -> _Refined:
         """The force / solve iterations over the given pyramid levels (coarse first).
 
-        Returns:
-            ``(pose, iterations, converged, forces by camera at the last iteration)``.
+        Args:
+            pose: the start pose.
+            prior_targets: shape (P, 3), world targets of the temporal-prior points (m).
+            frame: the frame's settings.
+            levels: pyramid levels, coarse first.
         """
         cfg = self.config
-        force_cfg, prior_targets, timings = ctx.force_cfg, ctx.prior_targets, ctx.timings
+        timings = frame.timings
         total_iters = 0
         converged = False
         last_forces: dict[str, ContourForces] = {}
@@ -691,36 +530,23 @@ class Tracker:
                 # contour generators move little within one frame's iterations.
                 render = it % cfg.silhouette_every == 0
                 seg2world = self.model.tree.segment_transforms(pose)
-                per_camera: list[CameraForces] = [cf for group in self._call('forces', lev, seg2world, render, force_cfg)
-                                                  for cf in group]
-                segs, refs, ns, ms, ws = [], [], [], [], []
+                per_group = call_all(self._groups, Forces(lev, seg2world, render, frame.force_cfg))
+                rows: list[Correspondences] = []
                 last_forces = {}
-                for cf in per_camera:
+                for cf in (cf for group in per_group for cf in group):
                     timings['silhouette'] += cf.silhouette_ms
                     timings['forces'] += cf.forces_ms
                     if cf.forces is None:
                         continue
-                    fc = cf.forces
-                    last_forces[cf.name] = fc
-                    segs.append(fc.segments)
-                    refs.append(fc.ref_points)
-                    ns.append(cf.n)
-                    ms.append(cf.m)
-                    ws.append(fc.weights)
-                if not segs:
+                    last_forces[cf.name] = cf.forces
+                    rows.append(cf.correspondences)
+                if not rows:
                     break
                 t0 = time.perf_counter()
-                corr = Correspondences(np.concatenate(segs), np.concatenate(refs), np.concatenate(ns), np.concatenate(ms), np.concatenate(ws))
-                # The image term is a weighted mean over all cameras' correspondences, so the
-                # constraint weights mean the same for 1 or 7 cameras and any resolution.
-                prior = None
-                if cfg.prior_weight > 0:
-                    w = cfg.prior_weight * float(corr.weights.sum()) / self._prior_points.shape[0]
-                    prior = (self._prior_segments, self._prior_points, prior_targets,
-                             np.full(self._prior_points.shape[0], w))
-                stepped, _ = self.stepper.step(pose, corr, prior)
-                if DEBUG:
-                    print(lev, self.stepper.last_accepted, self.stepper.last_status, self.stepper._lam)
+                # The rows of the solve: every camera's contour correspondences (the place where
+                # another modality's point-line rows would be concatenated) and the prior.
+                corr = Correspondences.concatenate(rows)
+                stepped = self.stepper.step(pose, corr, self._prior(corr, prior_targets))
                 new_pose, change = self._apply(pose, stepped)
                 timings['solve'] += (time.perf_counter() - t0) * 1e3
                 pose = new_pose
@@ -732,130 +558,27 @@ class Tracker:
                     converged = True
                     break
 
-        return pose, total_iters, converged, last_forces
+        return _Refined(pose, total_iters, converged, last_forces)
 
-    def _contour_agreement(self, forces: Mapping[str, ContourForces]) -> tuple[FloatArray, FloatArray]:
-        """Per segment: agreeing contour samples (small shift, confident) and all its samples."""
-        nseg = len(self.model.segments)
-        agree = np.zeros(nseg)
-        count = np.zeros(nseg)
-        for fc in forces.values():
-            if fc.n == 0:
-                continue
-            ok = (np.abs(fc.shift) <= 1.5) & (fc.weights > 0.5)
-            agree += np.bincount(fc.segments, weights=ok.astype(float), minlength=nseg)
-            count += np.bincount(fc.segments, minlength=nseg)
-        return agree, count
+    def _prior(self, corr: Correspondences, prior_targets: FloatArray) -> PointTargets | None:
+        """The temporal prior's point targets (None with ``prior_weight`` 0).
 
-    def _segment_agreement(self, forces: Mapping[str, ContourForces]) -> FloatArray:
-        """Per segment: fraction of its contour samples that agree (1 with too few samples)."""
-        agree, count = self._contour_agreement(forces)
-        return np.where(count >= self.config.limb_min_samples, agree / np.maximum(count, 1), 1.0)
+        The image term is a weighted mean over all cameras' correspondences, so the prior's (and
+        the constraints') weights mean the same for 1 or 7 cameras and any resolution.
+        """
+        if self.config.prior_weight <= 0:
+            return None
+        w = self.config.prior_weight * float(corr.weights.sum()) / self._prior_points.shape[0]
+        return PointTargets(self._prior_segments, self._prior_points, prior_targets,
+                            np.full(self._prior_points.shape[0], w))
 
-    @staticmethod
-    def _overall_agreement(forces: Mapping[str, ContourForces]) -> float:
-        """Fraction of all contour samples whose force is decided and within 1.5 px."""
-        agree = count = 0
-        for fc in forces.values():
-            agree += int(np.count_nonzero((np.abs(fc.shift) <= 1.5) & (fc.weights > 0.5)))
-            count += fc.n
-        return agree / count if count else 0.0
-
-    def _region_energy(self, pose: Pose, ctx: _Refine) -> float:
+    def _region_energy(self, pose: Pose) -> float:
         """Sum over the model's pixels in all cameras of ``log p1_s - log p2_s`` (clipped).
 
         ``s`` is the segment covering the pixel (per-segment densities, as the forces use). Up to a
         constant this is minus the energy of paper eq. 8, so larger is better.
         """
-        return float(sum(self._call('region_energy', self.model.tree.segment_transforms(pose))))
-
-    def _limb_search(self, pose: Pose, ctx: _Refine, forces: Mapping[str, ContourForces]) -> tuple[Pose, str] | None:
-        """Wider search for limbs whose contour disagrees with the image (the recovery of a limb).
-
-        Segments (with joints) whose contour-sample agreement is below ``limb_agreement`` get a
-        coordinate search over their own and their parent's joints (``+-limb_search_deltas`` rad);
-        a hypothesis is kept if it raises the region energy by more than ``limb_energy_gain`` of
-        the limb's contour length. Returns the new pose and a description, or None.
-        """
-        cfg = self.config
-        tree = self.model.tree
-        agree, count = self._contour_agreement(forces)
-        frac = np.where(count >= cfg.limb_min_samples, agree / np.maximum(count, 1), 1.0)
-        # A limb hidden inside the body's silhouette (e.g. a forearm folded onto the upper arm)
-        # has no contour and hence no force: every `limb_hidden_interval` frames, segments with
-        # too few samples are searched too (most often legitimately occluded: then no hypothesis
-        # gains enough energy and nothing moves).
-        if cfg.limb_hidden_interval and self.counters['frames'] % cfg.limb_hidden_interval == 0:
-            frac = np.where(count < cfg.limb_min_samples, 0.0, frac)
-        frac[0] = 1.0
-        low = frac < cfg.limb_agreement
-        # Hysteresis: a segment is searched when its agreement drops, then again only every
-        # limb_retry_interval frames while it stays low (some segments disagree chronically,
-        # e.g. a hand on the handlebar, where searching every frame only costs time).
-        frame = self.counters['frames']
-        due = low & (~self._limb_low | (frame - self._limb_last >= cfg.limb_retry_interval))
-        self._limb_low = low
-        candidates = [s for s in np.argsort(frac) if due[s] and tree.segment_joints[s]]
-        for c in candidates[: cfg.limb_search_max_segments]:
-            self._limb_last[c] = frame
-        if not candidates:
-            return None
-        best_pose, base = pose, self._region_energy(pose, ctx)
-        moved = []
-        searched: set[int] = set()
-        for s in candidates[: cfg.limb_search_max_segments]:
-            # The joints of the segment and of up to limb_chain_depth - 1 ancestors, proximal
-            # first: a hand that disagrees is often wrong because its shoulder is.
-            chain, cur = [], s
-            while cur > 0 and len(chain) < cfg.limb_chain_depth:
-                chain.insert(0, cur)
-                cur = tree.parents[cur]
-            if any(c in searched for c in chain):
-                continue
-            searched.update(chain)
-            joints = [j for c in chain for j in tree.segment_joints[c]]
-            gain_needed = cfg.limb_energy_gain * max(count[s], 1.0)
-            # Coordinate search from the current angles and from the whole chain at the model's
-            # neutral angles (several coupled joints can be wrong at once, e.g. a folded, axially
-            # twisted arm, which one-joint moves from the current angles cannot undo); the better
-            # end point wins. The region energy is sharply peaked, so the neutral start is judged
-            # after its search, not before.
-            reset = best_pose.theta.copy()
-            reset[joints] = np.clip(self._neutral[joints], tree.lower[joints], tree.upper[joints])
-            reset_pose = Pose(best_pose.model2world, reset)
-            runs = []
-            for start, e0, label in ((best_pose, base, []), (reset_pose, self._region_energy(reset_pose, ctx),
-                                                             [f'{tree.segment_names[s]} chain reset'])):
-                cur_pose, cur_e, cur_moved = start, e0, list(label)
-                for j in joints:
-                    trial_best = None
-                    values = [cur_pose.theta[j] + sign * d for d in cfg.limb_search_deltas for sign in (-1.0, 1.0)]
-                    values.append(self._neutral[j])
-                    for value in values:
-                        theta = cur_pose.theta.copy()
-                        theta[j] = np.clip(value, tree.lower[j], tree.upper[j])
-                        if abs(theta[j] - cur_pose.theta[j]) < 1e-3:
-                            continue
-                        trial = Pose(cur_pose.model2world, theta)
-                        e = self._region_energy(trial, ctx)
-                        if e > cur_e + gain_needed and (trial_best is None or e > trial_best[1]):
-                            trial_best = (trial, e)
-                    if trial_best is not None:
-                        cur_pose, cur_e = trial_best
-                        cur_moved.append(tree.joint_names[j])
-                runs.append((cur_e, cur_pose, cur_moved))
-            e_best, p_best, m_best = max(runs, key=lambda r: r[0])
-            if e_best > base + gain_needed and m_best:
-                best_pose, base = p_best, e_best
-                moved += m_best
-        if not moved:
-            return None
-        return best_pose, ', '.join(moved)
-
-    @staticmethod
-    def _agreement(fc: ContourForces) -> npt.NDArray[np.bool_]:
-        """Per-sample agreement: the contour split is within 1.5 px and the evidence is decided."""
-        return (np.abs(fc.shift) <= 1.5) & (fc.weights > 0.5)
+        return float(sum(call_all(self._groups, RegionEnergy(self.model.tree.segment_transforms(pose)))))
 
     def _apply(self, pose: Pose, new: Pose) -> tuple[Pose, float]:
         """Bound the step (max segment-origin displacement) and measure the pose change (m)."""
@@ -871,8 +594,9 @@ class Tracker:
             disp = np.linalg.norm(after - before, axis=1)
         return new, float(disp.max())
 
-    def _result(self, stamp_ns, pose, converged, iters, resid, conf, lost, recovering, used, missing,
-                reasons, count, timings, t_start, keep_state=False, levels=0) -> FrameResult:
+    def _result(self, frame: _Frame, estimate: _Estimate, *, keep_state: bool = False) -> FrameResult:
+        """The frame's result; unless ``keep_state``, also the tracker's state after the frame."""
+        pose, lost = estimate.pose, estimate.lost
         if lost:
             self.counters['frames_lost'] += 0 if keep_state else 1
         if not keep_state:
@@ -885,28 +609,28 @@ class Tracker:
                 self._recovering = False
                 self._previous = self.pose
                 self.pose = pose.copy()
-                self._pose_stamp = int(stamp_ns)
+                self._pose_stamp = frame.stamp_ns
                 self.last_good = pose.copy()
-        timings = dict(timings)
-        timings['total'] = (time.perf_counter() - t_start) * 1e3
+        timings = dict(frame.timings)
+        timings['total'] = (time.perf_counter() - frame.t_start) * 1e3
         dists = self.model.constraint_distances(pose)
         return FrameResult(
-            stamp_ns=int(stamp_ns),
+            stamp_ns=frame.stamp_ns,
             pose=pose.copy(),
             joint_names=self.model.joint_names,
             joint_angles=np.array(pose.theta, dtype=np.float64),
             segment_frames=self.model.tree.segment_frames(pose),
-            converged=bool(converged),
-            iterations=int(iters),
-            data_residual_px=float(resid),
+            converged=bool(estimate.converged),
+            iterations=int(estimate.iterations),
+            data_residual_px=float(estimate.residual_px),
             constraint_distances_mm={k: float(np.mean(v)) * 1e3 for k, v in dists.items()},
-            confidence=float(conf),
+            confidence=float(estimate.confidence),
             lost=bool(lost),
-            recovering=bool(recovering),
-            levels=int(levels),
-            cameras_used=tuple(used),
-            cameras_missing=tuple(missing),
-            reasons=tuple(reasons),
-            n_correspondences=int(count),
+            recovering=bool(frame.recovering),
+            levels=int(estimate.levels),
+            cameras_used=tuple(estimate.cameras_used),
+            cameras_missing=frame.missing,
+            reasons=tuple(frame.reasons),
+            n_correspondences=int(estimate.n_correspondences),
             timings_ms=timings,
         )

@@ -13,9 +13,8 @@ import pytest
 
 from constrained_mocap_ros.kinematics import Pose, exp_se3
 from constrained_mocap_ros.region import Tracker, TrackerConfig
-from constrained_mocap_ros.region.camera_group import GroupSettings
 from constrained_mocap_ros.region.camera_worker import CameraWorker, CameraWorkerError, ImageSlots
-from constrained_mocap_ros.region.densities import DensityConfig
+from constrained_mocap_ros.region.group_calls import Prepare, Reset
 from constrained_mocap_ros.region.silhouette import build_part_table
 
 from .conftest import render
@@ -70,15 +69,14 @@ def test_dead_worker_moves_its_cameras_into_the_tracker_process(model, cameras):
 
 def test_worker_error_names_the_worker_and_the_call(model, cameras):
     table = build_part_table(model)
-    settings = GroupSettings(DensityConfig(), 5.0, 32, 20, 0)
-    worker = CameraWorker(cameras[:1], table, len(model.segments), settings)
+    worker = CameraWorker(cameras[:1], table, len(model.segments), TrackerConfig().group_settings())
     try:
-        worker.submit('prepare', {}, np.zeros((2, 4, 4)), 1, 1.0)  # wrong number of segments
+        worker.submit(Prepare({}, np.zeros((2, 4, 4)), 1, 1.0))  # wrong number of segments
         with pytest.raises(CameraWorkerError) as info:
             worker.result()
         assert info.value.names == (cameras[0].name,)
         assert 'prepare failed' in str(info.value) and cameras[0].name in str(info.value)
-        worker.submit('reset')  # the worker survives its call's failure
+        worker.submit(Reset())  # the worker survives its call's failure
         assert worker.result() is None
     finally:
         worker.close()
@@ -163,3 +161,43 @@ def test_stalled_worker_times_out_and_its_cameras_move_in(model, cameras, monkey
         assert tracker.counters['worker_failures'] == 1
         assert res.cameras_used == tuple(c.name for c in cameras) and not res.lost
     assert worker.process.poll() is not None  # the stalled worker was stopped, not left behind
+
+
+class _FakeWorker:
+    """A GroupHost standing in for a worker process: answers with its name, or fails."""
+
+    in_process = False
+
+    def __init__(self, name: str, fail: bool = False) -> None:
+        self._names, self.fail, self.collected = [name], fail, False
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._names)
+
+    def submit(self, call) -> None:
+        self.call = call
+
+    def result(self):
+        self.collected = True
+        if self.fail:
+            raise CameraWorkerError(f'camera worker {self._names}: {self.call.what} failed', self._names)
+        return self._names[0]
+
+    def close(self) -> None:
+        pass
+
+
+def test_calls_reach_every_host_and_a_failure_comes_after_all_answers(model, cameras):
+    from constrained_mocap_ros.region.camera_group import CameraGroup
+    from constrained_mocap_ros.region.group_calls import LocalGroup, RegionEnergy, call_all
+
+    table = build_part_table(model)
+    local = LocalGroup(CameraGroup(cameras[:1], table, len(model.segments), TrackerConfig().group_settings()))
+    seg2world = model.tree.segment_transforms(_truth(0))
+    hosts = [_FakeWorker('w0'), _FakeWorker('w1'), local]
+    assert call_all(hosts, RegionEnergy(seg2world)) == ['w0', 'w1', 0.0]  # no view yet: energy 0
+    failing = [_FakeWorker('w0', fail=True), _FakeWorker('w1'), local]
+    with pytest.raises(CameraWorkerError, match='region_energy failed') as info:
+        call_all(failing, RegionEnergy(seg2world))
+    assert info.value.names == ('w0',) and failing[1].collected

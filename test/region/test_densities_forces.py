@@ -65,3 +65,26 @@ def test_forces_point_outward_when_model_is_too_small(model, cameras):
     fc0 = contour_forces(render_silhouette(cam, table, wv, spacing_px=2.0), bins, (0, 0), dens, ForceConfig())
     assert np.mean(np.abs(fc0.shift)) < 1.0
     assert np.mean(fc.shift) > np.mean(fc0.shift) + 0.4
+
+
+def test_contour_correspondences_are_the_rays_of_the_shifted_points(model, cameras):
+    from constrained_mocap_ros.region.forces import contour_correspondences
+    from constrained_mocap_ros.solver import Correspondences
+
+    rng = np.random.default_rng(5)
+    cam = cameras[0]
+    pose = model.tree.zero_pose()
+    table, img, cfg, bins = _setup(model, cam, rng, pose)
+    wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+    dens = ColourDensities(len(model.segments), cfg)
+    dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment)
+    fc = contour_forces(render_silhouette(cam, table, wv, spacing_px=3.0), bins, (0, 0), dens, ForceConfig())
+    rows = contour_correspondences(fc, cam)
+    assert isinstance(rows, Correspondences) and len(rows) == fc.n > 20
+    np.testing.assert_array_equal(rows.segments, fc.segments)
+    np.testing.assert_array_equal(rows.points, fc.ref_points)
+    np.testing.assert_array_equal(rows.weights, fc.weights)
+    np.testing.assert_allclose(np.linalg.norm(rows.lines_n, axis=1), 1.0)
+    # n x m + (c . n) n is the camera centre c; 2 m further along each line projects to q'.
+    on_line = np.cross(rows.lines_n, rows.lines_m) + ((rows.lines_n @ cam.center) + 2.0)[:, None] * rows.lines_n
+    np.testing.assert_allclose(cam.project(on_line), fc.shifted, atol=1e-6)

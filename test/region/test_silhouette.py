@@ -86,14 +86,14 @@ def test_world_object_occludes_model_contours(model, cameras):
     assert set(b.segments) <= {0, 1, 2}
 
 
-def test_fast_plucker_lines_match_camera(cameras):
+def test_tracker_undistortion_criteria_match_the_exact_rays(cameras):
     from constrained_mocap_ros.camera import load_rig
-    from constrained_mocap_ros.region.forces import plucker_lines
+    from constrained_mocap_ros.region.forces import UNDISTORT_CRITERIA
 
     rng = np.random.default_rng(8)
     for cam in [cameras[0], *load_rig('outdoor7')]:
         px = rng.uniform([0, 0], [cam.width, cam.height], (50, 2))
-        n, m = plucker_lines(cam, px)
+        n, m = cam.plucker_lines(px, criteria=UNDISTORT_CRITERIA)
         n2, m2 = cam.plucker_lines(px)
         np.testing.assert_allclose(n, n2, atol=1e-9)
         np.testing.assert_allclose(m, m2, atol=1e-8)

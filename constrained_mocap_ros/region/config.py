@@ -1,0 +1,280 @@
+"""The tracker's configuration: one flat dataclass whose field names are the user-facing keys.
+
+:class:`TrackerConfig` field names are the YAML keys of ``config/tracker.yaml``, the ROS parameter
+names of the tracker node and the ``track --set KEY=VALUE`` keys. The tracker's parts (colour
+densities, camera groups, contour forces, the solver, the limb search) have their own settings
+dataclasses; :func:`settings_from` fills them from the tracker fields of the same name.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Mapping, Sequence, TypeVar
+
+from constrained_mocap_ros.solver.config import SolverConfig
+
+from .camera_group import GroupSettings
+from .densities import DensityConfig
+from .errors import RegionError
+from .forces import ForceConfig
+from .limb_search import LimbSearchConfig
+
+__all__ = ['TrackerConfig', 'settings_from']
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker parameters; field names are the YAML keys and the ROS parameter names.
+
+    Attributes:
+        iterations: maximum solver iterations per pyramid level.
+        epsilon: stop when the largest segment-origin displacement of an iteration, averaged
+            over the last three iterations, is below this (m).
+        min_iterations: iterations per level before the epsilon test applies.
+        pyramid_levels: number of image pyramid levels (1 = full resolution only).
+        density_bins: CIELab a/b bins.
+        l_bins: CIELab L bins.
+        forgetting: weight of the newest frame in the colour densities, (0, 1].
+        band_px: background band width (px, full resolution).
+        density_level: pyramid level the colour densities are estimated at (clipped to the levels).
+        density_interval: adapt the colour densities every this many confident frames.
+        contour_spacing_px: contour sample spacing (px, at each level).
+        silhouette_every: re-render silhouettes every this many iterations (in between, the
+            contour points are re-projected at the new pose). 3 renders twice in 6 iterations; on
+            300-frame VGA bags it was as accurate as 2 and 6 (snowboarder 6.03 / 6.08 / 6.06 mm,
+            cyclist 6.01 / 6.05 / 6.05 mm for 3 / 2 / 6) and ~1.2x faster than 2.
+        search_samples: K samples each side of the contour along the normal.
+        sample_step_px: distance between normal samples (px, at each level).
+        max_vertices_per_part: vertex cap per convex part for silhouettes.
+        roi_margin_px: margin of the per-frame crop around the predicted silhouette (px, full res).
+        use_constraints: master switch of the soft constraints.
+        disabled_constraints: names of constraint sets to leave out.
+        constraint_weight_scale: multiplies every constraint set's weight.
+        robust_scale: distance (m) at which the solver's robust loss down-weights a correspondence.
+        damping: initial Levenberg-Marquardt lambda ('adaptive') or Tikhonov weight ('fixed').
+        damping_mode: the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
+        prior_weight: total weight of the temporal prior (three points per segment toward the
+            predicted pose) relative to the total weight of the image correspondences (0: off).
+        max_step_m: a step moving any segment origin more than this is scaled down (m).
+        confidence_threshold: confidence below which a frame counts as lost.
+        constraint_tolerance_m: constraint distance at which the confidence factor is exp(-1) (m).
+        recovery_search_scale: search-range multiplier for frames after a lost frame.
+        constant_velocity: use constant-velocity prediction (else the last pose).
+        gap_level_ms: a frame more than this after the previous tracked one (dropped sets, a
+            slower rig) gets one more pyramid level, as the recovery path does (ms; 0: never).
+            Every 4th frame of the 100 Hz snowboarder (40 ms): 133.5 mm and 34 of 75 frames lost
+            with one level, 14.7 mm and none lost with two; every 2nd (20 ms) tracks with one.
+        clamp_joint_limits: clamp joint angles to the model's limits after each step.
+        limb_search: run the limb hypothesis search for limbs whose contour disagrees.
+        limb_agreement: contour agreement of a segment below which its limb is searched.
+        limb_min_samples: a segment needs this many contour samples to be judged.
+        limb_search_deltas: joint-angle offsets tried (rad, both signs).
+        limb_energy_gain: region-energy gain per contour sample a hypothesis must bring.
+        limb_search_max_segments: segments searched per frame (worst first).
+        limb_chain_depth: segments of a searched limb chain (the segment and its ancestors).
+        limb_retry_interval: while a segment keeps disagreeing, search it again after this many
+            frames (it is searched at once when its agreement drops). 1 (every frame) is needed to
+            recover the snowboarder's arms (100 frames: 6.8 mm; 2: 34.7 mm); 10 suits the cyclist,
+            whose hands/feet disagree chronically (60 frames: 3.8 mm at 64 instead of ~150 ms).
+        limb_hidden_interval: every this many frames also search segments with too few contour
+            samples (hidden limbs); 0 never.
+        include_gear: track gear segments' silhouettes too.
+        world_occluders: the model's static world objects (bike frame) hide model contours.
+        threads: worker threads for the per-camera silhouettes and forces (1: none).
+        workers: worker processes for the per-camera work (silhouettes, forces, region energies,
+            densities); the cameras are split between them and the tracker's own process.
+            -1: one per usable core beyond the first (at most one per camera beyond the tracker's
+            own share; 1 on a 2-core machine); 0: all cameras in this process.
+        blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
+            1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
+
+    The parts of the tracker take their settings from here by field name (:meth:`density_config`,
+    :meth:`group_settings`, :meth:`force_config`, :meth:`solver_config`,
+    :meth:`limb_search_config`): a field of a part's config that has the name of a field here gets
+    its value, so a setting is never copied by hand.
+    """
+
+    iterations: int = 6
+    epsilon: float = 1e-3
+    min_iterations: int = 2
+    pyramid_levels: int = 1
+    density_bins: int = 16
+    l_bins: int = 8
+    forgetting: float = 0.3
+    band_px: int = 20
+    density_level: int = 0
+    density_interval: int = 2
+    contour_spacing_px: float = 5.0
+    silhouette_every: int = 3
+    search_samples: int = 5
+    sample_step_px: float = 1.0
+    max_vertices_per_part: int = 128
+    roi_margin_px: int = 32
+    use_constraints: bool = True
+    disabled_constraints: tuple[str, ...] = ()
+    constraint_weight_scale: float = 1.0
+    robust_scale: float = 0.02
+    damping: float = 1e-3
+    damping_mode: str = 'adaptive'
+    prior_weight: float = 0.05
+    max_step_m: float = 0.05
+    confidence_threshold: float = 0.35
+    constraint_tolerance_m: float = 0.05
+    recovery_search_scale: float = 2.0
+    constant_velocity: bool = True
+    gap_level_ms: float = 25.0
+    clamp_joint_limits: bool = True
+    limb_search: bool = True
+    limb_agreement: float = 0.4
+    limb_min_samples: int = 6
+    limb_search_deltas: tuple[float, ...] = (0.4,)
+    limb_energy_gain: float = 1.0
+    limb_search_max_segments: int = 4
+    limb_chain_depth: int = 2
+    limb_retry_interval: int = 1
+    limb_hidden_interval: int = 0
+    include_gear: bool = True
+    world_occluders: bool = True
+    threads: int = 1
+    workers: int = -1
+    blas_threads: int = 1
+
+    def __post_init__(self) -> None:
+        checks = {
+            'iterations': self.iterations >= 1,
+            'epsilon': self.epsilon > 0,
+            'min_iterations': 1 <= self.min_iterations <= self.iterations,
+            'pyramid_levels': 1 <= self.pyramid_levels <= 5,
+            'density_bins': 2 <= self.density_bins <= 64,
+            'l_bins': 1 <= self.l_bins <= 64,
+            'forgetting': 0 < self.forgetting <= 1,
+            'band_px': self.band_px >= 2,
+            'density_level': 0 <= self.density_level <= 4,
+            'density_interval': self.density_interval >= 1,
+            'contour_spacing_px': self.contour_spacing_px > 0,
+            'silhouette_every': self.silhouette_every >= 1,
+            'search_samples': self.search_samples >= 1,
+            'sample_step_px': self.sample_step_px > 0,
+            'max_vertices_per_part': self.max_vertices_per_part >= 4,
+            'roi_margin_px': self.roi_margin_px >= 0,
+            'constraint_weight_scale': self.constraint_weight_scale >= 0,
+            'robust_scale': self.robust_scale > 0,
+            'damping': self.damping >= 0,
+            'damping_mode': self.damping_mode in ('adaptive', 'fixed'),
+            'prior_weight': self.prior_weight >= 0,
+            'max_step_m': self.max_step_m > 0,
+            'confidence_threshold': 0 <= self.confidence_threshold <= 1,
+            'constraint_tolerance_m': self.constraint_tolerance_m > 0,
+            'recovery_search_scale': self.recovery_search_scale >= 1,
+            'gap_level_ms': self.gap_level_ms >= 0,
+            'blas_threads': self.blas_threads >= 0,
+            'limb_retry_interval': self.limb_retry_interval >= 1,
+            'threads': 1 <= self.threads <= 16,
+            'workers': -1 <= self.workers <= 16,
+        }
+        for name, ok in checks.items():
+            if not ok:
+                msg = f'tracker config: {name} = {getattr(self, name)!r} is out of range'
+                raise RegionError(msg)
+        object.__setattr__(self, 'disabled_constraints', tuple(self.disabled_constraints))
+        object.__setattr__(self, 'limb_search_deltas', tuple(float(v) for v in self.limb_search_deltas))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], *, source: str = '<mapping>') -> TrackerConfig:
+        """Build from a YAML mapping (or ROS parameters); unknown keys are an error naming ``source``."""
+        known = {f.name: f for f in fields(cls)}
+        kwargs = {}
+        for key, value in values.items():
+            if key not in known:
+                msg = f'{source}: unknown tracker parameter {key!r} (known: {sorted(known)})'
+                raise RegionError(msg)
+            default = getattr(cls(), key)
+            try:
+                if isinstance(default, bool):
+                    if not isinstance(value, bool):
+                        raise TypeError
+                    kwargs[key] = value
+                elif isinstance(default, tuple):
+                    conv = float if default and isinstance(default[0], float) else str
+                    kwargs[key] = tuple(conv(v) for v in (value or ()))
+                else:
+                    kwargs[key] = type(default)(value)
+            except (TypeError, ValueError) as err:
+                msg = f'{source}: tracker parameter {key!r} = {value!r} is not a {type(default).__name__}'
+                raise RegionError(msg) from err
+        return cls(**kwargs)
+
+    @classmethod
+    def from_yaml(cls, path: str) -> TrackerConfig:
+        """Load from a YAML file: either the mapping itself or ``{tracker: {ros__parameters: {...}}}``."""
+        import yaml
+
+        try:
+            with open(path, encoding='utf-8') as fh:
+                data = yaml.safe_load(fh) or {}
+        except (OSError, yaml.YAMLError) as err:
+            msg = f'{path}: cannot read tracker config: {err}'
+            raise RegionError(msg) from err
+        if isinstance(data, dict) and len(data) == 1 and isinstance(next(iter(data.values())), dict):
+            inner = next(iter(data.values()))
+            data = inner.get('ros__parameters', inner)
+        if not isinstance(data, dict):
+            msg = f'{path}: tracker config must be a mapping, got {type(data).__name__}'
+            raise RegionError(msg)
+        return cls.from_mapping(data, source=path)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (YAML/ROS-parameter friendly)."""
+        out = asdict(self)
+        out['disabled_constraints'] = list(self.disabled_constraints)
+        out['limb_search_deltas'] = list(self.limb_search_deltas)
+        return out
+
+    # ------------------------------------------------------------------ the parts' settings
+    def density_config(self) -> DensityConfig:
+        """The colour-density settings (``density_bins``, ``l_bins``, ``forgetting``, ``band_px``)."""
+        return settings_from(DensityConfig, self)
+
+    def group_settings(self) -> GroupSettings:
+        """What a camera group needs: the density settings, crop, contour spacing and threads."""
+        return settings_from(GroupSettings, self, density=self.density_config())
+
+    def force_config(self, search_scale: float = 1.0) -> ForceConfig:
+        """The contour-force settings of a frame; ``search_scale`` widens the normal search."""
+        return settings_from(ForceConfig, self, search_samples=max(1, int(round(self.search_samples * search_scale))))
+
+    def solver_config(self, constraint_names: Sequence[str]) -> SolverConfig:
+        """The solver's settings for one tracker step with the enabled constraint sets ``constraint_names``.
+
+        Beyond the shared names (``damping``, ``damping_mode``, ``robust_scale``,
+        ``constraint_weight_scale``): the solver's trust radius is ``4 * max_step_m`` (the tracker
+        bounds the step itself, :meth:`Tracker._apply`), the image term is a weighted mean over all
+        correspondences, and joint angles are clamped to their limits.
+        """
+        names = tuple(constraint_names)
+        return settings_from(
+            SolverConfig, self, max_step=4 * self.max_step_m, use_constraints=bool(names),
+            enabled_constraints=names if names else None, data_normalization='mean', joint_limits='clamp',
+        )
+
+    def limb_search_config(self) -> LimbSearchConfig:
+        """The limb hypothesis search's settings (the ``limb_*`` fields)."""
+        return settings_from(LimbSearchConfig, self)
+
+
+SettingsT = TypeVar('SettingsT')
+
+
+def settings_from(cls: type[SettingsT], config: TrackerConfig, **overrides: Any) -> SettingsT:
+    """Build the dataclass ``cls`` from the fields of ``config`` with the same names.
+
+    Args:
+        cls: a part's settings dataclass.
+        config: the tracker configuration.
+        **overrides: values of ``cls`` fields that are not (or not directly) tracker fields.
+
+    Returns:
+        ``cls`` with every field named like a tracker field set from it, the rest from
+        ``overrides`` or ``cls``'s defaults.
+    """
+    shared = {f.name for f in fields(cls)} & {f.name for f in fields(config)}
+    return cls(**{name: getattr(config, name) for name in shared - set(overrides)}, **overrides)
