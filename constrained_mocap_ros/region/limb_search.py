@@ -30,18 +30,12 @@ MIN_TRIAL_MOVE_RAD = 1e-3
 
 @dataclass(frozen=True)
 class LimbSearchConfig:
-    """The search's settings; the fields are the ``limb_*`` fields of :class:`~.config.TrackerConfig`.
+    """The search's settings: the ``limb_*`` fields of :class:`~.config.TrackerConfig`, which documents them.
 
-    Attributes:
-        limb_agreement: contour agreement of a segment below which its limb is searched.
-        limb_min_samples: a segment needs this many contour samples to be judged.
-        limb_search_deltas: joint-angle offsets tried (rad, both signs).
-        limb_energy_gain: region-energy gain per contour sample a hypothesis must bring.
-        limb_search_max_segments: segments searched per frame (worst first).
-        limb_chain_depth: segments of a searched limb chain (the segment and its ancestors).
-        limb_retry_interval: while a segment keeps disagreeing, search it again after this many frames.
-        limb_hidden_interval: every this many frames also search segments with too few contour
-            samples (hidden limbs); 0 never.
+    ``limb_agreement`` (agreement below which a segment is searched), ``limb_min_samples`` (samples
+    needed to judge a segment), ``limb_search_deltas`` (rad), ``limb_energy_gain`` (per contour
+    sample), ``limb_search_max_segments``, ``limb_chain_depth``, ``limb_retry_interval`` and
+    ``limb_hidden_interval`` (frames).
     """
 
     limb_agreement: float

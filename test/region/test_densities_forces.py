@@ -24,6 +24,15 @@ def _setup(model, cam, rng, pose):
     return table, img, cfg, bins
 
 
+def _trained(model, cam, rng, pose):
+    """Part table, posed vertices, bins and densities estimated from the true segmentation at ``pose``."""
+    table, img, cfg, bins = _setup(model, cam, rng, pose)
+    wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+    dens = ColourDensities(len(model.segments), cfg)
+    dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment)
+    return table, wv, bins, dens
+
+
 def test_densities_separate_object_from_background(model, cameras):
     rng = np.random.default_rng(1)
     cam = cameras[1]
@@ -47,10 +56,7 @@ def test_forces_point_outward_when_model_is_too_small(model, cameras):
     rng = np.random.default_rng(2)
     cam = cameras[1]
     truth = model.tree.zero_pose()
-    table, img, cfg, bins = _setup(model, cam, rng, truth)
-    wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
-    dens = ColourDensities(len(model.segments), cfg)
-    dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment)
+    table, wv, bins, dens = _trained(model, cam, rng, truth)
     # Move the model away from the camera: its silhouette shrinks, forces must push outward.
     m2w = np.eye(4)
     m2w[:3, 3] = 0.3 * cam.optical_axis
@@ -73,11 +79,7 @@ def test_contour_correspondences_are_the_rays_of_the_shifted_points(model, camer
 
     rng = np.random.default_rng(5)
     cam = cameras[0]
-    pose = model.tree.zero_pose()
-    table, img, cfg, bins = _setup(model, cam, rng, pose)
-    wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
-    dens = ColourDensities(len(model.segments), cfg)
-    dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment)
+    table, wv, bins, dens = _trained(model, cam, rng, model.tree.zero_pose())
     fc = contour_forces(render_silhouette(cam, table, wv, spacing_px=3.0), bins, (0, 0), dens, ForceConfig())
     rows = contour_correspondences(fc, cam)
     assert isinstance(rows, Correspondences) and len(rows) == fc.n > 20
