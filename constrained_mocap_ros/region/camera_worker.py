@@ -123,7 +123,10 @@ def _serve(conn: Connection, slots_fd: int = -1) -> None:
     except Exception:  # noqa: BLE001 - reported to the tracker, which raises it there
         conn.send(('error', traceback.format_exc()))
         return
-    conn.send(('ok', None))
+    try:
+        conn.send(('ok', None))
+    except (OSError, ValueError):  # the tracker stopped while this worker started
+        return
     while True:
         try:
             call = conn.recv()
