@@ -464,6 +464,35 @@ class Camera:
         k[1, 2] = (k[1, 2] + 0.5) * sy - 0.5
         return self.replace(width=int(width), height=int(height), K=k)
 
+    def cropped(self, x: int, y: int, width: int, height: int) -> Camera:
+        """The same camera delivering the ``width`` x ``height`` crop whose top-left pixel is ``(x, y)``.
+
+        A crop moves the principal point: ``cx' = cx - x``, ``cy' = cy - y``; focal lengths and
+        distortion (on normalised coordinates) are unchanged.
+
+        Args:
+            x: first column of the crop (px).
+            y: first row of the crop (px).
+            width: crop width (px).
+            height: crop height (px).
+
+        Returns:
+            A new Camera with shifted K and the crop's size.
+
+        Raises:
+            CameraError: the crop is empty or not inside the image.
+        """
+        if x < 0 or y < 0 or width <= 0 or height <= 0 or x + width > self.width or y + height > self.height:
+            msg = (
+                f'camera {self.name!r}: crop [x={x}, y={y}, width={width}, height={height}] is not inside the '
+                f'{self.width}x{self.height} image'
+            )
+            raise CameraError(msg)
+        k = np.array(self.K)
+        k[0, 2] -= x
+        k[1, 2] -= y
+        return self.replace(width=int(width), height=int(height), K=k)
+
     def scaled(self, factor: float) -> Camera:
         """The same camera at ``factor`` times the resolution (e.g. 0.5 for a pyramid level).
 

@@ -121,6 +121,23 @@ def test_resized_matches_cv2_resize_pixel_centres() -> None:
     np.testing.assert_array_equal(odd.camera2world, cam.camera2world)
 
 
+def test_cropped_shifts_the_principal_point_as_slicing_shifts_pixels() -> None:
+    cam = make_camera('rational_polynomial')
+    crop = cam.cropped(100, 40, 320, 240)
+    assert (crop.width, crop.height) == (320, 240)
+    pts = points_in_view(cam, np.random.default_rng(6), n=100)
+    # image[40:280, 100:420]: pixel (u, v) of the full image is (u - 100, v - 40) of the crop.
+    np.testing.assert_allclose(crop.project(pts), cam.project(pts) - [100, 40], atol=1e-9)
+    np.testing.assert_array_equal(crop.D, cam.D)
+    np.testing.assert_array_equal(crop.camera2world, cam.camera2world)
+    # Crop then resize, as camera_ingest's roi and resize parameters do.
+    both = cam.cropped(100, 40, 320, 240).resized(160, 120)
+    np.testing.assert_allclose(both.project(pts), (cam.project(pts) - [100, 40] + 0.5) * 0.5 - 0.5, atol=1e-9)
+    for bad in ((-1, 0, 10, 10), (0, 0, 0, 10), (600, 0, 41, 10), (0, 400, 10, 81)):
+        with pytest.raises(CameraError, match='is not inside the 640x480 image'):
+            cam.cropped(*bad)
+
+
 def test_world2camera_inverse_and_immutability() -> None:
     cam = make_camera()
     np.testing.assert_allclose(cam.world2camera @ cam.camera2world, np.eye(4), atol=1e-12)
