@@ -16,9 +16,8 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 from rosbags.typesys import Stores, get_typestore
-from scipy.spatial.transform import Rotation
-
 from constrained_mocap_ros.camera import Camera, camera_info_dict
+from constrained_mocap_ros.kinematics.rotations import matrix_from_quaternion, quaternion_from_matrix
 
 from .errors import BagError
 
@@ -28,6 +27,7 @@ __all__ = [
     'IMAGE',
     'IMAGE_ENCODINGS',
     'JOINT_STATE',
+    'POSE_STAMPED',
     'STRING',
     'TF_MESSAGE',
     'TRANSFORM_STAMPED',
@@ -40,6 +40,7 @@ __all__ = [
     'image_to_msg',
     'joint_state_from_msg',
     'joint_state_to_msg',
+    'pose_stamped_to_msg',
     'ns_to_time',
     'rgb_from_msg',
     'string_from_msg',
@@ -58,6 +59,7 @@ CAMERA_INFO = 'sensor_msgs/msg/CameraInfo'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
 TRANSFORM_STAMPED = 'geometry_msgs/msg/TransformStamped'
+POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
 STRING = 'std_msgs/msg/String'
 
 #: Supported sensor_msgs/Image encodings and their channel counts.
@@ -374,6 +376,23 @@ def string_from_msg(msg: Any) -> str:
 # Transforms
 
 
+def _rigid(child2parent: npt.ArrayLike, what: str) -> tuple[Any, Any]:
+    """Translation (Vector3 fields) and quaternion (x, y, z, w) of a checked rigid 4x4 transform.
+
+    Raises:
+        BagError: not a finite rigid 4x4 transform (``what`` names it).
+    """
+    pose = np.asarray(child2parent, dtype=np.float64)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        msg = f'{what}: expected a finite 4x4 matrix, got shape {pose.shape}'
+        raise BagError(msg)
+    rot = pose[:3, :3]
+    if np.max(np.abs(rot.T @ rot - np.eye(3))) > 1e-6 or np.linalg.det(rot) < 0:
+        msg = f'{what}: rotation is not orthonormal: {rot.tolist()!r}'
+        raise BagError(msg)
+    return pose[:3, 3], quaternion_from_matrix(rot)
+
+
 def transform_to_msg(child2parent: npt.ArrayLike, parent: str, child: str, stamp_ns: int) -> Any:
     """geometry_msgs/TransformStamped of a pose.
 
@@ -386,22 +405,34 @@ def transform_to_msg(child2parent: npt.ArrayLike, parent: str, child: str, stamp
     Raises:
         BagError: not a finite rigid 4x4 transform.
     """
-    pose = np.asarray(child2parent, dtype=np.float64)
-    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
-        msg = f'transform {parent} -> {child}: expected a finite 4x4 matrix, got shape {pose.shape}'
-        raise BagError(msg)
-    rot = pose[:3, :3]
-    if np.max(np.abs(rot.T @ rot - np.eye(3))) > 1e-6 or np.linalg.det(rot) < 0:
-        msg = f'transform {parent} -> {child}: rotation is not orthonormal: {rot.tolist()!r}'
-        raise BagError(msg)
-    qx, qy, qz, qw = Rotation.from_matrix(rot).as_quat()
-    tx, ty, tz = pose[:3, 3]
+    (tx, ty, tz), (qx, qy, qz, qw) = _rigid(child2parent, f'transform {parent} -> {child}')
     return _t(TRANSFORM_STAMPED)(
         header=header_to_msg(stamp_ns, parent),
         child_frame_id=child,
         transform=_t('geometry_msgs/msg/Transform')(
             translation=_t('geometry_msgs/msg/Vector3')(x=float(tx), y=float(ty), z=float(tz)),
             rotation=_t('geometry_msgs/msg/Quaternion')(x=float(qx), y=float(qy), z=float(qz), w=float(qw)),
+        ),
+    )
+
+
+def pose_stamped_to_msg(pose2frame: npt.ArrayLike, frame_id: str, stamp_ns: int) -> Any:
+    """geometry_msgs/PoseStamped of a pose.
+
+    Args:
+        pose2frame: shape (4, 4), the pose in ``frame_id`` (m).
+        frame_id: header.frame_id.
+        stamp_ns: header stamp (ns).
+
+    Raises:
+        BagError: not a finite rigid 4x4 transform.
+    """
+    (tx, ty, tz), (qx, qy, qz, qw) = _rigid(pose2frame, f'pose in {frame_id}')
+    return _t(POSE_STAMPED)(
+        header=header_to_msg(stamp_ns, frame_id),
+        pose=_t('geometry_msgs/msg/Pose')(
+            position=_t('geometry_msgs/msg/Point')(x=float(tx), y=float(ty), z=float(tz)),
+            orientation=_t('geometry_msgs/msg/Quaternion')(x=float(qx), y=float(qy), z=float(qz), w=float(qw)),
         ),
     )
 
@@ -419,7 +450,7 @@ def transform_from_msg(msg: Any) -> StampedTransform:
         text = f'transform {msg.header.frame_id} -> {msg.child_frame_id}: invalid quaternion {quat.tolist()}'
         raise BagError(text)
     pose = np.eye(4)
-    pose[:3, :3] = Rotation.from_quat(quat / norm).as_matrix()
+    pose[:3, :3] = matrix_from_quaternion(quat / norm)
     t = msg.transform.translation
     pose[:3, 3] = (t.x, t.y, t.z)
     return StampedTransform(pose, msg.header.frame_id, msg.child_frame_id, time_to_ns(msg.header.stamp))

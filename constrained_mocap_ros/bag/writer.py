@@ -1,6 +1,7 @@
 """Writing rosbag2 bags (mcap or sqlite3) with rosbags, no ROS install needed."""
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -149,6 +150,19 @@ class BagWriter:
         data = typestore().serialize_cdr(msg, msg.__msgtype__)
         self._writer.write(conn, stamp_ns, data)
         self.message_count += 1
+
+    def write_all(self, messages: Iterable[tuple[str, Any]], stamp_ns: int) -> None:
+        """Write ``(topic, message)`` pairs at one bag time, e.g. ``pipeline.frame_messages(...).by_topic()``.
+
+        Args:
+            messages: topic and rosbags message pairs, written in order.
+            stamp_ns: bag time (ns) of every one.
+
+        Raises:
+            BagError: as :meth:`write`.
+        """
+        for topic, msg in messages:
+            self.write(topic, msg, stamp_ns)
 
     # -- conveniences ---------------------------------------------------------------------------
 
