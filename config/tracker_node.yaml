@@ -1,4 +1,4 @@
-# Tracker node parameters (nodes.tracker.TrackerNodeConfig): inputs, topics, synchronisation,
+# Tracker node parameters (pipeline.node_configs.TrackerNodeConfig): inputs, topics, synchronisation,
 # queueing. Pass together with config/tracker.yaml:
 #   tracker --ros-args --params-file config/tracker.yaml --params-file config/tracker_node.yaml
 # slop, partial_timeout, stale_timeout, diagnostics_period in seconds.

@@ -64,12 +64,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def _overrides(items: list[str], flag: str) -> dict[str, Any]:
     """``track``'s ``--set`` parsing; a malformed item exits naming ``flag``, as the other checks here."""
-    from constrained_mocap_ros.region.errors import RegionError
-    from constrained_mocap_ros.tools.track import parse_overrides
+    from constrained_mocap_ros.pipeline.errors import PipelineError
+    from constrained_mocap_ros.pipeline.parameters import parse_overrides
 
     try:
         return parse_overrides(items, flag)
-    except RegionError as err:
+    except PipelineError as err:
         raise SystemExit(str(err)) from err
 
 
@@ -79,7 +79,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
 
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
     from constrained_mocap_ros.camera import load_rig
-    from constrained_mocap_ros.eval.poses import read_pose_track
+    from constrained_mocap_ros.bag.poses import read_pose_track
     from constrained_mocap_ros.model.loader import load_model_text
     from constrained_mocap_ros.region import Tracker, TrackerConfig
     from constrained_mocap_ros.synth.scene import synthesize

@@ -12,7 +12,8 @@ for late subscribers. A consumer that needs these descriptions before it can sub
 images or send ``ready`` (a tracker without model/rig parameters) so gets them; the waits
 would otherwise stall each other until ``subscriber_timeout``.
 
-Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brackets):
+Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brackets), declared
+from :class:`~constrained_mocap_ros.pipeline.node_configs.BagPlayerConfig`:
     bag (str): Bag directory (or the .mcap/.db3 file's directory). Required.
     rate (float, > 0): Playback speed factor [--rate]. Default 1.0.
     loop (bool): Start again at the end [--loop]. Default false.
@@ -50,23 +51,24 @@ Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brack
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from pathlib import Path
 from typing import Any
 
 import yaml
-from rcl_interfaces.msg import ParameterDescriptor, FloatingPointRange, IntegerRange
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Header
 
+from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.common import (
     NodeError,
+    declare_parameters,
     exit_with,
     message_class,
     ns_to_time,
@@ -75,6 +77,7 @@ from constrained_mocap_ros.nodes.common import (
     run_node,
     time_to_ns,
 )
+from constrained_mocap_ros.pipeline.node_configs import BagPlayerConfig
 
 __all__ = ['BagPlayer', 'main', 'starts_frame_set']
 
@@ -95,57 +98,18 @@ def starts_frame_set(stamp: int, in_flight: set[int], acked_ns: int | None, slop
     return not (slop_ns > 0 and any(abs(stamp - first) < slop_ns for first in in_flight))
 
 
-def _declare(node: Node, name: str, value: Any, description: str, **ranges: Any) -> Any:
-    descriptor = ParameterDescriptor(description=description, **ranges)
-    if isinstance(value, list) and not value:
-        return node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value or []
-    return node.declare_parameter(name, value, descriptor).value
-
-
 class BagPlayer(Node):
     """The bag_player node; playback runs in its own thread (see module docstring)."""
 
     def __init__(self) -> None:
         super().__init__('bag_player')
-        p = {
-            'bag': _declare(self, 'bag', '', 'rosbag2 directory to play'),
-            'rate': _declare(
-                self, 'rate', 1.0, 'playback speed factor',
-                floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=1e3)],
-            ),
-            'loop': _declare(self, 'loop', False, 'replay from the start at the end'),
-            'start_offset': _declare(
-                self, 'start_offset', 0.0, 'seconds of the bag start to skip',
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)],
-            ),
-            'start_paused': _declare(self, 'start_paused', False, 'wait for false on ~/pause'),
-            'topics': _declare(self, 'topics', [], 'topics to play (empty: all)'),
-            'remap': _declare(self, 'remap', [], 'from:=to topic remappings'),
-            'clock': _declare(self, 'clock', False, 'publish /clock with the bag time'),
-            'qos_overrides': _declare(self, 'qos_overrides', '', 'QoS override YAML file'),
-            'reliable': _declare(self, 'reliable', False, 'offer reliable QoS on every topic (lossless replay)'),
-            'wait_for_subscribers': _declare(
-                self, 'wait_for_subscribers', 0, 'matched subscriptions to wait for per flow topic',
-                integer_range=[IntegerRange(from_value=0, to_value=100)],
-            ),
-            'clock_subscribers': _declare(
-                self, 'clock_subscribers', 0, 'matched /clock subscriptions to wait for (with clock)',
-                integer_range=[IntegerRange(from_value=0, to_value=100)],
-            ),
-            'subscriber_timeout': _declare(self, 'subscriber_timeout', 10.0, 'seconds to wait for subscribers'),
-            'ack_topic': _declare(self, 'ack_topic', '', 'std_msgs/Header ack topic for flow control'),
-            'ack_window': _declare(
-                self, 'ack_window', 2, 'frame sets in flight before waiting for an ack',
-                integer_range=[IntegerRange(from_value=1, to_value=1000)],
-            ),
-            'ack_timeout': _declare(self, 'ack_timeout', 5.0, 'seconds to wait for one ack'),
-            'flow_topics': _declare(self, 'flow_topics', [], 'topics defining frame sets (empty: images)'),
-            'flow_slop': _declare(
-                self, 'flow_slop', 0.0, 'flow stamps closer than this (s) to a set in flight belong to it',
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
-            ),
-            'exit_when_done': _declare(self, 'exit_when_done', True, 'exit after the last message'),
-        }
+        try:
+            cfg = BagPlayerConfig(**declare_parameters(self, BagPlayerConfig))
+        except MocapError as err:
+            msg = f'bag_player: bad parameter: {err}'
+            raise NodeError(msg) from err
+        self.config = cfg
+        p = dataclasses.asdict(cfg)
         self.params = p
         if not p['bag']:
             raise NodeError('bag_player: parameter bag is empty; pass --ros-args -p bag:=PATH')

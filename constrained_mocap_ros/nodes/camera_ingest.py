@@ -11,7 +11,7 @@ camera_calibration_parsers YAML (``file://``, ``package://`` URL or path), adjus
 the region of interest and the resize. Messages are built with the bag layer's
 converters and published as serialized bytes (no per-pixel Python work).
 
-Parameters:
+Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.CameraIngestConfig`):
     cameras (str[]): Camera names. Required.
     sources (str[]): One per camera: a V4L2 index (``0``) or device (``/dev/video0``),
         a video file, an image folder (sorted *.png/*.jpg/...) or a glob pattern.
@@ -45,23 +45,22 @@ import glob
 import os
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
-from std_msgs.msg import Header
 
 from constrained_mocap_ros.errors import MocapError
-from constrained_mocap_ros.nodes.common import NodeError, exit_with, run_node
+from constrained_mocap_ros.nodes.common import NodeError, declare_parameters, exit_with, run_node
+from constrained_mocap_ros.pipeline import diagnostics as diag
+from constrained_mocap_ros.pipeline.node_configs import CameraIngestConfig
+from constrained_mocap_ros.pipeline.results import serialized
 
 __all__ = ['CameraIngest', 'FrameSource', 'main', 'open_source']
 
@@ -153,29 +152,18 @@ def open_source(spec: str, *, where: str, preload: bool = False) -> FrameSource:
 
 
 def adjust_camera(camera: Any, roi: tuple[int, int, int, int], size: tuple[int, int]) -> Any:
-    """The camera model of the cropped then resized image.
+    """The camera model of the cropped then resized image (:meth:`Camera.cropped`, :meth:`Camera.resized`).
 
     Args:
         camera: The calibrated camera of the full image.
         roi: ``(x, y, w, h)`` crop (px), zeros = none.
         size: ``(w, h)`` after the crop (px), zeros = none.
     """
-    k = np.array(camera.K, dtype=np.float64)
-    width, height = camera.width, camera.height
     if any(roi):
-        x, y, w, h = roi
-        k[0, 2] -= x
-        k[1, 2] -= y
-        width, height = w, h
+        camera = camera.cropped(*roi)
     if any(size):
-        sx, sy = size[0] / width, size[1] / height
-        # Pixel centres: u' + 0.5 = s (u + 0.5).
-        k[0, 0] *= sx
-        k[0, 2] = (k[0, 2] + 0.5) * sx - 0.5
-        k[1, 1] *= sy
-        k[1, 2] = (k[1, 2] + 0.5) * sy - 0.5
-        width, height = size
-    return dataclasses.replace(camera, width=int(width), height=int(height), K=k)
+        camera = camera.resized(*size)
+    return camera
 
 
 class CameraIngest(Node):
@@ -197,47 +185,19 @@ class CameraIngest(Node):
         self._info_to_msg = camera_info_to_msg
         self._ts = typestore()
 
-        def declare(name: str, value: Any, description: str, kind: Any = None, **kw: Any) -> Any:
-            desc = ParameterDescriptor(description=description, **kw)
-            if kind is not None:
-                got = self.declare_parameter(name, kind, desc).value
-                return value if got is None else got
-            return self.declare_parameter(name, value, desc).value
-
-        names = list(declare('cameras', [], 'camera names', Parameter.Type.STRING_ARRAY))
-        sources = list(declare('sources', [], 'one source per camera', Parameter.Type.STRING_ARRAY))
-        urls = list(declare('camera_info_urls', [], 'calibration YAML URL per camera', Parameter.Type.STRING_ARRAY))
-        frame_ids = list(declare('frame_ids', [], 'frame id per camera', Parameter.Type.STRING_ARRAY))
-        self.rate = declare(
-            'rate', 30.0, 'publishing rate (Hz)',
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)],
-        )
-        self.encoding = declare('encoding', 'rgb8', 'rgb8, bgr8 or mono8')
-        roi = tuple(declare('roi', [0, 0, 0, 0], '[x, y, width, height] crop', Parameter.Type.INTEGER_ARRAY))
-        size = tuple(declare('resize', [0, 0], '[width, height] after the crop', Parameter.Type.INTEGER_ARRAY))
-        self.compressed = declare('compressed', False, 'also publish JPEG CompressedImage')
-        self.quality = declare(
-            'jpeg_quality', 90, 'JPEG quality', integer_range=[IntegerRange(from_value=1, to_value=100, step=1)]
-        )
-        self.loop = declare('loop', False, 'restart files and folders at their end')
-        self.exit_at_eof = declare('exit_at_eof', True, 'exit when the sources ended')
-        reliable = declare('reliable', False, 'reliable instead of sensor-data (best-effort) QoS')
-        preload = declare('preload', False, 'decode image folders once at start (benchmarks)')
-        if not names:
+        try:
+            cfg = CameraIngestConfig(**declare_parameters(self, CameraIngestConfig))
+        except MocapError as err:
+            msg = f'camera_ingest: bad parameter: {err}'
+            raise NodeError(msg) from err
+        self.config = cfg
+        if not cfg.cameras:
             raise NodeError('camera_ingest: parameter cameras is empty')
-        if len(sources) != len(names):
-            msg = f'camera_ingest: {len(names)} cameras {names} but {len(sources)} sources {sources}'
-            raise NodeError(msg)
-        for label, values in (('camera_info_urls', urls), ('frame_ids', frame_ids)):
-            if values and len(values) != len(names):
-                msg = f'camera_ingest: parameter {label} has {len(values)} entries for {len(names)} cameras'
-                raise NodeError(msg)
-        if self.encoding not in ('rgb8', 'bgr8', 'mono8'):
-            msg = f'camera_ingest: parameter encoding = {self.encoding!r}, expected rgb8, bgr8 or mono8'
-            raise NodeError(msg)
-        if len(roi) != 4 or len(size) != 2 or min(roi + size) < 0:
-            msg = f'camera_ingest: roi {list(roi)} must be 4 and resize {list(size)} 2 non-negative integers'
-            raise NodeError(msg)
+        names, sources, urls = list(cfg.cameras), list(cfg.sources), list(cfg.camera_info_urls)
+        frame_ids = list(cfg.frame_ids)
+        roi, size, preload = tuple(cfg.roi), tuple(cfg.resize), cfg.preload
+        self.rate, self.encoding, self.compressed, self.quality = cfg.rate, cfg.encoding, cfg.compressed, cfg.jpeg_quality
+        self.loop, self.exit_at_eof = cfg.loop, cfg.exit_at_eof
         self.roi: tuple[int, int, int, int] = roi  # type: ignore[assignment]
         self.size: tuple[int, int] = size  # type: ignore[assignment]
         self.names = names
@@ -257,11 +217,11 @@ class CameraIngest(Node):
                 else:
                     self.cameras.append(None)
         except MocapError as err:
-            self._report(DiagnosticStatus.ERROR, str(err))
+            self._report(diag.ERROR, str(err))
             for src in self.sources:
                 src.close()
             raise NodeError(f'camera_ingest: {err}') from err
-        qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE) if reliable else qos_profile_sensor_data
+        qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE) if cfg.reliable else qos_profile_sensor_data
         self.pub_image = [self.create_publisher(Image, image_topic(n), qos) for n in names]
         self.pub_compressed = (
             [self.create_publisher(CompressedImage, image_topic(n, compressed=True), qos_profile_sensor_data) for n in names]
@@ -286,12 +246,11 @@ class CameraIngest(Node):
         )
 
     def _report(self, level: int, message: str, values: dict[str, str] | None = None) -> None:
-        status = DiagnosticStatus(
-            level=level, name='camera_ingest', hardware_id=','.join(getattr(self, 'names', [])), message=message,
-            values=[KeyValue(key=k, value=v) for k, v in (values or {}).items()],
-        )
-        self.pub_diag.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
-        if level >= DiagnosticStatus.ERROR:
+        status = diag.diagnostic_status(level, 'camera_ingest', message, ','.join(getattr(self, 'names', [])),
+                                        values or {})
+        array = diag.diagnostic_array(self.get_clock().now().nanoseconds, [status])
+        self.pub_diag.publish(serialized(array))
+        if level >= diag.ERROR:
             self.get_logger().error(message)
 
     def _convert(self, frame: np.ndarray) -> np.ndarray:
@@ -355,7 +314,7 @@ class CameraIngest(Node):
 
     def _diagnostics(self) -> None:
         bad = [self.names[i] for i, n in enumerate(self.read_failures) if n]
-        level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
+        level = diag.WARN if bad else diag.OK
         message = f'devices without frames: {bad}' if bad else 'ok'
         read = np.mean(self._read_ms) if self._read_ms else float('nan')
         publish = np.mean(self._publish_ms) if self._publish_ms else float('nan')

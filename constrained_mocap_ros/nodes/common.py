@@ -1,4 +1,4 @@
-"""Shared rclpy helpers of the nodes: node main skeleton, message classes, QoS, time.
+"""Shared rclpy helpers of the nodes: node main skeleton, parameters, message classes, QoS, time.
 
 The main skeleton follows ros2/examples' minimal nodes: ``rclpy.init`` and
 ``shutdown`` in ``try``/``finally``; ``KeyboardInterrupt`` and
@@ -16,15 +16,20 @@ from typing import Any
 import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import ns_to_sec_nsec, sec_nsec_to_ns
+from constrained_mocap_ros.pipeline.parameters import ParameterSpec, parameter_specs
 
 __all__ = [
     'NodeError',
     'closing_logger',
+    'declare_parameters',
+    'parameter_descriptor',
     'message_class',
     'ns_to_time',
     'qos_from_dict',
@@ -57,6 +62,43 @@ def message_class(msgtype: str) -> type:
     except (ImportError, AttributeError) as err:
         msg = f'message type {msgtype!r} cannot be imported here: {err}'
         raise NodeError(msg) from err
+
+
+_ARRAY_TYPES = {
+    'bool_array': Parameter.Type.BOOL_ARRAY,
+    'integer_array': Parameter.Type.INTEGER_ARRAY,
+    'double_array': Parameter.Type.DOUBLE_ARRAY,
+    'string_array': Parameter.Type.STRING_ARRAY,
+}
+
+
+def parameter_descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """The ROS descriptor of a config field: its description, range and choices."""
+    desc = ParameterDescriptor(description=spec.description)
+    if spec.range is not None and spec.kind == 'double':
+        desc.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]), to_value=float(spec.range[1]))]
+    elif spec.range is not None and spec.kind == 'integer':
+        desc.integer_range = [IntegerRange(from_value=int(spec.range[0]), to_value=int(spec.range[1]), step=1)]
+    if spec.choices is not None:
+        desc.additional_constraints = f'one of {", ".join(spec.choices)}'
+    return desc
+
+
+def declare_parameters(node: Node, config_type: type) -> dict[str, Any]:
+    """Declare one parameter per field of a config dataclass (see pipeline.parameters); their values.
+
+    Sequence fields are declared by type (so an empty default can be overridden) and come back
+    as tuples. Validation is the dataclass's: build it from the returned values.
+    """
+    values: dict[str, Any] = {}
+    for spec in parameter_specs(config_type):
+        desc = parameter_descriptor(spec)
+        if spec.kind in _ARRAY_TYPES:
+            value = node.declare_parameter(spec.name, _ARRAY_TYPES[spec.kind], desc).value
+            values[spec.name] = tuple(spec.default if value is None else value)
+        else:
+            values[spec.name] = node.declare_parameter(spec.name, spec.default, desc).value
+    return values
 
 
 def ns_to_time(stamp_ns: int) -> Time:

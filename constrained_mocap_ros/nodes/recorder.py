@@ -10,7 +10,7 @@ one TFMessage per header stamp, so bag viewers show the skeleton.
 Every received message is handed to the writer in its callback; SIGINT/SIGTERM end the
 spin and :meth:`Recorder.close` writes the pending TF group and closes the bag.
 
-Parameters:
+Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.RecorderConfig`):
     output (str): Bag directory to create (must not exist). Required.
     storage (str): ``mcap`` or ``sqlite3``. Default ``mcap``.
     topics (str[]): Topics to record, ``name`` or ``name:pkg/msg/Type``. Required.
@@ -27,21 +27,22 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.common import (
     NodeError,
     closing_logger,
+    declare_parameters,
     exit_with,
     message_class,
     qos_to_rosbags,
     run_node,
 )
+from constrained_mocap_ros.pipeline.node_configs import RecorderConfig
 
 __all__ = ['Recorder', 'main']
 
@@ -113,23 +114,17 @@ class Recorder(Node):
 
     def __init__(self) -> None:
         super().__init__('recorder')
-
-        def declare(name: str, value: Any, description: str, **kw: Any) -> Any:
-            descriptor = ParameterDescriptor(description=description, **kw)
-            if isinstance(value, list):
-                got = self.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
-                return list(value if got is None else got)
-            return self.declare_parameter(name, value, descriptor).value
-
-        self.output = declare('output', '', 'bag directory to create')
-        storage = declare('storage', 'mcap', 'mcap or sqlite3')
-        topics = declare('topics', [], 'topics to record: name or name:pkg/msg/Type')
-        self.tf_topics = set(declare('tf_topics', ['/mocap/tf'], 'TransformStamped topics written to /tf'))
-        self.tf_output = declare('tf_output', '/tf', 'topic of the TFMessages in the bag')
-        period = declare(
-            'discovery_period', 0.1, 'seconds between publisher look-ups',
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)],
-        )
+        try:
+            cfg = RecorderConfig(**declare_parameters(self, RecorderConfig))
+        except MocapError as err:
+            msg = f'recorder: bad parameter: {err}'
+            raise NodeError(msg) from err
+        self.output = cfg.output
+        storage = cfg.storage
+        topics = list(cfg.topics)
+        self.tf_topics = set(cfg.tf_topics)
+        self.tf_output = cfg.tf_output
+        period = cfg.discovery_period
         if not self.output:
             raise NodeError('recorder: parameter output is empty; pass --ros-args -p output:=DIR')
         if not topics:
@@ -138,9 +133,6 @@ class Recorder(Node):
         from rosbags.typesys import Stores, get_typestore
 
         plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
-        if storage not in plugins:
-            msg = f'recorder: parameter storage is {storage!r}, expected one of {sorted(plugins)}'
-            raise NodeError(msg)
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
         self._wanted: dict[str, str | None] = {}
         for item in topics:

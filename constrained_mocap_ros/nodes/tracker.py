@@ -38,25 +38,30 @@ description is ignored (logged).
 
 Parameters: the tracker core's :class:`~constrained_mocap_ros.region.TrackerConfig`
 fields (one source of truth: declared from the dataclass, validated by it on change;
-a change rebuilds the core from the current pose) plus :class:`TrackerNodeConfig`.
+a change rebuilds the core from the current pose) plus
+:class:`~constrained_mocap_ros.pipeline.node_configs.TrackerNodeConfig`.
+
+This module is wiring only. The ROS-free parts live in :mod:`constrained_mocap_ros.pipeline`:
+model/rig/initial pose (:func:`~constrained_mocap_ros.pipeline.resolve_tracking_inputs`, as the
+offline ``track``), the output messages (:func:`~constrained_mocap_ros.pipeline.frame_messages`,
+published as serialized bytes; the offline ``track`` writes the same messages), the
+DiagnosticArray (:mod:`~constrained_mocap_ros.pipeline.diagnostics`) and the MarkerArray
+(:mod:`~constrained_mocap_ros.pipeline.markers`).
 """
 
 from __future__ import annotations
 
 import collections
 import dataclasses
-import json
-import math
-import re
 import threading
 import time
 import traceback
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PoseStamped, TransformStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TransformStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
@@ -64,16 +69,28 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, JointState
-from std_msgs.msg import ColorRGBA, Header, String
-from visualization_msgs.msg import Marker, MarkerArray
+from std_msgs.msg import Header, String
+from visualization_msgs.msg import MarkerArray
 
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
-from constrained_mocap_ros.nodes.common import NodeError, closing_logger, exit_with, ns_to_time, run_node
+from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_parameters, exit_with, ns_to_time, run_node
+from constrained_mocap_ros.pipeline import diagnostics as diag
+from constrained_mocap_ros.pipeline.node_configs import TrackerNodeConfig
+from constrained_mocap_ros.pipeline.results import frame_messages, serialized
+from constrained_mocap_ros.pipeline.topics import (
+    CONSTRAINT_RESIDUALS_TOPIC,
+    FRAME_DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    MARKERS_TOPIC,
+    ROOT_POSE_TOPIC,
+    ROS_DIAGNOSTICS_TOPIC,
+    TF_TOPIC,
+)
 from constrained_mocap_ros.sync import ApproximateTimeSynchronizer, FrameSet
 
-__all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'default_parameter_files', 'main', 'parameter_yaml', 'run_core']
+__all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'main', 'run_core']
 
 
 #: A backwards stamp jump larger than this (ns) restarts a camera's stream instead of
@@ -112,234 +129,6 @@ def run_core(core: Any, images: dict[str, np.ndarray], stamp_ns: int) -> Any:
     return core.process(images, stamp_ns)
 
 
-def core_config_fields() -> list[dataclasses.Field]:
-    """The tracker core's configuration fields (TrackerConfig)."""
-    from constrained_mocap_ros.region import TrackerConfig
-
-    return list(dataclasses.fields(TrackerConfig))
-
-
-def core_config_defaults() -> dict[str, Any]:
-    """TrackerConfig defaults as a parameter dict."""
-    from constrained_mocap_ros.region import TrackerConfig
-
-    return TrackerConfig().to_dict()
-
-
-def core_config_docs() -> dict[str, str]:
-    """Per-field descriptions parsed from TrackerConfig's Google-style docstring."""
-    from constrained_mocap_ros.region import TrackerConfig
-
-    return _attribute_docs(TrackerConfig.__doc__ or '')
-
-
-def _attribute_docs(doc: str) -> dict[str, str]:
-    out: dict[str, str] = {}
-    current = None
-    in_attrs = False
-    for line in doc.splitlines():
-        if line.strip() == 'Attributes:':
-            in_attrs = True
-            continue
-        if not in_attrs:
-            continue
-        match = re.match(r'^\s{8}(\w+):\s*(.*)$', line)
-        if match:
-            current = match.group(1)
-            out[current] = match.group(2).strip()
-        elif current and line.strip() and line.startswith(' ' * 12):
-            out[current] += ' ' + line.strip()
-        elif not line.strip():
-            continue
-        else:
-            current = None
-    return out
-
-
-# ---------------------------------------------------------------------------------- node config
-def _range(lo: float, hi: float) -> dict[str, Any]:
-    return {'range': (lo, hi)}
-
-
-@dataclasses.dataclass(frozen=True)
-class TrackerNodeConfig:
-    """Node-side parameters of the tracker (names are the ROS parameter names).
-
-    Attributes:
-        model: Model name or YAML path; '' = from ``description_bag``, or without it from
-            the /mocap/model topic (latched std_msgs/String).
-        rig: Rig name or YAML path; '' = from ``description_bag``, or without it from the
-            /mocap/rig topic (latched std_msgs/String).
-        description_bag: A bag whose /mocap/model, /mocap/rig and first ground-truth
-            pose give model, rig and initial pose, as the offline ``track`` does.
-        cameras: Cameras to track (rig names); empty = every rig camera (then a tracker
-            waiting for /mocap/rig subscribes to the images only once the rig arrived).
-        initial_pose_file: Initial-pose YAML (region/initial_pose.py); overrides the bag.
-        compressed: Subscribe to ``<camera>/image_raw/compressed`` instead.
-        image_reliability: ``best_effort`` (sensor-data QoS, matches every publisher)
-            or ``reliable``.
-        mode: ``replay`` (queue every set; the player paces on acks) or ``live``
-            (bounded queue, the oldest set is dropped and counted).
-        queue_size: Synchronizer queue per camera (message_filters queue_size).
-        slop: Largest stamp spread inside a frame set (s).
-        partial_timeout: Wait for a late camera before tracking without it (s); 0 = never.
-        min_cameras: Fewest cameras a partial set needs.
-        work_queue_size: Frame sets waiting for the worker in live mode.
-        stale_timeout: A camera silent this long is reported stale (s).
-        world_frame: Parent frame of the published poses.
-        tf_topic: Topic of the TransformStamped segment poses.
-        ack_topic: Flow-control acks for the player; '' = none.
-        wait_for_output_subscribers: Send ``ready`` only when every topic of
-            ``wait_for_outputs`` has this many subscribers (so a recorder misses nothing).
-        wait_for_outputs: Output topics the ``ready`` condition looks at.
-        diagnostics_period: Period of /diagnostics (s).
-        marker_every: Publish the MarkerArray every N-th frame set; 0 = never.
-        dry_run: Decode and validate frame sets and acknowledge them without running
-            the core or publishing results (transport benchmark only).
-    """
-
-    model: str = ''
-    rig: str = ''
-    description_bag: str = ''
-    cameras: tuple[str, ...] = ()
-    initial_pose_file: str = ''
-    compressed: bool = False
-    image_reliability: str = dataclasses.field(default='best_effort', metadata={'choices': ('best_effort', 'reliable')})
-    mode: str = dataclasses.field(default='replay', metadata={'choices': ('replay', 'live')})
-    queue_size: int = dataclasses.field(default=10, metadata=_range(1, 1000))
-    slop: float = dataclasses.field(default=0.005, metadata=_range(0.0, 10.0))
-    partial_timeout: float = dataclasses.field(default=0.3, metadata=_range(0.0, 60.0))
-    min_cameras: int = dataclasses.field(default=1, metadata=_range(1, 64))
-    work_queue_size: int = dataclasses.field(default=2, metadata=_range(1, 1000))
-    stale_timeout: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
-    world_frame: str = 'world'
-    tf_topic: str = '/mocap/tf'
-    ack_topic: str = '/mocap/tracker/ack'
-    wait_for_output_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
-    wait_for_outputs: tuple[str, ...] = ('/joint_states',)
-    diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
-    marker_every: int = dataclasses.field(default=1, metadata=_range(0, 100000))
-    dry_run: bool = False
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if 'choices' in f.metadata and value not in f.metadata['choices']:
-                msg = f'tracker parameter {f.name} = {value!r}: expected one of {f.metadata["choices"]}'
-                raise NodeError(msg)
-            if 'range' in f.metadata:
-                lo, hi = f.metadata['range']
-                if not lo <= value <= hi:
-                    msg = f'tracker parameter {f.name} = {value!r} is outside [{lo}, {hi}]'
-                    raise NodeError(msg)
-        object.__setattr__(self, 'cameras', tuple(self.cameras))
-
-
-NODE_DOCS = _attribute_docs(TrackerNodeConfig.__doc__ or '')
-
-
-def _array_type(f: dataclasses.Field, default: Any) -> Parameter.Type:
-    """ROS array type of a sequence field, from its elements or else its annotation.
-
-    Declaring with the type (not the value) lets an empty default be overridden.
-    """
-    text = str(f.type)
-    sample = default[0] if default else None
-    if isinstance(sample, bool) or 'bool' in text:
-        return Parameter.Type.BOOL_ARRAY
-    if isinstance(sample, float) or 'float' in text:
-        return Parameter.Type.DOUBLE_ARRAY
-    if isinstance(sample, int) or 'int' in text:
-        return Parameter.Type.INTEGER_ARRAY
-    return Parameter.Type.STRING_ARRAY
-
-
-def _descriptor(f: dataclasses.Field, default: Any, doc: str) -> ParameterDescriptor:
-    desc = ParameterDescriptor(description=doc)
-    rng = f.metadata.get('range') if f.metadata else None
-    if rng is not None and isinstance(default, float):
-        desc.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]))]
-    elif rng is not None and isinstance(default, int) and not isinstance(default, bool):
-        desc.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
-    if f.metadata and 'choices' in f.metadata:
-        desc.additional_constraints = f'one of {", ".join(f.metadata["choices"])}'
-    return desc
-
-
-# ---------------------------------------------------------------------------------- parameter files
-CORE_YAML_HEADER = (
-    '# Tracker core parameters (region.TrackerConfig): the ROS parameter file of the tracker node\n'
-    '# (`--params-file config/tracker.yaml`) and the `--config` of the offline `constrained-mocap track`,\n'
-    '# so both run the same configuration. Keys are TrackerConfig field names; the node declares them\n'
-    '# from the dataclass and validates every change with it. Node-side keys: config/tracker_node.yaml.\n'
-    '# Generated from the dataclass defaults: constrained-mocap run --write-params config\n'
-)
-NODE_YAML_HEADER = (
-    '# Tracker node parameters (nodes.tracker.TrackerNodeConfig): inputs, topics, synchronisation,\n'
-    '# queueing. Pass together with config/tracker.yaml:\n'
-    '#   tracker --ros-args --params-file config/tracker.yaml --params-file config/tracker_node.yaml\n'
-    '# slop, partial_timeout, stale_timeout, diagnostics_period in seconds.\n'
-    '# Generated from the dataclass defaults: constrained-mocap run --write-params config\n'
-)
-
-
-def parameter_yaml(defaults: dict[str, Any], docs: dict[str, str], header: str, node_name: str = 'tracker') -> str:
-    """ROS 2 parameter-file text ``{node: {ros__parameters: defaults}}`` with one comment per key."""
-    import yaml
-
-    lines = [header.rstrip('\n'), f'{node_name}:', '  ros__parameters:']
-    for key, value in defaults.items():
-        if docs.get(key):
-            lines.append(f'    # {docs[key]}')
-        if isinstance(value, tuple):
-            value = list(value)
-        text = yaml.safe_dump({key: value}, default_flow_style=True, width=10_000).strip()
-        lines.append(f'    {text[1:-1]}')
-    return '\n'.join(lines) + '\n'
-
-
-def default_parameter_files() -> dict[str, str]:
-    """``{'tracker.yaml': text, 'tracker_node.yaml': text}`` from the dataclass defaults."""
-    node_defaults = {f.name: getattr(TrackerNodeConfig(), f.name) for f in dataclasses.fields(TrackerNodeConfig)}
-    return {
-        'tracker.yaml': parameter_yaml(core_config_defaults(), core_config_docs(), CORE_YAML_HEADER),
-        'tracker_node.yaml': parameter_yaml(node_defaults, NODE_DOCS, NODE_YAML_HEADER),
-    }
-
-
-# ---------------------------------------------------------------------------------- helpers
-def _quaternion_xyzw(rot: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
-    m = rot
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        w, x, y, z = 0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-        w, x, y, z = (m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-        w, x, y, z = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-        w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    return x / n, y / n, z / n, w / n
-
-
-@dataclasses.dataclass
-class _CameraStats:
-    received: int = 0
-    out_of_order: int = 0
-    missing_in_sets: int = 0
-    malformed: collections.Counter = dataclasses.field(default_factory=collections.Counter)
-    last_stamp_ns: int | None = None
-    last_arrival: float | None = None
-    info_problem: str = 'no CameraInfo yet'
-    info_size: tuple[int, int] | None = None
-
-
 class _Throttle:
     """At most one log line per key and period (s)."""
 
@@ -363,7 +152,7 @@ class TrackerNode(Node):
         super().__init__('tracker')
         self._throttle = _Throttle()
         try:
-            self.node_cfg = self._declare_node_params()
+            self.node_cfg = TrackerNodeConfig(**declare_parameters(self, TrackerNodeConfig))
             self.core_values = self._declare_core_params()
         except (ParameterException, MocapError) as err:
             # Wrong type (e.g. `slop: 0` for a double: write 0.0) or out of range: one clear line.
@@ -384,9 +173,9 @@ class TrackerNode(Node):
         # Cameras come from the parameter, else from the rig: subscriptions wait for it.
         self.camera_names: tuple[str, ...] = tuple(cfg.cameras)
         self.sync: ApproximateTimeSynchronizer[str] | None = None
-        self.cam_stats: dict[str, _CameraStats] = {}
+        self.cam_stats: dict[str, diag.CameraStats] = {}
         self._sync_lock = threading.Lock()
-        model, rig, sources = self._load_inputs()
+        inputs, model, rig, sources = self._load_inputs()
         #: Per input ('model', 'rig'): the value, where it came from, the last text received on
         #: its topic and why the last rejected one was refused.
         self._inputs: dict[str, Any] = {'model': model, 'rig': rig}
@@ -404,30 +193,26 @@ class TrackerNode(Node):
         self._converged: collections.deque[bool] = collections.deque(maxlen=100)
         self._rebuild: dict[str, Any] | None = None
 
-        # Publishers.
-        self.pub_joints = self.create_publisher(JointState, '/joint_states', 10)
-        self.pub_root = self.create_publisher(PoseStamped, '/mocap/root_pose', 10)
+        # Publishers (they publish the serialized bytes of pipeline.frame_messages).
+        self.pub_joints = self.create_publisher(JointState, JOINT_STATES_TOPIC, 10)
+        self.pub_root = self.create_publisher(PoseStamped, ROOT_POSE_TOPIC, 10)
         self.pub_tf = self.create_publisher(TransformStamped, cfg.tf_topic, 1000)
         try:  # A real ROS 2 install has tf2_msgs: then also publish /tf for RViz and tf2 listeners.
             from tf2_msgs.msg import TFMessage
 
-            self._tf_message = TFMessage
-            self.pub_real_tf = self.create_publisher(TFMessage, '/tf', 100)
+            self.pub_real_tf = self.create_publisher(TFMessage, TF_TOPIC, 100)
         except ImportError:
-            self._tf_message = None
             self.pub_real_tf = None
-        self.pub_markers = self.create_publisher(MarkerArray, '/mocap/markers', 5)
-        self.pub_residuals = self.create_publisher(JointState, '/mocap/constraint_residuals', 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC
-
-        self.pub_frame_diag = self.create_publisher(String, DIAGNOSTICS_TOPIC, 100)
+        self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, 5)
+        self.pub_residuals = self.create_publisher(JointState, CONSTRAINT_RESIDUALS_TOPIC, 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, ROS_DIAGNOSTICS_TOPIC, 10)
+        self.pub_frame_diag = self.create_publisher(String, FRAME_DIAGNOSTICS_TOPIC, 100)
         self.pub_ack = self.create_publisher(Header, cfg.ack_topic, ACK_QOS) if cfg.ack_topic else None
         self._ready_sent = False
         outputs = {
-            '/joint_states': self.pub_joints, '/mocap/root_pose': self.pub_root, cfg.tf_topic: self.pub_tf,
-            '/mocap/markers': self.pub_markers, '/mocap/constraint_residuals': self.pub_residuals,
-            '/diagnostics': self.pub_diag, DIAGNOSTICS_TOPIC: self.pub_frame_diag,
+            JOINT_STATES_TOPIC: self.pub_joints, ROOT_POSE_TOPIC: self.pub_root, cfg.tf_topic: self.pub_tf,
+            MARKERS_TOPIC: self.pub_markers, CONSTRAINT_RESIDUALS_TOPIC: self.pub_residuals,
+            ROS_DIAGNOSTICS_TOPIC: self.pub_diag, FRAME_DIAGNOSTICS_TOPIC: self.pub_frame_diag,
         }
         unknown = [t for t in cfg.wait_for_outputs if t not in outputs]
         if unknown:
@@ -447,9 +232,9 @@ class TrackerNode(Node):
         self._image_type = 'sensor_msgs/msg/CompressedImage' if cfg.compressed else 'sensor_msgs/msg/Image'
         if self.camera_names:
             self._subscribe_cameras()
-        if model is not None and rig is not None:
+        if inputs is not None:
             try:
-                self._build(model, rig)
+                self._build(inputs)
             except MocapError as err:
                 text = str(err)
                 raise NodeError(text if text.startswith('tracker') else f'tracker: {text}') from err
@@ -484,7 +269,7 @@ class TrackerNode(Node):
         from constrained_mocap_ros.bag.topics import camera_info_topic, image_topic
 
         cfg = self.node_cfg
-        self.cam_stats = {name: _CameraStats() for name in self.camera_names}
+        self.cam_stats = {name: diag.CameraStats() for name in self.camera_names}
         self.sync = ApproximateTimeSynchronizer(
             self.camera_names,
             queue_size=cfg.queue_size,
@@ -502,47 +287,43 @@ class TrackerNode(Node):
             )
             self.create_subscription(CameraInfo, camera_info_topic(name), self._info_callback(name), qos_profile_sensor_data)
 
-    def _build(self, model: Any, rig: Any) -> None:
-        """Initial pose, cameras and tracker core for ``model`` and ``rig``; then frame sets are tracked.
+    def _resolve(self, model: Any, rig: Any) -> Any:
+        """The run's TrackingInputs from ``model``/``rig`` (names, files, loaded objects or None)."""
+        from constrained_mocap_ros.pipeline.inputs import resolve_tracking_inputs
+
+        cfg = self.node_cfg
+        return resolve_tracking_inputs(model=model, rig=rig, bag=cfg.description_bag or None, cameras=cfg.cameras,
+                                       initial_pose_file=cfg.initial_pose_file or None)
+
+    def _build(self, inputs: Any) -> None:
+        """Tracker core for ``inputs`` (pipeline.TrackingInputs); from then on frame sets are tracked.
 
         Raises:
-            MocapError: a camera of the ``cameras`` parameter is not in the rig, the initial
-                pose file does not fit the model, or the core rejects the inputs.
+            MocapError: the core rejects the inputs.
         """
-        cfg = self.node_cfg
-        rig_cameras = list(rig.cameras)
-        wanted = list(cfg.cameras) or [c.name for c in rig_cameras]
-        by_name = {c.name: c for c in rig_cameras}
-        unknown = [c for c in wanted if c not in by_name]
-        if unknown:
-            msg = f'tracker parameter cameras: {unknown} not in the rig (rig has {sorted(by_name)})'
-            raise NodeError(msg)
-        initial = None
-        if cfg.description_bag:
-            initial = self._truth_initial_pose(cfg.description_bag, model)
-        if cfg.initial_pose_file:
-            from constrained_mocap_ros.region import read_initial_pose
+        from constrained_mocap_ros.pipeline.markers import marker_geometry
 
-            initial = read_initial_pose(cfg.initial_pose_file, model)
-        cameras = [by_name[c] for c in wanted]
+        cfg = self.node_cfg
+        cameras = list(inputs.cameras)
         try:
-            core = build_core(model, cameras, self.core_values, initial)
+            core = build_core(inputs.model, cameras, self.core_values, inputs.initial_pose)
         except MocapError as err:
             msg = f'tracker: cannot build the tracker core: {err}'
             raise NodeError(msg) from err
-        self.model, self.cameras, self.initial_pose = model, cameras, initial
+        self.model, self.cameras, self.initial_pose = inputs.model, cameras, inputs.initial_pose
         self._camera_by_name = {c.name: c for c in cameras}
-        self._marker_cache = self._marker_geometry()
+        self._marker_cache = marker_geometry(inputs.model)
         self._rebuild = None  # the core was just built from the current parameters
         if self.sync is None:
-            self.camera_names = tuple(wanted)
+            self.camera_names = tuple(c.name for c in cameras)
             self._subscribe_cameras()
         self._build_error = ''
         self.core = core  # last: from here on frame sets are tracked
         self.get_logger().info(
-            f'tracking model {model.name!r} ({self._input_source["model"]}) with cameras {list(self.camera_names)} '
-            f'of rig {getattr(rig, "name", "")!r} ({self._input_source["rig"]}) '
-            f'(mode {cfg.mode}, slop {cfg.slop * 1e3:.1f} ms, partial_timeout {cfg.partial_timeout:.3f} s)'
+            f'tracking model {inputs.model.name!r} ({self._input_source["model"]}) with cameras {list(self.camera_names)} '
+            f'of rig {getattr(inputs.rig, "name", "")!r} ({self._input_source["rig"]}) '
+            f'(mode {cfg.mode}, slop {cfg.slop * 1e3:.1f} ms, partial_timeout {cfg.partial_timeout:.3f} s, '
+            f'initial pose: {inputs.initial_pose_source})'
         )
 
     def _waiting_text(self) -> str:
@@ -587,7 +368,7 @@ class TrackerNode(Node):
             self.get_logger().info(f'{kind} {getattr(value, "name", "")!r} received on {topic}')
             if self._inputs['model'] is not None and self._inputs['rig'] is not None:
                 try:
-                    self._build(self._inputs['model'], self._inputs['rig'])
+                    self._build(self._resolve(self._inputs['model'], self._inputs['rig']))
                 except MocapError as err:
                     self._build_error = f'cannot track with the received model and rig: {err}'
                     self.counters['build_failures'] += 1
@@ -596,45 +377,22 @@ class TrackerNode(Node):
         return on_description
 
     # ------------------------------------------------------------------ parameters
-    def _declare_node_params(self) -> TrackerNodeConfig:
-        values = {}
-        for f in dataclasses.fields(TrackerNodeConfig):
-            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
-            desc = _descriptor(f, default, NODE_DOCS.get(f.name, ''))
-            if isinstance(default, tuple):
-                value = self.declare_parameter(f.name, _array_type(f, default), desc).value
-                values[f.name] = tuple(default if value is None else value)
-            else:
-                values[f.name] = self.declare_parameter(f.name, default, desc).value
-        return TrackerNodeConfig(**values)
-
     def _declare_core_params(self) -> dict[str, Any]:
-        defaults = core_config_defaults()
-        docs = core_config_docs()
-        values = {}
-        for f in core_config_fields():
-            default = defaults[f.name]
-            desc = _descriptor(f, default, docs.get(f.name, ''))
-            if isinstance(default, (list, tuple)):
-                value = self.declare_parameter(f.name, _array_type(f, default), desc).value
-                values[f.name] = list(default if value is None else value)
-            else:
-                values[f.name] = self.declare_parameter(f.name, default, desc).value
-        # Validate now: a bad value in the YAML is a start-up error naming the parameter.
         from constrained_mocap_ros.region import TrackerConfig
 
+        values = declare_parameters(self, TrackerConfig)
+        # Validate now: a bad value in the YAML is a start-up error naming the parameter.
         TrackerConfig.from_mapping(values, source='tracker parameters')
         return values
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        core_names = {f.name for f in core_config_fields()}
-        changes = {p.name: p.value for p in params if p.name in core_names}
+        changes = {p.name: p.value for p in params if p.name in self.core_values}
         node_changes = [p.name for p in params if p.name in {f.name for f in dataclasses.fields(TrackerNodeConfig)}]
         if node_changes:
             return SetParametersResult(successful=False, reason=f'{node_changes} can only be set at start-up')
         if not changes:
             return SetParametersResult(successful=True)
-        values = {**self.core_values, **{k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in changes.items()}}
+        values = {**self.core_values, **{k: (tuple(v) if isinstance(v, (list, tuple)) else v) for k, v in changes.items()}}
         try:
             from constrained_mocap_ros.region import TrackerConfig
 
@@ -646,54 +404,36 @@ class TrackerNode(Node):
         self.get_logger().info(f'tracker parameters changed: {changes}; rebuilding the core')
         return SetParametersResult(successful=True)
 
-    def _load_inputs(self) -> tuple[Any, Any, dict[str, str]]:
-        """Model and rig from the parameters: ``(model, rig, sources)``.
+    def _load_inputs(self) -> tuple[Any, Any, Any, dict[str, str]]:
+        """What the parameters give: ``(inputs, model, rig, sources)``.
 
-        ``model`` or ``rig`` is None when its parameter and ``description_bag`` are empty: it
-        comes from its topic then. ``description_bag`` must hold what the parameters leave out.
+        With ``description_bag``, or both ``model`` and ``rig``, ``inputs`` is the run's
+        TrackingInputs. Else it is None and ``model``/``rig`` are what their parameters load
+        (None for an empty one: it comes from its topic then).
         """
         from constrained_mocap_ros.bag.topics import MODEL_TOPIC, RIG_TOPIC
-        from constrained_mocap_ros.camera import load_rig
 
         cfg = self.node_cfg
-        model = rig = None
+        inputs = None
         sources = {'model': MODEL_TOPIC, 'rig': RIG_TOPIC}
+        for kind, value in (('model', cfg.model), ('rig', cfg.rig)):
+            if value:
+                sources[kind] = f'parameter {kind} {value}'
+            elif cfg.description_bag:
+                sources[kind] = f'description_bag {cfg.description_bag}'
         try:
+            if cfg.description_bag or (cfg.model and cfg.rig):
+                inputs = self._resolve(cfg.model or None, cfg.rig or None)
+                return inputs, inputs.model, inputs.rig, sources
+            from constrained_mocap_ros.camera import load_rig
             from constrained_mocap_ros.model.loader import load_model
 
-            if cfg.model:
-                model, sources['model'] = load_model(cfg.model), f'parameter model {cfg.model}'
-            if cfg.rig:
-                rig, sources['rig'] = load_rig(cfg.rig), f'parameter rig {cfg.rig}'
-            if cfg.description_bag:
-                from constrained_mocap_ros.bag import BagReader
-                from constrained_mocap_ros.tools.track import load_model_for_bag
-
-                with BagReader(cfg.description_bag) as bag:
-                    if model is None:
-                        model, sources['model'] = load_model_for_bag(bag, None), f'description_bag {cfg.description_bag}'
-                    if rig is None:
-                        rig, sources['rig'] = bag.rig(), f'description_bag {cfg.description_bag}'
-                if rig is None:
-                    msg = f'tracker: description_bag {cfg.description_bag} has no rig on {RIG_TOPIC}; set parameter rig'
-                    raise NodeError(msg)
+            model = load_model(cfg.model) if cfg.model else None
+            rig = load_rig(cfg.rig) if cfg.rig else None
         except MocapError as err:
             msg = f'tracker: {err}'
             raise NodeError(msg) from err
-        return model, rig, sources
-
-    @staticmethod
-    def _truth_initial_pose(path: str, model: Any) -> Any:
-        """First ground-truth pose of a synthetic bag (the offline track's initialisation), or None."""
-        from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
-        from constrained_mocap_ros.eval.poses import read_pose_track
-
-        with BagReader(path) as bag:
-            has = GROUND_TRUTH_JOINT_STATES_TOPIC in bag.topics and GROUND_TRUTH_TF_TOPIC in bag.topics
-        if not has:
-            return None
-        truth = read_pose_track(path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
-        return truth[min(truth)] if truth else None
+        return inputs, model, rig, sources
 
     # ------------------------------------------------------------------ callbacks (never block)
     def _image_callback(self, name: str) -> Any:
@@ -892,188 +632,55 @@ class TrackerNode(Node):
 
     # ------------------------------------------------------------------ outputs
     def _publish(self, result: Any, stamp_ns: int) -> None:
-        header = Header(stamp=ns_to_time(stamp_ns), frame_id=self.node_cfg.world_frame)
-        joints = JointState(header=header, name=list(result.joint_names), position=[float(a) for a in result.joint_angles])
-        self.pub_joints.publish(joints)
-        m2w = np.asarray(result.pose.model2world)
-        pose = PoseStamped(header=header)
-        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in m2w[:3, 3])
-        q = _quaternion_xyzw(m2w[:3, :3])
-        pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w = q
-        self.pub_root.publish(pose)
-        transforms = []
-        for name, frame in zip(self.model.tree.segment_names, result.segment_frames, strict=True):
-            tf = TransformStamped(header=header, child_frame_id=name)
-            tf.transform.translation.x, tf.transform.translation.y, tf.transform.translation.z = (
-                float(v) for v in frame[:3, 3]
-            )
-            r = _quaternion_xyzw(frame[:3, :3])
-            tf.transform.rotation.x, tf.transform.rotation.y, tf.transform.rotation.z, tf.transform.rotation.w = r
-            self.pub_tf.publish(tf)
-            transforms.append(tf)
-        if self.pub_real_tf is not None:
-            self.pub_real_tf.publish(self._tf_message(transforms=transforms))
-        residuals = JointState(header=header)
-        residuals.name = list(result.constraint_distances_mm)
-        residuals.position = [float(v) / 1e3 for v in result.constraint_distances_mm.values()]
-        self.pub_residuals.publish(residuals)
-        # The per-frame JSON of the offline track (confidence, lost, reasons, ...).
-        self.pub_frame_diag.publish(String(data=json.dumps(result.diagnostics())))
+        """Publish the serialized bytes of the frame set's output messages (pipeline.frame_messages)."""
         every = self.node_cfg.marker_every
-        if every and self.counters['sets_tracked'] % every == 0:
-            self.pub_markers.publish(self._markers(result, header))
-
-    def _marker_geometry(self) -> tuple[np.ndarray, np.ndarray, list[ColorRGBA]]:
-        """A subsample of the model's surface vertices (reference configuration) per segment."""
-        rng = np.random.default_rng(0)
-        segs, verts, colors = [], [], []
-        for index, segment in enumerate(self.model.segments):
-            v = np.concatenate([part.vertices for part in segment.parts]) if segment.parts else np.zeros((0, 3))
-            if v.shape[0] > 150:
-                v = v[rng.choice(v.shape[0], 150, replace=False)]
-            segs.append(np.full(v.shape[0], index))
-            verts.append(v)
-            r, g, b = (c / 255.0 for c in segment.color)
-            colors.extend([ColorRGBA(r=r, g=g, b=b, a=1.0)] * v.shape[0])
-        return np.concatenate(segs), np.concatenate(verts), colors
-
-    def _markers(self, result: Any, header: Header) -> MarkerArray:
-        segs, verts, colors = self._marker_cache
-        world = self.model.tree.transform_points(result.pose, segs, verts)
-        surface = Marker(header=header, ns='model', id=0, type=Marker.SPHERE_LIST, action=Marker.ADD)
-        surface.scale.x = surface.scale.y = surface.scale.z = 0.02
-        surface.pose.orientation.w = 1.0
-        surface.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in world]
-        surface.colors = colors
-        bones = Marker(header=header, ns='skeleton', id=1, type=Marker.LINE_LIST, action=Marker.ADD)
-        bones.scale.x = 0.01
-        bones.pose.orientation.w = 1.0
-        bones.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
-        origins = result.segment_frames[:, :3, 3]
-        for child, parent in enumerate(getattr(self.model.tree, 'parents', [])):
-            if parent >= 0:
-                for p in (origins[parent], origins[child]):
-                    bones.points.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
-        return MarkerArray(markers=[surface, bones])
+        with_markers = bool(every) and self.counters['sets_tracked'] % every == 0
+        msgs = frame_messages(result, self.model, world_frame=self.node_cfg.world_frame,
+                              markers=self._marker_cache if with_markers else None)
+        self.pub_joints.publish(serialized(msgs.joint_states))
+        self.pub_root.publish(serialized(msgs.root_pose))
+        for transform in msgs.tf.transforms:
+            self.pub_tf.publish(serialized(transform))
+        if self.pub_real_tf is not None:
+            self.pub_real_tf.publish(serialized(msgs.tf))
+        self.pub_residuals.publish(serialized(msgs.constraint_residuals))
+        self.pub_frame_diag.publish(serialized(msgs.frame_diagnostics))
+        if msgs.markers is not None:
+            self.pub_markers.publish(serialized(msgs.markers))
 
     # ------------------------------------------------------------------ diagnostics
-    def diagnostics(self) -> DiagnosticArray:
-        """Build the DiagnosticArray (also used by tests through /diagnostics)."""
-        now = time.monotonic()
-        cfg = self.node_cfg
-        times = [t for t in self._published_times if now - t <= 5.0]
-        rate = (len(times) - 1) / (times[-1] - times[0]) if len(times) >= 2 and times[-1] > times[0] else 0.0
-        lat = list(self._latencies)
-        pipe = list(self._pipeline_ms)
-        res = self._last_result
-        sync = self.sync
-        values = {
-            'rate_hz': f'{rate:.2f}',
-            'latency_stamp_to_publish_ms_mean': f'{np.mean(lat):.2f}' if lat else 'nan',
-            'latency_stamp_to_publish_ms_max': f'{np.max(lat):.2f}' if lat else 'nan',
-            'latency_receive_to_publish_ms_mean': f'{np.mean(pipe):.2f}' if pipe else 'nan',
-            'sets_tracked': str(self.counters['sets_tracked']),
-            'sets_complete': str(self.counters['sets_complete']),
-            'sets_partial': str(self.counters['sets_partial']),
-            'sets_incomplete': str(self.counters['sets_incomplete']),
-            'sets_dropped': str(self.counters['sets_dropped']),
-            'sets_dropped_waiting': str(self.counters['sets_dropped_waiting']),
-            'sync_messages_dropped': str(sum(sync.stats.dropped.values())) if sync is not None else '0',
-            'processing_errors': str(self.counters['processing_errors']),
-            'queue_depth': str(self.queue_depth),
-            'converged_ratio': f'{np.mean(self._converged):.3f}' if self._converged else 'nan',
-            'confidence': f'{res.confidence:.3f}' if res is not None else 'nan',
-            'lost': str(bool(res.lost)) if res is not None else 'unknown',
-            'iterations': str(res.iterations) if res is not None else '0',
-            'cameras_missing_last_set': ','.join(res.cameras_missing) if res is not None else '',
-            'malformed_total': str(sum(sum(s.malformed.values()) for s in self.cam_stats.values())),
-            'out_of_order_total': str(sum(s.out_of_order for s in self.cam_stats.values())),
-        }
+    def diagnostics(self) -> Any:
+        """The DiagnosticArray (rosbags message) of the node's current state (pipeline.diagnostics)."""
         core = self.core
-        if core is not None and hasattr(core, 'group_cameras'):
-            values['camera_groups'] = ' | '.join(','.join(g) for g in core.group_cameras)
-            values['camera_worker_failures'] = str(core.counters.get('worker_failures', 0))
-            if core.notes:
-                values['camera_workers'] = core.notes[-1]
+        groups = getattr(core, 'group_cameras', None) if core is not None else None
+        inputs = {}
         for kind in ('model', 'rig'):
             if self._input_error[kind]:
-                values[kind] = self._input_error[kind]
+                inputs[kind] = self._input_error[kind]
             elif self._inputs[kind] is None:
-                values[kind] = f'waiting ({self._input_source[kind]})'
+                inputs[kind] = f'waiting ({self._input_source[kind]})'
             else:
-                values[kind] = f'{getattr(self._inputs[kind], "name", "")} ({self._input_source[kind]})'
-        
-        if res is not None:
-            for name, mm in res.constraint_distances_mm.items():
-                values[f'constraint_mm/{name}'] = f'{mm:.2f}'
-        stale = []
-        cam_status = []
-        for name, s in self.cam_stats.items():
-            age = None if s.last_arrival is None else now - s.last_arrival
-            problems = []
-            if age is None:
-                problems.append('no image received')
-            elif age > cfg.stale_timeout:
-                problems.append(f'no image for {age:.1f} s')
-            if s.info_problem:
-                problems.append(s.info_problem)
-            if s.malformed:
-                problems.append('malformed: ' + ', '.join(f'{k}={v}' for k, v in sorted(s.malformed.items())))
-            if s.out_of_order:
-                problems.append(f'out_of_order={s.out_of_order}')
-            if s.missing_in_sets:
-                problems.append(f'missing from {s.missing_in_sets} sets')
-            if age is not None and age > cfg.stale_timeout:
-                stale.append(name)
-            status = DiagnosticStatus(
-                level=DiagnosticStatus.WARN if problems else DiagnosticStatus.OK,
-                name=f'tracker: camera {name}',
-                hardware_id=name,
-                message='; '.join(problems) if problems else 'ok',
-                values=[
-                    KeyValue(key='received', value=str(s.received)),
-                    KeyValue(key='missing_in_sets', value=str(s.missing_in_sets)),
-                    KeyValue(key='out_of_order', value=str(s.out_of_order)),
-                    KeyValue(key='malformed', value=str(sum(s.malformed.values()))),
-                    *(KeyValue(key=f'malformed/{k}', value=str(v)) for k, v in sorted(s.malformed.items())),
-                    KeyValue(key='last_image_age_s', value='nan' if age is None else f'{age:.3f}'),
-                    KeyValue(key='camera_info', value=s.info_problem or 'ok'),
-                ],
-            )
-            cam_status.append(status)
-        level = DiagnosticStatus.OK
-        messages = []
-        if self.core is None:
-            # Not tracking yet: say what is missing; a rejected description is an error.
-            errors = any(self._input_error.values()) or bool(self._build_error)
-            level = DiagnosticStatus.ERROR if errors else DiagnosticStatus.WARN
-            messages.append(f'{self._waiting_text()}; {self.counters["sets_dropped_waiting"]} frame sets dropped')
-        if stale:
-            level = max(level, DiagnosticStatus.WARN)
-            messages.append(f'cameras stale: {",".join(stale)}; tracking with the others')
-        if self.counters['sets_partial']:
-            messages.append(f'{self.counters["sets_partial"]} partial sets')
-        if res is not None and res.lost:
-            level = max(level, DiagnosticStatus.WARN)
-            messages.append('tracking lost')
-        if self.cam_stats and len(stale) == len(self.cam_stats):
-            level = DiagnosticStatus.ERROR
-        main = DiagnosticStatus(
-            level=level,
-            name='tracker: pipeline',
-            hardware_id='constrained_mocap_ros',
-            message='; '.join(messages) if messages else 'ok',
-            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+                inputs[kind] = f'{getattr(self._inputs[kind], "name", "")} ({self._input_source[kind]})'
+        health = diag.TrackerHealth(
+            now=time.monotonic(), stale_timeout=self.node_cfg.stale_timeout,
+            published_times=list(self._published_times), latencies_ms=list(self._latencies),
+            pipeline_ms=list(self._pipeline_ms), converged=list(self._converged), counters=dict(self.counters),
+            sync_messages_dropped=sum(self.sync.stats.dropped.values()) if self.sync is not None else 0,
+            queue_depth=self.queue_depth, last_result=self._last_result, cameras=dict(self.cam_stats),
+            tracking=core is not None, waiting=self._waiting_text(),
+            input_failed=any(self._input_error.values()) or bool(self._build_error), inputs=inputs,
+            camera_groups=groups,
+            worker_failures=core.counters.get('worker_failures', 0) if groups is not None else 0,
+            worker_note=core.notes[-1] if groups is not None and core.notes else '',
         )
-        header = Header(stamp=self.get_clock().now().to_msg())
-        return DiagnosticArray(header=header, status=[main, *cam_status])
+        return diag.tracker_diagnostics(health, self.get_clock().now().nanoseconds)
 
     def _publish_diagnostics(self) -> None:
         try:
             array = self.diagnostics()
         except RuntimeError:  # a counter dict grew under us (worker thread): next period
             return
-        self.pub_diag.publish(array)
+        self.pub_diag.publish(serialized(array))
 
     def close(self) -> None:
         """Stop the worker (pending frame sets are abandoned) and log the totals."""

@@ -142,7 +142,7 @@ def run_pipeline(bag: Path, record: Path, *, constraints: bool, log_dir: Path,
 
 def evaluate_runs(with_bag: Path, without_bag: Path, truth: Path, out: Path) -> dict:
     """``constrained-mocap eval WITH --truth TRUTH --compare WITHOUT --out OUT``; the metrics dict."""
-    from constrained_mocap_ros.tools.eval import evaluate
+    from constrained_mocap_ros.eval.evaluation import evaluate
 
     return evaluate(argparse.Namespace(result=str(with_bag), truth=str(truth), out=str(out),
                                        compare=str(without_bag), model=None))
@@ -179,10 +179,10 @@ def _save(path: Path, rgb: np.ndarray) -> None:
 def scene_figures(scene: DemoScene, with_bag: Path, without_bag: Path, out: Path) -> dict[str, list[str]]:
     """Overlays (Figs. 7/11) and gear close-ups (Fig. 9) as PNGs in ``out``; names by figure kind."""
     from constrained_mocap_ros.bag import read_bag_description, read_bag_rig
-    from constrained_mocap_ros.eval.poses import read_pose_track
+    from constrained_mocap_ros.bag.poses import read_pose_track
     from constrained_mocap_ros.model.loader import load_model_text
     from constrained_mocap_ros.report.overlay import gear_bbox, overlay_model, part_table
-    from constrained_mocap_ros.tools.track import JOINT_STATES_TOPIC, TF_TOPIC
+    from constrained_mocap_ros.pipeline.topics import JOINT_STATES_TOPIC, TF_TOPIC
 
     model_yaml, _ = read_bag_description(scene.bag)
     if not model_yaml:

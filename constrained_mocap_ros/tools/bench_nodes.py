@@ -134,7 +134,7 @@ def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, wo
 def _write_initial_pose(bag_path: Path, out: Path) -> None:
     """The bag's first ground-truth pose as an initial-pose file (nothing without ground truth)."""
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
-    from constrained_mocap_ros.eval.poses import read_pose_track
+    from constrained_mocap_ros.bag.poses import read_pose_track
     from constrained_mocap_ros.model.loader import load_model_text
     from constrained_mocap_ros.region import write_initial_pose
 

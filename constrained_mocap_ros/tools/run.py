@@ -37,20 +37,30 @@ from pathlib import Path
 from typing import Any
 
 from constrained_mocap_ros.errors import MocapError
+from constrained_mocap_ros.pipeline.node_configs import TrackerNodeConfig
+from constrained_mocap_ros.pipeline.topics import (
+    ACK_TOPIC,
+    CONSTRAINT_RESIDUALS_TOPIC,
+    FRAME_DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    MARKERS_TOPIC,
+    ROOT_POSE_TOPIC,
+    ROS_DIAGNOSTICS_TOPIC,
+    SEGMENT_TF_TOPIC,
+)
 
 __all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser', 'bag_images_compressed',
            'fastdds_profile_file', 'node_command', 'node_environment', 'run', 'tracker_parameters',
            'tracker_slop_s']
 
 DEFAULT_RECORD_TOPICS = (
-    '/joint_states',
-    '/mocap/root_pose',
-    '/mocap/tf',
-    '/mocap/constraint_residuals',
-    '/mocap/diagnostics',
-    '/diagnostics',
+    JOINT_STATES_TOPIC,
+    ROOT_POSE_TOPIC,
+    SEGMENT_TF_TOPIC,
+    CONSTRAINT_RESIDUALS_TOPIC,
+    FRAME_DIAGNOSTICS_TOPIC,
+    ROS_DIAGNOSTICS_TOPIC,
 )
-ACK_TOPIC = '/mocap/tracker/ack'
 #: Partial-set timeout of the tracker in replay (s). The player sends one frame set and waits
 #: for its ack, so a camera is missing only where the bag lacks its frame; a long wait costs
 #: only those frames, while the live default (0.3 s) let a loaded machine split a set.
@@ -69,10 +79,7 @@ FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
   </data_writer>
 </profiles>
 """
-TRACKER_OUTPUTS = (
-    '/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/markers', '/mocap/constraint_residuals',
-    '/mocap/diagnostics', '/diagnostics',
-)
+TRACKER_OUTPUTS = (*DEFAULT_RECORD_TOPICS, MARKERS_TOPIC)
 
 
 class RunError(MocapError):
@@ -338,7 +345,7 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
     params = [
         f'mode:={"replay" if args.bag else "live"}',
         f'wait_for_output_subscribers:={1 if args.record else 0}',
-        f'wait_for_outputs:={_yaml_list([t for t in args.record_topics if t in TRACKER_OUTPUTS] or ["/joint_states"])}',
+        f'wait_for_outputs:={_yaml_list([t for t in args.record_topics if t in TRACKER_OUTPUTS] or [JOINT_STATES_TOPIC])}',
         f'ack_topic:={ACK_TOPIC}',
     ]
     if args.model:
@@ -356,7 +363,7 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
 
 
 #: The tracker node's ``slop`` default (s), when neither a parameter file nor ``--set`` gives one.
-DEFAULT_TRACKER_SLOP_S = 0.005
+DEFAULT_TRACKER_SLOP_S = TrackerNodeConfig().slop
 
 
 def tracker_slop_s(params_files: list[str], sets: list[str]) -> float:
@@ -422,8 +429,7 @@ def bag_images_compressed(bag: str | Path) -> bool:
 
 
 def _write_params(folder: Path) -> int:
-    # The generator lives with the dataclasses (nodes/tracker.py, which imports rclpy).
-    from constrained_mocap_ros.nodes.tracker import default_parameter_files
+    from constrained_mocap_ros.pipeline.node_configs import default_parameter_files
 
     folder.mkdir(parents=True, exist_ok=True)
     for name, text in default_parameter_files().items():

@@ -1,11 +1,15 @@
 """``constrained-mocap track``: run the region tracker offline over a bag and write a result bag.
 
-The result bag holds ``/joint_states`` (sensor_msgs/JointState, every model joint),
-``/tf`` (tf2_msgs/TFMessage, world -> every segment frame), ``/mocap/diagnostics``
-(std_msgs/String, one JSON object per frame: confidence, iterations, residuals, constraint
-distances, lost flag, cameras used/missing, reasons, timings) and the model and rig YAML on
+The result bag holds, per frame set, the messages the tracker node publishes
+(:func:`~constrained_mocap_ros.pipeline.frame_messages`): ``/joint_states`` (sensor_msgs/JointState,
+every model joint), ``/tf`` (tf2_msgs/TFMessage, world -> every segment frame),
+``/mocap/root_pose`` (geometry_msgs/PoseStamped), ``/mocap/constraint_residuals``
+(sensor_msgs/JointState, m), ``/mocap/diagnostics`` (std_msgs/String, one JSON object per frame:
+confidence, iterations, residuals, constraint distances, lost flag, cameras used/missing, reasons,
+timings), with ``--marker-every N`` also ``/mocap/markers``; and the model and rig YAML on
 ``/mocap/model`` and ``/mocap/rig``. It runs the same :class:`~constrained_mocap_ros.region.Tracker`
-the ROS tracker node runs.
+the ROS tracker node runs, from the same inputs
+(:func:`~constrained_mocap_ros.pipeline.resolve_tracking_inputs`).
 
 Initial pose, first match wins: ``--initial-pose FILE``; else, if the bag carries ground truth
 and ``--no-truth-init`` is not given, the first ground-truth frame (the stand-in for the paper's
@@ -19,11 +23,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ['DEFAULT_SLOP_MS', 'DIAGNOSTICS_TOPIC', 'JOINT_STATES_TOPIC', 'TF_TOPIC', 'add_parser', 'load_model_for_bag', 'run', 'track_bag']
+__all__ = ['DEFAULT_SLOP_MS', 'add_parser', 'run', 'track_bag']
 
-JOINT_STATES_TOPIC = '/joint_states'
-TF_TOPIC = '/tf'
-DIAGNOSTICS_TOPIC = '/mocap/diagnostics'
 #: Default ``--slop`` (ms): the tracker node's ``slop`` parameter default, so a software-synchronised
 #: bag (``synth --jitter-ms``) is grouped into frame sets offline as in the ROS pipeline.
 DEFAULT_SLOP_MS = 5.0
@@ -53,60 +54,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    f'{DEFAULT_SLOP_MS:g} as the tracker node; 0: equal stamps only)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='override one tracker parameter (YAML value), repeatable')
+    p.add_argument('--marker-every', type=int, default=0, metavar='N',
+                   help='also write /mocap/markers every N-th frame set, as the tracker node publishes them (0: never)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     return p
-
-
-def load_model_for_bag(bag: Any, name_or_path: str | None) -> Any:
-    """The model: ``name_or_path`` (model name or YAML file) or the YAML stored in the bag."""
-    from constrained_mocap_ros.model.loader import load_model, load_model_text
-    from constrained_mocap_ros.region.errors import RegionError
-
-    if name_or_path:
-        return load_model(name_or_path)
-    model_yaml, _ = bag.description()
-    if model_yaml is None:
-        msg = f'bag {bag.path}: no model stored on /mocap/model; pass --model'
-        raise RegionError(msg)
-    return load_model_text(model_yaml, source=f'{bag.path}:/mocap/model')
-
-
-def parse_overrides(items: list[str], flag: str = '--set') -> dict[str, Any]:
-    """``KEY=VALUE`` tracker-parameter items (YAML values) as a dict.
-
-    Raises:
-        RegionError: an item without ``=``, naming ``flag``.
-    """
-    import yaml
-
-    from constrained_mocap_ros.region.errors import RegionError
-
-    out = {}
-    for item in items:
-        if '=' not in item:
-            msg = f'{flag} {item!r}: expected KEY=VALUE'
-            raise RegionError(msg)
-        key, value = item.split('=', 1)
-        out[key.strip()] = yaml.safe_load(value)
-    return out
 
 
 def track_bag(args: argparse.Namespace) -> dict[str, Any]:
     """Run the tracker as the command does; returns a summary dict."""
     from dataclasses import replace
 
-    from constrained_mocap_ros.bag import (
-        GROUND_TRUTH_JOINT_STATES_TOPIC,
-        GROUND_TRUTH_TF_TOPIC,
-        BagReader,
-        BagWriter,
-        joint_state_to_msg,
-        string_to_msg,
-        tf_message_from_transforms,
-    )
-    from constrained_mocap_ros.camera import load_rig
-    from constrained_mocap_ros.eval.poses import read_pose_track
-    from constrained_mocap_ros.region import Tracker, TrackerConfig, read_initial_pose, write_initial_pose
+    from constrained_mocap_ros.bag import BagReader, BagWriter
+    from constrained_mocap_ros.pipeline import frame_messages, resolve_tracking_inputs
+    from constrained_mocap_ros.pipeline.markers import marker_geometry
+    from constrained_mocap_ros.pipeline.parameters import parse_overrides
+    from constrained_mocap_ros.region import Tracker, TrackerConfig, write_initial_pose
     from constrained_mocap_ros.region.errors import RegionError
 
     out = Path(args.out)
@@ -117,33 +79,24 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
     if not slop_ms >= 0.0:
         msg = f'--slop must be >= 0 ms, got {slop_ms!r}'
         raise RegionError(msg)
+    marker_every = int(getattr(args, 'marker_every', 0))
+    if marker_every < 0:
+        msg = f'--marker-every must be >= 0, got {marker_every}'
+        raise RegionError(msg)
+    inputs = resolve_tracking_inputs(model=args.model, rig=args.rig, bag=args.bag,
+                                     initial_pose_file=args.initial_pose, truth_init=not args.no_truth_init)
+    model, rig, initial = inputs.model, inputs.rig, inputs.initial_pose
     with BagReader(args.bag) as bag:
-        model = load_model_for_bag(bag, args.model)
-        rig = load_rig(args.rig) if args.rig else bag.rig()
-        if rig is None:
-            msg = f'bag {args.bag}: no rig stored on /mocap/rig; pass --rig'
-            raise RegionError(msg)
         cfg = TrackerConfig.from_yaml(args.config) if args.config else TrackerConfig()
         over = parse_overrides(args.set)
         if over:
             cfg = TrackerConfig.from_mapping({**cfg.to_dict(), **over}, source='--set')
         if args.no_constraints:
             cfg = replace(cfg, use_constraints=False)
-        init_source = 'model initial_pose'
-        initial = model.initial_pose
-        has_truth = GROUND_TRUTH_JOINT_STATES_TOPIC in bag.topics and GROUND_TRUTH_TF_TOPIC in bag.topics
-        if args.initial_pose:
-            initial = read_initial_pose(args.initial_pose, model)
-            init_source = f'initial-pose file {args.initial_pose}'
-        elif has_truth and not args.no_truth_init:
-            truth = read_pose_track(args.bag, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC,
-                                    tf_topic=GROUND_TRUTH_TF_TOPIC)
-            if truth:
-                initial = truth[min(truth)]
-                init_source = 'first ground-truth frame (manual initialisation stand-in)'
         if args.save_initial_pose:
             write_initial_pose(args.save_initial_pose, model, initial or model.tree.zero_pose())
-        tracker = Tracker(model, list(rig), cfg, initial)
+        tracker = Tracker(model, list(inputs.cameras), cfg, initial)
+        markers = marker_geometry(model) if marker_every else None
         total = bag.message_counts().get(f'/{rig.names[0]}/image_raw') or bag.message_counts().get(
             f'/{rig.names[0]}/image_raw/compressed') or None
         if args.max_frames:
@@ -162,12 +115,9 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
                 for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6)):
                     frame = {name: img for name, (_, img) in fs.images.items()}
                     res = tracker.process(frame, fs.stamp_ns)
-                    stamp = fs.stamp_ns
-                    writer.write(JOINT_STATES_TOPIC, joint_state_to_msg(model.joint_names, res.joint_angles, stamp), stamp)
-                    writer.write(TF_TOPIC, tf_message_from_transforms(
-                        {name: res.segment_frames[i] for i, name in enumerate(model.tree.segment_names)},
-                        parent=world, stamp_ns=stamp), stamp)
-                    writer.write(DIAGNOSTICS_TOPIC, string_to_msg(json.dumps(res.diagnostics())), stamp)
+                    # The tracker node counts the set before it publishes: the 1st, (N+1)th, ... get markers.
+                    due = markers if marker_every and n % marker_every == 0 else None
+                    writer.write_all(frame_messages(res, model, world_frame=world, markers=due).by_topic(), fs.stamp_ns)
                     n += 1
                     lost += int(res.lost)
                     conf_sum += res.confidence
@@ -185,7 +135,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         'frames': n,
         'frames_lost': lost,
         'mean_confidence': conf_sum / n if n else 0.0,
-        'initial_pose': init_source,
+        'initial_pose': inputs.initial_pose_source,
         'constraints': [c.name for c in tracker.constraint_sets],
         'counters': dict(tracker.counters),
         'camera_groups': groups,

@@ -9,8 +9,8 @@ import numpy as np
 
 from constrained_mocap_ros.bag import BagReader
 from constrained_mocap_ros.eval.metrics import joint_position_errors_mm
-from constrained_mocap_ros.eval.poses import read_pose_track
-from constrained_mocap_ros.tools.track import load_model_for_bag
+from constrained_mocap_ros.bag.poses import read_pose_track
+from constrained_mocap_ros.pipeline import load_model_for_bag
 
 FRAMES = 8
 # Per-frame mean joint-position error bound (mm) on this small (160x120), 8-frame bag. The core

@@ -4,39 +4,13 @@ from __future__ import annotations
 
 import json
 
+from ros_block import BLOCK_ROS
+
 # Runs in a fresh interpreter: blocks every top-level module shipped by a ROS 2
-# distribution (rclpy, sensor_msgs, rosidl_*, ament_*, ...; found from the installed
-# ros-* distributions), then imports every module of the package except nodes/.
-PROBE = r'''
-import importlib
-import importlib.abc
-import importlib.metadata
+# distribution (see ros_block.py), then imports every module of the package except nodes/.
+PROBE = BLOCK_ROS + r'''
 import json
 import pkgutil
-import sys
-
-blocked = set()
-for dist in importlib.metadata.distributions():
-    if not (dist.metadata['Name'] or '').lower().startswith('ros-'):
-        continue
-    top_level = dist.read_text('top_level.txt') or ''
-    blocked.update(top_level.split())
-blocked.discard('ros_wheels_bootstrapper')  # already ran from its .pth at start-up
-
-
-class BlockRos(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path=None, target=None):
-        if name.partition('.')[0] in blocked:
-            raise ImportError(f'{name} is blocked: the core must not import ROS 2 modules')
-        return None
-
-
-sys.meta_path.insert(0, BlockRos())
-try:
-    import rclpy  # noqa: F401
-    blocker_works = False
-except ImportError:
-    blocker_works = True
 
 import constrained_mocap_ros
 

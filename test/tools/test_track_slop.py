@@ -5,7 +5,7 @@ import argparse
 
 import pytest
 
-from constrained_mocap_ros.nodes.tracker import TrackerNodeConfig
+from constrained_mocap_ros.pipeline import TrackerNodeConfig
 from constrained_mocap_ros.region.errors import RegionError
 from constrained_mocap_ros.tools import run as run_tool
 from constrained_mocap_ros.tools import track

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from constrained_mocap_ros.nodes.tracker import TrackerNodeConfig, default_parameter_files
+from constrained_mocap_ros.pipeline import PipelineError, TrackerNodeConfig, default_parameter_files
 from constrained_mocap_ros.region import TrackerConfig
 
 
@@ -38,11 +38,9 @@ def test_core_file_is_a_valid_offline_track_config(repo_root: Path):
 def test_node_config_rejects_out_of_range_values():
     import pytest
 
-    from constrained_mocap_ros.nodes.common import NodeError
-
-    with pytest.raises(NodeError, match='slop'):
+    with pytest.raises(PipelineError, match='slop'):
         TrackerNodeConfig(slop=-1.0)
-    with pytest.raises(NodeError, match='mode'):
+    with pytest.raises(PipelineError, match='mode'):
         TrackerNodeConfig(mode='fast')
 
 

@@ -1,0 +1,33 @@
+"""The ROS-free half of the tracking pipeline, shared by the offline tools and the nodes.
+
+* :mod:`.inputs`: model, rig, cameras and initial pose of a run (:func:`resolve_tracking_inputs`);
+* :mod:`.results`: a FrameResult as the output messages (:func:`frame_messages`), which ``track``
+  writes and the tracker node publishes as serialized bytes;
+* :mod:`.markers`, :mod:`.diagnostics`: MarkerArray and DiagnosticArray content;
+* :mod:`.node_configs`: the four nodes' parameter dataclasses; :mod:`.parameters`: config
+  dataclasses as ROS parameters and parameter files;
+* :mod:`.topics`: the output topic names.
+
+Everything here builds rosbags messages; nothing imports rclpy.
+"""
+from __future__ import annotations
+
+from .errors import PipelineError
+from .inputs import TrackingInputs, load_model_for_bag, resolve_tracking_inputs
+from .node_configs import BagPlayerConfig, CameraIngestConfig, RecorderConfig, TrackerNodeConfig, default_parameter_files
+from .results import FrameMessages, frame_messages, serialized
+
+__all__ = [
+    'BagPlayerConfig',
+    'CameraIngestConfig',
+    'FrameMessages',
+    'PipelineError',
+    'RecorderConfig',
+    'TrackerNodeConfig',
+    'TrackingInputs',
+    'default_parameter_files',
+    'frame_messages',
+    'load_model_for_bag',
+    'resolve_tracking_inputs',
+    'serialized',
+]

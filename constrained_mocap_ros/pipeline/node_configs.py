@@ -1,0 +1,260 @@
+"""Parameters of the four nodes, one frozen dataclass each (field names = ROS parameter names = YAML keys).
+
+The nodes declare their parameters from these classes (``nodes.common.declare_parameters``, with
+the docstring descriptions and the metadata ranges of :mod:`.parameters`); the tracker node also
+declares every :class:`~constrained_mocap_ros.region.TrackerConfig` field. ``constrained-mocap run
+--write-params`` writes the tracker's parameter files from here (:func:`default_parameter_files`)
+without importing rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from .errors import PipelineError
+from .parameters import check_field_values, field_defaults, field_docs, parameter_file_text
+from .topics import ACK_TOPIC, JOINT_STATES_TOPIC, SEGMENT_TF_TOPIC, TF_TOPIC
+
+__all__ = [
+    'BagPlayerConfig',
+    'CameraIngestConfig',
+    'RecorderConfig',
+    'TrackerNodeConfig',
+    'default_parameter_files',
+]
+
+
+def _range(lo: float, hi: float) -> dict[str, Any]:
+    return {'range': (lo, hi)}
+
+
+def _choices(*values: str) -> dict[str, Any]:
+    return {'choices': values}
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackerNodeConfig:
+    """Node-side parameters of the tracker (names are the ROS parameter names).
+
+    Attributes:
+        model: Model name or YAML path; '' = from ``description_bag``, or without it from
+            the /mocap/model topic (latched std_msgs/String).
+        rig: Rig name or YAML path; '' = from ``description_bag``, or without it from the
+            /mocap/rig topic (latched std_msgs/String).
+        description_bag: A bag whose /mocap/model, /mocap/rig and first ground-truth
+            pose give model, rig and initial pose, as the offline ``track`` does.
+        cameras: Cameras to track (rig names); empty = every rig camera (then a tracker
+            waiting for /mocap/rig subscribes to the images only once the rig arrived).
+        initial_pose_file: Initial-pose YAML (region/initial_pose.py); overrides the bag.
+        compressed: Subscribe to ``<camera>/image_raw/compressed`` instead.
+        image_reliability: ``best_effort`` (sensor-data QoS, matches every publisher)
+            or ``reliable``.
+        mode: ``replay`` (queue every set; the player paces on acks) or ``live``
+            (bounded queue, the oldest set is dropped and counted).
+        queue_size: Synchronizer queue per camera (message_filters queue_size).
+        slop: Largest stamp spread inside a frame set (s).
+        partial_timeout: Wait for a late camera before tracking without it (s); 0 = never.
+        min_cameras: Fewest cameras a partial set needs.
+        work_queue_size: Frame sets waiting for the worker in live mode.
+        stale_timeout: A camera silent this long is reported stale (s).
+        world_frame: Parent frame of the published poses.
+        tf_topic: Topic of the TransformStamped segment poses.
+        ack_topic: Flow-control acks for the player; '' = none.
+        wait_for_output_subscribers: Send ``ready`` only when every topic of
+            ``wait_for_outputs`` has this many subscribers (so a recorder misses nothing).
+        wait_for_outputs: Output topics the ``ready`` condition looks at.
+        diagnostics_period: Period of /diagnostics (s).
+        marker_every: Publish the MarkerArray every N-th frame set; 0 = never.
+        dry_run: Decode and validate frame sets and acknowledge them without running
+            the core or publishing results (transport benchmark only).
+    """
+
+    model: str = ''
+    rig: str = ''
+    description_bag: str = ''
+    cameras: tuple[str, ...] = ()
+    initial_pose_file: str = ''
+    compressed: bool = False
+    image_reliability: str = dataclasses.field(default='best_effort', metadata=_choices('best_effort', 'reliable'))
+    mode: str = dataclasses.field(default='replay', metadata=_choices('replay', 'live'))
+    queue_size: int = dataclasses.field(default=10, metadata=_range(1, 1000))
+    slop: float = dataclasses.field(default=0.005, metadata=_range(0.0, 10.0))
+    partial_timeout: float = dataclasses.field(default=0.3, metadata=_range(0.0, 60.0))
+    min_cameras: int = dataclasses.field(default=1, metadata=_range(1, 64))
+    work_queue_size: int = dataclasses.field(default=2, metadata=_range(1, 1000))
+    stale_timeout: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
+    world_frame: str = 'world'
+    tf_topic: str = SEGMENT_TF_TOPIC
+    ack_topic: str = ACK_TOPIC
+    wait_for_output_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
+    wait_for_outputs: tuple[str, ...] = (JOINT_STATES_TOPIC,)
+    diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
+    marker_every: int = dataclasses.field(default=1, metadata=_range(0, 100000))
+    dry_run: bool = False
+
+    def __post_init__(self) -> None:
+        check_field_values(self, what='tracker')
+        object.__setattr__(self, 'cameras', tuple(self.cameras))
+        object.__setattr__(self, 'wait_for_outputs', tuple(self.wait_for_outputs))
+
+
+@dataclasses.dataclass(frozen=True)
+class BagPlayerConfig:
+    """Parameters of the bag_player (the ``ros2 bag play`` option each one mirrors in brackets).
+
+    Attributes:
+        bag: Bag directory (or the .mcap/.db3 file's directory) to play. Required.
+        rate: Playback speed factor [--rate].
+        loop: Start again at the end [--loop].
+        start_offset: Skip this much of the bag's start (s) [--start-offset].
+        start_paused: Wait for false on ~/pause (std_msgs/Bool) before playing
+            [--start-paused]; true there pauses again.
+        topics: Topics to play; empty = all [--topics].
+        remap: ``from:=to`` topic remappings [--remap].
+        clock: Publish rosgraph_msgs/Clock on /clock with the bag time [--clock].
+        qos_overrides: YAML ``{topic: {reliability, durability, history, depth}}`` file
+            [--qos-profile-overrides-path]; other topics use the bag's offered profiles.
+        reliable: Offer reliable QoS on every topic, whatever the bag recorded (lossless replay).
+        wait_for_subscribers: Before playing, wait until every flow topic has this many
+            matched subscriptions (subscriber_timeout at most).
+        clock_subscribers: With clock, also wait for this many /clock subscriptions.
+        subscriber_timeout: Longest wait for subscribers and for ready (s).
+        ack_topic: std_msgs/Header topic on which the consumer acknowledges each frame set by
+            its stamp; '' = no flow control.
+        ack_window: Frame sets in flight before the player waits for an ack.
+        ack_timeout: Give up waiting for one ack after this (s).
+        flow_topics: Topics whose header stamps define frame sets; empty = every Image and
+            CompressedImage topic played.
+        flow_slop: A flow stamp less than this from the first stamp of a set in flight belongs
+            to that set (s); give it the tracker's slop.
+        exit_when_done: Exit after the last message (and the last ack).
+    """
+
+    bag: str = ''
+    rate: float = dataclasses.field(default=1.0, metadata=_range(1e-3, 1e3))
+    loop: bool = False
+    start_offset: float = dataclasses.field(default=0.0, metadata=_range(0.0, 1e9))
+    start_paused: bool = False
+    topics: tuple[str, ...] = ()
+    remap: tuple[str, ...] = ()
+    clock: bool = False
+    qos_overrides: str = ''
+    reliable: bool = False
+    wait_for_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
+    clock_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
+    subscriber_timeout: float = 10.0
+    ack_topic: str = ''
+    ack_window: int = dataclasses.field(default=2, metadata=_range(1, 1000))
+    ack_timeout: float = 5.0
+    flow_topics: tuple[str, ...] = ()
+    flow_slop: float = dataclasses.field(default=0.0, metadata=_range(0.0, 10.0))
+    exit_when_done: bool = True
+
+    def __post_init__(self) -> None:
+        check_field_values(self, what='bag_player')
+
+
+@dataclasses.dataclass(frozen=True)
+class RecorderConfig:
+    """Parameters of the recorder.
+
+    Attributes:
+        output: Bag directory to create (must not exist). Required.
+        storage: ``mcap`` or ``sqlite3``.
+        topics: Topics to record, ``name`` or ``name:pkg/msg/Type``. Required.
+        tf_topics: Topics of TransformStamped written to tf_output as TFMessage instead of themselves.
+        tf_output: Topic of the TFMessages in the bag.
+        discovery_period: How often to look for publishers of missing topics (s).
+    """
+
+    output: str = ''
+    storage: str = dataclasses.field(default='mcap', metadata=_choices('mcap', 'sqlite3'))
+    topics: tuple[str, ...] = ()
+    tf_topics: tuple[str, ...] = (SEGMENT_TF_TOPIC,)
+    tf_output: str = TF_TOPIC
+    discovery_period: float = dataclasses.field(default=0.1, metadata=_range(0.01, 10.0))
+
+    def __post_init__(self) -> None:
+        check_field_values(self, what='recorder')
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraIngestConfig:
+    """Parameters of camera_ingest.
+
+    Attributes:
+        cameras: Camera names. Required.
+        sources: One per camera: a V4L2 index (0) or device (/dev/video0), a video file,
+            an image folder (sorted *.png/*.jpg/...) or a glob pattern.
+        camera_info_urls: One per camera (or empty): calibration YAML URLs; '' = no
+            CameraInfo for that camera.
+        frame_ids: One per camera (or empty = ``<name>_optical``).
+        rate: Publishing rate, the lockstep tick (Hz).
+        encoding: ``rgb8``, ``bgr8`` or ``mono8``.
+        roi: ``[x, y, width, height]`` crop applied first (px); zeros = full image.
+        resize: ``[width, height]`` after the crop (px); zeros = no resize.
+        compressed: Also publish JPEG CompressedImage.
+        jpeg_quality: JPEG quality, 1..100.
+        loop: At the end of a file/folder start again; else stop.
+        exit_at_eof: Exit when the sources ended (and loop is off).
+        reliable: Publish images reliable instead of with sensor-data (best-effort) QoS.
+        preload: Decode image-folder frames once at start (keeps file decoding out of benchmarks).
+    """
+
+    cameras: tuple[str, ...] = ()
+    sources: tuple[str, ...] = ()
+    camera_info_urls: tuple[str, ...] = ()
+    frame_ids: tuple[str, ...] = ()
+    rate: float = dataclasses.field(default=30.0, metadata=_range(0.01, 1000.0))
+    encoding: str = dataclasses.field(default='rgb8', metadata=_choices('rgb8', 'bgr8', 'mono8'))
+    roi: tuple[int, ...] = (0, 0, 0, 0)
+    resize: tuple[int, ...] = (0, 0)
+    compressed: bool = False
+    jpeg_quality: int = dataclasses.field(default=90, metadata=_range(1, 100))
+    loop: bool = False
+    exit_at_eof: bool = True
+    reliable: bool = False
+    preload: bool = False
+
+    def __post_init__(self) -> None:
+        check_field_values(self, what='camera_ingest')
+        n = len(self.cameras)
+        if self.cameras and len(self.sources) != n:
+            msg = f'{n} cameras {list(self.cameras)} but {len(self.sources)} sources {list(self.sources)}'
+            raise PipelineError(msg)
+        for label in ('camera_info_urls', 'frame_ids'):
+            values = getattr(self, label)
+            if values and len(values) != n:
+                msg = f'parameter {label} has {len(values)} entries for {n} cameras'
+                raise PipelineError(msg)
+        if len(self.roi) != 4 or len(self.resize) != 2 or min((*self.roi, *self.resize)) < 0:
+            msg = f'roi {list(self.roi)} must be 4 and resize {list(self.resize)} 2 non-negative integers'
+            raise PipelineError(msg)
+
+
+CORE_YAML_HEADER = (
+    '# Tracker core parameters (region.TrackerConfig): the ROS parameter file of the tracker node\n'
+    '# (`--params-file config/tracker.yaml`) and the `--config` of the offline `constrained-mocap track`,\n'
+    '# so both run the same configuration. Keys are TrackerConfig field names; the node declares them\n'
+    '# from the dataclass and validates every change with it. Node-side keys: config/tracker_node.yaml.\n'
+    '# Generated from the dataclass defaults: constrained-mocap run --write-params config\n'
+)
+NODE_YAML_HEADER = (
+    '# Tracker node parameters (pipeline.node_configs.TrackerNodeConfig): inputs, topics, synchronisation,\n'
+    '# queueing. Pass together with config/tracker.yaml:\n'
+    '#   tracker --ros-args --params-file config/tracker.yaml --params-file config/tracker_node.yaml\n'
+    '# slop, partial_timeout, stale_timeout, diagnostics_period in seconds.\n'
+    '# Generated from the dataclass defaults: constrained-mocap run --write-params config\n'
+)
+
+
+def default_parameter_files() -> dict[str, str]:
+    """``{'tracker.yaml': text, 'tracker_node.yaml': text}`` from the dataclass defaults."""
+    from constrained_mocap_ros.region import TrackerConfig
+
+    return {
+        'tracker.yaml': parameter_file_text(TrackerConfig().to_dict(), field_docs(TrackerConfig),
+                                            CORE_YAML_HEADER, 'tracker'),
+        'tracker_node.yaml': parameter_file_text(field_defaults(TrackerNodeConfig), field_docs(TrackerNodeConfig),
+                                                 NODE_YAML_HEADER, 'tracker'),
+    }
