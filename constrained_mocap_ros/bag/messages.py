@@ -376,8 +376,9 @@ def string_from_msg(msg: Any) -> str:
 # Transforms
 
 
-def _rigid(child2parent: npt.ArrayLike, what: str) -> tuple[Any, Any]:
-    """Translation (Vector3 fields) and quaternion (x, y, z, w) of a checked rigid 4x4 transform.
+def _rigid(child2parent: npt.ArrayLike, what: str, vector_type: str) -> tuple[Any, Any]:
+    """Translation (a ``vector_type`` message: Vector3 or Point) and Quaternion message of a checked
+    rigid 4x4 transform (quaternion from kinematics.rotations, ``w >= 0``).
 
     Raises:
         BagError: not a finite rigid 4x4 transform (``what`` names it).
@@ -390,7 +391,10 @@ def _rigid(child2parent: npt.ArrayLike, what: str) -> tuple[Any, Any]:
     if np.max(np.abs(rot.T @ rot - np.eye(3))) > 1e-6 or np.linalg.det(rot) < 0:
         msg = f'{what}: rotation is not orthonormal: {rot.tolist()!r}'
         raise BagError(msg)
-    return pose[:3, 3], quaternion_from_matrix(rot)
+    tx, ty, tz = pose[:3, 3]
+    qx, qy, qz, qw = quaternion_from_matrix(rot)
+    return (_t(vector_type)(x=float(tx), y=float(ty), z=float(tz)),
+            _t('geometry_msgs/msg/Quaternion')(x=float(qx), y=float(qy), z=float(qz), w=float(qw)))
 
 
 def transform_to_msg(child2parent: npt.ArrayLike, parent: str, child: str, stamp_ns: int) -> Any:
@@ -405,14 +409,11 @@ def transform_to_msg(child2parent: npt.ArrayLike, parent: str, child: str, stamp
     Raises:
         BagError: not a finite rigid 4x4 transform.
     """
-    (tx, ty, tz), (qx, qy, qz, qw) = _rigid(child2parent, f'transform {parent} -> {child}')
+    translation, rotation = _rigid(child2parent, f'transform {parent} -> {child}', 'geometry_msgs/msg/Vector3')
     return _t(TRANSFORM_STAMPED)(
         header=header_to_msg(stamp_ns, parent),
         child_frame_id=child,
-        transform=_t('geometry_msgs/msg/Transform')(
-            translation=_t('geometry_msgs/msg/Vector3')(x=float(tx), y=float(ty), z=float(tz)),
-            rotation=_t('geometry_msgs/msg/Quaternion')(x=float(qx), y=float(qy), z=float(qz), w=float(qw)),
-        ),
+        transform=_t('geometry_msgs/msg/Transform')(translation=translation, rotation=rotation),
     )
 
 
@@ -427,13 +428,10 @@ def pose_stamped_to_msg(pose2frame: npt.ArrayLike, frame_id: str, stamp_ns: int)
     Raises:
         BagError: not a finite rigid 4x4 transform.
     """
-    (tx, ty, tz), (qx, qy, qz, qw) = _rigid(pose2frame, f'pose in {frame_id}')
+    position, orientation = _rigid(pose2frame, f'pose in {frame_id}', 'geometry_msgs/msg/Point')
     return _t(POSE_STAMPED)(
         header=header_to_msg(stamp_ns, frame_id),
-        pose=_t('geometry_msgs/msg/Pose')(
-            position=_t('geometry_msgs/msg/Point')(x=float(tx), y=float(ty), z=float(tz)),
-            orientation=_t('geometry_msgs/msg/Quaternion')(x=float(qx), y=float(qy), z=float(qz), w=float(qw)),
-        ),
+        pose=_t('geometry_msgs/msg/Pose')(position=position, orientation=orientation),
     )
 
 

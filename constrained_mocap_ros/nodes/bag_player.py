@@ -64,11 +64,10 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Header
 
-from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.common import (
     NodeError,
-    declare_parameters,
+    declare_config,
     exit_with,
     message_class,
     ns_to_time,
@@ -103,11 +102,7 @@ class BagPlayer(Node):
 
     def __init__(self) -> None:
         super().__init__('bag_player')
-        try:
-            cfg = BagPlayerConfig(**declare_parameters(self, BagPlayerConfig))
-        except MocapError as err:
-            msg = f'bag_player: bad parameter: {err}'
-            raise NodeError(msg) from err
+        cfg = declare_config(self, BagPlayerConfig)
         self.config = cfg
         p = dataclasses.asdict(cfg)
         self.params = p

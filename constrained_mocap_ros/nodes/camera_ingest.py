@@ -57,7 +57,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from constrained_mocap_ros.errors import MocapError
-from constrained_mocap_ros.nodes.common import NodeError, declare_parameters, exit_with, run_node
+from constrained_mocap_ros.nodes.common import NodeError, declare_config, exit_with, run_node
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.node_configs import CameraIngestConfig
 from constrained_mocap_ros.pipeline.results import serialized
@@ -185,11 +185,7 @@ class CameraIngest(Node):
         self._info_to_msg = camera_info_to_msg
         self._ts = typestore()
 
-        try:
-            cfg = CameraIngestConfig(**declare_parameters(self, CameraIngestConfig))
-        except MocapError as err:
-            msg = f'camera_ingest: bad parameter: {err}'
-            raise NodeError(msg) from err
+        cfg = declare_config(self, CameraIngestConfig)
         self.config = cfg
         if not cfg.cameras:
             raise NodeError('camera_ingest: parameter cameras is empty')

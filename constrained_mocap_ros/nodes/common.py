@@ -28,6 +28,7 @@ from constrained_mocap_ros.pipeline.parameters import ParameterSpec, parameter_s
 __all__ = [
     'NodeError',
     'closing_logger',
+    'declare_config',
     'declare_parameters',
     'parameter_descriptor',
     'message_class',
@@ -99,6 +100,22 @@ def declare_parameters(node: Node, config_type: type) -> dict[str, Any]:
         else:
             values[spec.name] = node.declare_parameter(spec.name, spec.default, desc).value
     return values
+
+
+def declare_config(node: Node, config_type: type) -> Any:
+    """Declare the parameters of ``config_type`` (:func:`declare_parameters`) and build it from them.
+
+    Raises:
+        NodeError: a value of the wrong type or one the dataclass rejects, in one line naming the
+            node and the parameter.
+    """
+    from rclpy.exceptions import ParameterException
+
+    try:
+        return config_type(**declare_parameters(node, config_type))
+    except (ParameterException, MocapError) as err:
+        msg = f'{node.get_name()}: bad parameter: {err}'
+        raise NodeError(msg) from err
 
 
 def ns_to_time(stamp_ns: int) -> Time:

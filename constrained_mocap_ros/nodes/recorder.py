@@ -31,12 +31,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.common import (
     NodeError,
     closing_logger,
-    declare_parameters,
+    declare_config,
     exit_with,
     message_class,
     qos_to_rosbags,
@@ -114,11 +113,7 @@ class Recorder(Node):
 
     def __init__(self) -> None:
         super().__init__('recorder')
-        try:
-            cfg = RecorderConfig(**declare_parameters(self, RecorderConfig))
-        except MocapError as err:
-            msg = f'recorder: bad parameter: {err}'
-            raise NodeError(msg) from err
+        cfg = declare_config(self, RecorderConfig)
         self.output = cfg.output
         storage = cfg.storage
         topics = list(cfg.topics)

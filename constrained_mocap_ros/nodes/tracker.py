@@ -75,7 +75,7 @@ from visualization_msgs.msg import MarkerArray
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
-from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_parameters, exit_with, ns_to_time, run_node
+from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_config, declare_parameters, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.node_configs import TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import frame_messages, serialized
@@ -151,8 +151,8 @@ class TrackerNode(Node):
     def __init__(self) -> None:
         super().__init__('tracker')
         self._throttle = _Throttle()
+        self.node_cfg = declare_config(self, TrackerNodeConfig)
         try:
-            self.node_cfg = TrackerNodeConfig(**declare_parameters(self, TrackerNodeConfig))
             self.core_values = self._declare_core_params()
         except (ParameterException, MocapError) as err:
             # Wrong type (e.g. `slop: 0` for a double: write 0.0) or out of range: one clear line.

@@ -1,24 +1,9 @@
 """``constrained-mocap eval``: accuracy of a tracking result bag against a ground-truth bag.
 
-The computation is :func:`constrained_mocap_ros.eval.evaluation.evaluate`; this module is the command.
-
-Prints and writes ``DIR/metrics.json`` (keys ``mpjpe_mm``, ``p95_mm``, ``joint_angle_error_deg``,
-``constraint_distance_mm`` by set name, ``circle_fit_residual_mm``, ``frames_lost``,
-``frames_missing``, and with ``--compare`` the same under ``compare``) and the plots ``DIR/feet_trajectories.png`` (paper
-Fig. 10) and ``DIR/constraint_distance.png`` (paper Fig. 12, with and without constraints).
-
-Result and truth are matched by stamp: each ground-truth stamp with the nearest result stamp
-less than ``--stamp-tolerance`` (default half the ground-truth frame period) away, so frame sets
-of a software-synchronised bag (``synth --jitter-ms``; a set is stamped with its newest image)
-find their ground truth. A frame set the tracker was given (a ground-truth stamp with an image
-of at least one camera near it in the truth bag) but that has no pose in the result bag is
-*missing*: ``frames_missing`` counts those, and ``frames_lost`` is the frames the tracker reported
-lost plus the missing ones. The accuracy numbers cover the matched frames (``frames``).
-
-The frames the tracker reported lost come from the per-frame JSON on ``/mocap/diagnostics``
-(``lost``, by ``stamp_ns``), which the offline ``track`` writes and the tracker node publishes
-(``constrained-mocap run`` records it): both kinds of result bag are read the same way. Matched
-frames without such a record count as not lost, and stderr says how many there are.
+Prints and writes ``DIR/metrics.json`` and the plots of paper Figs. 10 and 12; what is computed,
+how result and truth frames are matched and what counts as lost or missing is described in
+:mod:`constrained_mocap_ros.eval.evaluation` (:func:`~constrained_mocap_ros.eval.evaluation.evaluate`).
+This module is the command.
 """
 from __future__ import annotations
 
