@@ -11,6 +11,8 @@ Every function accepts one rotation or a stack (leading batch dimensions).
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation
@@ -40,7 +42,7 @@ def matrix_from_rpy(rpy: npt.ArrayLike) -> FloatArray:
 
 
 def rpy_from_matrix(rot: npt.ArrayLike) -> FloatArray:
-    """Inverse of :func:`matrix_from_rpy` (pitch in [-pi/2, pi/2]).
+    """Inverse of :func:`matrix_from_rpy` (pitch in [-pi/2, pi/2]; yaw 0 at pitch = +-pi/2).
 
     Args:
         rot: shape (..., 3, 3), rotation matrices.
@@ -49,7 +51,11 @@ def rpy_from_matrix(rot: npt.ArrayLike) -> FloatArray:
         shape (..., 3), ``(roll, pitch, yaw)`` in rad.
     """
     rot = np.asarray(rot, dtype=np.float64)
-    flat = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_euler('xyz')
+    with warnings.catch_warnings():
+        # At pitch +-pi/2 only roll - yaw (or roll + yaw) is determined; SciPy then sets yaw to 0
+        # and warns. That is a valid answer (e.g. a URDF cylinder along x), not a problem to report.
+        warnings.filterwarnings('ignore', message='Gimbal lock detected', category=UserWarning)
+        flat = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_euler('xyz')
     return flat.reshape(*rot.shape[:-2], 3)
 
 

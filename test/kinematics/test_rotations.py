@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -31,6 +32,16 @@ def test_rpy_is_yaw_pitch_roll_product_and_round_trips() -> None:
         np.testing.assert_allclose(mat, _rz_ry_rx(*angles), atol=1e-12)
     np.testing.assert_allclose(rpy_from_matrix(mats), rpy, atol=1e-9)
     assert matrix_from_rpy([0.1, 0.2, 0.3]).shape == (3, 3)
+
+
+def test_rpy_at_gimbal_lock_gives_the_same_matrix_without_a_warning() -> None:
+    # A cylinder along +x (URDF export): pitch pi/2, where roll and yaw are not separable.
+    rot = matrix_taking_z_to([1.0, 0.0, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        rpy = rpy_from_matrix(rot)
+    np.testing.assert_allclose(rpy[1], math.pi / 2, atol=1e-9)
+    np.testing.assert_allclose(matrix_from_rpy(rpy), rot, atol=1e-12)
 
 
 def test_quaternion_is_ros_order_with_nonnegative_w() -> None:
