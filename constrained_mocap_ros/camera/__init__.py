@@ -10,7 +10,7 @@ from .camera_info import camera_from_info, camera_info_dict
 from .errors import CameraError
 from .pinhole import DISTORTION_MODELS, Camera, Projection, check_rotation, look_at
 from .resources import PACKAGE_NAME, find_package_file, package_share_dirs, resolve_url
-from .rig import Rig, load_rig, parse_rig, quaternion_to_matrix, rig_to_yaml
+from .rig import Rig, load_rig, parse_rig, rig_to_yaml
 
 __all__ = [
     'DISTORTION_MODELS',
@@ -30,7 +30,6 @@ __all__ = [
     'package_share_dirs',
     'parse_calibration',
     'parse_rig',
-    'quaternion_to_matrix',
     'read_calibration',
     'resolve_url',
     'rig_to_yaml',

@@ -46,12 +46,14 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
+from constrained_mocap_ros.kinematics import matrix_from_quaternion
+
 from .calibration import load_yaml_mapping, read_calibration
 from .errors import CameraError
 from .pinhole import DISTORTION_MODELS, Camera, check_rotation, look_at
 from .resources import find_package_file, resolve_url
 
-__all__ = ['Rig', 'load_rig', 'parse_rig', 'quaternion_to_matrix', 'rig_to_yaml']
+__all__ = ['Rig', 'load_rig', 'parse_rig', 'rig_to_yaml']
 
 #: Tolerance on |q| - 1 of a quaternion in a rig file (it is normalised afterwards).
 QUATERNION_NORM_TOL = 1e-3
@@ -59,23 +61,6 @@ QUATERNION_NORM_TOL = 1e-3
 _CAMERA_KEYS = {'name', 'width', 'height', 'rate_hz', 'frame_id', 'intrinsics', 'calibration_url', 'camera2world'}
 _TOP_KEYS = {'name', 'world_frame', 'description', 'defaults', 'cameras'}
 _INTRINSIC_KEYS = {'fx', 'fy', 'cx', 'cy', 'distortion_model', 'd'}
-
-
-def quaternion_to_matrix(xyzw: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    """Rotation matrix of a unit quaternion.
-
-    Args:
-        xyzw: shape (4,), quaternion ``(x, y, z, w)`` (ROS order), normalised here.
-
-    Returns:
-        shape (3, 3).
-    """
-    x, y, z, w = np.asarray(xyzw, dtype=np.float64) / np.linalg.norm(xyzw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 @dataclass(frozen=True)
@@ -242,7 +227,7 @@ def _parse_pose(node: Any, where: str) -> npt.NDArray[np.float64]:
         if abs(norm - 1.0) > QUATERNION_NORM_TOL:
             msg = f'{where}.rotation_xyzw must be a unit quaternion (|q| = {norm:.6g}), got {node["rotation_xyzw"]!r}'
             raise CameraError(msg)
-        pose[:3, :3] = quaternion_to_matrix(quat)
+        pose[:3, :3] = matrix_from_quaternion(quat)
         pose[:3, 3] = _vector(node['translation'], 3, f'{where}.translation')
         return pose
     if keys == {'matrix'}:

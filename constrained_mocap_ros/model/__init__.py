@@ -27,7 +27,6 @@ from .shapes import (
     merge_meshes,
     mesh_shape,
     read_mesh_file,
-    rpy_matrix,
     write_stl,
 )
 from .types import CONSTRAINT_KINDS, ConstraintSet, Mesh, Model, PointPair, Segment
@@ -60,7 +59,6 @@ __all__ = [
     'random_pose',
     'read_mesh_file',
     'resolve_model_document',
-    'rpy_matrix',
     'shipped_models',
     'urdf_text',
     'write_stl',

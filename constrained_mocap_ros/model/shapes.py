@@ -20,6 +20,8 @@ from typing import Union
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.kinematics import matrix_from_rpy
+
 from .errors import ModelError
 from .types import Mesh
 
@@ -39,7 +41,6 @@ __all__ = [
     'read_mesh_file',
     'read_obj',
     'read_stl',
-    'rpy_matrix',
     'shape_center',
     'write_stl',
 ]
@@ -117,17 +118,6 @@ Shape = Union[Capsule, Ellipsoid, Box, TriangleMesh]
 
 
 # ----------------------------------------------------------------------------- helpers
-def rpy_matrix(rpy: npt.ArrayLike) -> FloatArray:
-    """Rotation matrix ``Rz(yaw) Ry(pitch) Rx(roll)`` of roll-pitch-yaw angles (rad), shape (3, 3)."""
-    r, p, y = (float(a) for a in np.asarray(rpy, dtype=np.float64).reshape(3))
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
-
-
 def _orthonormal_frame(axis: FloatArray) -> FloatArray:
     """Columns u, w, e with e = axis (unit) and u x w = e."""
     e = axis / np.linalg.norm(axis)
@@ -198,7 +188,7 @@ def capsule_mesh(capsule: Capsule, resolution: MeshResolution | None = None) -> 
 def ellipsoid_mesh(ellipsoid: Ellipsoid, resolution: MeshResolution | None = None) -> Mesh:
     """Triangle mesh of an ellipsoid with exact surface normals at the vertices."""
     res = resolution or MeshResolution()
-    rot = rpy_matrix(ellipsoid.rpy)
+    rot = matrix_from_rpy(ellipsoid.rpy)
     c = np.asarray(ellipsoid.center, dtype=np.float64)
     radii = np.asarray(ellipsoid.radii, dtype=np.float64)
     lats = -np.pi / 2 + np.arange(1, res.rings + 1) * np.pi / (res.rings + 1)
@@ -223,7 +213,7 @@ def box_mesh(box: Box, resolution: MeshResolution | None = None) -> Mesh:
     """Triangle mesh of a box: each face its own grid, with the face normal at its vertices
     (vertices on edges are repeated per face, so the edges stay sharp)."""
     res = resolution or MeshResolution()
-    rot = rpy_matrix(box.rpy)
+    rot = matrix_from_rpy(box.rpy)
     c = np.asarray(box.center, dtype=np.float64)
     half = np.asarray(box.size, dtype=np.float64) / 2.0
     vertices, normals, faces = [], [], []

@@ -18,13 +18,14 @@ Effort and velocity limits, required by the URDF format, are not modelled: they 
 """
 from __future__ import annotations
 
-import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
+
+from constrained_mocap_ros.kinematics import matrix_taking_z_to, rpy_from_matrix
 
 from .errors import ModelError
 from .shapes import Box, Capsule, Ellipsoid, merge_meshes, write_stl
@@ -38,25 +39,6 @@ SAME_POINT_TOL = 1e-12
 
 def _fmt(values) -> str:
     return ' '.join(repr(float(v)) if v != 0 else '0' for v in values)
-
-
-def _rpy_from_matrix(rot: np.ndarray) -> tuple[float, float, float]:
-    """Inverse of :func:`~.shapes.rpy_matrix` (pitch in [-pi/2, pi/2])."""
-    pitch = math.asin(max(-1.0, min(1.0, -rot[2, 0])))
-    return math.atan2(rot[2, 1], rot[2, 2]), pitch, math.atan2(rot[1, 0], rot[0, 0])
-
-
-def _rotation_to_z(direction: np.ndarray) -> tuple[float, float, float]:
-    """rpy of a rotation taking +z to ``direction`` (unit)."""
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(z, direction)
-    s, c = np.linalg.norm(axis), float(np.dot(z, direction))
-    if s < 1e-12:
-        return (0.0, 0.0, 0.0) if c > 0 else (math.pi, 0.0, 0.0)
-    k = axis / s
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    rot = np.eye(3) + s * kx + (1 - c) * kx @ kx
-    return _rpy_from_matrix(rot)
 
 
 def _visual(link: ET.Element, xyz, rpy, geometry: ET.Element, rgba: str, material: str) -> None:
@@ -75,7 +57,7 @@ def _primitive_visuals(link: ET.Element, shapes, origin: np.ndarray, rgba: str, 
             length = float(np.linalg.norm(p1 - p0))
             r = repr(float(shape.radius))
             if length > 0:
-                rpy = _rotation_to_z((p1 - p0) / length)
+                rpy = rpy_from_matrix(matrix_taking_z_to(p1 - p0))
                 _visual(link, (p0 + p1) / 2, rpy, ET.Element('cylinder', radius=r, length=repr(length)), rgba, material)
             for end in (p0, p1):
                 _visual(link, end, (0, 0, 0), ET.Element('sphere', radius=r), rgba, material)

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Callable, Mapping
 import numpy as np
 import numpy.typing as npt
 
-from constrained_mocap_ros.kinematics import Pose, exp_se3, log_se3
+from constrained_mocap_ros.kinematics import Pose, exp_se3, log_se3, matrix_from_rpy
 
 from .errors import SynthError
 from .render import MeshSet
@@ -34,7 +34,6 @@ __all__ = [
     'constrained_ik',
     'cyclist_motion',
     'make_motion',
-    'rpy_to_matrix',
     'snowboard_motion',
 ]
 
@@ -52,20 +51,9 @@ IK_CONSTRAINT_TOLERANCE = 1e-7
 GROUND_TRUTH_TOLERANCE = 1e-4
 
 
-def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> FloatArray:
-    """``Rz(yaw) Ry(pitch) Rx(roll)``, shape (3, 3) (URDF convention)."""
-    cr, sr = np.cos(roll), np.sin(roll)
-    cp, sp = np.cos(pitch), np.sin(pitch)
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
 def _model2world(position: FloatArray, rpy: FloatArray) -> FloatArray:
     g = np.eye(4)
-    g[:3, :3] = rpy_to_matrix(*rpy)
+    g[:3, :3] = matrix_from_rpy(rpy)
     g[:3, 3] = position
     return g
 
@@ -233,7 +221,7 @@ class _JointSetter:
 def _root(position: npt.ArrayLike, rpy: npt.ArrayLike, pivot: npt.ArrayLike) -> FloatArray:
     """model2world placing the reference point ``pivot`` at ``position``, turned by ``rpy`` about it."""
     g = np.eye(4)
-    g[:3, :3] = rpy_to_matrix(*np.asarray(rpy, dtype=np.float64))
+    g[:3, :3] = matrix_from_rpy(rpy)
     g[:3, 3] = np.asarray(position, dtype=np.float64) - g[:3, :3] @ np.asarray(pivot, dtype=np.float64)
     return g
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from constrained_mocap_ros.camera import CameraError, Rig, load_rig, parse_rig, quaternion_to_matrix
+from constrained_mocap_ros.camera import CameraError, Rig, load_rig, parse_rig
+from constrained_mocap_ros.kinematics import quaternion_from_matrix
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -68,12 +69,7 @@ def test_pose_forms_agree(tmp_path: Path) -> None:
     rig = load_rig('lab4')
     cam = rig.camera('cam1')
     pose = cam.camera2world
-    # Quaternion of the rotation (Shepperd-free: w is well away from 0 here, checked below).
-    r = pose[:3, :3]
-    w = np.sqrt(1.0 + np.trace(r)) / 2.0
-    assert w > 0.1
-    quat = [(r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w), w]
-    np.testing.assert_allclose(quaternion_to_matrix(quat), r, atol=1e-12)
+    quat = quaternion_from_matrix(pose[:3, :3])
     text = {
         'name': 'forms',
         'defaults': {'width': 640, 'height': 480},

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from constrained_mocap_ros.kinematics import matrix_from_rpy
 from constrained_mocap_ros.model import (
     Box,
     Capsule,
@@ -16,7 +17,6 @@ from constrained_mocap_ros.model import (
     load_model,
     mesh_shape,
     read_mesh_file,
-    rpy_matrix,
     write_stl,
 )
 from constrained_mocap_ros.model.shapes import mesh_from_triangles
@@ -69,9 +69,9 @@ def test_primitive_meshes_are_closed_outward_and_convex(shape, center: np.ndarra
 def test_ellipsoid_normals_are_surface_gradients() -> None:
     shape = Ellipsoid((0.0, 0.0, 0.0), (0.1, 0.2, 0.4), (0.5, 0.1, -0.7))
     mesh = mesh_shape(shape)
-    local = mesh.vertices @ rpy_matrix(shape.rpy)  # rows: R^T x
+    local = mesh.vertices @ matrix_from_rpy(shape.rpy)  # rows: R^T x
     np.testing.assert_allclose(np.sum((local / shape.radii) ** 2, axis=1), 1.0, atol=1e-12)
-    grad = (local / np.square(shape.radii)) @ rpy_matrix(shape.rpy).T
+    grad = (local / np.square(shape.radii)) @ matrix_from_rpy(shape.rpy).T
     grad /= np.linalg.norm(grad, axis=1, keepdims=True)
     np.testing.assert_allclose(mesh.normals, grad, atol=1e-12)
 
