@@ -81,7 +81,8 @@ from .resolve import (
     shipped_models,
 )
 from .schema import check_entries
-from .sections import SECTIONS, Merge
+from . import sections
+from .sections import Merge
 from .shapes import MeshResolution
 from .types import Model
 
@@ -111,12 +112,12 @@ def build_model(doc: MergedDocument, resolution: MeshResolution, source: str) ->
     Raises:
         ModelError: naming the file, field and value.
     """
-    for section in SECTIONS:
+    for section in sections.SECTIONS:
         if section.merge is Merge.BY_NAME and section.entry_keys:
             check_entries(doc.lists[section.key], section.label, section.entry_keys, section.required_keys)
     parts = ModelParts(source, resolution)
     resolved: dict[str, Any] = {}
-    for section in SECTIONS:
+    for section in sections.SECTIONS:
         value = section.build(doc, parts)
         if value is not None:
             resolved[section.key] = value

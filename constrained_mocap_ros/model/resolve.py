@@ -20,7 +20,8 @@ from constrained_mocap_ros.errors import MocapError
 
 from .errors import ModelError
 from .schema import POSE_KEYS, FieldLocation, LocatedEntry, check_list, check_mapping, check_string, located_error
-from .sections import SECTIONS, Merge, named_list_sections, section_keys
+from . import sections
+from .sections import Merge, named_list_sections, section_keys
 
 __all__ = [
     'YAML_LOADER',
@@ -196,7 +197,7 @@ def merge_document(
     doc.files.append(source)
     if 'remove' in data:
         _remove_entries(doc, data['remove'], top.sub('remove'))
-    for section in SECTIONS:
+    for section in sections.SECTIONS:
         if section.key not in data:
             continue
         loc = top.sub(section.key)
