@@ -1,6 +1,7 @@
 """Body + gear models: records, YAML loading with validation, primitive meshing, DOF analysis, URDF.
 
-``load_model('cyclist')`` loads ``config/models/cyclist.yaml`` (format: :mod:`.loader`);
+``load_model('cyclist')`` loads ``config/models/cyclist.yaml`` (format: :mod:`.loader`; its sections
+are registered in :mod:`.sections`);
 ``analyse_dof(model)`` gives Grübler's and the numerical degree-of-freedom counts;
 ``write_urdf(model, path)`` exports a URDF whose joint names are the JointState names.
 """

@@ -69,6 +69,7 @@ from typing import Any
 
 import yaml
 
+from . import sections
 from .build import RESERVED_CONSTRAINT_KINDS, ModelParts
 from .resolve import (
     YAML_LOADER,
@@ -81,7 +82,6 @@ from .resolve import (
     shipped_models,
 )
 from .schema import check_entries
-from . import sections
 from .sections import Merge
 from .shapes import MeshResolution
 from .types import Model

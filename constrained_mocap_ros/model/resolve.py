@@ -18,9 +18,9 @@ import yaml
 from constrained_mocap_ros import paths
 from constrained_mocap_ros.errors import MocapError
 
+from . import sections
 from .errors import ModelError
 from .schema import POSE_KEYS, FieldLocation, LocatedEntry, check_list, check_mapping, check_string, located_error
-from . import sections
 from .sections import Merge, named_list_sections, section_keys
 
 __all__ = [
