@@ -49,7 +49,7 @@ def build_shape(raw: Any, loc: FieldLocation, resolution: MeshResolution) -> tup
     if not isinstance(raw, Mapping):
         raise located_error(loc, 'expected a mapping with a type', raw)
     kind = raw.get('type')
-    if kind not in SHAPE_KEYS:
+    if not isinstance(kind, str) or kind not in SHAPE_KEYS:
         raise located_error(loc.sub('type'), f'unknown shape type (known: {", ".join(SHAPE_KEYS)})', kind)
     required, optional = SHAPE_KEYS[kind]
     d = check_mapping(raw, loc, {'type', *required, *optional}, required)

@@ -241,6 +241,7 @@ BROKEN = [
     ('segments[1].color', [300, 0, 0], ['segments[1].color[0]', '0-255', '300']),
     ('segments[1].gear', 'yes', ['segments[1].gear', 'true or false', "'yes'"]),
     ('segments[1].shapes[0].type', 'cone', ['segments[1].shapes[0].type', 'unknown shape type', "'cone'"]),
+    ('segments[1].shapes[0].type', ['capsule'], ['segments[1].shapes[0].type', 'unknown shape type', "['capsule']"]),
     ('segments[1].shapes[0].radius', ..., ['segments[1].shapes[0].radius', 'missing required field']),
     ('segments[1].shapes[0].radius', -0.1, ['segments[1].shapes[0].radius', '> 0', '-0.1']),
     ('segments[0].shapes[0].size', [0.3, 0.3], ['segments[0].shapes[0].size', '3 numbers', '[0.3, 0.3]']),
