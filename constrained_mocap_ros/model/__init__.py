@@ -1,6 +1,7 @@
 """Body + gear models: records, YAML loading with validation, primitive meshing, DOF analysis, URDF.
 
-``load_model('cyclist')`` loads ``config/models/cyclist.yaml`` (format: :mod:`.loader`);
+``load_model('cyclist')`` loads ``config/models/cyclist.yaml`` (format: :mod:`.loader`; its sections
+are registered in :mod:`.sections`);
 ``analyse_dof(model)`` gives Grübler's and the numerical degree-of-freedom counts;
 ``write_urdf(model, path)`` exports a URDF whose joint names are the JointState names.
 """
@@ -27,7 +28,6 @@ from .shapes import (
     merge_meshes,
     mesh_shape,
     read_mesh_file,
-    rpy_matrix,
     write_stl,
 )
 from .types import CONSTRAINT_KINDS, ConstraintSet, Mesh, Model, PointPair, Segment
@@ -60,7 +60,6 @@ __all__ = [
     'random_pose',
     'read_mesh_file',
     'resolve_model_document',
-    'rpy_matrix',
     'shipped_models',
     'urdf_text',
     'write_stl',
