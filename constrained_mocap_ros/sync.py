@@ -1,5 +1,14 @@
 """Approximate-time grouping of per-camera messages into frame sets (no rclpy).
 
+This is the one grouping of the package: the tracker node feeds it the images as they
+arrive, the offline ``track`` (:meth:`constrained_mocap_ros.bag.BagReader.iter_frame_sets`)
+feeds it a bag's images in bag (receive) time order, with the bag time as the clock, so
+both make the same frame sets out of the same messages. :class:`FrameGrouper` is that feed:
+the per-input order check of :func:`stamp_order` in front of an
+:class:`ApproximateTimeSynchronizer`. The grouping defaults (:data:`DEFAULT_SLOP_S`,
+:data:`DEFAULT_QUEUE_SIZE`, :data:`DEFAULT_PARTIAL_TIMEOUT_S`, :data:`RESTART_JUMP_NS`)
+live here and nowhere else.
+
 The complete-set policy is the one of message_filters' Python
 ``ApproximateTimeSynchronizer`` (``message_filters/__init__.py``), restated on
 integer-nanosecond stamps:
@@ -23,6 +32,12 @@ message_filters. Two additions, both off by default, serve a live tracker:
   without one are listed in :attr:`FrameSet.missing`. :meth:`ApproximateTimeSynchronizer.poll`
   emits those sets; the tracker then tracks with the cameras it has and reports the
   missing ones.
+* in partial mode, before a set is emitted, every queued message with a stamp below the
+  set's smallest stamp seeds a partial set of the queued messages below that stamp (oldest
+  seed first): with each input arriving in stamp order (:class:`FrameGrouper`) every input
+  has moved past those messages, so they can never complete, and waiting for the timeout
+  would only put them behind the newer set. A frame with a dropped camera image is so
+  tracked with the other cameras as soon as the next frame is complete.
 * ``drop_stale``: after a set is emitted, queued messages with a stamp below the
   set's smallest stamp are dropped (and counted), and so is every later message that
   would have fitted an emitted set (stamp within the slop of its smallest stamp, or not
@@ -43,13 +58,34 @@ from typing import Any, Generic, TypeVar
 
 from constrained_mocap_ros.errors import MocapError
 
-__all__ = ['RESTART_JUMP_NS', 'ApproximateTimeSynchronizer', 'FrameSet', 'SyncError', 'SyncStats']
+__all__ = [
+    'DEFAULT_PARTIAL_TIMEOUT_S',
+    'DEFAULT_QUEUE_SIZE',
+    'DEFAULT_SLOP_S',
+    'RESTART_JUMP_NS',
+    'ApproximateTimeSynchronizer',
+    'FrameGrouper',
+    'FrameSet',
+    'SyncError',
+    'SyncStats',
+    'stamp_order',
+]
 
 K = TypeVar('K', bound=Hashable)
 
-#: A stamp this far (ns) below the last emitted set restarts the stream (a looping bag or a
-#: camera reset) instead of counting as stale; the tracker node uses the same one second.
+#: A stamp this far (ns) below an input's previous stamp (or below the last emitted set)
+#: restarts the stream (a looping bag or a camera reset) instead of counting as out of order.
 RESTART_JUMP_NS = 1_000_000_000
+#: Largest stamp spread inside a frame set (s): the tracker node's ``slop``, ``track --slop``
+#: and what ``run`` gives the player's ``flow_slop``. 5 ms: a software-synchronised rig's
+#: jitter, well below a frame period.
+DEFAULT_SLOP_S = 0.005
+#: Messages kept per input (message_filters' ``queue_size``): the tracker node's ``queue_size``
+#: and the offline grouping's.
+DEFAULT_QUEUE_SIZE = 10
+#: Wait (s) for a late camera before a frame set is tracked without it: the tracker node's
+#: ``partial_timeout`` and the offline grouping's (on the bag clock).
+DEFAULT_PARTIAL_TIMEOUT_S = 0.3
 
 
 class SyncError(MocapError):
@@ -65,11 +101,14 @@ class FrameSet(Generic[K]):
         messages: The message of each present input.
         missing: Inputs without a message in this set (empty for complete sets), in
             the synchronizer's key order.
+        camera_infos: Per input, the latest sensor_msgs/CameraInfo seen when the set was
+            made (the bag reader fills it in; the tracker node gets them on their topics).
     """
 
     stamps: dict[K, int]
     messages: dict[K, Any]
     missing: tuple[K, ...] = ()
+    camera_infos: dict[K, Any] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -228,6 +267,7 @@ class ApproximateTimeSynchronizer(Generic[K]):
             return out
         found = self._complete_with(key, stamp_ns)
         if found is not None:
+            out.extend(self._emit_older_partials(min(found.values())))
             out.append(self._emit(found, ()))
         return out
 
@@ -264,8 +304,8 @@ class ApproximateTimeSynchronizer(Generic[K]):
                 del self._queues[seed_key][seed_stamp]
                 self.stats.dropped[seed_key] += 1
                 continue
-            missing = tuple(key for key in self.keys if key not in chosen)
-            out.append(self._emit(chosen, missing))
+            out.extend(self._emit_older_partials(min(chosen.values())))
+            out.append(self._emit(chosen, tuple(key for key in self.keys if key not in chosen)))
 
     # ------------------------------------------------------------------ policy
     def _complete_with(self, key: K, stamp_ns: int) -> dict[K, int] | None:
@@ -287,7 +327,44 @@ class ApproximateTimeSynchronizer(Generic[K]):
                 return chosen
         return None
 
-    def _partial_around(self, seed_key: K, seed_stamp: int) -> dict[K, int]:
+    def flush(self) -> list[FrameSet[K]]:
+        """End of the input: in partial mode emit every queued message in partial sets.
+
+        The sets are those the timeouts would give once every message has waited
+        (oldest seed first); outside partial mode nothing is emitted.
+
+        Returns:
+            The emitted partial sets, oldest first.
+        """
+        return self._emit_older_partials(None)
+
+    def _emit_older_partials(self, below_ns: int | None) -> list[FrameSet[K]]:
+        """Partial mode: emit the queued messages stamped below ``below_ns`` (None: all) as partial sets.
+
+        Seeds are taken oldest first (ties in key order) and take companions stamped below
+        ``below_ns`` only; seeds with fewer than ``min_inputs`` members are dropped.
+        """
+        out: list[FrameSet[K]] = []
+        if self.partial_timeout_ns is None:
+            return out
+        while True:
+            seeds = [
+                (stamp, key)
+                for key, queue in self._queues.items()
+                for stamp in queue
+                if below_ns is None or stamp < below_ns
+            ]
+            if not seeds:
+                return out
+            seed_stamp, seed_key = min(seeds, key=lambda item: (item[0], self.keys.index(item[1])))
+            chosen = self._partial_around(seed_key, seed_stamp, below_ns=below_ns)
+            if len(chosen) < self.min_inputs:
+                del self._queues[seed_key][seed_stamp]
+                self.stats.dropped[seed_key] += 1
+                continue
+            out.append(self._emit(chosen, tuple(key for key in self.keys if key not in chosen)))
+
+    def _partial_around(self, seed_key: K, seed_stamp: int, *, below_ns: int | None = None) -> dict[K, int]:
         chosen = {seed_key: seed_stamp}
         lo = hi = seed_stamp
         for other in self.keys:
@@ -295,6 +372,8 @@ class ApproximateTimeSynchronizer(Generic[K]):
                 continue
             best: tuple[int, int] | None = None
             for s in self._queues[other]:
+                if below_ns is not None and s >= below_ns:
+                    continue
                 new_lo, new_hi = min(lo, s), max(hi, s)
                 if new_hi - new_lo < self.slop_ns or new_hi == new_lo:
                     cand = (abs(s - seed_stamp), s)
@@ -325,3 +404,103 @@ class ApproximateTimeSynchronizer(Generic[K]):
         if self.callback is not None:
             self.callback(frame_set)
         return frame_set
+
+
+def stamp_order(previous_ns: int | None, stamp_ns: int) -> str:
+    """How a message's stamp follows its input's previous one.
+
+    Args:
+        previous_ns: The input's previous accepted stamp (ns), None before the first.
+        stamp_ns: The new message's stamp (ns).
+
+    Returns:
+        ``'next'`` (the first stamp or a later one), ``'restart'`` (more than
+        :data:`RESTART_JUMP_NS` earlier: a looping bag or a camera reset, accepted) or
+        ``'late'`` (not after the previous stamp: out of order, to be dropped).
+    """
+    if previous_ns is None or stamp_ns > previous_ns:
+        return 'next'
+    if previous_ns - stamp_ns > RESTART_JUMP_NS:
+        return 'restart'
+    return 'late'
+
+
+class FrameGrouper(Generic[K]):
+    """Frame sets of messages in arrival order: the tracker node's feed, also used offline.
+
+    Each input's messages must come in stamp order (:func:`stamp_order`); a late one is
+    dropped and counted in :attr:`late`, a restart is counted in :attr:`restarts`. The
+    accepted ones go to an :class:`ApproximateTimeSynchronizer`. Not thread-safe.
+
+    Args:
+        keys: One key per input (camera names), in set order.
+        slop_ns: Largest stamp spread inside a set (ns, exclusive), >= 0.
+        queue_size: Messages kept per input, >= 1.
+        partial_timeout_ns: Enable partial sets after this wait (ns of the ``now_ns``
+            clock: the receive time in the node, the bag time offline); None = complete
+            sets only (message_filters).
+        min_inputs: Fewest inputs of a partial set.
+    """
+
+    def __init__(
+        self,
+        keys: Sequence[K],
+        *,
+        slop_ns: int,
+        queue_size: int = DEFAULT_QUEUE_SIZE,
+        partial_timeout_ns: int | None = None,
+        min_inputs: int = 1,
+    ) -> None:
+        self.sync: ApproximateTimeSynchronizer[K] = ApproximateTimeSynchronizer(
+            keys, queue_size=queue_size, slop_ns=slop_ns, partial_timeout_ns=partial_timeout_ns, min_inputs=min_inputs
+        )
+        self._previous: dict[K, int | None] = dict.fromkeys(self.sync.keys)
+        #: Messages dropped for coming after a later stamp of their input, per input.
+        self.late: dict[K, int] = dict.fromkeys(self.sync.keys, 0)
+        #: Backward jumps by more than :data:`RESTART_JUMP_NS` (streams restarted), per input.
+        self.restarts: dict[K, int] = dict.fromkeys(self.sync.keys, 0)
+
+    @property
+    def keys(self) -> tuple[K, ...]:
+        """The inputs, in set order."""
+        return self.sync.keys
+
+    @property
+    def stats(self) -> SyncStats[K]:
+        """The synchronizer's counters."""
+        return self.sync.stats
+
+    def previous_stamp_ns(self, key: K) -> int | None:
+        """The last accepted stamp (ns) of an input, None before its first."""
+        self.sync.queued(key)  # SyncError for an unknown input
+        return self._previous[key]
+
+    def add(self, key: K, stamp_ns: int, msg: Any, *, now_ns: int) -> tuple[str, list[FrameSet[K]]]:
+        """Take one message as it arrives.
+
+        Args:
+            key: Its input.
+            stamp_ns: Its header stamp (ns).
+            msg: The message (returned in its set).
+            now_ns: Its arrival time (ns).
+
+        Returns:
+            ``(order, sets)``: the :func:`stamp_order` verdict (a ``'late'`` message is
+            dropped) and the sets emitted, oldest first.
+        """
+        order = stamp_order(self.previous_stamp_ns(key), int(stamp_ns))
+        if order == 'late':
+            self.late[key] += 1
+            return order, self.sync.poll(now_ns) if self.sync.partial_timeout_ns is not None else []
+        if order == 'restart':
+            self.restarts[key] += 1
+        self._previous[key] = int(stamp_ns)
+        return order, self.sync.add(key, stamp_ns, msg, now_ns=now_ns)
+
+    def poll(self, now_ns: int) -> list[FrameSet[K]]:
+        """The partial sets whose seed waited the partial timeout by ``now_ns``; see :meth:`ApproximateTimeSynchronizer.poll`."""
+        return self.sync.poll(now_ns)
+
+    def finish(self) -> list[FrameSet[K]]:
+        """End of the input: in partial mode every message still queued, as partial sets."""
+        return self.sync.flush()

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from constrained_mocap_ros.sync import ApproximateTimeSynchronizer, SyncError
+from constrained_mocap_ros.sync import RESTART_JUMP_NS, ApproximateTimeSynchronizer, FrameGrouper, SyncError, stamp_order
 
 MS = 1_000_000
 
@@ -237,3 +237,44 @@ def test_unknown_input_is_rejected():
     sync = ApproximateTimeSynchronizer(['a'], queue_size=1, slop_ns=0)
     with pytest.raises(SyncError, match="unknown input 'z'"):
         sync.add('z', 0, None)
+
+
+def test_a_frame_missing_a_camera_is_tracked_partially_once_the_next_frame_is_complete():
+    sync = ApproximateTimeSynchronizer(['a', 'b', 'c'], queue_size=5, slop_ns=2 * MS, partial_timeout_ns=300 * MS)
+    assert sync.add('a', 0, 'a0', now_ns=0) + sync.add('c', MS, 'c0', now_ns=1 * MS) == []  # b0 was lost
+    sets = sync.add('a', 33 * MS, 'a1', now_ns=33 * MS) + sync.add('b', 33 * MS, 'b1', now_ns=34 * MS)
+    assert sets == []
+    sets = sync.add('c', 34 * MS, 'c1', now_ns=35 * MS)  # frame 1 complete: frame 0 can never be
+    assert [(s.stamps, s.missing) for s in sets] == [
+        ({'a': 0, 'c': MS}, ('b',)),
+        ({'a': 33 * MS, 'b': 33 * MS, 'c': 34 * MS}, ()),
+    ]
+    assert sync.stats.partial_sets == 1 and sync.stats.complete_sets == 1 and sync.stats.dropped['a'] == 0
+    # Without partial mode (message_filters) the lonely frame 0 is never emitted.
+    plain = ApproximateTimeSynchronizer(['a', 'b'], queue_size=5, slop_ns=2 * MS)
+    plain.add('a', 0, 'a0')
+    assert [s.stamps for s in plain.add('a', 33 * MS, 'a1') + plain.add('b', 33 * MS, 'b1')] == [{'a': 33 * MS, 'b': 33 * MS}]
+    assert plain.flush() == [] and plain.queued('a') == [0]
+
+
+def test_stamp_order_accepts_later_stamps_and_restarts_and_refuses_late_ones():
+    assert stamp_order(None, 5) == 'next'
+    assert stamp_order(5, 6) == 'next'
+    assert stamp_order(5, 5) == 'late' and stamp_order(5, 4) == 'late'
+    assert stamp_order(RESTART_JUMP_NS + 10, 10) == 'late'  # exactly the jump: not yet a restart
+    assert stamp_order(RESTART_JUMP_NS + 10, 9) == 'restart'
+
+
+def test_frame_grouper_drops_an_image_older_than_its_cameras_previous_one():
+    grouper = FrameGrouper(['a', 'b'], slop_ns=2 * MS, partial_timeout_ns=100 * MS)
+    assert grouper.add('a', 10 * MS, 'a1', now_ns=0) == ('next', [])
+    assert grouper.add('a', 0, 'a0-late', now_ns=1 * MS) == ('late', [])
+    order, sets = grouper.add('b', 10 * MS, 'b1', now_ns=2 * MS)
+    assert order == 'next' and [s.messages for s in sets] == [{'a': 'a1', 'b': 'b1'}]
+    assert grouper.late == {'a': 1, 'b': 0} and grouper.previous_stamp_ns('a') == 10 * MS
+    # A looping bag starts over: accepted, counted, grouped again.
+    order, _ = grouper.add('a', 10 * MS - 2 * RESTART_JUMP_NS, 'a-loop', now_ns=3 * MS)
+    assert order == 'restart' and grouper.restarts == {'a': 1, 'b': 0}
+    assert [s.missing for s in grouper.finish()] == [('b',)]
+    with pytest.raises(SyncError, match="unknown input 'z'"):
+        grouper.add('z', 0, None, now_ns=0)

@@ -38,7 +38,7 @@ from .messages import (
     typestore,
 )
 from .qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_DATA_QOS, default_qos, make_qos
-from .reader import BagMessage, BagReader, FrameSet, RawMessage, iter_frame_sets, read_bag_description, read_bag_rig
+from .reader import BagMessage, BagReader, RawMessage, iter_frame_sets, read_bag_description, read_bag_rig
 from .topics import (
     GROUND_TRUTH_JOINT_STATES_TOPIC,
     GROUND_TRUTH_TF_TOPIC,
@@ -70,7 +70,6 @@ __all__ = [
     'BagMessage',
     'BagReader',
     'BagWriter',
-    'FrameSet',
     'JointStateRecord',
     'RawMessage',
     'StampedTransform',

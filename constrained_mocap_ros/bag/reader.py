@@ -2,17 +2,17 @@
 from __future__ import annotations
 
 from collections.abc import Collection, Iterator
+from dataclasses import replace
 from pathlib import Path
 from types import TracebackType
 from typing import Any, NamedTuple
 
-import numpy as np
-import numpy.typing as npt
 from rosbags.interfaces import Connection, MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
 from constrained_mocap_ros.camera import CameraError, Rig, parse_rig
+from constrained_mocap_ros.sync import DEFAULT_PARTIAL_TIMEOUT_S, DEFAULT_QUEUE_SIZE, FrameGrouper, FrameSet, SyncError
 
 from .errors import BagError
 from .messages import CAMERA_INFO, COMPRESSED_IMAGE, IMAGE, STRING, rgb_from_msg, time_to_ns, typestore
@@ -21,16 +21,11 @@ from .topics import MODEL_TOPIC, RIG_TOPIC, camera_info_topic, image_topic
 __all__ = [
     'BagMessage',
     'BagReader',
-    'FrameSet',
     'RawMessage',
     'iter_frame_sets',
     'read_bag_description',
     'read_bag_rig',
 ]
-
-#: iter_frame_sets: frame sets held back waiting for missing cameras before the oldest is given up.
-MAX_PENDING_FRAME_SETS = 32
-
 
 class BagMessage(NamedTuple):
     """A deserialised message of a bag.
@@ -62,22 +57,6 @@ class RawMessage(NamedTuple):
     msgtype: str
     stamp_ns: int
     data: bytes
-
-
-class FrameSet(NamedTuple):
-    """Images of several cameras with equal (or, with a slop, close) header stamps.
-
-    Attributes:
-        stamp_ns: the common header stamp (ns); with a slop, the newest image stamp.
-        images: camera name -> (header stamp (ns), RGB uint8 array (H, W, 3)).
-        camera_infos: camera name -> latest sensor_msgs/CameraInfo seen for it (rosbags message).
-        missing: cameras without an image at this stamp (empty for a complete set).
-    """
-
-    stamp_ns: int
-    images: dict[str, tuple[int, npt.NDArray[np.uint8]]]
-    camera_infos: dict[str, Any]
-    missing: tuple[str, ...]
 
 
 class BagReader:
@@ -303,31 +282,38 @@ class BagReader:
         cameras: list[str] | None = None,
         *,
         complete_only: bool = True,
-        max_pending: int = MAX_PENDING_FRAME_SETS,
+        queue_size: int = DEFAULT_QUEUE_SIZE,
         slop_ns: int = 0,
-    ) -> Iterator[FrameSet]:
-        """Group the cameras' images by header stamp: equal stamps, or stamps closer than ``slop_ns``.
+        partial_timeout_ns: int = round(DEFAULT_PARTIAL_TIMEOUT_S * 1e9),
+    ) -> Iterator[FrameSet[str]]:
+        """Group the cameras' images into frame sets as the tracker node groups them.
 
-        Images are decoded only for the frame sets yielded. An image whose stamp is not newer
-        than the last frame set yielded is dropped (it arrived too late).
+        The images go, in bag (receive) time order and with the bag time as the clock, through
+        the node's :class:`~constrained_mocap_ros.sync.FrameGrouper`: message_filters'
+        approximate-time policy (a set's stamps spread less than ``slop_ns``; 0 = equal stamps,
+        a hardware-triggered rig), an image not after its camera's previous stamp is dropped,
+        and with ``complete_only=False`` the node's partial sets (a frame whose missing image
+        can no longer come, or that waited ``partial_timeout_ns`` of bag time; at the end of
+        the bag every image still waiting). Images are decoded only for the sets yielded.
 
         Args:
             cameras: camera names (default: the rig's cameras stored in the bag if any, else
                 :meth:`camera_names`).
             complete_only: yield only sets with every camera; otherwise also partial sets (their
                 ``missing`` names the absent cameras).
-            max_pending: incomplete sets waiting for late images before the oldest is given up.
-            slop_ns: 0 = exact synchronisation (a hardware-triggered rig). Otherwise a software-
-                synchronised rig: an image joins the waiting set of the nearest first stamp less
-                than ``slop_ns`` away that has no image of its camera yet, and a set's
-                ``stamp_ns`` is its newest image stamp (as the tracker node's synchroniser
-                stamps a set); each image keeps its own stamp in ``images``.
+            queue_size: images kept per camera while waiting (message_filters' queue_size).
+            slop_ns: largest stamp spread in a set (ns, exclusive), >= 0.
+            partial_timeout_ns: with ``complete_only=False``, bag time (ns) an image waits for
+                the other cameras before its set is yielded without them.
 
         Yields:
-            Frame sets in stamp order.
+            :class:`~constrained_mocap_ros.sync.FrameSet` in stamp order: ``stamps`` and
+            ``messages`` (RGB uint8 arrays (H, W, 3)) per present camera, ``stamp_ns`` the
+            newest image stamp, ``camera_infos`` the latest CameraInfo of each camera.
 
         Raises:
-            BagError: a camera has no image topic, or an image is malformed.
+            BagError: a camera has no image topic, an image is malformed, or a grouping
+                setting is invalid.
         """
         if cameras is None:
             rig = self.rig()
@@ -349,76 +335,40 @@ class BagReader:
                 info_topics[camera_info_topic(name)] = name
         if not cameras:
             return
+        try:
+            grouper: FrameGrouper[str] = FrameGrouper(
+                cameras, slop_ns=slop_ns, queue_size=queue_size,
+                partial_timeout_ns=None if complete_only else partial_timeout_ns,
+            )
+        except SyncError as err:
+            msg = f'bag {self.path}: frame sets: {err}'
+            raise BagError(msg) from err
         infos: dict[str, Any] = {}
-        pending: dict[int, dict[str, tuple[str, Any]]] = {}
-        last_yielded = -1
 
-        def make(stamp: int) -> FrameSet:
-            group = pending.pop(stamp)
-            images = {}
-            for cam in cameras:
-                if cam in group:
-                    topic, msg, own = group[cam]
-                    images[cam] = (own, rgb_from_msg(msg, topic=topic))
-            missing = tuple(c for c in cameras if c not in group)
-            newest = max(own for _, _, own in group.values())
-            return FrameSet(newest, images, {c: infos[c] for c in cameras if c in infos}, missing)
+        def decoded(fs: FrameSet[str]) -> FrameSet[str]:
+            images = {cam: rgb_from_msg(msg, topic=topic) for cam, (topic, msg) in fs.messages.items()}
+            return replace(fs, messages=images, camera_infos={c: infos[c] for c in cameras if c in infos})
 
-        def set_of(cam: str, stamp: int) -> int:
-            """Key (first stamp) of the waiting set the image joins; a new key if none fits."""
-            if slop_ns > 0:
-                fits = [k for k, g in pending.items() if abs(stamp - k) < slop_ns and cam not in g]
-                if fits:
-                    return min(fits, key=lambda k: (abs(stamp - k), k))
-            return stamp
-
-        # A complete set waits until every camera with a camera_info topic has sent one (a
-        # recorder may log an image before its camera_info) or the next image arrives.
-        ready: list[int] = []
+        # Sets wait until every camera with a camera_info topic has sent one (a recorder may
+        # log an image before its camera_info) or the next image arrives.
+        ready: list[FrameSet[str]] = []
         info_cams = set(info_topics.values())
-
         for item in self.messages([*image_topics, *info_topics]):
             if item.topic in info_topics:
                 infos[info_topics[item.topic]] = item.msg
                 if ready and info_cams <= infos.keys():
-                    yield make(ready.pop())
+                    yield from (decoded(fs) for fs in ready)
+                    ready.clear()
                 continue
-            if ready:
-                yield make(ready.pop())
+            yield from (decoded(fs) for fs in ready)
+            ready.clear()
             cam = image_topics[item.topic]
-            stamp = time_to_ns(item.msg.header.stamp)
-            if stamp <= last_yielded:
-                continue
-            key = set_of(cam, stamp)
-            group = pending.setdefault(key, {})
-            group[cam] = (item.topic, item.msg, stamp)
-            stamp = key
-            if len(group) == len(cameras):
-                for older in sorted(s for s in pending if s < stamp):
-                    if complete_only:
-                        del pending[older]
-                    else:
-                        yield make(older)
-                last_yielded = stamp
-                if info_cams <= infos.keys():
-                    yield make(stamp)
-                else:
-                    ready.append(stamp)
-            elif len(pending) > max_pending:
-                oldest = min(pending)
-                last_yielded = oldest
-                if complete_only:
-                    del pending[oldest]
-                else:
-                    yield make(oldest)
-        if ready:
-            yield make(ready.pop())
-        # Sets still pending now are incomplete.
-        for stamp in sorted(pending):
-            if complete_only:
-                del pending[stamp]
-            else:
-                yield make(stamp)
+            _, sets = grouper.add(cam, time_to_ns(item.msg.header.stamp), (item.topic, item.msg), now_ns=item.stamp_ns)
+            ready.extend(sets)
+            if ready and info_cams <= infos.keys():
+                yield from (decoded(fs) for fs in ready)
+                ready.clear()
+        yield from (decoded(fs) for fs in [*ready, *grouper.finish()])
 
 
 def read_bag_description(path: Path | str) -> tuple[str | None, str | None]:
@@ -438,10 +388,11 @@ def iter_frame_sets(
     cameras: list[str] | None = None,
     *,
     complete_only: bool = True,
-    max_pending: int = MAX_PENDING_FRAME_SETS,
+    queue_size: int = DEFAULT_QUEUE_SIZE,
     slop_ns: int = 0,
-) -> Iterator[FrameSet]:
+    partial_timeout_ns: int = round(DEFAULT_PARTIAL_TIMEOUT_S * 1e9),
+) -> Iterator[FrameSet[str]]:
     """Frame sets of a bag; see :meth:`BagReader.iter_frame_sets`."""
     with BagReader(path) as bag:
-        yield from bag.iter_frame_sets(cameras, complete_only=complete_only, max_pending=max_pending,
-                                       slop_ns=slop_ns)
+        yield from bag.iter_frame_sets(cameras, complete_only=complete_only, queue_size=queue_size,
+                                       slop_ns=slop_ns, partial_timeout_ns=partial_timeout_ns)

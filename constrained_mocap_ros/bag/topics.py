@@ -1,11 +1,23 @@
-"""Topic names of the bags this package writes and reads (REP 144, absolute names)."""
+"""Topic names of the bags this package writes and reads and of the tracker's outputs (absolute names).
+
+The one place for them: the nodes, ``track``, ``eval``, ``run`` and the recorder import these.
+"""
 from __future__ import annotations
 
 __all__ = [
+    'CONSTRAINT_RESIDUALS_TOPIC',
+    'DIAGNOSTICS_TOPIC',
     'GROUND_TRUTH_JOINT_STATES_TOPIC',
     'GROUND_TRUTH_TF_TOPIC',
+    'JOINT_STATES_TOPIC',
+    'MARKERS_TOPIC',
     'MODEL_TOPIC',
     'RIG_TOPIC',
+    'ROOT_POSE_TOPIC',
+    'ROS_DIAGNOSTICS_TOPIC',
+    'TF_TOPIC',
+    'TRACKER_ACK_TOPIC',
+    'TRACKER_TF_TOPIC',
     'camera_info_topic',
     'image_topic',
 ]
@@ -18,6 +30,24 @@ RIG_TOPIC = '/mocap/rig'
 GROUND_TRUTH_JOINT_STATES_TOPIC = '/ground_truth/joint_states'
 #: tf2_msgs/TFMessage with world -> segment poses (ground truth of synthetic bags).
 GROUND_TRUTH_TF_TOPIC = '/ground_truth/tf'
+#: sensor_msgs/JointState with every model joint: the tracker's result (node and ``track``).
+JOINT_STATES_TOPIC = '/joint_states'
+#: tf2_msgs/TFMessage with world -> segment poses: ``track``'s result bag, the recorder's output.
+TF_TOPIC = '/tf'
+#: std_msgs/String, one JSON object per tracked frame set (``FrameResult.diagnostics()``).
+DIAGNOSTICS_TOPIC = '/mocap/diagnostics'
+#: geometry_msgs/PoseStamped model2world of the tracker node.
+ROOT_POSE_TOPIC = '/mocap/root_pose'
+#: geometry_msgs/TransformStamped world -> segment of the tracker node (one per segment and set).
+TRACKER_TF_TOPIC = '/mocap/tf'
+#: visualization_msgs/MarkerArray of the posed model.
+MARKERS_TOPIC = '/mocap/markers'
+#: sensor_msgs/JointState used as a named vector of constraint distances (m).
+CONSTRAINT_RESIDUALS_TOPIC = '/mocap/constraint_residuals'
+#: diagnostic_msgs/DiagnosticArray of the nodes.
+ROS_DIAGNOSTICS_TOPIC = '/diagnostics'
+#: std_msgs/Header flow-control acks of the tracker for the bag player.
+TRACKER_ACK_TOPIC = '/mocap/tracker/ack'
 
 
 def image_topic(camera_name: str, *, compressed: bool = False) -> str:

@@ -101,7 +101,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         with BagReader(bag_path) as bag:
             model = load_model_text(bag.description()[0], source=f'{bag_path}:/mocap/model')
             stored_rig = bag.rig()
-            sets = [(fs.stamp_ns, {n: img for n, (_, img) in fs.images.items()})
+            sets = [(fs.stamp_ns, dict(fs.messages))
                     for i, fs in enumerate(bag.iter_frame_sets()) if i % stride == 0]
         truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
     synth_s = time.perf_counter() - t0

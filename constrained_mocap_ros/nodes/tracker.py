@@ -71,14 +71,28 @@ from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
 from constrained_mocap_ros.nodes.common import NodeError, closing_logger, exit_with, ns_to_time, run_node
-from constrained_mocap_ros.sync import ApproximateTimeSynchronizer, FrameSet
+from constrained_mocap_ros.bag.topics import (
+    CONSTRAINT_RESIDUALS_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    MARKERS_TOPIC,
+    ROOT_POSE_TOPIC,
+    ROS_DIAGNOSTICS_TOPIC,
+    TF_TOPIC,
+    TRACKER_ACK_TOPIC,
+    TRACKER_TF_TOPIC,
+)
+from constrained_mocap_ros.sync import (
+    DEFAULT_PARTIAL_TIMEOUT_S,
+    DEFAULT_QUEUE_SIZE,
+    DEFAULT_SLOP_S,
+    FrameGrouper,
+    FrameSet,
+)
 
 __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'default_parameter_files', 'main', 'parameter_yaml', 'run_core']
 
 
-#: A backwards stamp jump larger than this (ns) restarts a camera's stream instead of
-#: counting as out-of-order (a looping bag or a camera reset).
-TIME_JUMP_NS = 1_000_000_000
 #: QoS of the /mocap/model and /mocap/rig subscriptions: latched (reliable, transient local, last
 #: message), as bag writers record them and bag_player offers them, so a late tracker still gets them.
 DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -206,17 +220,17 @@ class TrackerNodeConfig:
     compressed: bool = False
     image_reliability: str = dataclasses.field(default='best_effort', metadata={'choices': ('best_effort', 'reliable')})
     mode: str = dataclasses.field(default='replay', metadata={'choices': ('replay', 'live')})
-    queue_size: int = dataclasses.field(default=10, metadata=_range(1, 1000))
-    slop: float = dataclasses.field(default=0.005, metadata=_range(0.0, 10.0))
-    partial_timeout: float = dataclasses.field(default=0.3, metadata=_range(0.0, 60.0))
+    queue_size: int = dataclasses.field(default=DEFAULT_QUEUE_SIZE, metadata=_range(1, 1000))
+    slop: float = dataclasses.field(default=DEFAULT_SLOP_S, metadata=_range(0.0, 10.0))
+    partial_timeout: float = dataclasses.field(default=DEFAULT_PARTIAL_TIMEOUT_S, metadata=_range(0.0, 60.0))
     min_cameras: int = dataclasses.field(default=1, metadata=_range(1, 64))
     work_queue_size: int = dataclasses.field(default=2, metadata=_range(1, 1000))
     stale_timeout: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     world_frame: str = 'world'
-    tf_topic: str = '/mocap/tf'
-    ack_topic: str = '/mocap/tracker/ack'
+    tf_topic: str = TRACKER_TF_TOPIC
+    ack_topic: str = TRACKER_ACK_TOPIC
     wait_for_output_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
-    wait_for_outputs: tuple[str, ...] = ('/joint_states',)
+    wait_for_outputs: tuple[str, ...] = (JOINT_STATES_TOPIC,)
     diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     marker_every: int = dataclasses.field(default=1, metadata=_range(0, 100000))
     dry_run: bool = False
@@ -334,7 +348,6 @@ class _CameraStats:
     out_of_order: int = 0
     missing_in_sets: int = 0
     malformed: collections.Counter = dataclasses.field(default_factory=collections.Counter)
-    last_stamp_ns: int | None = None
     last_arrival: float | None = None
     info_problem: str = 'no CameraInfo yet'
     info_size: tuple[int, int] | None = None
@@ -383,7 +396,7 @@ class TrackerNode(Node):
         self._marker_cache: Any = None
         # Cameras come from the parameter, else from the rig: subscriptions wait for it.
         self.camera_names: tuple[str, ...] = tuple(cfg.cameras)
-        self.sync: ApproximateTimeSynchronizer[str] | None = None
+        self.sync: FrameGrouper[str] | None = None
         self.cam_stats: dict[str, _CameraStats] = {}
         self._sync_lock = threading.Lock()
         model, rig, sources = self._load_inputs()
@@ -405,29 +418,27 @@ class TrackerNode(Node):
         self._rebuild: dict[str, Any] | None = None
 
         # Publishers.
-        self.pub_joints = self.create_publisher(JointState, '/joint_states', 10)
-        self.pub_root = self.create_publisher(PoseStamped, '/mocap/root_pose', 10)
+        self.pub_joints = self.create_publisher(JointState, JOINT_STATES_TOPIC, 10)
+        self.pub_root = self.create_publisher(PoseStamped, ROOT_POSE_TOPIC, 10)
         self.pub_tf = self.create_publisher(TransformStamped, cfg.tf_topic, 1000)
         try:  # A real ROS 2 install has tf2_msgs: then also publish /tf for RViz and tf2 listeners.
             from tf2_msgs.msg import TFMessage
 
             self._tf_message = TFMessage
-            self.pub_real_tf = self.create_publisher(TFMessage, '/tf', 100)
+            self.pub_real_tf = self.create_publisher(TFMessage, TF_TOPIC, 100)
         except ImportError:
             self._tf_message = None
             self.pub_real_tf = None
-        self.pub_markers = self.create_publisher(MarkerArray, '/mocap/markers', 5)
-        self.pub_residuals = self.create_publisher(JointState, '/mocap/constraint_residuals', 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC
-
+        self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, 5)
+        self.pub_residuals = self.create_publisher(JointState, CONSTRAINT_RESIDUALS_TOPIC, 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, ROS_DIAGNOSTICS_TOPIC, 10)
         self.pub_frame_diag = self.create_publisher(String, DIAGNOSTICS_TOPIC, 100)
         self.pub_ack = self.create_publisher(Header, cfg.ack_topic, ACK_QOS) if cfg.ack_topic else None
         self._ready_sent = False
         outputs = {
-            '/joint_states': self.pub_joints, '/mocap/root_pose': self.pub_root, cfg.tf_topic: self.pub_tf,
-            '/mocap/markers': self.pub_markers, '/mocap/constraint_residuals': self.pub_residuals,
-            '/diagnostics': self.pub_diag, DIAGNOSTICS_TOPIC: self.pub_frame_diag,
+            JOINT_STATES_TOPIC: self.pub_joints, ROOT_POSE_TOPIC: self.pub_root, cfg.tf_topic: self.pub_tf,
+            MARKERS_TOPIC: self.pub_markers, CONSTRAINT_RESIDUALS_TOPIC: self.pub_residuals,
+            ROS_DIAGNOSTICS_TOPIC: self.pub_diag, DIAGNOSTICS_TOPIC: self.pub_frame_diag,
         }
         unknown = [t for t in cfg.wait_for_outputs if t not in outputs]
         if unknown:
@@ -485,7 +496,7 @@ class TrackerNode(Node):
 
         cfg = self.node_cfg
         self.cam_stats = {name: _CameraStats() for name in self.camera_names}
-        self.sync = ApproximateTimeSynchronizer(
+        self.sync = FrameGrouper(
             self.camera_names,
             queue_size=cfg.queue_size,
             slop_ns=int(round(cfg.slop * 1e9)),
@@ -709,22 +720,21 @@ class TrackerNode(Node):
                 if self._throttle(f'{name}/unreadable'):
                     self.get_logger().warning(f'{name}: dropped an unreadable image message: {err}')
                 return
-            if stats.last_stamp_ns is not None and stats.last_stamp_ns - stamp > TIME_JUMP_NS:
-                # A jump back by more than a second is a restart (bag loop, camera reset), not jitter.
-                self.get_logger().info(f'{name}: stamps jumped back {(stats.last_stamp_ns - stamp) / 1e9:.1f} s; restarting')
-                stats.last_stamp_ns = None
-            if stats.last_stamp_ns is not None and stamp <= stats.last_stamp_ns:
+            with self._sync_lock:
+                previous = self.sync.previous_stamp_ns(name)
+                order, sets = self.sync.add(name, stamp, raw, now_ns=time.monotonic_ns())
+            if order == 'restart':
+                # A jump back by more than sync.RESTART_JUMP_NS is a restart (bag loop, camera reset), not jitter.
+                self.get_logger().info(f'{name}: stamps jumped back {(previous - stamp) / 1e9:.1f} s; restarting')
+            elif order == 'late':
                 stats.out_of_order += 1
                 if self._throttle(f'{name}/order'):
                     self.get_logger().warning(
-                        f'{name}: image stamp {stamp} ns not after the previous {stats.last_stamp_ns} ns; dropped '
+                        f'{name}: image stamp {stamp} ns not after the previous {previous} ns; dropped '
                         f'({stats.out_of_order} so far)'
                     )
-                return
-            stats.last_stamp_ns = stamp
-            stats.last_arrival = arrival
-            with self._sync_lock:
-                sets = self.sync.add(name, stamp, raw, now_ns=time.monotonic_ns())
+            else:
+                stats.last_arrival = arrival
             self._enqueue(sets)
 
         return on_image

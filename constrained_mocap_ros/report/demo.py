@@ -156,7 +156,7 @@ def _frames_for(truth: Path, stamps: list[int], cameras: tuple[str, ...]) -> dic
     out: dict[int, dict] = {}
     for fs in iter_frame_sets(truth, list(cameras), complete_only=False):
         if fs.stamp_ns in wanted:
-            out[fs.stamp_ns] = {cam: img for cam, (_, img) in fs.images.items()}
+            out[fs.stamp_ns] = dict(fs.messages)
             if len(out) == len(wanted):
                 break
     return out
@@ -182,7 +182,7 @@ def scene_figures(scene: DemoScene, with_bag: Path, without_bag: Path, out: Path
     from constrained_mocap_ros.eval.poses import read_pose_track
     from constrained_mocap_ros.model.loader import load_model_text
     from constrained_mocap_ros.report.overlay import gear_bbox, overlay_model, part_table
-    from constrained_mocap_ros.tools.track import JOINT_STATES_TOPIC, TF_TOPIC
+    from constrained_mocap_ros.bag.topics import JOINT_STATES_TOPIC, TF_TOPIC
 
     model_yaml, _ = read_bag_description(scene.bag)
     if not model_yaml:

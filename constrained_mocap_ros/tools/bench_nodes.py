@@ -113,7 +113,7 @@ def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, wo
 
         with BagReader(bag_path) as reader:
             for fs in reader.iter_frame_sets(rig.names):
-                for name, (_, img) in fs.images.items():
+                for name, img in fs.messages.items():
                     if img.shape[:2] == (size[1], size[0]):
                         images[name].append(img)
         source = f'bag {bag_path}'

@@ -149,7 +149,7 @@ def pedal_circles(names: list[str], estimate: Any, truth: Any) -> list[tuple[str
 def _load_run(path: str, model: Any, truth: dict, expected: set[int], tolerance_ns: int = 0) -> dict[str, Any]:
     from constrained_mocap_ros.eval.errors import EvalError
     from constrained_mocap_ros.eval.poses import read_diagnostics, read_pose_track
-    from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
+    from constrained_mocap_ros.bag.topics import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
 
     est = read_pose_track(path, model, joint_topic=JOINT_STATES_TOPIC, tf_topic=TF_TOPIC)
     match = match_stamps(est, truth, tolerance_ns)  # truth stamp -> result stamp
@@ -174,7 +174,7 @@ def _report_missing(path: str, run: dict[str, Any]) -> None:
               f'{run["tolerance_ns"] * 1e-6:g} ms (or one nearer to another result frame); not evaluated',
               file=sys.stderr)
     if run['no_diagnostics']:
-        from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC
+        from constrained_mocap_ros.bag.topics import DIAGNOSTICS_TOPIC
 
         print(f'eval: {path}: {run["no_diagnostics"]} of {len(run["stamps"])} result frames have no per-frame '
               f'diagnostics on {DIAGNOSTICS_TOPIC}; whether the tracker lost them is unknown (counted as not lost)',

@@ -36,21 +36,32 @@ import time
 from pathlib import Path
 from typing import Any
 
+from constrained_mocap_ros.bag.topics import (
+    CONSTRAINT_RESIDUALS_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    MARKERS_TOPIC,
+    ROOT_POSE_TOPIC,
+    ROS_DIAGNOSTICS_TOPIC,
+    TRACKER_ACK_TOPIC,
+    TRACKER_TF_TOPIC,
+)
 from constrained_mocap_ros.errors import MocapError
+from constrained_mocap_ros.sync import DEFAULT_SLOP_S
 
 __all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser', 'bag_images_compressed',
            'fastdds_profile_file', 'node_command', 'node_environment', 'run', 'tracker_parameters',
            'tracker_slop_s']
 
 DEFAULT_RECORD_TOPICS = (
-    '/joint_states',
-    '/mocap/root_pose',
-    '/mocap/tf',
-    '/mocap/constraint_residuals',
-    '/mocap/diagnostics',
-    '/diagnostics',
+    JOINT_STATES_TOPIC,
+    ROOT_POSE_TOPIC,
+    TRACKER_TF_TOPIC,
+    CONSTRAINT_RESIDUALS_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    ROS_DIAGNOSTICS_TOPIC,
 )
-ACK_TOPIC = '/mocap/tracker/ack'
+ACK_TOPIC = TRACKER_ACK_TOPIC
 #: Partial-set timeout of the tracker in replay (s). The player sends one frame set and waits
 #: for its ack, so a camera is missing only where the bag lacks its frame; a long wait costs
 #: only those frames, while the live default (0.3 s) let a loaded machine split a set.
@@ -70,8 +81,8 @@ FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 </profiles>
 """
 TRACKER_OUTPUTS = (
-    '/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/markers', '/mocap/constraint_residuals',
-    '/mocap/diagnostics', '/diagnostics',
+    JOINT_STATES_TOPIC, ROOT_POSE_TOPIC, TRACKER_TF_TOPIC, MARKERS_TOPIC, CONSTRAINT_RESIDUALS_TOPIC,
+    DIAGNOSTICS_TOPIC, ROS_DIAGNOSTICS_TOPIC,
 )
 
 
@@ -338,7 +349,7 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
     params = [
         f'mode:={"replay" if args.bag else "live"}',
         f'wait_for_output_subscribers:={1 if args.record else 0}',
-        f'wait_for_outputs:={_yaml_list([t for t in args.record_topics if t in TRACKER_OUTPUTS] or ["/joint_states"])}',
+        f'wait_for_outputs:={_yaml_list([t for t in args.record_topics if t in TRACKER_OUTPUTS] or [JOINT_STATES_TOPIC])}',
         f'ack_topic:={ACK_TOPIC}',
     ]
     if args.model:
@@ -356,7 +367,7 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
 
 
 #: The tracker node's ``slop`` default (s), when neither a parameter file nor ``--set`` gives one.
-DEFAULT_TRACKER_SLOP_S = 0.005
+DEFAULT_TRACKER_SLOP_S = DEFAULT_SLOP_S
 
 
 def tracker_slop_s(params_files: list[str], sets: list[str]) -> float:

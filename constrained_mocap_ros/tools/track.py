@@ -19,14 +19,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ['DEFAULT_SLOP_MS', 'DIAGNOSTICS_TOPIC', 'JOINT_STATES_TOPIC', 'TF_TOPIC', 'add_parser', 'load_model_for_bag', 'run', 'track_bag']
+from constrained_mocap_ros.sync import DEFAULT_SLOP_S
 
-JOINT_STATES_TOPIC = '/joint_states'
-TF_TOPIC = '/tf'
-DIAGNOSTICS_TOPIC = '/mocap/diagnostics'
-#: Default ``--slop`` (ms): the tracker node's ``slop`` parameter default, so a software-synchronised
-#: bag (``synth --jitter-ms``) is grouped into frame sets offline as in the ROS pipeline.
-DEFAULT_SLOP_MS = 5.0
+__all__ = ['DEFAULT_SLOP_MS', 'add_parser', 'load_model_for_bag', 'run', 'track_bag']
+
+#: Default ``--slop`` (ms): the tracker node's ``slop`` default (:data:`constrained_mocap_ros.sync.DEFAULT_SLOP_S`),
+#: so a software-synchronised bag (``synth --jitter-ms``) is grouped into frame sets offline as in the ROS pipeline.
+DEFAULT_SLOP_MS = DEFAULT_SLOP_S * 1e3
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -49,8 +48,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--save-initial-pose', help='write the pose the run starts from as an initial-pose file')
     p.add_argument('--max-frames', type=int, default=0, help='stop after this many frame sets (0: all)')
     p.add_argument('--slop', type=float, default=DEFAULT_SLOP_MS, metavar='MS',
-                   help='images of different cameras less than this apart form one frame set (ms, default '
-                   f'{DEFAULT_SLOP_MS:g} as the tracker node; 0: equal stamps only)')
+                   help='images of different cameras less than this apart form one frame set, grouped as the '
+                   f'tracker node groups them (message_filters ApproximateTime; ms, default {DEFAULT_SLOP_MS:g} '
+                   'as the tracker node; 0: equal stamps only)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='override one tracker parameter (YAML value), repeatable')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -104,6 +104,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         string_to_msg,
         tf_message_from_transforms,
     )
+    from constrained_mocap_ros.bag.topics import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
     from constrained_mocap_ros.camera import load_rig
     from constrained_mocap_ros.eval.poses import read_pose_track
     from constrained_mocap_ros.region import Tracker, TrackerConfig, read_initial_pose, write_initial_pose
@@ -160,7 +161,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
             with BagWriter(out) as writer:
                 writer.write_description(bag.start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
                 for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6)):
-                    frame = {name: img for name, (_, img) in fs.images.items()}
+                    frame = dict(fs.messages)
                     res = tracker.process(frame, fs.stamp_ns)
                     stamp = fs.stamp_ns
                     writer.write(JOINT_STATES_TOPIC, joint_state_to_msg(model.joint_names, res.joint_angles, stamp), stamp)

@@ -184,15 +184,15 @@ def test_frame_sets_exact_stamps(tmp_path: Path, compressed: bool) -> None:
     sets = list(iter_frame_sets(path))
     assert [s.stamp_ns for s in sets] == [T0 + i * PERIOD_NS for i in range(5)]
     for i, fs in enumerate(sets):
-        assert list(fs.images) == rig.names and not fs.missing
+        assert list(fs.messages) == rig.names and not fs.missing
         assert sorted(fs.camera_infos) == sorted(rig.names)
-        for name, (stamp, rgb) in fs.images.items():
-            assert stamp == fs.stamp_ns and rgb.shape == (48, 64, 3)
+        for name, rgb in fs.messages.items():
+            assert fs.stamps[name] == fs.stamp_ns and rgb.shape == (48, 64, 3)
             if not compressed:
                 np.testing.assert_array_equal(rgb, imgs[i][name])
     with BagReader(path) as bag:
         sub = list(bag.iter_frame_sets(['cam3', 'cam1']))
-        assert len(sub) == 5 and list(sub[0].images) == ['cam3', 'cam1']
+        assert len(sub) == 5 and list(sub[0].messages) == ['cam3', 'cam1']
         with pytest.raises(BagError, match="camera 'cam9' has no image topic"):
             list(bag.iter_frame_sets(['cam9']))
 
@@ -219,8 +219,8 @@ def test_frame_sets_with_drops_and_late_images(tmp_path: Path) -> None:
     assert [(s.stamp_ns - T0) // PERIOD_NS for s in complete] == [0, 2, 4]
     partial = list(iter_frame_sets(path, complete_only=False))
     assert [(s.stamp_ns - T0) // PERIOD_NS for s in partial] == [0, 1, 2, 3, 4]
-    assert partial[1].missing == ('cam2',) and 'cam2' not in partial[1].images
-    assert partial[3].missing == ('cam0',) and len(partial[3].images) == 3
+    assert partial[1].missing == ('cam2',) and 'cam2' not in partial[1].messages
+    assert partial[3].missing == ('cam0',) and len(partial[3].messages) == 3
 
 
 def test_frame_sets_with_a_slop_group_jittered_stamps(tmp_path: Path) -> None:
@@ -241,9 +241,9 @@ def test_frame_sets_with_a_slop_group_jittered_stamps(tmp_path: Path) -> None:
     # Exact synchronisation: only frame 2's cam0 and cam3 share a stamp, every other image is alone.
     assert len(list(iter_frame_sets(path, complete_only=False))) == 10
     sets = list(iter_frame_sets(path, complete_only=False, slop_ns=5_000_000))
-    assert [len(s.images) for s in sets] == [4, 4, 3] and sets[2].missing == ('cam1',)
+    assert [len(s.messages) for s in sets] == [4, 4, 3] and sets[2].missing == ('cam1',)
     for i, fs in enumerate(sets):
-        own = {name: stamp for name, (stamp, _) in fs.images.items()}
+        own = fs.stamps
         expected = {cam.name: T0 + i * PERIOD_NS + o for cam, o in zip(rig, jitter[i]) if cam.name in own}
         assert own == expected and fs.stamp_ns == max(expected.values())  # stamped like the node's sets
     assert [s.stamp_ns for s in iter_frame_sets(path, slop_ns=5_000_000)] == [sets[0].stamp_ns, sets[1].stamp_ns]

@@ -98,7 +98,7 @@ def test_live_form_ingests_folders_and_tracks_until_the_sources_end(tmp_path: Pa
             (tmp_path / name).mkdir()
             sources.append(f'{name}={tmp_path / name}')
         for k, fs in enumerate(reader.iter_frame_sets(rig.names)):
-            for name, (_, image) in fs.images.items():
+            for name, image in fs.messages.items():
                 cv2.imwrite(str(tmp_path / name / f'{k:03d}.png'), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
     rig_file = tmp_path / 'rig.yaml'
     rig_file.write_text(rig.to_yaml(), encoding='utf-8')

@@ -23,7 +23,7 @@ from constrained_mocap_ros.report.html import metric_rows
 from constrained_mocap_ros.eval.errors import EvalError
 from constrained_mocap_ros.tools.eval import evaluate, expected_stamps, match_stamps, stamp_tolerance_ns
 from constrained_mocap_ros.tools.eval import run as run_eval
-from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
+from constrained_mocap_ros.bag.topics import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
 
 T0 = 1_000_000_000
 PERIOD = 10_000_000
