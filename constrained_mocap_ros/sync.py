@@ -24,7 +24,7 @@ integer-nanosecond stamps:
   some queue has no candidate, nothing is emitted.
 
 Older unmatched messages stay queued until overflow pushes them out, exactly like
-message_filters. Two additions, both off by default, serve a live tracker:
+message_filters. Additions, all off by default, serve the tracker:
 
 * ``partial_timeout_ns``: a message that waited that long (receive time, given by the
   caller as ``now_ns``) without being part of a complete set seeds a *partial* set
@@ -34,9 +34,9 @@ message_filters. Two additions, both off by default, serve a live tracker:
   missing ones.
 * in partial mode, before a set is emitted, every queued message with a stamp below the
   set's smallest stamp seeds a partial set of the queued messages below that stamp (oldest
-  seed first): with each input arriving in stamp order (:class:`FrameGrouper`) every input
-  has moved past those messages, so they can never complete, and waiting for the timeout
-  would only put them behind the newer set. A frame with a dropped camera image is so
+  seed first), instead of being dropped as stale after it. Before a complete set this
+  loses nothing: it holds a message of every input, and with each input arriving in stamp
+  order (:class:`FrameGrouper`) no input can still send one that fits those older messages. A frame with a dropped camera image is so
   tracked with the other cameras as soon as the next frame is complete.
 * ``drop_stale``: after a set is emitted, queued messages with a stamp below the
   set's smallest stamp are dropped (and counted), and so is every later message that
