@@ -36,8 +36,9 @@ message_filters. Additions, all off by default, serve the tracker:
   set's smallest stamp seeds a partial set of the queued messages below that stamp (oldest
   seed first), instead of being dropped as stale after it. Before a complete set this
   loses nothing: it holds a message of every input, and with each input arriving in stamp
-  order (:class:`FrameGrouper`) no input can still send one that fits those older messages. A frame with a dropped camera image is so
-  tracked with the other cameras as soon as the next frame is complete.
+  order (:class:`FrameGrouper`) no input can still send one that fits those older messages.
+  A frame with a dropped camera image is so tracked with the other cameras as soon as the
+  next frame is complete.
 * ``drop_stale``: after a set is emitted, queued messages with a stamp below the
   set's smallest stamp are dropped (and counted), and so is every later message that
   would have fitted an emitted set (stamp within the slop of its smallest stamp, or not
