@@ -34,17 +34,19 @@ Parameters (``--ros-args -p name:=value``; the ``ros2 bag play`` option in brack
     ack_topic (str): Flow control: a std_msgs/Header topic on which the consumer
         (the tracker) acknowledges each frame set by its stamp. Empty = none. With it
         the player also waits for a first (``frame_id: ready``) message before playing.
-    ack_window (int, >= 1): Frame sets (distinct header stamps on flow topics) in
-        flight before the player waits for an ack. Default 2: the player publishes (and the
+    ack_window (int, >= 1): Frame sets in flight before the player waits for an ack. The
+        player groups the flow stamps it publishes as the tracker does
+        (:class:`~constrained_mocap_ros.sync.FrameGrouper` with ``flow_slop``); a set is in flight
+        from the image that completes it (a set missing an image: from the image that completes
+        the next one) until it is acknowledged, so an image a set still needs never waits. Default 2: the player publishes (and the
         tracker decodes) the next set while the tracker tracks one; a tracker in replay mode
         queues them, never drops.
     ack_timeout (float, s): Give up waiting for one ack (logged, counted) after this.
     flow_topics (str[]): Topics whose header stamps define frame sets; empty = every
         sensor_msgs/Image and CompressedImage topic played.
-    flow_slop (float, s, >= 0): A flow stamp less than this after (or before) the first stamp
-        of a set in flight belongs to that set (a software-synchronised rig stamps each camera's
-        image itself). Give it the tracker's ``slop``; the launcher does. Default 0: a frame set
-        is one exact stamp.
+    flow_slop (float, s, >= 0): The tracker's ``slop``, for grouping the flow stamps into its
+        frame sets (a software-synchronised rig stamps each camera's image itself); the launcher
+        gives it. Default 0: a frame set is one exact stamp.
     exit_when_done (bool): Exit after the last message (and the last ack). Default true.
 """
 
@@ -65,6 +67,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Header
 
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
+from constrained_mocap_ros.sync import DEFAULT_QUEUE_SIZE, FrameGrouper
 from constrained_mocap_ros.nodes.common import (
     NodeError,
     exit_with,
@@ -76,7 +79,7 @@ from constrained_mocap_ros.nodes.common import (
     time_to_ns,
 )
 
-__all__ = ['BagPlayer', 'main', 'starts_frame_set']
+__all__ = ['BagPlayer', 'FrameSetsInFlight', 'main']
 
 _IMAGE_TYPES = ('sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage')
 # Ack topic QoS: reliable + transient local, so a 'ready' sent before the player
@@ -84,15 +87,57 @@ _IMAGE_TYPES = ('sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage')
 ACK_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def starts_frame_set(stamp: int, in_flight: set[int], acked_ns: int | None, slop_ns: int = 0) -> bool:
-    """Whether a flow message stamped ``stamp`` (ns) opens a new frame set (and waits for the window).
+class FrameSetsInFlight:
+    """The tracker's frame sets the player has published and not seen acknowledged.
 
-    Not when it is older than the newest acknowledged set, or belongs to a set in flight (keyed by
-    its first stamp): the same stamp, or with ``slop_ns`` > 0 less than ``slop_ns`` away from it.
+    The flow stamps go, in publishing order, through the tracker's grouping
+    (:class:`~constrained_mocap_ros.sync.FrameGrouper` with its slop; partial sets only when a
+    newer set completes, as the tracker makes them in replay). Not thread-safe.
+
+    Args:
+        keys: The flow topics (one input each).
+        slop_ns: The tracker's slop (ns), >= 0.
     """
-    if stamp in in_flight or (acked_ns is not None and stamp <= acked_ns):
-        return False
-    return not (slop_ns > 0 and any(abs(stamp - first) < slop_ns for first in in_flight))
+
+    #: No timeout: the player's clock says nothing about when the tracker's timeouts fire.
+    _NEVER_NS = 2**62
+
+    def __init__(self, keys: list[str], slop_ns: int) -> None:
+        self._keys = list(keys)
+        self._slop_ns = int(slop_ns)
+        self.stamps: set[int] = set()
+        self._grouper = self._new_grouper()
+
+    def _new_grouper(self) -> FrameGrouper[str] | None:
+        if not self._keys:
+            return None  # no flow topics: nothing is paced
+        return FrameGrouper(self._keys, slop_ns=self._slop_ns, queue_size=DEFAULT_QUEUE_SIZE,
+                            partial_timeout_ns=self._NEVER_NS)
+
+    def __len__(self) -> int:
+        """Sets in flight."""
+        return len(self.stamps)
+
+    def restart(self) -> None:
+        """A new pass over the bag: nothing in flight, nothing grouped."""
+        self.stamps.clear()
+        self._grouper = self._new_grouper()
+
+    def sent(self, key: str, stamp_ns: int) -> None:
+        """A flow message was published; the sets it makes are in flight."""
+        if self._grouper is None:
+            return
+        _, sets = self._grouper.add(key, stamp_ns, None, now_ns=0)
+        self.stamps.update(fs.stamp_ns for fs in sets)
+
+    def finish(self) -> None:
+        """The last flow message was published: the sets still incomplete are in flight too."""
+        if self._grouper is not None:
+            self.stamps.update(fs.stamp_ns for fs in self._grouper.finish())
+
+    def acked(self, stamp_ns: int) -> None:
+        """The tracker acknowledged the set stamped ``stamp_ns``: it and every older set are done."""
+        self.stamps = {s for s in self.stamps if s > stamp_ns}
 
 
 def _declare(node: Node, name: str, value: Any, description: str, **ranges: Any) -> Any:
@@ -219,8 +264,10 @@ class BagPlayer(Node):
             self._paused.set()
         self.create_subscription(Bool, '~/pause', self._on_pause, 10)
         self._ack_lock = threading.Condition()
-        self._in_flight: set[int] = set()
-        self._acked_ns: int | None = None
+        self._in_flight = FrameSetsInFlight(
+            sorted({c.topic for c in self._connections if c.id in self._flow_conns}),
+            round(float(p['flow_slop']) * 1e9),
+        )
         self._ready = not p['ack_topic']
         if p['ack_topic']:
             self.create_subscription(Header, p['ack_topic'], self._on_ack, ACK_QOS)
@@ -277,8 +324,7 @@ class BagPlayer(Node):
             self._ready = True  # a consumer that acknowledges is ready
             if msg.frame_id != 'ready':
                 stamp = time_to_ns(msg.stamp)
-                self._acked_ns = stamp if self._acked_ns is None else max(self._acked_ns, stamp)
-                self._in_flight = {s for s in self._in_flight if s > stamp}
+                self._in_flight.acked(stamp)
             self._ack_lock.notify_all()
 
     # ------------------------------------------------------------------ playback
@@ -319,38 +365,36 @@ class BagPlayer(Node):
         if self._paused.is_set():
             self.get_logger().info('start paused: publish false on ~/pause to play')
 
-    def _wait_window(self, stamp: int) -> None:
-        """Block until frame set ``stamp`` may be sent (flow control)."""
+    def _wait_window(self, topic: str, stamp: int) -> None:
+        """Block while ``ack_window`` frame sets are in flight, then count this flow message (flow control)."""
         p = self.params
         if not p['ack_topic']:
             return
-        slop_ns = round(float(p['flow_slop']) * 1e9)
         with self._ack_lock:
-            if not starts_frame_set(stamp, self._in_flight, self._acked_ns, slop_ns):
-                return  # part of a set in flight, or older than an acknowledged one
             deadline = time.monotonic() + float(p['ack_timeout'])
             while len(self._in_flight) >= int(p['ack_window']) and not self._stop.is_set():
                 left = deadline - time.monotonic()
                 if left <= 0:
                     self.ack_timeouts += 1
                     self.get_logger().warning(
-                        f'no ack for frame sets {sorted(self._in_flight)} within {p["ack_timeout"]} s; going on'
+                        f'no ack for frame sets {sorted(self._in_flight.stamps)} within {p["ack_timeout"]} s; going on'
                     )
-                    self._in_flight.clear()
+                    self._in_flight.stamps.clear()
                     break
                 self._ack_lock.wait(timeout=left)
-            self._in_flight.add(stamp)
+            self._in_flight.sent(topic, stamp)
 
     def _drain(self) -> None:
         p = self.params
         if p['ack_topic']:
             deadline = time.monotonic() + float(p['ack_timeout'])
             with self._ack_lock:
+                self._in_flight.finish()
                 while self._in_flight and time.monotonic() < deadline and not self._stop.is_set():
                     self._ack_lock.wait(timeout=0.05)
                 if self._in_flight:
                     self.ack_timeouts += 1
-                    self.get_logger().warning(f'frame sets {sorted(self._in_flight)} never acknowledged')
+                    self.get_logger().warning(f'frame sets {sorted(self._in_flight.stamps)} never acknowledged')
         for pub in self._pubs.values():
             pub.wait_for_all_acked(Duration(seconds=5.0))
 
@@ -369,8 +413,7 @@ class BagPlayer(Node):
         start = self._start_ns
         while not self._stop.is_set():
             with self._ack_lock:
-                self._in_flight.clear()
-                self._acked_ns = None
+                self._in_flight.restart()
             wall0: float | None = None
             bag0 = start
             messages = self._reader.messages(connections=self._connections, start=start)
@@ -397,7 +440,7 @@ class BagPlayer(Node):
                         self.get_logger().warning(f'{conn.topic}: {err}; not paced')
                     else:
                         waited = time.monotonic()
-                        self._wait_window(stamp)
+                        self._wait_window(conn.topic, stamp)
                         # Time spent waiting for the consumer shifts the schedule.
                         wall0 += time.monotonic() - waited
                 if self._clock_pub is not None:

@@ -1,21 +1,44 @@
-"""bag_player flow control: which flow messages open a new frame set (pure function, no DDS)."""
+"""bag_player flow control: which frame sets are in flight (pure class, no DDS)."""
 from __future__ import annotations
 
-from constrained_mocap_ros.nodes.bag_player import starts_frame_set
+from constrained_mocap_ros.nodes.bag_player import FrameSetsInFlight
 
 MS = 1_000_000
+CAMS = ['/cam0/image_raw', '/cam1/image_raw', '/cam2/image_raw']
 
 
 def test_exact_stamps_without_slop_and_close_stamps_with_it():
-    in_flight = {100 * MS}
-    # Hardware-triggered rig: the same stamp is the same set, any other stamp a new one.
-    assert not starts_frame_set(100 * MS, in_flight, None)
-    assert starts_frame_set(102 * MS, in_flight, None)
-    # Software-synchronised rig: another camera's image 2 ms (or 3 ms before) joins the set in flight.
-    assert not starts_frame_set(102 * MS, in_flight, None, slop_ns=5 * MS)
-    assert not starts_frame_set(97 * MS, in_flight, None, slop_ns=5 * MS)
-    assert starts_frame_set(105 * MS, in_flight, None, slop_ns=5 * MS)  # slop exclusive, as the sync's
-    assert starts_frame_set(110 * MS, in_flight, None, slop_ns=5 * MS)
-    # Older than an acknowledged set: never waits.
-    assert not starts_frame_set(90 * MS, set(), 95 * MS, slop_ns=5 * MS)
-    assert starts_frame_set(96 * MS, set(), 95 * MS)
+    exact = FrameSetsInFlight(CAMS, 0)
+    for cam in CAMS[:2]:
+        exact.sent(cam, 100 * MS)
+    assert len(exact) == 0  # the set still needs cam2's image: that one must never wait
+    exact.sent(CAMS[2], 100 * MS)
+    assert exact.stamps == {100 * MS}
+    # Software-synchronised rig: each camera stamps its image itself, less than the slop apart.
+    jittered = FrameSetsInFlight(CAMS, 5 * MS)
+    for cam, stamp in zip(CAMS, (100, 102, 98), strict=True):
+        jittered.sent(cam, stamp * MS)
+    assert jittered.stamps == {102 * MS}  # a set is stamped with its newest image, as the tracker's
+    # Without the slop these are three lonely images: none is a set yet.
+    lonely = FrameSetsInFlight(CAMS, 0)
+    for cam, stamp in zip(CAMS, (100, 102, 98), strict=True):
+        lonely.sent(cam, stamp * MS)
+    assert len(lonely) == 0
+
+
+def test_a_set_missing_an_image_is_in_flight_once_the_next_set_is_complete_and_acks_clear():
+    window = FrameSetsInFlight(CAMS, 5 * MS)
+    window.sent(CAMS[0], 100 * MS)
+    window.sent(CAMS[1], 101 * MS)  # cam2's image of this frame was dropped
+    assert len(window) == 0
+    for cam, stamp in zip(CAMS, (133, 134, 132), strict=True):
+        window.sent(cam, stamp * MS)
+    assert window.stamps == {101 * MS, 134 * MS}  # the partial set and the complete one
+    window.sent(CAMS[0], 166 * MS)
+    window.finish()  # end of the bag: the tracker's partial timeout makes a set of the rest
+    assert window.stamps == {101 * MS, 134 * MS, 166 * MS}
+    window.acked(134 * MS)  # the tracker acknowledges a set: it and every older one are done
+    assert window.stamps == {166 * MS}
+    window.restart()
+    assert len(window) == 0
+    assert len(FrameSetsInFlight([], 0)) == 0  # no flow topics: nothing paced
