@@ -131,7 +131,7 @@ def _load_run(path: str, model: Any, truth: dict, expected: set[int], tolerance_
     from constrained_mocap_ros.eval.errors import EvalError
     from constrained_mocap_ros.bag.poses import read_pose_track
     from constrained_mocap_ros.eval.poses import read_diagnostics
-    from constrained_mocap_ros.pipeline.topics import FRAME_DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
+    from constrained_mocap_ros.bag.topics import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
 
     est = read_pose_track(path, model, joint_topic=JOINT_STATES_TOPIC, tf_topic=TF_TOPIC)
     match = match_stamps(est, truth, tolerance_ns)  # truth stamp -> result stamp
@@ -141,7 +141,7 @@ def _load_run(path: str, model: Any, truth: dict, expected: set[int], tolerance_
         msg = (f'{path}: no frame stamp {near} a ground-truth stamp ({len(est)} result frames, '
                f'{len(truth)} ground-truth frames); see --stamp-tolerance')
         raise EvalError(msg)
-    diag = read_diagnostics(path, FRAME_DIAGNOSTICS_TOPIC)
+    diag = read_diagnostics(path, DIAGNOSTICS_TOPIC)
     lost = [bool(diag.get(match[s], {}).get('lost', False)) for s in stamps]
     missing = sorted(expected - set(match))
     return {'stamps': stamps, 'est': [est[match[s]] for s in stamps], 'truth': [truth[s] for s in stamps],
@@ -156,10 +156,10 @@ def _report_missing(path: str, run: dict[str, Any]) -> None:
               f'{run["tolerance_ns"] * 1e-6:g} ms (or one nearer to another result frame); not evaluated',
               file=sys.stderr)
     if run['no_diagnostics']:
-        from constrained_mocap_ros.pipeline.topics import FRAME_DIAGNOSTICS_TOPIC
+        from constrained_mocap_ros.bag.topics import DIAGNOSTICS_TOPIC
 
         print(f'eval: {path}: {run["no_diagnostics"]} of {len(run["stamps"])} result frames have no per-frame '
-              f'diagnostics on {FRAME_DIAGNOSTICS_TOPIC}; whether the tracker lost them is unknown (counted as not lost)',
+              f'diagnostics on {DIAGNOSTICS_TOPIC}; whether the tracker lost them is unknown (counted as not lost)',
               file=sys.stderr)
     if run['missing']:
         shown = ', '.join(str(s) for s in run['missing'][:5]) + (', ...' if len(run['missing']) > 5 else '')

@@ -79,23 +79,20 @@ from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declar
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.node_configs import TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import frame_messages, serialized
-from constrained_mocap_ros.pipeline.topics import (
+from constrained_mocap_ros.bag.topics import (
     CONSTRAINT_RESIDUALS_TOPIC,
-    FRAME_DIAGNOSTICS_TOPIC,
+    DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     MARKERS_TOPIC,
     ROOT_POSE_TOPIC,
     ROS_DIAGNOSTICS_TOPIC,
     TF_TOPIC,
 )
-from constrained_mocap_ros.sync import ApproximateTimeSynchronizer, FrameSet
+from constrained_mocap_ros.sync import FrameGrouper, FrameSet
 
 __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'main', 'run_core']
 
 
-#: A backwards stamp jump larger than this (ns) restarts a camera's stream instead of
-#: counting as out-of-order (a looping bag or a camera reset).
-TIME_JUMP_NS = 1_000_000_000
 #: QoS of the /mocap/model and /mocap/rig subscriptions: latched (reliable, transient local, last
 #: message), as bag writers record them and bag_player offers them, so a late tracker still gets them.
 DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -172,7 +169,7 @@ class TrackerNode(Node):
         self._marker_cache: Any = None
         # Cameras come from the parameter, else from the rig: subscriptions wait for it.
         self.camera_names: tuple[str, ...] = tuple(cfg.cameras)
-        self.sync: ApproximateTimeSynchronizer[str] | None = None
+        self.sync: FrameGrouper[str] | None = None
         self.cam_stats: dict[str, diag.CameraStats] = {}
         self._sync_lock = threading.Lock()
         inputs, model, rig, sources = self._load_inputs()
@@ -206,13 +203,13 @@ class TrackerNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, 5)
         self.pub_residuals = self.create_publisher(JointState, CONSTRAINT_RESIDUALS_TOPIC, 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, ROS_DIAGNOSTICS_TOPIC, 10)
-        self.pub_frame_diag = self.create_publisher(String, FRAME_DIAGNOSTICS_TOPIC, 100)
+        self.pub_frame_diag = self.create_publisher(String, DIAGNOSTICS_TOPIC, 100)
         self.pub_ack = self.create_publisher(Header, cfg.ack_topic, ACK_QOS) if cfg.ack_topic else None
         self._ready_sent = False
         outputs = {
             JOINT_STATES_TOPIC: self.pub_joints, ROOT_POSE_TOPIC: self.pub_root, cfg.tf_topic: self.pub_tf,
             MARKERS_TOPIC: self.pub_markers, CONSTRAINT_RESIDUALS_TOPIC: self.pub_residuals,
-            ROS_DIAGNOSTICS_TOPIC: self.pub_diag, FRAME_DIAGNOSTICS_TOPIC: self.pub_frame_diag,
+            ROS_DIAGNOSTICS_TOPIC: self.pub_diag, DIAGNOSTICS_TOPIC: self.pub_frame_diag,
         }
         unknown = [t for t in cfg.wait_for_outputs if t not in outputs]
         if unknown:
@@ -270,7 +267,7 @@ class TrackerNode(Node):
 
         cfg = self.node_cfg
         self.cam_stats = {name: diag.CameraStats() for name in self.camera_names}
-        self.sync = ApproximateTimeSynchronizer(
+        self.sync = FrameGrouper(
             self.camera_names,
             queue_size=cfg.queue_size,
             slop_ns=int(round(cfg.slop * 1e9)),
@@ -449,22 +446,21 @@ class TrackerNode(Node):
                 if self._throttle(f'{name}/unreadable'):
                     self.get_logger().warning(f'{name}: dropped an unreadable image message: {err}')
                 return
-            if stats.last_stamp_ns is not None and stats.last_stamp_ns - stamp > TIME_JUMP_NS:
-                # A jump back by more than a second is a restart (bag loop, camera reset), not jitter.
-                self.get_logger().info(f'{name}: stamps jumped back {(stats.last_stamp_ns - stamp) / 1e9:.1f} s; restarting')
-                stats.last_stamp_ns = None
-            if stats.last_stamp_ns is not None and stamp <= stats.last_stamp_ns:
+            with self._sync_lock:
+                previous = self.sync.previous_stamp_ns(name)
+                order, sets = self.sync.add(name, stamp, raw, now_ns=time.monotonic_ns())
+            if order == 'restart':
+                # A jump back by more than sync.RESTART_JUMP_NS is a restart (bag loop, camera reset), not jitter.
+                self.get_logger().info(f'{name}: stamps jumped back {(previous - stamp) / 1e9:.1f} s; restarting')
+            elif order == 'late':
                 stats.out_of_order += 1
                 if self._throttle(f'{name}/order'):
                     self.get_logger().warning(
-                        f'{name}: image stamp {stamp} ns not after the previous {stats.last_stamp_ns} ns; dropped '
+                        f'{name}: image stamp {stamp} ns not after the previous {previous} ns; dropped '
                         f'({stats.out_of_order} so far)'
                     )
-                return
-            stats.last_stamp_ns = stamp
-            stats.last_arrival = arrival
-            with self._sync_lock:
-                sets = self.sync.add(name, stamp, raw, now_ns=time.monotonic_ns())
+            else:
+                stats.last_arrival = arrival
             self._enqueue(sets)
 
         return on_image

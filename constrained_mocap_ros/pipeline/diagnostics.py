@@ -63,7 +63,6 @@ class CameraStats:
         out_of_order: images dropped for a stamp not after the previous one.
         missing_in_sets: frame sets without this camera.
         malformed: unusable images by kind (encoding, size_mismatch, camera_info, ...).
-        last_stamp_ns: stamp of the last accepted image (ns).
         last_arrival: monotonic time of the last accepted image (s).
         info_problem: why the CameraInfo is not usable ('' = usable).
         info_size: ``(width, height)`` of the last CameraInfo (px).
@@ -73,7 +72,6 @@ class CameraStats:
     out_of_order: int = 0
     missing_in_sets: int = 0
     malformed: collections.Counter = dataclasses.field(default_factory=collections.Counter)
-    last_stamp_ns: int | None = None
     last_arrival: float | None = None
     info_problem: str = 'no CameraInfo yet'
     info_size: tuple[int, int] | None = None

@@ -13,7 +13,8 @@ from typing import Any
 
 from .errors import PipelineError
 from .parameters import check_field_values, field_defaults, field_docs, parameter_file_text
-from .topics import ACK_TOPIC, JOINT_STATES_TOPIC, SEGMENT_TF_TOPIC, TF_TOPIC
+from constrained_mocap_ros.sync import DEFAULT_PARTIAL_TIMEOUT_S, DEFAULT_QUEUE_SIZE, DEFAULT_SLOP_S
+from constrained_mocap_ros.bag.topics import TRACKER_ACK_TOPIC, JOINT_STATES_TOPIC, TRACKER_TF_TOPIC, TF_TOPIC
 
 __all__ = [
     'BagPlayerConfig',
@@ -77,15 +78,15 @@ class TrackerNodeConfig:
     compressed: bool = False
     image_reliability: str = dataclasses.field(default='best_effort', metadata=_choices('best_effort', 'reliable'))
     mode: str = dataclasses.field(default='replay', metadata=_choices('replay', 'live'))
-    queue_size: int = dataclasses.field(default=10, metadata=_range(1, 1000))
-    slop: float = dataclasses.field(default=0.005, metadata=_range(0.0, 10.0))
-    partial_timeout: float = dataclasses.field(default=0.3, metadata=_range(0.0, 60.0))
+    queue_size: int = dataclasses.field(default=DEFAULT_QUEUE_SIZE, metadata=_range(1, 1000))
+    slop: float = dataclasses.field(default=DEFAULT_SLOP_S, metadata=_range(0.0, 10.0))
+    partial_timeout: float = dataclasses.field(default=DEFAULT_PARTIAL_TIMEOUT_S, metadata=_range(0.0, 60.0))
     min_cameras: int = dataclasses.field(default=1, metadata=_range(1, 64))
     work_queue_size: int = dataclasses.field(default=2, metadata=_range(1, 1000))
     stale_timeout: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     world_frame: str = 'world'
-    tf_topic: str = SEGMENT_TF_TOPIC
-    ack_topic: str = ACK_TOPIC
+    tf_topic: str = TRACKER_TF_TOPIC
+    ack_topic: str = TRACKER_ACK_TOPIC
     wait_for_output_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
     wait_for_outputs: tuple[str, ...] = (JOINT_STATES_TOPIC,)
     diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
@@ -170,7 +171,7 @@ class RecorderConfig:
     output: str = ''
     storage: str = dataclasses.field(default='mcap', metadata=_choices('mcap', 'sqlite3'))
     topics: tuple[str, ...] = ()
-    tf_topics: tuple[str, ...] = (SEGMENT_TF_TOPIC,)
+    tf_topics: tuple[str, ...] = (TRACKER_TF_TOPIC,)
     tf_output: str = TF_TOPIC
     discovery_period: float = dataclasses.field(default=0.1, metadata=_range(0.01, 10.0))
 

@@ -10,7 +10,7 @@ becomes messages: the offline ``track`` writes them into its result bag
 * :data:`~.topics.ROOT_POSE_TOPIC`: geometry_msgs/PoseStamped, model2world;
 * :data:`~.topics.CONSTRAINT_RESIDUALS_TOPIC`: sensor_msgs/JointState, name = constraint set,
   position = mean distance (m);
-* :data:`~.topics.FRAME_DIAGNOSTICS_TOPIC`: std_msgs/String, ``json.dumps(result.diagnostics())``;
+* :data:`~.topics.DIAGNOSTICS_TOPIC`: std_msgs/String, ``json.dumps(result.diagnostics())``;
 * :data:`~.topics.MARKERS_TOPIC`: visualization_msgs/MarkerArray (only when asked for).
 """
 from __future__ import annotations
@@ -19,9 +19,9 @@ import json
 from typing import Any, NamedTuple
 
 from .markers import MarkerGeometry, model_markers
-from .topics import (
+from constrained_mocap_ros.bag.topics import (
     CONSTRAINT_RESIDUALS_TOPIC,
-    FRAME_DIAGNOSTICS_TOPIC,
+    DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     MARKERS_TOPIC,
     ROOT_POSE_TOPIC,
@@ -54,7 +54,7 @@ class FrameMessages(NamedTuple):
         """``(topic, message)`` pairs in this order, without absent markers."""
         pairs = [(JOINT_STATES_TOPIC, self.joint_states), (TF_TOPIC, self.tf), (ROOT_POSE_TOPIC, self.root_pose),
                  (CONSTRAINT_RESIDUALS_TOPIC, self.constraint_residuals),
-                 (FRAME_DIAGNOSTICS_TOPIC, self.frame_diagnostics)]
+                 (DIAGNOSTICS_TOPIC, self.frame_diagnostics)]
         if self.markers is not None:
             pairs.append((MARKERS_TOPIC, self.markers))
         return pairs

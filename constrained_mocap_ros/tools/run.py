@@ -36,18 +36,18 @@ import time
 from pathlib import Path
 from typing import Any
 
-from constrained_mocap_ros.errors import MocapError
-from constrained_mocap_ros.pipeline.node_configs import TrackerNodeConfig
-from constrained_mocap_ros.pipeline.topics import (
-    ACK_TOPIC,
+from constrained_mocap_ros.bag.topics import (
     CONSTRAINT_RESIDUALS_TOPIC,
-    FRAME_DIAGNOSTICS_TOPIC,
+    DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     MARKERS_TOPIC,
     ROOT_POSE_TOPIC,
     ROS_DIAGNOSTICS_TOPIC,
-    SEGMENT_TF_TOPIC,
+    TRACKER_ACK_TOPIC,
+    TRACKER_TF_TOPIC,
 )
+from constrained_mocap_ros.errors import MocapError
+from constrained_mocap_ros.sync import DEFAULT_SLOP_S
 
 __all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser', 'bag_images_compressed',
            'fastdds_profile_file', 'node_command', 'node_environment', 'run', 'tracker_parameters',
@@ -56,11 +56,12 @@ __all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser',
 DEFAULT_RECORD_TOPICS = (
     JOINT_STATES_TOPIC,
     ROOT_POSE_TOPIC,
-    SEGMENT_TF_TOPIC,
+    TRACKER_TF_TOPIC,
     CONSTRAINT_RESIDUALS_TOPIC,
-    FRAME_DIAGNOSTICS_TOPIC,
+    DIAGNOSTICS_TOPIC,
     ROS_DIAGNOSTICS_TOPIC,
 )
+
 #: Partial-set timeout of the tracker in replay (s). The player sends one frame set and waits
 #: for its ack, so a camera is missing only where the bag lacks its frame; a long wait costs
 #: only those frames, while the live default (0.3 s) let a loaded machine split a set.
@@ -269,7 +270,7 @@ def run(args: argparse.Namespace) -> int:
         pipe.start('tracker', node_command('tracker', tracker_params, params_files=params_files))
         if args.bag:
             player_params = [
-                f'bag:={args.bag}', f'rate:={float(args.rate)}', f'ack_topic:={ACK_TOPIC}',
+                f'bag:={args.bag}', f'rate:={float(args.rate)}', f'ack_topic:={TRACKER_ACK_TOPIC}',
                 f'ack_window:={int(args.ack_window)}', 'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
                 'ack_timeout:=30.0', 'reliable:=true',
                 # The player's frame sets are the tracker's: a jittered bag's images of one set in flight.
@@ -346,7 +347,7 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
         f'mode:={"replay" if args.bag else "live"}',
         f'wait_for_output_subscribers:={1 if args.record else 0}',
         f'wait_for_outputs:={_yaml_list([t for t in args.record_topics if t in TRACKER_OUTPUTS] or [JOINT_STATES_TOPIC])}',
-        f'ack_topic:={ACK_TOPIC}',
+        f'ack_topic:={TRACKER_ACK_TOPIC}',
     ]
     if args.model:
         params.append(f'model:={args.model}')
@@ -363,7 +364,7 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
 
 
 #: The tracker node's ``slop`` default (s), when neither a parameter file nor ``--set`` gives one.
-DEFAULT_TRACKER_SLOP_S = TrackerNodeConfig().slop
+DEFAULT_TRACKER_SLOP_S = DEFAULT_SLOP_S
 
 
 def tracker_slop_s(params_files: list[str], sets: list[str]) -> float:

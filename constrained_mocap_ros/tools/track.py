@@ -23,11 +23,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from constrained_mocap_ros.sync import DEFAULT_SLOP_S
+
 __all__ = ['DEFAULT_SLOP_MS', 'add_parser', 'run', 'track_bag']
 
-#: Default ``--slop`` (ms): the tracker node's ``slop`` parameter default, so a software-synchronised
-#: bag (``synth --jitter-ms``) is grouped into frame sets offline as in the ROS pipeline.
-DEFAULT_SLOP_MS = 5.0
+#: Default ``--slop`` (ms): the tracker node's ``slop`` default (:data:`constrained_mocap_ros.sync.DEFAULT_SLOP_S`),
+#: so a software-synchronised bag (``synth --jitter-ms``) is grouped into frame sets offline as in the ROS pipeline.
+DEFAULT_SLOP_MS = DEFAULT_SLOP_S * 1e3
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -50,8 +52,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--save-initial-pose', help='write the pose the run starts from as an initial-pose file')
     p.add_argument('--max-frames', type=int, default=0, help='stop after this many frame sets (0: all)')
     p.add_argument('--slop', type=float, default=DEFAULT_SLOP_MS, metavar='MS',
-                   help='images of different cameras less than this apart form one frame set (ms, default '
-                   f'{DEFAULT_SLOP_MS:g} as the tracker node; 0: equal stamps only)')
+                   help='images of different cameras less than this apart form one frame set, grouped as the '
+                   f'tracker node groups them (message_filters ApproximateTime; ms, default {DEFAULT_SLOP_MS:g} '
+                   'as the tracker node; 0: equal stamps only)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='override one tracker parameter (YAML value), repeatable')
     p.add_argument('--marker-every', type=int, default=0, metavar='N',
@@ -113,7 +116,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
             with BagWriter(out) as writer:
                 writer.write_description(bag.start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
                 for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6)):
-                    frame = {name: img for name, (_, img) in fs.images.items()}
+                    frame = dict(fs.messages)
                     res = tracker.process(frame, fs.stamp_ns)
                     # The tracker node counts the set before it publishes: the 1st, (N+1)th, ... get markers.
                     due = markers if marker_every and n % marker_every == 0 else None

@@ -12,9 +12,9 @@ from rosbags.rosbag2 import Reader
 from constrained_mocap_ros.bag import BagWriter, typestore
 from constrained_mocap_ros.camera import load_rig
 from constrained_mocap_ros.model.loader import load_model
-from constrained_mocap_ros.pipeline.topics import (
+from constrained_mocap_ros.bag.topics import (
     CONSTRAINT_RESIDUALS_TOPIC,
-    FRAME_DIAGNOSTICS_TOPIC,
+    DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     MARKERS_TOPIC,
     ROOT_POSE_TOPIC,
@@ -88,7 +88,7 @@ def test_offline_result_bag_equals_what_the_node_publishes(tmp_path: Path, monke
         try:
             for name, topic in (('pub_joints', JOINT_STATES_TOPIC), ('pub_root', ROOT_POSE_TOPIC),
                                 ('pub_tf', '/mocap/tf'), ('pub_residuals', CONSTRAINT_RESIDUALS_TOPIC),
-                                ('pub_frame_diag', FRAME_DIAGNOSTICS_TOPIC), ('pub_markers', MARKERS_TOPIC)):
+                                ('pub_frame_diag', DIAGNOSTICS_TOPIC), ('pub_markers', MARKERS_TOPIC)):
                 setattr(node, name, Capture(topic, published))
             node.pub_real_tf = Capture(TF_TOPIC, published)
             for result in results:
@@ -110,7 +110,7 @@ def test_offline_result_bag_equals_what_the_node_publishes(tmp_path: Path, monke
     assert sorted(published) == sorted(offline)
     topics = {topic for topic, _ in offline}
     assert topics == {JOINT_STATES_TOPIC, TF_TOPIC, ROOT_POSE_TOPIC, CONSTRAINT_RESIDUALS_TOPIC,
-                      FRAME_DIAGNOSTICS_TOPIC, MARKERS_TOPIC}
+                      DIAGNOSTICS_TOPIC, MARKERS_TOPIC}
     assert sum(topic == MARKERS_TOPIC for topic, _ in offline) == 2  # frame sets 1 and 3 of 3
 
 
