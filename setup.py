@@ -86,12 +86,15 @@ setup(
         'PyYAML>=6.0',
         'matplotlib>=3.11',
         'tqdm>=4.70',
+        'c3d>=0.6',
     ],
     extras_require={
         'test': [
             'pytest>=9.2',
             'mcap>=1.6.0',
             'yourdfpy>=0.0.60',
+            'ezc3d>=1.7.2',
+            'bvhio>=1.5.4',
             'colcon-common-extensions>=0.3.0',
             'ros-jazzy-ament-package>=0.16.4',
         ],

@@ -2,10 +2,13 @@
 from __future__ import annotations
 
 __all__ = [
+    'DIAGNOSTICS_TOPIC',
     'GROUND_TRUTH_JOINT_STATES_TOPIC',
     'GROUND_TRUTH_TF_TOPIC',
+    'JOINT_STATES_TOPIC',
     'MODEL_TOPIC',
     'RIG_TOPIC',
+    'TF_TOPIC',
     'camera_info_topic',
     'image_topic',
 ]
@@ -18,6 +21,13 @@ RIG_TOPIC = '/mocap/rig'
 GROUND_TRUTH_JOINT_STATES_TOPIC = '/ground_truth/joint_states'
 #: tf2_msgs/TFMessage with world -> segment poses (ground truth of synthetic bags).
 GROUND_TRUTH_TF_TOPIC = '/ground_truth/tf'
+
+#: sensor_msgs/JointState with every joint of the model (tracking result).
+JOINT_STATES_TOPIC = '/joint_states'
+#: tf2_msgs/TFMessage with world -> segment poses (tracking result).
+TF_TOPIC = '/tf'
+#: std_msgs/String, one JSON record per tracked frame (confidence, lost, reasons, timings).
+DIAGNOSTICS_TOPIC = '/mocap/diagnostics'
 
 
 def image_topic(camera_name: str, *, compressed: bool = False) -> str:
