@@ -123,7 +123,8 @@ class MotionTrack:
         return names, out
 
 
-def _rows(stamps: list[int], lost: set[int]) -> tuple[npt.NDArray[np.int64], float]:
+def _rows(stamps: list[int]) -> tuple[npt.NDArray[np.int64], float]:
+    """Row stamps: the result stamps plus gap rows where a step exceeds GAP_PERIODS; the rate (Hz)."""
     ordered = np.array(sorted(stamps), dtype=np.int64)
     if len(ordered) < 2:
         return ordered, 0.0
@@ -169,6 +170,6 @@ def read_motion(path: str | Path, model: Model | None = None) -> MotionTrack:
         msg = f'bag {path}: no pose on {JOINT_STATES_TOPIC} + {TF_TOPIC}'
         raise ExportError(msg)
     lost = {s for s, d in diagnostics.items() if d.get('lost')}
-    stamps, rate = _rows(list(poses), lost)
+    stamps, rate = _rows(list(poses))
     rows = tuple(None if (int(s) not in poses or int(s) in lost) else poses[int(s)] for s in stamps)
     return MotionTrack(model, stamps, rows, rate, source=str(path))
