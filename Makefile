@@ -19,7 +19,7 @@ endif
 export ROS_DOMAIN_ID
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv test demo bench clean
+.PHONY: venv test test-floor demo bench clean
 
 venv: $(STAMP)
 
@@ -36,6 +36,23 @@ $(STAMP): setup.py setup.cfg package.xml $(REQUIREMENTS) constrained_mocap_ros/n
 test: venv
 	@echo "ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) ROS_AUTOMATIC_DISCOVERY_RANGE=$(ROS_AUTOMATIC_DISCOVERY_RANGE)"
 	@rc=0; $(VPY) -m pytest test $(PYTEST_ARGS) || rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; rc=0; fi; exit $$rc
+
+# The same tests with the oldest versions setup.py allows (requirements-floor.txt: Ubuntu 24.04's
+# numpy, SciPy, OpenCV, Matplotlib, PyYAML, tqdm, as rosdep installs them for ROS 2 Jazzy), in a
+# second venv. CI runs it after `make test`.
+FLOOR_VENV ?= .venv-floor
+FLOOR_STAMP := $(FLOOR_VENV)/.constrained_mocap_ros.stamp
+$(FLOOR_STAMP): setup.py setup.cfg package.xml $(REQUIREMENTS) requirements-floor.txt constrained_mocap_ros/nodes
+	@test -x $(FLOOR_VENV)/bin/python || $(PYTHON) -m venv $(FLOOR_VENV)
+	$(FLOOR_VENV)/bin/python -m pip install --quiet --upgrade pip==26.3
+	$(FLOOR_VENV)/bin/python -m pip install --quiet -c requirements-floor.txt -r requirements-floor.txt \
+		-r requirements-ros.txt -r requirements-test.txt -e .
+	@touch $@
+
+test-floor: $(FLOOR_STAMP)
+	@echo "floor versions: $$($(FLOOR_VENV)/bin/python -c 'import numpy, scipy, cv2, matplotlib; print("numpy", numpy.__version__, "scipy", scipy.__version__, "opencv", cv2.__version__, "matplotlib", matplotlib.__version__)')"
+	@rc=0; $(FLOOR_VENV)/bin/python -m pytest test $(PYTEST_ARGS) || rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; rc=0; fi; exit $$rc
 
 # The main job: the sample bags through bag_player -> tracker -> recorder (separate ROS 2

@@ -75,17 +75,18 @@ setup(
         (f'share/{PACKAGE_NAME}', ['package.xml']),
         *share_data_files(),
     ],
-    # Lower bounds = the minor versions tested; requirements-lock.txt has the exact
-    # tested set. The ROS 2 client library is NOT listed: it comes from /opt/ros/jazzy
+    # Lower bounds = the oldest versions tested: Ubuntu 24.04's, which a ROS 2 Jazzy machine
+    # gets from rosdep (requirements-floor.txt, `make test-floor`); requirements.txt and
+    # requirements-lock.txt pin the newest tested set (`make test`). The ROS 2 client library is NOT listed: it comes from /opt/ros/jazzy
     # on a ROS machine, or from requirements-ros.txt (PyPI wheels) elsewhere.
     install_requires=[
-        'numpy>=2.4',
-        'scipy>=1.17',
-        'opencv-python-headless>=5.1',
+        'numpy>=1.26',
+        'scipy>=1.11',
+        'opencv-python-headless>=4.6',
         'rosbags>=0.11.9',
         'PyYAML>=6.0',
-        'matplotlib>=3.11',
-        'tqdm>=4.70',
+        'matplotlib>=3.6',
+        'tqdm>=4.66',
         'c3d>=0.6',
     ],
     extras_require={

@@ -64,6 +64,30 @@ class Projection(NamedTuple):
     in_front: npt.NDArray[np.bool_]
 
 
+def undistort_points(pixels: npt.ArrayLike, K: npt.ArrayLike, D: npt.ArrayLike, criteria: tuple) -> FloatArray:
+    """Undistorted normalised coordinates of distorted pixels, iterated to ``criteria``.
+
+    OpenCV 4.x takes the termination criteria through ``cv2.undistortPointsIter``, OpenCV 5 through
+    ``cv2.undistortPoints(..., criteria=)``; both run the same iteration.
+
+    Args:
+        pixels: shape (N, 2), distorted pixel coordinates (px).
+        K: shape (3, 3), camera matrix.
+        D: distortion coefficients (OpenCV order).
+        criteria: ``(type, max_count, epsilon)``.
+
+    Returns:
+        shape (N, 2), ``(x/z, y/z)`` in the optical frame.
+    """
+    px = np.ascontiguousarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
+    K = np.asarray(K, dtype=np.float64)
+    D = np.asarray(D, dtype=np.float64)
+    if hasattr(cv2, 'undistortPointsIter'):
+        out = cv2.undistortPointsIter(px, K, D, None, None, criteria)
+    else:
+        out = cv2.undistortPoints(px, K, D, R=None, P=None, criteria=criteria)
+    return out.reshape(-1, 2).astype(np.float64)
+
 def check_rotation(rotation: npt.ArrayLike, *, where: str) -> FloatArray:
     """Validate a rotation matrix.
 
@@ -396,11 +420,7 @@ class Camera:
         if self.distortion_model == 'none' or not self.has_distortion:
             k = self.K
             return np.stack([(px[:, 0] - k[0, 2]) / k[0, 0], (px[:, 1] - k[1, 2]) / k[1, 1]], axis=1)
-        out = cv2.undistortPoints(
-            px.reshape(-1, 1, 2), np.asarray(self.K), np.asarray(self.D),
-            R=None, P=None, criteria=UNDISTORT_CRITERIA,
-        )
-        return out.reshape(-1, 2).astype(np.float64)
+        return undistort_points(px, self.K, self.D, UNDISTORT_CRITERIA)
 
     def pixel_rays(self, pixels: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Back-project pixels to viewing rays in the world.

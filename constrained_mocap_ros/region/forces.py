@@ -20,6 +20,8 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.camera.pinhole import undistort_points
+
 from .densities import ColourDensities
 from .silhouette import Silhouette
 
@@ -160,8 +162,7 @@ def plucker_lines(camera: object, pixels: FloatArray) -> tuple[FloatArray, Float
     if px.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros((0, 3))
     if camera.has_distortion:
-        xy = cv2.undistortPoints(px, np.asarray(camera.K), np.asarray(camera.D), None, None, None,
-                                 UNDISTORT_CRITERIA).reshape(-1, 2)
+        xy = undistort_points(px, camera.K, camera.D, UNDISTORT_CRITERIA)
     else:
         k = camera.K
         xy = (px.reshape(-1, 2) - [k[0, 2], k[1, 2]]) / [k[0, 0], k[1, 1]]

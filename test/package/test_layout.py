@@ -127,3 +127,59 @@ def test_lock_file_agrees_with_the_requirement_files(repo_root: Path) -> None:
     for requirements in ('requirements.txt', 'requirements-ros.txt', 'requirements-test.txt'):
         for name, version in _pins(repo_root / requirements).items():
             assert lock.get(name.replace('_', '-')) == version, f'{requirements}: {name}'
+
+
+#: Top-level import name -> its rosdep key in package.xml; None: no rosdep key exists (rosdistro
+#: has none), so pip installs it from setup.py (install_requires or an extra).
+ROSDEP_KEYS: dict[str, str | None] = {
+    'numpy': 'python3-numpy',
+    'scipy': 'python3-scipy',
+    'cv2': 'python3-opencv',
+    'yaml': 'python3-yaml',
+    'matplotlib': 'python3-matplotlib',
+    'tqdm': 'python3-tqdm',
+    'rosbags': 'python3-rosbags-pip',
+    'c3d': None,
+}
+#: ROS 2 packages whose rosdep key is their package name.
+ROS_PACKAGES = {
+    'rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'builtin_interfaces', 'ament_index_python', 'launch',
+    'launch_ros', 'tf2_msgs', 'sensor_msgs', 'geometry_msgs', 'std_msgs', 'visualization_msgs', 'diagnostic_msgs',
+}
+
+
+def _imported_top_level(paths) -> set[str]:
+    names: set[str] = set()
+    for path in paths:
+        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+            if isinstance(node, ast.Import):
+                names |= {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split('.')[0])
+    return names - set(sys.stdlib_module_names) - {PKG, '__future__'}
+
+
+def test_every_import_has_a_rosdep_key_in_the_manifest(repo_root: Path) -> None:
+    """rosdep install on a stock Jazzy machine must bring every module the package and its launch
+    file import (a ROS install has no pip requirements file)."""
+    exec_depends = {e.text for e in ET.parse(repo_root / 'package.xml').getroot().iter('exec_depend')}
+    imported = _imported_top_level([*(repo_root / PKG).rglob('*.py'), *(repo_root / 'launch').glob('*.py')])
+    unknown = imported - set(ROSDEP_KEYS) - ROS_PACKAGES
+    assert not unknown, f'imports without a rosdep mapping in this test (add one): {sorted(unknown)}'
+    keys = {ROSDEP_KEYS.get(n, n) for n in imported} - {None}
+    assert keys <= exec_depends, f'package.xml lacks exec_depend {sorted(keys - exec_depends)}'
+
+
+def test_floor_file_pins_the_lower_bounds_of_setup_py(repo_root: Path, run_python, tmp_path: Path) -> None:
+    """`make test-floor` tests exactly the oldest versions setup.py accepts (Ubuntu 24.04's)."""
+    run_python(['setup.py', '-q', 'egg_info', '--egg-base', str(tmp_path)], cwd=repo_root)
+    lower = {}
+    for requirement in _requires(tmp_path / f'{PKG}.egg-info' / 'requires.txt'):
+        spec, _, marker = requirement.partition(';')
+        if not marker:
+            name, _, bound = spec.partition('>=')
+            lower[name.strip().lower()] = bound.strip()
+    floor = _pins(repo_root / 'requirements-floor.txt')
+    assert set(floor) == set(lower)
+    for name, bound in lower.items():
+        assert _version_tuple(floor[name])[:len(_version_tuple(bound))] == _version_tuple(bound), name
