@@ -75,17 +75,19 @@ setup(
         (f'share/{PACKAGE_NAME}', ['package.xml']),
         *share_data_files(),
     ],
-    # Lower bounds = the minor versions tested; requirements-lock.txt has the exact
-    # tested set. The ROS 2 client library is NOT listed: it comes from /opt/ros/jazzy
+    # Lower bounds = the oldest versions tested: Ubuntu 24.04's, which a ROS 2 Jazzy machine
+    # gets from rosdep (requirements-floor.txt, `make test-floor`); requirements.txt and
+    # requirements-lock.txt pin the newest tested set (`make test`). The ROS 2 client library is NOT listed: it comes from /opt/ros/jazzy
     # on a ROS machine, or from requirements-ros.txt (PyPI wheels) elsewhere.
     install_requires=[
-        'numpy>=2.4',
-        'scipy>=1.17',
-        'opencv-python-headless>=5.1',
+        'numpy>=1.26',
+        'scipy>=1.11',
+        'opencv-python-headless>=4.6',
         'rosbags>=0.11.9',
         'PyYAML>=6.0',
-        'matplotlib>=3.11',
-        'tqdm>=4.70',
+        'matplotlib>=3.6',
+        'tqdm>=4.66',
+        'c3d>=0.6',
         'threadpoolctl>=3.8',
     ],
     extras_require={
@@ -93,6 +95,8 @@ setup(
             'pytest>=9.2',
             'mcap>=1.6.0',
             'yourdfpy>=0.0.60',
+            'ezc3d>=1.7.2',
+            'bvhio>=1.5.4',
             'colcon-common-extensions>=0.3.0',
             'ros-jazzy-ament-package>=0.16.4',
         ],
