@@ -10,6 +10,10 @@ VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.constrained_mocap_ros.stamp
 REQUIREMENTS := requirements.txt requirements-ros.txt requirements-test.txt requirements-lock.txt
 PYTEST_ARGS ?=
+# The BlazePose keypoint detector's models (see the blazepose target).
+BLAZEPOSE_DIR := $(VENV)/share/constrained_mocap_ros/models/blazepose
+BLAZEPOSE_STAMP := $(BLAZEPOSE_DIR)/.installed
+MEDIAPIPE_DOWNLOAD := $(VENV)/.mediapipe-wheel
 
 # DDS isolation. Domain IDs 1..100 keep Fast DDS port numbers valid; one per make run
 # (the PID of the shell evaluating this), unless the caller sets ROS_DOMAIN_ID.
@@ -19,9 +23,9 @@ endif
 export ROS_DOMAIN_ID
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv test demo bench clean
+.PHONY: venv blazepose test demo bench clean
 
-venv: $(STAMP)
+venv: $(STAMP) $(BLAZEPOSE_STAMP)
 
 # Re-installs only when setup.py, setup.cfg, package.xml or a requirements file changed,
 # or a file was added to/removed from nodes/ (a new node module is a new command).
@@ -30,6 +34,21 @@ $(STAMP): setup.py setup.cfg package.xml $(REQUIREMENTS) constrained_mocap_ros/n
 	$(VPY) -m pip install --quiet --upgrade pip==26.3
 	$(VPY) -m pip install --quiet -c requirements-lock.txt \
 		-r requirements.txt -r requirements-ros.txt -r requirements-test.txt -e .
+	@touch $@
+
+# The BlazePose 2D keypoint detector: ai-edge-litert (requirements-keypoints.txt) and the two
+# model files (Apache-2.0) unpacked from the mediapipe 0.10.14 wheel, downloaded once here and
+# never at run time. The wheel is fetched for a fixed platform: the models are the same in all.
+blazepose: $(BLAZEPOSE_STAMP)
+
+$(BLAZEPOSE_STAMP): $(STAMP) requirements-keypoints.txt
+	$(VPY) -m pip install --quiet -c requirements-lock.txt -r requirements-keypoints.txt
+	rm -rf $(MEDIAPIPE_DOWNLOAD)
+	$(VPY) -m pip download --quiet --no-deps --only-binary=:all: --implementation cp \
+		--python-version 3.11 --platform manylinux2014_x86_64 -d $(MEDIAPIPE_DOWNLOAD) mediapipe==0.10.14
+	$(VENV)/bin/constrained-mocap keypoints install-models $(MEDIAPIPE_DOWNLOAD)/mediapipe-0.10.14-*.whl \
+		--model-dir $(BLAZEPOSE_DIR)
+	rm -rf $(MEDIAPIPE_DOWNLOAD)
 	@touch $@
 
 # pytest exits 5 when it collected no test: that is not a failure of the suite.

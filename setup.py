@@ -96,6 +96,8 @@ setup(
             'colcon-common-extensions>=0.3.0',
             'ros-jazzy-ament-package>=0.16.4',
         ],
+        # The BlazePose 2D keypoint detector (requirements-keypoints.txt; `make blazepose`).
+        'keypoints': ['ai-edge-litert>=2.4'],
     },
     zip_safe=True,
     entry_points={

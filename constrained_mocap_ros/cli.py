@@ -30,6 +30,7 @@ COMMANDS += ('model', 'export_urdf')
 COMMANDS += ('synth',)
 COMMANDS += ('bench',)
 COMMANDS += ('demo',)
+COMMANDS += ('keypoints',)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -64,6 +64,7 @@ __all__ = [
     'Roi',
     'crop_to_image_affine',
     'default_model_dir',
+    'install_models_from_wheel',
     'roi_from_alignment_points',
     'ssd_anchors',
     'verify_model_file',
@@ -140,6 +141,64 @@ def verify_model_file(path: Path) -> None:
             f'({expected}); reinstall it with `{MAKE_TARGET}`'
         )
         raise KeypointError(msg)
+
+
+# Where the model files and the licence sit inside the mediapipe==0.10.14 wheel.
+WHEEL_MEMBERS: dict[str, str] = {
+    DETECTOR_FILE: 'mediapipe/modules/pose_detection/pose_detection.tflite',
+    LANDMARK_FILE: 'mediapipe/modules/pose_landmark/pose_landmark_full.tflite',
+}
+WHEEL_LICENSE = 'mediapipe-0.10.14.dist-info/LICENSE'
+LICENSE_NOTE = """The two model files here come unchanged from the mediapipe==0.10.14 wheel on PyPI
+(mediapipe/modules/pose_detection/pose_detection.tflite and
+mediapipe/modules/pose_landmark/pose_landmark_full.tflite), Copyright Google LLC, under the
+Apache License 2.0; the licence text of the wheel is LICENSE.mediapipe next to this file.
+Model card: BlazePose GHUM 3D (MediaPipe). Installed by `make blazepose` of constrained_mocap_ros.
+"""
+
+
+def install_models_from_wheel(wheel: Path | str, model_dir: Path | str) -> list[Path]:
+    """Unpack the two model files and the licence from the mediapipe 0.10.14 wheel.
+
+    Args:
+        wheel: Path of ``mediapipe-0.10.14-*.whl`` (any platform: the models are the same).
+        model_dir: Directory to write ``pose_detection.tflite``, ``pose_landmark_full.tflite``,
+            ``LICENSE.mediapipe`` and ``NOTICE.txt`` into (created).
+
+    Returns:
+        The paths written.
+
+    Raises:
+        KeypointError: the wheel is missing, not a zip file, lacks a member, or a model's
+            SHA-256 is not the expected one.
+    """
+    import zipfile
+
+    wheel, model_dir = Path(wheel), Path(model_dir)
+    model_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    try:
+        with zipfile.ZipFile(wheel) as archive:
+            for name, member in (*WHEEL_MEMBERS.items(), ('LICENSE.mediapipe', WHEEL_LICENSE)):
+                try:
+                    data = archive.read(member)
+                except KeyError as err:
+                    msg = f'{wheel}: no {member} (expected the mediapipe==0.10.14 wheel)'
+                    raise KeypointError(msg) from err
+                target = model_dir / name
+                partial = target.with_suffix(target.suffix + '.part')
+                partial.write_bytes(data)
+                partial.replace(target)
+                if name in MODEL_FILES:
+                    verify_model_file(target)
+                written.append(target)
+    except (OSError, zipfile.BadZipFile) as err:
+        msg = f'{wheel}: cannot read the wheel ({err})'
+        raise KeypointError(msg) from err
+    notice = model_dir / 'NOTICE.txt'
+    notice.write_text(LICENSE_NOTE, encoding='utf-8')
+    written.append(notice)
+    return written
 
 
 # --------------------------------------------------------------------------- anchors

@@ -106,24 +106,31 @@ def test_requirement_files_pin_what_setup_py_requires(
     runtime = _pins(repo_root / 'requirements.txt')
     test = _pins(repo_root / 'requirements-test.txt')
     ros = _pins(repo_root / 'requirements-ros.txt')
+    keypoints = _pins(repo_root / 'requirements-keypoints.txt')
     assert set(ros) == {'ros-jazzy-rclpy', 'ros-jazzy-common-interfaces', 'ros-jazzy-rmw-fastrtps-cpp'}
-    seen_runtime, seen_test = set(), set()
+    seen_runtime, seen_test, seen_keypoints = set(), set(), set()
     for requirement in requires:
         spec, _, marker = requirement.partition(';')
         match = re.fullmatch(r'\s*([A-Za-z0-9_.\-]+)\s*>=\s*([0-9.]+)\s*', spec)
         assert match, f'setup.py requirement {requirement!r} must be "name>=lower_bound"'
         name, lower = match.group(1).lower(), match.group(2)
-        pins, seen = (test, seen_test) if 'extra == "test"' in marker else (runtime, seen_runtime)
+        pins, seen = (
+            (test, seen_test) if 'extra == "test"' in marker
+            else (keypoints, seen_keypoints) if 'extra == "keypoints"' in marker
+            else (runtime, seen_runtime)
+        )  # fmt: skip
         assert name in pins, f'{name} is required by setup.py but not pinned'
         assert _version_tuple(pins[name]) >= _version_tuple(lower), name
         seen.add(name)
         assert not name.startswith('ros-jazzy-rclpy'), 'rclpy must not be an install requirement'
     assert seen_runtime == set(runtime)
     assert seen_test == set(test)
+    assert seen_keypoints == set(keypoints)
 
 
 def test_lock_file_agrees_with_the_requirement_files(repo_root: Path) -> None:
     lock = {name.replace('_', '-'): v for name, v in _pins(repo_root / 'requirements-lock.txt').items()}
-    for requirements in ('requirements.txt', 'requirements-ros.txt', 'requirements-test.txt'):
+    for requirements in ('requirements.txt', 'requirements-ros.txt', 'requirements-test.txt',
+                         'requirements-keypoints.txt'):  # fmt: skip
         for name, version in _pins(repo_root / requirements).items():
             assert lock.get(name.replace('_', '-')) == version, f'{requirements}: {name}'

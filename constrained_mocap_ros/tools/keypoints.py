@@ -1,0 +1,238 @@
+"""``constrained-mocap keypoints``: 2D keypoint detection and its files.
+
+Subcommands (one function each, listed in :data:`SUBCOMMANDS`):
+
+* ``detect``: BlazePose-33 keypoints of videos, one OpenPose-format JSON per frame and
+  camera (``OUT/<cam>/<cam>_<frame:012d>_keypoints.json``), optionally all frames as one
+  ``.npz`` and overlay PNGs;
+* ``install-models``: unpack the BlazePose model files from the mediapipe 0.10.14 wheel
+  (what ``make blazepose`` runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+__all__ = ['SUBCOMMANDS', 'add_parser', 'openpose_frame', 'run']
+
+# OpenPose's JSON writer version these files follow.
+OPENPOSE_JSON_VERSION = 1.3
+# BGR colours of the overlays: the subject's left, right, and the centre line.
+LEFT_BGR, RIGHT_BGR, CENTRE_BGR = (255, 160, 0), (0, 0, 255), (255, 255, 255)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``keypoints`` subcommand and its own subcommands."""
+    parser = subparsers.add_parser(
+        'keypoints',
+        help='2D keypoints: detect them in videos (BlazePose-33), install the detector models',
+        description='2D keypoint detection and keypoint files.',
+    )
+    commands = parser.add_subparsers(dest='keypoints_command', metavar='SUBCOMMAND')
+    detect = commands.add_parser(
+        'detect',
+        help='BlazePose-33 keypoints of videos as OpenPose-format JSON per frame',
+        description='Detect BlazePose-33 keypoints (one person per camera) in each frame of the '
+        'videos and write OUT/<cam>/<cam>_<frame:012d>_keypoints.json in OpenPose format '
+        '(pose_keypoints_2d = x y confidence per keypoint, px; no person = empty "people").',
+    )
+    detect.add_argument('--video', action='append', required=True, metavar='CAM=PATH',
+                        help='a camera name and its video file; repeat for each camera')  # fmt: skip
+    detect.add_argument('--out', type=Path, required=True, help='output directory')
+    detect.add_argument('--model-dir', type=Path, default=None,
+                        help='directory of the BlazePose .tflite files (default: the venv\'s, '
+                        'installed by `make blazepose`)')  # fmt: skip
+    detect.add_argument('--start', type=int, default=0, help='first frame index (default 0)')
+    detect.add_argument('--frames', type=int, default=None, help='at most this many frames per video')
+    detect.add_argument('--no-tracking', action='store_true',
+                        help='run the person detector on every frame instead of cropping '
+                        'around the previous landmarks')  # fmt: skip
+    detect.add_argument('--npz', type=Path, default=None,
+                        help='also write every camera\'s keypoints as arrays (F, 33, 3) into this .npz')
+    detect.add_argument('--overlay-dir', type=Path, default=None,
+                        help='write PNG overlays of the landmarks (subject\'s left blue, right red)')
+    detect.add_argument('--overlay-frames', default='0',
+                        help='comma-separated frame indices to overlay (default 0)')
+    detect.set_defaults(_keypoints_run=run_detect)
+    install = commands.add_parser(
+        'install-models',
+        help='unpack the BlazePose model files from the mediapipe 0.10.14 wheel',
+        description='Copy pose_detection.tflite and pose_landmark_full.tflite (Apache-2.0) and the '
+        'licence out of the mediapipe==0.10.14 wheel, checking their SHA-256.',
+    )
+    install.add_argument('wheel', type=Path, help='mediapipe-0.10.14-*.whl')
+    install.add_argument('--model-dir', type=Path, default=None,
+                         help='target directory (default: the venv\'s models/blazepose)')  # fmt: skip
+    install.set_defaults(_keypoints_run=run_install_models)
+    parser.set_defaults(_keypoints_parser=parser)
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the chosen ``keypoints`` subcommand; print the help without one."""
+    function: Callable[[argparse.Namespace], int] | None = getattr(args, '_keypoints_run', None)
+    if function is None:
+        args._keypoints_parser.print_help()
+        return 2
+    return function(args)
+
+
+def openpose_frame(keypoints: Any) -> dict[str, Any]:
+    """One frame of OpenPose JSON for one person's keypoints.
+
+    Args:
+        keypoints: Array, shape ``(K, 3)``: ``u v`` in px (NaN when not found), confidence.
+
+    Returns:
+        ``{"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": [...]}]}``
+        with ``3 K`` numbers ``x y c``; ``"people": []`` when no keypoint was found.
+        A keypoint with NaN position is written ``0 0 0``, as OpenPose does.
+    """
+    import numpy as np
+
+    keypoints = np.asarray(keypoints, dtype=np.float64)
+    people = []
+    found = np.isfinite(keypoints[:, :2]).all(axis=1)
+    if found.any():
+        values = np.where(found[:, None], keypoints, 0.0)
+        people.append({'person_id': [-1], 'pose_keypoints_2d': [round(float(v), 3) for v in values.ravel()]})
+    return {'version': OPENPOSE_JSON_VERSION, 'people': people}
+
+
+def _parse_videos(items: list[str]) -> dict[str, Path]:
+    from constrained_mocap_ros.keypoints.errors import KeypointError
+
+    videos: dict[str, Path] = {}
+    for item in items:
+        camera, sep, path = item.partition('=')
+        if not sep or not camera or not path:
+            msg = f'--video {item!r}: expected CAM=PATH, e.g. cam01=videos/cam01.mp4'
+            raise KeypointError(msg)
+        if camera in videos:
+            msg = f'--video {item!r}: camera {camera!r} given twice'
+            raise KeypointError(msg)
+        if not Path(path).is_file():
+            msg = f'--video {item!r}: file {path} not found'
+            raise KeypointError(msg)
+        videos[camera] = Path(path)
+    return videos
+
+
+def _parse_frames(text: str) -> set[int]:
+    from constrained_mocap_ros.keypoints.errors import KeypointError
+
+    try:
+        return {int(part) for part in text.split(',') if part.strip()}
+    except ValueError as err:
+        msg = f'--overlay-frames {text!r}: expected comma-separated frame indices'
+        raise KeypointError(msg) from err
+
+
+def draw_blazepose33(bgr: Any, keypoints: Any, *, label: str = '') -> Any:
+    """Draw BlazePose-33 keypoints and bones on a copy of ``bgr``.
+
+    Args:
+        bgr: Image, shape ``(H, W, 3)``, uint8, BGR.
+        keypoints: Shape ``(33, 3)``: ``u v`` px (NaN when not found), confidence.
+        label: Text written in the top-left corner.
+
+    Returns:
+        The annotated copy: the subject's left in blue, right in red, the centre in white.
+    """
+    import cv2
+    import numpy as np
+
+    from constrained_mocap_ros.keypoints.blazepose import BLAZEPOSE33_SIDES, BLAZEPOSE33_SKELETON
+
+    image = bgr.copy()
+    scale = max(1, round(max(image.shape[:2]) / 640))
+    colours = {'L': LEFT_BGR, 'R': RIGHT_BGR, 'C': CENTRE_BGR}
+    found = np.isfinite(keypoints[:, :2]).all(axis=1)
+    for a, b in BLAZEPOSE33_SKELETON:
+        if found[a] and found[b]:
+            side = BLAZEPOSE33_SIDES[a] if BLAZEPOSE33_SIDES[a] == BLAZEPOSE33_SIDES[b] else 'C'
+            pa = tuple(int(round(v)) for v in keypoints[a, :2])
+            pb = tuple(int(round(v)) for v in keypoints[b, :2])
+            cv2.line(image, pa, pb, colours[side], 2 * scale, cv2.LINE_AA)
+    for index in np.flatnonzero(found):
+        centre = tuple(int(round(v)) for v in keypoints[index, :2])
+        cv2.circle(image, centre, 3 * scale, colours[BLAZEPOSE33_SIDES[index]], -1, cv2.LINE_AA)
+    text = f'{label}  left=blue right=red (subject\'s)'.strip()
+    cv2.putText(image, text, (10, 30 * scale), cv2.FONT_HERSHEY_SIMPLEX, 0.8 * scale, (0, 255, 255), 2 * scale)
+    return image
+
+
+def run_detect(args: argparse.Namespace) -> int:
+    """``keypoints detect``: write OpenPose JSON per frame (and optionally npz, overlays)."""
+    import cv2
+    import numpy as np
+
+    from constrained_mocap_ros.keypoints.blazepose import BLAZEPOSE33_NAMES, BlazePoseConfig, BlazePoseDetector
+    from constrained_mocap_ros.keypoints.errors import KeypointError
+
+    videos = _parse_videos(args.video)
+    overlay_frames = _parse_frames(args.overlay_frames)
+    if args.start < 0 or (args.frames is not None and args.frames < 1):
+        msg = f'--start {args.start} / --frames {args.frames}: expected start >= 0 and frames >= 1'
+        raise KeypointError(msg)
+    config = BlazePoseConfig(track=not args.no_tracking)
+    arrays: dict[str, Any] = {}
+    for camera, path in videos.items():
+        detector = BlazePoseDetector(args.model_dir, config=config)
+        capture = cv2.VideoCapture(str(path))
+        if not capture.isOpened():
+            msg = f'--video {camera}={path}: OpenCV cannot open the video'
+            raise KeypointError(msg)
+        if args.start:
+            capture.set(cv2.CAP_PROP_POS_FRAMES, args.start)
+        out_dir = args.out / camera
+        out_dir.mkdir(parents=True, exist_ok=True)
+        frames: list[Any] = []
+        seconds = 0.0
+        frame = args.start
+        while args.frames is None or len(frames) < args.frames:
+            ok, bgr = capture.read()
+            if not ok:
+                break
+            rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+            began = time.perf_counter()
+            keypoints = detector.detect(rgb)
+            seconds += time.perf_counter() - began
+            frames.append(keypoints)
+            json_path = out_dir / f'{camera}_{frame:012d}_keypoints.json'
+            json_path.write_text(json.dumps(openpose_frame(keypoints)), encoding='utf-8')
+            if args.overlay_dir is not None and frame in overlay_frames:
+                args.overlay_dir.mkdir(parents=True, exist_ok=True)
+                overlay = draw_blazepose33(bgr, keypoints, label=f'{camera} frame {frame}')
+                cv2.imwrite(str(args.overlay_dir / f'{camera}_{frame:06d}.png'), overlay)
+            frame += 1
+        capture.release()
+        if not frames:
+            msg = f'--video {camera}={path}: no frame read (from frame {args.start})'
+            raise KeypointError(msg)
+        arrays[camera] = np.array(frames)
+        missing = int(np.isnan(arrays[camera][:, 0, 0]).sum())
+        print(f'{camera}: {len(frames)} frames -> {out_dir}  person detector runs {detector.detector_runs}, '
+              f'landmark runs {detector.landmark_runs}, frames without a person {missing}, '
+              f'{1000.0 * seconds / len(frames):.1f} ms per frame (detection only)')  # fmt: skip
+    if args.npz is not None:
+        args.npz.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(args.npz, keypoint_names=np.array(BLAZEPOSE33_NAMES), start_frame=args.start,
+                            **{f'keypoints_{camera}': value for camera, value in arrays.items()})  # fmt: skip
+        print(f'arrays keypoints_<cam> (frames, 33, 3) -> {args.npz}')
+    return 0
+
+
+def run_install_models(args: argparse.Namespace) -> int:
+    """``keypoints install-models``: unpack the model files from the mediapipe wheel."""
+    from constrained_mocap_ros.keypoints.blazepose import default_model_dir, install_models_from_wheel
+
+    model_dir = args.model_dir if args.model_dir is not None else default_model_dir()
+    for path in install_models_from_wheel(args.wheel, model_dir):
+        print(path)
+    return 0
