@@ -163,7 +163,7 @@ def draw_blazepose33(bgr: Any, keypoints: Any, *, label: str = '') -> Any:
         centre = tuple(int(round(v)) for v in keypoints[index, :2])
         cv2.circle(image, centre, 3 * scale, colours[BLAZEPOSE33_SIDES[index]], -1, cv2.LINE_AA)
     text = f'{label}  left=blue right=red (subject\'s)'.strip()
-    cv2.putText(image, text, (10, 30 * scale), cv2.FONT_HERSHEY_SIMPLEX, 0.8 * scale, (0, 255, 255), 2 * scale)
+    cv2.putText(image, text, (10, 30 * scale), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * scale, (0, 255, 255), 2 * scale)
     return image
 
 
