@@ -5,6 +5,8 @@ Subcommands (one function each, listed in :data:`SUBCOMMANDS`):
 * ``detect``: BlazePose-33 keypoints of videos, one OpenPose-format JSON per frame and
   camera (``OUT/<cam>/<cam>_<frame:012d>_keypoints.json``), optionally all frames as one
   ``.npz`` and overlay PNGs;
+* ``bench``: per-image cost of the detector and the landmark model, with and without
+  tracking;
 * ``install-models``: unpack the BlazePose model files from the mediapipe 0.10.14 wheel
   (what ``make blazepose`` runs).
 """
@@ -59,6 +61,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     detect.add_argument('--overlay-frames', default='0',
                         help='comma-separated frame indices to overlay (default 0)')
     detect.set_defaults(_keypoints_run=run_detect)
+    bench = commands.add_parser(
+        'bench',
+        help='per-image cost of the BlazePose detector and landmark model on video frames',
+        description='Time the person detector, the landmark model and a whole detect() call with '
+        'and without tracking (the detector skipped), per image, at each --scale of the frames '
+        '(decoded and resized before timing). Numbers, never test assertions.',
+    )
+    bench.add_argument('--video', action='append', required=True, metavar='CAM=PATH',
+                       help='a camera name and its video file; repeat for each camera')  # fmt: skip
+    bench.add_argument('--frames', type=int, default=30, help='frames per video (default 30)')
+    bench.add_argument('--scale', action='append', type=float, default=None,
+                       help='image scale factor; repeat for several (default 1.0 and 0.5)')
+    bench.add_argument('--model-dir', type=Path, default=None, help='directory of the .tflite files')
+    bench.add_argument('--json', type=Path, default=None, help='also write the numbers as JSON')
+    bench.set_defaults(_keypoints_run=run_bench)
     install = commands.add_parser(
         'install-models',
         help='unpack the BlazePose model files from the mediapipe 0.10.14 wheel',
@@ -225,6 +242,94 @@ def run_detect(args: argparse.Namespace) -> int:
         np.savez_compressed(args.npz, keypoint_names=np.array(BLAZEPOSE33_NAMES), start_frame=args.start,
                             **{f'keypoints_{camera}': value for camera, value in arrays.items()})  # fmt: skip
         print(f'arrays keypoints_<cam> (frames, 33, 3) -> {args.npz}')
+    return 0
+
+
+def _read_frames(camera: str, path: Path, count: int) -> list[Any]:
+    import cv2
+
+    from constrained_mocap_ros.keypoints.errors import KeypointError
+
+    capture = cv2.VideoCapture(str(path))
+    frames = []
+    while len(frames) < count:
+        ok, bgr = capture.read()
+        if not ok:
+            break
+        frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    capture.release()
+    if not frames:
+        msg = f'--video {camera}={path}: no frame read'
+        raise KeypointError(msg)
+    return frames
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    """``keypoints bench``: median wall and CPU ms per image of each stage, per scale.
+
+    CPU time is the calling thread's (the interpreters run with one thread), so it stays
+    close to the unloaded wall time on a busy machine.
+    """
+    import cv2
+    import numpy as np
+
+    from constrained_mocap_ros.keypoints.blazepose import BlazePoseConfig, BlazePoseDetector, roi_from_alignment_points
+
+    videos = _parse_videos(args.video)
+    scales = args.scale or [1.0, 0.5]
+    originals = {camera: _read_frames(camera, path, args.frames) for camera, path in videos.items()}
+    stage_names = ('detector', 'landmarks', 'detect_tracking', 'detect_no_tracking')
+    results = []
+    for scale in scales:
+        wall: dict[str, list[float]] = {key: [] for key in stage_names}
+        cpu: dict[str, list[float]] = {key: [] for key in stage_names}
+
+        def timed(key: str, function: Callable[[], Any]) -> Any:
+            wall0, cpu0 = time.perf_counter(), time.thread_time()
+            value = function()
+            cpu[key].append(time.thread_time() - cpu0)
+            wall[key].append(time.perf_counter() - wall0)
+            return value
+
+        detector_runs = frames = 0
+        shape: tuple[int, ...] = ()
+        for frames_rgb in originals.values():
+            images = [
+                frame if scale == 1.0
+                else cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+                for frame in frames_rgb
+            ]  # fmt: skip
+            shape = images[0].shape[:2]
+            stages = BlazePoseDetector(args.model_dir)
+            for image in images:
+                person = timed('detector', lambda image=image: stages.detect_person(image))
+                if person is not None:
+                    roi = roi_from_alignment_points(person.keypoints[0], person.keypoints[1],
+                                                    stages.config.detection_roi_scale)  # fmt: skip
+                    timed('landmarks', lambda image=image, roi=roi: stages.landmarks_in_roi(image, roi))
+            for track, key in ((True, 'detect_tracking'), (False, 'detect_no_tracking')):
+                detector = BlazePoseDetector(args.model_dir, config=BlazePoseConfig(track=track))
+                for image in images:
+                    timed(key, lambda image=image, detector=detector: detector.detect(image))
+                if track:
+                    detector_runs += detector.detector_runs
+                    frames += len(images)
+        row: dict[str, Any] = {'scale': scale, 'image_wh': [shape[1], shape[0]], 'cameras': len(originals),
+                               'images': frames, 'detector_runs_with_tracking': detector_runs}  # fmt: skip
+        for key in stage_names:
+            if wall[key]:
+                row[f'{key}_wall_ms'] = round(1000.0 * float(np.median(wall[key])), 2)
+                row[f'{key}_cpu_ms'] = round(1000.0 * float(np.median(cpu[key])), 2)
+        results.append(row)
+        print(f"{shape[1]}x{shape[0]} (scale {scale}), {frames} images, median ms per image, wall / CPU: "
+              f"detector {row['detector_wall_ms']} / {row['detector_cpu_ms']}, "
+              f"landmarks {row.get('landmarks_wall_ms')} / {row.get('landmarks_cpu_ms')}, "
+              f"detect() with tracking {row['detect_tracking_wall_ms']} / {row['detect_tracking_cpu_ms']} "
+              f"({detector_runs} detector runs), without {row['detect_no_tracking_wall_ms']} / "
+              f"{row['detect_no_tracking_cpu_ms']}")  # fmt: skip
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2), encoding='utf-8')
     return 0
 
 

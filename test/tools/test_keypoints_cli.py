@@ -65,3 +65,18 @@ def test_openpose_frame_writes_zeros_for_keypoints_not_found() -> None:
     assert frame['people'][0]['pose_keypoints_2d'] == [10.0, 20.0, 0.9, 0.0, 0.0, 0.0]
     assert openpose_frame(np.full((2, 3), np.nan))['people'] == []
     json.dumps(frame, allow_nan=False)
+
+
+def test_bench_writes_each_stage_per_scale(tmp_path: Path, capsys) -> None:
+    person = cv2.imread(str(FRAME))
+    video = _video(tmp_path / 'a.avi', [person, person])
+    out = tmp_path / 'bench.json'
+    assert cli.main(['keypoints', 'bench', '--video', f'c={video}', '--frames', '2',
+                     '--scale', '1.0', '--scale', '0.5', '--json', str(out)]) == 0  # fmt: skip
+    rows = json.loads(out.read_text(encoding='utf-8'))
+    assert [row['image_wh'] for row in rows] == [[544, 960], [272, 480]]
+    for row in rows:
+        assert row['images'] == 2 and row['detector_runs_with_tracking'] == 1
+        for stage in ('detector', 'landmarks', 'detect_tracking', 'detect_no_tracking'):
+            assert row[f'{stage}_wall_ms'] > 0 and row[f'{stage}_cpu_ms'] > 0
+    assert '544x960 (scale 1.0), 2 images' in capsys.readouterr().out
