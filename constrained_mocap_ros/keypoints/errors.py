@@ -1,5 +1,4 @@
-"""Errors of the keypoints layer."""
-
+"""Errors of the keypoint layer."""
 from __future__ import annotations
 
 from constrained_mocap_ros.errors import MocapError
@@ -8,4 +7,7 @@ __all__ = ['KeypointError']
 
 
 class KeypointError(MocapError):
-    """A keypoint detector, its model files or a keypoint file is missing or malformed."""
+    """Keypoint input is malformed or cannot be used: a JSON file, a keypoint map, a detector name.
+
+    Messages name the file, the field (e.g. ``keypoints.left_knee.segment``) and the value.
+    """
