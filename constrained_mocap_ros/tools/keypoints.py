@@ -292,14 +292,14 @@ def run_bench(args: argparse.Namespace) -> int:
             return value
 
         detector_runs = frames = 0
-        shape: tuple[int, ...] = ()
+        sizes: set[tuple[int, int]] = set()
         for frames_rgb in originals.values():
             images = [
                 frame if scale == 1.0
                 else cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
                 for frame in frames_rgb
             ]  # fmt: skip
-            shape = images[0].shape[:2]
+            sizes.add((images[0].shape[1], images[0].shape[0]))
             stages = BlazePoseDetector(args.model_dir)
             for image in images:
                 person = timed('detector', lambda image=image: stages.detect_person(image))
@@ -314,14 +314,16 @@ def run_bench(args: argparse.Namespace) -> int:
                 if track:
                     detector_runs += detector.detector_runs
                     frames += len(images)
-        row: dict[str, Any] = {'scale': scale, 'image_wh': [shape[1], shape[0]], 'cameras': len(originals),
+        row: dict[str, Any] = {'scale': scale, 'image_wh': sorted(list(size) for size in sizes),
+                               'cameras': len(originals),
                                'images': frames, 'detector_runs_with_tracking': detector_runs}  # fmt: skip
         for key in stage_names:
             if wall[key]:
                 row[f'{key}_wall_ms'] = round(1000.0 * float(np.median(wall[key])), 2)
                 row[f'{key}_cpu_ms'] = round(1000.0 * float(np.median(cpu[key])), 2)
         results.append(row)
-        print(f"{shape[1]}x{shape[0]} (scale {scale}), {frames} images, median ms per image, wall / CPU: "
+        shown = ', '.join(f'{w}x{h}' for w, h in sorted(sizes))
+        print(f"{shown} (scale {scale}), {frames} images, median ms per image, wall / CPU: "
               f"detector {row['detector_wall_ms']} / {row['detector_cpu_ms']}, "
               f"landmarks {row.get('landmarks_wall_ms')} / {row.get('landmarks_cpu_ms')}, "
               f"detect() with tracking {row['detect_tracking_wall_ms']} / {row['detect_tracking_cpu_ms']} "

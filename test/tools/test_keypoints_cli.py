@@ -74,7 +74,7 @@ def test_bench_writes_each_stage_per_scale(tmp_path: Path, capsys) -> None:
     assert cli.main(['keypoints', 'bench', '--video', f'c={video}', '--frames', '2',
                      '--scale', '1.0', '--scale', '0.5', '--json', str(out)]) == 0  # fmt: skip
     rows = json.loads(out.read_text(encoding='utf-8'))
-    assert [row['image_wh'] for row in rows] == [[544, 960], [272, 480]]
+    assert [row['image_wh'] for row in rows] == [[[544, 960]], [[272, 480]]]
     for row in rows:
         assert row['images'] == 2 and row['detector_runs_with_tracking'] == 1
         for stage in ('detector', 'landmarks', 'detect_tracking', 'detect_no_tracking'):
