@@ -2,8 +2,8 @@
 
 Subcommands (one function each, listed in :data:`SUBCOMMANDS`):
 
-* ``detect``: BlazePose-33 keypoints of videos, one OpenPose-format JSON per frame and
-  camera (``OUT/<cam>/<cam>_<frame:012d>_keypoints.json``), optionally all frames as one
+* ``detect``: BlazePose-33 keypoints of videos or of a bag's frame sets, one OpenPose-format
+  JSON per frame and camera (``OUT/<cam>/<cam>_<frame:012d>_keypoints.json``), optionally all frames as one
   ``.npz`` and overlay PNGs;
 * ``bench``: per-image cost of the detector and the landmark model, with and without
   tracking;
@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -40,11 +40,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         'detect',
         help='BlazePose-33 keypoints of videos as OpenPose-format JSON per frame',
         description='Detect BlazePose-33 keypoints (one person per camera) in each frame of the '
-        'videos and write OUT/<cam>/<cam>_<frame:012d>_keypoints.json in OpenPose format '
+        'videos (or of the bag\'s frame sets) and write OUT/<cam>/<cam>_<frame:012d>_keypoints.json in OpenPose format '
         '(pose_keypoints_2d = x y confidence per keypoint, px; no person = empty "people").',
     )
-    detect.add_argument('--video', action='append', required=True, metavar='CAM=PATH',
+    source = detect.add_mutually_exclusive_group(required=True)
+    source.add_argument('--video', action='append', metavar='CAM=PATH',
                         help='a camera name and its video file; repeat for each camera')  # fmt: skip
+    source.add_argument('--bag', type=Path, default=None,
+                        help='a rosbag2 bag: frame k is its k-th frame set (all its cameras)')
+    detect.add_argument('--camera', action='append', default=None,
+                        help='with --bag: only this camera; repeat for several (default: all)')
     detect.add_argument('--out', type=Path, required=True, help='output directory')
     detect.add_argument('--model-dir', type=Path, default=None,
                         help='directory of the BlazePose .tflite files (default: the venv\'s, '
@@ -184,6 +189,40 @@ def draw_blazepose33(bgr: Any, keypoints: Any, *, label: str = '') -> Any:
     return image
 
 
+def _video_frames(videos: dict[str, Path], start: int, count: int | None) -> Iterator[tuple[int, dict[str, Any]]]:
+    """Frames of each video in turn: ``(frame index, {camera: RGB image})``."""
+    import cv2
+
+    from constrained_mocap_ros.keypoints.errors import KeypointError
+
+    for camera, path in videos.items():
+        capture = cv2.VideoCapture(str(path))
+        if not capture.isOpened():
+            msg = f'--video {camera}={path}: OpenCV cannot open the video'
+            raise KeypointError(msg)
+        if start:
+            capture.set(cv2.CAP_PROP_POS_FRAMES, start)
+        frame = start
+        while count is None or frame - start < count:
+            ok, bgr = capture.read()
+            if not ok:
+                break
+            yield frame, {camera: cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)}
+            frame += 1
+        capture.release()
+
+
+def _bag_frames(bag: Path, cameras: list[str] | None, start: int, count: int | None) -> Iterator[tuple[int, dict[str, Any]]]:
+    """Frame sets of a bag (partial ones too): ``(frame set index, {camera: RGB image})``."""
+    from constrained_mocap_ros.bag.reader import iter_frame_sets
+
+    for index, frame_set in enumerate(iter_frame_sets(bag, cameras, complete_only=False)):
+        if count is not None and index >= start + count:
+            break
+        if index >= start:
+            yield index, {camera: rgb for camera, (_, rgb) in frame_set.images.items()}
+
+
 def run_detect(args: argparse.Namespace) -> int:
     """``keypoints detect``: write OpenPose JSON per frame (and optionally npz, overlays)."""
     import cv2
@@ -192,51 +231,56 @@ def run_detect(args: argparse.Namespace) -> int:
     from constrained_mocap_ros.keypoints.blazepose import BLAZEPOSE33_NAMES, BlazePoseConfig, BlazePoseDetector
     from constrained_mocap_ros.keypoints.errors import KeypointError
 
-    videos = _parse_videos(args.video)
     overlay_frames = _parse_frames(args.overlay_frames)
     if args.start < 0 or (args.frames is not None and args.frames < 1):
         msg = f'--start {args.start} / --frames {args.frames}: expected start >= 0 and frames >= 1'
         raise KeypointError(msg)
-    config = BlazePoseConfig(track=not args.no_tracking)
-    arrays: dict[str, Any] = {}
-    for camera, path in videos.items():
-        detector = BlazePoseDetector(args.model_dir, config=config)
-        capture = cv2.VideoCapture(str(path))
-        if not capture.isOpened():
-            msg = f'--video {camera}={path}: OpenCV cannot open the video'
+    if args.bag is not None:
+        sources = _bag_frames(args.bag, args.camera, args.start, args.frames)
+        names = f'--bag {args.bag}'
+    else:
+        if args.camera:
+            msg = '--camera selects cameras of a --bag; with --video, give only the videos wanted'
             raise KeypointError(msg)
-        if args.start:
-            capture.set(cv2.CAP_PROP_POS_FRAMES, args.start)
-        out_dir = args.out / camera
-        out_dir.mkdir(parents=True, exist_ok=True)
-        frames: list[Any] = []
-        seconds = 0.0
-        frame = args.start
-        while args.frames is None or len(frames) < args.frames:
-            ok, bgr = capture.read()
-            if not ok:
-                break
-            rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        sources = _video_frames(_parse_videos(args.video), args.start, args.frames)
+        names = '--video'
+    config = BlazePoseConfig(track=not args.no_tracking)
+    detectors: dict[str, BlazePoseDetector] = {}
+    results: dict[str, dict[int, Any]] = {}
+    seconds: dict[str, float] = {}
+    for frame, images in sources:
+        for camera, rgb in images.items():
+            if camera not in detectors:
+                detectors[camera] = BlazePoseDetector(args.model_dir, config=config)
+                results[camera], seconds[camera] = {}, 0.0
+                (args.out / camera).mkdir(parents=True, exist_ok=True)
             began = time.perf_counter()
-            keypoints = detector.detect(rgb)
-            seconds += time.perf_counter() - began
-            frames.append(keypoints)
-            json_path = out_dir / f'{camera}_{frame:012d}_keypoints.json'
+            keypoints = detectors[camera].detect(rgb)
+            seconds[camera] += time.perf_counter() - began
+            results[camera][frame] = keypoints
+            json_path = args.out / camera / f'{camera}_{frame:012d}_keypoints.json'
             json_path.write_text(json.dumps(openpose_frame(keypoints)), encoding='utf-8')
             if args.overlay_dir is not None and frame in overlay_frames:
                 args.overlay_dir.mkdir(parents=True, exist_ok=True)
+                bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
                 overlay = draw_blazepose33(bgr, keypoints, label=f'{camera} frame {frame}')
                 cv2.imwrite(str(args.overlay_dir / f'{camera}_{frame:06d}.png'), overlay)
-            frame += 1
-        capture.release()
-        if not frames:
-            msg = f'--video {camera}={path}: no frame read (from frame {args.start})'
-            raise KeypointError(msg)
-        arrays[camera] = np.array(frames)
-        missing = int(np.isnan(arrays[camera][:, 0, 0]).sum())
-        print(f'{camera}: {len(frames)} frames -> {out_dir}  person detector runs {detector.detector_runs}, '
-              f'landmark runs {detector.landmark_runs}, frames without a person {missing}, '
-              f'{1000.0 * seconds / len(frames):.1f} ms per frame (detection only)')  # fmt: skip
+    if not results:
+        msg = f'{names}: no frame read (from frame {args.start})'
+        raise KeypointError(msg)
+    arrays: dict[str, Any] = {}
+    for camera, frames in results.items():
+        # Rows for every frame index from --start, NaN where the camera had no image.
+        array = np.full((max(frames) - args.start + 1, len(BLAZEPOSE33_NAMES), 3), np.nan)
+        array[:, :, 2] = 0.0
+        for frame, keypoints in frames.items():
+            array[frame - args.start] = keypoints
+        arrays[camera] = array
+        detector = detectors[camera]
+        missing = sum(1 for keypoints in frames.values() if np.isnan(keypoints[0, 0]))
+        print(f'{camera}: {len(frames)} frames -> {args.out / camera}  person detector runs '
+              f'{detector.detector_runs}, landmark runs {detector.landmark_runs}, frames without a '
+              f'person {missing}, {1000.0 * seconds[camera] / len(frames):.1f} ms per frame (detection only)')  # fmt: skip
     if args.npz is not None:
         args.npz.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(args.npz, keypoint_names=np.array(BLAZEPOSE33_NAMES), start_frame=args.start,

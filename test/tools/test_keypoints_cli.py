@@ -80,3 +80,28 @@ def test_bench_writes_each_stage_per_scale(tmp_path: Path, capsys) -> None:
         for stage in ('detector', 'landmarks', 'detect_tracking', 'detect_no_tracking'):
             assert row[f'{stage}_wall_ms'] > 0 and row[f'{stage}_cpu_ms'] > 0
     assert '544x960 (scale 1.0), 2 images' in capsys.readouterr().out
+
+
+def test_detect_reads_the_frame_sets_of_a_bag(tmp_path: Path, capsys) -> None:
+    from constrained_mocap_ros.bag.messages import image_to_msg
+    from constrained_mocap_ros.bag.topics import image_topic
+    from constrained_mocap_ros.bag.writer import BagWriter
+
+    rgb = cv2.cvtColor(cv2.imread(str(FRAME)), cv2.COLOR_BGR2RGB)
+    with BagWriter(tmp_path / 'bag') as bag:
+        for index, stamp in enumerate((1_000_000_000, 1_010_000_000)):
+            bag.write(image_topic('cam0'), image_to_msg(rgb, stamp, 'cam0_optical'), stamp)
+            if index == 0:  # cam1 misses the second frame set
+                bag.write(image_topic('cam1'), image_to_msg(rgb[:, ::-1].copy(), stamp, 'cam1_optical'), stamp)
+    out = tmp_path / 'out'
+    assert cli.main(['keypoints', 'detect', '--bag', str(tmp_path / 'bag'), '--out', str(out),
+                     '--npz', str(tmp_path / 'k.npz')]) == 0  # fmt: skip
+    assert sorted(p.name for p in (out / 'cam0').iterdir()) == [f'cam0_{i:012d}_keypoints.json' for i in range(2)]
+    assert sorted(p.name for p in (out / 'cam1').iterdir()) == ['cam1_000000000000_keypoints.json']
+    arrays = np.load(tmp_path / 'k.npz')
+    cam0, cam1 = arrays['keypoints_cam0'], arrays['keypoints_cam1']
+    assert cam0.shape == (2, 33, 3) and cam1.shape == (1, 33, 3)
+    # cam1 sees the mirror image: the same person, mirrored u, but the subject's sides swap.
+    width = rgb.shape[1]
+    assert np.abs((width - 1 - cam1[0, 11, 0]) - cam0[0, 12, 0]) < 15
+    assert 'cam1: 1 frames' in capsys.readouterr().out
