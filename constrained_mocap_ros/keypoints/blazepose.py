@@ -24,9 +24,10 @@ same values in ``mediapipe/modules/pose_detection/pose_detection_cpu.pbtxt`` and
    the same way (scale 1.25), so the detector runs only on the first frame and when tracking is lost
    (pose presence below ``min_presence``).
 
-Pixel convention of every coordinate returned: OpenCV's, the centre of the top-left pixel
-is ``(0, 0)``; ``u`` to the right, ``v`` down. Internally the geometry uses MediaPipe's
-continuous coordinates (pixel ``i`` covers ``[i, i + 1)``) and converts once.
+Pixel convention of every coordinate, in and out: OpenCV's, the centre of the top-left pixel
+is ``(0, 0)``; ``u`` to the right, ``v`` down. MediaPipe's warps (``cv2.warpPerspective`` from
+the ROI's corners to the tensor's corners) treat its coordinates the same way, so the crops
+here are MediaPipe's pixel for pixel and ``u = x * W`` of MediaPipe's normalised ``x``.
 
 "Left" is the subject's left (MediaPipe's convention): for a person facing the camera,
 ``left_shoulder`` is on the image's right.
@@ -318,8 +319,7 @@ class Roi(NamedTuple):
     """A square, rotated region of interest in the image.
 
     Attributes:
-        center: Centre in continuous pixel coordinates (pixel ``i`` covers ``[i, i+1)``),
-            shape ``(2,)``.
+        center: Centre in px, shape ``(2,)``.
         size: Side length in px.
         rotation: Angle in rad by which the crop's axes are turned clockwise in the image
             (y down); 0 is an upright crop.
@@ -335,8 +335,8 @@ class PersonDetection(NamedTuple):
 
     Attributes:
         score: Detection score 0..1.
-        face_box: Face box ``x_min y_min x_max y_max`` in continuous px, shape ``(4,)``.
-        keypoints: The detector's 4 keypoints in continuous px, shape ``(4, 2)``:
+        face_box: Face box ``x_min y_min x_max y_max`` in px, shape ``(4,)``.
+        keypoints: The detector's 4 keypoints in px, shape ``(4, 2)``:
             mid-hip, full-body size/rotation point, mid-shoulder, upper-body point.
     """
 
@@ -351,7 +351,7 @@ def roi_from_alignment_points(
     """The ROI MediaPipe's ``AlignmentPointsRectsCalculator`` + ``RectTransformation`` give.
 
     Args:
-        center: Centre point in continuous px, shape ``(2,)`` (mid-hip).
+        center: Centre point in px, shape ``(2,)`` (mid-hip).
         scale_point: Point at half the box size from the centre whose direction is the
             body's "up", shape ``(2,)``.
         scale: Margin factor applied to the side (1.25 in MediaPipe 0.10.14).
@@ -373,9 +373,10 @@ def roi_from_alignment_points(
 def crop_to_image_affine(roi: Roi, crop_size: int) -> npt.NDArray[np.float64]:
     """The affine map from crop pixels to image pixels for a ``crop_size`` square crop of ``roi``.
 
-    Both ends use OpenCV's pixel-index coordinates (pixel centres at integers), so the
-    matrix is the one :func:`cv2.warpAffine` takes with ``WARP_INVERSE_MAP`` and the one
-    that maps crop landmarks back to the image.
+    The ROI's corners go to the crop's corners ``(0, 0)`` and ``(crop_size, crop_size)`` as
+    MediaPipe's ``ImageToTensorCalculator`` maps them, so the matrix is both the one
+    :func:`cv2.warpAffine` takes with ``WARP_INVERSE_MAP`` and the one that maps the landmark
+    model's outputs (crop px) back to the image.
 
     Args:
         roi: The region of interest.
@@ -387,17 +388,18 @@ def crop_to_image_affine(roi: Roi, crop_size: int) -> npt.NDArray[np.float64]:
     cos, sin = math.cos(roi.rotation), math.sin(roi.rotation)
     rotation = np.array([[cos, -sin], [sin, cos]])
     linear = rotation * (roi.size / crop_size)
-    # Crop index (i, j) -> crop continuous (i + .5) -> centred on the ROI -> image continuous
-    # -> image index (-.5).
-    offset = roi.center + linear @ np.array([0.5, 0.5]) - rotation @ np.full(2, roi.size / 2.0) - 0.5
+    offset = roi.center - rotation @ np.full(2, roi.size / 2.0)  # where crop (0, 0) lands
     return np.hstack([linear, offset[:, None]])
 
 
 def _letterbox_affine(width: int, height: int, size: int) -> tuple[float, npt.NDArray[np.float64]]:
-    """Scale and offset (continuous px) fitting a ``width x height`` image into ``size x size``."""
-    scale = size / max(width, height)
-    offset = np.array([(size - scale * width) / 2.0, (size - scale * height) / 2.0])
-    return scale, offset
+    """Scale and padding fitting a ``width x height`` image into ``size x size``.
+
+    Returns:
+        ``scale`` and ``padding`` (image px, shape ``(2,)``): ``tensor = scale * (image + padding)``.
+    """
+    side = max(width, height)
+    return size / side, np.array([(side - width) / 2.0, (side - height) / 2.0])
 
 
 def _sigmoid(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -556,9 +558,8 @@ class BlazePoseDetector:
             keypoints = np.zeros((NUM_KEYPOINTS, 3))
             keypoints[:, :2] = np.nan
             return keypoints
-        # The aux landmarks are in index px; the ROI is in continuous px.
         self._tracking_roi = roi_from_alignment_points(
-            landmarks[AUX_CENTER, :2] + 0.5, landmarks[AUX_SCALE, :2] + 0.5, self.config.tracking_roi_scale
+            landmarks[AUX_CENTER, :2], landmarks[AUX_SCALE, :2], self.config.tracking_roi_scale
         )
         return landmarks[:NUM_KEYPOINTS, :3].copy()
 
@@ -569,15 +570,12 @@ class BlazePoseDetector:
             rgb: Image, shape ``(H, W, 3)``, uint8, RGB.
 
         Returns:
-            The best detection after weighted non-maximum suppression, in continuous px of
-            ``rgb``, or ``None`` when no score reaches ``min_detection_score``.
+            The best detection after weighted non-maximum suppression, in px of ``rgb``, or ``None`` when no score reaches ``min_detection_score``.
         """
         height, width = rgb.shape[:2]
         size = DETECTOR_INPUT_SIZE
-        scale, offset = _letterbox_affine(width, height, size)
-        # Image index -> tensor index: t = s (p + .5) + offset - .5.
-        image2tensor = np.array([[scale, 0.0, 0.5 * scale + offset[0] - 0.5],
-                                 [0.0, scale, 0.5 * scale + offset[1] - 0.5]])  # fmt: skip
+        scale, padding = _letterbox_affine(width, height, size)
+        image2tensor = np.array([[scale, 0.0, scale * padding[0]], [0.0, scale, scale * padding[1]]])
         tensor = cv2.warpAffine(rgb, image2tensor, (size, size), flags=cv2.INTER_LINEAR,
                                 borderMode=cv2.BORDER_CONSTANT, borderValue=0)  # fmt: skip
         # MediaPipe's BORDER_ZERO pads the uint8 image with black, i.e. -1 after scaling.
@@ -608,9 +606,9 @@ class BlazePoseDetector:
         weights = weights / weights.sum()
         box = (weights[:, None] * boxes[cluster]).sum(axis=0)
         keypoints = (weights[:, None, None] * points[cluster]).sum(axis=0)
-        # Normalised tensor -> tensor continuous px -> image continuous px.
-        box_px = (box * size - np.tile(offset, 2)) / scale
-        keypoints_px = (keypoints * size - offset) / scale
+        # Normalised tensor -> tensor px -> image px.
+        box_px = box * size / scale - np.tile(padding, 2)
+        keypoints_px = keypoints * size / scale - padding
         return PersonDetection(float(scores[candidates][best]), box_px, keypoints_px)
 
     def landmarks_in_roi(self, rgb: npt.NDArray[np.uint8], roi: Roi) -> npt.NDArray[np.float64] | None:
@@ -618,7 +616,7 @@ class BlazePoseDetector:
 
         Args:
             rgb: Image, shape ``(H, W, 3)``, uint8, RGB.
-            roi: The crop, in continuous px of ``rgb``.
+            roi: The crop, in px of ``rgb``.
 
         Returns:
             All 39 landmarks, shape ``(39, 4)``: ``u v`` in image px (pixel centres at
@@ -645,8 +643,7 @@ class BlazePoseDetector:
             normalised = _refine_from_heatmap(
                 normalised, heatmap, self.config.heatmap_kernel, self.config.heatmap_min_confidence
             )
-        crop_index = normalised * size - 0.5
-        uv = crop_index @ crop2image[:, :2].T + crop2image[:, 2]
+        uv = (normalised * size) @ crop2image[:, :2].T + crop2image[:, 2]
         return np.hstack([uv, _sigmoid(raw[:, 3:5])])
 
 

@@ -63,9 +63,11 @@ def test_roi_points_the_body_axis_up_in_the_crop() -> None:
     assert roi.rotation == pytest.approx(math.pi / 2)
     crop2image = crop_to_image_affine(roi, 256)
     image2crop = cv2.invertAffineTransform(crop2image)
-    head = image2crop @ np.array([*(centre + [100.0, 0.0] - 0.5), 1.0])
+    head = image2crop @ np.array([*(centre + [100.0, 0.0]), 1.0])
     # Straight above the crop's centre, 100 px * 256 / 250 up.
-    np.testing.assert_allclose(head, [127.5, 127.5 - 100.0 * 256 / 250], atol=1e-9)
+    np.testing.assert_allclose(head, [128.0, 128.0 - 100.0 * 256 / 250], atol=1e-9)
+    # The ROI's corners are the crop's corners (MediaPipe's ImageToTensorCalculator).
+    np.testing.assert_allclose(crop2image @ [0.0, 0.0, 1.0], centre + [125.0, -125.0], atol=1e-9)
     upright = roi_from_alignment_points(centre, centre - [0.0, 80.0], 1.0)
     assert upright.rotation == pytest.approx(0.0)
 
@@ -83,7 +85,7 @@ def test_warp_and_map_back_agree_under_a_rotated_crop() -> None:
     back = crop2image[:, :2] @ found + crop2image[:, 2]
     np.testing.assert_allclose(back, dot, atol=0.3)
     # The dot lies off the crop's centre: the rotation matters for the test to mean anything.
-    assert np.linalg.norm(found - 127.5) > 20
+    assert np.linalg.norm(found - 128.0) > 20
 
 
 @pytest.mark.parametrize('path', [CAM01, CAM03], ids=['cam01', 'cam03'])
@@ -94,8 +96,10 @@ def test_landmarks_match_mediapipe_on_a_real_frame(path: Path) -> None:
     height = _height(reference)
     assert height > 200  # the subject fills the frame's height
     error = np.linalg.norm(keypoints[:, :2] - reference[:, :2], axis=1)
-    assert np.median(error) < 0.02 * height, error
-    assert error[BODY].max() < 0.05 * height, error
+    # Same crops as MediaPipe's: ~0.2 px apart (the interpreters' arithmetic differs).
+    assert np.median(error) < 0.005 * height, error
+    assert error[BODY].max() < 0.02 * height, error
+    np.testing.assert_allclose(keypoints[:, 2], reference[:, 2], atol=0.05)
     # Not swapped: each side is nearer MediaPipe's same side than the other one.
     for left, right in (('left_shoulder', 'right_shoulder'), ('left_hip', 'right_hip'),
                         ('left_knee', 'right_knee')):  # fmt: skip
