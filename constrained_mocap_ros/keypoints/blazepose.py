@@ -20,8 +20,8 @@ same values in ``mediapipe/modules/pose_detection/pose_detection_cpu.pbtxt`` and
 3. landmarks: the ROI warped to 256 x 256 (values 0..1), 39 x 5 outputs ``x y z visibility
    presence`` (sigmoid on the last two), the first 33 are BlazePose-33, refined with the
    64 x 64 heatmaps and mapped back to the image;
-4. tracking: landmarks 33 (mid-hip) and 34 (size/rotation point) give the next frame's ROI
-   the same way (scale 1.25), so the detector runs only on the first frame and when tracking is lost
+4. tracking: landmarks 33 (mid-hip) and 34 (size/rotation point), smoothed by MediaPipe's
+   one-euro filter, give the next frame's ROI the same way (scale 1.25), so the detector runs only on the first frame and when tracking is lost
    (pose presence below ``min_presence``).
 
 Pixel convention of every coordinate, in and out: OpenCV's, the centre of the top-left pixel
@@ -437,6 +437,13 @@ class BlazePoseConfig:
         refine_with_heatmap: Refine landmark positions with the model's 64 x 64 heatmaps.
         heatmap_kernel: Side in heatmap cells of the refinement window.
         heatmap_min_confidence: Heatmap peak 0..1 needed to refine a landmark.
+        smooth_tracking_roi: Smooth the two landmarks that place the next crop with MediaPipe's
+            one-euro filter (the output landmarks are never smoothed).
+        roi_filter_min_cutoff: One-euro minimum cutoff frequency in Hz.
+        roi_filter_beta: One-euro speed coefficient (per object size per second).
+        roi_filter_derivate_cutoff: One-euro cutoff of the speed estimate in Hz.
+        roi_filter_rate_hz: Frame rate the filter assumes; MediaPipe's Python solution stamps
+            frames 1/30 s apart whatever the video's rate, hence 30.
         num_threads: Interpreter threads per model.
     """
 
@@ -449,7 +456,45 @@ class BlazePoseConfig:
     refine_with_heatmap: bool = True
     heatmap_kernel: int = 7
     heatmap_min_confidence: float = 0.5
+    smooth_tracking_roi: bool = True
+    roi_filter_min_cutoff: float = 0.01
+    roi_filter_beta: float = 10.0
+    roi_filter_derivate_cutoff: float = 1.0
+    roi_filter_rate_hz: float = 30.0
     num_threads: int = 1
+
+
+class _OneEuroFilter:
+    """MediaPipe's one-euro filter (``OneEuroFilter``) on an array of values, fixed rate.
+
+    Speeds are scaled by ``value_scale`` (1 / object size in px), so the cutoff adapts to how
+    fast the person moves relative to their size.
+    """
+
+    def __init__(self, min_cutoff: float, beta: float, derivate_cutoff: float, rate_hz: float) -> None:
+        self.min_cutoff, self.beta, self.derivate_cutoff, self.rate_hz = min_cutoff, beta, derivate_cutoff, rate_hz
+        self._value: npt.NDArray[np.float64] | None = None  # filtered
+        self._raw: npt.NDArray[np.float64] | None = None
+        self._speed: npt.NDArray[np.float64] | None = None  # filtered speed
+
+    def reset(self) -> None:
+        self._value = self._raw = self._speed = None
+
+    def _alpha(self, cutoff: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        tau = 1.0 / (2.0 * math.pi * np.asarray(cutoff, dtype=np.float64))
+        return 1.0 / (1.0 + tau * self.rate_hz)
+
+    def apply(self, value: npt.NDArray[np.float64], value_scale: float) -> npt.NDArray[np.float64]:
+        if self._value is None or self._raw is None or self._speed is None:
+            self._value, self._raw, self._speed = value.copy(), value.copy(), np.zeros_like(value)
+            return value.copy()
+        speed = (value - self._raw) * value_scale * self.rate_hz
+        alpha = self._alpha(self.derivate_cutoff)
+        self._speed = alpha * speed + (1.0 - alpha) * self._speed
+        alpha = self._alpha(self.min_cutoff + self.beta * np.abs(self._speed))
+        self._value = alpha * value + (1.0 - alpha) * self._value
+        self._raw = value.copy()
+        return self._value.copy()
 
 
 def _load_interpreter(path: Path, num_threads: int) -> Any:
@@ -511,6 +556,10 @@ class BlazePoseDetector:
         )  # fmt: skip
         self._anchors = ssd_anchors(POSE_DETECTION_ANCHORS)
         self._tracking_roi: Roi | None = None
+        self._roi_filter = _OneEuroFilter(
+            self.config.roi_filter_min_cutoff, self.config.roi_filter_beta,
+            self.config.roi_filter_derivate_cutoff, self.config.roi_filter_rate_hz,
+        )  # fmt: skip
         self._image_shape: tuple[int, int] | None = None
         self.detector_runs = 0
         self.landmark_runs = 0
@@ -518,6 +567,7 @@ class BlazePoseDetector:
     def reset(self) -> None:
         """Forget the tracked person: the next :meth:`detect` runs the person detector."""
         self._tracking_roi = None
+        self._roi_filter.reset()
 
     @property
     def tracking(self) -> bool:
@@ -542,11 +592,12 @@ class BlazePoseDetector:
             raise KeypointError(msg)
         if self._image_shape != rgb.shape[:2]:
             self._image_shape = rgb.shape[:2]
-            self._tracking_roi = None
+            self.reset()
         landmarks = None
         if self.config.track and self._tracking_roi is not None:
             landmarks = self.landmarks_in_roi(rgb, self._tracking_roi)
         if landmarks is None:
+            self.reset()
             person = self.detect_person(rgb)
             if person is not None:
                 roi = roi_from_alignment_points(
@@ -554,13 +605,15 @@ class BlazePoseDetector:
                 )
                 landmarks = self.landmarks_in_roi(rgb, roi)
         if landmarks is None:
-            self._tracking_roi = None
             keypoints = np.zeros((NUM_KEYPOINTS, 3))
             keypoints[:, :2] = np.nan
             return keypoints
-        self._tracking_roi = roi_from_alignment_points(
-            landmarks[AUX_CENTER, :2], landmarks[AUX_SCALE, :2], self.config.tracking_roi_scale
-        )
+        aux = landmarks[[AUX_CENTER, AUX_SCALE], :2]
+        if self.config.smooth_tracking_roi:
+            # PoseLandmarkFiltering: speeds relative to the unsmoothed body size 2 |aux1 - aux0|.
+            size = 2.0 * float(np.linalg.norm(aux[1] - aux[0]))
+            aux = self._roi_filter.apply(aux, 1.0 / size) if size > 1e-6 else aux
+        self._tracking_roi = roi_from_alignment_points(aux[0], aux[1], self.config.tracking_roi_scale)
         return landmarks[:NUM_KEYPOINTS, :3].copy()
 
     def detect_person(self, rgb: npt.NDArray[np.uint8]) -> PersonDetection | None:

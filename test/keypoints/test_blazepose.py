@@ -202,3 +202,19 @@ def test_models_install_from_a_wheel_with_their_licence(tmp_path: Path) -> None:
         install_models_from_wheel(broken, tmp_path / 'other')
     with pytest.raises(KeypointError, match='cannot read the wheel'):
         install_models_from_wheel(tmp_path / 'absent.whl', tmp_path / 'other')
+
+
+def test_the_tracking_crop_filter_lags_small_moves_and_follows_fast_ones() -> None:
+    from constrained_mocap_ros.keypoints.blazepose import _OneEuroFilter
+
+    config = BlazePoseConfig()
+    one_euro = _OneEuroFilter(config.roi_filter_min_cutoff, config.roi_filter_beta,
+                              config.roi_filter_derivate_cutoff, config.roi_filter_rate_hz)  # fmt: skip
+    start = np.array([[100.0, 200.0]])
+    np.testing.assert_array_equal(one_euro.apply(start, 1.0 / 500.0), start)
+    jitter = one_euro.apply(start + [[1.0, 0.0]], 1.0 / 500.0)  # 1 px on a 500 px body
+    assert 100.0 < jitter[0, 0] < 100.5
+    one_euro.reset()
+    one_euro.apply(start, 1.0 / 500.0)
+    jump = one_euro.apply(start + [[100.0, 0.0]], 1.0 / 500.0)  # a fifth of the body in 1/30 s
+    assert jump[0, 0] > 150.0
