@@ -30,6 +30,7 @@ COMMANDS += ('model', 'export_urdf', 'export')
 COMMANDS += ('synth',)
 COMMANDS += ('bench',)
 COMMANDS += ('demo',)
+COMMANDS += ('keypoints',)
 
 
 def build_parser() -> argparse.ArgumentParser:
