@@ -28,6 +28,7 @@ COMMANDS += ('run',)
 COMMANDS += ('bench_nodes',)
 COMMANDS += ('model', 'export_urdf')
 COMMANDS += ('synth',)
+COMMANDS += ('ingest', 'pose')
 COMMANDS += ('bench',)
 COMMANDS += ('demo',)
 

@@ -34,7 +34,7 @@ def part_table(model: Model) -> PartTable:
 
 def overlay_model(
     image: Image, camera: Camera, model: Model, pose: Pose, *, table: PartTable | None = None,
-    alpha: float = OVERLAY_ALPHA,
+    alpha: float = OVERLAY_ALPHA, colors: npt.ArrayLike | None = None,
 ) -> Image:
     """Draw the posed model over an RGB image of ``camera``.
 
@@ -45,6 +45,7 @@ def overlay_model(
         pose: the pose to draw.
         table: the model's part table (pass one to reuse it over many frames).
         alpha: opacity of the segment colours.
+        colors: shape (S, 3), RGB 0-255 per segment instead of the model's segment colours.
 
     Returns:
         A new RGB image.
@@ -56,13 +57,14 @@ def overlay_model(
     x0, y0, w, h = sil.roi
     if w == 0 or h == 0:
         return out
-    colors = np.zeros((256, 3), np.float64)
+    segment_rgb = np.array([seg.color for seg in model.segments] if colors is None else colors, np.float64)
+    part_rgb = np.zeros((256, 3), np.float64)
     for p, s in enumerate(table.part_segment.tolist()):
         if s >= 0:
-            colors[p] = model.segments[s].color
+            part_rgb[p] = segment_rgb[s]
     inside = sil.mask
     roi = out[y0:y0 + h, x0:x0 + w].astype(np.float64)
-    tint = colors[sil.labels]
+    tint = part_rgb[sil.labels]
     roi[inside] = (1.0 - alpha) * roi[inside] + alpha * tint[inside]
     out[y0:y0 + h, x0:x0 + w] = np.clip(roi, 0, 255).astype(np.uint8)
     contours, _ = cv2.findContours(inside.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
