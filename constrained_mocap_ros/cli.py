@@ -31,6 +31,7 @@ COMMANDS += ('synth',)
 COMMANDS += ('ingest', 'pose')
 COMMANDS += ('bench',)
 COMMANDS += ('demo',)
+COMMANDS += ('calib',)
 
 
 def build_parser() -> argparse.ArgumentParser:
