@@ -19,7 +19,7 @@ endif
 export ROS_DOMAIN_ID
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv test demo bench clean
+.PHONY: venv test demo demo-real bench clean
 
 venv: $(STAMP)
 
@@ -43,6 +43,11 @@ test: venv
 DEMO_ARGS ?=
 demo: venv
 	$(VENV)/bin/constrained-mocap demo $(DEMO_ARGS)
+
+# Real footage: Pose2Sim's public 4-camera recording (fetched from PyPI into out/demo_real/cache),
+# calibration import, ingest, manual initial pose, tracking, report. DEMO_ARGS='--data DIR' skips the fetch.
+demo-real: venv
+	$(VENV)/bin/constrained-mocap demo --real $(DEMO_ARGS)
 
 # The speed benchmarks with their JSON under out/bench/ (numbers, never test assertions).
 bench: venv

@@ -1,7 +1,7 @@
-"""Triangulation of one point seen by several calibrated cameras (midpoint of the viewing rays)."""
+"""Triangulating a world point from its pixels in several calibrated cameras."""
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -10,68 +10,68 @@ import numpy.typing as npt
 from .errors import CameraError
 from .pinhole import Camera
 
-__all__ = ['TriangulatedPoint', 'triangulate_point']
+__all__ = ['Triangulation', 'triangulate']
 
-#: Smallest eigenvalue of the normal matrix below which the rays are taken as parallel (1/m^2).
-PARALLEL_RAYS_TOL = 1e-9
+FloatArray = npt.NDArray[np.float64]
 
 
-class TriangulatedPoint(NamedTuple):
-    """Result of :func:`triangulate_point`.
+class Triangulation(NamedTuple):
+    """A triangulated point.
 
     Attributes:
-        point: shape (3,), world point (m).
-        reprojection_px: camera name -> distance between the given pixel and the point's
-            projection (px).
-        ray_distance_m: camera name -> distance of the point from that camera's viewing ray (m).
+        point: shape (3,), the world point (m) minimising the reprojection error.
+        reprojected: shape (N, 2), its (distorted) pixels in each view (px).
+        errors: shape (N,), distance between given and reprojected pixel in each view (px).
     """
 
-    point: npt.NDArray[np.float64]
-    reprojection_px: dict[str, float]
-    ray_distance_m: dict[str, float]
+    point: FloatArray
+    reprojected: FloatArray
+    errors: FloatArray
 
 
-def triangulate_point(cameras: Mapping[str, Camera], pixels: Mapping[str, npt.ArrayLike]) -> TriangulatedPoint:
-    """The world point closest (least squares) to the viewing rays of one pixel per camera.
+def triangulate(cameras: Sequence[Camera], pixels: npt.ArrayLike) -> Triangulation:
+    """World point seen at ``pixels[i]`` by ``cameras[i]``: linear (DLT) start, refined on pixel error.
 
-    Minimises ``sum_c |(I - d_c d_c^T)(X - o_c)|^2`` over ``X`` (``o_c`` camera centre, ``d_c``
-    the unit ray of the undistorted pixel), a linear 3x3 solve.
+    The DLT runs on undistorted normalised coordinates (rows ``x P3 - P1``, ``y P3 - P2`` of each view);
+    Gauss-Newton then minimises the sum of squared distorted-pixel errors (scipy least_squares).
 
     Args:
-        cameras: camera name -> camera.
-        pixels: camera name -> ``(u, v)`` (px, distorted, OpenCV convention), at least two.
+        cameras: N >= 2 cameras.
+        pixels: shape (N, 2), distorted pixel coordinates (px), one per camera.
 
     Returns:
-        The point with per-view reprojection errors.
+        The point, its reprojections and per-view errors.
 
     Raises:
-        CameraError: fewer than two views, an unknown camera, or (nearly) parallel rays.
+        CameraError: fewer than two views, or the views do not fix a point in front of the cameras.
     """
-    if len(pixels) < 2:
-        msg = f'triangulation needs a pixel in at least two cameras, got {sorted(pixels)}'
+    from scipy.optimize import least_squares
+
+    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    if len(cameras) != px.shape[0] or px.shape[0] < 2:
+        msg = f'triangulate: need one pixel per camera and at least 2 views, got {len(cameras)} cameras, {px.shape[0]} pixels'
         raise CameraError(msg)
-    unknown = sorted(set(pixels) - set(cameras))
-    if unknown:
-        msg = f'triangulation: no camera {unknown} (cameras: {sorted(cameras)})'
+    rows = []
+    for cam, uv in zip(cameras, px):
+        x, y = cam.undistort_pixels(uv[None])[0]
+        proj = cam.world2camera[:3]
+        rows.append(x * proj[2] - proj[0])
+        rows.append(y * proj[2] - proj[1])
+    _, _, vt = np.linalg.svd(np.asarray(rows))
+    hom = vt[-1]
+    if abs(hom[3]) < 1e-12:
+        msg = f'triangulate: the rays of {[c.name for c in cameras]} are parallel (point at infinity)'
         raise CameraError(msg)
-    normal = np.zeros((3, 3))
-    rhs = np.zeros(3)
-    rays = {}
-    for name, px in pixels.items():
-        origin, direction = cameras[name].pixel_rays(np.asarray(px, dtype=np.float64).reshape(1, 2))
-        proj = np.eye(3) - np.outer(direction[0], direction[0])
-        normal += proj
-        rhs += proj @ origin[0]
-        rays[name] = (origin[0], direction[0])
-    if np.linalg.eigvalsh(normal)[0] < PARALLEL_RAYS_TOL:
-        msg = f'triangulation: the rays of {sorted(pixels)} are parallel'
+    start = hom[:3] / hom[3]
+
+    def residual(point: FloatArray) -> FloatArray:
+        return np.concatenate([cam.project(point[None])[0] - uv for cam, uv in zip(cameras, px)])
+
+    if np.all(np.isfinite(residual(start))):
+        start = least_squares(residual, start, method='lm').x
+    reprojected = np.stack([cam.project(start[None])[0] for cam in cameras])
+    if not np.all(np.isfinite(reprojected)):
+        behind = [c.name for c, r in zip(cameras, reprojected) if not np.all(np.isfinite(r))]
+        msg = f'triangulate: the point {start.tolist()} is behind camera(s) {behind}'
         raise CameraError(msg)
-    point = np.linalg.solve(normal, rhs)
-    reproj = {}
-    dist = {}
-    for name, px in pixels.items():
-        uv = cameras[name].project(point.reshape(1, 3))[0]
-        reproj[name] = float(np.linalg.norm(uv - np.asarray(px, dtype=np.float64)))
-        origin, direction = rays[name]
-        dist[name] = float(np.linalg.norm(np.cross(point - origin, direction)))
-    return TriangulatedPoint(point, reproj, dist)
+    return Triangulation(start, reprojected, np.linalg.norm(reprojected - px, axis=1))

@@ -18,7 +18,8 @@ Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.C
     camera_info_urls (str[]): One per camera (or empty): calibration YAML URLs;
         ``''`` = no CameraInfo for that camera.
     frame_ids (str[]): One per camera (or empty = ``<name>_optical``).
-    rate (float, Hz, > 0): Publishing rate (the lockstep tick). Default 30.
+    rate (float, Hz, > 0): Publishing rate (the lockstep tick), and the frame rate of image
+        folders. Default 30.
     encoding (str): ``rgb8``, ``bgr8`` or ``mono8``. Default ``rgb8``.
     roi (int[4]): ``[x, y, width, height]`` crop applied first; zeros = full image.
     resize (int[2]): ``[width, height]`` after the crop; zeros = no resize.
@@ -30,6 +31,11 @@ Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.C
         benchmarks). Default false.
     reliable (bool): Publish images reliable instead of with sensor-data (best-effort)
         QoS: large images over UDP lose fragments under load when best effort.
+
+Stamps: when every source is a file or folder, a frame set is stamped by *video time*
+(:mod:`constrained_mocap_ros.video`: the first source's container timestamps, or index / rate
+for a folder) after the node clock at the first set, whatever the publishing rate; a looped
+source continues one frame period after its last frame. With a device, by the node clock.
 
 A source that cannot be opened (or a calibration that cannot be read) is a start-up
 error: logged with the camera, the source and the reason, reported on /diagnostics,
@@ -61,6 +67,7 @@ from constrained_mocap_ros.nodes.common import NodeError, declare_config, exit_w
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.node_configs import CameraIngestConfig
 from constrained_mocap_ros.pipeline.results import serialized
+from constrained_mocap_ros.video import video_time_ns
 
 __all__ = ['CameraIngest', 'FrameSource', 'main', 'open_source']
 
@@ -78,14 +85,18 @@ class FrameSource:
         NodeError: The source cannot be opened.
     """
 
-    def __init__(self, spec: str, *, where: str, preload: bool = False) -> None:
+    def __init__(self, spec: str, *, where: str, preload: bool = False, fps: float = 30.0) -> None:
         self.spec = spec
         self._cache: list[np.ndarray] | None = None
         self.where = where
         self.files: list[str] | None = None
         self.capture: Any = None
+        self.video: Any = None
         self.index = 0
         self.kind = ''
+        self.fps = float(fps)
+        #: Video time (ns) of the last frame read from a file or folder.
+        self.time_ns = 0
         text = spec.strip()
         if text.isdigit() or text.startswith('/dev/video'):
             self.kind = 'device'
@@ -108,10 +119,13 @@ class FrameSource:
             if not os.path.isfile(text):
                 msg = f'{where}: source {text!r} is neither a device, a folder, a glob nor an existing video file'
                 raise NodeError(msg)
-            self.capture = cv2.VideoCapture(text)
-            if not self.capture.isOpened():
-                msg = f'{where}: OpenCV cannot open video file {text!r} (unsupported codec or container?)'
-                raise NodeError(msg)
+            from constrained_mocap_ros.video import VideoError, open_frames
+
+            try:
+                self.video = open_frames(text, where=where)
+            except VideoError as err:
+                raise NodeError(str(err)) from err
+            self.fps = self.video.info.fps
 
     def read(self) -> np.ndarray | None:
         """Return the next frame (BGR or gray uint8), or None at the end / on a read failure."""
@@ -120,9 +134,16 @@ class FrameSource:
                 return None
             path = self.files[self.index]
             self.index += 1
+            self.time_ns = video_time_ns(self.index - 1, self.fps)
             if self._cache is not None:
                 return self._cache[self.index - 1]
             return self._imread(path)
+        if self.video is not None:
+            frame = self.video.read()
+            if frame is None:
+                return None
+            self.time_ns = frame.time_ns
+            return frame.image
         ok, frame = self.capture.read()
         return frame if ok else None
 
@@ -137,18 +158,20 @@ class FrameSource:
         """Start again at the first frame (files and folders)."""
         if self.files is not None:
             self.index = 0
-        elif self.kind == 'video':
-            self.capture.set(cv2.CAP_PROP_POS_FRAMES, 0)
+        elif self.video is not None:
+            self.video.rewind()
 
     def close(self) -> None:
         """Release the device or file."""
         if self.capture is not None:
             self.capture.release()
+        if self.video is not None:
+            self.video.close()
 
 
-def open_source(spec: str, *, where: str, preload: bool = False) -> FrameSource:
-    """Open one source (see :class:`FrameSource`)."""
-    return FrameSource(spec, where=where, preload=preload)
+def open_source(spec: str, *, where: str, preload: bool = False, fps: float = 30.0) -> FrameSource:
+    """Open one source (see :class:`FrameSource`); ``fps`` stamps image folders."""
+    return FrameSource(spec, where=where, preload=preload, fps=fps)
 
 
 def adjust_camera(camera: Any, roi: tuple[int, int, int, int], size: tuple[int, int]) -> Any:
@@ -203,7 +226,7 @@ class CameraIngest(Node):
         self.cameras: list[Any] = []
         try:
             for i, (name, spec) in enumerate(zip(names, sources, strict=True)):
-                self.sources.append(open_source(spec, where=f'camera {name}', preload=preload))
+                self.sources.append(open_source(spec, where=f'camera {name}', preload=preload, fps=float(self.rate)))
                 url = urls[i] if urls else ''
                 if url:
                     calib = read_calibration(url, camera_name=name)
@@ -226,6 +249,9 @@ class CameraIngest(Node):
         )
         self.pub_info = [self.create_publisher(CameraInfo, camera_info_topic(n), qos_profile_sensor_data) for n in names]
         self.frames = 0
+        # Video-time stamps (files and folders only): node clock at the first set + video time.
+        self._video_time = all(src.kind != 'device' for src in self.sources)
+        self._stamp_base_ns: int | None = None
         self._read_ms: collections.deque[float] = collections.deque(maxlen=100)
         self._publish_ms: collections.deque[float] = collections.deque(maxlen=100)
         self.read_failures = [0] * len(names)
@@ -277,6 +303,9 @@ class CameraIngest(Node):
                 self.get_logger().warning(f'camera {self.names[i]}: device {self.sources[i].spec!r} gave no frame')
             if files:
                 if self.loop:
+                    first = self.sources[0]
+                    if self._stamp_base_ns is not None:
+                        self._stamp_base_ns += first.time_ns + video_time_ns(1, first.fps)
                     for src in self.sources:
                         src.rewind()
                     frames = [src.read() for src in self.sources]
@@ -292,6 +321,10 @@ class CameraIngest(Node):
         t_stamp = time.perf_counter()
         stamp_msg = self.get_clock().now().to_msg()
         stamp = stamp_msg.sec * 1_000_000_000 + stamp_msg.nanosec
+        if self._video_time:
+            if self._stamp_base_ns is None:
+                self._stamp_base_ns = stamp
+            stamp = self._stamp_base_ns + self.sources[0].time_ns
         for i, frame in enumerate(frames):
             image = self._convert(frame)
             msg = self._image_to_msg(image, stamp, self.frame_ids[i], encoding=self.encoding)

@@ -1,7 +1,7 @@
 """Manual initialisation for a user without ground truth: one clicked point and a heading.
 
 The user marks one body landmark in two or more camera images (pixel ``u, v`` per camera); its
-triangulation (:func:`constrained_mocap_ros.camera.triangulation.triangulate_point`) places the
+triangulation (:func:`constrained_mocap_ros.camera.triangulation.triangulate`) places the
 model, and a heading turns it about the world's vertical axis (REP 103: z up). Landmarks:
 
 * ``floor``: the floor point right below the pelvis, between the feet. The model is placed with
@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from constrained_mocap_ros.camera import Camera
-from constrained_mocap_ros.camera.triangulation import TriangulatedPoint, triangulate_point
+from constrained_mocap_ros.camera.triangulation import Triangulation, triangulate
 from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.kinematics.rotations import matrix_from_rpy
 from constrained_mocap_ros.model.types import Model
@@ -44,14 +44,21 @@ class ManualInit(NamedTuple):
     Attributes:
         pose: the pose (model2world and joint angles).
         landmark: the landmark name.
-        triangulated: the landmark's triangulation (point, per-view reprojection errors).
+        triangulated: the landmark's triangulation (point, reprojections, errors in ``cameras`` order).
+        cameras: names of the views, in the order of ``triangulated``'s arrays.
         heading_rad: heading used (rad, counter-clockwise from world +x).
     """
 
     pose: Pose
     landmark: str
-    triangulated: TriangulatedPoint
+    triangulated: Triangulation
+    cameras: tuple[str, ...]
     heading_rad: float
+
+    @property
+    def reprojection_px(self) -> dict[str, float]:
+        """Camera name -> distance between the given pixel and the landmark's reprojection (px)."""
+        return {name: float(e) for name, e in zip(self.cameras, self.triangulated.errors)}
 
 
 def heading_towards(point_world: npt.ArrayLike, camera: Camera) -> float:
@@ -135,7 +142,12 @@ def manual_initial_pose(
     if (heading_deg is None) == (facing is None):
         msg = 'give exactly one of a heading (deg) or the camera the athlete faces'
         raise PoseInitError(msg)
-    tri = triangulate_point(cameras, pixels)
+    unknown = sorted(set(pixels) - set(cameras))
+    if unknown:
+        msg = f'point(s) in camera(s) {unknown} not in the rig (cameras: {sorted(cameras)})'
+        raise PoseInitError(msg)
+    names = tuple(pixels)
+    tri = triangulate([cameras[n] for n in names], [pixels[n] for n in names])
     if facing is not None:
         if facing not in cameras:
             msg = f'facing: no camera {facing!r} (cameras: {sorted(cameras)})'
@@ -144,4 +156,4 @@ def manual_initial_pose(
     else:
         heading = math.radians(float(heading_deg))
     pose = place_model(model, tri.point, heading, landmark=landmark, joints_rad=joints_rad)
-    return ManualInit(pose, landmark, tri, heading)
+    return ManualInit(pose, landmark, tri, names, heading)

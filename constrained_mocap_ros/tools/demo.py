@@ -20,11 +20,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         'demo', help='track the sample bags with and without constraints and write the report',
         description='Replay the sample bags through the ROS 2 pipeline (separate processes) with and '
         'without constraints, evaluate against ground truth, and write out/demo/report.html.')
-    p.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
+    p.add_argument('--out', default=None, help='output folder (default: out/demo, with --real out/demo_real)')
     p.add_argument('--full', action='store_true',
                    help='generate and track the 300-frame VGA sequences instead of the 30-frame samples')
     p.add_argument('--bag', action='append', default=[], metavar='BAG',
                    help='track this bag instead of the samples (repeatable; synthetic bags with ground truth)')
+    real = p.add_argument_group('real footage (--real: Pose2Sim\'s public recording, see report/real.py)')
+    real.add_argument('--real', action='store_true',
+                      help='fetch, calibrate, ingest, initialise and track the real 4-camera recording instead')
+    real.add_argument('--data', default=None, metavar='DIR',
+                      help='the unzipped Pose2Sim/Demo_SinglePerson folder (skips the download)')
+    real.add_argument('--cache', default=None, metavar='DIR', help='download cache (default: OUT/cache)')
+    real.add_argument('--init', default='manual', help='initialisation (default manual: committed clicks)')
+    real.add_argument('--frames', type=int, default=None, metavar='N', help='track at most N frame sets')
+    real.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                      help='tracker parameter over the real-footage settings (repeatable)')
     return p
 
 
@@ -33,7 +43,16 @@ def run(args: argparse.Namespace) -> int:
     from constrained_mocap_ros.report.demo import DemoScene, full_scenes, run_demo, sample_scenes
 
     start = time.monotonic()
-    out = Path(args.out)
+    if args.real:
+        from constrained_mocap_ros.report.real import run_real_demo
+
+        report = run_real_demo(Path(args.out or 'out/demo_real'), data_dir=args.data, cache_dir=args.cache,
+                               frames=args.frames, overrides=args.set, init=args.init,
+                               progress=lambda line: print(line, flush=True))
+        print(f'[demo-real] finished in {time.monotonic() - start:.1f} s wall time')
+        print(f'[demo-real] report: {report}')
+        return 0
+    out = Path(args.out or 'out/demo')
     if args.bag:
         scenes = tuple(DemoScene(Path(b).name, Path(b).name, Path(b).resolve(), closeups=True) for b in args.bag)
     elif args.full:

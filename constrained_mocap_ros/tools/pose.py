@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``pose preview`` or ``pose init``."""
     from constrained_mocap_ros.bag import BagReader
     from constrained_mocap_ros.camera import load_rig
-    from constrained_mocap_ros.camera.triangulation import triangulate_point
+    from constrained_mocap_ros.camera.triangulation import triangulate
     from constrained_mocap_ros.pose_init import PoseInitError, manual_initial_pose
     from constrained_mocap_ros.region import read_initial_pose, write_initial_pose
     from constrained_mocap_ros.report.preview import Mark, pose_preview, write_png
@@ -154,24 +154,26 @@ def run(args: argparse.Namespace) -> int:
     marks: dict[str, list[Mark]] = {name: [Mark(uv, name)] for name, uv in points.items()}
     grid = None if args.grid < 0 else args.grid
     pose = None
-    tri = triangulate_point(cameras, points) if len(points) >= 2 and args.pose_action == 'preview' else None
+    point = None
+    if len(points) >= 2 and args.pose_action == 'preview':
+        point = triangulate([cameras[n] for n in points], list(points.values())).point
     title = f'{Path(args.bag).name} frame {args.frame}'
     if args.pose_action == 'init':
         made = manual_initial_pose(model, cameras, points, heading_deg=args.heading, facing=args.facing,
                                    landmark=args.landmark, joints_rad=_joints(args.joint))
-        tri = made.triangulated
+        point = made.triangulated.point
         write_initial_pose(args.out, model, made.pose)
-        errors = ', '.join(f'{n} {e:.1f} px' for n, e in tri.reprojection_px.items())
-        print(f'{args.landmark} point at {[round(float(x), 3) for x in tri.point]} m (reprojection: {errors}); '
+        errors = ', '.join(f'{n} {e:.1f} px' for n, e in made.reprojection_px.items())
+        print(f'{args.landmark} point at {[round(float(x), 3) for x in point]} m (reprojection: {errors}); '
               f'heading {math.degrees(made.heading_rad):.1f} deg; wrote {args.out}')
         pose = made.pose
         title += f'  {args.out}'
     elif args.initial_pose:
         pose = read_initial_pose(args.initial_pose, model)
         title += f'  {args.initial_pose}'
-    if tri is not None:
+    if point is not None:
         for name in cameras:
-            uv = cameras[name].project(tri.point.reshape(1, 3))[0]
+            uv = cameras[name].project(point.reshape(1, 3))[0]
             if all(math.isfinite(x) for x in uv):
                 marks.setdefault(name, []).append(Mark((float(uv[0]), float(uv[1])), '', 'projection'))
     if draw_to:

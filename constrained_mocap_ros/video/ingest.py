@@ -96,9 +96,9 @@ def camera_for_video(
     if (info.width, info.height) != (camera.width, camera.height):
         msg = (
             f'camera {camera.name}: {info.kind} {info.path} has {info.width}x{info.height} frames but the '
-            f'calibration is for {camera.width}x{camera.height}; a scaled, letterboxed or rotated video '
-            'needs its calibration imported for the video size first (calib import ... with the '
-            'video sizes), never a silent resize'
+            f'calibration is for {camera.width}x{camera.height}; fit the calibration to the video first '
+            f'(calib import FILE --format F --video {camera.name}=VIDEO [--size-rule {camera.name}=stretch|crop]) '
+            'instead of a silent resize'
         )
         raise VideoError(msg)
     out = camera

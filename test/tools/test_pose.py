@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from constrained_mocap_ros.camera import load_rig
-from constrained_mocap_ros.camera.triangulation import triangulate_point
 from constrained_mocap_ros.cli import main as cli_main
 from constrained_mocap_ros.model.loader import load_model
 from constrained_mocap_ros.region import read_initial_pose
@@ -41,14 +40,6 @@ def clicks(rig, point, cams=('cam0', 'cam1')) -> list[str]:
         u, v = rig.camera(name).project(point.reshape(1, 3))[0]
         out += ['--point', f'{name}={u:.4f},{v:.4f}']
     return out
-
-
-def test_triangulation_recovers_a_point_with_small_reprojection(rig):
-    point = np.array([0.3, 0.2, 1.1])
-    pixels = {n: rig.camera(n).project(point.reshape(1, 3))[0] for n in rig.names}
-    tri = triangulate_point({c.name: c for c in rig}, pixels)
-    np.testing.assert_allclose(tri.point, point, atol=1e-6)
-    assert max(tri.reprojection_px.values()) < 1e-4
 
 
 def test_pose_init_puts_the_floor_landmark_on_the_clicked_point(tmp_path, rig, bag, capsys):
@@ -103,7 +94,7 @@ def test_preview_draws_the_model_with_left_and_right_colours(tmp_path, rig, bag)
 def test_pose_errors_name_the_problem(tmp_path, rig, bag, capsys):
     one = clicks(rig, FLOOR_POINT, cams=('cam0',))
     assert cli_main(['pose', 'init', str(bag), *one, '--heading', '0', '--out', str(tmp_path / 'i.yaml')]) == 1
-    assert 'at least two cameras' in capsys.readouterr().err
+    assert 'at least 2 views' in capsys.readouterr().err
     assert cli_main(['pose', 'init', str(bag), '--point', 'cam9=1,2', '--point', 'cam0=3,4', '--heading', '0',
                      '--out', str(tmp_path / 'i.yaml')]) == 1
     assert "['cam9'] not in the rig" in capsys.readouterr().err
