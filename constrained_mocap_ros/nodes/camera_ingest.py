@@ -256,6 +256,9 @@ class CameraIngest(Node):
         self._publish_ms: collections.deque[float] = collections.deque(maxlen=100)
         self.read_failures = [0] * len(names)
         self.done = threading.Event()
+        # close() runs on SIGINT while an executor thread may be inside _tick: releasing a video
+        # capture under a running read() crashed the process (double free in FFmpeg).
+        self._sources_lock = threading.Lock()
         self.exit_status = 0
         self.create_timer(1.0 / float(self.rate), self._tick)
         # Own callback group: a saturated frame timer must not starve the diagnostics.
@@ -290,8 +293,11 @@ class CameraIngest(Node):
         return frame
 
     def _tick(self) -> None:
-        if self.done.is_set():
-            return
+        with self._sources_lock:
+            if not self.done.is_set():
+                self._tick_locked()
+
+    def _tick_locked(self) -> None:
         t_read = time.perf_counter()
         frames = [src.read() for src in self.sources]
         ended = [i for i, f in enumerate(frames) if f is None]
@@ -352,9 +358,11 @@ class CameraIngest(Node):
                                       'read_ms': f'{read:.2f}', 'publish_ms': f'{publish:.2f}'})
 
     def close(self) -> None:
-        """Release the sources."""
-        for src in self.sources:
-            src.close()
+        """Release the sources (after a running tick has finished)."""
+        with self._sources_lock:
+            self.done.set()
+            for src in self.sources:
+                src.close()
 
 
 def main(args: list[str] | None = None) -> None:
