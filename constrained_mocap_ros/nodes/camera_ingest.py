@@ -67,7 +67,7 @@ from constrained_mocap_ros.nodes.common import NodeError, declare_config, exit_w
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.node_configs import CameraIngestConfig
 from constrained_mocap_ros.pipeline.results import serialized
-from constrained_mocap_ros.video import video_time_ns
+from constrained_mocap_ros.video import VideoError, open_frames, video_time_ns
 
 __all__ = ['CameraIngest', 'FrameSource', 'main', 'open_source']
 
@@ -119,8 +119,6 @@ class FrameSource:
             if not os.path.isfile(text):
                 msg = f'{where}: source {text!r} is neither a device, a folder, a glob nor an existing video file'
                 raise NodeError(msg)
-            from constrained_mocap_ros.video import VideoError, open_frames
-
             try:
                 self.video = open_frames(text, where=where)
             except VideoError as err:

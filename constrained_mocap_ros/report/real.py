@@ -366,7 +366,6 @@ def run_real_demo(
     from constrained_mocap_ros.camera.formats import import_calibration
     from constrained_mocap_ros.model.loader import load_model
     from constrained_mocap_ros.report.preview import pose_preview, write_png
-    from constrained_mocap_ros.tools.pose import frame_set_at
     from constrained_mocap_ros.tools.track import parse_overrides, track_bag
     from constrained_mocap_ros.video import ingest_videos, open_frames
 
@@ -408,11 +407,11 @@ def run_real_demo(
     # 4. initial pose.
     bag_rig = ingested.rig
     made = INITIALISERS[init](model, bag_rig, bag, scene, out, scene.scale)
-    with_bag_images = _open_bag_frame(bag, scene.init_frame, bag_rig.names, frame_set_at)
+    init_images = _bag_frame(bag, scene.init_frame, bag_rig.names)
     errors = ', '.join(f'{c} {e:.1f} px' for c, e in made.get('reprojection_px', {}).items())
     init_text = (f'{made["method"]}: {made.get("landmark", "")} point {np.round(made.get("point_m", []), 3).tolist()} m, '
                  f'facing {made.get("facing", "")}; reprojection {errors}')
-    write_png(out / 'initial_pose.png', pose_preview(with_bag_images, bag_rig, model, made['pose'],
+    write_png(out / 'initial_pose.png', pose_preview(init_images, bag_rig, model, made['pose'],
                                                      title=f'initial pose ({init}), frame {scene.init_frame}',
                                                      grid_px=None))
     progress(f'[demo-real] initial pose ({init}) -> {made["file"]}: {init_text}')
@@ -460,8 +459,10 @@ def run_real_demo(
     return report
 
 
-def _open_bag_frame(bag: Path, index: int, cameras: list[str], frame_set_at: Callable) -> dict[str, Any]:
+def _bag_frame(bag: Path, index: int, cameras: list[str]) -> dict[str, Any]:
+    """Camera -> RGB image of frame set ``index`` of ``bag``."""
     from constrained_mocap_ros.bag import BagReader
+    from constrained_mocap_ros.tools.pose import frame_set_at
 
     with BagReader(bag) as reader:
         return frame_set_at(reader, index, cameras)[1]
