@@ -130,7 +130,7 @@ def _caption(width: int, text: str, *, legend: bool) -> Image:
 def pose_preview(
     images: Mapping[str, Image], rig: Rig, model: Model, pose: Pose | None, *, title: str = '',
     marks: Mapping[str, Sequence[Mark]] | None = None, grid_px: int | None = 0,
-    max_tile_height: int = MAX_TILE_HEIGHT,
+    max_tile_height: int = MAX_TILE_HEIGHT, tile_height: int | None = None,
 ) -> Image:
     """One picture: every camera's image with the posed model (side colours), marks and grid.
 
@@ -143,6 +143,8 @@ def pose_preview(
         marks: camera name -> pixels to mark.
         grid_px: grid spacing in camera pixels; 0: about :data:`GRID_LINES` lines; None: no grid.
         max_tile_height: tiles are scaled down to at most this height (px).
+        tile_height: tiles are scaled (up or down) to this height (px) instead, e.g. to show
+            small tracking images at a readable size.
 
     Returns:
         RGB image: a caption strip with the legend over the tiles side by side.
@@ -153,9 +155,10 @@ def pose_preview(
     for name, image in images.items():
         camera = rig.camera(name)
         drawn = image if pose is None else overlay_model(image, camera, model, pose, table=table, colors=colors)
-        scale = min(1.0, max_tile_height / drawn.shape[0])
+        scale = tile_height / drawn.shape[0] if tile_height else min(1.0, max_tile_height / drawn.shape[0])
         tile = drawn if scale == 1.0 else cv2.resize(
-            drawn, (round(drawn.shape[1] * scale), round(drawn.shape[0] * scale)), interpolation=cv2.INTER_AREA)
+            drawn, (round(drawn.shape[1] * scale), round(drawn.shape[0] * scale)),
+            interpolation=cv2.INTER_AREA if scale < 1.0 else cv2.INTER_LINEAR)
         tile = np.ascontiguousarray(tile)
         if grid_px is not None:
             step = grid_px or max(10, round(camera.height / GRID_LINES, -1 if camera.height >= 200 else 0))

@@ -57,6 +57,8 @@ DEMO_FOLDER = 'Pose2Sim/Demo_SinglePerson'
 REAL_FOOTAGE_SETTINGS: dict[str, Any] = {'confidence_threshold': 0.1, 'pyramid_levels': 2}
 #: Overlay figures: this many frames spread over the tracked sequence.
 OVERLAY_FRAMES = 5
+#: Height (px) the overlay tiles are drawn at (the tracked images are smaller).
+OVERLAY_TILE_HEIGHT = 480
 #: Segments whose trajectories the report plots (their frame origins).
 TRAJECTORY_SEGMENTS = ('head', 'hand_l', 'hand_r', 'foot_l', 'foot_r', 'pelvis')
 #: Joint angles the report plots.
@@ -80,7 +82,8 @@ class RealScene:
         calibration_format: its ``calib import`` format.
         size_rules: camera -> rule for a video size that is not a uniform scale of the calibrated
             one (:mod:`constrained_mocap_ros.camera.formats.sizes`).
-        scale: ingest scale of the 1088x1920 (1080x1920) videos.
+        scale: ingest scale of the 1088x1920 (1080x1920) videos: 1/8 (136x240) tracked all 100
+            frames with the real-footage settings, 1/4 lost 42 (see the README).
         model: the model tracked.
         init_frame: frame set the initial pose is made for (tracking starts there: 0).
         landmark: the landmark clicked for the manual initialisation.
@@ -92,7 +95,7 @@ class RealScene:
     calibration: str = 'calibration/Calib.qca.txt'
     calibration_format: str = 'qca'
     size_rules: Mapping[str, str] = field(default_factory=lambda: {'cam01': 'crop', 'cam02': 'crop'})
-    scale: float = 0.25
+    scale: float = 0.125
     model: str = 'human'
     init_frame: int = 0
     landmark: str = 'pelvis'
@@ -280,7 +283,8 @@ def _figures(bag: Path, result: Path, model: Any, rig: Any, threshold: float, ou
             title = (f'frame {index}  t={(fs.stamp_ns - t0) * 1e-9:.2f} s  confidence {d.get("confidence", float("nan")):.2f}'
                      f'{"  LOST" if d.get("lost") else ""}')
             name = f'overlay_{index:04d}.png'
-            write_png(out / name, pose_preview(images, rig, model, poses[fs.stamp_ns], title=title, grid_px=None))
+            write_png(out / name, pose_preview(images, rig, model, poses[fs.stamp_ns], title=title, grid_px=None,
+                                               tile_height=OVERLAY_TILE_HEIGHT))
             figures['overlays'].append(name)
     numbers = {
         'frames': len(stamps),
@@ -413,7 +417,7 @@ def run_real_demo(
                  f'facing {made.get("facing", "")}; reprojection {errors}')
     write_png(out / 'initial_pose.png', pose_preview(init_images, bag_rig, model, made['pose'],
                                                      title=f'initial pose ({init}), frame {scene.init_frame}',
-                                                     grid_px=None))
+                                                     grid_px=None, tile_height=OVERLAY_TILE_HEIGHT))
     progress(f'[demo-real] initial pose ({init}) -> {made["file"]}: {init_text}')
 
     # 5. track.

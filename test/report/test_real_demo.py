@@ -47,7 +47,7 @@ def test_real_demo_writes_the_report(tmp_path, recording):
         assert (out / name).is_file(), name
         assert name in text
     overlay = cv2.imread(str(out / figures['overlays'][0]))
-    assert overlay.shape[1] >= 270 + 270 + 272 + 272  # every camera, at the ingested 1/4 size
+    assert overlay.shape[1] >= 270 + 270 + 272 + 272  # every camera, tiles drawn 480 px high
     rig = (out / 'rig.yaml').read_text()
     assert 'width: 1080' in rig and 'width: 1088' in rig  # calibration fitted to the video sizes
 
