@@ -8,7 +8,8 @@ Conventions:
       ``world2camera`` is its inverse. The camera centre is the translation of ``camera2world``.
     * Distortion models (sensor_msgs/distortion_models): ``plumb_bob`` with
       ``D = (k1, k2, p1, p2, k3)``, ``rational_polynomial`` with
-      ``D = (k1, k2, p1, p2, k3, k4, k5, k6)`` (the same coefficient order as OpenCV), or
+      ``D = (k1, k2, p1, p2, k3, k4, k5, k6)`` (the same coefficient order as OpenCV),
+      ``equidistant`` (fisheye, OpenCV's ``cv2.fisheye``) with ``D = (k1, k2, k3, k4)``, or
       ``none`` with an empty ``D``.
     * The intrinsic matrix ``K`` has no skew (``K[0, 1] == 0``), as OpenCV's projection assumes.
 """
@@ -35,7 +36,7 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 
 #: Number of coefficients of each supported distortion model.
-DISTORTION_MODELS: dict[str, int] = {'none': 0, 'plumb_bob': 5, 'rational_polynomial': 8}
+DISTORTION_MODELS: dict[str, int] = {'none': 0, 'plumb_bob': 5, 'rational_polynomial': 8, 'equidistant': 4}
 
 #: Points closer than this to the image plane (z in the optical frame, m) count as not in front.
 MIN_DEPTH = 1e-6
@@ -113,8 +114,8 @@ class Camera:
         width: image width (px).
         height: image height (px).
         K: shape (3, 3), intrinsic matrix ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` (px).
-        distortion_model: ``'plumb_bob'``, ``'rational_polynomial'`` or ``'none'``.
-        D: shape (5,), (8,) or (0,), distortion coefficients in OpenCV / ROS order.
+        distortion_model: ``'plumb_bob'``, ``'rational_polynomial'``, ``'equidistant'`` or ``'none'``.
+        D: shape (5,), (8,), (4,) or (0,), distortion coefficients in OpenCV / ROS order.
         camera2world: shape (4, 4), pose of the optical frame in the world (m).
         rate_hz: frame rate (Hz).
         frame_id: TF frame of the images; ``<name>_optical`` when left empty.
@@ -297,6 +298,8 @@ class Camera:
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         if self.distortion_model == 'none':
             return xy.copy()
+        if self.distortion_model == 'equidistant':
+            return _distort_equidistant(xy, self.D)
         x, y = xy[:, 0], xy[:, 1]
         r2 = x * x + y * y
         r4 = r2 * r2
@@ -398,6 +401,11 @@ class Camera:
         if self.distortion_model == 'none' or not self.has_distortion:
             k = self.K
             return np.stack([(px[:, 0] - k[0, 2]) / k[0, 0], (px[:, 1] - k[1, 2]) / k[1, 1]], axis=1)
+        if self.distortion_model == 'equidistant':
+            out = cv2.fisheye.undistortPoints(
+                px.reshape(-1, 1, 2), np.asarray(self.K), np.asarray(self.D), criteria=UNDISTORT_CRITERIA,
+            )
+            return out.reshape(-1, 2).astype(np.float64)
         out = cv2.undistortPoints(
             px.reshape(-1, 1, 2), np.asarray(self.K), np.asarray(self.D),
             R=None, P=None, criteria=UNDISTORT_CRITERIA if criteria is None else criteria,
@@ -532,6 +540,28 @@ class Camera:
             f'cx={self.cx:.2f}, cy={self.cy:.2f}, {self.distortion_model}, '
             f'center={np.round(self.center, 3).tolist()}, {self.rate_hz:g} Hz)'
         )
+
+
+def _distort_equidistant(xy: FloatArray, d: FloatArray) -> FloatArray:
+    """Fisheye (equidistant) distortion of normalised coordinates, as ``cv2.fisheye.projectPoints``.
+
+    ``theta = atan(r)``, ``theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)``,
+    distorted point ``(theta_d / r) (x, y)`` (the point itself at r = 0).
+
+    Args:
+        xy: shape (N, 2), undistorted normalised coordinates.
+        d: shape (4,), ``(k1, k2, k3, k4)``.
+
+    Returns:
+        shape (N, 2), distorted normalised coordinates.
+    """
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    theta = np.arctan(r)
+    t2 = theta * theta
+    theta_d = theta * (1.0 + t2 * (d[0] + t2 * (d[1] + t2 * (d[2] + t2 * d[3]))))
+    with np.errstate(divide='ignore', invalid='ignore'):
+        scale = np.where(r > 1e-12, theta_d / r, 1.0)
+    return xy * scale[:, None]
 
 
 def look_at(position: npt.ArrayLike, target: npt.ArrayLike, up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> FloatArray:

@@ -82,7 +82,7 @@ def test_camera_info_from_message_object() -> None:
     [
         ('k', [1.0] * 8, 'field k must have 9 values'),
         ('d', [0.1, 0.2], "needs 5 coefficients"),
-        ('distortion_model', 'equidistant', "field distortion_model 'equidistant' unknown"),
+        ('distortion_model', 'kannala_brandt', "field distortion_model 'kannala_brandt' unknown"),
         ('binning_x', 2, 'binning'),
         ('roi', {'x_offset': 10, 'y_offset': 0, 'height': 100, 'width': 100, 'do_rectify': False}, 'roi'),
     ],
