@@ -24,7 +24,8 @@ def test_qca_matches_the_reference_numbers_of_the_file() -> None:
     assert cam.cx == pytest.approx(34110.316406 / 64)
     assert cam.cy == pytest.approx(60680.792969 / 64)
     assert cam.distortion_model == 'plumb_bob'
-    np.testing.assert_allclose(cam.D, np.array([-0.046183, 0.139983, 0.000608, 0.00069, 0.0]) / 64)
+    # distortion coefficients as they stand (not / 64 as Pose2Sim does; see the qca module docstring)
+    np.testing.assert_allclose(cam.D, [-0.046183, 0.139983, 0.000608, 0.00069, 0.0])
     # x, y, z is the camera centre in mm; the optical axis is -(r31, r32, r33).
     np.testing.assert_allclose(cam.center, [1.4602323709212087, -1.9091590482454608, 1.8965058524092062])
     np.testing.assert_allclose(cam.optical_axis, [-0.7104002579937896, 0.5907342212870501, -0.3825762057979294])

@@ -9,8 +9,10 @@ triangulating markers over four views, see the README's "Calibration" section):
   ``world2camera = diag(1, -1, -1) @ M``.
 * ``<intrinsic>``: ``focalLengthU/V`` and ``centerPointU/V`` are in 1/64 px of the full sensor;
   ``fx = focalLengthU / 64`` and ``cx = centerPointU / 64 - fov_video.left`` (same for v with ``top``).
-* ``radialDistortion1..3``, ``tangentalDistortion1..2`` are OpenCV's ``k1, k2, k3, p1, p2`` (plumb_bob),
-  divided by 64 as Pose2Sim does (:data:`DISTORTION_SCALE`).
+* ``radialDistortion1..3``, ``tangentalDistortion1..2`` are OpenCV's ``k1, k2, k3, p1, p2`` (plumb_bob) as they
+  stand. Pose2Sim divides them by 64 too; that is not followed here: OpenCV checkerboard calibrations of the
+  demo's four cameras give k1 = -0.046 .. -0.054 and k2 = 0.08 .. 0.16 against the file's -0.046 .. -0.048 and
+  0.135 .. 0.140 (divided by 64 they would be 64 times too small).
 * The image size is the ``<fov_video>`` window, ``right - left + 1`` by ``bottom - top + 1`` px.
 * Only video cameras (``model`` contains ``video`` or is ``none``) are imported, in natural name order
   (marker-only cameras deliver no images). A ``viewrotation`` other than 0 is refused.
@@ -33,8 +35,6 @@ __all__ = ['FORMAT', 'QcaFormat', 'SUBPIXELS_PER_PIXEL']
 #: QTM stores focal length and principal point in sub-pixels, 64 per pixel.
 SUBPIXELS_PER_PIXEL = 64.0
 
-#: Divisor of the QCA distortion coefficients (Pose2Sim's converter divides them by 64 as well).
-DISTORTION_SCALE = 64.0
 
 #: Qualisys camera axes (y up, looking along -z) -> ROS optical axes (y down, looking along +z).
 QUALISYS_TO_OPTICAL = np.diag([1.0, -1.0, -1.0])
@@ -96,8 +96,8 @@ def _camera(node: ET.Element, index: int, source: str) -> Camera:
     if skew != 0:
         msg = f'{iw}: skew={skew} is not supported (the camera model has no skew)'
         raise CameraError(msg)
-    k1, k2, k3 = (_float(intr, f'radialDistortion{i}', iw) / DISTORTION_SCALE for i in (1, 2, 3))
-    p1, p2 = (_float(intr, f'tangentalDistortion{i}', iw) / DISTORTION_SCALE for i in (1, 2))
+    k1, k2, k3 = (_float(intr, f'radialDistortion{i}', iw) for i in (1, 2, 3))
+    p1, p2 = (_float(intr, f'tangentalDistortion{i}', iw) for i in (1, 2))
 
     tf = _child(node, 'transform', where)
     tw = f'{where}/transform'
