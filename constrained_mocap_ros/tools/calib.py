@@ -4,6 +4,7 @@ Verbs (``constrained-mocap calib VERB --help``):
 
 * ``import FILE --format F [--out RIG.yaml] [--video cam=VIDEO | --video-size cam=WxH] [--size-rule cam=RULE]``:
   another tool's calibration -> the project's rig YAML plus one ROS camera_calibration YAML per camera.
+* ``export RIG --format F --out PATH``: a rig -> Pose2Sim/Anipose TOML, OpenCV FileStorage or ROS YAML files.
 """
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ from constrained_mocap_ros.camera.errors import CameraError
 
 __all__ = ['add_parser', 'parse_camera_items', 'run', 'video_properties', 'write_rig']
 
-IMPORT_FORMATS = ('qca',)
+IMPORT_FORMATS = ('qca', 'pose2sim', 'anipose', 'opencv', 'ros')
+EXPORT_FORMATS = ('pose2sim', 'anipose', 'opencv', 'ros')
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -45,6 +47,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help='what happened when a size is not a uniform scale: stretch, crop or crop:X,Y (repeatable)')
     p.add_argument('--rate', type=float, default=None, help='frame rate of every camera (Hz; default: the video\'s or 100)')
     p.add_argument('--name', default=None, help='rig name (default: from the file)')
+    p.add_argument('--length-unit', default='m', choices=('m', 'cm', 'mm'),
+                   help='unit of the translations in the file (Anipose: its board unit); qca is always mm')
+
+    p = verbs.add_parser(
+        'export', help='a rig -> Pose2Sim/Anipose TOML, OpenCV FileStorage or ROS camera YAML',
+        description='Write a rig (file, package rig name or URL) in another tool\'s format. ros writes a directory '
+        'with one camera_calibration YAML per camera and a rig.yaml referencing them.',
+    )
+    p.add_argument('rig', help='rig YAML (path, bare name of a shipped rig, or URL)')
+    p.add_argument('--format', required=True, choices=EXPORT_FORMATS, help='output format')
+    p.add_argument('--out', type=Path, required=True,
+                   help='output file (.toml; .yml/.yaml/.xml for opencv) or directory (ros)')
     return parser
 
 
@@ -127,7 +141,8 @@ def _run_import(args: argparse.Namespace) -> int:
         if fps > 0:
             rates[cam] = fps
     rules = parse_camera_items(args.size_rule, '--size-rule')
-    rig = import_calibration(args.file, args.format, rate_hz=args.rate if args.rate is not None else (rates or None))
+    rig = import_calibration(args.file, args.format, rate_hz=args.rate if args.rate is not None else (rates or None),
+                             length_unit=args.length_unit)
     if args.name:
         rig = replace(rig, name=args.name)
     try:
@@ -149,6 +164,18 @@ def _run_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_export(args: argparse.Namespace) -> int:
+    from constrained_mocap_ros.camera import load_rig
+    from constrained_mocap_ros.camera.formats import export_calibration
+
+    rig = load_rig(args.rig)
+    written = export_calibration(rig, args.out, args.format)
+    print(f'{rig.source or args.rig}: {len(rig)} camera(s) {rig.names} -> {args.format}')
+    for path in written:
+        print(f'  wrote {path}')
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Run a ``calib`` verb."""
-    return {'import': _run_import}[args.calib_verb](args)
+    return {'import': _run_import, 'export': _run_export}[args.calib_verb](args)

@@ -41,3 +41,16 @@ def test_import_refuses_a_size_that_is_not_a_scale(tmp_path: Path, capsys) -> No
     assert not (tmp_path / 'rig.yaml').exists()
     assert main(['calib', 'import', str(tmp_path / 'missing.qca.txt'), '--format', 'qca']) == 1
     assert 'missing.qca.txt: no such file' in capsys.readouterr().err
+
+
+def test_export_then_import_gives_the_same_rig(tmp_path: Path, capsys) -> None:
+    assert main(['calib', 'import', str(QCA), '--format', 'qca', '--out', str(tmp_path / 'rig.yaml')]) == 0
+    assert main(['calib', 'export', str(tmp_path / 'rig.yaml'), '--format', 'pose2sim', '--out', str(tmp_path / 'Calib.toml')]) == 0
+    assert main(['calib', 'import', str(tmp_path / 'Calib.toml'), '--format', 'pose2sim', '--out', str(tmp_path / 'back.yaml')]) == 0
+    a, b = load_rig(tmp_path / 'rig.yaml'), load_rig(tmp_path / 'back.yaml')
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.K, y.K)
+        np.testing.assert_array_equal(x.D, y.D)
+        np.testing.assert_allclose(x.camera2world, y.camera2world, atol=1e-12)
+    assert main(['calib', 'export', 'lab4', '--format', 'ros', '--out', str(tmp_path / 'lab4_ros')]) == 0
+    assert load_rig(tmp_path / 'lab4_ros' / 'rig.yaml').names == load_rig('lab4').names

@@ -11,14 +11,17 @@ from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import CameraError
 from ..rig import Rig
-from . import qca
+from . import opencv, qca, ros, toml
 from .base import CalibrationFormat
 from .sizes import SIZE_RULES, SizeFit, fit_camera_to_size, fit_rig_to_sizes, parse_size
 
 __all__ = [
     'FORMATS',
+    'LENGTH_UNITS',
     'SIZE_RULES',
     'CalibrationFormat',
     'SizeFit',
@@ -31,7 +34,15 @@ __all__ = [
 ]
 
 #: Every calibration format, by ``--format`` name.
-FORMATS: dict[str, CalibrationFormat] = {fmt.name: fmt for fmt in (qca.FORMAT,)}
+FORMATS: dict[str, CalibrationFormat] = {
+    fmt.name: fmt for fmt in (qca.FORMAT, toml.POSE2SIM, toml.ANIPOSE, opencv.FORMAT, ros.FORMAT)
+}
+
+#: Length units a calibration file may use for its translations, in metres.
+LENGTH_UNITS = {'m': 1.0, 'cm': 0.01, 'mm': 0.001}
+
+#: A camera farther than this from the world origin (m) means the file's unit is not what was assumed.
+MAX_CAMERA_DISTANCE_M = 200.0
 
 
 def calibration_format(name: str) -> CalibrationFormat:
@@ -54,6 +65,7 @@ def import_calibration(
     image_sizes: Mapping[str, tuple[int, int]] | None = None,
     size_rules: Mapping[str, str] | None = None,
     rate_hz: float | Mapping[str, float] | None = None,
+    length_unit: str = 'm',
 ) -> Rig:
     """Read a calibration file of another tool into a rig.
 
@@ -65,6 +77,8 @@ def import_calibration(
             unless ``size_rules`` says what happened).
         size_rules: camera name -> ``'stretch'``, ``'crop'`` or ``'crop:X,Y'``.
         rate_hz: frame rate of every camera (Hz), or camera name -> rate; the file's (or 100 Hz) otherwise.
+        length_unit: unit of the file's translations for formats that do not fix one (Anipose uses its
+            board's unit, often ``mm``): ``m``, ``cm`` or ``mm``. Qualisys files are always mm (fixed).
 
     Returns:
         The rig (camera2world in the file's world frame, metres).
@@ -72,7 +86,28 @@ def import_calibration(
     Raises:
         CameraError: missing file, invalid field, or an image size that does not fit (names file/camera).
     """
+    if length_unit not in LENGTH_UNITS:
+        msg = f'{path}: unknown length unit {length_unit!r}; expected one of {sorted(LENGTH_UNITS)}'
+        raise CameraError(msg)
     rig = calibration_format(format).read(Path(path))
+    if format == 'qca' and length_unit != 'm':
+        msg = f'{path}: Qualisys files are in mm by definition; do not give a length unit ({length_unit!r})'
+        raise CameraError(msg)
+    scale = LENGTH_UNITS[length_unit]
+    if scale != 1.0:
+        cameras = []
+        for cam in rig.cameras:
+            pose = np.array(cam.camera2world)
+            pose[:3, 3] *= scale
+            cameras.append(cam.replace(camera2world=pose))
+        rig = replace(rig, cameras=tuple(cameras))
+    far = [(c.name, float(np.linalg.norm(c.center))) for c in rig.cameras if np.linalg.norm(c.center) > MAX_CAMERA_DISTANCE_M]
+    if far:
+        msg = (
+            f'{path}: camera(s) {[n for n, _ in far]} are {max(d for _, d in far):.4g} {length_unit} from the origin; '
+            f'the file is probably not in {length_unit} (give the unit, e.g. --length-unit mm)'
+        )
+        raise CameraError(msg)
     if rate_hz is not None:
         rates = rate_hz if isinstance(rate_hz, Mapping) else {c.name: float(rate_hz) for c in rig.cameras}
         unknown = sorted(set(rates) - set(rig.names))

@@ -1,0 +1,277 @@
+"""Calibration boards: the board model, corner detection in images, and intrinsic calibration.
+
+A checkerboard is given as ``checkerboard:COLSxROWS:SQUARE_M``: ``COLS`` x ``ROWS`` inner corners, squares
+``SQUARE_M`` metres wide. Its frame has the first inner corner at the origin, x along a row of ``COLS``
+corners, y along the ``ROWS`` direction, z = 0 on the board; corners are numbered row by row, the order
+``cv2.findChessboardCorners`` returns them in.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from .errors import CameraError
+from .pinhole import Camera
+
+__all__ = [
+    'Board',
+    'BoardView',
+    'IntrinsicsResult',
+    'calibrate_intrinsics',
+    'detect_board',
+    'parse_board',
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Sub-pixel corner refinement: window half-size (px) and stop criteria of cv2.cornerSubPix.
+SUBPIX_WINDOW = (5, 5)
+SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)
+
+#: Stop criteria of the intrinsic calibration (Levenberg-Marquardt inside OpenCV).
+CALIBRATE_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+
+#: Warn that the principal point is not constrained when its standard deviation exceeds this fraction
+#: of the image size, or when no view tilts the board more than PRINCIPAL_POINT_MIN_TILT_DEG.
+PRINCIPAL_POINT_STD_FRACTION = 0.01
+PRINCIPAL_POINT_MIN_TILT_DEG = 15.0
+
+#: Fewest views for a calibration (OpenCV needs 3 for plumb_bob; fewer gives meaningless K).
+MIN_VIEWS = 3
+
+#: Coefficients each model's calibration estimates, in ``D`` order (names for the printout).
+COEFFICIENT_NAMES = {
+    'plumb_bob': ('k1', 'k2', 'p1', 'p2', 'k3'),
+    'rational_polynomial': ('k1', 'k2', 'p1', 'p2', 'k3', 'k4', 'k5', 'k6'),
+    'equidistant': ('k1', 'k2', 'k3', 'k4'),
+}
+
+
+@dataclass(frozen=True)
+class Board:
+    """A planar checkerboard.
+
+    Attributes:
+        cols: inner corners along a row.
+        rows: inner corners along a column.
+        square_m: square side (m).
+    """
+
+    cols: int
+    rows: int
+    square_m: float
+
+    @property
+    def pattern_size(self) -> tuple[int, int]:
+        """``(cols, rows)``, the ``patternSize`` of ``cv2.findChessboardCorners``."""
+        return (self.cols, self.rows)
+
+    def object_points(self) -> FloatArray:
+        """shape (cols * rows, 3): inner corners in the board frame (m), row by row."""
+        grid = np.mgrid[0:self.cols, 0:self.rows].T.reshape(-1, 2)
+        return np.concatenate([grid * self.square_m, np.zeros((len(grid), 1))], axis=1)
+
+    def __str__(self) -> str:
+        """The ``--board`` text."""
+        return f'checkerboard:{self.cols}x{self.rows}:{self.square_m:g}'
+
+
+def parse_board(text: str) -> Board:
+    """``'checkerboard:4x7:0.06'`` -> Board(4, 7, 0.06).
+
+    Raises:
+        CameraError: another kind or a malformed size (names the ``--board`` text).
+    """
+    parts = str(text).split(':')
+    if len(parts) != 3 or parts[0] != 'checkerboard':
+        msg = f'--board {text!r}: expected checkerboard:COLSxROWS:SQUARE_M (inner corners, metres), e.g. checkerboard:4x7:0.06'
+        raise CameraError(msg)
+    try:
+        cols, rows = (int(v) for v in parts[1].lower().split('x'))
+        square = float(parts[2])
+    except ValueError as err:
+        msg = f'--board {text!r}: COLSxROWS must be two integers and SQUARE_M a number (m)'
+        raise CameraError(msg) from err
+    if cols < 2 or rows < 2 or not square > 0:
+        msg = f'--board {text!r}: need at least 2x2 inner corners and a positive square size'
+        raise CameraError(msg)
+    if square > 1.0:
+        msg = f'--board {text!r}: square size {square:g} m is over a metre; give it in metres (60 mm -> 0.06)'
+        raise CameraError(msg)
+    return Board(cols, rows, square)
+
+
+def detect_board(image: npt.NDArray[np.uint8], board: Board) -> FloatArray | None:
+    """Inner corners of the board in an image, refined to sub-pixel accuracy.
+
+    Args:
+        image: shape (H, W) or (H, W, 3), 8-bit.
+        board: the board.
+
+    Returns:
+        shape (cols * rows, 2), corner pixels (px) in :meth:`Board.object_points` order, or None when the
+        whole board is not found.
+    """
+    gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    found, corners = cv2.findChessboardCorners(gray, board.pattern_size, flags=flags)
+    if not found:
+        return None
+    corners = cv2.cornerSubPix(gray, corners.astype(np.float32), SUBPIX_WINDOW, (-1, -1), SUBPIX_CRITERIA)
+    return corners.reshape(-1, 2).astype(np.float64)
+
+
+class BoardView(NamedTuple):
+    """One image of the board after calibration.
+
+    Attributes:
+        source: image file (and frame) it came from.
+        board2camera: shape (4, 4), pose of the board in the optical frame (m).
+        rms_px: RMS reprojection error of its corners (px).
+    """
+
+    source: str
+    board2camera: FloatArray
+    rms_px: float
+
+
+@dataclass(frozen=True)
+class IntrinsicsResult:
+    """An intrinsic calibration.
+
+    Attributes:
+        camera: the calibrated camera (identity extrinsics).
+        rms_px: RMS reprojection error over all corners (px).
+        std: parameter -> standard deviation (fx, fy, cx, cy in px; distortion coefficients unitless);
+            empty where OpenCV does not estimate it (fisheye).
+        views: the views used.
+        warnings: what the user should know (an unconstrained principal point, few views).
+    """
+
+    camera: Camera
+    rms_px: float
+    std: dict[str, float] = field(default_factory=dict)
+    views: tuple[BoardView, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    def report(self) -> str:
+        """Human-readable summary (values with their standard deviations)."""
+        cam = self.camera
+
+        def val(name: str, value: float, unit: str = '') -> str:
+            sd = self.std.get(name)
+            return f'{name} = {value:.6g}{unit}' + (f' +- {sd:.2g}' if sd is not None else '')
+
+        lines = [
+            f'{cam.name}: {cam.width}x{cam.height} px, model {cam.distortion_model}, {len(self.views)} view(s), '
+            f'reprojection RMS {self.rms_px:.3f} px',
+            '  ' + ', '.join(val(n, v) for n, v in zip(('fx', 'fy', 'cx', 'cy'), (cam.fx, cam.fy, cam.cx, cam.cy))) + ' px',
+            '  ' + ', '.join(val(n, float(v)) for n, v in zip(COEFFICIENT_NAMES.get(cam.distortion_model, ()), cam.D)),
+        ]
+        if not self.std:
+            lines.append('  (no parameter uncertainties: cv2.fisheye does not estimate them)')
+        worst = sorted(self.views, key=lambda v: -v.rms_px)[:3]
+        lines.append('  worst views: ' + ', '.join(f'{v.source} {v.rms_px:.2f} px' for v in worst))
+        lines += [f'  WARNING: {w}' for w in self.warnings]
+        return '\n'.join(lines)
+
+
+def _pose(rvec: npt.ArrayLike, tvec: npt.ArrayLike) -> FloatArray:
+    pose = np.eye(4)
+    pose[:3, :3] = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3))[0]
+    pose[:3, 3] = np.asarray(tvec, dtype=np.float64).reshape(3)
+    return pose
+
+
+def calibrate_intrinsics(
+    detections: Sequence[tuple[str, npt.ArrayLike]],
+    board: Board,
+    image_size: tuple[int, int],
+    *,
+    model: str = 'plumb_bob',
+    name: str = 'camera',
+    fix_k3: bool = False,
+) -> IntrinsicsResult:
+    """Intrinsic calibration from board corners (OpenCV ``calibrateCameraExtended`` / ``fisheye.calibrate``).
+
+    Args:
+        detections: ``(source, corners)`` per view, corners shape (cols * rows, 2) (px) from :func:`detect_board`.
+        board: the board.
+        image_size: ``(width, height)`` of the images (px).
+        model: ``plumb_bob``, ``rational_polynomial`` or ``equidistant`` (fisheye).
+        name: camera name.
+        fix_k3: keep k3 = 0 (plumb_bob, rational_polynomial): few or fronto-parallel views do not constrain it.
+
+    Returns:
+        The result with RMS, standard deviations, per-view errors and warnings.
+
+    Raises:
+        CameraError: fewer than :data:`MIN_VIEWS` views, an unknown model, or OpenCV failing.
+    """
+    if model not in COEFFICIENT_NAMES:
+        msg = f'intrinsics: unknown model {model!r}; expected one of {sorted(COEFFICIENT_NAMES)}'
+        raise CameraError(msg)
+    if len(detections) < MIN_VIEWS:
+        msg = f'intrinsics: the board was found in {len(detections)} image(s); need at least {MIN_VIEWS}'
+        raise CameraError(msg)
+    obj = board.object_points().astype(np.float32)
+    sources = [s for s, _ in detections]
+    corners = [np.asarray(c, dtype=np.float32).reshape(-1, 1, 2) for _, c in detections]
+    width, height = image_size
+    std: dict[str, float] = {}
+    try:
+        if model == 'equidistant':
+            flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+            rms, k, d, rvecs, tvecs = cv2.fisheye.calibrate(
+                [obj.reshape(-1, 1, 3)] * len(corners), corners, (width, height), None, None,
+                flags=flags, criteria=CALIBRATE_CRITERIA,
+            )
+        else:
+            flags = cv2.CALIB_RATIONAL_MODEL if model == 'rational_polynomial' else 0
+            if fix_k3:
+                flags |= cv2.CALIB_FIX_K3
+            rms, k, d, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(
+                [obj] * len(corners), corners, (width, height), None, None, flags=flags, criteria=CALIBRATE_CRITERIA,
+            )
+            std_intr = np.asarray(std_intr).reshape(-1)
+            names = ('fx', 'fy', 'cx', 'cy', 'k1', 'k2', 'p1', 'p2', 'k3', 'k4', 'k5', 'k6')
+            std = {n: float(s) for n, s in zip(names, std_intr)}
+            if model == 'plumb_bob':
+                for n in ('k4', 'k5', 'k6'):
+                    std.pop(n, None)
+    except cv2.error as err:
+        msg = f'intrinsics: OpenCV calibration failed: {err}'
+        raise CameraError(msg) from err
+    d = np.asarray(d, dtype=np.float64).reshape(-1)[: len(COEFFICIENT_NAMES[model])]
+    k = np.asarray(k, dtype=np.float64)
+    k[0, 1] = 0.0
+    camera = Camera(name=name, width=width, height=height, K=k, distortion_model=model, D=d)
+
+    views = []
+    for source, c, rvec, tvec in zip(sources, corners, rvecs, tvecs):
+        pose = _pose(rvec, tvec)
+        pts = obj.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
+        err = camera.camera_to_pixels(pts).pixels - c.reshape(-1, 2)
+        views.append(BoardView(source, pose, float(np.sqrt(np.mean(np.sum(err ** 2, axis=1))))))
+
+    warnings = []
+    tilts = [np.degrees(np.arccos(abs(v.board2camera[2, 2]))) for v in views]
+    if max(tilts) < PRINCIPAL_POINT_MIN_TILT_DEG:
+        warnings.append(
+            f'every view shows the board within {max(tilts):.0f} deg of facing the camera; the principal point and '
+            f'focal length are poorly constrained (tilt the board by {PRINCIPAL_POINT_MIN_TILT_DEG:g}+ deg in some views)'
+        )
+    for axis, size in (('cx', width), ('cy', height)):
+        if axis in std and std[axis] > PRINCIPAL_POINT_STD_FRACTION * size:
+            warnings.append(
+                f'{axis} is uncertain by {std[axis]:.1f} px (> {PRINCIPAL_POINT_STD_FRACTION:.0%} of the image): the '
+                'views do not constrain the principal point; add views with the board tilted and near the image edges'
+            )
+    if len(views) < 10:
+        warnings.append(f'only {len(views)} views; 10-30 views spread over the image give a reliable calibration')
+    return IntrinsicsResult(camera, float(rms), std, tuple(views), tuple(warnings))
