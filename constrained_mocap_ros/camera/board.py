@@ -109,6 +109,9 @@ def parse_board(text: str) -> Board:
 def detect_board(image: npt.NDArray[np.uint8], board: Board) -> FloatArray | None:
     """Inner corners of the board in an image, refined to sub-pixel accuracy.
 
+    ``cv2.findChessboardCorners`` + ``cornerSubPix`` first; where that fails (blur, glare), the sector-based
+    ``cv2.findChessboardCornersSB`` (sub-pixel accurate by itself).
+
     Args:
         image: shape (H, W) or (H, W, 3), 8-bit.
         board: the board.
@@ -121,7 +124,9 @@ def detect_board(image: npt.NDArray[np.uint8], board: Board) -> FloatArray | Non
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     found, corners = cv2.findChessboardCorners(gray, board.pattern_size, flags=flags)
     if not found:
-        return None
+        sb_flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+        found, corners = cv2.findChessboardCornersSB(gray, board.pattern_size, flags=sb_flags)
+        return corners.reshape(-1, 2).astype(np.float64) if found else None
     corners = cv2.cornerSubPix(gray, corners.astype(np.float32), SUBPIX_WINDOW, (-1, -1), SUBPIX_CRITERIA)
     return corners.reshape(-1, 2).astype(np.float64)
 

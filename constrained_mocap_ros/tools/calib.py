@@ -5,6 +5,8 @@ Verbs (``constrained-mocap calib VERB --help``):
 * ``import FILE --format F [--out RIG.yaml] [--video cam=VIDEO | --video-size cam=WxH] [--size-rule cam=RULE]``:
   another tool's calibration -> the project's rig YAML plus one ROS camera_calibration YAML per camera.
 * ``export RIG --format F --out PATH``: a rig -> Pose2Sim/Anipose TOML, OpenCV FileStorage or ROS YAML files.
+* ``intrinsics IMAGES_OR_VIDEO... --board checkerboard:COLSxROWS:SQUARE_M --out CAM.yaml``: OpenCV checkerboard
+  calibration of one camera, with reprojection RMS, parameter uncertainties and warnings.
 """
 from __future__ import annotations
 
@@ -12,10 +14,13 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from constrained_mocap_ros.camera.errors import CameraError
 
 __all__ = ['add_parser', 'parse_camera_items', 'run', 'video_properties', 'write_rig']
 
+IMAGE_SUFFIXES = {'.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff'}
 IMPORT_FORMATS = ('qca', 'pose2sim', 'anipose', 'opencv', 'ros')
 EXPORT_FORMATS = ('pose2sim', 'anipose', 'opencv', 'ros')
 
@@ -59,6 +64,24 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--format', required=True, choices=EXPORT_FORMATS, help='output format')
     p.add_argument('--out', type=Path, required=True,
                    help='output file (.toml; .yml/.yaml/.xml for opencv) or directory (ros)')
+
+    p = verbs.add_parser(
+        'intrinsics', help='calibrate one camera from checkerboard images or a video',
+        description='Find the checkerboard (cv2.findChessboardCorners + cornerSubPix) in every image (or every '
+        '--step-th video frame), calibrate (cv2.calibrateCameraExtended, or cv2.fisheye.calibrate for '
+        'equidistant), print the reprojection RMS, the standard deviation of every parameter and warnings, '
+        'and write a ROS camera_calibration YAML.',
+    )
+    p.add_argument('inputs', nargs='+', type=Path, metavar='IMAGES_OR_VIDEO',
+                   help='image files, directories of images, or videos')
+    p.add_argument('--board', required=True, help='checkerboard:COLSxROWS:SQUARE_M (inner corners; square side in m)')
+    p.add_argument('--out', type=Path, required=True, help='camera YAML to write')
+    p.add_argument('--model', default='plumb_bob', choices=('plumb_bob', 'rational_polynomial', 'equidistant'),
+                   help='distortion model (equidistant = fisheye)')
+    p.add_argument('--fix-k3', action='store_true', help='keep k3 = 0 (advisable with few or flat views)')
+    p.add_argument('--name', default=None, help='camera name (default: the --out file stem)')
+    p.add_argument('--step', type=int, default=15, help='use every STEP-th frame of a video (default 15)')
+    p.add_argument('--max-views', type=int, default=60, help='use at most this many views (evenly spread)')
     return parser
 
 
@@ -92,7 +115,7 @@ def video_properties(path: Path) -> tuple[int, int, float]:
     if not path.is_file():
         msg = f'video {path}: no such file'
         raise CameraError(msg)
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.suffix.lower() in {'.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff'} else None
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.suffix.lower() in IMAGE_SUFFIXES else None
     if image is not None:
         return int(image.shape[1]), int(image.shape[0]), 0.0
     capture = cv2.VideoCapture(str(path))
@@ -164,6 +187,92 @@ def _run_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def board_images(inputs: Sequence[Path], *, step: int = 15):  # noqa: ANN201 - yields (source, image)
+    """``(source, BGR image)`` of every image file, image in a directory, and ``step``-th video frame.
+
+    Raises:
+        CameraError: a missing input, or a file OpenCV cannot read.
+    """
+    import cv2
+
+    for path in inputs:
+        if path.is_dir():
+            files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+            if not files:
+                msg = f'{path}: directory has no images ({sorted(IMAGE_SUFFIXES)})'
+                raise CameraError(msg)
+        elif path.is_file():
+            files = [path]
+        else:
+            msg = f'{path}: no such file or directory'
+            raise CameraError(msg)
+        for file in files:
+            if file.suffix.lower() in IMAGE_SUFFIXES:
+                image = cv2.imread(str(file))
+                if image is None:
+                    msg = f'{file}: OpenCV cannot read this image'
+                    raise CameraError(msg)
+                yield str(file.name), image
+                continue
+            capture = cv2.VideoCapture(str(file))
+            if not capture.isOpened():
+                msg = f'{file}: OpenCV cannot open this video'
+                raise CameraError(msg)
+            index = 0
+            try:
+                while True:
+                    ok, frame = capture.read()
+                    if not ok:
+                        break
+                    if index % max(1, step) == 0:
+                        yield f'{file.name}#{index}', frame
+                    index += 1
+            finally:
+                capture.release()
+            if index == 0:
+                msg = f'{file}: no frame could be read'
+                raise CameraError(msg)
+
+
+def _run_intrinsics(args: argparse.Namespace) -> int:
+    from constrained_mocap_ros.camera import write_calibration
+    from constrained_mocap_ros.camera.board import calibrate_intrinsics, detect_board, parse_board
+
+    board = parse_board(args.board)
+    detections, missed, size = [], [], None
+    for source, image in board_images(args.inputs, step=args.step):
+        image_size = (image.shape[1], image.shape[0])
+        if size is None:
+            size = image_size
+        elif image_size != size:
+            msg = f'{source}: image is {image_size[0]}x{image_size[1]}, the first was {size[0]}x{size[1]}; one camera, one size'
+            raise CameraError(msg)
+        corners = detect_board(image, board)
+        if corners is None:
+            missed.append(source)
+        else:
+            detections.append((source, corners))
+    if len(detections) > args.max_views:
+        keep = {round(i) for i in np.linspace(0, len(detections) - 1, args.max_views)}
+        detections = [d for i, d in enumerate(detections) if i in keep]
+    print(f'{board}: found in {len(detections)} image(s), not found in {len(missed)}' + (f' ({", ".join(missed[:8])}{" ..." if len(missed) > 8 else ""})' if missed else ''))
+    if size is None:
+        msg = 'intrinsics: no image in the inputs'
+        raise CameraError(msg)
+    result = calibrate_intrinsics(detections, board, size, model=args.model, name=args.name or _token(args.out.stem),
+                                  fix_k3=args.fix_k3)
+    print(result.report())
+    path = write_calibration(args.out, result.camera)
+    print(f'wrote {path}')
+    return 0
+
+
+def _token(text: str) -> str:
+    from constrained_mocap_ros.camera.formats.base import camera_name_token
+
+    return camera_name_token(text)
+
+
 def _run_export(args: argparse.Namespace) -> int:
     from constrained_mocap_ros.camera import load_rig
     from constrained_mocap_ros.camera.formats import export_calibration
@@ -178,4 +287,4 @@ def _run_export(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run a ``calib`` verb."""
-    return {'import': _run_import, 'export': _run_export}[args.calib_verb](args)
+    return {'import': _run_import, 'export': _run_export, 'intrinsics': _run_intrinsics}[args.calib_verb](args)

@@ -54,3 +54,31 @@ def test_export_then_import_gives_the_same_rig(tmp_path: Path, capsys) -> None:
         np.testing.assert_allclose(x.camera2world, y.camera2world, atol=1e-12)
     assert main(['calib', 'export', 'lab4', '--format', 'ros', '--out', str(tmp_path / 'lab4_ros')]) == 0
     assert load_rig(tmp_path / 'lab4_ros' / 'rig.yaml').names == load_rig('lab4').names
+
+
+def test_intrinsics_from_a_folder_of_rendered_images(tmp_path: Path, capsys) -> None:
+    from calib_boards import BoardRenderer, random_board_poses
+
+    from constrained_mocap_ros.camera import Camera
+    from constrained_mocap_ros.camera.board import Board
+
+    board = Board(8, 6, 0.03)
+    truth = Camera(name='t', width=480, height=360, K=[[450.0, 0, 242.5], [0, 449.0, 176.0], [0, 0, 1]],
+                   distortion_model='plumb_bob', D=[-0.2, 0.08, 0.001, -0.0008, 0.0])
+    rng = np.random.default_rng(5)
+    renderer = BoardRenderer(truth, board)
+    folder = tmp_path / 'imgs'
+    folder.mkdir()
+    for i, pose in enumerate(random_board_poses(board, rng, 10, distance=(0.45, 0.8))):
+        cv2.imwrite(str(folder / f'{i:02d}.png'), renderer.render(pose, rng=rng))
+    cv2.imwrite(str(folder / 'zz_empty.png'), np.full((360, 480), 128, np.uint8))
+    out = tmp_path / 'side_cam.yaml'
+    assert main(['calib', 'intrinsics', str(folder), '--board', 'checkerboard:8x6:0.03', '--fix-k3', '--out', str(out)]) == 0
+    text = capsys.readouterr().out
+    assert 'found in 10 image(s), not found in 1 (zz_empty.png)' in text and 'reprojection RMS' in text
+    calib = read_calibration(out)
+    assert calib.camera_name == 'side_cam'
+    assert abs(calib.K[0, 0] - 450.0) < 2.5 and abs(calib.K[0, 2] - 242.5) < 5.0  # accuracy: test_board_calibration
+    cv2.imwrite(str(folder / 'big.png'), np.zeros((100, 100), np.uint8))
+    assert main(['calib', 'intrinsics', str(folder), '--board', 'checkerboard:8x6:0.03', '--out', str(out)]) == 1
+    assert 'big.png: image is 100x100, the first was 480x360' in capsys.readouterr().err
