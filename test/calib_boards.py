@@ -60,16 +60,21 @@ class BoardRenderer:
     def render(self, board2camera: np.ndarray, *, rng: np.random.Generator | None = None, noise: float = 2.0) -> np.ndarray:
         """Image of the board at ``board2camera`` (4x4, m): grey background, Gaussian noise if ``rng``.
 
+        The board is printed on one side: seen from behind (its z axis pointing at the camera) only the
+        background shows.
+
         Returns:
             shape (height, width), uint8.
         """
+        normal_towards_board = float(board2camera[:3, 2] @ board2camera[:3, 3])
+        texture = self.texture if normal_towards_board > 0 else np.full_like(self.texture, 128)
         plane2pixel = self.k_ss @ np.column_stack([board2camera[:3, 0], board2camera[:3, 1], board2camera[:3, 3]])
         pixel2texture = np.linalg.inv(plane2pixel @ self.texture2board)
         hom = self.ideal @ pixel2texture.T
         with np.errstate(divide='ignore', invalid='ignore'):
             map_xy = (hom[:, :2] / hom[:, 2:]).astype(np.float32).reshape(*self.shape, 2)
         map_xy[~np.isfinite(map_xy)] = -1.0
-        big = cv2.remap(self.texture, map_xy[..., 0], map_xy[..., 1], cv2.INTER_LINEAR,
+        big = cv2.remap(texture, map_xy[..., 0], map_xy[..., 1], cv2.INTER_LINEAR,
                         borderMode=cv2.BORDER_CONSTANT, borderValue=128)
         img = cv2.resize(big, (self.camera.width, self.camera.height), interpolation=cv2.INTER_AREA).astype(np.float64)
         if rng is not None:

@@ -2,8 +2,13 @@
 
 A checkerboard is given as ``checkerboard:COLSxROWS:SQUARE_M``: ``COLS`` x ``ROWS`` inner corners, squares
 ``SQUARE_M`` metres wide. Its frame has the first inner corner at the origin, x along a row of ``COLS``
-corners, y along the ``ROWS`` direction, z = 0 on the board; corners are numbered row by row, the order
-``cv2.findChessboardCorners`` returns them in.
+corners, y along the ``ROWS`` direction, z = 0 on the board; corners are numbered row by row (``cols`` per row), as ``cv2.findChessboardCorners`` returns them.
+
+OpenCV may start the numbering at any of the four board corners. :func:`detect_board` fixes it, so that
+several cameras agree on the board frame: (1) the frame is right-handed as seen, z pointing away from the
+camera (else each row is reversed); (2) the square between the first four corners is dark (else the order is
+reversed, a half turn). Rule 2 needs ``cols + rows`` odd (e.g. 4 x 7): a board with ``cols + rows`` even looks
+the same after a half turn, fine for intrinsics but refused for extrinsics.
 """
 from __future__ import annotations
 
@@ -67,6 +72,11 @@ class Board:
     square_m: float
 
     @property
+    def orientation_is_unique(self) -> bool:
+        """Whether the corner order can be fixed across views (``cols + rows`` odd; see the module docstring)."""
+        return (self.cols + self.rows) % 2 == 1
+
+    @property
     def pattern_size(self) -> tuple[int, int]:
         """``(cols, rows)``, the ``patternSize`` of ``cv2.findChessboardCorners``."""
         return (self.cols, self.rows)
@@ -123,12 +133,34 @@ def detect_board(image: npt.NDArray[np.uint8], board: Board) -> FloatArray | Non
     gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     found, corners = cv2.findChessboardCorners(gray, board.pattern_size, flags=flags)
-    if not found:
+    if found:
+        corners = cv2.cornerSubPix(gray, corners.astype(np.float32), SUBPIX_WINDOW, (-1, -1), SUBPIX_CRITERIA)
+    else:
         sb_flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
         found, corners = cv2.findChessboardCornersSB(gray, board.pattern_size, flags=sb_flags)
-        return corners.reshape(-1, 2).astype(np.float64) if found else None
-    corners = cv2.cornerSubPix(gray, corners.astype(np.float32), SUBPIX_WINDOW, (-1, -1), SUBPIX_CRITERIA)
-    return corners.reshape(-1, 2).astype(np.float64)
+        if not found:
+            return None
+    return _canonical_order(gray, corners.reshape(-1, 2).astype(np.float64), board)
+
+
+def _cell_brightness(gray: npt.NDArray[np.uint8], grid: FloatArray, row: int, col: int) -> float:
+    centre = grid[row:row + 2, col:col + 2].reshape(-1, 2).mean(axis=0)
+    u, v = int(round(centre[0])), int(round(centre[1]))
+    patch = gray[max(v - 1, 0):v + 2, max(u - 1, 0):u + 2]
+    return float(patch.mean()) if patch.size else 0.0
+
+
+def _canonical_order(gray: npt.NDArray[np.uint8], corners: FloatArray, board: Board) -> FloatArray:
+    """Corner order by the rules in the module docstring (right-handed as seen; first square dark)."""
+    grid = corners.reshape(board.rows, board.cols, 2)
+    x_dir, y_dir = grid[0, -1] - grid[0, 0], grid[-1, 0] - grid[0, 0]
+    if x_dir[0] * y_dir[1] - x_dir[1] * y_dir[0] < 0:  # image v points down: > 0 means z away from the camera
+        grid = grid[:, ::-1]
+    if (board.cols + board.rows) % 2 == 1:
+        neighbour = (0, 1) if board.cols > 2 else (1, 0)
+        if _cell_brightness(gray, grid, 0, 0) > _cell_brightness(gray, grid, *neighbour):
+            grid = grid[::-1, ::-1]
+    return np.ascontiguousarray(grid.reshape(-1, 2))
 
 
 class BoardView(NamedTuple):

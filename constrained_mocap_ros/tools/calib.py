@@ -7,6 +7,8 @@ Verbs (``constrained-mocap calib VERB --help``):
 * ``export RIG --format F --out PATH``: a rig -> Pose2Sim/Anipose TOML, OpenCV FileStorage or ROS YAML files.
 * ``intrinsics IMAGES_OR_VIDEO... --board checkerboard:COLSxROWS:SQUARE_M --out CAM.yaml``: OpenCV checkerboard
   calibration of one camera, with reprojection RMS, parameter uncertainties and warnings.
+* ``extrinsics RIG (--board B --images cam=IMG[,IMG..] ... | --points POINTS.yaml) --out RIG.yaml``: camera
+  poses from a board seen by several cameras (or surveyed points), bundle-adjusted over all cameras.
 """
 from __future__ import annotations
 
@@ -82,6 +84,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--name', default=None, help='camera name (default: the --out file stem)')
     p.add_argument('--step', type=int, default=15, help='use every STEP-th frame of a video (default 15)')
     p.add_argument('--max-views', type=int, default=60, help='use at most this many views (evenly spread)')
+
+    p = verbs.add_parser(
+        'extrinsics', help='camera poses from a board seen by several cameras, or from surveyed points',
+        description='With --board/--images: the i-th image (or --step-th video frame) of every camera shows the '
+        'board at the same moment (snapshot i). With --points: a YAML with world: {name: [x, y, z]} (m) and '
+        'pixels: {camera: {name: [u, v]}} (px). Poses come from solvePnP, chained over shared snapshots, then '
+        'bundle-adjusted over all cameras and snapshots (scipy least_squares, Huber loss). Intrinsics are kept.',
+    )
+    p.add_argument('rig', help='rig with the intrinsics (path, shipped rig name or URL)')
+    p.add_argument('--board', default=None, help='checkerboard:COLSxROWS:SQUARE_M')
+    p.add_argument('--images', nargs='+', default=[], metavar='CAM=IMG[,IMG...]',
+                   help='board images (or a video) per camera, in snapshot order')
+    p.add_argument('--points', type=Path, default=None, help='YAML of surveyed world points and their pixels')
+    p.add_argument('--step', type=int, default=30, help='use every STEP-th frame of videos (default 30)')
+    p.add_argument('--out', type=Path, required=True, help='rig YAML to write (plus <stem>_cameras/)')
     return parser
 
 
@@ -273,6 +290,96 @@ def _token(text: str) -> str:
     return camera_name_token(text)
 
 
+def _board_observations(rig, board, items: dict[str, str], step: int) -> list:  # noqa: ANN001
+    from constrained_mocap_ros.camera.board import detect_board
+    from constrained_mocap_ros.camera.extrinsics import Observation
+
+    observations = []
+    for cam_name, value in items.items():
+        cam = rig.camera(cam_name)
+        paths = [Path(p) for p in value.split(',') if p]
+        found = 0
+        for snapshot, (source, image) in enumerate(board_images(paths, step=step)):
+            if (image.shape[1], image.shape[0]) != cam.size:
+                msg = (f'--images {cam_name}: {source} is {image.shape[1]}x{image.shape[0]} but camera {cam_name!r} '
+                       f'is calibrated for {cam.width}x{cam.height} (fit the rig first: calib import --video-size)')
+                raise CameraError(msg)
+            corners = detect_board(image, board)
+            if corners is not None:
+                observations.append(Observation(cam_name, snapshot, board.object_points(), corners, source))
+                found += 1
+        print(f'  {cam_name}: board found in {found} image(s)')
+    return observations
+
+
+def _point_observations(rig, path: Path) -> list:  # noqa: ANN001
+    from constrained_mocap_ros.camera.calibration import load_yaml_mapping
+    from constrained_mocap_ros.camera.extrinsics import Observation
+
+    try:
+        data = load_yaml_mapping(path.read_text(encoding='utf-8'), str(path))
+    except OSError as err:
+        msg = f'--points {path}: cannot read: {err.strerror or err}'
+        raise CameraError(msg) from err
+    world, pixels = data.get('world'), data.get('pixels')
+    if not isinstance(world, dict) or not isinstance(pixels, dict):
+        msg = f'{path}: expected mappings world: {{point: [x, y, z]}} and pixels: {{camera: {{point: [u, v]}}}}'
+        raise CameraError(msg)
+    observations = []
+    for cam_name, seen in pixels.items():
+        rig.camera(cam_name)
+        if not isinstance(seen, dict):
+            msg = f'{path}: pixels.{cam_name} must map point names to [u, v]'
+            raise CameraError(msg)
+        unknown = sorted(set(seen) - set(world))
+        if unknown:
+            msg = f'{path}: pixels.{cam_name} names point(s) {unknown} missing from world'
+            raise CameraError(msg)
+        names = sorted(seen)
+        try:
+            obj = np.array([world[n] for n in names], dtype=np.float64).reshape(-1, 3)
+            px = np.array([seen[n] for n in names], dtype=np.float64).reshape(-1, 2)
+        except (TypeError, ValueError) as err:
+            msg = f'{path}: pixels.{cam_name} / world: points must be [x, y, z] (m) and pixels [u, v] (px)'
+            raise CameraError(msg) from err
+        observations.append(Observation(cam_name, 0, obj, px, str(path)))
+    return observations
+
+
+def _run_extrinsics(args: argparse.Namespace) -> int:
+    from constrained_mocap_ros.camera import load_rig
+    from constrained_mocap_ros.camera.board import parse_board
+    from constrained_mocap_ros.camera.extrinsics import board_world_z_towards_cameras, calibrate_extrinsics
+
+    rig = load_rig(args.rig)
+    if (args.points is None) == (not args.images):
+        msg = 'extrinsics: give either --board with --images, or --points'
+        raise CameraError(msg)
+    if args.points is not None:
+        observations = _point_observations(rig, args.points)
+        result = calibrate_extrinsics(rig, observations)
+    else:
+        if args.board is None:
+            msg = 'extrinsics: --images needs --board'
+            raise CameraError(msg)
+        board = parse_board(args.board)
+        if not board.orientation_is_unique:
+            msg = (f'--board {args.board}: {board.cols} + {board.rows} inner corners is even, so the board looks the same '
+                   'after a half turn and cameras cannot agree on its frame; use a board with cols + rows odd (e.g. 4x7)')
+            raise CameraError(msg)
+        observations = _board_observations(rig, board, parse_camera_items(args.images, '--images'), args.step)
+        anchor = min((o.snapshot for o in observations), default=0,
+                     key=lambda s: (-sum(o.snapshot == s for o in observations), s))
+        result = board_world_z_towards_cameras(calibrate_extrinsics(rig, observations, anchor=anchor))
+        print(f'world frame: the board in snapshot {anchor} (seen by '
+              f'{sum(o.snapshot == anchor for o in observations)} camera(s)), origin at its first inner corner, '
+              'x along its first row, z towards the cameras')
+    print(result.report())
+    written = write_rig(result.rig, args.out)
+    print(f'wrote {written[0]}')
+    return 0
+
+
 def _run_export(args: argparse.Namespace) -> int:
     from constrained_mocap_ros.camera import load_rig
     from constrained_mocap_ros.camera.formats import export_calibration
@@ -287,4 +394,5 @@ def _run_export(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run a ``calib`` verb."""
-    return {'import': _run_import, 'export': _run_export, 'intrinsics': _run_intrinsics}[args.calib_verb](args)
+    verbs = {'import': _run_import, 'export': _run_export, 'intrinsics': _run_intrinsics, 'extrinsics': _run_extrinsics}
+    return verbs[args.calib_verb](args)

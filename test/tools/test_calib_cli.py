@@ -1,6 +1,7 @@
 """``constrained-mocap calib``: the verbs as a user runs them."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import cv2
@@ -82,3 +83,54 @@ def test_intrinsics_from_a_folder_of_rendered_images(tmp_path: Path, capsys) -> 
     cv2.imwrite(str(folder / 'big.png'), np.zeros((100, 100), np.uint8))
     assert main(['calib', 'intrinsics', str(folder), '--board', 'checkerboard:8x6:0.03', '--out', str(out)]) == 1
     assert 'big.png: image is 100x100, the first was 480x360' in capsys.readouterr().err
+
+
+def test_extrinsics_from_rendered_board_images_of_a_synthetic_rig(tmp_path: Path, capsys) -> None:
+    from calib_boards import BoardRenderer
+
+    from constrained_mocap_ros.camera.board import Board
+
+    truth = load_rig('lab4')
+    board = Board(8, 5, 0.08)
+    facing = [(1.0, 0.3), (0.3, 1.0), (-1.0, 0.3), (-0.3, -1.0), (0.6, -1.0)]  # horizontal directions the board faces
+    renderers = {cam.name: BoardRenderer(cam, board) for cam in truth}
+    items = {cam.name: [] for cam in truth}
+    board2world = []
+    rng = np.random.default_rng(9)
+    for s, (fx, fy) in enumerate(facing):
+        normal = np.array([fx, fy, 0.35]) / np.linalg.norm([fx, fy, 0.35])  # towards the cameras, a little up
+        z = -normal
+        x = np.cross([0.0, 0.0, 1.0], normal)
+        x /= np.linalg.norm(x)
+        pose = np.eye(4)
+        pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        pose[:3, 3] = [0.0, 0.0, 1.0] - pose[:3, :3] @ np.array([3.5 * 0.08, 2 * 0.08, 0.0])
+        board2world.append(pose)
+        for cam in truth:
+            path = tmp_path / f'{cam.name}_{s}.png'
+            cv2.imwrite(str(path), renderers[cam.name].render(cam.world2camera @ pose, rng=rng))
+            items[cam.name].append(str(path))
+    start = tmp_path / 'start.yaml'
+    start.write_text(load_rig('lab4').to_yaml())
+    out = tmp_path / 'calibrated.yaml'
+    args = ['calib', 'extrinsics', str(start), '--board', 'checkerboard:8x5:0.08', '--out', str(out), '--images']
+    args += [f'{name}={",".join(paths)}' for name, paths in items.items()]
+    assert main(args) == 0, capsys.readouterr().err
+    text = capsys.readouterr().out
+    assert 'after bundle adjustment' in text and 'world frame: the board in snapshot' in text
+    result = load_rig(out)
+    for a in truth:
+        for b in truth:
+            est = np.linalg.norm(result.camera(a.name).center - result.camera(b.name).center)
+            assert abs(est - np.linalg.norm(a.center - b.center)) < 0.02, (a.name, b.name)
+    # the world is the anchor board, z pointing from it towards the cameras that see it
+    anchor = int(re.search(r'the board in snapshot (\d+)', text).group(1))
+    seeing = [c for c in truth if (c.world2camera @ board2world[anchor])[2, 2] > 0]
+    assert len(seeing) >= 2
+    assert all(result.camera(c.name).center[2] > 0 for c in seeing)
+    capsys.readouterr()
+    assert main(['calib', 'extrinsics', str(start), '--out', str(out)]) == 1
+    assert 'give either --board with --images, or --points' in capsys.readouterr().err
+    assert main(['calib', 'extrinsics', str(start), '--out', str(out), '--board', 'checkerboard:7x5:0.08',
+                 '--images', f'cam0={items["cam0"][0]}']) == 1
+    assert 'looks the same after a half turn' in capsys.readouterr().err
