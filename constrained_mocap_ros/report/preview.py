@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
@@ -25,7 +25,7 @@ from constrained_mocap_ros.model.types import Model
 
 from .overlay import overlay_model, part_table
 
-__all__ = ['SIDE_RGB', 'Mark', 'PreviewError', 'pose_preview', 'segment_side', 'side_colors', 'write_png']
+__all__ = ['SIDE_RGB', 'Mark', 'PreviewError', 'frame_set_at', 'pose_preview', 'segment_side', 'side_colors', 'write_png']
 
 #: Overlay colour (RGB) per body side.
 SIDE_RGB: dict[str, tuple[int, int, int]] = {
@@ -169,6 +169,30 @@ def pose_preview(
     tiles = [np.pad(t, ((0, height - t.shape[0]), (0, 4), (0, 0)), constant_values=255) for t in tiles]
     body = np.concatenate(tiles, axis=1)
     return np.concatenate([_caption(body.shape[1], title, legend=pose is not None), body], axis=0)
+
+
+def frame_set_at(bag: Any, index: int, cameras: list[str], *, slop_ns: int) -> tuple[int, dict[str, Image]]:
+    """The ``index``-th frame set (0-based) of an open bag: ``(stamp_ns, camera -> RGB)``.
+
+    Args:
+        bag: an open :class:`~constrained_mocap_ros.bag.BagReader`.
+        index: frame set number, as ``track`` counts them.
+        cameras: cameras to read.
+        slop_ns: grouping tolerance of the frame sets (ns), as ``track --slop``.
+
+    Raises:
+        PreviewError: negative index, or the bag has fewer frame sets.
+    """
+    if index < 0:
+        msg = f'--frame must be >= 0, got {index}'
+        raise PreviewError(msg)
+    count = 0
+    for fs in bag.iter_frame_sets(cameras, complete_only=False, slop_ns=slop_ns):
+        if count == index:
+            return fs.stamp_ns, {name: img for name, (_, img) in fs.images.items()}
+        count += 1
+    msg = f'bag {bag.path}: no frame set {index} (it has {count})'
+    raise PreviewError(msg)
 
 
 def write_png(path: str | Path, rgb: Image) -> Path:

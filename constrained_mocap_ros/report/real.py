@@ -1,33 +1,15 @@
-"""The real-footage demo (``constrained-mocap demo --real``, ``make demo-real``).
+"""The real-footage report: what a user without ground truth looks at after tracking.
 
-Pose2Sim's public single-person recording (BSD-3-Clause, in the PyPI wheel ``pose2sim==0.10.49``:
-four synchronised 60 fps phone videos, a Qualisys calibration) through the user's path:
-
-1. fetch: ``python -m pip download --no-deps pose2sim==0.10.49`` into the cache folder and unzip
-   ``Pose2Sim/Demo_SinglePerson/`` (skipped with ``data_dir``, or when the cache has it);
-2. import the calibration (:func:`constrained_mocap_ros.camera.formats.import_calibration`), fitted
-   to the video sizes (two of the videos are 1080 px wide against the calibrated 1088: cropped);
-3. ingest the videos (:func:`constrained_mocap_ros.video.ingest_videos`, JPEG, scaled);
-4. initialise (:data:`INITIALISERS`; ``manual``: the pelvis clicked once per camera at frame 0 and
-   the heading "facing cam01", :mod:`constrained_mocap_ros.pose_init`);
-5. track offline (``constrained-mocap track``);
-6. write ``report.html`` (+ ``report.json``): the posed model over every camera at several frames,
-   the tracked joint trajectories and angles, the per-frame confidence, frames lost and speed.
-
-Nothing here has ground truth; what the report shows is what a user would look at.
+The posed model over every camera at several frames (left blue, right red:
+:mod:`constrained_mocap_ros.report.preview`), the tracked segment trajectories and joint angles,
+the per-frame confidence with the lost frames shaded, and one HTML page with the numbers (frames,
+frames lost, confidence range, speed, settings, initialisation) and the commands that made it.
+``constrained-mocap demo --real`` (:mod:`constrained_mocap_ros.tools.demo_real`) writes it.
 """
 from __future__ import annotations
 
-import argparse
 import html
-import json
-import shutil
-import subprocess
-import sys
-import time
-import zipfile
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -39,22 +21,8 @@ from constrained_mocap_ros.eval.plots import _plt
 
 from .html import _CSS
 
-__all__ = [
-    'DEMO_REQUIREMENT',
-    'INITIALISERS',
-    'REAL_FOOTAGE_SETTINGS',
-    'RealDemoError',
-    'RealScene',
-    'fetch_demo_data',
-    'run_real_demo',
-]
+__all__ = ['OVERLAY_FRAMES', 'OVERLAY_TILE_HEIGHT', 'RealReportError', 'real_figures', 'write_real_report']
 
-#: The wheel that carries the recording (pip requirement).
-DEMO_REQUIREMENT = 'pose2sim==0.10.49'
-#: Folder of the recording inside the wheel.
-DEMO_FOLDER = 'Pose2Sim/Demo_SinglePerson'
-#: Tracker settings the demo runs with on real footage (see the README, "Real footage").
-REAL_FOOTAGE_SETTINGS: dict[str, Any] = {'confidence_threshold': 0.1, 'pyramid_levels': 2}
 #: Overlay figures: this many frames spread over the tracked sequence.
 OVERLAY_FRAMES = 5
 #: Height (px) the overlay tiles are drawn at (the tracked images are smaller).
@@ -65,132 +33,10 @@ TRAJECTORY_SEGMENTS = ('head', 'hand_l', 'hand_r', 'foot_l', 'foot_r', 'pelvis')
 ANGLE_JOINTS = ('shoulder_l_flex', 'shoulder_r_flex', 'shoulder_r_abd', 'elbow_r', 'hip_l_flex', 'hip_r_flex',
                 'knee_l', 'knee_r')
 
-Progress = Callable[[str], None]
 
 
-class RealDemoError(MocapError):
-    """A step of the real demo failed (the message names the step and the file)."""
-
-
-@dataclass(frozen=True)
-class RealScene:
-    """The recording and how the demo treats it.
-
-    Attributes:
-        videos: camera name -> video file, relative to the recording's folder.
-        calibration: calibration file, relative to the recording's folder.
-        calibration_format: its ``calib import`` format.
-        size_rules: camera -> rule for a video size that is not a uniform scale of the calibrated
-            one (:mod:`constrained_mocap_ros.camera.formats.sizes`).
-        scale: ingest scale of the 1088x1920 (1080x1920) videos: 1/8 (136x240) tracked all 100
-            frames with the real-footage settings, 1/4 lost 42 (see the README).
-        model: the model tracked.
-        init_frame: frame set the initial pose is made for (tracking starts there: 0).
-        landmark: the landmark clicked for the manual initialisation.
-        clicks: camera -> ``(u, v)`` of the landmark at ``init_frame`` in full-size video pixels.
-        facing: camera the athlete faces at ``init_frame``.
-    """
-
-    videos: Mapping[str, str] = field(default_factory=lambda: {f'cam0{i}': f'videos/cam0{i}.mp4' for i in range(1, 5)})
-    calibration: str = 'calibration/Calib.qca.txt'
-    calibration_format: str = 'qca'
-    size_rules: Mapping[str, str] = field(default_factory=lambda: {'cam01': 'crop', 'cam02': 'crop'})
-    scale: float = 0.125
-    model: str = 'human'
-    init_frame: int = 0
-    landmark: str = 'pelvis'
-    # Read off `pose preview` grids (hip-joint height, middle of the shorts) at frame 0.
-    clicks: Mapping[str, tuple[float, float]] = field(default_factory=lambda: {
-        'cam01': (409.5, 781.5), 'cam02': (565.5, 781.5), 'cam03': (681.5, 913.5), 'cam04': (401.5, 1001.5)})
-    facing: str = 'cam01'
-
-
-# ------------------------------------------------------------------------------------------------
-# 1. data
-
-
-def _download(requirement: str, dest: Path) -> None:
-    """``python -m pip download --no-deps REQUIREMENT -d DEST`` (the package registry)."""
-    cmd = [sys.executable, '-m', 'pip', 'download', '--no-deps', requirement, '-d', str(dest)]
-    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        msg = f'fetch: {" ".join(cmd)} exited {done.returncode}: {done.stderr.strip()[-800:]}'
-        raise RealDemoError(msg)
-
-
-def fetch_demo_data(cache: Path, *, download: Callable[[str, Path], None] = _download,
-                    progress: Progress = print) -> Path:
-    """The recording's folder in ``cache``, downloaded and unzipped if it is not there yet.
-
-    Args:
-        cache: cache folder (the wheel and ``pose2sim/`` with the unzipped recording go there).
-        download: fetches the wheel of a requirement into a folder (default: pip download).
-        progress: one line per step.
-
-    Returns:
-        ``cache/pose2sim/Pose2Sim/Demo_SinglePerson``.
-
-    Raises:
-        RealDemoError: the download failed or the wheel has no recording.
-    """
-    cache = Path(cache)
-    target = cache / 'pose2sim' / DEMO_FOLDER
-    if target.is_dir():
-        return target
-    cache.mkdir(parents=True, exist_ok=True)
-    name = DEMO_REQUIREMENT.replace('==', '-')
-    wheels = sorted(cache.glob(f'{name}-*.whl'))
-    if not wheels:
-        progress(f'[demo-real] downloading {DEMO_REQUIREMENT} (its demo recording) into {cache}')
-        download(DEMO_REQUIREMENT, cache)
-        wheels = sorted(cache.glob(f'{name}-*.whl'))
-    if not wheels:
-        msg = f'fetch: no {name}-*.whl in {cache} after the download'
-        raise RealDemoError(msg)
-    with zipfile.ZipFile(wheels[-1]) as wheel:
-        members = [m for m in wheel.namelist() if m.startswith(DEMO_FOLDER + '/')]
-        if not members:
-            msg = f'fetch: {wheels[-1]} has no {DEMO_FOLDER}/'
-            raise RealDemoError(msg)
-        progress(f'[demo-real] unzipping {len(members)} files of {DEMO_FOLDER} from {wheels[-1].name}')
-        wheel.extractall(cache / 'pose2sim', members)
-    return target
-
-
-def _check_data(data: Path, scene: RealScene) -> None:
-    missing = [p for p in [scene.calibration, *scene.videos.values()] if not (data / p).is_file()]
-    if missing:
-        msg = f'data folder {data}: missing {missing} (expected Pose2Sim\'s Demo_SinglePerson layout)'
-        raise RealDemoError(msg)
-
-
-# ------------------------------------------------------------------------------------------------
-# 4. initialisation
-
-
-def _manual_init(model: Any, rig: Any, bag: Path, scene: RealScene, out: Path, scale: float) -> dict[str, Any]:
-    """Manual initialisation from the scene's clicks (full-size pixels scaled to the bag's)."""
-    from constrained_mocap_ros.pose_init import manual_initial_pose
-    from constrained_mocap_ros.region import write_initial_pose
-
-    # Pixel centres scale as u' + 0.5 = s (u + 0.5), as Camera.resized does.
-    pixels = {c: ((u + 0.5) * scale - 0.5, (v + 0.5) * scale - 0.5) for c, (u, v) in scene.clicks.items()}
-    made = manual_initial_pose(model, {c.name: c for c in rig}, pixels, facing=scene.facing,
-                               landmark=scene.landmark)
-    path = out / 'initial_pose.yaml'
-    write_initial_pose(path, model, made.pose)
-    return {'method': 'manual', 'file': path, 'pose': made.pose, 'landmark': scene.landmark,
-            'point_m': [float(x) for x in made.triangulated.point], 'facing': scene.facing,
-            'reprojection_px': made.reprojection_px, 'pixels': pixels}
-
-
-#: ``--init`` name -> initialiser ``(model, rig, bag, scene, out_dir, scale) -> dict`` with at least
-#: ``file`` (initial-pose YAML) and ``pose``; automatic initialisation from keypoints plugs in here.
-INITIALISERS: dict[str, Callable[..., dict[str, Any]]] = {'manual': _manual_init}
-
-
-# ------------------------------------------------------------------------------------------------
-# 6. report
+class RealReportError(MocapError):
+    """The real-footage report cannot be drawn (the message names the bag)."""
 
 
 def _plot_confidence(path: Path, times: np.ndarray, conf: np.ndarray, lost: np.ndarray, threshold: float) -> None:
@@ -241,19 +87,38 @@ def _plot_angles(path: Path, times: np.ndarray, angles: Mapping[str, np.ndarray]
     plt.close(fig)
 
 
-def _figures(bag: Path, result: Path, model: Any, rig: Any, threshold: float, out: Path) -> dict[str, Any]:
-    """Overlays, trajectories, angles and confidence of a result bag; returns figure names + numbers."""
+def real_figures(bag: Path, result: Path, model: Any, rig: Any, threshold: float, out: Path, *,
+                 slop_ns: int) -> dict[str, Any]:
+    """Overlays, trajectories, joint angles and confidence of a result bag, as PNGs in ``out``.
+
+    Args:
+        bag: the tracked input bag (its images are drawn on).
+        result: the result bag of ``track``.
+        model: the tracked model.
+        rig: the bag's rig.
+        threshold: the run's ``confidence_threshold`` (drawn on the confidence plot).
+        out: folder of the PNGs.
+        slop_ns: frame-set grouping of the run (ns).
+
+    Returns:
+        ``{'figures': file names by kind, 'numbers': frames, frames lost, confidence range}``.
+
+    Raises:
+        RealReportError: the result bag holds no pose.
+    """
     from constrained_mocap_ros.bag import BagReader
-    from constrained_mocap_ros.eval.poses import read_diagnostics, read_pose_track
-    from constrained_mocap_ros.report.preview import pose_preview, write_png
-    from constrained_mocap_ros.tools.track import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
+    from constrained_mocap_ros.bag.poses import read_pose_track
+    from constrained_mocap_ros.eval.poses import read_diagnostics
+    from constrained_mocap_ros.pipeline.topics import FRAME_DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
+
+    from .preview import pose_preview, write_png
 
     poses = read_pose_track(result, model, joint_topic=JOINT_STATES_TOPIC, tf_topic=TF_TOPIC)
-    diags = read_diagnostics(result, DIAGNOSTICS_TOPIC)
+    diags = read_diagnostics(result, FRAME_DIAGNOSTICS_TOPIC)
     stamps = sorted(poses)
     if not stamps:
         msg = f'report: {result} holds no tracked pose'
-        raise RealDemoError(msg)
+        raise RealReportError(msg)
     t0 = stamps[0]
     times = np.array([(s - t0) * 1e-9 for s in stamps])
     conf = np.array([float(diags.get(s, {}).get('confidence', np.nan)) for s in stamps])
@@ -275,7 +140,7 @@ def _figures(bag: Path, result: Path, model: Any, rig: Any, threshold: float, ou
     picks = sorted({stamps[round(k * (len(stamps) - 1) / max(OVERLAY_FRAMES - 1, 1))] for k in range(OVERLAY_FRAMES)})
     wanted = set(picks)
     with BagReader(bag) as reader:
-        for index, fs in enumerate(reader.iter_frame_sets(rig.names, complete_only=False, slop_ns=5_000_000)):
+        for index, fs in enumerate(reader.iter_frame_sets(rig.names, complete_only=False, slop_ns=slop_ns)):
             if fs.stamp_ns not in wanted:
                 continue
             images = {n: img for n, (_, img) in fs.images.items()}
@@ -298,7 +163,8 @@ def _figures(bag: Path, result: Path, model: Any, rig: Any, threshold: float, ou
     return {'figures': figures, 'numbers': numbers}
 
 
-def _write_html(out: Path, summary: dict[str, Any]) -> Path:
+def write_real_report(out: Path, summary: dict[str, Any]) -> Path:
+    """Write ``out/report.html`` from the demo's summary (numbers, figures, commands); its path."""
     n = summary['numbers']
     rows = [
         ('frames tracked', n['frames']),
@@ -339,134 +205,3 @@ def _write_html(out: Path, summary: dict[str, Any]) -> Path:
     path = out / 'report.html'
     path.write_text('\n'.join(body), encoding='utf-8')
     return path
-
-
-# ------------------------------------------------------------------------------------------------
-# the whole demo
-
-
-def run_real_demo(
-    out_dir: Path, *, data_dir: Path | None = None, cache_dir: Path | None = None, frames: int | None = None,
-    overrides: Sequence[str] = (), init: str = 'manual', scene: RealScene | None = None,
-    progress: Progress = print, download: Callable[[str, Path], None] = _download,
-) -> Path:
-    """Fetch, import, ingest, initialise, track and report; returns the path of ``report.html``.
-
-    Args:
-        out_dir: output folder (bag, result bag, figures, report).
-        data_dir: the recording's folder (skips the fetch), e.g. an unzipped ``Demo_SinglePerson``.
-        cache_dir: where the fetch keeps the wheel and the unzipped recording (default
-            ``out_dir/cache``).
-        frames: track at most this many frame sets (default: all 100).
-        overrides: tracker ``KEY=VALUE`` items over :data:`REAL_FOOTAGE_SETTINGS`.
-        init: a key of :data:`INITIALISERS`.
-        scene: the recording's settings (default :class:`RealScene`).
-        progress: one line per step.
-        download: fetches a wheel (tests replace pip).
-
-    Raises:
-        RealDemoError: a step failed (names it); MocapError from the steps' own checks.
-    """
-    from constrained_mocap_ros.camera.formats import import_calibration
-    from constrained_mocap_ros.model.loader import load_model
-    from constrained_mocap_ros.report.preview import pose_preview, write_png
-    from constrained_mocap_ros.tools.track import parse_overrides, track_bag
-    from constrained_mocap_ros.video import ingest_videos, open_frames
-
-    start = time.monotonic()
-    scene = scene or RealScene()
-    if init not in INITIALISERS:
-        msg = f'--init {init!r}: not available; initialisers: {sorted(INITIALISERS)}'
-        raise RealDemoError(msg)
-    out = Path(out_dir).resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    data = Path(data_dir).resolve() if data_dir is not None else fetch_demo_data(
-        Path(cache_dir) if cache_dir is not None else out / 'cache', download=download, progress=progress)
-    _check_data(data, scene)
-
-    # 2. calibration fitted to the videos.
-    videos = {cam: data / rel for cam, rel in scene.videos.items()}
-    sizes, rates = {}, {}
-    for cam, path in videos.items():
-        with open_frames(path, where=f'camera {cam}') as reader:
-            sizes[cam] = (reader.info.width, reader.info.height)
-            rates[cam] = reader.info.fps
-    rig = import_calibration(data / scene.calibration, scene.calibration_format, image_sizes=sizes,
-                             size_rules={c: r for c, r in scene.size_rules.items() if c in sizes}, rate_hz=rates)
-    rig_path = out / 'rig.yaml'
-    rig_path.write_text(rig.to_yaml(), encoding='utf-8')
-    progress(f'[demo-real] calibration {data / scene.calibration} -> {rig_path} ({len(rig)} cameras)')
-
-    # 3. ingest.
-    bag, result = out / 'bag', out / 'result'
-    for old in (bag, result):
-        if old.exists():
-            shutil.rmtree(old)
-    model = load_model(scene.model)
-    progress(f'[demo-real] ingest {len(videos)} videos at scale {scene.scale:g} -> {bag}')
-    ingested = ingest_videos(videos, rig, bag, model=model, scale=scene.scale, compressed=True, frames=frames)
-    progress(f'[demo-real] ingested {ingested.frames} frame sets in {ingested.seconds:.1f} s '
-             f'({ingested.frames_per_s:.2f} frame sets/s)')
-
-    # 4. initial pose.
-    bag_rig = ingested.rig
-    made = INITIALISERS[init](model, bag_rig, bag, scene, out, scene.scale)
-    init_images = _bag_frame(bag, scene.init_frame, bag_rig.names)
-    errors = ', '.join(f'{c} {e:.1f} px' for c, e in made.get('reprojection_px', {}).items())
-    init_text = (f'{made["method"]}: {made.get("landmark", "")} point {np.round(made.get("point_m", []), 3).tolist()} m, '
-                 f'facing {made.get("facing", "")}; reprojection {errors}')
-    write_png(out / 'initial_pose.png', pose_preview(init_images, bag_rig, model, made['pose'],
-                                                     title=f'initial pose ({init}), frame {scene.init_frame}',
-                                                     grid_px=None, tile_height=OVERLAY_TILE_HEIGHT))
-    progress(f'[demo-real] initial pose ({init}) -> {made["file"]}: {init_text}')
-
-    # 5. track.
-    settings = {**REAL_FOOTAGE_SETTINGS, **parse_overrides(list(overrides))}
-    set_items = [f'{k}={json.dumps(v)}' for k, v in settings.items()]
-    progress(f'[demo-real] track {bag} ({", ".join(set_items)})')
-    t_track = time.monotonic()
-    summary_track = track_bag(argparse.Namespace(
-        bag=str(bag), out=str(result), model=None, rig=None, config=None, no_constraints=False,
-        initial_pose=str(made['file']), no_truth_init=True, save_initial_pose=None, max_frames=frames or 0,
-        slop=5.0, set=set_items, no_progress=False))
-    track_s = time.monotonic() - t_track
-    progress(f'[demo-real] tracked {summary_track["frames"]} frames in {track_s:.1f} s, '
-             f'{summary_track["frames_lost"]} lost')
-
-    # 6. report.
-    drawn = _figures(bag, result, model, bag_rig, float(settings['confidence_threshold']), out)
-    drawn['figures']['initial'] = 'initial_pose.png'
-    commands = [
-        f'constrained-mocap calib import {data / scene.calibration} --format {scene.calibration_format} '
-        + ' '.join(f'--video {c}={p}' for c, p in videos.items()) + ' '
-        + ' '.join(f'--size-rule {c}={r}' for c, r in scene.size_rules.items()) + ' --out rig.yaml',
-        'constrained-mocap ingest ' + ' '.join(f'--video {c}={p}' for c, p in videos.items())
-        + f' --rig rig.yaml --scale {scene.scale:g} --compressed --out bag',
-        'constrained-mocap pose init bag --landmark ' + scene.landmark + ' '
-        + ' '.join(f'--point {c}={u:.1f},{v:.1f}' for c, (u, v) in made.get('pixels', {}).items())
-        + f' --facing {scene.facing} --out initial_pose.yaml --preview initial_pose.png',
-        'constrained-mocap track bag --initial-pose initial_pose.yaml --out result '
-        + ' '.join(f'--set {item}' for item in set_items),
-    ]
-    wall = time.monotonic() - start
-    summary = {
-        'version': __version__, 'data': str(data), 'bag': str(bag), 'result': str(result), 'rig': str(rig_path),
-        'settings': settings, 'init': init, 'init_text': init_text,
-        'reprojection_px': made.get('reprojection_px', {}), 'ingest_fps': ingested.frames_per_s,
-        'ingest_s': ingested.seconds, 'track_s': track_s,
-        'track_fps': summary_track['frames'] / track_s if track_s > 0 else 0.0,
-        'wall_s': wall, 'numbers': drawn['numbers'], 'figures': drawn['figures'], 'commands': commands,
-        'counters': summary_track['counters'],
-    }
-    report = _write_html(out, summary)
-    (out / 'report.json').write_text(json.dumps(summary, indent=2, default=str), encoding='utf-8')
-    return report
-
-
-def _bag_frame(bag: Path, index: int, cameras: list[str]) -> dict[str, Any]:
-    """Camera -> RGB image of frame set ``index`` of ``bag``."""
-    from constrained_mocap_ros.bag import BagReader
-    from constrained_mocap_ros.tools.pose import frame_set_at
-
-    with BagReader(bag) as reader:
-        return frame_set_at(reader, index, cameras)[1]

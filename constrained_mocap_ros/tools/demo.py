@@ -25,7 +25,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help='generate and track the 300-frame VGA sequences instead of the 30-frame samples')
     p.add_argument('--bag', action='append', default=[], metavar='BAG',
                    help='track this bag instead of the samples (repeatable; synthetic bags with ground truth)')
-    real = p.add_argument_group('real footage (--real: Pose2Sim\'s public recording, see report/real.py)')
+    real = p.add_argument_group('real footage (--real: Pose2Sim\'s public recording, see tools/demo_real.py)')
     real.add_argument('--real', action='store_true',
                       help='fetch, calibrate, ingest, initialise and track the real 4-camera recording instead')
     real.add_argument('--data', default=None, metavar='DIR',
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     start = time.monotonic()
     if args.real:
-        from constrained_mocap_ros.report.real import run_real_demo
+        from constrained_mocap_ros.tools.demo_real import run_real_demo
 
         report = run_real_demo(Path(args.out or 'out/demo_real'), data_dir=args.data, cache_dir=args.cache,
                                frames=args.frames, overrides=args.set, init=args.init,

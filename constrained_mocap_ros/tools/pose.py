@@ -20,9 +20,8 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Any
 
-__all__ = ['add_parser', 'frame_set_at', 'parse_points', 'run']
+__all__ = ['add_parser', 'parse_points', 'run']
 
 
 def parse_points(items: list[str]) -> dict[str, tuple[float, float]]:
@@ -43,27 +42,6 @@ def parse_points(items: list[str]) -> dict[str, tuple[float, float]]:
             raise PoseInitError(msg) from err
         out[name] = (u, v)
     return out
-
-
-def frame_set_at(bag: Any, index: int, cameras: list[str]) -> tuple[int, dict[str, Any]]:
-    """The ``index``-th frame set (0-based) of an open bag: ``(stamp_ns, camera -> RGB)``.
-
-    Raises:
-        PoseInitError: the bag has fewer frame sets.
-    """
-    from constrained_mocap_ros.pose_init import PoseInitError
-    from constrained_mocap_ros.tools.track import DEFAULT_SLOP_MS
-
-    if index < 0:
-        msg = f'--frame must be >= 0, got {index}'
-        raise PoseInitError(msg)
-    count = 0
-    for fs in bag.iter_frame_sets(cameras, complete_only=False, slop_ns=round(DEFAULT_SLOP_MS * 1e6)):
-        if count == index:
-            return fs.stamp_ns, {name: img for name, (_, img) in fs.images.items()}
-        count += 1
-    msg = f'bag {bag.path}: no frame set {index} (it has {count})'
-    raise PoseInitError(msg)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -134,8 +112,9 @@ def run(args: argparse.Namespace) -> int:
     from constrained_mocap_ros.camera.triangulation import triangulate
     from constrained_mocap_ros.pose_init import PoseInitError, manual_initial_pose
     from constrained_mocap_ros.region import read_initial_pose, write_initial_pose
-    from constrained_mocap_ros.report.preview import Mark, pose_preview, write_png
-    from constrained_mocap_ros.tools.track import load_model_for_bag
+    from constrained_mocap_ros.pipeline import load_model_for_bag
+    from constrained_mocap_ros.report.preview import Mark, frame_set_at, pose_preview, write_png
+    from constrained_mocap_ros.tools.track import DEFAULT_SLOP_MS
 
     points = parse_points(args.point)
     with BagReader(args.bag) as bag:
@@ -150,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
             msg = f'--point: camera(s) {unknown} not in the rig (cameras: {rig.names})'
             raise PoseInitError(msg)
         draw_to = args.out if args.pose_action == 'preview' else args.preview
-        stamp, images = frame_set_at(bag, args.frame, rig.names) if draw_to else (None, {})
+        stamp, images = (frame_set_at(bag, args.frame, rig.names, slop_ns=round(DEFAULT_SLOP_MS * 1e6))
+                         if draw_to else (None, {}))
     marks: dict[str, list[Mark]] = {name: [Mark(uv, name)] for name, uv in points.items()}
     grid = None if args.grid < 0 else args.grid
     pose = None

@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import pytest
 
-from constrained_mocap_ros.report.real import DEMO_FOLDER, RealDemoError, fetch_demo_data, run_real_demo
+from constrained_mocap_ros.tools.demo_real import DEMO_FOLDER, RealDemoError, fetch_demo_data, run_real_demo
 
 from video_clips import write_video
 
