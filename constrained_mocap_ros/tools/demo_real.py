@@ -70,7 +70,7 @@ class RealScene:
         size_rules: camera -> rule for a video size that is not a uniform scale of the calibrated
             one (:mod:`constrained_mocap_ros.camera.formats.sizes`).
         scale: ingest scale of the 1088x1920 (1080x1920) videos: 1/8 (136x240) tracked all 100
-            frames with the real-footage settings, 1/4 lost 42 (see the README).
+            frames with the real-footage settings, 1/4 lost 55 (see the README).
         model: the model tracked.
         init_frame: frame set the initial pose is made for (tracking starts there: 0).
         landmark: the landmark clicked for the manual initialisation.
