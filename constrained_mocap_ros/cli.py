@@ -28,9 +28,11 @@ COMMANDS += ('run',)
 COMMANDS += ('bench_nodes',)
 COMMANDS += ('model', 'export_urdf', 'export')
 COMMANDS += ('synth',)
+COMMANDS += ('ingest', 'pose')
 COMMANDS += ('bench',)
 COMMANDS += ('demo',)
 COMMANDS += ('keypoints',)
+COMMANDS += ('calib',)
 
 
 def build_parser() -> argparse.ArgumentParser:

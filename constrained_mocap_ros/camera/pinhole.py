@@ -8,7 +8,8 @@ Conventions:
       ``world2camera`` is its inverse. The camera centre is the translation of ``camera2world``.
     * Distortion models (sensor_msgs/distortion_models): ``plumb_bob`` with
       ``D = (k1, k2, p1, p2, k3)``, ``rational_polynomial`` with
-      ``D = (k1, k2, p1, p2, k3, k4, k5, k6)`` (the same coefficient order as OpenCV), or
+      ``D = (k1, k2, p1, p2, k3, k4, k5, k6)`` (the same coefficient order as OpenCV),
+      ``equidistant`` (fisheye, OpenCV's ``cv2.fisheye``) with ``D = (k1, k2, k3, k4)``, or
       ``none`` with an empty ``D``.
     * The intrinsic matrix ``K`` has no skew (``K[0, 1] == 0``), as OpenCV's projection assumes.
 """
@@ -35,7 +36,7 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 
 #: Number of coefficients of each supported distortion model.
-DISTORTION_MODELS: dict[str, int] = {'none': 0, 'plumb_bob': 5, 'rational_polynomial': 8}
+DISTORTION_MODELS: dict[str, int] = {'none': 0, 'plumb_bob': 5, 'rational_polynomial': 8, 'equidistant': 4}
 
 #: Points closer than this to the image plane (z in the optical frame, m) count as not in front.
 MIN_DEPTH = 1e-6
@@ -64,7 +65,8 @@ class Projection(NamedTuple):
     in_front: npt.NDArray[np.bool_]
 
 
-def undistort_points(pixels: npt.ArrayLike, K: npt.ArrayLike, D: npt.ArrayLike, criteria: tuple) -> FloatArray:
+def undistort_points(pixels: npt.ArrayLike, K: npt.ArrayLike, D: npt.ArrayLike, criteria: tuple, *,
+                     fisheye: bool = False) -> FloatArray:
     """Undistorted normalised coordinates of distorted pixels, iterated to ``criteria``.
 
     OpenCV 4.x takes the termination criteria through ``cv2.undistortPointsIter``, OpenCV 5 through
@@ -75,6 +77,8 @@ def undistort_points(pixels: npt.ArrayLike, K: npt.ArrayLike, D: npt.ArrayLike, 
         K: shape (3, 3), camera matrix.
         D: distortion coefficients (OpenCV order).
         criteria: ``(type, max_count, epsilon)``.
+        fisheye: the equidistant model (``cv2.fisheye``; OpenCV before 4.7 has no criteria there
+            and runs its fixed iteration).
 
     Returns:
         shape (N, 2), ``(x/z, y/z)`` in the optical frame.
@@ -82,11 +86,17 @@ def undistort_points(pixels: npt.ArrayLike, K: npt.ArrayLike, D: npt.ArrayLike, 
     px = np.ascontiguousarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
     K = np.asarray(K, dtype=np.float64)
     D = np.asarray(D, dtype=np.float64)
-    if hasattr(cv2, 'undistortPointsIter'):
+    if fisheye:
+        try:
+            out = cv2.fisheye.undistortPoints(px, K, D, criteria=criteria)
+        except cv2.error:  # OpenCV 4.6: no criteria argument
+            out = cv2.fisheye.undistortPoints(px, K, D)
+    elif hasattr(cv2, 'undistortPointsIter'):
         out = cv2.undistortPointsIter(px, K, D, None, None, criteria)
     else:
         out = cv2.undistortPoints(px, K, D, R=None, P=None, criteria=criteria)
     return out.reshape(-1, 2).astype(np.float64)
+
 
 def check_rotation(rotation: npt.ArrayLike, *, where: str) -> FloatArray:
     """Validate a rotation matrix.
@@ -137,8 +147,8 @@ class Camera:
         width: image width (px).
         height: image height (px).
         K: shape (3, 3), intrinsic matrix ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` (px).
-        distortion_model: ``'plumb_bob'``, ``'rational_polynomial'`` or ``'none'``.
-        D: shape (5,), (8,) or (0,), distortion coefficients in OpenCV / ROS order.
+        distortion_model: ``'plumb_bob'``, ``'rational_polynomial'``, ``'equidistant'`` or ``'none'``.
+        D: shape (5,), (8,), (4,) or (0,), distortion coefficients in OpenCV / ROS order.
         camera2world: shape (4, 4), pose of the optical frame in the world (m).
         rate_hz: frame rate (Hz).
         frame_id: TF frame of the images; ``<name>_optical`` when left empty.
@@ -321,6 +331,8 @@ class Camera:
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         if self.distortion_model == 'none':
             return xy.copy()
+        if self.distortion_model == 'equidistant':
+            return _distort_equidistant(xy, self.D)
         x, y = xy[:, 0], xy[:, 1]
         r2 = x * x + y * y
         r4 = r2 * r2
@@ -422,7 +434,8 @@ class Camera:
         if self.distortion_model == 'none' or not self.has_distortion:
             k = self.K
             return np.stack([(px[:, 0] - k[0, 2]) / k[0, 0], (px[:, 1] - k[1, 2]) / k[1, 1]], axis=1)
-        return undistort_points(px, self.K, self.D, UNDISTORT_CRITERIA if criteria is None else criteria)
+        return undistort_points(px, self.K, self.D, UNDISTORT_CRITERIA if criteria is None else criteria,
+                                fisheye=self.distortion_model == 'equidistant')
 
     def pixel_rays(self, pixels: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Back-project pixels to viewing rays in the world.
@@ -552,6 +565,28 @@ class Camera:
             f'cx={self.cx:.2f}, cy={self.cy:.2f}, {self.distortion_model}, '
             f'center={np.round(self.center, 3).tolist()}, {self.rate_hz:g} Hz)'
         )
+
+
+def _distort_equidistant(xy: FloatArray, d: FloatArray) -> FloatArray:
+    """Fisheye (equidistant) distortion of normalised coordinates, as ``cv2.fisheye.projectPoints``.
+
+    ``theta = atan(r)``, ``theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)``,
+    distorted point ``(theta_d / r) (x, y)`` (the point itself at r = 0).
+
+    Args:
+        xy: shape (N, 2), undistorted normalised coordinates.
+        d: shape (4,), ``(k1, k2, k3, k4)``.
+
+    Returns:
+        shape (N, 2), distorted normalised coordinates.
+    """
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    theta = np.arctan(r)
+    t2 = theta * theta
+    theta_d = theta * (1.0 + t2 * (d[0] + t2 * (d[1] + t2 * (d[2] + t2 * d[3]))))
+    with np.errstate(divide='ignore', invalid='ignore'):
+        scale = np.where(r > 1e-12, theta_d / r, 1.0)
+    return xy * scale[:, None]
 
 
 def look_at(position: npt.ArrayLike, target: npt.ArrayLike, up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> FloatArray:

@@ -1,0 +1,398 @@
+"""``constrained-mocap calib``: import, export, compute and check camera calibrations.
+
+Verbs (``constrained-mocap calib VERB --help``):
+
+* ``import FILE --format F [--out RIG.yaml] [--video cam=VIDEO | --video-size cam=WxH] [--size-rule cam=RULE]``:
+  another tool's calibration -> the project's rig YAML plus one ROS camera_calibration YAML per camera.
+* ``export RIG --format F --out PATH``: a rig -> Pose2Sim/Anipose TOML, OpenCV FileStorage or ROS YAML files.
+* ``intrinsics IMAGES_OR_VIDEO... --board checkerboard:COLSxROWS:SQUARE_M --out CAM.yaml``: OpenCV checkerboard
+  calibration of one camera, with reprojection RMS, parameter uncertainties and warnings.
+* ``extrinsics RIG (--board B --images cam=IMG[,IMG..] ... | --points POINTS.yaml) --out RIG.yaml``: camera
+  poses from a board seen by several cameras (or surveyed points), bundle-adjusted over all cameras.
+"""
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from constrained_mocap_ros.camera.errors import CameraError
+
+__all__ = ['add_parser', 'parse_camera_items', 'run', 'video_properties', 'write_rig']
+
+IMAGE_SUFFIXES = {'.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff'}
+IMPORT_FORMATS = ('qca', 'pose2sim', 'anipose', 'opencv', 'ros')
+EXPORT_FORMATS = ('pose2sim', 'anipose', 'opencv', 'ros')
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``calib`` subcommand and its verbs."""
+    parser = subparsers.add_parser(
+        'calib',
+        help='import/export/compute/check camera calibrations (Qualisys, Pose2Sim, OpenCV, ROS)',
+        description='Camera calibration tools. See the README section "Calibration".',
+    )
+    verbs = parser.add_subparsers(dest='calib_verb', metavar='VERB', required=True)
+
+    p = verbs.add_parser(
+        'import', help="another tool's calibration -> rig YAML + per-camera ROS YAML",
+        description='Read a calibration file and write the rig YAML (self-contained) and, in '
+        '<RIG stem>_cameras/, one camera_calibration_parsers YAML per camera. Image sizes given with '
+        '--video/--video-size are fitted by the size rule (README "Calibration"): a uniform scale is '
+        'applied to K, anything else is refused unless --size-rule says what happened.',
+    )
+    p.add_argument('file', type=Path, help='calibration file')
+    p.add_argument('--format', required=True, choices=IMPORT_FORMATS, help='file format')
+    p.add_argument('--out', type=Path, default=None, help='rig YAML to write (default: <file stem>_rig.yaml)')
+    p.add_argument('--video', action='append', default=[], metavar='CAM=VIDEO',
+                   help='video (or image) of a camera: its size is fitted, its frame rate used (repeatable)')
+    p.add_argument('--video-size', action='append', default=[], metavar='CAM=WxH',
+                   help='size of the images a camera delivers, px (repeatable)')
+    p.add_argument('--size-rule', action='append', default=[], metavar='CAM=RULE',
+                   help='what happened when a size is not a uniform scale: stretch, crop or crop:X,Y (repeatable)')
+    p.add_argument('--rate', type=float, default=None, help='frame rate of every camera (Hz; default: the video\'s or 100)')
+    p.add_argument('--name', default=None, help='rig name (default: from the file)')
+    p.add_argument('--length-unit', default='m', choices=('m', 'cm', 'mm'),
+                   help='unit of the translations in the file (Anipose: its board unit); qca is always mm')
+
+    p = verbs.add_parser(
+        'export', help='a rig -> Pose2Sim/Anipose TOML, OpenCV FileStorage or ROS camera YAML',
+        description='Write a rig (file, package rig name or URL) in another tool\'s format. ros writes a directory '
+        'with one camera_calibration YAML per camera and a rig.yaml referencing them.',
+    )
+    p.add_argument('rig', help='rig YAML (path, bare name of a shipped rig, or URL)')
+    p.add_argument('--format', required=True, choices=EXPORT_FORMATS, help='output format')
+    p.add_argument('--out', type=Path, required=True,
+                   help='output file (.toml; .yml/.yaml/.xml for opencv) or directory (ros)')
+
+    p = verbs.add_parser(
+        'intrinsics', help='calibrate one camera from checkerboard images or a video',
+        description='Find the checkerboard (cv2.findChessboardCorners + cornerSubPix) in every image (or every '
+        '--step-th video frame), calibrate (cv2.calibrateCameraExtended, or cv2.fisheye.calibrate for '
+        'equidistant), print the reprojection RMS, the standard deviation of every parameter and warnings, '
+        'and write a ROS camera_calibration YAML.',
+    )
+    p.add_argument('inputs', nargs='+', type=Path, metavar='IMAGES_OR_VIDEO',
+                   help='image files, directories of images, or videos')
+    p.add_argument('--board', required=True, help='checkerboard:COLSxROWS:SQUARE_M (inner corners; square side in m)')
+    p.add_argument('--out', type=Path, required=True, help='camera YAML to write')
+    p.add_argument('--model', default='plumb_bob', choices=('plumb_bob', 'rational_polynomial', 'equidistant'),
+                   help='distortion model (equidistant = fisheye)')
+    p.add_argument('--fix-k3', action='store_true', help='keep k3 = 0 (advisable with few or flat views)')
+    p.add_argument('--name', default=None, help='camera name (default: the --out file stem)')
+    p.add_argument('--step', type=int, default=15, help='use every STEP-th frame of a video (default 15)')
+    p.add_argument('--max-views', type=int, default=60, help='use at most this many views (evenly spread)')
+
+    p = verbs.add_parser(
+        'extrinsics', help='camera poses from a board seen by several cameras, or from surveyed points',
+        description='With --board/--images: the i-th image (or --step-th video frame) of every camera shows the '
+        'board at the same moment (snapshot i). With --points: a YAML with world: {name: [x, y, z]} (m) and '
+        'pixels: {camera: {name: [u, v]}} (px). Poses come from solvePnP, chained over shared snapshots, then '
+        'bundle-adjusted over all cameras and snapshots (scipy least_squares, Huber loss). Intrinsics are kept.',
+    )
+    p.add_argument('rig', help='rig with the intrinsics (path, shipped rig name or URL)')
+    p.add_argument('--board', default=None, help='checkerboard:COLSxROWS:SQUARE_M')
+    p.add_argument('--images', nargs='+', default=[], metavar='CAM=IMG[,IMG...]',
+                   help='board images (or a video) per camera, in snapshot order')
+    p.add_argument('--points', type=Path, default=None, help='YAML of surveyed world points and their pixels')
+    p.add_argument('--step', type=int, default=30, help='use every STEP-th frame of videos (default 30)')
+    p.add_argument('--out', type=Path, required=True, help='rig YAML to write (plus <stem>_cameras/)')
+    return parser
+
+
+def parse_camera_items(items: Sequence[str], flag: str) -> dict[str, str]:
+    """``CAM=VALUE`` items -> dict.
+
+    Raises:
+        CameraError: an item without ``=`` or a camera given twice (names the flag).
+    """
+    out: dict[str, str] = {}
+    for item in items:
+        cam, sep, value = item.partition('=')
+        if not sep or not cam or not value:
+            msg = f'{flag} {item!r}: expected CAM=VALUE'
+            raise CameraError(msg)
+        if cam in out:
+            msg = f'{flag}: camera {cam!r} given twice'
+            raise CameraError(msg)
+        out[cam] = value
+    return out
+
+
+def video_properties(path: Path) -> tuple[int, int, float]:
+    """``(width, height, fps)`` of a video or an image (fps 0 for an image).
+
+    Raises:
+        CameraError: the file is missing or OpenCV cannot read it.
+    """
+    import cv2
+
+    if not path.is_file():
+        msg = f'video {path}: no such file'
+        raise CameraError(msg)
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.suffix.lower() in IMAGE_SUFFIXES else None
+    if image is not None:
+        return int(image.shape[1]), int(image.shape[0]), 0.0
+    capture = cv2.VideoCapture(str(path))
+    try:
+        ok, frame = capture.read()
+        if not ok or frame is None:
+            msg = f'video {path}: OpenCV cannot read a frame'
+            raise CameraError(msg)
+        fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
+        return int(frame.shape[1]), int(frame.shape[0]), fps
+    finally:
+        capture.release()
+
+
+def write_rig(rig, out: Path) -> list[Path]:  # noqa: ANN001 - Rig imported lazily
+    """Write the rig YAML and one ROS camera YAML per camera in ``<out stem>_cameras/``.
+
+    Returns:
+        The files written (rig first).
+    """
+    from constrained_mocap_ros.camera import write_calibration
+
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(rig.to_yaml(), encoding='utf-8')
+    except OSError as err:
+        msg = f'rig {out}: cannot write: {err.strerror or err}'
+        raise CameraError(msg) from err
+    camera_dir = out.parent / f'{out.stem}_cameras'
+    return [out] + [write_calibration(camera_dir / f'{cam.name}.yaml', cam) for cam in rig.cameras]
+
+
+def _run_import(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from constrained_mocap_ros.camera.formats import fit_rig_to_sizes, import_calibration, parse_size
+
+    sizes = {cam: parse_size(v, f'--video-size {cam}') for cam, v in parse_camera_items(args.video_size, '--video-size').items()}
+    rates: dict[str, float] = {}
+    for cam, video in parse_camera_items(args.video, '--video').items():
+        if cam in sizes:
+            msg = f'camera {cam!r}: give --video or --video-size, not both'
+            raise CameraError(msg)
+        width, height, fps = video_properties(Path(video))
+        sizes[cam] = (width, height)
+        if fps > 0:
+            rates[cam] = fps
+    rules = parse_camera_items(args.size_rule, '--size-rule')
+    rig = import_calibration(args.file, args.format, rate_hz=args.rate if args.rate is not None else (rates or None),
+                             length_unit=args.length_unit)
+    if args.name:
+        rig = replace(rig, name=args.name)
+    try:
+        rig, actions = fit_rig_to_sizes(rig, sizes, rules)
+    except CameraError as err:
+        msg = f'{args.file}: {err}'
+        raise CameraError(msg) from err
+    out = args.out or args.file.parent / f'{args.file.name.split(".")[0]}_rig.yaml'
+    written = write_rig(rig, out)
+    print(f'{args.file} ({args.format}): {len(rig)} camera(s) {rig.names}')
+    for cam in rig.cameras:
+        print(f'  {cam!r}')
+    for action in actions:
+        print(f'  size: {action}')
+    unsized = [c.name for c in rig.cameras if c.name not in sizes]
+    if unsized:
+        print(f'  size: not checked against images for {unsized} (give --video or --video-size)')
+    print(f'wrote {written[0]} and {len(written) - 1} camera file(s) in {written[1].parent if len(written) > 1 else "-"}')
+    return 0
+
+
+def board_images(inputs: Sequence[Path], *, step: int = 15):  # noqa: ANN201 - yields (source, image)
+    """``(source, BGR image)`` of every image file, image in a directory, and ``step``-th video frame.
+
+    Raises:
+        CameraError: a missing input, or a file OpenCV cannot read.
+    """
+    import cv2
+
+    for path in inputs:
+        if path.is_dir():
+            files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+            if not files:
+                msg = f'{path}: directory has no images ({sorted(IMAGE_SUFFIXES)})'
+                raise CameraError(msg)
+        elif path.is_file():
+            files = [path]
+        else:
+            msg = f'{path}: no such file or directory'
+            raise CameraError(msg)
+        for file in files:
+            if file.suffix.lower() in IMAGE_SUFFIXES:
+                image = cv2.imread(str(file))
+                if image is None:
+                    msg = f'{file}: OpenCV cannot read this image'
+                    raise CameraError(msg)
+                yield str(file.name), image
+                continue
+            capture = cv2.VideoCapture(str(file))
+            if not capture.isOpened():
+                msg = f'{file}: OpenCV cannot open this video'
+                raise CameraError(msg)
+            index = 0
+            try:
+                while True:
+                    ok, frame = capture.read()
+                    if not ok:
+                        break
+                    if index % max(1, step) == 0:
+                        yield f'{file.name}#{index}', frame
+                    index += 1
+            finally:
+                capture.release()
+            if index == 0:
+                msg = f'{file}: no frame could be read'
+                raise CameraError(msg)
+
+
+def _run_intrinsics(args: argparse.Namespace) -> int:
+    from constrained_mocap_ros.camera import write_calibration
+    from constrained_mocap_ros.camera.board import calibrate_intrinsics, detect_board, parse_board
+
+    board = parse_board(args.board)
+    detections, missed, size = [], [], None
+    for source, image in board_images(args.inputs, step=args.step):
+        image_size = (image.shape[1], image.shape[0])
+        if size is None:
+            size = image_size
+        elif image_size != size:
+            msg = f'{source}: image is {image_size[0]}x{image_size[1]}, the first was {size[0]}x{size[1]}; one camera, one size'
+            raise CameraError(msg)
+        corners = detect_board(image, board)
+        if corners is None:
+            missed.append(source)
+        else:
+            detections.append((source, corners))
+    if len(detections) > args.max_views:
+        keep = {round(i) for i in np.linspace(0, len(detections) - 1, args.max_views)}
+        detections = [d for i, d in enumerate(detections) if i in keep]
+    print(f'{board}: found in {len(detections)} image(s), not found in {len(missed)}' + (f' ({", ".join(missed[:8])}{" ..." if len(missed) > 8 else ""})' if missed else ''))
+    if size is None:
+        msg = 'intrinsics: no image in the inputs'
+        raise CameraError(msg)
+    result = calibrate_intrinsics(detections, board, size, model=args.model, name=args.name or _token(args.out.stem),
+                                  fix_k3=args.fix_k3)
+    print(result.report())
+    path = write_calibration(args.out, result.camera)
+    print(f'wrote {path}')
+    return 0
+
+
+def _token(text: str) -> str:
+    from constrained_mocap_ros.camera.formats.base import camera_name_token
+
+    return camera_name_token(text)
+
+
+def _board_observations(rig, board, items: dict[str, str], step: int) -> list:  # noqa: ANN001
+    from constrained_mocap_ros.camera.board import detect_board
+    from constrained_mocap_ros.camera.extrinsics import Observation
+
+    observations = []
+    for cam_name, value in items.items():
+        cam = rig.camera(cam_name)
+        paths = [Path(p) for p in value.split(',') if p]
+        found = 0
+        for snapshot, (source, image) in enumerate(board_images(paths, step=step)):
+            if (image.shape[1], image.shape[0]) != cam.size:
+                msg = (f'--images {cam_name}: {source} is {image.shape[1]}x{image.shape[0]} but camera {cam_name!r} '
+                       f'is calibrated for {cam.width}x{cam.height} (fit the rig first: calib import --video-size)')
+                raise CameraError(msg)
+            corners = detect_board(image, board)
+            if corners is not None:
+                observations.append(Observation(cam_name, snapshot, board.object_points(), corners, source))
+                found += 1
+        print(f'  {cam_name}: board found in {found} image(s)')
+    return observations
+
+
+def _point_observations(rig, path: Path) -> list:  # noqa: ANN001
+    from constrained_mocap_ros.camera.calibration import load_yaml_mapping
+    from constrained_mocap_ros.camera.extrinsics import Observation
+
+    try:
+        data = load_yaml_mapping(path.read_text(encoding='utf-8'), str(path))
+    except OSError as err:
+        msg = f'--points {path}: cannot read: {err.strerror or err}'
+        raise CameraError(msg) from err
+    world, pixels = data.get('world'), data.get('pixels')
+    if not isinstance(world, dict) or not isinstance(pixels, dict):
+        msg = f'{path}: expected mappings world: {{point: [x, y, z]}} and pixels: {{camera: {{point: [u, v]}}}}'
+        raise CameraError(msg)
+    observations = []
+    for cam_name, seen in pixels.items():
+        rig.camera(cam_name)
+        if not isinstance(seen, dict):
+            msg = f'{path}: pixels.{cam_name} must map point names to [u, v]'
+            raise CameraError(msg)
+        unknown = sorted(set(seen) - set(world))
+        if unknown:
+            msg = f'{path}: pixels.{cam_name} names point(s) {unknown} missing from world'
+            raise CameraError(msg)
+        names = sorted(seen)
+        try:
+            obj = np.array([world[n] for n in names], dtype=np.float64).reshape(-1, 3)
+            px = np.array([seen[n] for n in names], dtype=np.float64).reshape(-1, 2)
+        except (TypeError, ValueError) as err:
+            msg = f'{path}: pixels.{cam_name} / world: points must be [x, y, z] (m) and pixels [u, v] (px)'
+            raise CameraError(msg) from err
+        observations.append(Observation(cam_name, 0, obj, px, str(path)))
+    return observations
+
+
+def _run_extrinsics(args: argparse.Namespace) -> int:
+    from constrained_mocap_ros.camera import load_rig
+    from constrained_mocap_ros.camera.board import parse_board
+    from constrained_mocap_ros.camera.extrinsics import board_world_z_towards_cameras, calibrate_extrinsics
+
+    rig = load_rig(args.rig)
+    if (args.points is None) == (not args.images):
+        msg = 'extrinsics: give either --board with --images, or --points'
+        raise CameraError(msg)
+    if args.points is not None:
+        observations = _point_observations(rig, args.points)
+        result = calibrate_extrinsics(rig, observations)
+    else:
+        if args.board is None:
+            msg = 'extrinsics: --images needs --board'
+            raise CameraError(msg)
+        board = parse_board(args.board)
+        if not board.orientation_is_unique:
+            msg = (f'--board {args.board}: {board.cols} + {board.rows} inner corners is even, so the board looks the same '
+                   'after a half turn and cameras cannot agree on its frame; use a board with cols + rows odd (e.g. 4x7)')
+            raise CameraError(msg)
+        observations = _board_observations(rig, board, parse_camera_items(args.images, '--images'), args.step)
+        anchor = min((o.snapshot for o in observations), default=0,
+                     key=lambda s: (-sum(o.snapshot == s for o in observations), s))
+        result = board_world_z_towards_cameras(calibrate_extrinsics(rig, observations, anchor=anchor))
+        print(f'world frame: the board in snapshot {anchor} (seen by '
+              f'{sum(o.snapshot == anchor for o in observations)} camera(s)), origin at its first inner corner, '
+              'x along its first row, z towards the cameras')
+    print(result.report())
+    written = write_rig(result.rig, args.out)
+    print(f'wrote {written[0]}')
+    return 0
+
+
+def _run_export(args: argparse.Namespace) -> int:
+    from constrained_mocap_ros.camera import load_rig
+    from constrained_mocap_ros.camera.formats import export_calibration
+
+    rig = load_rig(args.rig)
+    written = export_calibration(rig, args.out, args.format)
+    print(f'{rig.source or args.rig}: {len(rig)} camera(s) {rig.names} -> {args.format}')
+    for path in written:
+        print(f'  wrote {path}')
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run a ``calib`` verb."""
+    verbs = {'import': _run_import, 'export': _run_export, 'intrinsics': _run_intrinsics, 'extrinsics': _run_extrinsics}
+    return verbs[args.calib_verb](args)
