@@ -189,7 +189,7 @@ def frame_set_at(bag: Any, index: int, cameras: list[str], *, slop_ns: int) -> t
     count = 0
     for fs in bag.iter_frame_sets(cameras, complete_only=False, slop_ns=slop_ns):
         if count == index:
-            return fs.stamp_ns, {name: img for name, (_, img) in fs.images.items()}
+            return fs.stamp_ns, dict(fs.messages)
         count += 1
     msg = f'bag {bag.path}: no frame set {index} (it has {count})'
     raise PreviewError(msg)

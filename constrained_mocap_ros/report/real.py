@@ -109,12 +109,12 @@ def real_figures(bag: Path, result: Path, model: Any, rig: Any, threshold: float
     from constrained_mocap_ros.bag import BagReader
     from constrained_mocap_ros.bag.poses import read_pose_track
     from constrained_mocap_ros.eval.poses import read_diagnostics
-    from constrained_mocap_ros.pipeline.topics import FRAME_DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
+    from constrained_mocap_ros.bag.topics import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, TF_TOPIC
 
     from .preview import pose_preview, write_png
 
     poses = read_pose_track(result, model, joint_topic=JOINT_STATES_TOPIC, tf_topic=TF_TOPIC)
-    diags = read_diagnostics(result, FRAME_DIAGNOSTICS_TOPIC)
+    diags = read_diagnostics(result, DIAGNOSTICS_TOPIC)
     stamps = sorted(poses)
     if not stamps:
         msg = f'report: {result} holds no tracked pose'
@@ -143,7 +143,7 @@ def real_figures(bag: Path, result: Path, model: Any, rig: Any, threshold: float
         for index, fs in enumerate(reader.iter_frame_sets(rig.names, complete_only=False, slop_ns=slop_ns)):
             if fs.stamp_ns not in wanted:
                 continue
-            images = {n: img for n, (_, img) in fs.images.items()}
+            images = dict(fs.messages)
             d = diags.get(fs.stamp_ns, {})
             title = (f'frame {index}  t={(fs.stamp_ns - t0) * 1e-9:.2f} s  confidence {d.get("confidence", float("nan")):.2f}'
                      f'{"  LOST" if d.get("lost") else ""}')

@@ -220,7 +220,7 @@ def _bag_frames(bag: Path, cameras: list[str] | None, start: int, count: int | N
         if count is not None and index >= start + count:
             break
         if index >= start:
-            yield index, {camera: rgb for camera, (_, rgb) in frame_set.images.items()}
+            yield index, dict(frame_set.messages)
 
 
 def run_detect(args: argparse.Namespace) -> int:

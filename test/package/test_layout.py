@@ -148,6 +148,7 @@ ROSDEP_KEYS: dict[str, str | None] = {
     'rosbags': 'python3-rosbags-pip',
     'c3d': None,
     'threadpoolctl': None,
+    'ai_edge_litert': None,  # the optional BlazePose detector (extra `keypoints`)
 }
 #: ROS 2 packages whose rosdep key is their package name.
 ROS_PACKAGES = {

@@ -56,8 +56,8 @@ def test_ingest_stamps_are_video_time_with_offsets(tmp_path, rig):
         sets = list(bag.iter_frame_sets(['cam0', 'cam1']))
     assert [fs.stamp_ns for fs in sets] == expected
     # cam1's first ingested frame is frame 2 of its video: the offset aligned the sources.
-    assert [frame_index(fs.images['cam0'][1]) for fs in sets] == [0, 1, 2, 3, 4, 5]
-    assert [frame_index(fs.images['cam1'][1]) for fs in sets] == [2, 3, 4, 5, 6, 7]
+    assert [frame_index(fs.messages['cam0']) for fs in sets] == [0, 1, 2, 3, 4, 5]
+    assert [frame_index(fs.messages['cam1']) for fs in sets] == [2, 3, 4, 5, 6, 7]
 
 
 def test_image_folder_is_stamped_index_over_fps(tmp_path, rig):
@@ -83,7 +83,7 @@ def test_camera_info_and_rig_follow_the_resize(tmp_path, rig):
     np.testing.assert_allclose(np.asarray(info.k).reshape(3, 3), expected.K)
     np.testing.assert_allclose(stored.camera('cam0').K, expected.K)
     assert stored.camera('cam0').rate_hz == FPS
-    assert sets[0].images['cam0'][1].shape == (30, 40, 3)
+    assert sets[0].messages['cam0'].shape == (30, 40, 3)
 
 
 def test_wrong_size_names_camera_file_and_both_sizes(tmp_path, rig):
