@@ -7,7 +7,9 @@ conventions the package uses so that no caller has to remember them:
   extrinsic ``'xyz'`` Euler sequence; :func:`rpy_from_matrix` returns pitch in [-pi/2, pi/2];
 * quaternions are ``(x, y, z, w)`` (ROS message order, SciPy's default scalar-last order).
 
-Every function accepts one rotation or a stack (leading batch dimensions).
+Every function accepts one rotation or a stack (leading batch dimensions). Inputs are copied:
+SciPy 1.11 (Ubuntu 24.04's) refuses read-only arrays such as the kinematic tree's cached
+transforms.
 """
 from __future__ import annotations
 
@@ -37,7 +39,7 @@ def matrix_from_rpy(rpy: npt.ArrayLike) -> FloatArray:
     Returns:
         shape (..., 3, 3).
     """
-    rpy = np.asarray(rpy, dtype=np.float64)
+    rpy = np.array(rpy, dtype=np.float64)
     return Rotation.from_euler('xyz', rpy.reshape(-1, 3)).as_matrix().reshape(*rpy.shape[:-1], 3, 3)
 
 
@@ -50,7 +52,7 @@ def rpy_from_matrix(rot: npt.ArrayLike) -> FloatArray:
     Returns:
         shape (..., 3), ``(roll, pitch, yaw)`` in rad.
     """
-    rot = np.asarray(rot, dtype=np.float64)
+    rot = np.array(rot, dtype=np.float64)
     with warnings.catch_warnings():
         # At pitch +-pi/2 only roll - yaw (or roll + yaw) is determined; SciPy then sets yaw to 0
         # and warns. That is a valid answer (e.g. a URDF cylinder along x), not a problem to report.
@@ -68,7 +70,7 @@ def matrix_from_quaternion(xyzw: npt.ArrayLike) -> FloatArray:
     Returns:
         shape (..., 3, 3).
     """
-    xyzw = np.asarray(xyzw, dtype=np.float64)
+    xyzw = np.array(xyzw, dtype=np.float64)
     return Rotation.from_quat(xyzw.reshape(-1, 4)).as_matrix().reshape(*xyzw.shape[:-1], 3, 3)
 
 
@@ -81,7 +83,7 @@ def quaternion_from_matrix(rot: npt.ArrayLike) -> FloatArray:
     Returns:
         shape (..., 4), ``(x, y, z, w)`` (ROS order).
     """
-    rot = np.asarray(rot, dtype=np.float64)
+    rot = np.array(rot, dtype=np.float64)
     quat = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_quat(canonical=True)
     return quat.reshape(*rot.shape[:-2], 4)
 

@@ -63,3 +63,16 @@ def test_matrix_taking_z_to() -> None:
         np.testing.assert_allclose(rot @ [0, 0, 1], np.asarray(d) / np.linalg.norm(d), atol=1e-12)
         np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)
         assert np.linalg.det(rot) > 0
+
+
+def test_read_only_inputs_are_accepted() -> None:
+    """The kinematic tree hands out read-only cached transforms; SciPy 1.11 refuses those as is."""
+    rot = matrix_from_rpy([0.1, -0.2, 0.3])
+    rot.setflags(write=False)
+    quat = quaternion_from_matrix(rot)
+    quat.setflags(write=False)
+    rpy = np.array([0.1, -0.2, 0.3])
+    rpy.setflags(write=False)
+    np.testing.assert_allclose(matrix_from_quaternion(quat), rot, atol=1e-12)
+    np.testing.assert_allclose(rpy_from_matrix(rot), rpy, atol=1e-12)
+    np.testing.assert_allclose(matrix_from_rpy(rpy), rot, atol=1e-12)
