@@ -35,8 +35,16 @@ tracker:
     stale_timeout: 1.0
     # Parent frame of the published poses.
     world_frame: world
-    # Topic of the TransformStamped segment poses.
+    # Publish the poses as transforms (tf_topic, and /tf where tf2_msgs is installed); false = /joint_states and /mocap/root_pose only.
+    publish_tf: true
+    # ``segments``: world -> every segment frame (a flat tree for TF viewers; do not run robot_state_publisher next to it); ``root``: world -> the root segment only, robot_state_publisher with the URDF (export-urdf or /robot_description) turns /joint_states into the other links.
+    tf_mode: segments
+    # Topic of the TransformStamped poses.
     tf_topic: /mocap/tf
+    # Publish the model's URDF on /robot_description and the rig cameras (world -> <camera>_optical) on tf_static_topic (and /tf_static where tf2_msgs is installed), latched, once model and rig are known.
+    publish_description: true
+    # Topic of the latched TransformStamped camera poses.
+    tf_static_topic: /mocap/tf_static
     # Flow-control acks for the player; '' = none.
     ack_topic: /mocap/tracker/ack
     # Send ``ready`` only when every topic of ``wait_for_outputs`` has this many subscribers (so a recorder misses nothing).

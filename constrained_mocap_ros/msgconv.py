@@ -8,6 +8,8 @@ helpers read what the nodes need from those bytes without deserialising.
 from __future__ import annotations
 
 import struct
+from collections.abc import Mapping
+from typing import Any
 
 from constrained_mocap_ros.errors import MocapError
 
@@ -15,6 +17,8 @@ __all__ = [
     'HEADER_FIRST_TYPES',
     'MsgconvError',
     'header_stamp_ns',
+    'message_stamp_ns',
+    'stamp_layout',
     'ns_to_sec_nsec',
     'sec_nsec_to_ns',
 ]
@@ -66,6 +70,60 @@ def header_stamp_ns(raw: bytes | memoryview) -> int:
         msg = f'serialized message has encapsulation {bytes(raw[:2]).hex()}, expected CDR (0000/0001)'
         raise MsgconvError(msg)
     return sec_nsec_to_ns(sec, nsec)
+
+
+#: :func:`stamp_layout` values: the first field is a std_msgs/Header; the first field is a
+#: sequence of header-first messages (tf2_msgs/TFMessage, visualization_msgs/MarkerArray).
+HEADER, FIRST_ELEMENT_HEADER = 'header', 'first_element_header'
+
+
+def _first_field(fielddefs: Mapping[str, Any], msgtype: str) -> tuple[Any, Any] | None:
+    fields = fielddefs.get(msgtype, ((), ()))[1]
+    return fields[0][1] if fields else None
+
+
+def stamp_layout(msgtype: str, fielddefs: Mapping[str, Any]) -> str | None:
+    """Where the header stamp of ``msgtype`` sits: :data:`HEADER`, :data:`FIRST_ELEMENT_HEADER` or None.
+
+    Args:
+        msgtype: ``pkg/msg/Name``.
+        fielddefs: a rosbags typestore's ``fielddefs``.
+    """
+    if msgtype == 'std_msgs/msg/Header':
+        return HEADER
+    first = _first_field(fielddefs, msgtype)
+    if first is None:
+        return None
+    kind, detail = first
+    if getattr(kind, 'name', '') == 'NAME' and detail == 'std_msgs/msg/Header':
+        return HEADER
+    if getattr(kind, 'name', '') == 'SEQUENCE' and getattr(detail[0][0], 'name', '') == 'NAME':
+        element = _first_field(fielddefs, detail[0][1])
+        if element is not None and getattr(element[0], 'name', '') == 'NAME' and element[1] == 'std_msgs/msg/Header':
+            return FIRST_ELEMENT_HEADER
+    return None
+
+
+def message_stamp_ns(raw: bytes | memoryview, layout: str | None) -> int | None:
+    """The header stamp (ns) of serialized bytes of a type with :func:`stamp_layout` ``layout``.
+
+    Returns:
+        The stamp, or None for a type without a header or an empty sequence.
+
+    Raises:
+        MsgconvError: as :func:`header_stamp_ns`.
+    """
+    if layout == HEADER:
+        return header_stamp_ns(raw)
+    if layout != FIRST_ELEMENT_HEADER:
+        return None
+    if len(raw) < 8:
+        msg = f'serialized message of {len(raw)} bytes is too short for a sequence length'
+        raise MsgconvError(msg)
+    # CDR: uint32 element count right after the encapsulation header, then the first element's
+    # header stamp (int32 sec, uint32 nanosec), 4-byte aligned as it is.
+    count = struct.unpack_from('>I' if (raw[0], raw[1]) == _CDR_BE else '<I', raw, 4)[0]
+    return header_stamp_ns(bytes(raw[:4]) + bytes(raw[8:])) if count else None
 
 
 def sec_nsec_to_ns(sec: int, nanosec: int) -> int:

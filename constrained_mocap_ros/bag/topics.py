@@ -13,10 +13,13 @@ __all__ = [
     'MARKERS_TOPIC',
     'MODEL_TOPIC',
     'RIG_TOPIC',
+    'ROBOT_DESCRIPTION_TOPIC',
     'ROOT_POSE_TOPIC',
     'ROS_DIAGNOSTICS_TOPIC',
+    'TF_STATIC_TOPIC',
     'TF_TOPIC',
     'TRACKER_ACK_TOPIC',
+    'TRACKER_TF_STATIC_TOPIC',
     'TRACKER_TF_TOPIC',
     'camera_info_topic',
     'image_topic',
@@ -32,14 +35,22 @@ GROUND_TRUTH_JOINT_STATES_TOPIC = '/ground_truth/joint_states'
 GROUND_TRUTH_TF_TOPIC = '/ground_truth/tf'
 #: sensor_msgs/JointState with every model joint: the tracker's result (node and ``track``).
 JOINT_STATES_TOPIC = '/joint_states'
-#: tf2_msgs/TFMessage with world -> segment poses: ``track``'s result bag, the recorder's output.
+#: tf2_msgs/TFMessage with the tracked poses (``tf_mode`` segments: world -> every segment; root:
+#: world -> root segment): ``track``'s result bag, the recorder's output.
 TF_TOPIC = '/tf'
+#: tf2_msgs/TFMessage, latched: world -> <camera>_optical of every rig camera.
+TF_STATIC_TOPIC = '/tf_static'
+#: std_msgs/String, latched: the model's URDF (as robot_state_publisher publishes it).
+ROBOT_DESCRIPTION_TOPIC = '/robot_description'
 #: std_msgs/String, one JSON object per tracked frame set (``FrameResult.diagnostics()``).
 DIAGNOSTICS_TOPIC = '/mocap/diagnostics'
 #: geometry_msgs/PoseStamped model2world of the tracker node.
 ROOT_POSE_TOPIC = '/mocap/root_pose'
 #: geometry_msgs/TransformStamped world -> segment of the tracker node (one per segment and set).
 TRACKER_TF_TOPIC = '/mocap/tf'
+#: geometry_msgs/TransformStamped world -> <camera>_optical of the tracker node (latched; the
+#: recorder writes them as one tf2_msgs/TFMessage on /tf_static).
+TRACKER_TF_STATIC_TOPIC = '/mocap/tf_static'
 #: visualization_msgs/MarkerArray of the posed model.
 MARKERS_TOPIC = '/mocap/markers'
 #: sensor_msgs/JointState used as a named vector of constraint distances (m).

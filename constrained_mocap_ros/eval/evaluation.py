@@ -26,7 +26,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ['evaluate', 'expected_stamps', 'match_stamps', 'pedal_circles', 'stamp_tolerance_ns']
+__all__ = ['check_inputs', 'evaluate', 'expected_stamps', 'match_stamps', 'pedal_circles', 'stamp_tolerance_ns']
 
 #: A foot path is drawn with its fitted circle when the fit's RMS is below this fraction of the radius.
 CIRCLE_PLOT_MAX_RMS_FRACTION = 0.25
@@ -167,8 +167,72 @@ def _report_missing(path: str, run: dict[str, Any]) -> None:
               f'result (counted as lost): stamps {shown}', file=sys.stderr)
 
 
+def check_inputs(args: argparse.Namespace) -> None:
+    """Fail before any work when a bag lacks what ``eval`` compares.
+
+    The truth bag needs ``/ground_truth/joint_states`` and ``/ground_truth/tf``; each result bag
+    ``/joint_states`` and ``/tf``.
+
+    Raises:
+        EvalError: naming the bag and the missing topics.
+        BagError: a bag cannot be read.
+    """
+    from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
+    from constrained_mocap_ros.bag.topics import JOINT_STATES_TOPIC, TF_TOPIC
+    from constrained_mocap_ros.eval.errors import EvalError
+
+    wanted = [(args.truth, (GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC), 'ground truth', '--truth')]
+    for path, flag in ((args.result, 'result bag'), (getattr(args, 'compare', None), '--compare')):
+        if path:
+            wanted.append((path, (JOINT_STATES_TOPIC, TF_TOPIC), 'tracking results', flag))
+    for path, topics, what, flag in wanted:
+        with BagReader(path) as bag:
+            present = set(bag.topics)
+        missing = [t for t in topics if t not in present]
+        if missing:
+            hint = (' (a bag from `constrained-mocap synth` has it; a recorded or real-footage bag has none)'
+                    if what == 'ground truth' else '')
+            msg = (f'{flag} {path} has no {what}: topics {", ".join(missing)} missing{hint}; '
+                   f'it has {", ".join(sorted(present)) or "no topics"}')
+            raise EvalError(msg)
+
+
+class _Steps:
+    """Progress of ``eval`` on stderr: one tqdm step per stage (off unless ``args.progress``)."""
+
+    def __init__(self, args: argparse.Namespace, stages: list[str]) -> None:
+        self._bar = None
+        if getattr(args, 'progress', False):
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=len(stages), desc='eval', unit='step', file=sys.stderr)
+
+    def __call__(self, stage: str) -> None:
+        if self._bar is not None:
+            self._bar.set_postfix_str(stage)
+            self._bar.update(1)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
-    """Compute metrics (and plots with ``--out``); returns the metrics dict."""
+    """Compute metrics (and plots with ``--out``); returns the metrics dict.
+
+    ``args.progress`` (optional, default False) shows the stages on stderr.
+    """
+    check_inputs(args)
+    stages = ['model', 'ground truth', 'result'] + (['compare'] if args.compare else []) + (
+        ['plots'] if args.out else [])
+    steps = _Steps(args, stages)
+    try:
+        return _evaluate(args, steps)
+    finally:
+        steps.close()
+
+
+def _evaluate(args: argparse.Namespace, step: _Steps) -> dict[str, Any]:
     import numpy as np
 
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC
@@ -184,7 +248,9 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     from constrained_mocap_ros.bag.poses import read_pose_track
 
     model = _model(args)
+    step('model')
     truth = read_pose_track(args.truth, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
+    step('ground truth')
     tolerance_ms = getattr(args, 'stamp_tolerance', None)
     if tolerance_ms is not None and not tolerance_ms >= 0.0:
         msg = f'--stamp-tolerance must be >= 0 ms, got {tolerance_ms!r}'
@@ -192,12 +258,14 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     tolerance = stamp_tolerance_ns(truth) if tolerance_ms is None else round(tolerance_ms * 1e6)
     expected = expected_stamps(args.truth, truth, tolerance)
     main = _load_run(args.result, model, truth, expected, tolerance)
+    step('result')
     _report_missing(args.result, main)
     metrics = summarize(model, main['est'], main['truth'], lost=main['lost'], missing=len(main['missing']))
     metrics['result'] = str(args.result)
     cmp = None
     if args.compare:
         cmp = _load_run(args.compare, model, truth, expected, tolerance)
+        step('compare')
         _report_missing(args.compare, cmp)
         metrics['compare'] = summarize(model, cmp['est'], cmp['truth'], lost=cmp['lost'], missing=len(cmp['missing']))
         metrics['compare']['result'] = str(args.compare)
@@ -230,4 +298,5 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
                 (np.array(cmp['stamps']) - t0) * 1e-9 if cmp else None,
                 title=f'{model.name}: constraint distance (Fig. 12)')
         (out / 'metrics.json').write_text(json.dumps(metrics, indent=2), encoding='utf-8')
+        step('plots')
     return metrics

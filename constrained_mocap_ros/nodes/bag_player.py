@@ -49,6 +49,8 @@ from :class:`~constrained_mocap_ros.pipeline.node_configs.BagPlayerConfig`:
         frame sets (a software-synchronised rig stamps each camera's image itself); the launcher
         gives it. Default 0: a frame set is one exact stamp.
     exit_when_done (bool): Exit after the last message (and the last ack). Default true.
+    progress_file (str): After each ack write the count of acknowledged frame sets into this
+        file (``constrained-mocap run`` shows it as a progress bar). Default '' (none).
 """
 
 from __future__ import annotations
@@ -231,6 +233,8 @@ class BagPlayer(Node):
         if p['ack_topic']:
             self.create_subscription(Header, p['ack_topic'], self._on_ack, ACK_QOS)
         self.published = 0
+        self.acknowledged = 0
+        self._warn_progress = True  # warn once about an unwritable progress_file
         self.ack_timeouts = 0
         self.done = threading.Event()
         self.exit_status = 0
@@ -284,7 +288,22 @@ class BagPlayer(Node):
             if msg.frame_id != 'ready':
                 stamp = time_to_ns(msg.stamp)
                 self._in_flight.acked(stamp)
+                self.acknowledged += 1
             self._ack_lock.notify_all()
+        if msg.frame_id != 'ready' and self.config.progress_file:
+            self._write_progress(self.acknowledged)
+
+    def _write_progress(self, count: int) -> None:
+        """Replace ``progress_file`` with ``count`` (atomically: a reader never sees half a number)."""
+        path = Path(self.config.progress_file)
+        tmp = path.with_name(f'{path.name}.tmp')
+        try:
+            tmp.write_text(f'{count}\n', encoding='utf-8')
+            tmp.replace(path)
+        except OSError as err:
+            if self._warn_progress:
+                self.get_logger().warning(f'cannot write progress_file {str(path)!r}: {err}')
+                self._warn_progress = False
 
     # ------------------------------------------------------------------ playback
     def _play_guarded(self) -> None:

@@ -5,7 +5,16 @@ publisher of it is discovered, with a QoS adapted to the publishers like
 ``ros2 bag record`` does (reliable / transient-local only if every publisher offers
 it); the offered profiles go into the bag's metadata. TF-like topics (the tracker's
 geometry_msgs/TransformStamped streams) are written as tf2_msgs/TFMessage on ``/tf``,
-one TFMessage per header stamp, so bag viewers show the skeleton.
+one TFMessage per header stamp, so bag viewers show the skeleton; the latched camera
+transforms (``tf_static_topics``) likewise as one latched TFMessage on ``/tf_static``.
+
+Bag times (``log_time``): with ``header`` (default) a message's bag time is its header stamp
+(the frame-set stamp for the tracker's outputs), so ``ros2 bag play`` of the recording next to
+the image bag keeps the body in step with the images. Latched topics, messages without a
+header (std_msgs/String) and ``node_clock_topics`` (/diagnostics, stamped by a node's clock)
+get the bag time of the last header-stamped message; those arriving before the first one are
+written with it. ``receive`` stamps every message with the recorder's clock on arrival, as
+``ros2 bag record`` does.
 
 Every received message is handed to the writer in its callback; SIGINT/SIGTERM end the
 spin and :meth:`Recorder.close` writes the pending TF group and closes the bag.
@@ -17,6 +26,10 @@ Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.R
     tf_topics (str[]): Topics of TransformStamped written to ``/tf`` as TFMessage
         instead of themselves. Default ``['/mocap/tf']``.
     tf_output (str): Topic of the TFMessages in the bag. Default ``/tf``.
+    tf_static_topics (str[]), tf_static_output (str): the same for the latched camera
+        transforms. Default ``['/mocap/tf_static']`` -> ``/tf_static``.
+    log_time (str): ``header`` or ``receive`` (see above). Default ``header``.
+    node_clock_topics (str[]): Topics whose header stamps are a node's clock. Default ``['/diagnostics']``.
     discovery_period (float, s): How often to look for publishers of missing topics.
 """
 
@@ -31,7 +44,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
+from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns, message_stamp_ns, stamp_layout
 from constrained_mocap_ros.nodes.common import (
     NodeError,
     closing_logger,
@@ -117,8 +130,13 @@ class Recorder(Node):
         self.output = cfg.output
         storage = cfg.storage
         topics = list(cfg.topics)
-        self.tf_topics = set(cfg.tf_topics)
+        #: TransformStamped topic -> the TFMessage topic it is written to.
+        self.tf_outputs = {**{t: cfg.tf_output for t in cfg.tf_topics},
+                           **{t: cfg.tf_static_output for t in cfg.tf_static_topics}}
         self.tf_output = cfg.tf_output
+        self._static_outputs = {cfg.tf_static_output}
+        self.log_time = cfg.log_time
+        self._node_clock_topics = set(cfg.node_clock_topics)
         period = cfg.discovery_period
         if not self.output:
             raise NodeError('recorder: parameter output is empty; pass --ros-args -p output:=DIR')
@@ -137,7 +155,14 @@ class Recorder(Node):
         self._lock = threading.Lock()
         self._connections: dict[str, Any] = {}
         self._subs: dict[str, Any] = {}
-        self._tf_pending: tuple[int, int, list[Any]] | None = None
+        #: Per TFMessage topic: the group being collected, (header stamp, receive time, transforms).
+        self._tf_pending: dict[str, tuple[int, int, list[Any]]] = {}
+        #: Per recorded topic whose header stamp is its bag time: the stamp layout (msgconv.stamp_layout).
+        self._stamped: dict[str, str] = {}
+        #: The last header stamp written (ns), the bag time of unstamped and latched messages.
+        self._last_stamp: int | None = None
+        #: (bag topic, bytes) received before the first header stamp.
+        self._held: list[tuple[str, bytes]] = []
         self._closed = False
         self.counts: dict[str, int] = {}
         self.create_timer(float(period), self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -169,15 +194,22 @@ class Recorder(Node):
                 self._subs[topic] = None
                 continue
             offered = [qos_to_rosbags(i.qos_profile) for i in infos]
+            latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
             with self._lock:
-                if topic in self.tf_topics and msgtype == TF_TYPE:
-                    if self.tf_output not in self._connections:
-                        self._writer.add_connection(self.tf_output, TFMESSAGE_TYPE, offered)
-                        self._connections[self.tf_output] = self.tf_output
-                    callback = self._tf_callback(topic)
+                if topic in self.tf_outputs and msgtype == TF_TYPE:
+                    output = self.tf_outputs[topic]
+                    if output not in self._connections:
+                        self._writer.add_connection(output, TFMESSAGE_TYPE, offered)
+                        self._connections[output] = output
+                    if not latched:
+                        self._stamped[output] = 'tf'
+                    callback = self._tf_callback(topic, output)
                 else:
                     self._writer.add_connection(topic, msgtype, offered)
                     self._connections[topic] = topic
+                    layout = stamp_layout(msgtype, self._typestore.fielddefs)
+                    if layout is not None and not latched and topic not in self._node_clock_topics:
+                        self._stamped[topic] = layout
                     callback = self._callback(topic)
             self.counts[topic] = 0
             self._subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
@@ -192,17 +224,53 @@ class Recorder(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def _log_time(self, topic: str, raw: bytes, stamp_ns: int | None = None) -> int | None:
+        """Bag time of a message on bag topic ``topic`` (see the module docstring); None = hold it.
+
+        ``stamp_ns``: its header stamp when the caller read it already. Caller holds the lock.
+        """
+        if self.log_time == 'receive':
+            return self._now_ns()
+        layout = self._stamped.get(topic)
+        if stamp_ns is None and layout is not None and layout != 'tf':
+            try:
+                stamp_ns = message_stamp_ns(raw, layout)
+            except MsgconvError:
+                stamp_ns = None
+        if layout is not None and stamp_ns is not None:
+            self._last_stamp = stamp_ns
+            return stamp_ns
+        return self._last_stamp
+
+    def _write(self, topic: str, raw: bytes, log_ns: int | None) -> None:
+        """Write (or, without a bag time yet, hold) one message; caller holds the lock.
+
+        The latched camera transforms come in one burst before any result: a message of another
+        topic ends it, so their TFMessage is written first.
+        """
+        if topic not in self._static_outputs:
+            for output in [o for o in self._tf_pending if o in self._static_outputs]:
+                self._flush_tf(output)
+        if log_ns is None:
+            self._held.append((topic, raw))
+            return
+        for held_topic, held_raw in self._held:
+            self._writer.write(held_topic, log_ns, held_raw)
+        self._held.clear()
+        self._writer.write(topic, log_ns, raw)
+
     def _callback(self, topic: str) -> Any:
         def write(raw: bytes) -> None:
             with self._lock:
                 if self._closed:
                     return
-                self._writer.write(self._connections[topic], self._now_ns(), raw)
+                conn = self._connections[topic]
+                self._write(conn, raw, self._log_time(conn, raw))
                 self.counts[topic] += 1
 
         return write
 
-    def _tf_callback(self, topic: str) -> Any:
+    def _tf_callback(self, topic: str, output: str) -> Any:
         def collect(raw: bytes) -> None:
             try:
                 stamp = header_stamp_ns(raw)
@@ -214,30 +282,37 @@ class Recorder(Node):
                 if self._closed:
                     return
                 self.counts[topic] += 1
-                if self._tf_pending is not None and self._tf_pending[0] != stamp:
-                    self._flush_tf()
-                if self._tf_pending is None:
-                    self._tf_pending = (stamp, self._now_ns(), [])
-                self._tf_pending[2].append(transform)
+                pending = self._tf_pending.get(output)
+                if pending is not None and pending[0] != stamp:
+                    self._flush_tf(output)
+                    pending = None
+                if pending is None:
+                    pending = self._tf_pending[output] = (stamp, self._now_ns(), [])
+                pending[2].append(transform)
 
         return collect
 
-    def _flush_tf(self) -> None:
-        """Write the pending TF group as one TFMessage (caller holds the lock)."""
-        if self._tf_pending is None:
+    def _flush_tf(self, output: str) -> None:
+        """Write the pending TF group of ``output`` as one TFMessage (caller holds the lock)."""
+        pending = self._tf_pending.pop(output, None)
+        if pending is None:
             return
-        _, received_ns, transforms = self._tf_pending
-        self._tf_pending = None
+        stamp, received_ns, transforms = pending
         cls = self._typestore.types[TFMESSAGE_TYPE]
         raw = self._typestore.serialize_cdr(cls(transforms=transforms), TFMESSAGE_TYPE)
-        self._writer.write(self._connections[self.tf_output], received_ns, raw)
+        log_ns = received_ns if self.log_time == 'receive' else self._log_time(output, raw, stamp)
+        self._write(self._connections[output], raw, log_ns)
 
     def close(self) -> None:
         """Write what is pending and close the bag (idempotent)."""
         with self._lock:
             if self._closed:
                 return
-            self._flush_tf()
+            for output in list(self._tf_pending):
+                self._flush_tf(output)
+            for topic, raw in self._held:  # no header stamp ever arrived: the time of arrival is all there is
+                self._writer.write(topic, self._now_ns(), raw)
+            self._held.clear()
             self._closed = True
             self._writer.close()
         total = sum(self.counts.values())

@@ -14,10 +14,14 @@ Data flow (callbacks never block):
   size, NaN calibration), runs the core through :func:`run_core` and publishes.
 
 Outputs: ``/joint_states`` (sensor_msgs/JointState, every model joint),
-``/mocap/root_pose`` (geometry_msgs/PoseStamped, model2world), ``tf_topic``
-(geometry_msgs/TransformStamped world -> each segment, one message per segment and
-frame set; the recorder writes them as tf2_msgs/TFMessage on /tf, since tf2_msgs cannot
-be imported here), ``/mocap/markers`` (visualization_msgs/MarkerArray of the posed
+``/mocap/root_pose`` (geometry_msgs/PoseStamped, model2world), with ``publish_tf`` ``tf_topic``
+(geometry_msgs/TransformStamped, one message per transform and frame set; ``tf_mode``
+``segments``: world -> each segment, ``root``: world -> the root segment for
+robot_state_publisher; the recorder writes them as tf2_msgs/TFMessage on /tf, since
+tf2_msgs cannot be imported here; where it can, the node also publishes /tf), with
+``publish_description`` once model and rig are known the URDF on ``/robot_description``
+(std_msgs/String) and the cameras on ``tf_static_topic`` (TransformStamped world ->
+``<camera>_optical``; and /tf_static where tf2_msgs is installed), all latched, ``/mocap/markers`` (visualization_msgs/MarkerArray of the posed
 model), ``/mocap/constraint_residuals`` (sensor_msgs/JointState used as a named,
 stamped vector: ``name`` = constraint set, ``position`` = mean distance in m),
 ``/mocap/diagnostics`` (std_msgs/String, one JSON object per tracked frame set: the core's
@@ -78,14 +82,16 @@ from constrained_mocap_ros.nodes.bag_player import ACK_QOS
 from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_config, declare_parameters, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.node_configs import TrackerNodeConfig
-from constrained_mocap_ros.pipeline.results import frame_messages, serialized
+from constrained_mocap_ros.pipeline.results import description_messages, frame_messages, serialized
 from constrained_mocap_ros.bag.topics import (
     CONSTRAINT_RESIDUALS_TOPIC,
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     MARKERS_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
     ROOT_POSE_TOPIC,
     ROS_DIAGNOSTICS_TOPIC,
+    TF_STATIC_TOPIC,
     TF_TOPIC,
 )
 from constrained_mocap_ros.sync import FrameGrouper, FrameSet
@@ -96,6 +102,8 @@ __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'main', 'run_core']
 #: QoS of the /mocap/model and /mocap/rig subscriptions: latched (reliable, transient local, last
 #: message), as bag writers record them and bag_player offers them, so a late tracker still gets them.
 DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: QoS of the camera TransformStamped on ``tf_static_topic``: latched, deep enough for every camera.
+STATIC_TF_QOS = QoSProfile(depth=64, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 # ---------------------------------------------------------------------------------- core adapter
@@ -193,13 +201,21 @@ class TrackerNode(Node):
         # Publishers (they publish the serialized bytes of pipeline.frame_messages).
         self.pub_joints = self.create_publisher(JointState, JOINT_STATES_TOPIC, 10)
         self.pub_root = self.create_publisher(PoseStamped, ROOT_POSE_TOPIC, 10)
-        self.pub_tf = self.create_publisher(TransformStamped, cfg.tf_topic, 1000)
         try:  # A real ROS 2 install has tf2_msgs: then also publish /tf for RViz and tf2 listeners.
             from tf2_msgs.msg import TFMessage
-
-            self.pub_real_tf = self.create_publisher(TFMessage, TF_TOPIC, 100)
         except ImportError:
-            self.pub_real_tf = None
+            TFMessage = None  # noqa: N806 - the message class, or None without tf2_msgs
+        self.pub_tf = self.pub_real_tf = None
+        if cfg.publish_tf:
+            self.pub_tf = self.create_publisher(TransformStamped, cfg.tf_topic, 1000)
+            self.pub_real_tf = self.create_publisher(TFMessage, TF_TOPIC, 100) if TFMessage else None
+        self.pub_description = self.pub_tf_static = self.pub_real_tf_static = None
+        if cfg.publish_description:
+            self.pub_description = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, DESCRIPTION_QOS)
+            # Latched, one TransformStamped per camera: keep them all for late subscribers.
+            self.pub_tf_static = self.create_publisher(TransformStamped, cfg.tf_static_topic, STATIC_TF_QOS)
+            self.pub_real_tf_static = (self.create_publisher(TFMessage, TF_STATIC_TOPIC, DESCRIPTION_QOS)
+                                       if TFMessage else None)
         self.pub_markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, 5)
         self.pub_residuals = self.create_publisher(JointState, CONSTRAINT_RESIDUALS_TOPIC, 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, ROS_DIAGNOSTICS_TOPIC, 10)
@@ -211,6 +227,7 @@ class TrackerNode(Node):
             MARKERS_TOPIC: self.pub_markers, CONSTRAINT_RESIDUALS_TOPIC: self.pub_residuals,
             ROS_DIAGNOSTICS_TOPIC: self.pub_diag, DIAGNOSTICS_TOPIC: self.pub_frame_diag,
         }
+        outputs = {topic: pub for topic, pub in outputs.items() if pub is not None}
         unknown = [t for t in cfg.wait_for_outputs if t not in outputs]
         if unknown:
             self.get_logger().warning(f'wait_for_outputs: {unknown} are not tracker outputs ({sorted(outputs)})')
@@ -315,6 +332,7 @@ class TrackerNode(Node):
             self.camera_names = tuple(c.name for c in cameras)
             self._subscribe_cameras()
         self._build_error = ''
+        self._publish_description(inputs)
         self.core = core  # last: from here on frame sets are tracked
         self.get_logger().info(
             f'tracking model {inputs.model.name!r} ({self._input_source["model"]}) with cameras {list(self.camera_names)} '
@@ -627,18 +645,33 @@ class TrackerNode(Node):
         self._ack(stamp, 'done')
 
     # ------------------------------------------------------------------ outputs
+    def _publish_description(self, inputs: Any) -> None:
+        """Publish the URDF and the camera transforms once (latched; pipeline.description_messages)."""
+        if self.pub_description is None or inputs.rig is None:
+            return
+        msgs = description_messages(inputs.model, inputs.rig, world_frame=self.node_cfg.world_frame,
+                                    stamp_ns=self.get_clock().now().nanoseconds)
+        self.pub_description.publish(serialized(msgs.robot_description))
+        for transform in msgs.tf_static.transforms:
+            self.pub_tf_static.publish(serialized(transform))
+        if self.pub_real_tf_static is not None:
+            self.pub_real_tf_static.publish(serialized(msgs.tf_static))
+
     def _publish(self, result: Any, stamp_ns: int) -> None:
         """Publish the serialized bytes of the frame set's output messages (pipeline.frame_messages)."""
         every = self.node_cfg.marker_every
         with_markers = bool(every) and self.counters['sets_tracked'] % every == 0
-        msgs = frame_messages(result, self.model, world_frame=self.node_cfg.world_frame,
-                              markers=self._marker_cache if with_markers else None)
+        cfg = self.node_cfg
+        msgs = frame_messages(result, self.model, world_frame=cfg.world_frame,
+                              markers=self._marker_cache if with_markers else None, tf_mode=cfg.tf_mode,
+                              publish_tf=cfg.publish_tf)
         self.pub_joints.publish(serialized(msgs.joint_states))
         self.pub_root.publish(serialized(msgs.root_pose))
-        for transform in msgs.tf.transforms:
-            self.pub_tf.publish(serialized(transform))
-        if self.pub_real_tf is not None:
-            self.pub_real_tf.publish(serialized(msgs.tf))
+        if msgs.tf is not None:
+            for transform in msgs.tf.transforms:
+                self.pub_tf.publish(serialized(transform))
+            if self.pub_real_tf is not None:
+                self.pub_real_tf.publish(serialized(msgs.tf))
         self.pub_residuals.publish(serialized(msgs.constraint_residuals))
         self.pub_frame_diag.publish(serialized(msgs.frame_diagnostics))
         if msgs.markers is not None:

@@ -2,7 +2,8 @@
 
 * :mod:`.inputs`: model, rig, cameras and initial pose of a run (:func:`resolve_tracking_inputs`);
 * :mod:`.results`: a FrameResult as the output messages (:func:`frame_messages`), which ``track``
-  writes and the tracker node publishes as serialized bytes;
+  writes and the tracker node publishes as serialized bytes, and the latched URDF and camera
+  transforms of a run (:func:`description_messages`);
 * :mod:`.markers`, :mod:`.diagnostics`: MarkerArray and DiagnosticArray content;
 * :mod:`.node_configs`: the four nodes' parameter dataclasses; :mod:`.parameters`: config
   dataclasses as ROS parameters and parameter files;
@@ -15,17 +16,20 @@ from __future__ import annotations
 from .errors import PipelineError
 from .inputs import TrackingInputs, load_model_for_bag, resolve_tracking_inputs
 from .node_configs import BagPlayerConfig, CameraIngestConfig, RecorderConfig, TrackerNodeConfig, default_parameter_files
-from .results import FrameMessages, frame_messages, serialized
+from .results import TF_MODES, DescriptionMessages, FrameMessages, description_messages, frame_messages, serialized
 
 __all__ = [
     'BagPlayerConfig',
     'CameraIngestConfig',
+    'DescriptionMessages',
     'FrameMessages',
     'PipelineError',
     'RecorderConfig',
     'TrackerNodeConfig',
     'TrackingInputs',
+    'TF_MODES',
     'default_parameter_files',
+    'description_messages',
     'frame_messages',
     'load_model_for_bag',
     'resolve_tracking_inputs',

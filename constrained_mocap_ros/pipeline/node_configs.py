@@ -14,7 +14,16 @@ from typing import Any
 from .errors import PipelineError
 from .parameters import check_field_values, field_defaults, field_docs, parameter_file_text
 from constrained_mocap_ros.sync import DEFAULT_PARTIAL_TIMEOUT_S, DEFAULT_QUEUE_SIZE, DEFAULT_SLOP_S
-from constrained_mocap_ros.bag.topics import TRACKER_ACK_TOPIC, JOINT_STATES_TOPIC, TRACKER_TF_TOPIC, TF_TOPIC
+from constrained_mocap_ros.bag.topics import (
+    JOINT_STATES_TOPIC,
+    ROS_DIAGNOSTICS_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    TRACKER_ACK_TOPIC,
+    TRACKER_TF_STATIC_TOPIC,
+    TRACKER_TF_TOPIC,
+)
+from .results import TF_MODES
 
 __all__ = [
     'BagPlayerConfig',
@@ -59,7 +68,17 @@ class TrackerNodeConfig:
         work_queue_size: Frame sets waiting for the worker in live mode.
         stale_timeout: A camera silent this long is reported stale (s).
         world_frame: Parent frame of the published poses.
-        tf_topic: Topic of the TransformStamped segment poses.
+        publish_tf: Publish the poses as transforms (tf_topic, and /tf where tf2_msgs is
+            installed); false = /joint_states and /mocap/root_pose only.
+        tf_mode: ``segments``: world -> every segment frame (a flat tree for TF viewers; do
+            not run robot_state_publisher next to it); ``root``: world -> the root segment
+            only, robot_state_publisher with the URDF (export-urdf or /robot_description)
+            turns /joint_states into the other links.
+        tf_topic: Topic of the TransformStamped poses.
+        publish_description: Publish the model's URDF on /robot_description and the rig
+            cameras (world -> <camera>_optical) on tf_static_topic (and /tf_static where
+            tf2_msgs is installed), latched, once model and rig are known.
+        tf_static_topic: Topic of the latched TransformStamped camera poses.
         ack_topic: Flow-control acks for the player; '' = none.
         wait_for_output_subscribers: Send ``ready`` only when every topic of
             ``wait_for_outputs`` has this many subscribers (so a recorder misses nothing).
@@ -85,7 +104,11 @@ class TrackerNodeConfig:
     work_queue_size: int = dataclasses.field(default=2, metadata=_range(1, 1000))
     stale_timeout: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     world_frame: str = 'world'
+    publish_tf: bool = True
+    tf_mode: str = dataclasses.field(default='segments', metadata=_choices(*TF_MODES))
     tf_topic: str = TRACKER_TF_TOPIC
+    publish_description: bool = True
+    tf_static_topic: str = TRACKER_TF_STATIC_TOPIC
     ack_topic: str = TRACKER_ACK_TOPIC
     wait_for_output_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
     wait_for_outputs: tuple[str, ...] = (JOINT_STATES_TOPIC,)
@@ -129,6 +152,8 @@ class BagPlayerConfig:
         flow_slop: A flow stamp less than this from the first stamp of a set in flight belongs
             to that set (s); give it the tracker's slop.
         exit_when_done: Exit after the last message (and the last ack).
+        progress_file: After each ack, write the count of acknowledged frame sets into this
+            file (``run`` shows it as progress); '' = none.
     """
 
     bag: str = ''
@@ -150,6 +175,7 @@ class BagPlayerConfig:
     flow_topics: tuple[str, ...] = ()
     flow_slop: float = dataclasses.field(default=0.0, metadata=_range(0.0, 10.0))
     exit_when_done: bool = True
+    progress_file: str = ''
 
     def __post_init__(self) -> None:
         check_field_values(self, what='bag_player')
@@ -165,6 +191,14 @@ class RecorderConfig:
         topics: Topics to record, ``name`` or ``name:pkg/msg/Type``. Required.
         tf_topics: Topics of TransformStamped written to tf_output as TFMessage instead of themselves.
         tf_output: Topic of the TFMessages in the bag.
+        tf_static_topics: Topics of latched TransformStamped written to tf_static_output as
+            TFMessage (latched) instead of themselves.
+        tf_static_output: Topic of the static TFMessages in the bag.
+        log_time: ``header``: a message's bag time is its header stamp (a message without
+            one gets the stamp of the last stamped message, so a replay keeps poses and
+            images in step); ``receive``: the recorder's clock at arrival (ros2 bag record).
+        node_clock_topics: Topics whose header stamps are a node's clock, not the image
+            time (with log_time header they get the stamp of the last stamped message).
         discovery_period: How often to look for publishers of missing topics (s).
     """
 
@@ -173,6 +207,10 @@ class RecorderConfig:
     topics: tuple[str, ...] = ()
     tf_topics: tuple[str, ...] = (TRACKER_TF_TOPIC,)
     tf_output: str = TF_TOPIC
+    tf_static_topics: tuple[str, ...] = (TRACKER_TF_STATIC_TOPIC,)
+    tf_static_output: str = TF_STATIC_TOPIC
+    log_time: str = dataclasses.field(default='header', metadata=_choices('header', 'receive'))
+    node_clock_topics: tuple[str, ...] = (ROS_DIAGNOSTICS_TOPIC,)
     discovery_period: float = dataclasses.field(default=0.1, metadata=_range(0.01, 10.0))
 
     def __post_init__(self) -> None:

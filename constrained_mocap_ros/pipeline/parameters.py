@@ -25,6 +25,8 @@ __all__ = [
     'parameter_file_text',
     'parameter_specs',
     'parse_overrides',
+    'ros_parameter_arguments',
+    'typed_overrides',
 ]
 
 #: ROS parameter kinds of :class:`ParameterSpec` (rcl_interfaces ParameterType names, lower case).
@@ -159,19 +161,85 @@ def parameter_file_text(values: Mapping[str, Any], docs: Mapping[str, str], head
     return '\n'.join(lines) + '\n'
 
 
-def parse_overrides(items: Iterable[str], flag: str = '--set') -> dict[str, Any]:
-    """``KEY=VALUE`` parameter items (YAML values) as a dict.
+def parse_overrides(items: Iterable[str], flag: str = '--set', *, known: Iterable[str] | None = None) -> dict[str, Any]:
+    """``KEY=VALUE`` parameter items (YAML values) as a dict; ``KEY:=VALUE`` (ROS ``-p``) means the same.
+
+    Args:
+        items: the command-line items.
+        flag: names the option in messages.
+        known: the parameter names allowed, or None for any.
 
     Raises:
-        PipelineError: an item without ``=``, naming ``flag``.
+        PipelineError: an item without ``=``, an empty or unknown key or a value that is not
+            YAML, naming ``flag`` and the item.
     """
     import yaml
 
+    allowed = None if known is None else set(known)
     out = {}
     for item in items:
-        if '=' not in item:
+        key, sep, value = item.partition('=')
+        key = key.strip().removesuffix(':').strip()
+        if not sep or not key:
             msg = f'{flag} {item!r}: expected KEY=VALUE'
             raise PipelineError(msg)
-        key, value = item.split('=', 1)
-        out[key.strip()] = yaml.safe_load(value)
+        if allowed is not None and key not in allowed:
+            msg = f'{flag} {item!r}: unknown parameter {key!r}; known: {", ".join(sorted(allowed))}'
+            raise PipelineError(msg)
+        try:
+            out[key] = yaml.safe_load(value)
+        except yaml.YAMLError as err:
+            msg = f'{flag} {item!r}: the value is not YAML: {err}'
+            raise PipelineError(msg) from err
     return out
+
+
+def _typed(spec: ParameterSpec, value: Any, flag: str) -> Any:
+    """``value`` in the parameter's ROS type (an int given for a double becomes a float)."""
+    scalar = spec.kind.removesuffix('_array')
+    array = scalar != spec.kind
+    values = list(value) if array and isinstance(value, (list, tuple)) else [value]
+    out = []
+    for v in values:
+        if scalar == 'bool' and isinstance(v, bool):
+            out.append(v)
+        elif scalar == 'integer' and isinstance(v, int) and not isinstance(v, bool):
+            out.append(v)
+        elif scalar == 'double' and isinstance(v, (int, float)) and not isinstance(v, bool):
+            out.append(float(v))
+        elif scalar == 'string' and v is not None and not isinstance(v, (list, dict)):
+            out.append(str(v))
+        else:
+            msg = f'{flag} {spec.name}={v!r}: parameter {spec.name} takes {spec.kind.replace("_", " ")} values'
+            raise PipelineError(msg)
+    return out if array else out[0]
+
+
+def typed_overrides(overrides: Mapping[str, Any], specs: Iterable[ParameterSpec], *,
+                    flag: str = '--set') -> dict[str, Any]:
+    """``overrides`` with each value in the type of its :class:`ParameterSpec` (keys without a spec stay).
+
+    Raises:
+        PipelineError: a value of another type (a string for a number), naming ``flag``.
+    """
+    by_name = {spec.name: spec for spec in specs}
+    return {k: (_typed(by_name[k], v, flag) if k in by_name else v) for k, v in overrides.items()}
+
+
+def ros_parameter_arguments(overrides: Mapping[str, Any], specs: Iterable[ParameterSpec], *,
+                            flag: str = '--set') -> list[str]:
+    """``name:=value`` items for ``--ros-args -p``, each value in its parameter's type.
+
+    ROS reads the value as YAML and refuses a parameter of another type than declared
+    (``slop:=0`` for a double); here the value is converted first (:func:`typed_overrides`).
+
+    Raises:
+        PipelineError: as :func:`typed_overrides`.
+    """
+    import yaml
+
+    items = []
+    for key, value in typed_overrides(overrides, specs, flag=flag).items():
+        text = yaml.safe_dump({key: value}, default_flow_style=True, width=10_000).strip()[1:-1]
+        items.append(f'{key}:={text.split(": ", 1)[1]}')
+    return items

@@ -6,29 +6,44 @@ becomes messages: the offline ``track`` writes them into its result bag
 (:func:`serialized`). Every message carries the frame-set stamp and the world frame:
 
 * :data:`~.topics.JOINT_STATES_TOPIC`: sensor_msgs/JointState, every model joint;
-* :data:`~.topics.TF_TOPIC`: tf2_msgs/TFMessage, world -> every segment frame;
+* :data:`~.topics.TF_TOPIC`: tf2_msgs/TFMessage; ``tf_mode`` (:data:`TF_MODES`) ``segments``:
+  world -> every segment frame, a flat tree for TF viewers (robot_state_publisher must not run
+  next to it: the URDF would give every segment a second parent); ``root``: world -> the root
+  segment only, and robot_state_publisher with the URDF (model/urdf.py) adds every other link
+  from /joint_states; absent with ``publish_tf`` false;
 * :data:`~.topics.ROOT_POSE_TOPIC`: geometry_msgs/PoseStamped, model2world;
 * :data:`~.topics.CONSTRAINT_RESIDUALS_TOPIC`: sensor_msgs/JointState, name = constraint set,
   position = mean distance (m);
 * :data:`~.topics.DIAGNOSTICS_TOPIC`: std_msgs/String, ``json.dumps(result.diagnostics())``;
 * :data:`~.topics.MARKERS_TOPIC`: visualization_msgs/MarkerArray (only when asked for).
+
+:func:`description_messages` are the latched messages of a run, written/published once: the
+URDF on :data:`~.topics.ROBOT_DESCRIPTION_TOPIC` (std_msgs/String, as robot_state_publisher
+publishes it) and the rig cameras on :data:`~.topics.TF_STATIC_TOPIC` (world -> ``frame_id``
+of each camera, its ``camera2world``).
 """
 from __future__ import annotations
 
 import json
 from typing import Any, NamedTuple
 
+from .errors import PipelineError
 from .markers import MarkerGeometry, model_markers
 from constrained_mocap_ros.bag.topics import (
     CONSTRAINT_RESIDUALS_TOPIC,
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     MARKERS_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
     ROOT_POSE_TOPIC,
+    TF_STATIC_TOPIC,
     TF_TOPIC,
 )
 
-__all__ = ['FrameMessages', 'frame_messages', 'serialized']
+__all__ = ['TF_MODES', 'DescriptionMessages', 'FrameMessages', 'description_messages', 'frame_messages', 'serialized']
+
+#: What /tf carries: ``segments`` (world -> every segment) or ``root`` (world -> root segment).
+TF_MODES = ('segments', 'root')
 
 
 class FrameMessages(NamedTuple):
@@ -36,7 +51,7 @@ class FrameMessages(NamedTuple):
 
     Attributes:
         joint_states: sensor_msgs/JointState.
-        tf: tf2_msgs/TFMessage (its ``transforms`` are the per-segment TransformStamped).
+        tf: tf2_msgs/TFMessage (its ``transforms`` are the TransformStamped), or None.
         root_pose: geometry_msgs/PoseStamped.
         constraint_residuals: sensor_msgs/JointState.
         frame_diagnostics: std_msgs/String.
@@ -54,13 +69,54 @@ class FrameMessages(NamedTuple):
         """``(topic, message)`` pairs in this order, without absent markers."""
         pairs = [(JOINT_STATES_TOPIC, self.joint_states), (TF_TOPIC, self.tf), (ROOT_POSE_TOPIC, self.root_pose),
                  (CONSTRAINT_RESIDUALS_TOPIC, self.constraint_residuals),
-                 (DIAGNOSTICS_TOPIC, self.frame_diagnostics)]
-        if self.markers is not None:
-            pairs.append((MARKERS_TOPIC, self.markers))
-        return pairs
+                 (DIAGNOSTICS_TOPIC, self.frame_diagnostics), (MARKERS_TOPIC, self.markers)]
+        return [(topic, msg) for topic, msg in pairs if msg is not None]
 
 
-def frame_messages(result: Any, model: Any, *, world_frame: str, markers: MarkerGeometry | None = None) -> FrameMessages:
+class DescriptionMessages(NamedTuple):
+    """The latched messages of a run (rosbags messages).
+
+    Attributes:
+        robot_description: std_msgs/String with the URDF.
+        tf_static: tf2_msgs/TFMessage, world -> every rig camera's optical frame.
+    """
+
+    robot_description: Any
+    tf_static: Any
+
+    def by_topic(self) -> list[tuple[str, Any]]:
+        """``(topic, message)`` pairs."""
+        return [(ROBOT_DESCRIPTION_TOPIC, self.robot_description), (TF_STATIC_TOPIC, self.tf_static)]
+
+
+def description_messages(model: Any, rig: Any, *, world_frame: str, stamp_ns: int) -> DescriptionMessages:
+    """The URDF and the camera transforms of a run (see the module docstring).
+
+    Args:
+        model: the tracked model; its URDF has primitive visuals (no mesh files to ship).
+        rig: the rig; each camera's ``camera2world`` (4, 4) becomes world -> ``frame_id``.
+        world_frame: parent of the camera transforms (the frame of the tracked poses).
+        stamp_ns: stamp of the camera transforms (ns), normally the run's first stamp.
+    """
+    from constrained_mocap_ros.bag import string_to_msg, tf_message_from_transforms
+    from constrained_mocap_ros.model.urdf import urdf_text
+
+    cameras = {camera.frame_id: camera.camera2world for camera in rig.cameras}
+    return DescriptionMessages(
+        robot_description=string_to_msg(urdf_text(model)),
+        tf_static=tf_message_from_transforms(cameras, parent=world_frame, stamp_ns=int(stamp_ns)),
+    )
+
+
+def frame_messages(
+    result: Any,
+    model: Any,
+    *,
+    world_frame: str,
+    markers: MarkerGeometry | None = None,
+    tf_mode: str = 'segments',
+    publish_tf: bool = True,
+) -> FrameMessages:
     """The output messages of one frame set (see the module docstring).
 
     Args:
@@ -68,6 +124,11 @@ def frame_messages(result: Any, model: Any, *, world_frame: str, markers: Marker
         model: the tracked model (segment names; with ``markers`` its geometry).
         world_frame: header frame of every message and parent of every transform.
         markers: :func:`~.markers.marker_geometry` of ``model`` to include the MarkerArray, or None.
+        tf_mode: one of :data:`TF_MODES`.
+        publish_tf: False leaves ``tf`` None.
+
+    Raises:
+        PipelineError: an unknown ``tf_mode``.
     """
     from constrained_mocap_ros.bag import (
         header_to_msg,
@@ -77,10 +138,15 @@ def frame_messages(result: Any, model: Any, *, world_frame: str, markers: Marker
         tf_message_from_transforms,
     )
 
+    if tf_mode not in TF_MODES:
+        msg = f'tf_mode {tf_mode!r}: expected one of {TF_MODES}'
+        raise PipelineError(msg)
     stamp = int(result.stamp_ns)
-    names = model.tree.segment_names
-    tf = tf_message_from_transforms({name: result.segment_frames[i] for i, name in enumerate(names)},
-                                    parent=world_frame, stamp_ns=stamp)
+    names = model.tree.segment_names[:1] if tf_mode == 'root' else model.tree.segment_names
+    tf = None
+    if publish_tf:
+        tf = tf_message_from_transforms({name: result.segment_frames[i] for i, name in enumerate(names)},
+                                        parent=world_frame, stamp_ns=stamp)
     residuals = result.constraint_distances_mm
     return FrameMessages(
         joint_states=joint_state_to_msg(result.joint_names, result.joint_angles, stamp, frame_id=world_frame),

@@ -31,10 +31,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help='a result frame matches the nearest ground-truth stamp less than this away (ms; default '
                    'half the ground-truth frame period; 0: equal stamps only). A software-synchronised bag '
                    '(synth --jitter-ms) has image stamps off the ground-truth ones')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``eval``; prints the metrics JSON."""
+    """Run ``eval``; prints the metrics JSON (progress on stderr unless ``--no-progress``)."""
+    args.progress = not args.no_progress
     print(json.dumps(evaluate(args), indent=2))
     return 0

@@ -41,25 +41,41 @@ from constrained_mocap_ros.bag.topics import (
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     MARKERS_TOPIC,
+    MODEL_TOPIC,
+    RIG_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
     ROOT_POSE_TOPIC,
     ROS_DIAGNOSTICS_TOPIC,
     TRACKER_ACK_TOPIC,
+    TRACKER_TF_STATIC_TOPIC,
     TRACKER_TF_TOPIC,
 )
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.sync import DEFAULT_SLOP_S
 
 __all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser', 'bag_images_compressed',
-           'fastdds_profile_file', 'node_command', 'node_environment', 'run', 'tracker_parameters',
-           'tracker_slop_s']
+           'fastdds_profile_file', 'node_command', 'node_environment', 'run', 'tracker_overrides',
+           'tracker_parameters', 'tracker_slop_s']
 
-DEFAULT_RECORD_TOPICS = (
+#: The tracker's streaming outputs (``wait_for_outputs`` candidates: a recorder misses none of them).
+TRACKER_OUTPUTS = (
     JOINT_STATES_TOPIC,
     ROOT_POSE_TOPIC,
     TRACKER_TF_TOPIC,
     CONSTRAINT_RESIDUALS_TOPIC,
     DIAGNOSTICS_TOPIC,
     ROS_DIAGNOSTICS_TOPIC,
+    MARKERS_TOPIC,
+)
+#: Recorded by default: the streaming outputs and the latched descriptions (model and rig from the
+#: player, URDF and camera transforms from the tracker), so the bag replays in RViz/Foxglove and
+#: ``eval``/``export`` find the model in it.
+DEFAULT_RECORD_TOPICS = (
+    *TRACKER_OUTPUTS,
+    MODEL_TOPIC,
+    RIG_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    TRACKER_TF_STATIC_TOPIC,
 )
 
 #: Partial-set timeout of the tracker in replay (s). The player sends one frame set and waits
@@ -80,7 +96,6 @@ FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
   </data_writer>
 </profiles>
 """
-TRACKER_OUTPUTS = (*DEFAULT_RECORD_TOPICS, MARKERS_TOPIC)
 
 
 class RunError(MocapError):
@@ -108,8 +123,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    'config/tracker.yaml and config/tracker_node.yaml')
     p.add_argument('--model', help='model name or YAML (default: from the bag)')
     p.add_argument('--rig', help='rig name or YAML (default: from the bag)')
-    p.add_argument('--set', action='append', default=[], metavar='NAME:=VALUE',
-                   help='extra tracker parameter (ROS -p syntax); repeatable')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='override one tracker parameter (YAML value; KEY:=VALUE also works), repeatable: the '
+                   'core parameters as on `track --set` and the tracker node parameters (e.g. tf_mode=root); '
+                   'checked before any node starts')
     p.add_argument('--rate', type=float, default=1.0, help='replay rate factor (default 1)')
     p.add_argument('--fps', type=float, default=30.0, help='live ingest rate (Hz, default 30)')
     p.add_argument('--duration', type=float, default=0.0, help='live: stop after this many seconds (0: never)')
@@ -119,6 +136,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--use-sim-time', action='store_true', help='replay: player publishes /clock, nodes use it')
     p.add_argument('--timeout', type=float, default=0.0, help='give up after this many seconds (0: never)')
     p.add_argument('--log-dir', help='write each node\'s output to LOG_DIR/<node>.log (default: inherit)')
+    p.add_argument('--no-progress', action='store_true', help='replay: no progress bar')
     p.add_argument('--write-params', metavar='DIR',
                    help='write tracker.yaml and tracker_node.yaml with the dataclass defaults into DIR and exit')
     return p
@@ -257,6 +275,7 @@ def run(args: argparse.Namespace) -> int:
     )
     started = time.monotonic()
     statuses: dict[str, int | None] = {}
+    progress: _ReplayProgress | None = None
     try:
         if args.bag:
             # Absolute: the nodes need not share the launcher's working directory.
@@ -269,6 +288,7 @@ def run(args: argparse.Namespace) -> int:
             pipe.start('recorder', node_command('recorder', [f'output:={args.record}', f'topics:={_yaml_list(args.record_topics)}']))
         pipe.start('tracker', node_command('tracker', tracker_params, params_files=params_files))
         if args.bag:
+            progress = _ReplayProgress(args.bag, enabled=not args.no_progress)
             player_params = [
                 f'bag:={args.bag}', f'rate:={float(args.rate)}', f'ack_topic:={TRACKER_ACK_TOPIC}',
                 f'ack_window:={int(args.ack_window)}', 'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
@@ -276,6 +296,8 @@ def run(args: argparse.Namespace) -> int:
                 # The player's frame sets are the tracker's: a jittered bag's images of one set in flight.
                 f'flow_slop:={tracker_slop_s(params_files, args.set)}',
             ]
+            if progress.path is not None:
+                player_params.append(f'progress_file:={progress.path}')
             if args.use_sim_time:
                 # The tracker, and the recorder when it records /clock, must see the clock first.
                 player_params += ['clock:=true', f'clock_subscribers:={1 + ("/clock" in args.record_topics and bool(args.record))}']
@@ -308,6 +330,8 @@ def run(args: argparse.Namespace) -> int:
             if args.timeout and elapsed > args.timeout:
                 print(f'[run] timeout after {args.timeout} s', file=sys.stderr)
                 break
+            if progress is not None:
+                progress.update()
             time.sleep(0.05)
         source_name = 'bag_player' if args.bag else 'camera_ingest'
         statuses[source_name] = pipe.stop(source_name)
@@ -318,6 +342,8 @@ def run(args: argparse.Namespace) -> int:
             time.sleep(0.3)  # the last outputs are in flight on reliable topics
             statuses['recorder'] = pipe.stop('recorder')
     finally:
+        if progress is not None:
+            progress.close()
         for name in list(pipe.procs):
             if pipe.procs[name].poll() is None:
                 pipe.stop(name, timeout=5.0)
@@ -332,6 +358,51 @@ def run(args: argparse.Namespace) -> int:
     if bad:
         return 1
     return 130 if received else 0
+
+
+class _ReplayProgress:
+    """A tqdm bar of the frame sets the tracker acknowledged, read from the player's ``progress_file``.
+
+    The total is the bag's image count of its first rig camera (as ``track`` counts it).
+    """
+
+    def __init__(self, bag: str, *, enabled: bool) -> None:
+        self.path: Path | None = None
+        self._bar = None
+        if not enabled:
+            return
+        from tqdm import tqdm
+
+        from constrained_mocap_ros.bag import BagReader, image_topic
+
+        with BagReader(bag) as reader:
+            rig = reader.rig()
+            counts = reader.message_counts()
+            cameras = rig.names if rig is not None else reader.camera_names()
+        total = None
+        if cameras:
+            total = counts.get(image_topic(cameras[0])) or counts.get(image_topic(cameras[0], compressed=True))
+        self._dir = tempfile.TemporaryDirectory(prefix='constrained_mocap_run_')
+        self.path = Path(self._dir.name) / 'acknowledged'
+        self._bar = tqdm(total=total, unit='frame', desc='run', file=sys.stderr)
+
+    def update(self) -> None:
+        """Move the bar to the count in the file (missing or half-written: no change)."""
+        if self._bar is None:
+            return
+        try:
+            count = int(self.path.read_text(encoding='utf-8'))
+        except (OSError, ValueError):
+            return
+        if count > self._bar.n:
+            self._bar.update(count - self._bar.n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self.update()
+            self._bar.close()
+            self._dir.cleanup()
+            self._bar = None
 
 
 def tracker_parameters(args: argparse.Namespace) -> list[str]:
@@ -360,7 +431,38 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
             params.append('compressed:=true')
     if args.use_sim_time:
         params.append('use_sim_time:=true')
-    return params + list(args.set)
+    return params + tracker_overrides(args.set)
+
+
+def tracker_overrides(items: list[str]) -> list[str]:
+    """The ``-p name:=value`` items of ``--set KEY=VALUE`` items, in each parameter's ROS type.
+
+    Keys are the tracker core's (TrackerConfig, as on ``track --set``) and the tracker node's
+    (TrackerNodeConfig) parameters; the values are checked by those dataclasses here, so a bad
+    one fails before any node starts.
+
+    Raises:
+        PipelineError: an unknown key or a value of the wrong type.
+        MocapError: a value outside its range or choices.
+    """
+    import dataclasses
+
+    from constrained_mocap_ros.pipeline import TrackerNodeConfig
+    from constrained_mocap_ros.pipeline.parameters import (
+        parameter_specs,
+        parse_overrides,
+        ros_parameter_arguments,
+        typed_overrides,
+    )
+    from constrained_mocap_ros.region import TrackerConfig
+
+    specs = parameter_specs(TrackerConfig) + parameter_specs(TrackerNodeConfig)
+    over = typed_overrides(parse_overrides(items, known=[spec.name for spec in specs]), specs)
+    node_keys = {f.name for f in dataclasses.fields(TrackerNodeConfig)}
+    TrackerConfig.from_mapping({**TrackerConfig().to_dict(), **{k: v for k, v in over.items() if k not in node_keys}},
+                               source='--set')
+    TrackerNodeConfig(**{k: v for k, v in over.items() if k in node_keys})
+    return ros_parameter_arguments(over, specs)
 
 
 #: The tracker node's ``slop`` default (s), when neither a parameter file nor ``--set`` gives one.
@@ -368,7 +470,7 @@ DEFAULT_TRACKER_SLOP_S = DEFAULT_SLOP_S
 
 
 def tracker_slop_s(params_files: list[str], sets: list[str]) -> float:
-    """The tracker's ``slop`` (s) from its parameter files and ``--set`` items (the last one wins).
+    """The tracker's ``slop`` (s) from its parameter files and ``--set KEY=VALUE`` items (the last one wins).
 
     Parameter files are read as ROS reads them (``tracker:``, ``/tracker:`` or ``/**:`` then
     ``ros__parameters``); unreadable ones are skipped (the tracker reports them).
@@ -386,14 +488,10 @@ def tracker_slop_s(params_files: list[str], sets: list[str]) -> float:
             params = node.get('ros__parameters') if isinstance(node, dict) else None
             if isinstance(params, dict) and isinstance(params.get('slop'), (int, float)):
                 slop = float(params['slop'])
-    for item in sets:
-        name, sep, value = item.partition(':=')
-        if sep and name.strip() == 'slop':
-            try:
-                slop = float(value)
-            except ValueError:
-                pass  # the tracker refuses it with its own message
-    return slop
+    from constrained_mocap_ros.pipeline.parameters import parse_overrides
+
+    value = parse_overrides(sets).get('slop', slop)
+    return float(value) if isinstance(value, (int, float)) else slop
 
 
 def bag_images_compressed(bag: str | Path) -> bool:

@@ -6,8 +6,12 @@ every model joint), ``/tf`` (tf2_msgs/TFMessage, world -> every segment frame),
 ``/mocap/root_pose`` (geometry_msgs/PoseStamped), ``/mocap/constraint_residuals``
 (sensor_msgs/JointState, m), ``/mocap/diagnostics`` (std_msgs/String, one JSON object per frame:
 confidence, iterations, residuals, constraint distances, lost flag, cameras used/missing, reasons,
-timings), with ``--marker-every N`` also ``/mocap/markers``; and the model and rig YAML on
-``/mocap/model`` and ``/mocap/rig``. It runs the same :class:`~constrained_mocap_ros.region.Tracker`
+timings), with ``--marker-every N`` also ``/mocap/markers``; and, latched, the model and rig YAML on
+``/mocap/model`` and ``/mocap/rig``, the URDF on ``/robot_description`` and the cameras on
+``/tf_static``. ``--set tf_mode=root`` writes only world -> root segment on ``/tf`` (for
+robot_state_publisher), ``--set publish_tf=false`` no ``/tf``: ``--set`` takes the tracker core's
+parameters and the tracker node's output parameters (:data:`OFFLINE_NODE_PARAMETERS`), with the
+same meaning as ``run --set`` and the node. It runs the same :class:`~constrained_mocap_ros.region.Tracker`
 the ROS tracker node runs, from the same inputs
 (:func:`~constrained_mocap_ros.pipeline.resolve_tracking_inputs`).
 
@@ -25,7 +29,11 @@ from typing import Any
 
 from constrained_mocap_ros.sync import DEFAULT_SLOP_S
 
-__all__ = ['DEFAULT_SLOP_MS', 'add_parser', 'run', 'track_bag']
+__all__ = ['DEFAULT_SLOP_MS', 'OFFLINE_NODE_PARAMETERS', 'add_parser', 'run', 'track_bag', 'track_overrides']
+
+#: Tracker node parameters (pipeline.TrackerNodeConfig) that ``track --set`` also takes: what the
+#: result bag carries (``slop`` in s replaces ``--slop``, ``marker_every`` ``--marker-every``).
+OFFLINE_NODE_PARAMETERS = ('slop', 'marker_every', 'publish_tf', 'tf_mode', 'publish_description')
 
 #: Default ``--slop`` (ms): the tracker node's ``slop`` default (:data:`constrained_mocap_ros.sync.DEFAULT_SLOP_S`),
 #: so a software-synchronised bag (``synth --jitter-ms``) is grouped into frame sets offline as in the ROS pipeline.
@@ -56,11 +64,43 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    f'tracker node groups them (message_filters ApproximateTime; ms, default {DEFAULT_SLOP_MS:g} '
                    'as the tracker node; 0: equal stamps only)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                   help='override one tracker parameter (YAML value), repeatable')
+                   help='override one tracker parameter (YAML value; KEY:=VALUE also works), repeatable; as on '
+                   f'`run --set`: the core parameters and {", ".join(OFFLINE_NODE_PARAMETERS)} '
+                   '(e.g. tf_mode=root: /tf has world -> root segment only, for robot_state_publisher)')
     p.add_argument('--marker-every', type=int, default=0, metavar='N',
                    help='also write /mocap/markers every N-th frame set, as the tracker node publishes them (0: never)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     return p
+
+
+def track_overrides(items: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``--set`` items as ``(core overrides, node overrides)``, typed and checked.
+
+    Raises:
+        PipelineError: an unknown key, or a node parameter ``track`` does not use.
+        MocapError: a value the config dataclasses reject.
+    """
+    import dataclasses
+
+    from constrained_mocap_ros.pipeline import PipelineError, TrackerNodeConfig
+    from constrained_mocap_ros.pipeline.parameters import parameter_specs, parse_overrides, typed_overrides
+    from constrained_mocap_ros.region import TrackerConfig
+
+    core_keys = [f.name for f in dataclasses.fields(TrackerConfig)]
+    over = parse_overrides(items)
+    for key in over:
+        if key in core_keys or key in OFFLINE_NODE_PARAMETERS:
+            continue
+        used = f'it takes the core parameters and {", ".join(OFFLINE_NODE_PARAMETERS)}'
+        if key in {f.name for f in dataclasses.fields(TrackerNodeConfig)}:
+            msg = f'--set {key}: a tracker node parameter that the offline track does not use ({used})'
+        else:
+            msg = f'--set {key}: unknown parameter ({used}: {", ".join(core_keys)})'
+        raise PipelineError(msg)
+    over = typed_overrides(over, parameter_specs(TrackerConfig) + parameter_specs(TrackerNodeConfig))
+    node = {k: v for k, v in over.items() if k in OFFLINE_NODE_PARAMETERS}
+    TrackerNodeConfig(**node)  # checks ranges and choices
+    return {k: v for k, v in over.items() if k in core_keys}, node
 
 
 def track_bag(args: argparse.Namespace) -> dict[str, Any]:
@@ -68,9 +108,8 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
     from dataclasses import replace
 
     from constrained_mocap_ros.bag import BagReader, BagWriter
-    from constrained_mocap_ros.pipeline import frame_messages, resolve_tracking_inputs
+    from constrained_mocap_ros.pipeline import description_messages, frame_messages, resolve_tracking_inputs
     from constrained_mocap_ros.pipeline.markers import marker_geometry
-    from constrained_mocap_ros.pipeline.parameters import parse_overrides
     from constrained_mocap_ros.region import Tracker, TrackerConfig, write_initial_pose
     from constrained_mocap_ros.region.errors import RegionError
 
@@ -78,20 +117,23 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
     if out.exists():
         msg = f'output {out} already exists'
         raise RegionError(msg)
-    slop_ms = float(getattr(args, 'slop', DEFAULT_SLOP_MS))
+    from constrained_mocap_ros.pipeline import TrackerNodeConfig
+
+    over, node_over = track_overrides(list(getattr(args, 'set', [])))
+    slop_ms = node_over['slop'] * 1e3 if 'slop' in node_over else float(getattr(args, 'slop', DEFAULT_SLOP_MS))
     if not slop_ms >= 0.0:
         msg = f'--slop must be >= 0 ms, got {slop_ms!r}'
         raise RegionError(msg)
-    marker_every = int(getattr(args, 'marker_every', 0))
+    marker_every = int(node_over.get('marker_every', getattr(args, 'marker_every', 0)))
     if marker_every < 0:
         msg = f'--marker-every must be >= 0, got {marker_every}'
         raise RegionError(msg)
+    node = TrackerNodeConfig(**{k: v for k, v in node_over.items() if k in ('publish_tf', 'tf_mode', 'publish_description')})
     inputs = resolve_tracking_inputs(model=args.model, rig=args.rig, bag=args.bag,
                                      initial_pose_file=args.initial_pose, truth_init=not args.no_truth_init)
     model, rig, initial = inputs.model, inputs.rig, inputs.initial_pose
     with BagReader(args.bag) as bag:
         cfg = TrackerConfig.from_yaml(args.config) if args.config else TrackerConfig()
-        over = parse_overrides(args.set)
         if over:
             cfg = TrackerConfig.from_mapping({**cfg.to_dict(), **over}, source='--set')
         if args.no_constraints:
@@ -115,12 +157,17 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         try:
             with BagWriter(out) as writer:
                 writer.write_description(bag.start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
+                if node.publish_description:
+                    writer.write_all(description_messages(model, rig, world_frame=world, stamp_ns=bag.start_ns)
+                                     .by_topic(), bag.start_ns)
                 for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6)):
                     frame = dict(fs.messages)
                     res = tracker.process(frame, fs.stamp_ns)
                     # The tracker node counts the set before it publishes: the 1st, (N+1)th, ... get markers.
                     due = markers if marker_every and n % marker_every == 0 else None
-                    writer.write_all(frame_messages(res, model, world_frame=world, markers=due).by_topic(), fs.stamp_ns)
+                    msgs = frame_messages(res, model, world_frame=world, markers=due, tf_mode=node.tf_mode,
+                                          publish_tf=node.publish_tf)
+                    writer.write_all(msgs.by_topic(), fs.stamp_ns)
                     n += 1
                     lost += int(res.lost)
                     conf_sum += res.confidence
@@ -144,6 +191,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         'camera_groups': groups,
         'solver_backend': tracker.stepper.backend,
         'slop_ms': slop_ms,
+        'tf_mode': node.tf_mode if node.publish_tf else 'off',
         'out': str(out),
     }
 
