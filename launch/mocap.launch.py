@@ -27,8 +27,11 @@ from launch_ros.actions import Node
 
 PACKAGE = 'constrained_mocap_ros'
 ACK_TOPIC = '/mocap/tracker/ack'
-RECORD_TOPICS = ['/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/constraint_residuals', '/mocap/diagnostics',
-                 '/diagnostics']
+# The streaming outputs the tracker waits for (run.TRACKER_OUTPUTS) and, recorded too, the latched
+# descriptions (run.DEFAULT_RECORD_TOPICS).
+TRACKER_OUTPUTS = ['/joint_states', '/mocap/root_pose', '/mocap/tf', '/mocap/constraint_residuals',
+                   '/mocap/diagnostics', '/diagnostics', '/mocap/markers']
+RECORD_TOPICS = [*TRACKER_OUTPUTS, '/mocap/model', '/mocap/rig', '/robot_description', '/mocap/tf_static']
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -48,6 +51,9 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('model', default_value='', description='model name or YAML'),
         DeclareLaunchArgument('rig', default_value='', description='rig name or YAML'),
         DeclareLaunchArgument('rate', default_value='1.0', description='replay rate factor'),
+        DeclareLaunchArgument('tf_mode', default_value='segments',
+                              description='segments: world -> every segment on /tf; root: world -> root only, '
+                              'for robot_state_publisher'),
     ]
     replay = UnlessCondition(live)
     tracker = Node(
@@ -62,7 +68,8 @@ def generate_launch_description() -> LaunchDescription:
                 'image_reliability': PythonExpression(["'best_effort' if '", live, "' == 'true' else 'reliable'"]),
                 'ack_topic': ACK_TOPIC,
                 'wait_for_output_subscribers': PythonExpression(["1 if '", record, "' else 0"]),
-                'wait_for_outputs': RECORD_TOPICS,
+                'wait_for_outputs': TRACKER_OUTPUTS,
+                'tf_mode': LaunchConfiguration('tf_mode'),
             },
         ],
     )

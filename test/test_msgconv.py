@@ -125,3 +125,21 @@ def test_sec_nsec_round_trip():
         assert isinstance(sec, int) and isinstance(nanosec, int)
     assert ns_to_sec_nsec(-1) == (-1, 999_999_999)
     assert sec_nsec_to_ns(np.int32(3), np.uint32(5)) == 3_000_000_005
+
+
+def test_stamp_layouts_and_stamps_of_header_first_and_sequence_types():
+    from constrained_mocap_ros.bag import tf_message_from_transforms
+    from constrained_mocap_ros.msgconv import FIRST_ELEMENT_HEADER, HEADER, message_stamp_ns, stamp_layout
+
+    assert stamp_layout('sensor_msgs/msg/JointState', STORE.fielddefs) == HEADER
+    assert stamp_layout('diagnostic_msgs/msg/DiagnosticArray', STORE.fielddefs) == HEADER
+    assert stamp_layout('tf2_msgs/msg/TFMessage', STORE.fielddefs) == FIRST_ELEMENT_HEADER
+    assert stamp_layout('visualization_msgs/msg/MarkerArray', STORE.fielddefs) == FIRST_ELEMENT_HEADER
+    assert stamp_layout('std_msgs/msg/String', STORE.fielddefs) is None
+    tf = tf_message_from_transforms({'pelvis': np.eye(4), 'torso': np.eye(4)}, parent='world', stamp_ns=STAMP_NS)
+    for little_endian in (True, False):
+        raw = STORE.serialize_cdr(tf, tf.__msgtype__, little_endian=little_endian)
+        assert message_stamp_ns(raw, FIRST_ELEMENT_HEADER) == STAMP_NS
+    empty = tf_message_from_transforms([])
+    assert message_stamp_ns(STORE.serialize_cdr(empty, empty.__msgtype__), FIRST_ELEMENT_HEADER) is None
+    assert message_stamp_ns(b'\x00\x01\x00\x00abc', None) is None

@@ -119,14 +119,18 @@ def write_report(out_dir: Path, results: Sequence[Any], *, wall_s: float) -> Pat
     body.append(
         '<h2>Viewing the result bags</h2>'
         '<p>Each result bag is a rosbag2 (mcap) with <code>/joint_states</code>, <code>/tf</code> '
-        '(tf2_msgs/TFMessage, world to every segment), <code>/mocap/root_pose</code>, '
-        '<code>/mocap/constraint_residuals</code>, <code>/mocap/diagnostics</code> (one JSON per frame: '
-        'confidence, lost, reasons) and <code>/diagnostics</code>. '
-        'Foxglove opens the .mcap file directly (3D panel on <code>/tf</code>). For RViz, export the '
-        'model and publish it with robot_state_publisher while the bag plays:</p>'
-        '<pre>constrained-mocap export-urdf cyclist -o cyclist.urdf\n'
+        '(tf2_msgs/TFMessage, world to every segment: the tracker\'s default <code>tf_mode: segments</code>), '
+        '<code>/mocap/root_pose</code>, <code>/mocap/constraint_residuals</code>, <code>/mocap/diagnostics</code> '
+        '(one JSON per frame: confidence, lost, reasons), <code>/diagnostics</code>, and latched the URDF on '
+        '<code>/robot_description</code> and the cameras on <code>/tf_static</code>; bag times are the header '
+        'stamps. Foxglove opens the .mcap file directly (3D panel); RViz shows <code>/tf</code> with a TF '
+        'display. Do not run robot_state_publisher on these bags: it would give every segment a second parent. '
+        'For the body drawn from the URDF in RViz, track with <code>--set tf_mode=root</code> (<code>/tf</code> '
+        'then holds world to pelvis only) and let robot_state_publisher add the other links:</p>'
+        '<pre>constrained-mocap track BAG --out RESULT --set tf_mode=root\n'
+        'constrained-mocap export-urdf cyclist --no-meshes -o cyclist.urdf\n'
         'ros2 run robot_state_publisher robot_state_publisher --ros-args -p robot_description:="$(cat cyclist.urdf)"\n'
-        'ros2 bag play RESULT_BAG</pre>')
+        'ros2 bag play -i RESULT -i BAG</pre>')
     body.append('</body></html>')
     path = out_dir / 'report.html'
     path.write_text('\n'.join(body), encoding='utf-8')

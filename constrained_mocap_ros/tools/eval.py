@@ -37,6 +37,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Run ``eval``; prints the metrics JSON (progress on stderr unless ``--no-progress``)."""
-    args.progress = not args.no_progress
+    args.progress = not getattr(args, 'no_progress', True)  # a Namespace built by hand: quiet
     print(json.dumps(evaluate(args), indent=2))
     return 0

@@ -168,3 +168,40 @@ def test_result_frames_stamped_off_the_ground_truth_clock_match_the_nearest_trut
     assert match_stamps([102, 104, 111], [100, 110], 5) == {100: 102, 110: 111}
     assert match_stamps([100, 110], [100, 110], 0) == {100: 100, 110: 110}
     assert stamp_tolerance_ns([T0, T0 + PERIOD, T0 + 2 * PERIOD]) == PERIOD // 2
+
+
+def test_a_truth_bag_without_ground_truth_is_refused_before_any_work(tmp_path: Path, model, monkeypatch):
+    poses = _poses(model, np.random.default_rng(4))
+    result = tmp_path / 'result'
+    write_result(result, model, poses, drop=set(), lost=set())
+    bare = tmp_path / 'bare'  # neither ground truth nor a model: the first complaint is the ground truth
+    with BagWriter(bare) as writer:
+        writer.write('/cam0/image_raw', image_to_msg(np.zeros((6, 8, 3), np.uint8), T0, 'cam0_optical'), T0)
+    import constrained_mocap_ros.bag.poses as poses_module
+
+    monkeypatch.setattr(poses_module, 'read_pose_track', lambda *a, **k: pytest.fail('eval read poses first'))
+    with pytest.raises(EvalError, match=rf'--truth {bare} has no ground truth: topics '
+                       f'{GROUND_TRUTH_JOINT_STATES_TOPIC}, {GROUND_TRUTH_TF_TOPIC} missing'):
+        evaluate(_args(result, bare))
+    # The other way round: a truth bag given as the result.
+    truth = tmp_path / 'truth'
+    write_truth(truth, model, poses)
+    with pytest.raises(EvalError, match=rf'result bag {truth} has no tracking results: topics '
+                       f'{JOINT_STATES_TOPIC}, {TF_TOPIC} missing'):
+        evaluate(_args(truth, truth))
+
+
+def test_eval_shows_its_stages_as_progress(tmp_path: Path, model, capsys):
+    poses = _poses(model, np.random.default_rng(6))
+    truth, result = tmp_path / 'truth', tmp_path / 'result'
+    write_truth(truth, model, poses)
+    write_result(result, model, poses, drop=set(), lost=set())
+    args = _args(result, truth, out=str(tmp_path / 'eval'))
+    args.no_progress = False
+    assert run_eval(args) == 0
+    err = capsys.readouterr().err
+    assert 'eval: 100%' in err and '4/4' in err, err  # model, ground truth, result, plots
+    args.no_progress = True
+    args.out = None
+    run_eval(args)
+    assert '%|' not in capsys.readouterr().err  # no bar
