@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import rclpy
@@ -17,7 +18,9 @@ from constrained_mocap_ros.bag.topics import (
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     MARKERS_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
     ROOT_POSE_TOPIC,
+    TF_STATIC_TOPIC,
     TF_TOPIC,
 )
 from constrained_mocap_ros.region import Tracker
@@ -69,9 +72,13 @@ def test_offline_result_bag_equals_what_the_node_publishes(tmp_path: Path, monke
     track.track_bag(args)
     assert len(results) == 3
     offline: list[tuple[str, bytes]] = []
+    descriptions: dict[str, object] = {}
+    ts = typestore()
     with Reader(tmp_path / 'out') as reader:
         for conn, _, raw in reader.messages():
-            if not conn.topic.startswith(('/mocap/model', '/mocap/rig')):
+            if conn.topic in (ROBOT_DESCRIPTION_TOPIC, TF_STATIC_TOPIC):
+                descriptions[conn.topic] = ts.deserialize_cdr(raw, conn.msgtype)
+            elif not conn.topic.startswith(('/mocap/model', '/mocap/rig')):
                 offline.append((conn.topic, bytes(raw)))
 
     from constrained_mocap_ros.nodes.tracker import TrackerNode
@@ -94,13 +101,24 @@ def test_offline_result_bag_equals_what_the_node_publishes(tmp_path: Path, monke
             for result in results:
                 node._publish(result, result.stamp_ns)
                 node.counters['sets_tracked'] += 1  # as the worker does after publishing
+            latched: list[tuple[str, bytes]] = []
+            node.pub_description = Capture(ROBOT_DESCRIPTION_TOPIC, latched)
+            node.pub_tf_static = Capture('/mocap/tf_static', latched)
+            node._publish_description(SimpleNamespace(model=node.model, rig=load_rig('lab4').scaled_to(80, 60)))
         finally:
             node.close()
             node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
 
-    ts = typestore()
+    # The latched URDF and camera transforms: what track writes (the stamp is the node's clock).
+    assert latched[0] == (ROBOT_DESCRIPTION_TOPIC, bytes(ts.serialize_cdr(
+        descriptions[ROBOT_DESCRIPTION_TOPIC], 'std_msgs/msg/String')))
+    cameras = [ts.deserialize_cdr(raw, 'geometry_msgs/msg/TransformStamped') for _, raw in latched[1:]]
+    expected = descriptions[TF_STATIC_TOPIC].transforms
+    assert [(c.header.frame_id, c.child_frame_id) for c in cameras] == [
+        (e.header.frame_id, e.child_frame_id) for e in expected] == [('world', f'cam{k}_optical') for k in range(4)]
+    assert [c.transform for c in cameras] == [e.transform for e in expected]
     # The node publishes the segment transforms one by one on /mocap/tf (the recorder joins them
     # into the TFMessage on /tf): the same TransformStamped bytes as in the offline TFMessage.
     per_segment = [raw for topic, raw in published if topic == '/mocap/tf']
