@@ -14,6 +14,8 @@ from typing import Any
 from constrained_mocap_ros.errors import MocapError
 
 __all__ = [
+    'FIRST_ELEMENT_HEADER',
+    'HEADER',
     'HEADER_FIRST_TYPES',
     'MsgconvError',
     'header_stamp_ns',

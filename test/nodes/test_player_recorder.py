@@ -12,6 +12,8 @@ import numpy as np
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from constrained_mocap_ros.msgconv import FIRST_ELEMENT_HEADER, HEADER, message_stamp_ns
+
 TS = get_typestore(Stores.ROS2_JAZZY)
 T0 = 1_700_000_000_000_000_000
 PERIOD = 33_333_333
@@ -112,6 +114,10 @@ def test_play_and_record_keeps_messages_stamps_and_converts_tf(tmp_path: Path, r
     for topic, expected in raws.items():
         assert got[topic] == expected, topic
     assert got['__types__']['/tf'] == 'tf2_msgs/msg/TFMessage'
+    # Bag times are the header stamps (recorder log_time: header), not the arrival times.
+    with Reader(out) as reader:
+        for conn, log_ns, raw in reader.messages():
+            assert log_ns == message_stamp_ns(raw, FIRST_ELEMENT_HEADER if conn.topic == '/tf' else HEADER), conn.topic
     tf_msgs = [TS.deserialize_cdr(raw, 'tf2_msgs/msg/TFMessage') for raw in got['/tf']]
     assert len(tf_msgs) == 15
     for k, msg in enumerate(tf_msgs):
