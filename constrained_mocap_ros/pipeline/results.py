@@ -66,7 +66,7 @@ class FrameMessages(NamedTuple):
     markers: Any = None
 
     def by_topic(self) -> list[tuple[str, Any]]:
-        """``(topic, message)`` pairs in this order, without absent markers."""
+        """``(topic, message)`` pairs in this order, without the absent ones (markers, tf)."""
         pairs = [(JOINT_STATES_TOPIC, self.joint_states), (TF_TOPIC, self.tf), (ROOT_POSE_TOPIC, self.root_pose),
                  (CONSTRAINT_RESIDUALS_TOPIC, self.constraint_residuals),
                  (DIAGNOSTICS_TOPIC, self.frame_diagnostics), (MARKERS_TOPIC, self.markers)]
