@@ -33,8 +33,10 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
+from constrained_mocap_ros.safe_yaml import parse_yaml, read_text_file
+
 from .errors import CameraError
-from .pinhole import DISTORTION_MODELS, Camera
+from .pinhole import DISTORTION_MODELS, Camera, check_intrinsics_plausible
 from .resources import resolve_url
 
 __all__ = [
@@ -158,11 +160,7 @@ def load_yaml_mapping(text: str, source: str) -> dict[str, Any]:
     Raises:
         CameraError: invalid YAML or another top-level type (the message names ``source``).
     """
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        msg = f'{source}: invalid YAML: {err}'
-        raise CameraError(msg) from err
+    data = parse_yaml(text, source, error=CameraError)
     if not isinstance(data, dict):
         msg = f'{source}: expected a mapping at the top level, got {type(data).__name__}'
         raise CameraError(msg)
@@ -196,6 +194,8 @@ def parse_calibration(text: str, *, source: str = '<string>') -> Calibration:
         )
         raise CameraError(msg)
     k = _matrix(data, 'camera_matrix', (3, 3), source)
+    if k[0, 0] > 0 and k[1, 1] > 0:  # the sign is checked with the rest of K by Camera
+        check_intrinsics_plausible(k, data['image_width'], data['image_height'], where=f'{source}: field camera_matrix')
     if 'distortion_coefficients' in data:
         d = _matrix(data, 'distortion_coefficients', None, source)
     elif model == 'none':
@@ -246,11 +246,7 @@ def read_calibration(url: str | Path, *, base_dir: Path | str | None = None, cam
         CameraError: unreadable file or invalid contents.
     """
     path = resolve_url(str(url), base_dir=base_dir, camera_name=camera_name)
-    try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as err:
-        msg = f'calibration {url}: cannot read {path}: {err.strerror or err}'
-        raise CameraError(msg) from err
+    text = read_text_file(path, what=f'calibration {url}', error=CameraError)
     return parse_calibration(text, source=str(path))
 
 

@@ -29,6 +29,7 @@ __all__ = [
     'DISTORTION_MODELS',
     'Camera',
     'Projection',
+    'check_intrinsics_plausible',
     'check_rotation',
     'look_at',
 ]
@@ -37,6 +38,9 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Number of coefficients of each supported distortion model.
 DISTORTION_MODELS: dict[str, int] = {'none': 0, 'plumb_bob': 5, 'rational_polynomial': 8, 'equidistant': 4}
+
+#: Largest ratio of focal length to image size (and of |cx|, |cy| to width, height) accepted.
+MAX_FOCAL_RATIO = 1000.0
 
 #: Points closer than this to the image plane (z in the optical frame, m) count as not in front.
 MIN_DEPTH = 1e-6
@@ -96,6 +100,31 @@ def undistort_points(pixels: npt.ArrayLike, K: npt.ArrayLike, D: npt.ArrayLike, 
     else:
         out = cv2.undistortPoints(px, K, D, R=None, P=None, criteria=criteria)
     return out.reshape(-1, 2).astype(np.float64)
+
+def check_intrinsics_plausible(k: FloatArray, width: int, height: int, *, where: str) -> None:
+    """Refuse focal lengths and principal points no real camera has (fx = 1e300 px).
+
+    Bounds: ``max(width, height) / MAX_FOCAL_RATIO <= fx, fy <= max(width, height) * MAX_FOCAL_RATIO``
+    (1000 x the image size is a 0.06 deg field of view) and ``|cx| <= MAX_FOCAL_RATIO * width``,
+    ``|cy| <= MAX_FOCAL_RATIO * height``; they keep every projected coordinate finite and moderate.
+
+    Args:
+        k: shape (3, 3), intrinsic matrix (px), finite with positive fx, fy.
+        width, height: image size (px).
+        where: the camera or file, for the message.
+
+    Raises:
+        CameraError: a value outside the bounds.
+    """
+    size = max(width, height)
+    lo, hi = size / MAX_FOCAL_RATIO, size * MAX_FOCAL_RATIO
+    if not (lo <= k[0, 0] <= hi and lo <= k[1, 1] <= hi):
+        msg = (f'{where}: focal length fx={k[0, 0]!r}, fy={k[1, 1]!r} px is not plausible for a '
+               f'{width}x{height} image (allowed {lo:g} to {hi:g} px)')
+        raise CameraError(msg)
+    if not (abs(k[0, 2]) <= MAX_FOCAL_RATIO * width and abs(k[1, 2]) <= MAX_FOCAL_RATIO * height):
+        msg = f'{where}: principal point cx={k[0, 2]!r}, cy={k[1, 2]!r} px is far outside the {width}x{height} image'
+        raise CameraError(msg)
 
 
 def check_rotation(rotation: npt.ArrayLike, *, where: str) -> FloatArray:
@@ -189,6 +218,7 @@ class Camera:
         if k[0, 0] <= 0 or k[1, 1] <= 0:
             msg = f'{where}: focal lengths fx, fy must be positive, got fx={k[0, 0]!r}, fy={k[1, 1]!r}'
             raise CameraError(msg)
+        check_intrinsics_plausible(k, self.width, self.height, where=where)
         if k[0, 1] != 0 or np.any(k[1:, 0] != 0) or k[2, 1] != 0 or k[2, 2] != 1:
             msg = (
                 f'{where}: K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew), '

@@ -47,6 +47,7 @@ import numpy.typing as npt
 import yaml
 
 from constrained_mocap_ros.kinematics import matrix_from_quaternion
+from constrained_mocap_ros.safe_yaml import read_text_file
 
 from .calibration import load_yaml_mapping, read_calibration
 from .errors import CameraError
@@ -423,9 +424,5 @@ def load_rig(name_or_path: str | Path) -> Rig:
         path = Path(text).expanduser()
     else:
         path = find_package_file(f'config/rigs/{text}.yaml')
-    try:
-        content = path.read_text(encoding='utf-8')
-    except OSError as err:
-        msg = f'rig {name_or_path}: cannot read {path}: {err.strerror or err}'
-        raise CameraError(msg) from err
+    content = read_text_file(path, what=f'rig {name_or_path}', error=CameraError)
     return parse_rig(content, source=str(path), base_dir=path.parent, name=path.stem)

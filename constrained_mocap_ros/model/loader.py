@@ -69,10 +69,11 @@ from typing import Any
 
 import yaml
 
+from constrained_mocap_ros.safe_yaml import parse_yaml
+
 from . import sections
 from .build import RESERVED_CONSTRAINT_KINDS, ModelParts
 from .resolve import (
-    YAML_LOADER,
     MergedDocument,
     merge_document,
     model_path,
@@ -81,6 +82,7 @@ from .resolve import (
     read_model_file,
     shipped_models,
 )
+from .errors import ModelError
 from .schema import check_entries
 from .sections import Merge
 from .shapes import MeshResolution
@@ -146,7 +148,8 @@ def model_from_parts(parts: ModelParts, yaml_text: str) -> Model:
 # ------------------------------------------------------------------------------ public API
 def resolve_model_document(name_or_path: str | os.PathLike[str]) -> dict[str, Any]:
     """The fully resolved document of a model file (what :attr:`Model.yaml_text` holds), as a dict."""
-    return yaml.load(load_model(name_or_path).yaml_text, Loader=YAML_LOADER)  # noqa: S506 - a safe loader
+    model = load_model(name_or_path)
+    return parse_yaml(model.yaml_text, model.source, error=ModelError)
 
 
 def load_model(name_or_path: str | os.PathLike[str], *, resolution: MeshResolution | None = None) -> Model:

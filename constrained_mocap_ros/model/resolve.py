@@ -13,10 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from constrained_mocap_ros import paths
 from constrained_mocap_ros.errors import MocapError
+from constrained_mocap_ros.safe_yaml import parse_yaml, read_text_file
 
 from . import sections
 from .errors import ModelError
@@ -24,7 +23,6 @@ from .schema import POSE_KEYS, FieldLocation, LocatedEntry, check_list, check_ma
 from .sections import Merge, named_list_sections, section_keys
 
 __all__ = [
-    'YAML_LOADER',
     'MergedDocument',
     'merge_document',
     'model_path',
@@ -33,9 +31,6 @@ __all__ = [
     'read_model_file',
     'shipped_models',
 ]
-
-# libyaml's parser when PyYAML has it (several times faster; model files are parsed often).
-YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 
 _REFERENCE_KEYS = ('include', 'extends')
 
@@ -138,14 +133,14 @@ def parse_model_yaml(text: str, source: str) -> dict[str, Any]:
     Raises:
         ModelError: not YAML, empty, or an unknown top-level key.
     """
-    try:
-        data = yaml.load(text, Loader=YAML_LOADER)  # noqa: S506 - a safe loader
-    except yaml.YAMLError as err:
-        msg = f'{source}: not valid YAML: {err}'
-        raise ModelError(msg) from err
+    data = parse_yaml(text, source, error=ModelError)
     loc = FieldLocation(source, '', None)
     if data is None:
         raise located_error(loc, 'empty model file')
+    if not isinstance(data, Mapping):
+        # Not quoted: a file named by mistake (or by a hostile include) must not be echoed.
+        msg = f'{source}: not a model file (the top level is a {type(data).__name__}, not a mapping)'
+        raise ModelError(msg)
     return check_mapping(data, loc, {*_REFERENCE_KEYS, 'remove', *section_keys()})
 
 
@@ -163,11 +158,7 @@ def read_model_file(path: Path, chain: tuple[Path, ...] = ()) -> MergedDocument:
         cycle = ' -> '.join(str(p) for p in (*chain, path))
         msg = f'{path}: include cycle: {cycle}'
         raise ModelError(msg)
-    try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as err:
-        msg = f'{path}: cannot read model file: {err}'
-        raise ModelError(msg) from err
+    text = read_text_file(path, what='model file', error=ModelError)
     return merge_document(parse_model_yaml(text, str(path)), str(path), path.parent, (*chain, path))
 
 
@@ -193,6 +184,7 @@ def merge_document(
                 path = model_path(ref, relative_to=base_dir)
             except ModelError as err:
                 raise located_error(top.sub(key), str(err), ref) from err
+            _check_include_inside(path, base_dir, top.sub(key), ref)
             doc = read_model_file(path, chain)
     doc.files.append(source)
     if 'remove' in data:
@@ -208,6 +200,22 @@ def merge_document(
         else:
             _merge_pose(doc, data[section.key], loc)
     return doc
+
+
+def _check_include_inside(path: Path, base_dir: Path | None, loc: FieldLocation, ref: str) -> None:
+    """An included model must lie under the including file's directory or the shipped models.
+
+    Without this, ``include: /etc/passwd`` (or ``../../..``) in a model from a bag would read any
+    file the user can read.
+    """
+    roots = [base_dir.resolve()] if base_dir is not None else []
+    try:
+        roots.append(models_dir().resolve())
+    except ModelError:
+        pass
+    if not any(path.is_relative_to(root) for root in roots):
+        where = ' or '.join(str(r) for r in roots)
+        raise located_error(loc, f'included model lies outside {where}; copy it next to the including file', ref)
 
 
 def _remove_entries(doc: MergedDocument, raw: Any, loc: FieldLocation) -> None:

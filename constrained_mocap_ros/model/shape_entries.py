@@ -6,6 +6,7 @@ is scaled, turned (``rpy``) and shifted (``offset``) into place here.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,11 @@ from .shapes import (Box, Capsule, Ellipsoid, MeshResolution, Shape, TriangleMes
                      read_mesh_file)
 from .types import Mesh
 
-__all__ = ['build_shape']
+__all__ = ['MAX_SHAPE_EXTENT_M', 'build_shape']
+
+#: Largest box size, ellipsoid radius, capsule radius or length (m). Gear is a few metres at most;
+#: the bound keeps a typo (``1.0e+9``) from meshing a box face into 10^19 grid cells.
+MAX_SHAPE_EXTENT_M = 100.0
 
 
 def build_shape(raw: Any, loc: FieldLocation, resolution: MeshResolution) -> tuple[Shape, dict[str, Any], Mesh]:
@@ -56,13 +61,17 @@ def build_shape(raw: Any, loc: FieldLocation, resolution: MeshResolution) -> tup
     if kind == 'capsule':
         shape: Shape = Capsule(check_vec3(d['p0'], loc.sub('p0')), check_vec3(d['p1'], loc.sub('p1')),
                                check_number(d['radius'], loc.sub('radius'), positive=True))
+        if not shape.radius <= MAX_SHAPE_EXTENT_M:
+            raise located_error(loc.sub('radius'), f'must be <= {MAX_SHAPE_EXTENT_M} m', shape.radius)
+        if not math.dist(shape.p0, shape.p1) <= MAX_SHAPE_EXTENT_M:
+            raise located_error(loc.sub('p1'), f'capsule longer than {MAX_SHAPE_EXTENT_M} m', shape.p1)
         flat = {'type': kind, 'p0': list(shape.p0), 'p1': list(shape.p1), 'radius': shape.radius}
     elif kind in ('ellipsoid', 'box'):
         extent_key = 'radii' if kind == 'ellipsoid' else 'size'
         extent = check_vec3(d[extent_key], loc.sub(extent_key))
         for i, e in enumerate(extent):
-            if not e > 0:
-                raise located_error(loc.sub(extent_key).sub(i), 'must be > 0', e)
+            if not 0 < e <= MAX_SHAPE_EXTENT_M:
+                raise located_error(loc.sub(extent_key).sub(i), f'must be > 0 and <= {MAX_SHAPE_EXTENT_M} m', e)
         rpy = check_vec3(d.get('rpy', [0.0, 0.0, 0.0]), loc.sub('rpy'))
         center = check_vec3(d['center'], loc.sub('center'))
         shape = Ellipsoid(center, extent, rpy) if kind == 'ellipsoid' else Box(center, extent, rpy)

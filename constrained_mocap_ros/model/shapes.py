@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from constrained_mocap_ros.kinematics import matrix_from_rpy
+from constrained_mocap_ros.safe_yaml import YamlLimits, read_file_bytes
 
 from .errors import ModelError
 from .types import Mesh
@@ -302,6 +303,10 @@ def mesh_from_triangles(
 
 
 # ----------------------------------------------------------------------------- mesh files
+# Size bound of one OBJ/STL file: 1.3 M binary STL triangles, far more than a tracker mesh needs.
+MESH_FILE_LIMITS = YamlLimits(max_bytes=64 * 1024 * 1024)
+
+
 def read_obj(path: str | Path) -> tuple[FloatArray, npt.NDArray[np.int64]]:
     """Vertices and triangles of a Wavefront OBJ file (``v`` and ``f`` lines; polygons are fanned).
 
@@ -312,11 +317,8 @@ def read_obj(path: str | Path) -> tuple[FloatArray, npt.NDArray[np.int64]]:
         ModelError: unreadable file or malformed line (named with its line number).
     """
     p = Path(path)
-    try:
-        lines = p.read_text(encoding='utf-8', errors='replace').splitlines()
-    except OSError as err:
-        msg = f'{p}: cannot read mesh file: {err}'
-        raise ModelError(msg) from err
+    lines = read_file_bytes(p, what='mesh file', error=ModelError, limits=MESH_FILE_LIMITS).decode(
+        'utf-8', errors='replace').splitlines()
     vertices: list[list[float]] = []
     faces: list[list[int]] = []
     for lineno, line in enumerate(lines, start=1):
@@ -355,11 +357,7 @@ def read_stl(path: str | Path) -> tuple[FloatArray, npt.NDArray[np.int64]]:
         ModelError: unreadable or malformed file.
     """
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as err:
-        msg = f'{p}: cannot read mesh file: {err}'
-        raise ModelError(msg) from err
+    data = read_file_bytes(p, what='mesh file', error=ModelError, limits=MESH_FILE_LIMITS)
     # Binary STL: 80-byte header, uint32 count, 50 bytes per triangle. ASCII files may also start
     # with 'solid', so the size decides.
     if len(data) >= 84 and len(data) == 84 + 50 * struct.unpack('<I', data[80:84])[0]:

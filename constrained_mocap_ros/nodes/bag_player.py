@@ -59,7 +59,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import yaml
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -80,6 +79,7 @@ from constrained_mocap_ros.nodes.common import (
     time_to_ns,
 )
 from constrained_mocap_ros.pipeline.node_configs import BagPlayerConfig
+from constrained_mocap_ros.safe_yaml import load_yaml_file
 
 __all__ = ['BagPlayer', 'FrameSetsInFlight', 'main']
 
@@ -261,11 +261,7 @@ class BagPlayer(Node):
     def _load_overrides(self, filename: str) -> dict[str, QoSProfile]:
         if not filename:
             return {}
-        try:
-            data = yaml.safe_load(Path(filename).read_text(encoding='utf-8')) or {}
-        except (OSError, yaml.YAMLError) as err:
-            msg = f'bag_player: cannot read qos_overrides {filename!r}: {err}'
-            raise NodeError(msg) from err
+        data = load_yaml_file(filename, what='bag_player qos_overrides', error=NodeError) or {}
         if not isinstance(data, dict):
             msg = f'bag_player: qos_overrides {filename!r} is not a mapping of topic -> profile'
             raise NodeError(msg)

@@ -15,6 +15,8 @@ import re
 from collections.abc import Iterable, Mapping
 from typing import Any, NamedTuple
 
+from constrained_mocap_ros.safe_yaml import parse_yaml
+
 from .errors import PipelineError
 
 __all__ = [
@@ -173,5 +175,5 @@ def parse_overrides(items: Iterable[str], flag: str = '--set') -> dict[str, Any]
             msg = f'{flag} {item!r}: expected KEY=VALUE'
             raise PipelineError(msg)
         key, value = item.split('=', 1)
-        out[key.strip()] = yaml.safe_load(value)
+        out[key.strip()] = parse_yaml(value, f'--set {key.strip()}', error=PipelineError)
     return out

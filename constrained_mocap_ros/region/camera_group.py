@@ -26,7 +26,7 @@ from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .forces import ContourForces, ForceConfig, contour_correspondences, contour_forces
-from .silhouette import PartTable, Silhouette, projected_bbox, render_silhouette
+from .silhouette import NEAR_PLANE_M, PartTable, Silhouette, projected_bbox, render_silhouette
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
 
@@ -96,6 +96,15 @@ class CameraForces:
     silhouette_ms: float
     forces_ms: float
 
+
+
+def _not_in_view_reason(camera: Camera, world_vertices: npt.NDArray[np.float64]) -> str:
+    """Why ``camera`` sees no part of the model: outside its view, or the camera is inside it."""
+    depth = camera.project_with_depth(world_vertices).depth
+    if depth.size and np.any((depth > 0) & (depth <= NEAR_PLANE_M)) or (np.any(depth > 0) and np.any(depth <= 0)):
+        return (f'{camera.name}: camera inside or within {NEAR_PLANE_M} m of the model (nearest vertex '
+                f'{np.min(np.abs(depth)):.3f} m from its image plane); not used')
+    return f'{camera.name}: model not in view'
 
 class CameraGroup:
     """Per-camera state and work of the tracker for a subset of the rig's cameras.
@@ -180,7 +189,7 @@ class CameraGroup:
                 continue
             bbox = projected_bbox(cam, self.table, wv)
             if bbox is None:
-                reasons.append(f'{cam.name}: model not in view')
+                reasons.append(_not_in_view_reason(cam, wv))
                 continue
             x0, y0, w, h = bbox
             margin = int(cfg.roi_margin_px * search_scale) + cfg.band_px

@@ -206,14 +206,9 @@ class TrackerConfig:
     @classmethod
     def from_yaml(cls, path: str) -> TrackerConfig:
         """Load from a YAML file: either the mapping itself or ``{tracker: {ros__parameters: {...}}}``."""
-        import yaml
+        from constrained_mocap_ros.safe_yaml import load_yaml_file
 
-        try:
-            with open(path, encoding='utf-8') as fh:
-                data = yaml.safe_load(fh) or {}
-        except (OSError, yaml.YAMLError) as err:
-            msg = f'{path}: cannot read tracker config: {err}'
-            raise RegionError(msg) from err
+        data = load_yaml_file(path, what='tracker config', error=RegionError) or {}
         if isinstance(data, dict) and len(data) == 1 and isinstance(next(iter(data.values())), dict):
             inner = next(iter(data.values()))
             data = inner.get('ros__parameters', inner)

@@ -27,6 +27,7 @@ import yaml
 from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.kinematics.rotations import matrix_from_quaternion, matrix_from_rpy, rpy_from_matrix
 from constrained_mocap_ros.model.types import Model
+from constrained_mocap_ros.safe_yaml import parse_yaml, read_text_file
 
 from .errors import RegionError
 
@@ -50,10 +51,7 @@ def parse_initial_pose(text: str, model: Model, *, source: str = '<string>') -> 
         RegionError: malformed YAML, unknown joint or key, wrong model name (message names the
             file and field).
     """
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise RegionError(f'{source}: not valid YAML: {err}') from err
+    data = parse_yaml(text, source, error=RegionError)
     if not isinstance(data, dict):
         raise RegionError(f'{source}: an initial-pose file is a mapping, got {type(data).__name__}')
     unknown = set(data) - {'model', 'root', 'joints'}
@@ -97,10 +95,7 @@ def parse_initial_pose(text: str, model: Model, *, source: str = '<string>') -> 
 
 def read_initial_pose(path: str | Path, model: Model) -> Pose:
     """Read an initial-pose file (see the module docstring)."""
-    try:
-        text = Path(path).read_text(encoding='utf-8')
-    except OSError as err:
-        raise RegionError(f'{path}: cannot read initial-pose file: {err}') from err
+    text = read_text_file(path, what='initial-pose file', error=RegionError)
     return parse_initial_pose(text, model, source=str(path))
 
 

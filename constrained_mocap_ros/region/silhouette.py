@@ -30,8 +30,14 @@ import numpy.typing as npt
 
 from constrained_mocap_ros.model.types import Model
 
+#: Near clipping plane (m): a part with a vertex closer to a camera's image plane is not drawn.
+#: A camera inside or touching the subject would otherwise project hull edges millions of pixels
+#: long, and the contour sampled along them at ``spacing_px`` needs gigabytes.
+NEAR_PLANE_M = 0.05
+
 __all__ = [
     'BACKGROUND_LABEL',
+    'NEAR_PLANE_M',
     'PartTable',
     'Silhouette',
     'build_part_table',
@@ -241,7 +247,7 @@ def projected_bbox(camera: object, table: PartTable, world_vertices: FloatArray)
     offs = table.offsets
     if table.n_parts == 0:
         return None
-    front = np.minimum.reduceat(proj.in_front.astype(np.int8), offs[:-1]) > 0
+    front = np.minimum.reduceat((proj.depth > NEAR_PLANE_M).astype(np.int8), offs[:-1]) > 0
     if not front.any():
         return None
     sel = front[table.vertex_part] & (table.vertex_segment >= 0)
@@ -290,7 +296,7 @@ def render_silhouette(
     n_parts = table.n_parts
     # A part is drawn only if all its vertices are in front (a hull of a part crossing the image
     # plane is meaningless).
-    front = np.minimum.reduceat(proj.in_front.astype(np.int8), offs[:-1]) > 0 if n_parts else np.zeros(0, bool)
+    front = np.minimum.reduceat((proj.depth > NEAR_PLANE_M).astype(np.int8), offs[:-1]) > 0 if n_parts else np.zeros(0, bool)
     if not front.any():
         return _empty()
     ok = front[table.vertex_part] & (table.vertex_segment >= 0)

@@ -373,13 +373,13 @@ def tracker_slop_s(params_files: list[str], sets: list[str]) -> float:
     Parameter files are read as ROS reads them (``tracker:``, ``/tracker:`` or ``/**:`` then
     ``ros__parameters``); unreadable ones are skipped (the tracker reports them).
     """
-    import yaml
+    from constrained_mocap_ros.safe_yaml import load_yaml_file
 
     slop = DEFAULT_TRACKER_SLOP_S
     for name in params_files:
         try:
-            data = yaml.safe_load(Path(name).read_text(encoding='utf-8')) or {}
-        except (OSError, yaml.YAMLError):
+            data = load_yaml_file(name, what='parameter file') or {}
+        except MocapError:
             continue
         for key in ('/**', 'tracker', '/tracker'):
             node = data.get(key) if isinstance(data, dict) else None

@@ -162,7 +162,7 @@ def test_rig_calibration_file_mismatch_and_missing(tmp_path: Path) -> None:
     cam['width'] = 640
     cam['calibration_url'] = 'file:///nonexistent/cal.yaml'
     path.write_text(yaml.safe_dump(data))
-    with pytest.raises(CameraError, match=r'calibration_url: .*cannot read /nonexistent/cal.yaml'):
+    with pytest.raises(CameraError, match=r'calibration_url: .*cannot read .*/nonexistent/cal.yaml'):
         load_rig(path)
 
 
