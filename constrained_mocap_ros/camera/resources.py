@@ -58,10 +58,16 @@ def find_package_file(relpath: str, package: str = PACKAGE_NAME) -> Path:
         The existing file.
 
     Raises:
-        CameraError: not found; the message lists where it looked.
+        CameraError: not found, or ``relpath`` leads outside the share directory (``..``, an
+            absolute path or a symlink out of it); the message lists where it looked.
     """
     candidates = [d / relpath for d in package_share_dirs(package)]
-    for path in candidates:
+    for share, path in zip(package_share_dirs(package), candidates):
+        # package:// names a file of the package: '..' (also percent-encoded, decoded by the
+        # caller) must not climb out of it, e.g. package://pkg/../../../../etc/passwd.
+        if not path.resolve().is_relative_to(share.resolve()):
+            msg = f'package://{package}/{relpath}: the path leads outside the package directory {share}'
+            raise CameraError(msg)
         if path.is_file():
             return path
     looked = ', '.join(str(p) for p in candidates) or f'no share directory of {package!r} found'

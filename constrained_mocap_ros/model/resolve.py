@@ -141,7 +141,11 @@ def parse_model_yaml(text: str, source: str) -> dict[str, Any]:
         # Not quoted: a file named by mistake (or by a hostile include) must not be echoed.
         msg = f'{source}: not a model file (the top level is a {type(data).__name__}, not a mapping)'
         raise ModelError(msg)
-    return check_mapping(data, loc, {*_REFERENCE_KEYS, 'remove', *section_keys()})
+    allowed = {*_REFERENCE_KEYS, 'remove', *section_keys()}
+    if not allowed.intersection(data):
+        msg = f'{source}: not a model file (none of its top-level keys is a model section)'
+        raise ModelError(msg)
+    return check_mapping(data, loc, allowed)
 
 
 def read_model_file(path: Path, chain: tuple[Path, ...] = ()) -> MergedDocument:
