@@ -43,6 +43,9 @@ from :class:`~constrained_mocap_ros.pipeline.node_configs.BagPlayerConfig`:
         tracker decodes) the next set while the tracker tracks one; a tracker in replay mode
         queues them, never drops.
     ack_timeout (float, s): Give up waiting for one ack (logged, counted) after this.
+    max_ack_timeouts (int, >= 0): After this many ack timeouts in a row the consumer is taken
+        for gone: playback stops with an error and exit status 1 (at most this x ack_timeout s of
+        waiting, not forever). Default 3; 0 = never stop.
     flow_topics (str[]): Topics whose header stamps define frame sets; empty = every
         sensor_msgs/Image and CompressedImage topic played.
     flow_slop (float, s, >= 0): The tracker's ``slop``, for grouping the flow stamps into its
@@ -142,6 +145,10 @@ class FrameSetsInFlight:
         self.stamps = {s for s in self.stamps if s > stamp_ns}
 
 
+class PlaybackStalled(NodeError):
+    """The consumer stopped acknowledging frame sets (``max_ack_timeouts`` in a row)."""
+
+
 class BagPlayer(Node):
     """The bag_player node; playback runs in its own thread (see module docstring)."""
 
@@ -232,6 +239,7 @@ class BagPlayer(Node):
             self.create_subscription(Header, p['ack_topic'], self._on_ack, ACK_QOS)
         self.published = 0
         self.ack_timeouts = 0
+        self._ack_timeouts_in_a_row = 0
         self.done = threading.Event()
         self.exit_status = 0
         self._stop = threading.Event()
@@ -280,12 +288,16 @@ class BagPlayer(Node):
             if msg.frame_id != 'ready':
                 stamp = time_to_ns(msg.stamp)
                 self._in_flight.acked(stamp)
+                self._ack_timeouts_in_a_row = 0
             self._ack_lock.notify_all()
 
     # ------------------------------------------------------------------ playback
     def _play_guarded(self) -> None:
         try:
             self._play()
+        except PlaybackStalled as err:
+            self.get_logger().error(str(err))
+            self.exit_status = 1
         except Exception as err:  # noqa: BLE001 - the thread must report, not vanish
             if self._stop.is_set() or not self.context.ok():
                 return  # interrupted (SIGINT/SIGTERM): publishing fails, that is no error
@@ -331,6 +343,12 @@ class BagPlayer(Node):
                 left = deadline - time.monotonic()
                 if left <= 0:
                     self.ack_timeouts += 1
+                    self._ack_timeouts_in_a_row += 1
+                    limit = int(p['max_ack_timeouts'])
+                    if limit and self._ack_timeouts_in_a_row >= limit:
+                        msg = (f'no ack on {p["ack_topic"]} for {limit} x {p["ack_timeout"]} s: the consumer '
+                               f'is gone; stopped before the end of the bag after {self.published} messages')
+                        raise PlaybackStalled(msg)
                     self.get_logger().warning(
                         f'no ack for frame sets {sorted(self._in_flight.stamps)} within {p["ack_timeout"]} s; going on'
                     )

@@ -243,7 +243,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, 
         threads: Executor threads.
 
     Returns:
-        Exit status: 0, or 1 when the node could not start (the error is logged).
+        Exit status: 0, 1 when the node could not start (the error is logged), else the node's
+        ``exit_status`` after ``close()`` (e.g. :data:`~constrained_mocap_ros.pipeline.node_configs.NO_OUTPUT_STATUS`).
     """
     rclpy.init(args=args)
     node = None
@@ -267,6 +268,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, 
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
+            # close() may decide the status (the tracker: frame sets came but none was tracked).
+            status = status or int(getattr(node, 'exit_status', 0))
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

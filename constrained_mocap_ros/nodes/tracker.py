@@ -77,7 +77,7 @@ from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
 from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_config, declare_parameters, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.pipeline import diagnostics as diag
-from constrained_mocap_ros.pipeline.node_configs import TrackerNodeConfig
+from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import frame_messages, serialized
 from constrained_mocap_ros.bag.topics import (
     CONSTRAINT_RESIDUALS_TOPIC,
@@ -686,6 +686,10 @@ class TrackerNode(Node):
         self._worker.join(timeout=5.0)
         close_core(self.core)
         closing_logger(self).info(f'tracker totals: {dict(self.counters)}')
+        if self.counters['processing_errors'] and not self.counters['sets_tracked']:
+            closing_logger(self).error(
+                f'no pose published: all {self.counters["processing_errors"]} frame sets failed (see the errors above)')
+            self.exit_status = NO_OUTPUT_STATUS
 
 
 def main(args: list[str] | None = None) -> None:

@@ -17,12 +17,17 @@ from constrained_mocap_ros.sync import DEFAULT_PARTIAL_TIMEOUT_S, DEFAULT_QUEUE_
 from constrained_mocap_ros.bag.topics import TRACKER_ACK_TOPIC, JOINT_STATES_TOPIC, TRACKER_TF_TOPIC, TF_TOPIC
 
 __all__ = [
+    'NO_OUTPUT_STATUS',
     'BagPlayerConfig',
     'CameraIngestConfig',
     'RecorderConfig',
     'TrackerNodeConfig',
     'default_parameter_files',
 ]
+
+#: Exit status of the tracker node when frame sets came but every one failed (no pose was
+#: published); ``constrained-mocap run`` reports it as a failed run.
+NO_OUTPUT_STATUS = 3
 
 
 def _range(lo: float, hi: float) -> dict[str, Any]:
@@ -124,6 +129,8 @@ class BagPlayerConfig:
             its stamp; '' = no flow control.
         ack_window: Frame sets in flight before the player waits for an ack.
         ack_timeout: Give up waiting for one ack after this (s).
+        max_ack_timeouts: Stop playing (exit status 1) after this many ack timeouts in a row:
+            the consumer is gone (0 = never stop).
         flow_topics: Topics whose header stamps define frame sets; empty = every Image and
             CompressedImage topic played.
         flow_slop: A flow stamp less than this from the first stamp of a set in flight belongs
@@ -147,6 +154,7 @@ class BagPlayerConfig:
     ack_topic: str = ''
     ack_window: int = dataclasses.field(default=2, metadata=_range(1, 1000))
     ack_timeout: float = 5.0
+    max_ack_timeouts: int = dataclasses.field(default=3, metadata=_range(0, 1_000_000))
     flow_topics: tuple[str, ...] = ()
     flow_slop: float = dataclasses.field(default=0.0, metadata=_range(0.0, 10.0))
     exit_when_done: bool = True

@@ -47,6 +47,7 @@ from constrained_mocap_ros.bag.topics import (
     TRACKER_TF_TOPIC,
 )
 from constrained_mocap_ros.errors import MocapError
+from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS
 from constrained_mocap_ros.sync import DEFAULT_SLOP_S
 
 __all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser', 'bag_images_compressed',
@@ -144,15 +145,17 @@ def _yaml_list(items: list[str]) -> str:
 
 
 def fastdds_profile_file() -> Path:
-    """Write :data:`FASTDDS_PROFILE` to a per-user file in the temp directory; returns its path."""
-    uid = os.getuid() if hasattr(os, 'getuid') else 0
-    path = Path(tempfile.gettempdir()) / f'constrained_mocap_ros_fastdds_{uid}.xml'
-    if not path.is_file() or path.read_text(encoding='utf-8') != FASTDDS_PROFILE:
-        # Concurrent runs write the same text; the rename makes each write atomic.
-        tmp = path.with_name(f'{path.name}.{os.getpid()}.tmp')
-        tmp.write_text(FASTDDS_PROFILE, encoding='utf-8')
-        tmp.replace(path)
-    return path
+    """Write :data:`FASTDDS_PROFILE` to a new private file in the temp directory; returns its path.
+
+    The name is random and the file is created exclusively with mode 0600 (``tempfile.mkstemp``):
+    a fixed name in a shared ``/tmp`` could be created first, or replaced by a symlink, by
+    another user, whose profile the nodes would then load. The caller removes the file
+    (``run`` does when it ends).
+    """
+    fd, name = tempfile.mkstemp(prefix='constrained_mocap_ros_fastdds_', suffix='.xml')
+    with os.fdopen(fd, 'w', encoding='utf-8') as fh:
+        fh.write(FASTDDS_PROFILE)
+    return Path(name)
 
 
 def node_environment(base: dict[str, str] | None = None) -> dict[str, str]:
@@ -160,7 +163,7 @@ def node_environment(base: dict[str, str] | None = None) -> dict[str, str]:
 
     ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaults to LOCALHOST, an empty ``ROS_DOMAIN_ID`` becomes a
     per-run value, and with Fast DDS (the default RMW) and no profile file of the caller's,
-    ``FASTRTPS_DEFAULT_PROFILES_FILE`` names :func:`fastdds_profile_file`.
+    ``FASTRTPS_DEFAULT_PROFILES_FILE`` names a new :func:`fastdds_profile_file` (the caller removes it).
     """
     env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -190,6 +193,20 @@ def _default_params() -> list[str]:
     return []
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: get SIGTERM when the launcher dies (Linux ``PR_SET_PDEATHSIG``).
+
+    The nodes run in their own session, so without this a launcher killed with SIGKILL would
+    leave them running on its ROS domain.
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux: the nodes outlive a killed launcher
+
+
 class _Pipeline:
     def __init__(self, env: dict[str, str], log_dir: str | None) -> None:
         self.env = env
@@ -203,7 +220,10 @@ class _Pipeline:
         out = None
         if self.log_dir:
             out = (self.log_dir / f'{name}.log').open('w', encoding='utf-8')
-        proc = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT if out else None)
+        # Own session: a Ctrl-C in the terminal reaches only the launcher, which stops the nodes in
+        # order (player first, recorder last) instead of every node at once with tracebacks.
+        proc = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT if out else None,
+                                start_new_session=True, preexec_fn=_die_with_parent)
         self.procs[name] = proc
         print(f'[run] started {name} (pid {proc.pid})', file=sys.stderr)
         return proc
@@ -240,6 +260,7 @@ def run(args: argparse.Namespace) -> int:
         print('[run] no --model/--rig: the tracker waits for them on /mocap/model and /mocap/rig '
               '(latched std_msgs/String) and drops frame sets until both arrived', file=sys.stderr)
     env = node_environment()
+    own_profile = env.get('FASTRTPS_DEFAULT_PROFILES_FILE') if 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ else None
     params_files = args.params or _default_params()
     pipe = _Pipeline(env, args.log_dir)
     received: list[int] = []
@@ -257,6 +278,7 @@ def run(args: argparse.Namespace) -> int:
     )
     started = time.monotonic()
     statuses: dict[str, int | None] = {}
+    failures: list[str] = []  # why the run failed although every node exited 0
     try:
         if args.bag:
             # Absolute: the nodes need not share the launcher's working directory.
@@ -301,12 +323,14 @@ def run(args: argparse.Namespace) -> int:
             failed = pipe.any_failed()
             if failed:
                 print(f'[run] {failed} exited with status {pipe.procs[failed].returncode}', file=sys.stderr)
+                failures.append(f'{failed} failed')
                 break
             elapsed = time.monotonic() - started
             if args.duration and not args.bag and elapsed > args.duration:
                 break
             if args.timeout and elapsed > args.timeout:
                 print(f'[run] timeout after {args.timeout} s', file=sys.stderr)
+                failures.append(f'timeout after {args.timeout} s' + (' before the bag was played' if args.bag else ''))
                 break
             time.sleep(0.05)
         source_name = 'bag_player' if args.bag else 'camera_ingest'
@@ -323,14 +347,23 @@ def run(args: argparse.Namespace) -> int:
                 pipe.stop(name, timeout=5.0)
         for s, handler in old.items():
             signal.signal(s, handler)
+        if own_profile:
+            Path(own_profile).unlink(missing_ok=True)
     summary: dict[str, Any] = {'statuses': statuses, 'seconds': round(time.monotonic() - started, 2)}
     if args.record and Path(args.record).exists():
         summary['recorded'] = _message_counts(Path(args.record))
-    print(json.dumps(summary, indent=2))
-    # An interrupted run whose nodes all stopped cleanly is not a failure (exit 130 like a shell).
+        if args.bag and not received and summary['recorded'].get(JOINT_STATES_TOPIC, 0) == 0:
+            failures.append(f'the tracker published no pose ({JOINT_STATES_TOPIC} recorded 0 messages)')
+    if statuses.get('tracker') == NO_OUTPUT_STATUS:
+        failures.append('the tracker published no pose (every frame set failed)')
     bad = [n for n, code in statuses.items() if code not in (0, None)]
-    if bad:
+    failures += [f'{n} exited with status {statuses[n]}' for n in bad]
+    summary['failures'] = failures
+    print(json.dumps(summary, indent=2))
+    if failures:
+        print(f'[run] failed: {"; ".join(failures)}', file=sys.stderr)
         return 1
+    # Interrupted (Ctrl-C, SIGTERM) with every node stopped cleanly: 130 like a shell.
     return 130 if received else 0
 
 
