@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 import time
@@ -15,6 +14,7 @@ from rosbags.rosbag2 import Reader
 
 from constrained_mocap_ros.bag import typestore
 from constrained_mocap_ros.camera import read_calibration
+from node_procs import stop_node
 
 CALIBRATION = 'package://constrained_mocap_ros/config/cameras/lab4_cam0.yaml'
 
@@ -50,10 +50,8 @@ def test_folders_are_published_in_lockstep_with_adjusted_camera_info(tmp_path: P
         # The recorder subscribes once it discovers the publishers; then a few looped sets.
         time.sleep(6.0)
     finally:
-        ingest.send_signal(signal.SIGINT)
-        ingest_log, _ = ingest.communicate(timeout=20)
-        recorder.send_signal(signal.SIGINT)
-        rec_log, _ = recorder.communicate(timeout=20)
+        ingest_log = stop_node(ingest, timeout=20)
+        rec_log = stop_node(recorder, timeout=20)
     assert ingest.returncode == 0, ingest_log
     assert recorder.returncode == 0, rec_log
     ts = typestore()

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
+from node_procs import stop_node
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T0 = 1_700_000_000_000_000_000
@@ -104,8 +105,7 @@ def test_play_and_record_keeps_messages_stamps_and_converts_tf(tmp_path: Path, r
         assert 'played 60 messages' in player.stdout + player.stderr
         time.sleep(1.0)  # let the last reliable samples arrive
     finally:
-        recorder.send_signal(signal.SIGINT)
-        log, _ = recorder.communicate(timeout=20)
+        log = stop_node(recorder, timeout=20)
     assert recorder.returncode == 0, log
     got = read_bag(out)
     # Raw bytes (header stamps included) are identical and in order.
@@ -137,8 +137,7 @@ def test_player_topic_selection_remap_and_start_offset(tmp_path: Path, ros_env: 
         assert player.returncode == 0, player.stdout + player.stderr
         time.sleep(1.0)
     finally:
-        recorder.send_signal(signal.SIGTERM)
-        log, _ = recorder.communicate(timeout=20)
+        log = stop_node(recorder, sig=signal.SIGTERM, timeout=20)
     assert recorder.returncode == 0, log
     got = read_bag(out)
     assert set(got) == {'/left/image_raw', '__types__'}
@@ -193,8 +192,7 @@ def test_player_start_paused_resume_clock_and_qos_override(tmp_path: Path, ros_e
         if player.poll() is None:
             player.kill()
         time.sleep(0.5)
-        recorder.send_signal(signal.SIGINT)
-        rec_log, _ = recorder.communicate(timeout=20)
+        rec_log = stop_node(recorder, timeout=20)
     assert player.returncode == 0, log
     assert 'resumed' in log
     assert recorder.returncode == 0, rec_log

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import signal
 import subprocess
 import sys
 import time
@@ -15,6 +14,7 @@ from rosbags.rosbag2 import Reader
 from constrained_mocap_ros.bag import BagWriter, camera_info_to_msg, image_to_msg, typestore
 from constrained_mocap_ros.camera import load_rig
 from constrained_mocap_ros.model.loader import load_model
+from node_procs import stop_node
 
 T0 = 1_700_000_000_000_000_000
 PERIOD = 40_000_000
@@ -99,8 +99,7 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
         assert procs['tracker'].poll() is None, 'tracker died'
     finally:
         for name in ('tracker', 'recorder'):
-            procs[name].send_signal(signal.SIGINT)
-            logs[name], _ = procs[name].communicate(timeout=30)
+            logs[name] = stop_node(procs[name], timeout=30)
     assert procs['tracker'].returncode == 0, logs['tracker']
     assert procs['recorder'].returncode == 0, logs['recorder']
     tracker_log = logs['tracker']

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 import time
@@ -17,6 +16,7 @@ from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 from constrained_mocap_ros.bag import BagWriter
 from constrained_mocap_ros.camera import load_rig
 from constrained_mocap_ros.model.loader import load_model
+from node_procs import stop_node
 
 
 def call(executor, client, request, timeout=20.0):
@@ -72,8 +72,9 @@ def test_parameters_are_described_ranged_and_validated(tmp_path: Path, ros_env: 
         assert values[0].integer_value == 4
         node.destroy_node()
     finally:
-        rclpy.shutdown(context=context)
-        tracker.send_signal(signal.SIGINT)
-        log, _ = tracker.communicate(timeout=20)
+        try:
+            rclpy.shutdown(context=context)
+        finally:
+            log = stop_node(tracker, timeout=20)
     assert tracker.returncode == 0, log
     assert 'rebuilding the core' in log
