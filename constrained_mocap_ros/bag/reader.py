@@ -285,6 +285,7 @@ class BagReader:
         queue_size: int = DEFAULT_QUEUE_SIZE,
         slop_ns: int = 0,
         partial_timeout_ns: int = round(DEFAULT_PARTIAL_TIMEOUT_S * 1e9),
+        skipped: dict[str, int] | None = None,
     ) -> Iterator[FrameSet[str]]:
         """Group the cameras' images into frame sets as the tracker node groups them.
 
@@ -311,9 +312,15 @@ class BagReader:
             ``messages`` (RGB uint8 arrays (H, W, 3)) per present camera, ``stamp_ns`` the
             newest image stamp, ``camera_infos`` the latest CameraInfo of each camera.
 
+            skipped: when given, bad images are skipped and counted here as the tracker node
+                counts them, instead of raising: ``out_of_order`` (a stamp not after the
+                camera's previous one: also a duplicate), ``encoding`` (an unsupported
+                encoding) and ``undecodable`` (e.g. a corrupt JPEG); a set keeps its other
+                cameras' images (it may be left with none).
+
         Raises:
-            BagError: a camera has no image topic, an image is malformed, or a grouping
-                setting is invalid.
+            BagError: a camera has no image topic, an image is malformed (without
+                ``skipped``), or a grouping setting is invalid.
         """
         if cameras is None:
             rig = self.rig()
@@ -346,7 +353,16 @@ class BagReader:
         infos: dict[str, Any] = {}
 
         def decoded(fs: FrameSet[str]) -> FrameSet[str]:
-            images = {cam: rgb_from_msg(msg, topic=topic) for cam, (topic, msg) in fs.messages.items()}
+            images = {}
+            for cam, (topic, msg) in fs.messages.items():
+                try:
+                    images[cam] = rgb_from_msg(msg, topic=topic)
+                except BagError as err:
+                    if skipped is None:
+                        raise
+                    # The node's kinds (nodes/tracker.py _decode): an encoding it does not take, or bytes it cannot decode.
+                    kind = 'encoding' if 'encoding' in str(err) else 'undecodable'
+                    skipped[kind] = skipped.get(kind, 0) + 1
             return replace(fs, messages=images, camera_infos={c: infos[c] for c in cameras if c in infos})
 
         # Sets wait until every camera with a camera_info topic has sent one (a recorder may
@@ -363,7 +379,9 @@ class BagReader:
             yield from (decoded(fs) for fs in ready)
             ready.clear()
             cam = image_topics[item.topic]
-            _, sets = grouper.add(cam, time_to_ns(item.msg.header.stamp), (item.topic, item.msg), now_ns=item.stamp_ns)
+            order, sets = grouper.add(cam, time_to_ns(item.msg.header.stamp), (item.topic, item.msg), now_ns=item.stamp_ns)
+            if order == 'late' and skipped is not None:
+                skipped['out_of_order'] = skipped.get('out_of_order', 0) + 1
             ready.extend(sets)
             if ready and info_cams <= infos.keys():
                 yield from (decoded(fs) for fs in ready)

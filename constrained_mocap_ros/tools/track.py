@@ -19,13 +19,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import sys
 from pathlib import Path
 from typing import Any
 
 from constrained_mocap_ros.sync import DEFAULT_SLOP_S
 
-__all__ = ['DEFAULT_SLOP_MS', 'add_parser', 'run', 'track_bag']
+__all__ = ['DEFAULT_SLOP_MS', 'SKIPPED_IMAGE_KINDS', 'add_parser', 'run', 'track_bag']
+
+#: Images skipped (and counted in the summary's ``skipped_images``) as the tracker node skips them:
+#: a stamp not after the camera's previous one (also a duplicate), an unsupported encoding, bytes that
+#: do not decode (a corrupt JPEG).
+SKIPPED_IMAGE_KINDS = ('out_of_order', 'encoding', 'undecodable')
 
 #: Default ``--slop`` (ms): the tracker node's ``slop`` default (:data:`constrained_mocap_ros.sync.DEFAULT_SLOP_S`),
 #: so a software-synchronised bag (``synth --jitter-ms``) is grouped into frame sets offline as in the ROS pipeline.
@@ -112,10 +119,15 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         n = lost = 0
         conf_sum = 0.0
         world = rig.world_frame
+        skipped = dict.fromkeys(SKIPPED_IMAGE_KINDS, 0)
+        # Written under a temporary name and renamed when complete: a failed run leaves no
+        # partial bag at --out that would block the rerun.
+        partial = out.with_name(f'.{out.name}.partial-{os.getpid()}')
         try:
-            with BagWriter(out) as writer:
+            with BagWriter(partial) as writer:
                 writer.write_description(bag.start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
-                for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6)):
+                for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6),
+                                              skipped=skipped):
                     frame = dict(fs.messages)
                     res = tracker.process(frame, fs.stamp_ns)
                     # The tracker node counts the set before it publishes: the 1st, (N+1)th, ... get markers.
@@ -129,6 +141,10 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
                         bar.set_postfix(conf=f'{res.confidence:.2f}', lost=lost)
                     if args.max_frames and n >= args.max_frames:
                         break
+            partial.rename(out)
+        except BaseException:
+            shutil.rmtree(partial, ignore_errors=True)
+            raise
         finally:
             groups = tracker.group_cameras
             tracker.close()  # its camera worker processes
@@ -141,6 +157,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         'initial_pose': inputs.initial_pose_source,
         'constraints': [c.name for c in tracker.constraint_sets],
         'counters': dict(tracker.counters),
+        'skipped_images': skipped,
         'camera_groups': groups,
         'solver_backend': tracker.stepper.backend,
         'slop_ms': slop_ms,
