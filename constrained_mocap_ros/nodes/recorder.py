@@ -18,12 +18,17 @@ Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.R
         instead of themselves. Default ``['/mocap/tf']``.
     tf_output (str): Topic of the TFMessages in the bag. Default ``/tf``.
     discovery_period (float, s): How often to look for publishers of missing topics.
+    flush_period (float, s): Checkpoint interval: the bag is made durable (MCAP chunk written and
+        flushed / sqlite3 committed, metadata.yaml rewritten) at least this often while messages
+        come. A recorder killed with SIGKILL loses at most about this much; its sqlite3 bag opens
+        as it is, its MCAP bag after ``constrained-mocap reindex BAG`` (bag.crash_safe). Default 1.0.
 """
 
 from __future__ import annotations
 
 import queue
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -56,8 +61,11 @@ class _BagThread:
     everything enqueued before it.
     """
 
-    def __init__(self, path: Path, plugin: Any, typestore: Any, writer_error: type[Exception]) -> None:
+    def __init__(self, path: Path, plugin: Any, typestore: Any, writer_error: type[Exception],
+                 flush_period: float = 1.0) -> None:
         from rosbags.rosbag2 import Writer
+
+        from constrained_mocap_ros.bag.crash_safe import checkpoint
 
         self._queue: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
         self._typestore = typestore
@@ -74,9 +82,21 @@ class _BagThread:
                 opened.set()
                 return
             opened.set()
+            last_checkpoint = time.monotonic()
+            dirty = False
             try:
                 while True:
-                    item = self._queue.get()
+                    try:
+                        item = self._queue.get(timeout=flush_period)
+                    except queue.Empty:
+                        item = ('idle',)
+                    if dirty and time.monotonic() - last_checkpoint >= flush_period:
+                        # A kill -9 from here on loses at most flush_period s (bag.crash_safe).
+                        checkpoint(writer)
+                        last_checkpoint, dirty = time.monotonic(), False
+                    if item[0] == 'idle':
+                        continue
+                    dirty = True
                     if item[0] == 'close':
                         break
                     if item[0] == 'add':
@@ -133,7 +153,8 @@ class Recorder(Node):
         for item in topics:
             name, _, msgtype = item.partition(':')
             self._wanted[name] = msgtype or None
-        self._writer = _BagThread(Path(self.output), plugins[storage], self._typestore, WriterError)
+        self._writer = _BagThread(Path(self.output), plugins[storage], self._typestore, WriterError,
+                                  flush_period=cfg.flush_period)
         self._lock = threading.Lock()
         self._connections: dict[str, Any] = {}
         self._subs: dict[str, Any] = {}

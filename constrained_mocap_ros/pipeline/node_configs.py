@@ -174,6 +174,8 @@ class RecorderConfig:
         tf_topics: Topics of TransformStamped written to tf_output as TFMessage instead of themselves.
         tf_output: Topic of the TFMessages in the bag.
         discovery_period: How often to look for publishers of missing topics (s).
+        flush_period: Checkpoint interval of the bag (s): at most this much is lost when the
+            recorder is killed (see bag.crash_safe).
     """
 
     output: str = ''
@@ -182,6 +184,7 @@ class RecorderConfig:
     tf_topics: tuple[str, ...] = (TRACKER_TF_TOPIC,)
     tf_output: str = TF_TOPIC
     discovery_period: float = dataclasses.field(default=0.1, metadata=_range(0.01, 10.0))
+    flush_period: float = dataclasses.field(default=1.0, metadata=_range(0.05, 60.0))
 
     def __post_init__(self) -> None:
         check_field_values(self, what='recorder')
