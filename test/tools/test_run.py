@@ -89,10 +89,10 @@ def test_the_nodes_get_a_fastdds_profile_with_a_short_heartbeat_unless_the_calle
     period = root.find(f'{ns}data_writer/{ns}times/{ns}heartbeatPeriod')
     assert int(period.find(f'{ns}sec').text) + int(period.find(f'{ns}nanosec').text) * 1e-9 == pytest.approx(0.1)
     assert base == {'ROS_DOMAIN_ID': '17'}  # the caller's mapping is not modified
-    # A stale file is rewritten.
-    profile.write_text('<profiles/>', encoding='utf-8')
-    assert run_tool.node_environment(base)['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(profile)
-    assert profile.read_text(encoding='utf-8') == run_tool.FASTDDS_PROFILE
+    # Each call writes its own private file (no fixed name another user could plant in /tmp).
+    other = Path(run_tool.node_environment(base)['FASTRTPS_DEFAULT_PROFILES_FILE'])
+    assert other != profile and other.read_text(encoding='utf-8') == run_tool.FASTDDS_PROFILE
+    assert profile.stat().st_mode & 0o077 == 0
     # The caller's own profile, or another RMW, is left alone.
     for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE'):
         env = run_tool.node_environment({**base, name: '/etc/mine.xml'})
