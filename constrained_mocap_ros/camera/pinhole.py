@@ -101,6 +101,7 @@ def undistort_points(pixels: npt.ArrayLike, K: npt.ArrayLike, D: npt.ArrayLike, 
         out = cv2.undistortPoints(px, K, D, R=None, P=None, criteria=criteria)
     return out.reshape(-1, 2).astype(np.float64)
 
+
 def check_intrinsics_plausible(k: FloatArray, width: int, height: int, *, where: str) -> None:
     """Refuse focal lengths and principal points no real camera has (fx = 1e300 px).
 

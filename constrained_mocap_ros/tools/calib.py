@@ -316,11 +316,9 @@ def _point_observations(rig, path: Path) -> list:  # noqa: ANN001
     from constrained_mocap_ros.camera.calibration import load_yaml_mapping
     from constrained_mocap_ros.camera.extrinsics import Observation
 
-    try:
-        data = load_yaml_mapping(path.read_text(encoding='utf-8'), str(path))
-    except OSError as err:
-        msg = f'--points {path}: cannot read: {err.strerror or err}'
-        raise CameraError(msg) from err
+    from constrained_mocap_ros.safe_yaml import read_text_file
+
+    data = load_yaml_mapping(read_text_file(path, what='--points file', error=CameraError), str(path))
     world, pixels = data.get('world'), data.get('pixels')
     if not isinstance(world, dict) or not isinstance(pixels, dict):
         msg = f'{path}: expected mappings world: {{point: [x, y, z]}} and pixels: {{camera: {{point: [u, v]}}}}'

@@ -54,14 +54,13 @@ def read_text(path: Path, what: str) -> str:
     Raises:
         CameraError: the file does not exist or cannot be read (names the file).
     """
-    try:
-        return Path(path).read_text(encoding='utf-8')
-    except FileNotFoundError as err:
+    from constrained_mocap_ros.safe_yaml import read_text_file
+
+    if not Path(path).exists():
         msg = f'{what} calibration {path}: no such file'
-        raise CameraError(msg) from err
-    except (OSError, UnicodeDecodeError) as err:
-        msg = f'{what} calibration {path}: cannot read: {err}'
-        raise CameraError(msg) from err
+        raise CameraError(msg)
+    # Regular files of bounded size only (a /dev/zero or FIFO named by mistake must not hang).
+    return read_text_file(path, what=f'{what} calibration', error=CameraError)
 
 
 def natural_key(text: str) -> list[int | str]:
