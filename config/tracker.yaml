@@ -59,6 +59,8 @@ tracker:
     constraint_tolerance_m: 0.05
     # search-range multiplier for frames after a lost frame.
     recovery_search_scale: 2.0
+    # a camera whose image is byte-identical to its previous image this many frames in a row counts as frozen (a stalled driver repeating its last frame): its image gets weight 0 (not used) until it changes; every repeat is flagged in the reasons and counted (``repeated_images``, ``frozen_camera``). 0: never.
+    frozen_after_frames: 3
     # use constant-velocity prediction (else the last pose).
     constant_velocity: true
     # a frame more than this after the previous tracked one (dropped sets, a slower rig) gets one more pyramid level, as the recovery path does (ms; 0: never). Every 4th frame of the 100 Hz snowboarder (40 ms): 133.5 mm and 34 of 75 frames lost with one level, 14.7 mm and none lost with two; every 2nd (20 ms) tracks with one.

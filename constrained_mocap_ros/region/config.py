@@ -58,6 +58,10 @@ class TrackerConfig:
         confidence_threshold: confidence below which a frame counts as lost.
         constraint_tolerance_m: constraint distance at which the confidence factor is exp(-1) (m).
         recovery_search_scale: search-range multiplier for frames after a lost frame.
+        frozen_after_frames: a camera whose image is byte-identical to its previous image this
+            many frames in a row counts as frozen (a stalled driver repeating its last frame): its
+            image gets weight 0 (not used) until it changes; every repeat is flagged in the reasons
+            and counted (``repeated_images``, ``frozen_camera``). 0: never.
         constant_velocity: use constant-velocity prediction (else the last pose).
         gap_level_ms: a frame more than this after the previous tracked one (dropped sets, a
             slower rig) gets one more pyramid level, as the recovery path does (ms; 0: never).
@@ -120,6 +124,7 @@ class TrackerConfig:
     confidence_threshold: float = 0.35
     constraint_tolerance_m: float = 0.05
     recovery_search_scale: float = 2.0
+    frozen_after_frames: int = 3
     constant_velocity: bool = True
     gap_level_ms: float = 25.0
     clamp_joint_limits: bool = True
@@ -165,6 +170,7 @@ class TrackerConfig:
             'confidence_threshold': 0 <= self.confidence_threshold <= 1,
             'constraint_tolerance_m': self.constraint_tolerance_m > 0,
             'recovery_search_scale': self.recovery_search_scale >= 1,
+            'frozen_after_frames': self.frozen_after_frames >= 0,
             'gap_level_ms': self.gap_level_ms >= 0,
             'blas_threads': self.blas_threads >= 0,
             'limb_retry_interval': self.limb_retry_interval >= 1,

@@ -27,6 +27,7 @@ contour disagrees are searched (:mod:`.limb_search`). The settings are :class:`~
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import time
 from dataclasses import dataclass, field
@@ -264,8 +265,10 @@ class Tracker:
         self.counters: dict[str, int] = {
             'frames': 0, 'frames_lost': 0, 'frames_no_data': 0, 'bad_images': 0,
             'missing_camera': 0, 'wrong_size': 0, 'all_black': 0, 'recoveries': 0, 'limb_searches': 0,
-            'worker_failures': 0,
+            'worker_failures': 0, 'repeated_images': 0, 'frozen_camera': 0,
         }
+        #: Per camera: digest of its last image and how many frames in a row it repeated.
+        self._last_digest: dict[str, tuple[bytes, int]] = {}
 
     # ----------------------------------------------------------------------------- camera groups
     def _start_groups(self) -> None:
@@ -385,6 +388,27 @@ class Tracker:
             return None, 'all_black'
         return np.ascontiguousarray(img), ''
 
+    def _frozen(self, name: str, image: npt.NDArray[np.uint8], reasons: list[str]) -> bool:
+        """Flag an image identical to the camera's previous one; True once the camera counts as frozen.
+
+        A real sensor's noise makes two consecutive frames differ, so byte equality (a 128-bit
+        BLAKE2 digest, ~1 ms per VGA image) means the driver repeats a frame.
+        """
+        digest = hashlib.blake2b(image.data, digest_size=16).digest()
+        previous, repeats = self._last_digest.get(name, (b'', 0))
+        repeats = repeats + 1 if digest == previous else 0
+        self._last_digest[name] = (digest, repeats)
+        if not repeats:
+            return False
+        self.counters['repeated_images'] += 1
+        limit = self.config.frozen_after_frames
+        if limit and repeats >= limit:
+            self.counters['frozen_camera'] += 1
+            reasons.append(f'{name}: frozen camera ({repeats} identical images in a row); not used')
+            return True
+        reasons.append(f'{name}: image identical to the previous one ({repeats} in a row)')
+        return False
+
     # ----------------------------------------------------------------------------- frame
     def process(self, frame_set: Mapping[str, Any], stamp_ns: int = 0) -> FrameResult:
         """Track one multi-camera frame set.
@@ -413,6 +437,8 @@ class Tracker:
                 self.counters[why] += 1
                 if why != 'missing_camera':
                     self.counters['bad_images'] += 1
+            elif self._frozen(cam.name, img, reasons):
+                missing.append(cam.name)
             else:
                 images[cam.name] = img
         extra = sorted(set(frame_set) - {c.name for c in self.cameras})
