@@ -120,11 +120,11 @@ def check_intrinsics_plausible(k: FloatArray, width: int, height: int, *, where:
     size = max(width, height)
     lo, hi = size / MAX_FOCAL_RATIO, size * MAX_FOCAL_RATIO
     if not (lo <= k[0, 0] <= hi and lo <= k[1, 1] <= hi):
-        msg = (f'{where}: focal length fx={k[0, 0]!r}, fy={k[1, 1]!r} px is not plausible for a '
+        msg = (f'{where}: focal length fx={float(k[0, 0])!r}, fy={float(k[1, 1])!r} px is not plausible for a '
                f'{width}x{height} image (allowed {lo:g} to {hi:g} px)')
         raise CameraError(msg)
     if not (abs(k[0, 2]) <= MAX_FOCAL_RATIO * width and abs(k[1, 2]) <= MAX_FOCAL_RATIO * height):
-        msg = f'{where}: principal point cx={k[0, 2]!r}, cy={k[1, 2]!r} px is far outside the {width}x{height} image'
+        msg = f'{where}: principal point cx={float(k[0, 2])!r}, cy={float(k[1, 2])!r} px is far outside the {width}x{height} image'
         raise CameraError(msg)
 
 

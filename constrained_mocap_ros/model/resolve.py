@@ -23,6 +23,7 @@ from .schema import POSE_KEYS, FieldLocation, LocatedEntry, check_list, check_ma
 from .sections import Merge, named_list_sections, section_keys
 
 __all__ = [
+    'MAX_SECTION_ENTRIES',
     'MergedDocument',
     'merge_document',
     'model_path',
@@ -33,6 +34,10 @@ __all__ = [
 ]
 
 _REFERENCE_KEYS = ('include', 'extends')
+
+#: Most entries of one list section (segments, joints, constraints, ...) of a merged model; an
+#: athlete with gear has a few dozen.
+MAX_SECTION_ENTRIES = 2000
 
 
 @dataclass
@@ -235,7 +240,11 @@ def _remove_entries(doc: MergedDocument, raw: Any, loc: FieldLocation) -> None:
 
 def _merge_entries(entries: list[LocatedEntry], raw: Any, loc: FieldLocation, source: str) -> None:
     """:attr:`Merge.BY_NAME`: update the base entry of the same name, append a new one."""
-    for i, entry in enumerate(check_list(raw, loc)):
+    items = check_list(raw, loc)
+    if len(entries) + len(items) > MAX_SECTION_ENTRIES:
+        # A 50 MB model of 430k segments was still loading after 300 s at 5 GB.
+        raise located_error(loc, f'more than {MAX_SECTION_ENTRIES} entries', f'{len(items)} entries')
+    for i, entry in enumerate(items):
         eloc = loc.sub(i)
         if not isinstance(entry, Mapping):
             raise located_error(eloc, 'expected a mapping', entry)

@@ -86,6 +86,15 @@ def test_oversized_model_file_is_refused_by_size(tmp_path: Path) -> None:
     _refused_quickly(ModelError, 'more than the limit', load_model_text, 'x' * (DEFAULT_LIMITS.max_bytes + 1))
 
 
+def test_a_model_with_too_many_segments_is_refused(tmp_path: Path) -> None:
+    from constrained_mocap_ros.model.resolve import MAX_SECTION_ENTRIES
+
+    path = tmp_path / 'many.yaml'
+    path.write_text('include: human.yaml\nsegments:\n' + ''.join(
+        f'  - {{name: s{i}, parent: pelvis}}\n' for i in range(MAX_SECTION_ENTRIES + 1)))
+    _refused_quickly(ModelError, f'more than {MAX_SECTION_ENTRIES} entries', load_model, path)
+
+
 @pytest.mark.parametrize('url', ['file:///dev/zero', '/dev/zero', 'file:///dev/urandom'])
 def test_device_files_are_refused_without_reading(url: str) -> None:
     _refused_quickly(CameraError, 'not a regular file', read_calibration, url)
