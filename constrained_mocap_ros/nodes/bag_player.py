@@ -43,6 +43,9 @@ from :class:`~constrained_mocap_ros.pipeline.node_configs.BagPlayerConfig`:
         tracker decodes) the next set while the tracker tracks one; a tracker in replay mode
         queues them, never drops.
     ack_timeout (float, s): Give up waiting for one ack (logged, counted) after this.
+    max_ack_timeouts (int, >= 0): After this many ack timeouts in a row the consumer is taken
+        for gone: playback stops with an error and exit status 1 (at most this x ack_timeout s of
+        waiting, not forever). Default 3; 0 = never stop.
     flow_topics (str[]): Topics whose header stamps define frame sets; empty = every
         sensor_msgs/Image and CompressedImage topic played.
     flow_slop (float, s, >= 0): The tracker's ``slop``, for grouping the flow stamps into its
@@ -61,7 +64,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import yaml
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -82,6 +84,7 @@ from constrained_mocap_ros.nodes.common import (
     time_to_ns,
 )
 from constrained_mocap_ros.pipeline.node_configs import BagPlayerConfig
+from constrained_mocap_ros.safe_yaml import load_yaml_file
 
 __all__ = ['BagPlayer', 'FrameSetsInFlight', 'main']
 
@@ -142,6 +145,10 @@ class FrameSetsInFlight:
     def acked(self, stamp_ns: int) -> None:
         """The tracker acknowledged the set stamped ``stamp_ns``: it and every older set are done."""
         self.stamps = {s for s in self.stamps if s > stamp_ns}
+
+
+class PlaybackStalled(NodeError):
+    """The consumer stopped acknowledging frame sets (``max_ack_timeouts`` in a row)."""
 
 
 class BagPlayer(Node):
@@ -236,6 +243,7 @@ class BagPlayer(Node):
         self.acknowledged = 0
         self._warn_progress = True  # warn once about an unwritable progress_file
         self.ack_timeouts = 0
+        self._ack_timeouts_in_a_row = 0
         self.done = threading.Event()
         self.exit_status = 0
         self._stop = threading.Event()
@@ -265,11 +273,7 @@ class BagPlayer(Node):
     def _load_overrides(self, filename: str) -> dict[str, QoSProfile]:
         if not filename:
             return {}
-        try:
-            data = yaml.safe_load(Path(filename).read_text(encoding='utf-8')) or {}
-        except (OSError, yaml.YAMLError) as err:
-            msg = f'bag_player: cannot read qos_overrides {filename!r}: {err}'
-            raise NodeError(msg) from err
+        data = load_yaml_file(filename, what='bag_player qos_overrides', error=NodeError) or {}
         if not isinstance(data, dict):
             msg = f'bag_player: qos_overrides {filename!r} is not a mapping of topic -> profile'
             raise NodeError(msg)
@@ -289,6 +293,7 @@ class BagPlayer(Node):
                 stamp = time_to_ns(msg.stamp)
                 self._in_flight.acked(stamp)
                 self.acknowledged += 1
+                self._ack_timeouts_in_a_row = 0
             self._ack_lock.notify_all()
         if msg.frame_id != 'ready' and self.config.progress_file:
             self._write_progress(self.acknowledged)
@@ -309,6 +314,9 @@ class BagPlayer(Node):
     def _play_guarded(self) -> None:
         try:
             self._play()
+        except PlaybackStalled as err:
+            self.get_logger().error(str(err))
+            self.exit_status = 1
         except Exception as err:  # noqa: BLE001 - the thread must report, not vanish
             if self._stop.is_set() or not self.context.ok():
                 return  # interrupted (SIGINT/SIGTERM): publishing fails, that is no error
@@ -354,6 +362,12 @@ class BagPlayer(Node):
                 left = deadline - time.monotonic()
                 if left <= 0:
                     self.ack_timeouts += 1
+                    self._ack_timeouts_in_a_row += 1
+                    limit = int(p['max_ack_timeouts'])
+                    if limit and self._ack_timeouts_in_a_row >= limit:
+                        msg = (f'no ack on {p["ack_topic"]} for {limit} x {p["ack_timeout"]} s: the consumer '
+                               f'is gone; stopped before the end of the bag after {self.published} messages')
+                        raise PlaybackStalled(msg)
                     self.get_logger().warning(
                         f'no ack for frame sets {sorted(self._in_flight.stamps)} within {p["ack_timeout"]} s; going on'
                     )

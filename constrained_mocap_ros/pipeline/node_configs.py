@@ -26,12 +26,17 @@ from constrained_mocap_ros.bag.topics import (
 from .results import TF_MODES
 
 __all__ = [
+    'NO_OUTPUT_STATUS',
     'BagPlayerConfig',
     'CameraIngestConfig',
     'RecorderConfig',
     'TrackerNodeConfig',
     'default_parameter_files',
 ]
+
+#: Exit status of the tracker node when frame sets came but every one failed (no pose was
+#: published); ``constrained-mocap run`` reports it as a failed run.
+NO_OUTPUT_STATUS = 3
 
 
 def _range(lo: float, hi: float) -> dict[str, Any]:
@@ -147,6 +152,8 @@ class BagPlayerConfig:
             its stamp; '' = no flow control.
         ack_window: Frame sets in flight before the player waits for an ack.
         ack_timeout: Give up waiting for one ack after this (s).
+        max_ack_timeouts: Stop playing (exit status 1) after this many ack timeouts in a row:
+            the consumer is gone (0 = never stop).
         flow_topics: Topics whose header stamps define frame sets; empty = every Image and
             CompressedImage topic played.
         flow_slop: A flow stamp less than this from the first stamp of a set in flight belongs
@@ -172,6 +179,7 @@ class BagPlayerConfig:
     ack_topic: str = ''
     ack_window: int = dataclasses.field(default=2, metadata=_range(1, 1000))
     ack_timeout: float = 5.0
+    max_ack_timeouts: int = dataclasses.field(default=3, metadata=_range(0, 1_000_000))
     flow_topics: tuple[str, ...] = ()
     flow_slop: float = dataclasses.field(default=0.0, metadata=_range(0.0, 10.0))
     exit_when_done: bool = True
@@ -200,6 +208,8 @@ class RecorderConfig:
         node_clock_topics: Topics whose header stamps are a node's clock, not the image
             time (with log_time header they get the stamp of the last stamped message).
         discovery_period: How often to look for publishers of missing topics (s).
+        flush_period: Checkpoint interval of the bag (s): at most this much is lost when the
+            recorder is killed (see bag.crash_safe).
     """
 
     output: str = ''
@@ -212,6 +222,7 @@ class RecorderConfig:
     log_time: str = dataclasses.field(default='header', metadata=_choices('header', 'receive'))
     node_clock_topics: tuple[str, ...] = (ROS_DIAGNOSTICS_TOPIC,)
     discovery_period: float = dataclasses.field(default=0.1, metadata=_range(0.01, 10.0))
+    flush_period: float = dataclasses.field(default=1.0, metadata=_range(0.05, 60.0))
 
     def __post_init__(self) -> None:
         check_field_values(self, what='recorder')

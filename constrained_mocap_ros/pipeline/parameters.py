@@ -15,6 +15,8 @@ import re
 from collections.abc import Iterable, Mapping
 from typing import Any, NamedTuple
 
+from constrained_mocap_ros.safe_yaml import parse_yaml
+
 from .errors import PipelineError
 
 __all__ = [
@@ -173,8 +175,6 @@ def parse_overrides(items: Iterable[str], flag: str = '--set', *, known: Iterabl
         PipelineError: an item without ``=``, an empty or unknown key or a value that is not
             YAML, naming ``flag`` and the item.
     """
-    import yaml
-
     allowed = None if known is None else set(known)
     out = {}
     for item in items:
@@ -186,11 +186,7 @@ def parse_overrides(items: Iterable[str], flag: str = '--set', *, known: Iterabl
         if allowed is not None and key not in allowed:
             msg = f'{flag} {item!r}: unknown parameter {key!r}; known: {", ".join(sorted(allowed))}'
             raise PipelineError(msg)
-        try:
-            out[key] = yaml.safe_load(value)
-        except yaml.YAMLError as err:
-            msg = f'{flag} {item!r}: the value is not YAML: {err}'
-            raise PipelineError(msg) from err
+        out[key] = parse_yaml(value, f'{flag} {item!r}: the value', error=PipelineError)
     return out
 
 
