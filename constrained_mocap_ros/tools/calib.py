@@ -9,6 +9,8 @@ Verbs (``constrained-mocap calib VERB --help``):
   calibration of one camera, with reprojection RMS, parameter uncertainties and warnings.
 * ``extrinsics RIG (--board B --images cam=IMG[,IMG..] ... | --points POINTS.yaml) --out RIG.yaml``: camera
   poses from a board seen by several cameras (or surveyed points), bundle-adjusted over all cameras.
+* ``check RIG --images cam=IMG ... [--point cam01=u,v cam02=u,v ...] --out check.png``: world axes, floor grid,
+  the other cameras and triangulated points drawn over the images, with per-view reprojection errors.
 """
 from __future__ import annotations
 
@@ -99,6 +101,23 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--points', type=Path, default=None, help='YAML of surveyed world points and their pixels')
     p.add_argument('--step', type=int, default=30, help='use every STEP-th frame of videos (default 30)')
     p.add_argument('--out', type=Path, required=True, help='rig YAML to write (plus <stem>_cameras/)')
+
+    p = verbs.add_parser(
+        'check', help='draw the rig (axes, floor grid, other cameras, triangulated points) over real images',
+        description='Draw the world axes, a floor grid and where the other cameras are over one image (or video '
+        'frame) per camera, and triangulate the points given with --point (one --point per 3D point, with its '
+        'pixel in two or more cameras), printing and drawing the reprojection error in every view.',
+    )
+    p.add_argument('rig', help='rig YAML (path, shipped rig name or URL)')
+    p.add_argument('--images', nargs='+', required=True, metavar='CAM=IMG', help='an image or video per camera')
+    p.add_argument('--frame', type=int, default=0, help='frame of the videos to use (default 0)')
+    p.add_argument('--point', nargs='+', action='append', default=[], metavar='CAM=U,V',
+                   help='one 3D point: its pixel in two or more cameras (repeat --point for more points)')
+    p.add_argument('--out', type=Path, required=True, help='PNG to write')
+    p.add_argument('--grid', type=float, default=3.0, help='floor grid half size (m, default 3)')
+    p.add_argument('--grid-step', type=float, default=0.5, help='floor grid spacing (m, default 0.5)')
+    p.add_argument('--floor-z', type=float, default=0.0, help='height of the floor grid (m, default 0)')
+    p.add_argument('--height', type=int, default=960, help='height of each view in the PNG (px)')
     return parser
 
 
@@ -380,6 +399,73 @@ def _run_extrinsics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _frame(path: Path, frame: int):  # noqa: ANN202 - BGR image
+    import cv2
+
+    if not path.is_file():
+        msg = f'{path}: no such file'
+        raise CameraError(msg)
+    if path.suffix.lower() in IMAGE_SUFFIXES:
+        image = cv2.imread(str(path))
+        if image is None:
+            msg = f'{path}: OpenCV cannot read this image'
+            raise CameraError(msg)
+        return image
+    capture = cv2.VideoCapture(str(path))
+    try:
+        capture.set(cv2.CAP_PROP_POS_FRAMES, frame)
+        ok, image = capture.read()
+    finally:
+        capture.release()
+    if not ok:
+        msg = f'{path}: cannot read frame {frame}'
+        raise CameraError(msg)
+    return image
+
+
+def _parse_pick(items: Sequence[str]) -> dict[str, tuple[float, float]]:
+    pick = {}
+    for cam, value in parse_camera_items(items, '--point').items():
+        try:
+            u, v = (float(x) for x in value.split(','))
+        except ValueError as err:
+            msg = f'--point {cam}={value}: expected CAM=U,V (pixels)'
+            raise CameraError(msg) from err
+        pick[cam] = (u, v)
+    return pick
+
+
+def _run_check(args: argparse.Namespace) -> int:
+    import cv2
+
+    from constrained_mocap_ros.camera import load_rig
+    from constrained_mocap_ros.camera.check import CheckStyle, check_sheet, draw_check, triangulate_picks
+
+    rig = load_rig(args.rig)
+    images = {cam: _frame(Path(p), args.frame) for cam, p in parse_camera_items(args.images, '--images').items()}
+    for cam in images:
+        rig.camera(cam)
+    points = triangulate_picks(rig, [_parse_pick(items) for items in args.point])
+    style = CheckStyle(grid_half_size_m=args.grid, grid_step_m=args.grid_step, floor_z_m=args.floor_z)
+    drawn = [draw_check(image, rig.camera(cam), rig, points=points, style=style) for cam, image in images.items()]
+    sheet = check_sheet(drawn, height=args.height, style=style)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(args.out), sheet):
+        msg = f'{args.out}: cannot write the PNG'
+        raise CameraError(msg)
+    print(f'{rig.source or args.rig}: drew {len(images)} view(s) {list(images)}')
+    for pt in points:
+        errs = ', '.join(f'{cam} {e:.1f}' for cam, e in zip(pt.pixels, pt.result.errors))
+        print(f'  {pt.label}: world {np.round(pt.result.point, 3).tolist()} m; reprojection error px: {errs}; '
+              f'RMS {float(np.sqrt(np.mean(pt.result.errors ** 2))):.2f} px')
+    if points:
+        all_errors = np.concatenate([p.result.errors for p in points])
+        print(f'  all points: RMS {float(np.sqrt(np.mean(all_errors ** 2))):.2f} px, max {float(all_errors.max()):.2f} px '
+              f'over {len(all_errors)} view(s)')
+    print(f'wrote {args.out}')
+    return 0
+
+
 def _run_export(args: argparse.Namespace) -> int:
     from constrained_mocap_ros.camera import load_rig
     from constrained_mocap_ros.camera.formats import export_calibration
@@ -394,5 +480,6 @@ def _run_export(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run a ``calib`` verb."""
-    verbs = {'import': _run_import, 'export': _run_export, 'intrinsics': _run_intrinsics, 'extrinsics': _run_extrinsics}
+    verbs = {'import': _run_import, 'export': _run_export, 'intrinsics': _run_intrinsics, 'extrinsics': _run_extrinsics,
+             'check': _run_check}
     return verbs[args.calib_verb](args)

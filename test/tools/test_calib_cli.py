@@ -134,3 +134,22 @@ def test_extrinsics_from_rendered_board_images_of_a_synthetic_rig(tmp_path: Path
     assert main(['calib', 'extrinsics', str(start), '--out', str(out), '--board', 'checkerboard:7x5:0.08',
                  '--images', f'cam0={items["cam0"][0]}']) == 1
     assert 'looks the same after a half turn' in capsys.readouterr().err
+
+
+def test_check_writes_the_png_and_prints_per_view_errors(tmp_path: Path, capsys) -> None:
+    rig = load_rig('lab4')
+    items = []
+    for cam in rig:
+        path = tmp_path / f'{cam.name}.png'
+        cv2.imwrite(str(path), np.full((cam.height, cam.width, 3), 90, np.uint8))
+        items.append(f'{cam.name}={path}')
+    point = np.array([0.1, 0.2, 1.2])
+    pick = [f'{c.name}={u:.3f},{v:.3f}' for c in rig.cameras[:3] for u, v in [c.project(point[None])[0]]]
+    out = tmp_path / 'check.png'
+    assert main(['calib', 'check', 'lab4', '--images', *items, '--point', *pick, '--out', str(out), '--height', '240']) == 0
+    text = capsys.readouterr().out
+    assert 'P1: world [0.1, 0.2, 1.2] m' in text and 'cam0 0.0' in text and 'all points: RMS 0.00 px' in text
+    sheet = cv2.imread(str(out))
+    assert sheet.shape[1] == 4 * 320
+    assert main(['calib', 'check', 'lab4', '--images', items[0], '--point', 'cam0=1,2', 'cam1=x', '--out', str(out)]) == 1
+    assert 'expected CAM=U,V' in capsys.readouterr().err
