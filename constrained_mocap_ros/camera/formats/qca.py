@@ -11,7 +11,7 @@ triangulating markers over four views, see the README's "Calibration" section):
   ``fx = focalLengthU / 64`` and ``cx = centerPointU / 64 - fov_video.left`` (same for v with ``top``).
 * ``radialDistortion1..3``, ``tangentalDistortion1..2`` are OpenCV's ``k1, k2, k3, p1, p2`` (plumb_bob) as they
   stand. Pose2Sim divides them by 64 too; that is not followed here: OpenCV checkerboard calibrations of the
-  demo's four cameras give k1 = -0.046 .. -0.054 and k2 = 0.08 .. 0.16 against the file's -0.046 .. -0.048 and
+  demo's four cameras give k1 = -0.050 .. -0.054 and k2 = 0.10 .. 0.16 (k3 fixed) against the file's -0.046 .. -0.048 and
   0.135 .. 0.140 (divided by 64 they would be 64 times too small).
 * The image size is the ``<fov_video>`` window, ``right - left + 1`` by ``bottom - top + 1`` px.
 * Only video cameras (``model`` contains ``video`` or is ``none``) are imported, in natural name order
