@@ -30,6 +30,7 @@ __all__ = [
     'calibrate_intrinsics',
     'detect_board',
     'parse_board',
+    'pose_from_rodrigues',
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -218,7 +219,8 @@ class IntrinsicsResult:
         return '\n'.join(lines)
 
 
-def _pose(rvec: npt.ArrayLike, tvec: npt.ArrayLike) -> FloatArray:
+def pose_from_rodrigues(rvec: npt.ArrayLike, tvec: npt.ArrayLike) -> FloatArray:
+    """4x4 pose of an OpenCV ``(rvec, tvec)`` pair (Rodrigues vector, translation in m), as solvePnP gives."""
     pose = np.eye(4)
     pose[:3, :3] = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3))[0]
     pose[:3, 3] = np.asarray(tvec, dtype=np.float64).reshape(3)
@@ -291,7 +293,7 @@ def calibrate_intrinsics(
 
     views = []
     for source, c, rvec, tvec in zip(sources, corners, rvecs, tvecs):
-        pose = _pose(rvec, tvec)
+        pose = pose_from_rodrigues(rvec, tvec)
         pts = obj.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
         err = camera.camera_to_pixels(pts).pixels - c.reshape(-1, 2)
         views.append(BoardView(source, pose, float(np.sqrt(np.mean(np.sum(err ** 2, axis=1))))))

@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from .board import pose_from_rodrigues
 from .errors import CameraError
 from .rig import Rig
 
@@ -87,11 +88,9 @@ class ExtrinsicsResult:
         return '\n'.join(lines)
 
 
-def _pose(rvec: npt.ArrayLike, tvec: npt.ArrayLike) -> FloatArray:
-    pose = np.eye(4)
-    pose[:3, :3] = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3))[0]
-    pose[:3, 3] = np.asarray(tvec, dtype=np.float64).reshape(3)
-    return pose
+def _block(x: FloatArray, index: int) -> FloatArray:
+    """Pose number ``index`` of the bundle-adjustment vector (6 numbers each: Rodrigues, translation)."""
+    return pose_from_rodrigues(x[6 * index:6 * index + 3], x[6 * index + 3:6 * index + 6])
 
 
 def _vec(pose: FloatArray) -> FloatArray:
@@ -106,7 +105,7 @@ def _solve_pnp(cam, obs: Observation) -> FloatArray:  # noqa: ANN001 - Camera
     if not ok:
         msg = f'extrinsics: solvePnP failed for camera {obs.camera!r} ({obs.source or f"snapshot {obs.snapshot}"})'
         raise CameraError(msg)
-    return _pose(rvec, tvec)
+    return pose_from_rodrigues(rvec, tvec)
 
 
 def calibrate_extrinsics(
@@ -180,10 +179,9 @@ def calibrate_extrinsics(
         out = []
         for obs, cam in zip(observations, cameras):
             ci = cam_index[obs.camera]
-            world2cam = _pose(x[6 * ci:6 * ci + 3], x[6 * ci + 3:6 * ci + 6])
+            world2cam = _block(x, ci)
             if obs.snapshot in snap_index:
-                si = snap_index[obs.snapshot]
-                snap2world = _pose(x[6 * si:6 * si + 3], x[6 * si + 3:6 * si + 6])
+                snap2world = _block(x, snap_index[obs.snapshot])
             else:
                 snap2world = snapshot2world[obs.snapshot]
             snap2cam = world2cam @ snap2world
@@ -211,9 +209,8 @@ def calibrate_extrinsics(
     new_cams = []
     for cam in rig.cameras:
         ci = cam_index[cam.name]
-        new_cams.append(cam.replace(camera2world=np.linalg.inv(_pose(x[6 * ci:6 * ci + 3], x[6 * ci + 3:6 * ci + 6]))))
-    snaps = {s: (_pose(x[6 * snap_index[s]:6 * snap_index[s] + 3], x[6 * snap_index[s] + 3:6 * snap_index[s] + 6])
-                 if s in snap_index else snapshot2world[s]) for s in snapshot2world}
+        new_cams.append(cam.replace(camera2world=np.linalg.inv(_block(x, ci))))
+    snaps = {s: _block(x, snap_index[s]) if s in snap_index else snapshot2world[s] for s in snapshot2world}
     per_cam: dict[str, list[float]] = {}
     start = 0
     for obs, n in zip(observations, sizes):
