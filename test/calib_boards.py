@@ -13,12 +13,20 @@ SUPERSAMPLE = 1
 
 
 def board_texture(board: Board) -> tuple[np.ndarray, np.ndarray]:
-    """Checkerboard texture with a one-square white margin, and the texture->board-plane homography.
+    """Board texture with a one-square white margin, and the texture->board-plane homography.
 
     Returns:
-        ``(image, texture2board)``: uint8 image; 3x3 map from texture pixels to board (x, y) in metres,
-        board origin at the first inner corner.
+        ``(image, texture2board)``: uint8 image; 3x3 map from texture pixels to board (x, y) in metres
+        (checkerboard: origin at the first inner corner; charuco: OpenCV's frame, origin at the top-left
+        outer corner).
     """
+    if board.kind == 'charuco':
+        s = TEXTURE_PX
+        size = ((board.cols + 2) * s, (board.rows + 2) * s)
+        img = board.aruco_board().generateImage(size, marginSize=s)
+        scale = board.square_m / s
+        # texture pixel centre u -> board x = (u + 0.5 - margin) * scale
+        return img, np.array([[scale, 0, (0.5 - s) * scale], [0, scale, (0.5 - s) * scale], [0, 0, 1]])
     n_x, n_y = board.cols + 1, board.rows + 1  # squares
     s = TEXTURE_PX
     img = np.full(((n_y + 2) * s, (n_x + 2) * s), 255, np.uint8)
@@ -88,7 +96,7 @@ def random_board_poses(board: Board, rng: np.random.Generator, n: int, *, distan
     from constrained_mocap_ros.kinematics.rotations import matrix_from_rpy
 
     poses = []
-    centre = np.array([(board.cols - 1) / 2, (board.rows - 1) / 2, 0.0]) * board.square_m
+    centre = np.mean(board.object_points(), axis=0)
     for _ in range(n):
         z = rng.uniform(*distance)
         rot = matrix_from_rpy(np.radians([rng.uniform(-max_tilt_deg, max_tilt_deg),

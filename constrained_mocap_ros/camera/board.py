@@ -1,5 +1,10 @@
 """Calibration boards: the board model, corner detection in images, and intrinsic calibration.
 
+A ChArUco board is given as ``charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT]``: ``COLS`` x ``ROWS`` *squares*
+(OpenCV's ``CharucoBoard`` size), square and marker sides in metres, ArUco dictionary (default
+``DICT_4X4_50``); its frame is OpenCV's (origin at the top-left outer corner, x right, y down as printed),
+each detected corner carries its id, so partial views work and cameras always agree on the frame.
+
 A checkerboard is given as ``checkerboard:COLSxROWS:SQUARE_M``: ``COLS`` x ``ROWS`` inner corners, squares
 ``SQUARE_M`` metres wide. Its frame has the first inner corner at the origin, x along a row of ``COLS``
 corners, y along the ``ROWS`` direction, z = 0 on the board; corners are numbered row by row (``cols`` per row), as ``cv2.findChessboardCorners`` returns them.
@@ -25,10 +30,12 @@ from .pinhole import Camera
 
 __all__ = [
     'Board',
+    'BoardPoints',
     'BoardView',
     'IntrinsicsResult',
     'calibrate_intrinsics',
     'detect_board',
+    'find_board',
     'parse_board',
     'pose_from_rodrigues',
 ]
@@ -47,6 +54,9 @@ CALIBRATE_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-1
 PRINCIPAL_POINT_STD_FRACTION = 0.01
 PRINCIPAL_POINT_MIN_TILT_DEG = 15.0
 
+#: Fewest ChArUco corners for a view to count (a calibration view needs more than the minimum 4).
+MIN_CHARUCO_CORNERS = 6
+
 #: Fewest views for a calibration (OpenCV needs 3 for plumb_bob; fewer gives meaningless K).
 MIN_VIEWS = 3
 
@@ -60,22 +70,33 @@ COEFFICIENT_NAMES = {
 
 @dataclass(frozen=True)
 class Board:
-    """A planar checkerboard.
+    """A planar checkerboard or ChArUco board.
 
     Attributes:
-        cols: inner corners along a row.
-        rows: inner corners along a column.
+        cols: inner corners along a row (checkerboard) or squares along a row (charuco).
+        rows: inner corners along a column (checkerboard) or squares along a column (charuco).
         square_m: square side (m).
+        kind: ``'checkerboard'`` or ``'charuco'``.
+        marker_m: ArUco marker side (m, charuco only).
+        dictionary: ArUco dictionary name in ``cv2.aruco`` (charuco only).
     """
 
     cols: int
     rows: int
     square_m: float
+    kind: str = 'checkerboard'
+    marker_m: float = 0.0
+    dictionary: str = 'DICT_4X4_50'
 
     @property
     def orientation_is_unique(self) -> bool:
-        """Whether the corner order can be fixed across views (``cols + rows`` odd; see the module docstring)."""
-        return (self.cols + self.rows) % 2 == 1
+        """Whether every camera numbers the corners alike (charuco: ids; checkerboard: ``cols + rows`` odd)."""
+        return self.kind == 'charuco' or (self.cols + self.rows) % 2 == 1
+
+    def aruco_board(self) -> cv2.aruco.CharucoBoard:
+        """The OpenCV ChArUco board (charuco only)."""
+        dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
+        return cv2.aruco.CharucoBoard((self.cols, self.rows), self.square_m, self.marker_m, dictionary)
 
     @property
     def pattern_size(self) -> tuple[int, int]:
@@ -83,24 +104,69 @@ class Board:
         return (self.cols, self.rows)
 
     def object_points(self) -> FloatArray:
-        """shape (cols * rows, 3): inner corners in the board frame (m), row by row."""
+        """Inner corners in the board frame (m), row by row (charuco: indexed by corner id).
+
+        Returns:
+            shape (cols * rows, 3) for a checkerboard, ((cols - 1) * (rows - 1), 3) for charuco.
+        """
+        if self.kind == 'charuco':
+            return np.asarray(self.aruco_board().getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
         grid = np.mgrid[0:self.cols, 0:self.rows].T.reshape(-1, 2)
         return np.concatenate([grid * self.square_m, np.zeros((len(grid), 1))], axis=1)
 
     def __str__(self) -> str:
         """The ``--board`` text."""
+        if self.kind == 'charuco':
+            return f'charuco:{self.cols}x{self.rows}:{self.square_m:g}:{self.marker_m:g}:{self.dictionary}'
         return f'checkerboard:{self.cols}x{self.rows}:{self.square_m:g}'
 
 
+class BoardPoints(NamedTuple):
+    """Board corners found in one image.
+
+    Attributes:
+        source: the image (file, frame) they were found in.
+        object_points: shape (N, 3), the corners in the board frame (m).
+        pixels: shape (N, 2), their pixels (px).
+    """
+
+    source: str
+    object_points: FloatArray
+    pixels: FloatArray
+
+
+def _parse_charuco(text: str, parts: list[str]) -> Board:
+    if len(parts) not in (4, 5):
+        msg = f'--board {text!r}: expected charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT] (squares, metres)'
+        raise CameraError(msg)
+    try:
+        cols, rows = (int(v) for v in parts[1].lower().split('x'))
+        square, marker = float(parts[2]), float(parts[3])
+    except ValueError as err:
+        msg = f'--board {text!r}: COLSxROWS must be two integers, SQUARE_M and MARKER_M numbers (m)'
+        raise CameraError(msg) from err
+    dictionary = parts[4] if len(parts) == 5 else 'DICT_4X4_50'
+    if not dictionary.startswith('DICT_') or not hasattr(cv2.aruco, dictionary):
+        msg = f'--board {text!r}: unknown ArUco dictionary {dictionary!r} (e.g. DICT_4X4_50, DICT_5X5_100)'
+        raise CameraError(msg)
+    if cols < 3 or rows < 3 or not 0 < marker < square or square > 1.0:
+        msg = f'--board {text!r}: need at least 3x3 squares and 0 < MARKER_M < SQUARE_M <= 1 m'
+        raise CameraError(msg)
+    return Board(cols, rows, square, kind='charuco', marker_m=marker, dictionary=dictionary)
+
+
 def parse_board(text: str) -> Board:
-    """``'checkerboard:4x7:0.06'`` -> Board(4, 7, 0.06).
+    """``'checkerboard:4x7:0.06'`` -> Board(4, 7, 0.06); ``'charuco:7x5:0.04:0.03'`` -> a ChArUco board.
 
     Raises:
         CameraError: another kind or a malformed size (names the ``--board`` text).
     """
     parts = str(text).split(':')
+    if parts[0] == 'charuco':
+        return _parse_charuco(text, parts)
     if len(parts) != 3 or parts[0] != 'checkerboard':
-        msg = f'--board {text!r}: expected checkerboard:COLSxROWS:SQUARE_M (inner corners, metres), e.g. checkerboard:4x7:0.06'
+        msg = (f'--board {text!r}: expected checkerboard:COLSxROWS:SQUARE_M (inner corners, metres), e.g. '
+               'checkerboard:4x7:0.06, or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT]')
         raise CameraError(msg)
     try:
         cols, rows = (int(v) for v in parts[1].lower().split('x'))
@@ -117,8 +183,26 @@ def parse_board(text: str) -> Board:
     return Board(cols, rows, square)
 
 
+def find_board(image: npt.NDArray[np.uint8], board: Board, source: str = '') -> BoardPoints | None:
+    """The board's corners in an image, any kind (see :func:`detect_board` for checkerboards).
+
+    Returns:
+        The corners found with their board coordinates, or None (checkerboard: not all found; charuco:
+        fewer than :data:`MIN_CHARUCO_CORNERS`).
+    """
+    if board.kind != 'charuco':
+        corners = detect_board(image, board)
+        return None if corners is None else BoardPoints(source, board.object_points(), corners)
+    gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    corners, ids, _, _ = cv2.aruco.CharucoDetector(board.aruco_board()).detectBoard(gray)
+    if ids is None or len(ids) < MIN_CHARUCO_CORNERS:
+        return None
+    ids = ids.reshape(-1)
+    return BoardPoints(source, board.object_points()[ids], corners.reshape(-1, 2).astype(np.float64))
+
+
 def detect_board(image: npt.NDArray[np.uint8], board: Board) -> FloatArray | None:
-    """Inner corners of the board in an image, refined to sub-pixel accuracy.
+    """Inner corners of a checkerboard in an image, refined to sub-pixel accuracy.
 
     ``cv2.findChessboardCorners`` + ``cornerSubPix`` first; where that fails (blur, glare), the sector-based
     ``cv2.findChessboardCornersSB`` (sub-pixel accurate by itself).
@@ -228,8 +312,7 @@ def pose_from_rodrigues(rvec: npt.ArrayLike, tvec: npt.ArrayLike) -> FloatArray:
 
 
 def calibrate_intrinsics(
-    detections: Sequence[tuple[str, npt.ArrayLike]],
-    board: Board,
+    views: Sequence[BoardPoints],
     image_size: tuple[int, int],
     *,
     model: str = 'plumb_bob',
@@ -239,8 +322,7 @@ def calibrate_intrinsics(
     """Intrinsic calibration from board corners (OpenCV ``calibrateCameraExtended`` / ``fisheye.calibrate``).
 
     Args:
-        detections: ``(source, corners)`` per view, corners shape (cols * rows, 2) (px) from :func:`detect_board`.
-        board: the board.
+        views: board corners per view, from :func:`find_board`.
         image_size: ``(width, height)`` of the images (px).
         model: ``plumb_bob``, ``rational_polynomial`` or ``equidistant`` (fisheye).
         name: camera name.
@@ -255,19 +337,19 @@ def calibrate_intrinsics(
     if model not in COEFFICIENT_NAMES:
         msg = f'intrinsics: unknown model {model!r}; expected one of {sorted(COEFFICIENT_NAMES)}'
         raise CameraError(msg)
-    if len(detections) < MIN_VIEWS:
-        msg = f'intrinsics: the board was found in {len(detections)} image(s); need at least {MIN_VIEWS}'
+    if len(views) < MIN_VIEWS:
+        msg = f'intrinsics: the board was found in {len(views)} image(s); need at least {MIN_VIEWS}'
         raise CameraError(msg)
-    obj = board.object_points().astype(np.float32)
-    sources = [s for s, _ in detections]
-    corners = [np.asarray(c, dtype=np.float32).reshape(-1, 1, 2) for _, c in detections]
+    sources = [v.source for v in views]
+    objects = [np.asarray(v.object_points, dtype=np.float32).reshape(-1, 3) for v in views]
+    corners = [np.asarray(v.pixels, dtype=np.float32).reshape(-1, 1, 2) for v in views]
     width, height = image_size
     std: dict[str, float] = {}
     try:
         if model == 'equidistant':
             flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
             rms, k, d, rvecs, tvecs = cv2.fisheye.calibrate(
-                [obj.reshape(-1, 1, 3)] * len(corners), corners, (width, height), None, None,
+                [o.reshape(-1, 1, 3) for o in objects], corners, (width, height), None, None,
                 flags=flags, criteria=CALIBRATE_CRITERIA,
             )
         else:
@@ -275,7 +357,7 @@ def calibrate_intrinsics(
             if fix_k3:
                 flags |= cv2.CALIB_FIX_K3
             rms, k, d, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(
-                [obj] * len(corners), corners, (width, height), None, None, flags=flags, criteria=CALIBRATE_CRITERIA,
+                objects, corners, (width, height), None, None, flags=flags, criteria=CALIBRATE_CRITERIA,
             )
             std_intr = np.asarray(std_intr).reshape(-1)
             names = ('fx', 'fy', 'cx', 'cy', 'k1', 'k2', 'p1', 'p2', 'k3', 'k4', 'k5', 'k6')
@@ -292,7 +374,7 @@ def calibrate_intrinsics(
     camera = Camera(name=name, width=width, height=height, K=k, distortion_model=model, D=d)
 
     views = []
-    for source, c, rvec, tvec in zip(sources, corners, rvecs, tvecs):
+    for source, obj, c, rvec, tvec in zip(sources, objects, corners, rvecs, tvecs):
         pose = pose_from_rodrigues(rvec, tvec)
         pts = obj.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
         err = camera.camera_to_pixels(pts).pixels - c.reshape(-1, 2)

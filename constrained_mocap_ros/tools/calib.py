@@ -78,7 +78,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument('inputs', nargs='+', type=Path, metavar='IMAGES_OR_VIDEO',
                    help='image files, directories of images, or videos')
-    p.add_argument('--board', required=True, help='checkerboard:COLSxROWS:SQUARE_M (inner corners; square side in m)')
+    p.add_argument('--board', required=True,
+                   help='checkerboard:COLSxROWS:SQUARE_M (inner corners) or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT] (squares); m')
     p.add_argument('--out', type=Path, required=True, help='camera YAML to write')
     p.add_argument('--model', default='plumb_bob', choices=('plumb_bob', 'rational_polynomial', 'equidistant'),
                    help='distortion model (equidistant = fisheye)')
@@ -95,7 +96,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         'bundle-adjusted over all cameras and snapshots (scipy least_squares, Huber loss). Intrinsics are kept.',
     )
     p.add_argument('rig', help='rig with the intrinsics (path, shipped rig name or URL)')
-    p.add_argument('--board', default=None, help='checkerboard:COLSxROWS:SQUARE_M')
+    p.add_argument('--board', default=None, help='checkerboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT]')
     p.add_argument('--images', nargs='+', default=[], metavar='CAM=IMG[,IMG...]',
                    help='board images (or a video) per camera, in snapshot order')
     p.add_argument('--points', type=Path, default=None, help='YAML of surveyed world points and their pixels')
@@ -272,7 +273,7 @@ def board_images(inputs: Sequence[Path], *, step: int = 15):  # noqa: ANN201 - y
 
 def _run_intrinsics(args: argparse.Namespace) -> int:
     from constrained_mocap_ros.camera import write_calibration
-    from constrained_mocap_ros.camera.board import calibrate_intrinsics, detect_board, parse_board
+    from constrained_mocap_ros.camera.board import calibrate_intrinsics, find_board, parse_board
 
     board = parse_board(args.board)
     detections, missed, size = [], [], None
@@ -283,11 +284,11 @@ def _run_intrinsics(args: argparse.Namespace) -> int:
         elif image_size != size:
             msg = f'{source}: image is {image_size[0]}x{image_size[1]}, the first was {size[0]}x{size[1]}; one camera, one size'
             raise CameraError(msg)
-        corners = detect_board(image, board)
-        if corners is None:
+        points = find_board(image, board, source)
+        if points is None:
             missed.append(source)
         else:
-            detections.append((source, corners))
+            detections.append(points)
     if len(detections) > args.max_views:
         keep = {round(i) for i in np.linspace(0, len(detections) - 1, args.max_views)}
         detections = [d for i, d in enumerate(detections) if i in keep]
@@ -295,7 +296,7 @@ def _run_intrinsics(args: argparse.Namespace) -> int:
     if size is None:
         msg = 'intrinsics: no image in the inputs'
         raise CameraError(msg)
-    result = calibrate_intrinsics(detections, board, size, model=args.model, name=args.name or _token(args.out.stem),
+    result = calibrate_intrinsics(detections, size, model=args.model, name=args.name or _token(args.out.stem),
                                   fix_k3=args.fix_k3)
     print(result.report())
     path = write_calibration(args.out, result.camera)
@@ -310,7 +311,7 @@ def _token(text: str) -> str:
 
 
 def _board_observations(rig, board, items: dict[str, str], step: int) -> list:  # noqa: ANN001
-    from constrained_mocap_ros.camera.board import detect_board
+    from constrained_mocap_ros.camera.board import find_board
     from constrained_mocap_ros.camera.extrinsics import Observation
 
     observations = []
@@ -323,9 +324,9 @@ def _board_observations(rig, board, items: dict[str, str], step: int) -> list:  
                 msg = (f'--images {cam_name}: {source} is {image.shape[1]}x{image.shape[0]} but camera {cam_name!r} '
                        f'is calibrated for {cam.width}x{cam.height} (fit the rig first: calib import --video-size)')
                 raise CameraError(msg)
-            corners = detect_board(image, board)
-            if corners is not None:
-                observations.append(Observation(cam_name, snapshot, board.object_points(), corners, source))
+            points = find_board(image, board, source)
+            if points is not None:
+                observations.append(Observation(cam_name, snapshot, points.object_points, points.pixels, source))
                 found += 1
         print(f'  {cam_name}: board found in {found} image(s)')
     return observations
