@@ -100,3 +100,13 @@ def test_import_fits_sizes_and_names_unknown_cameras() -> None:
         import_calibration(QCA, 'qca', image_sizes={'cam01': (1080, 1920)})
     with pytest.raises(CameraError, match=r"unknown camera\(s\) \['cam9'\]"):
         import_calibration(QCA, 'qca', image_sizes={'cam9': (1088, 1920)})
+
+
+def test_crops_must_lie_inside_the_calibrated_image() -> None:
+    cam = _camera()
+    with pytest.raises(CameraError, match=r'even difference'):
+        fit_camera_to_size(cam, 1081, 1920, 'crop')
+    with pytest.raises(CameraError, match=r"size rule 'crop:10,0'.*not inside"):
+        fit_camera_to_size(cam, 1080, 1920, 'crop:10,0')
+    with pytest.raises(CameraError, match=r'not inside'):
+        fit_camera_to_size(cam, 1100, 1920, 'crop')  # a padded video

@@ -13,17 +13,19 @@ apply it, the README repeats it):
 
   - ``stretch``: the image was resized to the new size in each axis independently (``fx' = fx w/W``,
     ``fy' = fy h/H``);
-  - ``crop``: the image was cropped (or padded, for a larger size) symmetrically about its centre, K keeps its
-    focal lengths and the principal point moves by half the difference (``cx' = cx - (W - w) / 2``);
+  - ``crop``: the image was cropped symmetrically about its centre, K keeps its focal lengths and the
+    principal point moves by half the difference (``cx' = cx - (W - w) / 2``; the difference must be even);
   - ``crop:X,Y``: the video's top-left pixel is pixel ``(X, Y)`` of the calibrated image
     (``cx' = cx - X``, ``cy' = cy - Y``), e.g. ``crop:0,0`` for columns cut off on the right.
+
+  Both use :meth:`Camera.cropped`, so the crop must lie inside the calibrated image (a padded, larger
+  video is refused).
 """
 from __future__ import annotations
 
 from collections.abc import Mapping
 from typing import NamedTuple
 
-import numpy as np
 
 from ..errors import CameraError
 from ..pinhole import Camera
@@ -62,13 +64,6 @@ def parse_size(text: str, where: str) -> tuple[int, int]:
         msg = f'{where}: image size must be positive, got {text!r}'
         raise CameraError(msg)
     return width, height
-
-
-def _crop(camera: Camera, width: int, height: int, offset_x: float, offset_y: float) -> Camera:
-    k = np.array(camera.K)
-    k[0, 2] -= offset_x
-    k[1, 2] -= offset_y
-    return camera.replace(width=width, height=height, K=k)
 
 
 def fit_camera_to_size(camera: Camera, width: int, height: int, rule: str | None = None) -> SizeFit:
@@ -119,18 +114,27 @@ def fit_camera_to_size(camera: Camera, width: int, height: int, rule: str | None
             f'y {height / cal_h:.6g})',
         )
     if rule == 'crop':
-        dx, dy = (cal_w - width) / 2, (cal_h - height) / 2
+        if (cal_w - width) % 2 or (cal_h - height) % 2:
+            msg = (f'{sizes}: a centred crop needs an even difference in each axis; give the offset with '
+                   'crop:X,Y, or stretch if the image was resized')
+            raise CameraError(msg)
+        dx, dy = (cal_w - width) // 2, (cal_h - height) // 2
     elif rule.startswith('crop:'):
         try:
-            dx, dy = (float(v) for v in rule[len('crop:'):].split(','))
+            dx, dy = (int(v) for v in rule[len('crop:'):].split(','))
         except ValueError as err:
-            msg = f'camera {camera.name!r}: size rule {rule!r}: expected crop:X,Y with two numbers (px)'
+            msg = f'camera {camera.name!r}: size rule {rule!r}: expected crop:X,Y with two whole numbers (px)'
             raise CameraError(msg) from err
     else:
         msg = f'camera {camera.name!r}: unknown size rule {rule!r}; expected one of {list(SIZE_RULES)}'
         raise CameraError(msg)
+    try:
+        cropped = camera.cropped(dx, dy, width, height)
+    except CameraError as err:
+        msg = f'{sizes}: size rule {rule!r}: {err}'
+        raise CameraError(msg) from err
     return SizeFit(
-        _crop(camera, width, height, dx, dy),
+        cropped,
         f'{camera.name}: {cal_w}x{cal_h} -> {width}x{height}, cropped at offset ({dx:g}, {dy:g}) px '
         '(principal point moved, focal lengths kept)',
     )
