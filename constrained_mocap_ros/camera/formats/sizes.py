@@ -26,7 +26,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import NamedTuple
 
-
 from ..errors import CameraError
 from ..pinhole import Camera
 from ..rig import Rig
