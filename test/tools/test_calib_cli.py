@@ -153,3 +153,31 @@ def test_check_writes_the_png_and_prints_per_view_errors(tmp_path: Path, capsys)
     assert sheet.shape[1] == 4 * 320
     assert main(['calib', 'check', 'lab4', '--images', items[0], '--point', 'cam0=1,2', 'cam1=x', '--out', str(out)]) == 1
     assert 'expected CAM=U,V' in capsys.readouterr().err
+
+
+def test_intrinsics_from_a_video_uses_every_step_th_frame(tmp_path: Path, capsys) -> None:
+    from calib_boards import BoardRenderer, random_board_poses
+
+    from constrained_mocap_ros.camera import Camera
+    from constrained_mocap_ros.camera.board import Board
+
+    board = Board(8, 5, 0.03)
+    truth = Camera(name='t', width=320, height=240, K=[[300.0, 0, 161.5], [0, 300.0, 119.5], [0, 0, 1]],
+                   distortion_model='plumb_bob', D=[-0.1, 0.02, 0.0, 0.0, 0.0])
+    rng = np.random.default_rng(11)
+    renderer = BoardRenderer(truth, board)
+    video = tmp_path / 'board.avi'
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'MJPG'), 30.0, truth.size)
+    for pose in random_board_poses(board, rng, 16, distance=(0.4, 0.7)):
+        writer.write(cv2.cvtColor(renderer.render(pose, rng=rng), cv2.COLOR_GRAY2BGR))
+    writer.release()
+    out = tmp_path / 'cam.yaml'
+    assert main(['calib', 'intrinsics', str(video), '--board', 'checkerboard:8x5:0.03', '--step', '2',
+                 '--fix-k3', '--out', str(out)]) == 0
+    text = capsys.readouterr().out
+    found = int(re.search(r'found in (\d+) image', text).group(1))
+    missed = int(re.search(r'not found in (\d+)', text).group(1))
+    assert found + missed == 8 and found >= 6, text  # frames 0, 2, ..., 14 of 16
+    assert abs(read_calibration(out).K[0, 0] - 300.0) < 3.0
+    assert main(['calib', 'intrinsics', str(tmp_path / 'nope.mp4'), '--board', 'checkerboard:8x5:0.03', '--out', str(out)]) == 1
+    assert 'nope.mp4: no such file or directory' in capsys.readouterr().err
