@@ -181,3 +181,28 @@ def test_intrinsics_from_a_video_uses_every_step_th_frame(tmp_path: Path, capsys
     assert abs(read_calibration(out).K[0, 0] - 300.0) < 3.0
     assert main(['calib', 'intrinsics', str(tmp_path / 'nope.mp4'), '--board', 'checkerboard:8x5:0.03', '--out', str(out)]) == 1
     assert 'nope.mp4: no such file or directory' in capsys.readouterr().err
+
+
+def test_extrinsics_from_surveyed_points(tmp_path: Path, capsys) -> None:
+    import yaml
+
+    from constrained_mocap_ros.camera import Rig
+
+    truth = load_rig('lab4')
+    rng = np.random.default_rng(12)
+    world = {f'p{i}': [float(rng.uniform(-0.8, 0.8)), float(rng.uniform(-0.4, 0.4)), float(rng.uniform(0, 1.8))]
+             for i in range(10)}
+    pixels = {c.name: {n: [float(v) for v in c.project(np.array([p]))[0]] for n, p in world.items()} for c in truth}
+    points = tmp_path / 'survey.yaml'
+    points.write_text(yaml.safe_dump({'world': world, 'pixels': pixels}))
+    start = tmp_path / 'start.yaml'
+    start.write_text(Rig(name='lab4', cameras=tuple(c.replace(camera2world=np.eye(4)) for c in truth)).to_yaml())
+    out = tmp_path / 'posed.yaml'
+    assert main(['calib', 'extrinsics', str(start), '--points', str(points), '--out', str(out)]) == 0
+    for cam in load_rig(out):
+        np.testing.assert_allclose(cam.center, truth.camera(cam.name).center, atol=1e-4)
+    pixels['cam1']['ghost'] = [1.0, 2.0]
+    points.write_text(yaml.safe_dump({'world': world, 'pixels': pixels}))
+    capsys.readouterr()
+    assert main(['calib', 'extrinsics', str(start), '--points', str(points), '--out', str(out)]) == 1
+    assert "survey.yaml: pixels.cam1 names point(s) ['ghost'] missing from world" in capsys.readouterr().err
