@@ -136,6 +136,9 @@ class BoardPoints(NamedTuple):
 
 
 def _parse_charuco(text: str, parts: list[str]) -> Board:
+    if not hasattr(getattr(cv2, 'aruco', None), 'CharucoDetector'):
+        msg = f'--board {text!r}: ChArUco boards need OpenCV >= 4.7 (cv2.aruco.CharucoDetector); installed: {cv2.__version__}'
+        raise CameraError(msg)
     if len(parts) not in (4, 5):
         msg = f'--board {text!r}: expected charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT] (squares, metres)'
         raise CameraError(msg)

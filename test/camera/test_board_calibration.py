@@ -1,6 +1,7 @@
 """Checkerboard detection and intrinsic calibration on rendered images of known cameras."""
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 from calib_boards import BoardRenderer, random_board_poses
@@ -78,17 +79,26 @@ def test_flat_views_warn_that_the_principal_point_is_unconstrained() -> None:
 
 def test_board_text_and_too_few_views_are_refused() -> None:
     assert parse_board('checkerboard:4x7:0.06') == Board(4, 7, 0.06)
-    assert parse_board('charuco:7x5:0.04:0.03') == Board(7, 5, 0.04, kind='charuco', marker_m=0.03)
-    for text, fragment in [('charuco:5x7:0.04', 'expected charuco:COLSxROWS'), ('charuco:5x7:0.04:0.05', 'MARKER_M < SQUARE_M'),
-                           ('charuco:5x7:0.04:0.03:DICT_9X9', 'unknown ArUco dictionary'), ('aruco:5x7:0.04', 'expected checkerboard'), ('checkerboard:4x7:60', 'in metres'),
+    for text, fragment in [('aruco:5x7:0.04', 'expected checkerboard'), ('checkerboard:4x7:60', 'in metres'),
                            ('checkerboard:4by7:0.06', 'two integers'), ('checkerboard:1x7:0.06', 'at least 2x2')]:
         with pytest.raises(CameraError, match=fragment):
             parse_board(text)
+    if hasattr(getattr(cv2, 'aruco', None), 'CharucoDetector'):
+        assert parse_board('charuco:7x5:0.04:0.03') == Board(7, 5, 0.04, kind='charuco', marker_m=0.03)
+        for text, fragment in [('charuco:5x7:0.04', 'expected charuco:COLSxROWS'),
+                               ('charuco:5x7:0.04:0.05', 'MARKER_M < SQUARE_M'),
+                               ('charuco:5x7:0.04:0.03:DICT_9X9', 'unknown ArUco dictionary')]:
+            with pytest.raises(CameraError, match=fragment):
+                parse_board(text)
     with pytest.raises(CameraError, match=r'found in 2 image\(s\); need at least 3'):
         calibrate_intrinsics([BoardPoints('a', BOARD.object_points(), np.zeros((48, 2)))] * 2, (480, 360))
 
 
 def test_charuco_calibration_recovers_k_from_partial_views() -> None:
+    if not hasattr(getattr(cv2, 'aruco', None), 'CharucoDetector'):  # OpenCV < 4.7 (the floor versions)
+        with pytest.raises(CameraError, match=r'ChArUco boards need OpenCV >= 4\.7'):
+            parse_board('charuco:7x5:0.04:0.03')
+        return
     board = parse_board('charuco:7x5:0.04:0.03')
     rng = np.random.default_rng(6)
     renderer = BoardRenderer(PINHOLE, board)
