@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from constrained_mocap_ros.camera.errors import CameraError
+from constrained_mocap_ros.tools.ingest import parse_camera_items
 
-__all__ = ['add_parser', 'parse_camera_items', 'run', 'video_properties', 'write_rig']
+__all__ = ['add_parser', 'board_images', 'run', 'video_properties', 'write_rig']
 
-IMAGE_SUFFIXES = {'.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff'}
 IMPORT_FORMATS = ('qca', 'pose2sim', 'anipose', 'opencv', 'ros')
 EXPORT_FORMATS = ('pose2sim', 'anipose', 'opencv', 'ros')
 
@@ -122,49 +122,38 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return parser
 
 
-def parse_camera_items(items: Sequence[str], flag: str) -> dict[str, str]:
-    """``CAM=VALUE`` items -> dict.
-
-    Raises:
-        CameraError: an item without ``=`` or a camera given twice (names the flag).
-    """
-    out: dict[str, str] = {}
-    for item in items:
-        cam, sep, value = item.partition('=')
-        if not sep or not cam or not value:
-            msg = f'{flag} {item!r}: expected CAM=VALUE'
-            raise CameraError(msg)
-        if cam in out:
-            msg = f'{flag}: camera {cam!r} given twice'
-            raise CameraError(msg)
-        out[cam] = value
-    return out
-
-
 def video_properties(path: Path) -> tuple[int, int, float]:
-    """``(width, height, fps)`` of a video or an image (fps 0 for an image).
+    """``(width, height, fps)`` of a video (:mod:`constrained_mocap_ros.video` reader) or an image (fps 0).
 
     Raises:
-        CameraError: the file is missing or OpenCV cannot read it.
+        CameraError: an image OpenCV cannot read; VideoError: a missing or unreadable video.
     """
+    from constrained_mocap_ros.video import open_frames
+
+    if path.suffix.lower() in _image_suffixes():
+        image = _read_image(path)
+        return int(image.shape[1]), int(image.shape[0]), 0.0
+    with open_frames(path, fps=1.0) as reader:
+        return reader.info.width, reader.info.height, reader.info.fps
+
+
+def _image_suffixes() -> tuple[str, ...]:
+    from constrained_mocap_ros.video import IMAGE_SUFFIXES
+
+    return IMAGE_SUFFIXES
+
+
+def _read_image(path: Path):  # noqa: ANN202 - BGR image
     import cv2
 
     if not path.is_file():
-        msg = f'video {path}: no such file'
+        msg = f'{path}: no such file'
         raise CameraError(msg)
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.suffix.lower() in IMAGE_SUFFIXES else None
-    if image is not None:
-        return int(image.shape[1]), int(image.shape[0]), 0.0
-    capture = cv2.VideoCapture(str(path))
-    try:
-        ok, frame = capture.read()
-        if not ok or frame is None:
-            msg = f'video {path}: OpenCV cannot read a frame'
-            raise CameraError(msg)
-        fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
-        return int(frame.shape[1]), int(frame.shape[0]), fps
-    finally:
-        capture.release()
+    image = cv2.imread(str(path))
+    if image is None:
+        msg = f'{path}: OpenCV cannot read this image'
+        raise CameraError(msg)
+    return image
 
 
 def write_rig(rig, out: Path) -> list[Path]:  # noqa: ANN001 - Rig imported lazily
@@ -227,16 +216,20 @@ def _run_import(args: argparse.Namespace) -> int:
 def board_images(inputs: Sequence[Path], *, step: int = 15):  # noqa: ANN201 - yields (source, image)
     """``(source, BGR image)`` of every image file, image in a directory, and ``step``-th video frame.
 
-    Raises:
-        CameraError: a missing input, or a file OpenCV cannot read.
-    """
-    import cv2
+    Images of a directory are named by file (so that a user sees which ones the board was not found in);
+    videos are read by :func:`constrained_mocap_ros.video.open_frames`.
 
+    Raises:
+        CameraError: a missing input or an unreadable image; VideoError: an unreadable video.
+    """
+    from constrained_mocap_ros.video import open_frames
+
+    suffixes = _image_suffixes()
     for path in inputs:
         if path.is_dir():
-            files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+            files = sorted(p for p in path.iterdir() if p.suffix.lower() in suffixes)
             if not files:
-                msg = f'{path}: directory has no images ({sorted(IMAGE_SUFFIXES)})'
+                msg = f'{path}: directory has no images ({", ".join(suffixes)})'
                 raise CameraError(msg)
         elif path.is_file():
             files = [path]
@@ -244,31 +237,13 @@ def board_images(inputs: Sequence[Path], *, step: int = 15):  # noqa: ANN201 - y
             msg = f'{path}: no such file or directory'
             raise CameraError(msg)
         for file in files:
-            if file.suffix.lower() in IMAGE_SUFFIXES:
-                image = cv2.imread(str(file))
-                if image is None:
-                    msg = f'{file}: OpenCV cannot read this image'
-                    raise CameraError(msg)
-                yield str(file.name), image
+            if file.suffix.lower() in suffixes:
+                yield str(file.name), _read_image(file)
                 continue
-            capture = cv2.VideoCapture(str(file))
-            if not capture.isOpened():
-                msg = f'{file}: OpenCV cannot open this video'
-                raise CameraError(msg)
-            index = 0
-            try:
-                while True:
-                    ok, frame = capture.read()
-                    if not ok:
-                        break
-                    if index % max(1, step) == 0:
-                        yield f'{file.name}#{index}', frame
-                    index += 1
-            finally:
-                capture.release()
-            if index == 0:
-                msg = f'{file}: no frame could be read'
-                raise CameraError(msg)
+            with open_frames(file, fps=1.0) as reader:
+                for frame in reader:
+                    if frame.index % max(1, step) == 0:
+                        yield f'{file.name}#{frame.index}', frame.image
 
 
 def _run_intrinsics(args: argparse.Namespace) -> int:
@@ -401,39 +376,17 @@ def _run_extrinsics(args: argparse.Namespace) -> int:
 
 
 def _frame(path: Path, frame: int):  # noqa: ANN202 - BGR image
-    import cv2
+    from constrained_mocap_ros.video import open_frames
 
-    if not path.is_file():
-        msg = f'{path}: no such file'
-        raise CameraError(msg)
-    if path.suffix.lower() in IMAGE_SUFFIXES:
-        image = cv2.imread(str(path))
-        if image is None:
-            msg = f'{path}: OpenCV cannot read this image'
-            raise CameraError(msg)
-        return image
-    capture = cv2.VideoCapture(str(path))
-    try:
-        capture.set(cv2.CAP_PROP_POS_FRAMES, frame)
-        ok, image = capture.read()
-    finally:
-        capture.release()
-    if not ok:
+    if path.suffix.lower() in _image_suffixes():
+        return _read_image(path)
+    with open_frames(path, fps=1.0) as reader:
+        reader.skip(frame)
+        found = reader.read()
+    if found is None:
         msg = f'{path}: cannot read frame {frame}'
         raise CameraError(msg)
-    return image
-
-
-def _parse_pick(items: Sequence[str]) -> dict[str, tuple[float, float]]:
-    pick = {}
-    for cam, value in parse_camera_items(items, '--point').items():
-        try:
-            u, v = (float(x) for x in value.split(','))
-        except ValueError as err:
-            msg = f'--point {cam}={value}: expected CAM=U,V (pixels)'
-            raise CameraError(msg) from err
-        pick[cam] = (u, v)
-    return pick
+    return found.image
 
 
 def _run_check(args: argparse.Namespace) -> int:
@@ -441,12 +394,13 @@ def _run_check(args: argparse.Namespace) -> int:
 
     from constrained_mocap_ros.camera import load_rig
     from constrained_mocap_ros.camera.check import CheckStyle, check_sheet, draw_check, triangulate_picks
+    from constrained_mocap_ros.tools.pose import parse_points
 
     rig = load_rig(args.rig)
     images = {cam: _frame(Path(p), args.frame) for cam, p in parse_camera_items(args.images, '--images').items()}
     for cam in images:
         rig.camera(cam)
-    points = triangulate_picks(rig, [_parse_pick(items) for items in args.point])
+    points = triangulate_picks(rig, [parse_points(items) for items in args.point])
     style = CheckStyle(grid_half_size_m=args.grid, grid_step_m=args.grid_step, floor_z_m=args.floor_z)
     drawn = [draw_check(image, rig.camera(cam), rig, points=points, style=style) for cam, image in images.items()]
     sheet = check_sheet(drawn, height=args.height, style=style)
