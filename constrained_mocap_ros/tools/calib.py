@@ -9,6 +9,8 @@ Verbs (``constrained-mocap calib VERB --help``):
   calibration of one camera, with reprojection RMS, parameter uncertainties and warnings.
 * ``extrinsics RIG (--board B --images cam=IMG[,IMG..] ... | --points POINTS.yaml) --out RIG.yaml``: camera
   poses from a board seen by several cameras (or surveyed points), bundle-adjusted over all cameras.
+* ``check RIG --images cam=IMG ... [--point cam01=u,v cam02=u,v ...] --out check.png``: world axes, floor grid,
+  the other cameras and triangulated points drawn over the images, with per-view reprojection errors.
 """
 from __future__ import annotations
 
@@ -19,10 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from constrained_mocap_ros.camera.errors import CameraError
+from constrained_mocap_ros.tools.ingest import parse_camera_items
 
-__all__ = ['add_parser', 'parse_camera_items', 'run', 'video_properties', 'write_rig']
+__all__ = ['add_parser', 'board_images', 'run', 'video_properties', 'write_rig']
 
-IMAGE_SUFFIXES = {'.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff'}
 IMPORT_FORMATS = ('qca', 'pose2sim', 'anipose', 'opencv', 'ros')
 EXPORT_FORMATS = ('pose2sim', 'anipose', 'opencv', 'ros')
 
@@ -76,7 +78,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument('inputs', nargs='+', type=Path, metavar='IMAGES_OR_VIDEO',
                    help='image files, directories of images, or videos')
-    p.add_argument('--board', required=True, help='checkerboard:COLSxROWS:SQUARE_M (inner corners; square side in m)')
+    p.add_argument('--board', required=True,
+                   help='checkerboard:COLSxROWS:SQUARE_M (inner corners) or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT] (squares); m')
     p.add_argument('--out', type=Path, required=True, help='camera YAML to write')
     p.add_argument('--model', default='plumb_bob', choices=('plumb_bob', 'rational_polynomial', 'equidistant'),
                    help='distortion model (equidistant = fisheye)')
@@ -93,58 +96,64 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         'bundle-adjusted over all cameras and snapshots (scipy least_squares, Huber loss). Intrinsics are kept.',
     )
     p.add_argument('rig', help='rig with the intrinsics (path, shipped rig name or URL)')
-    p.add_argument('--board', default=None, help='checkerboard:COLSxROWS:SQUARE_M')
+    p.add_argument('--board', default=None, help='checkerboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT]')
     p.add_argument('--images', nargs='+', default=[], metavar='CAM=IMG[,IMG...]',
                    help='board images (or a video) per camera, in snapshot order')
     p.add_argument('--points', type=Path, default=None, help='YAML of surveyed world points and their pixels')
     p.add_argument('--step', type=int, default=30, help='use every STEP-th frame of videos (default 30)')
     p.add_argument('--out', type=Path, required=True, help='rig YAML to write (plus <stem>_cameras/)')
+
+    p = verbs.add_parser(
+        'check', help='draw the rig (axes, floor grid, other cameras, triangulated points) over real images',
+        description='Draw the world axes, a floor grid and where the other cameras are over one image (or video '
+        'frame) per camera, and triangulate the points given with --point (one --point per 3D point, with its '
+        'pixel in two or more cameras), printing and drawing the reprojection error in every view.',
+    )
+    p.add_argument('rig', help='rig YAML (path, shipped rig name or URL)')
+    p.add_argument('--images', nargs='+', required=True, metavar='CAM=IMG', help='an image or video per camera')
+    p.add_argument('--frame', type=int, default=0, help='frame of the videos to use (default 0)')
+    p.add_argument('--point', nargs='+', action='append', default=[], metavar='CAM=U,V',
+                   help='one 3D point: its pixel in two or more cameras (repeat --point for more points)')
+    p.add_argument('--out', type=Path, required=True, help='PNG to write')
+    p.add_argument('--grid', type=float, default=3.0, help='floor grid half size (m, default 3)')
+    p.add_argument('--grid-step', type=float, default=0.5, help='floor grid spacing (m, default 0.5)')
+    p.add_argument('--floor-z', type=float, default=0.0, help='height of the floor grid (m, default 0)')
+    p.add_argument('--height', type=int, default=960, help='height of each view in the PNG (px)')
     return parser
 
 
-def parse_camera_items(items: Sequence[str], flag: str) -> dict[str, str]:
-    """``CAM=VALUE`` items -> dict.
-
-    Raises:
-        CameraError: an item without ``=`` or a camera given twice (names the flag).
-    """
-    out: dict[str, str] = {}
-    for item in items:
-        cam, sep, value = item.partition('=')
-        if not sep or not cam or not value:
-            msg = f'{flag} {item!r}: expected CAM=VALUE'
-            raise CameraError(msg)
-        if cam in out:
-            msg = f'{flag}: camera {cam!r} given twice'
-            raise CameraError(msg)
-        out[cam] = value
-    return out
-
-
 def video_properties(path: Path) -> tuple[int, int, float]:
-    """``(width, height, fps)`` of a video or an image (fps 0 for an image).
+    """``(width, height, fps)`` of a video (:mod:`constrained_mocap_ros.video` reader) or an image (fps 0).
 
     Raises:
-        CameraError: the file is missing or OpenCV cannot read it.
+        CameraError: an image OpenCV cannot read; VideoError: a missing or unreadable video.
     """
+    from constrained_mocap_ros.video import open_frames
+
+    if path.suffix.lower() in _image_suffixes():
+        image = _read_image(path)
+        return int(image.shape[1]), int(image.shape[0]), 0.0
+    with open_frames(path, fps=1.0) as reader:
+        return reader.info.width, reader.info.height, reader.info.fps
+
+
+def _image_suffixes() -> tuple[str, ...]:
+    from constrained_mocap_ros.video import IMAGE_SUFFIXES
+
+    return IMAGE_SUFFIXES
+
+
+def _read_image(path: Path):  # noqa: ANN202 - BGR image
     import cv2
 
     if not path.is_file():
-        msg = f'video {path}: no such file'
+        msg = f'{path}: no such file'
         raise CameraError(msg)
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.suffix.lower() in IMAGE_SUFFIXES else None
-    if image is not None:
-        return int(image.shape[1]), int(image.shape[0]), 0.0
-    capture = cv2.VideoCapture(str(path))
-    try:
-        ok, frame = capture.read()
-        if not ok or frame is None:
-            msg = f'video {path}: OpenCV cannot read a frame'
-            raise CameraError(msg)
-        fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
-        return int(frame.shape[1]), int(frame.shape[0]), fps
-    finally:
-        capture.release()
+    image = cv2.imread(str(path))
+    if image is None:
+        msg = f'{path}: OpenCV cannot read this image'
+        raise CameraError(msg)
+    return image
 
 
 def write_rig(rig, out: Path) -> list[Path]:  # noqa: ANN001 - Rig imported lazily
@@ -207,16 +216,20 @@ def _run_import(args: argparse.Namespace) -> int:
 def board_images(inputs: Sequence[Path], *, step: int = 15):  # noqa: ANN201 - yields (source, image)
     """``(source, BGR image)`` of every image file, image in a directory, and ``step``-th video frame.
 
-    Raises:
-        CameraError: a missing input, or a file OpenCV cannot read.
-    """
-    import cv2
+    Images of a directory are named by file (so that a user sees which ones the board was not found in);
+    videos are read by :func:`constrained_mocap_ros.video.open_frames`.
 
+    Raises:
+        CameraError: a missing input or an unreadable image; VideoError: an unreadable video.
+    """
+    from constrained_mocap_ros.video import open_frames
+
+    suffixes = _image_suffixes()
     for path in inputs:
         if path.is_dir():
-            files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+            files = sorted(p for p in path.iterdir() if p.suffix.lower() in suffixes)
             if not files:
-                msg = f'{path}: directory has no images ({sorted(IMAGE_SUFFIXES)})'
+                msg = f'{path}: directory has no images ({", ".join(suffixes)})'
                 raise CameraError(msg)
         elif path.is_file():
             files = [path]
@@ -224,36 +237,18 @@ def board_images(inputs: Sequence[Path], *, step: int = 15):  # noqa: ANN201 - y
             msg = f'{path}: no such file or directory'
             raise CameraError(msg)
         for file in files:
-            if file.suffix.lower() in IMAGE_SUFFIXES:
-                image = cv2.imread(str(file))
-                if image is None:
-                    msg = f'{file}: OpenCV cannot read this image'
-                    raise CameraError(msg)
-                yield str(file.name), image
+            if file.suffix.lower() in suffixes:
+                yield str(file.name), _read_image(file)
                 continue
-            capture = cv2.VideoCapture(str(file))
-            if not capture.isOpened():
-                msg = f'{file}: OpenCV cannot open this video'
-                raise CameraError(msg)
-            index = 0
-            try:
-                while True:
-                    ok, frame = capture.read()
-                    if not ok:
-                        break
-                    if index % max(1, step) == 0:
-                        yield f'{file.name}#{index}', frame
-                    index += 1
-            finally:
-                capture.release()
-            if index == 0:
-                msg = f'{file}: no frame could be read'
-                raise CameraError(msg)
+            with open_frames(file, fps=1.0) as reader:
+                for frame in reader:
+                    if frame.index % max(1, step) == 0:
+                        yield f'{file.name}#{frame.index}', frame.image
 
 
 def _run_intrinsics(args: argparse.Namespace) -> int:
     from constrained_mocap_ros.camera import write_calibration
-    from constrained_mocap_ros.camera.board import calibrate_intrinsics, detect_board, parse_board
+    from constrained_mocap_ros.camera.board import calibrate_intrinsics, find_board, parse_board
 
     board = parse_board(args.board)
     detections, missed, size = [], [], None
@@ -264,11 +259,11 @@ def _run_intrinsics(args: argparse.Namespace) -> int:
         elif image_size != size:
             msg = f'{source}: image is {image_size[0]}x{image_size[1]}, the first was {size[0]}x{size[1]}; one camera, one size'
             raise CameraError(msg)
-        corners = detect_board(image, board)
-        if corners is None:
+        points = find_board(image, board, source)
+        if points is None:
             missed.append(source)
         else:
-            detections.append((source, corners))
+            detections.append(points)
     if len(detections) > args.max_views:
         keep = {round(i) for i in np.linspace(0, len(detections) - 1, args.max_views)}
         detections = [d for i, d in enumerate(detections) if i in keep]
@@ -276,7 +271,7 @@ def _run_intrinsics(args: argparse.Namespace) -> int:
     if size is None:
         msg = 'intrinsics: no image in the inputs'
         raise CameraError(msg)
-    result = calibrate_intrinsics(detections, board, size, model=args.model, name=args.name or _token(args.out.stem),
+    result = calibrate_intrinsics(detections, size, model=args.model, name=args.name or _token(args.out.stem),
                                   fix_k3=args.fix_k3)
     print(result.report())
     path = write_calibration(args.out, result.camera)
@@ -291,7 +286,7 @@ def _token(text: str) -> str:
 
 
 def _board_observations(rig, board, items: dict[str, str], step: int) -> list:  # noqa: ANN001
-    from constrained_mocap_ros.camera.board import detect_board
+    from constrained_mocap_ros.camera.board import find_board
     from constrained_mocap_ros.camera.extrinsics import Observation
 
     observations = []
@@ -304,9 +299,9 @@ def _board_observations(rig, board, items: dict[str, str], step: int) -> list:  
                 msg = (f'--images {cam_name}: {source} is {image.shape[1]}x{image.shape[0]} but camera {cam_name!r} '
                        f'is calibrated for {cam.width}x{cam.height} (fit the rig first: calib import --video-size)')
                 raise CameraError(msg)
-            corners = detect_board(image, board)
-            if corners is not None:
-                observations.append(Observation(cam_name, snapshot, board.object_points(), corners, source))
+            points = find_board(image, board, source)
+            if points is not None:
+                observations.append(Observation(cam_name, snapshot, points.object_points, points.pixels, source))
                 found += 1
         print(f'  {cam_name}: board found in {found} image(s)')
     return observations
@@ -378,6 +373,52 @@ def _run_extrinsics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _frame(path: Path, frame: int):  # noqa: ANN202 - BGR image
+    from constrained_mocap_ros.video import open_frames
+
+    if path.suffix.lower() in _image_suffixes():
+        return _read_image(path)
+    with open_frames(path, fps=1.0) as reader:
+        reader.skip(frame)
+        found = reader.read()
+    if found is None:
+        msg = f'{path}: cannot read frame {frame}'
+        raise CameraError(msg)
+    return found.image
+
+
+def _run_check(args: argparse.Namespace) -> int:
+    import cv2
+
+    from constrained_mocap_ros.camera import load_rig
+    from constrained_mocap_ros.camera.check import CheckStyle, check_sheet, draw_check, triangulate_picks
+    from constrained_mocap_ros.tools.pose import parse_points
+
+    rig = load_rig(args.rig)
+    images = {cam: _frame(Path(p), args.frame) for cam, p in parse_camera_items(args.images, '--images').items()}
+    for cam in images:
+        rig.camera(cam)
+    points = triangulate_picks(rig, [parse_points(items) for items in args.point])
+    style = CheckStyle(grid_half_size_m=args.grid, grid_step_m=args.grid_step, floor_z_m=args.floor_z)
+    drawn = [draw_check(image, rig.camera(cam), rig, points=points, style=style) for cam, image in images.items()]
+    sheet = check_sheet(drawn, height=args.height, style=style)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(args.out), sheet):
+        msg = f'{args.out}: cannot write the PNG'
+        raise CameraError(msg)
+    print(f'{rig.source or args.rig}: drew {len(images)} view(s) {list(images)}')
+    for pt in points:
+        errs = ', '.join(f'{cam} {e:.1f}' for cam, e in zip(pt.pixels, pt.result.errors))
+        print(f'  {pt.label}: world {np.round(pt.result.point, 3).tolist()} m; reprojection error px: {errs}; '
+              f'RMS {float(np.sqrt(np.mean(pt.result.errors ** 2))):.2f} px')
+    if points:
+        all_errors = np.concatenate([p.result.errors for p in points])
+        print(f'  all points: RMS {float(np.sqrt(np.mean(all_errors ** 2))):.2f} px, max {float(all_errors.max()):.2f} px '
+              f'over {len(all_errors)} view(s)')
+    print(f'wrote {args.out}')
+    return 0
+
+
 def _run_export(args: argparse.Namespace) -> int:
     from constrained_mocap_ros.camera import load_rig
     from constrained_mocap_ros.camera.formats import export_calibration
@@ -392,5 +433,6 @@ def _run_export(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run a ``calib`` verb."""
-    verbs = {'import': _run_import, 'export': _run_export, 'intrinsics': _run_intrinsics, 'extrinsics': _run_extrinsics}
+    verbs = {'import': _run_import, 'export': _run_export, 'intrinsics': _run_intrinsics, 'extrinsics': _run_extrinsics,
+             'check': _run_check}
     return verbs[args.calib_verb](args)

@@ -134,3 +134,75 @@ def test_extrinsics_from_rendered_board_images_of_a_synthetic_rig(tmp_path: Path
     assert main(['calib', 'extrinsics', str(start), '--out', str(out), '--board', 'checkerboard:7x5:0.08',
                  '--images', f'cam0={items["cam0"][0]}']) == 1
     assert 'looks the same after a half turn' in capsys.readouterr().err
+
+
+def test_check_writes_the_png_and_prints_per_view_errors(tmp_path: Path, capsys) -> None:
+    rig = load_rig('lab4')
+    items = []
+    for cam in rig:
+        path = tmp_path / f'{cam.name}.png'
+        cv2.imwrite(str(path), np.full((cam.height, cam.width, 3), 90, np.uint8))
+        items.append(f'{cam.name}={path}')
+    point = np.array([0.1, 0.2, 1.2])
+    pick = [f'{c.name}={u:.3f},{v:.3f}' for c in rig.cameras[:3] for u, v in [c.project(point[None])[0]]]
+    out = tmp_path / 'check.png'
+    assert main(['calib', 'check', 'lab4', '--images', *items, '--point', *pick, '--out', str(out), '--height', '240']) == 0
+    text = capsys.readouterr().out
+    assert 'P1: world [0.1, 0.2, 1.2] m' in text and 'cam0 0.0' in text and 'all points: RMS 0.00 px' in text
+    sheet = cv2.imread(str(out))
+    assert sheet.shape[1] == 4 * 320
+    assert main(['calib', 'check', 'lab4', '--images', items[0], '--point', 'cam0=1,2', 'cam1=x', '--out', str(out)]) == 1
+    assert 'expected CAM=U,V' in capsys.readouterr().err
+
+
+def test_intrinsics_from_a_video_uses_every_step_th_frame(tmp_path: Path, capsys) -> None:
+    from calib_boards import BoardRenderer, random_board_poses
+
+    from constrained_mocap_ros.camera import Camera
+    from constrained_mocap_ros.camera.board import Board
+
+    board = Board(8, 5, 0.03)
+    truth = Camera(name='t', width=320, height=240, K=[[300.0, 0, 161.5], [0, 300.0, 119.5], [0, 0, 1]],
+                   distortion_model='plumb_bob', D=[-0.1, 0.02, 0.0, 0.0, 0.0])
+    rng = np.random.default_rng(11)
+    renderer = BoardRenderer(truth, board)
+    video = tmp_path / 'board.avi'
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'MJPG'), 30.0, truth.size)
+    for pose in random_board_poses(board, rng, 16, distance=(0.4, 0.7)):
+        writer.write(cv2.cvtColor(renderer.render(pose, rng=rng), cv2.COLOR_GRAY2BGR))
+    writer.release()
+    out = tmp_path / 'cam.yaml'
+    assert main(['calib', 'intrinsics', str(video), '--board', 'checkerboard:8x5:0.03', '--step', '2',
+                 '--fix-k3', '--out', str(out)]) == 0
+    text = capsys.readouterr().out
+    found = int(re.search(r'found in (\d+) image', text).group(1))
+    missed = int(re.search(r'not found in (\d+)', text).group(1))
+    assert found + missed == 8 and found >= 6, text  # frames 0, 2, ..., 14 of 16
+    assert abs(read_calibration(out).K[0, 0] - 300.0) < 3.0
+    assert main(['calib', 'intrinsics', str(tmp_path / 'nope.mp4'), '--board', 'checkerboard:8x5:0.03', '--out', str(out)]) == 1
+    assert 'nope.mp4: no such file or directory' in capsys.readouterr().err
+
+
+def test_extrinsics_from_surveyed_points(tmp_path: Path, capsys) -> None:
+    import yaml
+
+    from constrained_mocap_ros.camera import Rig
+
+    truth = load_rig('lab4')
+    rng = np.random.default_rng(12)
+    world = {f'p{i}': [float(rng.uniform(-0.8, 0.8)), float(rng.uniform(-0.4, 0.4)), float(rng.uniform(0, 1.8))]
+             for i in range(10)}
+    pixels = {c.name: {n: [float(v) for v in c.project(np.array([p]))[0]] for n, p in world.items()} for c in truth}
+    points = tmp_path / 'survey.yaml'
+    points.write_text(yaml.safe_dump({'world': world, 'pixels': pixels}))
+    start = tmp_path / 'start.yaml'
+    start.write_text(Rig(name='lab4', cameras=tuple(c.replace(camera2world=np.eye(4)) for c in truth)).to_yaml())
+    out = tmp_path / 'posed.yaml'
+    assert main(['calib', 'extrinsics', str(start), '--points', str(points), '--out', str(out)]) == 0
+    for cam in load_rig(out):
+        np.testing.assert_allclose(cam.center, truth.camera(cam.name).center, atol=1e-4)
+    pixels['cam1']['ghost'] = [1.0, 2.0]
+    points.write_text(yaml.safe_dump({'world': world, 'pixels': pixels}))
+    capsys.readouterr()
+    assert main(['calib', 'extrinsics', str(start), '--points', str(points), '--out', str(out)]) == 1
+    assert "survey.yaml: pixels.cam1 names point(s) ['ghost'] missing from world" in capsys.readouterr().err
