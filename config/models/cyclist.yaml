@@ -18,7 +18,7 @@
 # the standing left foot, P_l = (0.12, 0.09, -0.0125), and the crank is the bike's crank with its
 # left arm pointing forward, shifted by t = (-0.05, -0.02, -0.3125) (bike coordinates + t).
 
-include: human.yaml
+include: human.yaml   # also its keypoints: section (detector keypoints -> model points)
 name: cyclist
 description: Human on a static fitness bike; pedal crank as one extra joint; three constraint sets, seven points (hands and axle to the world, right foot to its pedal).
 

@@ -10,7 +10,7 @@
 # binding under the left foot (y = 0.09), the right binding 0.50 m to the right (y = -0.41):
 # stance 0.5 m, both bindings straight across the board.
 
-include: human.yaml
+include: human.yaml   # also its keypoints: section (detector keypoints -> model points)
 name: snowboarder
 description: Human on a snowboard rigid to the left foot; right boot held in its binding by three point-point constraints.
 

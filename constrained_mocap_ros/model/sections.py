@@ -83,6 +83,7 @@ SECTIONS: tuple[Section, ...] = (
     Section('constraints', Merge.BY_NAME, build.build_constraints, 'constraint set', CONSTRAINT_KEYS,
             frozenset({'name', 'type'})),
     Section('world_objects', Merge.BY_NAME, build.build_world_objects, 'world object', WORLD_OBJECT_KEYS),
+    Section('keypoints', Merge.REPLACE, lambda doc, parts: None),  # read and checked by keypoints/mapping.py
 )
 
 
