@@ -153,8 +153,8 @@ class KeypointDirectory:
             raise KeypointError(msg)
         return self._set
 
-    def people(self, camera: str, frame: int) -> FloatArray:
-        """People of one camera and frame, shape (P, K, 3); P = 0 without a file."""
+    def people(self, camera: str, frame: int, stamp_ns: int = 0, image: object = None) -> FloatArray:
+        """People of one camera and frame, shape (P, K, 3); P = 0 without a file (stamp, image unused)."""
         path = self.files.get(camera, {}).get(int(frame))
         k = len(self.keypoint_set)
         if path is None:

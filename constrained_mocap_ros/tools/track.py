@@ -63,6 +63,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--config', help='tracker parameter YAML (TrackerConfig keys)')
     p.add_argument('--no-constraints', action='store_true', help='switch all soft constraints off')
     p.add_argument('--initial-pose', help='initial-pose YAML file (see region/initial_pose.py)')
+    p.add_argument('--init', choices=['auto'], help='auto: initialise from 2D keypoints (--keypoints; keypoints/autoinit.py)')
+    p.add_argument('--keypoints', default='simulated', metavar='DIR|simulated|DETECTOR',
+                   help='keypoint source of --init auto: OpenPose JSON folders, the simulated detector (synthetic bags) or a detector name')
     p.add_argument('--no-truth-init', action='store_true',
                    help="do not initialise from the bag's first ground-truth frame")
     p.add_argument('--save-initial-pose', help='write the pose the run starts from as an initial-pose file')
@@ -146,6 +149,11 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
             cfg = TrackerConfig.from_mapping({**cfg.to_dict(), **over}, source='--set')
         if args.no_constraints:
             cfg = replace(cfg, use_constraints=False)
+        if getattr(args, 'init', None) == 'auto' and not args.initial_pose:
+            from constrained_mocap_ros.keypoints.autoinit import initial_pose_for_bag
+
+            found = initial_pose_for_bag(args.bag, model, rig, args.keypoints, slop_ns=round(slop_ms * 1e6))
+            initial, inputs = found.pose, inputs._replace(initial_pose_source=f'keypoints {args.keypoints}: {found.describe()}')
         if args.save_initial_pose:
             write_initial_pose(args.save_initial_pose, model, initial or model.tree.zero_pose())
         tracker = Tracker(model, list(inputs.cameras), cfg, initial)

@@ -1,0 +1,121 @@
+"""Simulated detections, triangulation with outlier views, person selection and the model fit."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from constrained_mocap_ros.camera import load_rig
+from constrained_mocap_ros.eval.metrics import joint_centres
+from constrained_mocap_ros.keypoints import KeypointError, load_keypoint_map
+from constrained_mocap_ros.keypoints.autoinit import initial_pose_from_keypoints
+from constrained_mocap_ros.keypoints.simulated import SimulatedConfig, SimulatedDetector
+from constrained_mocap_ros.keypoints.triangulate import capture_centre, triangulate_keypoints
+from constrained_mocap_ros.synth.motions import make_motion
+
+
+@pytest.fixture(scope='module')
+def cyclist():
+    motion = make_motion('cyclist', frames=40, seed=3)
+    rig = load_rig('lab4').scaled_to(320, 240)
+    truth = dict(zip((int(s) for s in motion.stamps_ns), motion.poses))
+    return motion.model, list(rig), truth
+
+
+def _mpjpe_mm(model, a, b):
+    return float(np.mean(np.linalg.norm(joint_centres(model, a) - joint_centres(model, b), axis=1)) * 1e3)
+
+
+def test_simulated_detector_rates_and_seeding(cyclist):
+    model, cams, truth = cyclist
+    kmap = load_keypoint_map(model, 'halpe26')
+    stamp = min(truth)
+    clean = SimulatedDetector(model, cams, truth, kmap, SimulatedConfig(noise_px=0, dropout_rate=0, outlier_rate=0, swap_rate=0))
+    exact = clean.people('cam0', 0, stamp)
+    assert exact.shape == (1, 26, 3)
+    px = cams[0].project(kmap.world_points(model, truth[stamp]))
+    seen = cams[0].in_image(px)
+    assert np.allclose(exact[0, kmap.indices[seen], :2], px[seen])
+    noisy = SimulatedDetector(model, cams, truth, kmap, SimulatedConfig(noise_px=2.0, dropout_rate=0.2, outlier_rate=0.1, swap_rate=0.0, seed=5))
+    frames = np.stack([noisy.people(c.name, k, stamp)[0] for k in range(30) for c in cams])
+    assert np.array_equal(noisy.people('cam1', 7, stamp), noisy.people('cam1', 7, stamp), equal_nan=True)
+    found = np.isfinite(frames[:, :, 0])
+    assert 0.7 < found.mean() < 0.85  # about 20 % dropped
+    ref = np.stack([clean.people(c.name, k, stamp)[0] for k in range(30) for c in cams])
+    err = np.linalg.norm(frames[:, :, :2] - ref[:, :, :2], axis=2)[found]
+    inlier = err < 10
+    assert 0.05 < 1 - inlier.mean() < 0.15  # about 10 % outliers
+    assert 1.8 < np.sqrt(np.mean(err[inlier] ** 2) / 2) < 2.2  # 2 px per coordinate
+    swapping = SimulatedDetector(model, cams, truth, kmap, SimulatedConfig(noise_px=0, dropout_rate=0, outlier_rate=0, swap_rate=1.0))
+    perm = kmap.keypoint_set.swap_permutation()
+    assert np.array_equal(swapping.people('cam0', 0, stamp)[0], exact[0, perm], equal_nan=True)
+    two = SimulatedDetector(model, cams, truth, kmap, SimulatedConfig(distractor_offset_m=(0.0, 2.5, 0.0)))
+    assert two.people('cam0', 0, stamp).shape[0] in (1, 2)
+
+
+def test_triangulation_rejects_an_outlier_view(cyclist):
+    model, cams, truth = cyclist
+    kmap = load_keypoint_map(model, 'coco17')
+    pose = truth[min(truth)]
+    points = kmap.world_points(model, pose)
+    det = np.zeros((len(cams), 17, 3))
+    for v, cam in enumerate(cams):
+        det[v, kmap.indices, :2] = cam.project(points)
+        det[v, kmap.indices, 2] = 1.0
+    det[2, 13, :2] += 40.0  # one camera wrong on the left knee
+    tri = triangulate_keypoints(cams, det)
+    assert np.allclose(tri.points[kmap.indices], points, atol=1e-6)
+    assert not tri.inliers[13, 2] and tri.inliers[13].sum() == 3
+    assert tri.errors_px[13, 2] == pytest.approx(40 * np.sqrt(2), rel=0.05)
+    det[:, 0, :2] = np.nan  # nose seen nowhere
+    det[1:, 1, :2] = np.nan  # left eye in one camera only
+    tri = triangulate_keypoints(cams, det)
+    assert not tri.valid[0] and not tri.valid[1] and tri.valid[2:].all()
+    centre = capture_centre(cams)
+    assert np.linalg.norm(centre[:2] - points[:, :2].mean(axis=0)) < 1.0
+
+
+@pytest.mark.parametrize(('set_name', 'rates', 'limit_mm'), [
+    ('halpe26', dict(noise_px=0.0, dropout_rate=0.0, outlier_rate=0.0, swap_rate=0.0), 1.0),
+    ('halpe26', dict(noise_px=2.0, dropout_rate=0.05, outlier_rate=0.05, swap_rate=0.0), 40.0),
+    ('coco17', dict(noise_px=0.0, dropout_rate=0.0, outlier_rate=0.0, swap_rate=0.0), 1.0),
+])
+def test_initial_pose_from_simulated_keypoints(cyclist, set_name, rates, limit_mm):
+    model, cams, truth = cyclist
+    kmap = load_keypoint_map(model, set_name)
+    stamp = sorted(truth)[25]
+    sim = SimulatedDetector(model, cams, truth, kmap, SimulatedConfig(seed=2, **rates))
+    res = initial_pose_from_keypoints(model, cams, {c.name: sim.people(c.name, 25, stamp) for c in cams}, kmap)
+    assert _mpjpe_mm(model, res.pose, truth[stamp]) < limit_mm
+    assert res.constraint_distance_mm < 1.0
+    assert not res.swapped_cameras and not res.mirrored_labels
+    assert all(direct < mirrored for direct, mirrored in res.views_left_right.values())
+
+
+def test_initial_pose_repairs_swapped_cameras_and_ignores_a_second_person(cyclist):
+    model, cams, truth = cyclist
+    kmap = load_keypoint_map(model, 'halpe26')
+    stamp = sorted(truth)[10]
+    sim = SimulatedDetector(model, cams, truth, kmap, SimulatedConfig(noise_px=1.0, dropout_rate=0, outlier_rate=0, swap_rate=0,
+                                                                      distractor_offset_m=(0.3, 1.5, 0.0)))
+    people = {c.name: sim.people(c.name, 10, stamp) for c in cams}
+    assert sum(p.shape[0] == 2 for p in people.values()) >= 2  # the other person is in view of most cameras
+    perm = kmap.keypoint_set.swap_permutation()
+    people['cam1'] = people['cam1'][:, perm]  # one camera reports both people mirrored
+    res = initial_pose_from_keypoints(model, cams, people, kmap)
+    assert res.swapped_cameras == ('cam1',)
+    assert _mpjpe_mm(model, res.pose, truth[stamp]) < 20.0
+    # Every camera mirrored is a mirrored body: the model fit still puts left on the left.
+    mirrored = {name: p[:, perm] for name, p in people.items()}
+    mirrored['cam1'] = people['cam1']
+    res = initial_pose_from_keypoints(model, cams, mirrored, kmap)
+    assert res.mirrored_labels
+    assert _mpjpe_mm(model, res.pose, truth[stamp]) < 20.0
+
+
+def test_too_few_keypoints_is_a_clear_error(cyclist):
+    model, cams, truth = cyclist
+    kmap = load_keypoint_map(model, 'coco17')
+    people = {c.name: np.zeros((0, 17, 3)) for c in cams}
+    people['cam0'] = np.full((1, 17, 3), 50.0)
+    with pytest.raises(KeypointError, match='0 mapped keypoints triangulated from 4 cameras, need 8'):
+        initial_pose_from_keypoints(model, cams, people, kmap, frame=3)
