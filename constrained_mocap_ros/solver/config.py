@@ -60,6 +60,13 @@ class SolverConfig:
         data_normalization: one of :data:`DATA_NORMALIZATIONS`.
         min_data_equations: fewer independent data equations than this (2 per point-line
             correspondence, 3 per point target) gives a non-converged result without moving the pose.
+        keypoint_weight: weight of the keypoint rows (point-line rows of detected 2D keypoints,
+            ``keypoints=`` of solve/step) relative to the data rows: their confidence-weighted mean
+            robust cost counts this many times the data rows' (0: keypoints ignored, the solve is
+            exactly the one without them).
+        keypoint_robust_loss: robust loss of the keypoint rows, one of :data:`ROBUST_LOSSES`.
+        keypoint_robust_scale: distance (m) at which the keypoint rows' loss down-weights (a
+            detector's landmark is centimetres from the model's point even when it is right).
         hard_constraint_tolerance: explicit solver only: the constraints count as satisfied when every
             pair is closer than this (m).
         rank_tolerance: explicit solver only: singular values of the constraint Jacobian below this
@@ -85,6 +92,9 @@ class SolverConfig:
     constraint_rows: str = 'relative'
     data_normalization: str = 'mean'
     min_data_equations: int = 6
+    keypoint_weight: float = 0.0
+    keypoint_robust_loss: str = 'cauchy'
+    keypoint_robust_scale: float = 0.05
     hard_constraint_tolerance: float = 1e-9
     rank_tolerance: float = 1e-9
 
@@ -92,6 +102,7 @@ class SolverConfig:
         choices = {
             'damping_mode': DAMPING_MODES,
             'robust_loss': ROBUST_LOSSES,
+            'keypoint_robust_loss': ROBUST_LOSSES,
             'joint_limits': JOINT_LIMIT_MODES,
             'data_normalization': DATA_NORMALIZATIONS,
             'constraint_rows': CONSTRAINT_ROWS,
@@ -103,14 +114,14 @@ class SolverConfig:
                 raise SolverError(msg)
         positive = (
             'pose_change_tolerance', 'cost_tolerance', 'damping_factor', 'max_damping', 'min_damping', 'max_step',
-            'robust_scale', 'hard_constraint_tolerance', 'rank_tolerance',
+            'robust_scale', 'keypoint_robust_scale', 'hard_constraint_tolerance', 'rank_tolerance',
         )
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0 and value == value):
                 msg = f'SolverConfig.{name}: {value!r} must be a positive number'
                 raise SolverError(msg)
-        for name in ('damping', 'joint_limit_weight', 'constraint_weight_scale'):
+        for name in ('damping', 'joint_limit_weight', 'constraint_weight_scale', 'keypoint_weight'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value >= 0):
                 msg = f'SolverConfig.{name}: {value!r} must be a non-negative number'

@@ -9,10 +9,14 @@ re-transforms the model. The row producers live in :mod:`.rows`; nothing here kn
 
 Cost (what the adaptive damping compares before and after a step)::
 
-    E(pose) = N * sum_i w_i rho(d_i)  +  sum_pairs w_k |P_a - P_b|^2  (+ soft joint-limit rows)
+    E(pose) = N * sum_i w_i rho(d_i)  +  K * sum_j c_j rho_k(e_j)  +  sum_pairs w_k |P_a - P_b|^2
+              (+ soft joint-limit rows)
 
 with ``d_i`` the point-line or point-target distance (m), ``rho`` the robust loss, ``N`` the data
-normalisation (``1 / sum_i w_i`` for 'mean'), ``w_k`` the constraint set's weight. Its gradient is
+normalisation (``1 / sum_i w_i`` for 'mean'), ``w_k`` the constraint set's weight; ``e_j`` the
+point-line distance of a detected 2D keypoint's model point to its viewing ray, ``c_j`` its
+confidence, ``rho_k`` the keypoint loss and ``K = keypoint_weight / sum_j c_j`` (no keypoint term at
+weight 0). Its gradient is
 that of both the paper's two-direction rows and the 'relative' rows, so both have E's minimum as
 their fixed point.
 """
@@ -171,6 +175,7 @@ class Problem:
         corr: Correspondences | None,
         targets: PointTargets | None,
         cons: ConstraintArrays,
+        keypoints: Correspondences | None = None,
     ) -> None:
         self.tree = tree
         self.config = config
@@ -195,6 +200,18 @@ class Problem:
         self.data_equations = 2 * np.count_nonzero(w_lines) + 3 * np.count_nonzero(w_targets)
         total = float(w_lines.sum() + w_targets.sum())
         self.data_scale = 1.0 / total if (config.data_normalization == 'mean' and total > 0) else 1.0
+        # Keypoint rows: their own confidence-weighted mean times keypoint_weight; none at weight 0,
+        # so that the problem is then exactly the one without keypoints.
+        self.keypoints = None
+        self.keypoint_scale = 0.0
+        if keypoints is not None and len(keypoints) and config.keypoint_weight > 0:
+            kp, dropped = clean_correspondences(keypoints, len(tree.segment_names))
+            self.n_dropped += dropped
+            kp_total = float(kp.weights.sum())
+            if kp_total > 0:
+                self.keypoints = kp.subset(np.argsort(kp.segments, kind='stable'))
+                self.keypoint_scale = config.keypoint_weight / kp_total
+                self.data_equations += 2 * int(np.count_nonzero(kp.weights))
 
     # ------------------------------------------------------------------ evaluation
     def data_distances(self, pose: Pose) -> tuple[list, FloatArray]:
@@ -221,6 +238,15 @@ class Problem:
         cfg = self.config
         return self.data_scale * float(np.dot(self.data_weights(), robust_cost(dist, cfg.robust_loss, cfg.robust_scale)))
 
+    def keypoint_cost(self, pose: Pose) -> float:
+        """``keypoint_weight`` times the confidence-weighted mean robust keypoint cost at ``pose``."""
+        if self.keypoints is None:
+            return 0.0
+        _, res = point_line_residuals(self.tree, pose, self.keypoints)
+        cfg = self.config
+        rho = robust_cost(np.linalg.norm(res, axis=1), cfg.keypoint_robust_loss, cfg.keypoint_robust_scale)
+        return self.keypoint_scale * float(np.dot(self.keypoints.weights, rho))
+
     def limit_cost(self, pose: Pose) -> float:
         """Soft joint-limit cost ``w sum excess^2`` at ``pose`` (0 unless ``joint_limits == 'soft'``)."""
         if self.config.joint_limits != 'soft':
@@ -241,7 +267,7 @@ class Problem:
         """Total cost and RMS data distance (m) at ``pose``."""
         _, dist = self.data_distances(pose)
         rms = float(np.sqrt(np.mean(dist**2))) if dist.size else float('nan')
-        return self.data_cost(dist) + self.constraint_cost(pose), rms
+        return self.data_cost(dist) + self.keypoint_cost(pose) + self.constraint_cost(pose), rms
 
     # ------------------------------------------------------------------ rows
     def row_blocks(self, pose: Pose, *, soft_constraints: bool = True) -> tuple[list[RowBlock], float, float]:
@@ -273,6 +299,15 @@ class Problem:
             blk = point_target_rows(self.tree, pose, self.targets, world_points=world, twist_map=tmap)
             k = len(self.targets)
             blocks.append(blk._replace(weights=blk.weights * robust[offset:offset + k]))
+        if self.keypoints is not None:
+            kp = self.keypoints
+            world, res = point_line_residuals(self.tree, pose, kp)
+            if tmap is None:
+                tmap = segment_twist_map(self.tree, pose)
+            blk = point_line_rows(self.tree, pose, kp, world_points=world, twist_map=tmap)
+            robust_kp = robust_weights(np.linalg.norm(res, axis=1), cfg.keypoint_robust_loss, cfg.keypoint_robust_scale)
+            blocks.append(blk._replace(name='keypoints', weights=blk.weights * robust_kp * self.keypoint_scale))
+            cost += self.keypoint_cost(pose)
         if soft_constraints and len(self.cons):
             rows = constraint_rows if cfg.constraint_rows == 'paper' else relative_constraint_rows
             blocks.append(rows(self.tree, pose, self.cons))
@@ -478,12 +513,13 @@ class PoseSolver:
         targets: PointTargets | None = None,
         constraint_weights: Mapping[str, float] | None = None,
         enabled_constraints: Sequence[str] | None = None,
+        keypoints: Correspondences | None = None,
     ) -> Problem:
         """Clean the data and stack the active constraint sets (done once per frame by ``solve``)."""
         active = self.active_constraint_sets(enabled_constraints)
         cons = prepare_constraints(active, len(self.tree.segment_names), weights=constraint_weights,
                                    scale=self.config.constraint_weight_scale)
-        return Problem(self.tree, self.config, correspondences, targets, cons)
+        return Problem(self.tree, self.config, correspondences, targets, cons, keypoints)
 
     def constraint_distances_mm(self, pose: Pose) -> dict[str, FloatArray]:
         """Pair distances (mm) of every constraint set at ``pose``, by set name."""
@@ -501,6 +537,7 @@ class PoseSolver:
         constraint_weights: Mapping[str, float] | None = None,
         enabled_constraints: Sequence[str] | None = None,
         damping: float | None = None,
+        keypoints: Correspondences | None = None,
     ) -> tuple[Pose, StepInfo]:
         """One linearised step for the given correspondences (the tracker recomputes them between steps).
 
@@ -511,6 +548,8 @@ class PoseSolver:
             constraint_weights: per-set weight overrides by name.
             enabled_constraints: per-call list of constraint sets to use.
             damping: lambda from the previous step's ``info.damping``; defaults to ``config.damping``.
+            keypoints: point-line rows of detected 2D keypoints (weights: detection confidences),
+                used with ``config.keypoint_weight`` and the keypoint robust loss.
 
         Returns:
             The new pose (the input pose if the step was rejected or impossible) and the step's info.
@@ -520,7 +559,7 @@ class PoseSolver:
         """
         check_pose(self.tree, pose)
         problem = self.problem(correspondences, targets=targets, constraint_weights=constraint_weights,
-                               enabled_constraints=enabled_constraints)
+                               enabled_constraints=enabled_constraints, keypoints=keypoints)
         lam = self.config.damping if damping is None else float(damping)
         if problem.data_equations < self.config.min_data_equations:
             cost, rms = problem.cost(pose)
@@ -537,6 +576,7 @@ class PoseSolver:
         constraint_weights: Mapping[str, float] | None = None,
         enabled_constraints: Sequence[str] | None = None,
         max_iterations: int | None = None,
+        keypoints: Correspondences | None = None,
     ) -> SolveResult:
         """Iterate :meth:`step` on fixed data until ``|chi| < pose_change_tolerance`` or the cap.
 
@@ -549,7 +589,7 @@ class PoseSolver:
         check_pose(self.tree, pose)
         cfg = self.config
         problem = self.problem(correspondences, targets=targets, constraint_weights=constraint_weights,
-                               enabled_constraints=enabled_constraints)
+                               enabled_constraints=enabled_constraints, keypoints=keypoints)
         if problem.data_equations < cfg.min_data_equations:
             return self._result(problem, pose, False, 0, _too_few(problem, cfg))
         cap = cfg.max_iterations if max_iterations is None else int(max_iterations)
