@@ -27,6 +27,7 @@ import numpy.typing as npt
 
 from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.model.types import Model
+from constrained_mocap_ros.solver import PointTargets, PoseSolver, SolverConfig, solve_explicit
 
 from .errors import KeypointError
 from .mapping import KeypointMap
@@ -47,6 +48,7 @@ __all__ = [
     'initial_pose_for_bag',
     'initial_pose_from_keypoints',
     'open_keypoint_source',
+    'triangulate_person',
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -197,9 +199,7 @@ FREE_JOINT_STARTS = (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi)
 FIT_DISTANCE_CAP = 0.1
 
 
-def _targets(keypoint_map: KeypointMap, points: FloatArray):
-    from constrained_mocap_ros.solver import PointTargets
-
+def _targets(keypoint_map: KeypointMap, points: FloatArray) -> tuple[PointTargets, npt.NDArray[np.bool_], FloatArray]:
     world = points[keypoint_map.indices]
     ok = np.isfinite(world).all(axis=1)
     if np.count_nonzero(ok) < 3:
@@ -242,8 +242,6 @@ def fit_model_to_points(model: Model, start: Pose, keypoint_map: KeypointMap, po
     Returns:
         The pose with the smallest capped RMS distance and that distance (m).
     """
-    from constrained_mocap_ros.solver import PoseSolver, SolverConfig, solve_explicit
-
     targets, _, _ = _targets(keypoint_map, points)
     aligned = align_to_points(model, start, keypoint_map, points)
     free = SolverConfig(use_constraints=False, robust_scale=robust_scale, max_iterations=60, max_step=0.3)
@@ -259,6 +257,33 @@ def fit_model_to_points(model: Model, start: Pose, keypoint_map: KeypointMap, po
     scores = [_fit_score(model, p, keypoint_map, points) for p in candidates]
     best = int(np.argmin(scores))
     return candidates[best], scores[best]
+
+
+def triangulate_person(cameras: Sequence, people: Mapping[str, FloatArray], perm: npt.NDArray[np.intp],
+                       config: InitConfig | None = None) -> tuple[FloatArray, Triangulation, list[str]]:
+    """Steps 1-3 above: the wanted person's detections per camera, triangulated, mirrors repaired.
+
+    Args:
+        cameras: the V cameras.
+        people: camera name -> detections (P, K, 3).
+        perm: the keypoint set's left/right swap permutation (K,).
+        config: options (target, triangulation).
+
+    Returns:
+        The chosen detections (V, K, 3) after the repairs, their triangulation and the mirrored cameras.
+    """
+    cfg = config or InitConfig()
+    n_kp = perm.shape[0]
+    target = np.asarray(cfg.target, dtype=np.float64) if cfg.target is not None else capture_centre(cameras)
+    det = select_people(cameras, people, target, n_kp)
+    tri = triangulate_keypoints(cameras, det, cfg.triangulation)
+    if np.count_nonzero(tri.valid) >= 3:
+        det = select_people(cameras, people, np.median(tri.points[tri.valid], axis=0), n_kp)
+        tri = triangulate_keypoints(cameras, det, cfg.triangulation)
+    swapped: list[str] = []
+    if np.count_nonzero(tri.valid) >= 3:
+        det, tri, swapped = _resolve_swaps(cameras, det, perm, tri, cfg.triangulation)
+    return det, tri, swapped
 
 
 def initial_pose_from_keypoints(
@@ -288,23 +313,13 @@ def initial_pose_from_keypoints(
     cfg = config or InitConfig()
     kset = keypoint_map.keypoint_set
     cameras = list(cameras)
-    target = np.asarray(cfg.target, dtype=np.float64) if cfg.target is not None else capture_centre(cameras)
-    det = select_people(cameras, people, target, len(kset))
-    tri = triangulate_keypoints(cameras, det, cfg.triangulation)
-    if np.count_nonzero(tri.valid) >= 3:
-        det = select_people(cameras, people, np.median(tri.points[tri.valid], axis=0), len(kset))
-        tri = triangulate_keypoints(cameras, det, cfg.triangulation)
     perm = kset.swap_permutation()
-    swapped: list[str] = []
-    if np.count_nonzero(tri.valid) >= 3:
-        det, tri, swapped = _resolve_swaps(cameras, det, perm, tri, cfg.triangulation)
+    det, tri, swapped = triangulate_person(cameras, people, perm, cfg)
     n_valid = int(np.count_nonzero(tri.valid[keypoint_map.indices]))
     if n_valid < cfg.min_keypoints:
         msg = (f'keypoint initialisation, frame {frame}: {n_valid} mapped keypoints triangulated from '
                f'{len(cameras)} cameras, need {cfg.min_keypoints}')
         raise KeypointError(msg)
-    from constrained_mocap_ros.solver import PoseSolver, SolverConfig
-
     # Labels as triangulated or mirrored, from the initial and the reference pose: the free fits
     # decide (a mirrored body cannot put nose, knees and toes where the model has them); the
     # winner gets the constrained fit.

@@ -1,4 +1,4 @@
-"""``constrained-mocap model``: inspect body + gear models (``model info MODEL``, ``model list``)."""
+"""``constrained-mocap model``: inspect body + gear models (``model info MODEL``, ``model list``), ``model scale``."""
 
 from __future__ import annotations
 
@@ -27,6 +27,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     info.add_argument('model', metavar='MODEL', help='shipped model name (e.g. cyclist) or path to a YAML file')
     info.add_argument('--json', action='store_true', help='print one JSON object instead of text')
     info.add_argument('--seed', type=int, default=0, help='seed of the random generic poses (default 0)')
+    scale = actions.add_parser('scale', help='scale MODEL to the subject of a bag (median triangulated bone lengths)')
+    scale.add_argument('model', metavar='MODEL', help='model name or YAML file')
+    scale.add_argument('--from', dest='bag', required=True, metavar='BAG', help='bag with the subject')
+    scale.add_argument('--out', required=True, help='personalised model YAML to write')
+    scale.add_argument('--keypoints', default='simulated', metavar='DIR|simulated|DETECTOR', help='keypoint source')
+    scale.add_argument('--frames', type=int, default=20, help='first frame sets to measure (default 20)')
     lst = actions.add_parser('list', help='list the shipped models', description='List the shipped models.')
     lst.add_argument('--json', action='store_true', help='print a JSON list')
     return parser
@@ -154,6 +160,11 @@ def run(args: argparse.Namespace) -> int:
 
         names = list(shipped_models())
         print(json.dumps(names) if args.json else '\n'.join(names))
+        return 0
+    if args.model_action == 'scale':
+        from constrained_mocap_ros.keypoints.scaling import write_scaled_model
+
+        print(json.dumps(write_scaled_model(args.model, args.bag, args.out, keypoints=args.keypoints, frames=args.frames), indent=2))
         return 0
     info = collect_info(args.model, seed=args.seed)
     if args.json:

@@ -52,3 +52,18 @@ def test_bad_keypoint_source_is_one_line_error(bag, tmp_path, capsys):
     assert main(['track', str(bag), '--init', 'auto', '--keypoints', str(tmp_path / 'none'), '--out', str(tmp_path / 'r'),
                  '--no-progress']) == 1
     assert 'not "simulated", a detector' in capsys.readouterr().err
+
+
+def test_model_scale_writes_a_loadable_personalised_model(bag, tmp_path, capsys):
+    from constrained_mocap_ros.keypoints import load_keypoint_map
+    from constrained_mocap_ros.model import load_model
+
+    out = tmp_path / 'me.yaml'
+    assert main(['model', 'scale', 'cyclist', '--from', str(bag), '--out', str(out), '--frames', str(FRAMES)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    # The synthetic subject is the generic model: every factor near 1 (2 px keypoint noise).
+    assert {b['bone'] for b in summary['bones']} == {'thigh', 'shank', 'upper_arm', 'forearm', 'hip_width', 'shoulder_width'}
+    assert all(0.9 < b['factor'] < 1.1 and b['frames'][0] == FRAMES for b in summary['bones'])
+    me = load_model(out)
+    assert me.name == 'me' and me.joint_names == load_model('cyclist').joint_names
+    assert len(load_keypoint_map(me, 'halpe26')) == 26  # the keypoints: section travels with it
