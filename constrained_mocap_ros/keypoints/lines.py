@@ -16,7 +16,9 @@ from constrained_mocap_ros.solver import Correspondences
 
 from .mapping import KeypointMap
 
-__all__ = ['keypoint_correspondences']
+__all__ = ['keypoint_correspondences', 'tracked_person']
+
+FloatArray = npt.NDArray[np.float64]
 
 
 def keypoint_correspondences(cameras: Sequence, detections: Mapping[str, npt.ArrayLike], keypoint_map: KeypointMap,
@@ -45,3 +47,37 @@ def keypoint_correspondences(cameras: Sequence, detections: Mapping[str, npt.Arr
         n, m = cam.plucker_lines(kp[ok, :2])
         parts.append(Correspondences(keypoint_map.segments[ok], keypoint_map.points[ok], n, m, kp[ok, 2]))
     return Correspondences.concatenate(parts)
+
+
+def tracked_person(model, pose, cameras: Sequence, people: Mapping[str, npt.ArrayLike], keypoint_map: KeypointMap,
+                   *, max_median_px: float = 80.0) -> dict[str, FloatArray]:
+    """Per camera, the detected person that is the tracked one, left/right as the model has it.
+
+    The model's mapped points at ``pose`` are projected into each camera; of the camera's people
+    (P, K, 3), as given and left/right mirrored, the one whose median distance to those
+    projections is smallest is kept if it is below ``max_median_px`` (else the camera gives none).
+
+    Returns:
+        camera name -> (K, 3) detections.
+    """
+    perm = keypoint_map.keypoint_set.swap_permutation()
+    world = keypoint_map.world_points(model, pose)
+    out: dict[str, FloatArray] = {}
+    for cam in cameras:
+        cand = np.asarray(people.get(cam.name, np.zeros((0, len(perm), 3))), dtype=np.float64)
+        if cand.shape[0] == 0:
+            continue
+        proj = cam.project(world)
+        best, best_d = None, np.inf
+        for person in cand:
+            for version in (person, person[perm]):
+                det = version[keypoint_map.indices]
+                ok = np.isfinite(det[:, :2]).all(axis=1) & np.isfinite(proj).all(axis=1) & (det[:, 2] > 0)
+                if np.count_nonzero(ok) < 3:
+                    continue
+                d = float(np.median(np.linalg.norm(det[ok, :2] - proj[ok], axis=1)))
+                if d < best_d:
+                    best, best_d = version, d
+        if best is not None and best_d <= max_median_px:
+            out[cam.name] = best
+    return out

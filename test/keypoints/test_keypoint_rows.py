@@ -6,7 +6,7 @@ import pytest
 
 from constrained_mocap_ros.camera import load_rig
 from constrained_mocap_ros.keypoints import load_keypoint_map
-from constrained_mocap_ros.keypoints.lines import keypoint_correspondences
+from constrained_mocap_ros.keypoints.lines import keypoint_correspondences, tracked_person
 from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.model import load_model
 from constrained_mocap_ros.solver import PoseSolver, SolverConfig
@@ -111,3 +111,20 @@ def test_robust_loss_and_confidence_limit_a_wrong_keypoint(scene):
     assert len(kp) == len(cams) * len(kmap)
     assert robust < 0.5 * plain
     assert low_confidence < plain
+
+
+def test_tracked_person_picks_the_tracked_one_and_unmirrors_it(scene):
+    model, truth, cams, kmap = scene
+    det = _detections(model, truth, cams, kmap)
+    moved = truth.model2world.copy()
+    moved[:3, 3] += [0.0, 1.2, 0.0]
+    other = _detections(model, Pose(moved, truth.theta), cams, kmap)
+    perm = kmap.keypoint_set.swap_permutation()
+    people = {c.name: np.stack([other[c.name], det[c.name]]) for c in cams}
+    people['cam1'] = people['cam1'][:, perm]  # mirrored in one camera
+    people['cam2'] = other['cam2'][None]  # only the other person in view
+    chosen = tracked_person(
+        model, _start(model, truth), cams, people, kmap)
+    assert sorted(chosen) == ['cam0', 'cam1', 'cam3']
+    for name in ('cam0', 'cam1', 'cam3'):
+        assert np.array_equal(chosen[name], det[name], equal_nan=True)
