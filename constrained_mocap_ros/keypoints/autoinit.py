@@ -431,7 +431,7 @@ def initial_pose_for_bag(bag_path: str, model: Model, rig, keypoints: str, *, sl
             if k >= max_frames:
                 break
             people = {c.name: source.people(c.name, k, fs.stamp_ns,
-                                            fs.images[c.name][1] if c.name in fs.images else None)
+                                            fs.messages.get(c.name))
                       for c in cameras}
             try:
                 return initial_pose_from_keypoints(model, cameras, people, kmap, config, frame=k, stamp_ns=fs.stamp_ns)

@@ -251,7 +251,7 @@ def subject_scale_from_bag(bag_path: str, model: Model, rig: Any, keypoints: str
         for k, fs in enumerate(bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=slop_ns)):
             if k >= frames:
                 break
-            people = {c.name: source.people(c.name, k, fs.stamp_ns, fs.images[c.name][1] if c.name in fs.images else None)
+            people = {c.name: source.people(c.name, k, fs.stamp_ns, fs.messages.get(c.name))
                       for c in cameras}
             points.append(triangulate_person(cameras, people, perm)[1].points)
     if not points:

@@ -54,6 +54,15 @@ class TrackerConfig:
         damping_mode: the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
         prior_weight: total weight of the temporal prior (three points per segment toward the
             predicted pose) relative to the total weight of the image correspondences (0: off).
+        keypoint_weight: weight of the 2D keypoint rows (``keypoints=`` of ``process``) relative
+            to the contour rows (the solver's ``keypoint_weight``; 0: keypoints ignored, exactly
+            the tracker without them).
+        keypoint_robust_scale: distance (m) at which the keypoint rows' robust loss (Cauchy)
+            down-weights; it must exceed how far off a wrong start is for keypoints to pull it back
+            (0.05: a start 0.3 m and 90 degrees off stays lost; 0.3: back within 5 frames).
+        keypoint_reset_m: a lost frame whose keypoint rows fit the estimate better than this
+            (median point-line distance, m) resets the tracker to the estimate (densities afresh):
+            the re-initialisation from keypoints, counted as ``keypoint_resets``.
         max_step_m: a step moving any segment origin more than this is scaled down (m).
         confidence_threshold: confidence below which a frame counts as lost.
         constraint_tolerance_m: constraint distance at which the confidence factor is exp(-1) (m).
@@ -120,6 +129,9 @@ class TrackerConfig:
     damping: float = 1e-3
     damping_mode: str = 'adaptive'
     prior_weight: float = 0.05
+    keypoint_weight: float = 0.0
+    keypoint_robust_scale: float = 0.3
+    keypoint_reset_m: float = 0.05
     max_step_m: float = 0.05
     confidence_threshold: float = 0.35
     constraint_tolerance_m: float = 0.05
@@ -166,6 +178,9 @@ class TrackerConfig:
             'damping': self.damping >= 0,
             'damping_mode': self.damping_mode in ('adaptive', 'fixed'),
             'prior_weight': self.prior_weight >= 0,
+            'keypoint_weight': self.keypoint_weight >= 0,
+            'keypoint_robust_scale': self.keypoint_robust_scale > 0,
+            'keypoint_reset_m': self.keypoint_reset_m > 0,
             'max_step_m': self.max_step_m > 0,
             'confidence_threshold': 0 <= self.confidence_threshold <= 1,
             'constraint_tolerance_m': self.constraint_tolerance_m > 0,

@@ -40,15 +40,17 @@ class PoseStepper:
         """Forget the adaptive damping (start of a frame)."""
         self._lam = self.damping
 
-    def step(self, pose: Pose, correspondences: Correspondences, targets: PointTargets | None = None) -> Pose:
+    def step(self, pose: Pose, correspondences: Correspondences, targets: PointTargets | None = None,
+             keypoints: Correspondences | None = None) -> Pose:
         """One step from ``pose``; returns the new pose (``pose`` itself if the step was rejected).
 
         Args:
             pose: current pose.
             correspondences: point-line rows of all cameras.
             targets: point targets (the temporal prior toward the predicted pose), or None.
+            keypoints: point-line rows of detected 2D keypoints (the solver's keypoint rows), or None.
         """
-        new, info = self.solver.step(pose, correspondences, targets=targets, damping=self._lam)
+        new, info = self.solver.step(pose, correspondences, targets=targets, damping=self._lam, keypoints=keypoints)
         self._lam = info.damping
         self.last_info = info
         return new

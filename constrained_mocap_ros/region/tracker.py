@@ -141,6 +141,7 @@ class _Frame:
         missing: cameras without a usable image.
         reasons: reasons for bad cameras / frames (grows while the frame is tracked).
         timings: time per stage (ms; grows while the frame is tracked).
+        keypoints: point-line rows of the frame's detected 2D keypoints, or None.
     """
 
     stamp_ns: int
@@ -153,6 +154,7 @@ class _Frame:
     missing: tuple[str, ...]
     reasons: list[str]
     timings: dict[str, float]
+    keypoints: Correspondences | None = None
 
 
 @dataclass(frozen=True)
@@ -186,6 +188,8 @@ class _Estimate:
         cameras_used: names of the cameras that contributed.
         n_correspondences: contour samples at the last iteration.
         levels: pyramid levels the frame was refined over (0: not refined).
+        keypoints_agree: the frame's keypoint rows fit the estimate (median point-line distance
+            below ``keypoint_reset_m``).
     """
 
     pose: Pose
@@ -197,6 +201,7 @@ class _Estimate:
     cameras_used: tuple[str, ...] = ()
     n_correspondences: int = 0
     levels: int = 0
+    keypoints_agree: bool = False
 
 
 class Tracker:
@@ -265,7 +270,7 @@ class Tracker:
         self.counters: dict[str, int] = {
             'frames': 0, 'frames_lost': 0, 'frames_no_data': 0, 'bad_images': 0,
             'missing_camera': 0, 'wrong_size': 0, 'all_black': 0, 'recoveries': 0, 'limb_searches': 0,
-            'worker_failures': 0, 'repeated_images': 0, 'frozen_camera': 0,
+            'worker_failures': 0, 'repeated_images': 0, 'frozen_camera': 0, 'keypoint_resets': 0,
         }
         #: Per camera: digest of its last image and how many frames in a row it repeated.
         self._last_digest: dict[str, tuple[bytes, int]] = {}
@@ -410,13 +415,16 @@ class Tracker:
         return False
 
     # ----------------------------------------------------------------------------- frame
-    def process(self, frame_set: Mapping[str, Any], stamp_ns: int = 0) -> FrameResult:
+    def process(self, frame_set: Mapping[str, Any], stamp_ns: int = 0, keypoints: Correspondences | None = None) -> FrameResult:
         """Track one multi-camera frame set.
 
         Args:
             frame_set: camera name -> RGB image, shape (height, width, 3) uint8 (gray (H, W) and
                 float images in [0, 1] are accepted); missing or None entries are allowed.
             stamp_ns: the frame set's stamp (ns).
+            keypoints: point-line rows of the frame's detected 2D keypoints
+                (:func:`constrained_mocap_ros.keypoints.lines.keypoint_correspondences`), used in
+                every step with ``keypoint_weight``; None: none.
 
         Returns:
             The frame result (never raises for bad images; they are reported in ``reasons``).
@@ -453,7 +461,7 @@ class Tracker:
             stamp_ns=int(stamp_ns), t_start=t_start, recovering=recovering,
             levels=cfg.pyramid_levels + (1 if recovering or gap else 0), search_scale=search_scale,
             force_cfg=cfg.force_config(search_scale), constraint_sets=tuple(self.constraint_sets),
-            missing=tuple(missing), reasons=reasons, timings=timings,
+            missing=tuple(missing), reasons=reasons, timings=timings, keypoints=keypoints,
         )
 
         if not images:
@@ -515,8 +523,15 @@ class Tracker:
         score = frame_score(last_forces, self.model.constraint_distances(pose),
                             [c.name for c in frame.constraint_sets], cfg.constraint_tolerance_m)
         lost = score.confidence < cfg.confidence_threshold
+        keypoints_agree = False
+        if frame.keypoints is not None and len(frame.keypoints) and cfg.keypoint_weight > 0:
+            world = tree.transform_points(pose, frame.keypoints.segments, frame.keypoints.points)
+            gap = np.linalg.norm(np.cross(world, frame.keypoints.lines_n) - frame.keypoints.lines_m, axis=1)
+            keypoints_agree = bool(np.median(gap) < cfg.keypoint_reset_m)
         if lost:
             frame.reasons.append(f'low confidence {score.confidence:.2f} < {cfg.confidence_threshold:.2f}')
+            if keypoints_agree:
+                frame.reasons.append('silhouettes disagree, keypoints agree: tracker reset to this estimate')
         elif self._recovering:
             self.counters['recoveries'] += 1
         self._frames_since_density += 1
@@ -530,7 +545,7 @@ class Tracker:
         return self._result(frame, _Estimate(
             pose, converged=refined.converged, iterations=total_iters, residual_px=score.residual_px,
             confidence=score.confidence, lost=lost, cameras_used=tuple(views), n_correspondences=score.n_samples,
-            levels=frame.levels,
+            levels=frame.levels, keypoints_agree=keypoints_agree,
         ))
 
     def _refine(self, pose: Pose, prior_targets: FloatArray, frame: _Frame, levels: Sequence[int]) -> _Refined:
@@ -569,10 +584,10 @@ class Tracker:
                 if not rows:
                     break
                 t0 = time.perf_counter()
-                # The rows of the solve: every camera's contour correspondences (the place where
-                # another modality's point-line rows would be concatenated) and the prior.
+                # The rows of the solve: every camera's contour correspondences, the prior and the
+                # frame's keypoint rows (their own weight and robust loss in the solver).
                 corr = Correspondences.concatenate(rows)
-                stepped = self.stepper.step(pose, corr, self._prior(corr, prior_targets))
+                stepped = self.stepper.step(pose, corr, self._prior(corr, prior_targets), frame.keypoints)
                 new_pose, change = self._apply(pose, stepped)
                 timings['solve'] += (time.perf_counter() - t0) * 1e3
                 pose = new_pose
@@ -626,7 +641,12 @@ class Tracker:
         if lost:
             self.counters['frames_lost'] += 0 if keep_state else 1
         if not keep_state:
-            if lost:
+            if lost and estimate.keypoints_agree:
+                # Re-initialisation: the keypoints confirm the estimate the silhouettes reject
+                # (colour densities learnt at a wrong pose): restart from it, densities afresh.
+                self.counters['keypoint_resets'] += 1
+                self.reset(pose)
+            elif lost:
                 # Recovery path: restart from the last good pose, no velocity, wider search.
                 self._recovering = True
                 self._previous = None

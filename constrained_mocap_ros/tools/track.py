@@ -65,7 +65,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--initial-pose', help='initial-pose YAML file (see region/initial_pose.py)')
     p.add_argument('--init', choices=['auto'], help='auto: initialise from 2D keypoints (--keypoints; keypoints/autoinit.py)')
     p.add_argument('--keypoints', default='simulated', metavar='DIR|simulated|DETECTOR',
-                   help='keypoint source of --init auto: OpenPose JSON folders, the simulated detector (synthetic bags) or a detector name')
+                   help='keypoint source of --init auto and of the keypoint rows (--set keypoint_weight=W): OpenPose JSON '
+                   'folders, the simulated detector (synthetic bags) or a detector name')
     p.add_argument('--no-truth-init', action='store_true',
                    help="do not initialise from the bag's first ground-truth frame")
     p.add_argument('--save-initial-pose', help='write the pose the run starts from as an initial-pose file')
@@ -157,6 +158,11 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         if args.save_initial_pose:
             write_initial_pose(args.save_initial_pose, model, initial or model.tree.zero_pose())
         tracker = Tracker(model, list(inputs.cameras), cfg, initial)
+        feed = None
+        if cfg.keypoint_weight > 0:  # keypoint rows in every solve (--set keypoint_weight=W)
+            from constrained_mocap_ros.keypoints.feed import open_keypoint_feed
+
+            feed = open_keypoint_feed(args.keypoints, model, inputs.cameras, bag_path=args.bag)
         markers = marker_geometry(model) if marker_every else None
         total = bag.message_counts().get(f'/{rig.names[0]}/image_raw') or bag.message_counts().get(
             f'/{rig.names[0]}/image_raw/compressed') or None
@@ -183,7 +189,9 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
                 for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6),
                                               skipped=skipped):
                     frame = dict(fs.messages)
-                    res = tracker.process(frame, fs.stamp_ns)
+                    res = tracker.process(frame, fs.stamp_ns, feed.rows(n, fs.stamp_ns, frame, tracker.pose) if feed else None)
+                    if feed is not None:
+                        feed.after(res, tracker)  # re-initialise from keypoints when they keep disagreeing
                     # The tracker node counts the set before it publishes: the 1st, (N+1)th, ... get markers.
                     due = markers if marker_every and n % marker_every == 0 else None
                     msgs = frame_messages(res, model, world_frame=world, markers=due, tf_mode=node.tf_mode,
@@ -215,6 +223,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         'counters': dict(tracker.counters),
         'skipped_images': skipped,
         'camera_groups': groups,
+        'keypoints': dict(feed.counters) if feed else None,
         'solver_backend': tracker.stepper.backend,
         'slop_ms': slop_ms,
         'tf_mode': node.tf_mode if node.publish_tf else 'off',

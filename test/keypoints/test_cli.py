@@ -8,7 +8,7 @@ import pytest
 from constrained_mocap_ros.cli import main
 from constrained_mocap_ros.synth.scene import synthesize
 
-FRAMES = 4
+FRAMES = 8
 
 
 @pytest.fixture(scope='module')
@@ -67,3 +67,52 @@ def test_model_scale_writes_a_loadable_personalised_model(bag, tmp_path, capsys)
     me = load_model(out)
     assert me.name == 'me' and me.joint_names == load_model('cyclist').joint_names
     assert len(load_keypoint_map(me, 'halpe26')) == 26  # the keypoints: section travels with it
+
+
+def test_keypoint_rows_in_the_tracker(bag, tmp_path, capsys):
+    """Weight 0 with keypoints given is the tracker without them, bit for bit; from a start 0.3 m
+    and 90 degrees off, keypoints bring the tracker back (re-initialisation within 2 lost frames)
+    where silhouettes alone cannot."""
+    import numpy as np
+
+    from constrained_mocap_ros.bag import BagReader
+    from constrained_mocap_ros.eval.metrics import joint_position_errors_mm
+    from constrained_mocap_ros.keypoints.feed import open_keypoint_feed
+    from constrained_mocap_ros.kinematics import Pose
+    from constrained_mocap_ros.kinematics.rotations import matrix_from_rpy
+    from constrained_mocap_ros.pipeline import resolve_tracking_inputs
+    from constrained_mocap_ros.region import Tracker, TrackerConfig
+
+    inputs = resolve_tracking_inputs(model=None, rig=None, bag=str(bag), initial_pose_file=None, truth_init=True)
+    model, cams = inputs.model, list(inputs.cameras)
+    feed = open_keypoint_feed('simulated', model, cams, bag_path=str(bag))
+    with BagReader(bag) as reader:
+        frames = [(fs.stamp_ns, dict(fs.messages)) for fs in reader.iter_frame_sets(complete_only=False)]
+    truth = [feed.source.truth_at(stamp) for stamp, _ in frames]
+
+    def run(weight, start, with_rows):
+        tracker = Tracker(model, cams, TrackerConfig(workers=0, keypoint_weight=weight), start)
+        poses = []
+        try:
+            for k, (stamp, images) in enumerate(frames):
+                rows = feed.rows(k, stamp, images, tracker.pose) if with_rows else None
+                result = tracker.process(images, stamp, rows)
+                poses.append(result.pose)
+                if with_rows and weight > 0:
+                    feed.after(result, tracker)
+        finally:
+            tracker.close()
+        return poses
+
+    plain = run(0.0, inputs.initial_pose, False)
+    zero = run(0.0, inputs.initial_pose, True)
+    assert all(np.array_equal(a.theta, b.theta) and np.array_equal(a.model2world, b.model2world) for a, b in zip(plain, zero))
+    start = inputs.initial_pose.copy()
+    m2w = start.model2world.copy()
+    m2w[:3, :3] = matrix_from_rpy((0.0, 0.0, np.pi / 2)) @ m2w[:3, :3]
+    m2w[:3, 3] += [0.3, 0.0, 0.0]
+    wrong = Pose(m2w, start.theta)
+    without = joint_position_errors_mm(model, run(0.0, wrong, False), truth)
+    with_kp = joint_position_errors_mm(model, run(0.3, wrong, True), truth)
+    assert feed.counters['reinitialisations'] >= 1
+    assert with_kp[4:].max() < 50.0 < without[4:].min()

@@ -1,0 +1,131 @@
+"""Keypoint rows of every tracked frame set: detections -> the tracked person -> point-line rows.
+
+Per frame set the source's detections are triangulated as for the initialisation
+(:func:`~.autoinit.triangulate_person`: the person nearest the capture centre, cameras that report
+the person mirrored repaired by consensus), and the labels of the triangulated body are compared
+with the tracked model's keypoints at the current pose as given and mirrored (the whole body; a
+tracker that holds the legs swapped is corrected, and one far off, e.g. a wrong start, still gets
+the cameras' consensus). The chosen detections become point-line rows
+(:func:`~.lines.keypoint_correspondences`), given to :meth:`region.Tracker.process`.
+
+Re-initialisation (:meth:`KeypointFeed.after`): when ``reinit_frames`` frames in a row are lost
+and their keypoints disagree with the estimate (median point-line distance above ``reset_m``),
+the whole body is fitted to the keypoints again (:func:`~.autoinit.initial_pose_from_keypoints`)
+and the tracker restarts from that pose (counted as ``reinitialisations``).
+"""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from constrained_mocap_ros.kinematics import Pose
+from constrained_mocap_ros.model.types import Model
+from constrained_mocap_ros.solver import Correspondences
+
+from .autoinit import InitConfig, initial_pose_from_keypoints, open_keypoint_source, triangulate_person
+from .errors import KeypointError
+from .lines import keypoint_correspondences
+from .mapping import KeypointMap
+
+__all__ = ['KeypointFeed', 'open_keypoint_feed']
+
+
+class KeypointFeed:
+    """Keypoint rows per frame set from one source.
+
+    Args:
+        source: a keypoint source (:mod:`.source`).
+        keypoint_map: the model's map of the source's set.
+        model: the model.
+        cameras: the rig's cameras.
+        min_confidence: detections below this are not used.
+        config: person selection and triangulation options.
+        reset_m: keypoints disagree with an estimate when their median point-line distance is above this (m).
+        reinit_frames: lost frames in a row with disagreeing keypoints before the body is re-initialised.
+    """
+
+    def __init__(self, source: Any, keypoint_map: KeypointMap, model: Model, cameras: Sequence, *,
+                 min_confidence: float = 0.2, config: InitConfig | None = None, reset_m: float = 0.05,
+                 reinit_frames: int = 2) -> None:
+        self.source = source
+        self.keypoint_map = keypoint_map
+        self.model = model
+        self.cameras = list(cameras)
+        self.min_confidence = min_confidence
+        self.config = config or InitConfig()
+        self.reset_m = reset_m
+        self.reinit_frames = reinit_frames
+        self._perm = keypoint_map.keypoint_set.swap_permutation()
+        self._last: tuple[int, int, dict, Correspondences | None] | None = None
+        self._disagreeing = 0
+        #: Frames whose labels were mirrored to match the tracked model, frames without rows,
+        #: re-initialisations of the whole body.
+        self.counters = {'frames': 0, 'mirrored_to_model': 0, 'mirrored_cameras': 0, 'no_keypoints': 0,
+                         'reinitialisations': 0}
+
+    def rows(self, frame: int, stamp_ns: int, images: dict[str, npt.NDArray[np.uint8]] | None, pose: Pose) -> Correspondences | None:
+        """The point-line rows of frame set ``frame`` for the model at ``pose`` (None: no usable keypoint)."""
+        self.counters['frames'] += 1
+        images = images or {}
+        people = {c.name: self.source.people(c.name, frame, stamp_ns, images.get(c.name)) for c in self.cameras}
+        det, tri, swapped = triangulate_person(self.cameras, people, self._perm, self.config)
+        self.counters['mirrored_cameras'] += len(swapped)
+        kmap = self.keypoint_map
+        points = tri.points[kmap.indices]
+        ok = np.isfinite(points).all(axis=1)
+        if np.count_nonzero(ok) >= 3:
+            model_pts = kmap.world_points(self.model, pose)
+            mirrored_pts = tri.points[self._perm][kmap.indices]
+            ok_m = np.isfinite(mirrored_pts).all(axis=1)
+            direct = float(np.median(np.linalg.norm(points[ok] - model_pts[ok], axis=1)))
+            mirror = float(np.median(np.linalg.norm(mirrored_pts[ok_m] - model_pts[ok_m], axis=1)))
+            if mirror < 0.5 * direct:
+                det = det[:, self._perm]
+                self.counters['mirrored_to_model'] += 1
+        corr = keypoint_correspondences(self.cameras, {c.name: det[v] for v, c in enumerate(self.cameras)}, kmap,
+                                        min_confidence=self.min_confidence)
+        self._last = (frame, stamp_ns, people, corr if len(corr) else None)
+        if not len(corr):
+            self.counters['no_keypoints'] += 1
+            return None
+        return corr
+
+    def after(self, result: Any, tracker: Any) -> str | None:
+        """Re-initialise ``tracker`` from the keypoints if they and the silhouettes keep disagreeing.
+
+        Args:
+            result: the frame's :class:`~constrained_mocap_ros.region.FrameResult`.
+            tracker: the :class:`~constrained_mocap_ros.region.Tracker` (reset on re-initialisation).
+
+        Returns:
+            A description when the tracker was re-initialised, else None.
+        """
+        if self._last is None:
+            return None
+        frame, stamp_ns, people, corr = self._last
+        disagree = False
+        if result.lost and corr is not None:
+            world = self.model.tree.transform_points(result.pose, corr.segments, corr.points)
+            gap = float(np.median(np.linalg.norm(np.cross(world, corr.lines_n) - corr.lines_m, axis=1)))
+            disagree = gap > self.reset_m
+        self._disagreeing = self._disagreeing + 1 if disagree else 0
+        if self._disagreeing < self.reinit_frames:
+            return None
+        self._disagreeing = 0
+        try:
+            init = initial_pose_from_keypoints(self.model, self.cameras, people, self.keypoint_map, self.config,
+                                               frame=frame, stamp_ns=stamp_ns)
+        except KeypointError:
+            return None
+        tracker.reset(init.pose)
+        self.counters['reinitialisations'] += 1
+        return f'frame {frame}: re-initialised from keypoints ({init.describe()})'
+
+
+def open_keypoint_feed(spec: str, model: Model, cameras: Sequence, *, bag_path: str | None = None,
+                       keypoint_map_path: str | None = None) -> KeypointFeed:
+    """The feed of the source ``spec`` (:func:`~.autoinit.open_keypoint_source`)."""
+    source, kmap = open_keypoint_source(spec, model, cameras, bag_path=bag_path, keypoint_map_path=keypoint_map_path)
+    return KeypointFeed(source, kmap, model, cameras)
