@@ -51,6 +51,12 @@ tracker:
     damping_mode: adaptive
     # total weight of the temporal prior (three points per segment toward the predicted pose) relative to the total weight of the image correspondences (0: off).
     prior_weight: 0.05
+    # weight of the 2D keypoint rows (``keypoints=`` of ``process``) relative to the contour rows (the solver's ``keypoint_weight``; 0: keypoints ignored, exactly the tracker without them).
+    keypoint_weight: 0.0
+    # distance (m) at which the keypoint rows' robust loss (Cauchy) down-weights a keypoint: keypoints much farther than this from the model barely pull (at 0.05 a start 0.3 m off stayed 0.2 m off; a detector's landmark is some cm from the model point even when right).
+    keypoint_robust_scale: 0.3
+    # a lost frame whose keypoint rows fit the estimate better than this (median point-line distance, m) resets the tracker to the estimate (densities afresh): the re-initialisation from keypoints, counted as ``keypoint_resets``.
+    keypoint_reset_m: 0.05
     # a step moving any segment origin more than this is scaled down (m).
     max_step_m: 0.05
     # confidence below which a frame counts as lost.

@@ -58,8 +58,9 @@ class TrackerConfig:
             to the contour rows (the solver's ``keypoint_weight``; 0: keypoints ignored, exactly
             the tracker without them).
         keypoint_robust_scale: distance (m) at which the keypoint rows' robust loss (Cauchy)
-            down-weights; it must exceed how far off a wrong start is for keypoints to pull it back
-            (0.05: a start 0.3 m and 90 degrees off stays lost; 0.3: back within 5 frames).
+            down-weights a keypoint: keypoints much farther than this from the model barely pull
+            (at 0.05 a start 0.3 m off stayed 0.2 m off; a detector's landmark is some cm from the
+            model point even when right).
         keypoint_reset_m: a lost frame whose keypoint rows fit the estimate better than this
             (median point-line distance, m) resets the tracker to the estimate (densities afresh):
             the re-initialisation from keypoints, counted as ``keypoint_resets``.
