@@ -21,6 +21,7 @@
 #                                      reserved, not yet supported: point_plane, point_circle,
 #                                      fixed_distance
 #   world_objects: [{name, color, shapes}]   static gear in world coordinates (rendered only)
+#   keypoints: [{name, segment, offset?}]    detector keypoints on segments (see the end of this file)
 # rpy = roll, pitch, yaw about the fixed x, y, z axes: R = Rz(yaw) Ry(pitch) Rx(roll).
 #
 # This body: pelvis (root, free 6-DOF), torso on a 3-DOF lumbar joint, head on a 3-DOF neck;
@@ -152,46 +153,46 @@ joints:
 # 2D keypoints of pose detectors (COCO-17, HALPE-26, BODY_25, BlazePose-33; names in
 # constrained_mocap_ros/keypoints/sets.py) -> model points: a segment and an offset (m) from the
 # segment frame's origin (its first joint point) in reference-configuration axes; no offset = the
-# joint centre. Read by constrained_mocap_ros/keypoints/mapping.py; models that include this file
-# inherit it (an entry of the same name replaces this one; a set name as key overrides one set).
+# joint centre. Merged by name like the other lists (models that include this file inherit it);
+# a detector's set uses the names it has (constrained_mocap_ros/keypoints/mapping.py).
 keypoints:
-  nose: {segment: head, offset: [0.12, 0.0, 0.13]}
-  left_eye: {segment: head, offset: [0.095, 0.032, 0.165]}
-  right_eye: {segment: head, offset: [0.095, -0.032, 0.165]}
-  left_eye_inner: {segment: head, offset: [0.1, 0.018, 0.165]}
-  right_eye_inner: {segment: head, offset: [0.1, -0.018, 0.165]}
-  left_eye_outer: {segment: head, offset: [0.085, 0.048, 0.165]}
-  right_eye_outer: {segment: head, offset: [0.085, -0.048, 0.165]}
-  left_ear: {segment: head, offset: [0.01, 0.08, 0.135]}
-  right_ear: {segment: head, offset: [0.01, -0.08, 0.135]}
-  mouth_left: {segment: head, offset: [0.105, 0.022, 0.085]}
-  mouth_right: {segment: head, offset: [0.105, -0.022, 0.085]}
-  head: {segment: head, offset: [0.02, 0.0, 0.25]}            # HALPE head top
-  neck: {segment: torso, offset: [0.01, 0.0, 0.43]}           # between the shoulders
-  left_shoulder: {segment: upperarm_l}
-  right_shoulder: {segment: upperarm_r}
-  left_elbow: {segment: forearm_l}
-  right_elbow: {segment: forearm_r}
-  left_wrist: {segment: hand_l}
-  right_wrist: {segment: hand_r}
-  left_index: {segment: hand_l, offset: [0.0, -0.0072, -0.1029]}   # knuckles; palms face backwards
-  right_index: {segment: hand_r, offset: [0.0, 0.0072, -0.1029]}
-  left_pinky: {segment: hand_l, offset: [0.0, 0.0452, -0.0834]}
-  right_pinky: {segment: hand_r, offset: [0.0, -0.0452, -0.0834]}
-  left_thumb: {segment: hand_l, offset: [0.02, -0.0258, -0.0554]}
-  right_thumb: {segment: hand_r, offset: [0.02, 0.0258, -0.0554]}
-  mid_hip: {segment: pelvis, offset: [0.0, 0.0, -0.05]}       # between the hip joints
-  left_hip: {segment: thigh_l}
-  right_hip: {segment: thigh_r}
-  left_knee: {segment: shank_l}
-  right_knee: {segment: shank_r}
-  left_ankle: {segment: foot_l}
-  right_ankle: {segment: foot_r}
-  left_heel: {segment: foot_l, offset: [-0.075, 0.0, -0.06]}
-  right_heel: {segment: foot_r, offset: [-0.075, 0.0, -0.06]}
-  left_big_toe: {segment: foot_l, offset: [0.18, -0.02, -0.05]}
-  right_big_toe: {segment: foot_r, offset: [0.18, 0.02, -0.05]}
-  left_small_toe: {segment: foot_l, offset: [0.15, 0.035, -0.05]}
-  right_small_toe: {segment: foot_r, offset: [0.15, -0.035, -0.05]}
-  left_foot_index: {segment: foot_l, offset: [0.18, 0.0, -0.05]}
-  right_foot_index: {segment: foot_r, offset: [0.18, 0.0, -0.05]}
+  - {name: nose, segment: head, offset: [0.12, 0.0, 0.13]}
+  - {name: left_eye, segment: head, offset: [0.095, 0.032, 0.165]}
+  - {name: right_eye, segment: head, offset: [0.095, -0.032, 0.165]}
+  - {name: left_eye_inner, segment: head, offset: [0.1, 0.018, 0.165]}
+  - {name: right_eye_inner, segment: head, offset: [0.1, -0.018, 0.165]}
+  - {name: left_eye_outer, segment: head, offset: [0.085, 0.048, 0.165]}
+  - {name: right_eye_outer, segment: head, offset: [0.085, -0.048, 0.165]}
+  - {name: left_ear, segment: head, offset: [0.01, 0.08, 0.135]}
+  - {name: right_ear, segment: head, offset: [0.01, -0.08, 0.135]}
+  - {name: mouth_left, segment: head, offset: [0.105, 0.022, 0.085]}
+  - {name: mouth_right, segment: head, offset: [0.105, -0.022, 0.085]}
+  - {name: head, segment: head, offset: [0.02, 0.0, 0.25]}            # HALPE head top
+  - {name: neck, segment: torso, offset: [0.01, 0.0, 0.43]}           # between the shoulders
+  - {name: left_shoulder, segment: upperarm_l}
+  - {name: right_shoulder, segment: upperarm_r}
+  - {name: left_elbow, segment: forearm_l}
+  - {name: right_elbow, segment: forearm_r}
+  - {name: left_wrist, segment: hand_l}
+  - {name: right_wrist, segment: hand_r}
+  - {name: left_index, segment: hand_l, offset: [0.0, -0.0072, -0.1029]}   # knuckles; palms face backwards
+  - {name: right_index, segment: hand_r, offset: [0.0, 0.0072, -0.1029]}
+  - {name: left_pinky, segment: hand_l, offset: [0.0, 0.0452, -0.0834]}
+  - {name: right_pinky, segment: hand_r, offset: [0.0, -0.0452, -0.0834]}
+  - {name: left_thumb, segment: hand_l, offset: [0.02, -0.0258, -0.0554]}
+  - {name: right_thumb, segment: hand_r, offset: [0.02, 0.0258, -0.0554]}
+  - {name: mid_hip, segment: pelvis, offset: [0.0, 0.0, -0.05]}       # between the hip joints
+  - {name: left_hip, segment: thigh_l}
+  - {name: right_hip, segment: thigh_r}
+  - {name: left_knee, segment: shank_l}
+  - {name: right_knee, segment: shank_r}
+  - {name: left_ankle, segment: foot_l}
+  - {name: right_ankle, segment: foot_r}
+  - {name: left_heel, segment: foot_l, offset: [-0.075, 0.0, -0.06]}
+  - {name: right_heel, segment: foot_r, offset: [-0.075, 0.0, -0.06]}
+  - {name: left_big_toe, segment: foot_l, offset: [0.18, -0.02, -0.05]}
+  - {name: right_big_toe, segment: foot_r, offset: [0.18, 0.02, -0.05]}
+  - {name: left_small_toe, segment: foot_l, offset: [0.15, 0.035, -0.05]}
+  - {name: right_small_toe, segment: foot_r, offset: [0.15, -0.035, -0.05]}
+  - {name: left_foot_index, segment: foot_l, offset: [0.18, 0.0, -0.05]}
+  - {name: right_foot_index, segment: foot_r, offset: [0.18, 0.0, -0.05]}

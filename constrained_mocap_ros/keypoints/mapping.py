@@ -1,25 +1,25 @@
 """Keypoint maps: which model point a detector's keypoint names (the model YAML's ``keypoints:``).
 
-Section format (in a model file, merged over its ``include``/``extends`` base by name, or alone in
-a separate YAML file, with or without the ``keypoints:`` key)::
+Section format (a list merged by name over the ``include``/``extends`` base like the other lists;
+loaded and checked for segments and offsets by the model loader, and part of
+:attr:`~constrained_mocap_ros.model.types.Model.yaml_text`, so it travels with the model in bags)::
 
     keypoints:
-      left_knee: {segment: shank_l}                     # the segment frame's origin (its joint centre)
-      nose: {segment: head, offset: [0.12, 0.0, 0.13]}  # m, in the segment's frame (axes of the
-                                                        #   reference configuration, origin at the
-                                                        #   segment's first joint point)
-      halpe26:                                          # optional overrides for one keypoint set
-        neck: {segment: torso, offset: [0.01, 0.0, 0.43]}
+      - {name: left_knee, segment: shank_l}                     # the segment frame's origin (its joint centre)
+      - {name: nose, segment: head, offset: [0.12, 0.0, 0.13]}  # m, in the segment's frame (axes of the
+                                                                #   reference configuration, origin at the
+                                                                #   segment's first joint point)
 
 Keypoint names are those of :mod:`.sets`; a set uses the names it has, so one section serves
-COCO-17, HALPE-26, BODY_25 and BlazePose-33. Keypoints left out are not used.
+COCO-17, HALPE-26, BODY_25 and BlazePose-33. Keypoints left out are not used. A separate map file
+(``--keypoint-map``) has the same ``keypoints:`` list.
 """
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -36,7 +36,7 @@ __all__ = ['KeypointMap', 'keypoint_section', 'load_keypoint_map', 'parse_keypoi
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
-_ENTRY_KEYS = {'segment', 'offset'}
+_ENTRY_KEYS = {'name', 'segment', 'offset'}
 _ALL_NAMES = frozenset(n for s in KEYPOINT_SETS.values() for n in s.names)
 
 
@@ -77,134 +77,72 @@ class KeypointMap:
         return np.array([row.get(int(perm[k]), r) for r, k in enumerate(self.indices)], dtype=np.intp)
 
 
-def _read_yaml(path: Path) -> dict[str, Any]:
-    try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except (OSError, yaml.YAMLError) as err:
-        msg = f'{path}: cannot read: {err}'
-        raise KeypointError(msg) from err
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        msg = f'{path}: expected a mapping, got {type(data).__name__}'
-        raise KeypointError(msg)
-    return data
+def keypoint_section(model: Model, path: str | os.PathLike[str] | None = None) -> tuple[list[Any], str]:
+    """The ``keypoints:`` list for ``model`` and where it came from.
 
-
-def _section_of_file(path: Path, chain: tuple[Path, ...] = ()) -> tuple[dict[str, Any], list[str]]:
-    """The merged ``keypoints:`` section of a model file and its include chain, with the files read."""
-    from constrained_mocap_ros.model.errors import ModelError
-    from constrained_mocap_ros.model.loader import model_path
-
-    if path in chain:
-        msg = f'{path}: include cycle'
-        raise KeypointError(msg)
-    data = _read_yaml(path)
-    merged: dict[str, Any] = {}
-    files: list[str] = []
-    for key in ('include', 'extends'):
-        if key in data:
-            try:
-                base = model_path(str(data[key]), relative_to=path.parent)
-            except ModelError as err:
-                raise KeypointError(f'{path}: {key}: {err}') from err
-            merged, files = _section_of_file(base, (*chain, path))
-    section = data.get('keypoints') or {}
-    if not isinstance(section, dict):
-        msg = f'{path}: keypoints: expected a mapping keypoint name -> {{segment, offset}}, got {section!r}'
-        raise KeypointError(msg)
-    for name, entry in section.items():
-        if name in KEYPOINT_SETS and isinstance(entry, dict) and isinstance(merged.get(name), dict):
-            merged[name] = {**merged[name], **entry}
-        else:
-            merged[name] = entry
-    return merged, [*files, str(path)]
-
-
-def keypoint_section(model: Model, path: str | os.PathLike[str] | None = None) -> tuple[dict[str, Any], str]:
-    """The raw ``keypoints:`` section for ``model`` and where it came from.
-
-    Looked up in ``path`` (a separate YAML file, or a model file) if given; else in the model's
-    source file with its includes; else (a model read from a bag) in the shipped model of the same
-    name.
+    From ``path`` (a YAML file with a ``keypoints:`` list, or a model file) if given, else from the
+    model's resolved document (:attr:`Model.yaml_text`).
 
     Raises:
-        KeypointError: no file to read, or the file has no section.
+        KeypointError: unreadable file, or no section.
     """
-    from constrained_mocap_ros.model.errors import ModelError
-    from constrained_mocap_ros.model.loader import model_path
-
     if path is not None:
-        p = Path(path)
-        data = _read_yaml(p)
-        if any(k in data for k in ('segments', 'include', 'extends')):
-            section, files = _section_of_file(p.resolve())
-        else:
-            section, files = data.get('keypoints', data), [str(p)]
-    else:
-        candidates = []
-        if model.source and Path(model.source).is_file():
-            candidates.append(Path(model.source).resolve())
         try:
-            candidates.append(model_path(model.name))
-        except ModelError:
-            pass
-        if not candidates:
-            msg = (f'model {model.name!r}: no model file to read its keypoints: section from '
-                   '(pass a keypoint map file)')
-            raise KeypointError(msg)
-        section, files = _section_of_file(candidates[0])
+            data = yaml.safe_load(Path(path).read_text(encoding='utf-8'))
+        except (OSError, yaml.YAMLError) as err:
+            raise KeypointError(f'{path}: cannot read keypoint map: {err}') from err
+        if isinstance(data, dict) and any(k in data for k in ('segments', 'include', 'extends')):
+            from constrained_mocap_ros.model import load_model
+
+            data = yaml.safe_load(load_model(path).yaml_text)
+        source = str(path)
+    else:
+        data = yaml.safe_load(model.yaml_text) if model.yaml_text else {}
+        source = model.source or f'model {model.name!r}'
+    section = data.get('keypoints') if isinstance(data, dict) else None
     if not section:
-        msg = f'{" <- ".join(reversed(files))}: no keypoints: section (model {model.name!r})'
+        msg = f'{source}: no keypoints: section (model {model.name!r})'
         raise KeypointError(msg)
-    return section, files[-1]
+    if not isinstance(section, list):
+        msg = f'{source}: keypoints: expected a list of {{name, segment, offset}}, got {type(section).__name__}'
+        raise KeypointError(msg)
+    return section, source
 
 
-def parse_keypoint_map(section: Mapping[str, Any], model: Model, set_name: str, *, source: str = '<keypoints>') -> KeypointMap:
-    """Validate a ``keypoints:`` section against ``model`` and build the map of one set.
+def parse_keypoint_map(section: Sequence[Any], model: Model, set_name: str, *, source: str = '<keypoints>') -> KeypointMap:
+    """Validate a ``keypoints:`` list against ``model`` and build the map of one set.
 
     Raises:
         KeypointError: unknown keypoint name or key, unknown segment, malformed offset (the message
-            names ``source`` and the field), or no keypoint of the set mapped.
+            names ``source`` and the entry), a name twice, or no keypoint of the set mapped.
     """
     kset = keypoint_set(set_name)
-    entries: dict[str, tuple[Any, str]] = {}
-    overrides: dict[str, tuple[Any, str]] = {}
-    for name, entry in section.items():
-        where = f'{source}: keypoints.{name}'
-        if name in KEYPOINT_SETS:
-            if not isinstance(entry, dict):
-                raise KeypointError(f'{where}: expected a mapping of overrides, got {entry!r}')
-            names = keypoint_set(name).names
-            for sub, e in entry.items():
-                if sub not in names:
-                    raise KeypointError(f'{where}.{sub}: set {name} has no keypoint of that name')
-                if name == set_name:
-                    overrides[sub] = (e, f'{where}.{sub}')
-        elif name in _ALL_NAMES:
-            entries[name] = (entry, where)
-        else:
-            raise KeypointError(f'{where}: unknown keypoint name (known: the names in keypoints/sets.py)')
-    entries.update(overrides)
-    indices, segments, points = [], [], []
-    for name, (entry, where) in entries.items():
-        if name not in kset.names:
-            continue
+    indices, segments, points, seen = [], [], [], set()
+    for i, entry in enumerate(section):
+        where = f'{source}: keypoints[{i}]'
         if not isinstance(entry, dict):
-            raise KeypointError(f'{where}: expected {{segment, offset}}, got {entry!r}')
+            raise KeypointError(f'{where}: expected {{name, segment, offset}}, got {entry!r}')
         unknown = sorted(set(entry) - _ENTRY_KEYS)
         if unknown:
-            raise KeypointError(f'{where}.{unknown[0]}: unknown key (allowed: offset, segment)')
+            raise KeypointError(f'{where}.{unknown[0]}: unknown key (allowed: name, offset, segment)')
+        name = entry.get('name')
+        if name not in _ALL_NAMES:
+            raise KeypointError(f'{where}.name: unknown keypoint name {name!r} (known: the names in keypoints/sets.py)')
+        if name in seen:
+            raise KeypointError(f'{where}.name: keypoint {name!r} given twice')
+        seen.add(name)
         seg_name = entry.get('segment')
         if seg_name not in model.tree.segment_names:
             raise KeypointError(f'{where}.segment: model {model.name!r} has no segment {seg_name!r}')
-        seg = model.tree.segment_names.index(seg_name)
         try:
             offset = np.asarray(entry.get('offset', (0.0, 0.0, 0.0)), dtype=np.float64)
         except (TypeError, ValueError) as err:
             raise KeypointError(f'{where}.offset: expected 3 numbers (m), got {entry.get("offset")!r}') from err
         if offset.shape != (3,) or not np.isfinite(offset).all():
             raise KeypointError(f'{where}.offset: expected 3 finite numbers (m), got {entry.get("offset")!r}')
+        if name not in kset.names:
+            continue
+        seg = model.tree.segment_names.index(seg_name)
         indices.append(kset.index(name))
         segments.append(seg)
         points.append(model.tree.origins[seg] + offset)
@@ -217,6 +155,6 @@ def parse_keypoint_map(section: Mapping[str, Any], model: Model, set_name: str, 
 
 
 def load_keypoint_map(model: Model, set_name: str, *, path: str | os.PathLike[str] | None = None) -> KeypointMap:
-    """The map of ``set_name`` for ``model``, from ``path`` or the model's file (:func:`keypoint_section`)."""
+    """The map of ``set_name`` for ``model``, from ``path`` or the model's own section (:func:`keypoint_section`)."""
     section, source = keypoint_section(model, path)
     return parse_keypoint_map(section, model, set_name, source=source)

@@ -196,8 +196,8 @@ def _stretches(model: Model, keypoint_map: KeypointMap, scales: Sequence[BoneSca
 
 
 def scaled_model_document(model: Model, keypoint_map: KeypointMap, scales: Sequence[BoneScale], *,
-                          name: str, keypoint_section: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The model's resolved document (:attr:`Model.yaml_text`) with the bones stretched."""
+                          name: str) -> dict[str, Any]:
+    """The model's resolved document (:attr:`Model.yaml_text`, its keypoints included) with the bones stretched."""
     doc = yaml.safe_load(model.yaml_text)
     tree = model.tree
     move = _displacement_fn(model, _stretches(model, keypoint_map, scales))
@@ -229,8 +229,6 @@ def scaled_model_document(model: Model, keypoint_map: KeypointMap, scales: Seque
     doc['name'] = name
     factors = ', '.join(f'{sc.bone} {sc.factor:.3f}' for sc in scales)
     doc['description'] = f'{model.name} scaled to a subject ({factors}). {doc.get("description", "")}'.strip()
-    if keypoint_section:
-        doc['keypoints'] = dict(keypoint_section)
     return doc
 
 
@@ -271,8 +269,6 @@ def write_scaled_model(model_name: str, bag_path: str, out: str, *, keypoints: s
     from constrained_mocap_ros.bag import BagReader
     from constrained_mocap_ros.model import load_model
 
-    from .mapping import keypoint_section
-
     model = load_model(model_name)
     with BagReader(bag_path) as bag:
         rig = bag.rig()
@@ -280,8 +276,7 @@ def write_scaled_model(model_name: str, bag_path: str, out: str, *, keypoints: s
         raise KeypointError(f'bag {bag_path}: no rig stored on /mocap/rig')
     scales, kmap = subject_scale_from_bag(bag_path, model, rig, keypoints, frames=frames,
                                           keypoint_map_path=keypoint_map_path)
-    section, _ = keypoint_section(model, keypoint_map_path)
-    doc = scaled_model_document(model, kmap, scales, name=name or Path(out).stem, keypoint_section=section)
+    doc = scaled_model_document(model, kmap, scales, name=name or Path(out).stem)
     header = (f'# {doc["name"]}: {model.name} scaled to the subject of {bag_path} '
               f'({keypoints} keypoints, {frames} frame sets; constrained-mocap model scale)\n')
     Path(out).write_text(header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100), encoding='utf-8')

@@ -357,6 +357,22 @@ def _point_world_pair(raw: Any, loc: FieldLocation, segment_index: dict[str, int
 
 
 # ------------------------------------------------------------------------------- world_objects
+def build_keypoints(doc: MergedDocument, parts: ModelParts) -> list[dict[str, Any]]:
+    """``keypoints``: detector keypoints on segments (segment + offset from its frame origin, m).
+
+    Only the segment names and offsets are checked here; which keypoint names exist and how a
+    detector's set is mapped is :mod:`constrained_mocap_ros.keypoints.mapping`'s.
+    """
+    out = []
+    for it in doc.lists['keypoints']:
+        segment = it.data['segment']
+        if segment not in parts.segment_index:
+            raise located_error(it.at('segment'), 'unknown segment', segment)
+        offset = check_vec3(it.data.get('offset', [0.0, 0.0, 0.0]), it.at('offset'))
+        out.append({'name': it.data['name'], 'segment': segment, 'offset': list(offset)})
+    return out
+
+
 def build_world_objects(doc: MergedDocument, parts: ModelParts) -> list[dict[str, Any]]:
     """``world_objects``: static gear in world coordinates (rendered, not tracked)."""
     world_objects = []

@@ -46,6 +46,8 @@ faces +x), y left, z up, feet on z = 0. Keys (``?`` = optional, with its default
         #   - {segment: hand_l, point: [x, y, z], world: [x, y, z]}
     world_objects:                   # ? static gear in world coordinates (rendered, not tracked)
       - {name: bike_frame, color: [40, 40, 45], shapes: [...]}
+    keypoints:                       # ? detector keypoints (names: keypoints/sets.py) on segments
+      - {name: nose, segment: head, offset: [0.12, 0.0, 0.13]}   # offset ? 0: from the segment frame's origin (m)
 
 Overrides with ``include``/``extends``: scalars replace the base's; list entries are matched by
 ``name``: an entry naming a base entry updates the fields it gives (e.g. only ``color``), a new name

@@ -21,6 +21,7 @@ from .errors import ModelError
 __all__ = [
     'CONSTRAINT_KEYS',
     'JOINT_KEYS',
+    'KEYPOINT_KEYS',
     'POSE_KEYS',
     'ROOT_KEYS',
     'SEGMENT_KEYS',
@@ -47,6 +48,7 @@ SEGMENT_KEYS = frozenset({'name', 'parent', 'origin', 'color', 'gear', 'shapes'}
 JOINT_KEYS = frozenset({'name', 'segment', 'axis', 'point', 'limits'})
 CONSTRAINT_KEYS = frozenset({'name', 'type', 'weight', 'enabled', 'pairs', 'points'})
 WORLD_OBJECT_KEYS = frozenset({'name', 'color', 'shapes'})
+KEYPOINT_KEYS = frozenset({'name', 'segment', 'offset'})
 POSE_KEYS = frozenset({'root', 'joints'})
 ROOT_KEYS = frozenset({'position', 'rpy', 'quaternion_xyzw'})
 #: Per shape type: (required keys, optional keys) besides ``type``.

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from . import build
-from .schema import CONSTRAINT_KEYS, JOINT_KEYS, SEGMENT_KEYS, WORLD_OBJECT_KEYS
+from .schema import CONSTRAINT_KEYS, JOINT_KEYS, KEYPOINT_KEYS, SEGMENT_KEYS, WORLD_OBJECT_KEYS
 
 if TYPE_CHECKING:
     from .build import ModelParts
@@ -83,7 +83,7 @@ SECTIONS: tuple[Section, ...] = (
     Section('constraints', Merge.BY_NAME, build.build_constraints, 'constraint set', CONSTRAINT_KEYS,
             frozenset({'name', 'type'})),
     Section('world_objects', Merge.BY_NAME, build.build_world_objects, 'world object', WORLD_OBJECT_KEYS),
-    Section('keypoints', Merge.REPLACE, lambda doc, parts: None),  # read and checked by keypoints/mapping.py
+    Section('keypoints', Merge.BY_NAME, build.build_keypoints, 'keypoint', KEYPOINT_KEYS, frozenset({'name', 'segment'})),
 )
 
 

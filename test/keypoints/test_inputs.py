@@ -125,33 +125,39 @@ def test_keypoint_map_from_bag_model_text_and_separate_file(tmp_path):
 
     model = load_model('cyclist')
     from_text = load_model_text(model.yaml_text, source='bag:/mocap/model')
-    assert len(load_keypoint_map(from_text, 'coco17')) == 17  # found through the shipped model's name
+    assert len(load_keypoint_map(from_text, 'coco17')) == 17  # the section travels in the resolved document
     path = tmp_path / 'map.yaml'
-    path.write_text('keypoints:\n  left_knee: {segment: shank_l, offset: [0.0, 0.0, 0.01]}\n'
-                    '  coco17:\n    right_knee: {segment: shank_r}\n')
+    path.write_text('keypoints:\n  - {name: left_knee, segment: shank_l, offset: [0.0, 0.0, 0.01]}\n'
+                    '  - {name: left_heel, segment: foot_l}\n')
     kmap = load_keypoint_map(model, 'coco17', path=path)
-    assert kmap.names == ('left_knee', 'right_knee')
-    assert load_keypoint_map(model, 'halpe26', path=path).names == ('left_knee',)
+    assert kmap.names == ('left_knee',)
+    assert load_keypoint_map(model, 'halpe26', path=path).names == ('left_knee', 'left_heel')
 
 
 @pytest.mark.parametrize(('section', 'message'), [
-    ({'left_knees': {'segment': 'shank_l'}}, r'keypoints.left_knees: unknown keypoint name'),
-    ({'left_knee': {'segment': 'shin'}}, r"keypoints.left_knee.segment: model 'human' has no segment 'shin'"),
-    ({'left_knee': {'segment': 'shank_l', 'offset': [0, 1]}}, r'keypoints.left_knee.offset: expected 3 finite'),
-    ({'left_knee': {'segment': 'shank_l', 'point': [0, 0, 0]}}, r'keypoints.left_knee.point: unknown key'),
-    ({'coco17': {'left_toe': {'segment': 'foot_l'}}}, r'keypoints.coco17.left_toe: set coco17 has no keypoint'),
-    ({'left_heel': {'segment': 'foot_l'}}, r'no keypoint of set coco17 is mapped'),
+    ([{'name': 'left_knees', 'segment': 'shank_l'}], r"keypoints\[0\].name: unknown keypoint name 'left_knees'"),
+    ([{'name': 'left_knee', 'segment': 'shin'}], r"keypoints\[0\].segment: model 'human' has no segment 'shin'"),
+    ([{'name': 'left_knee', 'segment': 'shank_l', 'offset': [0, 1]}], r'keypoints\[0\].offset: expected 3 finite'),
+    ([{'name': 'left_knee', 'segment': 'shank_l', 'point': [0, 0, 0]}], r'keypoints\[0\].point: unknown key'),
+    ([{'name': 'left_knee', 'segment': 'shank_l'}, {'name': 'left_knee', 'segment': 'thigh_l'}], r'keypoints\[1\].name: .* twice'),
+    ([{'name': 'left_heel', 'segment': 'foot_l'}], r'no keypoint of set coco17 is mapped'),
 ])
 def test_bad_keypoint_sections_name_the_field(section, message):
     with pytest.raises(KeypointError, match=message):
         parse_keypoint_map(section, load_model('human'), 'coco17', source='m.yaml')
 
 
-def test_model_loader_accepts_the_section(tmp_path):
+def test_model_loader_merges_and_checks_the_section(tmp_path):
+    from constrained_mocap_ros.model import ModelError
+
     path = tmp_path / 'rower.yaml'
-    path.write_text('include: human.yaml\nname: rower\nkeypoints:\n  nose: {segment: head, offset: [0.2, 0, 0.1]}\n')
+    path.write_text('include: human.yaml\nname: rower\nremove: {keypoints: [left_ear]}\n'
+                    'keypoints:\n  - {name: nose, offset: [0.2, 0, 0.1]}\n')
     model = load_model(path)
     kmap = load_keypoint_map(model, 'coco17')
-    assert len(kmap) == 17  # human's entries inherited, nose replaced
+    assert len(kmap) == 16  # human's entries inherited, nose's offset replaced, left ear removed
     nose = kmap.names.index('nose')
     assert np.allclose(kmap.points[nose] - model.tree.origins[model.tree.segment_index('head')], [0.2, 0, 0.1])
+    path.write_text('include: human.yaml\nname: rower\nkeypoints:\n  - {name: chin, segment: jaw}\n')
+    with pytest.raises(ModelError, match=r'rower.yaml: keypoints\[0\].segment: unknown segment'):
+        load_model(path)

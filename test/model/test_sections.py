@@ -15,8 +15,8 @@ from constrained_mocap_ros.model.sections import SECTIONS, Merge, Section, named
 
 def test_registry_lists_the_file_format_in_resolved_order() -> None:
     assert section_keys() == ('name', 'description', 'segments', 'joints', 'initial_pose', 'constraints',
-                              'world_objects')
-    assert named_list_sections() == ('segments', 'joints', 'constraints', 'world_objects')
+                              'world_objects', 'keypoints')
+    assert named_list_sections() == ('segments', 'joints', 'constraints', 'world_objects', 'keypoints')
     resolved = resolve_model_document('cyclist')
     assert tuple(resolved) == section_keys()
 
