@@ -81,7 +81,8 @@ def keypoint_section(model: Model, path: str | os.PathLike[str] | None = None) -
     """The ``keypoints:`` list for ``model`` and where it came from.
 
     From ``path`` (a YAML file with a ``keypoints:`` list, or a model file) if given, else from the
-    model's resolved document (:attr:`Model.yaml_text`).
+    model's resolved document (:attr:`Model.yaml_text`), else (a model stored before it had one)
+    from the shipped model of the same name.
 
     Raises:
         KeypointError: unreadable file, or no section.
@@ -99,6 +100,18 @@ def keypoint_section(model: Model, path: str | os.PathLike[str] | None = None) -
     else:
         data = yaml.safe_load(model.yaml_text) if model.yaml_text else {}
         source = model.source or f'model {model.name!r}'
+        if isinstance(data, dict) and not data.get('keypoints'):
+            # A model stored before models had keypoints (a bag written earlier): the shipped
+            # model of the same name, if there is one.
+            from constrained_mocap_ros.model import ModelError, load_model, model_path
+
+            try:
+                shipped = model_path(model.name)
+            except ModelError:
+                shipped = None
+            if shipped is not None:
+                data = yaml.safe_load(load_model(shipped).yaml_text)
+                source = str(shipped)
     section = data.get('keypoints') if isinstance(data, dict) else None
     if not section:
         msg = f'{source}: no keypoints: section (model {model.name!r})'

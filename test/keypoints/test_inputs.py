@@ -161,3 +161,17 @@ def test_model_loader_merges_and_checks_the_section(tmp_path):
     path.write_text('include: human.yaml\nname: rower\nkeypoints:\n  - {name: chin, segment: jaw}\n')
     with pytest.raises(ModelError, match=r'rower.yaml: keypoints\[0\].segment: unknown segment'):
         load_model(path)
+
+
+def test_a_model_stored_without_keypoints_falls_back_to_the_shipped_one():
+    import yaml
+
+    from constrained_mocap_ros.model import load_model_text
+
+    doc = yaml.safe_load(load_model('snowboarder').yaml_text)
+    del doc['keypoints']
+    old = load_model_text(yaml.safe_dump(doc), source='old bag:/mocap/model')
+    assert len(load_keypoint_map(old, 'coco17')) == 17
+    doc['name'] = 'unknown_model'
+    with pytest.raises(KeypointError, match='no keypoints: section'):
+        load_keypoint_map(load_model_text(yaml.safe_dump(doc), source='x'), 'coco17')
