@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -41,8 +42,9 @@ def test_track_init_auto_starts_from_the_keypoints(bag, tmp_path, capsys):
                  '--no-progress', '--set', 'workers=0']) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary['frames'] == FRAMES
-    assert summary['initial_pose']['keypoints'] == 'simulated'
-    assert summary['initial_pose']['keypoints_used'] >= 20
+    init = re.match(r'keypoints simulated: frame 0, (\d+) keypoints, reprojection ([\d.]+) px', summary['initial_pose'])
+    assert init is not None, summary['initial_pose']
+    assert int(init.group(1)) >= 20 and float(init.group(2)) < 5.0
     assert main(['eval', str(tmp_path / 'res'), '--truth', str(bag)]) == 0
     metrics = json.loads(capsys.readouterr().out)
     assert metrics['mpjpe_mm'] < 40.0
