@@ -194,6 +194,9 @@ def _kabsch(source: FloatArray, target: FloatArray) -> FloatArray:
 
 #: Start angles (rad) tried for joints without limits (a crank): keypoints may not observe them.
 FREE_JOINT_STARTS = (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi)
+#: Solver iterations of each fit, and its trust radius (rad / m): a fit starts far from the answer.
+FIT_ITERATIONS = 60
+FIT_MAX_STEP = 0.3
 #: Distances above this (m) count as this much when fits are compared (a few bad points must
 #: not decide between fits).
 FIT_DISTANCE_CAP = 0.1
@@ -244,7 +247,7 @@ def fit_model_to_points(model: Model, start: Pose, keypoint_map: KeypointMap, po
     """
     targets, _, _ = _targets(keypoint_map, points)
     aligned = align_to_points(model, start, keypoint_map, points)
-    free = SolverConfig(use_constraints=False, robust_scale=robust_scale, max_iterations=60, max_step=0.3)
+    free = SolverConfig(use_constraints=False, robust_scale=robust_scale, max_iterations=FIT_ITERATIONS, max_step=FIT_MAX_STEP)
     fitted = PoseSolver(model, config=free).solve(aligned, targets=targets).pose
     candidates = [fitted]
     if constraints and model.constraints:
@@ -252,7 +255,7 @@ def fit_model_to_points(model: Model, start: Pose, keypoint_map: KeypointMap, po
         unlimited = ~(np.isfinite(tree.lower) & np.isfinite(tree.upper))
         turns = FREE_JOINT_STARTS if unlimited.any() else (0.0,)
         starts = [fitted] + [Pose(aligned.model2world, aligned.theta + np.where(unlimited, a, 0.0)) for a in turns]
-        hard = SolverConfig(robust_scale=robust_scale, max_iterations=60, max_step=0.3)
+        hard = SolverConfig(robust_scale=robust_scale, max_iterations=FIT_ITERATIONS, max_step=FIT_MAX_STEP)
         candidates = [solve_explicit(model, p, targets=targets, config=hard).pose for p in starts]
     scores = [_fit_score(model, p, keypoint_map, points) for p in candidates]
     best = int(np.argmin(scores))
@@ -324,7 +327,7 @@ def initial_pose_from_keypoints(
     # decide (a mirrored body cannot put nose, knees and toes where the model has them); the
     # winner gets the constrained fit.
     free = PoseSolver(model, config=SolverConfig(use_constraints=False, robust_scale=cfg.robust_scale,
-                                                 max_iterations=60, max_step=0.3))
+                                                 max_iterations=FIT_ITERATIONS, max_step=FIT_MAX_STEP))
     trials = []
     for mirrored in (False, True):
         points = tri.points[perm] if mirrored else tri.points
