@@ -189,9 +189,11 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
                 for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6),
                                               skipped=skipped):
                     frame = dict(fs.messages)
-                    res = tracker.process(frame, fs.stamp_ns, feed.rows(n, fs.stamp_ns, frame, tracker.pose) if feed else None)
-                    if feed is not None:
-                        feed.after(res, tracker)  # re-initialise from keypoints when they keep disagreeing
+                    if feed is None:
+                        res = tracker.process(frame, fs.stamp_ns)
+                    else:  # keypoint rows; re-initialised from the keypoints when they keep disagreeing
+                        res = tracker.process(frame, fs.stamp_ns, feed.rows(n, fs.stamp_ns, frame, tracker.pose))
+                        feed.after(res, tracker)
                     # The tracker node counts the set before it publishes: the 1st, (N+1)th, ... get markers.
                     due = markers if marker_every and n % marker_every == 0 else None
                     msgs = frame_messages(res, model, world_frame=world, markers=due, tf_mode=node.tf_mode,
