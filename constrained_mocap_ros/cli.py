@@ -23,7 +23,6 @@ PROG = 'constrained-mocap'
 # Module names under constrained_mocap_ros.tools, in the order --help lists them.
 COMMANDS: tuple[str, ...] = ('info',)
 COMMANDS += ('track',)
-COMMANDS += ('keypoints',)
 COMMANDS += ('eval',)
 COMMANDS += ('run',)
 COMMANDS += ('reindex',)
