@@ -50,6 +50,7 @@ import numpy as np
 import numpy.typing as npt
 
 from constrained_mocap_ros.keypoints.errors import KeypointError
+from constrained_mocap_ros.keypoints.sets import keypoint_set
 
 __all__ = [
     'BLAZEPOSE33_NAMES',
@@ -71,14 +72,8 @@ __all__ = [
     'verify_model_file',
 ]
 
-BLAZEPOSE33_NAMES: tuple[str, ...] = (
-    'nose', 'left_eye_inner', 'left_eye', 'left_eye_outer', 'right_eye_inner', 'right_eye',
-    'right_eye_outer', 'left_ear', 'right_ear', 'mouth_left', 'mouth_right',
-    'left_shoulder', 'right_shoulder', 'left_elbow', 'right_elbow', 'left_wrist', 'right_wrist',
-    'left_pinky', 'right_pinky', 'left_index', 'right_index', 'left_thumb', 'right_thumb',
-    'left_hip', 'right_hip', 'left_knee', 'right_knee', 'left_ankle', 'right_ankle',
-    'left_heel', 'right_heel', 'left_foot_index', 'right_foot_index',
-)  # fmt: skip
+#: MediaPipe's landmark order, the one list of :mod:`.sets`.
+BLAZEPOSE33_NAMES: tuple[str, ...] = keypoint_set('blazepose33').names
 
 # 'L', 'R' or 'C' (centre: the nose) per keypoint, the subject's side.
 BLAZEPOSE33_SIDES: tuple[str, ...] = tuple(
