@@ -395,7 +395,7 @@ def open_keypoint_source(spec: str, model: Model, cameras: Sequence, *, bag_path
         kmap = load_keypoint_map(model, keypoint_set, path=keypoint_map_path)
         return SimulatedDetector(model, cameras, truth, kmap, simulated), kmap
     if spec in DETECTORS:
-        source = DetectorSource(make_detector(spec))
+        source = DetectorSource(lambda: make_detector(spec))
     elif Path(spec).is_dir():
         source = KeypointDirectory(spec, names)
     else:

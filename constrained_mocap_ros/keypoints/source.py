@@ -6,7 +6,7 @@ where a keypoint was not found.
 """
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -36,11 +36,19 @@ class KeypointSource(Protocol):
 
 
 class DetectorSource:
-    """A :class:`~.detector.KeypointDetector` run on the frame set's images (one person per image)."""
+    """A :class:`~.detector.KeypointDetector` run on the frame set's images (one person per image).
 
-    def __init__(self, detector: KeypointDetector) -> None:
-        self.detector = detector
-        self._set = keypoint_set(detector.keypoint_set)
+    Args:
+        make: makes one detector; each camera gets its own (a detector may track its person from
+            frame to frame, e.g. BlazePose's crop around the previous landmarks).
+    """
+
+    def __init__(self, make: Callable[[], KeypointDetector]) -> None:
+        self._make = make
+        self._detectors: dict[str, KeypointDetector] = {}
+        first = make()
+        self._set = keypoint_set(first.keypoint_set)
+        self._spare: KeypointDetector | None = first
 
     @property
     def keypoint_set(self) -> KeypointSet:
@@ -50,5 +58,9 @@ class DetectorSource:
                image: npt.NDArray[np.uint8] | None = None) -> FloatArray:
         if image is None:
             return np.zeros((0, len(self._set), 3))
-        kp = np.asarray(self.detector.detect(image), dtype=np.float64).reshape(len(self._set), 3)
+        detector = self._detectors.get(camera)
+        if detector is None:
+            detector, self._spare = (self._spare or self._make()), None
+            self._detectors[camera] = detector
+        kp = np.asarray(detector.detect(image), dtype=np.float64).reshape(len(self._set), 3)
         return kp[None] if np.isfinite(kp[:, 0]).any() else np.zeros((0, len(self._set), 3))

@@ -175,3 +175,26 @@ def test_a_model_stored_without_keypoints_falls_back_to_the_shipped_one():
     doc['name'] = 'unknown_model'
     with pytest.raises(KeypointError, match='no keypoints: section'):
         load_keypoint_map(load_model_text(yaml.safe_dump(doc), source='x'), 'coco17')
+
+
+def test_detector_source_runs_one_detector_per_camera():
+    from constrained_mocap_ros.keypoints.source import DetectorSource
+
+    made = []
+
+    class Counting(_FakeDetector):
+        def __init__(self):
+            made.append(self)
+            self.images = 0
+
+        def detect(self, rgb):
+            self.images += 1
+            return np.full((17, 3), 1.0)
+
+    source = DetectorSource(Counting)
+    image = np.zeros((4, 4, 3), np.uint8)
+    for frame in range(3):
+        for cam in ('a', 'b'):
+            assert source.people(cam, frame, 0, image).shape == (1, 17, 3)
+    assert source.people('a', 3, 0, None).shape == (0, 17, 3)
+    assert [d.images for d in made] == [3, 3] and source.keypoint_set.name == 'coco17'
