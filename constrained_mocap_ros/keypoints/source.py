@@ -1,0 +1,66 @@
+"""Where a run's 2D keypoints come from: a folder of JSON files, a detector on the images, a simulation.
+
+Every source answers "the people camera ``c`` sees in frame set ``k`` (stamp ``t``)" with an array
+of shape (P, K, 3), rows ``(u px, v px, confidence)`` in its keypoint set's order, NaN ``u, v``
+where a keypoint was not found.
+"""
+from __future__ import annotations
+
+from typing import Callable, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from .detector import KeypointDetector
+from .sets import KeypointSet, keypoint_set
+
+__all__ = ['DetectorSource', 'KeypointSource']
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class KeypointSource(Protocol):
+    """Per-camera, per-frame-set 2D keypoints of the people in view.
+
+    Attributes:
+        keypoint_set: the set of the keypoints.
+    """
+
+    @property
+    def keypoint_set(self) -> KeypointSet: ...
+
+    def people(self, camera: str, frame: int, stamp_ns: int = 0,
+               image: npt.NDArray[np.uint8] | None = None) -> FloatArray:
+        """People in camera ``camera`` in frame set ``frame`` (0-based) at ``stamp_ns``: (P, K, 3)."""
+        ...
+
+
+class DetectorSource:
+    """A :class:`~.detector.KeypointDetector` run on the frame set's images (one person per image).
+
+    Args:
+        make: makes one detector; each camera gets its own (a detector may track its person from
+            frame to frame, e.g. BlazePose's crop around the previous landmarks).
+    """
+
+    def __init__(self, make: Callable[[], KeypointDetector]) -> None:
+        self._make = make
+        self._detectors: dict[str, KeypointDetector] = {}
+        first = make()
+        self._set = keypoint_set(first.keypoint_set)
+        self._spare: KeypointDetector | None = first
+
+    @property
+    def keypoint_set(self) -> KeypointSet:
+        return self._set
+
+    def people(self, camera: str, frame: int, stamp_ns: int = 0,
+               image: npt.NDArray[np.uint8] | None = None) -> FloatArray:
+        if image is None:
+            return np.zeros((0, len(self._set), 3))
+        detector = self._detectors.get(camera)
+        if detector is None:
+            detector, self._spare = (self._spare or self._make()), None
+            self._detectors[camera] = detector
+        kp = np.asarray(detector.detect(image), dtype=np.float64).reshape(len(self._set), 3)
+        return kp[None] if np.isfinite(kp[:, 0]).any() else np.zeros((0, len(self._set), 3))
