@@ -31,7 +31,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     real.add_argument('--data', default=None, metavar='DIR',
                       help='the unzipped Pose2Sim/Demo_SinglePerson folder (skips the download)')
     real.add_argument('--cache', default=None, metavar='DIR', help='download cache (default: OUT/cache)')
-    real.add_argument('--init', default='manual', help='initialisation (default manual: committed clicks)')
+    real.add_argument('--init', default='auto', choices=('auto', 'manual'),
+                      help='initialisation: auto (default: BlazePose keypoints triangulated and fitted, which then '
+                      'also enter every solve) or manual (the committed clicks, silhouettes only)')
     real.add_argument('--frames', type=int, default=None, metavar='N', help='track at most N frame sets')
     real.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                       help='tracker parameter over the real-footage settings (repeatable)')

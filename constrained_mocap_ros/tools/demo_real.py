@@ -9,7 +9,8 @@ four synchronised 60 fps phone videos, a Qualisys calibration) through the user'
    to the video sizes (two of the videos are 1080 px wide against the calibrated 1088: cropped);
 3. ingest the videos (:func:`constrained_mocap_ros.video.ingest_videos`, JPEG, scaled);
 4. initialise (:data:`INITIALISERS`; ``manual``: the pelvis clicked once per camera at frame 0 and
-   the heading "facing cam01", :mod:`constrained_mocap_ros.pose_init`);
+   the heading "facing cam01", :mod:`constrained_mocap_ros.pose_init`; ``auto``: BlazePose keypoints
+   triangulated and fitted, whose rows then also enter every solve);
 5. track offline (``constrained-mocap track``);
 6. write ``report.html`` (+ ``report.json``, :mod:`constrained_mocap_ros.report.real`): the posed
    model over every camera at several frames, the tracked joint trajectories and angles, the
@@ -173,12 +174,29 @@ def _manual_init(model: Any, rig: Any, bag: Path, scene: RealScene, out: Path, s
 
 #: ``--init`` name -> initialiser ``(model, rig, bag, scene, out_dir, scale) -> dict`` with at least
 #: ``file`` (initial-pose YAML) and ``pose``; automatic initialisation from keypoints plugs in here.
-INITIALISERS: dict[str, Callable[..., dict[str, Any]]] = {'manual': _manual_init}
+def _auto_init(model: Any, rig: Any, bag: Path, scene: RealScene, out: Path, scale: float) -> dict[str, Any]:
+    """Automatic initialisation from BlazePose keypoints of the bag's first frame set, triangulated
+    over the cameras and fitted by the solver (:func:`~constrained_mocap_ros.keypoints.autoinit.initial_pose_for_bag`)."""
+    from constrained_mocap_ros.keypoints.autoinit import initial_pose_for_bag
+    from constrained_mocap_ros.region import write_initial_pose
+    from constrained_mocap_ros.sync import DEFAULT_SLOP_S
+
+    found = initial_pose_for_bag(str(bag), model, rig, AUTO_INIT_DETECTOR, slop_ns=round(DEFAULT_SLOP_S * 1e9))
+    path = out / 'initial_pose.yaml'
+    write_initial_pose(path, model, found.pose)
+    return {'method': 'auto', 'pose': found.pose, 'file': path, 'text': f'keypoints {AUTO_INIT_DETECTOR}: {found.describe()}'}
+
+
+#: The detector of ``--init auto``; its keypoints also enter every solve (:data:`AUTO_SETTINGS`).
+AUTO_INIT_DETECTOR = 'blazepose'
+#: Tracker settings added by ``--init auto``: keypoint rows in the solve (README "Keypoints").
+AUTO_SETTINGS: dict[str, Any] = {'keypoint_weight': 0.3}
+INITIALISERS: dict[str, Callable[..., dict[str, Any]]] = {'manual': _manual_init, 'auto': _auto_init}
 
 
 def run_real_demo(
     out_dir: Path, *, data_dir: Path | None = None, cache_dir: Path | None = None, frames: int | None = None,
-    overrides: Sequence[str] = (), init: str = 'manual', scene: RealScene | None = None,
+    overrides: Sequence[str] = (), init: str = 'auto', scene: RealScene | None = None,
     progress: Progress = print, download: Callable[[str, Path], None] = _download,
 ) -> Path:
     """Fetch, import, ingest, initialise, track and report; returns the path of ``report.html``.
@@ -246,22 +264,23 @@ def run_real_demo(
     made = INITIALISERS[init](model, bag_rig, bag, scene, out, scene.scale)
     init_images = _bag_frame(bag, scene.init_frame, bag_rig.names)
     errors = ', '.join(f'{c} {e:.1f} px' for c, e in made.get('reprojection_px', {}).items())
-    init_text = (f'{made["method"]}: {made.get("landmark", "")} point {np.round(made.get("point_m", []), 3).tolist()} m, '
-                 f'facing {made.get("facing", "")}; reprojection {errors}')
+    init_text = made.get('text') or (
+        f'{made["method"]}: {made.get("landmark", "")} point {np.round(made.get("point_m", []), 3).tolist()} m, '
+        f'facing {made.get("facing", "")}; reprojection {errors}')
     write_png(out / 'initial_pose.png', pose_preview(init_images, bag_rig, model, made['pose'],
                                                      title=f'initial pose ({init}), frame {scene.init_frame}',
                                                      grid_px=None, tile_height=OVERLAY_TILE_HEIGHT))
     progress(f'[demo-real] initial pose ({init}) -> {made["file"]}: {init_text}')
 
     # 5. track.
-    settings = {**REAL_FOOTAGE_SETTINGS, **parse_overrides(list(overrides))}
+    settings = {**REAL_FOOTAGE_SETTINGS, **(AUTO_SETTINGS if init == 'auto' else {}), **parse_overrides(list(overrides))}
     set_items = [f'{k}={json.dumps(v)}' for k, v in settings.items()]
     progress(f'[demo-real] track {bag} ({", ".join(set_items)})')
     t_track = time.monotonic()
     summary_track = track_bag(argparse.Namespace(
         bag=str(bag), out=str(result), model=None, rig=None, config=None, no_constraints=False,
         initial_pose=str(made['file']), no_truth_init=True, save_initial_pose=None, max_frames=frames or 0,
-        slop=DEFAULT_SLOP_MS, set=set_items, no_progress=False))
+        slop=DEFAULT_SLOP_MS, set=set_items, no_progress=False, keypoints=AUTO_INIT_DETECTOR))
     track_s = time.monotonic() - t_track
     progress(f'[demo-real] tracked {summary_track["frames"]} frames in {track_s:.1f} s, '
              f'{summary_track["frames_lost"]} lost')
@@ -276,10 +295,13 @@ def run_real_demo(
         + ' '.join(f'--size-rule {c}={r}' for c, r in scene.size_rules.items()) + ' --out rig.yaml',
         'constrained-mocap ingest ' + ' '.join(f'--video {c}={p}' for c, p in videos.items())
         + f' --rig rig.yaml --scale {scene.scale:g} --compressed --out bag',
-        'constrained-mocap pose init bag --landmark ' + scene.landmark + ' '
-        + ' '.join(f'--point {c}={u:.1f},{v:.1f}' for c, (u, v) in made.get('pixels', {}).items())
-        + f' --facing {scene.facing} --out initial_pose.yaml --preview initial_pose.png',
+        ('constrained-mocap pose init bag --landmark ' + scene.landmark + ' '
+         + ' '.join(f'--point {c}={u:.1f},{v:.1f}' for c, (u, v) in made.get('pixels', {}).items())
+         + f' --facing {scene.facing} --out initial_pose.yaml --preview initial_pose.png')
+        if init == 'manual' else
+        f'constrained-mocap keypoints init bag --keypoints {AUTO_INIT_DETECTOR} --save-initial-pose initial_pose.yaml',
         'constrained-mocap track bag --initial-pose initial_pose.yaml --out result '
+        + (f'--keypoints {AUTO_INIT_DETECTOR} ' if init == 'auto' else '')
         + ' '.join(f'--set {item}' for item in set_items),
     ]
     wall = time.monotonic() - start

@@ -31,7 +31,7 @@ def recording(tmp_path) -> Path:
 
 def test_real_demo_writes_the_report(tmp_path, recording):
     out = tmp_path / 'out'
-    report = run_real_demo(out, data_dir=recording, frames=3, overrides=['workers=0', 'iterations=2'],
+    report = run_real_demo(out, data_dir=recording, frames=3, init='manual', overrides=['workers=0', 'iterations=2'],
                            progress=lambda line: None)
     assert report == (out / 'report.html').resolve()
     summary = json.loads((out / 'report.json').read_text())
@@ -73,5 +73,13 @@ def test_bad_data_folder_and_initialiser_are_named(tmp_path, recording):
     (recording / 'videos' / 'cam03.mp4').unlink()
     with pytest.raises(RealDemoError, match=r"missing \['videos/cam03.mp4'\]"):
         run_real_demo(tmp_path / 'o', data_dir=recording, progress=lambda line: None)
-    with pytest.raises(RealDemoError, match="--init 'auto': not available"):
+    with pytest.raises(RealDemoError, match="--init 'clicks': not available"):
+        run_real_demo(tmp_path / 'o', data_dir=recording, init='clicks', progress=lambda line: None)
+
+
+def test_auto_initialisation_without_a_person_says_so(tmp_path, recording):
+    """The generated videos show no person: --init auto stops with the detector's finding, not a crash."""
+    from constrained_mocap_ros.keypoints.errors import KeypointError
+
+    with pytest.raises(KeypointError, match='no usable keypoints'):
         run_real_demo(tmp_path / 'o', data_dir=recording, init='auto', progress=lambda line: None)
