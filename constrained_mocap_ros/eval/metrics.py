@@ -34,6 +34,7 @@ __all__ = [
     'foot_points',
     'foot_segment_points',
     'joint_angle_errors_deg',
+    'joint_angle_rmse_deg',
     'joint_centres',
     'joint_position_errors_mm',
     'summarize',
@@ -74,13 +75,28 @@ def joint_position_errors_mm(model: Model, estimates: Sequence[Pose], truths: Se
     return np.array(out, dtype=np.float64)
 
 
+def _wrapped_angle_differences(estimates: Sequence[Pose], truths: Sequence[Pose]) -> FloatArray:
+    """``theta - theta_true`` wrapped to (-pi, pi], shape (F, n) (rad).
+
+    Wrapping compares every joint modulo 2 pi, so a continuous joint (the crank, a wheel) that has
+    turned once more than the truth is not an error.
+    """
+    if not estimates:
+        return np.zeros((0, 0))
+    diff = np.array([np.asarray(e.theta) - np.asarray(t.theta) for e, t in zip(estimates, truths)], dtype=np.float64)
+    return np.angle(np.exp(1j * diff))
+
+
 def joint_angle_errors_deg(estimates: Sequence[Pose], truths: Sequence[Pose]) -> FloatArray:
     """Per-frame mean wrapped joint-angle error (deg), shape (F,)."""
-    out = []
-    for e, t in zip(estimates, truths):
-        d = np.angle(np.exp(1j * (np.asarray(e.theta) - np.asarray(t.theta))))
-        out.append(float(np.degrees(np.mean(np.abs(d)))) if d.size else 0.0)
-    return np.array(out, dtype=np.float64)
+    d = _wrapped_angle_differences(estimates, truths)
+    return np.degrees(np.mean(np.abs(d), axis=1)) if d.size else np.zeros(d.shape[0])
+
+
+def joint_angle_rmse_deg(estimates: Sequence[Pose], truths: Sequence[Pose]) -> float:
+    """Root-mean-square wrapped joint-angle error over all frames and joints (deg; nan without frames)."""
+    d = _wrapped_angle_differences(estimates, truths)
+    return float(np.degrees(np.sqrt(np.mean(d**2)))) if d.size else float('nan')
 
 
 def constraint_distance_series(model: Model, poses: Sequence[Pose]) -> dict[str, FloatArray]:

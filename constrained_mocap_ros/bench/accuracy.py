@@ -1,0 +1,186 @@
+"""``constrained-mocap bench accuracy``: tracking accuracy over resolutions, seeds and JPEG quality.
+
+For every case (resolution x seed) a synthetic take is rendered (``synth`` in-process, into a
+temporary bag; ``--jpeg-quality Q`` writes JPEG CompressedImage at quality Q, as ``synth
+--compressed`` does) and tracked frame by frame with the :class:`~constrained_mocap_ros.region.Tracker`
+``track`` runs, started from the first ground-truth pose. Per case it reports:
+
+* MPJPE (mm): mean over frames of the per-frame mean joint-centre error, and the 95th percentile
+  of the per-joint errors (:func:`~constrained_mocap_ros.eval.metrics.summarize`);
+* joint-angle RMSE (deg) over all frames and joints, differences wrapped to (-pi, pi] so a
+  continuous joint (the crank) is compared modulo 2 pi;
+* gear (constraint) distances (mm): mean over all frames, and over the lost frames only (what the
+  constraints hold while the body is uncertain);
+* frames lost, and where in the take (frame index ranges);
+* time per frame (ms, wall time of :meth:`Tracker.process`; on a loaded machine a rough number).
+
+Prints one row per case and, with ``--json FILE``, writes every number.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ['add_parser', 'bench', 'frame_ranges', 'run', 'track_case']
+
+#: Each scene's default rig.
+SCENE_RIGS = {'cyclist': 'lab4', 'snowboard': 'outdoor7'}
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split('x'))
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f'resolution must be WxH, got {text!r}') from err
+    return w, h
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``accuracy`` subparser."""
+    p = subparsers.add_parser(
+        'accuracy', help='tracking accuracy (MPJPE, joint angles, gear distances, lost frames) per resolution',
+        description='Render synthetic takes at each resolution and seed, track them, and report MPJPE, '
+        'joint-angle RMSE, gear distances, frames lost (and where) and time per frame.')
+    p.add_argument('--scene', choices=sorted(SCENE_RIGS), default='cyclist')
+    p.add_argument('--rig', help="rig name or YAML (default: the scene's rig, lab4 / outdoor7)")
+    p.add_argument('--resolution', nargs='+', type=_resolution, default=[(320, 240), (640, 480)], metavar='WxH',
+                   help='image sizes (default 320x240 640x480)')
+    p.add_argument('--frames', type=int, default=60, help='frame sets per take (default 60)')
+    p.add_argument('--seeds', nargs='+', type=int, default=[1], help='synth seeds (default 1)')
+    p.add_argument('--jpeg-quality', type=int, metavar='Q',
+                   help='write the images as JPEG of this quality (1-100; default raw rgb8)')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='override a tracker parameter (YAML value), repeatable')
+    p.add_argument('--json', help='write the result JSON to this file')
+    return p
+
+
+def frame_ranges(indices: list[int]) -> list[tuple[int, int]]:
+    """Consecutive runs of sorted frame indices as ``(first, last)`` pairs, e.g. [1, 2, 5] -> [(1, 2), (5, 5)]."""
+    out: list[tuple[int, int]] = []
+    for i in indices:
+        if out and i == out[-1][1] + 1:
+            out[-1] = (out[-1][0], i)
+        else:
+            out.append((i, i))
+    return out
+
+
+def track_case(
+    scene: str, rig: Any, resolution: tuple[int, int], frames: int, seed: int, config: Any,
+    jpeg_quality: int | None = None,
+) -> dict[str, Any]:
+    """Render one take, track it and measure it.
+
+    Args:
+        scene: 'cyclist' or 'snowboard'.
+        rig: the rig (a :class:`~constrained_mocap_ros.camera.Rig`) or its name.
+        resolution: ``(width, height)`` (px).
+        frames: frame sets.
+        seed: synth seed.
+        config: the :class:`~constrained_mocap_ros.region.TrackerConfig`.
+        jpeg_quality: JPEG quality of the images (None: raw).
+
+    Returns:
+        The case's numbers (see the module docstring).
+    """
+    import numpy as np
+
+    from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
+    from constrained_mocap_ros.bag.poses import read_pose_track
+    from constrained_mocap_ros.eval.metrics import joint_angle_rmse_deg, joint_position_errors_mm, summarize
+    from constrained_mocap_ros.model.loader import load_model_text
+    from constrained_mocap_ros.region import Tracker
+    from constrained_mocap_ros.synth.scene import synthesize
+
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        bag_path = Path(tmp) / 'accuracy_bag'
+        synthesize(scene, rig, frames, tuple(resolution), bag_path, seed=seed,
+                   compressed=jpeg_quality is not None, jpeg_quality=jpeg_quality or 90)
+        with BagReader(bag_path) as bag:
+            model = load_model_text(bag.description()[0], source=f'{bag_path}:/mocap/model')
+            cameras = list(bag.rig())
+            sets = [(fs.stamp_ns, dict(fs.messages)) for fs in bag.iter_frame_sets(complete_only=False)]
+        truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
+    synth_s = time.perf_counter() - t0
+    estimates, truths, lost, latency = [], [], [], []
+    with Tracker(model, cameras, config, truth[min(truth)]) as tracker:
+        for stamp, images in sets:
+            t = time.perf_counter()
+            res = tracker.process(images, stamp)
+            latency.append((time.perf_counter() - t) * 1e3)
+            if stamp in truth:
+                estimates.append(res.pose)
+                truths.append(truth[stamp])
+                lost.append(bool(res.lost))
+    metrics = summarize(model, estimates, truths, lost=lost)
+    lost_idx = [i for i, flag in enumerate(lost) if flag]
+    lost_gear: dict[str, float] = {}
+    for cset in model.constraints:
+        d = [float(np.mean(model.constraint_distances(estimates[i])[cset.name])) * 1e3 for i in lost_idx]
+        lost_gear[cset.name] = float(np.mean(d)) if d else float('nan')
+    errs = joint_position_errors_mm(model, estimates, truths)
+    return {
+        'scene': scene,
+        'resolution': f'{resolution[0]}x{resolution[1]}',
+        'seed': seed,
+        'jpeg_quality': jpeg_quality,
+        'frames': len(estimates),
+        'mpjpe_mm': metrics['mpjpe_mm'],
+        'p95_mm': metrics['p95_mm'],
+        'max_frame_mpjpe_mm': metrics['max_frame_mpjpe_mm'],
+        'joint_angle_rmse_deg': joint_angle_rmse_deg(estimates, truths),
+        'gear_distance_mm': metrics['constraint_distance_mm'],
+        'gear_distance_truth_mm': metrics['constraint_distance_truth_mm'],
+        'gear_distance_lost_mm': lost_gear,
+        'frames_lost': len(lost_idx),
+        'lost_ranges': frame_ranges(lost_idx),
+        'mpjpe_per_frame_mm': [round(float(e), 2) for e in errs],
+        'time_per_frame_ms': float(np.mean(latency)) if latency else float('nan'),
+        'synth_seconds': synth_s,
+    }
+
+
+def bench(args: argparse.Namespace) -> dict[str, Any]:
+    """Run every case; returns the result dict (``cases``: one entry per resolution and seed)."""
+    from constrained_mocap_ros.camera import load_rig
+    from constrained_mocap_ros.pipeline.errors import PipelineError
+    from constrained_mocap_ros.pipeline.parameters import parse_overrides
+    from constrained_mocap_ros.region import TrackerConfig
+
+    if args.frames < 2:
+        raise SystemExit(f'--frames must be >= 2, got {args.frames}')
+    if args.jpeg_quality is not None and not 1 <= args.jpeg_quality <= 100:
+        raise SystemExit(f'--jpeg-quality must be 1-100, got {args.jpeg_quality}')
+    try:
+        overrides = parse_overrides(args.set, '--set')
+    except PipelineError as err:
+        raise SystemExit(str(err)) from err
+    config = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), **overrides}, source='--set')
+    rig_name = args.rig or SCENE_RIGS[args.scene]
+    rig = load_rig(rig_name)
+    cases = [track_case(args.scene, rig, tuple(res), args.frames, seed, config, args.jpeg_quality)
+             for res in args.resolution for seed in args.seeds]
+    return {'benchmark': 'accuracy', 'scene': args.scene, 'rig': rig_name, 'overrides': overrides, 'cases': cases}
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run, print one row per case and write ``--json``."""
+    result = bench(args)
+    print(f"{'scene':>9} {'size':>9} {'seed':>4} {'jpeg':>4} {'frames':>6} {'mpjpe':>6} {'p95':>6} {'ang_rmse':>8} "
+          f"{'gear_mm':>7} {'gear_lost':>9} {'lost':>4} {'ms/frame':>8}  lost frames")
+    for c in result['cases']:
+        gear = max(c['gear_distance_mm'].values(), default=float('nan'))
+        gear_lost = max(c['gear_distance_lost_mm'].values(), default=float('nan'))
+        where = ' '.join(f'{a}' if a == b else f'{a}-{b}' for a, b in c['lost_ranges'])
+        print(f"{c['scene']:>9} {c['resolution']:>9} {c['seed']:>4} {c['jpeg_quality'] or '-':>4} {c['frames']:>6} "
+              f"{c['mpjpe_mm']:6.1f} {c['p95_mm']:6.1f} {c['joint_angle_rmse_deg']:8.2f} {gear:7.2f} {gear_lost:9.2f} "
+              f"{c['frames_lost']:>4} {c['time_per_frame_ms']:8.0f}  {where}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2), encoding='utf-8')
+    return 0
