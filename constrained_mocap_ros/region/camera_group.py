@@ -26,6 +26,7 @@ from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .forces import ContourForces, ForceConfig, contour_correspondences, contour_forces
+from .pixel_scale import MIN_SPACING_PX, camera_pixel_scale, scaled_density_config, scaled_px
 from .silhouette import NEAR_PLANE_M, PartTable, Silhouette, projected_bbox, render_silhouette
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
@@ -44,11 +45,14 @@ class GroupSettings:
 
     Attributes:
         density: the colour-density parameters.
-        contour_spacing_px: contour sample spacing (px, at each level).
-        roi_margin_px: margin of the per-frame crop around the predicted silhouette (px, full res).
-        band_px: background band width (px, full resolution).
+        contour_spacing_px: contour sample spacing (px at the reference focal length, at each level).
+        roi_margin_px: margin of the per-frame crop around the predicted silhouette (px at the
+            reference focal length, full res).
+        band_px: background band width (px at the reference focal length, full resolution).
         density_level: pyramid level the colour densities are estimated at.
         threads: worker threads for this group's cameras (1: none).
+        reference_focal_px: focal length the px settings are given at; each camera scales them
+            by ``fx / reference_focal_px`` (:mod:`.pixel_scale`; 0: not scaled).
     """
 
     density: DensityConfig
@@ -57,6 +61,7 @@ class GroupSettings:
     band_px: int
     density_level: int
     threads: int = 1
+    reference_focal_px: float = 0.0
 
 
 @dataclass
@@ -121,7 +126,10 @@ class CameraGroup:
         self.table = table
         self.settings = settings
         self.n_segments = int(n_segments)
-        self.densities = {c.name: ColourDensities(self.n_segments, settings.density) for c in self.cameras}
+        #: Per camera: its pixel scale (fx / reference focal length, :mod:`.pixel_scale`).
+        self.pixel_scale = {c.name: camera_pixel_scale(c.fx, settings.reference_focal_px) for c in self.cameras}
+        self.densities = {c.name: ColourDensities(self.n_segments, scaled_density_config(settings.density, self.pixel_scale[c.name]))
+                          for c in self.cameras}
         self._levels: dict[tuple[str, int], Camera] = {}
         self._views: dict[str, list[View]] = {}
         self._cached: dict[str, Silhouette] = {}
@@ -192,7 +200,8 @@ class CameraGroup:
                 reasons.append(_not_in_view_reason(cam, wv))
                 continue
             x0, y0, w, h = bbox
-            margin = int(cfg.roi_margin_px * search_scale) + cfg.band_px
+            ps = self.pixel_scale[cam.name]
+            margin = int(cfg.roi_margin_px * ps * search_scale) + self.densities[cam.name].config.band_px
             cx0 = max(0, (x0 - margin) // align * align)
             cy0 = max(0, (y0 - margin) // align * align)
             cx1 = min(cam.width, x0 + w + margin)
@@ -236,8 +245,8 @@ class CameraGroup:
             sil = self._cached.get(key)
             if wv is not None or sil is None:
                 verts = wv if wv is not None else self.table.posed_vertices(seg2world)
-                sil = render_silhouette(view.camera, self.table, verts, spacing_px=self.settings.contour_spacing_px,
-                                        clip_roi=view.crop)
+                spacing = scaled_px(self.settings.contour_spacing_px, self.pixel_scale[name], MIN_SPACING_PX)
+                sil = render_silhouette(view.camera, self.table, verts, spacing_px=spacing, clip_roi=view.crop)
                 self._cached[key] = sil
             else:
                 world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]

@@ -34,10 +34,10 @@ class TrackerConfig:
         density_bins: CIELab a/b bins.
         l_bins: CIELab L bins.
         forgetting: weight of the newest frame in the colour densities, (0, 1].
-        band_px: background band width (px, full resolution).
+        band_px: background band width (px at ``reference_focal_px``, full resolution).
         density_level: pyramid level the colour densities are estimated at (clipped to the levels).
         density_interval: adapt the colour densities every this many confident frames.
-        contour_spacing_px: contour sample spacing (px, at each level).
+        contour_spacing_px: contour sample spacing (px at ``reference_focal_px``, at each level).
         silhouette_every: re-render silhouettes every this many iterations (in between, the
             contour points are re-projected at the new pose). 3 renders twice in 6 iterations; on
             300-frame VGA bags it was as accurate as 2 and 6 (snowboarder 6.03 / 6.08 / 6.06 mm,
@@ -45,7 +45,12 @@ class TrackerConfig:
         search_samples: K samples each side of the contour along the normal.
         sample_step_px: distance between normal samples (px, at each level).
         max_vertices_per_part: vertex cap per convex part for silhouettes.
-        roi_margin_px: margin of the per-frame crop around the predicted silhouette (px, full res).
+        roi_margin_px: margin of the per-frame crop around the predicted silhouette (px at
+            ``reference_focal_px``, full res).
+        reference_focal_px: focal length (px) at which the px settings marked so hold: the shipped
+            rigs at 640x480 (fx 454-467). Each camera multiplies them by its ``fx /
+            reference_focal_px`` (region/pixel_scale.py), so a segment gets the same contour samples
+            and density pixels at any image size; 0 takes them in every camera's own pixels.
         use_constraints: master switch of the soft constraints.
         disabled_constraints: names of constraint sets to leave out.
         constraint_weight_scale: multiplies every constraint set's weight.
@@ -66,6 +71,12 @@ class TrackerConfig:
             the re-initialisation from keypoints, counted as ``keypoint_resets``.
         max_step_m: a step moving any segment origin more than this is scaled down (m).
         confidence_threshold: confidence below which a frame counts as lost.
+        confidence_agreement_px: a contour sample counts as agreeing in the frame's confidence
+            when the image's object/background split is within this of the model's contour (px of
+            the image; half the default normal search). The per-segment decisions (limb search,
+            density trust) keep 1.5 px. 1.5 marked every frame of the real Pose2Sim clip lost while
+            head and torso were on the person (the capsule model's outline misfits a real body by
+            2-3 px there); see region/confidence.py.
         constraint_tolerance_m: constraint distance at which the confidence factor is exp(-1) (m).
         recovery_search_scale: search-range multiplier for frames after a lost frame.
         frozen_after_frames: a camera whose image is byte-identical to its previous image this
@@ -123,6 +134,7 @@ class TrackerConfig:
     sample_step_px: float = 1.0
     max_vertices_per_part: int = 128
     roi_margin_px: int = 32
+    reference_focal_px: float = 460.0
     use_constraints: bool = True
     disabled_constraints: tuple[str, ...] = ()
     constraint_weight_scale: float = 1.0
@@ -135,6 +147,7 @@ class TrackerConfig:
     keypoint_reset_m: float = 0.05
     max_step_m: float = 0.05
     confidence_threshold: float = 0.35
+    confidence_agreement_px: float = 2.5
     constraint_tolerance_m: float = 0.05
     recovery_search_scale: float = 2.0
     frozen_after_frames: int = 3
@@ -174,6 +187,7 @@ class TrackerConfig:
             'sample_step_px': self.sample_step_px > 0,
             'max_vertices_per_part': self.max_vertices_per_part >= 4,
             'roi_margin_px': self.roi_margin_px >= 0,
+            'reference_focal_px': self.reference_focal_px >= 0,
             'constraint_weight_scale': self.constraint_weight_scale >= 0,
             'robust_scale': self.robust_scale > 0,
             'damping': self.damping >= 0,
@@ -184,6 +198,7 @@ class TrackerConfig:
             'keypoint_reset_m': self.keypoint_reset_m > 0,
             'max_step_m': self.max_step_m > 0,
             'confidence_threshold': 0 <= self.confidence_threshold <= 1,
+            'confidence_agreement_px': self.confidence_agreement_px > 0,
             'constraint_tolerance_m': self.constraint_tolerance_m > 0,
             'recovery_search_scale': self.recovery_search_scale >= 1,
             'frozen_after_frames': self.frozen_after_frames >= 0,

@@ -15,7 +15,9 @@ the ROS tracker node run. Per frame set:
    the object and outer neighbour like the background) times a constraint-violation factor; below
    ``confidence_threshold`` the frame is *lost*: densities are not updated, the velocity is reset,
    and the next frame starts from the last good pose with ``recovery_search_scale`` times the
-   search range and one more pyramid level (the recovery path);
+   search range and one more pyramid level (the recovery path); the lost frame's reported pose is
+   its estimate with the gear constraints held (:meth:`Tracker._hold_constraints`): the body is
+   uncertain, but the feet stay on the pedals;
 5. if confident, blend the new segmentation into the colour densities.
 
 Everything done camera by camera in 3-5 (crops, bins, silhouettes, forces, region energies,
@@ -59,6 +61,9 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Images whose maximum channel value is at most this count as all black.
 BLACK_LEVEL = 8
+#: A lost frame's constraint solve weights the constraint sets this many times their weight: the
+#: image is not trusted there, so the constraints win over the pull toward the lost estimate.
+HOLD_CONSTRAINT_FACTOR = 100.0
 
 
 @dataclass(frozen=True)
@@ -521,7 +526,7 @@ class Tracker:
         # Confidence from the final silhouettes.
         t0 = time.perf_counter()
         score = frame_score(last_forces, self.model.constraint_distances(pose),
-                            [c.name for c in frame.constraint_sets], cfg.constraint_tolerance_m)
+                            [c.name for c in frame.constraint_sets], cfg.constraint_tolerance_m, cfg.confidence_agreement_px)
         lost = score.confidence < cfg.confidence_threshold
         keypoints_agree = False
         if frame.keypoints is not None and len(frame.keypoints) and cfg.keypoint_weight > 0:
@@ -532,6 +537,7 @@ class Tracker:
             frame.reasons.append(f'low confidence {score.confidence:.2f} < {cfg.confidence_threshold:.2f}')
             if keypoints_agree:
                 frame.reasons.append('silhouettes disagree, keypoints agree: tracker reset to this estimate')
+            pose = self._hold_constraints(pose, frame)
         elif self._recovering:
             self.counters['recoveries'] += 1
         self._frames_since_density += 1
@@ -600,6 +606,28 @@ class Tracker:
                     break
 
         return _Refined(pose, total_iters, converged, last_forces)
+
+    def _hold_constraints(self, pose: Pose, frame: _Frame) -> Pose:
+        """The pose nearest ``pose`` that satisfies the frame's constraint sets (a lost frame's report).
+
+        While the image evidence is not trusted, the soft constraints are the one thing known: a
+        solve with no image rows, only the three prior points per segment pulled to ``pose``
+        (weight 1 each, so their mean against the constraint sets' weights) and the constraints
+        at :data:`HOLD_CONSTRAINT_FACTOR` times their weight, moves the limbs the least that puts
+        the feet back on the pedals (hands on the bar, boots in the bindings). Without constraint
+        sets the pose is returned as it is.
+        """
+        if not frame.constraint_sets:
+            return pose
+        t0 = time.perf_counter()
+        tree = self.model.tree
+        targets = PointTargets(self._prior_segments, self._prior_points,
+                               tree.transform_points(pose, self._prior_segments, self._prior_points))
+        weights = {c.name: c.weight * HOLD_CONSTRAINT_FACTOR for c in frame.constraint_sets}
+        held = self.stepper.solver.solve(pose, None, targets=targets, constraint_weights=weights,
+                                         max_iterations=self.config.iterations).pose
+        frame.timings['solve'] += (time.perf_counter() - t0) * 1e3
+        return held
 
     def _prior(self, corr: Correspondences, prior_targets: FloatArray) -> PointTargets | None:
         """The temporal prior's point targets (None with ``prior_weight`` 0).

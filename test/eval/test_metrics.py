@@ -1,9 +1,11 @@
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
-from constrained_mocap_ros.eval import circle_fit_residual, fit_circle, joint_angle_errors_deg, summarize
+from constrained_mocap_ros.eval import circle_fit_residual, fit_circle, joint_angle_errors_deg, joint_angle_rmse_deg, summarize
 from constrained_mocap_ros.eval.plots import plot_constraint_distances, plot_feet_trajectories
 from constrained_mocap_ros.kinematics import Pose, exp_se3
 from constrained_mocap_ros.model.types import ConstraintSet, PointPair
@@ -97,3 +99,11 @@ def test_fig10_circles_only_for_points_whose_true_path_is_a_circle():
     spans = np.ptp(pedal * 1e3, axis=0) * 1.05
     np.testing.assert_allclose(aspect[[0, 2]], spans[[0, 2]])
     assert aspect[1] == pytest.approx(0.1 * aspect.max())
+
+
+def test_joint_angle_rmse_is_wrapped():
+    zero = Pose(np.eye(4), np.zeros(2))
+    # A continuous joint (the crank) one turn ahead plus 2 deg, and a 4 deg error: RMSE sqrt((4 + 16) / 2).
+    est = Pose(np.eye(4), np.radians([362.0, -4.0]))
+    assert abs(joint_angle_rmse_deg([est], [zero]) - np.sqrt(10.0)) < 1e-9
+    assert math.isnan(joint_angle_rmse_deg([], []))

@@ -50,3 +50,11 @@ def test_frame_score_multiplies_agreement_by_the_worst_used_constraint():
     assert score.confidence == pytest.approx(0.5 * np.exp(-1.0))
     assert frame_score(forces, dists, [], 0.05).confidence == pytest.approx(0.5)
     assert frame_score({}, dists, [], 0.05).confidence == 0.0
+
+
+def test_the_frame_score_takes_its_own_agreement_tolerance():
+    # The frame's confidence tolerates a model outline 2-3 px off a real body (agreement_px 2.5);
+    # the default is the per-segment 1.5 px.
+    forces = {'a': _forces([0.0, 2.0, -2.4, 3.0], [1.0, 1.0, 1.0, 1.0], [0, 0, 0, 0])}
+    assert frame_score(forces, {}, [], 0.05).confidence == pytest.approx(0.25)
+    assert frame_score(forces, {}, [], 0.05, agreement_px=2.5).confidence == pytest.approx(0.75)

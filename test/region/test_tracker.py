@@ -97,6 +97,40 @@ def test_constraints_pull_toward_world_point(model, cameras):
     assert dist[False] > 30.0
 
 
+def test_a_lost_frame_keeps_the_constraints(model, cameras):
+    rng = np.random.default_rng(6)
+    # The images show the hand 5 cm off its bar point: a tracked frame with a weak constraint
+    # follows them part of the way; a lost frame (threshold 1: every frame is lost) reports its estimate with the
+    # constraint held, and still recovers from the last good pose.
+    truth = Pose(np.eye(4), np.array([0.0, 0.0, 0.0]))
+    shifted = Pose(exp_se3(np.array([0, 0, 0, 0.05, 0, 0])), truth.theta)
+    frame = {c.name: render(model, c, shifted, rng) for c in cameras}
+    dist = {}
+    for threshold in (0.0, 1.0):
+        tracker = Tracker(model, cameras, TrackerConfig(confidence_threshold=threshold, constraint_weight_scale=0.01), truth)
+        res = tracker.process(frame, 1)
+        assert res.lost == (threshold == 1.0)
+        dist[threshold] = res.constraint_distances_mm['hand_bar']
+        if res.lost:
+            np.testing.assert_allclose(tracker.pose.model2world, truth.model2world)
+    assert dist[0.0] > 5.0 and dist[1.0] < 1.0
+
+
+@pytest.mark.parametrize('offset_m', [0.1, 0.2])
+def test_a_wrong_pose_is_lost_and_the_right_one_is_not(model, cameras, offset_m):
+    rng = np.random.default_rng(8)
+    truth = _truth(0)
+    moved = Pose(exp_se3(np.array([0, 0, 0, offset_m, 0, 0.5 * offset_m])) @ truth.model2world, truth.theta)
+    # One tiny step per frame: a frame is scored (almost) at the pose it starts from.
+    cfg = TrackerConfig(use_constraints=False, limb_search=False, iterations=1, min_iterations=1, max_step_m=1e-4)
+    tracker = Tracker(model, cameras, cfg, truth)
+    res = tracker.process({c.name: render(model, c, truth, rng) for c in cameras}, 1)
+    assert not res.lost
+    # The next images show the body moved by offset_m; the tracker stays at the old pose.
+    res = tracker.process({c.name: render(model, c, moved, rng) for c in cameras}, 2)
+    assert res.lost and res.confidence < cfg.confidence_threshold
+
+
 def test_config_validation_and_yaml(tmp_path, model, cameras):
     with pytest.raises(RegionError, match='epsilon'):
         TrackerConfig(epsilon=0)

@@ -1,0 +1,63 @@
+"""Pixel-valued tracker settings scaled to each camera's focal length.
+
+The tracker's settings in pixels (contour sample spacing, background band, crop margin, the
+density's boundary and minimum pixel count, the agreement tolerance of the confidence) were tuned
+on the shipped rigs at 640x480, whose focal lengths are 454-467 px. A camera with another focal
+length (a smaller image, a longer lens) sees the same body part over proportionally more or fewer
+pixels, so a setting fixed in pixels means something else there: at 320x240 the 5 px contour
+spacing gave each segment half the samples (the hands and feet fell below ``limb_min_samples``), the
+2 px density boundary eroded thin limbs to nothing and the 40-pixel minimum made most segments use
+the pooled colour density. Here each such setting is read as "at the reference focal length" and
+multiplied by the camera's *pixel scale* ``fx / reference_focal_px``, so a segment gets the same
+number of contour samples and the same share of its pixels in the densities at any resolution.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+from .densities import DensityConfig
+
+__all__ = [
+    'MIN_PIXEL_SCALE',
+    'MIN_SPACING_PX',
+    'camera_pixel_scale',
+    'scaled_density_config',
+    'scaled_px',
+]
+
+#: The pixel scale is not taken below this (a 80x60 image still samples whole pixels sensibly).
+MIN_PIXEL_SCALE = 0.125
+#: Contour samples are never closer than this (px): closer samples repeat the same pixels.
+MIN_SPACING_PX = 1.0
+
+
+def camera_pixel_scale(fx: float, reference_focal_px: float) -> float:
+    """``fx / reference_focal_px`` (at least :data:`MIN_PIXEL_SCALE`); 1 when ``reference_focal_px`` is 0 (off).
+
+    Args:
+        fx: the camera's focal length at full resolution (px).
+        reference_focal_px: the focal length the pixel settings are given at (px; 0: no scaling).
+    """
+    if reference_focal_px <= 0:
+        return 1.0
+    return max(MIN_PIXEL_SCALE, float(fx) / float(reference_focal_px))
+
+
+def scaled_px(value: float, scale: float, minimum: float) -> float:
+    """A length given at the reference focal length, in a camera of pixel scale ``scale`` (px, >= ``minimum``)."""
+    return max(float(minimum), float(value) * float(scale))
+
+
+def scaled_density_config(config: DensityConfig, scale: float) -> DensityConfig:
+    """The colour-density settings of a camera of pixel scale ``scale``.
+
+    The band and the boundary are lengths (scale), the minimum segment pixels an area (scale squared).
+    """
+    if scale == 1.0:
+        return config
+    return replace(
+        config,
+        band_px=int(round(scaled_px(config.band_px, scale, 2))),
+        boundary_px=int(round(scaled_px(config.boundary_px, scale, 1))),
+        min_segment_pixels=int(round(scaled_px(config.min_segment_pixels, scale * scale, 8))),
+    )

@@ -1,0 +1,41 @@
+"""`constrained-mocap bench accuracy`: the per-case numbers a user compares resolutions by."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from constrained_mocap_ros.bench.accuracy import frame_ranges
+from constrained_mocap_ros.cli import main
+
+
+def test_lost_frames_are_reported_as_ranges():
+    assert frame_ranges([]) == []
+    assert frame_ranges([1, 2, 3, 7, 9, 10]) == [(1, 3), (7, 7), (9, 10)]
+
+
+def test_bench_accuracy_reports_every_case(tmp_path, capsys):
+    out = tmp_path / 'acc.json'
+    code = main(['bench', 'accuracy', '--scene', 'cyclist', '--resolution', '160x120', '--frames', '3',
+                 '--seeds', '1', '2', '--jpeg-quality', '80', '--set', 'workers=0', '--json', str(out)])
+    assert code == 0
+    result = json.loads(out.read_text(encoding='utf-8'))
+    assert result['rig'] == 'lab4' and result['overrides'] == {'workers': 0}
+    assert [(c['resolution'], c['seed'], c['jpeg_quality']) for c in result['cases']] == [('160x120', 1, 80), ('160x120', 2, 80)]
+    for case in result['cases']:
+        assert case['frames'] == 3 and len(case['mpjpe_per_frame_mm']) == 3
+        assert math.isfinite(case['mpjpe_mm']) and case['p95_mm'] >= 0
+        assert math.isfinite(case['joint_angle_rmse_deg']) and case['time_per_frame_ms'] > 0
+        # The cyclist's gear: feet on the pedals, hands on the bar; the truth holds them.
+        assert set(case['gear_distance_mm']) == set(case['gear_distance_truth_mm']) == set(case['gear_distance_lost_mm'])
+        assert all(v < 1.0 for v in case['gear_distance_truth_mm'].values())
+        assert case['frames_lost'] == sum(b - a + 1 for a, b in case['lost_ranges'])
+    assert '160x120' in capsys.readouterr().out
+
+
+def test_bench_accuracy_rejects_bad_options():
+    with pytest.raises(SystemExit, match='--jpeg-quality'):
+        main(['bench', 'accuracy', '--frames', '3', '--jpeg-quality', '0'])
+    with pytest.raises(SystemExit, match='--frames'):
+        main(['bench', 'accuracy', '--frames', '1'])

@@ -1,0 +1,44 @@
+"""Pixel settings given at a reference focal length mean the same in every camera."""
+from __future__ import annotations
+
+import numpy as np
+
+from constrained_mocap_ros.region import TrackerConfig, build_part_table
+from constrained_mocap_ros.region.camera_group import CameraGroup
+from constrained_mocap_ros.region.densities import DensityConfig
+from constrained_mocap_ros.region.pixel_scale import camera_pixel_scale, scaled_density_config
+
+from .conftest import make_cameras, render
+
+
+def test_pixel_scale_is_the_focal_ratio_and_off_at_zero():
+    assert camera_pixel_scale(230.0, 460.0) == 0.5
+    assert camera_pixel_scale(920.0, 460.0) == 2.0
+    assert camera_pixel_scale(230.0, 0.0) == 1.0
+    half = scaled_density_config(DensityConfig(), 0.5)
+    # Lengths scale with the focal length, the minimum pixel count with its square.
+    assert (half.band_px, half.boundary_px, half.min_segment_pixels) == (10, 1, 10)
+    assert scaled_density_config(DensityConfig(), 1.0) == DensityConfig()
+
+
+def _samples_per_segment(model, width, reference_focal_px):
+    cams = make_cameras(width, width * 3 // 4)[1:2]
+    pose = model.tree.zero_pose()
+    cfg = TrackerConfig(reference_focal_px=reference_focal_px, workers=0)
+    group = CameraGroup(cams, build_part_table(model), len(model.segments), cfg.group_settings())
+    seg2world = model.tree.segment_transforms(pose)
+    group.prepare({cams[0].name: render(model, cams[0], pose, np.random.default_rng(3))}, seg2world, 1, 1.0)
+    (out,) = group.forces(0, seg2world, True, cfg.force_config())
+    return np.bincount(out.forces.segments, minlength=len(model.segments)), group
+
+
+def test_a_half_size_camera_gets_as_many_contour_samples_per_segment(model):
+    # make_cameras' focal length is 1.1 x width: the reference is the 320 px camera.
+    full, _ = _samples_per_segment(model, 320, 352.0)
+    half, group = _samples_per_segment(model, 160, 352.0)
+    assert group.pixel_scale == {'cam1': 0.5}
+    assert group.densities['cam1'].config.band_px == 10
+    np.testing.assert_allclose(half, full, rtol=0.25)
+    # Without scaling, the same spacing in pixels gives the half-size camera about half the samples.
+    unscaled, _ = _samples_per_segment(model, 160, 0.0)
+    assert unscaled.sum() < 0.7 * full.sum()
