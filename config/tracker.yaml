@@ -19,13 +19,13 @@ tracker:
     l_bins: 8
     # weight of the newest frame in the colour densities, (0, 1].
     forgetting: 0.3
-    # background band width (px, full resolution).
+    # background band width (px at ``reference_focal_px``, full resolution).
     band_px: 20
     # pyramid level the colour densities are estimated at (clipped to the levels).
     density_level: 0
     # adapt the colour densities every this many confident frames.
     density_interval: 2
-    # contour sample spacing (px, at each level).
+    # contour sample spacing (px at ``reference_focal_px``, at each level).
     contour_spacing_px: 5.0
     # re-render silhouettes every this many iterations (in between, the contour points are re-projected at the new pose). 3 renders twice in 6 iterations; on 300-frame VGA bags it was as accurate as 2 and 6 (snowboarder 6.03 / 6.08 / 6.06 mm, cyclist 6.01 / 6.05 / 6.05 mm for 3 / 2 / 6) and ~1.2x faster than 2.
     silhouette_every: 3
@@ -35,8 +35,10 @@ tracker:
     sample_step_px: 1.0
     # vertex cap per convex part for silhouettes.
     max_vertices_per_part: 128
-    # margin of the per-frame crop around the predicted silhouette (px, full res).
+    # margin of the per-frame crop around the predicted silhouette (px at ``reference_focal_px``, full res).
     roi_margin_px: 32
+    # focal length (px) at which the px settings marked so hold: the shipped rigs at 640x480 (fx 454-467). Each camera multiplies them by its ``fx / reference_focal_px`` (region/pixel_scale.py), so a segment gets the same contour samples and density pixels at any image size; 0 takes them in every camera's own pixels.
+    reference_focal_px: 460.0
     # master switch of the soft constraints.
     use_constraints: true
     # names of constraint sets to leave out.
@@ -61,6 +63,8 @@ tracker:
     max_step_m: 0.05
     # confidence below which a frame counts as lost.
     confidence_threshold: 0.35
+    # a contour sample counts as agreeing in the frame's confidence when the image's object/background split is within this of the model's contour (px of the image; half the default normal search). The per-segment decisions (limb search, density trust) keep 1.5 px. 1.5 marked every frame of the real Pose2Sim clip lost while head and torso were on the person (the capsule model's outline misfits a real body by 2-3 px there); see region/confidence.py.
+    confidence_agreement_px: 2.5
     # constraint distance at which the confidence factor is exp(-1) (m).
     constraint_tolerance_m: 0.05
     # search-range multiplier for frames after a lost frame.
