@@ -25,18 +25,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .tracker import resolution_arg
+
 __all__ = ['add_parser', 'bench', 'frame_ranges', 'run', 'track_case']
 
 #: Each scene's default rig.
 SCENE_RIGS = {'cyclist': 'lab4', 'snowboard': 'outdoor7'}
-
-
-def _resolution(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split('x'))
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f'resolution must be WxH, got {text!r}') from err
-    return w, h
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -47,7 +41,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         'joint-angle RMSE, gear distances, frames lost (and where) and time per frame.')
     p.add_argument('--scene', choices=sorted(SCENE_RIGS), default='cyclist')
     p.add_argument('--rig', help="rig name or YAML (default: the scene's rig, lab4 / outdoor7)")
-    p.add_argument('--resolution', nargs='+', type=_resolution, default=[(320, 240), (640, 480)], metavar='WxH',
+    p.add_argument('--resolution', nargs='+', type=resolution_arg, default=[(320, 240), (640, 480)], metavar='WxH',
                    help='image sizes (default 320x240 640x480)')
     p.add_argument('--frames', type=int, default=60, help='frame sets per take (default 60)')
     p.add_argument('--seeds', nargs='+', type=int, default=[1], help='synth seeds (default 1)')

@@ -22,13 +22,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ['add_arguments', 'add_parser', 'bench', 'main', 'run']
+__all__ = ['add_arguments', 'add_parser', 'bench', 'main', 'resolution_arg', 'run']
 
 #: The camera rate the benchmark compares against (frame sets per second).
 CAMERA_RATE_FPS = 100.0
 
 
-def _resolution(text: str) -> tuple[int, int]:
+def resolution_arg(text: str) -> tuple[int, int]:
+    """``WxH`` -> ``(width, height)`` (px), the ``--resolution`` type of the benchmarks."""
     try:
         w, h = (int(v) for v in text.lower().split('x'))
     except ValueError as err:
@@ -39,7 +40,7 @@ def _resolution(text: str) -> tuple[int, int]:
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add this benchmark's options to ``parser``."""
     parser.add_argument('--cameras', type=int, default=7, help='number of cameras (1-7, default 7)')
-    parser.add_argument('--resolution', type=_resolution, default=(640, 480), metavar='WxH',
+    parser.add_argument('--resolution', type=resolution_arg, default=(640, 480), metavar='WxH',
                         help='image size (default 640x480)')
     parser.add_argument('--frames', type=int, default=20, help='timed frame sets (default 20)')
     parser.add_argument('--stride', type=int, default=1, metavar='K',

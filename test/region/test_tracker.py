@@ -80,37 +80,41 @@ def test_lost_frame_triggers_recovery_from_last_good_pose(model, cameras):
     assert tracker.counters['recoveries'] == 1 and tracker.counters['frames_lost'] == 1
 
 
-def test_constraints_pull_toward_world_point(model, cameras):
+def _hand_off_the_bar(model, cameras):
+    """The zero pose and images of the body 5 cm off it in x, which moves the hand off its bar point."""
     rng = np.random.default_rng(6)
-    # Truth violates the hand_bar constraint by 5 cm in x: with a strong constraint the estimate
-    # keeps the hand near the bar point, without it the hand follows the image.
     truth = Pose(np.eye(4), np.array([0.0, 0.0, 0.0]))
     shifted = Pose(exp_se3(np.array([0, 0, 0, 0.05, 0, 0])), truth.theta)
-    frame = {c.name: render(model, c, shifted, rng) for c in cameras}
-    dist = {}
-    for on in (True, False):
-        cfg = TrackerConfig(use_constraints=on, constraint_weight_scale=1000.0)
-        tracker = Tracker(model, cameras, cfg, truth)
-        res = tracker.process(frame, 1)
-        dist[on] = res.constraint_distances_mm['hand_bar']
+    return truth, {c.name: render(model, c, shifted, rng) for c in cameras}
+
+
+def _hand_bar_mm(model, cameras, truth, frame, config):
+    """Hand-bar distance (mm) of the first frame's result, and the tracker and result."""
+    tracker = Tracker(model, cameras, config, truth)
+    res = tracker.process(frame, 1)
+    return res.constraint_distances_mm['hand_bar'], tracker, res
+
+
+def test_constraints_pull_toward_world_point(model, cameras):
+    # Truth violates the hand_bar constraint by 5 cm in x: with a strong constraint the estimate
+    # keeps the hand near the bar point, without it the hand follows the image.
+    truth, frame = _hand_off_the_bar(model, cameras)
+    dist = {on: _hand_bar_mm(model, cameras, truth, frame, TrackerConfig(use_constraints=on, constraint_weight_scale=1000.0))[0]
+            for on in (True, False)}
     assert dist[True] < 0.5 * dist[False]
     assert dist[False] > 30.0
 
 
 def test_a_lost_frame_keeps_the_constraints(model, cameras):
-    rng = np.random.default_rng(6)
-    # The images show the hand 5 cm off its bar point: a tracked frame with a weak constraint
-    # follows them part of the way; a lost frame (threshold 1: every frame is lost) reports its estimate with the
-    # constraint held, and still recovers from the last good pose.
-    truth = Pose(np.eye(4), np.array([0.0, 0.0, 0.0]))
-    shifted = Pose(exp_se3(np.array([0, 0, 0, 0.05, 0, 0])), truth.theta)
-    frame = {c.name: render(model, c, shifted, rng) for c in cameras}
+    # A tracked frame with a weak constraint follows the images part of the way; a lost frame
+    # (threshold 1: every frame is lost) reports its estimate with the constraint held, and the
+    # tracker still restarts from the last good pose.
+    truth, frame = _hand_off_the_bar(model, cameras)
     dist = {}
     for threshold in (0.0, 1.0):
-        tracker = Tracker(model, cameras, TrackerConfig(confidence_threshold=threshold, constraint_weight_scale=0.01), truth)
-        res = tracker.process(frame, 1)
+        cfg = TrackerConfig(confidence_threshold=threshold, constraint_weight_scale=0.01)
+        dist[threshold], tracker, res = _hand_bar_mm(model, cameras, truth, frame, cfg)
         assert res.lost == (threshold == 1.0)
-        dist[threshold] = res.constraint_distances_mm['hand_bar']
         if res.lost:
             np.testing.assert_allclose(tracker.pose.model2world, truth.model2world)
     assert dist[0.0] > 5.0 and dist[1.0] < 1.0
