@@ -624,8 +624,8 @@ class Tracker:
         targets = PointTargets(self._prior_segments, self._prior_points,
                                tree.transform_points(pose, self._prior_segments, self._prior_points))
         weights = {c.name: c.weight * HOLD_CONSTRAINT_FACTOR for c in frame.constraint_sets}
-        held = self.stepper.solver.solve(pose, None, targets=targets, constraint_weights=weights,
-                                         max_iterations=self.config.iterations).pose
+        # No images in this solve: it is cheap, so it runs to the solver's own convergence test.
+        held = self.stepper.solver.solve(pose, None, targets=targets, constraint_weights=weights).pose
         frame.timings['solve'] += (time.perf_counter() - t0) * 1e3
         return held
 
