@@ -20,6 +20,7 @@ from .densities import DensityConfig
 __all__ = [
     'MIN_PIXEL_SCALE',
     'MIN_SPACING_PX',
+    'PIXEL_SCALE_STEP',
     'camera_pixel_scale',
     'scaled_density_config',
     'scaled_px',
@@ -29,10 +30,15 @@ __all__ = [
 MIN_PIXEL_SCALE = 0.125
 #: Contour samples are never closer than this (px): closer samples repeat the same pixels.
 MIN_SPACING_PX = 1.0
+#: The pixel scale is rounded to a multiple of this: cameras of one rig whose focal lengths differ
+#: by a few pixels keep the same settings, and the shipped rigs at 640x480 (fx 454-467 px) get
+#: exactly the values they were tuned with (unrounded, the 1-2 % changed the sample positions and
+#: a 60-frame VGA cyclist took 4.9 instead of 4.5 mm).
+PIXEL_SCALE_STEP = 1.0 / 16.0
 
 
 def camera_pixel_scale(fx: float, reference_focal_px: float) -> float:
-    """``fx / reference_focal_px`` (at least :data:`MIN_PIXEL_SCALE`); 1 when ``reference_focal_px`` is 0 (off).
+    """``fx / reference_focal_px`` rounded to :data:`PIXEL_SCALE_STEP` (at least :data:`MIN_PIXEL_SCALE`); 1 when off.
 
     Args:
         fx: the camera's focal length at full resolution (px).
@@ -40,7 +46,7 @@ def camera_pixel_scale(fx: float, reference_focal_px: float) -> float:
     """
     if reference_focal_px <= 0:
         return 1.0
-    return max(MIN_PIXEL_SCALE, float(fx) / float(reference_focal_px))
+    return max(MIN_PIXEL_SCALE, round(float(fx) / float(reference_focal_px) / PIXEL_SCALE_STEP) * PIXEL_SCALE_STEP)
 
 
 def scaled_px(value: float, scale: float, minimum: float) -> float:

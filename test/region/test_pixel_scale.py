@@ -15,6 +15,8 @@ def test_pixel_scale_is_the_focal_ratio_and_off_at_zero():
     assert camera_pixel_scale(230.0, 460.0) == 0.5
     assert camera_pixel_scale(920.0, 460.0) == 2.0
     assert camera_pixel_scale(230.0, 0.0) == 1.0
+    # The shipped rigs at 640x480 (fx 454-467 px) keep exactly the tuned values.
+    assert camera_pixel_scale(454.2, 460.0) == camera_pixel_scale(467.3, 460.0) == 1.0
     half = scaled_density_config(DensityConfig(), 0.5)
     # Lengths scale with the focal length, the minimum pixel count with its square.
     assert (half.band_px, half.boundary_px, half.min_segment_pixels) == (10, 1, 10)
