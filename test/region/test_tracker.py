@@ -80,21 +80,59 @@ def test_lost_frame_triggers_recovery_from_last_good_pose(model, cameras):
     assert tracker.counters['recoveries'] == 1 and tracker.counters['frames_lost'] == 1
 
 
-def test_constraints_pull_toward_world_point(model, cameras):
+def _hand_off_the_bar(model, cameras):
+    """The zero pose and images of the body 5 cm off it in x, which moves the hand off its bar point."""
     rng = np.random.default_rng(6)
-    # Truth violates the hand_bar constraint by 5 cm in x: with a strong constraint the estimate
-    # keeps the hand near the bar point, without it the hand follows the image.
     truth = Pose(np.eye(4), np.array([0.0, 0.0, 0.0]))
     shifted = Pose(exp_se3(np.array([0, 0, 0, 0.05, 0, 0])), truth.theta)
-    frame = {c.name: render(model, c, shifted, rng) for c in cameras}
-    dist = {}
-    for on in (True, False):
-        cfg = TrackerConfig(use_constraints=on, constraint_weight_scale=1000.0)
-        tracker = Tracker(model, cameras, cfg, truth)
-        res = tracker.process(frame, 1)
-        dist[on] = res.constraint_distances_mm['hand_bar']
+    return truth, {c.name: render(model, c, shifted, rng) for c in cameras}
+
+
+def _hand_bar_mm(model, cameras, truth, frame, config):
+    """Hand-bar distance (mm) of the first frame's result, and the tracker and result."""
+    tracker = Tracker(model, cameras, config, truth)
+    res = tracker.process(frame, 1)
+    return res.constraint_distances_mm['hand_bar'], tracker, res
+
+
+def test_constraints_pull_toward_world_point(model, cameras):
+    # Truth violates the hand_bar constraint by 5 cm in x: with a strong constraint the estimate
+    # keeps the hand near the bar point, without it the hand follows the image.
+    truth, frame = _hand_off_the_bar(model, cameras)
+    dist = {on: _hand_bar_mm(model, cameras, truth, frame, TrackerConfig(use_constraints=on, constraint_weight_scale=1000.0))[0]
+            for on in (True, False)}
     assert dist[True] < 0.5 * dist[False]
     assert dist[False] > 30.0
+
+
+def test_a_lost_frame_keeps_the_constraints(model, cameras):
+    # A tracked frame with a weak constraint follows the images part of the way; a lost frame
+    # (threshold 1: every frame is lost) reports its estimate with the constraint held, and the
+    # tracker still restarts from the last good pose.
+    truth, frame = _hand_off_the_bar(model, cameras)
+    dist = {}
+    for threshold in (0.0, 1.0):
+        cfg = TrackerConfig(confidence_threshold=threshold, constraint_weight_scale=0.01)
+        dist[threshold], tracker, res = _hand_bar_mm(model, cameras, truth, frame, cfg)
+        assert res.lost == (threshold == 1.0)
+        if res.lost:
+            np.testing.assert_allclose(tracker.pose.model2world, truth.model2world)
+    assert dist[0.0] > 5.0 and dist[1.0] < 1.0
+
+
+@pytest.mark.parametrize('offset_m', [0.1, 0.2])
+def test_a_wrong_pose_is_lost_and_the_right_one_is_not(model, cameras, offset_m):
+    rng = np.random.default_rng(8)
+    truth = _truth(0)
+    moved = Pose(exp_se3(np.array([0, 0, 0, offset_m, 0, 0.5 * offset_m])) @ truth.model2world, truth.theta)
+    # One tiny step per frame: a frame is scored (almost) at the pose it starts from.
+    cfg = TrackerConfig(use_constraints=False, limb_search=False, iterations=1, min_iterations=1, max_step_m=1e-4)
+    tracker = Tracker(model, cameras, cfg, truth)
+    res = tracker.process({c.name: render(model, c, truth, rng) for c in cameras}, 1)
+    assert not res.lost
+    # The next images show the body moved by offset_m; the tracker stays at the old pose.
+    res = tracker.process({c.name: render(model, c, moved, rng) for c in cameras}, 2)
+    assert res.lost and res.confidence < cfg.confidence_threshold
 
 
 def test_config_validation_and_yaml(tmp_path, model, cameras):
