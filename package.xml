@@ -31,6 +31,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <!-- c3d (C3D export) and threadpoolctl (BLAS thread limit) have no rosdep key: pip installs
        them from setup.py install_requires. -->
 

@@ -89,6 +89,7 @@ setup(
         'tqdm>=4.66',
         'c3d>=0.6',
         'threadpoolctl>=3.8',
+        'numba>=0.68',
     ],
     extras_require={
         'test': [

@@ -101,3 +101,5 @@ tracker:
     workers: -1
     # OpenBLAS threads of the process set by the tracker (0: leave unchanged); 1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
     blas_threads: 1
+    # the per-camera hot path (contour sampling, force split, back-projection) as compiled numba kernels ('numba'), the numpy reference ('numpy'), or numba when it imports ('auto'); see kernels/__init__.py.
+    kernels: auto

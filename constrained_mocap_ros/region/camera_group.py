@@ -49,6 +49,7 @@ class GroupSettings:
         band_px: background band width (px, full resolution).
         density_level: pyramid level the colour densities are estimated at.
         threads: worker threads for this group's cameras (1: none).
+        kernels: compiled or numpy silhouettes, forces and back-projection (:mod:`constrained_mocap_ros.kernels`).
     """
 
     density: DensityConfig
@@ -57,6 +58,7 @@ class GroupSettings:
     band_px: int
     density_level: int
     threads: int = 1
+    kernels: str = 'numpy'
 
 
 @dataclass
@@ -237,7 +239,7 @@ class CameraGroup:
             if wv is not None or sil is None:
                 verts = wv if wv is not None else self.table.posed_vertices(seg2world)
                 sil = render_silhouette(view.camera, self.table, verts, spacing_px=self.settings.contour_spacing_px,
-                                        clip_roi=view.crop)
+                                        clip_roi=view.crop, kernels=self.settings.kernels)
                 self._cached[key] = sil
             else:
                 world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]
@@ -246,7 +248,7 @@ class CameraGroup:
             if sil.points.shape[0] == 0:
                 return CameraForces(name, None, _NO_ROWS, (t1 - t0) * 1e3, 0.0)
             fc = contour_forces(sil, view.bins, view.origin, self.densities[name], force_cfg)
-            rows = contour_correspondences(fc, view.camera)
+            rows = contour_correspondences(fc, view.camera, self.settings.kernels)
             return CameraForces(name, fc, rows, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3)
 
         return self._map(one, jobs)

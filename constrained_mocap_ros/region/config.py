@@ -16,6 +16,7 @@ from .camera_group import GroupSettings
 from .densities import DensityConfig
 from .errors import RegionError
 from .forces import ForceConfig
+from constrained_mocap_ros.kernels import KERNELS
 from .limb_search import LimbSearchConfig
 
 __all__ = ['TrackerConfig', 'settings_from']
@@ -100,6 +101,9 @@ class TrackerConfig:
             own share; 1 on a 2-core machine); 0: all cameras in this process.
         blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
             1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
+        kernels: the per-camera hot path (contour sampling, force split, back-projection) as
+            compiled numba kernels ('numba'), the numpy reference ('numpy'), or numba when it
+            imports ('auto'); see kernels/__init__.py.
 
     The parts of the tracker take their settings from here by field name (:meth:`density_config`,
     :meth:`group_settings`, :meth:`force_config`, :meth:`solver_config`,
@@ -155,6 +159,7 @@ class TrackerConfig:
     threads: int = 1
     workers: int = -1
     blas_threads: int = 1
+    kernels: str = 'auto'
 
     def __post_init__(self) -> None:
         checks = {
@@ -192,6 +197,7 @@ class TrackerConfig:
             'limb_retry_interval': self.limb_retry_interval >= 1,
             'threads': 1 <= self.threads <= 16,
             'workers': -1 <= self.workers <= 16,
+            'kernels': self.kernels in KERNELS,
         }
         for name, ok in checks.items():
             if not ok:

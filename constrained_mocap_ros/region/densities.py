@@ -251,6 +251,11 @@ class ColourDensities:
         """
         return self.log_p1[segments, bins] - self.log_p2[segments, bins]
 
+    @property
+    def clipped_ratio_table(self) -> FloatArray:
+        """shape (S + 1, B), the table :meth:`clipped_log_ratio` looks up (row S: all segments pooled)."""
+        return self._clipped_ratio
+
     def clipped_log_ratio(self, segments: npt.NDArray[np.intp], bins: npt.NDArray[np.int32]) -> FloatArray:
         """:meth:`log_ratio` clipped to ``+-LOG_RATIO_CLIP``, from a table made at each update.
 

@@ -25,6 +25,7 @@ from constrained_mocap_ros.camera import Camera
 from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities
+from constrained_mocap_ros.kernels import compiled, numba_kernels
 from .silhouette import Silhouette
 
 __all__ = ['ContourForces', 'ForceConfig', 'contour_correspondences', 'contour_forces']
@@ -46,12 +47,15 @@ class ForceConfig:
         sample_step_px: distance between samples (px, at the level's resolution).
         min_evidence: mean |log p1/p2| below which a sample gets the minimum weight.
         min_weight: weight of an undecided sample (keeps it from pulling, keeps it in the count).
+        kernels: ``TrackerConfig.kernels``: the split and the back-projection run compiled
+            (:mod:`constrained_mocap_ros.kernels.numba_impl`) unless it resolves to ``'numpy'`` (the reference below).
     """
 
     search_samples: int = 6
     sample_step_px: float = 1.0
     min_evidence: float = 0.5
     min_weight: float = 0.1
+    kernels: str = 'numpy'
 
 
 @dataclass(frozen=True)
@@ -105,6 +109,13 @@ def contour_forces(
     nrm = silhouette.normals
     k = config.search_samples
     step = config.sample_step_px
+    if compiled(config.kernels):
+        shift, weights, evidence, shifted = numba_kernels().force_split(
+            np.ascontiguousarray(q, np.float64), np.ascontiguousarray(nrm, np.float64),
+            np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]), densities.clipped_ratio_table,
+            int(k), float(step), float(config.min_evidence), float(config.min_weight))
+        return ContourForces(points=q, shifted=shifted, shift=shift, weights=weights, segments=silhouette.segments,
+                             ref_points=silhouette.ref_points, evidence=evidence)
     t = (np.arange(-k, k) + 0.5) * step  # (2K,)
     pos = q[:, None, :] + t[None, :, None] * nrm[:, None, :]  # (N, 2K, 2)
     ix = np.round(pos[..., 0]).astype(np.intp) - bins_origin[0]
@@ -147,7 +158,7 @@ def contour_forces(
     )
 
 
-def contour_correspondences(forces: ContourForces, camera: Camera) -> Correspondences:
+def contour_correspondences(forces: ContourForces, camera: Camera, kernels: str = 'numpy') -> Correspondences:
     """The solver's point-line rows of one camera's forces (paper eq. 5-7).
 
     Each shifted point ``q'`` back-projects to the Plücker line ``(n, m)`` of its viewing ray
@@ -157,9 +168,17 @@ def contour_correspondences(forces: ContourForces, camera: Camera) -> Correspond
     Args:
         forces: the camera's contour forces.
         camera: the camera at the forces' resolution.
+        kernels: ``TrackerConfig.kernels``; compiled: OpenCV's undistortion, then
+            :func:`.kernels.numba_impl.plucker_from_normalised` for the lines.
 
     Returns:
         One correspondence per force.
     """
-    n, m = camera.plucker_lines(forces.shifted, criteria=UNDISTORT_CRITERIA)
+    if compiled(kernels):
+        xy = camera.undistort_pixels(forces.shifted, criteria=UNDISTORT_CRITERIA)
+        c2w = camera.camera2world
+        n, m = numba_kernels().plucker_from_normalised(
+            np.ascontiguousarray(xy), np.ascontiguousarray(c2w[:3, :3]), np.ascontiguousarray(c2w[:3, 3]))
+    else:
+        n, m = camera.plucker_lines(forces.shifted, criteria=UNDISTORT_CRITERIA)
     return Correspondences(forces.segments, forces.ref_points, n, m, forces.weights)

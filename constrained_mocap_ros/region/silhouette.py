@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.model.types import Model
 
 #: Near clipping plane (m): a part with a vertex closer to a camera's image plane is not drawn.
@@ -272,6 +273,7 @@ def render_silhouette(
     margin_px: int = 8,
     clip_roi: tuple[int, int, int, int] | None = None,
     labels_only: bool = False,
+    kernels: str = 'numpy',
 ) -> Silhouette:
     """Render the silhouette of the posed parts and sample its visible outer contour.
 
@@ -284,6 +286,8 @@ def render_silhouette(
         margin_px: ROI margin around the projected model (px).
         clip_roi: optional ``(x0, y0, w, h)`` the ROI is clipped to (the frame's crop).
         labels_only: fill the label image only, no contour samples (for region energies).
+        kernels: ``TrackerConfig.kernels``; the contour sampling and visibility test run as the
+            compiled :func:`.kernels.numba_impl.contour_samples` unless it resolves to ``'numpy'``.
 
     Returns:
         The silhouette; empty (no points, zero area) when no part is fully in front of the camera
@@ -352,6 +356,14 @@ def render_silhouette(
     nxt[last] = first
     eb = ea[nxt]
     epart = np.repeat(np.array(parts_used, dtype=np.intp), lens)
+    area = _model_area(table, labels, occluders)
+    if compiled(kernels):
+        q, nrm, ref, part = numba_kernels().contour_samples(
+            np.ascontiguousarray(pix, np.float64), np.ascontiguousarray(table.vertices, np.float64),
+            ea.astype(np.int64), eb.astype(np.int64), epart.astype(np.int64), n_parts, labels, x0, y0,
+            float(spacing_px), camera.width, camera.height, INSIDE_PX, OUTSIDE_PX, BACKGROUND_LABEL)
+        return Silhouette(roi=roi, labels=labels, points=q, normals=nrm, segments=table.part_segment[part],
+                          ref_points=ref, parts=part, area=area, occluder_parts=occluders)
     pa, pb = pix[ea], pix[eb]
     d = pb - pa
     length = np.linalg.norm(d, axis=1)
@@ -402,6 +414,6 @@ def render_silhouette(
         segments=table.part_segment[part[sel]],
         ref_points=ref[sel],
         parts=part[sel],
-        area=_model_area(table, labels, occluders),
+        area=area,
         occluder_parts=occluders,
     )

@@ -5,6 +5,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from constrained_mocap_ros.kernels import KERNELS
+
 from .errors import SolverError
 
 __all__ = ['CONSTRAINT_ROWS', 'DAMPING_MODES', 'DATA_NORMALIZATIONS', 'JOINT_LIMIT_MODES', 'ROBUST_LOSSES', 'SolverConfig']
@@ -71,6 +73,9 @@ class SolverConfig:
             pair is closer than this (m).
         rank_tolerance: explicit solver only: singular values of the constraint Jacobian below this
             times the largest count as zero (redundant constraints).
+        kernels: the normal-equation assembly of the point rows as a compiled kernel ('numba'),
+            numpy ('numpy', the reference) or numba when it imports ('auto');
+            see :mod:`constrained_mocap_ros.kernels`.
     """
 
     max_iterations: int = 30
@@ -97,6 +102,7 @@ class SolverConfig:
     keypoint_robust_scale: float = 0.05
     hard_constraint_tolerance: float = 1e-9
     rank_tolerance: float = 1e-9
+    kernels: str = 'numpy'
 
     def __post_init__(self) -> None:
         choices = {
@@ -106,6 +112,7 @@ class SolverConfig:
             'joint_limits': JOINT_LIMIT_MODES,
             'data_normalization': DATA_NORMALIZATIONS,
             'constraint_rows': CONSTRAINT_ROWS,
+            'kernels': KERNELS,
         }
         for name, allowed in choices.items():
             value = getattr(self, name)

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.kinematics import KinematicTree, Pose
 
 from .config import SolverConfig
@@ -323,11 +324,13 @@ class Problem:
 
         Factored blocks (rows through segment twists) are accumulated per segment as 6 x 6
         matrices and mapped once: ``H += T_s^T (sum_i w_i L_i^T L_i) T_s`` — O(k) work instead of
-        O(k D^2), the same numbers.
+        O(k D^2), the same numbers. With compiled kernels (``config.kernels``) the factored blocks
+        are accumulated by :func:`constrained_mocap_ros.kernels.numba_impl.segment_normal_equations`.
         """
         dof = self.tree.n_dof
         hess = np.zeros((dof, dof))
         grad = np.zeros(dof)
+        use_kernel = compiled(self.config.kernels)
         for blk in blocks:
             k, r, cols = blk.jacobian.shape
             if k == 0:
@@ -339,6 +342,14 @@ class Problem:
                 a = rows.reshape(k * r, cols)
                 hess += a.T @ a
                 grad += a.T @ rhs.reshape(k * r)
+                continue
+            if use_kernel:
+                h, g = numba_kernels().segment_normal_equations(
+                    np.ascontiguousarray(blk.jacobian, dtype=np.float64), np.ascontiguousarray(blk.residual, dtype=np.float64),
+                    np.ascontiguousarray(blk.weights, dtype=np.float64), np.ascontiguousarray(blk.segments, dtype=np.int64),
+                    np.ascontiguousarray(blk.twist_map, dtype=np.float64))
+                hess += h
+                grad += g
                 continue
             segs = blk.segments
             if np.any(segs[1:] < segs[:-1]):

@@ -149,6 +149,7 @@ ROSDEP_KEYS: dict[str, str | None] = {
     'c3d': None,
     'threadpoolctl': None,
     'ai_edge_litert': None,  # the optional BlazePose detector (extra `keypoints`)
+    'numba': 'python3-numba',
 }
 #: ROS 2 packages whose rosdep key is their package name.
 ROS_PACKAGES = {

@@ -1,0 +1,140 @@
+"""The compiled kernels agree with the numpy reference on the same inputs (constrained_mocap_ros.kernels).
+
+Tolerances: the kernels run the same formulas with the same rounding, so contour samples, forces
+and lines agree to round-off: 1e-9 px for image quantities, 1e-12 for unit directions and moments;
+the numbers of samples and forces are equal. Whole-tracker poses agree to 1e-3 mm.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from constrained_mocap_ros.camera import Camera, look_at
+from constrained_mocap_ros.kinematics import Pose, exp_se3
+from constrained_mocap_ros.region import (
+    ColourDensities,
+    DensityConfig,
+    ForceConfig,
+    RegionError,
+    Tracker,
+    TrackerConfig,
+    build_part_table,
+    contour_forces,
+    lab_bins,
+    render_silhouette,
+)
+from constrained_mocap_ros.region.forces import contour_correspondences
+from constrained_mocap_ros.kernels import compiled, resolve_kernels, set_cache_dir
+
+from .conftest import render
+
+PX_TOL = 1e-9
+LINE_TOL = 1e-12
+
+
+def _poses(model, n: int, seed: int) -> list[Pose]:
+    rng = np.random.default_rng(seed)
+    base = model.tree.zero_pose()
+    out = []
+    for _ in range(n):
+        m2w = exp_se3(np.concatenate([rng.normal(0, 0.05, 3), rng.normal(0, 0.03, 3)]))
+        out.append(Pose(m2w @ base.model2world, base.theta + rng.normal(0, 0.3, base.theta.shape)))
+    return out
+
+
+def _distorted(camera: Camera) -> Camera:
+    return Camera(camera.name, camera.width, camera.height, camera.K, distortion_model='plumb_bob',
+                  D=np.array([-0.21, 0.05, 0.001, -0.002, 0.01]), camera2world=camera.camera2world)
+
+
+def test_numba_is_what_auto_runs_here_and_names_are_checked():
+    # The test environments install numba (requirements.txt, requirements-floor.txt).
+    assert resolve_kernels('auto') == 'numba' and compiled('numba') and not compiled('numpy')
+    with pytest.raises(RegionError, match='kernels'):
+        TrackerConfig(kernels='cuda')
+
+
+def test_contour_samples_agree_with_numpy(model, cameras):
+    table = build_part_table(model)
+    total = 0
+    for cam in [*cameras, _distorted(cameras[0])]:
+        for pose in _poses(model, 4, seed=7):
+            wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+            ref = render_silhouette(cam, table, wv, spacing_px=2.5, kernels='numpy')
+            out = render_silhouette(cam, table, wv, spacing_px=2.5, kernels='numba')
+            assert out.roi == ref.roi and out.area == ref.area
+            assert np.array_equal(out.labels, ref.labels)
+            assert out.points.shape == ref.points.shape
+            np.testing.assert_allclose(out.points, ref.points, rtol=0, atol=PX_TOL)
+            np.testing.assert_allclose(out.normals, ref.normals, rtol=0, atol=PX_TOL)
+            np.testing.assert_allclose(out.ref_points, ref.ref_points, rtol=0, atol=LINE_TOL)
+            assert np.array_equal(out.parts, ref.parts) and np.array_equal(out.segments, ref.segments)
+            total += ref.points.shape[0]
+    assert total > 500  # the comparison saw real contours
+
+
+def test_forces_and_lines_agree_with_numpy(model, cameras):
+    rng = np.random.default_rng(4)
+    table = build_part_table(model)
+    truth = model.tree.zero_pose()
+    n_forces = 0
+    for cam in [cameras[1], _distorted(cameras[2])]:
+        img = render(model, cam, truth, rng)
+        bins = lab_bins(img, DensityConfig())
+        dens = ColourDensities(len(model.segments), DensityConfig())
+        wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
+        dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment)
+        # An offset crop origin and a pose off the truth: samples leave the crop, shifts are non-zero.
+        crop = bins[5:, 3:]
+        for pose in _poses(model, 3, seed=11):
+            wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+            sil = render_silhouette(cam, table, wv, spacing_px=2.0)
+            for k in (3, 6):
+                ref = contour_forces(sil, crop, (3, 5), dens, ForceConfig(search_samples=k, kernels='numpy'))
+                out = contour_forces(sil, crop, (3, 5), dens, ForceConfig(search_samples=k, kernels='numba'))
+                for name in ('shift', 'weights', 'evidence', 'shifted'):
+                    np.testing.assert_allclose(getattr(out, name), getattr(ref, name), rtol=0, atol=PX_TOL, err_msg=name)
+                assert np.any(np.abs(ref.shift) > 0.5)
+                rows_ref = contour_correspondences(ref, cam, 'numpy')
+                rows_out = contour_correspondences(out, cam, 'numba')
+                np.testing.assert_allclose(rows_out.lines_n, rows_ref.lines_n, rtol=0, atol=LINE_TOL)
+                np.testing.assert_allclose(rows_out.lines_m, rows_ref.lines_m, rtol=0, atol=LINE_TOL)
+                np.testing.assert_array_equal(rows_out.weights, rows_ref.weights)
+                n_forces += ref.n
+    assert n_forces > 300
+
+
+def test_tracker_poses_agree_between_kernels(model, cameras):
+    def truth(i: int) -> Pose:
+        m2w = exp_se3(np.array([0, 0, 0.01 * i, 0.004 * i, 0, 0]))
+        return Pose(m2w, np.array([0.3 * np.sin(0.1 * i), 0.2 * np.sin(0.07 * i), 0.4 * np.sin(0.13 * i)]))
+
+    rng = np.random.default_rng(3)
+    frames = [{c.name: render(model, c, truth(i), rng) for c in cameras} for i in range(6)]
+    results = {}
+    for kernels in ('numpy', 'numba'):
+        tracker = Tracker(model, cameras, TrackerConfig(use_constraints=False, workers=0, kernels=kernels), truth(0))
+        results[kernels] = [tracker.process(f, i * 10_000_000).pose for i, f in enumerate(frames)]
+        tracker.close()
+    pts = np.array([[0, 0, 1.0], [0.45, 0, 1.2], [0.75, 0, 1.2]])
+    for a, b in zip(results['numpy'], results['numba']):
+        pa = model.tree.transform_points(a, [0, 1, 2], pts)
+        pb = model.tree.transform_points(b, [0, 1, 2], pts)
+        assert np.max(np.linalg.norm(pa - pb, axis=1)) * 1e3 < 1e-3
+
+
+def test_cache_dir_falls_back_when_the_install_is_read_only(tmp_path, monkeypatch):
+    blocker = tmp_path / 'file'
+    blocker.write_text('not a directory')
+    monkeypatch.delenv('NUMBA_CACHE_DIR', raising=False)
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path / 'xdg'))
+    # A package directory that cannot hold a __pycache__ (as a read-only colcon install).
+    chosen = set_cache_dir(blocker / 'constrained_mocap_ros' / 'region')
+    assert chosen == str(tmp_path / 'xdg' / 'constrained_mocap_ros' / 'numba')
+    assert (tmp_path / 'xdg' / 'constrained_mocap_ros' / 'numba').is_dir()
+    import os
+
+    assert os.environ['NUMBA_CACHE_DIR'] == chosen
+    # An explicit NUMBA_CACHE_DIR is kept.
+    monkeypatch.setenv('NUMBA_CACHE_DIR', str(tmp_path / 'mine'))
+    assert set_cache_dir(blocker / 'x') is None

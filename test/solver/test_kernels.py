@@ -1,0 +1,53 @@
+"""The compiled normal-equation assembly agrees with numpy (constrained_mocap_ros.kernels).
+
+Tolerance: the same sums in another order, so H and g agree to 1e-9 relative to their largest
+entry; whole solves from the same start agree to 1e-6 mm at every joint.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from constrained_mocap_ros.solver import PoseSolver, SolverConfig, SolverError
+from constrained_mocap_ros.solver.problems import random_pose
+
+from .conftest import SHIPPED, consistent_pose, joint_positions, observe, perturbed
+
+
+@pytest.mark.parametrize('name', SHIPPED)
+def test_normal_equations_agree_with_numpy(models, name):
+    model = models[name]
+    rng = np.random.default_rng(21)
+    truth = consistent_pose(model, rng)
+    corr, _ = observe(model, truth, rng, 400, pixel_noise=0.5)
+    start = perturbed(model, truth, rng)
+    # Correspondences shuffled across segments: the numpy path sorts, the kernel need not.
+    order = rng.permutation(len(corr))
+    corr = type(corr)(corr.segments[order], corr.points[order], corr.lines_n[order], corr.lines_m[order],
+                      corr.weights[order])
+    out = {}
+    for kernels in ('numpy', 'numba'):
+        problem = PoseSolver(model, config=SolverConfig(kernels=kernels)).problem(corr)
+        blocks, _, _ = problem.row_blocks(start)
+        out[kernels] = problem.normal_equations(blocks)
+    (h0, g0), (h1, g1) = out['numpy'], out['numba']
+    assert np.abs(h0).max() > 0 and np.abs(g0).max() > 0
+    np.testing.assert_allclose(h1, h0, rtol=0, atol=1e-9 * np.abs(h0).max())
+    np.testing.assert_allclose(g1, g0, rtol=0, atol=1e-9 * np.abs(g0).max())
+
+
+def test_solves_agree_between_kernels(models):
+    model = models[SHIPPED[0]]
+    rng = np.random.default_rng(5)
+    truth = consistent_pose(model, rng)
+    corr, _ = observe(model, truth, rng, 300, pixel_noise=0.3)
+    start = random_pose(model.tree, rng, around=truth, joint_sigma=0.05, rotation_sigma=0.02, translation_sigma=0.02)
+    poses = [PoseSolver(model, config=SolverConfig(kernels=k, max_iterations=10)).solve(start, corr).pose
+             for k in ('numpy', 'numba')]
+    diff = np.linalg.norm(joint_positions(model, poses[0]) - joint_positions(model, poses[1]), axis=1)
+    assert diff.max() * 1e3 < 1e-6
+
+
+def test_unknown_kernels_name_is_an_error():
+    with pytest.raises(SolverError, match='kernels'):
+        SolverConfig(kernels='gpu')
