@@ -258,6 +258,7 @@ class CameraIngest(Node):
         # capture under a running read() crashed the process (double free in FFmpeg).
         self._sources_lock = threading.Lock()
         self.exit_status = 0
+        self._waiting_since: float | None = time.monotonic() if cfg.wait_for_subscribers > 0 else None
         self.create_timer(1.0 / float(self.rate), self._tick)
         # Own callback group: a saturated frame timer must not starve the diagnostics.
         self.create_timer(
@@ -290,9 +291,25 @@ class CameraIngest(Node):
             return cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         return frame
 
+    def _subscribers_missing(self) -> bool:
+        """True while ``wait_for_subscribers`` is not met on every image topic (and not timed out)."""
+        if self._waiting_since is None:
+            return False
+        need = self.config.wait_for_subscribers
+        have = min(p.get_subscription_count() for p in self.pub_image)
+        waited = time.monotonic() - self._waiting_since
+        if have >= need or waited >= self.config.subscriber_timeout:
+            if have < need:
+                self.get_logger().warning(f'{have} of {need} subscribers after {waited:.1f} s; publishing anyway')
+            else:
+                self.get_logger().info(f'{have} subscriber(s) on every image topic after {waited:.1f} s; publishing')
+            self._waiting_since = None
+            return False
+        return True
+
     def _tick(self) -> None:
         with self._sources_lock:
-            if not self.done.is_set():
+            if not self.done.is_set() and not self._subscribers_missing():
                 self._tick_locked()
 
     def _tick_locked(self) -> None:

@@ -244,7 +244,9 @@ class TrackerNode(Node):
                 history=qos_profile_sensor_data.history,
             )
         self._image_type = 'sensor_msgs/msg/CompressedImage' if cfg.compressed else 'sensor_msgs/msg/Image'
-        if self.camera_names:
+        # With the inputs known the cameras are subscribed once the core is built (in _build), so a
+        # source waiting for subscribers (camera_ingest wait_for_subscribers) finds a ready tracker.
+        if self.camera_names and inputs is None:
             self._subscribe_cameras()
         if inputs is not None:
             try:

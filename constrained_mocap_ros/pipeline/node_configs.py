@@ -249,6 +249,10 @@ class CameraIngestConfig:
         exit_at_eof: Exit when the sources ended (and loop is off).
         reliable: Publish images reliable instead of with sensor-data (best-effort) QoS.
         preload: Decode image-folder frames once at start (keeps file decoding out of benchmarks).
+        wait_for_subscribers: Publish the first frame set only once every image topic has this
+            many subscribers (0: at once); ``run --source`` waits for the tracker, so short
+            sources are not played before it listens.
+        subscriber_timeout: Seconds to wait for them; then publish anyway (logged).
     """
 
     cameras: tuple[str, ...] = ()
@@ -265,6 +269,8 @@ class CameraIngestConfig:
     exit_at_eof: bool = True
     reliable: bool = False
     preload: bool = False
+    wait_for_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
+    subscriber_timeout: float = dataclasses.field(default=60.0, metadata=_range(0.0, 3600.0))
 
     def __post_init__(self) -> None:
         check_field_values(self, what='camera_ingest')

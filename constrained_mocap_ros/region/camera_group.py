@@ -22,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from constrained_mocap_ros.camera import Camera
+from constrained_mocap_ros.kernels import compiled
 from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
@@ -133,6 +134,8 @@ class CameraGroup:
 
             # OpenCV and the larger numpy operations release the GIL: cameras overlap partly.
             self._pool = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix='region')
+        # Load (or compile) the kernels now, not in the first frame.
+        compiled(settings.kernels)
         self._seg_lut = np.full(256, -1, np.intp)
         self._seg_lut[: table.n_parts] = table.part_segment
 

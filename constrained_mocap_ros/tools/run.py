@@ -337,6 +337,8 @@ def run(args: argparse.Namespace) -> int:
             ingest_params = [
                 f'cameras:={_yaml_list(names)}', f'sources:={_yaml_list(sources)}', f'rate:={float(args.fps)}',
                 f'camera_info_urls:={_yaml_list([infos.get(n, "") for n in names])}',
+                # The tracker subscribes once it is up: sources shorter than its start-up are not lost.
+                'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
             ]
             source = pipe.start('camera_ingest', node_command('camera_ingest', ingest_params))
         # Wait for the source to finish (player: bag played and acknowledged), a signal,
