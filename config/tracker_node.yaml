@@ -29,8 +29,8 @@ tracker:
     partial_timeout: 0.3
     # Fewest cameras a partial set needs.
     min_cameras: 1
-    # Frame sets waiting for the worker in live mode.
-    work_queue_size: 2
+    # Frame sets waiting for the worker in live mode (1: only the newest; an older waiting set is dropped, so the tracker never works through stale ones).
+    work_queue_size: 1
     # A camera silent this long is reported stale (s).
     stale_timeout: 1.0
     # Parent frame of the published poses.

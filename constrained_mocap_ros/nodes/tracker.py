@@ -9,9 +9,15 @@ Data flow (callbacks never block):
   wait, tracked with the cameras present and reported);
 * emitted frame sets go to a work queue: in ``mode: replay`` it is unbounded (the
   bag_player paces itself on the acks, so nothing is lost); in ``mode: live`` it holds
-  ``work_queue_size`` sets and the oldest is dropped (and counted) when full;
-* one worker thread decodes and validates the images (encoding, image vs CameraInfo
-  size, NaN calibration), runs the core through :func:`run_core` and publishes.
+  ``work_queue_size`` sets (default 1: only the newest complete set waits) and the oldest is
+  dropped (and counted) when full;
+* a decode thread decodes and validates the images (encoding, image vs CameraInfo
+  size, NaN calibration) and hands the set to the core thread through a one-set slot (live: a
+  newer decoded set replaces a waiting one, counted as dropped; replay: it waits);
+* the core thread runs the core through :func:`run_core` and publishes. In live mode it
+  degrades in the named steps of :mod:`constrained_mocap_ros.pipeline.live` when it does not
+  keep up with the input's frame period and steps back up when it does (logged; counters
+  ``effort_step_down`` / ``effort_step_up`` and ``sets_at_<step>`` on /diagnostics).
 
 Outputs: ``/joint_states`` (sensor_msgs/JointState, every model joint),
 ``/mocap/root_pose`` (geometry_msgs/PoseStamped, model2world), with ``publish_tf`` ``tf_topic``
@@ -81,6 +87,7 @@ from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
 from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_config, declare_parameters, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.pipeline import diagnostics as diag
+from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, apply_effort
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import description_messages, frame_messages, serialized
 from constrained_mocap_ros.bag.topics import (
@@ -97,6 +104,8 @@ from constrained_mocap_ros.bag.topics import (
 from constrained_mocap_ros.sync import FrameGrouper, FrameSet
 
 __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'main', 'run_core']
+
+EFFORT_STEP_INDEX = {name: i for i, name in enumerate(EFFORT_STEPS)}
 
 
 #: QoS of the /mocap/model and /mocap/rig subscriptions: latched (reliable, transient local, last
@@ -191,6 +200,13 @@ class TrackerNode(Node):
         self.counters = collections.Counter()
         self._work: collections.deque[tuple[FrameSet[str], float]] = collections.deque()
         self._work_cv = threading.Condition()
+        #: Decoded sets waiting for the core thread (at most one): (set, queued at, images).
+        self._decoded: collections.deque[tuple[FrameSet[str], float, dict[str, np.ndarray]]] = collections.deque()
+        self._decoded_cv = threading.Condition()
+        self._effort = EffortLadder()
+        self._last_stamp_ns: int | None = None
+        self._period_s: float | None = None
+        self._dropped_seen = 0
         self._latencies: collections.deque[float] = collections.deque(maxlen=200)
         self._pipeline_ms: collections.deque[float] = collections.deque(maxlen=200)
         self._published_times: collections.deque[float] = collections.deque(maxlen=200)
@@ -244,8 +260,8 @@ class TrackerNode(Node):
                 history=qos_profile_sensor_data.history,
             )
         self._image_type = 'sensor_msgs/msg/CompressedImage' if cfg.compressed else 'sensor_msgs/msg/Image'
-        # With the inputs known the cameras are subscribed once the core is built (in _build), so a
-        # source waiting for subscribers (camera_ingest wait_for_subscribers) finds a ready tracker.
+        # With the inputs known the cameras are subscribed once the tracker is ready (_maybe_ready), so
+        # a source waiting for subscribers (camera_ingest wait_for_subscribers) finds it listening.
         if self.camera_names and inputs is None:
             self._subscribe_cameras()
         if inputs is not None:
@@ -276,6 +292,8 @@ class TrackerNode(Node):
             self.create_timer(max(0.005, cfg.partial_timeout / 4), self._poll_sync, clock=steady, callback_group=timers)
         self.create_timer(0.05, self._maybe_ready, clock=steady, callback_group=timers)
         self._stop = threading.Event()
+        self._decoder = threading.Thread(target=self._decode_loop, name='tracker_decode', daemon=True)
+        self._decoder.start()
         self._worker = threading.Thread(target=self._work_loop, name='tracker_worker', daemon=True)
         self._worker.start()
 
@@ -331,8 +349,8 @@ class TrackerNode(Node):
         self._marker_cache = marker_geometry(inputs.model)
         self._rebuild = None  # the core was just built from the current parameters
         if self.sync is None:
+            # Subscribed in _maybe_ready, once the outputs are listened to (wait_for_output_subscribers).
             self.camera_names = tuple(c.name for c in cameras)
-            self._subscribe_cameras()
         self._build_error = ''
         self._publish_description(inputs)
         self.core = core  # last: from here on frame sets are tracked
@@ -544,10 +562,16 @@ class TrackerNode(Node):
             self._work_cv.notify()
 
     def _maybe_ready(self) -> None:
-        if self._ready_sent or self.pub_ack is None or self.core is None:
+        if self.core is None or (self._ready_sent and self.sync is not None):
             return
         need = self.node_cfg.wait_for_output_subscribers
         if need and any(pub.get_subscription_count() < need for pub in self._ready_publishers):
+            return
+        if self.sync is None:
+            # The cameras are subscribed only now: a source waiting for subscribers (camera_ingest
+            # wait_for_subscribers) starts when the core is built and the outputs are listened to.
+            self._subscribe_cameras()
+        if self._ready_sent or self.pub_ack is None:
             return
         self._ready_sent = True
         self.pub_ack.publish(Header(frame_id='ready'))
@@ -558,7 +582,9 @@ class TrackerNode(Node):
             self.pub_ack.publish(Header(stamp=ns_to_time(stamp_ns), frame_id=what))
 
     # ------------------------------------------------------------------ worker
-    def _work_loop(self) -> None:
+    def _decode_loop(self) -> None:
+        """Decode thread: work queue -> decoded images -> the core thread's one-set slot."""
+        live = self.node_cfg.mode == 'live'
         while not self._stop.is_set():
             with self._work_cv:
                 while not self._work and not self._stop.is_set():
@@ -567,7 +593,37 @@ class TrackerNode(Node):
                     return
                 frame_set, queued_at = self._work.popleft()
             try:
-                self._process(frame_set, queued_at)
+                images = self._decode_set(frame_set)
+            except Exception as err:  # noqa: BLE001 - survive anything one frame set does
+                if self._stop.is_set() or not self.context.ok():
+                    return
+                self.counters['processing_errors'] += 1
+                self.get_logger().error(f'frame set {frame_set.stamp_ns} not decodable: {err!r}')
+                self._ack(frame_set.stamp_ns, 'dropped')
+                continue
+            with self._decoded_cv:
+                if live:
+                    while self._decoded:  # the core thread is busy: the newer set replaces the waiting one
+                        old = self._decoded.popleft()[0]
+                        self.counters['sets_dropped'] += 1
+                        self._ack(old.stamp_ns, 'dropped')
+                else:
+                    while self._decoded and not self._stop.is_set():
+                        self._decoded_cv.wait(timeout=0.1)
+                self._decoded.append((frame_set, queued_at, images))
+                self._decoded_cv.notify_all()
+
+    def _work_loop(self) -> None:
+        while not self._stop.is_set():
+            with self._decoded_cv:
+                while not self._decoded and not self._stop.is_set():
+                    self._decoded_cv.wait(timeout=0.1)
+                if self._stop.is_set():
+                    return
+                frame_set, queued_at, images = self._decoded.popleft()
+                self._decoded_cv.notify_all()
+            try:
+                self._process(frame_set, queued_at, images)
             except Exception as err:  # noqa: BLE001 - survive anything one frame set does
                 if self._stop.is_set() or not self.context.ok():
                     return  # shutting down: publishing fails, nothing to report
@@ -578,8 +634,8 @@ class TrackerNode(Node):
 
     @property
     def queue_depth(self) -> int:
-        """Frame sets waiting for the worker."""
-        return len(self._work)
+        """Frame sets waiting for the decode and core threads."""
+        return len(self._work) + len(self._decoded)
 
     def _decode(self, name: str, raw: bytes) -> np.ndarray | None:
         from constrained_mocap_ros.bag import rgb_from_msg
@@ -609,12 +665,8 @@ class TrackerNode(Node):
             return None
         return rgb
 
-    def _process(self, frame_set: FrameSet[str], queued_at: float) -> None:
-        if self._rebuild is not None:
-            values, self._rebuild = self._rebuild, None
-            pose = getattr(self.core, 'pose', self.initial_pose)
-            old, self.core = self.core, build_core(self.model, self.cameras, values, pose)
-            close_core(old)
+    def _decode_set(self, frame_set: FrameSet[str]) -> dict[str, np.ndarray]:
+        """The usable images of a frame set (decode thread), counting what is missing or partial."""
         images: dict[str, np.ndarray] = {}
         for name, raw in frame_set.messages.items():
             rgb = self._decode(name, raw)
@@ -630,6 +682,16 @@ class TrackerNode(Node):
                 self.get_logger().warning(f'frame set without {list(frame_set.missing)}: tracking with the others')
         if len(images) < len(self.camera_names):
             self.counters['sets_incomplete'] += 1
+        return images
+
+    def _process(self, frame_set: FrameSet[str], queued_at: float, images: dict[str, np.ndarray]) -> None:
+        if self._rebuild is not None:
+            values, self._rebuild = self._rebuild, None
+            pose = getattr(self.core, 'pose', self.initial_pose)
+            old, self.core = self.core, build_core(self.model, self.cameras, values, pose)
+            close_core(old)
+            if self._effort.step:
+                self._apply_effort()
         stamp = frame_set.stamp_ns
         if self.node_cfg.dry_run:
             result = self._last_result
@@ -645,6 +707,36 @@ class TrackerNode(Node):
         self._last_result = result
         self.counters['sets_tracked'] += 1
         self._ack(stamp, 'done')
+        if self.node_cfg.mode == 'live':
+            self._keep_up(stamp, done - queued_at)
+
+    def _keep_up(self, stamp_ns: int, process_s: float) -> None:
+        """Live: step the effort down when behind the input's frame period, back up when in time."""
+        if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
+            # Stamp difference of consecutive tracked sets over the sets dropped between them.
+            dropped = self.counters['sets_dropped'] - self._dropped_seen
+            gap = (stamp_ns - self._last_stamp_ns) / 1e9 / (1 + dropped)
+            self._period_s = gap if self._period_s is None else 0.9 * self._period_s + 0.1 * gap
+        dropped = self.counters['sets_dropped'] - self._dropped_seen
+        self._dropped_seen = self.counters['sets_dropped']
+        self._last_stamp_ns = stamp_ns
+        step = self._effort.name
+        self.counters[f'sets_at_{step}'] += 1
+        changed = self._effort.update(process_s, self._period_s, dropped)
+        if changed is not None:
+            down = self._effort.step > EFFORT_STEP_INDEX[step]
+            self.counters['effort_step_down' if down else 'effort_step_up'] += 1
+            self._apply_effort()
+            self.get_logger().info(
+                f'effort {step} -> {changed}: {process_s * 1e3:.0f} ms per set, input period '
+                f'{(self._period_s or 0) * 1e3:.0f} ms, {dropped} set(s) dropped'
+            )
+
+    def _apply_effort(self) -> None:
+        from constrained_mocap_ros.region import TrackerConfig
+
+        if self.core is not None:
+            apply_effort(self.core, TrackerConfig.from_mapping(self.core_values, source='tracker parameters'), self._effort.name)
 
     # ------------------------------------------------------------------ outputs
     def _publish_description(self, inputs: Any) -> None:
@@ -718,6 +810,9 @@ class TrackerNode(Node):
         self._stop.set()
         with self._work_cv:
             self._work_cv.notify_all()
+        with self._decoded_cv:
+            self._decoded_cv.notify_all()
+        self._decoder.join(timeout=5.0)
         self._worker.join(timeout=5.0)
         close_core(self.core)
         closing_logger(self).info(f'tracker totals: {dict(self.counters)}')

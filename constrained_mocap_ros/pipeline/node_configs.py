@@ -70,7 +70,8 @@ class TrackerNodeConfig:
         slop: Largest stamp spread inside a frame set (s).
         partial_timeout: Wait for a late camera before tracking without it (s); 0 = never.
         min_cameras: Fewest cameras a partial set needs.
-        work_queue_size: Frame sets waiting for the worker in live mode.
+        work_queue_size: Frame sets waiting for the worker in live mode (1: only the newest;
+            an older waiting set is dropped, so the tracker never works through stale ones).
         stale_timeout: A camera silent this long is reported stale (s).
         world_frame: Parent frame of the published poses.
         publish_tf: Publish the poses as transforms (tf_topic, and /tf where tf2_msgs is
@@ -106,7 +107,7 @@ class TrackerNodeConfig:
     slop: float = dataclasses.field(default=DEFAULT_SLOP_S, metadata=_range(0.0, 10.0))
     partial_timeout: float = dataclasses.field(default=DEFAULT_PARTIAL_TIMEOUT_S, metadata=_range(0.0, 60.0))
     min_cameras: int = dataclasses.field(default=1, metadata=_range(1, 64))
-    work_queue_size: int = dataclasses.field(default=2, metadata=_range(1, 1000))
+    work_queue_size: int = dataclasses.field(default=1, metadata=_range(1, 1000))
     stale_timeout: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     world_frame: str = 'world'
     publish_tf: bool = True

@@ -1,0 +1,104 @@
+"""Live tracking that keeps up: named effort steps taken when behind, left when caught up.
+
+A live tracker that falls behind must not queue frame sets (the tracker node keeps only the newest
+one); it must also spend less per set until it keeps up again. :class:`EffortLadder` decides the
+step from what the node measures per tracked set (its processing time against the input's frame
+period, and whether sets were dropped meanwhile), with hysteresis so it does not flicker:
+
+===================  ========================================================================
+step                 tracker settings (overrides of the node's TrackerConfig)
+===================  ========================================================================
+``full``             as configured
+``fewer_iterations`` ``iterations`` halved (at least ``min_iterations``, at least 2)
+``no_limb_search``   and no limb hypothesis search
+``render_once``      and silhouettes rendered once per pyramid level (``silhouette_every``)
+===================  ========================================================================
+
+Every override is a field the tracker reads per frame, so a step change needs no rebuild (the
+colour densities, the velocity and the worker processes are kept): :func:`apply_effort` replaces
+the tracker's ``config`` by the configured one with the step's overrides.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+__all__ = ['EFFORT_STEPS', 'EffortLadder', 'apply_effort', 'effort_overrides']
+
+#: The steps, least degraded first.
+EFFORT_STEPS = ('full', 'fewer_iterations', 'no_limb_search', 'render_once')
+
+
+def effort_overrides(config: Any, step: str) -> dict[str, Any]:
+    """The TrackerConfig fields that ``step`` changes, from the configured ``config``.
+
+    Raises:
+        ValueError: ``step`` is not one of :data:`EFFORT_STEPS`.
+    """
+    if step not in EFFORT_STEPS:
+        msg = f'effort step {step!r} is not one of {EFFORT_STEPS}'
+        raise ValueError(msg)
+    level = EFFORT_STEPS.index(step)
+    out: dict[str, Any] = {}
+    if level >= 1:
+        iterations = max(2, config.min_iterations, config.iterations // 2)
+        out['iterations'] = min(iterations, config.iterations)
+        out['min_iterations'] = min(config.min_iterations, out['iterations'])
+    if level >= 2:
+        out['limb_search'] = False
+    if level >= 3:
+        out['silhouette_every'] = max(config.silhouette_every, out['iterations'])
+    return out
+
+
+def apply_effort(tracker: Any, config: Any, step: str) -> None:
+    """Set ``tracker.config`` to the configured ``config`` with ``step``'s overrides."""
+    tracker.config = replace(config, **effort_overrides(config, step))
+
+
+@dataclass
+class EffortLadder:
+    """Which effort step a live tracker runs at.
+
+    Attributes:
+        headroom: a set counts as "in time" when it took at most this fraction of the frame period.
+        behind_after: consecutive late sets (or one with dropped sets) before one step down.
+        recover_after: consecutive in-time sets before one step back up.
+        step: index into :data:`EFFORT_STEPS` (0: full).
+    """
+
+    headroom: float = 0.8
+    behind_after: int = 2
+    recover_after: int = 30
+    step: int = 0
+    _late: int = 0
+    _in_time: int = 0
+
+    @property
+    def name(self) -> str:
+        """The current step's name."""
+        return EFFORT_STEPS[self.step]
+
+    def update(self, process_s: float, period_s: float | None, dropped: int) -> str | None:
+        """Account for one tracked set; returns the new step's name when the step changed.
+
+        Args:
+            process_s: time the set took from its arrival to the published result (s).
+            period_s: the input's frame period (s); None: unknown yet (no change).
+            dropped: frame sets dropped since the previous tracked one.
+        """
+        if period_s is None or period_s <= 0:
+            return None
+        late = dropped > 0 or process_s > period_s
+        in_time = dropped == 0 and process_s <= self.headroom * period_s
+        self._late = self._late + 1 if late else 0
+        self._in_time = self._in_time + 1 if in_time else 0
+        if (dropped > 0 or self._late >= self.behind_after) and self.step < len(EFFORT_STEPS) - 1:
+            self.step += 1
+            self._late = self._in_time = 0
+            return self.name
+        if self._in_time >= self.recover_after and self.step > 0:
+            self.step -= 1
+            self._late = self._in_time = 0
+            return self.name
+        return None

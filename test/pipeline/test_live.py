@@ -1,0 +1,49 @@
+"""The live effort ladder: named steps down when behind, back up when in time (pipeline/live.py)."""
+from __future__ import annotations
+
+import pytest
+
+from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, apply_effort, effort_overrides
+from constrained_mocap_ros.region import TrackerConfig
+
+
+def test_steps_down_when_behind_and_recovers_when_in_time():
+    ladder = EffortLadder(behind_after=2, recover_after=5)
+    period = 0.010
+    assert ladder.update(0.005, None, 0) is None  # period unknown: no decision
+    assert ladder.update(0.012, period, 0) is None  # one late set is not yet "behind"
+    assert ladder.update(0.012, period, 0) == 'fewer_iterations'
+    assert ladder.update(0.009, period, 3) == 'no_limb_search'  # dropped sets: at once
+    assert ladder.update(0.009, period, 1) == 'render_once'
+    assert ladder.update(0.030, period, 5) is None  # the last step holds
+    # A set inside the period but above the headroom neither degrades nor counts toward recovery.
+    for _ in range(10):
+        assert ladder.update(0.0095, period, 0) is None
+    changes = [ladder.update(0.004, period, 0) for _ in range(15)]
+    assert [c for c in changes if c] == ['no_limb_search', 'fewer_iterations', 'full']
+    assert changes.index('no_limb_search') == 4 and ladder.name == 'full'
+
+
+def test_each_step_cuts_per_frame_work_and_keeps_the_rest():
+    cfg = TrackerConfig(iterations=6, min_iterations=2, silhouette_every=3)
+    assert effort_overrides(cfg, 'full') == {}
+    assert effort_overrides(cfg, 'fewer_iterations') == {'iterations': 3, 'min_iterations': 2}
+    assert effort_overrides(cfg, 'no_limb_search') == {'iterations': 3, 'min_iterations': 2, 'limb_search': False}
+    last = effort_overrides(cfg, EFFORT_STEPS[-1])
+    assert last['silhouette_every'] == 3 and last['iterations'] == 3
+    # Never more iterations than configured, and a valid TrackerConfig at every step.
+    tiny = TrackerConfig(iterations=1, min_iterations=1)
+    for step in EFFORT_STEPS:
+        out = effort_overrides(tiny, step)
+        assert out.get('iterations', 1) == 1
+
+    class Core:
+        config = cfg
+
+    core = Core()
+    apply_effort(core, cfg, 'no_limb_search')
+    assert core.config.iterations == 3 and not core.config.limb_search and core.config.band_px == cfg.band_px
+    apply_effort(core, cfg, 'full')
+    assert core.config == cfg
+    with pytest.raises(ValueError, match='effort step'):
+        effort_overrides(cfg, 'turbo')
