@@ -1,15 +1,21 @@
 """``constrained-mocap bench-nodes``: end-to-end latency and sustained rate of the node pipeline over DDS.
 
 For each camera count (4: lab4 rig + cyclist, 7: outdoor7 rig + snowboarder) and each
-mode, it runs camera_ingest (image folders in lockstep, stamped with the current time,
-looping) -> tracker (``mode: live``, drops the oldest sets when behind) -> recorder as
-separate processes on loopback DDS for ``--seconds``, then reads the recorded bag:
+mode, it runs camera_ingest (image folders in lockstep, stamped with the current time, played
+once in order) -> tracker (``mode: live``: works on the newest set, drops older ones, degrades
+when behind) -> recorder as separate processes on loopback DDS, then reads the recorded bag:
 
+* the frames are a synthetic bag rendered at the ingest rate (``--fps``) with
+  ``fps * (warmup + seconds) + 1`` frame sets, so the motion is played as recorded, at its speed,
+  without looping;
 * latency: recorder receive time of each ``/joint_states`` minus its header stamp
-  (the images' ingest time), i.e. image stamp -> result delivered to a subscriber (ms);
-* sustained rate: ``/joint_states`` messages per second after the warm-up;
-* dropped / partial frame sets and the tracker's own latency from its last
-  ``/diagnostics``.
+  (the images' ingest time), i.e. image stamp -> result delivered to a subscriber (ms; median, p95);
+* tracked rate: ``/joint_states`` messages per second after the warm-up; dropped sets: frame sets
+  published minus sets tracked (the ingest's ``/cam0/camera_info`` stamps count what was published);
+* live MPJPE: every tracked set is matched to its frame (k-th published set = k-th frame of the bag)
+  and compared with the bag's ground truth (mm, joint centres);
+* tracker RSS: resident memory of the tracker process and its camera workers at the end (MB);
+* the tracker's own latency from its last ``/diagnostics``.
 
 Modes: ``core`` runs the real tracker core; ``transport`` runs the tracker node with
 ``dry_run`` (decode + validate + sync, no core), which bounds what DDS and the node
@@ -54,7 +60,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--fps', type=float, default=30.0, help='ingest rate (Hz, default 30)')
     p.add_argument('--seconds', type=float, default=10.0, help='measured time per run (s, default 10)')
     p.add_argument('--warmup', type=float, default=3.0, help='seconds ignored at the start (default 3)')
-    p.add_argument('--frames', type=int, default=20, help='distinct frames per camera (looped, default 20)')
+    p.add_argument('--frames', type=int, default=0,
+                   help='frame sets to render and play (default: fps * (warmup + seconds) + 1)')
     p.add_argument('--bag', help='synthetic bag to take frames from (default: render one, else noise)')
     p.add_argument('--qos', choices=['reliable', 'best_effort'], default='reliable',
                    help='image QoS of ingest and tracker (default reliable)')
@@ -72,7 +79,8 @@ def _env() -> dict[str, str]:
     return env
 
 
-def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, work: Path) -> tuple[Path, str]:
+def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, work: Path,
+            fps: float = 100.0) -> tuple[Path, str]:
     """Write per-camera PNG folders; return (rig yaml path, image source description).
 
     With a synthetic bag, also writes ``initial_pose_<n>.yaml`` (its first ground-truth pose) for
@@ -92,19 +100,14 @@ def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, wo
     bag_path = Path(bag) if bag else None
     if bag_path is None:
         try:
-            from constrained_mocap_ros.tools import synth
+            from dataclasses import replace
 
-            parser = argparse.ArgumentParser()
-            synth.add_parser(parser.add_subparsers())
+            from constrained_mocap_ros.synth.scene import synthesize
+
             bag_path = work / f'synth_{n_cams}'
-            args = parser.parse_args(['synth', '--scene', scene, '--frames', str(frames), '--resolution',
-                                      f'{size[0]}x{size[1]}', '--out', str(bag_path), '--json'])
-            with open(os.devnull, 'w') as sink:
-                old, sys.stdout = sys.stdout, sink
-                try:
-                    synth.run(args)
-                finally:
-                    sys.stdout = old
+            # The rig's rate is the ingest rate: the motion plays at its recorded speed.
+            at_fps = replace(load_rig(rig_name), cameras=tuple(replace(c, rate_hz=float(fps)) for c in load_rig(rig_name).cameras))
+            synthesize(scene, at_fps, frames, size, bag_path, seed=1)
         except Exception as err:  # noqa: BLE001 - fall back to noise, and say so
             print(f'[bench-nodes] synthetic frames unavailable ({err!r}); using noise', file=sys.stderr)
             bag_path = None
@@ -175,7 +178,12 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
         return proc
 
     folders = [str(work / 'frames' / str(n_cams) / n) for n in names]
-    start('recorder', _node('recorder', [f'output:={out}', "topics:=['/joint_states', '/diagnostics']"]))
+    # cam0's CameraInfo (same stamp as its image) counts and stamps the published sets.
+    from constrained_mocap_ros.camera import load_rig, write_calibration
+
+    info = write_calibration(work / f'cam0_{n_cams}.yaml', load_rig(str(rig_path)).cameras[0])
+    start('recorder', _node('recorder', [
+        f'output:={out}', "topics:=['/joint_states', '/mocap/tf', '/diagnostics', '/cam0/camera_info']"]))
     initial = work / f'initial_pose_{n_cams}.yaml'
     start('tracker', _node('tracker', [
         f'model:={model}', f'rig:={rig_path}', 'mode:=live', "ack_topic:=''", 'marker_every:=0',
@@ -186,9 +194,20 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     time.sleep(4.0)  # let the tracker load the model and build its core
     ingest = start('camera_ingest', _node('camera_ingest', [
         f"cameras:=[{', '.join(repr(n) for n in names)}]", f"sources:=[{', '.join(repr(f) for f in folders)}]",
-        f'rate:={float(args.fps)}', 'loop:=true', f'reliable:={"true" if args.qos == "reliable" else "false"}', 'preload:=true',
+        f'rate:={float(args.fps)}', 'loop:=false', 'exit_at_eof:=false',
+        f'reliable:={"true" if args.qos == "reliable" else "false"}', 'preload:=true',
+        f"camera_info_urls:=[{', '.join(repr(str(info) if i == 0 else '') for i in range(n_cams))}]",
+        'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
     ]))
-    time.sleep(args.warmup + args.seconds)
+    # The measured time starts when the ingest publishes (it waits for the tracker's subscriptions).
+    ingest_log = logs / f'camera_ingest_{n_cams}_{mode}.log'
+    deadline = time.monotonic() + 120.0
+    while time.monotonic() < deadline and ingest.poll() is None:
+        if 'publishing anyway' in ingest_log.read_text() or 'on every image topic' in ingest_log.read_text():
+            break
+        time.sleep(0.2)
+    time.sleep(args.warmup + args.seconds + 2.0)
+    rss_mb = _rss_mb(procs[1].pid)
     for proc in [ingest, *procs[:2][::-1]]:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
@@ -197,18 +216,20 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
             except subprocess.TimeoutExpired:
                 proc.kill()
     ts = typestore()
-    lat, recv = [], []
+    lat, recv, published = [], [], []
     last_diag: dict[str, str] = {}
     ingest_diag: dict[str, str] = {}
     with Reader(out) as reader:
         t_first = None
         for conn, t_recv, raw in reader.messages():
             msg = ts.deserialize_cdr(raw, conn.msgtype)
-            if conn.topic == '/joint_states':
+            if conn.topic == '/cam0/camera_info':
+                published.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+            elif conn.topic == '/joint_states':
                 stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
                 recv.append(t_recv)
                 lat.append((t_recv - stamp) / 1e6)
-            else:
+            elif conn.topic == '/diagnostics':
                 for status in msg.status:
                     if status.name == 'tracker: pipeline':
                         last_diag = {kv.key: kv.value for kv in status.values}
@@ -236,7 +257,60 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
             result.setdefault('tracker_diagnostics', {})[key] = last_diag[key]
     if ingest_diag:
         result['ingest'] = {k: ingest_diag[k] for k in ('read_ms', 'publish_ms') if k in ingest_diag}
+    result['sets_published'] = len(published)
+    result['sets_tracked'] = len(recv)
+    result['sets_dropped'] = max(0, len(published) - len(recv))
+    result['tracker_rss_mb'] = rss_mb
+    if mode == 'core' and published and recv:
+        result['mpjpe_mm'] = _live_mpjpe(out, published, work / f'synth_{n_cams}')
     return result
+
+
+def _rss_mb(pid: int) -> float:
+    """Resident memory (MB) of process ``pid`` and its direct children (the camera workers)."""
+    pids = [pid]
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            pids.append(int(stat.parent.name))
+    total = 0
+    for p in pids:
+        try:
+            for line in Path(f'/proc/{p}/status').read_text().splitlines():
+                if line.startswith('VmRSS:'):
+                    total += int(line.split()[1])
+        except OSError:
+            continue
+    return round(total / 1024, 1)
+
+
+def _live_mpjpe(result_bag: Path, published: list[int], truth_bag: Path) -> float | None:
+    """MPJPE (mm) of the recorded live poses against the bag's truth: k-th published set = frame k."""
+    from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
+    from constrained_mocap_ros.bag.poses import read_pose_track
+    from constrained_mocap_ros.eval.metrics import joint_position_errors_mm
+    from constrained_mocap_ros.model.loader import load_model_text
+
+    if not truth_bag.is_dir():
+        return None
+    with BagReader(truth_bag) as reader:
+        model = load_model_text(reader.description()[0], source=f'{truth_bag}:/mocap/model')
+    truth = read_pose_track(truth_bag, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
+    live = read_pose_track(result_bag, model, joint_topic='/joint_states', tf_topic='/tf')
+    frame_of = {stamp: k for k, stamp in enumerate(sorted(published))}
+    truth_stamps = sorted(truth)
+    est, ref = [], []
+    for stamp, pose in live.items():
+        k = frame_of.get(stamp)
+        if k is not None and k < len(truth_stamps):
+            est.append(pose)
+            ref.append(truth[truth_stamps[k]])
+    if not est:
+        return None
+    return round(float(np.mean(joint_position_errors_mm(model, est, ref))), 2)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -246,19 +320,20 @@ def run(args: argparse.Namespace) -> int:
     results = []
     with tempfile.TemporaryDirectory(prefix='bench_nodes_') as tmp:
         work = Path(tmp)
+        frames = int(args.frames) or int(np.ceil(args.fps * (args.warmup + args.seconds))) + 1
         for n in args.cameras:
-            rig_path, source = _frames(n, size, args.frames, args.bag, work)
+            rig_path, source = _frames(n, size, frames, args.bag, work, fps=args.fps)
             for mode in args.modes:
                 res = _one_run(n, mode, rig_path, args, work)
                 res['images'] = source
                 results.append(res)
                 print(json.dumps(res), file=sys.stderr)
-    print(f'{"cams":>4} {"mode":>9} {"rate Hz":>8} {"lat mean":>9} {"p95":>7} {"dropped":>8}  images')
+    print(f'{"cams":>4} {"mode":>9} {"rate Hz":>8} {"lat p50":>8} {"p95":>7} {"dropped":>12} {"RSS MB":>7} {"MPJPE":>6}  images')
     for r in results:
         lat = r.get('latency_ms', {})
-        diag = r.get('tracker_diagnostics', {})
-        print(f'{r["cameras"]:>4} {r["mode"]:>9} {r.get("rate_hz", float("nan")):>8} {lat.get("mean", float("nan")):>9} '
-              f'{lat.get("p95", float("nan")):>7} {diag.get("sets_dropped", "?"):>8}  {r["images"]}')
+        dropped = f'{r["sets_dropped"]}/{r["sets_published"]}'
+        print(f'{r["cameras"]:>4} {r["mode"]:>9} {r.get("rate_hz", float("nan")):>8} {lat.get("p50", float("nan")):>8} '
+              f'{lat.get("p95", float("nan")):>7} {dropped:>12} {r["tracker_rss_mb"]:>7} {r.get("mpjpe_mm", "-")!s:>6}  {r["images"]}')
     Path(args.json_out).write_text(json.dumps({'benchmark': 'bench-nodes', 'results': results}, indent=2), encoding='utf-8')
     print(f'wrote {args.json_out}')
     return 0
