@@ -245,7 +245,8 @@ class CameraIngest(Node):
             if self.compressed
             else []
         )
-        self.pub_info = [self.create_publisher(CameraInfo, camera_info_topic(n), qos_profile_sensor_data) for n in names]
+        # CameraInfo has the images' QoS: with reliable images a subscriber sees every set's info too.
+        self.pub_info = [self.create_publisher(CameraInfo, camera_info_topic(n), qos) for n in names]
         self.frames = 0
         # Video-time stamps (files and folders only): node clock at the first set + video time.
         self._video_time = all(src.kind != 'device' for src in self.sources)

@@ -261,8 +261,13 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     result['sets_tracked'] = len(recv)
     result['sets_dropped'] = max(0, len(published) - len(recv))
     result['tracker_rss_mb'] = rss_mb
+    sent = int(last_diag.get('sets_tracked', 0)) + int(last_diag.get('sets_dropped', 0))
     if mode == 'core' and published and recv:
-        result['mpjpe_mm'] = _live_mpjpe(out, published, work / f'synth_{n_cams}')
+        # The k-th published set is frame k only if every set's CameraInfo was recorded.
+        if len(published) == sent:
+            result['mpjpe_mm'] = _live_mpjpe(out, published, work / f'synth_{n_cams}')
+        else:
+            result['mpjpe_note'] = f'{len(published)} CameraInfo recorded for {sent} sets: frames not matched'
     return result
 
 
