@@ -582,16 +582,25 @@ class TrackerNode(Node):
             self.pub_ack.publish(Header(stamp=ns_to_time(stamp_ns), frame_id=what))
 
     # ------------------------------------------------------------------ worker
+    def _take(self, cv: threading.Condition, queue: collections.deque) -> Any:
+        """The oldest item of ``queue`` (guarded by ``cv``) once there is one; None when stopping."""
+        with cv:
+            while not queue and not self._stop.is_set():
+                cv.wait(timeout=0.1)
+            if self._stop.is_set():
+                return None
+            item = queue.popleft()
+            cv.notify_all()
+            return item
+
     def _decode_loop(self) -> None:
         """Decode thread: work queue -> decoded images -> the core thread's one-set slot."""
         live = self.node_cfg.mode == 'live'
         while not self._stop.is_set():
-            with self._work_cv:
-                while not self._work and not self._stop.is_set():
-                    self._work_cv.wait(timeout=0.1)
-                if self._stop.is_set():
-                    return
-                frame_set, queued_at = self._work.popleft()
+            item = self._take(self._work_cv, self._work)
+            if item is None:
+                return
+            frame_set, queued_at = item
             try:
                 images = self._decode_set(frame_set)
             except Exception as err:  # noqa: BLE001 - survive anything one frame set does
@@ -615,13 +624,10 @@ class TrackerNode(Node):
 
     def _work_loop(self) -> None:
         while not self._stop.is_set():
-            with self._decoded_cv:
-                while not self._decoded and not self._stop.is_set():
-                    self._decoded_cv.wait(timeout=0.1)
-                if self._stop.is_set():
-                    return
-                frame_set, queued_at, images = self._decoded.popleft()
-                self._decoded_cv.notify_all()
+            item = self._take(self._decoded_cv, self._decoded)
+            if item is None:
+                return
+            frame_set, queued_at, images = item
             try:
                 self._process(frame_set, queued_at, images)
             except Exception as err:  # noqa: BLE001 - survive anything one frame set does

@@ -32,7 +32,11 @@ def test_every_shared_field_name_takes_the_tracker_value(part):
 def test_the_parts_get_the_tracker_settings():
     assert CHANGED.group_settings().density == CHANGED.density_config() == DensityConfig(
         density_bins=12, l_bins=4, forgetting=0.5, band_px=14)
-    assert CHANGED.force_config() == ForceConfig(search_samples=7, sample_step_px=0.5)
+    assert CHANGED.force_config() == ForceConfig(search_samples=7, sample_step_px=0.5, kernels='auto')
+    # The kernel choice reaches every part that has compiled kernels.
+    numpy_only = TrackerConfig(kernels='numpy')
+    assert numpy_only.force_config().kernels == numpy_only.group_settings().kernels == 'numpy'
+    assert numpy_only.solver_config([]).kernels == 'numpy'
     assert CHANGED.force_config(2.0).search_samples == 14
     assert TrackerConfig(search_samples=1).force_config(0.2).search_samples == 1
     assert CHANGED.limb_search_config().limb_search_deltas == (0.2, 0.5)
