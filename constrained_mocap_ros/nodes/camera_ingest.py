@@ -297,7 +297,9 @@ class CameraIngest(Node):
         if self._waiting_since is None:
             return False
         need = self.config.wait_for_subscribers
-        have = min(p.get_subscription_count() for p in self.pub_image)
+        # Image topics, and the CameraInfo topics of calibrated cameras (their info is published).
+        pubs = [*self.pub_image, *(p for p, cam in zip(self.pub_info, self.cameras) if cam is not None)]
+        have = min(p.get_subscription_count() for p in pubs)
         waited = time.monotonic() - self._waiting_since
         if have >= need or waited >= self.config.subscriber_timeout:
             if have < need:

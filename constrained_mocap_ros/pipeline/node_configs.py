@@ -250,8 +250,8 @@ class CameraIngestConfig:
         exit_at_eof: Exit when the sources ended (and loop is off).
         reliable: Publish images reliable instead of with sensor-data (best-effort) QoS.
         preload: Decode image-folder frames once at start (keeps file decoding out of benchmarks).
-        wait_for_subscribers: Publish the first frame set only once every image topic has this
-            many subscribers (0: at once); ``run --source`` waits for the tracker, so short
+        wait_for_subscribers: Publish the first frame set only once every image topic (and the
+            CameraInfo topic of every calibrated camera) has this many subscribers (0: at once); ``run --source`` waits for the tracker, so short
             sources are not played before it listens.
         subscriber_timeout: Seconds to wait for them; then publish anyway (logged).
     """

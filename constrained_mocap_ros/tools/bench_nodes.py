@@ -183,7 +183,9 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
 
     info = write_calibration(work / f'cam0_{n_cams}.yaml', load_rig(str(rig_path)).cameras[0])
     start('recorder', _node('recorder', [
-        f'output:={out}', "topics:=['/joint_states', '/mocap/tf', '/diagnostics', '/cam0/camera_info']"]))
+        # log_time receive: the bag time is the arrival, so bag time - header stamp is the latency.
+        f'output:={out}', "topics:=['/joint_states', '/mocap/tf', '/diagnostics', '/cam0/camera_info']",
+        'log_time:=receive']))
     initial = work / f'initial_pose_{n_cams}.yaml'
     start('tracker', _node('tracker', [
         f'model:={model}', f'rig:={rig_path}', 'mode:=live', "ack_topic:=''", 'marker_every:=0',
