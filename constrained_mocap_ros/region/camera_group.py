@@ -22,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from constrained_mocap_ros.camera import Camera
+from constrained_mocap_ros.kernels import compiled
 from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
@@ -53,6 +54,7 @@ class GroupSettings:
         threads: worker threads for this group's cameras (1: none).
         reference_focal_px: focal length the px settings are given at; each camera scales them
             by ``fx / reference_focal_px`` (:mod:`.pixel_scale`; 0: not scaled).
+        kernels: compiled or numpy silhouettes, forces and back-projection (:mod:`constrained_mocap_ros.kernels`).
     """
 
     density: DensityConfig
@@ -62,6 +64,7 @@ class GroupSettings:
     density_level: int
     threads: int = 1
     reference_focal_px: float = 0.0
+    kernels: str = 'numpy'
 
 
 @dataclass
@@ -139,6 +142,8 @@ class CameraGroup:
 
             # OpenCV and the larger numpy operations release the GIL: cameras overlap partly.
             self._pool = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix='region')
+        # Load (or compile) the kernels now, not in the first frame.
+        compiled(settings.kernels)
         self._seg_lut = np.full(256, -1, np.intp)
         self._seg_lut[: table.n_parts] = table.part_segment
 
@@ -246,7 +251,8 @@ class CameraGroup:
             if wv is not None or sil is None:
                 verts = wv if wv is not None else self.table.posed_vertices(seg2world)
                 spacing = scaled_px(self.settings.contour_spacing_px, self.pixel_scale[name], MIN_SPACING_PX)
-                sil = render_silhouette(view.camera, self.table, verts, spacing_px=spacing, clip_roi=view.crop)
+                sil = render_silhouette(view.camera, self.table, verts, spacing_px=spacing, clip_roi=view.crop,
+                                        kernels=self.settings.kernels)
                 self._cached[key] = sil
             else:
                 world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]
@@ -255,7 +261,7 @@ class CameraGroup:
             if sil.points.shape[0] == 0:
                 return CameraForces(name, None, _NO_ROWS, (t1 - t0) * 1e3, 0.0)
             fc = contour_forces(sil, view.bins, view.origin, self.densities[name], force_cfg)
-            rows = contour_correspondences(fc, view.camera)
+            rows = contour_correspondences(fc, view.camera, self.settings.kernels)
             return CameraForces(name, fc, rows, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3)
 
         return self._map(one, jobs)
