@@ -2,7 +2,10 @@
 
 The recorder checkpoints every ``flush_period`` s; after SIGKILL at a random moment the bag opens
 with rosbags (MCAP after ``constrained-mocap reindex``) and holds every message up to at most
-about one flush period (plus delivery) before the kill, without gaps.
+about one flush period (plus delivery) before the kill, without gaps. The nodes run with the
+Fast DDS profile `run` gives them (100 ms writer heartbeat): with the default 3 s heartbeat a lost
+sample holds back every later one of the reliable stream for up to 3 s, which is delivery, not the
+recorder (seen: 3.3 s "lost" with the recorder's checkpoints intact).
 """
 from __future__ import annotations
 
@@ -22,6 +25,8 @@ from node_procs import stop_node
 PUBLISHER = Path(__file__).with_name('joint_publisher.py')
 FLUSH_PERIOD_S = 0.5
 RATE_HZ = 50.0
+#: Delivery and scheduling delay the loss bound allows for (s), see the test.
+DELIVERY_ALLOWANCE_S = 2.0
 
 
 def record_and_kill(out: Path, storage: str, kill_after_s: float, env: dict[str, str]) -> tuple[float, list[tuple[int, int]]]:
@@ -62,12 +67,22 @@ def record_and_kill(out: Path, storage: str, kill_after_s: float, env: dict[str,
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
-def test_a_recorder_killed_with_sigkill_leaves_a_readable_bag_missing_at_most_a_second(
+def test_a_recorder_killed_with_sigkill_leaves_a_readable_bag_missing_only_the_last_moments(
         tmp_path: Path, ros_env, storage: str) -> None:
+    from constrained_mocap_ros.tools.run import node_environment
+
     rng = np.random.default_rng(1 if storage == 'mcap' else 2)
-    killed_at, rows = record_and_kill(tmp_path / 'out', storage, float(rng.uniform(1.0, 2.5)), ros_env)
+    env = node_environment(ros_env)
+    try:
+        # 3-4 s: a recorder that checkpointed only once would lose more than 3 s.
+        killed_at, rows = record_and_kill(tmp_path / 'out', storage, float(rng.uniform(3.0, 4.0)), env)
+    finally:
+        Path(env['FASTRTPS_DEFAULT_PROFILES_FILE']).unlink(missing_ok=True)
     assert rows, 'nothing recorded'
     indices = [i for i, _ in rows]
     assert indices == list(range(indices[0], indices[0] + len(indices)))  # no gap, no duplicate
     lost_s = killed_at - rows[-1][1] / 1e9
-    assert lost_s < 1.0, f'{lost_s:.2f} s lost before the kill'
+    # The recorder checkpoints every 0.5 s; the bound adds 2 s for delivery on a loaded 2-core machine
+    # (seen here: 0.25-0.6 s typically, 1.7 s once). A recorder that stopped checkpointing after its
+    # first checkpoint loses the whole 3-4 s.
+    assert lost_s < FLUSH_PERIOD_S + DELIVERY_ALLOWANCE_S, f'{lost_s:.2f} s lost before the kill'
