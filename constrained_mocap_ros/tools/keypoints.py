@@ -1,6 +1,6 @@
 """``constrained-mocap keypoints``: 2D keypoint detection and its files.
 
-Subcommands (one function each, listed in :data:`SUBCOMMANDS`):
+Subcommands (one function each, chosen through the parser's defaults):
 
 * ``detect``: BlazePose-33 keypoints of videos or of a bag's frame sets, one OpenPose-format
   JSON per frame and camera (``OUT/<cam>/<cam>_<frame:012d>_keypoints.json``), optionally all frames as one
@@ -25,7 +25,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ['SUBCOMMANDS', 'add_parser', 'openpose_frame', 'run', 'run_init', 'run_simulate']
+__all__ = ['add_parser', 'openpose_frame', 'run', 'run_init', 'run_simulate']
 
 # OpenPose's JSON writer version these files follow.
 OPENPOSE_JSON_VERSION = 1.3
