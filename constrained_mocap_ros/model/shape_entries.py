@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from constrained_mocap_ros import paths
+from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.kinematics import matrix_from_rpy
 
 from .errors import ModelError
@@ -85,6 +87,23 @@ def build_shape(raw: Any, loc: FieldLocation, resolution: MeshResolution) -> tup
     return shape, flat, mesh
 
 
+def _check_mesh_inside(path: Path, base_dir: Path | None, loc: FieldLocation, ref: str) -> None:
+    """A mesh file must lie under the model file's directory or the package's shipped ``config/``.
+
+    As for ``include`` (resolve.py): without this, ``file: ../../etc/x.obj`` or an absolute path in
+    a model from a bag would read any file the user can read. Checked before the file is looked
+    at (symlinks resolved), so the error tells nothing about what exists outside.
+    """
+    roots = [base_dir.resolve()] if base_dir is not None else []
+    try:
+        roots.append((paths.share_dir() / 'config').resolve())
+    except MocapError:
+        pass
+    if not any(path.resolve().is_relative_to(root) for root in roots):
+        where = ' or '.join(str(r) for r in roots)
+        raise located_error(loc, f'mesh file lies outside {where}; copy it next to the model file', ref)
+
+
 def _triangle_mesh(d: dict[str, Any], loc: FieldLocation) -> tuple[TriangleMesh, dict[str, Any]]:
     """A ``type: mesh`` entry: read or take the triangles, place them, inline them in the entry."""
     has_file = 'file' in d
@@ -95,6 +114,7 @@ def _triangle_mesh(d: dict[str, Any], loc: FieldLocation) -> tuple[TriangleMesh,
         p = Path(fname)
         if not p.is_absolute() and loc.base_dir is not None:
             p = loc.base_dir / p
+        _check_mesh_inside(p, loc.base_dir, loc.sub('file'), fname)
         if not p.is_file():
             raise located_error(loc.sub('file'), f'mesh file not found ({p})', fname)
         try:

@@ -339,7 +339,10 @@ def read_obj(path: str | Path) -> tuple[FloatArray, npt.NDArray[np.int64]]:
                     raise ValueError('a face needs at least 3 vertices')
                 faces.extend([idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1))
         except ValueError as err:
-            msg = f'{p}:{lineno}: malformed OBJ line {line.strip()!r}: {err}'
+            # Neither the line nor float()'s message (which quotes the token) is echoed: a file that
+            # is not a mesh (a model naming another file) must not show up in the error.
+            why = str(err) if str(err).startswith(('a vertex', 'a face')) else 'expected v x y z or f i j k ...'
+            msg = f'{p}:{lineno}: malformed OBJ line: {why}'
             raise ModelError(msg) from err
     if not vertices or not faces:
         msg = f'{p}: OBJ file has no vertices or no faces'
@@ -373,7 +376,7 @@ def read_stl(path: str | Path) -> tuple[FloatArray, npt.NDArray[np.int64]]:
                 try:
                     coords.append([float(x) for x in tokens[1:4]])
                 except ValueError as err:
-                    msg = f'{p}:{lineno}: malformed STL vertex line {line.strip()!r}'
+                    msg = f'{p}:{lineno}: malformed STL vertex line (expected: vertex x y z)'
                     raise ModelError(msg) from err
         if not coords or len(coords) % 3:
             msg = f'{p}: neither a binary STL nor an ASCII STL with whole triangles ({len(coords)} vertices)'

@@ -86,3 +86,49 @@ def test_a_non_yaml_file_inside_is_not_quoted(tmp_path: Path) -> None:
 
 def test_shipped_models_still_include_their_base() -> None:
     assert load_model('cyclist').name == 'cyclist'
+
+
+TETRAHEDRON = 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n'
+
+
+def _mesh_model(mesh_file: str) -> str:
+    return ('name: meshy\n'
+            'segments:\n'
+            '  - {name: body, parent: null, shapes: [{type: box, center: [0, 0, 1], size: [0.3, 0.3, 0.6]}]}\n'
+            f'  - {{name: part, parent: body, shapes: [{{type: mesh, file: {mesh_file!r}, scale: 0.1}}]}}\n'
+            'joints:\n'
+            '  - {name: j, segment: part, axis: [0, 0, 1], point: [0, 0, 1], limits: [-1, 1]}\n')
+
+
+@pytest.mark.parametrize('form', ['absolute', 'relative', 'symlink'])
+def test_a_mesh_file_outside_the_model_directory_is_refused_without_echo(tmp_path: Path, form: str) -> None:
+    outside = tmp_path / 'outside'
+    outside.mkdir()
+    secret = outside / 'secret.obj'
+    secret.write_text(TETRAHEDRON + '# ' + SECRET)
+    models = tmp_path / 'models'
+    models.mkdir()
+    if form == 'symlink':
+        (models / 'link.obj').symlink_to(secret)
+    ref = {'absolute': str(secret), 'relative': '../outside/secret.obj', 'symlink': 'link.obj'}[form]
+    (models / 'm.yaml').write_text(_mesh_model(ref))
+    with pytest.raises(ModelError, match='mesh file lies outside') as info:
+        load_model(models / 'm.yaml')
+    message = str(info.value)
+    assert 'SECRET' not in message and "segments[1].shapes[0].file" in message
+    # From a bag too: the model text's base directory confines it.
+    with pytest.raises(ModelError, match='mesh file lies outside'):
+        load_model_text(_mesh_model(ref), source='bag:/mocap/model', base_dir=models)
+
+
+def test_a_mesh_file_beside_the_model_loads_and_a_non_mesh_one_is_not_quoted(tmp_path: Path) -> None:
+    (tmp_path / 'meshes').mkdir()
+    (tmp_path / 'meshes' / 'tet.obj').write_text(TETRAHEDRON)
+    (tmp_path / 'm.yaml').write_text(_mesh_model('meshes/tet.obj'))
+    assert len(load_model(tmp_path / 'm.yaml').segments[1].parts[0].vertices) == 4
+    # Not a mesh: the error names the line, not its text (nor float()'s message, which quotes it).
+    (tmp_path / 'notes.obj').write_text(f'v {SECRET}')
+    (tmp_path / 'n.yaml').write_text(_mesh_model('notes.obj'))
+    with pytest.raises(ModelError, match='malformed OBJ line') as info:
+        load_model(tmp_path / 'n.yaml')
+    assert 'SECRET' not in str(info.value) and 'root:x' not in str(info.value)
