@@ -106,6 +106,30 @@ class CameraForces:
 
 
 
+def _inside_reason(camera: Camera, table: PartTable, world_vertices: npt.NDArray[np.float64]) -> str:
+    """Why ``camera`` cannot be used: it is inside or within NEAR_PLANE_M of a body part's hull.
+
+    Such a part is not drawn (silhouette.NEAR_PLANE_M), so the camera's silhouette, and every force
+    from it, would be wrong. Tested on each part's bounding box in the camera frame grown by
+    NEAR_PLANE_M (hulls are convex; a part passing beside or behind a camera does not count);
+    world objects (occluders) do not count. Returns '' when the camera is clear of the model.
+    """
+    body = table.vertex_segment >= 0
+    if table.n_parts == 0 or not body.any():
+        return ''
+    w2c = camera.world2camera
+    local = world_vertices @ w2c[:3, :3].T + w2c[:3, 3]
+    offs = table.offsets[:-1]
+    lo = np.minimum.reduceat(local, offs, axis=0) - NEAR_PLANE_M
+    hi = np.maximum.reduceat(local, offs, axis=0) + NEAR_PLANE_M
+    around = np.all((lo <= 0.0) & (hi >= 0.0), axis=1) & (table.part_segment >= 0)
+    if not around.any():
+        return ''
+    nearest = float(np.min(np.linalg.norm(local[body], axis=1)))
+    return (f'{camera.name}: camera inside or within {NEAR_PLANE_M} m of the model (nearest vertex '
+            f'{nearest:.3f} m away); not used')
+
+
 def _not_in_view_reason(camera: Camera, world_vertices: npt.NDArray[np.float64]) -> str:
     """Why ``camera`` sees no part of the model: outside its view, or the camera is inside it."""
     depth = camera.project_with_depth(world_vertices).depth
@@ -189,7 +213,8 @@ class CameraGroup:
             search_scale: the frame's search-range multiplier (widens the crop).
 
         Returns:
-            ``(cameras with a view, reasons)``: the reasons name cameras that see no model.
+            ``(cameras with a view, reasons)``: the reasons name cameras that see no model, or
+            that are inside or touching it (not used).
         """
         cfg = self.settings
         wv = self.table.posed_vertices(seg2world)
@@ -199,6 +224,10 @@ class CameraGroup:
         reasons = []
         for cam in self.cameras:
             if cam.name not in images:
+                continue
+            inside = _inside_reason(cam, self.table, wv)
+            if inside:
+                reasons.append(inside)
                 continue
             bbox = projected_bbox(cam, self.table, wv)
             if bbox is None:

@@ -184,3 +184,74 @@ def test_a_huge_box_in_a_model_is_a_clear_error(tmp_path: Path, size: str) -> No
         'segments:\n'
         f'  - {{name: pelvis, shapes: [{{type: box, center: [0, 0, 0], size: [{size}, 0.2, 0.2]}}]}}\n')
     _refused_quickly(ModelError, 'size', load_model, path)
+
+
+SAMPLE_BAG = Path(__file__).resolve().parents[2] / 'bags' / 'cyclist_lab4_sample'
+#: Peak resident memory of `track` (the process and its camera workers) with a camera inside the
+#: subject: ~0.25 GB measured; before the near plane the silhouette asked for 3-7 GiB per camera (and
+#: the issue saw 127 GiB), and the camera was used with its broken silhouette.
+INSIDE_RSS_BOUND_BYTES = 1.5 * 2**30
+
+
+def _rig_with_a_camera_inside_the_subject(path: Path) -> None:
+    """The sample bag's rig with cam0 at the centre of the cyclist's pelvis at the first ground-truth pose."""
+    import dataclasses
+
+    from constrained_mocap_ros.pipeline import resolve_tracking_inputs
+
+    inputs = resolve_tracking_inputs(bag=SAMPLE_BAG, truth_init=True)
+    table = build_part_table(inputs.model)
+    wv = inputs.model.tree.transform_points(inputs.initial_pose, table.vertex_segment, table.vertices)
+    inside = wv[int(table.offsets[0]):int(table.offsets[1])].mean(axis=0)
+    cameras = list(inputs.rig.cameras)
+    cameras[0] = cameras[0].replace(camera2world=look_at(inside, inside + [0.0, 1.0, 0.0]))
+    path.write_text(dataclasses.replace(inputs.rig, cameras=tuple(cameras)).to_yaml())
+
+
+def test_track_with_a_camera_inside_the_subject_names_it_in_bounded_memory(tmp_path: Path, run_python) -> None:
+    import json
+
+    from constrained_mocap_ros.bag.topics import DIAGNOSTICS_TOPIC
+    from constrained_mocap_ros.eval import read_diagnostics
+
+    rig = tmp_path / 'inside.yaml'
+    _rig_with_a_camera_inside_the_subject(rig)
+    out = tmp_path / 'out'
+    # Peak RSS of the command and of its camera worker processes, printed by a wrapper.
+    wrapper = ('import resource, runpy, sys\n'
+               'sys.argv = ["constrained-mocap", *sys.argv[1:]]\n'
+               'try:\n    runpy.run_module("constrained_mocap_ros", run_name="__main__")\n'
+               'except SystemExit as e:\n    code = e.code\nelse:\n    code = 0\n'
+               'kb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n'
+               'print("PEAK_RSS_KB", kb, file=sys.stderr)\nsys.exit(code)\n')
+    done = run_python(['-c', wrapper, 'track', str(SAMPLE_BAG), '--rig', str(rig), '--out', str(out), '--max-frames', '3',
+                       '--no-progress'], timeout=900)
+    peak = int(done.stderr.split('PEAK_RSS_KB')[1].split()[0]) * 1024
+    assert peak < INSIDE_RSS_BOUND_BYTES, f'peak RSS {peak / 2**30:.2f} GiB'
+    assert json.loads(done.stdout)['frames'] == 3
+    records = read_diagnostics(out, DIAGNOSTICS_TOPIC)
+    assert len(records) == 3
+    for record in records.values():
+        assert 'cam0' not in record['cameras_used'] and record['cameras_used'] == ['cam1', 'cam2', 'cam3']
+        assert any(r.startswith('cam0: camera inside or within 0.05 m of the model') for r in record['reasons'])
+
+
+def test_a_camera_beside_the_subject_is_used() -> None:
+    """A part passing beside the camera's image plane (not around the camera) does not drop the camera."""
+    from constrained_mocap_ros.region.camera_group import _inside_reason
+
+    model = load_model('cyclist')
+    table = build_part_table(model)
+    pose = model.initial_pose or model.tree.zero_pose()
+    wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+    centre = wv.mean(axis=0)
+    # 1.5 m to the side of the subject, looking away from it along +x: the subject is beside/behind it.
+    position = centre + [0.0, 1.5, 0.0]
+    camera = Camera('cam0', 640, 480, [[500, 0, 319.5], [0, 500, 239.5], [0, 0, 1]],
+                    camera2world=look_at(position, position + [1.0, 0.0, 0.0]))
+    assert _inside_reason(camera, table, wv) == ''
+    lo, hi = int(table.offsets[0]), int(table.offsets[1])
+    inside = wv[lo:hi].mean(axis=0)
+    camera = Camera('cam0', 640, 480, [[500, 0, 319.5], [0, 500, 239.5], [0, 0, 1]],
+                    camera2world=look_at(inside, inside + [0.0, 1.0, 0.0]))
+    assert 'camera inside or within' in _inside_reason(camera, table, wv)
