@@ -285,7 +285,7 @@ class BagReader:
         queue_size: int = DEFAULT_QUEUE_SIZE,
         slop_ns: int = 0,
         partial_timeout_ns: int = round(DEFAULT_PARTIAL_TIMEOUT_S * 1e9),
-        skipped: dict[str, int] | None = None,
+        skipped: dict[str, dict[str, int]] | None = None,
     ) -> Iterator[FrameSet[str]]:
         """Group the cameras' images into frame sets as the tracker node groups them.
 
@@ -312,11 +312,12 @@ class BagReader:
             ``messages`` (RGB uint8 arrays (H, W, 3)) per present camera, ``stamp_ns`` the
             newest image stamp, ``camera_infos`` the latest CameraInfo of each camera.
 
-            skipped: when given, bad images are skipped and counted here as the tracker node
-                counts them, instead of raising: ``out_of_order`` (a stamp not after the
-                camera's previous one: also a duplicate), ``encoding`` (an unsupported
-                encoding) and ``undecodable`` (e.g. a corrupt JPEG); a set keeps its other
-                cameras' images (it may be left with none).
+            skipped: when given, bad images are skipped and counted here, camera -> kind ->
+                count, as the tracker node counts them, instead of raising: ``out_of_order`` (a
+                stamp not after the camera's previous one: also a duplicate), ``encoding`` (an
+                unsupported encoding) and ``undecodable`` (e.g. a corrupt JPEG); a set keeps its
+                other cameras' images (it may be left with none). An image is counted before
+                the set it belonged to (or, out of order, the next set) is yielded.
 
         Raises:
             BagError: a camera has no image topic, an image is malformed (without
@@ -362,7 +363,8 @@ class BagReader:
                         raise
                     # The node's kinds (nodes/tracker.py _decode): an encoding it does not take, or bytes it cannot decode.
                     kind = 'encoding' if 'encoding' in str(err) else 'undecodable'
-                    skipped[kind] = skipped.get(kind, 0) + 1
+                    counts = skipped.setdefault(cam, {})
+                    counts[kind] = counts.get(kind, 0) + 1
             return replace(fs, messages=images, camera_infos={c: infos[c] for c in cameras if c in infos})
 
         # Sets wait until every camera with a camera_info topic has sent one (a recorder may
@@ -381,7 +383,8 @@ class BagReader:
             cam = image_topics[item.topic]
             order, sets = grouper.add(cam, time_to_ns(item.msg.header.stamp), (item.topic, item.msg), now_ns=item.stamp_ns)
             if order == 'late' and skipped is not None:
-                skipped['out_of_order'] = skipped.get('out_of_order', 0) + 1
+                counts = skipped.setdefault(cam, {})
+                counts['out_of_order'] = counts.get('out_of_order', 0) + 1
             ready.extend(sets)
             if ready and info_cams <= infos.keys():
                 yield from (decoded(fs) for fs in ready)

@@ -31,7 +31,8 @@ tf2_msgs cannot be imported here; where it can, the node also publishes /tf), wi
 model), ``/mocap/constraint_residuals`` (sensor_msgs/JointState used as a named,
 stamped vector: ``name`` = constraint set, ``position`` = mean distance in m),
 ``/mocap/diagnostics`` (std_msgs/String, one JSON object per tracked frame set: the core's
-``FrameResult.diagnostics()``, exactly what the offline ``track`` writes to its result bag, so
+``FrameResult.diagnostics()`` and the images skipped since the previous set (``skipped_images``,
+pipeline.SkippedImages), exactly what the offline ``track`` writes to its result bag, so
 ``eval`` reads the frames the tracker reported lost from either kind of result bag),
 ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) and the flow-control acks on
 ``ack_topic`` (std_msgs/Header, stamp = frame-set stamp; ``frame_id`` ``ready`` once at
@@ -89,7 +90,7 @@ from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declar
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, apply_effort
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
-from constrained_mocap_ros.pipeline.results import description_messages, frame_messages, serialized
+from constrained_mocap_ros.pipeline.results import SkippedImages, description_messages, frame_messages, serialized
 from constrained_mocap_ros.bag.topics import (
     CONSTRAINT_RESIDUALS_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -188,6 +189,10 @@ class TrackerNode(Node):
         self.camera_names: tuple[str, ...] = tuple(cfg.cameras)
         self.sync: FrameGrouper[str] | None = None
         self.cam_stats: dict[str, diag.CameraStats] = {}
+        #: Images skipped per camera (decode thread), each reported in the /mocap/diagnostics of the
+        #: set decoded next: ``(stamp, SkippedImages.take())`` per decoded set, taken when it is published.
+        self._skipped = SkippedImages()
+        self._skipped_sets: collections.deque[tuple[int, dict[str, dict[str, int]]]] = collections.deque()
         self._sync_lock = threading.Lock()
         inputs, model, rig, sources = self._load_inputs()
         #: Per input ('model', 'rig'): the value, where it came from, the last text received on
@@ -688,6 +693,8 @@ class TrackerNode(Node):
                 self.get_logger().warning(f'frame set without {list(frame_set.missing)}: tracking with the others')
         if len(images) < len(self.camera_names):
             self.counters['sets_incomplete'] += 1
+        self._skipped.set_totals({name: stats.skipped_images() for name, stats in self.cam_stats.items()})
+        self._skipped_sets.append((frame_set.stamp_ns, self._skipped.take()))
         return images
 
     def _process(self, frame_set: FrameSet[str], queued_at: float, images: dict[str, np.ndarray]) -> None:
@@ -762,9 +769,15 @@ class TrackerNode(Node):
         every = self.node_cfg.marker_every
         with_markers = bool(every) and self.counters['sets_tracked'] % every == 0
         cfg = self.node_cfg
+        skipped = []  # of this set and of those decoded before it but dropped (sets go in decode order)
+        while self._skipped_sets:
+            decoded_stamp, taken = self._skipped_sets.popleft()
+            skipped.append(taken)
+            if decoded_stamp == stamp_ns:
+                break
         msgs = frame_messages(result, self.model, world_frame=cfg.world_frame,
                               markers=self._marker_cache if with_markers else None, tf_mode=cfg.tf_mode,
-                              publish_tf=cfg.publish_tf)
+                              publish_tf=cfg.publish_tf, skipped_images=SkippedImages.merged(skipped))
         self.pub_joints.publish(serialized(msgs.joint_states))
         self.pub_root.publish(serialized(msgs.root_pose))
         if msgs.tf is not None:

@@ -16,7 +16,15 @@ from __future__ import annotations
 from .errors import PipelineError
 from .inputs import TrackingInputs, load_model_for_bag, resolve_tracking_inputs
 from .node_configs import BagPlayerConfig, CameraIngestConfig, RecorderConfig, TrackerNodeConfig, default_parameter_files
-from .results import TF_MODES, DescriptionMessages, FrameMessages, description_messages, frame_messages, serialized
+from .results import (
+    TF_MODES,
+    DescriptionMessages,
+    FrameMessages,
+    SkippedImages,
+    description_messages,
+    frame_messages,
+    serialized,
+)
 
 __all__ = [
     'BagPlayerConfig',
@@ -25,6 +33,7 @@ __all__ = [
     'FrameMessages',
     'PipelineError',
     'RecorderConfig',
+    'SkippedImages',
     'TrackerNodeConfig',
     'TrackingInputs',
     'TF_MODES',

@@ -76,6 +76,14 @@ class CameraStats:
     info_problem: str = 'no CameraInfo yet'
     info_size: tuple[int, int] | None = None
 
+    def skipped_images(self) -> dict[str, int]:
+        """Images skipped so far by kind: out_of_order and the malformed kinds (not camera_info:
+        those are CameraInfo messages), the per-frame ``skipped_images`` (pipeline.SkippedImages)."""
+        counts = {k: v for k, v in dict(self.malformed).items() if k != 'camera_info' and v}
+        if self.out_of_order:
+            counts['out_of_order'] = self.out_of_order
+        return counts
+
 
 @dataclasses.dataclass(frozen=True)
 class TrackerHealth:

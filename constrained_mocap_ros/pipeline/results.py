@@ -14,7 +14,10 @@ becomes messages: the offline ``track`` writes them into its result bag
 * :data:`~.topics.ROOT_POSE_TOPIC`: geometry_msgs/PoseStamped, model2world;
 * :data:`~.topics.CONSTRAINT_RESIDUALS_TOPIC`: sensor_msgs/JointState, name = constraint set,
   position = mean distance (m);
-* :data:`~.topics.DIAGNOSTICS_TOPIC`: std_msgs/String, ``json.dumps(result.diagnostics())``;
+* :data:`~.topics.DIAGNOSTICS_TOPIC`: std_msgs/String, ``json.dumps(result.diagnostics())`` plus
+  ``skipped_images``: the images skipped since the previous frame set's record, ``{camera: {kind:
+  count}}`` (:class:`SkippedImages`: out_of_order, a duplicate too; encoding; undecodable; the node
+  also unreadable, size_mismatch, bad_calibration), each also a ``reasons`` entry;
 * :data:`~.topics.MARKERS_TOPIC`: visualization_msgs/MarkerArray (only when asked for).
 
 :func:`description_messages` are the latched messages of a run, written/published once: the
@@ -24,7 +27,9 @@ of each camera, its ``camera2world``).
 """
 from __future__ import annotations
 
+import collections
 import json
+from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 from .errors import PipelineError
@@ -40,10 +45,58 @@ from constrained_mocap_ros.bag.topics import (
     TF_TOPIC,
 )
 
-__all__ = ['TF_MODES', 'DescriptionMessages', 'FrameMessages', 'description_messages', 'frame_messages', 'serialized']
+__all__ = ['TF_MODES', 'DescriptionMessages', 'FrameMessages', 'SkippedImages', 'description_messages', 'frame_messages',
+           'serialized']
 
 #: What /tf carries: ``segments`` (world -> every segment) or ``root`` (world -> root segment).
 TF_MODES = ('segments', 'root')
+
+
+class SkippedImages:
+    """Images skipped per camera and kind, each reported once in the next frame set's record.
+
+    The offline ``track`` counts into :attr:`totals` (the bag reader's ``skipped``); the tracker
+    node sets its cumulative per-camera counters with :meth:`set_totals`. :meth:`take` gives what
+    was skipped since the previous take (the ``skipped_images`` of :func:`frame_messages`).
+    """
+
+    def __init__(self) -> None:
+        #: camera -> kind -> images skipped so far (the bag reader's ``skipped``).
+        self.totals: dict[str, dict[str, int]] = {}
+        self._taken: dict[str, collections.Counter] = {}
+
+    def set_totals(self, totals: Mapping[str, Mapping[str, int]]) -> None:
+        """Replace the counts with cumulative ones (camera -> kind -> count)."""
+        for camera, counts in totals.items():
+            self.totals[camera] = {k: int(v) for k, v in counts.items() if v}
+
+    def take(self) -> dict[str, dict[str, int]]:
+        """``{camera: {kind: count}}`` skipped since the previous call (only non-zero counts)."""
+        out = {}
+        for camera in sorted(self.totals):
+            total = collections.Counter(self.totals[camera])
+            new = total - self._taken.get(camera, collections.Counter())
+            if new:
+                out[camera] = dict(sorted(new.items()))
+            self._taken[camera] = total
+        return out
+
+    @staticmethod
+    def merged(takes: list[Mapping[str, Mapping[str, int]]]) -> dict[str, dict[str, int]]:
+        """Several :meth:`take` results as one (e.g. those of frame sets dropped before publishing)."""
+        out: dict[str, collections.Counter] = {}
+        for take in takes:
+            for camera, counts in take.items():
+                out.setdefault(camera, collections.Counter()).update(counts)
+        return {camera: dict(sorted(out[camera].items())) for camera in sorted(out)}
+
+    def by_kind(self, kinds: tuple[str, ...] = ()) -> dict[str, int]:
+        """Totals per kind over all cameras (``kinds`` listed first, also when 0)."""
+        out = dict.fromkeys(kinds, 0)
+        for counts in self.totals.values():
+            for kind, n in counts.items():
+                out[kind] = out.get(kind, 0) + n
+        return out
 
 
 class FrameMessages(NamedTuple):
@@ -116,6 +169,7 @@ def frame_messages(
     markers: MarkerGeometry | None = None,
     tf_mode: str = 'segments',
     publish_tf: bool = True,
+    skipped_images: Mapping[str, Mapping[str, int]] | None = None,
 ) -> FrameMessages:
     """The output messages of one frame set (see the module docstring).
 
@@ -126,6 +180,8 @@ def frame_messages(
         markers: :func:`~.markers.marker_geometry` of ``model`` to include the MarkerArray, or None.
         tf_mode: one of :data:`TF_MODES`.
         publish_tf: False leaves ``tf`` None.
+        skipped_images: images skipped since the previous frame set, ``{camera: {kind: count}}``
+            (:meth:`SkippedImages.take`); in the per-frame diagnostics and its reasons.
 
     Raises:
         PipelineError: an unknown ``tf_mode``.
@@ -148,13 +204,19 @@ def frame_messages(
         tf = tf_message_from_transforms({name: result.segment_frames[i] for i, name in enumerate(names)},
                                         parent=world_frame, stamp_ns=stamp)
     residuals = result.constraint_distances_mm
+    record = result.diagnostics()
+    skipped = {cam: {k: int(n) for k, n in sorted(kinds.items()) if n} for cam, kinds in sorted((skipped_images or {}).items())}
+    record['skipped_images'] = {cam: kinds for cam, kinds in skipped.items() if kinds}
+    record['reasons'] = [*record['reasons'], *(
+        f'{cam}: {n} image{"s" if n > 1 else ""} skipped ({kind})'
+        for cam, kinds in record['skipped_images'].items() for kind, n in kinds.items())]
     return FrameMessages(
         joint_states=joint_state_to_msg(result.joint_names, result.joint_angles, stamp, frame_id=world_frame),
         tf=tf,
         root_pose=pose_stamped_to_msg(result.pose.model2world, world_frame, stamp),
         constraint_residuals=joint_state_to_msg(list(residuals), [float(v) / 1e3 for v in residuals.values()],
                                                 stamp, frame_id=world_frame),
-        frame_diagnostics=string_to_msg(json.dumps(result.diagnostics())),
+        frame_diagnostics=string_to_msg(json.dumps(record)),
         markers=None if markers is None else model_markers(markers, model, result, header_to_msg(stamp, world_frame)),
     )
 

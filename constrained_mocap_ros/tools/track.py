@@ -38,9 +38,10 @@ __all__ = ['DEFAULT_SLOP_MS', 'OFFLINE_NODE_PARAMETERS', 'SKIPPED_IMAGE_KINDS', 
 #: result bag carries (``slop`` in s replaces ``--slop``, ``marker_every`` ``--marker-every``).
 OFFLINE_NODE_PARAMETERS = ('slop', 'marker_every', 'publish_tf', 'tf_mode', 'publish_description')
 
-#: Images skipped (and counted in the summary's ``skipped_images``) as the tracker node skips them:
-#: a stamp not after the camera's previous one (also a duplicate), an unsupported encoding, bytes that
-#: do not decode (a corrupt JPEG).
+#: Images skipped as the tracker node skips them: a stamp not after the camera's previous one (also a
+#: duplicate), an unsupported encoding, bytes that do not decode (a corrupt JPEG). Counted per kind in
+#: the summary's ``skipped_images`` (per camera in ``skipped_images_by_camera``) and, per frame, in the
+#: ``skipped_images`` and ``reasons`` of the next /mocap/diagnostics record (pipeline.SkippedImages).
 SKIPPED_IMAGE_KINDS = ('out_of_order', 'encoding', 'undecodable')
 
 #: Default ``--slop`` (ms): the tracker node's ``slop`` default (:data:`constrained_mocap_ros.sync.DEFAULT_SLOP_S`),
@@ -120,7 +121,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
     from dataclasses import replace
 
     from constrained_mocap_ros.bag import BagReader, BagWriter
-    from constrained_mocap_ros.pipeline import description_messages, frame_messages, resolve_tracking_inputs
+    from constrained_mocap_ros.pipeline import SkippedImages, description_messages, frame_messages, resolve_tracking_inputs
     from constrained_mocap_ros.pipeline.markers import marker_geometry
     from constrained_mocap_ros.region import Tracker, TrackerConfig, write_initial_pose
     from constrained_mocap_ros.region.errors import RegionError
@@ -176,7 +177,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         n = lost = 0
         conf_sum = 0.0
         world = rig.world_frame
-        skipped = dict.fromkeys(SKIPPED_IMAGE_KINDS, 0)
+        skipped = SkippedImages()
         # Written under a temporary name and renamed when complete: a failed run leaves no
         # partial bag at --out that would block the rerun.
         partial = out.with_name(f'.{out.name}.partial-{os.getpid()}')
@@ -187,7 +188,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
                     writer.write_all(description_messages(model, rig, world_frame=world, stamp_ns=bag.start_ns)
                                      .by_topic(), bag.start_ns)
                 for fs in bag.iter_frame_sets(rig.names, complete_only=False, slop_ns=round(slop_ms * 1e6),
-                                              skipped=skipped):
+                                              skipped=skipped.totals):
                     frame = dict(fs.messages)
                     if feed is None:
                         res = tracker.process(frame, fs.stamp_ns)
@@ -197,7 +198,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
                     # The tracker node counts the set before it publishes: the 1st, (N+1)th, ... get markers.
                     due = markers if marker_every and n % marker_every == 0 else None
                     msgs = frame_messages(res, model, world_frame=world, markers=due, tf_mode=node.tf_mode,
-                                          publish_tf=node.publish_tf)
+                                          publish_tf=node.publish_tf, skipped_images=skipped.take())
                     writer.write_all(msgs.by_topic(), fs.stamp_ns)
                     n += 1
                     lost += int(res.lost)
@@ -223,7 +224,8 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         'initial_pose': inputs.initial_pose_source,
         'constraints': [c.name for c in tracker.constraint_sets],
         'counters': dict(tracker.counters),
-        'skipped_images': skipped,
+        'skipped_images': skipped.by_kind(SKIPPED_IMAGE_KINDS),
+        'skipped_images_by_camera': {cam: dict(sorted(kinds.items())) for cam, kinds in sorted(skipped.totals.items())},
         'camera_groups': groups,
         'keypoints': dict(feed.counters) if feed else None,
         'solver_backend': tracker.stepper.backend,

@@ -14,7 +14,9 @@ import numpy as np
 import pytest
 
 from constrained_mocap_ros.bag import BagReader, BagWriter, compressed_image_to_msg, image_to_msg
+from constrained_mocap_ros.bag.topics import DIAGNOSTICS_TOPIC
 from constrained_mocap_ros.camera import load_rig
+from constrained_mocap_ros.eval import read_diagnostics
 from constrained_mocap_ros.model import load_model
 from constrained_mocap_ros.tools import track
 
@@ -58,18 +60,33 @@ def _args(bag: Path, out: Path) -> argparse.Namespace:
                               '--set', 'iterations=2', '--set', 'min_iterations=1'])
 
 
-def test_bad_images_are_skipped_and_counted_as_the_node_counts(tmp_path: Path) -> None:
+def test_bad_images_are_skipped_and_counted_as_the_node_counts_in_the_summary_and_per_frame(tmp_path: Path) -> None:
     bag = tmp_path / 'faulty'
     _write_faulty_bag(bag)
     with BagReader(bag) as reader:
-        skipped: dict[str, int] = {}
+        skipped: dict[str, dict[str, int]] = {}
         sets = list(reader.iter_frame_sets(complete_only=False, skipped=skipped))
-    assert skipped == {'out_of_order': 2, 'undecodable': 1, 'encoding': 1}
+    assert skipped == {'cam0': {'out_of_order': 2}, 'cam1': {'undecodable': 1}, 'cam2': {'encoding': 1}}
     assert len(sets) == N_SETS  # no set silently lost
     assert 'cam1' not in sets[2].messages and 'cam2' not in sets[3].messages
-    summary = track.track_bag(_args(bag, tmp_path / 'out'))
+    out = tmp_path / 'out'
+    summary = track.track_bag(_args(bag, out))
     assert summary['frames'] == N_SETS
     assert summary['skipped_images'] == {'out_of_order': 2, 'encoding': 1, 'undecodable': 1}
+    assert summary['skipped_images_by_camera'] == skipped
+    # ... and in the per-frame /mocap/diagnostics records (what eval and users read per frame).
+    records = read_diagnostics(out, DIAGNOSTICS_TOPIC)
+    frames = [records[T0 + k * PERIOD] for k in range(N_SETS)]
+    # The undecodable and wrong-encoding images in the record of their own set, with a reason.
+    assert frames[2]['skipped_images']['cam1'] == {'undecodable': 1}
+    assert 'cam1: 1 image skipped (undecodable)' in frames[2]['reasons']
+    assert frames[3]['skipped_images']['cam2'] == {'encoding': 1}
+    assert 'cam2: 1 image skipped (encoding)' in frames[3]['reasons']
+    # cam0's duplicate (after set 1) and its stale re-send (after set 3) arrive once their set is
+    # complete: each is in the next set's record, as the node reports an image arriving between sets.
+    assert [f['skipped_images'].get('cam0', {}).get('out_of_order', 0) for f in frames] == [0, 0, 1, 0, 1]
+    assert frames[0]['skipped_images'] == frames[1]['skipped_images'] == {}
+    assert not any('skipped' in r for r in frames[1]['reasons'])
 
 
 def test_a_failed_run_leaves_no_partial_output(tmp_path: Path, monkeypatch) -> None:

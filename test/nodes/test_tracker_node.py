@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import subprocess
 import sys
 import time
@@ -68,12 +69,14 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
     out = tmp_path / 'out'
     procs = {}
     procs['recorder'] = subprocess.Popen(
-        node('recorder', f'output:={out}', 'topics:=[/joint_states, /diagnostics, /mocap/tf, /mocap/markers, /mocap/root_pose]'),
+        node('recorder', f'output:={out}',
+             'topics:=[/joint_states, /diagnostics, /mocap/tf, /mocap/markers, /mocap/root_pose, /mocap/diagnostics]'),
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     procs['tracker'] = subprocess.Popen(
         node('tracker', f'description_bag:={bag}', 'partial_timeout:=1.0', 'wait_for_output_subscribers:=1',
-             "wait_for_outputs:=['/joint_states', '/diagnostics', '/mocap/tf', '/mocap/markers', '/mocap/root_pose']",
+             "wait_for_outputs:=['/joint_states', '/diagnostics', '/mocap/tf', '/mocap/markers', '/mocap/root_pose', "
+             "'/mocap/diagnostics']",
              'image_reliability:=reliable', 'diagnostics_period:=0.2', 'stale_timeout:=0.5', *FAST),
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
@@ -111,7 +114,7 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
     assert 'tracking with the others' in tracker_log
 
     ts = typestore()
-    joint_states, diagnostics, markers, roots = [], [], [], []
+    joint_states, diagnostics, markers, roots, frames = [], [], [], [], []
     with Reader(out) as reader:
         for conn, _, raw in reader.messages():
             msg = ts.deserialize_cdr(raw, conn.msgtype)
@@ -123,6 +126,8 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
                 markers.append(msg)
             elif conn.topic == '/mocap/root_pose':
                 roots.append(msg)
+            elif conn.topic == '/mocap/diagnostics':
+                frames.append(json.loads(msg.data))
     # ... survived: every frame set was tracked, stamps in order ...
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in joint_states]
     assert stamps == [T0 + k * PERIOD for k in range(FRAMES)]
@@ -149,3 +154,20 @@ def test_camera_stop_and_malformed_input_are_survived_and_reported(tmp_path: Pat
     assert values['cam1']['out_of_order'] == '1'
     assert int(values['cam2']['malformed/camera_info']) >= 1
     assert last['tracker: camera cam0'].level == 1
+    # The skipped images are also in the per-frame /mocap/diagnostics, each in the record of the set
+    # it belonged to (decode kinds) or, arriving between sets, of the next one (out_of_order), as
+    # the offline track writes them.
+    by_stamp = {f['stamp_ns']: f for f in frames}
+    assert sorted(by_stamp) == stamps
+    assert by_stamp[T0 + 2 * PERIOD]['skipped_images']['cam0'] == {'encoding': 1}
+    assert 'cam0: 1 image skipped (encoding)' in by_stamp[T0 + 2 * PERIOD]['reasons']
+    assert by_stamp[T0 + 3 * PERIOD]['skipped_images']['cam1'] == {'size_mismatch': 1}
+    totals: dict[str, dict[str, int]] = {}
+    for f in frames:
+        for cam, kinds in f['skipped_images'].items():
+            for kind, n in kinds.items():
+                totals.setdefault(cam, {}).setdefault(kind, 0)
+                totals[cam][kind] += n
+    assert totals['cam0'] == {'encoding': 1}
+    assert totals['cam1'] == {'out_of_order': 1, 'size_mismatch': 1}
+    assert set(totals) <= {'cam0', 'cam1', 'cam2'}  # cam2: bad_calibration while its CameraInfo had NaN
