@@ -90,7 +90,10 @@ def _metadata_text(writer: Any) -> str:
         'custom_data': None,
         'ros_distro': 'rosbags',
     }
-    return yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False, default_flow_style=False)
+    # libyaml's dumper where PyYAML has it: the recorder checkpoints every flush_period s, and the
+    # pure-Python dumper holds the interpreter lock ~10x longer, delaying the subscription callbacks.
+    dumper = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+    return yaml.dump({'rosbag2_bagfile_information': info}, Dumper=dumper, sort_keys=False, default_flow_style=False)
 
 
 def checkpoint(writer: Any) -> None:

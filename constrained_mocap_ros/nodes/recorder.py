@@ -35,10 +35,14 @@ Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.R
         flushed / sqlite3 committed, metadata.yaml rewritten) at least this often while messages
         come. A recorder killed with SIGKILL loses at most about this much; its sqlite3 bag opens
         as it is, its MCAP bag after ``constrained-mocap reindex BAG`` (bag.crash_safe). Default 1.0.
+    receive_log (str): File appended to without buffering (it survives SIGKILL): ``R receive_ns topic n``
+        per received message (system clock, the n-th of its topic) and ``C done_ns durable`` per
+        checkpoint (messages durable in the bag); tells delivery from recording. Default '' (none).
 """
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 import time
@@ -67,6 +71,23 @@ TF_TYPE = 'geometry_msgs/msg/TransformStamped'
 TFMESSAGE_TYPE = 'tf2_msgs/msg/TFMessage'
 
 
+class ReceiveLog:
+    """The ``receive_log`` file: lines appended with one ``write`` each (O_APPEND, no user-space buffer)."""
+
+    def __init__(self, path: str) -> None:
+        try:
+            self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        except OSError as err:
+            msg = f'recorder: parameter receive_log {path!r}: cannot open: {err.strerror}'
+            raise NodeError(msg) from err
+
+    def line(self, text: str) -> None:
+        os.write(self._fd, (text + '\n').encode())
+
+    def close(self) -> None:
+        os.close(self._fd)
+
+
 class _BagThread:
     """Owns the rosbags Writer in one thread (sqlite3 objects are bound to their thread).
 
@@ -75,7 +96,7 @@ class _BagThread:
     """
 
     def __init__(self, path: Path, plugin: Any, typestore: Any, writer_error: type[Exception],
-                 flush_period: float = 1.0) -> None:
+                 flush_period: float = 1.0, receive_log: ReceiveLog | None = None) -> None:
         from rosbags.rosbag2 import Writer
 
         from constrained_mocap_ros.bag.crash_safe import checkpoint
@@ -97,16 +118,25 @@ class _BagThread:
             opened.set()
             last_checkpoint = time.monotonic()
             dirty = False
+
+            def make_durable() -> None:
+                nonlocal last_checkpoint, dirty
+                checkpoint(writer)  # a kill -9 from here on loses only what comes after (bag.crash_safe)
+                last_checkpoint, dirty = time.monotonic(), False
+                if receive_log is not None:
+                    receive_log.line(f'C {time.time_ns()} {sum(writer.counts.values())}')
+
             try:
                 while True:
+                    # Wake when the next checkpoint is due, not a whole period after the last message:
+                    # a stream that stops right after a checkpoint is durable flush_period later.
+                    due = last_checkpoint + flush_period - time.monotonic() if dirty else flush_period
                     try:
-                        item = self._queue.get(timeout=flush_period)
+                        item = self._queue.get(timeout=max(due, 0.0))
                     except queue.Empty:
                         item = ('idle',)
                     if dirty and time.monotonic() - last_checkpoint >= flush_period:
-                        # A kill -9 from here on loses at most flush_period s (bag.crash_safe).
-                        checkpoint(writer)
-                        last_checkpoint, dirty = time.monotonic(), False
+                        make_durable()
                     if item[0] == 'idle':
                         continue
                     dirty = True
@@ -117,6 +147,9 @@ class _BagThread:
                         self._conns[topic] = writer.add_connection(
                             topic, msgtype, typestore=self._typestore, offered_qos_profiles=offered
                         )
+                        # At once, while the subscription is still being made: the metadata names the
+                        # topic, and the first checkpoint's one-time work is done before messages come.
+                        make_durable()
                     else:
                         _, topic, stamp, raw = item
                         writer.write(self._conns[topic], stamp, raw)
@@ -131,6 +164,8 @@ class _BagThread:
             raise NodeError(msg) from self._error
 
     def add_connection(self, topic: str, msgtype: str, offered: list[Any]) -> None:
+        # Not waited for: the topic is subscribed at once (a volatile topic's messages before the
+        # subscription are lost); its messages queue behind the connection.
         self._queue.put(('add', topic, msgtype, offered))
 
     def write(self, topic: str, stamp_ns: int, raw: bytes) -> None:
@@ -171,8 +206,10 @@ class Recorder(Node):
         for item in topics:
             name, _, msgtype = item.partition(':')
             self._wanted[name] = msgtype or None
+        self._receive_log = ReceiveLog(cfg.receive_log) if cfg.receive_log else None
+        self._received: dict[str, int] = {}
         self._writer = _BagThread(Path(self.output), plugins[storage], self._typestore, WriterError,
-                                  flush_period=cfg.flush_period)
+                                  flush_period=cfg.flush_period, receive_log=self._receive_log)
         self._lock = threading.Lock()
         self._connections: dict[str, Any] = {}
         self._subs: dict[str, Any] = {}
@@ -242,6 +279,12 @@ class Recorder(Node):
         return all(topic in self._subs for topic in self._wanted)
 
     # ------------------------------------------------------------------ writing
+    def _log_receive(self, topic: str) -> None:
+        """The ``receive_log`` line of a message of ``topic`` arriving now (caller holds the lock)."""
+        if self._receive_log is not None:
+            n = self._received[topic] = self._received.get(topic, 0) + 1
+            self._receive_log.line(f'R {time.time_ns()} {topic} {n}')
+
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
@@ -285,6 +328,7 @@ class Recorder(Node):
             with self._lock:
                 if self._closed:
                     return
+                self._log_receive(topic)
                 conn = self._connections[topic]
                 self._write(conn, raw, self._log_time(conn, raw))
                 self.counts[topic] += 1
@@ -302,6 +346,7 @@ class Recorder(Node):
             with self._lock:
                 if self._closed:
                     return
+                self._log_receive(topic)
                 self.counts[topic] += 1
                 pending = self._tf_pending.get(output)
                 if pending is not None and pending[0] != stamp:
@@ -336,6 +381,8 @@ class Recorder(Node):
             self._held.clear()
             self._closed = True
             self._writer.close()
+            if self._receive_log is not None:
+                self._receive_log.close()
         total = sum(self.counts.values())
         closing_logger(self).info(f'wrote {total} messages to {self.output}: {self.counts}')
 

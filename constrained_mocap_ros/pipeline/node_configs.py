@@ -211,6 +211,10 @@ class RecorderConfig:
         discovery_period: How often to look for publishers of missing topics (s).
         flush_period: Checkpoint interval of the bag (s): at most this much is lost when the
             recorder is killed (see bag.crash_safe).
+        receive_log: File the recorder appends to, unbuffered (it survives a kill -9): one line
+            per received message (``R receive_ns topic n``, the n-th of its topic) and one per
+            checkpoint (``C done_ns messages_durable``); tells delivery (when messages arrived)
+            from recording (what was durable when). '' = none.
     """
 
     output: str = ''
@@ -224,6 +228,7 @@ class RecorderConfig:
     node_clock_topics: tuple[str, ...] = (ROS_DIAGNOSTICS_TOPIC,)
     discovery_period: float = dataclasses.field(default=0.1, metadata=_range(0.01, 10.0))
     flush_period: float = dataclasses.field(default=1.0, metadata=_range(0.05, 60.0))
+    receive_log: str = ''
 
     def __post_init__(self) -> None:
         check_field_values(self, what='recorder')

@@ -1,11 +1,15 @@
 """Fault injection, recording survives a crash (issue 17): ``kill -9`` of the recorder.
 
 The recorder checkpoints every ``flush_period`` s; after SIGKILL at a random moment the bag opens
-with rosbags (MCAP after ``constrained-mocap reindex``) and holds every message up to at most
-about one flush period (plus delivery) before the kill, without gaps. The nodes run with the
-Fast DDS profile `run` gives them (100 ms writer heartbeat): with the default 3 s heartbeat a lost
-sample holds back every later one of the reliable stream for up to 3 s, which is delivery, not the
-recorder (seen: 3.3 s "lost" with the recorder's checkpoints intact).
+with rosbags (MCAP after ``constrained-mocap reindex``) and holds, without a gap, every message the
+recorder *received* up to at most the last second before the kill. What the recorder received and
+when comes from its ``receive_log`` (one unbuffered line per message as its callback runs, and one per
+checkpoint; it survives the kill), so the bound is on recording: received -> durable. The time from
+sending to the callback (``Killed.delivery_s``) is measured apart from it: with a second subscriber
+process as witness (``record_and_kill(witness_log=...)``, joint_witness.py), the late arrivals seen on
+a loaded machine (up to 1.3 s) were the recorder process's callbacks running late, while DDS had
+delivered the same messages to the witness within 40 ms. The nodes run with the Fast DDS profile
+`run` gives them (100 ms writer heartbeat).
 """
 from __future__ import annotations
 
@@ -14,6 +18,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -23,37 +28,100 @@ from constrained_mocap_ros.bag import typestore
 from node_procs import stop_node
 
 PUBLISHER = Path(__file__).with_name('joint_publisher.py')
+WITNESS = Path(__file__).with_name('joint_witness.py')
+TOPIC = '/faults/joints'
 FLUSH_PERIOD_S = 0.5
 RATE_HZ = 50.0
-#: Delivery and scheduling delay the loss bound allows for (s), see the test.
-DELIVERY_ALLOWANCE_S = 2.0
+#: The issue's bound: everything the recorder received up to at most the last second is in the bag.
+RECORDER_LOSS_BOUND_S = 1.0
 
 
-def record_and_kill(out: Path, storage: str, kill_after_s: float, env: dict[str, str]) -> tuple[float, list[tuple[int, int]]]:
-    """Record /faults/joints, SIGKILL the recorder ``kill_after_s`` after the first message was written.
+class Killed(NamedTuple):
+    """One recording killed with SIGKILL.
 
-    Returns:
-        the wall time of the kill (s) and the recorded ``(index, header stamp ns)`` after reindexing.
+    Attributes:
+        killed_ns: wall time of the kill (ns).
+        rows: the bag after reindexing, ``(index, header stamp ns)``: index = the publisher's
+            counter, stamp = its wall time at sending.
+        received_ns: the recorder's receive times of its 1st, 2nd, ... message (receive_log).
+        checkpoints: ``(wall ns, messages durable)`` of each checkpoint (receive_log).
     """
+
+    killed_ns: int
+    rows: list[tuple[int, int]]
+    received_ns: list[int]
+    checkpoints: list[tuple[int, int]]
+
+    @property
+    def recorder_lost_s(self) -> float:
+        """Seconds of received messages not in the bag: kill time - receipt of the first one lost (0: none)."""
+        if len(self.received_ns) <= len(self.rows):
+            return 0.0
+        return (self.killed_ns - self.received_ns[len(self.rows)]) / 1e9
+
+    @property
+    def sent_lost_s(self) -> float:
+        """Kill time - send stamp of the last message in the bag: delivery and recording together."""
+        return (self.killed_ns - self.rows[-1][1]) / 1e9
+
+    @property
+    def delivery_s(self) -> list[float]:
+        """Send -> receive delay of every message in the bag (s)."""
+        return [(r - stamp) / 1e9 for r, (_, stamp) in zip(self.received_ns, self.rows)]
+
+    @property
+    def checkpoint_gaps_s(self) -> list[float]:
+        """Time between consecutive checkpoints (s)."""
+        times = [t for t, _ in self.checkpoints]
+        return [(b - a) / 1e9 for a, b in zip(times, times[1:])]
+
+
+def _read_receive_log(path: Path) -> tuple[list[int], list[tuple[int, int]]]:
+    received, checkpoints = [], []
+    for line in path.read_text(encoding='utf-8').splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[0] == 'R' and parts[2] == TOPIC:
+            assert int(parts[3]) == len(received) + 1, f'receive_log out of sequence: {line!r}'
+            received.append(int(parts[1]))
+        elif len(parts) == 3 and parts[0] == 'C':
+            checkpoints.append((int(parts[1]), int(parts[2])))
+        # A line cut by the kill can only be the last one; it is ignored.
+    return received, checkpoints
+
+
+def record_and_kill(out: Path, storage: str, kill_after_s: float, env: dict[str, str],
+                    witness_log: Path | None = None) -> Killed:
+    """Record /faults/joints, SIGKILL the recorder ``kill_after_s`` after its first checkpoint; reindex and read.
+
+    ``witness_log``: also run joint_witness.py, a second subscriber logging its receive times there.
+    """
+    log = out.with_name(f'{out.name}.receive_log')
+    witness = None if witness_log is None else subprocess.Popen(
+        [sys.executable, str(WITNESS), str(witness_log)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     recorder = subprocess.Popen(
         [sys.executable, '-m', 'constrained_mocap_ros.nodes.recorder', '--ros-args', '-p', f'output:={out}',
-         '-p', f'storage:={storage}', '-p', "topics:=['/faults/joints']", '-p', f'flush_period:={FLUSH_PERIOD_S}'],
+         '-p', f'storage:={storage}', '-p', f"topics:=['{TOPIC}']", '-p', f'flush_period:={FLUSH_PERIOD_S}',
+         '-p', f'receive_log:={log}'],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     publisher = subprocess.Popen([sys.executable, str(PUBLISHER), str(RATE_HZ)], env=env,
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    storage_file = out / f'{out.name}.{"mcap" if storage == "mcap" else "db3"}'
     try:
-        storage_file = out / f'{out.name}.{"mcap" if storage == "mcap" else "db3"}'
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (out / 'metadata.yaml').exists():
+        while time.monotonic() < deadline and not (out / 'metadata.yaml').exists() and recorder.poll() is None:
             time.sleep(0.05)  # the first checkpoint: the recorder subscribed and wrote
-        assert (out / 'metadata.yaml').exists(), 'the recorder never checkpointed'
-        time.sleep(kill_after_s)
-        killed_at = time.time()
-        recorder.send_signal(signal.SIGKILL)
-        recorder.wait(timeout=10)
+        checkpointed = (out / 'metadata.yaml').exists()
+        if checkpointed:
+            time.sleep(kill_after_s)
+            killed_ns = time.time_ns()
+            recorder.send_signal(signal.SIGKILL)
+            recorder.wait(timeout=10)
     finally:
         stop_node(publisher, timeout=10)
-        stop_node(recorder, timeout=5)
+        output = stop_node(recorder, timeout=5)
+        if witness is not None:
+            stop_node(witness, timeout=10)
+    assert checkpointed, f'the recorder never checkpointed:\n{output}'
     assert storage_file.exists()
     subprocess.run([sys.executable, '-m', 'constrained_mocap_ros', 'reindex', str(out)], env=env, check=True,
                    capture_output=True, text=True, timeout=60)
@@ -63,11 +131,26 @@ def record_and_kill(out: Path, storage: str, kill_after_s: float, env: dict[str,
         for conn, _, raw in reader.messages():
             msg = ts.deserialize_cdr(raw, conn.msgtype)
             rows.append((int(msg.position[0]), msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec))
-    return killed_at, rows
+    received, checkpoints = _read_receive_log(log)
+    return Killed(killed_ns, rows, received, checkpoints)
+
+
+def test_the_loss_measure_charges_the_recorder_only_with_what_it_received() -> None:
+    base = 1_000_000_000_000
+    rows = [(i, base + i * 20_000_000) for i in range(10)]
+    # Received 5 ms after sending, two more after the last durable one, killed 0.3 s after the 11th arrived.
+    received = [stamp + 5_000_000 for _, stamp in rows] + [base + 200_000_000 + 5_000_000, base + 220_000_000]
+    killed = Killed(base + 505_000_000, rows, received, [])
+    assert killed.recorder_lost_s == pytest.approx(0.3)
+    assert killed.sent_lost_s == pytest.approx(0.325)
+    # Delivery held everything back: nothing received after the bag's last message, nothing lost by the recorder.
+    stalled = Killed(base + 3_000_000_000, rows, received[:10], [])
+    assert stalled.recorder_lost_s == 0.0 and stalled.sent_lost_s == pytest.approx(2.82)
+    assert max(stalled.delivery_s) == pytest.approx(0.005)
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
-def test_a_recorder_killed_with_sigkill_leaves_a_readable_bag_missing_only_the_last_moments(
+def test_a_recorder_killed_with_sigkill_keeps_all_it_received_but_the_last_second(
         tmp_path: Path, ros_env, storage: str) -> None:
     from constrained_mocap_ros.tools.run import node_environment
 
@@ -75,14 +158,16 @@ def test_a_recorder_killed_with_sigkill_leaves_a_readable_bag_missing_only_the_l
     env = node_environment(ros_env)
     try:
         # 3-4 s: a recorder that checkpointed only once would lose more than 3 s.
-        killed_at, rows = record_and_kill(tmp_path / 'out', storage, float(rng.uniform(3.0, 4.0)), env)
+        killed = record_and_kill(tmp_path / 'out', storage, float(rng.uniform(3.0, 4.0)), env)
     finally:
         Path(env['FASTRTPS_DEFAULT_PROFILES_FILE']).unlink(missing_ok=True)
-    assert rows, 'nothing recorded'
-    indices = [i for i, _ in rows]
+    assert killed.rows, 'nothing recorded'
+    indices = [i for i, _ in killed.rows]
     assert indices == list(range(indices[0], indices[0] + len(indices)))  # no gap, no duplicate
-    lost_s = killed_at - rows[-1][1] / 1e9
-    # The recorder checkpoints every 0.5 s; the bound adds 2 s for delivery on a loaded 2-core machine
-    # (seen here: 0.25-0.6 s typically, 1.7 s once). A recorder that stopped checkpointing after its
-    # first checkpoint loses the whole 3-4 s.
-    assert lost_s < FLUSH_PERIOD_S + DELIVERY_ALLOWANCE_S, f'{lost_s:.2f} s lost before the kill'
+    assert len(killed.received_ns) >= len(killed.rows)  # the bag holds only what the recorder received
+    # The checkpoint when the topic was added (no message yet), then at least one with messages.
+    assert len(killed.checkpoints) >= 2 and killed.checkpoints[0][1] == 0 and killed.checkpoints[-1][1] > 0
+    # The bound is on the recorder: delivery delays (reliable stream held back) are not in it.
+    assert killed.recorder_lost_s < RECORDER_LOSS_BOUND_S, (
+        f'{killed.recorder_lost_s:.2f} s of received messages lost (max checkpoint gap '
+        f'{max(killed.checkpoint_gaps_s):.2f} s, max delivery {max(killed.delivery_s):.2f} s)')
