@@ -7,8 +7,8 @@ when comes from its ``receive_log`` (one unbuffered line per message as its call
 checkpoint; it survives the kill), so the bound is on recording: received -> durable. The time from
 sending to the callback (``Killed.delivery_s``) is measured apart from it: with a second subscriber
 process as witness (``record_and_kill(witness_log=...)``, joint_witness.py), the late arrivals seen on
-a loaded machine (up to 1.3 s) were the recorder process's callbacks running late, while DDS had
-delivered the same messages to the witness within 40 ms. The nodes run with the Fast DDS profile
+a loaded machine (up to 3 s) were the recorder process's callbacks running late, while DDS had
+delivered the same messages to the witness within 16 ms. The nodes run with the Fast DDS profile
 `run` gives them (100 ms writer heartbeat).
 """
 from __future__ import annotations
