@@ -189,7 +189,12 @@ def test_player_start_paused_resume_clock_and_qos_override(tmp_path: Path, ros_e
         while pause.get_subscription_count() < 1 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         assert player.poll() is None, 'the player did not wait while paused'
-        time.sleep(1.0)  # recorder discovery; the player is still paused
+        # The recorder subscribes to a topic once it has seen its publisher; resume only when it
+        # has all three (a fixed sleep lost /clock on a loaded machine).
+        wanted = ('/cam0/image_raw', '/cam1/image_raw', '/clock')
+        while (any(probe.count_subscribers(t) < 1 for t in wanted) and time.monotonic() < deadline):
+            executor.spin_once(timeout_sec=0.05)
+        assert all(probe.count_subscribers(t) >= 1 for t in wanted), 'the recorder did not subscribe'
         pause.publish(Bool(data=False))
         log, _ = player.communicate(timeout=60)
         probe.destroy_node()
