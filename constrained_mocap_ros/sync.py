@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Hashable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Generic, TypeVar
 
 from constrained_mocap_ros.errors import MocapError
@@ -68,6 +68,7 @@ __all__ = [
     'FrameGrouper',
     'FrameSet',
     'SyncError',
+    'CompanionStats',
     'SyncStats',
     'stamp_order',
 ]
@@ -104,12 +105,17 @@ class FrameSet(Generic[K]):
             the synchronizer's key order.
         camera_infos: Per input, the latest sensor_msgs/CameraInfo seen when the set was
             made (the bag reader fills it in; the tracker node gets them on their topics).
+        companions: Per input, the companion message (e.g. the image's 2D keypoints) that
+            :class:`FrameGrouper` matched to the input's message by stamp (companion mode).
+        companions_missing: Inputs of the set whose companion did not come in time.
     """
 
     stamps: dict[K, int]
     messages: dict[K, Any]
     missing: tuple[K, ...] = ()
     camera_infos: dict[K, Any] = field(default_factory=dict)
+    companions: dict[K, Any] = field(default_factory=dict)
+    companions_missing: tuple[K, ...] = ()
 
     @property
     def complete(self) -> bool:
@@ -145,6 +151,29 @@ class SyncStats(Generic[K]):
     complete_sets: int = 0
     partial_sets: int = 0
     missing: dict[K, int] = field(default_factory=dict)
+
+
+@dataclass
+class CompanionStats(Generic[K]):
+    """Counters of :class:`FrameGrouper`'s companion messages, per input.
+
+    Attributes:
+        received: Companion messages added.
+        matched: Companions released with their frame set.
+        timed_out: Frame sets released without the input's companion (``companion_timeout``
+            passed, or a later companion of the input came first).
+        late: Companions that came after their frame set was released (dropped).
+        out_of_order: Companions not after the input's previous companion (dropped).
+        dropped: Companions that matched no frame set (queue overflow, or older than a
+            released set).
+    """
+
+    received: dict[K, int] = field(default_factory=dict)
+    matched: dict[K, int] = field(default_factory=dict)
+    timed_out: dict[K, int] = field(default_factory=dict)
+    late: dict[K, int] = field(default_factory=dict)
+    out_of_order: dict[K, int] = field(default_factory=dict)
+    dropped: dict[K, int] = field(default_factory=dict)
 
 
 @dataclass
@@ -433,14 +462,29 @@ class FrameGrouper(Generic[K]):
     dropped and counted in :attr:`late`, a restart is counted in :attr:`restarts`. The
     accepted ones go to an :class:`ApproximateTimeSynchronizer`. Not thread-safe.
 
+    Companion mode (``companion_timeout_ns`` given; off by default): each input may have a
+    second, optional stream of *companion* messages (the tracker: a camera's 2D keypoints on
+    ``/<camera>/keypoints``), added with :meth:`add_companion`. A companion belongs to the input's
+    message of a set whose stamp is within the slop (or equal for slop 0); it never makes or
+    splits a set. A set the synchronizer emits is *held* until every present input has its
+    companion, or a later companion of that input came (the input's companions arrive in
+    stamp order, so this one will not come), or ``companion_timeout_ns`` has passed since the
+    set was emitted (on the ``now_ns`` clock; :meth:`poll` releases it). Held sets are released
+    in emission order, with :attr:`FrameSet.companions` and :attr:`FrameSet.companions_missing`.
+    A companion arriving after its set was released is dropped and counted (``late``); every
+    companion counter is in :attr:`companion_stats`. A set therefore waits at most
+    ``companion_timeout_ns`` for companions that come late or never.
+
     Args:
         keys: One key per input (camera names), in set order.
         slop_ns: Largest stamp spread inside a set (ns, exclusive), >= 0.
-        queue_size: Messages kept per input, >= 1.
+        queue_size: Messages kept per input, >= 1 (also companions kept per input).
         partial_timeout_ns: Enable partial sets after this wait (ns of the ``now_ns``
             clock: the receive time in the node, the bag time offline); None = complete
             sets only (message_filters).
         min_inputs: Fewest inputs of a partial set.
+        companion_timeout_ns: Enable companion mode with this longest hold (ns), >= 0;
+            None = off (sets are returned as the synchronizer emits them).
     """
 
     def __init__(
@@ -451,6 +495,7 @@ class FrameGrouper(Generic[K]):
         queue_size: int = DEFAULT_QUEUE_SIZE,
         partial_timeout_ns: int | None = None,
         min_inputs: int = 1,
+        companion_timeout_ns: int | None = None,
     ) -> None:
         self.sync: ApproximateTimeSynchronizer[K] = ApproximateTimeSynchronizer(
             keys, queue_size=queue_size, slop_ns=slop_ns, partial_timeout_ns=partial_timeout_ns, min_inputs=min_inputs
@@ -460,6 +505,21 @@ class FrameGrouper(Generic[K]):
         self.late: dict[K, int] = dict.fromkeys(self.sync.keys, 0)
         #: Backward jumps by more than :data:`RESTART_JUMP_NS` (streams restarted), per input.
         self.restarts: dict[K, int] = dict.fromkeys(self.sync.keys, 0)
+        if companion_timeout_ns is not None and int(companion_timeout_ns) < 0:
+            msg = f'FrameGrouper: companion_timeout_ns must be >= 0, got {companion_timeout_ns!r}'
+            raise SyncError(msg)
+        self.companion_timeout_ns = None if companion_timeout_ns is None else int(companion_timeout_ns)
+        zero = dict.fromkeys(self.sync.keys, 0)
+        #: Companion counters (companion mode).
+        self.companion_stats: CompanionStats[K] = CompanionStats(
+            received=dict(zero), matched=dict(zero), timed_out=dict(zero), late=dict(zero),
+            out_of_order=dict(zero), dropped=dict(zero))
+        self._companions: dict[K, dict[int, Any]] = {key: {} for key in self.sync.keys}
+        self._companion_previous: dict[K, int | None] = dict.fromkeys(self.sync.keys)
+        #: Per input, its stamp in the last released set (companions up to it are late).
+        self._released: dict[K, int | None] = dict.fromkeys(self.sync.keys)
+        self._held: list[tuple[FrameSet[K], int]] = []
+        self._now_ns = 0
 
     @property
     def keys(self) -> tuple[K, ...]:
@@ -470,6 +530,11 @@ class FrameGrouper(Generic[K]):
     def stats(self) -> SyncStats[K]:
         """The synchronizer's counters."""
         return self.sync.stats
+
+    @property
+    def held(self) -> int:
+        """Frame sets waiting for companions (companion mode)."""
+        return len(self._held)
 
     def previous_stamp_ns(self, key: K) -> int | None:
         """The last accepted stamp (ns) of an input, None before its first."""
@@ -492,16 +557,111 @@ class FrameGrouper(Generic[K]):
         order = stamp_order(self.previous_stamp_ns(key), int(stamp_ns))
         if order == 'late':
             self.late[key] += 1
-            return order, self.sync.poll(now_ns) if self.sync.partial_timeout_ns is not None else []
+            return order, self._through(self.sync.poll(now_ns) if self.sync.partial_timeout_ns is not None else [], now_ns)
         if order == 'restart':
             self.restarts[key] += 1
+            self._restart_companions(key)
         self._previous[key] = int(stamp_ns)
-        return order, self.sync.add(key, stamp_ns, msg, now_ns=now_ns)
+        return order, self._through(self.sync.add(key, stamp_ns, msg, now_ns=now_ns), now_ns)
+
+    def add_companion(self, key: K, stamp_ns: int, msg: Any, *, now_ns: int) -> tuple[str, list[FrameSet[K]]]:
+        """Take one companion message (companion mode) as it arrives.
+
+        Returns:
+            ``(verdict, sets)``: ``'next'`` (queued or matched), ``'restart'``, ``'out_of_order'``
+            (not after the input's previous companion; dropped) or ``'late'`` (its set was
+            already released; dropped), and the sets released now, oldest first.
+
+        Raises:
+            SyncError: companion mode is off, or an unknown input.
+        """
+        if self.companion_timeout_ns is None:
+            raise SyncError('FrameGrouper: add_companion needs companion mode (companion_timeout_ns)')
+        self.sync.queued(key)  # SyncError for an unknown input
+        stamp_ns = int(stamp_ns)
+        stats = self.companion_stats
+        stats.received[key] += 1
+        order = stamp_order(self._companion_previous[key], stamp_ns)
+        verdict = order
+        if order == 'late':
+            stats.out_of_order[key] += 1
+            verdict = 'out_of_order'
+        else:
+            if order == 'restart':
+                self._released[key] = None
+            self._companion_previous[key] = stamp_ns
+            released = self._released[key]
+            if released is not None and (stamp_ns <= released or self._matches(stamp_ns, released)):
+                stats.late[key] += 1
+                verdict = 'late'
+            else:
+                queue = self._companions[key]
+                queue[stamp_ns] = msg
+                while len(queue) > self.sync.queue_size:
+                    del queue[min(queue)]
+                    stats.dropped[key] += 1
+        return verdict, self._release(now_ns)
 
     def poll(self, now_ns: int) -> list[FrameSet[K]]:
-        """The partial sets whose seed waited the partial timeout by ``now_ns``; see :meth:`ApproximateTimeSynchronizer.poll`."""
-        return self.sync.poll(now_ns)
+        """The partial sets whose seed waited the partial timeout by ``now_ns``
+        (:meth:`ApproximateTimeSynchronizer.poll`) and, in companion mode, the held sets due by then."""
+        return self._through(self.sync.poll(now_ns), now_ns)
 
     def finish(self) -> list[FrameSet[K]]:
-        """End of the input: in partial mode every message still queued, as partial sets."""
-        return self.sync.flush()
+        """End of the input: in partial mode every message still queued, as partial sets; every held set."""
+        sets = self._through(self.sync.flush(), self._now_ns)
+        return sets + self._release(self._now_ns, flush=True)
+
+    # ------------------------------------------------------------------ companions
+    def _matches(self, companion_ns: int, stamp_ns: int) -> bool:
+        return companion_ns == stamp_ns or abs(companion_ns - stamp_ns) < self.sync.slop_ns
+
+    def _restart_companions(self, key: K) -> None:
+        self._released[key] = None
+
+    def _through(self, sets: list[FrameSet[K]], now_ns: int) -> list[FrameSet[K]]:
+        """Sets as emitted (companion mode off), or held and the ones due released."""
+        if self.companion_timeout_ns is None:
+            return sets
+        self._held.extend((fs, int(now_ns) + self.companion_timeout_ns) for fs in sets)
+        return self._release(now_ns)
+
+    def _find(self, key: K, stamp_ns: int) -> int | None:
+        """The queued companion stamp of ``key`` matching ``stamp_ns`` (the closest), or None."""
+        close = [(abs(s - stamp_ns), s) for s in self._companions[key] if self._matches(s, stamp_ns)]
+        return min(close)[1] if close else None
+
+    def _release(self, now_ns: int, *, flush: bool = False) -> list[FrameSet[K]]:
+        self._now_ns = max(self._now_ns, int(now_ns))
+        out: list[FrameSet[K]] = []
+        stats = self.companion_stats
+        while self._held:
+            fs, deadline = self._held[0]
+            found: dict[K, int] = {}
+            waiting = False
+            for key, stamp in fs.stamps.items():
+                match = self._find(key, stamp)
+                if match is not None:
+                    found[key] = match
+                    continue
+                newest = self._companion_previous[key]
+                settled = newest is not None and newest > stamp and not self._matches(newest, stamp)
+                if not settled:
+                    waiting = True
+            if waiting and not flush and self._now_ns < deadline:
+                return out
+            self._held.pop(0)
+            companions = {key: self._companions[key].pop(s) for key, s in found.items()}
+            missing = tuple(key for key in fs.stamps if key not in found)
+            for key in companions:
+                stats.matched[key] += 1
+            for key in missing:
+                stats.timed_out[key] += 1
+            for key, stamp in fs.stamps.items():
+                self._released[key] = stamp
+                queue = self._companions[key]
+                for s in [s for s in queue if s <= stamp]:
+                    del queue[s]
+                    stats.dropped[key] += 1
+            out.append(replace(fs, companions=companions, companions_missing=missing))
+        return out
