@@ -33,6 +33,7 @@ HEADER_FIRST_TYPES = frozenset(
         'sensor_msgs/msg/CompressedImage',
         'sensor_msgs/msg/CameraInfo',
         'sensor_msgs/msg/JointState',
+        'geometry_msgs/msg/PolygonStamped',
         'geometry_msgs/msg/PoseStamped',
         'geometry_msgs/msg/TransformStamped',
         'std_msgs/msg/Header',

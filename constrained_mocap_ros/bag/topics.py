@@ -23,6 +23,7 @@ __all__ = [
     'TRACKER_TF_TOPIC',
     'camera_info_topic',
     'image_topic',
+    'keypoints_topic',
 ]
 
 #: std_msgs/String with the model YAML, written once (latched QoS).
@@ -70,3 +71,9 @@ def image_topic(camera_name: str, *, compressed: bool = False) -> str:
 def camera_info_topic(camera_name: str) -> str:
     """``/<camera>/camera_info``."""
     return f'/{camera_name}/camera_info'
+
+
+def keypoints_topic(camera_name: str) -> str:
+    """``/<camera>/keypoints``: one camera's 2D keypoints (geometry_msgs/PolygonStamped, see
+    :mod:`constrained_mocap_ros.keypoints.message`)."""
+    return f'/{camera_name}/keypoints'
