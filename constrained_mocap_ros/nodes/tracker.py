@@ -87,6 +87,7 @@ from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
 from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_config, declare_parameters, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.pipeline import diagnostics as diag
+from constrained_mocap_ros.pipeline.keypoint_input import keypoint_values
 from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, apply_effort
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import description_messages, frame_messages, serialized
@@ -138,9 +139,9 @@ def close_core(core: Any) -> None:
         close()
 
 
-def run_core(core: Any, images: dict[str, np.ndarray], stamp_ns: int) -> Any:
-    """Track one frame set (camera -> RGB uint8 (H, W, 3)); returns the core's FrameResult."""
-    return core.process(images, stamp_ns)
+def run_core(core: Any, images: dict[str, np.ndarray], stamp_ns: int, keypoints: Any = None) -> Any:
+    """Track one frame set (camera -> RGB uint8 (H, W, 3)) with its keypoint rows (or None); returns the FrameResult."""
+    return core.process(images, stamp_ns, keypoints) if keypoints is not None else core.process(images, stamp_ns)
 
 
 class _Throttle:
@@ -213,6 +214,8 @@ class TrackerNode(Node):
         self._last_result: Any = None
         self._converged: collections.deque[bool] = collections.deque(maxlen=100)
         self._rebuild: dict[str, Any] | None = None
+        self._keypoints: Any = None  # pipeline.keypoint_input.TopicKeypoints with keypoint_set
+        self._keypoint_problem = ''
 
         # Publishers (they publish the serialized bytes of pipeline.frame_messages).
         self.pub_joints = self.create_publisher(JointState, JOINT_STATES_TOPIC, 10)
@@ -288,8 +291,9 @@ class TrackerNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         timers = MutuallyExclusiveCallbackGroup()
         self.create_timer(cfg.diagnostics_period, self._publish_diagnostics, clock=steady, callback_group=timers)
-        if cfg.partial_timeout > 0:
-            self.create_timer(max(0.005, cfg.partial_timeout / 4), self._poll_sync, clock=steady, callback_group=timers)
+        waits = [t for t in (cfg.partial_timeout, cfg.keypoint_timeout if cfg.keypoint_set else 0.0) if t > 0]
+        if waits or cfg.keypoint_set:  # partial sets and sets held for their keypoints are released on time
+            self.create_timer(max(0.005, min(waits, default=0.02) / 4), self._poll_sync, clock=steady, callback_group=timers)
         self.create_timer(0.05, self._maybe_ready, clock=steady, callback_group=timers)
         self._stop = threading.Event()
         self._decoder = threading.Thread(target=self._decode_loop, name='tracker_decode', daemon=True)
@@ -310,6 +314,7 @@ class TrackerNode(Node):
             slop_ns=int(round(cfg.slop * 1e9)),
             partial_timeout_ns=int(round(cfg.partial_timeout * 1e9)) if cfg.partial_timeout > 0 else None,
             min_inputs=min(cfg.min_cameras, len(self.camera_names)),
+            companion_timeout_ns=int(round(cfg.keypoint_timeout * 1e9)) if cfg.keypoint_set else None,
         )
         for name in self.camera_names:
             self.create_subscription(
@@ -320,6 +325,13 @@ class TrackerNode(Node):
                 raw=True,
             )
             self.create_subscription(CameraInfo, camera_info_topic(name), self._info_callback(name), qos_profile_sensor_data)
+            if cfg.keypoint_set:  # the camera's keypoints join its images' frame sets (sync companions)
+                from geometry_msgs.msg import PolygonStamped
+
+                from constrained_mocap_ros.bag.topics import keypoints_topic
+
+                self.create_subscription(PolygonStamped, keypoints_topic(name), self._keypoint_callback(name),
+                                         self._image_qos, raw=True)
 
     def _resolve(self, model: Any, rig: Any) -> Any:
         """The run's TrackingInputs from ``model``/``rig`` (names, files, loaded objects or None)."""
@@ -347,6 +359,15 @@ class TrackerNode(Node):
         self.model, self.cameras, self.initial_pose = inputs.model, cameras, inputs.initial_pose
         self._camera_by_name = {c.name: c for c in cameras}
         self._marker_cache = marker_geometry(inputs.model)
+        if cfg.keypoint_set:
+            from constrained_mocap_ros.bag.topics import keypoints_topic
+            from constrained_mocap_ros.pipeline.keypoint_input import TopicKeypoints
+
+            try:
+                self._keypoints = TopicKeypoints(inputs.model, cameras, cfg.keypoint_set, topic_of=keypoints_topic,
+                                                 keypoint_map_path=cfg.keypoint_map)
+            except MocapError as err:
+                raise NodeError(f'tracker: {err}') from err
         self._rebuild = None  # the core was just built from the current parameters
         if self.sync is None:
             # Subscribed in _maybe_ready, once the outputs are listened to (wait_for_output_subscribers).
@@ -502,6 +523,25 @@ class TrackerNode(Node):
             self._enqueue(sets)
 
         return on_image
+
+    def _keypoint_callback(self, name: str) -> Any:
+        def on_keypoints(raw: bytes) -> None:
+            try:
+                stamp = header_stamp_ns(raw)
+            except MsgconvError as err:
+                self.counters['keypoint_messages_bad'] += 1
+                self._keypoint_problem = f'/{name}/keypoints: unreadable message: {err}'
+                if self._throttle(f'{name}/kp_unreadable'):
+                    self.get_logger().warning(self._keypoint_problem)
+                return
+            with self._sync_lock:
+                verdict, sets = self.sync.add_companion(name, stamp, raw, now_ns=time.monotonic_ns())
+            if verdict in ('late', 'out_of_order') and self._throttle(f'{name}/kp_{verdict}'):
+                self.get_logger().warning(f'/{name}/keypoints: stamp {stamp} came {verdict.replace("_", " ")} '
+                                          f'(its frame set was tracked without it); dropped')
+            self._enqueue(sets)
+
+        return on_keypoints
 
     def _info_callback(self, name: str) -> Any:
         stats = self.cam_stats[name]
@@ -702,7 +742,12 @@ class TrackerNode(Node):
         if self.node_cfg.dry_run:
             result = self._last_result
         else:
-            result = run_core(self.core, images, stamp)
+            rows = self._keypoint_rows(frame_set) if self._keypoints is not None else None
+            result = run_core(self.core, images, stamp, rows)
+            if self._keypoints is not None:
+                note = self._keypoints.after(result, self.core)
+                if note:
+                    self.get_logger().info(note)
             self._publish(result, stamp)
         done = time.monotonic()
         self._pipeline_ms.append((done - queued_at) * 1e3)
@@ -715,6 +760,16 @@ class TrackerNode(Node):
         self._ack(stamp, 'done')
         if self.node_cfg.mode == 'live':
             self._keep_up(stamp, done - queued_at)
+
+    def _keypoint_rows(self, frame_set: FrameSet[str]) -> Any:
+        """The frame set's keypoint rows (pipeline.keypoint_input); refused messages are logged and reported."""
+        rows, problems = self._keypoints.frame(frame_set.companions, frame_set.companions_missing,
+                                               frame_set.stamp_ns, self.core.pose)
+        for problem in problems:
+            self._keypoint_problem = problem
+            if self._throttle(f'kp_bad/{problem.partition(":")[0]}'):
+                self.get_logger().error(f'{problem}; this camera\'s keypoints are not used for this frame set')
+        return rows
 
     def _keep_up(self, stamp_ns: int, process_s: float) -> None:
         """Live: step the effort down when behind the input's frame period, back up when in time."""
@@ -801,6 +856,8 @@ class TrackerNode(Node):
             camera_groups=groups,
             worker_failures=core.counters.get('worker_failures', 0) if groups is not None else 0,
             worker_note=core.notes[-1] if groups is not None and core.notes else '',
+            keypoints=keypoint_values(self.node_cfg.keypoint_set, self._keypoints, self.sync, self._keypoint_problem,
+                                      unreadable=self.counters['keypoint_messages_bad']),
         )
         return diag.tracker_diagnostics(health, self.get_clock().now().nanoseconds)
 

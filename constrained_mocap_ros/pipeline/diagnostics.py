@@ -100,6 +100,7 @@ class TrackerHealth:
         camera_groups: the core's camera groups, or None.
         worker_failures: camera worker failures of the core.
         worker_note: the core's last note on its camera workers ('' = none).
+        keypoints: the keypoint input's values (pipeline.keypoint_input.keypoint_values), None without.
     """
 
     now: float
@@ -120,6 +121,7 @@ class TrackerHealth:
     camera_groups: Sequence[Sequence[str]] | None = None
     worker_failures: int = 0
     worker_note: str = ''
+    keypoints: Mapping[str, str] | None = None
 
 
 def _pipeline_values(h: TrackerHealth) -> dict[str, str]:
@@ -154,6 +156,7 @@ def _pipeline_values(h: TrackerHealth) -> dict[str, str]:
         if h.worker_note:
             values['camera_workers'] = h.worker_note
     values.update(h.inputs)
+    values.update(h.keypoints or {})
     if res is not None:
         for name, mm in res.constraint_distances_mm.items():
             values[f'constraint_mm/{name}'] = f'{mm:.2f}'
@@ -211,6 +214,12 @@ def tracker_diagnostics(health: TrackerHealth, stamp_ns: int) -> Any:
         messages.append(f'cameras stale: {",".join(stale)}; tracking with the others')
     if c.get('sets_partial', 0):
         messages.append(f'{c["sets_partial"]} partial sets')
+    kp = health.keypoints or {}
+    if int(kp.get('keypoint_messages_bad', 0)):
+        level = max(level, WARN)
+        messages.append(f'{kp["keypoint_messages_bad"]} keypoint messages refused: {kp.get("keypoint_last_problem", "")}')
+    if int(kp.get('keypoint_cameras_missing', 0)):
+        messages.append(f'keypoints missing for {kp["keypoint_cameras_missing"]} camera images (keypoint_timeout)')
     res = health.last_result
     if res is not None and res.lost:
         level = max(level, WARN)

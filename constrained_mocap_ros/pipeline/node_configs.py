@@ -29,6 +29,7 @@ __all__ = [
     'NO_OUTPUT_STATUS',
     'BagPlayerConfig',
     'CameraIngestConfig',
+    'KeypointDetectorConfig',
     'RecorderConfig',
     'TrackerNodeConfig',
     'default_parameter_files',
@@ -93,6 +94,14 @@ class TrackerNodeConfig:
         marker_every: Publish the MarkerArray every N-th frame set; 0 = never.
         dry_run: Decode and validate frame sets and acknowledge them without running
             the core or publishing results (transport benchmark only).
+        keypoint_set: Keypoint set of ``/<camera>/keypoints`` (geometry_msgs/PolygonStamped,
+            keypoints/message.py; e.g. blazepose33, halpe26); '' = no keypoint input (the
+            node does not subscribe them and tracks as without keypoints). With it, each
+            frame set waits up to keypoint_timeout for its cameras' keypoints, which give
+            keypoint rows (weight keypoint_weight) and re-initialisation.
+        keypoint_timeout: Longest wait of a frame set for its keypoint messages (s); sets
+            whose keypoints do not come in time are tracked without them and counted.
+        keypoint_map: Keypoint map YAML (``keypoints:`` list); '' = the model's own section.
     """
 
     model: str = ''
@@ -121,9 +130,18 @@ class TrackerNodeConfig:
     diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     marker_every: int = dataclasses.field(default=1, metadata=_range(0, 100000))
     dry_run: bool = False
+    keypoint_set: str = ''
+    keypoint_timeout: float = dataclasses.field(default=0.3, metadata=_range(0.0, 60.0))
+    keypoint_map: str = ''
 
     def __post_init__(self) -> None:
         check_field_values(self, what='tracker')
+        if self.keypoint_set:
+            from constrained_mocap_ros.keypoints.sets import KEYPOINT_SETS
+
+            if self.keypoint_set not in KEYPOINT_SETS:
+                msg = f'tracker: keypoint_set {self.keypoint_set!r} is not a keypoint set (known: {", ".join(KEYPOINT_SETS)})'
+                raise PipelineError(msg)
         object.__setattr__(self, 'cameras', tuple(self.cameras))
         object.__setattr__(self, 'wait_for_outputs', tuple(self.wait_for_outputs))
 
@@ -315,3 +333,49 @@ def default_parameter_files() -> dict[str, str]:
         'tracker_node.yaml': parameter_file_text(field_defaults(TrackerNodeConfig), field_docs(TrackerNodeConfig),
                                                  NODE_YAML_HEADER, 'tracker'),
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class KeypointDetectorConfig:
+    """Parameters of the keypoint_detector node (2D keypoints off the tracker's hot path).
+
+    Attributes:
+        cameras: Camera names whose images are detected. Required.
+        source: ``blazepose`` (or another registered detector, run on the images),
+            ``simulated`` (ground-truth projections of ``description_bag``, for synthetic bags)
+            or a folder of OpenPose JSON files (frame k = the k-th frame set).
+        description_bag: Bag with /mocap/model, /mocap/rig and ground truth (``simulated`` only).
+        keypoint_set: Set of the ``simulated`` source (the detector's own set otherwise).
+        every_k: Detect every k-th frame set (1 = every one); the others are answered with an
+            empty keypoint message at once, so the tracker does not wait for them.
+        mode: ``replay``: every scheduled set is detected, in order (nothing dropped; the
+            player paces on the tracker); ``live``: when the detector is busy only the newest
+            scheduled set waits, an older waiting one is answered empty and counted.
+        compressed: Subscribe to ``<camera>/image_raw/compressed`` instead.
+        image_reliability: ``best_effort`` (sensor-data QoS) or ``reliable``.
+        queue_size: Grouping queue per camera.
+        slop: Largest stamp spread inside a frame set (s).
+        partial_timeout: Wait for a late camera before detecting without it (s); 0 = never.
+        diagnostics_period: Period of /diagnostics (s).
+    """
+
+    cameras: tuple[str, ...] = ()
+    source: str = 'blazepose'
+    description_bag: str = ''
+    keypoint_set: str = 'halpe26'
+    every_k: int = dataclasses.field(default=1, metadata=_range(1, 100000))
+    mode: str = dataclasses.field(default='live', metadata=_choices('replay', 'live'))
+    compressed: bool = False
+    image_reliability: str = dataclasses.field(default='best_effort', metadata=_choices('best_effort', 'reliable'))
+    queue_size: int = dataclasses.field(default=DEFAULT_QUEUE_SIZE, metadata=_range(1, 1000))
+    slop: float = dataclasses.field(default=DEFAULT_SLOP_S, metadata=_range(0.0, 10.0))
+    partial_timeout: float = dataclasses.field(default=DEFAULT_PARTIAL_TIMEOUT_S, metadata=_range(0.0, 60.0))
+    diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
+
+    def __post_init__(self) -> None:
+        check_field_values(self, what='keypoint_detector')
+        object.__setattr__(self, 'cameras', tuple(self.cameras))
+        if not self.cameras:
+            raise PipelineError('keypoint_detector: parameter cameras is empty; name the cameras to detect')
+        if self.source == 'simulated' and not self.description_bag:
+            raise PipelineError('keypoint_detector: source simulated needs description_bag (a bag with ground truth)')
