@@ -17,7 +17,7 @@ PACKAGE_NAME = 'constrained_mocap_ros'
 # ROS node executables: nodes/<name>.py defining main(). A name is registered once its
 # module exists, so the planned nodes need no change here; a new node is one more name
 # (test/package/test_layout.py checks every node module with main() is listed).
-NODE_EXECUTABLES = ('camera_ingest', 'bag_player', 'tracker', 'recorder')
+NODE_EXECUTABLES = ('camera_ingest', 'bag_player', 'tracker', 'recorder', 'keypoint_detector')
 
 
 # Directories installed recursively to share/constrained_mocap_ros/<dir>/...

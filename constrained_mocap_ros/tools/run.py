@@ -55,7 +55,8 @@ from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS
 from constrained_mocap_ros.sync import DEFAULT_SLOP_S
 
 __all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser', 'bag_images_compressed',
-           'fastdds_profile_file', 'node_command', 'node_environment', 'run', 'tracker_overrides',
+           'fastdds_profile_file', 'keypoint_detector_parameters', 'node_command', 'node_environment', 'run',
+           'tracker_overrides',
            'tracker_parameters', 'tracker_slop_s']
 
 #: The tracker's streaming outputs (``wait_for_outputs`` candidates: a recorder misses none of them).
@@ -83,6 +84,11 @@ DEFAULT_RECORD_TOPICS = (
 #: for its ack, so a camera is missing only where the bag lacks its frame; a long wait costs
 #: only those frames, while the live default (0.3 s) let a loaded machine split a set.
 REPLAY_PARTIAL_TIMEOUT_S = 3.0
+#: Longest wait of a replayed frame set for its keypoints (s): the player waits for the tracker's
+#: ack, so a slow detector only slows the replay; a long wait loses no keypoints.
+REPLAY_KEYPOINT_TIMEOUT_S = 10.0
+#: The tracker's ``keypoint_weight`` with ``run --keypoints`` unless ``--set`` gives one (README, Keypoints).
+RUN_KEYPOINT_WEIGHT = 0.3
 #: Fast DDS profile of the node processes: only the heartbeat period of every data writer
 #: (no transport, peer or discovery setting: DDS stays where ROS_AUTOMATIC_DISCOVERY_RANGE puts
 #: it). A reliable reader asks for a lost sample only after the writer's next heartbeat, 3 s by
@@ -128,6 +134,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help='override one tracker parameter (YAML value; KEY:=VALUE also works), repeatable: the '
                    'core parameters as on `track --set` and the tracker node parameters (e.g. tf_mode=root); '
                    'checked before any node starts')
+    p.add_argument('--keypoints', metavar='SRC',
+                   help='also run the keypoint_detector node with this source (blazepose, simulated = the bag\'s '
+                   'ground truth projected with noise, or a folder of OpenPose JSON files) and feed its '
+                   '/<camera>/keypoints to the tracker (keypoint_set, keypoint_weight 0.3 unless --set gives one)')
+    p.add_argument('--keypoint-every', type=int, default=1, metavar='K',
+                   help='with --keypoints: detect every K-th frame set (default 1: every one)')
     p.add_argument('--rate', type=float, default=1.0, help='replay rate factor (default 1)')
     p.add_argument('--fps', type=float, default=30.0, help='live ingest rate (Hz, default 30)')
     p.add_argument('--duration', type=float, default=0.0, help='live: stop after this many seconds (0: never)')
@@ -303,18 +315,21 @@ def run(args: argparse.Namespace) -> int:
             # Absolute: the nodes need not share the launcher's working directory.
             args.bag = str(Path(args.bag).resolve())
         tracker_params = tracker_parameters(args)  # reads the bag: fails before any node starts
+        detector_params = keypoint_detector_parameters(args, params_files)
         if args.record:
             if Path(args.record).exists():
                 msg = f'run: --record {args.record} already exists'
                 raise RunError(msg)
             pipe.start('recorder', node_command('recorder', [f'output:={args.record}', f'topics:={_yaml_list(args.record_topics)}']))
+        if detector_params:
+            pipe.start('keypoint_detector', node_command('keypoint_detector', detector_params))
         pipe.start('tracker', node_command('tracker', tracker_params, params_files=params_files))
         if args.bag:
             progress = _ReplayProgress(args.bag, enabled=not args.no_progress)
             player_params = [
                 f'bag:={args.bag}', f'rate:={float(args.rate)}', f'ack_topic:={TRACKER_ACK_TOPIC}',
-                f'ack_window:={int(args.ack_window)}', 'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
-                'ack_timeout:=30.0', 'reliable:=true',
+                f'ack_window:={int(args.ack_window)}', 'wait_for_subscribers:=' + str(1 + bool(detector_params)),
+                'subscriber_timeout:=60.0', 'ack_timeout:=30.0', 'reliable:=true',
                 # The player's frame sets are the tracker's: a jittered bag's images of one set in flight.
                 f'flow_slop:={tracker_slop_s(params_files, args.set)}',
             ]
@@ -338,7 +353,7 @@ def run(args: argparse.Namespace) -> int:
                 f'cameras:={_yaml_list(names)}', f'sources:={_yaml_list(sources)}', f'rate:={float(args.fps)}',
                 f'camera_info_urls:={_yaml_list([infos.get(n, "") for n in names])}',
                 # The tracker subscribes once it is up: sources shorter than its start-up are not lost.
-                'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
+                'wait_for_subscribers:=' + str(1 + bool(detector_params)), 'subscriber_timeout:=60.0',
             ]
             source = pipe.start('camera_ingest', node_command('camera_ingest', ingest_params))
         # Wait for the source to finish (player: bag played and acknowledged), a signal,
@@ -364,6 +379,8 @@ def run(args: argparse.Namespace) -> int:
         if not args.bag:
             time.sleep(0.5)  # let the tracker finish the sets already queued
         statuses['tracker'] = pipe.stop('tracker')
+        if detector_params:
+            statuses['keypoint_detector'] = pipe.stop('keypoint_detector')
         if args.record:
             time.sleep(0.3)  # the last outputs are in flight on reliable topics
             statuses['recorder'] = pipe.stop('recorder')
@@ -466,7 +483,61 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
             params.append('compressed:=true')
     if args.use_sim_time:
         params.append('use_sim_time:=true')
+    if getattr(args, 'keypoints', None):
+        params.append(f'keypoint_set:={_keypoint_set(args)}')
+        if args.bag:
+            params.append(f'keypoint_timeout:={REPLAY_KEYPOINT_TIMEOUT_S}')
+        if not any(item.partition('=')[0].partition(':')[0].strip() == 'keypoint_weight' for item in args.set):
+            params.append(f'keypoint_weight:={RUN_KEYPOINT_WEIGHT}')
     return params + tracker_overrides(args.set)
+
+
+def _run_cameras(args: argparse.Namespace) -> list[str]:
+    """The cameras of a run: the --source names, else the replayed bag's rig (or its image topics)."""
+    if not args.bag:
+        return [item.partition('=')[0] for item in args.source]
+    from constrained_mocap_ros.bag import BagReader
+
+    with BagReader(args.bag) as reader:
+        rig = reader.rig()
+        return list(rig.names) if rig is not None else list(reader.camera_names())
+
+
+def _keypoint_set(args: argparse.Namespace) -> str:
+    from constrained_mocap_ros.pipeline.keypoint_detection import source_keypoint_set
+
+    try:
+        return source_keypoint_set(args.keypoints, _run_cameras(args))
+    except MocapError as err:
+        msg = f'run --keypoints: {err}'
+        raise RunError(msg) from err
+
+
+def keypoint_detector_parameters(args: argparse.Namespace, params_files: list[str]) -> list[str]:
+    """The keypoint_detector's ``-p`` items for ``run --keypoints`` ([] without it).
+
+    Replay: every due set detected in order (``mode:=replay``), reliable images as the tracker
+    takes them, the bag as the simulated source's ground truth; live: the newest due set only.
+
+    Raises:
+        RunError: --keypoint-every below 1, or a source that is none of the known kinds.
+    """
+    if not getattr(args, 'keypoints', None):
+        return []
+    if int(args.keypoint_every) < 1:
+        msg = f'run: --keypoint-every must be >= 1, got {args.keypoint_every}'
+        raise RunError(msg)
+    source = args.keypoints if args.keypoints in ('simulated',) or not Path(args.keypoints).is_dir() \
+        else str(Path(args.keypoints).resolve())
+    _keypoint_set(args)  # a bad source fails before any node starts
+    params = [f'cameras:={_yaml_list(_run_cameras(args))}', f'source:={source}', f'every_k:={int(args.keypoint_every)}',
+              f'mode:={"replay" if args.bag else "live"}', f'slop:={tracker_slop_s(params_files, args.set)}']
+    if args.bag:
+        params += [f'description_bag:={args.bag}', 'image_reliability:=reliable',
+                   f'partial_timeout:={REPLAY_PARTIAL_TIMEOUT_S}']
+        if bag_images_compressed(args.bag):
+            params.append('compressed:=true')
+    return params
 
 
 def tracker_overrides(items: list[str]) -> list[str]:
