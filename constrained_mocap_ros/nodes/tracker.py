@@ -365,7 +365,7 @@ class TrackerNode(Node):
 
             try:
                 self._keypoints = TopicKeypoints(inputs.model, cameras, cfg.keypoint_set, topic_of=keypoints_topic,
-                                                 keypoint_map_path=cfg.keypoint_map)
+                                                 keypoint_map_path=cfg.keypoint_map, reinit_frames=cfg.keypoint_reinit_frames)
             except MocapError as err:
                 raise NodeError(f'tracker: {err}') from err
         self._rebuild = None  # the core was just built from the current parameters
@@ -879,6 +879,10 @@ class TrackerNode(Node):
         self._worker.join(timeout=5.0)
         close_core(self.core)
         closing_logger(self).info(f'tracker totals: {dict(self.counters)}')
+        if self.node_cfg.keypoint_set:
+            values = keypoint_values(self.node_cfg.keypoint_set, self._keypoints, self.sync, self._keypoint_problem,
+                                     unreadable=self.counters['keypoint_messages_bad'])
+            closing_logger(self).info(f'keypoint totals: {values}')
         if self.counters['processing_errors'] and not self.counters['sets_tracked']:
             closing_logger(self).error(
                 f'no pose published: all {self.counters["processing_errors"]} frame sets failed (see the errors above)')

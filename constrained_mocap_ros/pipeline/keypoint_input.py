@@ -68,13 +68,15 @@ class TopicKeypoints:
         set_name: the keypoint set of the messages (:data:`~constrained_mocap_ros.keypoints.sets.KEYPOINT_SETS`).
         topic_of: camera name -> its keypoint topic (for messages).
         keypoint_map_path: a separate keypoint map file ('' = the model's section).
+        reinit_frames: lost frames in a row with disagreeing keypoints before the whole body is
+            re-initialised from them (:class:`~constrained_mocap_ros.keypoints.feed.KeypointFeed`); 0 = never.
 
     Raises:
         PipelineError: unknown set, or the model maps none of its keypoints.
     """
 
     def __init__(self, model: Any, cameras: Sequence[Any], set_name: str, *, topic_of: Any = None,
-                 keypoint_map_path: str = '') -> None:
+                 keypoint_map_path: str = '', reinit_frames: int = 2) -> None:
         try:
             kset = keypoint_set(set_name)
             kmap = load_keypoint_map(model, kset.name, path=keypoint_map_path or None)
@@ -83,7 +85,8 @@ class TopicKeypoints:
             raise PipelineError(msg) from err
         self.keypoint_set = kset
         self.source = FrameSetKeypoints(kset)
-        self.feed = KeypointFeed(self.source, kmap, model, cameras)
+        self.feed = KeypointFeed(self.source, kmap, model, cameras, reinit_frames=max(1, int(reinit_frames)))
+        self.reinit = int(reinit_frames) > 0
         self._topic_of = topic_of or (lambda name: f'/{name}/keypoints')
         self.counters: collections.Counter[str] = collections.Counter()
         self._frames = 0
@@ -121,7 +124,7 @@ class TopicKeypoints:
 
     def after(self, result: Any, core: Any) -> str | None:
         """After the core tracked the set: re-initialise it from the keypoints if they keep disagreeing."""
-        if not self.source.current:
+        if not self.source.current or not self.reinit:
             return None
         note = self.feed.after(result, core)
         if note is not None:

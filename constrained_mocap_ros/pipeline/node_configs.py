@@ -102,6 +102,9 @@ class TrackerNodeConfig:
         keypoint_timeout: Longest wait of a frame set for its keypoint messages (s); sets
             whose keypoints do not come in time are tracked without them and counted.
         keypoint_map: Keypoint map YAML (``keypoints:`` list); '' = the model's own section.
+        keypoint_reinit_frames: Lost frame sets in a row whose keypoints disagree with the
+            estimate before the whole body is re-initialised from the keypoints (a full
+            keypoint fit on the core thread: seconds of CPU); 0 = never.
     """
 
     model: str = ''
@@ -133,6 +136,7 @@ class TrackerNodeConfig:
     keypoint_set: str = ''
     keypoint_timeout: float = dataclasses.field(default=0.3, metadata=_range(0.0, 60.0))
     keypoint_map: str = ''
+    keypoint_reinit_frames: int = dataclasses.field(default=2, metadata=_range(0, 100000))
 
     def __post_init__(self) -> None:
         check_field_values(self, what='tracker')
