@@ -23,7 +23,8 @@ import numpy.typing as npt
 from .errors import KeypointError
 from .sets import KeypointSet, set_for_count
 
-__all__ = ['KeypointDirectory', 'read_openpose_json', 'write_keypoint_directory', 'write_openpose_json']
+__all__ = ['OPENPOSE_JSON_VERSION', 'KeypointDirectory', 'openpose_document', 'read_openpose_json',
+           'write_keypoint_directory', 'write_openpose_json']
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -70,21 +71,40 @@ def read_openpose_json(path: str | Path) -> FloatArray:
     return out
 
 
-def write_openpose_json(path: str | Path, people: npt.ArrayLike) -> None:
-    """Write people (P, K, 3) (NaN u, v: not found) as an OpenPose JSON file."""
+#: The ``version`` OpenPose 1.3+ writes (and Pose2Sim, RTMlib).
+OPENPOSE_JSON_VERSION = 1.3
+
+
+def openpose_document(people: npt.ArrayLike, *, where: str = 'keypoints') -> dict:
+    """The OpenPose JSON document (a dict) of people (P, K, 3) or one person (K, 3).
+
+    A keypoint not found (NaN ``u, v`` or confidence <= 0) is written ``0, 0, 0`` as OpenPose does;
+    a person with no keypoint found is left out (``"people": []`` when nobody was found).
+    Numbers are rounded to 1e-4. The one builder of the package's OpenPose JSON
+    (:func:`write_openpose_json`, ``keypoints detect``).
+
+    Raises:
+        KeypointError: not shape (P, K, 3) / (K, 3) (``where`` names the file or data).
+    """
     arr = np.asarray(people, dtype=np.float64)
     if arr.ndim == 2:
         arr = arr[None]
     if arr.ndim != 3 or arr.shape[2] != 3:
-        msg = f'{path}: people must have shape (P, K, 3), got {arr.shape}'
+        msg = f'{where}: people must have shape (P, K, 3) or (K, 3), got {arr.shape}'
         raise KeypointError(msg)
     arr = arr.copy()
     missing = ~np.isfinite(arr).all(axis=2) | (arr[:, :, 2] <= 0)
     arr[missing] = 0.0
-    doc = {'version': 1.3, 'people': [
+    return {'version': OPENPOSE_JSON_VERSION, 'people': [
         {'person_id': [-1], 'pose_keypoints_2d': [round(float(v), 4) for v in person.reshape(-1)],
          'face_keypoints_2d': [], 'hand_left_keypoints_2d': [], 'hand_right_keypoints_2d': []}
-        for person in arr]}
+        for person, gone in zip(arr, missing) if not gone.all()]}
+
+
+def write_openpose_json(path: str | Path, people: npt.ArrayLike) -> None:
+    """Write people (P, K, 3) or one person (K, 3) (NaN u, v: not found) as an OpenPose JSON file
+    (:func:`openpose_document`)."""
+    doc = openpose_document(people, where=str(path))
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(json.dumps(doc), encoding='utf-8')
 

@@ -25,10 +25,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ['add_parser', 'openpose_frame', 'run', 'run_init', 'run_simulate']
+__all__ = ['add_parser', 'run', 'run_init', 'run_simulate']
 
 # OpenPose's JSON writer version these files follow.
-OPENPOSE_JSON_VERSION = 1.3
 # BGR colours of the overlays: the subject's left, right, and the centre line.
 LEFT_BGR, RIGHT_BGR, CENTRE_BGR = (255, 160, 0), (0, 0, 255), (255, 255, 255)
 
@@ -123,28 +122,6 @@ def run(args: argparse.Namespace) -> int:
         args._keypoints_parser.print_help()
         return 2
     return function(args)
-
-
-def openpose_frame(keypoints: Any) -> dict[str, Any]:
-    """One frame of OpenPose JSON for one person's keypoints.
-
-    Args:
-        keypoints: Array, shape ``(K, 3)``: ``u v`` in px (NaN when not found), confidence.
-
-    Returns:
-        ``{"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": [...]}]}``
-        with ``3 K`` numbers ``x y c``; ``"people": []`` when no keypoint was found.
-        A keypoint with NaN position is written ``0 0 0``, as OpenPose does.
-    """
-    import numpy as np
-
-    keypoints = np.asarray(keypoints, dtype=np.float64)
-    people = []
-    found = np.isfinite(keypoints[:, :2]).all(axis=1)
-    if found.any():
-        values = np.where(found[:, None], keypoints, 0.0)
-        people.append({'person_id': [-1], 'pose_keypoints_2d': [round(float(v), 3) for v in values.ravel()]})
-    return {'version': OPENPOSE_JSON_VERSION, 'people': people}
 
 
 def _parse_videos(items: list[str]) -> dict[str, Path]:
@@ -250,6 +227,7 @@ def run_detect(args: argparse.Namespace) -> int:
     import numpy as np
 
     from constrained_mocap_ros.keypoints.blazepose import BLAZEPOSE33_NAMES, BlazePoseConfig, BlazePoseDetector
+    from constrained_mocap_ros.keypoints.openpose import write_openpose_json
     from constrained_mocap_ros.keypoints.errors import KeypointError
 
     overlay_frames = _parse_frames(args.overlay_frames)
@@ -280,7 +258,7 @@ def run_detect(args: argparse.Namespace) -> int:
             seconds[camera] += time.perf_counter() - began
             results[camera][frame] = keypoints
             json_path = args.out / camera / f'{camera}_{frame:012d}_keypoints.json'
-            json_path.write_text(json.dumps(openpose_frame(keypoints)), encoding='utf-8')
+            write_openpose_json(json_path, keypoints)
             if args.overlay_dir is not None and frame in overlay_frames:
                 args.overlay_dir.mkdir(parents=True, exist_ok=True)
                 bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from constrained_mocap_ros import cli
-from constrained_mocap_ros.tools.keypoints import openpose_frame
+from constrained_mocap_ros.keypoints.openpose import openpose_document
 
 FRAME = Path(__file__).resolve().parents[1] / 'keypoints' / 'data' / 'demo_singleperson_cam01_frame000_544x960.jpg'
 
@@ -59,11 +59,11 @@ def test_detect_names_a_malformed_video_argument(tmp_path: Path, capsys) -> None
     assert f'file {missing} not found' in capsys.readouterr().err
 
 
-def test_openpose_frame_writes_zeros_for_keypoints_not_found() -> None:
+def test_openpose_document_writes_zeros_for_keypoints_not_found() -> None:
     keypoints = np.array([[10.0, 20.0, 0.9], [np.nan, np.nan, 0.0]])
-    frame = openpose_frame(keypoints)
+    frame = openpose_document(keypoints)
     assert frame['people'][0]['pose_keypoints_2d'] == [10.0, 20.0, 0.9, 0.0, 0.0, 0.0]
-    assert openpose_frame(np.full((2, 3), np.nan))['people'] == []
+    assert openpose_document(np.full((2, 3), np.nan))['people'] == []
     json.dumps(frame, allow_nan=False)
 
 
