@@ -7,6 +7,16 @@ colour densities, is excluded). Prints and optionally writes JSON with ``fps`` (
 second), latency mean / p95 (ms), the time per tracker stage, iterations per frame, the ratio to
 the rig's 100 fps, and, with ``--profile``, the top functions by own time.
 
+``--keypoints simulated|blazepose`` adds 2D keypoint rows (``keypoint_weight`` 0.3 unless ``--set`` gives
+one): the simulated detector (ground truth projected with noise, dropouts, outliers, swaps) or BlazePose
+run on the rendered images, on every ``--keypoint-every K``-th frame set (and, with
+``--keypoints-on-loss``, after every lost one). The detection is timed per image and reported apart
+from the tracker's frame time (``keypoints``: ms per image, images and frame sets detected, ms per
+frame set averaged over all timed sets, and its share of the frame time had it run in the tracker's
+process, ``detector / (detector + tracker + rows)``); the keypoint rows (person selection,
+triangulation, point-line rows) and re-initialisations are timed too. The keypoint_detector node
+runs the detector in its own process, so in the node the share is off the tracker's hot path.
+
 ``--compare KEY=VALUE`` (repeatable) also runs a second tracker whose parameters differ by those
 values, frame by frame alternating with the first on the same frame sets, so both see the same load
 of the shared machine; the JSON gains ``compare`` (the same numbers for it) and ``speedup`` (ratio of
@@ -52,6 +62,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         help='override a tracker parameter (YAML value)')
     parser.add_argument('--compare', action='append', default=[], metavar='KEY=VALUE',
                         help='also time a tracker with these overrides, interleaved frame by frame (YAML value)')
+    parser.add_argument('--keypoints', choices=('simulated', 'blazepose'), default=None,
+                        help='add keypoint rows from this detector and time it per image (default: none)')
+    parser.add_argument('--keypoint-every', type=int, default=1, metavar='K',
+                        help='with --keypoints: detect on every K-th frame set (default 1)')
+    parser.add_argument('--keypoints-on-loss', action='store_true',
+                        help='with --keypoints: also detect on the set after a lost one')
     parser.add_argument('--profile', action='store_true', help='cProfile the timed loop, print the top 15')
     parser.add_argument('--json', help='write the result JSON to this file')
     return parser
@@ -106,7 +122,10 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
                     for i, fs in enumerate(bag.iter_frame_sets()) if i % stride == 0]
         truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
     synth_s = time.perf_counter() - t0
-    cfg = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), **_overrides(args.set, '--set')}, source='--set')
+    overrides = _overrides(args.set, '--set')
+    if getattr(args, 'keypoints', None) and 'keypoint_weight' not in overrides:
+        overrides['keypoint_weight'] = BENCH_KEYPOINT_WEIGHT
+    cfg = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), **overrides}, source='--set')
     if args.no_constraints:
         cfg = replace(cfg, use_constraints=False)
     configs = [cfg]
@@ -114,8 +133,10 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     if compare:
         configs.append(TrackerConfig.from_mapping({**cfg.to_dict(), **compare}, source='--compare'))
     trackers = [Tracker(model, list(stored_rig), c, truth[min(truth)]) for c in configs]
+    keypoints = (_KeypointRun(args, model, list(stored_rig), truth, len(trackers))
+                 if getattr(args, 'keypoints', None) else None)
     try:
-        runs = _time_trackers(trackers, sets, truth, model, args.profile)
+        runs = _time_trackers(trackers, sets, truth, model, args.profile, keypoints)
     finally:
         for t in trackers:
             t.close()
@@ -130,6 +151,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         'constraints': [c.name for c in trackers[0].constraint_sets],
         'synth_seconds': synth_s,
     }
+    if keypoints is not None:
+        result['keypoints'] = keypoints.summary(runs[0])
     if len(runs) > 1:
         result['compare'] = {'overrides': compare, **runs[1]}
         result['compare'].pop('profile_top', None)
@@ -137,15 +160,158 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
+#: ``keypoint_weight`` of ``--keypoints`` unless ``--set`` gives one (README, Keypoints).
+BENCH_KEYPOINT_WEIGHT = 0.3
+
+
+class _KeypointRun:
+    """The keypoint detection of a benchmark run: once per due frame set, shared by the trackers.
+
+    Each tracker has its own :class:`~constrained_mocap_ros.keypoints.feed.KeypointFeed` (its
+    rows follow its pose); the detections are the same for all.
+    """
+
+    def __init__(self, args: argparse.Namespace, model: Any, cameras: list[Any], truth: dict, n: int) -> None:
+        import numpy as np  # noqa: F401 - used by the methods
+
+        from constrained_mocap_ros.keypoints import SimulatedDetector, load_keypoint_map, make_detector
+        from constrained_mocap_ros.keypoints.feed import KeypointFeed
+        from constrained_mocap_ros.keypoints.source import DetectorSource
+        from constrained_mocap_ros.pipeline.keypoint_input import FrameSetKeypoints
+
+        every = int(args.keypoint_every)
+        if every < 1:
+            raise SystemExit(f'--keypoint-every must be >= 1, got {every}')
+        self.spec, self.every, self.on_loss = args.keypoints, every, bool(args.keypoints_on_loss)
+        if self.spec == 'simulated':
+            kmap = load_keypoint_map(model, 'halpe26')
+            self.source = SimulatedDetector(model, cameras, truth, kmap)
+        else:
+            self.source = DetectorSource(lambda: make_detector(self.spec))
+            kmap = load_keypoint_map(model, self.source.keypoint_set.name)
+        self.kset = kmap.keypoint_set
+        self.cameras = cameras
+        self.inputs = [FrameSetKeypoints(self.kset) for _ in range(n)]
+        self.feeds = [KeypointFeed(src, kmap, model, cameras) for src in self.inputs]
+        self.image_ms: list[float] = []
+        self.image_cpu_ms: list[float] = []
+        self.frame_ms: list[float] = []  # detection per timed frame set (0 when not due)
+        self.frame_cpu_ms: list[float] = []
+        self.rows_ms: list[list[float]] = [[] for _ in range(n)]
+        self.rows_cpu_ms: list[list[float]] = [[] for _ in range(n)]
+        self.after_ms: list[list[float]] = [[] for _ in range(n)]
+        self.found = 0
+        self.sets_detected = 0
+        self._people: dict[str, Any] = {}
+
+    def detect(self, index: int, stamp: int, frame: dict, lost: bool, *, timed: bool) -> None:
+        """Detect on frame set ``index`` if due (every k-th, or after a loss with --keypoints-on-loss)."""
+        import numpy as np
+
+        due = index % self.every == 0 or (self.on_loss and lost)
+        self._people = {}
+        spent = spent_cpu = 0.0
+        if due:
+            for cam in self.cameras:
+                c = time.process_time()
+                t = time.perf_counter()
+                people = self.source.people(cam.name, index, stamp, frame.get(cam.name))
+                ms = (time.perf_counter() - t) * 1e3
+                cpu = (time.process_time() - c) * 1e3
+                spent += ms
+                spent_cpu += cpu
+                if timed:
+                    self.image_ms.append(ms)
+                    self.image_cpu_ms.append(cpu)
+                    self.found += int(np.asarray(people).shape[0] > 0)
+                if np.asarray(people).shape[0]:
+                    self._people[cam.name] = np.asarray(people, dtype=np.float64)
+            self.sets_detected += int(timed)
+        if timed:
+            self.frame_ms.append(spent)
+            self.frame_cpu_ms.append(spent_cpu)
+
+    def rows(self, i: int, index: int, stamp: int, pose: Any, *, timed: bool) -> Any:
+        """Tracker ``i``'s keypoint rows of the detected frame set (None when not due or nobody found)."""
+        if not self._people:
+            return None
+        self.inputs[i].current = self._people
+        c = time.process_time()
+        t = time.perf_counter()
+        rows = self.feeds[i].rows(index, stamp, None, pose)
+        if timed:
+            self.rows_ms[i].append((time.perf_counter() - t) * 1e3)
+            self.rows_cpu_ms[i].append((time.process_time() - c) * 1e3)
+        return rows
+
+    def after(self, i: int, result: Any, tracker: Any, *, timed: bool) -> None:
+        if not self._people:
+            return
+        t = time.perf_counter()
+        self.feeds[i].after(result, tracker)
+        if timed:
+            self.after_ms[i].append((time.perf_counter() - t) * 1e3)
+
+    def summary(self, run: dict[str, Any]) -> dict[str, Any]:
+        """The ``keypoints`` entry of the result (for the first tracker's frame time)."""
+        import numpy as np
+
+        img = np.asarray(self.image_ms)
+        n = max(1, len(self.frame_ms))
+        per_set = float(np.sum(self.frame_ms)) / n
+        rows = float(np.sum(self.rows_ms[0])) / n
+        after = float(np.sum(self.after_ms[0])) / n
+        track = float(run['latency_ms_mean'])
+        cpu_img = np.asarray(self.image_cpu_ms)
+        per_set_cpu = float(np.sum(self.frame_cpu_ms)) / n
+        rows_cpu = float(np.sum(self.rows_cpu_ms[0])) / n
+        track_cpu = float(run['cpu_ms_per_frame'])
+        return {
+            'source': self.spec,
+            'keypoint_set': self.kset.name,
+            'every_k': self.every,
+            'on_loss': self.on_loss,
+            'sets_timed': len(self.frame_ms),
+            'sets_detected': self.sets_detected,
+            'images_detected': int(img.size),
+            'images_with_person': self.found,
+            'detector_ms_per_image_median': float(np.median(img)) if img.size else float('nan'),
+            'detector_ms_per_image_p95': float(np.percentile(img, 95)) if img.size else float('nan'),
+            'detector_ms_per_set': per_set,
+            'rows_ms_per_set': rows,
+            'reinit_ms_per_set': after,
+            'reinitialisations': int(self.feeds[0].counters['reinitialisations']),
+            'tracker_ms_per_set': track,
+            'detector_share_of_frame': per_set / (per_set + track + rows + after) if per_set + track > 0 else float('nan'),
+            # CPU time of this process (robust to other load on the machine; see cpu_ms_per_frame).
+            'detector_cpu_ms_per_image_median': float(np.median(cpu_img)) if cpu_img.size else float('nan'),
+            'detector_cpu_ms_per_set': per_set_cpu,
+            'rows_cpu_ms_per_set': rows_cpu,
+            'tracker_cpu_ms_per_set': track_cpu,
+            'detector_cpu_share_of_frame': (per_set_cpu / (per_set_cpu + track_cpu + rows_cpu)
+                                            if per_set_cpu + track_cpu > 0 else float('nan')),
+        }
+
+
 def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dict, model: Any,
-                   profile: bool) -> list[dict[str, Any]]:
-    """Time each tracker over ``sets[1:]`` (after a density-estimating first set), interleaved."""
+                   profile: bool, keypoints: _KeypointRun | None = None) -> list[dict[str, Any]]:
+    """Time each tracker over ``sets[1:]`` (after a density-estimating first set), interleaved.
+
+    With ``keypoints`` the frame sets get keypoint rows; detection, rows and re-initialisation are
+    timed apart from :meth:`Tracker.process` (the frame time).
+    """
     import numpy as np
 
     from constrained_mocap_ros.eval.metrics import joint_centres
 
-    for tracker in trackers:
-        tracker.process(sets[0][1], sets[0][0])
+    if keypoints is not None:
+        keypoints.detect(0, sets[0][0], sets[0][1], False, timed=False)
+    for i, tracker in enumerate(trackers):
+        rows = keypoints.rows(i, 0, sets[0][0], tracker.pose, timed=False) if keypoints is not None else None
+        res = tracker.process(sets[0][1], sets[0][0], rows)
+        if keypoints is not None:
+            keypoints.after(i, res, tracker, timed=False)
+    was_lost = False
     lat: list[list[float]] = [[] for _ in trackers]
     iters: list[list[int]] = [[] for _ in trackers]
     lost = [0 for _ in trackers]
@@ -157,17 +323,24 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
 
         prof = cProfile.Profile()
     cpu = [0.0 for _ in trackers]
-    for stamp, frame in sets[1:]:
+    for index, (stamp, frame) in enumerate(sets[1:], start=1):
+        if keypoints is not None:
+            keypoints.detect(index, stamp, frame, was_lost, timed=True)
         for i, tracker in enumerate(trackers):
+            rows = keypoints.rows(i, index, stamp, tracker.pose, timed=True) if keypoints is not None else None
             if prof is not None and i == 0:
                 prof.enable()
             c = time.process_time()
             t = time.perf_counter()
-            res = tracker.process(frame, stamp)
+            res = tracker.process(frame, stamp, rows)
             lat[i].append((time.perf_counter() - t) * 1e3)
             cpu[i] += time.process_time() - c
             if prof is not None and i == 0:
                 prof.disable()
+            if keypoints is not None:
+                keypoints.after(i, res, tracker, timed=True)
+            if i == 0:
+                was_lost = bool(res.lost)
             iters[i].append(res.iterations)
             lost[i] += int(res.lost)
             for key, value in res.timings_ms.items():
@@ -223,6 +396,18 @@ def run(args: argparse.Namespace) -> int:
         print(f"{label:>8} {result['cameras']:>7} {result['resolution']:>9} {r['fps']:6.1f} {r['fps_cpu']:7.1f} "
               f"{r['latency_ms_mean']:7.1f} {r['latency_ms_median']:7.1f} {r['latency_ms_p95']:7.1f} "
               f"{r['iterations_mean']:5.1f} {r['mpjpe_mm']:6.1f} {r['frames_lost']:5d}")
+    if 'keypoints' in result:
+        kp = result['keypoints']
+        print(f"keypoints {kp['source']} ({kp['keypoint_set']}) every {kp['every_k']}{' + on loss' if kp['on_loss'] else ''}: "
+              f"{kp['images_detected']} images in {kp['sets_detected']} of {kp['sets_timed']} sets, "
+              f"{kp['detector_ms_per_image_median']:.1f} ms per image (p95 {kp['detector_ms_per_image_p95']:.1f}), "
+              f"{kp['detector_ms_per_set']:.1f} ms per set = {100 * kp['detector_share_of_frame']:.0f} % of the frame "
+              f"time in-process; rows {kp['rows_ms_per_set']:.1f} ms, re-init {kp['reinit_ms_per_set']:.1f} ms per set "
+              f"({kp['reinitialisations']}x)")
+        print(f"keypoints, CPU time: {kp['detector_cpu_ms_per_image_median']:.1f} ms per image, "
+              f"{kp['detector_cpu_ms_per_set']:.1f} ms per set = {100 * kp['detector_cpu_share_of_frame']:.0f} % of "
+              f"the frame's CPU time in-process; rows {kp['rows_cpu_ms_per_set']:.1f} ms, tracker "
+              f"{kp['tracker_cpu_ms_per_set']:.1f} ms per set")
     if 'speedup' in result:
         print(f"speedup = median latency set / compare = {result['speedup']:.2f} "
               f"(> 1: the --compare configuration is faster)")

@@ -23,6 +23,9 @@ from node_procs import stop_node
 T0 = 1_700_000_000_000_000_000
 PERIOD = 40_000_000
 FRAMES = 6
+# Mean joint-position error bound (mm) of a frame on this small (160x120) bag, as in test_pipeline:
+# it separates tracking (tens of mm) from a track left at the wrong start (about 200 mm here).
+BOUND_MM = 100.0
 FAST = ['iterations:=1', 'min_iterations:=1', 'pyramid_levels:=1', 'search_samples:=2', 'workers:=0']
 
 
@@ -170,4 +173,4 @@ def test_detector_node_keypoints_bring_a_wrong_start_back(tmp_path: Path, run_py
     stamps = sorted(truth)
     with_kp = joint_position_errors_mm(model, [ours[s] for s in stamps], [truth[s] for s in stamps])
     silhouettes = joint_position_errors_mm(model, [without[s] for s in stamps], [truth[s] for s in stamps])
-    assert with_kp[3:].max() < 50.0 < silhouettes[3:].min(), (with_kp, silhouettes)
+    assert with_kp[3:].max() < BOUND_MM < silhouettes[3:].min(), (with_kp, silhouettes)
