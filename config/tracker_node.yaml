@@ -57,3 +57,11 @@ tracker:
     marker_every: 1
     # Decode and validate frame sets and acknowledge them without running the core or publishing results (transport benchmark only).
     dry_run: false
+    # Keypoint set of ``/<camera>/keypoints`` (geometry_msgs/PolygonStamped, keypoints/message.py; e.g. blazepose33, halpe26); '' = no keypoint input (the node does not subscribe them and tracks as without keypoints). With it, each frame set waits up to keypoint_timeout for its cameras' keypoints, which give keypoint rows (weight keypoint_weight) and re-initialisation.
+    keypoint_set: ''
+    # Longest wait of a frame set for its keypoint messages (s); sets whose keypoints do not come in time are tracked without them and counted.
+    keypoint_timeout: 0.3
+    # Keypoint map YAML (``keypoints:`` list); '' = the model's own section.
+    keypoint_map: ''
+    # Lost frame sets in a row whose keypoints disagree with the estimate before the whole body is re-initialised from the keypoints (a full keypoint fit on the core thread: seconds of CPU); 0 = never.
+    keypoint_reinit_frames: 2
