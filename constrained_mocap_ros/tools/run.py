@@ -524,6 +524,8 @@ def keypoint_detector_parameters(args: argparse.Namespace, params_files: list[st
     """
     if not getattr(args, 'keypoints', None):
         return []
+    if args.keypoints == 'simulated' and not args.bag:
+        raise RunError('run: --keypoints simulated projects a bag\'s ground truth: it needs --bag')
     if int(args.keypoint_every) < 1:
         msg = f'run: --keypoint-every must be >= 1, got {args.keypoint_every}'
         raise RunError(msg)

@@ -106,3 +106,6 @@ def test_run_gives_detector_and_tracker_the_keypoint_parameters(tmp_path):
     args.keypoint_every = 0
     with pytest.raises(RunError, match='--keypoint-every must be >= 1'):
         keypoint_detector_parameters(args, [])
+    args.keypoints = 'simulated'
+    with pytest.raises(RunError, match='--keypoints simulated .* needs --bag'):
+        keypoint_detector_parameters(args, [])
