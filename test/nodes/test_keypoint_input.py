@@ -174,3 +174,74 @@ def test_detector_node_keypoints_bring_a_wrong_start_back(tmp_path: Path, run_py
     with_kp = joint_position_errors_mm(model, [ours[s] for s in stamps], [truth[s] for s in stamps])
     silhouettes = joint_position_errors_mm(model, [without[s] for s in stamps], [truth[s] for s in stamps])
     assert with_kp[3:].max() < BOUND_MM < silhouettes[3:].min(), (with_kp, silhouettes)
+
+
+def test_detector_node_answers_every_image_and_counts_an_unusable_one(tmp_path: Path, ros_env: dict[str, str]):
+    """keypoint_detector with an OpenPose JSON folder as source: an image in an encoding it cannot
+    read is logged, counted and on /diagnostics; the node goes on with the other images and sets."""
+    from constrained_mocap_ros.keypoints import SimulatedConfig, SimulatedDetector, load_keypoint_map, write_keypoint_directory
+
+    model = load_model('cyclist')
+    rig = load_rig('lab4').scaled_to(80, 60).subset(['cam0', 'cam1'])
+    kmap = load_keypoint_map(model, 'halpe26')
+    sim = SimulatedDetector(model, list(rig.cameras), {0: model.initial_pose}, kmap, SimulatedConfig(seed=2))
+    folder = tmp_path / 'json'
+    write_keypoint_directory(folder, {c.name: {k: sim.people(c.name, k) for k in range(FRAMES)} for c in rig.cameras})
+    bag = tmp_path / 'bag'
+    rng = np.random.default_rng(1)
+    with BagWriter(bag) as writer:
+        for k in range(FRAMES):
+            stamp = T0 + k * PERIOD
+            for cam in rig.cameras:
+                msg = image_to_msg(rng.integers(0, 256, (60, 80, 3), dtype=np.uint8), stamp, f'{cam.name}_optical')
+                if cam.name == 'cam0' and k == 2:
+                    import dataclasses
+
+                    msg = dataclasses.replace(msg, encoding='rgb16')
+                writer.write(f'/{cam.name}/image_raw', msg, stamp)
+    out = tmp_path / 'out'
+    procs = {
+        'recorder': subprocess.Popen(node('recorder', f'output:={out}', 'topics:=[/diagnostics]'),
+                                     env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True),
+        'keypoint_detector': subprocess.Popen(
+            node('keypoint_detector', "cameras:=['cam0', 'cam1']", f'source:={folder}', 'every_k:=1', 'mode:=replay',
+                 'image_reliability:=reliable', 'diagnostics_period:=0.2'),
+            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True),
+    }
+    logs = {}
+    player = None
+    try:
+        player = subprocess.Popen(
+            node('bag_player', f'bag:={bag}', 'wait_for_subscribers:=1', 'subscriber_timeout:=60.0', 'reliable:=true',
+                 'rate:=0.5'),
+            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        deadline = time.monotonic() + 120
+        while player.poll() is None and time.monotonic() < deadline:
+            if procs['keypoint_detector'].poll() is not None:
+                raise AssertionError(procs['keypoint_detector'].communicate()[0])
+            time.sleep(0.1)
+        logs['player'] = stop_node(player, timeout=10)
+        assert player.returncode == 0, logs['player']
+        time.sleep(2.0)  # the last sets are detected, diagnostics published
+        assert procs['keypoint_detector'].poll() is None, 'keypoint_detector died'
+    finally:
+        if player is not None and player.poll() is None:
+            stop_node(player)
+        for name in ('keypoint_detector', 'recorder'):
+            logs[name] = stop_node(procs[name], timeout=30)
+    log = logs['keypoint_detector']
+    assert procs['keypoint_detector'].returncode == 0, log
+    assert "/cam0/image_raw: field encoding 'rgb16' not supported" in log and 'answered with no keypoints' in log, log
+    totals = ast.literal_eval(re.search(r'keypoint_detector totals: (\{.*?\})', log).group(1))
+    # Every set detected, the one unusable image answered with nobody. (Without flow control the
+    # first set can be published before DDS has matched the detector: at most that one is missing.)
+    n = totals['sets_received']
+    assert n >= FRAMES - 1
+    assert totals == {'sets_received': n, 'sets_detected': n, 'images_unusable': 1, 'images_detected': 2 * n - 1}
+    ts = typestore()
+    with Reader(out) as reader:
+        statuses = [s for _, _, raw in reader.messages() for s in ts.deserialize_cdr(raw, 'diagnostic_msgs/msg/DiagnosticArray').status]
+    last = statuses[-1]
+    values = {kv.key: kv.value for kv in last.values}
+    assert last.name == 'keypoint_detector' and last.level == 1 and 'rgb16' in last.message
+    assert values['images_unusable'] == '1' and values['keypoint_set'] == 'halpe26'
