@@ -13,7 +13,7 @@ run on the rendered images, on every ``--keypoint-every K``-th frame set (and, w
 ``--keypoints-on-loss``, after every lost one). The detection is timed per image and reported apart
 from the tracker's frame time (``keypoints``: ms per image, images and frame sets detected, ms per
 frame set averaged over all timed sets, and its share of the frame time had it run in the tracker's
-process, ``detector / (detector + tracker + rows)``); the keypoint rows (person selection,
+process, ``detector / (detector + tracker)``); the keypoint rows (person selection,
 triangulation, point-line rows) and re-initialisations are timed too. The keypoint_detector node
 runs the detector in its own process, so in the node the share is off the tracker's hot path.
 
@@ -282,14 +282,18 @@ class _KeypointRun:
             'reinit_ms_per_set': after,
             'reinitialisations': int(self.feeds[0].counters['reinitialisations']),
             'tracker_ms_per_set': track,
-            'detector_share_of_frame': per_set / (per_set + track + rows + after) if per_set + track > 0 else float('nan'),
+            # Share of detection in a frame set's time had it run in the tracker's process (the
+            # tracker's Tracker.process time + the detection); the rows' own share likewise.
+            'detector_share_of_frame': per_set / (per_set + track) if per_set + track > 0 else float('nan'),
+            'rows_share_of_frame': rows / (rows + track) if rows + track > 0 else float('nan'),
             # CPU time of this process (robust to other load on the machine; see cpu_ms_per_frame).
             'detector_cpu_ms_per_image_median': float(np.median(cpu_img)) if cpu_img.size else float('nan'),
             'detector_cpu_ms_per_set': per_set_cpu,
             'rows_cpu_ms_per_set': rows_cpu,
             'tracker_cpu_ms_per_set': track_cpu,
-            'detector_cpu_share_of_frame': (per_set_cpu / (per_set_cpu + track_cpu + rows_cpu)
+            'detector_cpu_share_of_frame': (per_set_cpu / (per_set_cpu + track_cpu)
                                             if per_set_cpu + track_cpu > 0 else float('nan')),
+            'rows_cpu_share_of_frame': rows_cpu / (rows_cpu + track_cpu) if rows_cpu + track_cpu > 0 else float('nan'),
         }
 
 

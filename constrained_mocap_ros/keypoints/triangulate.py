@@ -114,6 +114,38 @@ def _reprojection_px(cameras: Sequence, point: FloatArray, pixels: FloatArray) -
     return out
 
 
+def _dlt_points(projections: FloatArray, xy: FloatArray, weights: FloatArray, subsets: npt.NDArray[np.intp]) -> FloatArray:
+    """:func:`dlt_point` of every view subset at once: ``subsets`` (S, n) view indices -> points (S, 3)."""
+    p = projections[subsets]  # (S, n, 3, 4)
+    pts = xy[subsets]  # (S, n, 2)
+    w = weights[subsets]  # (S, n)
+    rows = np.concatenate([pts[:, :, :1] * p[:, :, 2] - p[:, :, 0], pts[:, :, 1:] * p[:, :, 2] - p[:, :, 1]], axis=1)
+    rows = rows * np.concatenate([w, w], axis=1)[:, :, None]
+    try:
+        _, _, vt = np.linalg.svd(rows)
+    except np.linalg.LinAlgError:  # one degenerate subset: each on its own
+        return np.stack([dlt_point(projections[sub], xy[sub], weights[sub]) for sub in subsets])
+    h = vt[:, -1]
+    out = np.full((len(subsets), 3), np.nan)
+    ok = np.abs(h[:, 3]) >= 1e-12
+    out[ok] = h[ok, :3] / h[ok, 3:]
+    return out
+
+
+def _reprojection_many_px(cameras: Sequence, points: FloatArray, pixels: FloatArray) -> FloatArray:
+    """:func:`_reprojection_px` of many points at once: shape (N, V); one projection call per camera."""
+    out = np.full((points.shape[0], len(cameras)), np.inf)
+    fin = np.isfinite(points).all(axis=1)
+    if not fin.any():
+        return out
+    for v, cam in enumerate(cameras):
+        px = cam.project(points[fin])
+        d = np.linalg.norm(px - pixels[v], axis=1)
+        d[~np.isfinite(px).all(axis=1)] = np.inf
+        out[fin, v] = d
+    return out
+
+
 def triangulate_keypoints(
     cameras: Sequence,
     detections: npt.ArrayLike,
@@ -150,10 +182,12 @@ def triangulate_keypoints(
         if views.size < cfg.min_views:
             continue
         best = None
-        for a, b in combinations(views, 2):
-            sub = [a, b]
-            x = dlt_point(proj[sub], xy[sub, k], det[sub, k, 2])
-            err = _reprojection_px([cameras[v] for v in views], x, det[views, k, :2])
+        # Every view pair's DLT point and its reprojection into every view, batched (the same
+        # numbers as one pair at a time, without a projection call per pair and view).
+        pairs = np.array(list(combinations(views, 2)), dtype=np.intp)
+        seen = [cameras[v] for v in views]
+        pair_errors = _reprojection_many_px(seen, _dlt_points(proj, xy[:, k], det[:, k, 2], pairs), det[views, k, :2])
+        for err in pair_errors:
             agree = err < cfg.inlier_px
             score = (int(agree.sum()), -float(np.sum(err[agree])))
             if best is None or score > best[0]:
