@@ -7,17 +7,18 @@ Data flow (callbacks never block):
   (:mod:`constrained_mocap_ros.sync`, message_filters semantics; with
   ``partial_timeout`` > 0 a late or missing camera yields a partial set after that
   wait, tracked with the cameras present and reported);
-* emitted frame sets go to a work queue: in ``mode: replay`` it is unbounded (the
-  bag_player paces itself on the acks, so nothing is lost); in ``mode: live`` it holds
-  ``work_queue_size`` sets (default 1: only the newest complete set waits) and the oldest is
-  dropped (and counted) when full;
-* a decode thread decodes and validates the images (encoding, image vs CameraInfo
-  size, NaN calibration) and hands the set to the core thread through a one-set slot (live: a
-  newer decoded set replaces a waiting one, counted as dropped; replay: it waits);
-* the core thread runs the core through :func:`run_core` and publishes. In live mode it
-  degrades in the named steps of :mod:`constrained_mocap_ros.pipeline.live` when it does not
-  keep up with the input's frame period and steps back up when it does (logged; counters
-  ``effort_step_down`` / ``effort_step_up`` and ``sets_at_<step>`` on /diagnostics).
+* emitted frame sets go to the decode and core threads of
+  :class:`~constrained_mocap_ros.pipeline.set_worker.SetWorker`: a work queue (``mode: replay``:
+  unbounded, the bag_player paces itself on the acks, so nothing is lost; ``mode: live``:
+  ``work_queue_size`` sets, default 1: only the newest complete set waits, the oldest is
+  dropped and counted when full), a decode thread that decodes and validates the images
+  (:meth:`TrackerNode._decode_set`: encoding, image vs CameraInfo size, NaN calibration) and a
+  one-set slot to the core thread (live: a newer decoded set replaces a waiting one, counted as
+  dropped; replay: it waits);
+* the core thread runs the core through :func:`run_core` and publishes (:meth:`TrackerNode._process`).
+  In live mode it degrades in the named steps of :mod:`constrained_mocap_ros.pipeline.live` when
+  it does not keep up with the input's frame period and steps back up when it does (logged;
+  counters ``effort_step_down`` / ``effort_step_up`` and ``sets_at_<step>`` on /diagnostics).
 
 Outputs: ``/joint_states`` (sensor_msgs/JointState, every model joint),
 ``/mocap/root_pose`` (geometry_msgs/PoseStamped, model2world), with ``publish_tf`` ``tf_topic``
@@ -65,7 +66,6 @@ import collections
 import dataclasses
 import threading
 import time
-import traceback
 from typing import Any
 
 import numpy as np
@@ -87,9 +87,10 @@ from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
 from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_config, declare_parameters, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.pipeline import diagnostics as diag
-from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, apply_effort
+from constrained_mocap_ros.pipeline.live import KeepUp, apply_effort
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import description_messages, frame_messages, serialized
+from constrained_mocap_ros.pipeline.set_worker import SetWorker, Throttle
 from constrained_mocap_ros.bag.topics import (
     CONSTRAINT_RESIDUALS_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -104,9 +105,6 @@ from constrained_mocap_ros.bag.topics import (
 from constrained_mocap_ros.sync import FrameGrouper, FrameSet
 
 __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'main', 'run_core']
-
-EFFORT_STEP_INDEX = {name: i for i, name in enumerate(EFFORT_STEPS)}
-
 
 #: QoS of the /mocap/model and /mocap/rig subscriptions: latched (reliable, transient local, last
 #: message), as bag writers record them and bag_player offers them, so a late tracker still gets them.
@@ -143,28 +141,13 @@ def run_core(core: Any, images: dict[str, np.ndarray], stamp_ns: int) -> Any:
     return core.process(images, stamp_ns)
 
 
-class _Throttle:
-    """At most one log line per key and period (s)."""
-
-    def __init__(self, period: float = 2.0) -> None:
-        self.period = period
-        self._last: dict[str, float] = {}
-
-    def __call__(self, key: str) -> bool:
-        now = time.monotonic()
-        if now - self._last.get(key, -1e9) >= self.period:
-            self._last[key] = now
-            return True
-        return False
-
-
 # ---------------------------------------------------------------------------------- the node
 class TrackerNode(Node):
     """The tracker node (see module docstring)."""
 
     def __init__(self) -> None:
         super().__init__('tracker')
-        self._throttle = _Throttle()
+        self._throttle = Throttle()
         self.node_cfg = declare_config(self, TrackerNodeConfig)
         try:
             self.core_values = self._declare_core_params()
@@ -198,15 +181,7 @@ class TrackerNode(Node):
         self._input_error: dict[str, str] = {'model': '', 'rig': ''}
         self._build_error = ''
         self.counters = collections.Counter()
-        self._work: collections.deque[tuple[FrameSet[str], float]] = collections.deque()
-        self._work_cv = threading.Condition()
-        #: Decoded sets waiting for the core thread (at most one): (set, queued at, images).
-        self._decoded: collections.deque[tuple[FrameSet[str], float, dict[str, np.ndarray]]] = collections.deque()
-        self._decoded_cv = threading.Condition()
-        self._effort = EffortLadder()
-        self._last_stamp_ns: int | None = None
-        self._period_s: float | None = None
-        self._dropped_seen = 0
+        self.effort = KeepUp()  # live: the effort step and the input period
         self._latencies: collections.deque[float] = collections.deque(maxlen=200)
         self._pipeline_ms: collections.deque[float] = collections.deque(maxlen=200)
         self._published_times: collections.deque[float] = collections.deque(maxlen=200)
@@ -291,11 +266,11 @@ class TrackerNode(Node):
         if cfg.partial_timeout > 0:
             self.create_timer(max(0.005, cfg.partial_timeout / 4), self._poll_sync, clock=steady, callback_group=timers)
         self.create_timer(0.05, self._maybe_ready, clock=steady, callback_group=timers)
-        self._stop = threading.Event()
-        self._decoder = threading.Thread(target=self._decode_loop, name='tracker_decode', daemon=True)
-        self._decoder.start()
-        self._worker = threading.Thread(target=self._work_loop, name='tracker_worker', daemon=True)
-        self._worker.start()
+        self.worker: SetWorker[FrameSet[str]] = SetWorker(
+            self._decode_set, self._process, lambda frame_set: self._ack(frame_set.stamp_ns, 'dropped'),
+            live=cfg.mode == 'live', queue_size=cfg.work_queue_size, counters=self.counters,
+            log=self.get_logger(), throttle=self._throttle, running=self.context.ok)
+        self.worker.start()
 
     # ------------------------------------------------------------------ model, rig and core
     def _subscribe_cameras(self) -> None:
@@ -538,28 +513,18 @@ class TrackerNode(Node):
         if not sets:
             return
         now = time.monotonic()
-        with self._work_cv:
-            for frame_set in sets:
-                if self.core is None:
-                    self.counters['sets_dropped'] += 1
-                    self.counters['sets_dropped_waiting'] += 1
-                    self._ack(frame_set.stamp_ns, 'dropped')
-                    if self._throttle('waiting'):
-                        self.get_logger().warning(
-                            f'frame set {frame_set.stamp_ns} dropped: {self._waiting_text()} '
-                            f'({self.counters["sets_dropped_waiting"]} so far)'
-                        )
-                    continue
-                if self.node_cfg.mode == 'live' and len(self._work) >= self.node_cfg.work_queue_size:
-                    old, _ = self._work.popleft()
-                    self.counters['sets_dropped'] += 1
-                    self._ack(old.stamp_ns, 'dropped')
-                    if self._throttle('drop'):
-                        self.get_logger().warning(
-                            f'worker behind: dropped the oldest frame set ({self.counters["sets_dropped"]} so far)'
-                        )
-                self._work.append((frame_set, now))
-            self._work_cv.notify()
+        for frame_set in sets:
+            if self.core is None:
+                self.counters['sets_dropped'] += 1
+                self.counters['sets_dropped_waiting'] += 1
+                self._ack(frame_set.stamp_ns, 'dropped')
+                if self._throttle('waiting'):
+                    self.get_logger().warning(
+                        f'frame set {frame_set.stamp_ns} dropped: {self._waiting_text()} '
+                        f'({self.counters["sets_dropped_waiting"]} so far)'
+                    )
+                continue
+            self.worker.submit(frame_set, now)
 
     def _maybe_ready(self) -> None:
         if self.core is None or (self._ready_sent and self.sync is not None):
@@ -581,67 +546,11 @@ class TrackerNode(Node):
         if self.pub_ack is not None:
             self.pub_ack.publish(Header(stamp=ns_to_time(stamp_ns), frame_id=what))
 
-    # ------------------------------------------------------------------ worker
-    def _take(self, cv: threading.Condition, queue: collections.deque) -> Any:
-        """The oldest item of ``queue`` (guarded by ``cv``) once there is one; None when stopping."""
-        with cv:
-            while not queue and not self._stop.is_set():
-                cv.wait(timeout=0.1)
-            if self._stop.is_set():
-                return None
-            item = queue.popleft()
-            cv.notify_all()
-            return item
-
-    def _decode_loop(self) -> None:
-        """Decode thread: work queue -> decoded images -> the core thread's one-set slot."""
-        live = self.node_cfg.mode == 'live'
-        while not self._stop.is_set():
-            item = self._take(self._work_cv, self._work)
-            if item is None:
-                return
-            frame_set, queued_at = item
-            try:
-                images = self._decode_set(frame_set)
-            except Exception as err:  # noqa: BLE001 - survive anything one frame set does
-                if self._stop.is_set() or not self.context.ok():
-                    return
-                self.counters['processing_errors'] += 1
-                self.get_logger().error(f'frame set {frame_set.stamp_ns} not decodable: {err!r}')
-                self._ack(frame_set.stamp_ns, 'dropped')
-                continue
-            with self._decoded_cv:
-                if live:
-                    while self._decoded:  # the core thread is busy: the newer set replaces the waiting one
-                        old = self._decoded.popleft()[0]
-                        self.counters['sets_dropped'] += 1
-                        self._ack(old.stamp_ns, 'dropped')
-                else:
-                    while self._decoded and not self._stop.is_set():
-                        self._decoded_cv.wait(timeout=0.1)
-                self._decoded.append((frame_set, queued_at, images))
-                self._decoded_cv.notify_all()
-
-    def _work_loop(self) -> None:
-        while not self._stop.is_set():
-            item = self._take(self._decoded_cv, self._decoded)
-            if item is None:
-                return
-            frame_set, queued_at, images = item
-            try:
-                self._process(frame_set, queued_at, images)
-            except Exception as err:  # noqa: BLE001 - survive anything one frame set does
-                if self._stop.is_set() or not self.context.ok():
-                    return  # shutting down: publishing fails, nothing to report
-                self.counters['processing_errors'] += 1
-                detail = traceback.format_exc() if self._throttle('traceback') else ''
-                self.get_logger().error(f'frame set {frame_set.stamp_ns} failed: {err!r}\n{detail}'.rstrip())
-                self._ack(frame_set.stamp_ns, 'dropped')
-
+    # ------------------------------------------------------------------ decode and core threads
     @property
     def queue_depth(self) -> int:
         """Frame sets waiting for the decode and core threads."""
-        return len(self._work) + len(self._decoded)
+        return self.worker.queue_depth
 
     def _decode(self, name: str, raw: bytes) -> np.ndarray | None:
         from constrained_mocap_ros.bag import rgb_from_msg
@@ -696,7 +605,7 @@ class TrackerNode(Node):
             pose = getattr(self.core, 'pose', self.initial_pose)
             old, self.core = self.core, build_core(self.model, self.cameras, values, pose)
             close_core(old)
-            if self._effort.step:
+            if self.effort.ladder.step:
                 self._apply_effort()
         stamp = frame_set.stamp_ns
         if self.node_cfg.dry_run:
@@ -718,31 +627,16 @@ class TrackerNode(Node):
 
     def _keep_up(self, stamp_ns: int, process_s: float) -> None:
         """Live: step the effort down when behind the input's frame period, back up when in time."""
-        if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
-            # Stamp difference of consecutive tracked sets over the sets dropped between them.
-            dropped = self.counters['sets_dropped'] - self._dropped_seen
-            gap = (stamp_ns - self._last_stamp_ns) / 1e9 / (1 + dropped)
-            self._period_s = gap if self._period_s is None else 0.9 * self._period_s + 0.1 * gap
-        dropped = self.counters['sets_dropped'] - self._dropped_seen
-        self._dropped_seen = self.counters['sets_dropped']
-        self._last_stamp_ns = stamp_ns
-        step = self._effort.name
-        self.counters[f'sets_at_{step}'] += 1
-        changed = self._effort.update(process_s, self._period_s, dropped)
-        if changed is not None:
-            down = self._effort.step > EFFORT_STEP_INDEX[step]
-            self.counters['effort_step_down' if down else 'effort_step_up'] += 1
+        change = self.effort.tracked(stamp_ns, process_s, self.counters)
+        if change is not None:
             self._apply_effort()
-            self.get_logger().info(
-                f'effort {step} -> {changed}: {process_s * 1e3:.0f} ms per set, input period '
-                f'{(self._period_s or 0) * 1e3:.0f} ms, {dropped} set(s) dropped'
-            )
+            self.get_logger().info(change.message())
 
     def _apply_effort(self) -> None:
         from constrained_mocap_ros.region import TrackerConfig
 
         if self.core is not None:
-            apply_effort(self.core, TrackerConfig.from_mapping(self.core_values, source='tracker parameters'), self._effort.name)
+            apply_effort(self.core, TrackerConfig.from_mapping(self.core_values, source='tracker parameters'), self.effort.step)
 
     # ------------------------------------------------------------------ outputs
     def _publish_description(self, inputs: Any) -> None:
@@ -813,13 +707,7 @@ class TrackerNode(Node):
 
     def close(self) -> None:
         """Stop the worker (pending frame sets are abandoned) and log the totals."""
-        self._stop.set()
-        with self._work_cv:
-            self._work_cv.notify_all()
-        with self._decoded_cv:
-            self._decoded_cv.notify_all()
-        self._decoder.join(timeout=5.0)
-        self._worker.join(timeout=5.0)
+        self.worker.close()
         close_core(self.core)
         closing_logger(self).info(f'tracker totals: {dict(self.counters)}')
         if self.counters['processing_errors'] and not self.counters['sets_tracked']:

@@ -20,10 +20,10 @@ the tracker's ``config`` by the configured one with the step's overrides.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-__all__ = ['EFFORT_STEPS', 'EffortLadder', 'apply_effort', 'effort_overrides']
+__all__ = ['EFFORT_STEPS', 'EffortChange', 'EffortLadder', 'KeepUp', 'apply_effort', 'effort_overrides']
 
 #: The steps, least degraded first.
 EFFORT_STEPS = ('full', 'fewer_iterations', 'no_limb_search', 'render_once')
@@ -102,3 +102,73 @@ class EffortLadder:
             self._late = self._in_time = 0
             return self.name
         return None
+
+
+@dataclass(frozen=True)
+class EffortChange:
+    """One step change of a live tracker (what the node logs and counts).
+
+    Attributes:
+        before: the step's name before the change.
+        after: the new step's name.
+        down: True when the effort went down (behind), False when it went back up.
+        process_s: the set's processing time that decided it (s).
+        period_s: the input's frame period at the time (s; 0 unknown).
+        dropped: sets dropped since the previous tracked one.
+    """
+
+    before: str
+    after: str
+    down: bool
+    process_s: float
+    period_s: float
+    dropped: int
+
+    def message(self) -> str:
+        """The log line of the change."""
+        return (f'effort {self.before} -> {self.after}: {self.process_s * 1e3:.0f} ms per set, input period '
+                f'{self.period_s * 1e3:.0f} ms, {self.dropped} set(s) dropped')
+
+
+@dataclass
+class KeepUp:
+    """The live tracker's bookkeeping around an :class:`EffortLadder`, one call per tracked set.
+
+    It estimates the input's frame period from the stamps of consecutive tracked sets over the
+    sets dropped between them (exponential average), counts the sets tracked at each step
+    (``sets_at_<step>``) and the changes (``effort_step_down`` / ``effort_step_up``).
+    """
+
+    ladder: EffortLadder = field(default_factory=EffortLadder)
+    period_s: float | None = None
+    _last_stamp_ns: int | None = None
+    _dropped_seen: int = 0
+
+    @property
+    def step(self) -> str:
+        """The current step's name."""
+        return self.ladder.name
+
+    def tracked(self, stamp_ns: int, process_s: float, counters: Any) -> EffortChange | None:
+        """Account for one tracked set; returns the change when the step changed.
+
+        Args:
+            stamp_ns: the set's stamp (ns).
+            process_s: time from its arrival to the published result (s).
+            counters: the node's counters (reads ``sets_dropped``; counts the steps).
+        """
+        dropped_total = counters['sets_dropped']
+        dropped = dropped_total - self._dropped_seen
+        if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
+            gap = (stamp_ns - self._last_stamp_ns) / 1e9 / (1 + dropped)
+            self.period_s = gap if self.period_s is None else 0.9 * self.period_s + 0.1 * gap
+        self._dropped_seen = dropped_total
+        self._last_stamp_ns = stamp_ns
+        before = self.ladder.name
+        counters[f'sets_at_{before}'] += 1
+        after = self.ladder.update(process_s, self.period_s, dropped)
+        if after is None:
+            return None
+        down = EFFORT_STEPS.index(after) > EFFORT_STEPS.index(before)
+        counters['effort_step_down' if down else 'effort_step_up'] += 1
+        return EffortChange(before, after, down, process_s, self.period_s or 0.0, dropped)

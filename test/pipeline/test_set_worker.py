@@ -1,0 +1,138 @@
+"""The tracker's decode and core threads: newest set first when live, every set in order on replay."""
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from dataclasses import dataclass
+
+from constrained_mocap_ros.pipeline.live import EffortLadder, KeepUp
+from constrained_mocap_ros.pipeline.set_worker import SetWorker
+
+
+@dataclass(frozen=True)
+class Item:
+    stamp_ns: int
+
+
+class Log:
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    def warning(self, msg: str) -> None:
+        self.lines.append(msg)
+
+    def error(self, msg: str) -> None:
+        self.lines.append(msg)
+
+
+def wait_until(condition, timeout: float = 10.0) -> None:
+    end = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < end, 'condition not reached'
+        time.sleep(0.005)
+
+
+class Harness:
+    """A SetWorker whose core blocks on the first set until released."""
+
+    def __init__(self, live: bool, fail_decode: set[int] = frozenset()) -> None:
+        self.tracked: list[int] = []
+        self.dropped: list[int] = []
+        self.started = threading.Event()
+        self.release = threading.Event()
+        self.counters: collections.Counter = collections.Counter()
+        self.log = Log()
+
+        def decode(item: Item) -> dict[str, int]:
+            if item.stamp_ns in fail_decode:
+                raise ValueError('bad bytes')
+            return {'cam0': item.stamp_ns}
+
+        def process(item: Item, queued_at: float, images: dict[str, int]) -> None:
+            assert images == {'cam0': item.stamp_ns}
+            self.started.set()
+            self.release.wait(10.0)
+            self.tracked.append(item.stamp_ns)
+
+        self.worker = SetWorker(decode, process, lambda item: self.dropped.append(item.stamp_ns), live=live,
+                                queue_size=1, counters=self.counters, log=self.log)
+        self.worker.start()
+
+    def close(self) -> None:
+        self.worker.close()
+
+
+def test_live_tracks_the_newest_set_and_drops_the_ones_it_could_not_track():
+    h = Harness(live=True)
+    try:
+        h.worker.submit(Item(1))
+        assert h.started.wait(10.0)
+        for stamp in (2, 3, 4, 5):
+            h.worker.submit(Item(stamp))
+        # Everything decoded: one set waits for the busy core, the others were dropped.
+        wait_until(lambda: h.worker.queue_depth == 1 and len(h.dropped) == 3)
+        h.release.set()
+        wait_until(lambda: len(h.tracked) == 2)
+    finally:
+        h.close()
+    assert h.tracked == [1, 5]
+    assert sorted(h.dropped) == [2, 3, 4] and h.counters['sets_dropped'] == 3
+
+
+def test_replay_tracks_every_set_in_order():
+    h = Harness(live=False)
+    try:
+        for stamp in range(1, 7):
+            h.worker.submit(Item(stamp))
+        assert h.started.wait(10.0)
+        h.release.set()
+        wait_until(lambda: len(h.tracked) == 6)
+    finally:
+        h.close()
+    assert h.tracked == [1, 2, 3, 4, 5, 6] and h.dropped == [] and h.counters['sets_dropped'] == 0
+
+
+def test_a_set_that_cannot_be_decoded_is_counted_logged_and_dropped_and_the_next_is_tracked():
+    h = Harness(live=False, fail_decode={2})
+    h.release.set()
+    try:
+        for stamp in (1, 2, 3):
+            h.worker.submit(Item(stamp))
+        wait_until(lambda: len(h.tracked) == 2)
+    finally:
+        h.close()
+    assert h.tracked == [1, 3] and h.dropped == [2]
+    assert h.counters['processing_errors'] == 1
+    assert any('frame set 2 not decodable' in line and 'bad bytes' in line for line in h.log.lines)
+
+
+def test_a_source_that_decodes_itself_replaces_the_waiting_set_when_live():
+    h = Harness(live=True)
+    try:
+        assert h.worker.submit_decoded(Item(1), {'cam0': 1})
+        assert h.started.wait(10.0)
+        for stamp in (2, 3):
+            h.worker.submit_decoded(Item(stamp), {'cam0': stamp})
+        h.release.set()
+        wait_until(lambda: len(h.tracked) == 2)
+    finally:
+        h.close()
+    assert h.tracked == [1, 3] and h.dropped == [2]
+    assert not h.worker.submit_decoded(Item(4), {'cam0': 4})  # closed: the source stops
+
+
+def test_keep_up_counts_steps_and_estimates_the_period_over_dropped_sets():
+    keep = KeepUp(EffortLadder(behind_after=1, recover_after=2))
+    counters: collections.Counter = collections.Counter()
+    assert keep.tracked(0, 0.001, counters) is None  # no period yet
+    counters['sets_dropped'] += 1  # one set dropped between the two tracked ones: period 10 ms, not 20
+    change = keep.tracked(20_000_000, 0.015, counters)
+    assert abs(keep.period_s - 0.010) < 1e-12
+    assert change is not None and change.down and (change.before, change.after) == ('full', 'fewer_iterations')
+    assert 'effort full -> fewer_iterations: 15 ms per set, input period 10 ms, 1 set(s) dropped' == change.message()
+    assert keep.tracked(30_000_000, 0.001, counters) is None
+    up = keep.tracked(40_000_000, 0.001, counters)
+    assert up is not None and not up.down and keep.step == 'full'
+    assert counters['effort_step_down'] == 1 and counters['effort_step_up'] == 1
+    assert counters['sets_at_full'] == 2 and counters['sets_at_fewer_iterations'] == 2
