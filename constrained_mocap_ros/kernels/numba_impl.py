@@ -11,7 +11,7 @@ import numba
 import numpy as np
 from numba import types as nt
 
-__all__ = ['contour_samples', 'force_split', 'plucker_from_normalised', 'segment_normal_equations']
+__all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'segment_normal_equations']
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
 _F1, _F2, _F3 = nt.float64[::1], nt.float64[:, ::1], nt.float64[:, :, ::1]
@@ -290,3 +290,23 @@ def segment_normal_equations(jacobian, residual, weights, segments, twist_map): 
                     acc += twist_map[s, c, j] * tmp[c, l]
                 hess[j, l] += acc
     return hess, grad
+
+
+@numba.njit((nt.uint8[:, :, ::1], nt.int32[::1], nt.int32[::1], nt.int32[::1]), **_JIT)
+def lab_bin_index(lab, lut_l, lut_a, lut_b):  # pragma: no cover - compiled
+    """Colour bin of every pixel of a CIELab image: the lookup-and-add tail of
+    :func:`.densities.lab_bins` (numpy) after ``cv2.cvtColor``, one pass, no temporaries.
+
+    Args:
+        lab: shape (H, W, 3) uint8, 8-bit CIELab.
+        lut_l, lut_a, lut_b: shape (256,), per-channel bin offsets (pre-multiplied by the strides).
+
+    Returns:
+        shape (H, W) int32 bin indices.
+    """
+    h, w, _ = lab.shape
+    out = np.empty((h, w), np.int32)
+    for y in range(h):
+        for x in range(w):
+            out[y, x] = lut_l[lab[y, x, 0]] + lut_a[lab[y, x, 1]] + lut_b[lab[y, x, 2]]
+    return out

@@ -218,7 +218,7 @@ class CameraGroup:
                 lcam = self._level_camera(cam, lev)
                 img_l = crop_img if lev == 0 else cv2.resize(crop_img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
                 ox, oy = int(round(cx0 * s)), int(round(cy0 * s))
-                per_level.append(View(lcam, s, lab_bins(img_l, cfg.density), (ox, oy), (ox, oy, img_l.shape[1], img_l.shape[0])))
+                per_level.append(View(lcam, s, lab_bins(img_l, cfg.density, cfg.kernels), (ox, oy), (ox, oy, img_l.shape[1], img_l.shape[0])))
             self._views[cam.name] = per_level
             dens = self.densities[cam.name]
             if not dens.ready:

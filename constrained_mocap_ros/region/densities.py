@@ -24,10 +24,13 @@ Occluders (static world objects, e.g. the bike frame) belong to neither region.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
 import numpy.typing as npt
+
+from constrained_mocap_ros.kernels import compiled, numba_kernels
 
 from .silhouette import BACKGROUND_LABEL, Silhouette
 
@@ -66,21 +69,26 @@ class DensityConfig:
     chroma_scale: float = 40.0
 
 
-def lab_bins(rgb: npt.NDArray[np.uint8], config: DensityConfig) -> npt.NDArray[np.int32]:
+def lab_bins(rgb: npt.NDArray[np.uint8], config: DensityConfig, kernels: str = 'numpy') -> npt.NDArray[np.int32]:
     """Histogram bin index of every pixel of an RGB image.
 
     Args:
         rgb: shape (H, W, 3) uint8, RGB.
         config: bins per channel.
+        kernels: ``TrackerConfig.kernels``; compiled: the three lookups and the sum in one pass
+            (:func:`constrained_mocap_ros.kernels.numba_impl.lab_bin_index`, the same integers).
 
     Returns:
         shape (H, W) int32, ``iL * a_bins * b_bins + ia * b_bins + ib``.
     """
     lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab)
     lut_l, lut_a, lut_b = _luts(config)
+    if compiled(kernels):
+        return numba_kernels().lab_bin_index(np.ascontiguousarray(lab), lut_l, lut_a, lut_b)
     return lut_l[lab[..., 0]] + lut_a[lab[..., 1]] + lut_b[lab[..., 2]]
 
 
+@lru_cache(maxsize=16)
 def _luts(config: DensityConfig) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.int32], npt.NDArray[np.int32]]:
     """Per-channel bin lookup tables, pre-multiplied by the channel strides.
 
@@ -93,17 +101,39 @@ def _luts(config: DensityConfig) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.
     lut_l = (np.arange(256) * config.l_bins // 256).astype(np.int32) * (nb * nb)
     x = np.tanh((np.arange(256) - 128.0) / config.chroma_scale)
     lut_c = np.clip(np.floor((x + 1.0) * 0.5 * nb), 0, nb - 1).astype(np.int32)
-    return lut_l, lut_c * nb, lut_c
+    return lut_l, (lut_c * nb).astype(np.int32), lut_c  # cached: shared by every call with this config
+
+
+@lru_cache(maxsize=32)
+def _smoothing_matrix(n: int, sigma: float) -> FloatArray:
+    """The (n, n) operator of a 1-D Gaussian filter (``mode='nearest'``, scipy's default truncation).
+
+    Column ``j`` is the filtered unit vector ``e_j``, so ``M @ h`` filters ``h`` along its first axis
+    exactly as ``scipy.ndimage.gaussian_filter1d`` does (a linear filter is its own matrix).
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    m = gaussian_filter1d(np.eye(n), sigma, axis=0, mode='nearest')
+    m.setflags(write=False)
+    return m
 
 
 def _smooth(hist: FloatArray, shape: tuple[int, int, int], sigma: float) -> FloatArray:
-    """Gaussian-smooth and normalise histograms; hist shape (K, nbins) -> (K, nbins)."""
-    from scipy.ndimage import gaussian_filter
+    """Gaussian-smooth and normalise histograms; hist shape (K, nbins) -> (K, nbins).
 
-    h = hist.reshape((hist.shape[0], *shape))
+    The 3-D Gaussian (``sigma`` bins on each of L, a, b; ``scipy.ndimage.gaussian_filter`` with
+    ``mode='nearest'``) as three small matrix products, one per axis: the same linear filter to
+    round-off (test/region/test_densities_forces.py), ~5x faster than ``gaussian_filter`` on
+    (S + 1) x 8 x 16 x 16 tables, which spent most of its time in per-axis set-up.
+    """
+    k = hist.shape[0]
+    nl, na, nb = shape
+    h = hist.reshape(k, nl, na, nb)
     if sigma > 0:
-        h = gaussian_filter(h, sigma=(0, sigma, sigma, sigma), mode='nearest')
-    h = h.reshape(hist.shape[0], -1) + DENSITY_FLOOR
+        h = h @ _smoothing_matrix(nb, sigma).T  # along b (last axis)
+        h = _smoothing_matrix(na, sigma) @ h  # along a (rows of each (a, b) plane)
+        h = (_smoothing_matrix(nl, sigma) @ h.reshape(k, nl, na * nb)).reshape(k, nl, na, nb)  # along L
+    h = h.reshape(k, -1) + DENSITY_FLOOR
     return h / h.sum(axis=1, keepdims=True)
 
 

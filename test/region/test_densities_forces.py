@@ -90,3 +90,20 @@ def test_contour_correspondences_are_the_rays_of_the_shifted_points(model, camer
     # n x m + (c . n) n is the camera centre c; 2 m further along each line projects to q'.
     on_line = np.cross(rows.lines_n, rows.lines_m) + ((rows.lines_n @ cam.center) + 2.0)[:, None] * rows.lines_n
     np.testing.assert_allclose(cam.project(on_line), fc.shifted, atol=1e-6)
+
+
+def test_histogram_smoothing_is_scipys_gaussian_filter():
+    from scipy.ndimage import gaussian_filter
+
+    from constrained_mocap_ros.region.densities import DENSITY_FLOOR, _smooth
+
+    hist = np.random.default_rng(2).poisson(2.0, (5, 4 * 6 * 6)).astype(np.float64)
+    hist[1] = 0.0  # an empty row
+    hist[2, 7] = 500.0  # a peak next to the table's border
+    for sigma in (0.0, 0.6, 1.5):
+        ref = hist.reshape(5, 4, 6, 6)
+        if sigma > 0:
+            ref = gaussian_filter(ref, sigma=(0, sigma, sigma, sigma), mode='nearest')
+        ref = ref.reshape(5, -1) + DENSITY_FLOOR
+        ref = ref / ref.sum(axis=1, keepdims=True)
+        np.testing.assert_allclose(_smooth(hist, (4, 6, 6), sigma), ref, rtol=1e-12, atol=0)

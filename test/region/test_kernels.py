@@ -138,3 +138,14 @@ def test_cache_dir_falls_back_when_the_install_is_read_only(tmp_path, monkeypatc
     # An explicit NUMBA_CACHE_DIR is kept.
     monkeypatch.setenv('NUMBA_CACHE_DIR', str(tmp_path / 'mine'))
     assert set_cache_dir(blocker / 'x') is None
+
+
+def test_colour_bins_agree_with_numpy_on_every_lab_value_and_a_crop():
+    rng = np.random.default_rng(5)
+    # Every 8-bit RGB corner and mid value, noise, and a non-contiguous crop (a view into a frame).
+    levels = np.array([0, 1, 127, 128, 129, 254, 255], np.uint8)
+    grid = np.stack(np.meshgrid(levels, levels, levels, indexing='ij'), -1).reshape(7, 49, 3)
+    noise = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    for cfg in (DensityConfig(), DensityConfig(density_bins=12, l_bins=5, chroma_scale=30.0)):
+        for img in (grid, noise, noise[3:40, 5:51]):
+            assert np.array_equal(lab_bins(img, cfg, 'numba'), lab_bins(img, cfg, 'numpy'))
