@@ -13,6 +13,8 @@ tracker:
     min_iterations: 2
     # number of image pyramid levels (1 = full resolution only).
     pyramid_levels: 1
+    # pyramid level the refinement stops at (0: full resolution; 1: every frame is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples: the live tracker's ``coarse_level`` effort step, pipeline/live.py). The levels refined are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the residual are then in that level's pixels.
+    finest_level: 0
     # CIELab a/b bins.
     density_bins: 16
     # CIELab L bins.

@@ -11,7 +11,8 @@ import numba
 import numpy as np
 from numba import types as nt
 
-__all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'segment_normal_equations']
+__all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
+           'segment_normal_equations']
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
 _F1, _F2, _F3 = nt.float64[::1], nt.float64[:, ::1], nt.float64[:, :, ::1]
@@ -310,3 +311,48 @@ def lab_bin_index(lab, lut_l, lut_a, lut_b):  # pragma: no cover - compiled
         for x in range(w):
             out[y, x] = lut_l[lab[y, x, 0]] + lut_a[lab[y, x, 1]] + lut_b[lab[y, x, 2]]
     return out
+
+
+@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64), **_JIT)
+def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma: no cover - compiled
+    """Pixels and depths of world points: :meth:`Camera.project_with_depth` (numpy) in one loop.
+
+    Args:
+        points: shape (N, 3), world points (m).
+        world2camera: shape (4, 4).
+        fx, fy, cx, cy: the intrinsics (px).
+        dist: shape (8,), ``k1 k2 p1 p2 k3 k4 k5 k6`` (zeros past the model's coefficients).
+        model: 0 no distortion, 1 plumb_bob, 2 rational_polynomial.
+
+    Returns:
+        ``(pixels (N, 2), NaN where not in front; depth (N,))``.
+    """
+    n = points.shape[0]
+    pixels = np.empty((n, 2))
+    depth = np.empty(n)
+    k1, k2, p1, p2, k3, k4, k5, k6 = dist[0], dist[1], dist[2], dist[3], dist[4], dist[5], dist[6], dist[7]
+    for i in range(n):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        xc = world2camera[0, 0] * px + world2camera[0, 1] * py + world2camera[0, 2] * pz + world2camera[0, 3]
+        yc = world2camera[1, 0] * px + world2camera[1, 1] * py + world2camera[1, 2] * pz + world2camera[1, 3]
+        zc = world2camera[2, 0] * px + world2camera[2, 1] * py + world2camera[2, 2] * pz + world2camera[2, 3]
+        depth[i] = zc
+        if not zc > 1e-6:  # camera.pinhole.MIN_DEPTH
+            pixels[i, 0] = np.nan
+            pixels[i, 1] = np.nan
+            continue
+        x, y = xc / zc, yc / zc
+        if model != 0:
+            r2 = x * x + y * y
+            r4 = r2 * r2
+            r6 = r4 * r2
+            radial = 1.0 + k1 * r2 + k2 * r4 + k3 * r6
+            if model == 2:
+                radial = radial / (1.0 + k4 * r2 + k5 * r4 + k6 * r6)
+            xy2 = 2.0 * x * y
+            xd = x * radial + p1 * xy2 + p2 * (r2 + 2.0 * x * x)
+            yd = y * radial + p1 * (r2 + 2.0 * y * y) + p2 * xy2
+            x, y = xd, yd
+        pixels[i, 0] = fx * x + cx
+        pixels[i, 1] = fy * y + cy
+    return pixels, depth

@@ -12,6 +12,9 @@ step                 tracker settings (overrides of the node's TrackerConfig)
 ``fewer_iterations`` ``iterations`` halved (at least ``min_iterations``, at least 2)
 ``no_limb_search``   and no limb hypothesis search
 ``render_once``      and silhouettes rendered once per pyramid level (``silhouette_every``)
+``coarse_level``     and tracked one pyramid level coarser (``finest_level`` + 1: half-size
+                     images, ~4x fewer pixels to bin, 2x fewer contour samples; the colour
+                     densities carry over, they are histograms of colours, not of pixels)
 ===================  ========================================================================
 
 Every override is a field the tracker reads per frame, so a step change needs no rebuild (the
@@ -25,8 +28,11 @@ from typing import Any
 
 __all__ = ['EFFORT_STEPS', 'EffortChange', 'EffortLadder', 'KeepUp', 'apply_effort', 'effort_overrides']
 
+#: The coarsest level ``coarse_level`` goes to (TrackerConfig's bound of ``finest_level``).
+FINEST_LEVEL_MAX = 3
+
 #: The steps, least degraded first.
-EFFORT_STEPS = ('full', 'fewer_iterations', 'no_limb_search', 'render_once')
+EFFORT_STEPS = ('full', 'fewer_iterations', 'no_limb_search', 'render_once', 'coarse_level')
 
 
 def effort_overrides(config: Any, step: str) -> dict[str, Any]:
@@ -48,6 +54,8 @@ def effort_overrides(config: Any, step: str) -> dict[str, Any]:
         out['limb_search'] = False
     if level >= 3:
         out['silhouette_every'] = max(config.silhouette_every, out['iterations'])
+    if level >= 4:
+        out['finest_level'] = min(config.finest_level + 1, FINEST_LEVEL_MAX)
     return out
 
 

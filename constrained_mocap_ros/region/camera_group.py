@@ -28,7 +28,7 @@ from constrained_mocap_ros.solver.data import Correspondences
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .forces import ContourForces, ForceConfig, contour_correspondences, contour_forces
 from .pixel_scale import MIN_SPACING_PX, camera_pixel_scale, scaled_density_config, scaled_px
-from .silhouette import NEAR_PLANE_M, PartTable, Silhouette, projected_bbox, render_silhouette
+from .silhouette import NEAR_PLANE_M, PartTable, Silhouette, project_vertices, projected_bbox, render_silhouette
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
 
@@ -114,6 +114,12 @@ def _not_in_view_reason(camera: Camera, world_vertices: npt.NDArray[np.float64])
                 f'{np.min(np.abs(depth)):.3f} m from its image plane); not used')
     return f'{camera.name}: model not in view'
 
+def _density_view(per_level: Sequence[View | None], density_level: int) -> View:
+    """The view the colour densities are estimated at: ``density_level``, clipped to the prepared levels."""
+    first = next(i for i, v in enumerate(per_level) if v is not None)
+    return per_level[min(max(density_level, first), len(per_level) - 1)]
+
+
 class CameraGroup:
     """Per-camera state and work of the tracker for a subset of the rig's cameras.
 
@@ -177,6 +183,7 @@ class CameraGroup:
     # ------------------------------------------------------------------------- per frame
     def prepare(
         self, images: Mapping[str, npt.NDArray[np.uint8]], seg2world: FloatArray, levels: int, search_scale: float,
+        finest: int = 0,
     ) -> tuple[list[str], list[str]]:
         """Crop, downsample and bin this frame's images around the predicted silhouette.
 
@@ -185,8 +192,9 @@ class CameraGroup:
         Args:
             images: camera name -> checked RGB image (this group's cameras that have one).
             seg2world: shape (S, 4, 4), predicted segment motions.
-            levels: pyramid levels of this frame.
+            levels: pyramid levels of this frame (the views are levels ``0 .. levels - 1``).
             search_scale: the frame's search-range multiplier (widens the crop).
+            finest: levels below this are not refined this frame: their views are None (no bins).
 
         Returns:
             ``(cameras with a view, reasons)``: the reasons name cameras that see no model.
@@ -200,7 +208,7 @@ class CameraGroup:
         for cam in self.cameras:
             if cam.name not in images:
                 continue
-            bbox = projected_bbox(cam, self.table, wv)
+            bbox = projected_bbox(cam, self.table, wv, cfg.kernels)
             if bbox is None:
                 reasons.append(_not_in_view_reason(cam, wv))
                 continue
@@ -212,8 +220,8 @@ class CameraGroup:
             cx1 = min(cam.width, x0 + w + margin)
             cy1 = min(cam.height, y0 + h + margin)
             crop_img = images[cam.name][cy0:cy1, cx0:cx1]
-            per_level = []
-            for lev in range(levels):
+            per_level: list[View | None] = [None] * min(finest, levels - 1)
+            for lev in range(len(per_level), levels):
                 s = 0.5**lev
                 lcam = self._level_camera(cam, lev)
                 img_l = crop_img if lev == 0 else cv2.resize(crop_img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
@@ -222,8 +230,9 @@ class CameraGroup:
             self._views[cam.name] = per_level
             dens = self.densities[cam.name]
             if not dens.ready:
-                dv = per_level[min(cfg.density_level, levels - 1)]
-                dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True),
+                dv = _density_view(per_level, cfg.density_level)
+                dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True,
+                                                       kernels=cfg.kernels),
                             self.table.part_segment, dv.scale)
         return list(self._views), reasons
 
@@ -256,7 +265,7 @@ class CameraGroup:
                 self._cached[key] = sil
             else:
                 world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]
-                sil = replace(sil, points=view.camera.project(world))
+                sil = replace(sil, points=project_vertices(view.camera, world, self.settings.kernels)[0])
             t1 = time.perf_counter()
             if sil.points.shape[0] == 0:
                 return CameraForces(name, None, _NO_ROWS, (t1 - t0) * 1e3, 0.0)
@@ -275,11 +284,12 @@ class CameraGroup:
         wv = self.table.posed_vertices(seg2world)
         total = 0.0
         for name, per_level in self._views.items():
-            view = per_level[0]
+            view = next(v for v in per_level if v is not None)  # full resolution unless tracking coarse
             dens = self.densities[name]
             if not dens.ready:
                 continue
-            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
+            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True,
+                                    kernels=self.settings.kernels)
             if sil.area == 0:
                 continue
             x0, y0, w, h = sil.roi
@@ -300,6 +310,6 @@ class CameraGroup:
         wv = self.table.posed_vertices(seg2world)
         cfg = self.settings
         for name, per_level in self._views.items():
-            view = per_level[min(cfg.density_level, len(per_level) - 1)]
-            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True)
+            view = _density_view(per_level, cfg.density_level)
+            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True, kernels=cfg.kernels)
             self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale, trusted=trusted)

@@ -32,6 +32,11 @@ class TrackerConfig:
             over the last three iterations, is below this (m).
         min_iterations: iterations per level before the epsilon test applies.
         pyramid_levels: number of image pyramid levels (1 = full resolution only).
+        finest_level: pyramid level the refinement stops at (0: full resolution; 1: every frame
+            is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples:
+            the live tracker's ``coarse_level`` effort step, pipeline/live.py). The levels refined
+            are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the
+            residual are then in that level's pixels.
         density_bins: CIELab a/b bins.
         l_bins: CIELab L bins.
         forgetting: weight of the newest frame in the colour densities, (0, 1].
@@ -126,6 +131,7 @@ class TrackerConfig:
     epsilon: float = 1e-3
     min_iterations: int = 2
     pyramid_levels: int = 1
+    finest_level: int = 0
     density_bins: int = 16
     l_bins: int = 8
     forgetting: float = 0.3
@@ -180,6 +186,7 @@ class TrackerConfig:
             'epsilon': self.epsilon > 0,
             'min_iterations': 1 <= self.min_iterations <= self.iterations,
             'pyramid_levels': 1 <= self.pyramid_levels <= 5,
+            'finest_level': 0 <= self.finest_level <= 3,
             'density_bins': 2 <= self.density_bins <= 64,
             'l_bins': 1 <= self.l_bins <= 64,
             'forgetting': 0 < self.forgetting <= 1,

@@ -58,6 +58,7 @@ class Prepare:
         seg2world: shape (S, 4, 4), predicted segment motions.
         levels: pyramid levels of this frame.
         search_scale: the frame's search-range multiplier.
+        finest: the finest level the frame is refined at (levels below it are not prepared).
     """
 
     what: ClassVar[str] = 'prepare'
@@ -65,9 +66,10 @@ class Prepare:
     seg2world: FloatArray
     levels: int
     search_scale: float
+    finest: int = 0
 
     def run(self, group: CameraGroup) -> tuple[list[str], list[str]]:
-        return group.prepare(self.images, self.seg2world, self.levels, self.search_scale)
+        return group.prepare(self.images, self.seg2world, self.levels, self.search_scale, self.finest)
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,7 @@ __all__ = [
     'PartTable',
     'Silhouette',
     'build_part_table',
+    'project_vertices',
     'projected_bbox',
     'render_silhouette',
 ]
@@ -242,19 +243,44 @@ def _empty(roi: tuple[int, int, int, int] = (0, 0, 0, 0)) -> Silhouette:
     )
 
 
-def projected_bbox(camera: object, table: PartTable, world_vertices: FloatArray) -> tuple[int, int, int, int] | None:
+#: Distortion models the compiled projection (:func:`.kernels.numba_impl.project_points`) knows.
+_KERNEL_DISTORTION = {'none': 0, 'plumb_bob': 1, 'rational_polynomial': 2}
+
+
+def project_vertices(camera: object, world_points: FloatArray, kernels: str = 'numpy') -> tuple[FloatArray, FloatArray]:
+    """``(pixels (N, 2), depth (N,))`` of world points: ``camera.project_with_depth``, compiled
+    (:func:`.kernels.numba_impl.project_points`, the same formulas) unless ``kernels`` resolves to
+    ``'numpy'`` or the camera's distortion model is not one the kernel knows (equidistant)."""
+    model = _KERNEL_DISTORTION.get(getattr(camera, 'distortion_model', ''), -1)
+    if model >= 0 and compiled(kernels):
+        dist = np.zeros(8)
+        d = np.asarray(camera.D, np.float64).ravel()[:8]
+        dist[: d.shape[0]] = d
+        k = camera.K
+        pts = np.ascontiguousarray(world_points, np.float64).reshape(-1, 3)
+        if not pts.flags.writeable:  # the kernel's signature takes writeable arrays
+            pts = pts.copy()
+        return numba_kernels().project_points(
+            pts, np.array(camera.world2camera, np.float64),
+            float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]), dist, model)
+    proj = camera.project_with_depth(world_points)
+    return proj.pixels, proj.depth
+
+
+def projected_bbox(camera: object, table: PartTable, world_vertices: FloatArray,
+                   kernels: str = 'numpy') -> tuple[int, int, int, int] | None:
     """Bounding box ``(x0, y0, w, h)`` (px, clipped to the image) of the parts in front, or None."""
-    proj = camera.project_with_depth(world_vertices)
+    pixels, depth = project_vertices(camera, world_vertices, kernels)
     offs = table.offsets
     if table.n_parts == 0:
         return None
-    front = np.minimum.reduceat((proj.depth > NEAR_PLANE_M).astype(np.int8), offs[:-1]) > 0
+    front = np.minimum.reduceat((depth > NEAR_PLANE_M).astype(np.int8), offs[:-1]) > 0
     if not front.any():
         return None
     sel = front[table.vertex_part] & (table.vertex_segment >= 0)
     if not sel.any():
         return None
-    px = proj.pixels[sel]
+    px = pixels[sel]
     x0 = max(int(np.floor(px[:, 0].min())), 0)
     y0 = max(int(np.floor(px[:, 1].min())), 0)
     x1 = min(int(np.ceil(px[:, 0].max())) + 1, camera.width)
@@ -286,21 +312,20 @@ def render_silhouette(
         margin_px: ROI margin around the projected model (px).
         clip_roi: optional ``(x0, y0, w, h)`` the ROI is clipped to (the frame's crop).
         labels_only: fill the label image only, no contour samples (for region energies).
-        kernels: ``TrackerConfig.kernels``; the contour sampling and visibility test run as the
-            compiled :func:`.kernels.numba_impl.contour_samples` unless it resolves to ``'numpy'``.
+        kernels: ``TrackerConfig.kernels``; the projection and the contour sampling and
+            visibility test run as the compiled :func:`.kernels.numba_impl.project_points` and
+            :func:`.kernels.numba_impl.contour_samples` unless it resolves to ``'numpy'``.
 
     Returns:
         The silhouette; empty (no points, zero area) when no part is fully in front of the camera
         or the model projects outside the image.
     """
-    proj = camera.project_with_depth(world_vertices)
-    pix = proj.pixels
-    depth = proj.depth
+    pix, depth = project_vertices(camera, world_vertices, kernels)
     offs = table.offsets
     n_parts = table.n_parts
     # A part is drawn only if all its vertices are in front (a hull of a part crossing the image
     # plane is meaningless).
-    front = np.minimum.reduceat((proj.depth > NEAR_PLANE_M).astype(np.int8), offs[:-1]) > 0 if n_parts else np.zeros(0, bool)
+    front = np.minimum.reduceat((depth > NEAR_PLANE_M).astype(np.int8), offs[:-1]) > 0 if n_parts else np.zeros(0, bool)
     if not front.any():
         return _empty()
     ok = front[table.vertex_part] & (table.vertex_segment >= 0)

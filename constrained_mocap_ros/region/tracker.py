@@ -139,6 +139,8 @@ class _Frame:
         t_start: ``time.perf_counter()`` at the start of the frame (s).
         recovering: the frame runs on the recovery path.
         levels: pyramid levels of the frame.
+        finest: the finest level refined (``TrackerConfig.finest_level``); the refinement runs
+            over levels ``finest .. finest + levels - 1``.
         search_scale: search-range multiplier of the frame.
         force_cfg: the contour-force settings of the frame.
         constraint_sets: the enabled constraint sets.
@@ -159,6 +161,7 @@ class _Frame:
     reasons: list[str]
     timings: dict[str, float]
     keypoints: Correspondences | None = None
+    finest: int = 0
 
 
 @dataclass(frozen=True)
@@ -470,7 +473,7 @@ class Tracker:
             stamp_ns=int(stamp_ns), t_start=t_start, recovering=recovering,
             levels=cfg.pyramid_levels + (1 if recovering or gap else 0), search_scale=search_scale,
             force_cfg=cfg.force_config(search_scale), constraint_sets=tuple(self.constraint_sets),
-            missing=tuple(missing), reasons=reasons, timings=timings, keypoints=keypoints,
+            missing=tuple(missing), reasons=reasons, timings=timings, keypoints=keypoints, finest=cfg.finest_level,
         )
 
         if not images:
@@ -497,7 +500,8 @@ class Tracker:
         t0 = time.perf_counter()
         seg2world = tree.segment_transforms(pose)
         prepared = call_each(self._groups, [
-            Prepare({n: images[n] for n in g.names if n in images}, seg2world, frame.levels, frame.search_scale)
+            Prepare({n: images[n] for n in g.names if n in images}, seg2world, frame.finest + frame.levels,
+                    frame.search_scale, frame.finest)
             for g in self._groups])
         views: list[str] = []
         for names, why in prepared:
@@ -510,7 +514,7 @@ class Tracker:
         # Temporal prior: three points per segment pulled (weakly, robustly) to the prediction;
         # it keeps weakly observed freedoms (the knee swivel with the foot on the pedal) in place.
         prior_targets = tree.transform_points(pose, self._prior_segments, self._prior_points)
-        refined = self._refine(pose, prior_targets, frame, range(frame.levels - 1, -1, -1))
+        refined = self._refine(pose, prior_targets, frame, range(frame.finest + frame.levels - 1, frame.finest - 1, -1))
         total_iters = refined.iterations
         if cfg.limb_search:
             t0 = time.perf_counter()
@@ -519,7 +523,7 @@ class Tracker:
             if found is not None:
                 # Keep the hypothesis only if, refined, its contour agrees better overall.
                 before = agreement_fraction(refined.forces)
-                cand = self._refine(found[0], prior_targets, frame, [0])
+                cand = self._refine(found[0], prior_targets, frame, [frame.finest])
                 total_iters += cand.iterations
                 if agreement_fraction(cand.forces) > before:
                     frame.reasons.append(f'limb search moved {found[1]}')

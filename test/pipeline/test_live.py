@@ -15,13 +15,14 @@ def test_steps_down_when_behind_and_recovers_when_in_time():
     assert ladder.update(0.012, period, 0) == 'fewer_iterations'
     assert ladder.update(0.009, period, 3) == 'no_limb_search'  # dropped sets: at once
     assert ladder.update(0.009, period, 1) == 'render_once'
+    assert ladder.update(0.009, period, 1) == 'coarse_level'
     assert ladder.update(0.030, period, 5) is None  # the last step holds
     # A set inside the period but above the headroom neither degrades nor counts toward recovery.
     for _ in range(10):
         assert ladder.update(0.0095, period, 0) is None
-    changes = [ladder.update(0.004, period, 0) for _ in range(15)]
-    assert [c for c in changes if c] == ['no_limb_search', 'fewer_iterations', 'full']
-    assert changes.index('no_limb_search') == 4 and ladder.name == 'full'
+    changes = [ladder.update(0.004, period, 0) for _ in range(20)]
+    assert [c for c in changes if c] == ['render_once', 'no_limb_search', 'fewer_iterations', 'full']
+    assert changes.index('render_once') == 4 and ladder.name == 'full'
 
 
 def test_each_step_cuts_per_frame_work_and_keeps_the_rest():
@@ -29,13 +30,17 @@ def test_each_step_cuts_per_frame_work_and_keeps_the_rest():
     assert effort_overrides(cfg, 'full') == {}
     assert effort_overrides(cfg, 'fewer_iterations') == {'iterations': 3, 'min_iterations': 2}
     assert effort_overrides(cfg, 'no_limb_search') == {'iterations': 3, 'min_iterations': 2, 'limb_search': False}
+    once = effort_overrides(cfg, 'render_once')
+    assert once['silhouette_every'] == 3 and once['iterations'] == 3 and 'finest_level' not in once
     last = effort_overrides(cfg, EFFORT_STEPS[-1])
-    assert last['silhouette_every'] == 3 and last['iterations'] == 3
+    assert EFFORT_STEPS[-1] == 'coarse_level' and last == {**once, 'finest_level': 1}
+    assert effort_overrides(TrackerConfig(finest_level=3), 'coarse_level')['finest_level'] == 3  # the bound holds
     # Never more iterations than configured, and a valid TrackerConfig at every step.
     tiny = TrackerConfig(iterations=1, min_iterations=1)
     for step in EFFORT_STEPS:
         out = effort_overrides(tiny, step)
         assert out.get('iterations', 1) == 1
+        TrackerConfig(**{**tiny.to_dict(), **out})
 
     class Core:
         config = cfg

@@ -149,3 +149,24 @@ def test_colour_bins_agree_with_numpy_on_every_lab_value_and_a_crop():
     for cfg in (DensityConfig(), DensityConfig(density_bins=12, l_bins=5, chroma_scale=30.0)):
         for img in (grid, noise, noise[3:40, 5:51]):
             assert np.array_equal(lab_bins(img, cfg, 'numba'), lab_bins(img, cfg, 'numpy'))
+
+
+def test_projection_agrees_with_numpy_for_each_distortion_model(cameras):
+    from constrained_mocap_ros.region.silhouette import project_vertices
+
+    cam = cameras[0]
+    rational = Camera(cam.name, cam.width, cam.height, cam.K, distortion_model='rational_polynomial',
+                      D=np.array([-0.2, 0.04, 0.001, -0.002, 0.01, 0.02, -0.01, 0.003]), camera2world=cam.camera2world)
+    fisheye = Camera(cam.name, cam.width, cam.height, cam.K, distortion_model='equidistant',
+                     D=np.array([0.01, -0.002, 0.001, 0.0]), camera2world=cam.camera2world)
+    rng = np.random.default_rng(8)
+    centre = cam.camera2world[:3, 3]
+    # Points all around the camera: in front, behind and on its image plane.
+    pts = centre + rng.normal(0, 2.0, (400, 3))
+    pts[0] = centre
+    for camera in (cam, _distorted(cam), rational, fisheye):
+        ref = camera.project_with_depth(pts)
+        pix, depth = project_vertices(camera, pts, 'numba')
+        np.testing.assert_allclose(depth, ref.depth, rtol=0, atol=1e-12)
+        assert np.array_equal(np.isnan(pix), np.isnan(ref.pixels)) and np.isnan(pix).any()
+        np.testing.assert_allclose(pix, ref.pixels, rtol=1e-12, atol=PX_TOL)

@@ -178,3 +178,26 @@ def test_a_gap_between_frames_adds_a_pyramid_level(model, cameras):
     with Tracker(model, cameras, TrackerConfig(use_constraints=False, gap_level_ms=0.0), _truth(0)) as tracker:
         levels = [tracker.process(frames[i], stamp).levels for i, stamp in enumerate((0, 10 * ms, 20 * ms, 60 * ms))]
     assert levels == [1, 1, 1, 1]
+
+
+def test_tracking_one_level_coarser_halves_the_samples_and_stays_on_the_model(model):
+    from .conftest import make_cameras
+
+    cameras = make_cameras(320, 240)
+    rng = np.random.default_rng(5)
+    frames = [{c.name: render(model, c, _truth(i), rng) for c in cameras} for i in range(8)]
+    samples, errors = {}, {}
+    for finest in (0, 1):
+        cfg = TrackerConfig(use_constraints=False, finest_level=finest, workers=0)
+        with Tracker(model, cameras, cfg, _truth(0)) as tracker:
+            results = [tracker.process(f, i * 10_000_000) for i, f in enumerate(frames)]
+        assert not any(r.lost for r in results)
+        samples[finest] = np.mean([r.n_correspondences for r in results])
+        errors[finest] = max(_err_mm(model, r.pose, _truth(i)) for i, r in enumerate(results))
+    # Half-size images: fewer contour samples (spacing in level pixels, at least one per hull
+    # edge: 0.65 of them here); 160x120 px effective,
+    # where the full-resolution test above stays within 15 mm.
+    assert 0.4 < samples[1] / samples[0] < 0.75
+    assert errors[0] < 15.0 and errors[1] < 15.0
+    with pytest.raises(RegionError, match='finest_level'):
+        TrackerConfig(finest_level=4)
