@@ -57,3 +57,9 @@ tracker:
     marker_every: 1
     # Decode and validate frame sets and acknowledge them without running the core or publishing results (transport benchmark only).
     dry_run: false
+    # In-process source (pipeline/video_source.py): one per tracked camera, in camera order, a V4L2 index or device, a video file, an image folder or glob, read by the tracker itself (no image topics; only the results cross DDS); empty = subscribe to the image topics.
+    sources: []
+    # Frame rate of image-folder sources (Hz); videos have their own.
+    source_rate: 30.0
+    # Start the source files again at their end; else stop reading there.
+    source_loop: false

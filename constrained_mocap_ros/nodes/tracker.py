@@ -182,6 +182,8 @@ class TrackerNode(Node):
         self._build_error = ''
         self.counters = collections.Counter()
         self.effort = KeepUp()  # live: the effort step and the input period
+        self._source: threading.Thread | None = None  # the in-process source's thread (parameter sources)
+        self._source_stop = threading.Event()
         self._latencies: collections.deque[float] = collections.deque(maxlen=200)
         self._pipeline_ms: collections.deque[float] = collections.deque(maxlen=200)
         self._published_times: collections.deque[float] = collections.deque(maxlen=200)
@@ -237,7 +239,7 @@ class TrackerNode(Node):
         self._image_type = 'sensor_msgs/msg/CompressedImage' if cfg.compressed else 'sensor_msgs/msg/Image'
         # With the inputs known the cameras are subscribed once the tracker is ready (_maybe_ready), so
         # a source waiting for subscribers (camera_ingest wait_for_subscribers) finds it listening.
-        if self.camera_names and inputs is None:
+        if self.camera_names and inputs is None and not cfg.sources:
             self._subscribe_cameras()
         if inputs is not None:
             try:
@@ -295,6 +297,49 @@ class TrackerNode(Node):
                 raw=True,
             )
             self.create_subscription(CameraInfo, camera_info_topic(name), self._info_callback(name), qos_profile_sensor_data)
+
+    def _start_source(self) -> None:
+        """The in-process source (parameter ``sources``): a thread reading the cameras into the worker."""
+        from constrained_mocap_ros.pipeline.video_source import InProcessSource
+
+        cfg = self.node_cfg
+        self.cam_stats = {name: diag.CameraStats() for name in self.camera_names}
+        try:
+            source = InProcessSource(self.camera_names, cfg.sources, fps=cfg.source_rate, loop=cfg.source_loop,
+                                     sizes=[(c.width, c.height) for c in self.cameras])
+        except MocapError as err:
+            # Reported on /diagnostics (ERROR) and logged once; the node stays up without images.
+            self._build_error = f'in-process source (parameter sources): {err}'
+            self.get_logger().error(self._build_error)
+            self._source = threading.Thread(target=lambda: None, name='tracker_source_failed')
+            return
+        live = cfg.mode == 'live'
+
+        def submit(item: Any, images: dict[str, np.ndarray]) -> None:
+            now = time.monotonic()
+            for name in images:
+                self.cam_stats[name].received += 1
+                self.cam_stats[name].last_arrival = now
+            for name in item.missing:
+                self.cam_stats[name].missing_in_sets += 1
+            self.counters['sets_complete' if item.complete else 'sets_partial'] += 1
+            self.worker.submit_decoded(item, images, now)
+
+        def read() -> None:
+            try:
+                sets = source.run(submit, self._source_stop, pace=live)
+                self.get_logger().info(f'in-process source: end of {list(cfg.sources)} after {sets} frame sets')
+            except MocapError as err:
+                self.counters['processing_errors'] += 1
+                self.get_logger().error(f'in-process source stopped: {err}')
+            finally:
+                source.close()
+
+        self._source = threading.Thread(target=read, name='tracker_source', daemon=True)
+        self._source.start()
+        self.get_logger().info(
+            f'in-process source: {dict(zip(self.camera_names, cfg.sources))} at {source.fps:.1f} Hz '
+            f'({"paced, newest set tracked" if live else "every set tracked"}); no image subscriptions')
 
     def _resolve(self, model: Any, rig: Any) -> Any:
         """The run's TrackingInputs from ``model``/``rig`` (names, files, loaded objects or None)."""
@@ -527,15 +572,19 @@ class TrackerNode(Node):
             self.worker.submit(frame_set, now)
 
     def _maybe_ready(self) -> None:
-        if self.core is None or (self._ready_sent and self.sync is not None):
+        if self.core is None or (self._ready_sent and (self.sync is not None or self._source is not None)):
             return
         need = self.node_cfg.wait_for_output_subscribers
         if need and any(pub.get_subscription_count() < need for pub in self._ready_publishers):
             return
-        if self.sync is None:
-            # The cameras are subscribed only now: a source waiting for subscribers (camera_ingest
-            # wait_for_subscribers) starts when the core is built and the outputs are listened to.
-            self._subscribe_cameras()
+        if self.sync is None and self._source is None:
+            # The cameras are subscribed (or the in-process source started) only now: a source
+            # waiting for subscribers (camera_ingest wait_for_subscribers) starts when the core is
+            # built and the outputs are listened to.
+            if self.node_cfg.sources:
+                self._start_source()
+            else:
+                self._subscribe_cameras()
         if self._ready_sent or self.pub_ack is None:
             return
         self._ready_sent = True
@@ -707,7 +756,10 @@ class TrackerNode(Node):
 
     def close(self) -> None:
         """Stop the worker (pending frame sets are abandoned) and log the totals."""
+        self._source_stop.set()
         self.worker.close()
+        if self._source is not None and self._source.is_alive():
+            self._source.join(timeout=5.0)
         close_core(self.core)
         closing_logger(self).info(f'tracker totals: {dict(self.counters)}')
         if self.counters['processing_errors'] and not self.counters['sets_tracked']:

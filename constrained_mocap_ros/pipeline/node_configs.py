@@ -93,6 +93,12 @@ class TrackerNodeConfig:
         marker_every: Publish the MarkerArray every N-th frame set; 0 = never.
         dry_run: Decode and validate frame sets and acknowledge them without running
             the core or publishing results (transport benchmark only).
+        sources: In-process source (pipeline/video_source.py): one per tracked camera, in
+            camera order, a V4L2 index or device, a video file, an image folder or glob, read
+            by the tracker itself (no image topics; only the results cross DDS); empty = subscribe
+            to the image topics.
+        source_rate: Frame rate of image-folder sources (Hz); videos have their own.
+        source_loop: Start the source files again at their end; else stop reading there.
     """
 
     model: str = ''
@@ -121,10 +127,14 @@ class TrackerNodeConfig:
     diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     marker_every: int = dataclasses.field(default=1, metadata=_range(0, 100000))
     dry_run: bool = False
+    sources: tuple[str, ...] = ()
+    source_rate: float = dataclasses.field(default=30.0, metadata=_range(0.1, 10000.0))
+    source_loop: bool = False
 
     def __post_init__(self) -> None:
         check_field_values(self, what='tracker')
         object.__setattr__(self, 'cameras', tuple(self.cameras))
+        object.__setattr__(self, 'sources', tuple(self.sources))
         object.__setattr__(self, 'wait_for_outputs', tuple(self.wait_for_outputs))
 
 

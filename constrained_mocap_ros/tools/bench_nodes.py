@@ -19,7 +19,10 @@ when behind) -> recorder as separate processes on loopback DDS, then reads the r
 
 Modes: ``core`` runs the real tracker core; ``transport`` runs the tracker node with
 ``dry_run`` (decode + validate + sync, no core), which bounds what DDS and the node
-plumbing cost; its latency is measured on the diagnostics (no /joint_states in dry runs).
+plumbing cost; its latency is measured on the diagnostics (no /joint_states in dry runs);
+``in_process`` runs no camera_ingest: the tracker reads the same image folders itself
+(parameter ``sources``, paced at ``--fps``), so no image crosses DDS (sets published and
+dropped come from the tracker's diagnostics; no live MPJPE: the frames are not matched).
 
 Images come from a synthetic bag (``--bag``, or rendered here with the synth package
 when importable) so the core works on realistic frames; otherwise seeded noise.
@@ -55,7 +58,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         'report image-stamp -> /joint_states latency and the sustained rate (prints + JSON).',
     )
     p.add_argument('--cameras', type=int, nargs='+', default=[4, 7], choices=sorted(SETUPS))
-    p.add_argument('--modes', nargs='+', default=['transport', 'core'], choices=['transport', 'core'])
+    p.add_argument('--modes', nargs='+', default=['transport', 'core'], choices=['transport', 'core', 'in_process'])
     p.add_argument('--resolution', default='320x240', help='image size WxH (default 320x240)')
     p.add_argument('--fps', type=float, default=30.0, help='ingest rate (Hz, default 30)')
     p.add_argument('--seconds', type=float, default=10.0, help='measured time per run (s, default 10)')
@@ -187,14 +190,19 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
         f'output:={out}', "topics:=['/joint_states', '/mocap/tf', '/diagnostics', '/cam0/camera_info']",
         'log_time:=receive']))
     initial = work / f'initial_pose_{n_cams}.yaml'
-    start('tracker', _node('tracker', [
+    in_process = mode == 'in_process'
+    own_source = ([f"cameras:=[{', '.join(repr(n) for n in names)}]", f"sources:=[{', '.join(repr(f) for f in folders)}]",
+                   f'source_rate:={float(args.fps)}'] if in_process else [])
+    start('tracker', _node('tracker', [*own_source,
         f'model:={model}', f'rig:={rig_path}', 'mode:=live', "ack_topic:=''", 'marker_every:=0',
         *([f'initial_pose_file:={initial}'] if initial.is_file() else []),
         f'dry_run:={"true" if mode == "transport" else "false"}', 'diagnostics_period:=0.5',
         'wait_for_output_subscribers:=0', 'partial_timeout:=1.0', f'image_reliability:={args.qos}',
     ]))
     time.sleep(4.0)  # let the tracker load the model and build its core
-    ingest = start('camera_ingest', _node('camera_ingest', [
+    if in_process:
+        time.sleep(args.warmup + args.seconds + 2.0)
+    ingest = None if in_process else start('camera_ingest', _node('camera_ingest', [
         f"cameras:=[{', '.join(repr(n) for n in names)}]", f"sources:=[{', '.join(repr(f) for f in folders)}]",
         f'rate:={float(args.fps)}', 'loop:=false', 'exit_at_eof:=false',
         f'reliable:={"true" if args.qos == "reliable" else "false"}', 'preload:=true',
@@ -203,15 +211,16 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     ]))
     # The measured time starts when the ingest publishes (it waits for the tracker's subscriptions).
     ingest_log = logs / f'camera_ingest_{n_cams}_{mode}.log'
-    deadline = time.monotonic() + 120.0
+    deadline = time.monotonic() + (0.0 if in_process else 120.0)
     while time.monotonic() < deadline and ingest.poll() is None:
         if 'publishing anyway' in ingest_log.read_text() or 'on every image topic' in ingest_log.read_text():
             break
         time.sleep(0.2)
-    time.sleep(args.warmup + args.seconds + 2.0)
+    if not in_process:
+        time.sleep(args.warmup + args.seconds + 2.0)
     rss_mb = _rss_mb(procs[1].pid)
     for proc in [ingest, *procs[:2][::-1]]:
-        if proc.poll() is None:
+        if proc is not None and proc.poll() is None:
             proc.send_signal(signal.SIGINT)
             try:
                 proc.wait(timeout=20)
@@ -259,6 +268,8 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
             result.setdefault('tracker_diagnostics', {})[key] = last_diag[key]
     if ingest_diag:
         result['ingest'] = {k: ingest_diag[k] for k in ('read_ms', 'publish_ms') if k in ingest_diag}
+    if in_process:  # no CameraInfo on DDS: what the tracker read itself
+        published = [0] * (int(last_diag.get('sets_complete', 0)) + int(last_diag.get('sets_partial', 0)))
     result['sets_published'] = len(published)
     result['sets_tracked'] = len(recv)
     result['sets_dropped'] = max(0, len(published) - len(recv))

@@ -11,7 +11,8 @@ Live: ``constrained-mocap run --source cam0=/dev/video0 --source cam1=clip.mp4 -
 --rig R [--record OUT]`` starts camera_ingest (all sources in lockstep), the tracker in
 ``mode: live`` (drops the oldest frame sets when behind, and counts them) and, with
 ``--record``, the recorder; it runs until SIGINT/SIGTERM, ``--duration`` or the end of
-file sources.
+file sources. With ``--in-process`` the tracker reads the ``--source`` cameras itself (its
+``sources`` parameter; no camera_ingest, no images on DDS) until ``--duration`` or a signal.
 
 SIGINT/SIGTERM to the launcher are forwarded (SIGINT) to every node. Every node gets
 the launcher's environment; ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaults to LOCALHOST and
@@ -114,6 +115,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--bag', help='bag to replay (with flow control: no frame set is lost)')
     p.add_argument('--source', action='append', default=[], metavar='NAME=SOURCE',
                    help='live camera source (V4L2 index or /dev/videoN, video file, image folder); repeatable')
+    p.add_argument('--in-process', action='store_true',
+                   help='live: the tracker reads the --source cameras itself (no camera_ingest, no images on '
+                   'DDS: for rigs where image transport is the limit); runs until --duration or a signal')
     p.add_argument('--camera-info', action='append', default=[], metavar='NAME=URL',
                    help='calibration YAML URL for a live camera; repeatable')
     p.add_argument('--record', metavar='OUT', help='record the tracker outputs into this new bag')
@@ -308,8 +312,23 @@ def run(args: argparse.Namespace) -> int:
                 msg = f'run: --record {args.record} already exists'
                 raise RunError(msg)
             pipe.start('recorder', node_command('recorder', [f'output:={args.record}', f'topics:={_yaml_list(args.record_topics)}']))
+        names, sources = [], []
+        for item in args.source:
+            name, sep, spec = item.partition('=')
+            if not sep or not name or not spec:
+                msg = f'run: --source {item!r} is not NAME=SOURCE'
+                raise RunError(msg)
+            names.append(name)
+            sources.append(spec)
+        if args.in_process:
+            if args.bag:
+                raise RunError('run: --in-process reads the --source cameras in the tracker; it does not replay a --bag')
+            tracker_params += [f'cameras:={_yaml_list(names)}', f'sources:={_yaml_list(sources)}',
+                               f'source_rate:={float(args.fps)}']
         pipe.start('tracker', node_command('tracker', tracker_params, params_files=params_files))
-        if args.bag:
+        if args.in_process:
+            source = pipe.procs['tracker']  # the tracker is its own source: wait for it (or the duration)
+        elif args.bag:
             progress = _ReplayProgress(args.bag, enabled=not args.no_progress)
             player_params = [
                 f'bag:={args.bag}', f'rate:={float(args.rate)}', f'ack_topic:={TRACKER_ACK_TOPIC}',
@@ -325,14 +344,6 @@ def run(args: argparse.Namespace) -> int:
                 player_params += ['clock:=true', f'clock_subscribers:={1 + ("/clock" in args.record_topics and bool(args.record))}']
             source = pipe.start('bag_player', node_command('bag_player', player_params))
         else:
-            names, sources = [], []
-            for item in args.source:
-                name, sep, spec = item.partition('=')
-                if not sep or not name or not spec:
-                    msg = f'run: --source {item!r} is not NAME=SOURCE'
-                    raise RunError(msg)
-                names.append(name)
-                sources.append(spec)
             infos = dict(i.partition('=')[::2] for i in args.camera_info)
             ingest_params = [
                 f'cameras:={_yaml_list(names)}', f'sources:={_yaml_list(sources)}', f'rate:={float(args.fps)}',
@@ -359,8 +370,9 @@ def run(args: argparse.Namespace) -> int:
             if progress is not None:
                 progress.update()
             time.sleep(0.05)
-        source_name = 'bag_player' if args.bag else 'camera_ingest'
-        statuses[source_name] = pipe.stop(source_name)
+        source_name = 'bag_player' if args.bag else 'tracker' if args.in_process else 'camera_ingest'
+        if not args.in_process:
+            statuses[source_name] = pipe.stop(source_name)
         if not args.bag:
             time.sleep(0.5)  # let the tracker finish the sets already queued
         statuses['tracker'] = pipe.stop('tracker')

@@ -1,0 +1,150 @@
+"""The tracker's in-process source: cameras or videos read in the tracker's own process, no DDS.
+
+One Python DDS subscriber takes ~250-300 VGA frames/s on the 2-core machine (DESIGN.md 8), below
+the 700/s of 7 cameras at 100 Hz. With the tracker node's ``sources`` parameter the node reads the
+cameras itself (:class:`InProcessSource`, the sources of ``camera_ingest``:
+:mod:`constrained_mocap_ros.video.sources`) and publishes only the results; the images never
+cross a process boundary.
+
+Frames are read in lockstep, one from every source per set, and stamped as ``camera_ingest``
+stamps them: by video time after the wall clock at the first set for files and folders (a looped
+source continues one frame period after its last frame), by the wall clock for devices. Live
+(``pace``), a set is handed over when it is due at the source's frame rate, as a camera would
+deliver it, and :class:`~.set_worker.SetWorker` keeps only the newest; in replay every set is
+handed over as soon as the core took the previous one.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import cv2
+import numpy as np
+
+from constrained_mocap_ros.video import VideoError, video_time_ns
+from constrained_mocap_ros.video.sources import FrameSource, open_source
+
+__all__ = ['InProcessSource', 'SourceSet']
+
+
+@dataclass(frozen=True)
+class SourceSet:
+    """One lockstep frame set of an :class:`InProcessSource` (what the node's worker tracks).
+
+    Attributes:
+        stamp_ns: the set's stamp (ns).
+        index: the set's number from 0.
+        complete: every camera has an image (a device without a frame leaves the set incomplete).
+        missing: the cameras without one.
+    """
+
+    stamp_ns: int
+    index: int
+    complete: bool = True
+    missing: tuple[str, ...] = ()
+
+
+class InProcessSource:
+    """Lockstep frame sets from one source per camera, as RGB uint8 images.
+
+    Args:
+        names: camera names (the tracker's cameras, in order).
+        specs: one source per camera: a V4L2 index or device, a video file, an image folder or glob.
+        sizes: per camera ``(width, height)`` the tracker expects (None: not checked).
+        fps: frame rate of image folders (Hz); videos have their own.
+        loop: start again at the end of the files.
+
+    Raises:
+        VideoError: a source cannot be opened, or the counts disagree.
+    """
+
+    def __init__(self, names: Sequence[str], specs: Sequence[str], *, sizes: Sequence[tuple[int, int] | None] | None = None,
+                 fps: float = 30.0, loop: bool = False) -> None:
+        if len(names) != len(specs):
+            msg = f'{len(names)} cameras {list(names)} but {len(specs)} sources {list(specs)}'
+            raise VideoError(msg)
+        self.names = list(names)
+        self.sizes = list(sizes) if sizes is not None else [None] * len(self.names)
+        self.loop = loop
+        self.sources: list[FrameSource] = []
+        try:
+            for name, spec in zip(self.names, specs):
+                self.sources.append(open_source(spec, where=f'camera {name}', fps=float(fps)))
+        except VideoError:
+            self.close()
+            raise
+        self.fps = self.sources[0].fps if self.sources else float(fps)
+        self.video_time = all(s.kind != 'device' for s in self.sources)
+        self.sets = 0
+        self._base_ns: int | None = None
+
+    def close(self) -> None:
+        """Release every source."""
+        for src in self.sources:
+            src.close()
+
+    def _rgb(self, i: int, frame: np.ndarray) -> np.ndarray:
+        rgb = cv2.cvtColor(frame, cv2.COLOR_GRAY2RGB if frame.ndim == 2 else cv2.COLOR_BGR2RGB)
+        size = self.sizes[i]
+        if size is not None and (rgb.shape[1], rgb.shape[0]) != tuple(size):
+            msg = (f'camera {self.names[i]}: source {self.sources[i].spec!r} gives {rgb.shape[1]}x{rgb.shape[0]} '
+                   f'frames, the rig camera is {size[0]}x{size[1]}')
+            raise VideoError(msg)
+        return rgb
+
+    def read(self) -> tuple[SourceSet, dict[str, np.ndarray]] | None:
+        """The next set, or None when the files ended (and ``loop`` is off).
+
+        Raises:
+            VideoError: a frame's size is not the rig camera's.
+        """
+        frames = [src.read() for src in self.sources]
+        ended = [i for i, f in enumerate(frames) if f is None and self.sources[i].kind != 'device']
+        if ended:
+            if not self.loop:
+                return None
+            first = self.sources[0]
+            if self._base_ns is not None:
+                self._base_ns += first.time_ns + video_time_ns(1, first.fps)
+            for src in self.sources:
+                src.rewind()
+            frames = [src.read() for src in self.sources]
+            if any(f is None and s.kind != 'device' for f, s in zip(frames, self.sources)):
+                return None
+        now = time.time_ns()
+        if self.video_time:
+            if self._base_ns is None:
+                self._base_ns = now
+            stamp = self._base_ns + self.sources[0].time_ns
+        else:
+            stamp = now
+        images = {self.names[i]: self._rgb(i, f) for i, f in enumerate(frames) if f is not None}
+        missing = tuple(n for n in self.names if n not in images)
+        item = SourceSet(int(stamp), self.sets, not missing, missing)
+        self.sets += 1
+        return item, images
+
+    def run(self, submit: Callable[[SourceSet, dict[str, np.ndarray]], Any], stop: threading.Event, *,
+            pace: bool) -> int:
+        """Read sets until the files end or ``stop`` is set; hand each to ``submit``. Returns the sets read.
+
+        Args:
+            submit: called with each set and its images (the worker's ``submit_decoded``).
+            stop: set to end the loop.
+            pace: hand a set over when it is due at the source's frame rate (live); otherwise at once.
+        """
+        t0 = time.monotonic()
+        period = 1.0 / self.fps if self.fps > 0 else 0.0
+        while not stop.is_set():
+            got = self.read()
+            if got is None:
+                break
+            if pace:
+                due = t0 + got[0].index * period
+                wait = due - time.monotonic()
+                if wait > 0 and stop.wait(wait):
+                    break
+            submit(*got)
+        return self.sets

@@ -1,0 +1,78 @@
+"""The tracker reading its cameras itself (parameter ``sources``): the offline ``track``'s numbers, no image topics."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from constrained_mocap_ros.bag import BagReader
+from constrained_mocap_ros.bag.poses import read_pose_track
+from constrained_mocap_ros.pipeline import load_model_for_bag
+from node_procs import stop_node
+
+FRAMES = 6
+FAST = ['iterations:=2', 'min_iterations:=1', 'limb_search:=false']
+
+
+def _node(name: str, *params: str) -> list[str]:
+    args = [sys.executable, '-m', f'constrained_mocap_ros.nodes.{name}', '--ros-args']
+    for p in params:
+        args += ['-p', p]
+    return args
+
+
+def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path: Path, run_python, ros_env):
+    bag = tmp_path / 'synth'
+    run_python(['-m', 'constrained_mocap_ros', 'synth', '--frames', str(FRAMES), '--resolution', '160x120',
+                '--out', str(bag), '--json'], timeout=180)
+    # The bag's images as one PNG folder per camera (lossless: the tracker sees the same pixels).
+    folders = []
+    with BagReader(bag) as reader:
+        names = list(reader.rig().names)
+        for name in names:
+            (tmp_path / name).mkdir()
+            folders.append(str(tmp_path / name))
+        for k, frame_set in enumerate(reader.iter_frame_sets()):
+            for name, rgb in frame_set.messages.items():
+                cv2.imwrite(str(tmp_path / name / f'{k:04d}.png'), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        model = load_model_for_bag(reader, None)
+    offline = tmp_path / 'offline'
+    run_python(['-m', 'constrained_mocap_ros', 'track', str(bag), '--out', str(offline), '--no-progress',
+                *[item for p in FAST for item in ('--set', p.replace(':=', '='))]], timeout=300)
+
+    out = tmp_path / 'live'
+    recorder = subprocess.Popen(_node('recorder', f'output:={out}', "topics:=['/joint_states', '/mocap/tf']"),
+                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    sources = ', '.join(repr(f) for f in folders)
+    tracker_log = tmp_path / 'tracker.log'
+    with tracker_log.open('w') as log:
+        tracker = subprocess.Popen(
+            _node('tracker', f'description_bag:={bag}', f'sources:=[{sources}]', 'mode:=replay', 'source_rate:=50.0',
+                  'wait_for_output_subscribers:=1', *FAST),
+            env=ros_env, stdout=log, stderr=subprocess.STDOUT, text=True)
+    try:
+        # Replay: the source hands a set over once the core took the previous one; at its end at
+        # most the last set is still being tracked.
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and tracker.poll() is None and 'source: end of' not in tracker_log.read_text():
+            time.sleep(0.2)
+        time.sleep(5.0)
+    finally:
+        stop_node(tracker, timeout=30)
+        time.sleep(0.5)
+        recorder_log = stop_node(recorder, timeout=30)
+    logs = {'tracker': tracker_log.read_text(), 'recorder': recorder_log}
+    assert 'in-process source: end of' in logs['tracker'], logs['tracker']
+    assert 'image_raw' not in logs['tracker']
+    ours = read_pose_track(out, model, joint_topic='/joint_states', tf_topic='/tf')
+    theirs = read_pose_track(offline, model, joint_topic='/joint_states', tf_topic='/tf')
+    assert len(ours) == len(theirs) == FRAMES, logs['tracker']
+    # Stamped by video time (50 Hz) after the wall clock: the same frames, in order, the same numbers.
+    assert np.allclose(np.diff(sorted(ours)), 20_000_000)
+    for a, b in zip(sorted(ours), sorted(theirs)):
+        np.testing.assert_allclose(ours[a].theta, theirs[b].theta, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(ours[a].model2world, theirs[b].model2world, rtol=0, atol=1e-9)

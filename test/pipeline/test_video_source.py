@@ -1,0 +1,65 @@
+"""The tracker's in-process source: image folders read in lockstep, stamped by video time, as RGB."""
+from __future__ import annotations
+
+import threading
+
+import cv2
+import numpy as np
+import pytest
+
+from constrained_mocap_ros.pipeline.video_source import InProcessSource
+from constrained_mocap_ros.video import VideoError
+
+
+def _folders(tmp_path, n_frames: int = 3, size=(32, 24)):
+    folders = []
+    for cam in range(2):
+        folder = tmp_path / f'cam{cam}'
+        folder.mkdir()
+        for k in range(n_frames):
+            rgb = np.zeros((size[1], size[0], 3), np.uint8)
+            rgb[..., 0] = 10 * k + cam  # red encodes frame and camera
+            rgb[..., 2] = 200
+            cv2.imwrite(str(folder / f'{k:03d}.png'), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        folders.append(str(folder))
+    return folders
+
+
+def test_sets_are_read_in_lockstep_as_rgb_and_stamped_by_video_time(tmp_path):
+    source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path), sizes=[(32, 24), (32, 24)], fps=50.0)
+    got = []
+    try:
+        sets = source.run(lambda item, images: got.append((item, images)), threading.Event(), pace=False)
+    finally:
+        source.close()
+    assert sets == 3 and [item.index for item, _ in got] == [0, 1, 2]
+    assert all(item.complete and not item.missing for item, _ in got)
+    stamps = [item.stamp_ns for item, _ in got]
+    assert np.diff(stamps).tolist() == [20_000_000, 20_000_000]  # 50 Hz video time, not the wall clock
+    for k, (_, images) in enumerate(got):
+        assert sorted(images) == ['cam0', 'cam1']
+        assert images['cam1'].shape == (24, 32, 3) and images['cam1'].dtype == np.uint8
+        assert images['cam1'][0, 0].tolist() == [10 * k + 1, 0, 200]  # RGB, cam1's frame k
+
+
+def test_looped_sources_continue_one_period_after_the_last_frame(tmp_path):
+    source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path, 2), fps=10.0, loop=True)
+    try:
+        stamps = [source.read()[0].stamp_ns for _ in range(4)]
+    finally:
+        source.close()
+    assert np.diff(stamps).tolist() == [100_000_000] * 3
+
+
+def test_a_wrong_frame_size_or_source_count_is_a_clear_error(tmp_path):
+    folders = _folders(tmp_path)
+    source = InProcessSource(['cam0', 'cam1'], folders, sizes=[(32, 24), (640, 480)])
+    try:
+        with pytest.raises(VideoError, match=r'camera cam1: source .* gives 32x24 frames, the rig camera is 640x480'):
+            source.read()
+    finally:
+        source.close()
+    with pytest.raises(VideoError, match=r'2 cameras .* but 1 sources'):
+        InProcessSource(['cam0', 'cam1'], folders[:1])
+    with pytest.raises(VideoError, match='camera cam1: no image files'):
+        InProcessSource(['cam0', 'cam1'], [folders[0], str(tmp_path / 'empty*')])
