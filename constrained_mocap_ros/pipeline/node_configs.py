@@ -105,6 +105,12 @@ class TrackerNodeConfig:
         keypoint_reinit_frames: Lost frame sets in a row whose keypoints disagree with the
             estimate before the whole body is re-initialised from the keypoints (a full
             keypoint fit on the core thread: seconds of CPU); 0 = never.
+        sources: In-process source (pipeline/video_source.py): one per tracked camera, in
+            camera order, a V4L2 index or device, a video file, an image folder or glob, read
+            by the tracker itself (no image topics; only the results cross DDS); empty = subscribe
+            to the image topics.
+        source_rate: Frame rate of image-folder sources (Hz); videos have their own.
+        source_loop: Start the source files again at their end; else stop reading there.
     """
 
     model: str = ''
@@ -137,6 +143,9 @@ class TrackerNodeConfig:
     keypoint_timeout: float = dataclasses.field(default=0.3, metadata=_range(0.0, 60.0))
     keypoint_map: str = ''
     keypoint_reinit_frames: int = dataclasses.field(default=2, metadata=_range(0, 100000))
+    sources: tuple[str, ...] = ()
+    source_rate: float = dataclasses.field(default=30.0, metadata=_range(0.1, 10000.0))
+    source_loop: bool = False
 
     def __post_init__(self) -> None:
         check_field_values(self, what='tracker')
@@ -147,6 +156,7 @@ class TrackerNodeConfig:
                 msg = f'tracker: keypoint_set {self.keypoint_set!r} is not a keypoint set (known: {", ".join(KEYPOINT_SETS)})'
                 raise PipelineError(msg)
         object.__setattr__(self, 'cameras', tuple(self.cameras))
+        object.__setattr__(self, 'sources', tuple(self.sources))
         object.__setattr__(self, 'wait_for_outputs', tuple(self.wait_for_outputs))
 
 
