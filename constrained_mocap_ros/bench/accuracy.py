@@ -99,19 +99,20 @@ def track_case(
         with BagReader(bag_path) as bag:
             model = load_model_text(bag.description()[0], source=f'{bag_path}:/mocap/model')
             cameras = list(bag.rig())
-            sets = [(fs.stamp_ns, dict(fs.messages)) for fs in bag.iter_frame_sets(complete_only=False)]
         truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
-    synth_s = time.perf_counter() - t0
-    estimates, truths, lost, latency = [], [], [], []
-    with Tracker(model, cameras, config, truth[min(truth)]) as tracker:
-        for stamp, images in sets:
-            t = time.perf_counter()
-            res = tracker.process(images, stamp)
-            latency.append((time.perf_counter() - t) * 1e3)
-            if stamp in truth:
-                estimates.append(res.pose)
-                truths.append(truth[stamp])
-                lost.append(bool(res.lost))
+        synth_s = time.perf_counter() - t0
+        estimates, truths, lost, latency = [], [], [], []
+        # The frame sets are decoded as they are tracked: a 1500-frame 7 x VGA take decoded at
+        # once would hold ~10 GB of images.
+        with Tracker(model, cameras, config, truth[min(truth)]) as tracker, BagReader(bag_path) as bag:
+            for fs in bag.iter_frame_sets(complete_only=False):
+                t = time.perf_counter()
+                res = tracker.process(dict(fs.messages), fs.stamp_ns)
+                latency.append((time.perf_counter() - t) * 1e3)
+                if fs.stamp_ns in truth:
+                    estimates.append(res.pose)
+                    truths.append(truth[fs.stamp_ns])
+                    lost.append(bool(res.lost))
     metrics = summarize(model, estimates, truths, lost=lost)
     lost_idx = [i for i, flag in enumerate(lost) if flag]
     lost_gear: dict[str, float] = {}
