@@ -27,7 +27,7 @@ from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .forces import ContourForces, ForceConfig, contour_correspondences, contour_forces
-from .pixel_scale import MIN_SPACING_PX, camera_pixel_scale, scaled_density_config, scaled_px
+from .pixel_scale import MIN_SPACING_PX, camera_pixel_scale, scaled_density_config, scaled_px, scaled_search_samples
 from .silhouette import NEAR_PLANE_M, PartTable, Silhouette, projected_bbox, render_silhouette
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
@@ -260,11 +260,18 @@ class CameraGroup:
             t1 = time.perf_counter()
             if sil.points.shape[0] == 0:
                 return CameraForces(name, None, _NO_ROWS, (t1 - t0) * 1e3, 0.0)
-            fc = contour_forces(sil, view.bins, view.origin, self.densities[name], force_cfg)
+            fc = contour_forces(sil, view.bins, view.origin, self.densities[name], self.camera_force_config(name, force_cfg))
             rows = contour_correspondences(fc, view.camera, self.settings.kernels)
             return CameraForces(name, fc, rows, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3)
 
         return self._map(one, jobs)
+
+    def camera_force_config(self, name: str, force_cfg: ForceConfig) -> ForceConfig:
+        """The frame's force settings for camera ``name``: the normal search scaled to its pixel scale."""
+        ps = self.pixel_scale[name]
+        if ps == 1.0 or self.settings.reference_focal_px <= 0:
+            return force_cfg
+        return replace(force_cfg, search_samples=scaled_search_samples(force_cfg.search_samples, ps))
 
     def region_energy(self, seg2world: FloatArray) -> float:
         """Sum over the model's pixels in this group's cameras of ``log p1_s - log p2_s`` (clipped).

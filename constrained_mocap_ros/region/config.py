@@ -43,7 +43,11 @@ class TrackerConfig:
             contour points are re-projected at the new pose). 3 renders twice in 6 iterations; on
             300-frame VGA bags it was as accurate as 2 and 6 (snowboarder 6.03 / 6.08 / 6.06 mm,
             cyclist 6.01 / 6.05 / 6.05 mm for 3 / 2 / 6) and ~1.2x faster than 2.
-        search_samples: K samples each side of the contour along the normal.
+        search_samples: K samples each side of the contour along the normal at
+            ``reference_focal_px`` (1 px steps there); each camera scales K by its pixel scale
+            (rounded half up, at least 3), so the search spans the same distance on the body at any
+            image size: 3 at 320x240, where 5 px reach across a forearm (cyclist 320x240 JPEG,
+            120 frames: 11.5 mm with 5, 9.6 mm with 3).
         sample_step_px: distance between normal samples (px, at each level).
         max_vertices_per_part: vertex cap per convex part for silhouettes.
         roi_margin_px: margin of the per-frame crop around the predicted silhouette (px at

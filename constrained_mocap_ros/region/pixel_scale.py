@@ -1,7 +1,7 @@
 """Pixel-valued tracker settings scaled to each camera's focal length.
 
 The tracker's settings in pixels (contour sample spacing, background band, crop margin, the
-density's boundary and minimum pixel count, the agreement tolerance of the confidence) were tuned
+density's boundary and minimum pixel count, the normal search's length) were tuned
 on the shipped rigs at 640x480, whose focal lengths are 454-467 px. A camera with another focal
 length (a smaller image, a longer lens) sees the same body part over proportionally more or fewer
 pixels, so a setting fixed in pixels means something else there: at 320x240 the 5 px contour
@@ -13,23 +13,30 @@ number of contour samples and the same share of its pixels in the densities at a
 """
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from .densities import DensityConfig
 
 __all__ = [
     'MIN_PIXEL_SCALE',
+    'MIN_SEARCH_SAMPLES',
     'MIN_SPACING_PX',
     'PIXEL_SCALE_STEP',
     'camera_pixel_scale',
     'scaled_density_config',
     'scaled_px',
+    'scaled_search_samples',
 ]
 
 #: The pixel scale is not taken below this (a 80x60 image still samples whole pixels sensibly).
 MIN_PIXEL_SCALE = 0.125
 #: Contour samples are never closer than this (px): closer samples repeat the same pixels.
 MIN_SPACING_PX = 1.0
+#: The normal search never has fewer samples than this on each side of the contour: a search of K
+#: samples shifts a sample at most K px, and the frame confidence (``confidence_agreement_px``, 2.5 px)
+#: needs shifts beyond its tolerance to tell a disagreeing sample.
+MIN_SEARCH_SAMPLES = 3
 #: The pixel scale is rounded to a multiple of this: cameras of one rig whose focal lengths differ
 #: by a few pixels keep the same settings, and the shipped rigs at 640x480 (fx 454-467 px) get
 #: exactly the values they were tuned with (unrounded, the 1-2 % changed the sample positions and
@@ -67,3 +74,14 @@ def scaled_density_config(config: DensityConfig, scale: float) -> DensityConfig:
         boundary_px=int(round(scaled_px(config.boundary_px, scale, 1))),
         min_segment_pixels=int(round(scaled_px(config.min_segment_pixels, scale * scale, 8))),
     )
+
+
+def scaled_search_samples(search_samples: int, scale: float) -> int:
+    """The normal search's samples on each side of the contour in a camera of pixel scale ``scale``.
+
+    ``search_samples`` is given at the reference focal length (1 px steps there); the search then
+    spans the same distance on the body at any image size, rounded half up, at least
+    :data:`MIN_SEARCH_SAMPLES`. Unscaled, the 5 px of VGA reach across a thin limb at 320x240
+    (a forearm is ~6 px wide there), and the split sees the background on its far side.
+    """
+    return max(MIN_SEARCH_SAMPLES, int(math.floor(search_samples * float(scale) + 0.5)))

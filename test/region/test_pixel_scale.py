@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from constrained_mocap_ros.region import TrackerConfig, build_part_table
 from constrained_mocap_ros.region.camera_group import CameraGroup
 from constrained_mocap_ros.region.densities import DensityConfig
-from constrained_mocap_ros.region.pixel_scale import camera_pixel_scale, scaled_density_config
+from constrained_mocap_ros.region.pixel_scale import camera_pixel_scale, scaled_density_config, scaled_search_samples
 
 from .conftest import make_cameras, render
 
@@ -44,3 +45,29 @@ def test_a_half_size_camera_gets_as_many_contour_samples_per_segment(model):
     # Without scaling, the same spacing in pixels gives the half-size camera about half the samples.
     unscaled, _ = _samples_per_segment(model, 160, 0.0)
     assert unscaled.sum() < 0.7 * full.sum()
+
+
+def _max_shift(model, width, reference_focal_px):
+    """Largest |shift| of one camera's forces when the model is rendered 0.3 m beside the image's person."""
+    cams = make_cameras(width, width * 3 // 4)[1:2]
+    true_pose = model.tree.zero_pose()
+    cfg = TrackerConfig(reference_focal_px=reference_focal_px, workers=0)
+    group = CameraGroup(cams, build_part_table(model), len(model.segments), cfg.group_settings())
+    image = render(model, cams[0], true_pose, np.random.default_rng(3))
+    group.prepare({cams[0].name: image}, model.tree.segment_transforms(true_pose), 1, 1.0)
+    off = true_pose.copy()
+    off.model2world[:3, 3] += (0.0, 0.0, 0.3)
+    (out,) = group.forces(0, model.tree.segment_transforms(off), True, cfg.force_config())
+    return float(np.max(np.abs(out.forces.shift)))
+
+
+def test_the_normal_search_spans_the_same_distance_on_the_body_at_half_size(model):
+    # search_samples 5 at the reference (the 320 px camera): far from the person, the splits
+    # run to the end of the search, 5 px there and 2.5 -> 3 px in the 160 px camera.
+    assert _max_shift(model, 320, 352.0) == pytest.approx(5.0)
+    assert _max_shift(model, 160, 352.0) == pytest.approx(3.0)
+    # Without scaling the half-size camera searches 5 of its pixels, twice as far on the body.
+    assert _max_shift(model, 160, 0.0) == pytest.approx(5.0)
+    # Never so short that a disagreeing sample could stay within the confidence's 2.5 px.
+    assert scaled_search_samples(5, 0.125) == 3 and scaled_search_samples(5, 1.0) == 5
+    assert scaled_search_samples(10, 0.5) == 5  # the recovery path's doubled search
