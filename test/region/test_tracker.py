@@ -157,7 +157,11 @@ def test_limb_search_recovers_a_limb_far_off(model, cameras):
     frame = {c.name: render(model, c, truth, rng) for c in cameras}
     errors = {}
     for search in (True, False):
-        tracker = Tracker(model, cameras, TrackerConfig(use_constraints=False, limb_search=search), truth)
+        # The settings as tuned, at the fixture cameras' focal length (176 px): scaled to them from
+        # the 460 px reference, the normal search is 3 px instead of 5, and the one refinement
+        # after the search closed the last of the 0.9 rad to 0.17 rad, not below 0.1 (measured).
+        cfg = TrackerConfig(use_constraints=False, limb_search=search, reference_focal_px=176.0)
+        tracker = Tracker(model, cameras, cfg, truth)
         tracker.process(frame, 0)  # colour densities from the true segmentation
         # The elbow is 0.9 rad off (far beyond the contour search range), no velocity.
         tracker.pose = Pose(np.eye(4), np.zeros(3))
