@@ -17,7 +17,7 @@ from .openpose import KeypointDirectory, read_openpose_json, write_keypoint_dire
 from .scaling import BoneScale, scale_factors, scaled_model_document, write_scaled_model
 from .sets import KEYPOINT_SETS, KeypointSet, keypoint_set, set_for_count
 from .simulated import SimulatedConfig, SimulatedDetector
-from .source import DetectorSource, KeypointSource
+from .source import DetectorSource, ImageGatedSource, KeypointSource
 from .triangulate import Triangulation, TriangulationConfig, capture_centre, triangulate_keypoints
 
 __all__ = [
@@ -25,6 +25,7 @@ __all__ = [
     'KEYPOINT_SETS',
     'BoneScale',
     'DetectorSource',
+    'ImageGatedSource',
     'InitConfig',
     'InitResult',
     'KeypointDetector',

@@ -14,7 +14,7 @@ import numpy.typing as npt
 from .detector import KeypointDetector
 from .sets import KeypointSet, keypoint_set
 
-__all__ = ['DetectorSource', 'KeypointSource']
+__all__ = ['DetectorSource', 'ImageGatedSource', 'KeypointSource']
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -64,3 +64,29 @@ class DetectorSource:
             self._detectors[camera] = detector
         kp = np.asarray(detector.detect(image), dtype=np.float64).reshape(len(self._set), 3)
         return kp[None] if np.isfinite(kp[:, 0]).any() else np.zeros((0, len(self._set), 3))
+
+
+class ImageGatedSource:
+    """A source whose cameras see nobody in a frame set without their image.
+
+    A detector runs on images: a camera whose image is missing from the frame set (a dropped
+    frame, a failed camera) has no detections. The simulated detector and folders of keypoint
+    files answer from elsewhere (the ground truth, the files); wrapped in this class they answer
+    only where the frame set has the camera's image (``image`` not None), as a detector would.
+
+    Args:
+        source: the wrapped source.
+    """
+
+    def __init__(self, source: KeypointSource) -> None:
+        self.source = source
+
+    @property
+    def keypoint_set(self) -> KeypointSet:
+        return self.source.keypoint_set
+
+    def people(self, camera: str, frame: int, stamp_ns: int = 0,
+               image: npt.NDArray[np.uint8] | None = None) -> FloatArray:
+        if image is None:
+            return np.zeros((0, len(self.keypoint_set), 3))
+        return self.source.people(camera, frame, stamp_ns, image)

@@ -31,6 +31,7 @@ from .render import (
     safe_projection,
     shadow_mask,
 )
+from .perturb import Perturbation, make_perturbation
 
 if TYPE_CHECKING:
     from constrained_mocap_ros.camera import Camera, Rig
@@ -264,6 +265,7 @@ class SynthResult:
         frames_per_s: frame sets per second of wall time.
         max_constraint_violation_m: max ground-truth constraint distance over the sequence (m).
         bytes: total size of the bag directory (bytes).
+        perturbation: what was perturbed (:meth:`.perturb.Perturbation.describe`).
     """
 
     path: Path
@@ -273,6 +275,7 @@ class SynthResult:
     frames_per_s: float
     max_constraint_violation_m: float
     bytes: int
+    perturbation: dict | None = None
 
 
 def _posed_subframes(motion: Motion, stamp_ns: int, blur: int, exposure_ns: int) -> list:
@@ -305,6 +308,8 @@ def synthesize(
     sheet_frame: int | None = None,
     cadence_rpm: float = 70.0,
     progress: Callable[[int], None] | None = None,
+    perturb: str | Perturbation | None = None,
+    perturb_seed: int | None = None,
 ) -> SynthResult:
     """Render a scene in a rig and write the rosbag2 (see the module docstring for its topics).
 
@@ -327,6 +332,9 @@ def synthesize(
         sheet_frame: which frame set goes on the sheet (default the middle one).
         cadence_rpm: the cyclist's cadence (crank revolutions per minute; cyclist scene only).
         progress: called with the number of frame sets done after each frame set.
+        perturb: a perturbation (:mod:`.perturb`: ``light``, ``noise``, ``missing-camera``, combined
+            with ``+``) or its name; None / ``none``: the take as is.
+        perturb_seed: seeds the perturbation's details (default ``seed``).
 
     Returns:
         A :class:`SynthResult`.
@@ -362,6 +370,13 @@ def synthesize(
         msg = f'output {out} already exists'
         raise SynthError(msg)
 
+    if perturb is None or isinstance(perturb, str):
+        perturbation = make_perturbation(perturb or 'none', len(the_rig.cameras), frames,
+                                         seed if perturb_seed is None else perturb_seed)
+    else:
+        perturbation = perturb
+    if perturbation.noise_sigma is not None:
+        noise_sigma = perturbation.noise_sigma
     t_start = time.perf_counter()
     nominal, events = frame_schedule(frames, len(the_rig.cameras), rate, seed=seed, jitter_ms=jitter_ms,
                                      drop_rate=drop_rate)
@@ -372,7 +387,8 @@ def synthesize(
     exposure_ns = int(exposure_ms * 1e6)
     by_frame: dict[int, list[FrameEvent]] = {}
     for ev in events:
-        by_frame.setdefault(ev.frame, []).append(ev)
+        if perturbation.delivers(ev.camera, ev.frame):
+            by_frame.setdefault(ev.frame, []).append(ev)
     world = the_rig.world_frame
     out.parent.mkdir(parents=True, exist_ok=True)
     images = 0
@@ -394,7 +410,12 @@ def synthesize(
                 view = views[ev.camera]
                 posed = _posed_subframes(motion, ev.stamp_ns, blur, exposure_ns)
                 rng = np.random.default_rng([seed, 303, ev.camera, k])
-                img = view.render(posed, (ev.stamp_ns - START_NS) * 1e-9, rng)
+                light = perturbation.light_factor(ev.camera, k)
+                if light is None:
+                    img = view.render(posed, (ev.stamp_ns - START_NS) * 1e-9, rng)
+                else:
+                    rad, _ = view.radiance(posed, (ev.stamp_ns - START_NS) * 1e-9)
+                    img = apply_sensor(rad * light[None, None, :], rng, noise_sigma=view.noise_sigma)
                 bag.write_camera_frame(view.camera, img, ev.stamp_ns, compressed=compressed,
                                        jpeg_quality=jpeg_quality)
                 images += 1
@@ -410,4 +431,4 @@ def synthesize(
         write_contact_sheet(contact_sheet, sheet_images, sheet_labels)
     size = sum(p.stat().st_size for p in out.rglob('*') if p.is_file())
     return SynthResult(out, frames, images, seconds, frames / max(seconds, 1e-9),
-                       motion.max_constraint_violation(), size)
+                       motion.max_constraint_violation(), size, perturbation.describe(the_rig.names))

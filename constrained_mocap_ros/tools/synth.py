@@ -50,6 +50,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         help='also write one frame set (all cameras) as a PNG contact sheet')
     parser.add_argument('--sheet-frame', type=int, default=None, metavar='K',
                         help='frame set on the contact sheet (default: the middle one)')
+    parser.add_argument('--perturb', default='none', metavar='NAME[+NAME]',
+                        help='perturb the take (synth/perturb.py; details drawn from --perturb-seed, listed in the '
+                        'summary): light = a step in every camera\'s exposure (gain 0.35-0.65) and colour cast '
+                        '(0.75-1.25 per channel) at a frame in the 2nd quarter; noise = sensor noise 12 DN instead of '
+                        '--noise; missing-camera = one camera delivers no images over the middle half of the take '
+                        '(missing-camera-all: the whole take); combine with +, e.g. light+noise (default none)')
+    parser.add_argument('--perturb-seed', type=int, default=None, metavar='S',
+                        help='seed of the perturbation details: which camera, frame, gains (default --seed)')
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
     return parser
 
@@ -69,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
             jitter_ms=args.jitter_ms, drop_rate=args.drop_rate, compressed=args.compressed,
             storage=args.storage, motion_blur=args.motion_blur, noise_sigma=args.noise,
             jpeg_quality=args.jpeg_quality, cadence_rpm=args.cadence_rpm, contact_sheet=args.contact_sheet, sheet_frame=args.sheet_frame,
-            progress=progress,
+            progress=progress, perturb=args.perturb, perturb_seed=args.perturb_seed,
         )
     summary = {
         'path': str(result.path),
@@ -80,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         'images_per_s': round(result.images / max(result.seconds, 1e-9), 3),
         'bytes': result.bytes,
         'max_constraint_violation_mm': result.max_constraint_violation_m * 1e3,
+        'perturbation': result.perturbation,
     }
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -88,4 +97,6 @@ def run(args: argparse.Namespace) -> int:
               f'{result.bytes / 1e6:.2f} MB in {result.seconds:.1f} s = {result.frames_per_s:.2f} frame sets/s '
               f'({summary["images_per_s"]:.1f} images/s); ground-truth max constraint violation '
               f'{summary["max_constraint_violation_mm"]:.2e} mm')
+        if result.perturbation and result.perturbation['name'] != 'none':
+            print(f'perturbation: {json.dumps(result.perturbation)}')
     return 0
