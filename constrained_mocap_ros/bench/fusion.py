@@ -10,10 +10,11 @@ first ground-truth pose:
 * ``silhouettes``: the region tracker alone (``keypoint_weight = 0``);
 * ``keypoints``: keypoint triangulation alone: every frame set's detections triangulated
   (:func:`~constrained_mocap_ros.keypoints.autoinit.triangulate_person`) and the model fitted to
-  them (:func:`~constrained_mocap_ros.keypoints.autoinit.fit_model_to_points`, with the gear
-  constraints as equalities) from the previous frame's fit, labels as triangulated or mirrored,
-  whichever is nearer that fit; frame 0 from :func:`~constrained_mocap_ros.keypoints.initial_pose_from_keypoints`;
-  a frame set with fewer than 3 triangulated keypoints keeps the previous fit;
+  them (point-point rows, robust, the gear constraints as equalities: the explicit solver, as the
+  initialisation's last fit) from the previous frame's fit, labels as triangulated or mirrored,
+  whichever is nearer that fit; frame 0 is the automatic initialisation
+  (:func:`~constrained_mocap_ros.keypoints.initial_pose_from_keypoints`); a frame set with fewer
+  than 3 triangulated keypoints keeps the previous fit (counted as ``frames_without_fit``);
 * ``fused``: silhouettes + keypoint rows + constraints in one solve (``keypoint_weight``, default
   0.3) with re-initialisation from the keypoints, as ``track --set keypoint_weight=W --keypoints simulated``.
 
@@ -206,16 +207,19 @@ def _keypoints_only(take: dict[str, Any], source: Any, kmap: Any) -> dict[str, A
     import numpy as np
 
     from constrained_mocap_ros.keypoints.autoinit import (
+        FIT_ITERATIONS,
+        FIT_MAX_STEP,
         InitConfig,
-        fit_model_to_points,
         initial_pose_from_keypoints,
         triangulate_person,
     )
     from constrained_mocap_ros.keypoints.errors import KeypointError
+    from constrained_mocap_ros.solver import PointTargets, PoseSolver, SolverConfig, solve_explicit
 
     model, truth, cameras = take['model'], take['truth'], take['cameras']
     perm = kmap.keypoint_set.swap_permutation()
     config = InitConfig()
+    solver = SolverConfig(robust_scale=config.robust_scale, max_iterations=FIT_ITERATIONS, max_step=FIT_MAX_STEP)
     pose = None
     held = 0
     estimates, truths, latency = [], [], []
@@ -227,17 +231,20 @@ def _keypoints_only(take: dict[str, Any], source: Any, kmap: Any) -> dict[str, A
                 pose = initial_pose_from_keypoints(model, cameras, people, kmap, config, frame=n, stamp_ns=stamp).pose
             else:
                 _, tri, _ = triangulate_person(cameras, people, perm, config)
-                points = tri.points
-                ok = np.isfinite(points[kmap.indices]).all(axis=1)
+                model_pts = kmap.world_points(model, pose)
+                fits = []
+                for points in (tri.points[kmap.indices], tri.points[perm][kmap.indices]):
+                    ok = np.isfinite(points).all(axis=1)
+                    gap = float(np.median(np.linalg.norm(points[ok] - model_pts[ok], axis=1))) if ok.any() else np.inf
+                    fits.append((gap, ok, points))
+                gap, ok, points = min(fits, key=lambda f: f[0])  # labels as triangulated or mirrored
                 if np.count_nonzero(ok) < 3:
                     raise KeypointError('fewer than 3 triangulated keypoints')
-                model_pts = kmap.world_points(model, pose)
-                mirrored = points[perm]
-                ok_m = np.isfinite(mirrored[kmap.indices]).all(axis=1)
-                direct = float(np.median(np.linalg.norm(points[kmap.indices][ok] - model_pts[ok], axis=1)))
-                mirror = float(np.median(np.linalg.norm(mirrored[kmap.indices][ok_m] - model_pts[ok_m], axis=1)))
-                pose, _ = fit_model_to_points(model, pose, kmap, mirrored if mirror < direct else points,
-                                              robust_scale=config.robust_scale)
+                targets = PointTargets(kmap.segments[ok], kmap.points[ok], points[ok])
+                if model.constraints:
+                    pose = solve_explicit(model, pose, targets=targets, config=solver).pose
+                else:
+                    pose = PoseSolver(model, config=solver).solve(pose, targets=targets).pose
         except KeypointError:
             held += 1  # the previous fit stands (frame 0: the first ground-truth pose, counted)
             if pose is None:

@@ -102,15 +102,24 @@ def dlt_point(projections: FloatArray, xy: FloatArray, weights: FloatArray | Non
     return h[:3] / h[3]
 
 
-def _reprojection_px(cameras: Sequence, point: FloatArray, pixels: FloatArray) -> FloatArray:
-    """Distance (px) of each view's detection to the point's projection, shape (V,); inf behind a camera."""
-    out = np.full(len(cameras), np.inf)
-    if not np.isfinite(point).all():
+def _reprojection_px(cameras: Sequence, points: FloatArray, pixels: FloatArray) -> FloatArray:
+    """Distance (px) of each point's projection in every camera to that camera's detection.
+
+    Args:
+        cameras: the V cameras.
+        points: shape (N, 3), world points (NaN rows: none).
+        pixels: shape (V, N, 2), the detection each point is compared with in each camera.
+
+    Returns:
+        shape (N, V); inf for a point that is not finite, behind a camera or without a detection.
+    """
+    out = np.full((len(points), len(cameras)), np.inf)
+    fin = np.isfinite(points).all(axis=1)
+    if not fin.any():
         return out
-    for v, cam in enumerate(cameras):
-        px = cam.project(point[None])[0]
-        if np.isfinite(px).all():
-            out[v] = float(np.linalg.norm(px - pixels[v]))
+    for v, cam in enumerate(cameras):  # one projection per camera for all points
+        d = np.linalg.norm(cam.project(points[fin]) - pixels[v, fin], axis=1)
+        out[fin, v] = np.where(np.isfinite(d), d, np.inf)
     return out
 
 
@@ -120,6 +129,9 @@ def triangulate_keypoints(
     config: TriangulationConfig | None = None,
 ) -> Triangulation:
     """Triangulate one person's keypoints seen by several cameras.
+
+    Every keypoint's pair proposals, then its consensus points, are projected into the cameras
+    together (one projection per camera and stage, not per point and view).
 
     Args:
         cameras: the V cameras.
@@ -145,34 +157,53 @@ def triangulate_keypoints(
     points = np.full((n_kp, 3), np.nan)
     inliers = np.zeros((n_kp, n_views), dtype=bool)
     errors = np.full((n_kp, n_views), np.nan)
-    for k in range(n_kp):
-        views = np.flatnonzero(usable[:, k])
-        if views.size < cfg.min_views:
-            continue
-        best = None
-        for a, b in combinations(views, 2):
-            sub = [a, b]
-            x = dlt_point(proj[sub], xy[sub, k], det[sub, k, 2])
-            err = _reprojection_px([cameras[v] for v in views], x, det[views, k, :2])
-            agree = err < cfg.inlier_px
-            score = (int(agree.sum()), -float(np.sum(err[agree])))
-            if best is None or score > best[0]:
-                best = (score, agree)
-        if best is None or best[0][0] < cfg.min_views:
-            continue
-        chosen = views[best[1]]
-        x = dlt_point(proj[chosen], xy[chosen, k], det[chosen, k, 2])
-        err = _reprojection_px([cameras[v] for v in views], x, det[views, k, :2])
+
+    def dlt(k: int, sub: npt.NDArray[np.intp]) -> FloatArray:
+        return dlt_point(proj[sub], xy[sub, k], det[sub, k, 2])
+
+    def reprojected(ks: list[int], xs: list[FloatArray]) -> FloatArray:
+        return _reprojection_px(cameras, np.reshape(xs, (-1, 3)), det[:, ks, :2])
+
+    views_of = {k: np.flatnonzero(usable[:, k]) for k in range(n_kp)}
+    # 1. Every pair of views proposes a point; the proposal most views agree with wins.
+    cand = [(k, np.array(pair)) for k in range(n_kp) if views_of[k].size >= cfg.min_views
+            for pair in combinations(views_of[k], 2)]
+    if not cand:
+        return Triangulation(points, inliers, errors, tuple(c.name for c in cameras))
+    err_all = reprojected([k for k, _ in cand], [dlt(k, sub) for k, sub in cand])
+    best: dict[int, tuple[tuple[int, float], npt.NDArray[np.bool_]]] = {}
+    for i, (k, _) in enumerate(cand):
+        err = err_all[i, views_of[k]]
+        agree = err < cfg.inlier_px
+        score = (int(agree.sum()), -float(np.sum(err[agree])))
+        if k not in best or score > best[k][0]:
+            best[k] = (score, agree)
+    # 2. Re-triangulated from the agreeing views; 3. once more if the agreeing views changed.
+    chosen = {k: views_of[k][agree] for k, (score, agree) in best.items() if score[0] >= cfg.min_views}
+    ks = list(chosen)
+    xs = [dlt(k, chosen[k]) for k in ks]
+    err_all = reprojected(ks, xs) if ks else np.zeros((0, n_views))
+    final: dict[int, tuple[FloatArray, FloatArray]] = {}
+    redo: list[int] = []
+    for j, k in enumerate(ks):
+        err = err_all[j, views_of[k]]
         agree = err < cfg.inlier_px
         if int(agree.sum()) < cfg.min_views:
             continue
-        if not np.array_equal(views[agree], chosen):
-            chosen = views[agree]
-            x = dlt_point(proj[chosen], xy[chosen, k], det[chosen, k, 2])
-            err = _reprojection_px([cameras[v] for v in views], x, det[views, k, :2])
+        if np.array_equal(views_of[k][agree], chosen[k]):
+            final[k] = (xs[j], err)
+        else:
+            chosen[k] = views_of[k][agree]
+            redo.append(k)
+    if redo:
+        xs = [dlt(k, chosen[k]) for k in redo]
+        err_all = reprojected(redo, xs)
+        for j, k in enumerate(redo):
+            final[k] = (xs[j], err_all[j, views_of[k]])
+    for k, (x, err) in final.items():
         points[k] = x
-        inliers[k, chosen] = True
-        errors[k, views] = err
+        inliers[k, chosen[k]] = True
+        errors[k, views_of[k]] = err
     return Triangulation(points, inliers, errors, tuple(c.name for c in cameras))
 
 
