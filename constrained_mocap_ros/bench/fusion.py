@@ -20,7 +20,7 @@ first ground-truth pose:
 
 Per mode: MPJPE (mm, mean of the per-frame mean joint-centre error) and its 95th percentile, the
 joint-angle RMSE (deg, wrapped), frames lost, time per frame. With ``--wrong-start`` (default:
-the fused mode) the mode is run again from the first ground-truth pose moved ``--wrong-offset-m``
+the fused mode), on the takes of ``--wrong-start-perturb`` (default: the unperturbed one), the mode is run again from the first ground-truth pose moved ``--wrong-offset-m``
 (0.3 m) along world x and turned ``--wrong-turn-deg`` (90 deg) about the vertical through the body's
 joint centroid; it *recovers* at the first frame from which ``--hold`` (10) frames in a row are
 within ``--recovery-factor`` (2) times that mode's MPJPE from the true start (same perturbation).
@@ -74,6 +74,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help='keypoint_weight of the fused mode (default 0.3)')
     p.add_argument('--wrong-start', nargs='*', choices=MODES[::2], default=['fused'], metavar='MODE',
                    help='modes also run from a wrong start (silhouettes, fused; default fused; none: no mode)')
+    p.add_argument('--wrong-start-perturb', nargs='*', default=['none'], metavar='NAME',
+                   help='perturbations whose take also gets the wrong-start runs (default: none, the unperturbed take)')
     p.add_argument('--wrong-offset-m', type=float, default=0.3, help='wrong start: shift along world x (m, default 0.3)')
     p.add_argument('--wrong-turn-deg', type=float, default=90.0, help='wrong start: turn about the vertical (deg, default 90)')
     p.add_argument('--recovery-factor', type=float, default=2.0,
@@ -329,7 +331,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     rig_name = args.rig or SCENE_RIGS[args.scene]
     rig = load_rig(rig_name)
     cases = [fusion_case(args.scene, rig, tuple(args.resolution), args.frames, args.seed, name, config,
-                         modes=args.modes, keypoint_weight=args.keypoint_weight, wrong_start=args.wrong_start,
+                         modes=args.modes, keypoint_weight=args.keypoint_weight,
+                         wrong_start=args.wrong_start if name in args.wrong_start_perturb else (),
                          wrong_offset_m=args.wrong_offset_m, wrong_turn_deg=args.wrong_turn_deg,
                          recovery_factor=args.recovery_factor, hold=args.hold, perturb_seed=args.perturb_seed,
                          jpeg_quality=args.jpeg_quality)

@@ -52,7 +52,7 @@ def test_image_gated_source_sees_nobody_without_the_image():
 def test_bench_fusion_reports_every_mode_per_perturbation(tmp_path, capsys):
     out = tmp_path / 'fusion.json'
     code = main(['bench', 'fusion', '--scene', 'cyclist', '--resolution', '96x72', '--frames', '4',
-                 '--perturb', 'none', 'missing-camera', '--hold', '2', '--set', 'workers=0', '--json', str(out)])
+                 '--perturb', 'none', 'missing-camera', '--wrong-start-perturb', 'none', 'missing-camera', '--hold', '2', '--set', 'workers=0', '--json', str(out)])
     assert code == 0
     result = json.loads(out.read_text(encoding='utf-8'))
     assert result['rig'] == 'lab4' and result['modes'] == ['silhouettes', 'keypoints', 'fused']
