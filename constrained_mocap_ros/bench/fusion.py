@@ -20,9 +20,9 @@ first ground-truth pose:
 
 Per mode: MPJPE (mm, mean of the per-frame mean joint-centre error) and its 95th percentile, the
 joint-angle RMSE (deg, wrapped), frames lost, time per frame. With ``--wrong-start`` (default:
-the fused mode), on the takes of ``--wrong-start-perturb`` (default: the unperturbed one), the mode is run again from the first ground-truth pose moved ``--wrong-offset-m``
-(0.3 m) along world x and turned ``--wrong-turn-deg`` (90 deg) about the vertical through the body's
-joint centroid; it *recovers* at the first frame from which ``--hold`` (10) frames in a row are
+the fused mode), on the takes of ``--wrong-start-perturb`` (default: the unperturbed one), the
+mode is run again from the first ground-truth pose moved ``--wrong-offset-m`` (0.3 m) along world x
+and turned ``--wrong-turn-deg`` (90 deg) about the vertical through the body's joint centroid; it *recovers* at the first frame from which ``--hold`` (10) frames in a row are
 within ``--recovery-factor`` (2) times that mode's MPJPE from the true start (same perturbation).
 
 Prints one row per perturbation with the modes side by side, and, with ``--json FILE``, writes
