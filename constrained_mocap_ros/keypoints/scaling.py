@@ -258,8 +258,12 @@ def subject_scale_from_bag(bag_path: str, model: Model, rig: Any, keypoints: str
 
 
 def write_scaled_model(model_name: str, bag_path: str, out: str, *, keypoints: str = 'simulated', frames: int = 20,
-                       name: str | None = None, keypoint_map_path: str | None = None) -> dict[str, Any]:
+                       name: str | None = None, keypoint_map_path: str | None = None,
+                       keypoint_rig: Any = None) -> dict[str, Any]:
     """``model scale``: scale ``model_name`` to the person in a bag and write the model file ``out``.
+
+    ``keypoint_rig``: the rig whose pixels the keypoints are in (default the bag's;
+    :func:`~.source.keypoint_cameras`).
 
     Returns:
         A JSON-serialisable summary: the factors, measured and model lengths per bone, the file.
@@ -274,6 +278,12 @@ def write_scaled_model(model_name: str, bag_path: str, out: str, *, keypoints: s
         rig = bag.rig()
     if rig is None:
         raise KeypointError(f'bag {bag_path}: no rig stored on /mocap/rig')
+    if keypoint_rig is not None:
+        from constrained_mocap_ros.camera import Rig
+
+        from .source import keypoint_cameras
+
+        rig = Rig(rig.name, tuple(keypoint_cameras(list(rig), keypoint_rig)), rig.world_frame)
     scales, kmap = subject_scale_from_bag(bag_path, model, rig, keypoints, frames=frames,
                                           keypoint_map_path=keypoint_map_path)
     doc = scaled_model_document(model, kmap, scales, name=name or Path(out).stem)

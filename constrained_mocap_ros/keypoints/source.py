@@ -6,17 +6,49 @@ where a keypoint was not found.
 """
 from __future__ import annotations
 
-from typing import Callable, Protocol
+from typing import Callable, Protocol, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 from .detector import KeypointDetector
+from .errors import KeypointError
 from .sets import KeypointSet, keypoint_set
 
-__all__ = ['DetectorSource', 'KeypointSource']
+__all__ = ['DetectorSource', 'KeypointSource', 'keypoint_cameras']
 
 FloatArray = npt.NDArray[np.float64]
+
+
+#: Largest distance (m) between a camera's centre in the tracked rig and in the keypoint rig.
+SAME_CAMERA_M = 1e-3
+
+
+def keypoint_cameras(cameras: Sequence, keypoint_rig: object | None) -> list:
+    """The cameras whose pixels a keypoint source is in, for the tracked ``cameras``.
+
+    Keypoints detected on other images of the same cameras (the full-size videos of a bag ingested
+    at 1/8 size) are in the pixels of ``keypoint_rig`` (e.g. the ``calib import`` rig of the
+    videos); their rays, and so their rows, are the same in the world. None: the tracked cameras.
+
+    Raises:
+        KeypointError: a tracked camera missing from ``keypoint_rig`` or placed elsewhere in it.
+    """
+    if keypoint_rig is None:
+        return list(cameras)
+    by_name = {c.name: c for c in keypoint_rig}
+    out = []
+    for cam in cameras:
+        other = by_name.get(cam.name)
+        if other is None:
+            msg = f'--keypoint-rig: no camera {cam.name!r} (it has {sorted(by_name)})'
+            raise KeypointError(msg)
+        gap = float(np.linalg.norm(np.asarray(other.center) - np.asarray(cam.center)))
+        if gap > SAME_CAMERA_M:
+            msg = f'--keypoint-rig: camera {cam.name!r} is {gap:.3f} m from the tracked rig\'s (not the same camera)'
+            raise KeypointError(msg)
+        out.append(other)
+    return out
 
 
 class KeypointSource(Protocol):

@@ -33,6 +33,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     scale.add_argument('--out', required=True, help='personalised model YAML to write')
     scale.add_argument('--keypoints', default='simulated', metavar='DIR|simulated|DETECTOR', help='keypoint source')
     scale.add_argument('--frames', type=int, default=20, help='first frame sets to measure (default 20)')
+    scale.add_argument('--keypoint-rig', metavar='RIG',
+                       help="rig YAML whose pixels the --keypoints files are in (default: the bag's)")
     lst = actions.add_parser('list', help='list the shipped models', description='List the shipped models.')
     lst.add_argument('--json', action='store_true', help='print a JSON list')
     return parser
@@ -162,9 +164,12 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(names) if args.json else '\n'.join(names))
         return 0
     if args.model_action == 'scale':
+        from constrained_mocap_ros.camera import load_rig
         from constrained_mocap_ros.keypoints.scaling import write_scaled_model
 
-        print(json.dumps(write_scaled_model(args.model, args.bag, args.out, keypoints=args.keypoints, frames=args.frames), indent=2))
+        print(json.dumps(write_scaled_model(
+            args.model, args.bag, args.out, keypoints=args.keypoints, frames=args.frames,
+            keypoint_rig=load_rig(args.keypoint_rig) if getattr(args, 'keypoint_rig', None) else None), indent=2))
         return 0
     info = collect_info(args.model, seed=args.seed)
     if args.json:

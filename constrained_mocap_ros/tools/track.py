@@ -62,11 +62,17 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--rig', help="rig name or YAML file (default: the rig stored in the bag)")
     p.add_argument('--config', help='tracker parameter YAML (TrackerConfig keys)')
     p.add_argument('--no-constraints', action='store_true', help='switch all soft constraints off')
+    p.add_argument('--cameras', default=None, metavar='CAM,CAM,...',
+                   help="track with these rig cameras only (comma-separated; default: all), e.g. to hold one "
+                   "out for `eval --keypoints ... --holdout CAM`; the keypoint initialisation and rows use them too")
     p.add_argument('--initial-pose', help='initial-pose YAML file (see region/initial_pose.py)')
     p.add_argument('--init', choices=['auto'], help='auto: initialise from 2D keypoints (--keypoints; keypoints/autoinit.py)')
     p.add_argument('--keypoints', default='simulated', metavar='DIR|simulated|DETECTOR',
                    help='keypoint source of --init auto and of the keypoint rows (--set keypoint_weight=W): OpenPose JSON '
                    'folders, the simulated detector (synthetic bags) or a detector name')
+    p.add_argument('--keypoint-rig', metavar='RIG',
+                   help="rig YAML whose pixels the --keypoints files are in (default: the bag's), e.g. the full-size "
+                   '`calib import` rig when the JSON comes from `keypoints detect --video` on the full-size videos')
     p.add_argument('--no-truth-init', action='store_true',
                    help="do not initialise from the bag's first ground-truth frame")
     p.add_argument('--save-initial-pose', help='write the pose the run starts from as an initial-pose file')
@@ -115,6 +121,24 @@ def track_overrides(items: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
     return {k: v for k, v in over.items() if k in core_keys}, node
 
 
+def tracked_cameras(args: argparse.Namespace) -> list[str]:
+    """The camera names of ``--cameras`` (empty: every rig camera).
+
+    Raises:
+        PipelineError: an empty name or a name given twice.
+    """
+    from constrained_mocap_ros.pipeline import PipelineError
+
+    text = getattr(args, 'cameras', None)
+    if not text:
+        return []
+    names = [n.strip() for n in str(text).split(',')]
+    if any(not n for n in names) or len(set(names)) != len(names):
+        msg = f'--cameras {text!r}: expected distinct comma-separated camera names'
+        raise PipelineError(msg)
+    return names
+
+
 def track_bag(args: argparse.Namespace) -> dict[str, Any]:
     """Run the tracker as the command does; returns a summary dict."""
     from dataclasses import replace
@@ -141,19 +165,28 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         msg = f'--marker-every must be >= 0, got {marker_every}'
         raise RegionError(msg)
     node = TrackerNodeConfig(**{k: v for k, v in node_over.items() if k in ('publish_tf', 'tf_mode', 'publish_description')})
-    inputs = resolve_tracking_inputs(model=args.model, rig=args.rig, bag=args.bag,
+    inputs = resolve_tracking_inputs(model=args.model, rig=args.rig, bag=args.bag, cameras=tracked_cameras(args),
                                      initial_pose_file=args.initial_pose, truth_init=not args.no_truth_init)
-    model, rig, initial = inputs.model, inputs.rig, inputs.initial_pose
+    model, initial = inputs.model, inputs.initial_pose
+    rig = inputs.rig.subset([c.name for c in inputs.cameras])
     with BagReader(args.bag) as bag:
         cfg = TrackerConfig.from_yaml(args.config) if args.config else TrackerConfig()
         if over:
             cfg = TrackerConfig.from_mapping({**cfg.to_dict(), **over}, source='--set')
         if args.no_constraints:
             cfg = replace(cfg, use_constraints=False)
+        kp_cameras = list(inputs.cameras)
+        if getattr(args, 'keypoint_rig', None):
+            from constrained_mocap_ros.camera import load_rig
+            from constrained_mocap_ros.keypoints.source import keypoint_cameras
+
+            kp_cameras = keypoint_cameras(inputs.cameras, load_rig(args.keypoint_rig))
         if getattr(args, 'init', None) == 'auto' and not args.initial_pose:
+            from constrained_mocap_ros.camera import Rig
             from constrained_mocap_ros.keypoints.autoinit import initial_pose_for_bag
 
-            found = initial_pose_for_bag(args.bag, model, rig, args.keypoints, slop_ns=round(slop_ms * 1e6))
+            found = initial_pose_for_bag(args.bag, model, Rig(rig.name, tuple(kp_cameras), rig.world_frame), args.keypoints,
+                                         slop_ns=round(slop_ms * 1e6))
             initial, inputs = found.pose, inputs._replace(initial_pose_source=f'keypoints {args.keypoints}: {found.describe()}')
         if args.save_initial_pose:
             write_initial_pose(args.save_initial_pose, model, initial or model.tree.zero_pose())
@@ -162,7 +195,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         if cfg.keypoint_weight > 0:  # keypoint rows in every solve (--set keypoint_weight=W)
             from constrained_mocap_ros.keypoints.feed import open_keypoint_feed
 
-            feed = open_keypoint_feed(args.keypoints, model, inputs.cameras, bag_path=args.bag)
+            feed = open_keypoint_feed(args.keypoints, model, kp_cameras, bag_path=args.bag)
         markers = marker_geometry(model) if marker_every else None
         total = bag.message_counts().get(f'/{rig.names[0]}/image_raw') or bag.message_counts().get(
             f'/{rig.names[0]}/image_raw/compressed') or None
@@ -225,6 +258,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         'counters': dict(tracker.counters),
         'skipped_images': skipped,
         'camera_groups': groups,
+        'cameras': rig.names,
         'keypoints': dict(feed.counters) if feed else None,
         'solver_backend': tracker.stepper.backend,
         'slop_ms': slop_ms,
