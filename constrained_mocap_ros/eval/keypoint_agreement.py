@@ -266,7 +266,7 @@ def keypoint_track(model: Any, poses: dict[int, Any], frames: Sequence[tuple[int
 def evaluate_keypoint_agreement(
     result: str | Path, bag: str | Path, keypoints: str, *, model: Any = None, keypoint_rig: Any = None,
     holdout: Sequence[str] = (), slop_ns: int = 0, within_m: float = AGREEMENT_WITHIN_M,
-    keypoint_map_path: str | None = None,
+    keypoint_map_path: str | None = None, max_frames: int = 0,
 ) -> tuple[dict[str, Any], KeypointTrack]:
     """Keypoint agreement of a result bag (see the module docstring).
 
@@ -282,6 +282,8 @@ def evaluate_keypoint_agreement(
         slop_ns: frame-set grouping slop, as the tracking run's (ns).
         within_m: agreement radius (m).
         keypoint_map_path: a separate keypoint map file.
+        max_frames: evaluate the first this many frame sets only (0: all), e.g. a run of
+            ``track --max-frames``.
 
     Returns:
         ``(numbers, track)``: the JSON-ready numbers and the per-frame arrays.
@@ -317,6 +319,8 @@ def evaluate_keypoint_agreement(
     frames = []
     with BagReader(bag) as reader:
         for k, fs in enumerate(reader.iter_frame_sets(bag_rig.names, complete_only=False, slop_ns=slop_ns)):
+            if max_frames and k >= max_frames:
+                break
             images = dict(fs.messages)
             people = {c.name: source.people(c.name, k, fs.stamp_ns, images.get(c.name)) for c in cameras}
             frames.append((k, fs.stamp_ns, people))

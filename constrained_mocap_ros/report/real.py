@@ -21,7 +21,8 @@ from constrained_mocap_ros.eval.plots import _plt
 
 from .html import _CSS
 
-__all__ = ['OVERLAY_FRAMES', 'OVERLAY_TILE_HEIGHT', 'RealReportError', 'real_figures', 'write_real_report']
+__all__ = ['OVERLAY_FRAMES', 'OVERLAY_TILE_HEIGHT', 'RealReportError', 'fast_frame_overlays', 'real_figures',
+           'write_real_report']
 
 #: Overlay figures: this many frames spread over the tracked sequence.
 OVERLAY_FRAMES = 5
@@ -163,6 +164,104 @@ def real_figures(bag: Path, result: Path, model: Any, rig: Any, threshold: float
     return {'figures': figures, 'numbers': numbers}
 
 
+def fast_frame_overlays(bag: Path, result: Path, track: Any, model: Any, rig: Any, out: Path, *, count: int = 3,
+                        slop_ns: int = 0) -> list[dict[str, Any]]:
+    """Overlays of the ``count`` frames where a tracked joint centre moves fastest.
+
+    Frames are picked by the largest joint speed of the result's joint centres
+    (:func:`~constrained_mocap_ros.eval.keypoint_agreement.fast_frames`, at least 5 frames apart); each
+    PNG shows the posed model over every camera of ``rig`` (left blue, right red) with the
+    keypoint triangulation projected as green crosses.
+
+    Args:
+        bag: the tracked input bag (images).
+        result: the result bag (poses).
+        track: the :class:`~constrained_mocap_ros.eval.keypoint_agreement.KeypointTrack` of the result.
+        model: the model.
+        rig: the bag's rig.
+        out: folder of the PNGs (``fast_<frame>.png``).
+        count: frames drawn.
+        slop_ns: frame-set grouping of the run (ns).
+
+    Returns:
+        Per frame: ``{'frame', 'speed_m_s', 'joint', 'file'}``.
+    """
+    from constrained_mocap_ros.bag import BagReader
+    from constrained_mocap_ros.bag.poses import read_pose_track
+    from constrained_mocap_ros.bag.topics import JOINT_STATES_TOPIC, TF_TOPIC
+    from constrained_mocap_ros.eval.keypoint_agreement import fast_frames
+
+    from .preview import Mark, pose_preview, write_png
+
+    times = (track.stamps - track.stamps[0]) * 1e-9
+    picks = fast_frames(track.model_points, times, count)
+    if not picks:
+        return []
+    poses = read_pose_track(result, model, joint_topic=JOINT_STATES_TOPIC, tf_topic=TF_TOPIC)
+    drawn = []
+    wanted = {int(track.stamps[i]): i for i in picks}
+    with BagReader(bag) as reader:
+        for index, fs in enumerate(reader.iter_frame_sets(rig.names, complete_only=False, slop_ns=slop_ns)):
+            i = wanted.get(fs.stamp_ns)
+            if i is None or fs.stamp_ns not in poses:
+                continue
+            lo, hi = max(i - 1, 0), min(i + 1, len(times) - 1)
+            speed = np.linalg.norm(track.model_points[hi] - track.model_points[lo], axis=1) / max(times[hi] - times[lo], 1e-9)
+            j = int(np.nanargmax(speed))
+            marks = {}
+            ref = track.reference[i]
+            ok = np.isfinite(ref).all(axis=1)
+            for cam in rig:
+                px = cam.project(ref[ok]) if ok.any() else np.zeros((0, 2))
+                marks[cam.name] = [Mark((float(u), float(v)), '', 'projection') for u, v in px if np.isfinite([u, v]).all()]
+            title = (f'frame {index}  t={times[i]:.2f} s  fastest: {track.names[j]} {speed[j]:.2f} m/s  '
+                     '(green: keypoint triangulation)')
+            name = f'fast_{index:04d}.png'
+            write_png(Path(out) / name, pose_preview(dict(fs.messages), rig, model, poses[fs.stamp_ns], title=title,
+                                                     marks=marks, grid_px=None, tile_height=OVERLAY_TILE_HEIGHT))
+            drawn.append({'frame': index, 'speed_m_s': round(float(speed[j]), 3), 'joint': track.names[j], 'file': name})
+    return sorted(drawn, key=lambda d: -d['speed_m_s'])
+
+
+def _agreement_section(numbers: Mapping[str, Any] | None) -> list[str]:
+    """HTML of the keypoint agreement (``eval --keypoints``): per-joint table, held-out cameras, fast frames."""
+    if not numbers:
+        return []
+    a = numbers['agreement']
+    within_mm = a['within_m'] * 1e3
+    out = [
+        '<h2>Agreement with the keypoints (no ground truth)</h2>',
+        f'<p>BlazePose-33 on the full-size videos (<code>{html.escape(str(numbers["keypoints"]))}</code>), '
+        f'triangulated over cameras {html.escape(", ".join(numbers["cameras"]))} with outlier views rejected; '
+        f'the model\'s joint centres at the tracked pose against those points. Tracked with '
+        f'{html.escape(", ".join(numbers.get("tracked_cameras", numbers["cameras"])))}. Overall mean '
+        f'<b>{a["mean_mm"]:.1f} mm</b> (target 40 mm), worst joint within {within_mm:g} mm in '
+        f'<b>{100 * a["worst_within"]:.1f} %</b> of frames (target 95 %); {numbers["mirrored_frames"]} frames whose '
+        'triangulated labels fit the model better left/right mirrored.</p>',
+        '<table><tr><th>joint</th><th>frames</th><th>mean (mm)</th><th>median</th><th>p95</th><th>max</th>'
+        f'<th>within {within_mm:g} mm</th></tr>',
+        *[f'<tr><td>{html.escape(n)}</td><td>{j["frames"]}</td><td>{j["mean_mm"]:.1f}</td><td>{j["median_mm"]:.1f}</td>'
+          f'<td>{j["p95_mm"]:.1f}</td><td>{j["max_mm"]:.1f}</td><td>{100 * j["within"]:.1f} %</td></tr>'
+          for n, j in a['joints'].items()],
+        '</table>',
+    ]
+    for cam, h in numbers.get('holdout', {}).items():
+        size = numbers.get('image_sizes', {}).get(cam, ['?', '?'])
+        out += [f'<h3>Held-out camera {html.escape(cam)} ({size[0]}x{size[1]} px)</h3>',
+                f'<p>Model tracked without it, projected into it, against its detections: median '
+                f'<b>{h["median_px"]:.1f} px</b>, p95 {h["p95_px"]:.1f} px; {h["mirrored_frames"]} frames fit better mirrored.</p>',
+                '<table><tr><th>joint</th><th>frames</th><th>median (px)</th><th>p95 (px)</th></tr>',
+                *[f'<tr><td>{html.escape(n)}</td><td>{j["frames"]}</td><td>{j["median_px"]:.1f}</td><td>{j["p95_px"]:.1f}</td></tr>'
+                  for n, j in h['joints'].items()],
+                '</table>']
+    fast = numbers.get('fast_frames') or []
+    if fast:
+        out.append('<h3>Frames where a limb moves fastest (green crosses: keypoint triangulation)</h3>')
+        out += [f'<p>frame {d["frame"]}: {html.escape(d["joint"])} {d["speed_m_s"]:.2f} m/s</p>'
+                f'<img src="{html.escape(d["file"])}" alt="fast frame">' for d in fast]
+    return out
+
+
 def write_real_report(out: Path, summary: dict[str, Any]) -> Path:
     """Write ``out/report.html`` from the demo's summary (numbers, figures, commands); its path."""
     n = summary['numbers']
@@ -200,6 +299,7 @@ def write_real_report(out: Path, summary: dict[str, Any]) -> Path:
     ]
     if 'angles' in figs:
         body.append(f'<img src="{figs["angles"]}" alt="joint angles">')
+    body += _agreement_section(summary.get('agreement'))
     body.append('<h2>Reproduce</h2><pre>' + html.escape('\n'.join(summary['commands'])) + '</pre>')
     body.append('</body></html>')
     path = out / 'report.html'
