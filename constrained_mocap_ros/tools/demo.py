@@ -37,6 +37,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     real.add_argument('--frames', type=int, default=None, metavar='N', help='track at most N frame sets')
     real.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                       help='tracker parameter over the real-footage settings (repeatable)')
+    real.add_argument('--cameras', default=None, metavar='CAM,CAM,...',
+                      help='track with these cameras only (default: all four); the others are held out: the model is '
+                      'projected into them and compared with their BlazePose detections in the report')
+    real.add_argument('--scale', type=float, default=None,
+                      help='ingest scale of the 1088x1920 videos (default 0.125)')
+    real.add_argument('--keypoints-from', default='bag', choices=('bag', 'video'),
+                      help='keypoints of --init auto and of the keypoint rows: bag (default: BlazePose on the ingested, '
+                      'scaled images) or video (BlazePose on the full-size videos)')
+    real.add_argument('--scale-subject', action='store_true',
+                      help='scale the model to the subject from the keypoints first (model scale) and track that model')
+    real.add_argument('--no-keypoint-check', action='store_true',
+                      help='skip BlazePose on the full-size videos and the keypoint agreement of the result')
     return p
 
 
@@ -50,6 +62,9 @@ def run(args: argparse.Namespace) -> int:
 
         report = run_real_demo(Path(args.out or 'out/demo_real'), data_dir=args.data, cache_dir=args.cache,
                                frames=args.frames, overrides=args.set, init=args.init,
+                               cameras=[c.strip() for c in args.cameras.split(',')] if args.cameras else (),
+                               scale=args.scale, keypoint_check=not args.no_keypoint_check,
+                               keypoints_from=args.keypoints_from, scale_subject=args.scale_subject,
                                progress=lambda line: print(line, flush=True))
         print(f'[demo-real] finished in {time.monotonic() - start:.1f} s wall time')
         print(f'[demo-real] report: {report}')

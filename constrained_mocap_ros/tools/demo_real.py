@@ -12,9 +12,14 @@ four synchronised 60 fps phone videos, a Qualisys calibration) through the user'
    the heading "facing cam01", :mod:`constrained_mocap_ros.pose_init`; ``auto``: BlazePose keypoints
    triangulated and fitted, whose rows then also enter every solve);
 5. track offline (``constrained-mocap track``);
-6. write ``report.html`` (+ ``report.json``, :mod:`constrained_mocap_ros.report.real`): the posed
+6. check against keypoints (no ground truth): BlazePose on the full-size videos
+   (``keypoints detect --video``), the model's joint centres against the 4-view triangulation, and
+   for each camera left out of the tracking (``cameras``) the model projected into it against its
+   detections (``eval --keypoints``, :mod:`constrained_mocap_ros.eval.keypoint_agreement`), with
+   overlays of the frames where a limb moves fastest;
+7. write ``report.html`` (+ ``report.json``, :mod:`constrained_mocap_ros.report.real`): the posed
    model over every camera at several frames, the tracked joint trajectories and angles, the
-   per-frame confidence, frames lost and speed.
+   per-frame confidence, frames lost and speed, the keypoint agreement.
 
 Nothing here has ground truth; what the report shows is what a user would look at.
 """
@@ -28,7 +33,7 @@ import sys
 import time
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -156,7 +161,8 @@ def _check_data(data: Path, scene: RealScene) -> None:
 # 4. initialisation
 
 
-def _manual_init(model: Any, rig: Any, bag: Path, scene: RealScene, out: Path, scale: float) -> dict[str, Any]:
+def _manual_init(model: Any, rig: Any, bag: Path, scene: RealScene, out: Path, scale: float,
+                 **_: Any) -> dict[str, Any]:
     """Manual initialisation from the scene's clicks (full-size pixels scaled to the bag's)."""
     from constrained_mocap_ros.pose_init import manual_initial_pose
     from constrained_mocap_ros.region import write_initial_pose
@@ -174,17 +180,23 @@ def _manual_init(model: Any, rig: Any, bag: Path, scene: RealScene, out: Path, s
 
 #: ``--init`` name -> initialiser ``(model, rig, bag, scene, out_dir, scale) -> dict`` with at least
 #: ``file`` (initial-pose YAML) and ``pose``; automatic initialisation from keypoints plugs in here.
-def _auto_init(model: Any, rig: Any, bag: Path, scene: RealScene, out: Path, scale: float) -> dict[str, Any]:
-    """Automatic initialisation from BlazePose keypoints of the bag's first frame set, triangulated
-    over the cameras and fitted by the solver (:func:`~constrained_mocap_ros.keypoints.autoinit.initial_pose_for_bag`)."""
+def _auto_init(model: Any, rig: Any, bag: Path, scene: RealScene, out: Path, scale: float, *,
+               keypoints: str | None = None, keypoint_rig: Any = None) -> dict[str, Any]:
+    """Automatic initialisation from keypoints of the bag's first frame set (BlazePose on the bag's
+    images, or ``keypoints``: a JSON folder in ``keypoint_rig``'s pixels), triangulated over the
+    cameras and fitted by the solver (:func:`~constrained_mocap_ros.keypoints.autoinit.initial_pose_for_bag`)."""
+    from constrained_mocap_ros.camera import Rig
     from constrained_mocap_ros.keypoints.autoinit import initial_pose_for_bag
+    from constrained_mocap_ros.keypoints.source import keypoint_cameras
     from constrained_mocap_ros.region import write_initial_pose
     from constrained_mocap_ros.sync import DEFAULT_SLOP_S
 
-    found = initial_pose_for_bag(str(bag), model, rig, AUTO_INIT_DETECTOR, slop_ns=round(DEFAULT_SLOP_S * 1e9))
+    spec = keypoints or AUTO_INIT_DETECTOR
+    kp_rig = Rig(rig.name, tuple(keypoint_cameras(list(rig), keypoint_rig)), rig.world_frame)
+    found = initial_pose_for_bag(str(bag), model, kp_rig, spec, slop_ns=round(DEFAULT_SLOP_S * 1e9))
     path = out / 'initial_pose.yaml'
     write_initial_pose(path, model, found.pose)
-    return {'method': 'auto', 'pose': found.pose, 'file': path, 'text': f'keypoints {AUTO_INIT_DETECTOR}: {found.describe()}'}
+    return {'method': 'auto', 'pose': found.pose, 'file': path, 'text': f'keypoints {spec}: {found.describe()}'}
 
 
 #: The detector of ``--init auto``; its keypoints also enter every solve (:data:`AUTO_SETTINGS`).
@@ -198,6 +210,8 @@ def run_real_demo(
     out_dir: Path, *, data_dir: Path | None = None, cache_dir: Path | None = None, frames: int | None = None,
     overrides: Sequence[str] = (), init: str = 'auto', scene: RealScene | None = None,
     progress: Progress = print, download: Callable[[str, Path], None] = _download,
+    cameras: Sequence[str] = (), scale: float | None = None, keypoint_check: bool = True,
+    keypoints_from: str = 'bag', scale_subject: bool = False,
 ) -> Path:
     """Fetch, import, ingest, initialise, track and report; returns the path of ``report.html``.
 
@@ -212,6 +226,15 @@ def run_real_demo(
         scene: the recording's settings (default :class:`RealScene`).
         progress: one line per step.
         download: fetches a wheel (tests replace pip).
+        cameras: track with these cameras only (default: all); the others are held out and the
+            model is projected into them (step 6).
+        scale: ingest scale (default the scene's).
+        keypoint_check: run step 6 (BlazePose on the full-size videos and the agreement).
+        keypoints_from: where ``--init auto`` and the keypoint rows take their keypoints from:
+            ``bag`` (BlazePose on the ingested, scaled images) or ``video`` (BlazePose on the
+            full-size videos, step 6's detections, made before the initialisation).
+        scale_subject: scale the model to the subject first (``model scale``: median
+            triangulated bone lengths of the first 20 frame sets) and track the scaled model.
 
     Raises:
         RealDemoError: a step failed (names it); MocapError from the steps' own checks.
@@ -226,6 +249,16 @@ def run_real_demo(
 
     start = time.monotonic()
     scene = scene or RealScene()
+    if scale is not None:
+        if not 0 < scale <= 1:
+            raise RealDemoError(f'--scale {scale}: expected 0 < scale <= 1')
+        scene = replace(scene, scale=float(scale))
+    unknown = [c for c in cameras if c not in scene.videos]
+    if unknown or len(set(cameras)) != len(cameras) or (cameras and len(cameras) < 2):
+        msg = f'--cameras {list(cameras)}: expected 2 or more distinct cameras of {sorted(scene.videos)}'
+        raise RealDemoError(msg)
+    if keypoints_from not in ('bag', 'video'):
+        raise RealDemoError(f'--keypoints-from {keypoints_from!r}: expected bag or video')
     if init not in INITIALISERS:
         msg = f'--init {init!r}: not available; initialisers: {sorted(INITIALISERS)}'
         raise RealDemoError(msg)
@@ -259,9 +292,26 @@ def run_real_demo(
     progress(f'[demo-real] ingested {ingested.frames} frame sets in {ingested.seconds:.1f} s '
              f'({ingested.frames_per_s:.2f} frame sets/s)')
 
-    # 4. initial pose.
+    # Keypoints of the full-size videos (step 6's), first if the tracking uses them.
     bag_rig = ingested.rig
-    made = INITIALISERS[init](model, bag_rig, bag, scene, out, scene.scale)
+    kp_spec, kp_rig, kp_folder = AUTO_INIT_DETECTOR, None, None
+    if keypoints_from == 'video':
+        kp_folder = _detect_videos(videos, out, frames, progress)
+        kp_spec, kp_rig = str(kp_folder), rig
+    model_file = None
+    if scale_subject:
+        from constrained_mocap_ros.keypoints.scaling import write_scaled_model
+
+        model_file = out / 'subject.yaml'
+        scaled = write_scaled_model(scene.model, str(bag), str(model_file), keypoints=kp_spec, frames=20,
+                                    keypoint_rig=kp_rig)
+        model = load_model(model_file)
+        progress(f'[demo-real] model scaled to the subject ({kp_spec}) -> {model_file}: '
+                 + ', '.join(f'{b["bone"]} x{b["factor"]:.3f}' for b in scaled['bones']))
+
+    # 4. initial pose (from the tracked cameras only).
+    tracked_rig = bag_rig.subset(list(cameras)) if cameras else bag_rig
+    made = INITIALISERS[init](model, tracked_rig, bag, scene, out, scene.scale, keypoints=kp_spec, keypoint_rig=kp_rig)
     init_images = _bag_frame(bag, scene.init_frame, bag_rig.names)
     errors = ', '.join(f'{c} {e:.1f} px' for c, e in made.get('reprojection_px', {}).items())
     init_text = made.get('text') or (
@@ -278,14 +328,19 @@ def run_real_demo(
     progress(f'[demo-real] track {bag} ({", ".join(set_items)})')
     t_track = time.monotonic()
     summary_track = track_bag(argparse.Namespace(
-        bag=str(bag), out=str(result), model=None, rig=None, config=None, no_constraints=False,
-        initial_pose=str(made['file']), no_truth_init=True, save_initial_pose=None, max_frames=frames or 0,
-        slop=DEFAULT_SLOP_MS, set=set_items, no_progress=False, keypoints=AUTO_INIT_DETECTOR))
+        bag=str(bag), out=str(result), model=str(model_file) if model_file else None, rig=None, config=None,
+        no_constraints=False, initial_pose=str(made['file']), no_truth_init=True, save_initial_pose=None,
+        max_frames=frames or 0, slop=DEFAULT_SLOP_MS, set=set_items, no_progress=False, keypoints=kp_spec,
+        keypoint_rig=str(rig_path) if kp_rig is not None else None, cameras=','.join(cameras) if cameras else None))
     track_s = time.monotonic() - t_track
     progress(f'[demo-real] tracked {summary_track["frames"]} frames in {track_s:.1f} s, '
              f'{summary_track["frames_lost"]} lost')
 
-    # 6. report.
+    # 6. keypoint check.
+    agreement = None
+    if keypoint_check:
+        agreement = _keypoint_check(videos, rig_path, bag, result, out, frames, progress, folder=kp_folder)
+    # 7. report.
     drawn = real_figures(bag, result, model, bag_rig, float(settings['confidence_threshold']), out,
                          slop_ns=round(DEFAULT_SLOP_MS * 1e6))
     drawn['figures']['initial'] = 'initial_pose.png'
@@ -295,15 +350,29 @@ def run_real_demo(
         + ' '.join(f'--size-rule {c}={r}' for c, r in scene.size_rules.items()) + ' --out rig.yaml',
         'constrained-mocap ingest ' + ' '.join(f'--video {c}={p}' for c, p in videos.items())
         + f' --rig rig.yaml --scale {scene.scale:g} --compressed --out bag',
-        ('constrained-mocap pose init bag --landmark ' + scene.landmark + ' '
-         + ' '.join(f'--point {c}={u:.1f},{v:.1f}' for c, (u, v) in made.get('pixels', {}).items())
-         + f' --facing {scene.facing} --out initial_pose.yaml --preview initial_pose.png')
-        if init == 'manual' else
-        f'constrained-mocap keypoints init bag --keypoints {AUTO_INIT_DETECTOR} --save-initial-pose initial_pose.yaml',
-        'constrained-mocap track bag --initial-pose initial_pose.yaml --out result '
-        + (f'--keypoints {AUTO_INIT_DETECTOR} ' if init == 'auto' else '')
-        + ' '.join(f'--set {item}' for item in set_items),
     ]
+    detect_cmd = ('constrained-mocap keypoints detect ' + ' '.join(f'--video {c}={p}' for c, p in videos.items())
+                  + (f' --frames {frames}' if frames else '') + ' --out keypoints_video')
+    kp_args = '--keypoints keypoints_video --keypoint-rig rig.yaml' if kp_folder else f'--keypoints {AUTO_INIT_DETECTOR}'
+    if kp_folder:
+        commands.append(detect_cmd)
+    if model_file:
+        commands.append(f'constrained-mocap model scale {scene.model} --from bag {kp_args} --out subject.yaml')
+    track_opts = ((' --model subject.yaml' if model_file else '') + (f' --cameras {",".join(cameras)}' if cameras else '')
+                  + ''.join(f' --set {item}' for item in set_items))
+    if init == 'manual':
+        commands += [
+            'constrained-mocap pose init bag --landmark ' + scene.landmark + ' '
+            + ' '.join(f'--point {c}={u:.1f},{v:.1f}' for c, (u, v) in made.get('pixels', {}).items())
+            + f' --facing {scene.facing} --out initial_pose.yaml --preview initial_pose.png',
+            'constrained-mocap track bag --initial-pose initial_pose.yaml --out result' + track_opts]
+    else:
+        commands.append(f'constrained-mocap track bag --init auto {kp_args} --out result' + track_opts)
+    if keypoint_check:
+        if not kp_folder:
+            commands.append(detect_cmd)
+        commands.append('constrained-mocap eval result --keypoints keypoints_video --bag bag --keypoint-rig rig.yaml '
+                        '--out .')
     wall = time.monotonic() - start
     summary = {
         'version': __version__, 'data': str(data), 'bag': str(bag), 'result': str(result), 'rig': str(rig_path),
@@ -312,11 +381,44 @@ def run_real_demo(
         'ingest_s': ingested.seconds, 'track_s': track_s,
         'track_fps': summary_track['frames'] / track_s if track_s > 0 else 0.0,
         'wall_s': wall, 'numbers': drawn['numbers'], 'figures': drawn['figures'], 'commands': commands,
-        'counters': summary_track['counters'],
+        'counters': summary_track['counters'], 'keypoints': summary_track.get('keypoints'),
+        'tracked_cameras': summary_track.get('cameras'), 'scale': scene.scale, 'agreement': agreement,
     }
     report = write_real_report(out, summary)
     (out / 'report.json').write_text(json.dumps(summary, indent=2, default=str), encoding='utf-8')
     return report
+
+
+def _detect_videos(videos: Mapping[str, Path], out: Path, frames: int | None, progress: Progress) -> Path:
+    """BlazePose on the full-size videos (``keypoints detect --video``) into ``out/keypoints_video``."""
+    from constrained_mocap_ros.tools.keypoints import run_detect
+
+    folder = out / 'keypoints_video'
+    if folder.exists():
+        shutil.rmtree(folder)
+    t0 = time.monotonic()
+    run_detect(argparse.Namespace(video=[f'{c}={p}' for c, p in videos.items()], bag=None, camera=None, out=folder,
+                                  model_dir=None, start=0, frames=frames, no_tracking=False, npz=None,
+                                  overlay_dir=None, overlay_frames=''))
+    progress(f'[demo-real] BlazePose on the full-size videos -> {folder} ({time.monotonic() - t0:.1f} s)')
+    return folder
+
+
+def _keypoint_check(videos: Mapping[str, Path], rig_path: Path, bag: Path, result: Path, out: Path,
+                    frames: int | None, progress: Progress, *, folder: Path | None = None) -> dict[str, Any]:
+    """Step 6: BlazePose on the full-size videos (unless ``folder`` has them), then ``eval --keypoints``."""
+    from constrained_mocap_ros.tools.eval import run_keypoint_agreement
+
+    folder = folder or _detect_videos(videos, out, frames, progress)
+    numbers = run_keypoint_agreement(argparse.Namespace(
+        result=str(result), bag=str(bag), keypoints=str(folder), keypoint_rig=str(rig_path), holdout=None,
+        within=100.0, fast_frames=3, slop=None, model=None, out=str(out), max_frames=frames or 0))
+    a = numbers['agreement']
+    progress(f'[demo-real] keypoint agreement: mean {a["mean_mm"]:.1f} mm, worst joint within '
+             f'{a["within_m"] * 1e3:g} mm in {100 * a["worst_within"]:.0f} % of frames'
+             + ''.join(f'; held out {c}: median {h["median_px"]:.1f} px, p95 {h["p95_px"]:.1f} px'
+                       for c, h in numbers.get('holdout', {}).items()))
+    return numbers
 
 
 def _bag_frame(bag: Path, index: int, cameras: list[str]) -> dict[str, Any]:
