@@ -240,11 +240,14 @@ def keypoint_track(model: Any, poses: dict[int, Any], frames: Sequence[tuple[int
     stamps, model_pts, ref, dets, views = [], [], [], [], []
     mirrored = 0
     for _, stamp, people in frames:
-        det, tri, _ = triangulate_person(cameras, people, perm, cfg)
+        # Only the evaluated joints are triangulated (person selection and left/right repair on
+        # them too: every one has its twin), a third of a 33-keypoint set's work.
+        joints_only = {c: np.asarray(p, dtype=np.float64).reshape(-1, perm.shape[0], 3)[:, kidx] for c, p in people.items()}
+        det, tri, _ = triangulate_person(cameras, joints_only, swap, cfg)
         pose = poses.get(stamp)
         pts = (keypoint_map.world_points(model, pose)[rows] if pose is not None
                else np.full((rows.size, 3), np.nan))
-        r = tri.points[kidx]
+        r = tri.points
         ok = np.isfinite(r).all(axis=1) & np.isfinite(pts).all(axis=1)
         if np.count_nonzero(ok) >= 3:
             direct = np.median(np.linalg.norm(r[ok] - pts[ok], axis=1))
@@ -255,8 +258,8 @@ def keypoint_track(model: Any, poses: dict[int, Any], frames: Sequence[tuple[int
         stamps.append(stamp)
         model_pts.append(pts)
         ref.append(r)
-        dets.append(det[:, kidx])
-        views.append(tri.inliers[kidx].sum(axis=1))
+        dets.append(det)
+        views.append(tri.inliers.sum(axis=1))
     if not stamps:
         raise EvalError('keypoint agreement: no frame sets')
     return KeypointTrack(names, np.array(stamps, dtype=np.int64), np.array(model_pts), np.array(ref), np.array(dets),
