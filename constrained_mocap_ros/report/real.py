@@ -227,6 +227,9 @@ def _agreement_section(numbers: Mapping[str, Any] | None) -> list[str]:
     """HTML of the keypoint agreement (``eval --keypoints``): per-joint table, held-out cameras, fast frames."""
     if not numbers:
         return []
+    if 'error' in numbers:
+        return ['<h2>Agreement with the keypoints (no ground truth)</h2>',
+                f'<p>Not computed: {html.escape(str(numbers["error"]))}</p>']
     a = numbers['agreement']
     within_mm = a['within_m'] * 1e3
     out = [

@@ -410,9 +410,13 @@ def _keypoint_check(videos: Mapping[str, Path], rig_path: Path, bag: Path, resul
     from constrained_mocap_ros.tools.eval import run_keypoint_agreement
 
     folder = folder or _detect_videos(videos, out, frames, progress)
-    numbers = run_keypoint_agreement(argparse.Namespace(
-        result=str(result), bag=str(bag), keypoints=str(folder), keypoint_rig=str(rig_path), holdout=None,
-        within=100.0, fast_frames=3, slop=None, model=None, out=str(out), max_frames=frames or 0))
+    try:
+        numbers = run_keypoint_agreement(argparse.Namespace(
+            result=str(result), bag=str(bag), keypoints=str(folder), keypoint_rig=str(rig_path), holdout=None,
+            within=100.0, fast_frames=3, slop=None, model=None, out=str(out), max_frames=frames or 0))
+    except MocapError as err:  # e.g. nobody detected: the tracking result and its report still stand
+        progress(f'[demo-real] keypoint check not possible: {err}')
+        return {'error': str(err)}
     a = numbers['agreement']
     progress(f'[demo-real] keypoint agreement: mean {a["mean_mm"]:.1f} mm, worst joint within '
              f'{a["within_m"] * 1e3:g} mm in {100 * a["worst_within"]:.0f} % of frames'

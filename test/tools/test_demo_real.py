@@ -50,6 +50,9 @@ def test_real_demo_writes_the_report(tmp_path, recording):
     assert overlay.shape[1] >= 270 + 270 + 272 + 272  # every camera, tiles drawn 480 px high
     rig = (out / 'rig.yaml').read_text()
     assert 'width: 1080' in rig and 'width: 1088' in rig  # calibration fitted to the video sizes
+    # The keypoint check ran BlazePose on the full-size videos; nobody is in these: said, not fatal.
+    assert 'no file has a person' in summary['agreement']['error']
+    assert 'Agreement with the keypoints' in text and 'Not computed' in text
 
 
 def test_fetch_unzips_only_the_recording_once(tmp_path):
