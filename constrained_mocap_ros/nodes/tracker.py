@@ -53,7 +53,8 @@ fields (one source of truth: declared from the dataclass, validated by it on cha
 a change rebuilds the core from the current pose) plus
 :class:`~constrained_mocap_ros.pipeline.node_configs.TrackerNodeConfig`.
 
-This module is wiring only. The ROS-free parts live in :mod:`constrained_mocap_ros.pipeline`:
+This module is wiring only. The ROS-free parts live in :mod:`constrained_mocap_ros.pipeline`: the
+image and CameraInfo checks and the core adapter (:mod:`~constrained_mocap_ros.pipeline.camera_input`),
 model/rig/initial pose (:func:`~constrained_mocap_ros.pipeline.resolve_tracking_inputs`, as the
 offline ``track``), the output messages (:func:`~constrained_mocap_ros.pipeline.frame_messages`,
 published as serialized bytes; the offline ``track`` writes the same messages), the
@@ -88,6 +89,7 @@ from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
 from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_config, declare_parameters, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.pipeline import diagnostics as diag
+from constrained_mocap_ros.pipeline.camera_input import build_core, camera_info_problem, close_core, decode_camera_image, run_core
 from constrained_mocap_ros.pipeline.keypoint_input import keypoint_values
 from constrained_mocap_ros.pipeline.live import KeepUp, apply_effort
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
@@ -113,34 +115,6 @@ __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'main', 'run_core']
 DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: QoS of the camera TransformStamped on ``tf_static_topic``: latched, deep enough for every camera.
 STATIC_TF_QOS = QoSProfile(depth=64, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-# ---------------------------------------------------------------------------------- core adapter
-def build_core(model: Any, cameras: list[Any], values: dict[str, Any], initial_pose: Any) -> Any:
-    """Build the tracker core (the one place that knows its constructor).
-
-    Args:
-        model: The model (:class:`~constrained_mocap_ros.model.types.Model`).
-        cameras: The tracked cameras (rig order).
-        values: TrackerConfig field values.
-        initial_pose: Starting pose or None (the model's).
-    """
-    from constrained_mocap_ros.region import Tracker, TrackerConfig
-
-    config = TrackerConfig.from_mapping(values, source='tracker parameters')
-    return Tracker(model, cameras, config, initial_pose)
-
-
-def close_core(core: Any) -> None:
-    """Release the core's worker processes (a core without ``close`` or None is left alone)."""
-    close = getattr(core, 'close', None)
-    if close is not None:
-        close()
-
-
-def run_core(core: Any, images: dict[str, np.ndarray], stamp_ns: int, keypoints: Any = None) -> Any:
-    """Track one frame set (camera -> RGB uint8 (H, W, 3)) with its keypoint rows (or None); returns the FrameResult."""
-    return core.process(images, stamp_ns, keypoints) if keypoints is not None else core.process(images, stamp_ns)
 
 
 # ---------------------------------------------------------------------------------- the node
@@ -573,14 +547,7 @@ class TrackerNode(Node):
 
         def on_info(msg: CameraInfo) -> None:
             camera = self._camera_by_name.get(name)  # None until the rig is known
-            values = np.concatenate([np.asarray(msg.k, float), np.asarray(msg.d, float), np.asarray(msg.p, float)])
-            problem = ''
-            if not np.all(np.isfinite(values)):
-                problem = 'CameraInfo has NaN/inf in k, d or p'
-            elif msg.k[0] <= 0 or msg.k[4] <= 0:
-                problem = f'CameraInfo focal lengths k[0]={msg.k[0]}, k[4]={msg.k[4]} not positive'
-            elif camera is not None and (msg.width, msg.height) != (camera.width, camera.height):
-                problem = f'CameraInfo size {msg.width}x{msg.height} != rig camera {camera.width}x{camera.height}'
+            problem = camera_info_problem(msg.k, msg.d, msg.p, msg.width, msg.height, camera)
             if problem:
                 stats.malformed['camera_info'] += 1
                 if self._throttle(f'{name}/info'):
@@ -647,31 +614,11 @@ class TrackerNode(Node):
         return self.worker.queue_depth
 
     def _decode(self, name: str, raw: bytes) -> np.ndarray | None:
-        from constrained_mocap_ros.bag import rgb_from_msg
-
-        stats = self.cam_stats[name]
         camera = self.cameras[self.camera_names.index(name)]
-        if stats.info_problem and stats.info_problem != 'no CameraInfo yet':
-            stats.malformed['bad_calibration'] += 1
-            return None
-        try:
-            msg = self._typestore.deserialize_cdr(raw, self._image_type)
-            rgb = rgb_from_msg(msg, topic=f'/{name}/image_raw')
-        except Exception as err:  # noqa: BLE001 - BagError or a CDR error: count, log, go on
-            kind = 'encoding' if 'encoding' in str(err) else 'undecodable'
-            stats.malformed[kind] += 1
-            if self._throttle(f'{name}/{kind}'):
-                self.get_logger().warning(f'{name}: image not usable: {err}')
-            return None
-        size = (rgb.shape[1], rgb.shape[0])
-        if size != (camera.width, camera.height) or (stats.info_size is not None and size != stats.info_size):
-            stats.malformed['size_mismatch'] += 1
-            if self._throttle(f'{name}/size'):
-                self.get_logger().warning(
-                    f'{name}: image {size[0]}x{size[1]} does not match CameraInfo {stats.info_size} / rig '
-                    f'{camera.width}x{camera.height}; not used'
-                )
-            return None
+        rgb, problem = decode_camera_image(raw, self._typestore, self._image_type, camera, self.cam_stats[name],
+                                           topic=f'/{name}/image_raw')
+        if problem and self._throttle(f'{name}/{problem.partition(":")[0]}'):
+            self.get_logger().warning(f'{name}: {problem.partition(": ")[2]}')
         return rgb
 
     def _decode_set(self, frame_set: FrameSet[str]) -> dict[str, np.ndarray]:

@@ -5,6 +5,7 @@
   writes and the tracker node publishes as serialized bytes, and the latched URDF and camera
   transforms of a run (:func:`description_messages`);
 * :mod:`.markers`, :mod:`.diagnostics`: MarkerArray and DiagnosticArray content;
+* :mod:`.camera_input`: the tracker node's CameraInfo and image checks and its core adapter;
 * :mod:`.set_worker`: the tracker node's decode and core threads (newest set first when live),
   :mod:`.live`: its named effort steps, :mod:`.video_source`: its in-process source;
 * :mod:`.node_configs`: the four nodes' parameter dataclasses; :mod:`.parameters`: config
