@@ -6,6 +6,7 @@ from __future__ import annotations
 
 __all__ = [
     'CONSTRAINT_RESIDUALS_TOPIC',
+    'DEFAULT_RECORD_TOPICS',
     'DIAGNOSTICS_TOPIC',
     'GROUND_TRUTH_JOINT_STATES_TOPIC',
     'GROUND_TRUTH_TF_TOPIC',
@@ -19,6 +20,7 @@ __all__ = [
     'TF_STATIC_TOPIC',
     'TF_TOPIC',
     'TRACKER_ACK_TOPIC',
+    'TRACKER_OUTPUTS',
     'TRACKER_TF_STATIC_TOPIC',
     'TRACKER_TF_TOPIC',
     'camera_info_topic',
@@ -60,6 +62,26 @@ CONSTRAINT_RESIDUALS_TOPIC = '/mocap/constraint_residuals'
 ROS_DIAGNOSTICS_TOPIC = '/diagnostics'
 #: std_msgs/Header flow-control acks of the tracker for the bag player.
 TRACKER_ACK_TOPIC = '/mocap/tracker/ack'
+#: The tracker's streaming outputs (``wait_for_outputs`` candidates: a recorder misses none of them).
+TRACKER_OUTPUTS = (
+    JOINT_STATES_TOPIC,
+    ROOT_POSE_TOPIC,
+    TRACKER_TF_TOPIC,
+    CONSTRAINT_RESIDUALS_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    ROS_DIAGNOSTICS_TOPIC,
+    MARKERS_TOPIC,
+)
+#: Recorded by default (``run``, the launch file): the streaming outputs and the latched
+#: descriptions (model and rig from the player, URDF and camera transforms from the tracker), so
+#: the bag replays in RViz/Foxglove and ``eval``/``export`` find the model in it.
+DEFAULT_RECORD_TOPICS = (
+    *TRACKER_OUTPUTS,
+    MODEL_TOPIC,
+    RIG_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    TRACKER_TF_STATIC_TOPIC,
+)
 
 
 def image_topic(camera_name: str, *, compressed: bool = False) -> str:

@@ -27,19 +27,7 @@ from typing import Any, NamedTuple
 from .errors import PipelineError
 from .node_configs import BagPlayerConfig, CameraIngestConfig, RecorderConfig, TrackerNodeConfig
 from .parameters import field_docs, parameter_specs, parse_overrides, typed_overrides
-from constrained_mocap_ros.bag.topics import (
-    CONSTRAINT_RESIDUALS_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    JOINT_STATES_TOPIC,
-    MARKERS_TOPIC,
-    MODEL_TOPIC,
-    RIG_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    ROOT_POSE_TOPIC,
-    ROS_DIAGNOSTICS_TOPIC,
-    TRACKER_TF_STATIC_TOPIC,
-    TRACKER_TF_TOPIC,
-)
+from constrained_mocap_ros.bag.topics import DEFAULT_RECORD_TOPICS, TRACKER_OUTPUTS
 
 __all__ = ['LAUNCH_NODES', 'SHARED_ARGUMENTS', 'LaunchArgument', 'launch_arguments', 'launch_parameters']
 
@@ -51,10 +39,6 @@ LAUNCH_NODES: dict[str, type] = {
     'tracker': TrackerNodeConfig,
 }
 ACK_TOPIC = '/mocap/tracker/ack'
-#: The tracker's streaming outputs (run.TRACKER_OUTPUTS) and, recorded too, the latched descriptions.
-TRACKER_OUTPUTS = (JOINT_STATES_TOPIC, ROOT_POSE_TOPIC, TRACKER_TF_TOPIC, CONSTRAINT_RESIDUALS_TOPIC,
-                   DIAGNOSTICS_TOPIC, ROS_DIAGNOSTICS_TOPIC, MARKERS_TOPIC)
-RECORD_TOPICS = (*TRACKER_OUTPUTS, MODEL_TOPIC, RIG_TOPIC, ROBOT_DESCRIPTION_TOPIC, TRACKER_TF_STATIC_TOPIC)
 
 
 class LaunchArgument(NamedTuple):
@@ -146,7 +130,7 @@ def launch_parameters(values: Mapping[str, str]) -> dict[str, dict[str, Any]]:
         },
         'bag_player': {'wait_for_subscribers': 1, 'subscriber_timeout': 60.0, 'ack_timeout': 30.0, 'reliable': True},
         'camera_ingest': {},
-        'recorder': {'topics': list(RECORD_TOPICS)},
+        'recorder': {'topics': list(DEFAULT_RECORD_TOPICS)},
     }
     for name, argument in arguments.items():
         if not argument.targets:

@@ -37,20 +37,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from constrained_mocap_ros.bag.topics import (
-    CONSTRAINT_RESIDUALS_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    JOINT_STATES_TOPIC,
-    MARKERS_TOPIC,
-    MODEL_TOPIC,
-    RIG_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    ROOT_POSE_TOPIC,
-    ROS_DIAGNOSTICS_TOPIC,
-    TRACKER_ACK_TOPIC,
-    TRACKER_TF_STATIC_TOPIC,
-    TRACKER_TF_TOPIC,
-)
+from constrained_mocap_ros.bag.topics import DEFAULT_RECORD_TOPICS, JOINT_STATES_TOPIC, TRACKER_ACK_TOPIC, TRACKER_OUTPUTS
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS
 from constrained_mocap_ros.sync import DEFAULT_SLOP_S
@@ -59,27 +46,6 @@ __all__ = ['DEFAULT_RECORD_TOPICS', 'FASTDDS_PROFILE', 'RunError', 'add_parser',
            'fastdds_profile_file', 'keypoint_detector_parameters', 'node_command', 'node_environment', 'run',
            'tracker_overrides',
            'tracker_parameters', 'tracker_slop_s']
-
-#: The tracker's streaming outputs (``wait_for_outputs`` candidates: a recorder misses none of them).
-TRACKER_OUTPUTS = (
-    JOINT_STATES_TOPIC,
-    ROOT_POSE_TOPIC,
-    TRACKER_TF_TOPIC,
-    CONSTRAINT_RESIDUALS_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    ROS_DIAGNOSTICS_TOPIC,
-    MARKERS_TOPIC,
-)
-#: Recorded by default: the streaming outputs and the latched descriptions (model and rig from the
-#: player, URDF and camera transforms from the tracker), so the bag replays in RViz/Foxglove and
-#: ``eval``/``export`` find the model in it.
-DEFAULT_RECORD_TOPICS = (
-    *TRACKER_OUTPUTS,
-    MODEL_TOPIC,
-    RIG_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    TRACKER_TF_STATIC_TOPIC,
-)
 
 #: Partial-set timeout of the tracker in replay (s). The player sends one frame set and waits
 #: for its ack, so a camera is missing only where the bag lacks its frame; a long wait costs

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import ast
 from pathlib import Path
 
 import pytest
@@ -10,6 +9,7 @@ import pytest
 from constrained_mocap_ros.bag.topics import MARKERS_TOPIC, MODEL_TOPIC, ROBOT_DESCRIPTION_TOPIC, TRACKER_TF_STATIC_TOPIC
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.pipeline import PipelineError
+from constrained_mocap_ros.pipeline.launch_arguments import launch_parameters
 from constrained_mocap_ros.pipeline.parameters import parse_overrides
 from constrained_mocap_ros.tools import run as run_tool
 from constrained_mocap_ros.tools import track
@@ -63,17 +63,12 @@ def test_track_takes_the_core_and_the_output_parameters_of_the_node():
         track.track_overrides(['tf_mode=flat'])
 
 
-def test_run_and_the_launch_file_record_the_markers_model_and_descriptions(repo_root: Path):
+def test_run_and_the_launch_file_record_the_markers_model_and_descriptions():
     for topic in (MARKERS_TOPIC, MODEL_TOPIC, ROBOT_DESCRIPTION_TOPIC, TRACKER_TF_STATIC_TOPIC):
         assert topic in run_tool.DEFAULT_RECORD_TOPICS
-    # The launch file cannot be imported here (no launch package): read its lists.
-    tree = ast.parse((repo_root / 'launch' / 'mocap.launch.py').read_text(encoding='utf-8'))
-    lists = {}
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and isinstance(node.value, ast.List):
-            items = []
-            for elt in node.value.elts:
-                items += lists[elt.value.id] if isinstance(elt, ast.Starred) else [elt.value]
-            lists[node.targets[0].id] = items
-    assert tuple(lists['RECORD_TOPICS']) == run_tool.DEFAULT_RECORD_TOPICS
-    assert tuple(lists['TRACKER_OUTPUTS']) == run_tool.TRACKER_OUTPUTS
+    # The launch file builds its nodes' parameters with pipeline.launch_arguments (test/package/test_launch.py
+    # runs it on stand-ins): a recording launch records the same topics and waits for the same outputs as run.
+    params = launch_parameters({'bag': '/data/bag', 'record': '/data/out'})
+    assert tuple(params['recorder']['topics']) == run_tool.DEFAULT_RECORD_TOPICS
+    assert tuple(params['tracker']['wait_for_outputs']) == run_tool.TRACKER_OUTPUTS
+    assert params['tracker']['wait_for_output_subscribers'] == 1
