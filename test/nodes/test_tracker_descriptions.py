@@ -144,7 +144,9 @@ def test_tracker_waits_for_descriptions_survives_a_bad_one_and_then_tracks(ros_e
     rig = load_rig('lab4').scaled_to(80, 60)
     tracker = start(node_cmd(
         'tracker', f"cameras:=[{', '.join(CAMERAS)}]", 'partial_timeout:=0.0', 'image_reliability:=reliable',
-        'diagnostics_period:=0.1', *FAST), ros_env)
+        # No image comes while the two later sets are tracked: a loaded machine (or a first solve that
+        # loads the numba kernels) would make the cameras stale, which this test does not look at.
+        'diagnostics_period:=0.1', 'stale_timeout:=60.0', *FAST), ros_env)
     probe = Probe(tracker, rig)
     try:
         # Camera names are a parameter: the tracker subscribes to the images at once ...
