@@ -16,7 +16,8 @@ first ground-truth pose:
   (:func:`~constrained_mocap_ros.keypoints.initial_pose_from_keypoints`); a frame set with fewer
   than 3 triangulated keypoints keeps the previous fit (counted as ``frames_without_fit``);
 * ``fused``: silhouettes + keypoint rows + constraints in one solve (``keypoint_weight``, default
-  0.3) with re-initialisation from the keypoints, as ``track --set keypoint_weight=W --keypoints simulated``.
+  :data:`FUSED_KEYPOINT_WEIGHT`) with re-initialisation from the keypoints, as ``track --set
+  keypoint_weight=W --keypoints simulated``.
 
 Per mode: MPJPE (mm, mean of the per-frame mean joint-centre error) and its 95th percentile, the
 joint-angle RMSE (deg, wrapped), frames lost, time per frame. With ``--wrong-start`` (default:
@@ -39,12 +40,19 @@ from typing import Any
 
 from .tracker import resolution_arg
 
-__all__ = ['MODES', 'add_parser', 'bench', 'fusion_case', 'recovery', 'run', 'wrong_start_pose']
+__all__ = ['FUSED_KEYPOINT_WEIGHT', 'MODES', 'add_parser', 'bench', 'fusion_case', 'recovery', 'run', 'wrong_start_pose']
 
 #: The compared modes.
 MODES = ('silhouettes', 'keypoints', 'fused')
 #: Each scene's default rig.
 SCENE_RIGS = {'cyclist': 'lab4', 'snowboard': 'outdoor7'}
+#: Default ``keypoint_weight`` of the fused mode. The simulated detector's 2 px noise is 15-19 mm
+#: after triangulation at 320x240, three times the silhouettes' error, and the keypoint rows'
+#: robust scale (0.3 m) keeps it all; at 0.3 the keypoints outweighed the silhouettes (seed 1,
+#: none: cyclist 7.2 vs 6.6 mm, snowboarder 6.8 vs 4.1 mm); at 0.1 fused is 5.1 / 4.3 mm and
+#: better under noise (cyclist 5.6 vs 8.5, snowboarder 4.8 vs 5.0), and the wrong start still
+#: recovers (re-initialisation, frame 2-3). The tracker, ``run`` and ``demo --real`` keep theirs.
+FUSED_KEYPOINT_WEIGHT = 0.1
 #: Default perturbations.
 DEFAULT_PERTURBATIONS = ('none', 'light', 'noise', 'missing-camera')
 
@@ -70,8 +78,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--perturb-seed', type=int, default=None, metavar='S',
                    help='seed of the perturbation details (which camera, frame, gains; default --seed)')
     p.add_argument('--modes', nargs='+', choices=MODES, default=list(MODES), help='modes (default all three)')
-    p.add_argument('--keypoint-weight', type=float, default=0.3, metavar='W',
-                   help='keypoint_weight of the fused mode (default 0.3)')
+    p.add_argument('--keypoint-weight', type=float, default=FUSED_KEYPOINT_WEIGHT, metavar='W',
+                   help=f'keypoint_weight of the fused mode (default {FUSED_KEYPOINT_WEIGHT})')
     p.add_argument('--wrong-start', nargs='*', choices=MODES[::2], default=['fused'], metavar='MODE',
                    help='modes also run from a wrong start (silhouettes, fused; default fused; none: no mode)')
     p.add_argument('--wrong-start-perturb', nargs='*', default=['none'], metavar='NAME',
@@ -262,7 +270,8 @@ def _keypoints_only(take: dict[str, Any], source: Any, kmap: Any) -> dict[str, A
 
 
 def fusion_case(scene: str, rig: Any, resolution: tuple[int, int], frames: int, seed: int, perturb: str,
-                config: Any, *, modes: Any = MODES, keypoint_weight: float = 0.3, wrong_start: Any = ('fused',),
+                config: Any, *, modes: Any = MODES, keypoint_weight: float = FUSED_KEYPOINT_WEIGHT,
+                wrong_start: Any = ('fused',),
                 wrong_offset_m: float = 0.3, wrong_turn_deg: float = 90.0, recovery_factor: float = 2.0,
                 hold: int = 10, perturb_seed: int | None = None, jpeg_quality: int | None = None) -> dict[str, Any]:
     """Render one perturbed take and run every mode on it (see the module docstring).
