@@ -51,7 +51,9 @@ SCENE_RIGS = {'cyclist': 'lab4', 'snowboard': 'outdoor7'}
 #: robust scale (0.3 m) keeps it all; at 0.3 the keypoints outweighed the silhouettes (seed 1,
 #: none: cyclist 7.2 vs 6.6 mm, snowboarder 6.8 vs 4.1 mm); at 0.1 fused is 5.1 / 4.3 mm and
 #: better under noise (cyclist 5.6 vs 8.5, snowboarder 4.8 vs 5.0), and the wrong start still
-#: recovers (re-initialisation, frame 2-3). The tracker, ``run`` and ``demo --real`` keep theirs.
+#: recovers (re-initialisation, frame 2-3). At 0.05 the unperturbed snowboarder is 3.9 mm, but
+#: the cyclist's missing camera has a worse joint-angle RMSE than silhouettes (3.37 vs 2.98 deg;
+#: 0.1: 2.32). The tracker (0), ``run --keypoints`` and ``demo --real`` (0.3) keep theirs.
 FUSED_KEYPOINT_WEIGHT = 0.1
 #: Default perturbations.
 DEFAULT_PERTURBATIONS = ('none', 'light', 'noise', 'missing-camera')
