@@ -27,7 +27,7 @@ from typing import Any
 
 from .tracker import resolution_arg
 
-__all__ = ['add_parser', 'bench', 'frame_ranges', 'run', 'track_case']
+__all__ = ['add_parser', 'bench', 'frame_ranges', 'pose_metrics', 'run', 'track_case']
 
 #: Each scene's default rig.
 SCENE_RIGS = {'cyclist': 'lab4', 'snowboard': 'outdoor7'}
@@ -86,7 +86,6 @@ def track_case(
 
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
     from constrained_mocap_ros.bag.poses import read_pose_track
-    from constrained_mocap_ros.eval.metrics import joint_angle_rmse_deg, joint_position_errors_mm, summarize
     from constrained_mocap_ros.model.loader import load_model_text
     from constrained_mocap_ros.region import Tracker
     from constrained_mocap_ros.synth.scene import synthesize
@@ -113,18 +112,35 @@ def track_case(
                     estimates.append(res.pose)
                     truths.append(truth[fs.stamp_ns])
                     lost.append(bool(res.lost))
-    metrics = summarize(model, estimates, truths, lost=lost)
     lost_idx = [i for i, flag in enumerate(lost) if flag]
     lost_gear: dict[str, float] = {}
     for cset in model.constraints:
         d = [float(np.mean(model.constraint_distances(estimates[i])[cset.name])) * 1e3 for i in lost_idx]
         lost_gear[cset.name] = float(np.mean(d)) if d else float('nan')
-    errs = joint_position_errors_mm(model, estimates, truths)
+    numbers = pose_metrics(model, estimates, truths, lost)
     return {
         'scene': scene,
         'resolution': f'{resolution[0]}x{resolution[1]}',
         'seed': seed,
         'jpeg_quality': jpeg_quality,
+        **{k: v for k, v in numbers.items() if k != 'mpjpe_per_frame_mm'},
+        'gear_distance_lost_mm': lost_gear,
+        'lost_ranges': frame_ranges(lost_idx),
+        'mpjpe_per_frame_mm': numbers['mpjpe_per_frame_mm'],
+        'time_per_frame_ms': float(np.mean(latency)) if latency else float('nan'),
+        'synth_seconds': synth_s,
+    }
+
+
+def pose_metrics(model: Any, estimates: list, truths: list, lost: list[bool]) -> dict[str, Any]:
+    """The accuracy numbers of a tracked take against its truth (``bench accuracy``, ``bench fusion``):
+    frames, MPJPE mean / p95 / worst frame, joint-angle RMSE (wrapped), gear distances of the estimate
+    and of the truth, frames lost and the per-frame MPJPE."""
+    from constrained_mocap_ros.eval.metrics import joint_angle_rmse_deg, joint_position_errors_mm, summarize
+
+    metrics = summarize(model, estimates, truths, lost=lost)
+    errs = joint_position_errors_mm(model, estimates, truths)
+    return {
         'frames': len(estimates),
         'mpjpe_mm': metrics['mpjpe_mm'],
         'p95_mm': metrics['p95_mm'],
@@ -132,12 +148,8 @@ def track_case(
         'joint_angle_rmse_deg': joint_angle_rmse_deg(estimates, truths),
         'gear_distance_mm': metrics['constraint_distance_mm'],
         'gear_distance_truth_mm': metrics['constraint_distance_truth_mm'],
-        'gear_distance_lost_mm': lost_gear,
-        'frames_lost': len(lost_idx),
-        'lost_ranges': frame_ranges(lost_idx),
+        'frames_lost': int(sum(lost)),
         'mpjpe_per_frame_mm': [round(float(e), 2) for e in errs],
-        'time_per_frame_ms': float(np.mean(latency)) if latency else float('nan'),
-        'synth_seconds': synth_s,
     }
 
 

@@ -166,20 +166,11 @@ def _keypoint_source(take: dict[str, Any], seed: int) -> tuple[Any, Any]:
 
 
 def _measure(model: Any, estimates: list, truths: list, lost: list[bool]) -> dict[str, Any]:
-    from constrained_mocap_ros.eval.metrics import joint_angle_rmse_deg, joint_position_errors_mm, summarize
+    from .accuracy import pose_metrics
 
-    metrics = summarize(model, estimates, truths, lost=lost)
-    errs = joint_position_errors_mm(model, estimates, truths)
-    return {
-        'frames': len(estimates),
-        'mpjpe_mm': metrics['mpjpe_mm'],
-        'p95_mm': metrics['p95_mm'],
-        'max_frame_mpjpe_mm': metrics['max_frame_mpjpe_mm'],
-        'joint_angle_rmse_deg': joint_angle_rmse_deg(estimates, truths),
-        'gear_distance_mm': metrics['constraint_distance_mm'],
-        'frames_lost': int(sum(lost)),
-        'mpjpe_per_frame_mm': [round(float(e), 2) for e in errs],
-    }
+    numbers = pose_metrics(model, estimates, truths, lost)
+    numbers.pop('gear_distance_truth_mm')
+    return numbers
 
 
 def _track(take: dict[str, Any], config: Any, start: Any, source: Any = None, kmap: Any = None) -> dict[str, Any]:

@@ -172,8 +172,6 @@ class _KeypointRun:
     """
 
     def __init__(self, args: argparse.Namespace, model: Any, cameras: list[Any], truth: dict, n: int) -> None:
-        import numpy as np  # noqa: F401 - used by the methods
-
         from constrained_mocap_ros.keypoints import SimulatedDetector, load_keypoint_map, make_detector
         from constrained_mocap_ros.keypoints.feed import KeypointFeed
         from constrained_mocap_ros.keypoints.source import DetectorSource

@@ -27,7 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import KeypointError
-from .sets import KeypointSet
+from .sets import KeypointSet, people_array
 
 __all__ = ['KEYPOINTS_MSGTYPE', 'keypoints_from_cdr', 'keypoints_from_msg', 'keypoints_to_cdr', 'keypoints_to_msg']
 
@@ -45,14 +45,8 @@ def keypoints_to_msg(people: npt.ArrayLike, stamp_ns: int, frame_id: str) -> Any
     """
     from constrained_mocap_ros.bag.messages import header_to_msg, typestore
 
-    arr = np.asarray(people, dtype=np.float64)
-    if arr.ndim == 2:
-        arr = arr[None]
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        msg = f'keypoints of {frame_id!r}: expected shape (P, K, 3) or (K, 3), got {arr.shape}'
-        raise KeypointError(msg)
-    flat = arr.reshape(-1, 3).copy()
-    missing = ~np.isfinite(flat).all(axis=1) | (flat[:, 2] <= 0)
+    arr, gone = people_array(people, f'keypoints of {frame_id!r}')
+    flat, missing = arr.reshape(-1, 3), gone.reshape(-1)
     flat[missing, :2] = np.nan
     flat[missing, 2] = 0.0
     types = typestore().types

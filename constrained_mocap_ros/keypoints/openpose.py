@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import KeypointError
-from .sets import KeypointSet, set_for_count
+from .sets import KeypointSet, people_array, set_for_count
 
 __all__ = ['OPENPOSE_JSON_VERSION', 'KeypointDirectory', 'openpose_document', 'read_openpose_json',
            'write_keypoint_directory', 'write_openpose_json']
@@ -86,14 +86,7 @@ def openpose_document(people: npt.ArrayLike, *, where: str = 'keypoints') -> dic
     Raises:
         KeypointError: not shape (P, K, 3) / (K, 3) (``where`` names the file or data).
     """
-    arr = np.asarray(people, dtype=np.float64)
-    if arr.ndim == 2:
-        arr = arr[None]
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        msg = f'{where}: people must have shape (P, K, 3) or (K, 3), got {arr.shape}'
-        raise KeypointError(msg)
-    arr = arr.copy()
-    missing = ~np.isfinite(arr).all(axis=2) | (arr[:, :, 2] <= 0)
+    arr, missing = people_array(people, where)
     arr[missing] = 0.0
     return {'version': OPENPOSE_JSON_VERSION, 'people': [
         {'person_id': [-1], 'pose_keypoints_2d': [round(float(v), 4) for v in person.reshape(-1)],

@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from .errors import KeypointError
 
-__all__ = ['KEYPOINT_SETS', 'KeypointSet', 'keypoint_set', 'set_for_count']
+__all__ = ['KEYPOINT_SETS', 'KeypointSet', 'keypoint_set', 'people_array', 'set_for_count']
 
 _COCO17 = (
     'nose', 'left_eye', 'right_eye', 'left_ear', 'right_ear',
@@ -123,3 +123,19 @@ def set_for_count(count: int, *, where: str = 'keypoints') -> KeypointSet:
     known = ', '.join(f'{s.name} ({len(s)})' for s in KEYPOINT_SETS.values())
     msg = f'{where}: {count} keypoints per person match no known keypoint set (known: {known})'
     raise KeypointError(msg)
+
+
+def people_array(people: npt.ArrayLike, where: str) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
+    """People (P, K, 3) ``u, v, confidence`` (one person (K, 3) becomes P = 1) as a float64 copy,
+    and which keypoints were not found (P, K): a position or confidence not finite, or confidence <= 0.
+
+    Raises:
+        KeypointError: naming ``where``: not shape (P, K, 3) / (K, 3).
+    """
+    arr = np.array(people, dtype=np.float64)
+    if arr.ndim == 2:
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        msg = f'{where}: people must have shape (P, K, 3) or (K, 3), got {arr.shape}'
+        raise KeypointError(msg)
+    return arr, ~np.isfinite(arr).all(axis=2) | (arr[:, :, 2] <= 0)
