@@ -8,14 +8,21 @@ written so far durable the way rosbag2's own writers do between splits:
 
 * MCAP: the pending chunk is closed (written as a complete chunk record with its message
   indexes) and the file flushed to the OS;
-* sqlite3: the transaction is committed;
+* sqlite3: the transaction is committed, without an fsync (:func:`prepare`: ``synchronous=OFF``, as
+  rosbag2's default sqlite3 preset): a process crash needs the data in the OS, not on the disk, and
+  an fsync per commit took up to 0.8 s on a machine writing other files, which delayed the
+  checkpoints past the promised interval; the rollback journal stays a file, so a crash during a
+  commit leaves a hot journal that :func:`reindex` rolls back;
 * both: ``metadata.yaml`` is rewritten (atomically, by rename) with the connections and counts
   so far.
 
-After a crash, a sqlite3 bag opens as it is; an MCAP file still lacks its footer, which
-:func:`reindex` (``constrained-mocap reindex BAG``) adds after the last complete record
-(a record cut by the crash is dropped). The reader then scans the chunks (rosbags reads an MCAP
-file without summary by scanning). At most the last ``flush_period`` seconds are lost.
+After a crash, a sqlite3 bag opens as it is unless the crash came during a commit (then
+:func:`reindex` rolls the unfinished transaction back: rosbags opens the database as immutable and
+would not); an MCAP file still lacks its footer, which :func:`reindex`
+(``constrained-mocap reindex BAG``) adds after the last complete record (a record cut by the crash
+is dropped). The reader then scans the chunks (rosbags reads an MCAP file without summary by
+scanning). At most the last ``flush_period`` seconds are lost. A power cut or kernel crash may lose
+more: nothing is fsynced (neither is it by rosbag2's default presets).
 
 These functions use rosbags' writer internals of the pinned version (rosbags 0.11.9:
 ``Writer.storage``, ``McapWriter.chunk``/``close_chunk``/``bio``, ``Sqlite3Writer.conn``).
@@ -31,7 +38,7 @@ import yaml
 
 from .errors import BagError
 
-__all__ = ['ReindexResult', 'checkpoint', 'reindex']
+__all__ = ['ReindexResult', 'checkpoint', 'prepare', 'reindex']
 
 _MCAP_MAGIC = b'\x89MCAP0\r\n'
 _OP_FOOTER = 0x02
@@ -43,8 +50,9 @@ class ReindexResult(NamedTuple):
 
     Attributes:
         storage_file: the MCAP or sqlite3 file.
-        repaired: True if a footer was added (False: the file was complete, or sqlite3).
-        dropped_bytes: bytes of a record cut by the crash, removed from the end.
+        repaired: True if a footer was added (MCAP) or an unfinished transaction rolled back
+            (sqlite3); False: the file was complete.
+        dropped_bytes: bytes of a record cut by the crash, removed from the end (MCAP).
     """
 
     storage_file: Path
@@ -96,6 +104,17 @@ def _metadata_text(writer: Any) -> str:
     return yaml.dump({'rosbag2_bagfile_information': info}, Dumper=dumper, sort_keys=False, default_flow_style=False)
 
 
+def prepare(writer: Any) -> None:
+    """Set up an opened rosbags ``Writer`` for :func:`checkpoint`: sqlite3 commits without fsync.
+
+    Args:
+        writer: an open ``rosbags.rosbag2.Writer``; MCAP needs nothing.
+    """
+    storage = writer.storage
+    if storage is not None and not hasattr(storage, 'close_chunk'):  # Sqlite3Writer
+        storage.conn.execute('PRAGMA synchronous=OFF')
+
+
 def checkpoint(writer: Any) -> None:
     """Make everything written to an open rosbags ``Writer`` survive a crash of this process.
 
@@ -132,6 +151,27 @@ def _complete_mcap_end(data: bytes) -> tuple[int, bool]:
     return pos, False
 
 
+def _roll_back_hot_journal(database: Path) -> bool:
+    """Roll back the transaction a crash cut during its commit (its rollback journal is left); True if one was.
+
+    SQLite rolls a hot journal back when a writable connection first reads the database; rosbags
+    reads it as immutable, which ignores the journal (and would read the half-written pages).
+    """
+    import sqlite3
+
+    journal = database.with_name(database.name + '-journal')
+    if not journal.is_file() or journal.stat().st_size == 0:
+        return False
+    try:
+        with sqlite3.connect(f'file:{database}?mode=rw', uri=True) as conn:
+            conn.execute('SELECT count(*) FROM sqlite_master').fetchone()
+        conn.close()
+    except sqlite3.Error as err:
+        msg = f'bag {database.parent}: cannot roll back the unfinished transaction of {database.name}: {err}'
+        raise BagError(msg) from err
+    return not journal.exists()
+
+
 def reindex(path: str | os.PathLike[str]) -> ReindexResult:
     """Repair a bag left by a crashed recorder so that rosbags opens it (idempotent).
 
@@ -158,7 +198,7 @@ def reindex(path: str | os.PathLike[str]) -> ReindexResult:
         raise BagError(msg)
     storage_file = bag / str(files[0])
     if info.get('storage_identifier') != 'mcap':
-        return ReindexResult(storage_file, False, 0)  # sqlite3: committed rows are consistent
+        return ReindexResult(storage_file, _roll_back_hot_journal(storage_file), 0)
     data = storage_file.read_bytes()
     if not data.startswith(_MCAP_MAGIC):
         msg = f'bag {bag}: {storage_file.name} does not start with the MCAP magic'

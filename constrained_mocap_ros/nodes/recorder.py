@@ -34,7 +34,8 @@ Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.R
     flush_period (float, s): Checkpoint interval: the bag is made durable (MCAP chunk written and
         flushed / sqlite3 committed, metadata.yaml rewritten) at least this often while messages
         come. A recorder killed with SIGKILL loses at most about this much; its sqlite3 bag opens
-        as it is, its MCAP bag after ``constrained-mocap reindex BAG`` (bag.crash_safe). Default 1.0.
+        as it is, its MCAP bag after ``constrained-mocap reindex BAG`` (bag.crash_safe; checkpoints
+        do not fsync, so a power cut can lose more). Default 1.0.
     receive_log (str): File appended to without buffering (it survives SIGKILL): ``R receive_ns topic n``
         per received message (system clock, the n-th of its topic) and ``C done_ns durable`` per
         checkpoint (messages durable in the bag); tells delivery from recording. Default '' (none).
@@ -99,7 +100,7 @@ class _BagThread:
                  flush_period: float = 1.0, receive_log: ReceiveLog | None = None) -> None:
         from rosbags.rosbag2 import Writer
 
-        from constrained_mocap_ros.bag.crash_safe import checkpoint
+        from constrained_mocap_ros.bag.crash_safe import checkpoint, prepare
 
         self._queue: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
         self._typestore = typestore
@@ -111,6 +112,7 @@ class _BagThread:
             try:
                 writer = Writer(path, version=9, storage_plugin=plugin)
                 writer.open()
+                prepare(writer)
             except (writer_error, OSError) as err:
                 self._error = err
                 opened.set()

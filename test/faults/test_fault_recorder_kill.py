@@ -32,10 +32,10 @@ WITNESS = Path(__file__).with_name('joint_witness.py')
 TOPIC = '/faults/joints'
 FLUSH_PERIOD_S = 0.5
 RATE_HZ = 50.0
-#: The issue asks for 1 s (everything received up to at most the last second is in the bag). The
-#: clean-clone floor run lost 1.67 s once: the recorder's checkpoints came 1.5 s apart at flush_period
-#: 0.5 on a loaded machine (the writer thread late, not DDS). Until that is fixed the test bounds 2.5 s.
-RECORDER_LOSS_BOUND_S = 2.5
+#: The issue's bound: everything received up to at most the last second is in the bag. (A clean-clone
+#: run once lost 1.67 s with sqlite3: each commit's fsync took up to 0.8 s while other tests wrote files,
+#: so checkpoints came 1.5 s apart at flush_period 0.5; commits no longer fsync, bag.crash_safe.prepare.)
+RECORDER_LOSS_BOUND_S = 1.0
 
 
 class Killed(NamedTuple):
