@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import yaml
 
 from constrained_mocap_ros.safe_yaml import parse_yaml, read_text_file
 

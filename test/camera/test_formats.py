@@ -13,7 +13,6 @@ from constrained_mocap_ros.camera import (
     camera_from_info,
     camera_info_dict,
     look_at,
-    parse_calibration,
     read_calibration,
     resolve_url,
     write_calibration,

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from constrained_mocap_ros.camera import Camera, look_at
+from constrained_mocap_ros.camera import Camera
 from constrained_mocap_ros.kinematics import Pose, exp_se3
 from constrained_mocap_ros.region import (
     ColourDensities,
