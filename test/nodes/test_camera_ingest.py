@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import cv2
@@ -14,7 +13,7 @@ from rosbags.rosbag2 import Reader
 
 from constrained_mocap_ros.bag import typestore
 from constrained_mocap_ros.camera import read_calibration
-from node_procs import stop_node
+from node_procs import stop_node, wait_for_receipts
 
 CALIBRATION = 'package://constrained_mocap_ros/config/cameras/lab4_cam0.yaml'
 
@@ -35,9 +34,10 @@ def test_folders_are_published_in_lockstep_with_adjusted_camera_info(tmp_path: P
         for i in range(3):
             cv2.imwrite(str(folder / f'{i:03d}.png'), rng.integers(0, 256, (480, 640, 3), dtype=np.uint8))
         folders.append(folder)
-    out = tmp_path / 'out'
+    out, log = tmp_path / 'out', tmp_path / 'receive.log'
     recorder = subprocess.Popen(
-        node('recorder', f'output:={out}', 'topics:=[/left/image_raw, /right/image_raw, /left/camera_info, /left/image_raw/compressed]'),
+        node('recorder', f'output:={out}', f'receive_log:={log}',
+             'topics:=[/left/image_raw, /right/image_raw, /left/camera_info, /left/image_raw/compressed]'),
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     ingest = subprocess.Popen(
@@ -48,7 +48,8 @@ def test_folders_are_published_in_lockstep_with_adjusted_camera_info(tmp_path: P
     )
     try:
         # The recorder subscribes once it discovers the publishers; then a few looped sets.
-        time.sleep(6.0)
+        wait_for_receipts(log, {'/left/image_raw': 4, '/right/image_raw': 4, '/left/camera_info': 1,
+                                '/left/image_raw/compressed': 1}, procs=[recorder, ingest])
     finally:
         ingest_log = stop_node(ingest, timeout=20)
         rec_log = stop_node(recorder, timeout=20)

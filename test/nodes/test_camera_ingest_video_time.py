@@ -4,7 +4,6 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -12,15 +11,16 @@ from rosbags.rosbag2 import Reader
 
 from constrained_mocap_ros.bag import typestore
 
+from node_procs import wait_for_receipts
 from video_clips import write_video
 
 
 def test_video_file_is_stamped_by_video_time_across_loops(tmp_path: Path, ros_env: dict[str, str]):
     video = write_video(tmp_path / 'clip.avi', 5, fps=25.0)  # 40 ms frames, published at 50 Hz
-    out = tmp_path / 'out'
+    out, log = tmp_path / 'out', tmp_path / 'receive.log'
     recorder = subprocess.Popen(
         [sys.executable, '-m', 'constrained_mocap_ros.nodes.recorder', '--ros-args', '-p', f'output:={out}',
-         '-p', 'topics:=[/cam0/image_raw]'],
+         '-p', 'topics:=[/cam0/image_raw]', '-p', f'receive_log:={log}'],
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     ingest = subprocess.Popen(
@@ -29,7 +29,7 @@ def test_video_file_is_stamped_by_video_time_across_loops(tmp_path: Path, ros_en
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     try:
-        time.sleep(6.0)
+        wait_for_receipts(log, {'/cam0/image_raw': 12}, procs=[recorder, ingest])  # more than two loops of the file
     finally:
         ingest.send_signal(signal.SIGINT)
         ingest_log, _ = ingest.communicate(timeout=20)
