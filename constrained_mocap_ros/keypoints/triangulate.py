@@ -3,9 +3,23 @@
 A keypoint seen in ``V`` cameras is triangulated by the direct linear transform on undistorted
 normalised coordinates (each view's two rows weighted by its confidence). Outlier views (a wrong
 detection, a left/right swap in one camera, the wrong person) are rejected by consensus: every
-pair of views proposes a point, the proposal with the most views reprojecting within
-``inlier_px`` (ties: the smaller summed error) wins, and the point is re-triangulated from those
-views. A point needs ``min_views`` agreeing views (2 by default).
+pair of views proposes a point, and so do (``leave_one_out``) all the views together and the
+views left after dropping views one at a time as Pose2Sim's triangulation does (at each step the
+view whose removal leaves the smallest largest reprojection error, until the rest agree or three
+are left); the proposal with the most agreeing views (ties: the smaller summed error) wins, and
+the point is re-triangulated from those views. A view agrees with a point when its reprojection
+error is within ``inlier_px`` or within ``inlier_m`` at the point's depth. A point needs
+``min_views`` agreeing views (2 by default).
+
+Why the larger subsets and the metric tolerance: a pair's point fits its own two views almost
+exactly wherever a wrong detection lies along the other view's epipolar line, while three right
+views, each some pixels off (BlazePose's surface landmarks seen from different sides), need not
+all agree with any one pair's point, and in 1920 px tall images 15 px is only 3.6 cm at 4 m. On
+Pose2Sim's Demo_SinglePerson (full-size BlazePose, 4 cameras) the pairs with 15 px took cam02's
+detections on the torso for the left hip at frames 9-10 and its right foot for the left ankle at
+frame 36 (paired with one other view, 240-630 mm from where the three other views put the joint);
+the three views together agree within ``inlier_m``. Two wrong views of four (frame 64: cam02 and
+cam03 on the wrong foot and on a hand for the right ankle) cannot be out-voted.
 """
 from __future__ import annotations
 
@@ -38,15 +52,25 @@ class TriangulationConfig:
         inlier_px: a view agrees with a point when its reprojection is within this (px).
         min_views: views a point needs (>= 2).
         min_confidence: detections below this confidence are not used.
+        leave_one_out: also propose the point of all views and of the views left after dropping
+            the worst one at a time (see the module docstring); False: view pairs only (the
+            triangulation before 2026-12-23).
+        inlier_m: a view also agrees when its reprojection error is within this distance at the
+            point's depth (m; ``inlier_m * fx / depth`` px), so large images get the same 3D
+            tolerance as small ones (15 px is 3.6 cm at 4 m in a 1920 px tall image with fx 1680,
+            but 13 cm at 640x480); 0: ``inlier_px`` alone (the triangulation before 2026-12-23).
     """
 
     inlier_px: float = 15.0
     min_views: int = 2
     min_confidence: float = 0.2
+    leave_one_out: bool = True
+    inlier_m: float = 0.05
 
     def __post_init__(self) -> None:
-        if not self.inlier_px > 0 or self.min_views < 2 or not 0 <= self.min_confidence <= 1:
-            msg = f'triangulation config: inlier_px > 0, min_views >= 2, min_confidence in [0, 1]; got {self}'
+        if not self.inlier_px > 0 or self.min_views < 2 or not 0 <= self.min_confidence <= 1 or not self.inlier_m >= 0:
+            msg = (f'triangulation config: inlier_px > 0, min_views >= 2, min_confidence in [0, 1], inlier_m >= 0; '
+                   f'got {self}')
             raise KeypointError(msg)
 
 
@@ -102,25 +126,37 @@ def dlt_point(projections: FloatArray, xy: FloatArray, weights: FloatArray | Non
     return h[:3] / h[3]
 
 
-def _reprojection_px(cameras: Sequence, points: FloatArray, pixels: FloatArray) -> FloatArray:
+def _reprojection_px(cameras: Sequence, points: FloatArray, pixels: FloatArray,
+                     config: TriangulationConfig | None = None) -> tuple[FloatArray, FloatArray]:
     """Distance (px) of each point's projection in every camera to that camera's detection.
 
     Args:
         cameras: the V cameras.
         points: shape (N, 3), world points (NaN rows: none).
         pixels: shape (V, N, 2), the detection each point is compared with in each camera.
+        config: its ``inlier_px`` and ``inlier_m`` give the tolerances.
 
     Returns:
-        shape (N, V); inf for a point that is not finite, behind a camera or without a detection.
+        ``(errors, tolerances)``, shape (N, V) each: errors inf for a point that is not finite,
+        behind a camera or without a detection; a view agrees with a point when its error is below
+        its tolerance, ``max(inlier_px, inlier_m * fx / depth)``.
     """
+    cfg = config or TriangulationConfig()
     out = np.full((len(points), len(cameras)), np.inf)
+    tol = np.full((len(points), len(cameras)), cfg.inlier_px)
     fin = np.isfinite(points).all(axis=1)
     if not fin.any():
-        return out
+        return out, tol
     for v, cam in enumerate(cameras):  # one projection per camera for all points
         d = np.linalg.norm(cam.project(points[fin]) - pixels[v, fin], axis=1)
         out[fin, v] = np.where(np.isfinite(d), d, np.inf)
-    return out
+        if cfg.inlier_m > 0:
+            w2c = np.asarray(cam.world2camera)
+            depth = points[fin] @ w2c[2, :3] + w2c[2, 3]
+            with np.errstate(divide='ignore', invalid='ignore'):
+                metric = np.where(depth > 0, cfg.inlier_m * float(cam.fx) / depth, 0.0)
+            tol[fin, v] = np.maximum(cfg.inlier_px, metric)
+    return out, tol
 
 
 def triangulate_keypoints(
@@ -161,33 +197,41 @@ def triangulate_keypoints(
     def dlt(k: int, sub: npt.NDArray[np.intp]) -> FloatArray:
         return dlt_point(proj[sub], xy[sub, k], det[sub, k, 2])
 
-    def reprojected(ks: list[int], xs: list[FloatArray]) -> FloatArray:
-        return _reprojection_px(cameras, np.reshape(xs, (-1, 3)), det[:, ks, :2])
+    def reprojected(ks: list[int], xs: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
+        return _reprojection_px(cameras, np.reshape(xs, (-1, 3)), det[:, ks, :2], cfg)
 
     views_of = {k: np.flatnonzero(usable[:, k]) for k in range(n_kp)}
+    best: dict[int, tuple[tuple[int, float], npt.NDArray[np.bool_]]] = {}
+
+    def propose(cand: list[tuple[int, npt.NDArray[np.intp]]]) -> tuple[FloatArray, FloatArray]:
+        """Score the proposals (keypoint, views) into ``best``; their errors and tolerances (N, V)."""
+        err_all, tol_all = reprojected([k for k, _ in cand], [dlt(k, sub) for k, sub in cand])
+        for i, (k, _) in enumerate(cand):
+            err = err_all[i, views_of[k]]
+            agree = err < tol_all[i, views_of[k]]
+            score = (int(agree.sum()), -float(np.sum(err[agree])))
+            if k not in best or score > best[k][0]:
+                best[k] = (score, agree)
+        return err_all, tol_all
+
     # 1. Every pair of views proposes a point; the proposal most views agree with wins.
     cand = [(k, np.array(pair)) for k in range(n_kp) if views_of[k].size >= cfg.min_views
             for pair in combinations(views_of[k], 2)]
     if not cand:
         return Triangulation(points, inliers, errors, tuple(c.name for c in cameras))
-    err_all = reprojected([k for k, _ in cand], [dlt(k, sub) for k, sub in cand])
-    best: dict[int, tuple[tuple[int, float], npt.NDArray[np.bool_]]] = {}
-    for i, (k, _) in enumerate(cand):
-        err = err_all[i, views_of[k]]
-        agree = err < cfg.inlier_px
-        score = (int(agree.sum()), -float(np.sum(err[agree])))
-        if k not in best or score > best[k][0]:
-            best[k] = (score, agree)
+    propose(cand)
+    if cfg.leave_one_out:
+        _leave_one_out(views_of, propose)
     # 2. Re-triangulated from the agreeing views; 3. once more if the agreeing views changed.
     chosen = {k: views_of[k][agree] for k, (score, agree) in best.items() if score[0] >= cfg.min_views}
     ks = list(chosen)
     xs = [dlt(k, chosen[k]) for k in ks]
-    err_all = reprojected(ks, xs) if ks else np.zeros((0, n_views))
+    err_all, tol_all = reprojected(ks, xs) if ks else (np.zeros((0, n_views)), np.zeros((0, n_views)))
     final: dict[int, tuple[FloatArray, FloatArray]] = {}
     redo: list[int] = []
     for j, k in enumerate(ks):
         err = err_all[j, views_of[k]]
-        agree = err < cfg.inlier_px
+        agree = err < tol_all[j, views_of[k]]
         if int(agree.sum()) < cfg.min_views:
             continue
         if np.array_equal(views_of[k][agree], chosen[k]):
@@ -197,7 +241,7 @@ def triangulate_keypoints(
             redo.append(k)
     if redo:
         xs = [dlt(k, chosen[k]) for k in redo]
-        err_all = reprojected(redo, xs)
+        err_all, _ = reprojected(redo, xs)
         for j, k in enumerate(redo):
             final[k] = (xs[j], err_all[j, views_of[k]])
     for k, (x, err) in final.items():
@@ -205,6 +249,39 @@ def triangulate_keypoints(
         inliers[k, chosen[k]] = True
         errors[k, views_of[k]] = err
     return Triangulation(points, inliers, errors, tuple(c.name for c in cameras))
+
+
+def _leave_one_out(views_of: Mapping[int, npt.NDArray[np.intp]], propose) -> None:
+    """Proposals of all views and of the views left after dropping the worst one at a time.
+
+    Every keypoint with three or more views proposes its all-view point; while a keypoint's
+    current views do not all agree with its point and more than three are left, every subset
+    without one of them proposes its point and the one with the smallest largest error (px, over
+    its own views) is kept. All keypoints of a step are proposed together (``propose``: errors and
+    tolerances per proposal and view).
+    """
+    current = {k: v for k, v in views_of.items() if v.size >= 3}
+    if not current:
+        return
+    keys = list(current)
+    err_all, tol_all = propose([(k, current[k]) for k in keys])
+    todo = [k for i, k in enumerate(keys) if current[k].size > 3
+            and not (err_all[i, current[k]] < tol_all[i, current[k]]).all()]
+    while todo:
+        cand = [(k, np.delete(current[k], i)) for k in todo for i in range(current[k].size)]
+        err_all, tol_all = propose(cand)
+        worst = np.array([err_all[i, sub].max() for i, (_, sub) in enumerate(cand)])
+        agreed = np.array([(err_all[i, sub] < tol_all[i, sub]).all() for i, (_, sub) in enumerate(cand)])
+        nxt = []
+        start = 0
+        for k in todo:
+            n = current[k].size
+            pick = start + int(np.argmin(worst[start:start + n]))
+            current[k] = cand[pick][1]
+            if current[k].size > 3 and not agreed[pick]:
+                nxt.append(k)
+            start += n
+        todo = nxt
 
 
 def capture_centre(cameras: Sequence) -> FloatArray:

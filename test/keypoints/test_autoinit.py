@@ -74,6 +74,40 @@ def test_triangulation_rejects_an_outlier_view(cyclist):
     assert np.linalg.norm(centre[:2] - points[:, :2].mean(axis=0)) < 1.0
 
 
+def test_large_images_keep_three_right_views_and_reject_the_wrong_one(cyclist):
+    """At 2560x1920 (fx ~1850) right detections 10 px off per coordinate often miss 15 px at a pair's
+    point; all views together and leave-one-view-out proposals, with the 5 cm tolerance at the
+    point's depth, keep the three right views of every keypoint, never the one 300 px off. The
+    pairs with 15 px alone (the triangulation before) kept only two views for several keypoints."""
+    from constrained_mocap_ros.keypoints.triangulate import TriangulationConfig
+
+    model, _, truth = cyclist
+    cams = list(load_rig('lab4').scaled_to(2560, 1920))
+    kmap = load_keypoint_map(model, 'coco17')
+    points = kmap.world_points(model, truth[min(truth)])
+    rng = np.random.default_rng(0)
+    det = np.zeros((len(cams), 17, 3))
+    det[..., 2] = 1.0
+    for v, cam in enumerate(cams):
+        det[v, kmap.indices, :2] = cam.project(points) + rng.normal(0.0, 10.0, (len(points), 2))
+    wrong = np.arange(17) % len(cams)
+    det[wrong, np.arange(17), :2] += 300.0
+    new = triangulate_keypoints(cams, det)
+    assert (new.inliers.sum(axis=1) == 3).all() and not new.inliers[np.arange(17), wrong].any()
+    assert np.linalg.norm(new.points[kmap.indices] - points, axis=1).max() < 0.05
+    old = triangulate_keypoints(cams, det, TriangulationConfig(leave_one_out=False, inlier_m=0.0))
+    assert np.count_nonzero(old.inliers.sum(axis=1) == 2) >= 5 and not old.inliers[np.arange(17), wrong].any()
+    # At 320x240 the 5 cm are fewer pixels than inlier_px: the tolerance is the pixel one there.
+    small = list(load_rig('lab4').scaled_to(320, 240))
+    det_small = np.zeros((len(small), 17, 3))
+    det_small[..., 2] = 1.0
+    for v, cam in enumerate(small):
+        det_small[v, kmap.indices, :2] = cam.project(points) + rng.normal(0.0, 2.0, (len(points), 2))
+    a = triangulate_keypoints(small, det_small)
+    b = triangulate_keypoints(small, det_small, TriangulationConfig(inlier_m=0.0))
+    assert np.array_equal(a.inliers, b.inliers) and np.array_equal(a.points, b.points, equal_nan=True)
+
+
 @pytest.mark.parametrize(('set_name', 'rates', 'limit_mm'), [
     ('halpe26', dict(noise_px=0.0, dropout_rate=0.0, outlier_rate=0.0, swap_rate=0.0), 1.0),
     ('halpe26', dict(noise_px=2.0, dropout_rate=0.05, outlier_rate=0.05, swap_rate=0.0), 40.0),
