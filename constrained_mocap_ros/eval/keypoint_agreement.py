@@ -29,11 +29,14 @@ from typing import Any, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.keypoints.triangulate import TriangulationConfig
+
 from .errors import EvalError
 
 __all__ = [
     'AGREEMENT_WITHIN_M',
     'KeypointTrack',
+    'REFERENCE_TRIANGULATIONS',
     'agreement_3d',
     'evaluate_keypoint_agreement',
     'fast_frames',
@@ -44,6 +47,9 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
+#: ``eval --reference``: the triangulation of the detections the model is compared with.
+REFERENCE_TRIANGULATIONS = {'leave-one-out': TriangulationConfig(),
+                            'pairs': TriangulationConfig(leave_one_out=False, inlier_m=0.0)}
 #: A joint agrees with the triangulation in a frame when it is within this distance (m).
 AGREEMENT_WITHIN_M = 0.1
 #: Held-out camera: a frame counts as mirrored when the left/right swapped detections' median error
@@ -269,7 +275,7 @@ def keypoint_track(model: Any, poses: dict[int, Any], frames: Sequence[tuple[int
 def evaluate_keypoint_agreement(
     result: str | Path, bag: str | Path, keypoints: str, *, model: Any = None, keypoint_rig: Any = None,
     holdout: Sequence[str] = (), slop_ns: int = 0, within_m: float = AGREEMENT_WITHIN_M,
-    keypoint_map_path: str | None = None, max_frames: int = 0,
+    keypoint_map_path: str | None = None, max_frames: int = 0, reference: str = 'leave-one-out',
 ) -> tuple[dict[str, Any], KeypointTrack]:
     """Keypoint agreement of a result bag (see the module docstring).
 
@@ -287,6 +293,8 @@ def evaluate_keypoint_agreement(
         keypoint_map_path: a separate keypoint map file.
         max_frames: evaluate the first this many frame sets only (0: all), e.g. a run of
             ``track --max-frames``.
+        reference: a key of :data:`REFERENCE_TRIANGULATIONS`: ``leave-one-out`` (the default
+            triangulation) or ``pairs`` (the reference before 2026-12-23, to compare with older numbers).
 
     Returns:
         ``(numbers, track)``: the JSON-ready numbers and the per-frame arrays.
@@ -303,6 +311,9 @@ def evaluate_keypoint_agreement(
 
     from .poses import read_pose_track
 
+    if reference not in REFERENCE_TRIANGULATIONS:
+        msg = f'reference {reference!r}: expected one of {sorted(REFERENCE_TRIANGULATIONS)}'
+        raise EvalError(msg)
     inputs = resolve_tracking_inputs(model=model, bag=str(result), truth_init=False)
     model = inputs.model
     bag_rig = resolve_tracking_inputs(model=model, bag=str(bag), truth_init=False).rig
@@ -327,9 +338,13 @@ def evaluate_keypoint_agreement(
             images = dict(fs.messages)
             people = {c.name: source.people(c.name, k, fs.stamp_ns, images.get(c.name)) for c in cameras}
             frames.append((k, fs.stamp_ns, people))
-    track = keypoint_track(model, poses, frames, cameras, kmap)
+    from constrained_mocap_ros.keypoints.autoinit import InitConfig
+
+    track = keypoint_track(model, poses, frames, cameras, kmap,
+                           config=InitConfig(triangulation=REFERENCE_TRIANGULATIONS[reference]))
     numbers: dict[str, Any] = {
         'result': str(result), 'bag': str(bag), 'keypoints': keypoints, 'cameras': list(track.cameras),
+        'reference': reference,
         'image_sizes': {c.name: [int(c.width), int(c.height)] for c in cameras},
         'frames_with_pose': int(np.isfinite(track.model_points).all(axis=2).any(axis=1).sum()),
         'mirrored_frames': track.mirrored_frames,

@@ -57,6 +57,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                     help='with --out: overlays of the N frames where a limb moves fastest (default 3; 0: none)')
     kp.add_argument('--max-frames', type=int, default=0, metavar='N',
                     help="only the bag's first N frame sets (0: all), e.g. for a `track --max-frames N` result")
+    kp.add_argument('--reference', choices=('leave-one-out', 'pairs'), default='leave-one-out',
+                    help='the triangulation of the detections the model is compared with: leave-one-out (default: '
+                    'view pairs, all views and views dropped one at a time, 15 px or 5 cm at the point) or pairs '
+                    '(view pairs within 15 px only: the reference before 2026-12-23), keypoints/triangulate.py')
     kp.add_argument('--slop', type=float, default=None, metavar='MS',
                     help='frame-set grouping of the tracking run (ms; default the tracker\'s)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -84,7 +88,8 @@ def run_keypoint_agreement(args: argparse.Namespace) -> dict:
     keypoint_rig = load_rig(args.keypoint_rig) if args.keypoint_rig else None
     numbers, track = evaluate_keypoint_agreement(
         args.result, args.bag, args.keypoints, model=tracked.model, keypoint_rig=keypoint_rig, holdout=holdout,
-        slop_ns=round(slop_ms * 1e6), within_m=args.within * 1e-3, max_frames=max(int(getattr(args, 'max_frames', 0) or 0), 0))
+        slop_ns=round(slop_ms * 1e6), within_m=args.within * 1e-3, max_frames=max(int(getattr(args, 'max_frames', 0) or 0), 0),
+        reference=getattr(args, 'reference', 'leave-one-out'))
     numbers['tracked_cameras'] = list(tracked.rig.names)
     if args.out:
         import json
