@@ -22,6 +22,10 @@ Every accepted iterate satisfies the constraints, so the result does too, whatev
 Joint limits (``respect_limits=True``): a joint that leaves its range becomes an equality
 ``theta_j = limit`` (an active set); a pinned joint is released when the step computed without its
 pin would move it back into its range.
+
+Part of the pose only (``free_dofs``): every step lies in the span of the free unknowns (root
+twist 0-5, joint ``j`` at ``6 + j``), the rest of the pose stays as given; e.g. one limb re-fitted
+to keypoints with the body kept (:mod:`constrained_mocap_ros.keypoints.limbs`).
 """
 from __future__ import annotations
 
@@ -34,6 +38,7 @@ from constrained_mocap_ros.kinematics import Pose
 
 from .config import SolverConfig
 from .data import Correspondences, PointTargets
+from .errors import SolverError
 from .optimizer import DIAGONAL_FLOOR, PoseSolver, Problem, SolveResult, check_pose
 from .rows import constraint_jacobian
 
@@ -50,11 +55,14 @@ STALL_ITERATIONS = 4
 class _Equalities:
     """The hard constraints: active constraint pairs plus pinned joint limits."""
 
-    def __init__(self, problem: Problem, respect_limits: bool, start: Pose) -> None:
+    def __init__(self, problem: Problem, respect_limits: bool, start: Pose, free: npt.NDArray[np.bool_]) -> None:
         self.problem = problem
         self.tree = problem.tree
         self.respect_limits = respect_limits
         self.pinned = np.full(self.tree.n_joints, np.nan)
+        #: (6 + n, m): the free unknowns' columns of the identity; every step is basis @ z.
+        self.basis = np.eye(self.tree.n_dof)[:, free]
+        self.free_joints = free[6:]
         self.update_limits(start)
 
     def update_limits(self, pose: Pose) -> None:
@@ -63,7 +71,7 @@ class _Equalities:
             return
         th = np.asarray(pose.theta)
         low, high = th < self.tree.lower - 1e-12, th > self.tree.upper + 1e-12
-        new = np.isnan(self.pinned) & (low | high)
+        new = np.isnan(self.pinned) & (low | high) & self.free_joints  # a held joint stays as it is
         self.pinned[new & low] = self.tree.lower[new & low]
         self.pinned[new & high] = self.tree.upper[new & high]
 
@@ -114,10 +122,10 @@ class _Equalities:
             best = min(best, worst)
             if stalled >= STALL_ITERATIONS:
                 return pose, worst, False
-            u, s, vt, rank = self.null_space(jac, cfg.rank_tolerance)
+            u, s, vt, rank = self.null_space(jac @ self.basis, cfg.rank_tolerance)
             if rank == 0:
                 return pose, worst, False
-            chi = -vt[:rank].T @ ((u[:, :rank].T @ c) / s[:rank])
+            chi = self.basis @ (-vt[:rank].T @ ((u[:, :rank].T @ c) / s[:rank]))
             norm = float(np.linalg.norm(chi))
             if not np.isfinite(norm):
                 return pose, worst, False
@@ -139,6 +147,7 @@ def solve_explicit(
     config: SolverConfig | None = None,
     enabled_constraints: Sequence[str] | None = None,
     respect_limits: bool = True,
+    free_dofs: npt.ArrayLike | None = None,
 ) -> SolveResult:
     """Minimise the data term subject to the active constraint sets holding exactly.
 
@@ -155,6 +164,8 @@ def solve_explicit(
             weights are irrelevant here.
         enabled_constraints: per-call list of the constraint sets to enforce.
         respect_limits: keep joint angles inside their limits (active set), else ignore limits.
+        free_dofs: shape (6 + n,) bools, the unknowns the solve may change (root twist, then the
+            joints); the others keep their values of ``pose``. None: all.
 
     Returns:
         A :class:`~constrained_mocap_ros.solver.SolveResult`: ``converged`` means ``|chi|`` fell below
@@ -172,7 +183,11 @@ def solve_explicit(
     tree = solver.tree
     check_pose(tree, pose)
     problem = solver.problem(correspondences, targets=targets, enabled_constraints=enabled_constraints)
-    eq = _Equalities(problem, respect_limits, pose)
+    free = np.ones(tree.n_dof, dtype=bool) if free_dofs is None else np.asarray(free_dofs, dtype=bool)
+    if free.shape != (tree.n_dof,) or not free.any():
+        msg = f'free_dofs: expected {tree.n_dof} bools with at least one True, got shape {free.shape}'
+        raise SolverError(msg)
+    eq = _Equalities(problem, respect_limits, pose, free)
 
     def data_cost(current: Pose) -> float:
         _, dist = problem.data_distances(current)
@@ -194,15 +209,14 @@ def solve_explicit(
         f'; constraints cannot be met exactly: best violation {worst:.3e} m > {cfg.hard_constraint_tolerance:g} m')
     cost = data_cost(current)
     lam = cfg.damping
-    dof = tree.n_dof
     def reduced_system(hess, grad):
         """Null space of the current equalities and the reduced normal equations, or None if none."""
         _, jac = eq.evaluate(current)
         if jac.shape[0]:
-            _, _, vt, rank = eq.null_space(jac, cfg.rank_tolerance)
-            null = vt[rank:].T
+            _, _, vt, rank = eq.null_space(jac @ eq.basis, cfg.rank_tolerance)
+            null = eq.basis @ vt[rank:].T
         else:
-            null = np.eye(dof)
+            null = eq.basis
         if null.shape[1] == 0:
             return None
         h_z = null.T @ hess @ null
