@@ -61,6 +61,10 @@ tracker:
     keypoint_robust_scale: 0.3
     # a lost frame whose keypoint rows fit the estimate better than this (median point-line distance, m) resets the tracker to the estimate (densities afresh): the re-initialisation from keypoints, counted as ``keypoint_resets``.
     keypoint_reset_m: 0.05
+    # a limb (arm, leg, head: keypoints/limbs.py) whose keypoints' model points are farther than this (median, m) from the triangulated keypoints disagrees.
+    keypoint_limb_reinit_m: 0.1
+    # a limb that disagrees this many frames in a row is re-fitted to the frame's keypoint rays (its joint angles only, the body kept) and the tracker goes on from there (``limb_reinitialisations``; the next frame's reasons say which limb). 0: never. A limb's lone bad frame is the detector's or the triangulation's (on the real Pose2Sim clip: single frames 0.2-0.6 m off), hence several in a row.
+    keypoint_limb_reinit_frames: 3
     # a step moving any segment origin more than this is scaled down (m).
     max_step_m: 0.05
     # confidence below which a frame counts as lost.

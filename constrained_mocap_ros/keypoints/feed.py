@@ -11,7 +11,10 @@ the cameras' consensus). The chosen detections become point-line rows
 Re-initialisation (:meth:`KeypointFeed.after`): when ``reinit_frames`` frames in a row are lost
 and their keypoints disagree with the estimate (median point-line distance above ``reset_m``),
 the whole body is fitted to the keypoints again (:func:`~.autoinit.initial_pose_from_keypoints`)
-and the tracker restarts from that pose (counted as ``reinitialisations``).
+and the tracker restarts from that pose (counted as ``reinitialisations``). Otherwise a limb
+whose keypoints disagree with the tracked pose ``keypoint_limb_reinit_frames`` frames in a row
+(``keypoint_limb_reinit_m``, the tracker's config) gets its joint angles re-fitted to the frame's
+keypoint rays, the rest of the body kept (:mod:`.limbs`; counted as ``limb_reinitialisations``).
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ from constrained_mocap_ros.solver import Correspondences
 
 from .autoinit import InitConfig, initial_pose_from_keypoints, open_keypoint_source, triangulate_person
 from .errors import KeypointError
+from .limbs import LimbWatch, refit_limb
 from .lines import keypoint_correspondences
 from .mapping import KeypointMap
 
@@ -58,12 +62,13 @@ class KeypointFeed:
         self.reset_m = reset_m
         self.reinit_frames = reinit_frames
         self._perm = keypoint_map.keypoint_set.swap_permutation()
-        self._last: tuple[int, int, dict, Correspondences | None] | None = None
+        self._last: tuple[int, int, dict, Correspondences | None, npt.NDArray[np.float64]] | None = None
         self._disagreeing = 0
+        self.limbs = LimbWatch(model, keypoint_map)
         #: Frames whose labels were mirrored to match the tracked model, frames without rows,
-        #: re-initialisations of the whole body.
+        #: re-initialisations of the whole body and of single limbs.
         self.counters = {'frames': 0, 'mirrored_to_model': 0, 'mirrored_cameras': 0, 'no_keypoints': 0,
-                         'reinitialisations': 0}
+                         'reinitialisations': 0, 'limb_reinitialisations': 0}
 
     def rows(self, frame: int, stamp_ns: int, images: dict[str, npt.NDArray[np.uint8]] | None, pose: Pose) -> Correspondences | None:
         """The point-line rows of frame set ``frame`` for the model at ``pose`` (None: no usable keypoint)."""
@@ -75,6 +80,7 @@ class KeypointFeed:
         kmap = self.keypoint_map
         points = tri.points[kmap.indices]
         ok = np.isfinite(points).all(axis=1)
+        labelled = tri.points  # the triangulated keypoints in the labels of the rows
         if np.count_nonzero(ok) >= 3:
             model_pts = kmap.world_points(self.model, pose)
             mirrored_pts = tri.points[self._perm][kmap.indices]
@@ -83,10 +89,11 @@ class KeypointFeed:
             mirror = float(np.median(np.linalg.norm(mirrored_pts[ok_m] - model_pts[ok_m], axis=1)))
             if mirror < 0.5 * direct:
                 det = det[:, self._perm]
+                labelled = tri.points[self._perm]
                 self.counters['mirrored_to_model'] += 1
         corr = keypoint_correspondences(self.cameras, {c.name: det[v] for v, c in enumerate(self.cameras)}, kmap,
                                         min_confidence=self.min_confidence)
-        self._last = (frame, stamp_ns, people, corr if len(corr) else None)
+        self._last = (frame, stamp_ns, people, corr if len(corr) else None, labelled)
         if not len(corr):
             self.counters['no_keypoints'] += 1
             return None
@@ -104,7 +111,7 @@ class KeypointFeed:
         """
         if self._last is None:
             return None
-        frame, stamp_ns, people, corr = self._last
+        frame, stamp_ns, people, corr, points = self._last
         disagree = False
         if result.lost and corr is not None:
             world = self.model.tree.transform_points(result.pose, corr.segments, corr.points)
@@ -112,7 +119,7 @@ class KeypointFeed:
             disagree = gap > self.reset_m
         self._disagreeing = self._disagreeing + 1 if disagree else 0
         if self._disagreeing < self.reinit_frames:
-            return None
+            return self._limbs_after(result, tracker, frame, corr, points)
         self._disagreeing = 0
         try:
             init = initial_pose_from_keypoints(self.model, self.cameras, people, self.keypoint_map, self.config,
@@ -120,8 +127,33 @@ class KeypointFeed:
         except KeypointError:
             return None
         tracker.reset(init.pose)
+        self.limbs.disagreeing[:] = 0
         self.counters['reinitialisations'] += 1
         return f'frame {frame}: re-initialised from keypoints ({init.describe()})'
+
+    def _limbs_after(self, result: Any, tracker: Any, frame: int, corr: Correspondences | None,
+                     points: npt.NDArray[np.float64]) -> str | None:
+        """Re-fit the limbs that kept disagreeing with the keypoints (:mod:`.limbs`), one after the other."""
+        cfg = getattr(tracker, 'config', None)
+        frames = int(getattr(cfg, 'keypoint_limb_reinit_frames', 0))
+        if result.lost or corr is None:  # a lost frame's pose is not the tracker's next start
+            return None
+        due = self.limbs.update(result.pose, points, float(getattr(cfg, 'keypoint_limb_reinit_m', 0.1)), frames)
+        pose, notes, segments = result.pose, [], []
+        for i in due:
+            limb = self.limbs.limbs[i]
+            fitted = refit_limb(self.model, pose, limb, corr, points, self.keypoint_map)
+            if fitted is None:
+                continue
+            pose = fitted[0]
+            segments += limb.segments
+            notes.append(f'limb {limb.name} re-fitted to the keypoints of frame {frame} '
+                         f'({fitted[1] * 1e3:.0f} -> {fitted[2] * 1e3:.0f} mm)')
+        if not notes:
+            return None
+        self.counters['limb_reinitialisations'] += len(notes)
+        tracker.reinitialise_limb(pose, segments, '; '.join(notes))
+        return f'frame {frame}: ' + '; '.join(notes)
 
 
 def open_keypoint_feed(spec: str, model: Model, cameras: Sequence, *, bag_path: str | None = None,

@@ -182,10 +182,14 @@ class CameraGroup:
         """This group's camera names."""
         return [c.name for c in self.cameras]
 
-    def reset(self) -> None:
-        """Forget the colour densities (they are re-estimated at the next frame)."""
+    def reset(self, segments: tuple[int, ...] | None = None) -> None:
+        """Forget the colour densities (they are re-estimated at the next frame); with
+        ``segments``, only those segments' own."""
         for d in self.densities.values():
-            d.reset()
+            if segments is None:
+                d.reset()
+            else:
+                d.forget_segments(list(segments))
 
     def close(self) -> None:
         """Stop the thread pool, if any."""

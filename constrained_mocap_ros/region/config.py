@@ -79,6 +79,13 @@ class TrackerConfig:
         keypoint_reset_m: a lost frame whose keypoint rows fit the estimate better than this
             (median point-line distance, m) resets the tracker to the estimate (densities afresh):
             the re-initialisation from keypoints, counted as ``keypoint_resets``.
+        keypoint_limb_reinit_m: a limb (arm, leg, head: keypoints/limbs.py) whose keypoints' model
+            points are farther than this (median, m) from the triangulated keypoints disagrees.
+        keypoint_limb_reinit_frames: a limb that disagrees this many frames in a row is re-fitted
+            to the frame's keypoint rays (its joint angles only, the body kept) and the tracker
+            goes on from there (``limb_reinitialisations``; the next frame's reasons say which
+            limb). 0: never. A limb's lone bad frame is the detector's or the triangulation's
+            (on the real Pose2Sim clip: single frames 0.2-0.6 m off), hence several in a row.
         max_step_m: a step moving any segment origin more than this is scaled down (m).
         confidence_threshold: confidence below which a frame counts as lost.
         confidence_agreement_px: a contour sample counts as agreeing in the frame's confidence
@@ -159,6 +166,8 @@ class TrackerConfig:
     keypoint_weight: float = 0.0
     keypoint_robust_scale: float = 0.3
     keypoint_reset_m: float = 0.05
+    keypoint_limb_reinit_m: float = 0.1
+    keypoint_limb_reinit_frames: int = 3
     max_step_m: float = 0.05
     confidence_threshold: float = 0.35
     confidence_agreement_px: float = 2.5
@@ -212,6 +221,8 @@ class TrackerConfig:
             'keypoint_weight': self.keypoint_weight >= 0,
             'keypoint_robust_scale': self.keypoint_robust_scale > 0,
             'keypoint_reset_m': self.keypoint_reset_m > 0,
+            'keypoint_limb_reinit_m': self.keypoint_limb_reinit_m > 0,
+            'keypoint_limb_reinit_frames': self.keypoint_limb_reinit_frames >= 0,
             'max_step_m': self.max_step_m > 0,
             'confidence_threshold': 0 <= self.confidence_threshold <= 1,
             'confidence_agreement_px': self.confidence_agreement_px > 0,

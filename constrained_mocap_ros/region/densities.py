@@ -169,6 +169,17 @@ class ColourDensities:
         """Forget everything (e.g. after tracking loss)."""
         self.__init__(self.n_segments, self.config)  # type: ignore[misc]
 
+    def forget_segments(self, segments: npt.ArrayLike) -> None:
+        """Forget these segments' own densities (e.g. a limb re-fitted after it was tracked at a
+        wrong place): they use the all-segment density until they are seen again."""
+        idx = np.asarray(segments, dtype=np.intp)
+        for seen in self._seen:
+            seen[idx] = 0.0
+        if self._p[0] is not None and self._p[1] is not None:
+            self.log_p1 = self._logs(0)
+            self.log_p2 = self._logs(1)
+            self._clipped_ratio = np.clip(self.log_p1 - self.log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+
     def _blend(self, k: int, hist: FloatArray, trusted: npt.NDArray[np.bool_] | None = None) -> None:
         cfg = self.config
         counts = hist.sum(axis=1)

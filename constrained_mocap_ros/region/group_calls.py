@@ -123,12 +123,13 @@ class UpdateDensities:
 
 @dataclass(frozen=True)
 class Reset:
-    """:meth:`CameraGroup.reset`: forget the colour densities."""
+    """:meth:`CameraGroup.reset`: forget the colour densities (``segments``: only theirs)."""
 
     what: ClassVar[str] = 'reset'
+    segments: tuple[int, ...] | None = None
 
     def run(self, group: CameraGroup) -> None:
-        group.reset()
+        group.reset(self.segments)
 
 
 #: Every call a worker process accepts.

@@ -278,6 +278,7 @@ class Tracker:
             'frames': 0, 'frames_lost': 0, 'frames_no_data': 0, 'bad_images': 0,
             'missing_camera': 0, 'wrong_size': 0, 'all_black': 0, 'recoveries': 0, 'limb_searches': 0,
             'worker_failures': 0, 'repeated_images': 0, 'frozen_camera': 0, 'keypoint_resets': 0,
+            'limb_reinitialisations': 0,
         }
         #: Per camera: a copy of its last image and how many frames in a row it repeated.
         self._last_image: dict[str, tuple[npt.NDArray[np.uint8], int]] = {}
@@ -361,6 +362,18 @@ class Tracker:
         self._recovering = False
         self._frames_since_density = 0
         call_all(self._groups, Reset())
+
+    def reinitialise_limb(self, pose: Pose, segments: Sequence[int], note: str) -> None:
+        """Go on from ``pose``, a limb re-fitted to keypoints (the rest as tracked): no velocity;
+        the limb's ``segments`` forget their own colour densities (learnt where the limb was
+        wrongly tracked), the rest keep theirs; counted as ``limb_reinitialisations``, ``note``
+        in the next frame's reasons."""
+        self.pose = pose.copy()
+        self.last_good = pose.copy()
+        self._previous = None
+        call_all(self._groups, Reset(tuple(int(s) for s in segments)))
+        self.counters['limb_reinitialisations'] += 1
+        self._pending_reasons.append(note)
 
     @property
     def constraint_sets(self) -> list[ConstraintSet]:
