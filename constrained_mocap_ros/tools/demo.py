@@ -42,11 +42,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                       'projected into them and compared with their BlazePose detections in the report')
     real.add_argument('--scale', type=float, default=None,
                       help='ingest scale of the 1088x1920 videos (default 0.125)')
-    real.add_argument('--keypoints-from', default='bag', choices=('bag', 'video'),
-                      help='keypoints of --init auto and of the keypoint rows: bag (default: BlazePose on the ingested, '
-                      'scaled images) or video (BlazePose on the full-size videos)')
-    real.add_argument('--scale-subject', action='store_true',
-                      help='scale the model to the subject from the keypoints first (model scale) and track that model')
+    real.add_argument('--keypoints-from', default='video', choices=('bag', 'video'),
+                      help='keypoints of --init auto and of the keypoint rows: video (default: BlazePose on the full-size '
+                      'videos) or bag (BlazePose on the ingested, scaled images)')
+    real.add_argument('--scale-subject', action=argparse.BooleanOptionalAction, default=None,
+                      help='scale the model to the subject from the keypoints first (model scale) and track that model '
+                      '(default: with --init auto)')
     real.add_argument('--no-keypoint-check', action='store_true',
                       help='skip BlazePose on the full-size videos and the keypoint agreement of the result')
     return p

@@ -211,7 +211,7 @@ def run_real_demo(
     overrides: Sequence[str] = (), init: str = 'auto', scene: RealScene | None = None,
     progress: Progress = print, download: Callable[[str, Path], None] = _download,
     cameras: Sequence[str] = (), scale: float | None = None, keypoint_check: bool = True,
-    keypoints_from: str = 'bag', scale_subject: bool = False,
+    keypoints_from: str = 'video', scale_subject: bool | None = None,
 ) -> Path:
     """Fetch, import, ingest, initialise, track and report; returns the path of ``report.html``.
 
@@ -231,10 +231,13 @@ def run_real_demo(
         scale: ingest scale (default the scene's).
         keypoint_check: run step 6 (BlazePose on the full-size videos and the agreement).
         keypoints_from: where ``--init auto`` and the keypoint rows take their keypoints from:
-            ``bag`` (BlazePose on the ingested, scaled images) or ``video`` (BlazePose on the
-            full-size videos, step 6's detections, made before the initialisation).
+            ``video`` (the default: BlazePose on the full-size videos, step 6's detections, made
+            before the initialisation) or ``bag`` (BlazePose on the ingested, scaled images).
         scale_subject: scale the model to the subject first (``model scale``: median
-            triangulated bone lengths of the first 20 frame sets) and track the scaled model.
+            triangulated bone lengths of the first 20 frame sets) and track the scaled model;
+            None (default): with ``init='auto'`` (the keypoints are used anyway), not with
+            ``manual`` (silhouettes only). Full-size keypoints and the scaled model measured best
+            over the 100 frames (README "Checking a real-footage result against the keypoints").
 
     Raises:
         RealDemoError: a step failed (names it); MocapError from the steps' own checks.
@@ -259,6 +262,8 @@ def run_real_demo(
         raise RealDemoError(msg)
     if keypoints_from not in ('bag', 'video'):
         raise RealDemoError(f'--keypoints-from {keypoints_from!r}: expected bag or video')
+    if scale_subject is None:
+        scale_subject = init == 'auto'
     if init not in INITIALISERS:
         msg = f'--init {init!r}: not available; initialisers: {sorted(INITIALISERS)}'
         raise RealDemoError(msg)

@@ -84,5 +84,9 @@ def test_auto_initialisation_without_a_person_says_so(tmp_path, recording):
     """The generated videos show no person: --init auto stops with the detector's finding, not a crash."""
     from constrained_mocap_ros.keypoints.errors import KeypointError
 
-    with pytest.raises(KeypointError, match='no usable keypoints'):
+    # The default: BlazePose on the full-size videos first (a folder of JSON files), then the scaling.
+    with pytest.raises(KeypointError, match='keypoint folder .*keypoints_video: no file has a person'):
         run_real_demo(tmp_path / 'o', data_dir=recording, init='auto', progress=lambda line: None)
+    with pytest.raises(KeypointError, match='no usable keypoints'):
+        run_real_demo(tmp_path / 'o2', data_dir=recording, init='auto', keypoints_from='bag', scale_subject=False,
+                      progress=lambda line: None)
