@@ -16,7 +16,8 @@ when they and the silhouettes keep disagreeing), and counts what it got:
 * ``keypoint_messages_empty``: messages with nobody (or from a frame the detector skipped);
 * ``keypoint_messages_bad``: messages refused (wrong point count for the set, confidence
   outside 0..1, a found keypoint without position, undecodable bytes), each logged by the node;
-* ``keypoint_reinitialisations``: whole-body resets from the keypoints.
+* ``keypoint_reinitialisations``: whole-body resets from the keypoints;
+* ``keypoint_limb_reinitialisations``: limbs re-fitted to the keypoints (keypoints/limbs.py).
 """
 from __future__ import annotations
 
@@ -126,9 +127,11 @@ class TopicKeypoints:
         """After the core tracked the set: re-initialise it from the keypoints if they keep disagreeing."""
         if not self.source.current or not self.reinit:
             return None
+        before = dict(self.feed.counters)
         note = self.feed.after(result, core)
-        if note is not None:
-            self.counters['keypoint_reinitialisations'] += 1
+        for key in ('reinitialisations', 'limb_reinitialisations'):
+            if self.feed.counters[key] > before[key]:
+                self.counters[f'keypoint_{key}'] += self.feed.counters[key] - before[key]
         return note
 
     def frame(self, companions: Mapping[str, Any], missing: Sequence[str], stamp_ns: int, pose: Any) -> tuple[Any, list[str]]:

@@ -48,6 +48,23 @@ def test_topic_keypoints_give_the_rows_of_the_messages_and_count_what_is_missing
     assert keypoint_values('', kp, grouper, '') is None
 
 
+def test_topic_keypoints_count_limb_and_whole_body_reinitialisations_apart(scene):
+    """A limb re-fitted by the feed is a keypoint_limb_reinitialisation, not a whole-body one."""
+    model, cams, sim = scene
+    kp = TopicKeypoints(model, cams, 'coco17')
+    kp.source.current = {cams[0].name: sim.people(cams[0].name, 0)}
+
+    def limb_refit(result, core):
+        kp.feed.counters['limb_reinitialisations'] += 1
+        return 'frame 0: limb upperarm_l re-fitted'
+
+    kp.feed.after = limb_refit
+    assert kp.after(None, None) == 'frame 0: limb upperarm_l re-fitted'
+    assert dict(kp.counters) == {'keypoint_limb_reinitialisations': 1}
+    kp.feed.after = lambda result, core: None
+    assert kp.after(None, None) is None and dict(kp.counters) == {'keypoint_limb_reinitialisations': 1}
+
+
 def test_unknown_set_or_unmapped_model_is_an_error_naming_the_parameter(scene):
     model, cams, _ = scene
     with pytest.raises(PipelineError, match="parameter keypoint_set 'coco18'"):
