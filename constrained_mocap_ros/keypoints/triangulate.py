@@ -126,6 +126,39 @@ def dlt_point(projections: FloatArray, xy: FloatArray, weights: FloatArray | Non
     return h[:3] / h[3]
 
 
+def dlt_points(projections: FloatArray, xy: FloatArray, weights: FloatArray) -> FloatArray:
+    """:func:`dlt_point` of many points at once: one batched SVD instead of one call per point.
+
+    Args:
+        projections: shape (V, 3, 4).
+        xy: shape (N, V, 2), normalised image points (any value where the weight is 0).
+        weights: shape (N, V), each view's weight per point; 0: the view is not used (its two
+            zero rows leave the null space, hence the point, unchanged).
+
+    Returns:
+        shape (N, 3); NaN rows where the system is degenerate or the point lies at infinity.
+    """
+    w = np.asarray(weights, dtype=np.float64)
+    out = np.full((w.shape[0], 3), np.nan)
+    if not w.shape[0]:
+        return out
+    x = np.where(w[..., None] > 0, xy, 0.0)
+    rows = np.concatenate([x[..., :1] * projections[None, :, 2] - projections[None, :, 0],
+                           x[..., 1:] * projections[None, :, 2] - projections[None, :, 1]], axis=1)
+    rows *= np.concatenate([w, w], axis=1)[..., None]
+    try:
+        _, _, vt = np.linalg.svd(rows)
+    except np.linalg.LinAlgError:  # one bad system: solve them one by one
+        for i in range(w.shape[0]):
+            use = w[i] > 0
+            out[i] = dlt_point(projections[use], x[i, use], w[i, use])
+        return out
+    h = vt[:, -1]
+    ok = np.abs(h[:, 3]) >= 1e-12
+    out[ok] = h[ok, :3] / h[ok, 3:]
+    return out
+
+
 def _reprojection_px(cameras: Sequence, points: FloatArray, pixels: FloatArray,
                      config: TriangulationConfig | None = None) -> tuple[FloatArray, FloatArray]:
     """Distance (px) of each point's projection in every camera to that camera's detection.
@@ -194,24 +227,34 @@ def triangulate_keypoints(
     inliers = np.zeros((n_kp, n_views), dtype=bool)
     errors = np.full((n_kp, n_views), np.nan)
 
-    def dlt(k: int, sub: npt.NDArray[np.intp]) -> FloatArray:
-        return dlt_point(proj[sub], xy[sub, k], det[sub, k, 2])
+    def dlt(cands: Sequence[tuple[int, npt.NDArray[np.intp]]]) -> FloatArray:
+        """The points (N, 3) of the proposals ``(keypoint, views)``, all in one batched DLT."""
+        ks = np.fromiter((k for k, _ in cands), dtype=np.intp, count=len(cands))
+        weights = np.zeros((len(cands), n_views))
+        for i, (k, sub) in enumerate(cands):
+            weights[i, sub] = det[sub, k, 2]
+        return dlt_points(proj, xy[:, ks].transpose(1, 0, 2), weights)
 
     def reprojected(ks: list[int], xs: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
         return _reprojection_px(cameras, np.reshape(xs, (-1, 3)), det[:, ks, :2], cfg)
 
     views_of = {k: np.flatnonzero(usable[:, k]) for k in range(n_kp)}
-    best: dict[int, tuple[tuple[int, float], npt.NDArray[np.bool_]]] = {}
+    best: dict[int, tuple[int, float]] = {}  # keypoint -> its best proposal's (agreeing views, -summed error)
+    winners: dict[int, npt.NDArray[np.bool_]] = {}  # keypoint -> its best proposal's agreeing views (of views_of)
 
     def propose(cand: list[tuple[int, npt.NDArray[np.intp]]]) -> tuple[FloatArray, FloatArray]:
         """Score the proposals (keypoint, views) into ``best``; their errors and tolerances (N, V)."""
-        err_all, tol_all = reprojected([k for k, _ in cand], [dlt(k, sub) for k, sub in cand])
-        for i, (k, _) in enumerate(cand):
-            err = err_all[i, views_of[k]]
-            agree = err < tol_all[i, views_of[k]]
-            score = (int(agree.sum()), -float(np.sum(err[agree])))
-            if k not in best or score > best[k][0]:
-                best[k] = (score, agree)
+        ks = [k for k, _ in cand]
+        err_all, tol_all = reprojected(ks, dlt(cand))
+        # Scored for all proposals at once; each keypoint keeps its first best (ties: the earlier one).
+        agree_all = (err_all < tol_all) & usable[:, ks].T
+        counts = agree_all.sum(axis=1).tolist()
+        sums = np.where(agree_all, err_all, 0.0).sum(axis=1).tolist()
+        for i, k in enumerate(ks):
+            score = (counts[i], -sums[i])
+            if k not in best or score > best[k]:
+                best[k] = score
+                winners[k] = agree_all[i, views_of[k]]
         return err_all, tol_all
 
     # 1. Every pair of views proposes a point; the proposal most views agree with wins.
@@ -223,9 +266,9 @@ def triangulate_keypoints(
     if cfg.leave_one_out:
         _leave_one_out(views_of, propose)
     # 2. Re-triangulated from the agreeing views; 3. once more if the agreeing views changed.
-    chosen = {k: views_of[k][agree] for k, (score, agree) in best.items() if score[0] >= cfg.min_views}
+    chosen = {k: views_of[k][winners[k]] for k, score in best.items() if score[0] >= cfg.min_views}
     ks = list(chosen)
-    xs = [dlt(k, chosen[k]) for k in ks]
+    xs = list(dlt([(k, chosen[k]) for k in ks]))
     err_all, tol_all = reprojected(ks, xs) if ks else (np.zeros((0, n_views)), np.zeros((0, n_views)))
     final: dict[int, tuple[FloatArray, FloatArray]] = {}
     redo: list[int] = []
@@ -240,7 +283,7 @@ def triangulate_keypoints(
             chosen[k] = views_of[k][agree]
             redo.append(k)
     if redo:
-        xs = [dlt(k, chosen[k]) for k in redo]
+        xs = list(dlt([(k, chosen[k]) for k in redo]))
         err_all, _ = reprojected(redo, xs)
         for j, k in enumerate(redo):
             final[k] = (xs[j], err_all[j, views_of[k]])

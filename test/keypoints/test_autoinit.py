@@ -9,7 +9,7 @@ from constrained_mocap_ros.eval.metrics import joint_centres
 from constrained_mocap_ros.keypoints import KeypointError, load_keypoint_map
 from constrained_mocap_ros.keypoints.autoinit import initial_pose_from_keypoints
 from constrained_mocap_ros.keypoints.simulated import SimulatedConfig, SimulatedDetector
-from constrained_mocap_ros.keypoints.triangulate import capture_centre, triangulate_keypoints
+from constrained_mocap_ros.keypoints.triangulate import capture_centre, dlt_point, dlt_points, triangulate_keypoints
 from constrained_mocap_ros.synth.motions import make_motion
 
 
@@ -50,6 +50,26 @@ def test_simulated_detector_rates_and_seeding(cyclist):
     assert np.array_equal(swapping.people('cam0', 0, stamp)[0], exact[0, perm], equal_nan=True)
     two = SimulatedDetector(model, cams, truth, kmap, SimulatedConfig(distractor_offset_m=(0.0, 2.5, 0.0)))
     assert two.people('cam0', 0, stamp).shape[0] in (1, 2)
+
+
+def test_batched_dlt_gives_each_points_own_dlt(cyclist):
+    """The triangulation solves all its proposals in one batched DLT; each must be the point's own
+    DLT over just its views (unused views weight 0 and any value, NaN included)."""
+    _, cams, _ = cyclist
+    rng = np.random.default_rng(4)
+    proj = np.stack([np.asarray(c.world2camera)[:3, :4] for c in cams])
+    world = rng.uniform([-0.5, -0.5, 0.2], [0.5, 0.5, 1.8], size=(50, 3))
+    cam_pts = np.einsum('vij,nj->nvi', proj[:, :, :3], world) + proj[None, :, :, 3]
+    xy = cam_pts[..., :2] / cam_pts[..., 2:] + rng.normal(0, 1e-3, size=(50, len(cams), 2))
+    weights = rng.uniform(0.2, 1.0, size=(50, len(cams))) * (rng.uniform(size=(50, len(cams))) < 0.6)
+    weights[:, :2] = np.maximum(weights[:, :2], 0.5)  # at least two views each
+    xy[weights == 0] = np.nan
+    batched = dlt_points(proj, xy, weights)
+    for i in range(50):
+        use = weights[i] > 0
+        np.testing.assert_allclose(batched[i], dlt_point(proj[use], xy[i, use], weights[i, use]), atol=1e-9)
+    assert np.abs(batched - world).max() < 0.05  # and near the true points (1e-3 noise)
+    assert dlt_points(proj, xy[:0], weights[:0]).shape == (0, 3)
 
 
 def test_triangulation_rejects_an_outlier_view(cyclist):
