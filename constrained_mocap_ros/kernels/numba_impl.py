@@ -12,7 +12,7 @@ import numpy as np
 from numba import types as nt
 
 __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
-           'segment_normal_equations']
+           'segment_normal_equations', 'silhouette_labels']
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
 _F1, _F2, _F3 = nt.float64[::1], nt.float64[:, ::1], nt.float64[:, :, ::1]
@@ -356,3 +356,278 @@ def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma
         pixels[i, 0] = fx * x + cx
         pixels[i, 1] = fy * y + cy
     return pixels, depth
+
+
+@numba.njit((_F1, _F1, nt.int64, nt.int64, _I1), **_JIT)
+def _wrapped_hull(x, y, lo, hi, out):  # pragma: no cover - compiled
+    """Convex hull of the points ``lo:hi`` of ``(x, y)`` by gift wrapping (Jarvis' march).
+
+    Writes the hull's point indices to ``out`` (size >= hi - lo + 1) from the leftmost point (lowest
+    y among equals) in the order of positive shoelace area in image coordinates, the order of
+    ``cv2.convexHull(clockwise=False)``; collinear and repeated points are dropped, as OpenCV drops
+    them. No sort: O(points x hull vertices), a few microseconds for a part's ~100 vertices.
+    Returns the hull's size.
+    """
+    start = lo
+    for i in range(lo + 1, hi):
+        if x[i] < x[start] or (x[i] == x[start] and y[i] < y[start]):
+            start = i
+    # Akl-Toussaint: points strictly inside the octagon of the extreme points in x, y, x + y and
+    # x - y cannot be hull vertices; the march visits the others only.
+    ext = np.empty(8, np.int64)
+    for e in range(8):
+        ext[e] = lo
+    for i in range(lo, hi):
+        if x[i] < x[ext[0]]:
+            ext[0] = i
+        if x[i] + y[i] < x[ext[1]] + y[ext[1]]:
+            ext[1] = i
+        if y[i] < y[ext[2]]:
+            ext[2] = i
+        if y[i] - x[i] < y[ext[3]] - x[ext[3]]:
+            ext[3] = i
+        if x[i] > x[ext[4]]:
+            ext[4] = i
+        if x[i] + y[i] > x[ext[5]] + y[ext[5]]:
+            ext[5] = i
+        if y[i] > y[ext[6]]:
+            ext[6] = i
+        if y[i] - x[i] > y[ext[7]] - x[ext[7]]:
+            ext[7] = i
+    # ext is the octagon in the march's orientation; inside is to the left of all its edges.
+    cand = np.empty(hi - lo, np.int64)
+    nc = 0
+    for i in range(lo, hi):
+        inside = True
+        for e in range(8):
+            a = ext[e]
+            b = ext[(e + 1) % 8]
+            c = (x[b] - x[a]) * (y[i] - y[a]) - (y[b] - y[a]) * (x[i] - x[a])
+            if c <= 0.0:
+                inside = False
+                break
+        if not inside:
+            cand[nc] = i
+            nc += 1
+    k = 0
+    p = start
+    while k < hi - lo:
+        out[k] = p
+        k += 1
+        q = -1
+        for ci in range(nc):
+            i = cand[ci]
+            if x[i] == x[p] and y[i] == y[p]:
+                continue
+            if q < 0:
+                q = i
+                continue
+            c = (x[q] - x[p]) * (y[i] - y[p]) - (y[q] - y[p]) * (x[i] - x[p])
+            if c < 0.0:
+                q = i
+            elif c == 0.0:
+                dq = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2
+                di = (x[i] - x[p]) ** 2 + (y[i] - y[p]) ** 2
+                if di > dq:
+                    q = i
+        if q < 0 or q == start:
+            break
+        p = q
+    return k
+
+
+@numba.njit((nt.uint8[:, ::1], _F1, _F1, nt.int64, nt.int64, nt.float64, _F1, _F1), **_JIT)
+def _fill_grown_convex(labels, hx, hy, m, value, grow, xl, xr):  # pragma: no cover - compiled
+    """Set ``labels`` to ``value`` at every pixel whose centre lies in the convex polygon
+    ``(hx, hy)[:m]`` grown by the L1 ball of radius ``grow`` (px).
+
+    The grown polygon is the Minkowski sum with the diamond ``|dx| + |dy| <= grow`` (their edges
+    merged by angle; ``(hx, hy)`` must be in positive shoelace order, as :func:`_wrapped_hull` gives). An 8-connected line covers the pixels within L1 distance 0.5 of
+    it, so ``grow`` 0.5 is the region OpenCV's ``fillConvexPoly(LINE_8)`` paints (its outline plus the
+    inside). ``xl``, ``xr`` are scratch rows (size >= labels' height).
+    """
+    h, w = labels.shape
+    # Minkowski sum of the polygon (positive orientation) and the diamond: merge their edges by
+    # angle, both starting at their vertex of least y (then least x).
+    start = 0
+    for i in range(1, m):
+        if hy[i] < hy[start] or (hy[i] == hy[start] and hx[i] < hx[start]):
+            start = i
+    dx = np.array([0.0, grow, 0.0, -grow])
+    dy = np.array([-grow, 0.0, grow, 0.0])
+    k = m + 4
+    gx = np.empty(k)
+    gy = np.empty(k)
+    i = j = n = 0
+    while (i < m or j < 4) and n < k:
+        a, b = (start + i) % m, j % 4
+        gx[n], gy[n] = hx[a] + dx[b], hy[a] + dy[b]
+        n += 1
+        a1, b1 = (start + i + 1) % m, (j + 1) % 4
+        if i < m and hx[a1] == hx[a] and hy[a1] == hy[a]:
+            i += 1  # two hull vertices rounded to one point: no edge
+            n -= 1
+            continue
+        c = (hx[a1] - hx[a]) * (dy[b1] - dy[b]) - (hy[a1] - hy[a]) * (dx[b1] - dx[b])
+        if j >= 4 or (i < m and c > 0.0):
+            i += 1
+        elif i >= m or c < 0.0:
+            j += 1
+        else:
+            i += 1
+            j += 1
+    k = n
+    if k < 3:
+        return
+    ymin, ymax = gy[0], gy[0]
+    for i in range(k):
+        ymin = min(ymin, gy[i])
+        ymax = max(ymax, gy[i])
+    r0 = max(0, np.int64(np.ceil(ymin)))
+    r1 = min(h - 1, np.int64(np.floor(ymax)))
+    if r1 < r0:
+        return
+    for row in range(r0, r1 + 1):
+        xl[row] = np.inf
+        xr[row] = -np.inf
+    # Each edge widens the span of the rows whose centre line it crosses.
+    for i in range(k):
+        ax, ay = gx[i], gy[i]
+        j = i + 1 if i + 1 < k else 0
+        bx, by = gx[j], gy[j]
+        lo, hi = min(ay, by), max(ay, by)
+        e0 = max(r0, np.int64(np.ceil(lo)))
+        e1 = min(r1, np.int64(np.floor(hi)))
+        if hi == lo:
+            for row in range(e0, e1 + 1):
+                xl[row] = min(xl[row], min(ax, bx))
+                xr[row] = max(xr[row], max(ax, bx))
+            continue
+        slope = (bx - ax) / (by - ay)
+        for row in range(e0, e1 + 1):
+            xx = ax + (row - ay) * slope
+            xl[row] = min(xl[row], xx)
+            xr[row] = max(xr[row], xx)
+    for row in range(r0, r1 + 1):
+        c0 = max(0, np.int64(np.ceil(xl[row])))
+        c1 = min(w - 1, np.int64(np.floor(xr[row])))
+        for col in range(c0, c1 + 1):
+            labels[row, col] = value
+
+
+@numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
+             nt.float64, nt.float64), **_JIT)
+def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
+                      grow):  # pragma: no cover - compiled
+    """The region of interest, label image and hull edges of the posed parts: the head of
+    :func:`.silhouette.render_silhouette` (numpy: ``cv2.convexHull`` and ``cv2.fillConvexPoly`` per part)
+    for all parts in one call.
+
+    Parts are drawn far to near by mean depth; a part is drawn only with every vertex deeper than
+    ``near``. Hulls are taken of the float32 ROI coordinates (as the reference passes them to OpenCV),
+    filled at vertices rounded to ``1 / fill_scale`` px, grown by ``grow`` (:func:`_fill_grown_convex`).
+
+    Args:
+        pix: shape (V, 2), projected vertices (px).
+        depth: shape (V,), their depths (m).
+        offsets: shape (P + 1,), vertices of part p are ``offsets[p]:offsets[p + 1]``.
+        part_segment: shape (P,), segment of every part (-1: occluder).
+        margin: ROI margin around the projected model (px).
+        bx0, by0, bx1, by1: the box the ROI is clipped to (px, exclusive upper bounds).
+        background: the label of background pixels.
+        near: near plane (m).
+        fill_scale: vertex rounding of the fill (``1 << FILL_SHIFT``).
+        grow: the fill's growth (px; see :func:`_fill_grown_convex`).
+
+    Returns:
+        ``(status, roi (4,), labels (h, w) uint8, ea, eb, epart, area, occluders)``: status 0 nothing
+        in front or the ROI is empty (roi zeros), 1 no model part was drawn, 2 drawn; ``ea``, ``eb``
+        the first and second vertex of every hull edge of the drawn model parts, ``epart`` their part;
+        ``area`` the model's pixels; ``occluders`` the occluder parts in front, far to near.
+    """
+    n_parts = part_segment.shape[0]
+    nv = pix.shape[0]
+    front = np.zeros(n_parts, np.bool_)
+    pdepth = np.zeros(n_parts)
+    xmin, ymin, xmax, ymax = np.inf, np.inf, -np.inf, -np.inf
+    for p in range(n_parts):
+        ok = True
+        s = 0.0
+        for v in range(offsets[p], offsets[p + 1]):
+            if not depth[v] > near:
+                ok = False
+            s += depth[v]
+        front[p] = ok
+        pdepth[p] = s / max(offsets[p + 1] - offsets[p], 1)
+        if ok and part_segment[p] >= 0:
+            for v in range(offsets[p], offsets[p + 1]):
+                xmin = min(xmin, pix[v, 0])
+                xmax = max(xmax, pix[v, 0])
+                ymin = min(ymin, pix[v, 1])
+                ymax = max(ymax, pix[v, 1])
+    roi = np.zeros(4, np.int64)
+    empty = np.full((0, 0), background, np.uint8)
+    no_edges = np.zeros(0, np.int64)
+    if not xmin <= xmax:
+        return 0, roi, empty, no_edges, no_edges, no_edges, 0, no_edges
+    x0 = max(np.int64(np.floor(xmin)) - margin, bx0)
+    y0 = max(np.int64(np.floor(ymin)) - margin, by0)
+    x1 = min(np.int64(np.ceil(xmax)) + margin + 1, bx1)
+    y1 = min(np.int64(np.ceil(ymax)) + margin + 1, by1)
+    if x1 <= x0 or y1 <= y0:
+        return 0, roi, empty, no_edges, no_edges, no_edges, 0, no_edges
+    w, h = x1 - x0, y1 - y0
+    roi[0], roi[1], roi[2], roi[3] = x0, y0, w, h
+    labels = np.full((h, w), background, np.uint8)
+    lx = np.empty(nv)
+    ly = np.empty(nv)
+    for v in range(nv):
+        lx[v] = np.float32(pix[v, 0] - x0)
+        ly[v] = np.float32(pix[v, 1] - y0)
+    order = np.argsort(-pdepth)
+    ea = np.empty(nv, np.int64)
+    eb = np.empty(nv, np.int64)
+    ep = np.empty(nv, np.int64)
+    occluders = np.empty(n_parts, np.int64)
+    n_occ = 0
+    ne = 0
+    xl = np.empty(h)
+    xr = np.empty(h)
+    hull = np.empty(nv + 1, np.int64)
+    hx = np.empty(nv)
+    hy = np.empty(nv)
+    is_occ = np.zeros(256, np.bool_)
+    drawn = False
+    for oi in range(n_parts):
+        p = order[oi]
+        if not front[p]:
+            continue
+        if part_segment[p] < 0:
+            occluders[n_occ] = p
+            n_occ += 1
+            is_occ[p] = True
+        lo, hi = offsets[p], offsets[p + 1]
+        m = _wrapped_hull(lx, ly, lo, hi, hull)
+        if m < 3:
+            continue
+        for i in range(m):
+            hx[i] = np.rint(lx[hull[i]] * fill_scale) / fill_scale
+            hy[i] = np.rint(ly[hull[i]] * fill_scale) / fill_scale
+        _fill_grown_convex(labels, hx, hy, m, p, grow, xl, xr)
+        if part_segment[p] < 0:
+            continue
+        drawn = True
+        for i in range(m):
+            ea[ne] = hull[i]
+            eb[ne] = hull[i + 1 if i + 1 < m else 0]
+            ep[ne] = p
+            ne += 1
+    if not drawn:
+        return 1, roi, labels, no_edges, no_edges, no_edges, 0, occluders[:n_occ]
+    area = 0
+    for row in range(h):
+        for col in range(w):
+            lab = labels[row, col]
+            if lab != background and not is_occ[lab]:
+                area += 1
+    return 2, roi, labels, ea[:ne], eb[:ne], ep[:ne], area, occluders[:n_occ]

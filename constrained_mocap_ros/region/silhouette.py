@@ -54,6 +54,9 @@ IntArray = npt.NDArray[np.intp]
 BACKGROUND_LABEL = 255
 #: Sub-pixel bits of cv2.fillConvexPoly coordinates (a quarter pixel).
 FILL_SHIFT = 2
+#: Growth of the compiled fill (px, L1): a pixel is inside a part when its centre is within this of
+#: the part's hull, which is what an 8-connected outline plus the inside (OpenCV's LINE_8 fill) covers.
+FILL_GROW_PX = 0.5
 #: Visibility test offsets (px) along the inward / outward normal of a contour sample.
 INSIDE_PX = 1.5
 OUTSIDE_PX = 1.5
@@ -81,6 +84,28 @@ class PartTable:
     vertices: FloatArray
     offsets: IntArray
     n_segments: int
+
+    @property
+    def offsets_i64(self) -> npt.NDArray[np.int64]:
+        """``offsets`` as a C-contiguous int64 array (what the compiled kernels take; cached)."""
+        return self._cached('_offsets_i64', lambda: np.ascontiguousarray(self.offsets, np.int64))
+
+    @property
+    def part_segment_i64(self) -> npt.NDArray[np.int64]:
+        """``part_segment`` as a C-contiguous int64 array (cached)."""
+        return self._cached('_part_segment_i64', lambda: np.ascontiguousarray(self.part_segment, np.int64))
+
+    @property
+    def vertices_c(self) -> FloatArray:
+        """``vertices`` as a C-contiguous float64 array (cached)."""
+        return self._cached('_vertices_c', lambda: np.ascontiguousarray(self.vertices, np.float64))
+
+    def _cached(self, name: str, make):  # frozen dataclass: the cache goes in __dict__ directly
+        value = self.__dict__.get(name)
+        if value is None:
+            value = make()
+            self.__dict__[name] = value
+        return value
 
     @property
     def n_parts(self) -> int:
@@ -243,6 +268,13 @@ def _empty(roi: tuple[int, int, int, int] = (0, 0, 0, 0)) -> Silhouette:
     )
 
 
+# The no-contour arrays of a labels-only compiled render (read-only, shared).
+_NO_POINTS = np.zeros((0, 2))
+_NO_REFS = np.zeros((0, 3))
+_NO_INDICES = np.zeros(0, np.intp)
+for _a in (_NO_POINTS, _NO_REFS, _NO_INDICES):
+    _a.setflags(write=False)
+
 #: Distortion models the compiled projection (:func:`.kernels.numba_impl.project_points`) knows.
 _KERNEL_DISTORTION = {'none': 0, 'plumb_bob': 1, 'rational_polynomial': 2}
 
@@ -290,6 +322,40 @@ def projected_bbox(camera: object, table: PartTable, world_vertices: FloatArray,
     return (x0, y0, x1 - x0, y1 - y0)
 
 
+def _render_compiled(camera: object, table: PartTable, pix: FloatArray, depth: FloatArray, spacing_px: float,
+                     margin_px: int, clip_roi: tuple[int, int, int, int] | None, labels_only: bool) -> Silhouette:
+    """:func:`render_silhouette` as two compiled calls for all parts: hulls and fill
+    (:func:`.kernels.numba_impl.silhouette_labels`), then the contour samples and their visibility
+    (:func:`.kernels.numba_impl.contour_samples`). The same ROI, painter's order, hulls and contour
+    rule as the OpenCV reference; the fill is the kernel's own (every pixel whose centre is within
+    L1 distance :data:`FILL_GROW_PX` of the hull, which is what ``fillConvexPoly(LINE_8)`` paints up to
+    pixels on the outline: ~1.5 % of the area differs, all on part outlines; test/region/test_kernels.py).
+    """
+    if clip_roi is None:
+        box = (0, 0, int(camera.width), int(camera.height))
+    else:
+        box = (int(clip_roi[0]), int(clip_roi[1]), int(clip_roi[0] + clip_roi[2]), int(clip_roi[1] + clip_roi[3]))
+    kern = numba_kernels()
+    pix = np.ascontiguousarray(pix, np.float64)
+    status, roi_arr, labels, ea, eb, epart, area, occ = kern.silhouette_labels(
+        pix, np.ascontiguousarray(depth, np.float64), table.offsets_i64, table.part_segment_i64, int(margin_px),
+        *box, BACKGROUND_LABEL, NEAR_PLANE_M, float(1 << FILL_SHIFT), FILL_GROW_PX)
+    if status == 0:
+        return _empty()
+    roi = tuple(roi_arr.tolist())
+    if status == 1:
+        return _empty(roi)
+    occluders = tuple(occ.tolist())
+    if labels_only:
+        return Silhouette(roi=roi, labels=labels, points=_NO_POINTS, normals=_NO_POINTS, segments=_NO_INDICES,
+                          ref_points=_NO_REFS, parts=_NO_INDICES, area=int(area), occluder_parts=occluders)
+    q, nrm, ref, part = kern.contour_samples(
+        pix, table.vertices_c, ea, eb, epart, table.n_parts, labels, roi[0], roi[1], float(spacing_px),
+        int(camera.width), int(camera.height), INSIDE_PX, OUTSIDE_PX, BACKGROUND_LABEL)
+    return Silhouette(roi=roi, labels=labels, points=q, normals=nrm, segments=table.part_segment[part],
+                      ref_points=ref, parts=part, area=int(area), occluder_parts=occluders)
+
+
 def render_silhouette(
     camera: object,
     table: PartTable,
@@ -321,6 +387,8 @@ def render_silhouette(
         or the model projects outside the image.
     """
     pix, depth = project_vertices(camera, world_vertices, kernels)
+    if compiled(kernels):
+        return _render_compiled(camera, table, pix, depth, spacing_px, margin_px, clip_roi, labels_only)
     offs = table.offsets
     n_parts = table.n_parts
     # A part is drawn only if all its vertices are in front (a hull of a part crossing the image
@@ -382,13 +450,6 @@ def render_silhouette(
     eb = ea[nxt]
     epart = np.repeat(np.array(parts_used, dtype=np.intp), lens)
     area = _model_area(table, labels, occluders)
-    if compiled(kernels):
-        q, nrm, ref, part = numba_kernels().contour_samples(
-            np.ascontiguousarray(pix, np.float64), np.ascontiguousarray(table.vertices, np.float64),
-            ea.astype(np.int64), eb.astype(np.int64), epart.astype(np.int64), n_parts, labels, x0, y0,
-            float(spacing_px), camera.width, camera.height, INSIDE_PX, OUTSIDE_PX, BACKGROUND_LABEL)
-        return Silhouette(roi=roi, labels=labels, points=q, normals=nrm, segments=table.part_segment[part],
-                          ref_points=ref, parts=part, area=area, occluder_parts=occluders)
     pa, pb = pix[ea], pix[eb]
     d = pb - pa
     length = np.linalg.norm(d, axis=1)

@@ -2,7 +2,9 @@
 
 Tolerances: the kernels run the same formulas with the same rounding, so contour samples, forces
 and lines agree to round-off: 1e-9 px for image quantities, 1e-12 for unit directions and moments;
-the numbers of samples and forces are equal. Whole-tracker poses agree to 1e-3 mm.
+the numbers of samples and forces are equal. The one exception is the silhouette fill, the
+kernel's own rule instead of OpenCV's (``FILL_TOL``): the label images differ on outline pixels,
+so a few contour samples differ, and whole-tracker poses agree to ``POSE_TOL_MM``.
 """
 from __future__ import annotations
 
@@ -30,6 +32,14 @@ from .conftest import render
 
 PX_TOL = 1e-9
 LINE_TOL = 1e-12
+#: The compiled fill differs from cv2.fillConvexPoly on at most this share of the silhouette's area
+#: (on part outlines only; 2.4 % on this fixture's small 160x120 silhouettes, 1.9 % on the 7 x VGA
+#: bench frames), and at most this share of the contour samples changes with it.
+FILL_TOL = 0.05
+SAMPLE_TOL = 0.03
+#: A tenth of the error to the truth on this fixture and 0.3 px of its 160x120 images (one pixel
+#: is ~17 mm at its 3 m distance); on the 7 x VGA bench scenes both paths' MPJPE agree to 0.3 mm.
+POSE_TOL_MM = 5.0
 
 
 def _poses(model, n: int, seed: int) -> list[Pose]:
@@ -54,23 +64,103 @@ def test_numba_is_what_auto_runs_here_and_names_are_checked():
         TrackerConfig(kernels='cuda')
 
 
-def test_contour_samples_agree_with_numpy(model, cameras):
+def _label_outline(labels: np.ndarray) -> np.ndarray:
+    """Pixels with a different label in their 3x3 neighbourhood (part outlines, either side)."""
+    import cv2
+
+    box = np.ones((3, 3), np.uint8)
+    return cv2.dilate(labels, box) != cv2.erode(labels, box)
+
+
+def test_compiled_silhouette_agrees_with_opencv(model, cameras):
+    # The compiled render takes the same hulls as cv2.convexHull (exactly: the same hull edges) and
+    # its own fill: at most FILL_TOL of the area differs from cv2.fillConvexPoly, only on outlines.
+    # The contour samples are then the same except where a visibility test lands on such a pixel.
+    import cv2
+
+    from constrained_mocap_ros.kernels import numba_kernels
+    from constrained_mocap_ros.region.silhouette import BACKGROUND_LABEL, FILL_GROW_PX, NEAR_PLANE_M, project_vertices
+
+    table = build_part_table(model)
+    total = common = differ = area = edges = 0
+    for cam in [*cameras, _distorted(cameras[0])]:
+        for pose in _poses(model, 4, seed=7):
+            wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+            ref = render_silhouette(cam, table, wv, spacing_px=2.5, kernels='numpy')
+            out = render_silhouette(cam, table, wv, spacing_px=2.5, kernels='numba')
+            assert out.roi == ref.roi and abs(out.area - ref.area) <= FILL_TOL * ref.area
+            diff = out.labels != ref.labels
+            assert not np.any(diff & ~_label_outline(ref.labels))
+            differ += int(diff.sum())
+            area += ref.area
+            # Hull edges: those of cv2.convexHull on the same float32 ROI coordinates.
+            pix, depth = project_vertices(cam, wv, 'numba')
+            _, _, _, ea, eb, epart, _, _ = numba_kernels().silhouette_labels(
+                pix, depth, table.offsets_i64, table.part_segment_i64, 8, 0, 0, cam.width, cam.height,
+                BACKGROUND_LABEL, NEAR_PLANE_M, 4.0, FILL_GROW_PX)
+            local = (pix - np.array(ref.roi[:2])).astype(np.float32)
+            for p in range(table.n_parts):
+                lo, hi = table.offsets[p], table.offsets[p + 1]
+                idx = cv2.convexHull(local[lo:hi], clockwise=False, returnPoints=False).reshape(-1) + lo
+                want = set(zip(idx.tolist(), np.roll(idx, -1).tolist()))
+                assert set(zip(ea[epart == p].tolist(), eb[epart == p].tolist())) == want
+                edges += len(want)
+            # Contour samples: the common ones carry the same normals, surface points and parts.
+            key = {tuple(np.round(q, 9)): i for i, q in enumerate(ref.points)}
+            for j, q in enumerate(out.points):
+                i = key.get(tuple(np.round(q, 9)))
+                if i is None:
+                    continue
+                common += 1
+                np.testing.assert_allclose(out.normals[j], ref.normals[i], rtol=0, atol=PX_TOL)
+                np.testing.assert_allclose(out.ref_points[j], ref.ref_points[i], rtol=0, atol=LINE_TOL)
+                assert out.parts[j] == ref.parts[i] and out.segments[j] == ref.segments[i]
+            assert abs(out.points.shape[0] - ref.points.shape[0]) <= SAMPLE_TOL * ref.points.shape[0]
+            total += ref.points.shape[0]
+    assert total > 500 and edges > 100  # the comparison saw real contours
+    assert differ <= FILL_TOL * area and common >= (1 - SAMPLE_TOL) * total
+    # Labels-only renders are the same label images.
+    wv = model.tree.transform_points(model.tree.zero_pose(), table.vertex_segment, table.vertices)
+    full = render_silhouette(cameras[0], table, wv, kernels='numba')
+    only = render_silhouette(cameras[0], table, wv, kernels='numba', labels_only=True)
+    assert np.array_equal(full.labels, only.labels) and full.area == only.area and only.points.shape == (0, 2)
+
+
+def test_contour_samples_agree_with_numpy_on_the_same_labels(model, cameras):
+    # The contour sampling and visibility kernel alone, given the reference's labels and hulls.
+    import cv2
+
+    from constrained_mocap_ros.kernels import numba_kernels
+    from constrained_mocap_ros.region.silhouette import BACKGROUND_LABEL, INSIDE_PX, OUTSIDE_PX, project_vertices
+
     table = build_part_table(model)
     total = 0
     for cam in [*cameras, _distorted(cameras[0])]:
         for pose in _poses(model, 4, seed=7):
             wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
             ref = render_silhouette(cam, table, wv, spacing_px=2.5, kernels='numpy')
-            out = render_silhouette(cam, table, wv, spacing_px=2.5, kernels='numba')
-            assert out.roi == ref.roi and out.area == ref.area
-            assert np.array_equal(out.labels, ref.labels)
-            assert out.points.shape == ref.points.shape
-            np.testing.assert_allclose(out.points, ref.points, rtol=0, atol=PX_TOL)
-            np.testing.assert_allclose(out.normals, ref.normals, rtol=0, atol=PX_TOL)
-            np.testing.assert_allclose(out.ref_points, ref.ref_points, rtol=0, atol=LINE_TOL)
-            assert np.array_equal(out.parts, ref.parts) and np.array_equal(out.segments, ref.segments)
-            total += ref.points.shape[0]
-    assert total > 500  # the comparison saw real contours
+            pix, _ = project_vertices(cam, wv, 'numpy')
+            local = (pix - np.array(ref.roi[:2])).astype(np.float32)
+            ea, eb, ep = [], [], []
+            for p in np.unique(ref.labels[ref.labels != BACKGROUND_LABEL]):
+                lo, hi = table.offsets[p], table.offsets[p + 1]
+                idx = cv2.convexHull(local[lo:hi], clockwise=False, returnPoints=False).reshape(-1) + lo
+                ea += idx.tolist()
+                eb += np.roll(idx, -1).tolist()
+                ep += [int(p)] * idx.shape[0]
+            q, nrm, refp, part = numba_kernels().contour_samples(
+                pix, table.vertices_c, np.array(ea, np.int64), np.array(eb, np.int64), np.array(ep, np.int64),
+                table.n_parts, ref.labels, ref.roi[0], ref.roi[1], 2.5, cam.width, cam.height, INSIDE_PX,
+                OUTSIDE_PX, BACKGROUND_LABEL)
+            order = np.lexsort(ref.points.T[::-1])
+            mine = np.lexsort(q.T[::-1])
+            assert q.shape == ref.points.shape
+            np.testing.assert_allclose(q[mine], ref.points[order], rtol=0, atol=PX_TOL)
+            np.testing.assert_allclose(nrm[mine], ref.normals[order], rtol=0, atol=PX_TOL)
+            np.testing.assert_allclose(refp[mine], ref.ref_points[order], rtol=0, atol=LINE_TOL)
+            assert np.array_equal(part[mine], ref.parts[order])
+            total += q.shape[0]
+    assert total > 500
 
 
 def test_forces_and_lines_agree_with_numpy(model, cameras):
@@ -117,10 +207,17 @@ def test_tracker_poses_agree_between_kernels(model, cameras):
         results[kernels] = [tracker.process(f, i * 10_000_000).pose for i, f in enumerate(frames)]
         tracker.close()
     pts = np.array([[0, 0, 1.0], [0.45, 0, 1.2], [0.75, 0, 1.2]])
+    gap = []
     for a, b in zip(results['numpy'], results['numba']):
         pa = model.tree.transform_points(a, [0, 1, 2], pts)
         pb = model.tree.transform_points(b, [0, 1, 2], pts)
-        assert np.max(np.linalg.norm(pa - pb, axis=1)) * 1e3 < 1e-3
+        gap.append(np.max(np.linalg.norm(pa - pb, axis=1)) * 1e3)
+    err = {k: [np.max(np.linalg.norm(model.tree.transform_points(p, [0, 1, 2], pts)
+                                     - model.tree.transform_points(truth(i), [0, 1, 2], pts), axis=1)) * 1e3
+               for i, p in enumerate(v)] for k, v in results.items()}
+    # The fill's outline pixels move the estimate by a fraction of a pixel, not its accuracy.
+    assert max(gap) < POSE_TOL_MM
+    assert np.mean(err['numba']) < np.mean(err['numpy']) + 1.0
 
 
 def test_cache_dir_falls_back_when_the_install_is_read_only(tmp_path, monkeypatch):
