@@ -12,7 +12,8 @@ import numpy as np
 from numba import types as nt
 
 __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
-           'segment_normal_equations', 'silhouette_labels']
+           'point_line_jacobian', 'point_line_residuals', 'region_log_ratio_sum', 'segment_normal_equations',
+           'silhouette_labels']
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
 _F1, _F2, _F3 = nt.float64[::1], nt.float64[:, ::1], nt.float64[:, :, ::1]
@@ -631,3 +632,82 @@ def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, 
             if lab != background and not is_occ[lab]:
                 area += 1
     return 2, roi, labels, ea[:ne], eb[:ne], ep[:ne], area, occluders[:n_occ]
+
+
+@numba.njit((nt.uint8[:, ::1], _I1, nt.int32[:, :], nt.int64, nt.int64, _F2), **_JIT)
+def region_log_ratio_sum(labels, seg_lut, bins, dx, dy, ratio):  # pragma: no cover - compiled
+    """``sum`` over the model's pixels of the clipped log-ratio of their segment and colour bin: the
+    per-camera term of :meth:`.camera_group.CameraGroup.region_energy` (numpy: a segment image, a
+    mask and a gather) in one pass.
+
+    Args:
+        labels: shape (h, w), the silhouette's label image.
+        seg_lut: shape (256,), segment of every label (-1: background or occluder).
+        bins: the colour bins of the crop; ``labels[y, x]`` is ``bins[y + dy, x + dx]``.
+        dx, dy: offset of the label image in ``bins``.
+        ratio: shape (S + 1, B), the clipped log-ratio table.
+
+    Returns:
+        The sum (the numpy reference sums the same terms in another order: equal to round-off).
+    """
+    h, w = labels.shape
+    total = 0.0
+    for y in range(h):
+        for x in range(w):
+            s = seg_lut[labels[y, x]]
+            if s >= 0:
+                total += ratio[s, bins[y + dy, x + dx]]
+    return total
+
+
+@numba.njit((_F3, _I1, _F2, _F2, _F2), **_JIT)
+def point_line_residuals(seg2world, segments, points, lines_n, lines_m):  # pragma: no cover - compiled
+    """World points ``X' = R_s x + t_s`` and residuals ``X' x n - m``: ``solver.rows.point_line_residuals``
+    (numpy: ``KinematicTree.transform_points`` and ``np.cross``) in one loop.
+
+    Args:
+        seg2world: shape (S, 4, 4), segment motions.
+        segments: shape (P,), segment of every point.
+        points: shape (P, 3), reference points (m).
+        lines_n, lines_m: shape (P, 3), the Plücker lines.
+
+    Returns:
+        ``(world (P, 3), residual (P, 3))``.
+    """
+    k = points.shape[0]
+    world = np.empty((k, 3))
+    res = np.empty((k, 3))
+    for i in range(k):
+        s = segments[i]
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        x = seg2world[s, 0, 0] * px + seg2world[s, 0, 1] * py + seg2world[s, 0, 2] * pz + seg2world[s, 0, 3]
+        y = seg2world[s, 1, 0] * px + seg2world[s, 1, 1] * py + seg2world[s, 1, 2] * pz + seg2world[s, 1, 3]
+        z = seg2world[s, 2, 0] * px + seg2world[s, 2, 1] * py + seg2world[s, 2, 2] * pz + seg2world[s, 2, 3]
+        world[i, 0], world[i, 1], world[i, 2] = x, y, z
+        n0, n1, n2 = lines_n[i, 0], lines_n[i, 1], lines_n[i, 2]
+        res[i, 0] = y * n2 - z * n1 - lines_m[i, 0]
+        res[i, 1] = z * n0 - x * n2 - lines_m[i, 1]
+        res[i, 2] = x * n1 - y * n0 - lines_m[i, 2]
+    return world, res
+
+
+@numba.njit((_F2, _F2), **_JIT)
+def point_line_jacobian(world, lines_n):  # pragma: no cover - compiled
+    """``[n]x G(X')`` per point, shape (P, 3, 6), ``G(X) = [-[X]x, I]``: the rows of
+    ``solver.rows.point_line_rows`` (numpy: ``_cross_columns(n, point_twist_jacobian(X'))``) in one loop.
+    """
+    k = world.shape[0]
+    out = np.zeros((k, 3, 6))
+    g = np.zeros((3, 6))
+    for i in range(k):
+        x, y, z = world[i, 0], world[i, 1], world[i, 2]
+        g[0, 1], g[0, 2] = z, -y
+        g[1, 0], g[1, 2] = -z, x
+        g[2, 0], g[2, 1] = y, -x
+        g[0, 3] = g[1, 4] = g[2, 5] = 1.0
+        n0, n1, n2 = lines_n[i, 0], lines_n[i, 1], lines_n[i, 2]
+        for c in range(6):
+            out[i, 0, c] = n1 * g[2, c] - n2 * g[1, c]
+            out[i, 1, c] = n2 * g[0, c] - n0 * g[2, c]
+            out[i, 2, c] = n0 * g[1, c] - n1 * g[0, c]
+    return out

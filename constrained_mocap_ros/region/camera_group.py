@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from constrained_mocap_ros.camera import Camera
-from constrained_mocap_ros.kernels import compiled
+from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
@@ -176,6 +176,7 @@ class CameraGroup:
         compiled(settings.kernels)
         self._seg_lut = np.full(256, -1, np.intp)
         self._seg_lut[: table.n_parts] = table.part_segment
+        self._seg_lut_i64 = self._seg_lut.astype(np.int64)
 
     @property
     def names(self) -> list[str]:
@@ -330,6 +331,10 @@ class CameraGroup:
                 continue
             x0, y0, w, h = sil.roi
             ox, oy = view.origin
+            if compiled(self.settings.kernels):
+                total += numba_kernels().region_log_ratio_sum(
+                    sil.labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, dens.clipped_ratio_table)
+                continue
             seg = self._seg_lut[sil.labels]
             inside = seg >= 0
             b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]

@@ -183,10 +183,12 @@ class Problem:
         self.n_dropped = 0
         self.corr = None
         self.targets = None
-        # Sorted by segment once, so the per-segment accumulation of the normal equations slices.
+        # Sorted by segment once, so the per-segment accumulation of the normal equations slices
+        # (the compiled accumulation indexes by segment and needs no order).
         if corr is not None and len(corr):
             self.corr, dropped = clean_correspondences(corr, len(tree.segment_names))
-            self.corr = self.corr.subset(np.argsort(self.corr.segments, kind='stable'))
+            if not compiled(config.kernels):
+                self.corr = self.corr.subset(np.argsort(self.corr.segments, kind='stable'))
             self.n_dropped += dropped
         if targets is not None and len(targets):
             self.targets, dropped = clean_targets(targets, len(tree.segment_names))
@@ -219,7 +221,7 @@ class Problem:
         """Per data block: (world points, residual vectors); and all distances (m) stacked."""
         parts = []
         if self.corr is not None:
-            parts.append(point_line_residuals(self.tree, pose, self.corr))
+            parts.append(point_line_residuals(self.tree, pose, self.corr, self.config.kernels))
         if self.targets is not None:
             parts.append(point_target_residuals(self.tree, pose, self.targets))
         dist = np.concatenate([np.linalg.norm(r, axis=1) for _, r in parts]) if parts else np.zeros(0)
@@ -290,8 +292,9 @@ class Problem:
         offset = 0
         tmap = segment_twist_map(self.tree, pose) if parts else None
         if self.corr is not None:
-            world, _ = parts[0]
-            blk = point_line_rows(self.tree, pose, self.corr, world_points=world, twist_map=tmap)
+            world, res = parts[0]
+            blk = point_line_rows(self.tree, pose, self.corr, world_points=world, twist_map=tmap, residual=res,
+                                  kernels=self.config.kernels)
             k = len(self.corr)
             blocks.append(blk._replace(weights=blk.weights * robust[offset:offset + k]))
             offset += k

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.kinematics import KinematicTree, Pose
 
 from .data import Correspondences, PointTargets
@@ -113,13 +114,23 @@ def _cross_columns(n: FloatArray, jac: FloatArray) -> FloatArray:
 
 
 # ------------------------------------------------------------------------------------ data rows
-def point_line_residuals(tree: KinematicTree, pose: Pose, corr: Correspondences) -> tuple[FloatArray, FloatArray]:
+def point_line_residuals(tree: KinematicTree, pose: Pose, corr: Correspondences,
+                         kernels: str = 'numpy') -> tuple[FloatArray, FloatArray]:
     """World points and point-line residual vectors ``X' x n - m`` (eq. 5).
+
+    Args:
+        kernels: ``SolverConfig.kernels``; compiled: one loop
+            (:func:`constrained_mocap_ros.kernels.numba_impl.point_line_residuals`, equal to round-off).
 
     Returns:
         world points (P, 3) in m, residual vectors (P, 3); for unit ``n`` the residual's norm is the
         point-line distance (m).
     """
+    if compiled(kernels):
+        return numba_kernels().point_line_residuals(
+            tree.segment_transforms(pose), np.ascontiguousarray(corr.segments, np.int64),
+            np.ascontiguousarray(corr.points, np.float64), np.ascontiguousarray(corr.lines_n, np.float64),
+            np.ascontiguousarray(corr.lines_m, np.float64))
     world = tree.transform_points(pose, corr.segments, corr.points)
     return world, np.cross(world, corr.lines_n) - corr.lines_m
 
@@ -131,6 +142,8 @@ def point_line_rows(
     *,
     world_points: FloatArray | None = None,
     twist_map: FloatArray | None = None,
+    residual: FloatArray | None = None,
+    kernels: str = 'numpy',
 ) -> RowBlock:
     """Linearised point-line rows (eq. 6-7): ``[n]x J(X') chi = X' x n - m``, three per correspondence.
 
@@ -143,16 +156,25 @@ def point_line_rows(
         corr: the correspondences (unit ``n``; see :func:`.data.clean_correspondences`).
         world_points: the points at ``pose`` if already computed, shape (P, 3).
         twist_map: :func:`segment_twist_map` at ``pose`` if already computed.
+        residual: the residuals ``X' x n - m`` at ``pose`` if already computed (with ``world_points``).
+        kernels: ``SolverConfig.kernels``; compiled: the rows in one loop
+            (:func:`constrained_mocap_ros.kernels.numba_impl.point_line_jacobian`, equal to round-off).
 
     Returns:
         The rows in the factored form ``[n]x G(X') T_s`` (see :class:`RowBlock`).
     """
     if world_points is None:
         world_points = tree.transform_points(pose, corr.segments, corr.points)
+        residual = None
     if twist_map is None:
         twist_map = segment_twist_map(tree, pose)
-    residual = np.cross(world_points, corr.lines_n) - corr.lines_m
-    rows = _cross_columns(corr.lines_n, point_twist_jacobian(world_points))
+    if residual is None:
+        residual = np.cross(world_points, corr.lines_n) - corr.lines_m
+    if compiled(kernels):
+        rows = numba_kernels().point_line_jacobian(np.ascontiguousarray(world_points, np.float64),
+                                                   np.ascontiguousarray(corr.lines_n, np.float64))
+    else:
+        rows = _cross_columns(corr.lines_n, point_twist_jacobian(world_points))
     return RowBlock('point_line', rows, residual, corr.weights, True, corr.segments, twist_map)
 
 

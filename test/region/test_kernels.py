@@ -267,3 +267,31 @@ def test_projection_agrees_with_numpy_for_each_distortion_model(cameras):
         np.testing.assert_allclose(depth, ref.depth, rtol=0, atol=1e-12)
         assert np.array_equal(np.isnan(pix), np.isnan(ref.pixels)) and np.isnan(pix).any()
         np.testing.assert_allclose(pix, ref.pixels, rtol=1e-12, atol=PX_TOL)
+
+
+def test_region_energy_sum_agrees_with_numpy(model, cameras):
+    from constrained_mocap_ros.kernels import numba_kernels
+
+    rng = np.random.default_rng(8)
+    table = build_part_table(model)
+    truth = model.tree.zero_pose()
+    seg_lut = np.full(256, -1, np.int64)
+    seg_lut[: table.n_parts] = table.part_segment
+    checked = 0
+    for cam in cameras:
+        bins = lab_bins(render(model, cam, truth, rng), DensityConfig(), 'numba')
+        dens = ColourDensities(len(model.segments), DensityConfig())
+        wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
+        dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment)
+        crop, (ox, oy) = bins[4:, 2:], (2, 4)
+        for pose in _poses(model, 3, seed=12):
+            wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+            sil = render_silhouette(cam, table, wv, clip_roi=(ox, oy, crop.shape[1], crop.shape[0]), labels_only=True)
+            x0, y0, w, h = sil.roi
+            seg = seg_lut[sil.labels]
+            inside = seg >= 0
+            want = float(dens.clipped_log_ratio(seg[inside], crop[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]).sum())
+            got = numba_kernels().region_log_ratio_sum(sil.labels, seg_lut, crop, x0 - ox, y0 - oy, dens.clipped_ratio_table)
+            assert got == pytest.approx(want, rel=1e-12, abs=1e-9) and inside.sum() > 100
+            checked += 1
+    assert checked == 3 * len(cameras)

@@ -1,4 +1,4 @@
-"""The compiled normal-equation assembly agrees with numpy (constrained_mocap_ros.kernels).
+"""The compiled normal-equation assembly and point-line rows agree with numpy (constrained_mocap_ros.kernels).
 
 Tolerance: the same sums in another order, so H and g agree to 1e-9 relative to their largest
 entry; whole solves from the same start agree to 1e-6 mm at every joint.
@@ -34,6 +34,25 @@ def test_normal_equations_agree_with_numpy(models, name):
     assert np.abs(h0).max() > 0 and np.abs(g0).max() > 0
     np.testing.assert_allclose(h1, h0, rtol=0, atol=1e-9 * np.abs(h0).max())
     np.testing.assert_allclose(g1, g0, rtol=0, atol=1e-9 * np.abs(g0).max())
+
+
+@pytest.mark.parametrize('name', SHIPPED)
+def test_point_line_residuals_and_rows_agree_with_numpy(models, name):
+    from constrained_mocap_ros.solver.rows import point_line_residuals, point_line_rows
+
+    model = models[name]
+    rng = np.random.default_rng(22)
+    truth = consistent_pose(model, rng)
+    corr, _ = observe(model, truth, rng, 300, pixel_noise=0.5)
+    pose = perturbed(model, truth, rng)
+    got, want = {}, {}
+    for kernels, out in (('numba', got), ('numpy', want)):
+        world, res = point_line_residuals(model.tree, pose, corr, kernels)
+        blk = point_line_rows(model.tree, pose, corr, world_points=world, residual=res, kernels=kernels)
+        out.update(world=world, res=res, rows=blk.jacobian, b=blk.residual)
+    assert want['rows'].shape == (len(corr), 3, 6)
+    for key in got:  # the same products and sums (m, 1e-12 m)
+        np.testing.assert_allclose(got[key], want[key], rtol=0, atol=1e-12, err_msg=key)
 
 
 def test_solves_agree_between_kernels(models):
