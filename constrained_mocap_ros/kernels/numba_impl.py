@@ -12,7 +12,7 @@ import numpy as np
 from numba import types as nt
 
 __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
-           'point_line_jacobian', 'point_line_residuals', 'region_log_ratio_sum', 'segment_normal_equations',
+           'density_histograms', 'point_line_jacobian', 'point_line_residuals', 'region_log_ratio_sum', 'segment_normal_equations',
            'silhouette_labels']
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
@@ -711,3 +711,51 @@ def point_line_jacobian(world, lines_n):  # pragma: no cover - compiled
             out[i, 1, c] = n2 * g[0, c] - n0 * g[2, c]
             out[i, 2, c] = n0 * g[1, c] - n1 * g[0, c]
     return out
+
+
+@numba.njit((nt.int64[:, ::1], nt.uint8[:, ::1], nt.float32[:, ::1], nt.int32[:, ::1], nt.int32[:, :], nt.int64,
+             nt.int64, nt.float64, nt.float64), **_JIT)
+def density_histograms(seg_img, inner, dist, nearest_label, bins, n_segments, n_bins, boundary, band):  # pragma: no cover - compiled
+    """Object and background colour histograms of one segmentation: the counting part of
+    ``ColourDensities.update`` (numpy: masks, a gather of the nearest segment and two ``np.bincount``)
+    in two passes, the same integer counts.
+
+    Args:
+        seg_img: shape (h, w), segment per pixel (>= 0 model, -1 background, -2 occluder).
+        inner: shape (h, w), non-zero where the eroded object mask is set.
+        dist: shape (h, w), distance to the nearest object pixel (``cv2.distanceTransformWithLabels``).
+        nearest_label: shape (h, w), its label: the nearest object pixel's rank (1-based) in raster order.
+        bins: shape (h, w), colour bins.
+        n_segments, n_bins: the tables' size is (n_segments + 1, n_bins).
+        boundary, band: background pixels count when ``boundary < dist <= band``.
+
+    Returns:
+        ``(hist1, hist2)``, float64 counts; row ``n_segments`` is left zero (the caller pools it).
+    """
+    h, w = seg_img.shape
+    n_obj = 0
+    for y in range(h):
+        for x in range(w):
+            if seg_img[y, x] >= 0:
+                n_obj += 1
+    obj_seg = np.empty(max(n_obj, 1), np.int64)
+    k = 0
+    for y in range(h):
+        for x in range(w):
+            if seg_img[y, x] >= 0:
+                obj_seg[k] = seg_img[y, x]
+                k += 1
+    hist1 = np.zeros((n_segments + 1, n_bins))
+    hist2 = np.zeros((n_segments + 1, n_bins))
+    for y in range(h):
+        for x in range(w):
+            s = seg_img[y, x]
+            if s >= 0:
+                if inner[y, x] != 0:
+                    hist1[s, bins[y, x]] += 1.0
+            elif s == -1:
+                d = dist[y, x]
+                if d > boundary and d <= band:
+                    j = min(max(nearest_label[y, x] - 1, 0), n_obj - 1)
+                    hist2[obj_seg[j], bins[y, x]] += 1.0
+    return hist1, hist2

@@ -263,7 +263,7 @@ class CameraGroup:
                 dv = _density_view(per_level, cfg.density_level)
                 dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True,
                                                        kernels=cfg.kernels),
-                            self.table.part_segment, dv.scale)
+                            self.table.part_segment, dv.scale, kernels=cfg.kernels)
         return list(self._views), reasons
 
     def forces(self, level: int, seg2world: FloatArray, render: bool, force_cfg: ForceConfig) -> list[CameraForces]:
@@ -353,4 +353,5 @@ class CameraGroup:
         for name, per_level in self._views.items():
             view = _density_view(per_level, cfg.density_level)
             sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True, kernels=cfg.kernels)
-            self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale, trusted=trusted)
+            self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale, trusted=trusted,
+                                        kernels=cfg.kernels)

@@ -208,6 +208,7 @@ class ColourDensities:
         part_segment: npt.NDArray[np.intp],
         scale: float = 1.0,
         trusted: npt.NDArray[np.bool_] | None = None,
+        kernels: str = 'numpy',
     ) -> None:
         """Blend in the histograms of the current segmentation.
 
@@ -222,6 +223,8 @@ class ColourDensities:
             part_segment: shape (P,), segment of each part (``PartTable.part_segment``; -1 occluder).
             scale: resolution of ``bins`` relative to full resolution (band widths scale with it).
             trusted: shape (S,), segments whose densities may be updated (default all).
+            kernels: ``TrackerConfig.kernels``; compiled: the two histograms are counted in one
+                kernel (:func:`constrained_mocap_ros.kernels.numba_impl.density_histograms`, the same counts).
         """
         cfg = self.config
         x0, y0, w, h = silhouette.roi
@@ -252,12 +255,25 @@ class ColourDensities:
         inner = cv2.erode(obj.astype(np.uint8), kernel) > 0
         src = np.where(obj, 0, 1).astype(np.uint8)
         dist, lab = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
+        nb, ns = self.n_bins, self.n_segments
+        if compiled(kernels):
+            hist1, hist2 = numba_kernels().density_histograms(
+                np.ascontiguousarray(seg_img, np.int64), np.ascontiguousarray(inner, np.uint8),
+                np.ascontiguousarray(dist, np.float32), np.ascontiguousarray(lab, np.int32), crop, ns, nb,
+                float(bpx), float(band))
+            self._blend_histograms(hist1, hist2, trusted)
+            return
         zero_idx = np.flatnonzero(obj.ravel())
         nearest = seg_img.ravel()[zero_idx[np.clip(lab.ravel() - 1, 0, zero_idx.shape[0] - 1)]].reshape(obj.shape)
         ring = (seg_img == -1) & (dist > bpx) & (dist <= band)
-        nb, ns = self.n_bins, self.n_segments
         hist1 = np.bincount(seg_img[inner] * nb + crop[inner], minlength=(ns + 1) * nb).astype(np.float64).reshape(ns + 1, nb)
         hist2 = np.bincount(nearest[ring] * nb + crop[ring], minlength=(ns + 1) * nb).astype(np.float64).reshape(ns + 1, nb)
+        self._blend_histograms(hist1, hist2, trusted)
+
+    def _blend_histograms(self, hist1: FloatArray, hist2: FloatArray, trusted: npt.NDArray[np.bool_] | None) -> None:
+        """Pool the segments' histograms into row S and blend both into the densities."""
+        cfg = self.config
+        ns = self.n_segments
         hist1[ns] = hist1[:ns].sum(axis=0)
         hist2[ns] = hist2[:ns].sum(axis=0)
         if hist1[ns].sum() < cfg.min_segment_pixels or hist2[ns].sum() < cfg.min_segment_pixels:

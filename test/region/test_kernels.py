@@ -295,3 +295,27 @@ def test_region_energy_sum_agrees_with_numpy(model, cameras):
             assert got == pytest.approx(want, rel=1e-12, abs=1e-9) and inside.sum() > 100
             checked += 1
     assert checked == 3 * len(cameras)
+
+
+def test_density_update_counts_agree_with_numpy(model, cameras):
+    # The same integer counts, so the same tables; with an occluder part, a trusted subset,
+    # a crop offset and a half-resolution scale (narrower band).
+    table = build_part_table(model)
+    rng = np.random.default_rng(9)
+    truth = model.tree.zero_pose()
+    updated = 0
+    for cam in cameras:
+        bins = lab_bins(render(model, cam, truth, rng), DensityConfig(), 'numba')
+        dens = {k: ColourDensities(len(model.segments), DensityConfig()) for k in ('numpy', 'numba')}
+        part_segment = table.part_segment.copy()
+        part_segment[-1] = -1  # the last part counts as an occluder: neither object nor background
+        for i, pose in enumerate([truth, *_poses(model, 3, seed=13)]):
+            wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
+            sil = render_silhouette(cam, table, wv, labels_only=True)
+            trusted = None if i < 2 else np.array([True, False, True])
+            for kernels, d in dens.items():
+                d.update(bins[3:, 1:], (1, 3), sil, part_segment, 1.0 if i != 3 else 0.5, trusted=trusted, kernels=kernels)
+            assert dens['numba'].updates == dens['numpy'].updates
+            np.testing.assert_array_equal(dens['numba'].clipped_ratio_table, dens['numpy'].clipped_ratio_table)
+            updated += dens['numpy'].updates > 0
+    assert updated == 4 * len(cameras)
