@@ -13,7 +13,7 @@ from numba import types as nt
 
 __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
            'density_histograms', 'point_line_jacobian', 'point_line_residuals', 'region_log_ratio_sum', 'segment_normal_equations',
-           'silhouette_labels']
+           'silhouette_labels', 'transform_points']
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
 _F1, _F2, _F3 = nt.float64[::1], nt.float64[:, ::1], nt.float64[:, :, ::1]
@@ -759,3 +759,26 @@ def density_histograms(seg_img, inner, dist, nearest_label, bins, n_segments, n_
                     j = min(max(nearest_label[y, x] - 1, 0), n_obj - 1)
                     hist2[obj_seg[j], bins[y, x]] += 1.0
     return hist1, hist2
+
+
+@numba.njit((_F3, _I1, _F2), **_JIT)
+def transform_points(seg2world, segments, points):  # pragma: no cover - compiled
+    """``R_s x + t_s`` of every point: ``KinematicTree.transform_points`` / the einsum of
+    ``CameraGroup.forces`` (numpy) in one loop, no (P, 3, 3) gather.
+
+    Args:
+        seg2world: shape (S, 4, 4), segment motions.
+        segments: shape (P,), segment of every point.
+        points: shape (P, 3), reference points (m).
+
+    Returns:
+        shape (P, 3), world points (m).
+    """
+    k = points.shape[0]
+    out = np.empty((k, 3))
+    for i in range(k):
+        s = segments[i]
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        for r in range(3):
+            out[i, r] = seg2world[s, r, 0] * px + seg2world[s, r, 1] * py + seg2world[s, r, 2] * pz + seg2world[s, r, 3]
+    return out

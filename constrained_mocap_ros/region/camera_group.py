@@ -293,6 +293,11 @@ class CameraGroup:
                 sil = render_silhouette(view.camera, self.table, verts, spacing_px=spacing, clip_roi=view.crop,
                                         kernels=self.settings.kernels)
                 self._cached[key] = sil
+            elif compiled(self.settings.kernels):
+                world = numba_kernels().transform_points(
+                    np.ascontiguousarray(seg2world, np.float64), np.ascontiguousarray(sil.segments, np.int64),
+                    np.ascontiguousarray(sil.ref_points, np.float64))
+                sil = replace(sil, points=project_vertices(view.camera, world, self.settings.kernels)[0])
             else:
                 world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]
                 sil = replace(sil, points=project_vertices(view.camera, world, self.settings.kernels)[0])

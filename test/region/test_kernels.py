@@ -319,3 +319,15 @@ def test_density_update_counts_agree_with_numpy(model, cameras):
             np.testing.assert_array_equal(dens['numba'].clipped_ratio_table, dens['numpy'].clipped_ratio_table)
             updated += dens['numpy'].updates > 0
     assert updated == 4 * len(cameras)
+
+
+def test_point_transform_agrees_with_the_tree(model):
+    from constrained_mocap_ros.kernels import numba_kernels
+
+    rng = np.random.default_rng(14)
+    for pose in _poses(model, 3, seed=15):
+        seg = rng.integers(0, len(model.segments), 200)
+        pts = rng.normal(0, 0.3, (200, 3))
+        want = model.tree.transform_points(pose, seg, pts)
+        got = numba_kernels().transform_points(model.tree.segment_transforms(pose), seg.astype(np.int64), pts)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
