@@ -443,9 +443,10 @@ def _fill_grown_convex(labels, hx, hy, m, value, grow, xl, xr):  # pragma: no co
     ``(hx, hy)[:m]`` grown by the L1 ball of radius ``grow`` (px).
 
     The grown polygon is the Minkowski sum with the diamond ``|dx| + |dy| <= grow`` (their edges
-    merged by angle; ``(hx, hy)`` must be in positive shoelace order, as :func:`_wrapped_hull` gives). An 8-connected line covers the pixels within L1 distance 0.5 of
-    it, so ``grow`` 0.5 is the region OpenCV's ``fillConvexPoly(LINE_8)`` paints (its outline plus the
-    inside). ``xl``, ``xr`` are scratch rows (size >= labels' height).
+    merged by angle; ``(hx, hy)`` must be in positive shoelace order, as :func:`_wrapped_hull` gives
+    it). An 8-connected line covers the pixels within L1 distance 0.5 of it, so ``grow`` 0.5 is
+    about the region OpenCV's ``fillConvexPoly(LINE_8)`` paints (its outline plus the inside; ~2 % of
+    a silhouette's pixels differ, all on outlines). ``xl``, ``xr`` are scratch rows (size >= labels' height).
     """
     h, w = labels.shape
     # Minkowski sum of the polygon (positive orientation) and the diamond: merge their edges by

@@ -329,7 +329,7 @@ def _render_compiled(camera: object, table: PartTable, pix: FloatArray, depth: F
     (:func:`.kernels.numba_impl.contour_samples`). The same ROI, painter's order, hulls and contour
     rule as the OpenCV reference; the fill is the kernel's own (every pixel whose centre is within
     L1 distance :data:`FILL_GROW_PX` of the hull, which is what ``fillConvexPoly(LINE_8)`` paints up to
-    pixels on the outline: ~1.5 % of the area differs, all on part outlines; test/region/test_kernels.py).
+    pixels on the outline: ~2 % of the area differs, all on part outlines; test/region/test_kernels.py).
     """
     if clip_roi is None:
         box = (0, 0, int(camera.width), int(camera.height))
@@ -378,9 +378,10 @@ def render_silhouette(
         margin_px: ROI margin around the projected model (px).
         clip_roi: optional ``(x0, y0, w, h)`` the ROI is clipped to (the frame's crop).
         labels_only: fill the label image only, no contour samples (for region energies).
-        kernels: ``TrackerConfig.kernels``; the projection and the contour sampling and
-            visibility test run as the compiled :func:`.kernels.numba_impl.project_points` and
-            :func:`.kernels.numba_impl.contour_samples` unless it resolves to ``'numpy'``.
+        kernels: ``TrackerConfig.kernels``; the projection, the hulls and fill, and the contour
+            sampling and visibility test run as the compiled :func:`.kernels.numba_impl.project_points`,
+            :func:`.kernels.numba_impl.silhouette_labels` and :func:`.kernels.numba_impl.contour_samples`
+            (:func:`_render_compiled`) unless it resolves to ``'numpy'`` (OpenCV's hulls and fill).
 
     Returns:
         The silhouette; empty (no points, zero area) when no part is fully in front of the camera
