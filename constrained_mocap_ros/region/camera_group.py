@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from constrained_mocap_ros.camera import Camera
-from constrained_mocap_ros.kernels import compiled
+from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
@@ -176,6 +176,7 @@ class CameraGroup:
         compiled(settings.kernels)
         self._seg_lut = np.full(256, -1, np.intp)
         self._seg_lut[: table.n_parts] = table.part_segment
+        self._seg_lut_i64 = self._seg_lut.astype(np.int64)
 
     @property
     def names(self) -> list[str]:
@@ -266,7 +267,7 @@ class CameraGroup:
                 dv = _density_view(per_level, cfg.density_level)
                 dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True,
                                                        kernels=cfg.kernels),
-                            self.table.part_segment, dv.scale)
+                            self.table.part_segment, dv.scale, kernels=cfg.kernels)
         return list(self._views), reasons
 
     def forces(self, level: int, seg2world: FloatArray, render: bool, force_cfg: ForceConfig) -> list[CameraForces]:
@@ -296,6 +297,11 @@ class CameraGroup:
                 sil = render_silhouette(view.camera, self.table, verts, spacing_px=spacing, clip_roi=view.crop,
                                         kernels=self.settings.kernels)
                 self._cached[key] = sil
+            elif compiled(self.settings.kernels):
+                world = numba_kernels().transform_points(
+                    np.ascontiguousarray(seg2world, np.float64), np.ascontiguousarray(sil.segments, np.int64),
+                    np.ascontiguousarray(sil.ref_points, np.float64))
+                sil = replace(sil, points=project_vertices(view.camera, world, self.settings.kernels)[0])
             else:
                 world = np.einsum('pij,pj->pi', seg2world[sil.segments, :3, :3], sil.ref_points) + seg2world[sil.segments, :3, 3]
                 sil = replace(sil, points=project_vertices(view.camera, world, self.settings.kernels)[0])
@@ -334,6 +340,10 @@ class CameraGroup:
                 continue
             x0, y0, w, h = sil.roi
             ox, oy = view.origin
+            if compiled(self.settings.kernels):
+                total += numba_kernels().region_log_ratio_sum(
+                    sil.labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, dens.clipped_ratio_table)
+                continue
             seg = self._seg_lut[sil.labels]
             inside = seg >= 0
             b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]
@@ -352,4 +362,5 @@ class CameraGroup:
         for name, per_level in self._views.items():
             view = _density_view(per_level, cfg.density_level)
             sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True, kernels=cfg.kernels)
-            self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale, trusted=trusted)
+            self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale, trusted=trusted,
+                                        kernels=cfg.kernels)
