@@ -17,8 +17,8 @@ tracker:
     finest_level: 0
     # CIELab a/b bins.
     density_bins: 16
-    # CIELab L bins.
-    l_bins: 8
+    # CIELab L bins. 16, as many as a and b get: a JPEG (4:2:0) carries a and b at half the image's resolution, so along a contour only L is sharp; with 8 L bins the force split relied on the blurred chroma (320x240 JPEG 90, cyclist at the true pose: mean |shift| 1.05 px; 0.70 px with 4:4:4 chroma; 0.91 px with 16 L bins).
+    l_bins: 16
     # weight of the newest frame in the colour densities, (0, 1].
     forgetting: 0.3
     # background band width (px at ``reference_focal_px``, full resolution).

@@ -38,7 +38,10 @@ class TrackerConfig:
             are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the
             residual are then in that level's pixels.
         density_bins: CIELab a/b bins.
-        l_bins: CIELab L bins.
+        l_bins: CIELab L bins. 16, as many as a and b get: a JPEG (4:2:0) carries a and b at half
+            the image's resolution, so along a contour only L is sharp; with 8 L bins the force
+            split relied on the blurred chroma (320x240 JPEG 90, cyclist at the true pose: mean
+            |shift| 1.05 px; 0.70 px with 4:4:4 chroma; 0.91 px with 16 L bins).
         forgetting: weight of the newest frame in the colour densities, (0, 1].
         band_px: background band width (px at ``reference_focal_px``, full resolution).
         density_level: pyramid level the colour densities are estimated at (clipped to the levels).
@@ -137,7 +140,7 @@ class TrackerConfig:
     pyramid_levels: int = 1
     finest_level: int = 0
     density_bins: int = 16
-    l_bins: int = 8
+    l_bins: int = 16
     forgetting: float = 0.3
     band_px: int = 20
     density_level: int = 0

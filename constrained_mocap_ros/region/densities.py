@@ -12,8 +12,10 @@ per segment too, from the band of background pixels nearest to that segment.
   behind the head is a small share of the band (floor dominates), so skin looked like object and
   the head contour was pushed outward at the true pose (mean |force| ~3 px). With the band split by
   nearest segment (one ``cv2.distanceTransformWithLabels``), the head's p2 is the wall behind it.
-* Light changes and hard shadows mostly change CIELab lightness L, little the chroma (a, b): L gets
-  fewer bins than a and b (``l_bins``), histograms are smoothed, and both densities forget the past
+* Light changes and hard shadows mostly change CIELab lightness L, little the chroma (a, b); but a
+  JPEG (4:2:0) carries a and b at half the image's resolution, so at a contour only L is sharp. L
+  gets as many bins as a and b (``l_bins`` 16: fewer made the force split lean on the blurred
+  chroma, which cost most at 320x240), histograms are smoothed, and both densities forget the past
   exponentially (``forgetting`` = weight of the newest frame) so slow light changes are followed.
   Shadowed background is also present in the band after a frame or two, so it becomes background.
 
@@ -50,7 +52,8 @@ class DensityConfig:
 
     Attributes:
         density_bins: bins per chroma channel (a, b) of CIELab.
-        l_bins: bins of the lightness channel L (fewer: robust to shadows / light changes).
+        l_bins: bins of the lightness channel L (as many as a and b: only L is at full resolution
+            in a 4:2:0 JPEG; see ``TrackerConfig.l_bins``).
         forgetting: weight of the newest frame's histogram in the running density, in (0, 1].
         band_px: width of the background band around the silhouette (px, at full resolution).
         boundary_px: pixels next to the contour left out of both regions (px).
@@ -60,7 +63,7 @@ class DensityConfig:
     """
 
     density_bins: int = 16
-    l_bins: int = 8
+    l_bins: int = 16
     forgetting: float = 0.3
     band_px: int = 20
     boundary_px: int = 2
