@@ -55,7 +55,7 @@ def wait_for_receipts(receive_log: Path, wanted: Mapping[str, int], *, timeout: 
         if receive_log.exists():
             for line in receive_log.read_text(encoding='utf-8').splitlines():
                 parts = line.split()
-                if len(parts) == 4 and parts[0] == 'R':
+                if len(parts) >= 4 and parts[0] == 'R':
                     counts[parts[2]] = counts.get(parts[2], 0) + 1
         done = all(counts.get(topic, 0) >= n for topic, n in wanted.items())
         if done or time.monotonic() > deadline or any(p.poll() is not None for p in procs):

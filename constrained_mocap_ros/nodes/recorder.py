@@ -36,9 +36,16 @@ Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.R
         come. A recorder killed with SIGKILL loses at most about this much; its sqlite3 bag opens
         as it is, its MCAP bag after ``constrained-mocap reindex BAG`` (bag.crash_safe; checkpoints
         do not fsync, so a power cut can lose more). Default 1.0.
-    receive_log (str): File appended to without buffering (it survives SIGKILL): ``R receive_ns topic n``
-        per received message (system clock, the n-th of its topic) and ``C done_ns durable`` per
-        checkpoint (messages durable in the bag); tells delivery from recording. Default '' (none).
+    receive_log (str): File appended to without buffering (it survives SIGKILL): ``R receive_ns topic n crc32``
+        per received message (system clock, the n-th of its topic, CRC-32 of its serialized bytes),
+        ``C done_ns durable`` per checkpoint (messages durable in the bag) and ``L ns topic total``
+        per transport loss; tells delivery from recording. Default '' (none).
+    diagnostics_period (float, s): Period of the ``recorder`` status on /diagnostics. Default 1.0.
+
+Messages lost in transport: a publisher's history overwrote them before this process took them
+(a recorder starved of CPU for longer than the publisher's depth covers). The middleware reports
+them (the subscription's ``message_lost`` event); they are counted per topic, logged, written to
+the receive_log, and reported on /diagnostics (WARN) and in the closing summary, never silent.
 """
 
 from __future__ import annotations
@@ -47,13 +54,17 @@ import os
 import queue
 import threading
 import time
+import zlib
 from pathlib import Path
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from constrained_mocap_ros.bag.topics import ROS_DIAGNOSTICS_TOPIC
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns, message_stamp_ns, stamp_layout
 from constrained_mocap_ros.nodes.common import (
     NodeError,
@@ -64,7 +75,9 @@ from constrained_mocap_ros.nodes.common import (
     qos_to_rosbags,
     run_node,
 )
+from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.node_configs import RecorderConfig
+from constrained_mocap_ros.pipeline.results import serialized
 
 __all__ = ['Recorder', 'main']
 
@@ -106,6 +119,8 @@ class _BagThread:
         self._typestore = typestore
         self._conns: dict[str, Any] = {}
         self._error: BaseException | None = None
+        #: Messages durable in the bag at the last checkpoint (read by the diagnostics).
+        self.durable = 0
         opened = threading.Event()
 
         def run() -> None:
@@ -125,8 +140,9 @@ class _BagThread:
                 nonlocal last_checkpoint, dirty
                 checkpoint(writer)  # a kill -9 from here on loses only what comes after (bag.crash_safe)
                 last_checkpoint, dirty = time.monotonic(), False
+                self.durable = sum(writer.counts.values())
                 if receive_log is not None:
-                    receive_log.line(f'C {time.time_ns()} {sum(writer.counts.values())}')
+                    receive_log.line(f'C {time.time_ns()} {self.durable}')
 
             try:
                 while True:
@@ -195,6 +211,7 @@ class Recorder(Node):
         self.log_time = cfg.log_time
         self._node_clock_topics = set(cfg.node_clock_topics)
         period = cfg.discovery_period
+        self._flush_period = cfg.flush_period
         if not self.output:
             raise NodeError('recorder: parameter output is empty; pass --ros-args -p output:=DIR')
         if not topics:
@@ -224,8 +241,14 @@ class Recorder(Node):
         #: (bag topic, bytes) received before the first header stamp.
         self._held: list[tuple[str, bytes]] = []
         self._closed = False
+        #: Messages received per recorded topic.
         self.counts: dict[str, int] = {}
-        self.create_timer(float(period), self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        #: Messages the middleware reported lost before this process took them, per topic.
+        self.lost: dict[str, int] = {}
+        self._pub_diag = self.create_publisher(DiagnosticArray, ROS_DIAGNOSTICS_TOPIC, 10)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(period), self._discover, clock=steady)
+        self.create_timer(cfg.diagnostics_period, self._publish_diagnostics, clock=steady)
         self._discover()
 
     # ------------------------------------------------------------------ discovery
@@ -272,7 +295,9 @@ class Recorder(Node):
                         self._stamped[topic] = layout
                     callback = self._callback(topic)
             self.counts[topic] = 0
-            self._subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+            self.lost[topic] = 0
+            events = SubscriptionEventCallbacks(message_lost=self._lost_callback(topic))
+            self._subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True, event_callbacks=events)
             self.get_logger().info(f'recording {topic} ({msgtype})')
 
     @property
@@ -281,11 +306,45 @@ class Recorder(Node):
         return all(topic in self._subs for topic in self._wanted)
 
     # ------------------------------------------------------------------ writing
-    def _log_receive(self, topic: str) -> None:
+    def _log_receive(self, topic: str, raw: bytes) -> None:
         """The ``receive_log`` line of a message of ``topic`` arriving now (caller holds the lock)."""
         if self._receive_log is not None:
             n = self._received[topic] = self._received.get(topic, 0) + 1
-            self._receive_log.line(f'R {time.time_ns()} {topic} {n}')
+            self._receive_log.line(f'R {time.time_ns()} {topic} {n} {zlib.crc32(raw)}')
+
+    def _lost_callback(self, topic: str) -> Any:
+        def lost(info: Any) -> None:
+            change = int(info.total_count_change)
+            if change <= 0:
+                return
+            with self._lock:
+                self.lost[topic] = self.lost.get(topic, 0) + change
+                total = self.lost[topic]
+                if self._receive_log is not None and not self._closed:
+                    self._receive_log.line(f'L {time.time_ns()} {topic} {total}')
+            self.get_logger().warning(
+                f'{topic}: {change} messages lost in transport before the recorder took them ({total} so far); '
+                'the publisher\'s history overwrote them while this process was behind')
+
+        return lost
+
+    def _publish_diagnostics(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            counts, lost = dict(self.counts), dict(self.lost)
+        values = {'durable': str(self._writer.durable), 'flush_period_s': str(self._flush_period)}
+        for topic in counts:
+            values[f'received {topic}'] = str(counts[topic])
+            values[f'lost {topic}'] = str(lost.get(topic, 0))
+        total_lost = sum(lost.values())
+        if total_lost:
+            worst = ', '.join(f'{t}: {n}' for t, n in lost.items() if n)
+            level, message = diag.WARN, f'{total_lost} messages lost in transport ({worst})'
+        else:
+            level, message = diag.OK, f'recording {len(counts)} of {len(self._wanted)} topics'
+        status = diag.diagnostic_status(level, 'recorder', message, 'constrained_mocap_ros', values)
+        self._pub_diag.publish(serialized(diag.diagnostic_array(self.get_clock().now().nanoseconds, [status])))
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -330,7 +389,7 @@ class Recorder(Node):
             with self._lock:
                 if self._closed:
                     return
-                self._log_receive(topic)
+                self._log_receive(topic, raw)
                 conn = self._connections[topic]
                 self._write(conn, raw, self._log_time(conn, raw))
                 self.counts[topic] += 1
@@ -348,7 +407,7 @@ class Recorder(Node):
             with self._lock:
                 if self._closed:
                     return
-                self._log_receive(topic)
+                self._log_receive(topic, raw)
                 self.counts[topic] += 1
                 pending = self._tf_pending.get(output)
                 if pending is not None and pending[0] != stamp:
@@ -386,7 +445,10 @@ class Recorder(Node):
             if self._receive_log is not None:
                 self._receive_log.close()
         total = sum(self.counts.values())
-        closing_logger(self).info(f'wrote {total} messages to {self.output}: {self.counts}')
+        log = closing_logger(self)
+        log.info(f'wrote {total} messages to {self.output}: {self.counts}')
+        if any(self.lost.values()):
+            log.warning(f'lost in transport before the recorder took them: {self.lost}')
 
 
 def main(args: list[str] | None = None) -> None:

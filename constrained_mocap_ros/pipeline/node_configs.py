@@ -244,9 +244,12 @@ class RecorderConfig:
         flush_period: Checkpoint interval of the bag (s): at most this much is lost when the
             recorder is killed (see bag.crash_safe).
         receive_log: File the recorder appends to, unbuffered (it survives a kill -9): one line
-            per received message (``R receive_ns topic n``, the n-th of its topic) and one per
-            checkpoint (``C done_ns messages_durable``); tells delivery (when messages arrived)
-            from recording (what was durable when). '' = none.
+            per received message (``R receive_ns topic n crc32``, the n-th of its topic and the
+            CRC-32 of its serialized bytes), one per checkpoint (``C done_ns messages_durable``) and
+            one per transport loss the middleware reported (``L ns topic total_lost``); tells delivery
+            (what arrived when) from recording (what was durable when). '' = none.
+        diagnostics_period: Period of the recorder's /diagnostics status (s): messages received,
+            written and lost in transport per topic.
     """
 
     output: str = ''
@@ -261,6 +264,7 @@ class RecorderConfig:
     discovery_period: float = dataclasses.field(default=0.1, metadata=_range(0.01, 10.0))
     flush_period: float = dataclasses.field(default=1.0, metadata=_range(0.05, 60.0))
     receive_log: str = ''
+    diagnostics_period: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
 
     def __post_init__(self) -> None:
         check_field_values(self, what='recorder')

@@ -3,8 +3,12 @@
 The recorder checkpoints every ``flush_period`` s; after SIGKILL at a random moment the bag opens
 with rosbags (MCAP after ``constrained-mocap reindex``) and holds, without a gap, every message the
 recorder *received* up to at most the last second before the kill. What the recorder received and
-when comes from its ``receive_log`` (one unbuffered line per message as its callback runs, and one per
-checkpoint; it survives the kill), so the bound is on recording: received -> durable. The time from
+when comes from its ``receive_log`` (one unbuffered line per message as its callback runs, with the
+CRC-32 of its bytes, one per checkpoint, one per transport loss; it survives the kill), so the bound is
+on recording: received -> durable. Messages the recorder never received (a publisher's history
+overwrote them while the recorder process was starved: the floor run of CI on 2026-12-23 had
+publisher indices 27..53, 64, 69, 70 in the bag) are not recording losses, but they must not be silent:
+the middleware's message_lost event reports them, and the recorder logs and counts them. The time from
 sending to the callback (``Killed.delivery_s``) is measured apart from it: with a second subscriber
 process as witness (``record_and_kill(witness_log=...)``, joint_witness.py), the late arrivals seen on
 a loaded machine (up to 3 s) were the recorder process's callbacks running late, while DDS had
@@ -17,8 +21,9 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import numpy as np
 import pytest
@@ -49,12 +54,18 @@ class Killed(NamedTuple):
             counter, stamp = its wall time at sending.
         received_ns: the recorder's receive times of its 1st, 2nd, ... message (receive_log).
         checkpoints: ``(wall ns, messages durable)`` of each checkpoint (receive_log).
+        received_crc: CRC-32 of the bytes of its 1st, 2nd, ... message (receive_log).
+        row_crc: CRC-32 of the bytes of each message in the bag.
+        lost_in_transport: messages the middleware reported lost before the recorder took them.
     """
 
     killed_ns: int
     rows: list[tuple[int, int]]
     received_ns: list[int]
     checkpoints: list[tuple[int, int]]
+    received_crc: Sequence[int] = ()
+    row_crc: Sequence[int] = ()
+    lost_in_transport: int = 0
 
     @property
     def recorder_lost_s(self) -> float:
@@ -80,17 +91,50 @@ class Killed(NamedTuple):
         return [(b - a) / 1e9 for a, b in zip(times, times[1:])]
 
 
-def _read_receive_log(path: Path) -> tuple[list[int], list[tuple[int, int]]]:
-    received, checkpoints = [], []
+class ReceiveLog(NamedTuple):
+    """The recorder's receive_log: receive times and CRC-32s in order, checkpoints, transport losses."""
+
+    received_ns: list[int]
+    crc: list[int]
+    checkpoints: list[tuple[int, int]]
+    lost: int
+
+
+def read_receive_log(path: Path) -> ReceiveLog:
+    received, crc, checkpoints, lost = [], [], [], 0
     for line in path.read_text(encoding='utf-8').splitlines():
         parts = line.split()
-        if len(parts) == 4 and parts[0] == 'R' and parts[2] == TOPIC:
+        if len(parts) == 5 and parts[0] == 'R' and parts[2] == TOPIC:
             assert int(parts[3]) == len(received) + 1, f'receive_log out of sequence: {line!r}'
             received.append(int(parts[1]))
+            crc.append(int(parts[4]))
         elif len(parts) == 3 and parts[0] == 'C':
             checkpoints.append((int(parts[1]), int(parts[2])))
+        elif len(parts) == 4 and parts[0] == 'L' and parts[2] == TOPIC:
+            lost = max(lost, int(parts[3]))
         # A line cut by the kill can only be the last one; it is ignored.
-    return received, checkpoints
+    return ReceiveLog(received, crc, checkpoints, lost)
+
+
+def read_bag_messages(out: Path, topic: str) -> list:
+    """The messages of ``topic`` in the bag, deserialised, in bag order."""
+    ts = typestore()
+    with Reader(out) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [ts.deserialize_cdr(raw, conn.msgtype) for conn, _, raw in reader.messages(connections=conns)]
+
+
+def read_bag_rows_of(out: Path, topic: str = TOPIC) -> tuple[list[tuple[int, int]], list[int]]:
+    """``(publisher index, header stamp ns)`` and the CRC-32 of every message of ``topic`` in the bag, in bag order."""
+    ts = typestore()
+    rows, crc = [], []
+    with Reader(out) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = ts.deserialize_cdr(raw, conn.msgtype)
+            rows.append((int(msg.position[0]), msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec))
+            crc.append(zlib.crc32(raw))
+    return rows, crc
 
 
 def record_and_kill(out: Path, storage: str, kill_after_s: float, env: dict[str, str],
@@ -129,14 +173,9 @@ def record_and_kill(out: Path, storage: str, kill_after_s: float, env: dict[str,
     assert storage_file.exists()
     subprocess.run([sys.executable, '-m', 'constrained_mocap_ros', 'reindex', str(out)], env=env, check=True,
                    capture_output=True, text=True, timeout=60)
-    ts = typestore()
-    rows = []
-    with Reader(out) as reader:
-        for conn, _, raw in reader.messages():
-            msg = ts.deserialize_cdr(raw, conn.msgtype)
-            rows.append((int(msg.position[0]), msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec))
-    received, checkpoints = _read_receive_log(log)
-    return Killed(killed_ns, rows, received, checkpoints)
+    rows, row_crc = read_bag_rows_of(out)
+    got = read_receive_log(log)
+    return Killed(killed_ns, rows, got.received_ns, got.checkpoints, got.crc, row_crc, got.lost)
 
 
 def test_the_loss_measure_charges_the_recorder_only_with_what_it_received() -> None:
@@ -166,12 +205,61 @@ def test_a_recorder_killed_with_sigkill_keeps_all_it_received_but_the_last_secon
     finally:
         Path(env['FASTRTPS_DEFAULT_PROFILES_FILE']).unlink(missing_ok=True)
     assert killed.rows, 'nothing recorded'
+    # The bag holds exactly what the recorder received, in order, up to a point: no gap, no duplicate.
+    assert list(killed.row_crc) == list(killed.received_crc[:len(killed.rows)])
     indices = [i for i, _ in killed.rows]
-    assert indices == list(range(indices[0], indices[0] + len(indices)))  # no gap, no duplicate
-    assert len(killed.received_ns) >= len(killed.rows)  # the bag holds only what the recorder received
+    if indices != list(range(indices[0], indices[0] + len(indices))):
+        # Never received (see the module docstring): allowed only when the middleware said so.
+        assert killed.lost_in_transport > 0, (
+            f'publisher indices with a gap and no loss reported: {indices}; received {len(killed.received_ns)}, '
+            f'max delivery {max(killed.delivery_s):.2f} s')
     # The checkpoint when the topic was added (no message yet), then at least one with messages.
     assert len(killed.checkpoints) >= 2 and killed.checkpoints[0][1] == 0 and killed.checkpoints[-1][1] > 0
     # The bound is on the recorder: delivery delays (reliable stream held back) are not in it.
     assert killed.recorder_lost_s < RECORDER_LOSS_BOUND_S, (
         f'{killed.recorder_lost_s:.2f} s of received messages lost (max checkpoint gap '
         f'{max(killed.checkpoint_gaps_s):.2f} s, max delivery {max(killed.delivery_s):.2f} s)')
+
+
+def test_messages_lost_in_transport_are_reported_not_silent(tmp_path: Path, ros_env) -> None:
+    """A recorder stopped (SIGSTOP) longer than the publisher's history covers misses messages: it says so."""
+    from constrained_mocap_ros.pipeline.diagnostics import WARN
+    from constrained_mocap_ros.tools.run import node_environment
+    from node_procs import wait_for_receipts
+
+    env = node_environment(ros_env)
+    out, log = tmp_path / 'out', tmp_path / 'out.receive_log'
+    recorder = subprocess.Popen(
+        [sys.executable, '-m', 'constrained_mocap_ros.nodes.recorder', '--ros-args', '-p', f'output:={out}',
+         '-p', f"topics:=['{TOPIC}', '/diagnostics']", '-p', 'diagnostics_period:=0.2', '-p', f'receive_log:={log}'],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    publisher = subprocess.Popen([sys.executable, str(PUBLISHER), str(RATE_HZ)], env=env,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        before = wait_for_receipts(log, {TOPIC: 20}, procs=[recorder, publisher]).get(TOPIC, 0)
+        assert before >= 20, 'the recorder received nothing'
+        # The publisher keeps 100 messages (2 s at 50 Hz); 5 s stopped loses at least 3 s of them.
+        recorder.send_signal(signal.SIGSTOP)
+        time.sleep(5.0)
+        recorder.send_signal(signal.SIGCONT)
+        wait_for_receipts(log, {TOPIC: before + 150}, timeout=60, procs=[recorder, publisher])
+        time.sleep(1.0)  # at least one more diagnostics period after the loss was reported
+    finally:
+        recorder.send_signal(signal.SIGCONT)
+        stop_node(publisher, timeout=10)
+        output = stop_node(recorder, timeout=20)
+        Path(env['FASTRTPS_DEFAULT_PROFILES_FILE']).unlink(missing_ok=True)
+    assert recorder.returncode == 0, output
+    got = read_receive_log(log)
+    rows, row_crc = read_bag_rows_of(out, TOPIC)
+    assert row_crc == got.crc  # closed cleanly: everything received is in the bag, in order
+    indices = [i for i, _ in rows]
+    missing = indices[-1] - indices[0] + 1 - len(indices)
+    assert missing > 0, 'the stop lost nothing: the test did not test anything'
+    assert got.lost > 0, f'{missing} messages never arrived, no loss reported'
+    assert 'lost in transport' in output and TOPIC in output
+    statuses = [s for msg in read_bag_messages(out, '/diagnostics') for s in msg.status if s.name == 'recorder']
+    warned = [s for s in statuses if s.level == WARN]
+    assert warned and 'lost in transport' in warned[-1].message
+    values = {kv.key: kv.value for kv in warned[-1].values}
+    assert int(values[f'lost {TOPIC}']) > 0
