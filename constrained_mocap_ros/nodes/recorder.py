@@ -40,12 +40,14 @@ Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.R
         per received message (system clock, the n-th of its topic, CRC-32 of its serialized bytes),
         ``C done_ns durable`` per checkpoint (messages durable in the bag) and ``L ns topic total``
         per transport loss; tells delivery from recording. Default '' (none).
-    diagnostics_period (float, s): Period of the ``recorder`` status on /diagnostics. Default 1.0.
+    diagnostics_period (float, s): Period of the ``recorder`` status on /diagnostics (published once
+        messages were lost in transport). Default 1.0.
 
 Messages lost in transport: a publisher's history overwrote them before this process took them
 (a recorder starved of CPU for longer than the publisher's depth covers). The middleware reports
 them (the subscription's ``message_lost`` event); they are counted per topic, logged, written to
-the receive_log, and reported on /diagnostics (WARN) and in the closing summary, never silent.
+the receive_log, and reported on /diagnostics (a WARN ``recorder`` status every ``diagnostics_period``
+once something was lost; nothing before) and in the closing summary, never silent.
 """
 
 from __future__ import annotations
@@ -338,12 +340,13 @@ class Recorder(Node):
             values[f'received {topic}'] = str(counts[topic])
             values[f'lost {topic}'] = str(lost.get(topic, 0))
         total_lost = sum(lost.values())
-        if total_lost:
-            worst = ', '.join(f'{t}: {n}' for t, n in lost.items() if n)
-            level, message = diag.WARN, f'{total_lost} messages lost in transport ({worst})'
-        else:
-            level, message = diag.OK, f'recording {len(counts)} of {len(self._wanted)} topics'
-        status = diag.diagnostic_status(level, 'recorder', message, 'constrained_mocap_ros', values)
+        if not total_lost:
+            # Nothing to report: the recorder's own status would be recorded amid the topics it records
+            # (a latched burst, a node's diagnostics); it appears once something was lost.
+            return
+        worst = ', '.join(f'{t}: {n}' for t, n in lost.items() if n)
+        message = f'{total_lost} messages lost in transport ({worst})'
+        status = diag.diagnostic_status(diag.WARN, 'recorder', message, 'constrained_mocap_ros', values)
         self._pub_diag.publish(serialized(diag.diagnostic_array(self.get_clock().now().nanoseconds, [status])))
 
     def _now_ns(self) -> int:

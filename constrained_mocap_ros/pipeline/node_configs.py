@@ -248,8 +248,8 @@ class RecorderConfig:
             CRC-32 of its serialized bytes), one per checkpoint (``C done_ns messages_durable``) and
             one per transport loss the middleware reported (``L ns topic total_lost``); tells delivery
             (what arrived when) from recording (what was durable when). '' = none.
-        diagnostics_period: Period of the recorder's /diagnostics status (s): messages received,
-            written and lost in transport per topic.
+        diagnostics_period: Period of the recorder's /diagnostics status (s), published once messages
+            were lost in transport: messages received and lost per topic.
     """
 
     output: str = ''

@@ -12,7 +12,7 @@ import numpy as np
 from constrained_mocap_ros.bag import BagReader
 from constrained_mocap_ros.bag.poses import read_pose_track
 from constrained_mocap_ros.pipeline import load_model_for_bag
-from node_procs import stop_node
+from node_procs import stop_node, wait_for_receipts
 
 FRAMES = 6
 FAST = ['iterations:=2', 'min_iterations:=1', 'limb_search:=false']
@@ -45,7 +45,9 @@ def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path
                 *[item for p in FAST for item in ('--set', p.replace(':=', '='))]], timeout=300)
 
     out = tmp_path / 'live'
-    recorder = subprocess.Popen(_node('recorder', f'output:={out}', "topics:=['/joint_states', '/mocap/tf']"),
+    receive_log = tmp_path / 'recorder.receive_log'
+    recorder = subprocess.Popen(_node('recorder', f'output:={out}', "topics:=['/joint_states', '/mocap/tf']",
+                                      f'receive_log:={receive_log}'),
                                 env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     sources = ', '.join(repr(f) for f in folders)
     tracker_log = tmp_path / 'tracker.log'
@@ -60,7 +62,8 @@ def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and tracker.poll() is None and 'source: end of' not in tracker_log.read_text():
             time.sleep(0.2)
-        time.sleep(5.0)
+        # At the source's end at most the last set is still being tracked: wait for its result.
+        wait_for_receipts(receive_log, {'/joint_states': FRAMES}, timeout=60, procs=[tracker, recorder])
     finally:
         stop_node(tracker, timeout=30)
         time.sleep(0.5)
