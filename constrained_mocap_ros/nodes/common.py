@@ -15,7 +15,7 @@ from typing import Any
 
 import rclpy
 from builtin_interfaces.msg import Time
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -232,7 +232,31 @@ def closing_logger(node: Node) -> Any:
     return rclpy.logging.get_logger(f'constrained_mocap_ros.{node.get_name()}')
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, threads: int = 2) -> int:
+def make_executor(kind: str, threads: int = 2) -> Any:
+    """The executor ``kind``: ``multi`` (rclpy's MultiThreadedExecutor with ``threads``), ``single``, or
+    ``events`` (rclpy.experimental.EventsExecutor: one thread, the wait set kept in C++; where this
+    rclpy has none, the SingleThreadedExecutor).
+
+    Measured with the recorder at 50 Hz (tiny messages, 10 s): 2.36 s CPU with ``multi``, 0.64 with
+    ``single``, 0.22 with ``events`` (/work/measure/lead6/exec/rec_exec.py, 2026-12-23).
+    """
+    if kind == 'multi':
+        return MultiThreadedExecutor(num_threads=threads)
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            pass
+        else:
+            return EventsExecutor()
+    elif kind != 'single':
+        msg = f'executor {kind!r}: expected multi, single or events'
+        raise NodeError(msg)
+    return SingleThreadedExecutor()
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, threads: int = 2,
+             executor: str = 'multi') -> int:
     """Run one node until shutdown: the ``main()`` of every executable.
 
     Args:
@@ -240,7 +264,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, 
             (called before destruction, also on SIGINT/SIGTERM) and ``done`` (an
             object with ``is_set()``; the spin ends when it is set).
         args: Command-line arguments incl. ``--ros-args``; ``None`` means ``sys.argv``.
-        threads: Executor threads.
+        threads: Executor threads (``multi``).
+        executor: :func:`make_executor`'s kind. ``multi`` for nodes whose callbacks block or run
+            long beside timers; a node whose callbacks only hand work over can take ``events``.
 
     Returns:
         Exit status: 0, 1 when the node could not start (the error is logged), else the node's
@@ -251,11 +277,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, 
     status = 0
     try:
         node = factory()
-        executor = MultiThreadedExecutor(num_threads=threads)
-        executor.add_node(node)
+        spinner = make_executor(executor, threads)
+        spinner.add_node(node)
         done = getattr(node, 'done', None)
         while rclpy.ok() and (done is None or not done.is_set()):
-            executor.spin_once(timeout_sec=0.1)
+            spinner.spin_once(timeout_sec=0.1)
         status = int(getattr(node, 'exit_status', 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -455,8 +455,12 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Console entry point ``recorder``."""
-    exit_with(run_node(Recorder, args))
+    """Console entry point ``recorder``.
+
+    Its callbacks only hand messages to the bag thread, so one events-executor thread serves them:
+    a tenth of the MultiThreadedExecutor's CPU, which on a starved machine made its callbacks late.
+    """
+    exit_with(run_node(Recorder, args, executor='events'))
 
 
 if __name__ == '__main__':

@@ -37,12 +37,12 @@ WITNESS = Path(__file__).with_name('joint_witness.py')
 TOPIC = '/faults/joints'
 FLUSH_PERIOD_S = 0.5
 RATE_HZ = 50.0
-#: The issue asks for 1 s (everything received up to at most the last second is in the bag). Two causes
-#: of misses seen in clean-clone runs: sqlite3 commits that fsynced (up to 0.8 s each while other tests
-#: wrote files; fixed, bag.crash_safe.prepare), and a recorder process that itself ran late: the floor run
-#: of 2026-12-23 lost 1.19 s on MCAP with checkpoints 1.43 s apart and deliveries 1.32 s late at load ~1.5.
-#: The second is not fixed, so the test bounds 2.5 s; a recorder that checkpointed only once would lose > 3 s.
-RECORDER_LOSS_BOUND_S = 2.5
+#: The issue's bound: everything received up to at most the last second is in the bag. Causes of the
+#: misses seen in clean-clone runs before 2026-12-23 (1.19 s once): sqlite3 commits that fsynced (up to
+#: 0.8 s each while other tests wrote files; bag.crash_safe.prepare), and a recorder process that itself
+#: ran late, its MultiThreadedExecutor taking 10x the CPU of the events executor it now runs (checkpoints
+#: 1.43 s apart at load ~1.5 then; 0.67 s at most over 22 kills at load 6-12 after).
+RECORDER_LOSS_BOUND_S = 1.0
 
 
 class Killed(NamedTuple):
