@@ -112,6 +112,15 @@ def declare_config(node: Node, config_type: type) -> Any:
     from rclpy.exceptions import ParameterException
 
     try:
+        # Every node's parameter ``executor``; its default is the node class's EXECUTOR (run_node spins with it).
+        kind = node.declare_parameter(
+            'executor', str(getattr(node, 'EXECUTOR', 'multi')),
+            ParameterDescriptor(description='rclpy executor spinning this node: multi, single or events',
+                                read_only=True)).value
+        if kind not in EXECUTORS:
+            msg = f'parameter executor: {kind!r} is not multi, single or events'
+            raise NodeError(msg)
+        node.executor_kind = kind
         return config_type(**declare_parameters(node, config_type))
     except (ParameterException, MocapError) as err:
         msg = f'{node.get_name()}: bad parameter: {err}'
@@ -232,6 +241,10 @@ def closing_logger(node: Node) -> Any:
     return rclpy.logging.get_logger(f'constrained_mocap_ros.{node.get_name()}')
 
 
+#: The executor kinds of :func:`make_executor` (node parameter ``executor``).
+EXECUTORS = ('multi', 'single', 'events')
+
+
 def make_executor(kind: str, threads: int = 2) -> Any:
     """The executor ``kind``: ``multi`` (rclpy's MultiThreadedExecutor with ``threads``), ``single``, or
     ``events`` (rclpy.experimental.EventsExecutor: one thread, the wait set kept in C++; where this
@@ -250,7 +263,7 @@ def make_executor(kind: str, threads: int = 2) -> Any:
         else:
             return EventsExecutor()
     elif kind != 'single':
-        msg = f'executor {kind!r}: expected multi, single or events'
+        msg = f'parameter executor: {kind!r} is not multi, single or events'
         raise NodeError(msg)
     return SingleThreadedExecutor()
 
@@ -265,8 +278,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, 
             object with ``is_set()``; the spin ends when it is set).
         args: Command-line arguments incl. ``--ros-args``; ``None`` means ``sys.argv``.
         threads: Executor threads (``multi``).
-        executor: :func:`make_executor`'s kind. ``multi`` for nodes whose callbacks block or run
-            long beside timers; a node whose callbacks only hand work over can take ``events``.
+        executor: :func:`make_executor`'s kind when the node has no ``executor_kind`` (set by
+            :func:`declare_config` from the node's ``executor`` parameter).
 
     Returns:
         Exit status: 0, 1 when the node could not start (the error is logged), else the node's
@@ -277,7 +290,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, 
     status = 0
     try:
         node = factory()
-        spinner = make_executor(executor, threads)
+        spinner = make_executor(getattr(node, 'executor_kind', executor), threads)
         spinner.add_node(node)
         done = getattr(node, 'done', None)
         while rclpy.ok() and (done is None or not done.is_set()):

@@ -199,6 +199,10 @@ class _BagThread:
 class Recorder(Node):
     """The recorder node (see module docstring)."""
 
+    #: Its callbacks only hand messages to the bag thread, so one events-executor thread serves them:
+    #: a tenth of the MultiThreadedExecutor's CPU, which on a starved machine made its callbacks late.
+    EXECUTOR = 'events'
+
     def __init__(self) -> None:
         super().__init__('recorder')
         cfg = declare_config(self, RecorderConfig)
@@ -455,12 +459,8 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Console entry point ``recorder``.
-
-    Its callbacks only hand messages to the bag thread, so one events-executor thread serves them:
-    a tenth of the MultiThreadedExecutor's CPU, which on a starved machine made its callbacks late.
-    """
-    exit_with(run_node(Recorder, args, executor='events'))
+    """Console entry point ``recorder``."""
+    exit_with(run_node(Recorder, args))
 
 
 if __name__ == '__main__':

@@ -263,3 +263,19 @@ def test_messages_lost_in_transport_are_reported_not_silent(tmp_path: Path, ros_
     assert warned and 'lost in transport' in warned[-1].message
     values = {kv.key: kv.value for kv in warned[-1].values}
     assert int(values[f'lost {TOPIC}']) > 0
+
+
+def test_an_unknown_executor_is_refused_naming_the_parameter(tmp_path: Path, ros_env) -> None:
+    from constrained_mocap_ros.tools.run import node_environment
+
+    env = node_environment(ros_env)
+    try:
+        done = subprocess.run(
+            [sys.executable, '-m', 'constrained_mocap_ros.nodes.recorder', '--ros-args', '-p', f'output:={tmp_path / "o"}',
+             '-p', f"topics:=['{TOPIC}']", '-p', 'executor:=threads'],
+            env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        Path(env['FASTRTPS_DEFAULT_PROFILES_FILE']).unlink(missing_ok=True)
+    assert done.returncode == 1
+    assert "parameter executor: 'threads' is not multi, single or events" in done.stdout + done.stderr
+    assert not (tmp_path / 'o').exists()  # refused before the bag was created
