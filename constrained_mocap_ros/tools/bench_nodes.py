@@ -67,6 +67,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--bag', help='synthetic bag to take frames from (default: render one, else noise)')
     p.add_argument('--qos', choices=['reliable', 'best_effort'], default='reliable',
                    help='image QoS of ingest and tracker (default reliable)')
+    p.add_argument('--param', action='append', default=[], metavar='NODE:NAME:=VALUE',
+                   help='an extra ROS parameter of one node (camera_ingest, tracker, recorder), repeatable; '
+                   'e.g. tracker:executor:=events')
     p.add_argument('--json', '--json-out', dest='json_out', default='bench_nodes.json', metavar='FILE',
                    help='JSON result file (default bench_nodes.json); --json as for bench solver|tracker')
     return p
@@ -153,6 +156,24 @@ def _write_initial_pose(bag_path: Path, out: Path) -> None:
         write_initial_pose(out, model, truth[min(truth)])
 
 
+BENCH_NODES = ('camera_ingest', 'tracker', 'recorder')
+
+
+def node_params(items: list[str]) -> dict[str, list[str]]:
+    """``--param NODE:NAME:=VALUE`` items per node.
+
+    Raises:
+        SystemExit: an item without ``NODE:`` and ``:=``, or a node this bench does not start.
+    """
+    out: dict[str, list[str]] = {n: [] for n in BENCH_NODES}
+    for item in items:
+        node, _, param = item.partition(':')
+        if node not in out or ':=' not in param:
+            raise SystemExit(f'bench-nodes: --param {item!r}: expected NODE:NAME:=VALUE with NODE one of {", ".join(BENCH_NODES)}')
+        out[node].append(param)
+    return out
+
+
 def _node(name: str, params: list[str]) -> list[str]:
     """A node's command line, as ``constrained-mocap run`` builds it."""
     from constrained_mocap_ros.tools.run import node_command
@@ -172,6 +193,7 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     logs = work / 'logs'
     logs.mkdir(exist_ok=True)
     procs: list[subprocess.Popen] = []
+    extra = node_params(args.param)
 
     def start(name: str, cmd: list[str]) -> subprocess.Popen:
         log = (logs / f'{name}_{n_cams}_{mode}.log').open('w')
@@ -187,7 +209,7 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     start('recorder', _node('recorder', [
         # log_time receive: the bag time is the arrival, so bag time - header stamp is the latency.
         f'output:={out}', "topics:=['/joint_states', '/mocap/tf', '/diagnostics', '/cam0/camera_info']",
-        'log_time:=receive']))
+        'log_time:=receive', *extra['recorder']]))
     initial = work / f'initial_pose_{n_cams}.yaml'
     in_process = mode == 'in_process'
     own_source = ([f"cameras:=[{', '.join(repr(n) for n in names)}]", f"sources:=[{', '.join(repr(f) for f in folders)}]",
@@ -197,6 +219,7 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
         *([f'initial_pose_file:={initial}'] if initial.is_file() else []),
         f'dry_run:={"true" if mode == "transport" else "false"}', 'diagnostics_period:=0.5',
         'wait_for_output_subscribers:=0', 'partial_timeout:=1.0', f'image_reliability:={args.qos}',
+        *extra['tracker'],
     ]))
     time.sleep(4.0)  # let the tracker load the model and build its core
     if in_process:
@@ -206,7 +229,7 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
         f'rate:={float(args.fps)}', 'loop:=false', 'exit_at_eof:=false',
         f'reliable:={"true" if args.qos == "reliable" else "false"}', 'preload:=true',
         f"camera_info_urls:=[{', '.join(repr(str(info) if i == 0 else '') for i in range(n_cams))}]",
-        'wait_for_subscribers:=1', 'subscriber_timeout:=60.0',
+        'wait_for_subscribers:=1', 'subscriber_timeout:=60.0', *extra['camera_ingest'],
     ]))
     # The measured time starts when the ingest publishes (it waits for the tracker's subscriptions).
     ingest_log = logs / f'camera_ingest_{n_cams}_{mode}.log'
@@ -332,6 +355,7 @@ def _live_mpjpe(result_bag: Path, published: list[int], truth_bag: Path) -> floa
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark; prints a table and writes JSON."""
+    node_params(args.param)  # a bad --param fails before anything is rendered
     w, _, h = args.resolution.partition('x')
     size = (int(w), int(h))
     results = []
@@ -343,6 +367,7 @@ def run(args: argparse.Namespace) -> int:
             for mode in args.modes:
                 res = _one_run(n, mode, rig_path, args, work)
                 res['images'] = source
+                res['params'] = list(args.param)
                 results.append(res)
                 print(json.dumps(res), file=sys.stderr)
     print(f'{"cams":>4} {"mode":>9} {"rate Hz":>8} {"lat p50":>8} {"p95":>7} {"dropped":>12} {"RSS MB":>7} {"MPJPE":>6}  images')

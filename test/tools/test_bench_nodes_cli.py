@@ -12,3 +12,14 @@ def test_json_option_has_the_same_name_as_for_the_other_benchmarks():
     assert parser.parse_args(['bench-nodes', '--json', 'a.json']).json_out == 'a.json'
     assert parser.parse_args(['bench-nodes', '--json-out', 'b.json']).json_out == 'b.json'
     assert parser.parse_args(['bench-nodes']).json_out == 'bench_nodes.json'
+
+
+def test_param_items_go_to_the_named_node_and_bad_ones_are_refused():
+    import pytest
+
+    got = bench_nodes.node_params(['tracker:executor:=events', 'recorder:flush_period:=0.5', 'tracker:iterations:=2'])
+    assert got == {'camera_ingest': [], 'tracker': ['executor:=events', 'iterations:=2'],
+                   'recorder': ['flush_period:=0.5']}
+    for bad in ('tracker:executor=events', 'player:rate:=2', 'executor:=events'):
+        with pytest.raises(SystemExit, match='--param'):
+            bench_nodes.node_params([bad])
