@@ -37,12 +37,12 @@ WITNESS = Path(__file__).with_name('joint_witness.py')
 TOPIC = '/faults/joints'
 FLUSH_PERIOD_S = 0.5
 RATE_HZ = 50.0
-#: The issue asks for 1 s (everything received up to at most the last second is in the bag). Two causes
-#: of misses seen in clean-clone runs: sqlite3 commits that fsynced (up to 0.8 s each while other tests
-#: wrote files; fixed, bag.crash_safe.prepare), and a recorder process that itself ran late: the floor run
-#: of 2026-12-23 lost 1.19 s on MCAP with checkpoints 1.43 s apart and deliveries 1.32 s late at load ~1.5.
-#: The second is not fixed, so the test bounds 2.5 s; a recorder that checkpointed only once would lose > 3 s.
-RECORDER_LOSS_BOUND_S = 2.5
+#: The issue's bound: everything received up to at most the last second is in the bag. Causes of the
+#: misses seen in clean-clone runs before 2026-12-23 (1.19 s once): sqlite3 commits that fsynced (up to
+#: 0.8 s each while other tests wrote files; bag.crash_safe.prepare), and a recorder process that itself
+#: ran late, its MultiThreadedExecutor taking 10x the CPU of the events executor it now runs (checkpoints
+#: 1.43 s apart at load ~1.5 then; 0.67 s at most over 22 kills at load 6-12 after).
+RECORDER_LOSS_BOUND_S = 1.0
 
 
 class Killed(NamedTuple):
@@ -263,3 +263,19 @@ def test_messages_lost_in_transport_are_reported_not_silent(tmp_path: Path, ros_
     assert warned and 'lost in transport' in warned[-1].message
     values = {kv.key: kv.value for kv in warned[-1].values}
     assert int(values[f'lost {TOPIC}']) > 0
+
+
+def test_an_unknown_executor_is_refused_naming_the_parameter(tmp_path: Path, ros_env) -> None:
+    from constrained_mocap_ros.tools.run import node_environment
+
+    env = node_environment(ros_env)
+    try:
+        done = subprocess.run(
+            [sys.executable, '-m', 'constrained_mocap_ros.nodes.recorder', '--ros-args', '-p', f'output:={tmp_path / "o"}',
+             '-p', f"topics:=['{TOPIC}']", '-p', 'executor:=threads'],
+            env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        Path(env['FASTRTPS_DEFAULT_PROFILES_FILE']).unlink(missing_ok=True)
+    assert done.returncode == 1
+    assert "parameter executor: 'threads' is not multi, single or events" in done.stdout + done.stderr
+    assert not (tmp_path / 'o').exists()  # refused before the bag was created
