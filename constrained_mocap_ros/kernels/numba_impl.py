@@ -13,7 +13,7 @@ from numba import types as nt
 
 __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
            'density_histograms', 'point_line_jacobian', 'point_line_residuals', 'region_log_ratio_sum', 'segment_normal_equations',
-           'silhouette_labels', 'transform_points']
+           'silhouette_labels', 'transform_points', 'smooth_histograms', 'blend_density_rows', 'density_log_tables']
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
 _F1, _F2, _F3 = nt.float64[::1], nt.float64[:, ::1], nt.float64[:, :, ::1]
@@ -783,3 +783,146 @@ def transform_points(seg2world, segments, points):  # pragma: no cover - compile
         for r in range(3):
             out[i, r] = seg2world[s, r, 0] * px + seg2world[s, r, 1] * py + seg2world[s, r, 2] * pz + seg2world[s, r, 3]
     return out
+
+
+@numba.njit((_F2,), **_JIT)
+def _band(m):  # pragma: no cover - compiled
+    """Per row of ``m``, the column range [lo, hi) outside which it is zero."""
+    n, c = m.shape
+    lo = np.zeros(n, np.int64)
+    hi = np.zeros(n, np.int64)
+    for j in range(n):
+        first, last = c, -1
+        for i in range(c):
+            if m[j, i] != 0.0:
+                if first == c:
+                    first = i
+                last = i
+        if last >= 0:
+            lo[j], hi[j] = first, last + 1
+    return lo, hi
+
+
+@numba.njit((_F2, nt.int64, nt.int64, nt.int64, _F2, _F2, _F2, nt.float64), **_JIT)
+def smooth_histograms(hist, nl, na, nb, m_l, m_a, m_b, floor):  # pragma: no cover - compiled
+    """Gaussian-smoothed, floored and normalised histograms: ``region.densities._smooth`` (numpy:
+    three batched matrix products, one per axis of the (L, a, b) table) as three banded passes per
+    row over the same filter matrices (their zero entries skipped), the same numbers to round-off.
+
+    Args:
+        hist: shape (K, nl * na * nb), counts; row-major (L, a, b) bins.
+        nl, na, nb: bins per axis.
+        m_l, m_a, m_b: the axes' filter matrices (``_smoothing_matrix``), out = M @ in along the axis.
+        floor: added to every smoothed bin before normalising.
+
+    Returns:
+        shape (K, nl * na * nb), each row summing to 1.
+    """
+    k = hist.shape[0]
+    nbins = nl * na * nb
+    plane = na * nb
+    out = np.empty((k, nbins))
+    t1 = np.empty(nbins)
+    t2 = np.empty(nbins)
+    lo_l, hi_l = _band(m_l)
+    lo_a, hi_a = _band(m_a)
+    lo_b, hi_b = _band(m_b)
+    line_nz = np.zeros(nl * na, np.bool_)  # (L, a) lines of the table that are not all zero
+    plane_nz = np.zeros(nl, np.bool_)  # L planes of the a-smoothed table that are not all zero
+    for r in range(k):
+        # Along b (contiguous): short dot products per output bin; a segment's histogram is
+        # sparse, so all-zero lines (and below, planes) are skipped: adding zeros changes nothing.
+        for row in range(nl * na):
+            base = row * nb
+            nz = False
+            for i in range(nb):
+                if hist[r, base + i] != 0.0:
+                    nz = True
+                    break
+            line_nz[row] = nz
+            if not nz:
+                continue
+            for j in range(nb):
+                acc = 0.0
+                for i in range(lo_b[j], hi_b[j]):
+                    acc += m_b[j, i] * hist[r, base + i]
+                t1[base + j] = acc
+        # Along a and along L: whole contiguous lines scaled and added.
+        for l in range(nl):
+            plane_nz[l] = False
+            for j in range(na):
+                dst = (l * na + j) * nb
+                for b in range(nb):
+                    t2[dst + b] = 0.0
+                for i in range(lo_a[j], hi_a[j]):
+                    if not line_nz[l * na + i]:
+                        continue
+                    plane_nz[l] = True
+                    w = m_a[j, i]
+                    src = (l * na + i) * nb
+                    for b in range(nb):
+                        t2[dst + b] += w * t1[src + b]
+        for q in range(nbins):
+            out[r, q] = 0.0
+        for j in range(nl):
+            for i in range(lo_l[j], hi_l[j]):
+                if not plane_nz[i]:
+                    continue
+                w = m_l[j, i]
+                for q in range(plane):
+                    out[r, j * plane + q] += w * t2[i * plane + q]
+        total = 0.0
+        for q in range(nbins):
+            v = out[r, q] + floor
+            out[r, q] = v
+            total += v
+        for q in range(nbins):
+            out[r, q] /= total
+    return out
+
+
+@numba.njit((_F2, _F2, nt.int64[::1], nt.float64), **_JIT)
+def blend_density_rows(old, new, mode, forgetting):  # pragma: no cover - compiled
+    """In place, per row: 0 keep ``old``, 1 ``(1 - a) old + a new``, 2 take ``new``
+    (``ColourDensities._blend``'s masked assignments, the same arithmetic)."""
+    k, nbins = old.shape
+    keep = 1.0 - forgetting
+    for r in range(k):
+        if mode[r] == 1:
+            for q in range(nbins):
+                old[r, q] = keep * old[r, q] + forgetting * new[r, q]
+        elif mode[r] == 2:
+            for q in range(nbins):
+                old[r, q] = new[r, q]
+
+
+@numba.njit((_F2, _F2, nt.uint8[::1], nt.uint8[::1], nt.float64), **_JIT)
+def density_log_tables(p1, p2, weak1, weak2, clip):  # pragma: no cover - compiled
+    """``log p1``, ``log p2`` (rows flagged weak take the last, pooled row) and their clipped
+    difference: ``ColourDensities._logs`` twice and the ``np.clip`` of the ratio table, one pass.
+
+    Args:
+        p1, p2: shape (S + 1, B), densities; row S pools all segments.
+        weak1, weak2: shape (S,), non-zero for segments with too few pixels seen.
+        clip: the ratio is clipped to ``+-clip``.
+
+    Returns:
+        ``(log_p1, log_p2, clipped log_p1 - log_p2)``, each shape (S + 1, B).
+    """
+    k, nbins = p1.shape
+    ns = k - 1
+    log1 = np.empty((k, nbins))
+    log2 = np.empty((k, nbins))
+    ratio = np.empty((k, nbins))
+    for q in range(nbins):
+        log1[ns, q] = np.log(p1[ns, q])
+        log2[ns, q] = np.log(p2[ns, q])
+    for r in range(ns):
+        for q in range(nbins):
+            log1[r, q] = log1[ns, q] if weak1[r] else np.log(p1[r, q])
+            log2[r, q] = log2[ns, q] if weak2[r] else np.log(p2[r, q])
+    for r in range(k):
+        for q in range(nbins):
+            d = log1[r, q] - log2[r, q]
+            ratio[r, q] = -clip if d < -clip else (clip if d > clip else d)
+    return log1, log2, ratio

@@ -183,10 +183,18 @@ class ColourDensities:
             self.log_p2 = self._logs(1)
             self._clipped_ratio = np.clip(self.log_p1 - self.log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
 
-    def _blend(self, k: int, hist: FloatArray, trusted: npt.NDArray[np.bool_] | None = None) -> None:
+    def _blend(self, k: int, hist: FloatArray, trusted: npt.NDArray[np.bool_] | None = None, kernels: str = 'numpy') -> None:
         cfg = self.config
         counts = hist.sum(axis=1)
-        new = _smooth(hist, self.shape, cfg.smoothing)
+        fast = compiled(kernels)
+        if fast:
+            # Writable copies: the compiled signature takes mutable arrays (the cached ones are read-only).
+            m_l, m_a, m_b = (np.array(_smoothing_matrix(n, cfg.smoothing)) if cfg.smoothing > 0 else np.eye(n)
+                             for n in self.shape)
+            new = numba_kernels().smooth_histograms(np.ascontiguousarray(hist, np.float64), *self.shape,
+                                                    m_l, m_a, m_b, DENSITY_FLOOR)
+        else:
+            new = _smooth(hist, self.shape, cfg.smoothing)
         seen = counts >= cfg.min_segment_pixels
         if trusted is not None and self._p[k] is not None:
             # An untrusted segment (its contour disagrees with the image) keeps its densities:
@@ -201,11 +209,15 @@ class ColourDensities:
         a = cfg.forgetting
         first = seen & (self._seen[k] < cfg.min_segment_pixels)
         keep = seen & ~first
-        old[keep] = (1 - a) * old[keep] + a * new[keep]
-        old[first] = new[first]
         # Rows never seen with enough pixels follow the newest estimate (they are not used anyway).
         never = ~seen & (self._seen[k] < cfg.min_segment_pixels)
-        old[never] = new[never]
+        if fast:
+            mode = np.where(keep, 1, np.where(first | never, 2, 0)).astype(np.int64)
+            numba_kernels().blend_density_rows(old, new, mode, float(a))
+        else:
+            old[keep] = (1 - a) * old[keep] + a * new[keep]
+            old[first] = new[first]
+            old[never] = new[never]
         self._seen[k] = np.maximum(self._seen[k], counts)
 
     def _logs(self, k: int) -> FloatArray:
@@ -238,7 +250,9 @@ class ColourDensities:
             scale: resolution of ``bins`` relative to full resolution (band widths scale with it).
             trusted: shape (S,), segments whose densities may be updated (default all).
             kernels: ``TrackerConfig.kernels``; compiled: the two histograms are counted in one
-                kernel (:func:`constrained_mocap_ros.kernels.numba_impl.density_histograms`, the same counts).
+                kernel (:func:`constrained_mocap_ros.kernels.numba_impl.density_histograms`, the same counts)
+                and smoothed, blended and logged by kernels (:meth:`_blend_histograms`, the same
+                tables to round-off).
         """
         cfg = self.config
         x0, y0, w, h = silhouette.roi
@@ -275,7 +289,7 @@ class ColourDensities:
                 np.ascontiguousarray(seg_img, np.int64), np.ascontiguousarray(inner, np.uint8),
                 np.ascontiguousarray(dist, np.float32), np.ascontiguousarray(lab, np.int32), crop, ns, nb,
                 float(bpx), float(band))
-            self._blend_histograms(hist1, hist2, trusted)
+            self._blend_histograms(hist1, hist2, trusted, kernels)
             return
         zero_idx = np.flatnonzero(obj.ravel())
         nearest = seg_img.ravel()[zero_idx[np.clip(lab.ravel() - 1, 0, zero_idx.shape[0] - 1)]].reshape(obj.shape)
@@ -284,19 +298,30 @@ class ColourDensities:
         hist2 = np.bincount(nearest[ring] * nb + crop[ring], minlength=(ns + 1) * nb).astype(np.float64).reshape(ns + 1, nb)
         self._blend_histograms(hist1, hist2, trusted)
 
-    def _blend_histograms(self, hist1: FloatArray, hist2: FloatArray, trusted: npt.NDArray[np.bool_] | None) -> None:
-        """Pool the segments' histograms into row S and blend both into the densities."""
+    def _blend_histograms(self, hist1: FloatArray, hist2: FloatArray, trusted: npt.NDArray[np.bool_] | None,
+                          kernels: str = 'numpy') -> None:
+        """Pool the segments' histograms into row S and blend both into the densities.
+
+        Compiled (``kernels``): the smoothing, the row blends, both log tables and the clipped
+        ratio table run as kernels (:func:`constrained_mocap_ros.kernels.numba_impl.smooth_histograms`,
+        ``blend_density_rows``, ``density_log_tables``): the same tables to round-off.
+        """
         cfg = self.config
         ns = self.n_segments
         hist1[ns] = hist1[:ns].sum(axis=0)
         hist2[ns] = hist2[:ns].sum(axis=0)
         if hist1[ns].sum() < cfg.min_segment_pixels or hist2[ns].sum() < cfg.min_segment_pixels:
             return
-        self._blend(0, hist1, trusted)
-        self._blend(1, hist2, trusted)
-        self.log_p1 = self._logs(0)
-        self.log_p2 = self._logs(1)
-        self._clipped_ratio = np.clip(self.log_p1 - self.log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+        self._blend(0, hist1, trusted, kernels)
+        self._blend(1, hist2, trusted, kernels)
+        if compiled(kernels):
+            weak = [np.ascontiguousarray(seen[:ns] < cfg.min_segment_pixels, np.uint8) for seen in self._seen]
+            self.log_p1, self.log_p2, self._clipped_ratio = numba_kernels().density_log_tables(
+                self._p[0], self._p[1], weak[0], weak[1], LOG_RATIO_CLIP)
+        else:
+            self.log_p1 = self._logs(0)
+            self.log_p2 = self._logs(1)
+            self._clipped_ratio = np.clip(self.log_p1 - self.log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
         self.updates += 1
 
     def log_ratio(self, segments: npt.NDArray[np.intp], bins: npt.NDArray[np.int32]) -> FloatArray:

@@ -40,6 +40,9 @@ SAMPLE_TOL = 0.03
 #: A tenth of the error to the truth on this fixture and 0.3 px of its 160x120 images (one pixel
 #: is ~17 mm at its 3 m distance); on the 7 x VGA bench scenes both paths' MPJPE agree to 0.3 mm.
 POSE_TOL_MM = 5.0
+#: Log densities and their ratio (natural log units, values within +-14): the compiled smoothing
+#: adds the same products in another order than BLAS, and its log is libm's, not numpy's.
+DENSITY_TOL = 1e-12
 
 
 def _poses(model, n: int, seed: int) -> list[Pose]:
@@ -316,7 +319,9 @@ def test_density_update_counts_agree_with_numpy(model, cameras):
             for kernels, d in dens.items():
                 d.update(bins[3:, 1:], (1, 3), sil, part_segment, 1.0 if i != 3 else 0.5, trusted=trusted, kernels=kernels)
             assert dens['numba'].updates == dens['numpy'].updates
-            np.testing.assert_array_equal(dens['numba'].clipped_ratio_table, dens['numpy'].clipped_ratio_table)
+            # The same counts; the smoothing, blend and logs agree to round-off (DENSITY_TOL).
+            for name in ('log_p1', 'log_p2', 'clipped_ratio_table'):
+                np.testing.assert_allclose(getattr(dens['numba'], name), getattr(dens['numpy'], name), rtol=0, atol=DENSITY_TOL)
             updated += dens['numpy'].updates > 0
     assert updated == 4 * len(cameras)
 
@@ -331,3 +336,23 @@ def test_point_transform_agrees_with_the_tree(model):
         want = model.tree.transform_points(pose, seg, pts)
         got = numba_kernels().transform_points(model.tree.segment_transforms(pose), seg.astype(np.int64), pts)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_histogram_smoothing_agrees_with_numpy_on_sparse_and_dense_tables():
+    # Unequal axes (L 5, a/b 12) catch an axis mix-up; sparse rows take the kernel's zero-skipping
+    # path, a dense and an all-zero row the others; two widths of the Gaussian.
+    from constrained_mocap_ros.kernels import numba_kernels
+    from constrained_mocap_ros.region.densities import DENSITY_FLOOR, _smooth, _smoothing_matrix
+
+    rng = np.random.default_rng(16)
+    for shape in ((5, 12, 12), (16, 16, 16)):
+        n = int(np.prod(shape))
+        hist = rng.poisson(0.05, (4, n)).astype(np.float64)
+        hist[1] = rng.poisson(20.0, n)
+        hist[2] = 0.0
+        for sigma in (0.6, 1.5):
+            want = _smooth(hist.copy(), shape, sigma)
+            mats = [np.array(_smoothing_matrix(k, sigma)) for k in shape]
+            got = numba_kernels().smooth_histograms(hist, *shape, *mats, DENSITY_FLOOR)
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+            np.testing.assert_allclose(got.sum(axis=1), 1.0, rtol=1e-12)
