@@ -409,7 +409,8 @@ class Tracker:
             if np.issubdtype(img.dtype, np.floating) and img.size and float(np.nanmax(img)) <= 1.0:
                 img = img * 255.0
             img = np.clip(np.nan_to_num(img), 0, 255).astype(np.uint8)
-        if int(img.max(initial=0)) <= BLACK_LEVEL:
+        # Every 7th row first: any bright pixel there settles it without a pass over the image.
+        if int(img[::7].max(initial=0)) <= BLACK_LEVEL and int(img.max(initial=0)) <= BLACK_LEVEL:
             return None, 'all_black'
         return np.ascontiguousarray(img), ''
 
@@ -421,7 +422,10 @@ class Tracker:
         compare ~0.13 ms per VGA image, 13x less than the BLAKE2 digest used before, and exact).
         """
         previous, repeats = self._last_image.get(name, (None, 0))
-        same = previous is not None and previous.shape == image.shape and np.array_equal(previous, image)
+        # Every 7th row first (exact either way): a sensor's frames differ there already, so a
+        # full comparison runs only for a repeated (or nearly repeated) image.
+        same = (previous is not None and previous.shape == image.shape and np.array_equal(previous[::7], image[::7])
+                and np.array_equal(previous, image))
         repeats = repeats + 1 if same else 0
         if previous is None or previous.shape != image.shape:
             previous = np.empty_like(image)

@@ -338,6 +338,15 @@ class Problem:
             k, r, cols = blk.jacobian.shape
             if k == 0:
                 continue
+            if blk.twist_map is not None and use_kernel:
+                # The kernel weights the rows itself: no weighted copies of the block here.
+                h, g = numba_kernels().segment_normal_equations(
+                    np.ascontiguousarray(blk.jacobian, dtype=np.float64), np.ascontiguousarray(blk.residual, dtype=np.float64),
+                    np.ascontiguousarray(blk.weights, dtype=np.float64), np.ascontiguousarray(blk.segments, dtype=np.int64),
+                    np.ascontiguousarray(blk.twist_map, dtype=np.float64))
+                hess += h
+                grad += g
+                continue
             sw = np.sqrt(blk.weights)
             rows = blk.jacobian * sw[:, None, None]
             rhs = blk.residual * sw[:, None]
@@ -345,14 +354,6 @@ class Problem:
                 a = rows.reshape(k * r, cols)
                 hess += a.T @ a
                 grad += a.T @ rhs.reshape(k * r)
-                continue
-            if use_kernel:
-                h, g = numba_kernels().segment_normal_equations(
-                    np.ascontiguousarray(blk.jacobian, dtype=np.float64), np.ascontiguousarray(blk.residual, dtype=np.float64),
-                    np.ascontiguousarray(blk.weights, dtype=np.float64), np.ascontiguousarray(blk.segments, dtype=np.int64),
-                    np.ascontiguousarray(blk.twist_map, dtype=np.float64))
-                hess += h
-                grad += g
                 continue
             segs = blk.segments
             if np.any(segs[1:] < segs[:-1]):
