@@ -270,6 +270,8 @@ class Camera:
         world2camera[:3, :3] = pose[:3, :3].T
         world2camera[:3, 3] = -pose[:3, :3].T @ pose[:3, 3]
         object.__setattr__(self, '_world2camera', _readonly(world2camera))
+        # Asked on every back-projection (each camera's forces, every iteration); D is read-only.
+        object.__setattr__(self, '_has_distortion', bool(np.any(dist != 0)))
 
     def __eq__(self, other: object) -> bool:
         """Exact equality of every field (arrays compared element-wise)."""
@@ -332,7 +334,7 @@ class Camera:
     @property
     def has_distortion(self) -> bool:
         """True if any distortion coefficient is non-zero."""
-        return bool(np.any(self.D != 0))
+        return self._has_distortion  # type: ignore[attr-defined, no-any-return]
 
     # ----------------------------------------------------------------------------------------
     # Projection
