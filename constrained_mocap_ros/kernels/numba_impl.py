@@ -13,7 +13,7 @@ from numba import types as nt
 
 __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
            'density_histograms', 'point_line_jacobian', 'point_line_residuals', 'region_log_ratio_sum', 'segment_normal_equations',
-           'silhouette_labels', 'transform_points', 'smooth_histograms', 'blend_density_rows', 'density_log_tables']
+           'silhouette_labels', 'transform_points', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table']
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
 _F1, _F2, _F3 = nt.float64[::1], nt.float64[:, ::1], nt.float64[:, :, ::1]
@@ -897,32 +897,27 @@ def blend_density_rows(old, new, mode, forgetting):  # pragma: no cover - compil
 
 
 @numba.njit((_F2, _F2, nt.uint8[::1], nt.uint8[::1], nt.float64), **_JIT)
-def density_log_tables(p1, p2, weak1, weak2, clip):  # pragma: no cover - compiled
-    """``log p1``, ``log p2`` (rows flagged weak take the last, pooled row) and their clipped
-    difference: ``ColourDensities._logs`` twice and the ``np.clip`` of the ratio table, one pass.
+def density_ratio_table(p1, p2, weak1, weak2, clip):  # pragma: no cover - compiled
+    """The clipped ``log p1 - log p2`` table the forces and the region energy look up:
+    ``ColourDensities._logs`` twice and the ``np.clip`` of their difference (numpy), as one log
+    of the ratio per entry (half the logs; the same table to round-off).
 
     Args:
         p1, p2: shape (S + 1, B), densities; row S pools all segments.
-        weak1, weak2: shape (S,), non-zero for segments with too few pixels seen.
+        weak1, weak2: shape (S,), non-zero for segments with too few pixels seen (their rows use
+            the pooled row S of that density).
         clip: the ratio is clipped to ``+-clip``.
 
     Returns:
-        ``(log_p1, log_p2, clipped log_p1 - log_p2)``, each shape (S + 1, B).
+        shape (S + 1, B).
     """
     k, nbins = p1.shape
     ns = k - 1
-    log1 = np.empty((k, nbins))
-    log2 = np.empty((k, nbins))
     ratio = np.empty((k, nbins))
-    for q in range(nbins):
-        log1[ns, q] = np.log(p1[ns, q])
-        log2[ns, q] = np.log(p2[ns, q])
-    for r in range(ns):
-        for q in range(nbins):
-            log1[r, q] = log1[ns, q] if weak1[r] else np.log(p1[r, q])
-            log2[r, q] = log2[ns, q] if weak2[r] else np.log(p2[r, q])
     for r in range(k):
+        r1 = ns if r < ns and weak1[r] else r
+        r2 = ns if r < ns and weak2[r] else r
         for q in range(nbins):
-            d = log1[r, q] - log2[r, q]
+            d = np.log(p1[r1, q] / p2[r2, q])
             ratio[r, q] = -clip if d < -clip else (clip if d > clip else d)
-    return log1, log2, ratio
+    return ratio

@@ -156,8 +156,9 @@ class ColourDensities:
         self.n_segments = n_segments
         self.shape = (config.l_bins, config.density_bins, config.density_bins)
         self.n_bins = int(np.prod(self.shape))
-        self.log_p1: FloatArray | None = None
-        self.log_p2: FloatArray | None = None
+        self._log_p1: FloatArray | None = None
+        self._log_p2: FloatArray | None = None
+        self._logs_pending = False  # the compiled update made only the ratio table; logs on demand
         self._clipped_ratio: FloatArray | None = None
         self._p = [None, None]  # running p1, p2 tables, each (S + 1, n_bins)
         self._seen = [np.zeros(n_segments + 1), np.zeros(n_segments + 1)]
@@ -166,7 +167,24 @@ class ColourDensities:
     @property
     def ready(self) -> bool:
         """True once at least one update happened."""
-        return self.log_p1 is not None
+        return self._clipped_ratio is not None
+
+    @property
+    def log_p1(self) -> FloatArray | None:
+        """shape (S + 1, B), ``log p1`` per segment (weak segments: the pooled row), None before an update."""
+        self._make_logs()
+        return self._log_p1
+
+    @property
+    def log_p2(self) -> FloatArray | None:
+        """shape (S + 1, B), ``log p2`` per segment (weak segments: the pooled row), None before an update."""
+        self._make_logs()
+        return self._log_p2
+
+    def _make_logs(self) -> None:
+        if self._logs_pending:
+            self._log_p1, self._log_p2 = self._logs(0), self._logs(1)
+            self._logs_pending = False
 
     def reset(self) -> None:
         """Forget everything (e.g. after tracking loss)."""
@@ -179,9 +197,8 @@ class ColourDensities:
         for seen in self._seen:
             seen[idx] = 0.0
         if self._p[0] is not None and self._p[1] is not None:
-            self.log_p1 = self._logs(0)
-            self.log_p2 = self._logs(1)
-            self._clipped_ratio = np.clip(self.log_p1 - self.log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+            self._log_p1, self._log_p2, self._logs_pending = self._logs(0), self._logs(1), False
+            self._clipped_ratio = np.clip(self._log_p1 - self._log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
 
     def _blend(self, k: int, hist: FloatArray, trusted: npt.NDArray[np.bool_] | None = None, kernels: str = 'numpy') -> None:
         cfg = self.config
@@ -302,9 +319,10 @@ class ColourDensities:
                           kernels: str = 'numpy') -> None:
         """Pool the segments' histograms into row S and blend both into the densities.
 
-        Compiled (``kernels``): the smoothing, the row blends, both log tables and the clipped
-        ratio table run as kernels (:func:`constrained_mocap_ros.kernels.numba_impl.smooth_histograms`,
-        ``blend_density_rows``, ``density_log_tables``): the same tables to round-off.
+        Compiled (``kernels``): the smoothing, the row blends and the clipped ratio table run as
+        kernels (:func:`constrained_mocap_ros.kernels.numba_impl.smooth_histograms`,
+        ``blend_density_rows``, ``density_ratio_table``: one log per entry), the same tables to
+        round-off; :attr:`log_p1` and :attr:`log_p2` are then computed when first asked for.
         """
         cfg = self.config
         ns = self.n_segments
@@ -315,13 +333,15 @@ class ColourDensities:
         self._blend(0, hist1, trusted, kernels)
         self._blend(1, hist2, trusted, kernels)
         if compiled(kernels):
+            # Only the ratio table is used while tracking: log_p1 / log_p2 are made when asked.
             weak = [np.ascontiguousarray(seen[:ns] < cfg.min_segment_pixels, np.uint8) for seen in self._seen]
-            self.log_p1, self.log_p2, self._clipped_ratio = numba_kernels().density_log_tables(
-                self._p[0], self._p[1], weak[0], weak[1], LOG_RATIO_CLIP)
+            self._clipped_ratio = numba_kernels().density_ratio_table(self._p[0], self._p[1], weak[0], weak[1],
+                                                                      LOG_RATIO_CLIP)
+            self._log_p1 = self._log_p2 = None
+            self._logs_pending = True
         else:
-            self.log_p1 = self._logs(0)
-            self.log_p2 = self._logs(1)
-            self._clipped_ratio = np.clip(self.log_p1 - self.log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+            self._log_p1, self._log_p2, self._logs_pending = self._logs(0), self._logs(1), False
+            self._clipped_ratio = np.clip(self._log_p1 - self._log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
         self.updates += 1
 
     def log_ratio(self, segments: npt.NDArray[np.intp], bins: npt.NDArray[np.int32]) -> FloatArray:

@@ -41,7 +41,8 @@ SAMPLE_TOL = 0.03
 #: is ~17 mm at its 3 m distance); on the 7 x VGA bench scenes both paths' MPJPE agree to 0.3 mm.
 POSE_TOL_MM = 5.0
 #: Log densities and their ratio (natural log units, values within +-14): the compiled smoothing
-#: adds the same products in another order than BLAS, and its log is libm's, not numpy's.
+#: adds the same products in another order than BLAS, and its ratio table is libm's log of p1 / p2,
+#: not numpy's log p1 - log p2.
 DENSITY_TOL = 1e-12
 
 
