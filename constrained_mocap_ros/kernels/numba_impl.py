@@ -13,7 +13,7 @@ from numba import types as nt
 
 __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
            'density_histograms', 'point_line_jacobian', 'point_line_residuals', 'region_log_ratio_sum', 'segment_normal_equations',
-           'silhouette_labels', 'transform_points', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table']
+           'silhouette_labels', 'transform_points', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table', 'row_norms', 'line_row_checks']
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
 _F1, _F2, _F3 = nt.float64[::1], nt.float64[:, ::1], nt.float64[:, :, ::1]
@@ -921,3 +921,36 @@ def density_ratio_table(p1, p2, weak1, weak2, clip):  # pragma: no cover - compi
             d = np.log(p1[r1, q] / p2[r2, q])
             ratio[r, q] = -clip if d < -clip else (clip if d > clip else d)
     return ratio
+
+
+@numba.njit((_F2,), **_JIT)
+def row_norms(a):  # pragma: no cover - compiled
+    """Euclidean norm of every row of an (N, 3) array: ``np.linalg.norm(a, axis=1)`` (numpy: a
+    reduction along a 3-long axis, slow per call), the same sum order, bit-equal."""
+    n = a.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = np.sqrt(a[i, 0] * a[i, 0] + a[i, 1] * a[i, 1] + a[i, 2] * a[i, 2])
+    return out
+
+
+@numba.njit((_F2, _F2, _F2, _F1, nt.float64), **_JIT)
+def line_row_checks(points, lines_n, lines_m, weights, min_norm):  # pragma: no cover - compiled
+    """``solver.data.clean_correspondences``' checks in one pass: the direction norms (bit-equal to
+    ``np.linalg.norm``) and which rows are usable (all numbers finite, direction norm above
+    ``min_norm``).
+
+    Returns:
+        ``(norm (N,), ok (N,) bool)``.
+    """
+    n = points.shape[0]
+    norm = np.empty(n)
+    ok = np.empty(n, np.bool_)
+    for i in range(n):
+        d = np.sqrt(lines_n[i, 0] * lines_n[i, 0] + lines_n[i, 1] * lines_n[i, 1] + lines_n[i, 2] * lines_n[i, 2])
+        norm[i] = d
+        good = np.isfinite(weights[i]) and d > min_norm
+        for c in range(3):
+            good = good and np.isfinite(points[i, c]) and np.isfinite(lines_n[i, c]) and np.isfinite(lines_m[i, c])
+        ok[i] = good
+    return norm, ok

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.kernels import compiled, numba_kernels
+
 from .errors import SolverError
 
 __all__ = ['Correspondences', 'PointTargets']
@@ -176,8 +178,14 @@ class PointTargets:
         return PointTargets(self.segments[index], self.points[index], self.targets[index], self.weights[index])
 
 
-def clean_correspondences(corr: Correspondences, n_segments: int) -> tuple[Correspondences, int]:
+def clean_correspondences(corr: Correspondences, n_segments: int, kernels: str = 'numpy') -> tuple[Correspondences, int]:
     """Drop non-finite or zero-direction rows, normalise ``(n, m)``; check segment indices.
+
+    Args:
+        corr: the correspondences.
+        n_segments: segments of the tree.
+        kernels: ``SolverConfig.kernels``; compiled: the norms and checks in one pass
+            (:func:`constrained_mocap_ros.kernels.numba_impl.line_row_checks`, the same numbers).
 
     Returns:
         The usable correspondences (unit ``n``) and the number dropped.
@@ -186,14 +194,19 @@ def clean_correspondences(corr: Correspondences, n_segments: int) -> tuple[Corre
         SolverError: a segment index out of range.
     """
     _check_segments(corr.segments, n_segments, 'Correspondences.segments')
-    norm = np.linalg.norm(corr.lines_n, axis=1)
-    ok = (
-        np.isfinite(corr.points).all(axis=1)
-        & np.isfinite(corr.lines_n).all(axis=1)
-        & np.isfinite(corr.lines_m).all(axis=1)
-        & np.isfinite(corr.weights)
-        & (norm > MIN_DIRECTION_NORM)
-    )
+    if compiled(kernels):
+        norm, ok = numba_kernels().line_row_checks(
+            np.ascontiguousarray(corr.points), np.ascontiguousarray(corr.lines_n), np.ascontiguousarray(corr.lines_m),
+            np.ascontiguousarray(corr.weights), MIN_DIRECTION_NORM)
+    else:
+        norm = np.linalg.norm(corr.lines_n, axis=1)
+        ok = (
+            np.isfinite(corr.points).all(axis=1)
+            & np.isfinite(corr.lines_n).all(axis=1)
+            & np.isfinite(corr.lines_m).all(axis=1)
+            & np.isfinite(corr.weights)
+            & (norm > MIN_DIRECTION_NORM)
+        )
     dropped = int(ok.size - np.count_nonzero(ok))
     if dropped:
         corr = corr.subset(ok)

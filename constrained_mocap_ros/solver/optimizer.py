@@ -186,7 +186,7 @@ class Problem:
         # Sorted by segment once, so the per-segment accumulation of the normal equations slices
         # (the compiled accumulation indexes by segment and needs no order).
         if corr is not None and len(corr):
-            self.corr, dropped = clean_correspondences(corr, len(tree.segment_names))
+            self.corr, dropped = clean_correspondences(corr, len(tree.segment_names), config.kernels)
             if not compiled(config.kernels):
                 self.corr = self.corr.subset(np.argsort(self.corr.segments, kind='stable'))
             self.n_dropped += dropped
@@ -208,7 +208,7 @@ class Problem:
         self.keypoints = None
         self.keypoint_scale = 0.0
         if keypoints is not None and len(keypoints) and config.keypoint_weight > 0:
-            kp, dropped = clean_correspondences(keypoints, len(tree.segment_names))
+            kp, dropped = clean_correspondences(keypoints, len(tree.segment_names), config.kernels)
             self.n_dropped += dropped
             kp_total = float(kp.weights.sum())
             if kp_total > 0:
@@ -224,7 +224,8 @@ class Problem:
             parts.append(point_line_residuals(self.tree, pose, self.corr, self.config.kernels))
         if self.targets is not None:
             parts.append(point_target_residuals(self.tree, pose, self.targets))
-        dist = np.concatenate([np.linalg.norm(r, axis=1) for _, r in parts]) if parts else np.zeros(0)
+        kernels = self.config.kernels
+        dist = np.concatenate([_row_norms(r, kernels) for _, r in parts]) if parts else np.zeros(0)
         return parts, dist
 
     def data_weights(self) -> FloatArray:
@@ -370,6 +371,15 @@ class Problem:
     def apply(self, pose: Pose, chi: FloatArray) -> Pose:
         """``pose`` moved by ``chi``, clamped to the joint limits in 'clamp' mode."""
         return self.tree.apply_increment(pose, chi, clamp_limits=self.config.joint_limits == 'clamp')
+
+
+def _row_norms(rows: FloatArray, kernels: str) -> FloatArray:
+    """``np.linalg.norm(rows, axis=1)`` of (N, 3) residuals; compiled: the same sums in one loop
+    (:func:`constrained_mocap_ros.kernels.numba_impl.row_norms`, bit-equal; numpy's reduction along a
+    3-long axis was ~0.1 ms per call here, several calls per step)."""
+    if compiled(kernels):
+        return numba_kernels().row_norms(np.ascontiguousarray(rows, np.float64))
+    return np.linalg.norm(rows, axis=1)
 
 
 def _bounded(chi: FloatArray, radius: float) -> FloatArray:

@@ -70,3 +70,30 @@ def test_solves_agree_between_kernels(models):
 def test_unknown_kernels_name_is_an_error():
     with pytest.raises(SolverError, match='kernels'):
         SolverConfig(kernels='gpu')
+
+
+def test_row_cleaning_agrees_with_numpy_on_bad_rows(models):
+    # NaN / inf in each field, a zero and a tiny direction, non-unit directions: the same rows
+    # dropped and the same normalised lines, bit for bit; the residual norms likewise.
+    from constrained_mocap_ros.kernels import numba_kernels
+    from constrained_mocap_ros.solver.data import clean_correspondences
+
+    model = models[SHIPPED[0]]
+    rng = np.random.default_rng(23)
+    corr, _ = observe(model, consistent_pose(model, rng), rng, 200, pixel_noise=0.5)
+    n, m, p, w = corr.lines_n * 3.0, corr.lines_m * 3.0, corr.points.copy(), corr.weights.copy()
+    p[0, 1] = np.nan
+    n[1, 2] = np.inf
+    m[2, 0] = -np.inf
+    w[3] = np.nan
+    n[4] = 0.0
+    n[5] = 1e-13
+    bad = type(corr)(corr.segments, p, n, m, w)
+    n_seg = len(model.tree.segment_names)
+    got, dropped = clean_correspondences(bad, n_seg, 'numba')
+    want, dropped_ref = clean_correspondences(bad, n_seg, 'numpy')
+    assert dropped == dropped_ref == 6
+    for name in ('segments', 'points', 'lines_n', 'lines_m', 'weights'):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    r = rng.normal(0, 0.01, (500, 3))
+    np.testing.assert_array_equal(numba_kernels().row_norms(r), np.linalg.norm(r, axis=1))
