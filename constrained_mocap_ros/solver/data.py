@@ -39,7 +39,7 @@ def _as_segments(value: npt.ArrayLike, name: str) -> IntArray:
     arr = np.asarray(value)
     if arr.ndim == 0:
         arr = arr.reshape(1)
-    if arr.ndim != 1 or (arr.size and not np.issubdtype(arr.dtype, np.integer)):
+    if arr.ndim != 1 or (arr.size and arr.dtype.kind not in 'iu'):  # signed or unsigned integers
         msg = f'{name}: expected a 1-D integer array of segment indices, got shape {arr.shape} dtype {arr.dtype}'
         raise SolverError(msg)
     return arr.astype(np.intp)
@@ -54,7 +54,7 @@ def _as_weights(value: npt.ArrayLike | None, name: str, count: int) -> FloatArra
     if arr.shape != (count,):
         msg = f'{name}: expected shape ({count},), got {arr.shape}'
         raise SolverError(msg)
-    if np.any(arr < 0):
+    if (arr < 0).any():  # the method: np.any's dispatch cost more than the test (tens of us a call)
         msg = f'{name}: weights must be >= 0, got minimum {np.nanmin(arr)}'
         raise SolverError(msg)
     return arr
