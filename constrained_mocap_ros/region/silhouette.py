@@ -22,6 +22,7 @@ image, so the outward normal of edge ``a -> b`` is the edge direction rotated by
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, replace
 
 import cv2
@@ -279,22 +280,45 @@ for _a in (_NO_POINTS, _NO_REFS, _NO_INDICES):
 _KERNEL_DISTORTION = {'none': 0, 'plumb_bob': 1, 'rational_polynomial': 2}
 
 
+#: Camera -> the compiled projection's camera arguments (cameras are immutable; built once each).
+_PROJECTION_ARGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _projection_args(camera: object) -> tuple | None:
+    """``(world2camera, fx, fy, cx, cy, dist (8,), model)`` of :func:`.kernels.numba_impl.project_points`
+    for ``camera``, or None when the kernel does not know its distortion model."""
+    try:
+        args = _PROJECTION_ARGS.get(camera)
+    except TypeError:  # not weak-referenceable: build each time
+        args = None
+    if args is not None:
+        return args
+    model = _KERNEL_DISTORTION.get(getattr(camera, 'distortion_model', ''), -1)
+    if model < 0:
+        return None
+    dist = np.zeros(8)
+    d = np.asarray(camera.D, np.float64).ravel()[:8]
+    dist[: d.shape[0]] = d
+    k = camera.K
+    args = (np.array(camera.world2camera, np.float64), float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]),
+            dist, model)
+    try:
+        _PROJECTION_ARGS[camera] = args
+    except TypeError:
+        pass
+    return args
+
+
 def project_vertices(camera: object, world_points: FloatArray, kernels: str = 'numpy') -> tuple[FloatArray, FloatArray]:
     """``(pixels (N, 2), depth (N,))`` of world points: ``camera.project_with_depth``, compiled
     (:func:`.kernels.numba_impl.project_points`, the same formulas) unless ``kernels`` resolves to
     ``'numpy'`` or the camera's distortion model is not one the kernel knows (equidistant)."""
-    model = _KERNEL_DISTORTION.get(getattr(camera, 'distortion_model', ''), -1)
-    if model >= 0 and compiled(kernels):
-        dist = np.zeros(8)
-        d = np.asarray(camera.D, np.float64).ravel()[:8]
-        dist[: d.shape[0]] = d
-        k = camera.K
+    args = _projection_args(camera) if compiled(kernels) else None
+    if args is not None:
         pts = np.ascontiguousarray(world_points, np.float64).reshape(-1, 3)
         if not pts.flags.writeable:  # the kernel's signature takes writeable arrays
             pts = pts.copy()
-        return numba_kernels().project_points(
-            pts, np.array(camera.world2camera, np.float64),
-            float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]), dist, model)
+        return numba_kernels().project_points(pts, *args)
     proj = camera.project_with_depth(world_points)
     return proj.pixels, proj.depth
 
