@@ -22,7 +22,6 @@ image, so the outward normal of edge ``a -> b`` is the edge direction rotated by
 """
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass, replace
 
 import cv2
@@ -280,17 +279,16 @@ for _a in (_NO_POINTS, _NO_REFS, _NO_INDICES):
 _KERNEL_DISTORTION = {'none': 0, 'plumb_bob': 1, 'rational_polynomial': 2}
 
 
-#: Camera -> the compiled projection's camera arguments (cameras are immutable; built once each).
-_PROJECTION_ARGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: Attribute under which a camera keeps the compiled projection's arguments (cameras are immutable).
+_PROJECTION_ARGS_ATTR = '_kernel_projection_args'
 
 
 def _projection_args(camera: object) -> tuple | None:
     """``(world2camera, fx, fy, cx, cy, dist (8,), model)`` of :func:`.kernels.numba_impl.project_points`
-    for ``camera``, or None when the kernel does not know its distortion model."""
-    try:
-        args = _PROJECTION_ARGS.get(camera)
-    except TypeError:  # not weak-referenceable: build each time
-        args = None
+    for ``camera``, or None when the kernel does not know its distortion model. Built once per
+    camera and kept on it (a :class:`~constrained_mocap_ros.camera.Camera` is frozen and defines
+    ``__eq__``, so it is unhashable and cannot key a cache)."""
+    args = getattr(camera, _PROJECTION_ARGS_ATTR, None)
     if args is not None:
         return args
     model = _KERNEL_DISTORTION.get(getattr(camera, 'distortion_model', ''), -1)
@@ -303,8 +301,8 @@ def _projection_args(camera: object) -> tuple | None:
     args = (np.array(camera.world2camera, np.float64), float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]),
             dist, model)
     try:
-        _PROJECTION_ARGS[camera] = args
-    except TypeError:
+        object.__setattr__(camera, _PROJECTION_ARGS_ATTR, args)
+    except (AttributeError, TypeError):  # no instance dict: build each time
         pass
     return args
 
