@@ -40,7 +40,7 @@ import numpy.typing as npt
 from constrained_mocap_ros.camera import Camera
 from constrained_mocap_ros.kinematics import Pose, exp_se3, log_se3
 from constrained_mocap_ros.model.types import ConstraintSet, Model
-from constrained_mocap_ros.solver import Correspondences, PointTargets
+from constrained_mocap_ros.solver import Correspondences, PointTargets, SolverConfig, SolverError, solve_explicit
 
 from .blas import set_blas_threads
 from .camera_group import CameraGroup
@@ -63,6 +63,11 @@ BLACK_LEVEL = 8
 #: A lost frame's constraint solve weights the constraint sets this many times their weight: the
 #: image is not trusted there, so the constraints win over the pull toward the lost estimate.
 HOLD_CONSTRAINT_FACTOR = 100.0
+#: The keypoint start's explicit fit (:meth:`Tracker._keypoint_start`): robust scale (m),
+#: iterations and largest step, as the limb re-fit from keypoints (keypoints/limbs.py).
+KEYPOINT_START_ROBUST_SCALE = 0.05
+KEYPOINT_START_ITERATIONS = 60
+KEYPOINT_START_MAX_STEP = 0.3
 
 
 @dataclass(frozen=True)
@@ -148,6 +153,8 @@ class _Frame:
         reasons: reasons for bad cameras / frames (grows while the frame is tracked).
         timings: time per stage (ms; grows while the frame is tracked).
         keypoints: point-line rows of the frame's detected 2D keypoints, or None.
+        keypoint_start: the frame started from its keypoints (:meth:`Tracker._keypoint_start`),
+            not from the prediction: the pose before it is no velocity reference.
     """
 
     stamp_ns: int
@@ -162,6 +169,7 @@ class _Frame:
     timings: dict[str, float]
     keypoints: Correspondences | None = None
     finest: int = 0
+    keypoint_start: bool = False
 
 
 @dataclass(frozen=True)
@@ -278,7 +286,7 @@ class Tracker:
             'frames': 0, 'frames_lost': 0, 'frames_no_data': 0, 'bad_images': 0,
             'missing_camera': 0, 'wrong_size': 0, 'all_black': 0, 'recoveries': 0, 'limb_searches': 0,
             'worker_failures': 0, 'repeated_images': 0, 'frozen_camera': 0, 'keypoint_resets': 0,
-            'limb_reinitialisations': 0,
+            'limb_reinitialisations': 0, 'keypoint_starts': 0,
         }
         #: Per camera: a copy of its last image and how many frames in a row it repeated.
         self._last_image: dict[str, tuple[npt.NDArray[np.uint8], int]] = {}
@@ -482,11 +490,15 @@ class Tracker:
         recovering = self._recovering
         gap = self._pose_stamp is not None and cfg.gap_level_ms > 0 and stamp_ns - self._pose_stamp > cfg.gap_level_ms * 1e6
         search_scale = cfg.recovery_search_scale if recovering else 1.0
+        predicted = pose
+        if (gap or recovering) and keypoints is not None and len(keypoints) and cfg.keypoint_weight > 0:
+            pose = self._keypoint_start(pose, keypoints, reasons)
         frame = _Frame(
             stamp_ns=int(stamp_ns), t_start=t_start, recovering=recovering,
             levels=cfg.pyramid_levels + (1 if recovering or gap else 0), search_scale=search_scale,
             force_cfg=cfg.force_config(search_scale), constraint_sets=tuple(self.constraint_sets),
             missing=tuple(missing), reasons=reasons, timings=timings, keypoints=keypoints, finest=cfg.finest_level,
+            keypoint_start=pose is not predicted,
         )
 
         if not images:
@@ -503,6 +515,38 @@ class Tracker:
                 if not any(not g.in_process for g in self._groups):
                     raise
                 reasons.append(self._fall_back(err))
+
+    def _keypoint_distance(self, pose: Pose, keypoints: Correspondences) -> float:
+        """Median point-line distance (m) of the keypoint rows' model points at ``pose`` to their rays."""
+        world = self.model.tree.transform_points(pose, keypoints.segments, keypoints.points)
+        return float(np.median(np.linalg.norm(np.cross(world, keypoints.lines_n) - keypoints.lines_m, axis=1)))
+
+    def _keypoint_start(self, pose: Pose, keypoints: Correspondences, reasons: list[str]) -> Pose:
+        """The start of a frame after a gap or a lost frame: ``pose`` (the prediction), or, when the
+        frame's keypoint rows disagree with it (median point-line distance above
+        ``keypoint_reset_m``), ``pose`` fitted to the keypoint rows with the constraint sets held
+        exactly (explicit solver; counted as ``keypoint_starts``).
+
+        After a gap the constant-velocity prediction is stale (at 100 Hz a 0.4 s gap is half a
+        crank turn), and after a lost frame it is the last good pose; the silhouettes' search
+        range does not reach that far, the keypoints (a per-frame measurement) do.
+        """
+        before = self._keypoint_distance(pose, keypoints)
+        if not before > self.config.keypoint_reset_m:
+            return pose
+        cfg = SolverConfig(robust_scale=KEYPOINT_START_ROBUST_SCALE, max_iterations=KEYPOINT_START_ITERATIONS,
+                           max_step=KEYPOINT_START_MAX_STEP)
+        names = [c.name for c in self.constraint_sets]
+        try:
+            fitted = solve_explicit(self.model, pose, keypoints, config=cfg, enabled_constraints=names).pose
+        except SolverError:
+            return pose
+        after = self._keypoint_distance(fitted, keypoints)
+        if not after < before:
+            return pose
+        self.counters['keypoint_starts'] += 1
+        reasons.append(f'started from the keypoints ({before * 1e3:.0f} -> {after * 1e3:.0f} mm median ray distance)')
+        return fitted
 
     def _track(self, pose: Pose, images: Mapping[str, npt.NDArray[np.uint8]], frame: _Frame) -> FrameResult:
         """Steps 3-5 of the module docstring for one frame set with at least one usable image."""
@@ -702,7 +746,7 @@ class Tracker:
                 self.pose = self.last_good.copy()
             else:
                 self._recovering = False
-                self._previous = self.pose
+                self._previous = None if frame.keypoint_start else self.pose
                 self.pose = pose.copy()
                 self._pose_stamp = frame.stamp_ns
                 self.last_good = pose.copy()
