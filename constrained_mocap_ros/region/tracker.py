@@ -54,7 +54,7 @@ from .limb_search import LimbSearch
 from .silhouette import PartTable, build_part_table
 from .step import PoseStepper
 
-__all__ = ['FrameResult', 'Tracker']
+__all__ = ['FrameResult', 'Tracker', 'ray_intersections']
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -68,6 +68,59 @@ HOLD_CONSTRAINT_FACTOR = 100.0
 KEYPOINT_START_ROBUST_SCALE = 0.05
 KEYPOINT_START_ITERATIONS = 60
 KEYPOINT_START_MAX_STEP = 0.3
+#: Ray intersection of the keypoint start: a ray farther than this from its point is an outlier
+#: (m), and rays whose spread of directions leaves the smallest eigenvalue of the intersection's
+#: normal matrix below this (per unit weight; sin^2 of the angle between two rays) are parallel.
+RAY_OUTLIER_M = 0.1
+#: The keypoint start is taken when its fit brings the rows' median ray distance below this
+#: fraction of the prediction's: the detections' own noise (2 px at 320x240 is ~35 mm at 4 m)
+#: keeps the distance at the true pose well above 0, and a fit to one frame's keypoints is that
+#: noisy too, so only a prediction clearly worse than the keypoints is replaced.
+KEYPOINT_START_GAIN = 0.6
+RAY_MIN_ANGLE_EIG = 0.01
+
+
+def ray_intersections(rows: Correspondences, outlier_m: float = RAY_OUTLIER_M) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
+    """The least-squares intersection of each model point's rays (point-line rows of 2+ cameras).
+
+    Rows of the same model point (segment and point) are intersected (weighted by their weights);
+    a ray farther than ``outlier_m`` from the intersection is dropped and the rest intersected
+    again. Points with fewer than two rays left, or rays (nearly) parallel, are left out.
+
+    Returns:
+        ``(segments, points, world)``: per intersected model point its segment, its point (model
+        coordinates) and the intersection (world, m).
+    """
+    keys = np.concatenate([rows.segments[:, None].astype(np.float64), rows.points], axis=1)
+    _, group = np.unique(keys, axis=0, return_inverse=True)
+    group = group.ravel()
+    n = rows.lines_n / np.linalg.norm(rows.lines_n, axis=1, keepdims=True)
+    nm = np.cross(n, rows.lines_m)
+    proj = np.eye(3)[None] - n[:, :, None] * n[:, None, :]
+    segs, pts, world = [], [], []
+    for g in range(int(group.max()) + 1 if group.size else 0):
+        use = np.flatnonzero((group == g) & (rows.weights > 0))
+        for _ in range(2):
+            if use.size < 2:
+                break
+            w = rows.weights[use]
+            a = np.einsum('i,ijk->jk', w, proj[use])
+            if np.linalg.eigvalsh(a)[0] < RAY_MIN_ANGLE_EIG * w.sum():
+                use = use[:0]
+                break
+            p = np.linalg.solve(a, w @ nm[use])
+            gap = np.linalg.norm(np.cross(p, n[use]) - rows.lines_m[use] / np.linalg.norm(rows.lines_n[use], axis=1, keepdims=True), axis=1)
+            keep = gap <= outlier_m
+            if keep.all():
+                break
+            use = use[keep]
+        if use.size >= 2:
+            segs.append(int(rows.segments[use[0]]))
+            pts.append(rows.points[use[0]])
+            world.append(p)
+    if not segs:
+        return np.zeros(0, np.intp), np.zeros((0, 3)), np.zeros((0, 3))
+    return np.array(segs, dtype=np.intp), np.array(pts), np.array(world)
 
 
 @dataclass(frozen=True)
@@ -524,25 +577,32 @@ class Tracker:
     def _keypoint_start(self, pose: Pose, keypoints: Correspondences, reasons: list[str]) -> Pose:
         """The start of a frame after a gap or a lost frame: ``pose`` (the prediction), or, when the
         frame's keypoint rows disagree with it (median point-line distance above
-        ``keypoint_reset_m``), ``pose`` fitted to the keypoint rows with the constraint sets held
-        exactly (explicit solver; counted as ``keypoint_starts``).
+        ``keypoint_reset_m``), ``pose`` fitted to the keypoints' ray intersections
+        (:func:`ray_intersections`) with the constraint sets held exactly (explicit solver, as the
+        keypoint initialisation's last fit; counted as ``keypoint_starts``), if that brings the
+        rows' median distance below :data:`KEYPOINT_START_GAIN` times the prediction's.
 
         After a gap the constant-velocity prediction is stale (at 100 Hz a 0.4 s gap is half a
         crank turn), and after a lost frame it is the last good pose; the silhouettes' search
-        range does not reach that far, the keypoints (a per-frame measurement) do.
+        range does not reach that far, the keypoints (a per-frame measurement) do. Point targets,
+        not the rays: from a start far off, a robust fit to rays barely moves.
         """
         before = self._keypoint_distance(pose, keypoints)
         if not before > self.config.keypoint_reset_m:
+            return pose
+        segments, points, world = ray_intersections(keypoints)
+        if segments.size < 3:
             return pose
         cfg = SolverConfig(robust_scale=KEYPOINT_START_ROBUST_SCALE, max_iterations=KEYPOINT_START_ITERATIONS,
                            max_step=KEYPOINT_START_MAX_STEP)
         names = [c.name for c in self.constraint_sets]
         try:
-            fitted = solve_explicit(self.model, pose, keypoints, config=cfg, enabled_constraints=names).pose
+            fitted = solve_explicit(self.model, pose, targets=PointTargets(segments, points, world), config=cfg,
+                                    enabled_constraints=names).pose
         except SolverError:
             return pose
         after = self._keypoint_distance(fitted, keypoints)
-        if not after < before:
+        if not after < KEYPOINT_START_GAIN * before:
             return pose
         self.counters['keypoint_starts'] += 1
         reasons.append(f'started from the keypoints ({before * 1e3:.0f} -> {after * 1e3:.0f} mm median ray distance)')
