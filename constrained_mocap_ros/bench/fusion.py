@@ -16,8 +16,13 @@ first ground-truth pose:
   (:func:`~constrained_mocap_ros.keypoints.initial_pose_from_keypoints`); a frame set with fewer
   than 3 triangulated keypoints keeps the previous fit (counted as ``frames_without_fit``);
 * ``fused``: silhouettes + keypoint rows + constraints in one solve (``keypoint_weight``, default
-  :data:`FUSED_KEYPOINT_WEIGHT`) with re-initialisation from the keypoints, as ``track --set
-  keypoint_weight=W --keypoints simulated``.
+  :data:`FUSED_KEYPOINT_WEIGHT`) with re-initialisation from the keypoints and the tracker's
+  keypoint start after a gap or a lost frame, as ``track --set keypoint_weight=W --keypoints simulated``.
+
+The frame sets are grouped as the tracker node groups them (:meth:`BagReader.iter_frame_sets`,
+``complete_only=False``, its default queue and partial timeout): on the 100 Hz rigs a camera that
+stops makes the other cameras' queues (10 images) overflow before the partial timeout (0.3 s), so
+of ``missing-camera``'s 50 frame sets without it the tracker gets the last 9, after a 0.42 s gap.
 
 Per mode: MPJPE (mm, mean of the per-frame mean joint-centre error) and its 95th percentile, the
 joint-angle RMSE (deg, wrapped), frames lost, time per frame. With ``--wrong-start`` (default:

@@ -73,8 +73,8 @@ def test_model_scale_writes_a_loadable_personalised_model(bag, tmp_path, capsys)
 
 def test_keypoint_rows_in_the_tracker(bag, tmp_path, capsys):
     """Weight 0 with keypoints given is the tracker without them, bit for bit; from a start 0.3 m
-    and 90 degrees off, keypoints bring the tracker back (re-initialisation within 2 lost frames)
-    where silhouettes alone cannot."""
+    and 90 degrees off, keypoints bring the tracker back (the keypoint start on the frame after the
+    lost first frame, or a re-initialisation after 2 lost frames) where silhouettes alone cannot."""
     import numpy as np
 
     from constrained_mocap_ros.bag import BagReader
@@ -92,6 +92,8 @@ def test_keypoint_rows_in_the_tracker(bag, tmp_path, capsys):
         frames = [(fs.stamp_ns, dict(fs.messages)) for fs in reader.iter_frame_sets(complete_only=False)]
     truth = [feed.source.truth_at(stamp) for stamp, _ in frames]
 
+    counts = {}
+
     def run(weight, start, with_rows):
         tracker = Tracker(model, cams, TrackerConfig(workers=0, keypoint_weight=weight), start)
         poses = []
@@ -104,6 +106,7 @@ def test_keypoint_rows_in_the_tracker(bag, tmp_path, capsys):
                     feed.after(result, tracker)
         finally:
             tracker.close()
+        counts.update(tracker.counters)
         return poses
 
     plain = run(0.0, inputs.initial_pose, False)
@@ -116,5 +119,5 @@ def test_keypoint_rows_in_the_tracker(bag, tmp_path, capsys):
     wrong = Pose(m2w, start.theta)
     without = joint_position_errors_mm(model, run(0.0, wrong, False), truth)
     with_kp = joint_position_errors_mm(model, run(0.3, wrong, True), truth)
-    assert feed.counters['reinitialisations'] >= 1
+    assert feed.counters['reinitialisations'] + counts['keypoint_starts'] >= 1
     assert with_kp[4:].max() < 50.0 < without[4:].min()
