@@ -80,12 +80,14 @@ KEYPOINT_START_GAIN = 0.6
 RAY_MIN_ANGLE_EIG = 0.01
 
 
-def ray_intersections(rows: Correspondences, outlier_m: float = RAY_OUTLIER_M) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
+def ray_intersections(rows: Correspondences,
+                      outlier_m: float = RAY_OUTLIER_M) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
     """The least-squares intersection of each model point's rays (point-line rows of 2+ cameras).
 
     Rows of the same model point (segment and point) are intersected (weighted by their weights);
-    a ray farther than ``outlier_m`` from the intersection is dropped and the rest intersected
-    again. Points with fewer than two rays left, or rays (nearly) parallel, are left out.
+    the rays farther than ``outlier_m`` from the intersection are dropped and the rest intersected
+    again, until all are within. Points with fewer than two rays left, or rays (nearly) parallel,
+    are left out.
 
     Returns:
         ``(segments, points, world)``: per intersected model point its segment, its point (model
@@ -94,30 +96,26 @@ def ray_intersections(rows: Correspondences, outlier_m: float = RAY_OUTLIER_M) -
     keys = np.concatenate([rows.segments[:, None].astype(np.float64), rows.points], axis=1)
     _, group = np.unique(keys, axis=0, return_inverse=True)
     group = group.ravel()
-    n = rows.lines_n / np.linalg.norm(rows.lines_n, axis=1, keepdims=True)
-    nm = np.cross(n, rows.lines_m)
+    norm = np.linalg.norm(rows.lines_n, axis=1, keepdims=True)
+    n, m = rows.lines_n / norm, rows.lines_m / norm
+    nm = np.cross(n, m)
     proj = np.eye(3)[None] - n[:, :, None] * n[:, None, :]
     segs, pts, world = [], [], []
     for g in range(int(group.max()) + 1 if group.size else 0):
         use = np.flatnonzero((group == g) & (rows.weights > 0))
-        for _ in range(2):
-            if use.size < 2:
-                break
+        while use.size >= 2:
             w = rows.weights[use]
             a = np.einsum('i,ijk->jk', w, proj[use])
             if np.linalg.eigvalsh(a)[0] < RAY_MIN_ANGLE_EIG * w.sum():
-                use = use[:0]
                 break
             p = np.linalg.solve(a, w @ nm[use])
-            gap = np.linalg.norm(np.cross(p, n[use]) - rows.lines_m[use] / np.linalg.norm(rows.lines_n[use], axis=1, keepdims=True), axis=1)
-            keep = gap <= outlier_m
+            keep = np.linalg.norm(np.cross(p, n[use]) - m[use], axis=1) <= outlier_m
             if keep.all():
+                segs.append(int(rows.segments[use[0]]))
+                pts.append(rows.points[use[0]])
+                world.append(p)
                 break
             use = use[keep]
-        if use.size >= 2:
-            segs.append(int(rows.segments[use[0]]))
-            pts.append(rows.points[use[0]])
-            world.append(p)
     if not segs:
         return np.zeros(0, np.intp), np.zeros((0, 3)), np.zeros((0, 3))
     return np.array(segs, dtype=np.intp), np.array(pts), np.array(world)
