@@ -121,6 +121,12 @@ STATIC_TF_QOS = QoSProfile(depth=64, reliability=ReliabilityPolicy.RELIABLE, dur
 class TrackerNode(Node):
     """The tracker node (see module docstring)."""
 
+    #: Its callbacks group images and hand sets to the decode and core threads; one events-executor
+    #: thread serves them and the timers. bench-nodes, 7 x VGA at 30 Hz, transport, back to back at
+    #: load 3-6 (2026-12-23): 10.85 sets/s tracked, 14 ms receive -> publish, the ingest at its full
+    #: 30 Hz, against 7.58 sets/s, 50 ms and an ingest held to 13 Hz with the MultiThreadedExecutor.
+    EXECUTOR = 'events'
+
     def __init__(self) -> None:
         super().__init__('tracker')
         self._throttle = Throttle()
