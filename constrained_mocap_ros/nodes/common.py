@@ -117,10 +117,7 @@ def declare_config(node: Node, config_type: type) -> Any:
             'executor', str(getattr(node, 'EXECUTOR', 'multi')),
             ParameterDescriptor(description='rclpy executor spinning this node: multi, single or events',
                                 read_only=True)).value
-        if kind not in EXECUTORS:
-            msg = f'parameter executor: {kind!r} is not multi, single or events'
-            raise NodeError(msg)
-        node.executor_kind = kind
+        node.executor_kind = check_executor(kind)
         return config_type(**declare_parameters(node, config_type))
     except (ParameterException, MocapError) as err:
         msg = f'{node.get_name()}: bad parameter: {err}'
@@ -245,15 +242,27 @@ def closing_logger(node: Node) -> Any:
 EXECUTORS = ('multi', 'single', 'events')
 
 
+def check_executor(kind: str) -> str:
+    """``kind`` if it is one of :data:`EXECUTORS`.
+
+    Raises:
+        NodeError: naming the parameter ``executor``.
+    """
+    if kind not in EXECUTORS:
+        msg = f'parameter executor: {kind!r} is not multi, single or events'
+        raise NodeError(msg)
+    return kind
+
+
 def make_executor(kind: str, threads: int = 2) -> Any:
     """The executor ``kind``: ``multi`` (rclpy's MultiThreadedExecutor with ``threads``), ``single``, or
     ``events`` (rclpy.experimental.EventsExecutor: one thread, the wait set kept in C++; where this
     rclpy has none, the SingleThreadedExecutor).
 
-    Measured with the recorder at 50 Hz (tiny messages, 10 s): 2.36 s CPU with ``multi``, 0.64 with
-    ``single``, 0.22 with ``events`` (/work/measure/lead6/exec/rec_exec.py, 2026-12-23).
+    Measured with the recorder at 50 Hz (tiny messages, 10 s of the process's CPU time): 2.36 s with
+    ``multi``, 0.64 with ``single``, 0.22 with ``events`` (2026-12-23; README, recorder).
     """
-    if kind == 'multi':
+    if check_executor(kind) == 'multi':
         return MultiThreadedExecutor(num_threads=threads)
     if kind == 'events':
         try:
@@ -262,9 +271,6 @@ def make_executor(kind: str, threads: int = 2) -> Any:
             pass
         else:
             return EventsExecutor()
-    elif kind != 'single':
-        msg = f'parameter executor: {kind!r} is not multi, single or events'
-        raise NodeError(msg)
     return SingleThreadedExecutor()
 
 
