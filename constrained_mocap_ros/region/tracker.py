@@ -41,6 +41,7 @@ from constrained_mocap_ros.camera import Camera
 from constrained_mocap_ros.kinematics import Pose, exp_se3, log_se3
 from constrained_mocap_ros.model.types import ConstraintSet, Model
 from constrained_mocap_ros.solver import Correspondences, PointTargets, SolverConfig, SolverError, solve_explicit
+from constrained_mocap_ros.solver.rays import ray_intersections
 
 from .blas import set_blas_threads
 from .camera_group import CameraGroup
@@ -54,7 +55,7 @@ from .limb_search import LimbSearch
 from .silhouette import PartTable, build_part_table
 from .step import PoseStepper
 
-__all__ = ['FrameResult', 'Tracker', 'ray_intersections']
+__all__ = ['FrameResult', 'Tracker']
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -68,57 +69,11 @@ HOLD_CONSTRAINT_FACTOR = 100.0
 KEYPOINT_START_ROBUST_SCALE = 0.05
 KEYPOINT_START_ITERATIONS = 60
 KEYPOINT_START_MAX_STEP = 0.3
-#: Ray intersection of the keypoint start: a ray farther than this from its point is an outlier
-#: (m), and rays whose spread of directions leaves the smallest eigenvalue of the intersection's
-#: normal matrix below this (per unit weight; sin^2 of the angle between two rays) are parallel.
-RAY_OUTLIER_M = 0.1
 #: The keypoint start is taken when its fit brings the rows' median ray distance below this
 #: fraction of the prediction's: the detections' own noise (2 px at 320x240 is ~35 mm at 4 m)
 #: keeps the distance at the true pose well above 0, and a fit to one frame's keypoints is that
 #: noisy too, so only a prediction clearly worse than the keypoints is replaced.
 KEYPOINT_START_GAIN = 0.6
-RAY_MIN_ANGLE_EIG = 0.01
-
-
-def ray_intersections(rows: Correspondences,
-                      outlier_m: float = RAY_OUTLIER_M) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
-    """The least-squares intersection of each model point's rays (point-line rows of 2+ cameras).
-
-    Rows of the same model point (segment and point) are intersected (weighted by their weights);
-    the rays farther than ``outlier_m`` from the intersection are dropped and the rest intersected
-    again, until all are within. Points with fewer than two rays left, or rays (nearly) parallel,
-    are left out.
-
-    Returns:
-        ``(segments, points, world)``: per intersected model point its segment, its point (model
-        coordinates) and the intersection (world, m).
-    """
-    keys = np.concatenate([rows.segments[:, None].astype(np.float64), rows.points], axis=1)
-    _, group = np.unique(keys, axis=0, return_inverse=True)
-    group = group.ravel()
-    norm = np.linalg.norm(rows.lines_n, axis=1, keepdims=True)
-    n, m = rows.lines_n / norm, rows.lines_m / norm
-    nm = np.cross(n, m)
-    proj = np.eye(3)[None] - n[:, :, None] * n[:, None, :]
-    segs, pts, world = [], [], []
-    for g in range(int(group.max()) + 1 if group.size else 0):
-        use = np.flatnonzero((group == g) & (rows.weights > 0))
-        while use.size >= 2:
-            w = rows.weights[use]
-            a = np.einsum('i,ijk->jk', w, proj[use])
-            if np.linalg.eigvalsh(a)[0] < RAY_MIN_ANGLE_EIG * w.sum():
-                break
-            p = np.linalg.solve(a, w @ nm[use])
-            keep = np.linalg.norm(np.cross(p, n[use]) - m[use], axis=1) <= outlier_m
-            if keep.all():
-                segs.append(int(rows.segments[use[0]]))
-                pts.append(rows.points[use[0]])
-                world.append(p)
-                break
-            use = use[keep]
-    if not segs:
-        return np.zeros(0, np.intp), np.zeros((0, 3)), np.zeros((0, 3))
-    return np.array(segs, dtype=np.intp), np.array(pts), np.array(world)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from constrained_mocap_ros.region.tracker import ray_intersections
+from constrained_mocap_ros.solver.rays import ray_intersections
 from constrained_mocap_ros.solver import Correspondences
 
 
