@@ -39,6 +39,15 @@ message_filters. Additions, all off by default, serve the tracker:
   order (:class:`FrameGrouper`) no input can still send one that fits those older messages.
   A frame with a dropped camera image is so tracked with the other cameras as soon as the
   next frame is complete.
+* in partial mode, an input whose queue overflows does not drop its oldest message: that
+  message seeds a partial set at once (as if its wait were over), since waiting longer is
+  no longer possible. A dead camera on a fast rig (100 Hz: ten images are 0.1 s, shorter
+  than the 0.3 s partial wait) so costs no frame set of the other cameras.
+* in partial mode, an input missing from the last partial set emitted is *absent* (a camera
+  that stopped: its first missing frame waited the partial timeout, or overflow): a set of
+  the other inputs' messages is emitted as soon as it is complete among the present inputs,
+  without waiting again; the input is present again with its next message. Inputs that all
+  pause together are not absent (no partial set was emitted).
 * ``drop_stale``: after a set is emitted, queued messages with a stamp below the
   set's smallest stamp are dropped (and counted), and so is every later message that
   would have fitted an emitted set (stamp within the slop of its smallest stamp, or not
@@ -245,6 +254,13 @@ class ApproximateTimeSynchronizer(Generic[K]):
         self._now_ns = 0
         # (smallest, largest) stamp of the last emitted set, for drop_stale.
         self._emitted: tuple[int, int] | None = None
+        # Partial mode: inputs missing from the last partial set and silent since.
+        self._absent: set[K] = set()
+
+    def absent(self) -> tuple[K, ...]:
+        """Partial mode: the inputs missing from the last partial set emitted and silent since,
+        in key order (sets no longer wait for them)."""
+        return tuple(key for key in self.keys if key in self._absent)
 
     # ------------------------------------------------------------------ queries
     def queued(self, key: K) -> list[int]:
@@ -280,6 +296,7 @@ class ApproximateTimeSynchronizer(Generic[K]):
         out: list[FrameSet[K]] = []
         if self.partial_timeout_ns is not None:
             out.extend(self.poll(self._now_ns))
+            self._absent.discard(key)
         if self.drop_stale and self._emitted is not None:
             lo, hi = self._emitted
             if stamp_ns < lo - RESTART_JUMP_NS:
@@ -291,14 +308,23 @@ class ApproximateTimeSynchronizer(Generic[K]):
             self.stats.dropped[key] += 1
         queue[stamp_ns] = _Entry(msg, self._now_ns)
         while len(queue) > self.queue_size:
+            if self.partial_timeout_ns is not None:  # its wait is over: a partial set now
+                out.extend(self._emit_seed(key, min(queue)))
+                continue
             del queue[min(queue)]
             self.stats.dropped[key] += 1
         if stamp_ns not in queue:  # the new message itself had the smallest stamp
             return out
         found = self._complete_with(key, stamp_ns)
+        missing: tuple[K, ...] = ()
+        if found is None and self.partial_timeout_ns is not None:
+            absent = self.absent()
+            if absent and key not in absent and len(self.keys) - len(absent) >= self.min_inputs:
+                found = self._complete_with(key, stamp_ns, among=[k for k in self.keys if k not in absent])
+                missing = absent
         if found is not None:
             out.extend(self._emit_older_partials(min(found.values())))
-            out.append(self._emit(found, ()))
+            out.append(self._emit(found, missing))
         return out
 
     def poll(self, now_ns: int) -> list[FrameSet[K]]:
@@ -329,19 +355,27 @@ class ApproximateTimeSynchronizer(Generic[K]):
             if not seeds:
                 return out
             seed_stamp, seed_key = min(seeds, key=lambda item: (item[0], self.keys.index(item[1])))
-            chosen = self._partial_around(seed_key, seed_stamp)
-            if len(chosen) < self.min_inputs:
-                del self._queues[seed_key][seed_stamp]
-                self.stats.dropped[seed_key] += 1
-                continue
-            out.extend(self._emit_older_partials(min(chosen.values())))
-            out.append(self._emit(chosen, tuple(key for key in self.keys if key not in chosen)))
+            out.extend(self._emit_seed(seed_key, seed_stamp))
 
     # ------------------------------------------------------------------ policy
-    def _complete_with(self, key: K, stamp_ns: int) -> dict[K, int] | None:
-        """message_filters' search: a complete set containing ``(key, stamp_ns)``, or None."""
+    def _emit_seed(self, seed_key: K, seed_stamp: int) -> list[FrameSet[K]]:
+        """The partial set seeded by a queued message whose wait is over (after the older
+        partial sets it must follow), or nothing when it has fewer than ``min_inputs`` members
+        (the seed is dropped and counted)."""
+        chosen = self._partial_around(seed_key, seed_stamp)
+        if len(chosen) < self.min_inputs:
+            del self._queues[seed_key][seed_stamp]
+            self.stats.dropped[seed_key] += 1
+            return []
+        out = self._emit_older_partials(min(chosen.values()))
+        out.append(self._emit(chosen, tuple(key for key in self.keys if key not in chosen)))
+        return out
+
+    def _complete_with(self, key: K, stamp_ns: int, among: Sequence[K] | None = None) -> dict[K, int] | None:
+        """message_filters' search: a set of every input (or of the inputs ``among``)
+        containing ``(key, stamp_ns)``, or None."""
         candidates: list[list[int]] = []
-        others = [other for other in self.keys if other != key]
+        others = [other for other in (self.keys if among is None else among) if other != key]
         for other in others:
             close = [(abs(s - stamp_ns), s) for s in self._queues[other] if abs(s - stamp_ns) <= self.slop_ns]
             if not close:
@@ -418,6 +452,8 @@ class ApproximateTimeSynchronizer(Generic[K]):
         ordered = {key: chosen[key] for key in self.keys if key in chosen}
         messages = {key: self._queues[key].pop(stamp).msg for key, stamp in ordered.items()}
         frame_set = FrameSet(stamps=ordered, messages=messages, missing=missing)
+        self._absent.difference_update(ordered)
+        self._absent.update(missing)
         if missing:
             self.stats.partial_sets += 1
             for key in missing:

@@ -171,18 +171,65 @@ def test_partial_timeout_tracks_with_the_other_cameras_and_reports_the_missing_o
     partial += sync.poll(200 * MS)
     assert [s.stamps['a'] for s in partial] == [20 * MS, 30 * MS]
     assert sync.stats.partial_sets == 2 and sync.stats.missing == {'a': 0, 'b': 0, 'c': 2}
-    # c comes back: complete sets again.
+    # c, missing from the partial sets and silent since, is absent: a and b make a set without waiting for it.
+    assert sync.absent() == ('c',)
     sets = sync.add('a', 40 * MS, 'a', now_ns=201 * MS) + sync.add('b', 40 * MS, 'b', now_ns=201 * MS)
-    sets += sync.add('c', 40 * MS, 'c', now_ns=201 * MS)
+    assert [(s.stamps, s.missing) for s in sets] == [({'a': 40 * MS, 'b': 40 * MS}, ('c',))]
+    # c comes back: its image of that frame is too late (dropped); from the next frame on, complete sets.
+    assert sync.add('c', 40 * MS, 'c', now_ns=202 * MS) == [] and sync.stats.dropped['c'] == 1
+    assert sync.absent() == ()
+    sets = sync.add('a', 50 * MS, 'a', now_ns=211 * MS) + sync.add('b', 50 * MS, 'b', now_ns=211 * MS)
+    assert sets == []
+    sets += sync.add('c', 50 * MS, 'c', now_ns=212 * MS)
     assert [s.complete for s in sets] == [True]
+
+
+def test_a_dead_camera_on_a_fast_rig_costs_no_frame_set_of_the_others():
+    # 100 Hz, queue 10 (0.1 s) against the 0.3 s partial wait: camera c dies after frame 4.
+    # Overflowing queues seed partial sets instead of dropping images, and once c has been
+    # silent for the partial wait, sets go out as soon as a and b are there.
+    sync = ApproximateTimeSynchronizer(['a', 'b', 'c'], queue_size=10, slop_ns=2 * MS, partial_timeout_ns=300 * MS)
+    sets = []
+    for i in range(100):
+        t = i * 10 * MS
+        sets += sync.add('a', t, i, now_ns=t + MS) + sync.add('b', t, i, now_ns=t + 2 * MS)
+        if i < 5:
+            sets += sync.add('c', t, i, now_ns=t + 3 * MS)
+    assert [s.messages['a'] for s in sets] == list(range(100))
+    assert all(s.missing == ('c',) for s in sets[5:]) and sync.stats.dropped == {'a': 0, 'b': 0, 'c': 0}
+    assert sync.absent() == ('c',)
+
+
+def test_sets_leave_without_an_absent_camera_as_soon_as_the_others_are_there():
+    sync = ApproximateTimeSynchronizer(['a', 'b', 'c'], queue_size=10, slop_ns=2 * MS, partial_timeout_ns=300 * MS)
+    left_at = {}  # frame -> now (ms) when its set was emitted
+    for i in range(60):
+        t = i * 10 * MS
+        for k, key in enumerate(('a', 'b', 'c')):
+            if key == 'c' and i >= 5:
+                continue
+            for s in sync.add(key, t, i, now_ns=t + (k + 1) * MS):
+                left_at[s.messages['a']] = t // MS + k + 1
+    assert sorted(left_at) == list(range(60))
+    # Frames 5-14 waited for c until a's queue overflowed (frame 15 came); from then on each
+    # frame leaves with its b image, 2 ms after its stamp.
+    assert left_at[5] == 151 and left_at[14] == 152
+    assert all(left_at[i] == 10 * i + 2 for i in range(15, 60))
+    # All inputs pausing together marks none absent: the next frame waits for every camera.
+    sync = ApproximateTimeSynchronizer(['a', 'b'], queue_size=10, slop_ns=2 * MS, partial_timeout_ns=300 * MS)
+    assert [s.complete for s in sync.add('a', 0, 0, now_ns=0) + sync.add('b', 0, 0, now_ns=1)] == [True]
+    assert sync.add('a', 10**9, 1, now_ns=10**9) == [] and sync.absent() == ()
+    assert [s.complete for s in sync.add('b', 10**9, 1, now_ns=10**9 + 1)] == [True]
 
 
 def test_partial_mode_never_goes_back_in_time():
     sync = ApproximateTimeSynchronizer(['a', 'b'], queue_size=5, slop_ns=MS, partial_timeout_ns=10 * MS)
     sync.add('a', 0, 'a0', now_ns=0)
-    (late,) = sync.add('a', 100 * MS, 'a1', now_ns=20 * MS)
+    (late,) = sync.poll(20 * MS)
     assert late.missing == ('b',) and late.stamps == {'a': 0}
     # b's frame at 0 arrives too late: its set was already emitted partially; it is dropped.
+    assert sync.add('b', 0, 'b0', now_ns=20 * MS) == [] and sync.stats.dropped['b'] == 1
+    sync.add('a', 100 * MS, 'a1', now_ns=20 * MS)
     sync.add('b', 200 * MS, 'b2', now_ns=21 * MS)
     sets = sync.add('b', 100 * MS, 'b1', now_ns=22 * MS)
     assert [s.stamps for s in sets] == [{'a': 100 * MS, 'b': 100 * MS}]

@@ -6,7 +6,8 @@ Data flow (callbacks never block):
   stamps and add the bytes to the approximate-time synchronizer
   (:mod:`constrained_mocap_ros.sync`, message_filters semantics; with
   ``partial_timeout`` > 0 a late or missing camera yields a partial set after that
-  wait, tracked with the cameras present and reported);
+  wait or when the other cameras' queues fill, and a stopped camera is not waited for
+  again until it sends; tracked with the cameras present and reported);
 * emitted frame sets go to the decode and core threads of
   :class:`~constrained_mocap_ros.pipeline.set_worker.SetWorker`: a work queue (``mode: replay``:
   unbounded, the bag_player paces itself on the acks, so nothing is lost; ``mode: live``:
