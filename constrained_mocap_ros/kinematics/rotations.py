@@ -9,15 +9,26 @@ conventions the package uses so that no caller has to remember them:
 
 Every function accepts one rotation or a stack (leading batch dimensions). Inputs are copied:
 SciPy 1.11 (Ubuntu 24.04's) refuses read-only arrays such as the kinematic tree's cached
-transforms.
+transforms. SciPy's ``spatial`` package is imported on the first call, not with this module:
+it costs about a second, and most node processes (player, recorder, camera workers) never
+convert a rotation.
 """
 from __future__ import annotations
 
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial.transform import Rotation
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation as _RotationType
+
+
+def _rotation() -> type[_RotationType]:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation
 
 __all__ = [
     'matrix_from_quaternion',
@@ -40,7 +51,7 @@ def matrix_from_rpy(rpy: npt.ArrayLike) -> FloatArray:
         shape (..., 3, 3).
     """
     rpy = np.array(rpy, dtype=np.float64)
-    return Rotation.from_euler('xyz', rpy.reshape(-1, 3)).as_matrix().reshape(*rpy.shape[:-1], 3, 3)
+    return _rotation().from_euler('xyz', rpy.reshape(-1, 3)).as_matrix().reshape(*rpy.shape[:-1], 3, 3)
 
 
 def rpy_from_matrix(rot: npt.ArrayLike) -> FloatArray:
@@ -57,7 +68,7 @@ def rpy_from_matrix(rot: npt.ArrayLike) -> FloatArray:
         # At pitch +-pi/2 only roll - yaw (or roll + yaw) is determined; SciPy then sets yaw to 0
         # and warns. That is a valid answer (e.g. a URDF cylinder along x), not a problem to report.
         warnings.filterwarnings('ignore', message='Gimbal lock detected', category=UserWarning)
-        flat = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_euler('xyz')
+        flat = _rotation().from_matrix(rot.reshape(-1, 3, 3)).as_euler('xyz')
     return flat.reshape(*rot.shape[:-2], 3)
 
 
@@ -71,7 +82,7 @@ def matrix_from_quaternion(xyzw: npt.ArrayLike) -> FloatArray:
         shape (..., 3, 3).
     """
     xyzw = np.array(xyzw, dtype=np.float64)
-    return Rotation.from_quat(xyzw.reshape(-1, 4)).as_matrix().reshape(*xyzw.shape[:-1], 3, 3)
+    return _rotation().from_quat(xyzw.reshape(-1, 4)).as_matrix().reshape(*xyzw.shape[:-1], 3, 3)
 
 
 def quaternion_from_matrix(rot: npt.ArrayLike) -> FloatArray:
@@ -84,7 +95,7 @@ def quaternion_from_matrix(rot: npt.ArrayLike) -> FloatArray:
         shape (..., 4), ``(x, y, z, w)`` (ROS order).
     """
     rot = np.array(rot, dtype=np.float64)
-    quat = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_quat(canonical=True)
+    quat = _rotation().from_matrix(rot.reshape(-1, 3, 3)).as_quat(canonical=True)
     return quat.reshape(*rot.shape[:-2], 4)
 
 
@@ -104,4 +115,4 @@ def matrix_taking_z_to(direction: npt.ArrayLike) -> FloatArray:
     s, c = float(np.linalg.norm(axis)), float(np.dot(z, d))
     if s < 1e-12:
         return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    return Rotation.from_rotvec(axis / s * np.arctan2(s, c)).as_matrix()
+    return _rotation().from_rotvec(axis / s * np.arctan2(s, c)).as_matrix()
