@@ -156,6 +156,8 @@ class CameraWorker:
         n_segments: number of model segments.
         settings: the group's parameters.
         blas_threads: OpenBLAS threads in the worker (0: leave unchanged).
+        wait: wait for the worker to build its group (else call :meth:`wait_started` before
+            the first call: the caller does its own start-up meanwhile).
 
     Raises:
         CameraWorkerError: the process did not start or its group could not be built.
@@ -164,7 +166,7 @@ class CameraWorker:
     in_process = False
 
     def __init__(self, cameras: Sequence[Camera], table: PartTable, n_segments: int, settings: GroupSettings,
-                 blas_threads: int = 1) -> None:
+                 blas_threads: int = 1, *, wait: bool = True) -> None:
         self._names = [c.name for c in cameras]
         try:
             self._slots: ImageSlots | None = ImageSlots([(c.name, c.height, c.width) for c in cameras])
@@ -197,6 +199,16 @@ class CameraWorker:
             self.close()
             msg = f'camera worker {self._names}: cannot send its cameras: {err!r}'
             raise CameraWorkerError(msg, self._names) from err
+        if wait:
+            self.wait_started()
+
+    def wait_started(self) -> None:
+        """Wait until the worker has built its camera group.
+
+        Raises:
+            CameraWorkerError: it stopped, failed or did not answer within the start timeout
+                (the worker is closed).
+        """
         try:
             self._wait('start', WORKER_START_TIMEOUT_S)
         except CameraWorkerError:

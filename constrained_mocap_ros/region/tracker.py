@@ -302,8 +302,9 @@ class Tracker:
         """Split the cameras between the worker processes and this process.
 
         Round robin, workers first, so this process (which also solves) gets the smaller share.
-        If a worker cannot start, every camera runs in this process and the reason is reported
-        with the next frame (``FrameResult.reasons``) and in :attr:`notes`.
+        The workers start while this process builds its own group. If a worker cannot start,
+        every camera runs in this process and the reason is reported with the next frame
+        (``FrameResult.reasons``) and in :attr:`notes`.
         """
         n = self.config.workers
         if n < 0:
@@ -315,18 +316,26 @@ class Tracker:
         n = max(0, min(n, len(self.cameras) - 1))
         shares = [self.cameras[k::n + 1] for k in range(n + 1)]
         nseg = len(self.model.segments)
-        groups: list[GroupHost] = []
+        workers: list[CameraWorker] = []
         try:
             for share in shares[:n]:
-                groups.append(CameraWorker(share, self.table, nseg, self._group_settings, self.config.blas_threads))
+                workers.append(CameraWorker(share, self.table, nseg, self._group_settings, self.config.blas_threads,
+                                            wait=False))
+            local = LocalGroup(CameraGroup(shares[n], self.table, nseg, self._group_settings))
+            for w in workers:
+                w.wait_started()
         except CameraWorkerError as err:
-            for g in groups:
-                g.close()
-            groups, shares, n = [], [self.cameras], 0
+            for w in workers:
+                w.close()
+            workers = []
+            local = LocalGroup(CameraGroup(self.cameras, self.table, nseg, self._group_settings))
             self.notes.append(f'{str(err).splitlines()[0]}; tracking every camera in the tracker process')
             self._pending_reasons.append(self.notes[-1])
-        groups.append(LocalGroup(CameraGroup(shares[n], self.table, nseg, self._group_settings)))
-        self._groups = groups
+        except BaseException:  # this process's own group failed: no worker may outlive it
+            for w in workers:
+                w.close()
+            raise
+        self._groups = [*workers, local]
 
     def _fall_back(self, err: CameraWorkerError) -> str:
         """Move a failed worker's cameras into this process (their densities start afresh)."""
