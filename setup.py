@@ -84,6 +84,8 @@ setup(
         'scipy>=1.11',
         'opencv-python-headless>=4.6',
         'rosbags>=0.11.9',
+        # rosbags reads metadata.yaml with ruamel.yaml, ~5x faster with its libyaml parser.
+        'ruamel.yaml.clib>=0.2.8',
         'PyYAML>=6.0',
         'matplotlib>=3.6',
         'tqdm>=4.66',
