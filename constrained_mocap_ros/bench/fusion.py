@@ -20,9 +20,9 @@ first ground-truth pose:
   keypoint start after a gap or a lost frame, as ``track --set keypoint_weight=W --keypoints simulated``.
 
 The frame sets are grouped as the tracker node groups them (:meth:`BagReader.iter_frame_sets`,
-``complete_only=False``, its default queue and partial timeout): on the 100 Hz rigs a camera that
-stops makes the other cameras' queues (10 images) overflow before the partial timeout (0.3 s), so
-of ``missing-camera``'s 50 frame sets without it the tracker gets the last 9, after a 0.42 s gap.
+``complete_only=False``, its default queue and partial timeout): while ``missing-camera``'s camera
+is dead every set is tracked with the other cameras (an overflowing queue seeds a partial set, and
+the dead camera is not waited for again until it sends).
 
 Per mode: MPJPE (mm, mean of the per-frame mean joint-centre error) and its 95th percentile, the
 joint-angle RMSE (deg, wrapped), frames lost, time per frame. With ``--wrong-start`` (default:
