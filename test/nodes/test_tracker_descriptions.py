@@ -218,8 +218,10 @@ def test_a_tracker_started_after_the_player_published_gets_the_latched_descripti
         probe = Probe(tracker, rig)
         try:
             probe.spin_until(lambda: ('ready', 0) in probe.acks, 'built the core from the latched descriptions')
-            probe.spin_until(probe.last_diag(lambda d: True), 'published diagnostics')
-            assert values(probe.diagnostics[-1])['rig'] == f'{rig.name} (/mocap/rig)'
+            # A status published before the core was built ('waiting') may arrive after the ack
+            # (DDS orders each topic, not the two): the tracker's statuses must come to name the rig.
+            probe.spin_until(probe.last_diag(lambda d: values(d)['rig'] == f'{rig.name} (/mocap/rig)'),
+                             'reported the rig from /mocap/rig in /diagnostics')
         finally:
             probe.close()
     finally:
