@@ -129,6 +129,7 @@ class KinematicTree:
             affects[s] = affects[self.parents[s]]
             affects[s, list(self.segment_joints[s])] = True
         self.affects = affects
+        self._prepare_forward()
         if origins is None:
             org = np.zeros((nseg, 3))
             for s in range(1, nseg):
@@ -176,18 +177,57 @@ class KinematicTree:
         cache[key] = out
         return out
 
-    def _forward_uncached(self, model2world: FloatArray, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
-        joint_exp = exp_se3(self.twists * theta[:, None])
-        seg = np.empty((len(self.segment_names), 4, 4))
-        after = np.empty((self.n_joints, 4, 4))
-        seg[0] = model2world
-        for s in range(1, len(self.segment_names)):
-            g = seg[self.parents[s]]
+    def _prepare_forward(self) -> None:
+        """What forward kinematics needs besides the pose, computed once per tree.
+
+        Revolute joints: ``exp(theta xi^)`` turns by ``theta |omega|`` about the line through ``q``:
+        rotation ``R = I + sin K + (1 - cos) K^2`` (``K`` the unit axis' skew matrix), translation
+        ``(I - R) q``; only ``sin`` and ``cos`` depend on the pose. The chain products are grouped
+        by depth: the motion after joint j is ``M[pred(j)] @ exp_j`` with ``pred(j)`` the joint
+        before it on its path (or the root motion), and all joints of one depth are one batched
+        product. ``M`` keeps the joints in depth order (``_fk_order``), the root motion last.
+        """
+        n, nseg = self.n_joints, len(self.segment_names)
+        norms = np.linalg.norm(self.axes, axis=1)
+        self._axis_scale = norms
+        self._axis_hat = hat3(self.axes / np.where(norms > 0, norms, 1.0)[:, None])
+        self._axis_hat2 = self._axis_hat @ self._axis_hat
+        pred = np.full(n, -1, dtype=np.intp)  # -1: the root motion
+        depth = np.zeros(n, dtype=np.intp)
+        source = np.full(nseg, -1, dtype=np.intp)  # joint whose motion a segment has; -1: the root's
+        for s in range(1, nseg):
+            prev = source[self.parents[s]]
             for j in self.segment_joints[s]:
-                g = g @ joint_exp[j]
-                after[j] = g
-            seg[s] = g
-        return seg, after
+                pred[j] = prev
+                depth[j] = depth[prev] + 1 if prev >= 0 else 1
+                prev = j
+            source[s] = prev
+        order = np.argsort(depth, kind='stable')  # joints in depth order
+        position = np.empty(n + 1, dtype=np.intp)
+        position[order] = np.arange(n)
+        position[-1] = n  # the root motion
+        bounds = np.searchsorted(depth[order], np.arange(1, int(depth.max(initial=0)) + 2))
+        self._fk_order = order
+        self._fk_levels = tuple((int(lo), int(hi), position[pred[order[lo:hi]]]) for lo, hi in zip(bounds[:-1], bounds[1:]))
+        self._fk_joint_position = position[:n]
+        self._fk_segment_position = position[source]
+
+    def _forward_uncached(self, model2world: FloatArray, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        n = self.n_joints
+        angle = (theta * self._axis_scale)[self._fk_order]
+        stack = np.empty((n + 1, 4, 4))  # joints in depth order, then the root motion
+        stack[n] = model2world
+        exp = np.zeros((n, 4, 4))
+        rot = exp[:, :3, :3]
+        np.multiply(np.sin(angle)[:, None, None], self._axis_hat[self._fk_order], out=rot)
+        rot += (1.0 - np.cos(angle))[:, None, None] * self._axis_hat2[self._fk_order]
+        rot[:, [0, 1, 2], [0, 1, 2]] += 1.0
+        q = self.points[self._fk_order]
+        exp[:, :3, 3] = q - (rot @ q[:, :, None])[:, :, 0]
+        exp[:, 3, 3] = 1.0
+        for lo, hi, pred in self._fk_levels:
+            np.matmul(stack[pred], exp[lo:hi], out=stack[lo:hi])
+        return stack[self._fk_segment_position], stack[self._fk_joint_position]
 
     def segment_transforms(self, pose: Pose) -> FloatArray:
         """Reference-to-world motion of each segment, shape (S, 4, 4) (eq. 3 without the point)."""

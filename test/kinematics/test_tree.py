@@ -54,6 +54,35 @@ def test_forward_kinematics_is_product_of_exponentials() -> None:
     )
 
 
+@pytest.mark.parametrize('name', ['cyclist', 'snowboarder', 'human'])
+def test_batched_forward_kinematics_is_each_segments_chain_of_exponentials(name) -> None:
+    """The tree multiplies all joints of one depth at once, with a closed-form revolute exponential;
+    every segment's and joint's motion must still be the chain of ``exp_se3`` along its path, also
+    for an axis that is unit length only within the loader's tolerance."""
+    from constrained_mocap_ros.model import load_model
+
+    tree = load_model(name).tree
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        pose = Pose(exp_se3(rng.normal(size=6)), rng.uniform(-np.pi, np.pi, tree.n_joints))
+        seg = tree.segment_transforms(pose)
+        _, points = tree.world_joint_axes(pose)
+        for s in range(1, len(tree.segment_names)):
+            chain, expected = [], np.eye(4)
+            node = s
+            while node > 0:
+                chain = list(tree.segment_joints[node]) + chain
+                node = tree.parents[node]
+            expected = pose.model2world.copy()
+            for j in chain:
+                expected = expected @ exp_se3(tree.twists[j] * pose.theta[j])
+                np.testing.assert_allclose(points[j], expected[:3, :3] @ tree.points[j] + expected[:3, 3], atol=1e-12)
+            np.testing.assert_allclose(seg[s], expected, atol=1e-12)
+    skewed = KinematicTree(['a', 'b'], [-1, 0], [Joint('j', 1, (0.0, 0.6, 0.8 + 5e-7), (0.1, 0.2, 0.3))])
+    pose = Pose(np.eye(4), np.array([2.0]))
+    np.testing.assert_allclose(skewed.segment_transforms(pose)[1], exp_se3(skewed.twists[0] * 2.0), atol=1e-12)
+
+
 def test_point_jacobian_matches_finite_differences() -> None:
     tree = _arm()
     rng = np.random.default_rng(1)
