@@ -10,6 +10,8 @@ Every function accepts a single element or a stack (leading batch dimensions) an
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -135,6 +137,8 @@ def exp_se3(xi: npt.ArrayLike) -> FloatArray:
     which also covers pure translations (``omega = 0``).
     """
     x = np.asarray(xi, dtype=np.float64)
+    if x.shape == (6,):
+        return _exp_se3_one(x)
     w, v = x[..., :3], x[..., 3:]
     theta = np.linalg.norm(w, axis=-1)
     a, b, c = _sin_cos_coeffs(theta)
@@ -147,6 +151,25 @@ def exp_se3(xi: npt.ArrayLike) -> FloatArray:
     out[..., :3, :3] = rot
     out[..., :3, 3] = np.einsum('...ij,...j->...i', left_jac, v)
     out[..., 3, 3] = 1.0
+    return out
+
+
+def _exp_se3_one(x: FloatArray) -> FloatArray:
+    """:func:`exp_se3` of one twist in scalar arithmetic (a pose increment; the batched form's
+    dozen array operations cost more than the arithmetic): the same formulas."""
+    wx, wy, wz, vx, vy, vz = (float(c) for c in x)
+    theta = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if theta < SMALL_ANGLE:
+        t2 = theta * theta
+        a, b, c = 1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0
+    else:
+        s, t2 = math.sin(theta), theta * theta
+        a, b, c = s / theta, (1.0 - math.cos(theta)) / t2, (theta - s) / (t2 * theta)
+    k = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
+    k2 = k @ k
+    out = np.eye(4)
+    out[:3, :3] += a * k + b * k2
+    out[:3, 3] = (np.eye(3) + b * k + c * k2) @ np.array([vx, vy, vz])
     return out
 
 

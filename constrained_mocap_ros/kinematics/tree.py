@@ -112,6 +112,7 @@ class KinematicTree:
 
         self.n_joints = len(self.joints)
         self._fk_cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+        self._twist_cache: dict[bytes, FloatArray] = {}
         self.n_dof = 6 + self.n_joints
         self.joint_names = tuple(j.name for j in self.joints)
         self.axes = np.array([j.axis for j in self.joints], dtype=np.float64).reshape(-1, 3)
@@ -152,6 +153,14 @@ class KinematicTree:
             msg = f'no segment named {name!r}'
             raise KinematicsError(msg) from None
 
+    def _key(self, pose: Pose) -> bytes:
+        """Cache key of a pose (its bytes), after checking its joint count."""
+        theta = np.asarray(pose.theta, dtype=np.float64)
+        if theta.shape != (self.n_joints,):
+            msg = f'pose has {theta.shape} joint angles, the tree has {self.n_joints} joints'
+            raise KinematicsError(msg)
+        return np.asarray(pose.model2world, dtype=np.float64).tobytes() + theta.tobytes()
+
     def _forward(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
         """Reference-to-world transform of every segment and of every joint (after that joint).
 
@@ -159,16 +168,13 @@ class KinematicTree:
         same pose's transforms several times: silhouettes, Jacobians, step bounds); the cached
         arrays are read-only and the public methods return copies or new arrays.
         """
-        theta = np.asarray(pose.theta, dtype=np.float64)
-        if theta.shape != (self.n_joints,):
-            msg = f'pose has {theta.shape} joint angles, the tree has {self.n_joints} joints'
-            raise KinematicsError(msg)
-        m2w = np.asarray(pose.model2world, dtype=np.float64)
-        key = m2w.tobytes() + theta.tobytes()
+        key = self._key(pose)
         cache = self._fk_cache
         hit = cache.get(key)
         if hit is not None:
             return hit
+        m2w = np.asarray(pose.model2world, dtype=np.float64)
+        theta = np.asarray(pose.theta, dtype=np.float64)
         out = self._forward_uncached(m2w, theta)
         for a in out:
             a.flags.writeable = False
@@ -243,9 +249,36 @@ class KinematicTree:
     def world_joint_axes(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
         """Current world axis and point of every joint: two arrays of shape (n, 3)."""
         _, after = self._forward(pose)
-        axes = np.einsum('jik,jk->ji', after[:, :3, :3], self.axes)
-        points = np.einsum('jik,jk->ji', after[:, :3, :3], self.points) + after[:, :3, 3]
+        rot = after[:, :3, :3]
+        axes = (rot @ self.axes[:, :, None])[:, :, 0]
+        points = (rot @ self.points[:, :, None])[:, :, 0] + after[:, :3, 3]
         return axes, points
+
+    def world_joint_twists(self, pose: Pose) -> FloatArray:
+        """Current world twist ``(omega', -omega' x q')`` of every joint, shape (n, 6).
+
+        The joint twist moved by the motion before it: ``omega' = R omega``, ``-omega' x q' = R v
+        + t x omega'`` with ``v = -omega x q``; kept with the pose's forward kinematics (the
+        Jacobians of one pose ask for it several times); the returned array is read-only.
+        """
+        key = self._key(pose)
+        hit = self._twist_cache.get(key)
+        if hit is not None:
+            return hit
+        _, after = self._forward(pose)
+        rot, t = after[:, :3, :3], after[:, :3, 3]
+        out = np.empty((self.n_joints, 6))
+        w = out[:, :3]
+        w[...] = (rot @ self.axes[:, :, None])[:, :, 0]
+        out[:, 3:] = (rot @ self.twists[:, 3:, None])[:, :, 0]
+        out[:, 3] += t[:, 1] * w[:, 2] - t[:, 2] * w[:, 1]
+        out[:, 4] += t[:, 2] * w[:, 0] - t[:, 0] * w[:, 2]
+        out[:, 5] += t[:, 0] * w[:, 1] - t[:, 1] * w[:, 0]
+        out.flags.writeable = False
+        if len(self._twist_cache) >= FK_CACHE_SIZE:
+            self._twist_cache.clear()
+        self._twist_cache[key] = out
+        return out
 
     def transform_points(self, pose: Pose, segments: npt.ArrayLike, points: npt.ArrayLike) -> FloatArray:
         """Move reference-configuration points to the world.
@@ -283,14 +316,17 @@ class KinematicTree:
         """
         x = np.asarray(world_points, dtype=np.float64)
         s = np.asarray(segments, dtype=np.intp)
-        jac = np.zeros((x.shape[0], 3, self.n_dof))
-        jac[:, :, :3] = -hat3(x)
+        jac = np.empty((x.shape[0], 3, self.n_dof))
+        # Point velocity under a world twist [omega, v]: omega x X + v = -[X]x omega + v.
+        neg_hat = jac[:, :, :3]
+        neg_hat[...] = -hat3(x)
         jac[:, :, 3:6] = np.eye(3)
         if self.n_joints:
-            axes, points = self.world_joint_axes(pose)
-            cols = np.cross(axes[None, :, :], x[:, None, :] - points[None, :, :])  # (P, n, 3)
-            cols *= self.affects[s][:, :, None]
-            jac[:, :, 6:] = np.swapaxes(cols, 1, 2)
+            twists = self.world_joint_twists(pose)
+            cols = jac[:, :, 6:]
+            np.matmul(neg_hat, twists[:, :3].T, out=cols)
+            cols += twists[:, 3:].T
+            cols *= self.affects[s][:, None, :]
         return jac
 
     def apply_increment(self, pose: Pose, chi: npt.ArrayLike, *, clamp_limits: bool = False) -> Pose:

@@ -84,9 +84,8 @@ def segment_twist_map(tree: KinematicTree, pose: Pose) -> FloatArray:
     out = np.zeros((nseg, 6, tree.n_dof))
     out[:, :, :6] = np.eye(6)
     if tree.n_joints:
-        axes, points = tree.world_joint_axes(pose)
-        twists = np.concatenate([axes, -np.cross(axes, points)], axis=1)  # (n, 6)
-        out[:, :, 6:] = np.swapaxes(tree.affects[:, :, None] * twists[None, :, :], 1, 2)
+        twists = tree.world_joint_twists(pose)  # (n, 6)
+        np.multiply(tree.affects[:, None, :], twists.T[None, :, :], out=out[:, :, 6:])
     return out
 
 

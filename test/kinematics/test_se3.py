@@ -88,3 +88,12 @@ def test_joint_twist_rotates_about_its_point() -> None:
     q = np.array([0.3, -0.2, 1.0])
     motion = exp_se3(joint_twist([0.0, 0.0, 1.0], q) * 1.1)
     np.testing.assert_allclose(motion[:3, :3] @ q + motion[:3, 3], q, atol=1e-12)
+
+
+@pytest.mark.parametrize('scale', [0.0, 1e-10, 1e-6, 1e-3, 1.0, 3.0])
+def test_exp_of_one_twist_equals_the_batched_exp(scale: float) -> None:
+    """One twist (a pose increment) takes a scalar path; it must give the batched result."""
+    xi = np.random.default_rng(7).normal(size=(20, 6)) * scale
+    batched = exp_se3(xi)
+    for x, expected in zip(xi, batched):
+        np.testing.assert_allclose(exp_se3(x), expected, rtol=0, atol=1e-14)
