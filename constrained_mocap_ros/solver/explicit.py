@@ -50,6 +50,9 @@ FloatArray = npt.NDArray[np.float64]
 PROJECTION_ITERATIONS = 100
 #: A projection stops as stalled after this many Newton steps that do not halve the violation.
 STALL_ITERATIONS = 4
+#: ... or at once when the Newton step is shorter than this (rad / m): inconsistent constraints
+#: (world points rounded in a model file) reach their least-squares floor and then only round-off moves.
+NEGLIGIBLE_STEP = 1e-12
 
 
 class _Equalities:
@@ -62,6 +65,8 @@ class _Equalities:
         self.pinned = np.full(self.tree.n_joints, np.nan)
         #: (6 + n, m): the free unknowns' columns of the identity; every step is basis @ z.
         self.basis = np.eye(self.tree.n_dof)[:, free]
+        self.free = free
+        self.all_free = bool(free.all())
         self.free_joints = free[6:]
         self.update_limits(start)
 
@@ -100,9 +105,23 @@ class _Equalities:
         pairs = np.linalg.norm(c[:k].reshape(-1, 3), axis=1) if k else np.zeros(0)
         return float(max(pairs.max(initial=0.0), np.abs(c[k:]).max(initial=0.0)))
 
-    def null_space(self, jac: FloatArray, rank_tolerance: float) -> tuple[FloatArray, FloatArray, FloatArray, int]:
-        """SVD pieces of the Jacobian: U, s, V^T and its numerical rank."""
-        u, s, vt = np.linalg.svd(jac, full_matrices=True)
+    def free_columns(self, jac: FloatArray) -> FloatArray:
+        """The Jacobian's columns of the free unknowns (``jac @ basis``)."""
+        return jac if self.all_free else jac[:, self.free]
+
+    def step_from_free(self, z: FloatArray) -> FloatArray:
+        """The full increment ``basis @ z`` of a step ``z`` in the free unknowns."""
+        if self.all_free:
+            return z
+        chi = np.zeros(self.tree.n_dof)
+        chi[self.free] = z
+        return chi
+
+    def null_space(self, jac: FloatArray, rank_tolerance: float, *,
+                   full: bool = True) -> tuple[FloatArray, FloatArray, FloatArray, int]:
+        """SVD pieces of the Jacobian: U, s, V^T (all rows with ``full``, else the first min(shape))
+        and its numerical rank."""
+        u, s, vt = np.linalg.svd(jac, full_matrices=full)
         rank = int(np.count_nonzero(s > rank_tolerance * s[0])) if s.size and s[0] > 0 else 0
         return u, s, vt, rank
 
@@ -122,12 +141,13 @@ class _Equalities:
             best = min(best, worst)
             if stalled >= STALL_ITERATIONS:
                 return pose, worst, False
-            u, s, vt, rank = self.null_space(jac @ self.basis, cfg.rank_tolerance)
+            u, s, vt, rank = self.null_space(self.free_columns(jac), cfg.rank_tolerance, full=False)
             if rank == 0:
                 return pose, worst, False
-            chi = self.basis @ (-vt[:rank].T @ ((u[:, :rank].T @ c) / s[:rank]))
+            chi = self.step_from_free(-vt[:rank].T @ ((u[:, :rank].T @ c) / s[:rank]))
             norm = float(np.linalg.norm(chi))
-            if not np.isfinite(norm):
+            # At a least-squares floor the step only shuffles round-off (1e-15): nothing left to gain.
+            if not np.isfinite(norm) or norm < NEGLIGIBLE_STEP:
                 return pose, worst, False
             if norm > cfg.max_step:
                 chi *= cfg.max_step / norm
@@ -213,8 +233,8 @@ def solve_explicit(
         """Null space of the current equalities and the reduced normal equations, or None if none."""
         _, jac = eq.evaluate(current)
         if jac.shape[0]:
-            _, _, vt, rank = eq.null_space(jac @ eq.basis, cfg.rank_tolerance)
-            null = eq.basis @ vt[rank:].T
+            _, _, vt, rank = eq.null_space(eq.free_columns(jac), cfg.rank_tolerance)
+            null = eq.basis @ vt[rank:].T if not eq.all_free else vt[rank:].T
         else:
             null = eq.basis
         if null.shape[1] == 0:
