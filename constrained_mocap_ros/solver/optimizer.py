@@ -356,16 +356,17 @@ class Problem:
                 hess += a.T @ a
                 grad += a.T @ rhs.reshape(k * r)
                 continue
-            segs = blk.segments
-            if np.any(segs[1:] < segs[:-1]):
-                order = np.argsort(segs, kind='stable')
-                segs, rows, rhs = segs[order], rows[order], rhs[order]
-            starts = np.flatnonzero(np.diff(segs)) + 1
-            for lo, hi in zip(np.concatenate([[0], starts]), np.concatenate([starts, [k]])):
-                a = rows[lo:hi].reshape(-1, cols)
-                tmap = blk.twist_map[segs[lo]]
-                hess += tmap.T @ (a.T @ a) @ tmap
-                grad += tmap.T @ (a.T @ rhs[lo:hi].reshape(-1))
+            # Per segment: sum_i L_i^T L_i and sum_i L_i^T b_i (6 x 6, 6), then all segments'
+            # T_s^T (.) T_s at once as one product of the stacked twist maps.
+            nseg = blk.twist_map.shape[0]
+            rows_t = np.swapaxes(rows, 1, 2)
+            seg_h = np.zeros((nseg, 6, 6))
+            seg_g = np.zeros((nseg, 6))
+            np.add.at(seg_h, blk.segments, rows_t @ rows)
+            np.add.at(seg_g, blk.segments, (rows_t @ rhs[:, :, None])[:, :, 0])
+            tmap = blk.twist_map.reshape(nseg * 6, dof)
+            hess += tmap.T @ (seg_h @ blk.twist_map).reshape(nseg * 6, dof)
+            grad += tmap.T @ seg_g.reshape(nseg * 6)
         return hess, grad
 
     def apply(self, pose: Pose, chi: FloatArray) -> Pose:
