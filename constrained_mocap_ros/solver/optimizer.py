@@ -409,9 +409,12 @@ def _damped_solve(
     free = np.ones(dof, dtype=bool)
     chi = np.zeros(dof)
     for _ in range(dof):
-        rhs = grad[free] - mat[np.ix_(free, ~free)] @ chi[~free]
         try:
-            chi[free] = np.linalg.solve(mat[np.ix_(free, free)], rhs)
+            if free.all():  # the first pass: nothing clamped yet
+                chi = np.linalg.solve(mat, grad)
+            else:
+                rhs = grad[free] - mat[np.ix_(free, ~free)] @ chi[~free]
+                chi[free] = np.linalg.solve(mat[np.ix_(free, free)], rhs)
         except np.linalg.LinAlgError:
             return None
         if not np.all(np.isfinite(chi)):
