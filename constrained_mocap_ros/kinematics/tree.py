@@ -112,6 +112,7 @@ class KinematicTree:
 
         self.n_joints = len(self.joints)
         self._fk_cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+        self._twist_cache: dict[bytes, FloatArray] = {}
         self.n_dof = 6 + self.n_joints
         self.joint_names = tuple(j.name for j in self.joints)
         self.axes = np.array([j.axis for j in self.joints], dtype=np.float64).reshape(-1, 3)
@@ -129,6 +130,7 @@ class KinematicTree:
             affects[s] = affects[self.parents[s]]
             affects[s, list(self.segment_joints[s])] = True
         self.affects = affects
+        self._prepare_forward()
         if origins is None:
             org = np.zeros((nseg, 3))
             for s in range(1, nseg):
@@ -151,6 +153,14 @@ class KinematicTree:
             msg = f'no segment named {name!r}'
             raise KinematicsError(msg) from None
 
+    def _key(self, pose: Pose) -> bytes:
+        """Cache key of a pose (its bytes), after checking its joint count."""
+        theta = np.asarray(pose.theta, dtype=np.float64)
+        if theta.shape != (self.n_joints,):
+            msg = f'pose has {theta.shape} joint angles, the tree has {self.n_joints} joints'
+            raise KinematicsError(msg)
+        return np.asarray(pose.model2world, dtype=np.float64).tobytes() + theta.tobytes()
+
     def _forward(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
         """Reference-to-world transform of every segment and of every joint (after that joint).
 
@@ -158,16 +168,13 @@ class KinematicTree:
         same pose's transforms several times: silhouettes, Jacobians, step bounds); the cached
         arrays are read-only and the public methods return copies or new arrays.
         """
-        theta = np.asarray(pose.theta, dtype=np.float64)
-        if theta.shape != (self.n_joints,):
-            msg = f'pose has {theta.shape} joint angles, the tree has {self.n_joints} joints'
-            raise KinematicsError(msg)
-        m2w = np.asarray(pose.model2world, dtype=np.float64)
-        key = m2w.tobytes() + theta.tobytes()
+        key = self._key(pose)
         cache = self._fk_cache
         hit = cache.get(key)
         if hit is not None:
             return hit
+        m2w = np.asarray(pose.model2world, dtype=np.float64)
+        theta = np.asarray(pose.theta, dtype=np.float64)
         out = self._forward_uncached(m2w, theta)
         for a in out:
             a.flags.writeable = False
@@ -176,18 +183,57 @@ class KinematicTree:
         cache[key] = out
         return out
 
-    def _forward_uncached(self, model2world: FloatArray, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
-        joint_exp = exp_se3(self.twists * theta[:, None])
-        seg = np.empty((len(self.segment_names), 4, 4))
-        after = np.empty((self.n_joints, 4, 4))
-        seg[0] = model2world
-        for s in range(1, len(self.segment_names)):
-            g = seg[self.parents[s]]
+    def _prepare_forward(self) -> None:
+        """What forward kinematics needs besides the pose, computed once per tree.
+
+        Revolute joints: ``exp(theta xi^)`` turns by ``theta |omega|`` about the line through ``q``:
+        rotation ``R = I + sin K + (1 - cos) K^2`` (``K`` the unit axis' skew matrix), translation
+        ``(I - R) q``; only ``sin`` and ``cos`` depend on the pose. The chain products are grouped
+        by depth: the motion after joint j is ``M[pred(j)] @ exp_j`` with ``pred(j)`` the joint
+        before it on its path (or the root motion), and all joints of one depth are one batched
+        product. ``M`` keeps the joints in depth order (``_fk_order``), the root motion last.
+        """
+        n, nseg = self.n_joints, len(self.segment_names)
+        norms = np.linalg.norm(self.axes, axis=1)
+        self._axis_scale = norms
+        self._axis_hat = hat3(self.axes / np.where(norms > 0, norms, 1.0)[:, None])
+        self._axis_hat2 = self._axis_hat @ self._axis_hat
+        pred = np.full(n, -1, dtype=np.intp)  # -1: the root motion
+        depth = np.zeros(n, dtype=np.intp)
+        source = np.full(nseg, -1, dtype=np.intp)  # joint whose motion a segment has; -1: the root's
+        for s in range(1, nseg):
+            prev = source[self.parents[s]]
             for j in self.segment_joints[s]:
-                g = g @ joint_exp[j]
-                after[j] = g
-            seg[s] = g
-        return seg, after
+                pred[j] = prev
+                depth[j] = depth[prev] + 1 if prev >= 0 else 1
+                prev = j
+            source[s] = prev
+        order = np.argsort(depth, kind='stable')  # joints in depth order
+        position = np.empty(n + 1, dtype=np.intp)
+        position[order] = np.arange(n)
+        position[-1] = n  # the root motion
+        bounds = np.searchsorted(depth[order], np.arange(1, int(depth.max(initial=0)) + 2))
+        self._fk_order = order
+        self._fk_levels = tuple((int(lo), int(hi), position[pred[order[lo:hi]]]) for lo, hi in zip(bounds[:-1], bounds[1:]))
+        self._fk_joint_position = position[:n]
+        self._fk_segment_position = position[source]
+
+    def _forward_uncached(self, model2world: FloatArray, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        n = self.n_joints
+        angle = (theta * self._axis_scale)[self._fk_order]
+        stack = np.empty((n + 1, 4, 4))  # joints in depth order, then the root motion
+        stack[n] = model2world
+        exp = np.zeros((n, 4, 4))
+        rot = exp[:, :3, :3]
+        np.multiply(np.sin(angle)[:, None, None], self._axis_hat[self._fk_order], out=rot)
+        rot += (1.0 - np.cos(angle))[:, None, None] * self._axis_hat2[self._fk_order]
+        rot[:, [0, 1, 2], [0, 1, 2]] += 1.0
+        q = self.points[self._fk_order]
+        exp[:, :3, 3] = q - (rot @ q[:, :, None])[:, :, 0]
+        exp[:, 3, 3] = 1.0
+        for lo, hi, pred in self._fk_levels:
+            np.matmul(stack[pred], exp[lo:hi], out=stack[lo:hi])
+        return stack[self._fk_segment_position], stack[self._fk_joint_position]
 
     def segment_transforms(self, pose: Pose) -> FloatArray:
         """Reference-to-world motion of each segment, shape (S, 4, 4) (eq. 3 without the point)."""
@@ -203,9 +249,36 @@ class KinematicTree:
     def world_joint_axes(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
         """Current world axis and point of every joint: two arrays of shape (n, 3)."""
         _, after = self._forward(pose)
-        axes = np.einsum('jik,jk->ji', after[:, :3, :3], self.axes)
-        points = np.einsum('jik,jk->ji', after[:, :3, :3], self.points) + after[:, :3, 3]
+        rot = after[:, :3, :3]
+        axes = (rot @ self.axes[:, :, None])[:, :, 0]
+        points = (rot @ self.points[:, :, None])[:, :, 0] + after[:, :3, 3]
         return axes, points
+
+    def world_joint_twists(self, pose: Pose) -> FloatArray:
+        """Current world twist ``(omega', -omega' x q')`` of every joint, shape (n, 6).
+
+        The joint twist moved by the motion before it: ``omega' = R omega``, ``-omega' x q' = R v
+        + t x omega'`` with ``v = -omega x q``; kept with the pose's forward kinematics (the
+        Jacobians of one pose ask for it several times); the returned array is read-only.
+        """
+        key = self._key(pose)
+        hit = self._twist_cache.get(key)
+        if hit is not None:
+            return hit
+        _, after = self._forward(pose)
+        rot, t = after[:, :3, :3], after[:, :3, 3]
+        out = np.empty((self.n_joints, 6))
+        w = out[:, :3]
+        w[...] = (rot @ self.axes[:, :, None])[:, :, 0]
+        out[:, 3:] = (rot @ self.twists[:, 3:, None])[:, :, 0]
+        out[:, 3] += t[:, 1] * w[:, 2] - t[:, 2] * w[:, 1]
+        out[:, 4] += t[:, 2] * w[:, 0] - t[:, 0] * w[:, 2]
+        out[:, 5] += t[:, 0] * w[:, 1] - t[:, 1] * w[:, 0]
+        out.flags.writeable = False
+        if len(self._twist_cache) >= FK_CACHE_SIZE:
+            self._twist_cache.clear()
+        self._twist_cache[key] = out
+        return out
 
     def transform_points(self, pose: Pose, segments: npt.ArrayLike, points: npt.ArrayLike) -> FloatArray:
         """Move reference-configuration points to the world.
@@ -243,14 +316,17 @@ class KinematicTree:
         """
         x = np.asarray(world_points, dtype=np.float64)
         s = np.asarray(segments, dtype=np.intp)
-        jac = np.zeros((x.shape[0], 3, self.n_dof))
-        jac[:, :, :3] = -hat3(x)
+        jac = np.empty((x.shape[0], 3, self.n_dof))
+        # Point velocity under a world twist [omega, v]: omega x X + v = -[X]x omega + v.
+        neg_hat = jac[:, :, :3]
+        neg_hat[...] = -hat3(x)
         jac[:, :, 3:6] = np.eye(3)
         if self.n_joints:
-            axes, points = self.world_joint_axes(pose)
-            cols = np.cross(axes[None, :, :], x[:, None, :] - points[None, :, :])  # (P, n, 3)
-            cols *= self.affects[s][:, :, None]
-            jac[:, :, 6:] = np.swapaxes(cols, 1, 2)
+            twists = self.world_joint_twists(pose)
+            cols = jac[:, :, 6:]
+            np.matmul(neg_hat, twists[:, :3].T, out=cols)
+            cols += twists[:, 3:].T
+            cols *= self.affects[s][:, None, :]
         return jac
 
     def apply_increment(self, pose: Pose, chi: npt.ArrayLike, *, clamp_limits: bool = False) -> Pose:
