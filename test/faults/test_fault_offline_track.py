@@ -57,7 +57,9 @@ def _args(bag: Path, out: Path) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     track.add_parser(parser.add_subparsers())
     return parser.parse_args(['track', str(bag), '--out', str(out), '--no-progress', '--no-truth-init',
-                              '--set', 'iterations=2', '--set', 'min_iterations=1'])
+                              '--set', 'iterations=2', '--set', 'min_iterations=1',
+                              # bad images are skipped before any camera group sees them: one process
+                              '--set', 'workers=0'])
 
 
 def test_bad_images_are_skipped_and_counted_as_the_node_counts_in_the_summary_and_per_frame(tmp_path: Path) -> None:

@@ -28,7 +28,9 @@ FRAMES = 4
 def _track(bag: Path, out: Path, *sets: str) -> Path:
     parser = argparse.ArgumentParser()
     track.add_parser(parser.add_subparsers())
-    items = [a for s in ('iterations=2', *sets) for a in ('--set', s)]
+    # One process (workers=0): the TF layout does not depend on where the cameras are processed,
+    # and each camera worker costs a process start.
+    items = [a for s in ('iterations=2', 'workers=0', *sets) for a in ('--set', s)]
     track.track_bag(parser.parse_args(['track', str(bag), '--out', str(out), '--no-progress', *items]))
     return out
 
