@@ -159,7 +159,7 @@ def test_frames_the_node_reports_lost_reach_eval_as_from_the_offline_track(tmp_p
     bag = tmp_path / 'black'
     stamps = _write_bag_with_a_black_frame(bag, 4, black=2)
     # Fast core; nothing but the black frame is lost (confidence is never below 0).
-    fast = ['iterations=1', 'min_iterations=1', 'pyramid_levels=1', 'search_samples=2', 'limb_search=false',
+    fast = ['iterations=1', 'min_iterations=1', 'pyramid_levels=1', 'search_samples=2', 'limb_search=false', 'workers=0',
             'confidence_threshold=0.0']
     live = tmp_path / 'live'
     run_args = ['-m', 'constrained_mocap_ros', 'run', '--bag', str(bag), '--record', str(live), '--timeout', '100']

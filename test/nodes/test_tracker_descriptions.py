@@ -33,7 +33,9 @@ PERIOD = 40_000_000
 CAMERAS = ('cam0', 'cam1')
 ACK = '/mocap/tracker/ack'
 # Fast core settings: the test is about the node plumbing, not accuracy.
-FAST = ['iterations:=1', 'min_iterations:=1', 'pyramid_levels:=1', 'search_samples:=2']
+# A fast core in one process (workers:=0: no camera worker to start; the worker path is covered
+# by test_pipeline's replay and test_tracker_in_process, both against the offline track).
+FAST = ['iterations:=1', 'min_iterations:=1', 'pyramid_levels:=1', 'search_samples:=2', 'workers:=0']
 TIMEOUT_S = 60.0
 
 

@@ -21,7 +21,9 @@ T0 = 1_700_000_000_000_000_000
 PERIOD = 40_000_000
 FRAMES = 10
 # Fast core settings: the test is about the node plumbing, not accuracy.
-FAST = ['iterations:=1', 'min_iterations:=1', 'pyramid_levels:=1', 'search_samples:=2']
+# A fast core in one process (workers:=0: no camera worker to start; the worker path is covered
+# by test_pipeline's replay and test_tracker_in_process, both against the offline track).
+FAST = ['iterations:=1', 'min_iterations:=1', 'pyramid_levels:=1', 'search_samples:=2', 'workers:=0']
 
 
 def node(name: str, *params: str) -> list[str]:
