@@ -58,7 +58,7 @@ def test_use_sim_time_follows_the_players_clock(tmp_path: Path, run_python):
                 '--json'], timeout=120)
     out = tmp_path / 'sim'
     run_python(['-m', 'constrained_mocap_ros', 'run', '--bag', str(bag), '--record', str(out), '--use-sim-time',
-                '--set', 'diagnostics_period:=0.05', '--record-topics', '/joint_states', '/diagnostics', '/clock',
+                '--set', 'diagnostics_period:=0.05', '--set', 'workers:=0', '--record-topics', '/joint_states', '/diagnostics', '/clock',
                 '--timeout', '100'], timeout=150)
     from rosbags.rosbag2 import Reader
 

@@ -40,7 +40,7 @@ def test_recorded_root_mode_bag_replays_in_step_with_one_parent_per_frame(tmp_pa
     out = tmp_path / 'recorded'
     # --set KEY=VALUE as on track (iterations=3 used to end in an rcl traceback and an empty bag).
     done = run_python(['-m', 'constrained_mocap_ros', 'run', '--bag', str(bag), '--record', str(out),
-                       '--set', 'iterations=2', '--set', 'tf_mode=root', '--set', 'slop=0',
+                       '--set', 'iterations=2', '--set', 'workers=0', '--set', 'tf_mode=root', '--set', 'slop=0',
                        '--timeout', '150'], timeout=200)
     summary = json.loads(done.stdout)
     assert summary['statuses'] == {'bag_player': 0, 'tracker': 0, 'recorder': 0}
