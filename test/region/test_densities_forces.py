@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.region import (
@@ -107,3 +108,30 @@ def test_histogram_smoothing_is_scipys_gaussian_filter():
         ref = ref.reshape(5, -1) + DENSITY_FLOOR
         ref = ref / ref.sum(axis=1, keepdims=True)
         np.testing.assert_allclose(_smooth(hist, (4, 6, 6), sigma), ref, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize('kernels', ['numpy', 'numba'])
+@pytest.mark.parametrize('boundary_px', [1, 2])
+def test_the_density_boundary_leaves_out_as_much_object_as_background(kernels, boundary_px):
+    # A straight vertical contour; every image column has its own colour bin, so the densities
+    # show which columns were counted. The label image's edge pixels straddle the model's contour
+    # (silhouette.FILL_GROW_PX), so the last labelled column stands for the contour: the nearest
+    # object and background pixels counted must be equally far from it. (Background counted from
+    # one pixel farther out made blurred edge colours look like the object and pushed the contours
+    # of thin limbs outward in small images.)
+    from constrained_mocap_ros.region.silhouette import BACKGROUND_LABEL, Silhouette
+
+    h, w, edge = 24, 40, 19
+    labels = np.full((h, w), BACKGROUND_LABEL, np.uint8)
+    labels[:, : edge + 1] = 0
+    sil = Silhouette(roi=(0, 0, w, h), labels=labels, points=np.zeros((0, 2)), normals=np.zeros((0, 2)),
+                     segments=np.zeros(0, np.intp), ref_points=np.zeros((0, 3)), parts=np.zeros(0, np.intp),
+                     area=int((labels == 0).sum()))
+    bins = np.broadcast_to(np.arange(w, dtype=np.int32), (h, w)).copy()
+    cfg = DensityConfig(boundary_px=boundary_px, band_px=12, smoothing=0.0, forgetting=1.0, min_segment_pixels=8)
+    dens = ColourDensities(1, cfg)
+    dens.update(bins, (0, 0), sil, np.array([0]), kernels=kernels)
+    object_cols = np.flatnonzero(dens.log_p1[0, :w] > np.log(1e-3))
+    background_cols = np.flatnonzero(dens.log_p2[0, :w] > np.log(1e-3))
+    assert object_cols.size and background_cols.size
+    assert edge - object_cols.max() == background_cols.min() - edge == boundary_px
