@@ -301,10 +301,9 @@ class Tracker:
     def _start_groups(self) -> None:
         """Split the cameras between the worker processes and this process.
 
-        Round robin, workers first, so this process (which also solves) gets the smaller share.
-        The workers start while this process builds its own group. If a worker cannot start,
-        every camera runs in this process and the reason is reported with the next frame
-        (``FrameResult.reasons``) and in :attr:`notes`.
+        Round robin, workers first, so this process (which also solves) gets the smaller share; the
+        workers start while this process builds its group. If a worker cannot start, every camera
+        runs here and the reason is reported with the next frame (``reasons``) and in :attr:`notes`.
         """
         n = self.config.workers
         if n < 0:
