@@ -57,10 +57,10 @@ a change rebuilds the core from the current pose) plus
 This module is wiring only. The ROS-free parts live in :mod:`constrained_mocap_ros.pipeline`: the
 image and CameraInfo checks and the core adapter (:mod:`~constrained_mocap_ros.pipeline.camera_input`),
 model/rig/initial pose (:func:`~constrained_mocap_ros.pipeline.resolve_tracking_inputs`, as the
-offline ``track``), the output messages (:func:`~constrained_mocap_ros.pipeline.frame_messages`,
-published as serialized bytes; the offline ``track`` writes the same messages), the
-DiagnosticArray (:mod:`~constrained_mocap_ros.pipeline.diagnostics`) and the MarkerArray
-(:mod:`~constrained_mocap_ros.pipeline.markers`).
+offline ``track``; those from the topics: :class:`~constrained_mocap_ros.pipeline.DescriptionInputs`),
+the output messages (:func:`~constrained_mocap_ros.pipeline.frame_messages`, published as
+serialized bytes; the offline ``track`` writes the same messages), the DiagnosticArray
+(:mod:`~constrained_mocap_ros.pipeline.diagnostics`) and the MarkerArray (:mod:`~constrained_mocap_ros.pipeline.markers`).
 """
 
 from __future__ import annotations
@@ -91,6 +91,7 @@ from constrained_mocap_ros.nodes.bag_player import ACK_QOS
 from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_config, declare_parameters, exit_with, ns_to_time, run_node
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.camera_input import build_core, camera_info_problem, close_core, decode_camera_image, run_core
+from constrained_mocap_ros.pipeline.inputs import DescriptionInputs
 from constrained_mocap_ros.pipeline.keypoint_input import keypoint_values
 from constrained_mocap_ros.pipeline.live import KeepUp, apply_effort
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
@@ -160,13 +161,7 @@ class TrackerNode(Node):
         self._skipped_sets: collections.deque[tuple[int, dict[str, dict[str, int]]]] = collections.deque()
         self._sync_lock = threading.Lock()
         inputs, model, rig, sources = self._load_inputs()
-        #: Per input ('model', 'rig'): the value, where it came from, the last text received on
-        #: its topic and why the last rejected one was refused.
-        self._inputs: dict[str, Any] = {'model': model, 'rig': rig}
-        self._input_source: dict[str, str] = sources
-        self._input_text: dict[str, str | None] = {'model': None, 'rig': None}
-        self._input_error: dict[str, str] = {'model': '', 'rig': ''}
-        self._build_error = ''
+        self.descriptions = DescriptionInputs(model, rig, sources)
         self.counters = collections.Counter()
         self.effort = KeepUp()  # live: the effort step and the input period
         self._source: threading.Thread | None = None  # the in-process source's thread (parameter sources)
@@ -240,10 +235,10 @@ class TrackerNode(Node):
             from constrained_mocap_ros.bag.topics import MODEL_TOPIC, RIG_TOPIC
 
             for kind, topic in (('model', MODEL_TOPIC), ('rig', RIG_TOPIC)):
-                if self._inputs[kind] is None:
+                if self.descriptions.values[kind] is None:
                     self.create_subscription(String, topic, self._description_callback(kind, topic), DESCRIPTION_QOS)
             self.get_logger().info(
-                f'{self._waiting_text()} (std_msgs/String, transient local), which parameters model, rig '
+                f'{self.descriptions.waiting_text()} (std_msgs/String, transient local), which parameters model, rig '
                 'and description_bag leave open; frame sets are dropped until then'
             )
 
@@ -307,8 +302,8 @@ class TrackerNode(Node):
                                      sizes=[(c.width, c.height) for c in self.cameras])
         except MocapError as err:
             # Reported on /diagnostics (ERROR) and logged once; the node stays up without images.
-            self._build_error = f'in-process source (parameter sources): {err}'
-            self.get_logger().error(self._build_error)
+            self.descriptions.build_error = f'in-process source (parameter sources): {err}'
+            self.get_logger().error(self.descriptions.build_error)
             self._source = threading.Thread(target=lambda: None, name='tracker_source_failed')
             return
         live = cfg.mode == 'live'
@@ -378,63 +373,43 @@ class TrackerNode(Node):
         if self.sync is None:
             # Subscribed in _maybe_ready, once the outputs are listened to (wait_for_output_subscribers).
             self.camera_names = tuple(c.name for c in cameras)
-        self._build_error = ''
+        self.descriptions.build_error = ''
         self._publish_description(inputs)
         self.core = core  # last: from here on frame sets are tracked
         self.get_logger().info(
-            f'tracking model {inputs.model.name!r} ({self._input_source["model"]}) with cameras {list(self.camera_names)} '
-            f'of rig {getattr(inputs.rig, "name", "")!r} ({self._input_source["rig"]}) '
+            f'tracking model {inputs.model.name!r} ({self.descriptions.sources["model"]}) with cameras '
+            f'{list(self.camera_names)} of rig {getattr(inputs.rig, "name", "")!r} ({self.descriptions.sources["rig"]}) '
             f'(mode {cfg.mode}, slop {cfg.slop * 1e3:.1f} ms, partial_timeout {cfg.partial_timeout:.3f} s, '
             f'initial pose: {inputs.initial_pose_source})'
         )
 
-    def _waiting_text(self) -> str:
-        """``waiting for /mocap/model and /mocap/rig`` (the inputs still missing), with rejections."""
-        from constrained_mocap_ros.bag.topics import MODEL_TOPIC, RIG_TOPIC
-
-        missing = [t for k, t in (('model', MODEL_TOPIC), ('rig', RIG_TOPIC)) if self._inputs[k] is None]
-        text = f'waiting for {" and ".join(missing)}' if missing else 'model and rig received'
-        problems = [e for e in (self._input_error['model'], self._input_error['rig'], self._build_error) if e]
-        return '; '.join([text, *problems])
-
     def _description_callback(self, kind: str, topic: str) -> Any:
         """Callback of ``/mocap/model`` or ``/mocap/rig``: load, report a rejection, build when complete."""
+        descriptions = self.descriptions
 
         def on_description(msg: String) -> None:
             text = str(msg.data)
-            if text == self._input_text[kind]:
+            if not descriptions.is_new(kind, text):
                 return  # the same description again (a looping player, a second publisher)
-            self._input_text[kind] = text
             if self.core is not None:
                 if self._throttle(f'{topic}/ignored'):
                     self.get_logger().warning(
                         f'{topic}: a different {kind} arrived while tracking; ignored (restart the node to change it)'
                     )
                 return
-            try:
-                if kind == 'model':
-                    from constrained_mocap_ros.model.loader import load_model_text
-
-                    value = load_model_text(text, source=topic)
-                else:
-                    from constrained_mocap_ros.camera import parse_rig
-
-                    value = parse_rig(text, source=topic)
-            except Exception as err:  # noqa: BLE001 - any bad message is reported, never fatal
-                detail = str(err) if isinstance(err, MocapError) else repr(err)
-                self._input_error[kind] = f'{kind} on {topic} rejected: {detail}'
+            if not descriptions.receive(kind, text, topic):
                 self.counters[f'{kind}_rejected'] += 1
-                self.get_logger().error(f'{self._input_error[kind]}; still waiting for a valid one')
+                self.get_logger().error(f'{descriptions.errors[kind]}; still waiting for a valid one')
                 return
-            self._inputs[kind], self._input_source[kind], self._input_error[kind] = value, topic, ''
+            value = descriptions.values[kind]
             self.get_logger().info(f'{kind} {getattr(value, "name", "")!r} received on {topic}')
-            if self._inputs['model'] is not None and self._inputs['rig'] is not None:
+            if descriptions.complete:
                 try:
-                    self._build(self._resolve(self._inputs['model'], self._inputs['rig']))
+                    self._build(self._resolve(descriptions.values['model'], descriptions.values['rig']))
                 except MocapError as err:
-                    self._build_error = f'cannot track with the received model and rig: {err}'
+                    descriptions.build_error = f'cannot track with the received model and rig: {err}'
                     self.counters['build_failures'] += 1
-                    self.get_logger().error(self._build_error)
+                    self.get_logger().error(descriptions.build_error)
 
         return on_description
 
@@ -584,7 +559,7 @@ class TrackerNode(Node):
                 self._ack(frame_set.stamp_ns, 'dropped')
                 if self._throttle('waiting'):
                     self.get_logger().warning(
-                        f'frame set {frame_set.stamp_ns} dropped: {self._waiting_text()} '
+                        f'frame set {frame_set.stamp_ns} dropped: {self.descriptions.waiting_text()} '
                         f'({self.counters["sets_dropped_waiting"]} so far)'
                     )
                 continue
@@ -747,22 +722,15 @@ class TrackerNode(Node):
         """The DiagnosticArray (rosbags message) of the node's current state (pipeline.diagnostics)."""
         core = self.core
         groups = getattr(core, 'group_cameras', None) if core is not None else None
-        inputs = {}
-        for kind in ('model', 'rig'):
-            if self._input_error[kind]:
-                inputs[kind] = self._input_error[kind]
-            elif self._inputs[kind] is None:
-                inputs[kind] = f'waiting ({self._input_source[kind]})'
-            else:
-                inputs[kind] = f'{getattr(self._inputs[kind], "name", "")} ({self._input_source[kind]})'
+        descriptions = self.descriptions
         health = diag.TrackerHealth(
             now=time.monotonic(), stale_timeout=self.node_cfg.stale_timeout,
             published_times=list(self._published_times), latencies_ms=list(self._latencies),
             pipeline_ms=list(self._pipeline_ms), converged=list(self._converged), counters=dict(self.counters),
             sync_messages_dropped=sum(self.sync.stats.dropped.values()) if self.sync is not None else 0,
             queue_depth=self.queue_depth, last_result=self._last_result, cameras=dict(self.cam_stats),
-            tracking=core is not None, waiting=self._waiting_text(),
-            input_failed=any(self._input_error.values()) or bool(self._build_error), inputs=inputs,
+            tracking=core is not None, waiting=descriptions.waiting_text(),
+            input_failed=descriptions.failed, inputs=descriptions.summary(),
             camera_groups=groups,
             worker_failures=core.counters.get('worker_failures', 0) if groups is not None else 0,
             worker_note=core.notes[-1] if groups is not None and core.notes else '',

@@ -1,6 +1,7 @@
 """The ROS-free half of the tracking pipeline, shared by the offline tools and the nodes.
 
-* :mod:`.inputs`: model, rig, cameras and initial pose of a run (:func:`resolve_tracking_inputs`);
+* :mod:`.inputs`: model, rig, cameras and initial pose of a run (:func:`resolve_tracking_inputs`),
+  and the model and rig a tracker node waits for on its topics (:class:`DescriptionInputs`);
 * :mod:`.results`: a FrameResult as the output messages (:func:`frame_messages`), which ``track``
   writes and the tracker node publishes as serialized bytes, and the latched URDF and camera
   transforms of a run (:func:`description_messages`);
@@ -17,7 +18,7 @@ Everything here builds rosbags messages; nothing imports rclpy.
 from __future__ import annotations
 
 from .errors import PipelineError
-from .inputs import TrackingInputs, load_model_for_bag, resolve_tracking_inputs
+from .inputs import DescriptionInputs, TrackingInputs, load_model_for_bag, resolve_tracking_inputs
 from .node_configs import BagPlayerConfig, CameraIngestConfig, RecorderConfig, TrackerNodeConfig, default_parameter_files
 from .results import (
     TF_MODES,
@@ -32,6 +33,7 @@ from .results import (
 __all__ = [
     'BagPlayerConfig',
     'CameraIngestConfig',
+    'DescriptionInputs',
     'DescriptionMessages',
     'FrameMessages',
     'PipelineError',

@@ -9,6 +9,10 @@ take the same model, rig and starting pose from the same arguments:
 * initial pose, first match wins: ``initial_pose_file``; else, with ``truth_init`` and a bag
   carrying ground truth, its first ground-truth frame (the stand-in for the paper's manual
   initialisation on synthetic bags); else the model's ``initial_pose``.
+
+A tracker node whose parameters leave the model or rig open waits for them on the latched
+``/mocap/model`` and ``/mocap/rig`` topics; :class:`DescriptionInputs` keeps what it has and
+what it was refused.
 """
 from __future__ import annotations
 
@@ -17,9 +21,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from constrained_mocap_ros.errors import MocapError
+
 from .errors import PipelineError
 
-__all__ = ['TrackingInputs', 'load_model_for_bag', 'resolve_tracking_inputs']
+__all__ = ['DescriptionInputs', 'TrackingInputs', 'load_model_for_bag', 'resolve_tracking_inputs']
 
 
 class TrackingInputs(NamedTuple):
@@ -150,3 +156,83 @@ def resolve_tracking_inputs(
         if truth is not None:
             initial, source = truth, 'first ground-truth frame (manual initialisation stand-in)'
     return TrackingInputs(model, rig, tuple(by_name[c] for c in wanted), initial, source)
+
+
+class DescriptionInputs:
+    """The model and rig a tracker node waits for: from its parameters, else from the latched topics.
+
+    Per kind (``'model'``, ``'rig'``): the loaded value (None while waiting), where it came from,
+    the last text received on its topic and why the last rejected one was refused. The node
+    builds its core once :attr:`complete`; :meth:`waiting_text` and :meth:`summary` are what it
+    logs and reports on /diagnostics meanwhile.
+
+    Args:
+        model: the model the parameters loaded, or None (it comes from its topic).
+        rig: likewise the rig.
+        sources: where each came from (``'parameter model cyclist'``, a bag, or its topic).
+    """
+
+    KINDS = ('model', 'rig')
+
+    def __init__(self, model: Any, rig: Any, sources: dict[str, str]) -> None:
+        self.values: dict[str, Any] = {'model': model, 'rig': rig}
+        self.sources = dict(sources)
+        self._texts: dict[str, str | None] = {'model': None, 'rig': None}
+        self.errors: dict[str, str] = {'model': '', 'rig': ''}
+        #: Why the core could not be built from complete inputs (or the in-process source failed).
+        self.build_error = ''
+
+    @property
+    def complete(self) -> bool:
+        """Both the model and the rig are known."""
+        return all(self.values[kind] is not None for kind in self.KINDS)
+
+    @property
+    def failed(self) -> bool:
+        """A description was rejected or the core could not be built from them."""
+        return any(self.errors.values()) or bool(self.build_error)
+
+    def is_new(self, kind: str, text: str) -> bool:
+        """Record ``text`` as the last one received for ``kind``; False when it repeats the previous one."""
+        if text == self._texts[kind]:
+            return False
+        self._texts[kind] = text
+        return True
+
+    def receive(self, kind: str, text: str, topic: str) -> bool:
+        """Load ``text`` as the ``kind`` received on ``topic``; False (and the reason kept) when it is rejected."""
+        try:
+            if kind == 'model':
+                from constrained_mocap_ros.model.loader import load_model_text
+
+                value = load_model_text(text, source=topic)
+            else:
+                from constrained_mocap_ros.camera import parse_rig
+
+                value = parse_rig(text, source=topic)
+        except Exception as err:  # noqa: BLE001 - any bad message is reported, never fatal
+            detail = str(err) if isinstance(err, MocapError) else repr(err)
+            self.errors[kind] = f'{kind} on {topic} rejected: {detail}'
+            return False
+        self.values[kind], self.sources[kind], self.errors[kind] = value, topic, ''
+        return True
+
+    def waiting_text(self) -> str:
+        """``waiting for /mocap/model and /mocap/rig`` (the inputs still missing), with the rejections."""
+        from constrained_mocap_ros.bag.topics import MODEL_TOPIC, RIG_TOPIC
+
+        missing = [t for k, t in zip(self.KINDS, (MODEL_TOPIC, RIG_TOPIC)) if self.values[k] is None]
+        text = f'waiting for {" and ".join(missing)}' if missing else 'model and rig received'
+        return '; '.join([text, *(e for e in (*self.errors.values(), self.build_error) if e)])
+
+    def summary(self) -> dict[str, str]:
+        """Per kind, what /diagnostics says: the rejection, ``waiting (<source>)`` or ``<name> (<source>)``."""
+        out = {}
+        for kind in self.KINDS:
+            if self.errors[kind]:
+                out[kind] = self.errors[kind]
+            elif self.values[kind] is None:
+                out[kind] = f'waiting ({self.sources[kind]})'
+            else:
+                out[kind] = f'{getattr(self.values[kind], "name", "")} ({self.sources[kind]})'
+        return out

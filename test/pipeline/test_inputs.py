@@ -16,7 +16,7 @@ from constrained_mocap_ros.bag import (
 )
 from constrained_mocap_ros.camera import load_rig
 from constrained_mocap_ros.model.loader import load_model
-from constrained_mocap_ros.pipeline import PipelineError, resolve_tracking_inputs
+from constrained_mocap_ros.pipeline import DescriptionInputs, PipelineError, resolve_tracking_inputs
 from constrained_mocap_ros.region import write_initial_pose
 
 T0 = 1_000_000_000
@@ -82,3 +82,26 @@ def test_what_is_missing_is_named(tmp_path: Path, model) -> None:
         resolve_tracking_inputs(rig='lab4')
     with pytest.raises(PipelineError, match=r"cameras \['cam9'\] not in the rig"):
         resolve_tracking_inputs(model=model, rig='lab4', cameras=['cam0', 'cam9'])
+
+
+def test_a_node_waiting_for_its_descriptions_names_what_is_missing_and_why_one_was_refused(model) -> None:
+    # The tracker node without model and rig parameters: what it logs and reports on /diagnostics.
+    waiting = DescriptionInputs(None, None, {'model': '/mocap/model', 'rig': '/mocap/rig'})
+    assert not waiting.complete and not waiting.failed
+    assert waiting.waiting_text() == 'waiting for /mocap/model and /mocap/rig'
+    assert waiting.summary() == {'model': 'waiting (/mocap/model)', 'rig': 'waiting (/mocap/rig)'}
+
+    assert not waiting.receive('rig', 'cameras: [unclosed', '/mocap/rig')
+    assert waiting.failed
+    assert waiting.errors['rig'].startswith('rig on /mocap/rig rejected: ')
+    assert waiting.waiting_text().startswith('waiting for /mocap/model and /mocap/rig; rig on /mocap/rig rejected: ')
+    assert waiting.summary()['rig'] == waiting.errors['rig']
+
+    assert waiting.is_new('model', model.yaml_text)
+    assert not waiting.is_new('model', model.yaml_text)  # a looping player's repeat
+    assert waiting.receive('model', model.yaml_text, '/mocap/model')
+    lab4 = load_rig('lab4')
+    assert waiting.receive('rig', lab4.to_yaml(), '/mocap/rig')
+    assert waiting.complete and not waiting.failed  # the valid rig clears the refusal
+    assert waiting.waiting_text() == 'model and rig received'
+    assert waiting.summary() == {'model': f'{model.name} (/mocap/model)', 'rig': f'{lab4.name} (/mocap/rig)'}
