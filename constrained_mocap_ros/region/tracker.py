@@ -323,17 +323,15 @@ class Tracker:
             local = LocalGroup(CameraGroup(shares[n], self.table, nseg, self._group_settings))
             for w in workers:
                 w.wait_started()
-        except CameraWorkerError as err:
-            for w in workers:
+        except BaseException as err:
+            for w in workers:  # no started worker outlives a failed start
                 w.close()
+            if not isinstance(err, CameraWorkerError):
+                raise  # this process's own group failed
             workers = []
             local = LocalGroup(CameraGroup(self.cameras, self.table, nseg, self._group_settings))
             self.notes.append(f'{str(err).splitlines()[0]}; tracking every camera in the tracker process')
             self._pending_reasons.append(self.notes[-1])
-        except BaseException:  # this process's own group failed: no worker may outlive it
-            for w in workers:
-                w.close()
-            raise
         self._groups = [*workers, local]
 
     def _fall_back(self, err: CameraWorkerError) -> str:
