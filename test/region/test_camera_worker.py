@@ -132,6 +132,27 @@ def test_worker_that_cannot_start_leaves_every_camera_in_the_tracker_process(mod
         assert not any('tracker process' in r for r in second.reasons) and not second.lost
 
 
+def test_a_failed_start_of_the_tracker_process_group_stops_the_started_workers(model, cameras, monkeypatch):
+    import constrained_mocap_ros.region.tracker as region_tracker
+
+    started: list[CameraWorker] = []
+
+    class RecordedWorker(CameraWorker):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            started.append(self)
+
+    def failing_group(*args, **kwargs):
+        raise MemoryError('no memory for the camera group')
+
+    monkeypatch.setattr(region_tracker, 'CameraWorker', RecordedWorker)
+    monkeypatch.setattr(region_tracker, 'CameraGroup', failing_group)
+    with pytest.raises(MemoryError, match='no memory for the camera group'):
+        Tracker(model, cameras, TrackerConfig(workers=1), _truth(0))
+    assert len(started) == 1
+    assert started[0].process.poll() is not None  # the worker process is gone, not orphaned
+
+
 def test_automatic_worker_count_follows_the_usable_cores(model, cameras, monkeypatch):
     monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0, 1}, raising=False)
     with Tracker(model, cameras, TrackerConfig(workers=-1)) as tracker:
