@@ -37,6 +37,7 @@ from .triangulate import (
     capture_centre,
     select_people,
     triangulate_keypoints,
+    triangulate_variants,
 )
 
 __all__ = [
@@ -146,19 +147,29 @@ def _resolve_swaps(cameras: Sequence, det: FloatArray, perm: npt.NDArray[np.intp
     Returns:
         The detections, their triangulation and the names of the mirrored cameras.
     """
-    swapped = np.zeros(len(cameras), dtype=bool)
+    n_views = len(cameras)
+    swapped = np.zeros(n_views, dtype=bool)
     best = _score(tri)
-    for _ in range(len(cameras)):
+    for _ in range(n_views):
         improved = False
-        for v in range(len(cameras)):
-            trial = det.copy()
-            trial[v] = det[v, perm]
-            trial_tri = triangulate_keypoints(cameras, trial, config)
-            score = _score(trial_tri)
-            if score[0] > best[0]:
-                det, tri, best = trial, trial_tri, score
-                swapped[v] = ~swapped[v]
-                improved = True
+        v = 0
+        while v < n_views:
+            # The trials of cameras v.. from the current detections, triangulated in one call; after
+            # an accepted mirror the later ones are made again from the new detections (the same
+            # camera-by-camera greedy as one triangulation per trial).
+            trials = []
+            for u in range(v, n_views):
+                trial = det.copy()
+                trial[u] = det[u, perm]
+                trials.append(trial)
+            for u, trial, trial_tri in zip(range(v, n_views), trials, triangulate_variants(cameras, trials, config)):
+                v = u + 1
+                score = _score(trial_tri)
+                if score[0] > best[0]:
+                    det, tri, best = trial, trial_tri, score
+                    swapped[u] = ~swapped[u]
+                    improved = True
+                    break
         if not improved:
             break
     return det, tri, [c.name for c, s in zip(cameras, swapped) if s]
@@ -281,8 +292,9 @@ def triangulate_person(cameras: Sequence, people: Mapping[str, FloatArray], perm
     det = select_people(cameras, people, target, n_kp)
     tri = triangulate_keypoints(cameras, det, cfg.triangulation)
     if np.count_nonzero(tri.valid) >= 3:
-        det = select_people(cameras, people, np.median(tri.points[tri.valid], axis=0), n_kp)
-        tri = triangulate_keypoints(cameras, det, cfg.triangulation)
+        near = select_people(cameras, people, np.median(tri.points[tri.valid], axis=0), n_kp)
+        if not np.array_equal(near, det, equal_nan=True):  # one person in view: the same people again
+            det, tri = near, triangulate_keypoints(cameras, near, cfg.triangulation)
     swapped: list[str] = []
     if np.count_nonzero(tri.valid) >= 3:
         det, tri, swapped = _resolve_swaps(cameras, det, perm, tri, cfg.triangulation)

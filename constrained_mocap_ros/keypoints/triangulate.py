@@ -39,6 +39,7 @@ __all__ = [
     'dlt_point',
     'select_people',
     'triangulate_keypoints',
+    'triangulate_variants',
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -147,7 +148,7 @@ def dlt_points(projections: FloatArray, xy: FloatArray, weights: FloatArray) -> 
                            x[..., 1:] * projections[None, :, 2] - projections[None, :, 1]], axis=1)
     rows *= np.concatenate([w, w], axis=1)[..., None]
     try:
-        _, _, vt = np.linalg.svd(rows)
+        _, _, vt = np.linalg.svd(rows, full_matrices=False)  # the same vt, without the full U
     except np.linalg.LinAlgError:  # one bad system: solve them one by one
         for i in range(w.shape[0]):
             use = w[i] > 0
@@ -230,9 +231,11 @@ def triangulate_keypoints(
     def dlt(cands: Sequence[tuple[int, npt.NDArray[np.intp]]]) -> FloatArray:
         """The points (N, 3) of the proposals ``(keypoint, views)``, all in one batched DLT."""
         ks = np.fromiter((k for k, _ in cands), dtype=np.intp, count=len(cands))
+        subs = [sub for _, sub in cands]
+        rows = np.repeat(np.arange(len(cands)), [sub.size for sub in subs])
+        views = np.concatenate(subs)
         weights = np.zeros((len(cands), n_views))
-        for i, (k, sub) in enumerate(cands):
-            weights[i, sub] = det[sub, k, 2]
+        weights[rows, views] = det[views, ks[rows], 2]
         return dlt_points(proj, xy[:, ks].transpose(1, 0, 2), weights)
 
     def reprojected(ks: list[int], xs: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
@@ -294,6 +297,28 @@ def triangulate_keypoints(
     return Triangulation(points, inliers, errors, tuple(c.name for c in cameras))
 
 
+def triangulate_variants(cameras: Sequence, variants: Sequence[npt.ArrayLike],
+                         config: TriangulationConfig | None = None) -> list[Triangulation]:
+    """:func:`triangulate_keypoints` of several detection arrays of the same cameras, in one call.
+
+    Every keypoint is triangulated on its own, so the variants (each (V, K, 3)) are stacked along
+    the keypoint axis and the result is split after: the same triangulations as one call per
+    variant, with one batched DLT and one projection per camera and stage for all of them (the
+    mirror search of :mod:`.autoinit` tries one variant per camera).
+    """
+    arrays = [np.asarray(v, dtype=np.float64) for v in variants]
+    if not arrays:
+        return []
+    n_kp = arrays[0].shape[1] if arrays[0].ndim == 3 else 0
+    for a in arrays:
+        if a.shape != arrays[0].shape:
+            msg = f'detection variants: all must have one shape, got {arrays[0].shape} and {a.shape}'
+            raise KeypointError(msg)
+    joined = triangulate_keypoints(cameras, np.concatenate(arrays, axis=1), config)
+    return [Triangulation(joined.points[i * n_kp:(i + 1) * n_kp], joined.inliers[i * n_kp:(i + 1) * n_kp],
+                          joined.errors_px[i * n_kp:(i + 1) * n_kp], joined.cameras) for i in range(len(arrays))]
+
+
 def _leave_one_out(views_of: Mapping[int, npt.NDArray[np.intp]], propose) -> None:
     """Proposals of all views and of the views left after dropping the worst one at a time.
 
@@ -311,10 +336,14 @@ def _leave_one_out(views_of: Mapping[int, npt.NDArray[np.intp]], propose) -> Non
     todo = [k for i, k in enumerate(keys) if current[k].size > 3
             and not (err_all[i, current[k]] < tol_all[i, current[k]]).all()]
     while todo:
-        cand = [(k, np.delete(current[k], i)) for k in todo for i in range(current[k].size)]
+        # Every subset of a keypoint's current views without one of them (row i: without view i).
+        cand = [(k, sub) for k in todo for sub in _without_one(current[k])]
         err_all, tol_all = propose(cand)
-        worst = np.array([err_all[i, sub].max() for i, (_, sub) in enumerate(cand)])
-        agreed = np.array([(err_all[i, sub] < tol_all[i, sub]).all() for i, (_, sub) in enumerate(cand)])
+        own = np.zeros(err_all.shape, dtype=bool)  # each proposal's own views
+        rows = np.repeat(np.arange(len(cand)), [sub.size for _, sub in cand])
+        own[rows, np.concatenate([sub for _, sub in cand])] = True
+        worst = np.where(own, err_all, -np.inf).max(axis=1)
+        agreed = np.where(own, err_all < tol_all, True).all(axis=1)
         nxt = []
         start = 0
         for k in todo:
@@ -325,6 +354,12 @@ def _leave_one_out(views_of: Mapping[int, npt.NDArray[np.intp]], propose) -> Non
                 nxt.append(k)
             start += n
         todo = nxt
+
+
+def _without_one(views: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
+    """shape (n, n - 1): row i is ``views`` (n,) without its i-th entry."""
+    n = views.size
+    return np.broadcast_to(views, (n, n))[~np.eye(n, dtype=bool)].reshape(n, n - 1)
 
 
 def capture_centre(cameras: Sequence) -> FloatArray:

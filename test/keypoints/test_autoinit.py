@@ -9,7 +9,13 @@ from constrained_mocap_ros.eval.metrics import joint_centres
 from constrained_mocap_ros.keypoints import KeypointError, load_keypoint_map
 from constrained_mocap_ros.keypoints.autoinit import initial_pose_from_keypoints
 from constrained_mocap_ros.keypoints.simulated import SimulatedConfig, SimulatedDetector
-from constrained_mocap_ros.keypoints.triangulate import capture_centre, dlt_point, dlt_points, triangulate_keypoints
+from constrained_mocap_ros.keypoints.triangulate import (
+    capture_centre,
+    dlt_point,
+    dlt_points,
+    triangulate_keypoints,
+    triangulate_variants,
+)
 from constrained_mocap_ros.synth.motions import make_motion
 
 
@@ -92,6 +98,33 @@ def test_triangulation_rejects_an_outlier_view(cyclist):
     assert not tri.valid[0] and not tri.valid[1] and tri.valid[2:].all()
     centre = capture_centre(cams)
     assert np.linalg.norm(centre[:2] - points[:, :2].mean(axis=0)) < 1.0
+
+
+def test_variants_triangulated_together_equal_one_triangulation_each(cyclist):
+    """The mirror search triangulates one variant per camera in one call: each must be exactly
+    the triangulation of that variant alone (points, inliers, errors), outlier views included."""
+    model, cams, truth = cyclist
+    kmap = load_keypoint_map(model, 'halpe26')
+    stamp = sorted(truth)[5]
+    sim = SimulatedDetector(model, cams, truth, kmap, SimulatedConfig(noise_px=1.5, dropout_rate=0.1, outlier_rate=0.1,
+                                                                      swap_rate=0))
+    det = np.stack([sim.people(c.name, 5, stamp)[0] for c in cams])
+    perm = kmap.keypoint_set.swap_permutation()
+    variants = [det]
+    for v in range(len(cams)):
+        trial = det.copy()
+        trial[v] = det[v, perm]
+        variants.append(trial)
+    together = triangulate_variants(cams, variants)
+    assert len(together) == len(variants)
+    for variant, tri in zip(variants, together):
+        alone = triangulate_keypoints(cams, variant)
+        np.testing.assert_array_equal(tri.points, alone.points)
+        np.testing.assert_array_equal(tri.inliers, alone.inliers)
+        np.testing.assert_array_equal(tri.errors_px, alone.errors_px)
+    assert together[0].valid.sum() >= 20 and not np.array_equal(together[1].inliers, together[0].inliers)
+    with pytest.raises(KeypointError, match='one shape'):
+        triangulate_variants(cams, [det, det[:, :5]])
 
 
 def test_large_images_keep_three_right_views_and_reject_the_wrong_one(cyclist):
