@@ -254,15 +254,16 @@ class CameraGroup:
             cx1 = min(cam.width, x0 + w + margin)
             cy1 = min(cam.height, y0 + h + margin)
             crop_img = images[cam.name][cy0:cy1, cx0:cx1]
+            dens = self.densities[cam.name]
             per_level: list[View | None] = [None] * min(finest, levels - 1)
             for lev in range(len(per_level), levels):
                 s = 0.5**lev
                 lcam = self._level_camera(cam, lev)
                 img_l = crop_img if lev == 0 else cv2.resize(crop_img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
                 ox, oy = int(round(cx0 * s)), int(round(cy0 * s))
-                per_level.append(View(lcam, s, lab_bins(img_l, cfg.density, cfg.kernels), (ox, oy), (ox, oy, img_l.shape[1], img_l.shape[0])))
+                # Binned with the camera's own density settings (its chroma bins follow its pixel scale).
+                per_level.append(View(lcam, s, lab_bins(img_l, dens.config, cfg.kernels), (ox, oy), (ox, oy, img_l.shape[1], img_l.shape[0])))
             self._views[cam.name] = per_level
-            dens = self.densities[cam.name]
             if not dens.ready:
                 dv = _density_view(per_level, cfg.density_level)
                 dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True,

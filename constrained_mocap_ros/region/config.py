@@ -37,7 +37,8 @@ class TrackerConfig:
             the live tracker's ``coarse_level`` effort step, pipeline/live.py). The levels refined
             are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the
             residual are then in that level's pixels.
-        density_bins: CIELab a/b bins.
+        density_bins: CIELab a/b bins at ``reference_focal_px``; each camera scales them by its
+            pixel scale (8 at 320x240; region/pixel_scale.py).
         l_bins: CIELab L bins. 16, as many as a and b get: a JPEG (4:2:0) carries a and b at half
             the image's resolution, so along a contour only L is sharp; with 8 L bins the force
             split relied on the blurred chroma (320x240 JPEG 90, cyclist at the true pose: mean

@@ -1,7 +1,7 @@
 """Pixel-valued tracker settings scaled to each camera's focal length.
 
 The tracker's settings in pixels (contour sample spacing, background band, crop margin, the
-density's boundary and minimum pixel count, the normal search's length) were tuned
+density's boundary, minimum pixel count and chroma bins, the normal search's length) were tuned
 on the shipped rigs at 640x480, whose focal lengths are 454-467 px. A camera with another focal
 length (a smaller image, a longer lens) sees the same body part over proportionally more or fewer
 pixels, so a setting fixed in pixels means something else there: at 320x240 the 5 px contour
@@ -19,6 +19,7 @@ from dataclasses import replace
 from .densities import DensityConfig
 
 __all__ = [
+    'MIN_CHROMA_BINS',
     'MIN_PIXEL_SCALE',
     'MIN_SEARCH_SAMPLES',
     'MIN_SPACING_PX',
@@ -31,6 +32,8 @@ __all__ = [
 
 #: The pixel scale is not taken below this (a 80x60 image still samples whole pixels sensibly).
 MIN_PIXEL_SCALE = 0.125
+#: A camera's chroma (a, b) bins are never fewer than this.
+MIN_CHROMA_BINS = 4
 #: Contour samples are never closer than this (px): closer samples repeat the same pixels.
 MIN_SPACING_PX = 1.0
 #: The normal search never has fewer samples than this on each side of the contour: a search of K
@@ -65,11 +68,20 @@ def scaled_density_config(config: DensityConfig, scale: float) -> DensityConfig:
     """The colour-density settings of a camera of pixel scale ``scale``.
 
     The band and the boundary are lengths (scale), the minimum segment pixels an area (scale squared).
+    The chroma bins per axis scale with the focal length too (at least :data:`MIN_CHROMA_BINS`), so
+    an (a, b) bin holds as many of a segment's pixels as at the reference: a 320x240 camera sees
+    each segment with a quarter of the pixels and gets 8 x 8 instead of 16 x 16 chroma bins (L keeps
+    its ``l_bins``: only L is sharp in a 4:2:0 JPEG). Measured at 320x240 JPEG 90 (MPJPE, 0 lost):
+    cyclist seed 99, 300 frames 8.00 -> 7.39 mm; snowboarder seed 99, 300 frames 9.13 -> 9.05 mm.
+    Coarser bins are not better where the pixels are enough: at 640x480 8 bins merge the lab
+    wall's beige with skin (cyclist seed 7 at the true pose: head shifted +1.23 px outward
+    instead of +0.32, forearms +1.0 instead of +0.3-0.6; 100 tracked frames 6.5 -> 8.4 mm).
     """
     if scale == 1.0:
         return config
     return replace(
         config,
+        density_bins=max(MIN_CHROMA_BINS, int(round(config.density_bins * scale))),
         band_px=int(round(scaled_px(config.band_px, scale, 2))),
         boundary_px=int(round(scaled_px(config.boundary_px, scale, 1))),
         min_segment_pixels=int(round(scaled_px(config.min_segment_pixels, scale * scale, 8))),

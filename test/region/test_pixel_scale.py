@@ -21,6 +21,9 @@ def test_pixel_scale_is_the_focal_ratio_and_off_at_zero():
     half = scaled_density_config(DensityConfig(), 0.5)
     # Lengths scale with the focal length, the minimum pixel count with its square.
     assert (half.band_px, half.boundary_px, half.min_segment_pixels) == (10, 1, 10)
+    # A quarter of the pixels per segment: half the chroma bins on each of a and b, L kept.
+    assert (half.density_bins, half.l_bins) == (8, 16)
+    assert scaled_density_config(DensityConfig(), 0.125).density_bins == 4
     assert scaled_density_config(DensityConfig(), 1.0) == DensityConfig()
 
 
@@ -45,6 +48,19 @@ def test_a_half_size_camera_gets_as_many_contour_samples_per_segment(model):
     # Without scaling, the same spacing in pixels gives the half-size camera about half the samples.
     unscaled, _ = _samples_per_segment(model, 160, 0.0)
     assert unscaled.sum() < 0.7 * full.sum()
+
+
+def test_a_half_size_camera_bins_its_images_for_its_own_coarser_density(model):
+    _, group = _samples_per_segment(model, 160, 352.0)
+    dens = group.densities['cam1']
+    assert dens.config.density_bins == 8 and dens.n_bins == 16 * 8 * 8
+    # The view's bin image indexes that camera's table (binned with the 16-bin reference settings,
+    # indices would run past its 1024 bins).
+    (view,) = group._views['cam1']
+    assert 0 <= view.bins.min() and view.bins.max() < dens.n_bins
+    assert dens.ready and dens.clipped_ratio_table.shape == (group.n_segments + 1, dens.n_bins)
+    full, ref_group = _samples_per_segment(model, 320, 352.0)
+    assert ref_group.densities['cam1'].n_bins == 16 * 16 * 16
 
 
 def _max_shift(model, width, reference_focal_px):
