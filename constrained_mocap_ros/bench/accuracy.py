@@ -14,12 +14,17 @@ temporary bag; ``--jpeg-quality Q`` writes JPEG CompressedImage at quality Q, as
 * frames lost, and where in the take (frame index ranges);
 * time per frame (ms, wall time of :meth:`Tracker.process`; on a loaded machine a rough number).
 
-Prints one row per case and, with ``--json FILE``, writes every number.
+Prints one row per case and, with ``--json FILE``, writes every number. Rendering is most of the
+time of a long take (a 1500-frame 7 x 320x240 snowboarder: ~40 min to render, ~5 min to track):
+``--keep-bags DIR`` keeps each rendered take in ``DIR`` and tracks the one already there when the
+same case (scene, rig, resolution, seed, frames, JPEG quality) is asked for again, e.g. to compare
+``--set`` values on the same images.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -27,7 +32,7 @@ from typing import Any
 
 from .tracker import resolution_arg
 
-__all__ = ['add_parser', 'bench', 'frame_ranges', 'pose_metrics', 'run', 'track_case']
+__all__ = ['add_parser', 'bench', 'frame_ranges', 'kept_bag_name', 'pose_metrics', 'run', 'track_case']
 
 #: Each scene's default rig.
 SCENE_RIGS = {'cyclist': 'lab4', 'snowboard': 'outdoor7'}
@@ -50,6 +55,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='override a tracker parameter (YAML value), repeatable')
     p.add_argument('--json', help='write the result JSON to this file')
+    p.add_argument('--keep-bags', metavar='DIR',
+                   help='keep the rendered takes in DIR and reuse a take already there for the same case')
     return p
 
 
@@ -64,9 +71,24 @@ def frame_ranges(indices: list[int]) -> list[tuple[int, int]]:
     return out
 
 
+def kept_bag_name(scene: str, rig_name: str, resolution: tuple[int, int], frames: int, seed: int,
+                  jpeg_quality: int | None) -> str:
+    """The directory name of a kept take (``--keep-bags``): every synth setting of the case."""
+    images = f'jpeg{jpeg_quality}' if jpeg_quality is not None else 'raw'
+    return f'{scene}_{Path(rig_name).stem}_{resolution[0]}x{resolution[1]}_seed{seed}_{frames}f_{images}'
+
+
+def _render(scene: str, rig: Any, resolution: tuple[int, int], frames: int, seed: int, jpeg_quality: int | None,
+            bag_path: Path) -> None:
+    from constrained_mocap_ros.synth.scene import synthesize
+
+    synthesize(scene, rig, frames, tuple(resolution), bag_path, seed=seed,
+               compressed=jpeg_quality is not None, jpeg_quality=jpeg_quality or 90)
+
+
 def track_case(
     scene: str, rig: Any, resolution: tuple[int, int], frames: int, seed: int, config: Any,
-    jpeg_quality: int | None = None,
+    jpeg_quality: int | None = None, keep: Path | None = None,
 ) -> dict[str, Any]:
     """Render one take, track it and measure it.
 
@@ -78,6 +100,8 @@ def track_case(
         seed: synth seed.
         config: the :class:`~constrained_mocap_ros.region.TrackerConfig`.
         jpeg_quality: JPEG quality of the images (None: raw).
+        keep: the take's bag directory to keep (rendered there unless it exists; then tracked as
+            it is). None: rendered into a temporary directory.
 
     Returns:
         The case's numbers (see the module docstring).
@@ -88,13 +112,20 @@ def track_case(
     from constrained_mocap_ros.bag.poses import read_pose_track
     from constrained_mocap_ros.model.loader import load_model_text
     from constrained_mocap_ros.region import Tracker
-    from constrained_mocap_ros.synth.scene import synthesize
 
     t0 = time.perf_counter()
+    reused = keep is not None and keep.exists()
     with tempfile.TemporaryDirectory() as tmp:
-        bag_path = Path(tmp) / 'accuracy_bag'
-        synthesize(scene, rig, frames, tuple(resolution), bag_path, seed=seed,
-                   compressed=jpeg_quality is not None, jpeg_quality=jpeg_quality or 90)
+        bag_path = keep if keep is not None else Path(tmp) / 'accuracy_bag'
+        if keep is None:
+            _render(scene, rig, resolution, frames, seed, jpeg_quality, bag_path)
+        elif not reused:
+            # Rendered beside it and renamed when complete: an interrupted render is never reused.
+            partial = keep.with_name(keep.name + '.partial')
+            shutil.rmtree(partial, ignore_errors=True)
+            keep.parent.mkdir(parents=True, exist_ok=True)
+            _render(scene, rig, resolution, frames, seed, jpeg_quality, partial)
+            partial.rename(keep)
         with BagReader(bag_path) as bag:
             model = load_model_text(bag.description()[0], source=f'{bag_path}:/mocap/model')
             cameras = list(bag.rig())
@@ -129,6 +160,8 @@ def track_case(
         'mpjpe_per_frame_mm': numbers['mpjpe_per_frame_mm'],
         'time_per_frame_ms': float(np.mean(latency)) if latency else float('nan'),
         'synth_seconds': synth_s,
+        'bag': str(keep) if keep is not None else None,
+        'bag_reused': reused,
     }
 
 
@@ -171,7 +204,14 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     config = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), **overrides}, source='--set')
     rig_name = args.rig or SCENE_RIGS[args.scene]
     rig = load_rig(rig_name)
-    cases = [track_case(args.scene, rig, tuple(res), args.frames, seed, config, args.jpeg_quality)
+    keep_dir = Path(args.keep_bags) if args.keep_bags else None
+
+    def kept(res: tuple[int, int], seed: int) -> Path | None:
+        if keep_dir is None:
+            return None
+        return keep_dir / kept_bag_name(args.scene, rig_name, res, args.frames, seed, args.jpeg_quality)
+
+    cases = [track_case(args.scene, rig, tuple(res), args.frames, seed, config, args.jpeg_quality, kept(tuple(res), seed))
              for res in args.resolution for seed in args.seeds]
     return {'benchmark': 'accuracy', 'scene': args.scene, 'rig': rig_name, 'overrides': overrides, 'cases': cases}
 

@@ -39,3 +39,27 @@ def test_bench_accuracy_rejects_bad_options():
         main(['bench', 'accuracy', '--frames', '3', '--jpeg-quality', '0'])
     with pytest.raises(SystemExit, match='--frames'):
         main(['bench', 'accuracy', '--frames', '1'])
+
+
+def test_kept_takes_are_tracked_again_without_rendering(tmp_path, monkeypatch):
+    import constrained_mocap_ros.bench.accuracy as accuracy
+
+    keep = tmp_path / 'bags'
+    args = ['bench', 'accuracy', '--scene', 'cyclist', '--resolution', '160x120', '--frames', '2', '--seeds', '3',
+            '--jpeg-quality', '80', '--set', 'workers=0', '--keep-bags', str(keep)]
+    assert main([*args, '--json', str(tmp_path / 'first.json')]) == 0
+    first = json.loads((tmp_path / 'first.json').read_text(encoding='utf-8'))['cases'][0]
+    bag = keep / 'cyclist_lab4_160x120_seed3_2f_jpeg80'
+    assert first['bag'] == str(bag) and not first['bag_reused'] and (bag / 'metadata.yaml').is_file()
+    assert [p.name for p in keep.iterdir()] == [bag.name]  # no partial render left beside it
+
+    def no_render(*_args, **_kw):
+        raise AssertionError('a kept take was rendered again')
+
+    monkeypatch.setattr(accuracy, '_render', no_render)
+    assert main([*args, '--json', str(tmp_path / 'again.json')]) == 0
+    again = json.loads((tmp_path / 'again.json').read_text(encoding='utf-8'))['cases'][0]
+    assert again['bag_reused'] and again['mpjpe_per_frame_mm'] == first['mpjpe_per_frame_mm']
+    # Another case (here another JPEG quality) is its own take, rendered.
+    with pytest.raises(AssertionError, match='rendered again'):
+        main([*args, '--jpeg-quality', '70'])  # the last --jpeg-quality holds
