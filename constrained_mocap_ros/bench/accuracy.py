@@ -15,7 +15,8 @@ temporary bag; ``--jpeg-quality Q`` writes JPEG CompressedImage at quality Q, as
 * time per frame (ms, wall time of :meth:`Tracker.process`; on a loaded machine a rough number).
 
 Prints one row per case and, with ``--json FILE``, writes every number. Rendering is most of the
-time of a long take (a 1500-frame 7 x 320x240 snowboarder: ~40 min to render, ~5 min to track):
+time of a long take (a 1500-frame 7 x 320x240 snowboarder: ~42 min to render, ~10 min to track on a
+loaded 2-core machine):
 ``--keep-bags DIR`` keeps each rendered take in ``DIR`` and tracks the one already there when the
 same case (scene, rig, resolution, seed, frames, JPEG quality) is asked for again, e.g. to compare
 ``--set`` values on the same images.
