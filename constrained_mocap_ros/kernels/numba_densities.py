@@ -1,0 +1,220 @@
+"""Compiled (numba) kernels of the colour densities: CIELab bins, histogram counts, smoothing, row blends
+and the clipped log-ratio table.
+
+See :mod:`.numba_impl` (the module the rest of the package imports) for the conventions.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import types as nt
+
+from .numba_types import _JIT, _F2
+
+__all__ = ['lab_bin_index', 'density_histograms', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table']
+
+
+@numba.njit((nt.uint8[:, :, ::1], nt.int32[::1], nt.int32[::1], nt.int32[::1]), **_JIT)
+def lab_bin_index(lab, lut_l, lut_a, lut_b):  # pragma: no cover - compiled
+    """Colour bin of every pixel of a CIELab image: the lookup-and-add tail of
+    :func:`.densities.lab_bins` (numpy) after ``cv2.cvtColor``, one pass, no temporaries.
+
+    Args:
+        lab: shape (H, W, 3) uint8, 8-bit CIELab.
+        lut_l, lut_a, lut_b: shape (256,), per-channel bin offsets (pre-multiplied by the strides).
+
+    Returns:
+        shape (H, W) int32 bin indices.
+    """
+    h, w, _ = lab.shape
+    out = np.empty((h, w), np.int32)
+    for y in range(h):
+        for x in range(w):
+            out[y, x] = lut_l[lab[y, x, 0]] + lut_a[lab[y, x, 1]] + lut_b[lab[y, x, 2]]
+    return out
+
+
+@numba.njit((nt.int64[:, ::1], nt.uint8[:, ::1], nt.float32[:, ::1], nt.int32[:, ::1], nt.int32[:, :], nt.int64,
+             nt.int64, nt.float64, nt.float64), **_JIT)
+def density_histograms(seg_img, inner, dist, nearest_label, bins, n_segments, n_bins, boundary, band):  # pragma: no cover - compiled
+    """Object and background colour histograms of one segmentation: the counting part of
+    ``ColourDensities.update`` (numpy: masks, a gather of the nearest segment and two ``np.bincount``)
+    in two passes, the same integer counts.
+
+    Args:
+        seg_img: shape (h, w), segment per pixel (>= 0 model, -1 background, -2 occluder).
+        inner: shape (h, w), non-zero where the eroded object mask is set.
+        dist: shape (h, w), distance to the nearest object pixel (``cv2.distanceTransformWithLabels``).
+        nearest_label: shape (h, w), its label: the nearest object pixel's rank (1-based) in raster order.
+        bins: shape (h, w), colour bins.
+        n_segments, n_bins: the tables' size is (n_segments + 1, n_bins).
+        boundary, band: background pixels count when ``boundary < dist <= band``.
+
+    Returns:
+        ``(hist1, hist2)``, float64 counts; row ``n_segments`` is left zero (the caller pools it).
+    """
+    h, w = seg_img.shape
+    n_obj = 0
+    for y in range(h):
+        for x in range(w):
+            if seg_img[y, x] >= 0:
+                n_obj += 1
+    obj_seg = np.empty(max(n_obj, 1), np.int64)
+    k = 0
+    for y in range(h):
+        for x in range(w):
+            if seg_img[y, x] >= 0:
+                obj_seg[k] = seg_img[y, x]
+                k += 1
+    hist1 = np.zeros((n_segments + 1, n_bins))
+    hist2 = np.zeros((n_segments + 1, n_bins))
+    for y in range(h):
+        for x in range(w):
+            s = seg_img[y, x]
+            if s >= 0:
+                if inner[y, x] != 0:
+                    hist1[s, bins[y, x]] += 1.0
+            elif s == -1:
+                d = dist[y, x]
+                if d > boundary and d <= band:
+                    j = min(max(nearest_label[y, x] - 1, 0), n_obj - 1)
+                    hist2[obj_seg[j], bins[y, x]] += 1.0
+    return hist1, hist2
+
+
+@numba.njit((_F2,), **_JIT)
+def _band(m):  # pragma: no cover - compiled
+    """Per row of ``m``, the column range [lo, hi) outside which it is zero."""
+    n, c = m.shape
+    lo = np.zeros(n, np.int64)
+    hi = np.zeros(n, np.int64)
+    for j in range(n):
+        first, last = c, -1
+        for i in range(c):
+            if m[j, i] != 0.0:
+                if first == c:
+                    first = i
+                last = i
+        if last >= 0:
+            lo[j], hi[j] = first, last + 1
+    return lo, hi
+
+
+@numba.njit((_F2, nt.int64, nt.int64, nt.int64, _F2, _F2, _F2, nt.float64), **_JIT)
+def smooth_histograms(hist, nl, na, nb, m_l, m_a, m_b, floor):  # pragma: no cover - compiled
+    """Gaussian-smoothed, floored and normalised histograms: ``region.densities._smooth`` (numpy:
+    three batched matrix products, one per axis of the (L, a, b) table) as three banded passes per
+    row over the same filter matrices (their zero entries skipped), the same numbers to round-off.
+
+    Args:
+        hist: shape (K, nl * na * nb), counts; row-major (L, a, b) bins.
+        nl, na, nb: bins per axis.
+        m_l, m_a, m_b: the axes' filter matrices (``_smoothing_matrix``), out = M @ in along the axis.
+        floor: added to every smoothed bin before normalising.
+
+    Returns:
+        shape (K, nl * na * nb), each row summing to 1.
+    """
+    k = hist.shape[0]
+    nbins = nl * na * nb
+    plane = na * nb
+    out = np.empty((k, nbins))
+    t1 = np.empty(nbins)
+    t2 = np.empty(nbins)
+    lo_l, hi_l = _band(m_l)
+    lo_a, hi_a = _band(m_a)
+    lo_b, hi_b = _band(m_b)
+    line_nz = np.zeros(nl * na, np.bool_)  # (L, a) lines of the table that are not all zero
+    plane_nz = np.zeros(nl, np.bool_)  # L planes of the a-smoothed table that are not all zero
+    for r in range(k):
+        # Along b (contiguous): short dot products per output bin; a segment's histogram is
+        # sparse, so all-zero lines (and below, planes) are skipped: adding zeros changes nothing.
+        for row in range(nl * na):
+            base = row * nb
+            nz = False
+            for i in range(nb):
+                if hist[r, base + i] != 0.0:
+                    nz = True
+                    break
+            line_nz[row] = nz
+            if not nz:
+                continue
+            for j in range(nb):
+                acc = 0.0
+                for i in range(lo_b[j], hi_b[j]):
+                    acc += m_b[j, i] * hist[r, base + i]
+                t1[base + j] = acc
+        # Along a and along L: whole contiguous lines scaled and added.
+        for l in range(nl):
+            plane_nz[l] = False
+            for j in range(na):
+                dst = (l * na + j) * nb
+                for b in range(nb):
+                    t2[dst + b] = 0.0
+                for i in range(lo_a[j], hi_a[j]):
+                    if not line_nz[l * na + i]:
+                        continue
+                    plane_nz[l] = True
+                    w = m_a[j, i]
+                    src = (l * na + i) * nb
+                    for b in range(nb):
+                        t2[dst + b] += w * t1[src + b]
+        for q in range(nbins):
+            out[r, q] = 0.0
+        for j in range(nl):
+            for i in range(lo_l[j], hi_l[j]):
+                if not plane_nz[i]:
+                    continue
+                w = m_l[j, i]
+                for q in range(plane):
+                    out[r, j * plane + q] += w * t2[i * plane + q]
+        total = 0.0
+        for q in range(nbins):
+            v = out[r, q] + floor
+            out[r, q] = v
+            total += v
+        for q in range(nbins):
+            out[r, q] /= total
+    return out
+
+
+@numba.njit((_F2, _F2, nt.int64[::1], nt.float64), **_JIT)
+def blend_density_rows(old, new, mode, forgetting):  # pragma: no cover - compiled
+    """In place, per row: 0 keep ``old``, 1 ``(1 - a) old + a new``, 2 take ``new``
+    (``ColourDensities._blend``'s masked assignments, the same arithmetic)."""
+    k, nbins = old.shape
+    keep = 1.0 - forgetting
+    for r in range(k):
+        if mode[r] == 1:
+            for q in range(nbins):
+                old[r, q] = keep * old[r, q] + forgetting * new[r, q]
+        elif mode[r] == 2:
+            for q in range(nbins):
+                old[r, q] = new[r, q]
+
+
+@numba.njit((_F2, _F2, nt.uint8[::1], nt.uint8[::1], nt.float64), **_JIT)
+def density_ratio_table(p1, p2, weak1, weak2, clip):  # pragma: no cover - compiled
+    """The clipped ``log p1 - log p2`` table the forces and the region energy look up:
+    ``ColourDensities._logs`` twice and the ``np.clip`` of their difference (numpy), as one log
+    of the ratio per entry (half the logs; the same table to round-off).
+
+    Args:
+        p1, p2: shape (S + 1, B), densities; row S pools all segments.
+        weak1, weak2: shape (S,), non-zero for segments with too few pixels seen (their rows use
+            the pooled row S of that density).
+        clip: the ratio is clipped to ``+-clip``.
+
+    Returns:
+        shape (S + 1, B).
+    """
+    k, nbins = p1.shape
+    ns = k - 1
+    ratio = np.empty((k, nbins))
+    for r in range(k):
+        r1 = ns if r < ns and weak1[r] else r
+        r2 = ns if r < ns and weak2[r] else r
+        for q in range(nbins):
+            d = np.log(p1[r1, q] / p2[r2, q])
+            ratio[r, q] = -clip if d < -clip else (clip if d > clip else d)
+    return ratio

@@ -1,0 +1,118 @@
+"""Compiled (numba) kernels of the forces: the 1-D object/background split along the normals and the
+back-projection of the shifted points to Plücker lines.
+
+See :mod:`.numba_impl` (the module the rest of the package imports) for the conventions.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import types as nt
+
+from .numba_types import _JIT, _F1, _F2, _I1
+
+__all__ = ['force_split', 'plucker_from_normalised']
+
+
+@numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, nt.int64, nt.float64, nt.float64, nt.float64),
+            **_JIT)
+def force_split(q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence, min_weight):  # pragma: no cover - compiled
+    """The force of every contour sample: :func:`.forces.contour_forces` (numpy) in one loop.
+
+    Args:
+        q: shape (N, 2), contour samples (px).
+        nrm: shape (N, 2), unit outward normals.
+        segments: shape (N,), segment index of each sample.
+        bins: shape (H, W) int32, colour bin indices of the crop.
+        ox, oy: image pixel of ``bins[0, 0]``.
+        ratio: shape (S + 1, B), the densities' clipped log-ratio table.
+        k: samples each side of the contour.
+        step: distance between samples (px).
+        min_evidence, min_weight: the weight rule of :class:`.forces.ForceConfig`.
+
+    Returns:
+        ``(shift (N,), weights (N,), evidence (N,), shifted (N, 2))``.
+    """
+    n = q.shape[0]
+    h, w = bins.shape
+    kk = 2 * k
+    shift = np.empty(n)
+    weights = np.empty(n)
+    evidence = np.empty(n)
+    shifted = np.empty((n, 2))
+    s = np.empty(kk)
+    score = np.empty(kk + 1)
+    den_evidence = max(min_evidence, 1e-9)
+    for i in range(n):
+        seg = segments[i]
+        qx, qy, nx, ny = q[i, 0], q[i, 1], nrm[i, 0], nrm[i, 1]
+        total = 0.0
+        mag = 0.0
+        for j in range(kk):
+            t = (j - k + 0.5) * step
+            ix = np.int64(np.rint(qx + t * nx)) - ox
+            iy = np.int64(np.rint(qy + t * ny)) - oy
+            if ix >= 0 and ix < w and iy >= 0 and iy < h:
+                v = ratio[seg, bins[iy, ix]]
+            else:
+                v = 0.0
+            s[j] = v
+            total += v
+            mag += abs(v)
+        # score_j = sum_{k<j} s_k - sum_{k>=j} s_k, minus the tie-break toward the smallest shift.
+        csum = 0.0
+        best = 0
+        best_score = -np.inf
+        for j in range(kk + 1):
+            if j > 0:
+                csum += s[j - 1]
+            boundary = j * step - k * step
+            sc = 2.0 * csum - total - 1e-6 * abs(boundary)
+            score[j] = sc
+            if sc > best_score:
+                best_score = sc
+                best = j
+        sh = best * step - k * step
+        if best > 0 and best < kk:
+            sm, s0, sp = score[best - 1], score[best], score[best + 1]
+            den = sm - 2.0 * s0 + sp
+            if den < -1e-9:
+                delta = 0.5 * (sm - sp) / den
+                sh += min(max(delta, -0.5), 0.5) * step
+        shift[i] = sh
+        weights[i] = min(max((mag / kk) / den_evidence, min_weight), 1.0)
+        evidence[i] = 0.5 * (s[k - 1] + s[k])
+        shifted[i, 0] = qx + sh * nx
+        shifted[i, 1] = qy + sh * ny
+    return shift, weights, evidence, shifted
+
+
+@numba.njit((_F2, _F2, _F1), **_JIT)
+def plucker_from_normalised(xy, rot, centre):  # pragma: no cover - compiled
+    """Plücker lines ``(n, m)`` of undistorted normalised coordinates: the tail of
+    :meth:`Camera.plucker_lines` (numpy) after the undistortion.
+
+    Args:
+        xy: shape (N, 2), normalised coordinates in the optical frame.
+        rot: shape (3, 3), camera-to-world rotation.
+        centre: shape (3,), camera centre in the world (m).
+
+    Returns:
+        ``(n (N, 3) unit directions, m (N, 3) moments c x n)``.
+    """
+    n_pts = xy.shape[0]
+    n = np.empty((n_pts, 3))
+    m = np.empty((n_pts, 3))
+    cx, cy, cz = centre[0], centre[1], centre[2]
+    for i in range(n_pts):
+        x, y = xy[i, 0], xy[i, 1]
+        a = x * rot[0, 0] + y * rot[0, 1] + rot[0, 2]
+        b = x * rot[1, 0] + y * rot[1, 1] + rot[1, 2]
+        c = x * rot[2, 0] + y * rot[2, 1] + rot[2, 2]
+        norm = np.sqrt(a * a + b * b + c * c)
+        a, b, c = a / norm, b / norm, c / norm
+        n[i, 0], n[i, 1], n[i, 2] = a, b, c
+        m[i, 0] = cy * c - cz * b
+        m[i, 1] = cz * a - cx * c
+        m[i, 2] = cx * b - cy * a
+    return n, m

@@ -1,0 +1,485 @@
+"""Compiled (numba) kernels of the silhouettes: projection of the model's vertices, convex hulls and their fill,
+contour samples and their visibility, re-posed contour points, the region energy's per-camera sum.
+
+See :mod:`.numba_impl` (the module the rest of the package imports) for the conventions.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import types as nt
+
+from .numba_types import _JIT, _F1, _F2, _F3, _I1
+
+__all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_points', 'region_log_ratio_sum']
+
+
+@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64), **_JIT)
+def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma: no cover - compiled
+    """Pixels and depths of world points: :meth:`Camera.project_with_depth` (numpy) in one loop.
+
+    Args:
+        points: shape (N, 3), world points (m).
+        world2camera: shape (4, 4).
+        fx, fy, cx, cy: the intrinsics (px).
+        dist: shape (8,), ``k1 k2 p1 p2 k3 k4 k5 k6`` (zeros past the model's coefficients).
+        model: 0 no distortion, 1 plumb_bob, 2 rational_polynomial.
+
+    Returns:
+        ``(pixels (N, 2), NaN where not in front; depth (N,))``.
+    """
+    n = points.shape[0]
+    pixels = np.empty((n, 2))
+    depth = np.empty(n)
+    k1, k2, p1, p2, k3, k4, k5, k6 = dist[0], dist[1], dist[2], dist[3], dist[4], dist[5], dist[6], dist[7]
+    for i in range(n):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        xc = world2camera[0, 0] * px + world2camera[0, 1] * py + world2camera[0, 2] * pz + world2camera[0, 3]
+        yc = world2camera[1, 0] * px + world2camera[1, 1] * py + world2camera[1, 2] * pz + world2camera[1, 3]
+        zc = world2camera[2, 0] * px + world2camera[2, 1] * py + world2camera[2, 2] * pz + world2camera[2, 3]
+        depth[i] = zc
+        if not zc > 1e-6:  # camera.pinhole.MIN_DEPTH
+            pixels[i, 0] = np.nan
+            pixels[i, 1] = np.nan
+            continue
+        x, y = xc / zc, yc / zc
+        if model != 0:
+            r2 = x * x + y * y
+            r4 = r2 * r2
+            r6 = r4 * r2
+            radial = 1.0 + k1 * r2 + k2 * r4 + k3 * r6
+            if model == 2:
+                radial = radial / (1.0 + k4 * r2 + k5 * r4 + k6 * r6)
+            xy2 = 2.0 * x * y
+            xd = x * radial + p1 * xy2 + p2 * (r2 + 2.0 * x * x)
+            yd = y * radial + p1 * (r2 + 2.0 * y * y) + p2 * xy2
+            x, y = xd, yd
+        pixels[i, 0] = fx * x + cx
+        pixels[i, 1] = fy * y + cy
+    return pixels, depth
+
+
+@numba.njit((_F1, _F1, nt.int64, nt.int64, _I1), **_JIT)
+def _wrapped_hull(x, y, lo, hi, out):  # pragma: no cover - compiled
+    """Convex hull of the points ``lo:hi`` of ``(x, y)`` by gift wrapping (Jarvis' march).
+
+    Writes the hull's point indices to ``out`` (size >= hi - lo + 1) from the leftmost point (lowest
+    y among equals) in the order of positive shoelace area in image coordinates, the order of
+    ``cv2.convexHull(clockwise=False)``; collinear and repeated points are dropped, as OpenCV drops
+    them. No sort: O(points x hull vertices), a few microseconds for a part's ~100 vertices.
+    Returns the hull's size.
+    """
+    start = lo
+    for i in range(lo + 1, hi):
+        if x[i] < x[start] or (x[i] == x[start] and y[i] < y[start]):
+            start = i
+    # Akl-Toussaint: points strictly inside the octagon of the extreme points in x, y, x + y and
+    # x - y cannot be hull vertices; the march visits the others only.
+    ext = np.empty(8, np.int64)
+    for e in range(8):
+        ext[e] = lo
+    for i in range(lo, hi):
+        if x[i] < x[ext[0]]:
+            ext[0] = i
+        if x[i] + y[i] < x[ext[1]] + y[ext[1]]:
+            ext[1] = i
+        if y[i] < y[ext[2]]:
+            ext[2] = i
+        if y[i] - x[i] < y[ext[3]] - x[ext[3]]:
+            ext[3] = i
+        if x[i] > x[ext[4]]:
+            ext[4] = i
+        if x[i] + y[i] > x[ext[5]] + y[ext[5]]:
+            ext[5] = i
+        if y[i] > y[ext[6]]:
+            ext[6] = i
+        if y[i] - x[i] > y[ext[7]] - x[ext[7]]:
+            ext[7] = i
+    # ext is the octagon in the march's orientation; inside is to the left of all its edges.
+    cand = np.empty(hi - lo, np.int64)
+    nc = 0
+    for i in range(lo, hi):
+        inside = True
+        for e in range(8):
+            a = ext[e]
+            b = ext[(e + 1) % 8]
+            c = (x[b] - x[a]) * (y[i] - y[a]) - (y[b] - y[a]) * (x[i] - x[a])
+            if c <= 0.0:
+                inside = False
+                break
+        if not inside:
+            cand[nc] = i
+            nc += 1
+    k = 0
+    p = start
+    while k < hi - lo:
+        out[k] = p
+        k += 1
+        q = -1
+        for ci in range(nc):
+            i = cand[ci]
+            if x[i] == x[p] and y[i] == y[p]:
+                continue
+            if q < 0:
+                q = i
+                continue
+            c = (x[q] - x[p]) * (y[i] - y[p]) - (y[q] - y[p]) * (x[i] - x[p])
+            if c < 0.0:
+                q = i
+            elif c == 0.0:
+                dq = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2
+                di = (x[i] - x[p]) ** 2 + (y[i] - y[p]) ** 2
+                if di > dq:
+                    q = i
+        if q < 0 or q == start:
+            break
+        p = q
+    return k
+
+
+@numba.njit((nt.uint8[:, ::1], _F1, _F1, nt.int64, nt.int64, nt.float64, _F1, _F1), **_JIT)
+def _fill_grown_convex(labels, hx, hy, m, value, grow, xl, xr):  # pragma: no cover - compiled
+    """Set ``labels`` to ``value`` at every pixel whose centre lies in the convex polygon
+    ``(hx, hy)[:m]`` grown by the L1 ball of radius ``grow`` (px).
+
+    The grown polygon is the Minkowski sum with the diamond ``|dx| + |dy| <= grow`` (their edges
+    merged by angle; ``(hx, hy)`` must be in positive shoelace order, as :func:`_wrapped_hull` gives
+    it). An 8-connected line covers the pixels within L1 distance 0.5 of it, so ``grow`` 0.5 is
+    about the region OpenCV's ``fillConvexPoly(LINE_8)`` paints (its outline plus the inside; ~2 % of
+    a silhouette's pixels differ, all on outlines). ``xl``, ``xr`` are scratch rows (size >= labels' height).
+    """
+    h, w = labels.shape
+    # Minkowski sum of the polygon (positive orientation) and the diamond: merge their edges by
+    # angle, both starting at their vertex of least y (then least x).
+    start = 0
+    for i in range(1, m):
+        if hy[i] < hy[start] or (hy[i] == hy[start] and hx[i] < hx[start]):
+            start = i
+    dx = np.array([0.0, grow, 0.0, -grow])
+    dy = np.array([-grow, 0.0, grow, 0.0])
+    k = m + 4
+    gx = np.empty(k)
+    gy = np.empty(k)
+    i = j = n = 0
+    while (i < m or j < 4) and n < k:
+        a, b = (start + i) % m, j % 4
+        gx[n], gy[n] = hx[a] + dx[b], hy[a] + dy[b]
+        n += 1
+        a1, b1 = (start + i + 1) % m, (j + 1) % 4
+        if i < m and hx[a1] == hx[a] and hy[a1] == hy[a]:
+            i += 1  # two hull vertices rounded to one point: no edge
+            n -= 1
+            continue
+        c = (hx[a1] - hx[a]) * (dy[b1] - dy[b]) - (hy[a1] - hy[a]) * (dx[b1] - dx[b])
+        if j >= 4 or (i < m and c > 0.0):
+            i += 1
+        elif i >= m or c < 0.0:
+            j += 1
+        else:
+            i += 1
+            j += 1
+    k = n
+    if k < 3:
+        return
+    ymin, ymax = gy[0], gy[0]
+    for i in range(k):
+        ymin = min(ymin, gy[i])
+        ymax = max(ymax, gy[i])
+    r0 = max(0, np.int64(np.ceil(ymin)))
+    r1 = min(h - 1, np.int64(np.floor(ymax)))
+    if r1 < r0:
+        return
+    for row in range(r0, r1 + 1):
+        xl[row] = np.inf
+        xr[row] = -np.inf
+    # Each edge widens the span of the rows whose centre line it crosses.
+    for i in range(k):
+        ax, ay = gx[i], gy[i]
+        j = i + 1 if i + 1 < k else 0
+        bx, by = gx[j], gy[j]
+        lo, hi = min(ay, by), max(ay, by)
+        e0 = max(r0, np.int64(np.ceil(lo)))
+        e1 = min(r1, np.int64(np.floor(hi)))
+        if hi == lo:
+            for row in range(e0, e1 + 1):
+                xl[row] = min(xl[row], min(ax, bx))
+                xr[row] = max(xr[row], max(ax, bx))
+            continue
+        slope = (bx - ax) / (by - ay)
+        for row in range(e0, e1 + 1):
+            xx = ax + (row - ay) * slope
+            xl[row] = min(xl[row], xx)
+            xr[row] = max(xr[row], xx)
+    for row in range(r0, r1 + 1):
+        c0 = max(0, np.int64(np.ceil(xl[row])))
+        c1 = min(w - 1, np.int64(np.floor(xr[row])))
+        for col in range(c0, c1 + 1):
+            labels[row, col] = value
+
+
+@numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
+             nt.float64, nt.float64), **_JIT)
+def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
+                      grow):  # pragma: no cover - compiled
+    """The region of interest, label image and hull edges of the posed parts: the head of
+    :func:`.silhouette.render_silhouette` (numpy: ``cv2.convexHull`` and ``cv2.fillConvexPoly`` per part)
+    for all parts in one call.
+
+    Parts are drawn far to near by mean depth; a part is drawn only with every vertex deeper than
+    ``near``. Hulls are taken of the float32 ROI coordinates (as the reference passes them to OpenCV),
+    filled at vertices rounded to ``1 / fill_scale`` px, grown by ``grow`` (:func:`_fill_grown_convex`).
+
+    Args:
+        pix: shape (V, 2), projected vertices (px).
+        depth: shape (V,), their depths (m).
+        offsets: shape (P + 1,), vertices of part p are ``offsets[p]:offsets[p + 1]``.
+        part_segment: shape (P,), segment of every part (-1: occluder).
+        margin: ROI margin around the projected model (px).
+        bx0, by0, bx1, by1: the box the ROI is clipped to (px, exclusive upper bounds).
+        background: the label of background pixels.
+        near: near plane (m).
+        fill_scale: vertex rounding of the fill (``1 << FILL_SHIFT``).
+        grow: the fill's growth (px; see :func:`_fill_grown_convex`).
+
+    Returns:
+        ``(status, roi (4,), labels (h, w) uint8, ea, eb, epart, area, occluders)``: status 0 nothing
+        in front or the ROI is empty (roi zeros), 1 no model part was drawn, 2 drawn; ``ea``, ``eb``
+        the first and second vertex of every hull edge of the drawn model parts, ``epart`` their part;
+        ``area`` the model's pixels; ``occluders`` the occluder parts in front, far to near.
+    """
+    n_parts = part_segment.shape[0]
+    nv = pix.shape[0]
+    front = np.zeros(n_parts, np.bool_)
+    pdepth = np.zeros(n_parts)
+    xmin, ymin, xmax, ymax = np.inf, np.inf, -np.inf, -np.inf
+    for p in range(n_parts):
+        ok = True
+        s = 0.0
+        for v in range(offsets[p], offsets[p + 1]):
+            if not depth[v] > near:
+                ok = False
+            s += depth[v]
+        front[p] = ok
+        pdepth[p] = s / max(offsets[p + 1] - offsets[p], 1)
+        if ok and part_segment[p] >= 0:
+            for v in range(offsets[p], offsets[p + 1]):
+                xmin = min(xmin, pix[v, 0])
+                xmax = max(xmax, pix[v, 0])
+                ymin = min(ymin, pix[v, 1])
+                ymax = max(ymax, pix[v, 1])
+    roi = np.zeros(4, np.int64)
+    empty = np.full((0, 0), background, np.uint8)
+    no_edges = np.zeros(0, np.int64)
+    if not xmin <= xmax:
+        return 0, roi, empty, no_edges, no_edges, no_edges, 0, no_edges
+    x0 = max(np.int64(np.floor(xmin)) - margin, bx0)
+    y0 = max(np.int64(np.floor(ymin)) - margin, by0)
+    x1 = min(np.int64(np.ceil(xmax)) + margin + 1, bx1)
+    y1 = min(np.int64(np.ceil(ymax)) + margin + 1, by1)
+    if x1 <= x0 or y1 <= y0:
+        return 0, roi, empty, no_edges, no_edges, no_edges, 0, no_edges
+    w, h = x1 - x0, y1 - y0
+    roi[0], roi[1], roi[2], roi[3] = x0, y0, w, h
+    labels = np.full((h, w), background, np.uint8)
+    lx = np.empty(nv)
+    ly = np.empty(nv)
+    for v in range(nv):
+        lx[v] = np.float32(pix[v, 0] - x0)
+        ly[v] = np.float32(pix[v, 1] - y0)
+    order = np.argsort(-pdepth)
+    ea = np.empty(nv, np.int64)
+    eb = np.empty(nv, np.int64)
+    ep = np.empty(nv, np.int64)
+    occluders = np.empty(n_parts, np.int64)
+    n_occ = 0
+    ne = 0
+    xl = np.empty(h)
+    xr = np.empty(h)
+    hull = np.empty(nv + 1, np.int64)
+    hx = np.empty(nv)
+    hy = np.empty(nv)
+    is_occ = np.zeros(256, np.bool_)
+    drawn = False
+    for oi in range(n_parts):
+        p = order[oi]
+        if not front[p]:
+            continue
+        if part_segment[p] < 0:
+            occluders[n_occ] = p
+            n_occ += 1
+            is_occ[p] = True
+        lo, hi = offsets[p], offsets[p + 1]
+        m = _wrapped_hull(lx, ly, lo, hi, hull)
+        if m < 3:
+            continue
+        for i in range(m):
+            hx[i] = np.rint(lx[hull[i]] * fill_scale) / fill_scale
+            hy[i] = np.rint(ly[hull[i]] * fill_scale) / fill_scale
+        _fill_grown_convex(labels, hx, hy, m, p, grow, xl, xr)
+        if part_segment[p] < 0:
+            continue
+        drawn = True
+        for i in range(m):
+            ea[ne] = hull[i]
+            eb[ne] = hull[i + 1 if i + 1 < m else 0]
+            ep[ne] = p
+            ne += 1
+    if not drawn:
+        return 1, roi, labels, no_edges, no_edges, no_edges, 0, occluders[:n_occ]
+    area = 0
+    for row in range(h):
+        for col in range(w):
+            lab = labels[row, col]
+            if lab != background and not is_occ[lab]:
+                area += 1
+    return 2, roi, labels, ea[:ne], eb[:ne], ep[:ne], area, occluders[:n_occ]
+
+
+@numba.njit((_F2, _F2, _I1, _I1, _I1, nt.int64, nt.uint8[:, ::1], nt.int64, nt.int64, nt.float64, nt.int64,
+             nt.int64, nt.float64, nt.float64, nt.int64), **_JIT)
+def contour_samples(pix, vertices, ea, eb, epart, n_parts, labels, x0, y0, spacing, width, height,
+                    inside_px, outside_px, background):  # pragma: no cover - compiled
+    """Sample the hull edges and keep the visible outer-contour samples: the tail of
+    :func:`.silhouette.render_silhouette` (numpy) after the hulls are filled.
+
+    Args:
+        pix: shape (V, 2), projected vertices (px).
+        vertices: shape (V, 3), reference-configuration vertices (m).
+        ea, eb: shape (E,), first and second vertex of every hull edge (indices into ``pix``).
+        epart: shape (E,), part of every edge.
+        n_parts: number of parts.
+        labels: shape (h, w) uint8, the filled label image of the ROI.
+        x0, y0: ROI origin (px).
+        spacing: contour sample spacing (px).
+        width, height: image size (px).
+        inside_px, outside_px: visibility test offsets (px).
+        background: the background label.
+
+    Returns:
+        ``(points (N, 2), normals (N, 2), ref_points (N, 3), parts (N,))`` of the visible samples.
+    """
+    ne = ea.shape[0]
+    keep = np.zeros(ne, np.bool_)
+    length = np.empty(ne)
+    normal = np.empty((ne, 2))
+    centre = np.zeros((n_parts, 2))
+    count = np.zeros(n_parts, np.int64)
+    for e in range(ne):
+        dx = pix[eb[e], 0] - pix[ea[e], 0]
+        dy = pix[eb[e], 1] - pix[ea[e], 1]
+        ln = np.sqrt(dx * dx + dy * dy)
+        length[e] = ln
+        if ln > 1e-9:
+            keep[e] = True
+            p = epart[e]
+            centre[p, 0] += pix[ea[e], 0]
+            centre[p, 1] += pix[ea[e], 1]
+            count[p] += 1
+    for p in range(n_parts):
+        c = max(count[p], 1)
+        centre[p, 0] /= c
+        centre[p, 1] /= c
+    total = 0
+    nsamp = np.zeros(ne, np.int64)
+    for e in range(ne):
+        if not keep[e]:
+            continue
+        ax, ay = pix[ea[e], 0], pix[ea[e], 1]
+        dx, dy = pix[eb[e], 0] - ax, pix[eb[e], 1] - ay
+        tx, ty = dx / length[e], dy / length[e]
+        nx, ny = ty, -tx
+        p = epart[e]
+        if nx * (ax + 0.5 * dx - centre[p, 0]) + ny * (ay + 0.5 * dy - centre[p, 1]) < 0:
+            nx, ny = -nx, -ny
+        normal[e, 0], normal[e, 1] = nx, ny
+        nsamp[e] = max(1, np.int64(np.ceil(length[e] / spacing)))
+        total += nsamp[e]
+    h, w = labels.shape
+    points = np.empty((total, 2))
+    normals = np.empty((total, 2))
+    refs = np.empty((total, 3))
+    parts = np.empty(total, np.int64)
+    out = 0
+    for e in range(ne):
+        if not keep[e]:
+            continue
+        a, b, p = ea[e], eb[e], epart[e]
+        ax, ay = pix[a, 0], pix[a, 1]
+        dx, dy = pix[b, 0] - ax, pix[b, 1] - ay
+        nx, ny = normal[e, 0], normal[e, 1]
+        ns = nsamp[e]
+        for i in range(ns):
+            t = i / ns
+            qx, qy = ax + t * dx, ay + t * dy
+            lx, ly = qx - x0, qy - y0
+            ix = np.int64(np.rint(lx - inside_px * nx))
+            iy = np.int64(np.rint(ly - inside_px * ny))
+            if not (ix >= 0 and ix < w and iy >= 0 and iy < h):
+                continue
+            if labels[iy, ix] != p:
+                continue
+            ox = np.int64(np.rint(lx + outside_px * nx))
+            oy = np.int64(np.rint(ly + outside_px * ny))
+            if not (ox >= 0 and ox < w and oy >= 0 and oy < h):
+                continue
+            if labels[oy, ox] != background:
+                continue
+            if not (qx >= 0 and qx <= width - 1 and qy >= 0 and qy <= height - 1):
+                continue
+            points[out, 0], points[out, 1] = qx, qy
+            normals[out, 0], normals[out, 1] = nx, ny
+            for c in range(3):
+                va = vertices[a, c]
+                refs[out, c] = va + t * (vertices[b, c] - va)
+            parts[out] = p
+            out += 1
+    return points[:out], normals[:out], refs[:out], parts[:out]
+
+
+@numba.njit((_F3, _I1, _F2), **_JIT)
+def transform_points(seg2world, segments, points):  # pragma: no cover - compiled
+    """``R_s x + t_s`` of every point: ``KinematicTree.transform_points`` / the einsum of
+    ``CameraGroup.forces`` (numpy) in one loop, no (P, 3, 3) gather.
+
+    Args:
+        seg2world: shape (S, 4, 4), segment motions.
+        segments: shape (P,), segment of every point.
+        points: shape (P, 3), reference points (m).
+
+    Returns:
+        shape (P, 3), world points (m).
+    """
+    k = points.shape[0]
+    out = np.empty((k, 3))
+    for i in range(k):
+        s = segments[i]
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        for r in range(3):
+            out[i, r] = seg2world[s, r, 0] * px + seg2world[s, r, 1] * py + seg2world[s, r, 2] * pz + seg2world[s, r, 3]
+    return out
+
+
+@numba.njit((nt.uint8[:, ::1], _I1, nt.int32[:, :], nt.int64, nt.int64, _F2), **_JIT)
+def region_log_ratio_sum(labels, seg_lut, bins, dx, dy, ratio):  # pragma: no cover - compiled
+    """``sum`` over the model's pixels of the clipped log-ratio of their segment and colour bin: the
+    per-camera term of :meth:`.camera_group.CameraGroup.region_energy` (numpy: a segment image, a
+    mask and a gather) in one pass.
+
+    Args:
+        labels: shape (h, w), the silhouette's label image.
+        seg_lut: shape (256,), segment of every label (-1: background or occluder).
+        bins: the colour bins of the crop; ``labels[y, x]`` is ``bins[y + dy, x + dx]``.
+        dx, dy: offset of the label image in ``bins``.
+        ratio: shape (S + 1, B), the clipped log-ratio table.
+
+    Returns:
+        The sum (the numpy reference sums the same terms in another order: equal to round-off).
+    """
+    h, w = labels.shape
+    total = 0.0
+    for y in range(h):
+        for x in range(w):
+            s = seg_lut[labels[y, x]]
+            if s >= 0:
+                total += ratio[s, bins[y + dy, x + dx]]
+    return total
