@@ -11,7 +11,7 @@ from numba import types as nt
 
 from .numba_types import _JIT, _F1, _F2, _I1
 
-__all__ = ['force_split', 'plucker_from_normalised']
+__all__ = ['force_lines', 'force_split', 'plucker_from_normalised', 'undistort_normalised']
 
 
 @numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, nt.int64, nt.float64, nt.float64, nt.float64),
@@ -116,3 +116,99 @@ def plucker_from_normalised(xy, rot, centre):  # pragma: no cover - compiled
         m[i, 1] = cz * a - cx * c
         m[i, 2] = cx * b - cy * a
     return n, m
+
+
+@numba.njit((_F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, nt.int64, nt.float64), **_JIT)
+def undistort_normalised(pixels, fx, fy, cx, cy, dist, model, max_count, eps):  # pragma: no cover - compiled
+    """Undistorted normalised coordinates of distorted pixels: ``Camera.undistort_pixels`` (numpy:
+    ``cv2.undistortPoints`` with criteria ``COUNT | EPS``, ``(max_count, eps)``) in one loop.
+
+    OpenCV's fixed-point iteration for the plumb_bob / rational models (no thin-prism or tilt
+    terms, no R or P), operation for operation, so the same numbers: ``x = (x0 - delta(x)) / d(x)``
+    from the distorted normalised point ``x0`` until ``max_count`` iterations or the re-projection
+    error (px) is below ``eps``; with no distortion (model 0 or all coefficients zero) ``(u - cx) / fx``
+    as the numpy reference computes it.
+
+    Args:
+        pixels: shape (N, 2), distorted pixels.
+        fx, fy, cx, cy: the intrinsics (px).
+        dist: shape (8,), ``k1 k2 p1 p2 k3 k4 k5 k6`` (zeros past the model's coefficients).
+        model: 0 no distortion, 1 plumb_bob, 2 rational_polynomial.
+        max_count, eps: the termination criteria.
+
+    Returns:
+        shape (N, 2).
+    """
+    n = pixels.shape[0]
+    out = np.empty((n, 2))
+    k0, k1, k2, k3, k4, k5, k6, k7 = dist[0], dist[1], dist[2], dist[3], dist[4], dist[5], dist[6], dist[7]
+    distorted = model != 0
+    if distorted:
+        distorted = False
+        for c in range(8):
+            if dist[c] != 0.0:
+                distorted = True
+    ifx = 1.0 / fx
+    ify = 1.0 / fy
+    for i in range(n):
+        u, v = pixels[i, 0], pixels[i, 1]
+        if not distorted:
+            out[i, 0] = (u - cx) / fx
+            out[i, 1] = (v - cy) / fy
+            continue
+        x = (u - cx) * ifx
+        y = (v - cy) * ify
+        x0, y0 = x, y
+        error = np.inf
+        j = 0
+        while j < max_count and not error < eps:
+            j += 1
+            r2 = x * x + y * y
+            icdist = (1.0 + ((k7 * r2 + k6) * r2 + k5) * r2) / (1.0 + ((k4 * r2 + k1) * r2 + k0) * r2)
+            if icdist < 0.0:
+                x = (u - cx) * ifx
+                y = (v - cy) * ify
+                break
+            dx = 2.0 * k2 * x * y + k3 * (r2 + 2.0 * x * x)
+            dy = k2 * (r2 + 2.0 * y * y) + 2.0 * k3 * x * y
+            x = (x0 - dx) * icdist
+            y = (y0 - dy) * icdist
+            r2 = x * x + y * y
+            r4 = r2 * r2
+            r6 = r4 * r2
+            a1 = 2.0 * x * y
+            a2 = r2 + 2.0 * x * x
+            a3 = r2 + 2.0 * y * y
+            cdist = 1.0 + k0 * r2 + k1 * r4 + k4 * r6
+            icdist2 = 1.0 / (1.0 + k5 * r2 + k6 * r4 + k7 * r6)
+            xd = x * cdist * icdist2 + k2 * a1 + k3 * a2
+            yd = y * cdist * icdist2 + k2 * a3 + k3 * a1
+            ex = xd * fx + cx - u
+            ey = yd * fy + cy - v
+            error = np.sqrt(ex * ex + ey * ey)
+        out[i, 0] = x
+        out[i, 1] = y
+    return out
+
+
+@numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, nt.int64, nt.float64, nt.float64, nt.float64,
+             nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, nt.int64, nt.float64, _F2, _F1), **_JIT)
+def force_lines(q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence, min_weight, fx, fy, cx, cy, dist, model,
+                max_count, eps, rot, centre):  # pragma: no cover - compiled
+    """One camera's forces and their Plücker lines in one call: :func:`force_split`, then
+    :func:`undistort_normalised` of the shifted points and :func:`plucker_from_normalised` (the
+    numpy reference: ``forces.contour_forces`` then ``forces.contour_correspondences``).
+
+    Args:
+        q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence, min_weight: as :func:`force_split`.
+        fx, fy, cx, cy, dist, model, max_count, eps: as :func:`undistort_normalised`.
+        rot, centre: as :func:`plucker_from_normalised` (camera-to-world rotation, camera centre).
+
+    Returns:
+        ``(shift, weights, evidence, shifted, n, m)``.
+    """
+    shift, weights, evidence, shifted = force_split(q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence,
+                                                    min_weight)
+    xy = undistort_normalised(shifted, fx, fy, cx, cy, dist, model, max_count, eps)
+    n, m = plucker_from_normalised(xy, rot, centre)
+    return shift, weights, evidence, shifted, n, m

@@ -26,7 +26,7 @@ from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
-from .forces import ContourForces, ForceConfig, contour_correspondences, contour_forces
+from .forces import ContourForces, ForceConfig, contour_rows
 from .pixel_scale import MIN_SPACING_PX, camera_pixel_scale, scaled_density_config, scaled_px, scaled_search_samples
 from .silhouette import NEAR_PLANE_M, PartTable, Silhouette, project_vertices, projected_bbox, render_silhouette
 
@@ -308,8 +308,8 @@ class CameraGroup:
             t1 = time.perf_counter()
             if sil.points.shape[0] == 0:
                 return CameraForces(name, None, _NO_ROWS, (t1 - t0) * 1e3, 0.0)
-            fc = contour_forces(sil, view.bins, view.origin, self.densities[name], self.camera_force_config(name, force_cfg))
-            rows = contour_correspondences(fc, view.camera, self.settings.kernels)
+            fc, rows = contour_rows(sil, view.bins, view.origin, self.densities[name],
+                                    self.camera_force_config(name, force_cfg), view.camera)
             return CameraForces(name, fc, rows, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3)
 
         return self._map(one, jobs)

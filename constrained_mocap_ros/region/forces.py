@@ -26,9 +26,9 @@ from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities
 from constrained_mocap_ros.kernels import compiled, numba_kernels
-from .silhouette import Silhouette
+from .silhouette import Silhouette, _projection_args
 
-__all__ = ['ContourForces', 'ForceConfig', 'contour_correspondences', 'contour_forces']
+__all__ = ['ContourForces', 'ForceConfig', 'contour_correspondences', 'contour_forces', 'contour_rows']
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -182,3 +182,36 @@ def contour_correspondences(forces: ContourForces, camera: Camera, kernels: str 
     else:
         n, m = camera.plucker_lines(forces.shifted, criteria=UNDISTORT_CRITERIA)
     return Correspondences(forces.segments, forces.ref_points, n, m, forces.weights)
+
+
+def contour_rows(
+    silhouette: Silhouette,
+    bins: npt.NDArray[np.int32],
+    bins_origin: tuple[int, int],
+    densities: ColourDensities,
+    config: ForceConfig,
+    camera: Camera,
+) -> tuple[ContourForces, Correspondences]:
+    """:func:`contour_forces` and :func:`contour_correspondences` of one camera.
+
+    Compiled (``config.kernels``) and for a distortion model the kernels know (none, plumb_bob,
+    rational_polynomial): one call of :func:`.kernels.numba_impl.force_lines` (the split, OpenCV's
+    undistortion iteration with :data:`UNDISTORT_CRITERIA` and the lines; the same numbers as the
+    two calls, without their per-call array handling). Otherwise the two functions.
+    """
+    args = _projection_args(camera) if compiled(config.kernels) else None
+    if args is None or silhouette.points.shape[0] == 0:
+        fc = contour_forces(silhouette, bins, bins_origin, densities, config)
+        return fc, contour_correspondences(fc, camera, config.kernels)
+    _, fx, fy, cx, cy, dist, model = args
+    c2w = camera.camera2world
+    shift, weights, evidence, shifted, n, m = numba_kernels().force_lines(
+        np.ascontiguousarray(silhouette.points, np.float64), np.ascontiguousarray(silhouette.normals, np.float64),
+        np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]),
+        densities.clipped_ratio_table, int(config.search_samples), float(config.sample_step_px),
+        float(config.min_evidence), float(config.min_weight), fx, fy, cx, cy, dist, model,
+        int(UNDISTORT_CRITERIA[1]), float(UNDISTORT_CRITERIA[2]),
+        np.ascontiguousarray(c2w[:3, :3]), np.ascontiguousarray(c2w[:3, 3]))
+    fc = ContourForces(points=silhouette.points, shifted=shifted, shift=shift, weights=weights,
+                       segments=silhouette.segments, ref_points=silhouette.ref_points, evidence=evidence)
+    return fc, Correspondences(silhouette.segments, silhouette.ref_points, n, m, weights)

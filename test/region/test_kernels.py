@@ -25,7 +25,8 @@ from constrained_mocap_ros.region import (
     lab_bins,
     render_silhouette,
 )
-from constrained_mocap_ros.region.forces import contour_correspondences
+from constrained_mocap_ros.region.forces import UNDISTORT_CRITERIA, contour_correspondences, contour_rows
+from constrained_mocap_ros.region.silhouette import _projection_args
 from constrained_mocap_ros.kernels import compiled, resolve_kernels, set_cache_dir
 
 from .conftest import render
@@ -194,8 +195,33 @@ def test_forces_and_lines_agree_with_numpy(model, cameras):
                 np.testing.assert_allclose(rows_out.lines_n, rows_ref.lines_n, rtol=0, atol=LINE_TOL)
                 np.testing.assert_allclose(rows_out.lines_m, rows_ref.lines_m, rtol=0, atol=LINE_TOL)
                 np.testing.assert_array_equal(rows_out.weights, rows_ref.weights)
+                # The fused call (split, undistortion, lines in one kernel) gives the same rows.
+                fused, rows_fused = contour_rows(sil, crop, (3, 5), dens, ForceConfig(search_samples=k, kernels='numba'), cam)
+                np.testing.assert_allclose(fused.shifted, ref.shifted, rtol=0, atol=PX_TOL)
+                np.testing.assert_allclose(rows_fused.lines_n, rows_ref.lines_n, rtol=0, atol=LINE_TOL)
+                np.testing.assert_allclose(rows_fused.lines_m, rows_ref.lines_m, rtol=0, atol=LINE_TOL)
+                np.testing.assert_array_equal(rows_fused.segments, rows_ref.segments)
+                np.testing.assert_array_equal(rows_fused.points, rows_ref.points)
+                np.testing.assert_array_equal(rows_fused.weights, rows_ref.weights)
                 n_forces += ref.n
     assert n_forces > 300
+
+
+def test_undistortion_kernel_is_opencvs_iteration(cameras):
+    from constrained_mocap_ros.kernels import numba_kernels
+
+    rng = np.random.default_rng(8)
+    base = cameras[0]
+    rational = Camera(base.name, base.width, base.height, base.K, distortion_model='rational_polynomial',
+                      D=[-0.3, 0.12, 0.001, -0.002, -0.02, 0.05, -0.01, 0.003])
+    for cam in (base, _distorted(base), rational):
+        # Points inside and well outside the image, where the iteration needs all its steps.
+        px = np.column_stack([rng.uniform(-0.3, 1.3, 2000) * cam.width, rng.uniform(-0.3, 1.3, 2000) * cam.height])
+        _, fx, fy, cx, cy, dist, model = _projection_args(cam)
+        for criteria in (UNDISTORT_CRITERIA, (UNDISTORT_CRITERIA[0], 3, 1e-3)):
+            ref = cam.undistort_pixels(px, criteria=criteria)
+            got = numba_kernels().undistort_normalised(px, fx, fy, cx, cy, dist, model, criteria[1], criteria[2])
+            np.testing.assert_array_equal(got, ref, err_msg=f'{cam.distortion_model} {criteria}')
 
 
 def test_tracker_poses_agree_between_kernels(model, cameras):
