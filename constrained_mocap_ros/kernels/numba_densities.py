@@ -11,7 +11,8 @@ from numba import types as nt
 
 from .numba_types import _JIT, _F2
 
-__all__ = ['lab_bin_index', 'density_histograms', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table']
+__all__ = ['lab_bin_index', 'density_histograms', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table',
+           'ratio_entry']
 
 
 @numba.njit((nt.uint8[:, :, ::1], nt.int32[::1], nt.int32[::1], nt.int32[::1]), **_JIT)
@@ -218,3 +219,18 @@ def density_ratio_table(p1, p2, weak1, weak2, clip):  # pragma: no cover - compi
             d = np.log(p1[r1, q] / p2[r2, q])
             ratio[r, q] = -clip if d < -clip else (clip if d > clip else d)
     return ratio
+
+
+@numba.njit((_F2, nt.int64, nt.int64, _F2, _F2, nt.uint8[::1], nt.uint8[::1], nt.float64), **_JIT)
+def ratio_entry(ratio, r, q, p1, p2, weak1, weak2, clip):  # pragma: no cover - compiled
+    """Make, store and return ``ratio[r, q]``, the entry of :func:`density_ratio_table` by the same
+    formula (arguments as there): for a table the density update leaves NaN, so that only the
+    entries the forces and the region energy look up are computed. Callers test for NaN
+    themselves and call this only then (a call passes five arrays: ~100 ns, a lookup ~1 ns)."""
+    ns = ratio.shape[0] - 1
+    r1 = ns if r < ns and weak1[r] else r
+    r2 = ns if r < ns and weak2[r] else r
+    d = np.log(p1[r1, q] / p2[r2, q])
+    v = -clip if d < -clip else (clip if d > clip else d)
+    ratio[r, q] = v
+    return v

@@ -9,14 +9,15 @@ import numba
 import numpy as np
 from numba import types as nt
 
+from .numba_densities import ratio_entry
 from .numba_types import _JIT, _F1, _F2, _I1
 
 __all__ = ['force_lines', 'force_split', 'plucker_from_normalised', 'undistort_normalised']
 
 
-@numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, nt.int64, nt.float64, nt.float64, nt.float64),
-            **_JIT)
-def force_split(q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence, min_weight):  # pragma: no cover - compiled
+@numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1],
+             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64), **_JIT)
+def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight):  # pragma: no cover - compiled
     """The force of every contour sample: :func:`.forces.contour_forces` (numpy) in one loop.
 
     Args:
@@ -25,7 +26,9 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence, mi
         segments: shape (N,), segment index of each sample.
         bins: shape (H, W) int32, colour bin indices of the crop.
         ox, oy: image pixel of ``bins[0, 0]``.
-        ratio: shape (S + 1, B), the densities' clipped log-ratio table.
+        ratio: shape (S + 1, B), the densities' clipped log-ratio table; NaN entries are made
+            from ``p1, p2, weak1, weak2, clip`` when looked up (:func:`.numba_densities.ratio_entry`).
+        p1, p2, weak1, weak2, clip: as :func:`.numba_densities.density_ratio_table`.
         k: samples each side of the contour.
         step: distance between samples (px).
         min_evidence, min_weight: the weight rule of :class:`.forces.ForceConfig`.
@@ -53,7 +56,10 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence, mi
             ix = np.int64(np.rint(qx + t * nx)) - ox
             iy = np.int64(np.rint(qy + t * ny)) - oy
             if ix >= 0 and ix < w and iy >= 0 and iy < h:
-                v = ratio[seg, bins[iy, ix]]
+                b = bins[iy, ix]
+                v = ratio[seg, b]
+                if v != v:  # not made yet
+                    v = ratio_entry(ratio, seg, b, p1, p2, weak1, weak2, clip)
             else:
                 v = 0.0
             s[j] = v
@@ -191,24 +197,26 @@ def undistort_normalised(pixels, fx, fy, cx, cy, dist, model, max_count, eps):  
     return out
 
 
-@numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, nt.int64, nt.float64, nt.float64, nt.float64,
-             nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, nt.int64, nt.float64, _F2, _F1), **_JIT)
-def force_lines(q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence, min_weight, fx, fy, cx, cy, dist, model,
-                max_count, eps, rot, centre):  # pragma: no cover - compiled
+@numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1],
+             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64,
+             _F1, nt.int64, nt.int64, nt.float64, _F2, _F1), **_JIT)
+def force_lines(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight,
+                fx, fy, cx, cy, dist, model, max_count, eps, rot, centre):  # pragma: no cover - compiled
     """One camera's forces and their Plücker lines in one call: :func:`force_split`, then
     :func:`undistort_normalised` of the shifted points and :func:`plucker_from_normalised` (the
     numpy reference: ``forces.contour_forces`` then ``forces.contour_correspondences``).
 
     Args:
-        q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence, min_weight: as :func:`force_split`.
+        q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight:
+            as :func:`force_split`.
         fx, fy, cx, cy, dist, model, max_count, eps: as :func:`undistort_normalised`.
         rot, centre: as :func:`plucker_from_normalised` (camera-to-world rotation, camera centre).
 
     Returns:
         ``(shift, weights, evidence, shifted, n, m)``.
     """
-    shift, weights, evidence, shifted = force_split(q, nrm, segments, bins, ox, oy, ratio, k, step, min_evidence,
-                                                    min_weight)
+    shift, weights, evidence, shifted = force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k,
+                                                    step, min_evidence, min_weight)
     xy = undistort_normalised(shifted, fx, fy, cx, cy, dist, model, max_count, eps)
     n, m = plucker_from_normalised(xy, rot, centre)
     return shift, weights, evidence, shifted, n, m

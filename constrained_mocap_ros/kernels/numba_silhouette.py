@@ -9,6 +9,7 @@ import numba
 import numpy as np
 from numba import types as nt
 
+from .numba_densities import ratio_entry
 from .numba_types import _JIT, _F1, _F2, _F3, _I1
 
 __all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_points', 'region_log_ratio_sum']
@@ -459,8 +460,9 @@ def transform_points(seg2world, segments, points):  # pragma: no cover - compile
     return out
 
 
-@numba.njit((nt.uint8[:, ::1], _I1, nt.int32[:, :], nt.int64, nt.int64, _F2), **_JIT)
-def region_log_ratio_sum(labels, seg_lut, bins, dx, dy, ratio):  # pragma: no cover - compiled
+@numba.njit((nt.uint8[:, ::1], _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1],
+             nt.float64), **_JIT)
+def region_log_ratio_sum(labels, seg_lut, bins, dx, dy, ratio, p1, p2, weak1, weak2, clip):  # pragma: no cover - compiled
     """``sum`` over the model's pixels of the clipped log-ratio of their segment and colour bin: the
     per-camera term of :meth:`.camera_group.CameraGroup.region_energy` (numpy: a segment image, a
     mask and a gather) in one pass.
@@ -470,7 +472,9 @@ def region_log_ratio_sum(labels, seg_lut, bins, dx, dy, ratio):  # pragma: no co
         seg_lut: shape (256,), segment of every label (-1: background or occluder).
         bins: the colour bins of the crop; ``labels[y, x]`` is ``bins[y + dy, x + dx]``.
         dx, dy: offset of the label image in ``bins``.
-        ratio: shape (S + 1, B), the clipped log-ratio table.
+        ratio: shape (S + 1, B), the clipped log-ratio table; NaN entries are made from
+            ``p1, p2, weak1, weak2, clip`` when looked up (:func:`.numba_densities.ratio_entry`).
+        p1, p2, weak1, weak2, clip: as :func:`.numba_densities.density_ratio_table`.
 
     Returns:
         The sum (the numpy reference sums the same terms in another order: equal to round-off).
@@ -481,5 +485,9 @@ def region_log_ratio_sum(labels, seg_lut, bins, dx, dy, ratio):  # pragma: no co
         for x in range(w):
             s = seg_lut[labels[y, x]]
             if s >= 0:
-                total += ratio[s, bins[y + dy, x + dx]]
+                b = bins[y + dy, x + dx]
+                v = ratio[s, b]
+                if v != v:  # not made yet
+                    v = ratio_entry(ratio, s, b, p1, p2, weak1, weak2, clip)
+                total += v
     return total

@@ -342,7 +342,7 @@ class CameraGroup:
             ox, oy = view.origin
             if compiled(self.settings.kernels):
                 total += numba_kernels().region_log_ratio_sum(
-                    sil.labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, dens.clipped_ratio_table)
+                    sil.labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, *dens.ratio_lookup_args())
                 continue
             seg = self._seg_lut[sil.labels]
             inside = seg >= 0

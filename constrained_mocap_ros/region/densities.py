@@ -160,6 +160,8 @@ class ColourDensities:
         self._log_p2: FloatArray | None = None
         self._logs_pending = False  # the compiled update made only the ratio table; logs on demand
         self._clipped_ratio: FloatArray | None = None
+        self._ratio_pending = False  # compiled update: entries NaN until a kernel looks them up
+        self._weak: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] | None = None
         self._p = [None, None]  # running p1, p2 tables, each (S + 1, n_bins)
         self._seen = [np.zeros(n_segments + 1), np.zeros(n_segments + 1)]
         self.updates = 0
@@ -199,6 +201,7 @@ class ColourDensities:
         if self._p[0] is not None and self._p[1] is not None:
             self._log_p1, self._log_p2, self._logs_pending = self._logs(0), self._logs(1), False
             self._clipped_ratio = np.clip(self._log_p1 - self._log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+            self._ratio_pending = False
 
     def _blend(self, k: int, hist: FloatArray, trusted: npt.NDArray[np.bool_] | None = None, kernels: str = 'numpy') -> None:
         cfg = self.config
@@ -342,14 +345,18 @@ class ColourDensities:
         self._blend(1, hist2, trusted, kernels)
         if compiled(kernels):
             # Only the ratio table is used while tracking: log_p1 / log_p2 are made when asked.
-            weak = [np.ascontiguousarray(seen[:ns] < cfg.min_segment_pixels, np.uint8) for seen in self._seen]
-            self._clipped_ratio = numba_kernels().density_ratio_table(self._p[0], self._p[1], weak[0], weak[1],
-                                                                      LOG_RATIO_CLIP)
+            # The kernels make the entries they look up (a frame's forces use a few thousand
+            # of the ~70k); :attr:`clipped_ratio_table` makes the rest when asked for.
+            w1, w2 = (np.ascontiguousarray(seen[:ns] < cfg.min_segment_pixels, np.uint8) for seen in self._seen)
+            self._weak = (w1, w2)
+            self._clipped_ratio = np.full(self._p[0].shape, np.nan)
+            self._ratio_pending = True
             self._log_p1 = self._log_p2 = None
             self._logs_pending = True
         else:
             self._log_p1, self._log_p2, self._logs_pending = self._logs(0), self._logs(1), False
             self._clipped_ratio = np.clip(self._log_p1 - self._log_p2, -LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+            self._ratio_pending = False
         self.updates += 1
 
     def log_ratio(self, segments: npt.NDArray[np.intp], bins: npt.NDArray[np.int32]) -> FloatArray:
@@ -367,7 +374,21 @@ class ColourDensities:
     @property
     def clipped_ratio_table(self) -> FloatArray:
         """shape (S + 1, B), the table :meth:`clipped_log_ratio` looks up (row S: all segments pooled)."""
+        if self._ratio_pending:
+            self._clipped_ratio = numba_kernels().density_ratio_table(self._p[0], self._p[1], *self._weak, LOG_RATIO_CLIP)
+            self._ratio_pending = False
         return self._clipped_ratio
+
+    def ratio_lookup_args(self) -> tuple:
+        """``(ratio, p1, p2, weak1, weak2, clip)``, the arguments of the compiled lookups
+        (:func:`constrained_mocap_ros.kernels.numba_impl.ratio_entry`): the table as the last compiled
+        update left it (entries not looked up yet are NaN and made from the rest when looked up)."""
+        if not self._ratio_pending:
+            # Complete (a NaN entry would stay NaN: log(NaN / NaN)); no segment is weak.
+            table = self.clipped_ratio_table
+            none_weak = np.zeros(self.n_segments, np.uint8)
+            return table, table, table, none_weak, none_weak, LOG_RATIO_CLIP
+        return (self._clipped_ratio, self._p[0], self._p[1], *self._weak, LOG_RATIO_CLIP)
 
     def clipped_log_ratio(self, segments: npt.NDArray[np.intp], bins: npt.NDArray[np.int32]) -> FloatArray:
         """:meth:`log_ratio` clipped to ``+-LOG_RATIO_CLIP``, from a table made at each update.
@@ -375,7 +396,7 @@ class ColourDensities:
         What the contour forces and the region energy use: one lookup instead of two lookups,
         a subtraction and a clip per sample.
         """
-        return self._clipped_ratio[segments, bins]
+        return self.clipped_ratio_table[segments, bins]
 
     def pixel_probability(self, bins: npt.NDArray[np.int32]) -> FloatArray:
         """Posterior of 'object' with the pooled p1, p2 and equal priors, same shape as ``bins``."""

@@ -112,8 +112,8 @@ def contour_forces(
     if compiled(config.kernels):
         shift, weights, evidence, shifted = numba_kernels().force_split(
             np.ascontiguousarray(q, np.float64), np.ascontiguousarray(nrm, np.float64),
-            np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]), densities.clipped_ratio_table,
-            int(k), float(step), float(config.min_evidence), float(config.min_weight))
+            np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]),
+            *densities.ratio_lookup_args(), int(k), float(step), float(config.min_evidence), float(config.min_weight))
         return ContourForces(points=q, shifted=shifted, shift=shift, weights=weights, segments=silhouette.segments,
                              ref_points=silhouette.ref_points, evidence=evidence)
     t = (np.arange(-k, k) + 0.5) * step  # (2K,)
@@ -208,7 +208,7 @@ def contour_rows(
     shift, weights, evidence, shifted, n, m = numba_kernels().force_lines(
         np.ascontiguousarray(silhouette.points, np.float64), np.ascontiguousarray(silhouette.normals, np.float64),
         np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]),
-        densities.clipped_ratio_table, int(config.search_samples), float(config.sample_step_px),
+        *densities.ratio_lookup_args(), int(config.search_samples), float(config.sample_step_px),
         float(config.min_evidence), float(config.min_weight), fx, fy, cx, cy, dist, model,
         int(UNDISTORT_CRITERIA[1]), float(UNDISTORT_CRITERIA[2]),
         np.ascontiguousarray(c2w[:3, :3]), np.ascontiguousarray(c2w[:3, 3]))

@@ -321,10 +321,43 @@ def test_region_energy_sum_agrees_with_numpy(model, cameras):
             seg = seg_lut[sil.labels]
             inside = seg >= 0
             want = float(dens.clipped_log_ratio(seg[inside], crop[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]).sum())
-            got = numba_kernels().region_log_ratio_sum(sil.labels, seg_lut, crop, x0 - ox, y0 - oy, dens.clipped_ratio_table)
+            got = numba_kernels().region_log_ratio_sum(sil.labels, seg_lut, crop, x0 - ox, y0 - oy, *dens.ratio_lookup_args())
             assert got == pytest.approx(want, rel=1e-12, abs=1e-9) and inside.sum() > 100
             checked += 1
     assert checked == 3 * len(cameras)
+
+
+def test_ratio_entries_are_made_where_looked_up_and_equal_the_whole_table(model, cameras):
+    from constrained_mocap_ros.kernels import numba_kernels
+    from constrained_mocap_ros.region.densities import LOG_RATIO_CLIP
+
+    rng = np.random.default_rng(9)
+    table = build_part_table(model)
+    cam = cameras[1]
+    truth = model.tree.zero_pose()
+    bins = lab_bins(render(model, cam, truth, rng), DensityConfig(), 'numba')
+    wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
+    dens = ColourDensities(len(model.segments), DensityConfig())
+    for _ in range(2):  # the first update and a blend
+        dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment, kernels='numba')
+    lazy, p1, p2, w1, w2, clip = dens.ratio_lookup_args()
+    assert np.isnan(lazy).all() and clip == LOG_RATIO_CLIP
+    whole = numba_kernels().density_ratio_table(p1, p2, w1, w2, clip)
+    pose = _poses(model, 1, seed=13)[0]
+    sil = render_silhouette(cam, table, model.tree.transform_points(pose, table.vertex_segment, table.vertices))
+    ref = contour_forces(sil, bins, (0, 0), dens, ForceConfig(kernels='numba'))
+    made = ~np.isnan(lazy)
+    # Only what the forces looked up, and those entries are the whole table's, bit for bit.
+    assert 0 < made.sum() < 0.2 * made.size
+    np.testing.assert_array_equal(lazy[made], whole[made])
+    # The forces are the same with the table made in full first; so is the table asked for.
+    full = ColourDensities(len(model.segments), DensityConfig())
+    for _ in range(2):
+        full.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment, kernels='numba')
+    np.testing.assert_array_equal(full.clipped_ratio_table, whole)
+    again = contour_forces(sil, bins, (0, 0), full, ForceConfig(kernels='numba'))
+    np.testing.assert_array_equal(again.shifted, ref.shifted)
+    np.testing.assert_array_equal(dens.clipped_ratio_table, whole)
 
 
 def test_density_update_counts_agree_with_numpy(model, cameras):
