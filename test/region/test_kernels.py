@@ -25,7 +25,8 @@ from constrained_mocap_ros.region import (
     lab_bins,
     render_silhouette,
 )
-from constrained_mocap_ros.region.forces import contour_correspondences
+from constrained_mocap_ros.region.forces import UNDISTORT_CRITERIA, contour_correspondences, contour_rows
+from constrained_mocap_ros.region.silhouette import _projection_args
 from constrained_mocap_ros.kernels import compiled, resolve_kernels, set_cache_dir
 
 from .conftest import render
@@ -194,8 +195,33 @@ def test_forces_and_lines_agree_with_numpy(model, cameras):
                 np.testing.assert_allclose(rows_out.lines_n, rows_ref.lines_n, rtol=0, atol=LINE_TOL)
                 np.testing.assert_allclose(rows_out.lines_m, rows_ref.lines_m, rtol=0, atol=LINE_TOL)
                 np.testing.assert_array_equal(rows_out.weights, rows_ref.weights)
+                # The fused call (split, undistortion, lines in one kernel) gives the same rows.
+                fused, rows_fused = contour_rows(sil, crop, (3, 5), dens, ForceConfig(search_samples=k, kernels='numba'), cam)
+                np.testing.assert_allclose(fused.shifted, ref.shifted, rtol=0, atol=PX_TOL)
+                np.testing.assert_allclose(rows_fused.lines_n, rows_ref.lines_n, rtol=0, atol=LINE_TOL)
+                np.testing.assert_allclose(rows_fused.lines_m, rows_ref.lines_m, rtol=0, atol=LINE_TOL)
+                np.testing.assert_array_equal(rows_fused.segments, rows_ref.segments)
+                np.testing.assert_array_equal(rows_fused.points, rows_ref.points)
+                np.testing.assert_array_equal(rows_fused.weights, rows_ref.weights)
                 n_forces += ref.n
     assert n_forces > 300
+
+
+def test_undistortion_kernel_is_opencvs_iteration(cameras):
+    from constrained_mocap_ros.kernels import numba_kernels
+
+    rng = np.random.default_rng(8)
+    base = cameras[0]
+    rational = Camera(base.name, base.width, base.height, base.K, distortion_model='rational_polynomial',
+                      D=[-0.3, 0.12, 0.001, -0.002, -0.02, 0.05, -0.01, 0.003])
+    for cam in (base, _distorted(base), rational):
+        # Points inside and well outside the image, where the iteration needs all its steps.
+        px = np.column_stack([rng.uniform(-0.3, 1.3, 2000) * cam.width, rng.uniform(-0.3, 1.3, 2000) * cam.height])
+        _, fx, fy, cx, cy, dist, model = _projection_args(cam)
+        for criteria in (UNDISTORT_CRITERIA, (UNDISTORT_CRITERIA[0], 3, 1e-3)):
+            ref = cam.undistort_pixels(px, criteria=criteria)
+            got = numba_kernels().undistort_normalised(px, fx, fy, cx, cy, dist, model, criteria[1], criteria[2])
+            np.testing.assert_array_equal(got, ref, err_msg=f'{cam.distortion_model} {criteria}')
 
 
 def test_tracker_poses_agree_between_kernels(model, cameras):
@@ -295,10 +321,43 @@ def test_region_energy_sum_agrees_with_numpy(model, cameras):
             seg = seg_lut[sil.labels]
             inside = seg >= 0
             want = float(dens.clipped_log_ratio(seg[inside], crop[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]).sum())
-            got = numba_kernels().region_log_ratio_sum(sil.labels, seg_lut, crop, x0 - ox, y0 - oy, dens.clipped_ratio_table)
+            got = numba_kernels().region_log_ratio_sum(sil.labels, seg_lut, crop, x0 - ox, y0 - oy, *dens.ratio_lookup_args())
             assert got == pytest.approx(want, rel=1e-12, abs=1e-9) and inside.sum() > 100
             checked += 1
     assert checked == 3 * len(cameras)
+
+
+def test_ratio_entries_are_made_where_looked_up_and_equal_the_whole_table(model, cameras):
+    from constrained_mocap_ros.kernels import numba_kernels
+    from constrained_mocap_ros.region.densities import LOG_RATIO_CLIP
+
+    rng = np.random.default_rng(9)
+    table = build_part_table(model)
+    cam = cameras[1]
+    truth = model.tree.zero_pose()
+    bins = lab_bins(render(model, cam, truth, rng), DensityConfig(), 'numba')
+    wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
+    dens = ColourDensities(len(model.segments), DensityConfig())
+    for _ in range(2):  # the first update and a blend
+        dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment, kernels='numba')
+    lazy, p1, p2, w1, w2, clip = dens.ratio_lookup_args()
+    assert np.isnan(lazy).all() and clip == LOG_RATIO_CLIP
+    whole = numba_kernels().density_ratio_table(p1, p2, w1, w2, clip)
+    pose = _poses(model, 1, seed=13)[0]
+    sil = render_silhouette(cam, table, model.tree.transform_points(pose, table.vertex_segment, table.vertices))
+    ref = contour_forces(sil, bins, (0, 0), dens, ForceConfig(kernels='numba'))
+    made = ~np.isnan(lazy)
+    # Only what the forces looked up, and those entries are the whole table's, bit for bit.
+    assert 0 < made.sum() < 0.2 * made.size
+    np.testing.assert_array_equal(lazy[made], whole[made])
+    # The forces are the same with the table made in full first; so is the table asked for.
+    full = ColourDensities(len(model.segments), DensityConfig())
+    for _ in range(2):
+        full.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment, kernels='numba')
+    np.testing.assert_array_equal(full.clipped_ratio_table, whole)
+    again = contour_forces(sil, bins, (0, 0), full, ForceConfig(kernels='numba'))
+    np.testing.assert_array_equal(again.shifted, ref.shifted)
+    np.testing.assert_array_equal(dens.clipped_ratio_table, whole)
 
 
 def test_density_update_counts_agree_with_numpy(model, cameras):
