@@ -15,7 +15,7 @@ tracker:
     pyramid_levels: 1
     # pyramid level the refinement stops at (0: full resolution; 1: every frame is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples: the live tracker's ``coarse_level`` effort step, pipeline/live.py). The levels refined are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the residual are then in that level's pixels.
     finest_level: 0
-    # CIELab a/b bins.
+    # CIELab a/b bins at ``reference_focal_px``; each camera scales them by its pixel scale (8 at 320x240; region/pixel_scale.py).
     density_bins: 16
     # CIELab L bins. 16, as many as a and b get: a JPEG (4:2:0) carries a and b at half the image's resolution, so along a contour only L is sharp; with 8 L bins the force split relied on the blurred chroma (320x240 JPEG 90, cyclist at the true pose: mean |shift| 1.05 px; 0.70 px with 4:4:4 chroma; 0.91 px with 16 L bins).
     l_bins: 16
