@@ -230,6 +230,8 @@ def triangulate_keypoints(
 
     def dlt(cands: Sequence[tuple[int, npt.NDArray[np.intp]]]) -> FloatArray:
         """The points (N, 3) of the proposals ``(keypoint, views)``, all in one batched DLT."""
+        if not cands:  # no keypoint left to re-triangulate
+            return np.zeros((0, 3))
         ks = np.fromiter((k for k, _ in cands), dtype=np.intp, count=len(cands))
         subs = [sub for _, sub in cands]
         rows = np.repeat(np.arange(len(cands)), [sub.size for sub in subs])

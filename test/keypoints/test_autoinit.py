@@ -127,6 +127,22 @@ def test_variants_triangulated_together_equal_one_triangulation_each(cyclist):
         triangulate_variants(cams, [det, det[:, :5]])
 
 
+def test_a_keypoint_no_view_pair_can_place_leaves_the_frame_untriangulated_not_failed(cyclist):
+    """A keypoint whose only two views meet behind a camera (a detector's confusion) agrees with no
+    view: nothing is triangulated, and the triangulation says so instead of failing."""
+    _, cams, _ = cyclist
+    first, second = cams[0], cams[1]
+    behind = np.asarray(first.center) - 2.0 * np.asarray(first.optical_axis)
+    det = np.full((len(cams), 1, 3), np.nan)
+    for v, cam in enumerate((first, second)):
+        w2c = np.asarray(cam.world2camera)
+        pc = w2c[:3, :3] @ behind + w2c[:3, 3]
+        det[v, 0] = [cam.fx * pc[0] / pc[2] + cam.cx, cam.fy * pc[1] / pc[2] + cam.cy, 1.0]
+    tri = triangulate_keypoints(cams, det)
+    assert not tri.valid.any() and not tri.inliers.any()
+    assert [t.valid.any() for t in triangulate_variants(cams, [det, det])] == [False, False]
+
+
 def test_large_images_keep_three_right_views_and_reject_the_wrong_one(cyclist):
     """At 2560x1920 (fx ~1850) right detections 10 px off per coordinate often miss 15 px at a pair's
     point; all views together and leave-one-view-out proposals, with the 5 cm tolerance at the
