@@ -49,6 +49,28 @@ def rtps_guard() -> Iterator[RtpsGuard]:
         pytest.fail(f'{len(leaks)} DDS packets left loopback during the tests:\n{shown}')
 
 
+#: Variables a test must not leave changed: the DDS isolation, and the kernel cache every later
+#: subprocess (camera workers, nodes) would otherwise compile into afresh.
+_KEPT_ENVIRONMENT = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'NUMBA_CACHE_DIR')
+
+
+@pytest.fixture(autouse=True)
+def environment_kept() -> Iterator[None]:
+    """Fail a test that leaves a variable of :data:`_KEPT_ENVIRONMENT` changed, and restore it."""
+    before = {name: os.environ.get(name) for name in _KEPT_ENVIRONMENT}
+    yield
+    changed = {name: (value, os.environ.get(name)) for name, value in before.items()
+               if os.environ.get(name) != value}
+    for name, (value, _) in changed.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+    if changed:
+        shown = ', '.join(f'{name}: {old!r} -> {new!r}' for name, (old, new) in changed.items())
+        pytest.fail(f'the test left the environment changed (restored now): {shown}')
+
+
 @pytest.fixture
 def repo_root() -> Path:
     """Root of the source tree (the directory holding package.xml)."""

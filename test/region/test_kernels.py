@@ -253,7 +253,11 @@ def test_tracker_poses_agree_between_kernels(model, cameras):
 def test_cache_dir_falls_back_when_the_install_is_read_only(tmp_path, monkeypatch):
     blocker = tmp_path / 'file'
     blocker.write_text('not a directory')
-    monkeypatch.delenv('NUMBA_CACHE_DIR', raising=False)
+    # set_cache_dir writes os.environ itself: an empty value first, so monkeypatch deletes the
+    # variable again at teardown (a delenv of an unset variable records nothing to restore, and
+    # the leaked temporary cache made every later camera worker compile the kernels afresh).
+    monkeypatch.setenv('NUMBA_CACHE_DIR', '')
+    monkeypatch.delenv('NUMBA_CACHE_DIR')
     monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path / 'xdg'))
     # A package directory that cannot hold a __pycache__ (as a read-only colcon install).
     chosen = set_cache_dir(blocker / 'constrained_mocap_ros' / 'region')
