@@ -7,12 +7,16 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import types as nt
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .numba_densities import ratio_entry
 from .numba_types import _JIT, _F1, _F2, _F3, _I1
 
-__all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_points', 'region_log_ratio_sum']
+__all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_points', 'region_log_ratio_sum',
+           'posed_vertices']
 
 
 @numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64), **_JIT)
@@ -491,3 +495,50 @@ def region_log_ratio_sum(labels, seg_lut, bins, dx, dy, ratio, p1, p2, weak1, we
                     v = ratio_entry(ratio, s, b, p1, p2, weak1, weak2, clip)
                 total += v
     return total
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):  # pragma: no cover - compiled
+    """``a * b + c`` rounded once (LLVM's ``llvm.fma.f64``; Python 3.11 has no ``math.fma``)."""
+    sig = nt.float64(nt.float64, nt.float64, nt.float64)
+
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(f64, [f64, f64, f64]), 'llvm.fma.f64')
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@numba.njit((_F2, _I1, _F3), **_JIT)
+def posed_vertices(vertices, vertex_segment, seg2world):  # pragma: no cover - compiled
+    """World positions of the part table's vertices: ``PartTable.posed_vertices`` (numpy: one
+    ``vertices[block] @ R_s.T + t_s`` per segment block, in a Python loop) in one loop.
+
+    numpy's matmul is OpenBLAS's dgemm, whose kernels sum the three products as a chain of fused
+    multiply-adds from zero; this loop makes the same chain (:func:`_fma`), then adds ``t_s`` as
+    numpy does, so the vertices are bit-equal wherever numpy's BLAS fuses (x86-64 with FMA; other
+    BLAS builds differ from it by round-off).
+
+    Args:
+        vertices: shape (V, 3), reference coordinates (world for occluders).
+        vertex_segment: shape (V,), segment of every vertex (-1: occluder, copied).
+        seg2world: shape (S, 4, 4), segment motions.
+
+    Returns:
+        shape (V, 3), world positions (m).
+    """
+    n = vertices.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        s = vertex_segment[i]
+        x, y, z = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+        if s < 0:
+            out[i, 0], out[i, 1], out[i, 2] = x, y, z
+            continue
+        for r in range(3):
+            acc = _fma(x, seg2world[s, r, 0], 0.0)
+            acc = _fma(y, seg2world[s, r, 1], acc)
+            acc = _fma(z, seg2world[s, r, 2], acc)
+            out[i, r] = acc + seg2world[s, r, 3]
+    return out

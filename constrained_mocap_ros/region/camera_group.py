@@ -230,7 +230,7 @@ class CameraGroup:
             that are inside or touching it (not used).
         """
         cfg = self.settings
-        wv = self.table.posed_vertices(seg2world)
+        wv = self.table.posed_vertices(seg2world, self.settings.kernels)
         align = 1 << (levels - 1)
         self._views = {}
         self._cached = {}
@@ -284,7 +284,7 @@ class CameraGroup:
         Returns:
             One entry per camera with a view and ready densities (forces None: no contour).
         """
-        wv = self.table.posed_vertices(seg2world) if render else None
+        wv = self.table.posed_vertices(seg2world, self.settings.kernels) if render else None
         jobs = [(name, per_level[level]) for name, per_level in self._views.items() if self.densities[name].ready]
 
         def one(job: tuple[str, View]) -> CameraForces:
@@ -293,7 +293,7 @@ class CameraGroup:
             key = f'{name}/{level}'
             sil = self._cached.get(key)
             if wv is not None or sil is None:
-                verts = wv if wv is not None else self.table.posed_vertices(seg2world)
+                verts = wv if wv is not None else self.table.posed_vertices(seg2world, self.settings.kernels)
                 spacing = scaled_px(self.settings.contour_spacing_px, self.pixel_scale[name], MIN_SPACING_PX)
                 sil = render_silhouette(view.camera, self.table, verts, spacing_px=spacing, clip_roi=view.crop,
                                         kernels=self.settings.kernels)
@@ -328,7 +328,7 @@ class CameraGroup:
         ``s`` is the segment covering the pixel (per-segment densities, as the forces use). Up to a
         constant this is minus the energy of paper eq. 8, so larger is better. Full resolution.
         """
-        wv = self.table.posed_vertices(seg2world)
+        wv = self.table.posed_vertices(seg2world, self.settings.kernels)
         total = 0.0
         for name, per_level in self._views.items():
             view = next(v for v in per_level if v is not None)  # full resolution unless tracking coarse
@@ -358,7 +358,7 @@ class CameraGroup:
             seg2world: shape (S, 4, 4), the frame's final segment motions.
             trusted: shape (S,), segments whose densities may be updated (None: all).
         """
-        wv = self.table.posed_vertices(seg2world)
+        wv = self.table.posed_vertices(seg2world, self.settings.kernels)
         cfg = self.settings
         for name, per_level in self._views.items():
             view = _density_view(per_level, cfg.density_level)

@@ -112,12 +112,19 @@ class PartTable:
         """Number of parts P."""
         return int(self.part_segment.shape[0])
 
-    def posed_vertices(self, seg2world: FloatArray) -> FloatArray:
+    def posed_vertices(self, seg2world: FloatArray, kernels: str = 'numpy') -> FloatArray:
         """World positions of all vertices for segment motions ``seg2world`` (S, 4, 4) (m).
 
         Vertices are stored in contiguous blocks per segment: one small matmul per block is ~10x
-        faster than a per-point gather of 3x3 matrices. Occluder vertices are copied.
+        faster than a per-point gather of 3x3 matrices. Occluder vertices are copied. ``kernels``
+        (``TrackerConfig.kernels``) compiled: one loop over the vertices
+        (:func:`.kernels.numba_impl.posed_vertices`, the same fused products as numpy's BLAS:
+        bit-equal here; ~6x faster than the loop over blocks, which cost ~0.3 ms a call).
         """
+        if compiled(kernels):
+            return numba_kernels().posed_vertices(
+                self.vertices_c, self._cached('_vertex_segment_i64', lambda: np.ascontiguousarray(self.vertex_segment, np.int64)),
+                np.ascontiguousarray(seg2world, np.float64))
         out = self.vertices.copy()
         vs = self.vertex_segment
         if vs.shape[0] == 0:

@@ -386,6 +386,18 @@ def test_density_update_counts_agree_with_numpy(model, cameras):
     assert updated == 4 * len(cameras)
 
 
+def test_posed_vertices_agree_with_numpy(model):
+    """The compiled vertex posing is numpy's per-block matmul (the same fused products as its BLAS:
+    bit-equal on x86-64 with FMA, round-off elsewhere)."""
+    table = build_part_table(model)
+    for pose in _poses(model, 4, seed=31):
+        seg2world = model.tree.segment_transforms(pose)
+        want = table.posed_vertices(seg2world)
+        got = table.posed_vertices(seg2world, kernels='numba')
+        assert got.shape == want.shape
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
 def test_point_transform_agrees_with_the_tree(model):
     from constrained_mocap_ros.kernels import numba_kernels
 
