@@ -247,8 +247,12 @@ class Problem:
         if self.keypoints is None:
             return 0.0
         _, res = point_line_residuals(self.tree, pose, self.keypoints)
+        return self._keypoint_cost(np.linalg.norm(res, axis=1))
+
+    def _keypoint_cost(self, dist: FloatArray) -> float:
+        """:meth:`keypoint_cost` of the keypoint rows' point-line distances (m)."""
         cfg = self.config
-        rho = robust_cost(np.linalg.norm(res, axis=1), cfg.keypoint_robust_loss, cfg.keypoint_robust_scale)
+        rho = robust_cost(dist, cfg.keypoint_robust_loss, cfg.keypoint_robust_scale)
         return self.keypoint_scale * float(np.dot(self.keypoints.weights, rho))
 
     def limit_cost(self, pose: Pose) -> float:
@@ -309,10 +313,11 @@ class Problem:
             world, res = point_line_residuals(self.tree, pose, kp)
             if tmap is None:
                 tmap = segment_twist_map(self.tree, pose)
-            blk = point_line_rows(self.tree, pose, kp, world_points=world, twist_map=tmap)
-            robust_kp = robust_weights(np.linalg.norm(res, axis=1), cfg.keypoint_robust_loss, cfg.keypoint_robust_scale)
+            blk = point_line_rows(self.tree, pose, kp, world_points=world, twist_map=tmap, residual=res)
+            kp_dist = np.linalg.norm(res, axis=1)
+            robust_kp = robust_weights(kp_dist, cfg.keypoint_robust_loss, cfg.keypoint_robust_scale)
             blocks.append(blk._replace(name='keypoints', weights=blk.weights * robust_kp * self.keypoint_scale))
-            cost += self.keypoint_cost(pose)
+            cost += self._keypoint_cost(kp_dist)  # keypoint_cost(pose) from the residuals at hand
         if soft_constraints and len(self.cons):
             rows = constraint_rows if cfg.constraint_rows == 'paper' else relative_constraint_rows
             blocks.append(rows(self.tree, pose, self.cons))

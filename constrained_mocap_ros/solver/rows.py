@@ -131,7 +131,21 @@ def point_line_residuals(tree: KinematicTree, pose: Pose, corr: Correspondences,
             np.ascontiguousarray(corr.points, np.float64), np.ascontiguousarray(corr.lines_n, np.float64),
             np.ascontiguousarray(corr.lines_m, np.float64))
     world = tree.transform_points(pose, corr.segments, corr.points)
-    return world, np.cross(world, corr.lines_n) - corr.lines_m
+    return world, line_residual_vectors(world, corr.lines_n, corr.lines_m)
+
+
+def line_residual_vectors(world: FloatArray, lines_n: FloatArray, lines_m: FloatArray) -> FloatArray:
+    """``np.cross(world, lines_n) - lines_m`` of (P, 3) arrays, the same products and differences
+    in the same order (bit-equal), without ``np.cross``'s axis handling (~40 us a call, four calls
+    per solver step with keypoint rows)."""
+    out = np.empty(np.broadcast_shapes(world.shape, lines_n.shape))
+    x, y, z = world[:, 0], world[:, 1], world[:, 2]
+    a, b, c = lines_n[:, 0], lines_n[:, 1], lines_n[:, 2]
+    np.subtract(y * c, z * b, out=out[:, 0])
+    np.subtract(z * a, x * c, out=out[:, 1])
+    np.subtract(x * b, y * a, out=out[:, 2])
+    out -= lines_m
+    return out
 
 
 def point_line_rows(
@@ -168,7 +182,7 @@ def point_line_rows(
     if twist_map is None:
         twist_map = segment_twist_map(tree, pose)
     if residual is None:
-        residual = np.cross(world_points, corr.lines_n) - corr.lines_m
+        residual = line_residual_vectors(world_points, corr.lines_n, corr.lines_m)
     if compiled(kernels):
         rows = numba_kernels().point_line_jacobian(np.ascontiguousarray(world_points, np.float64),
                                                    np.ascontiguousarray(corr.lines_n, np.float64))
