@@ -153,3 +153,12 @@ def test_robust_weights_and_costs() -> None:
         eps = 1e-7
         deriv = (robust_cost(d[1:] + eps, loss, 0.01) - robust_cost(d[1:] - eps, loss, 0.01)) / (2 * eps)
         np.testing.assert_allclose(deriv / (2 * d[1:]), robust_weights(d[1:], loss, 0.01), rtol=1e-5)
+
+
+def test_line_residual_vectors_are_the_cross_product_minus_the_moment():
+    from constrained_mocap_ros.solver.rows import line_residual_vectors
+
+    rng = np.random.default_rng(5)
+    for n in (0, 1, 50):
+        world, lines_n, lines_m = (rng.normal(size=(n, 3)) for _ in range(3))
+        np.testing.assert_array_equal(line_residual_vectors(world, lines_n, lines_m), np.cross(world, lines_n) - lines_m)
