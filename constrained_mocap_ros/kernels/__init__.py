@@ -30,7 +30,7 @@ from types import ModuleType
 
 from .errors import KernelError
 
-__all__ = ['KERNELS', 'KernelError', 'compiled', 'numba_kernels', 'resolve_kernels', 'set_cache_dir']
+__all__ = ['KERNELS', 'KernelError', 'compiled', 'loaded_kernels', 'numba_kernels', 'resolve_kernels', 'set_cache_dir']
 
 #: The values of ``TrackerConfig.kernels``.
 KERNELS = ('auto', 'numba', 'numpy')
@@ -110,3 +110,16 @@ def numba_kernels() -> ModuleType:
         msg = 'numba kernels requested but numba cannot be imported'
         raise KernelError(msg)
     return mod
+
+
+def loaded_kernels() -> ModuleType | None:
+    """The compiled kernels module if this process has loaded it already (a :func:`compiled` call
+    that resolved to numba, e.g. a tracker's camera group), else None; never loads it.
+
+    For code below the kernel selection whose compiled form is bit-equal to its numpy form (the
+    forward kinematics): it uses the kernels where they are loaded anyway, and a short command
+    that never asked for them does not pay numba's import (~3 s with a warm cache).
+    """
+    if _load.cache_info().currsize == 0:
+        return None
+    return _load()

@@ -6,12 +6,13 @@ agree to round-off. Arrays in, arrays out, compiled in nopython mode for the one
 (callers pass C-contiguous float64 / int64 arrays), eagerly at import and cached on disk.
 
 The kernels live in modules by what they work on (:mod:`.numba_silhouette`, :mod:`.numba_forces`,
-:mod:`.numba_solver`, :mod:`.numba_densities`); this module is the one namespace the rest of the
+:mod:`.numba_solver`, :mod:`.numba_densities`, :mod:`.numba_kinematics`); this module is the one namespace the rest of the
 package calls them through (``kernels.numba_kernels().<name>``).
 """
 from __future__ import annotations
 
 from .numba_densities import blend_density_rows, density_histograms, density_ratio_table, lab_bin_index, smooth_histograms
+from .numba_kinematics import forward_kinematics
 from .numba_forces import force_lines, force_split, plucker_from_normalised, undistort_normalised
 from .numba_silhouette import (contour_samples, posed_vertices, project_points, region_log_ratio_sum, silhouette_labels,
                                transform_points)
@@ -20,4 +21,4 @@ from .numba_solver import line_row_checks, point_line_jacobian, point_line_resid
 __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
            'density_histograms', 'point_line_jacobian', 'point_line_residuals', 'region_log_ratio_sum', 'segment_normal_equations',
            'silhouette_labels', 'transform_points', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table', 'row_norms', 'line_row_checks',
-           'force_lines', 'undistort_normalised', 'posed_vertices']
+           'force_lines', 'undistort_normalised', 'posed_vertices', 'forward_kinematics']

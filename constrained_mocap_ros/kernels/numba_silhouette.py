@@ -7,13 +7,10 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from llvmlite import ir
 from numba import types as nt
-from numba.core import cgutils
-from numba.extending import intrinsic
 
 from .numba_densities import ratio_entry
-from .numba_types import _JIT, _F1, _F2, _F3, _I1
+from .numba_types import _JIT, _F1, _F2, _F3, _I1, _fma
 
 __all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_points', 'region_log_ratio_sum',
            'posed_vertices']
@@ -495,19 +492,6 @@ def region_log_ratio_sum(labels, seg_lut, bins, dx, dy, ratio, p1, p2, weak1, we
                     v = ratio_entry(ratio, s, b, p1, p2, weak1, weak2, clip)
                 total += v
     return total
-
-
-@intrinsic
-def _fma(typingctx, a, b, c):  # pragma: no cover - compiled
-    """``a * b + c`` rounded once (LLVM's ``llvm.fma.f64``; Python 3.11 has no ``math.fma``)."""
-    sig = nt.float64(nt.float64, nt.float64, nt.float64)
-
-    def codegen(context, builder, signature, args):
-        f64 = ir.DoubleType()
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(f64, [f64, f64, f64]), 'llvm.fma.f64')
-        return builder.call(fn, args)
-
-    return sig, codegen
 
 
 @numba.njit((_F2, _I1, _F3), **_JIT)

@@ -17,6 +17,8 @@ from typing import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from constrained_mocap_ros.kernels import loaded_kernels
+
 from .errors import KinematicsError
 from .se3 import exp_se3, hat3, joint_twist
 
@@ -111,6 +113,9 @@ class KinematicTree:
                 raise KinematicsError(msg)
 
         self.n_joints = len(self.joints)
+        #: ``'numpy'``: the forward kinematics in numpy only; otherwise compiled where the
+        #: kernels are loaded (:meth:`_forward_uncached`).
+        self.kernels = 'auto'
         self._fk_cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
         self._twist_cache: dict[bytes, FloatArray] = {}
         self.n_dof = 6 + self.n_joints
@@ -217,10 +222,25 @@ class KinematicTree:
         self._fk_levels = tuple((int(lo), int(hi), position[pred[order[lo:hi]]]) for lo, hi in zip(bounds[:-1], bounds[1:]))
         self._fk_joint_position = position[:n]
         self._fk_segment_position = position[source]
+        # The compiled kernel's inputs (joints in depth order, C-contiguous).
+        self._fk_kernel_args = (
+            np.ascontiguousarray(self._axis_hat[order]), np.ascontiguousarray(self._axis_hat2[order]),
+            np.ascontiguousarray(self.points[order]), np.ascontiguousarray(position[pred[order]], np.int64),
+            np.ascontiguousarray(self._fk_segment_position, np.int64), np.ascontiguousarray(self._fk_joint_position, np.int64),
+        )
 
     def _forward_uncached(self, model2world: FloatArray, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The motions of :meth:`_forward`: numpy, or where the compiled kernels are loaded
+        (:func:`~constrained_mocap_ros.kernels.loaded_kernels`) and :attr:`kernels` is not
+        ``'numpy'``, :func:`~constrained_mocap_ros.kernels.numba_impl.forward_kinematics` (the same
+        roundings: bit-equal where numpy's BLAS fuses its products; ~15 us instead of 160-360 us)."""
         n = self.n_joints
         angle = (theta * self._axis_scale)[self._fk_order]
+        kern = loaded_kernels() if self.kernels != 'numpy' and n else None
+        if kern is not None:
+            hat, hat2, q, pred, seg_pos, joint_pos = self._fk_kernel_args
+            return kern.forward_kinematics(np.sin(angle), np.cos(angle), hat, hat2, q,
+                                           np.ascontiguousarray(model2world, np.float64), pred, seg_pos, joint_pos)
         stack = np.empty((n + 1, 4, 4))  # joints in depth order, then the root motion
         stack[n] = model2world
         exp = np.zeros((n, 4, 4))

@@ -97,3 +97,26 @@ def test_row_cleaning_agrees_with_numpy_on_bad_rows(models):
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
     r = rng.normal(0, 0.01, (500, 3))
     np.testing.assert_array_equal(numba_kernels().row_norms(r), np.linalg.norm(r, axis=1))
+
+
+@pytest.mark.parametrize('name', SHIPPED)
+def test_forward_kinematics_kernel_agrees_with_numpy(models, name):
+    """Once the kernels are loaded, the tree's forward kinematics is the compiled loop: the same
+    motions as the numpy batches (the same fused products as numpy's BLAS: bit-equal on x86-64
+    with FMA, round-off elsewhere)."""
+    from constrained_mocap_ros.kernels import compiled, loaded_kernels
+    from constrained_mocap_ros.kinematics import exp_se3
+
+    assert compiled('numba') and loaded_kernels() is not None
+    tree = models[name].tree
+    rng = np.random.default_rng(8)
+    for _ in range(5):
+        m2w = exp_se3(rng.normal(size=6))
+        theta = rng.normal(size=tree.n_joints)
+        tree.kernels = 'numpy'
+        want = tree._forward_uncached(m2w, theta)
+        tree.kernels = 'auto'
+        got = tree._forward_uncached(m2w, theta)
+        for g, w in zip(got, want):
+            assert g.shape == w.shape
+            np.testing.assert_allclose(g, w, rtol=0, atol=1e-12)
