@@ -428,3 +428,68 @@ def test_histogram_smoothing_agrees_with_numpy_on_sparse_and_dense_tables():
             got = numba_kernels().smooth_histograms(hist, *shape, *mats, DENSITY_FLOOR)
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
             np.testing.assert_allclose(got.sum(axis=1), 1.0, rtol=1e-12)
+
+
+def _gift_wrapping(x, y):
+    """The gift wrapping (Jarvis' march) the compiled hull replaced, as plain Python: from the
+    leftmost point (lowest y among equals), each next vertex the most clockwise point (of
+    collinear ones the farthest, of repeated ones the first), until back at the start."""
+    n = len(x)
+    start = 0
+    for i in range(1, n):
+        if x[i] < x[start] or (x[i] == x[start] and y[i] < y[start]):
+            start = i
+    out, p = [], start
+    while len(out) < n:
+        out.append(p)
+        q = -1
+        for i in range(n):
+            if x[i] == x[p] and y[i] == y[p]:
+                continue
+            if q < 0:
+                q = i
+                continue
+            c = (x[q] - x[p]) * (y[i] - y[p]) - (y[q] - y[p]) * (x[i] - x[p])
+            if c < 0 or (c == 0 and (x[i] - x[p]) ** 2 + (y[i] - y[p]) ** 2 > (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2):
+                q = i
+        if q < 0 or q == start:
+            break
+        p = q
+    return out
+
+
+def test_convex_hull_is_the_gift_wrapping_on_parts_and_degenerate_sets(model, cameras):
+    """The compiled hull (monotone chain) gives the march's indices in its order: on the fixture's
+    parts in every camera and on random, collinear, gridded and repeated points (float32 values,
+    as the silhouette passes them)."""
+    from constrained_mocap_ros.kernels import numba_silhouette
+
+    def check(x, y):
+        x = np.ascontiguousarray(x, np.float32).astype(np.float64)
+        y = np.ascontiguousarray(y, np.float32).astype(np.float64)
+        out = np.empty(2 * len(x) + 1, np.int64)
+        m = numba_silhouette._convex_hull(x, y, 0, len(x), out)
+        assert out[:m].tolist() == _gift_wrapping(x, y)
+
+    rng = np.random.default_rng(40)
+    for trial in range(400):
+        k = int(rng.integers(1, 40))
+        kind = trial % 4
+        if kind == 0:
+            check(rng.normal(size=k) * 50, rng.normal(size=k) * 50)
+        elif kind == 1:
+            check(rng.integers(0, 5, k), rng.integers(0, 5, k))
+        elif kind == 2:
+            t = rng.uniform(0, 1, k)
+            check(3 + 7 * t, 2 + 5 * t)
+        else:
+            a = rng.uniform(0, 2 * np.pi, k)
+            check(np.r_[40 * np.cos(a), 40 * np.cos(a[:3])], np.r_[20 * np.sin(a), 20 * np.sin(a[:3])])
+    table = build_part_table(model)
+    for pose in _poses(model, 3, seed=41):
+        wv = table.posed_vertices(model.tree.segment_transforms(pose))
+        for cam in cameras:
+            pix = cam.project(wv)
+            for p in range(table.n_parts):
+                lo, hi = table.offsets[p], table.offsets[p + 1]
+                check(pix[lo:hi, 0] - np.floor(pix[:, 0].min()), pix[lo:hi, 1] - np.floor(pix[:, 1].min()))
