@@ -214,4 +214,5 @@ def contour_rows(
         np.ascontiguousarray(c2w[:3, :3]), np.ascontiguousarray(c2w[:3, 3]))
     fc = ContourForces(points=silhouette.points, shifted=shifted, shift=shift, weights=weights,
                        segments=silhouette.segments, ref_points=silhouette.ref_points, evidence=evidence)
-    return fc, Correspondences(silhouette.segments, silhouette.ref_points, n, m, weights)
+    # Kernel output (float64, weights in [min_weight, 1]) and the silhouette's arrays: no checks.
+    return fc, Correspondences.unchecked(silhouette.segments, silhouette.ref_points, n, m, weights)

@@ -99,6 +99,24 @@ class Correspondences:
         object.__setattr__(self, 'weights', _as_weights(weights, 'Correspondences.weights', count))
 
     @classmethod
+    def unchecked(cls, segments: IntArray, points: FloatArray, lines_n: FloatArray, lines_m: FloatArray,
+                  weights: FloatArray) -> Correspondences:
+        """Correspondences from arrays already in the checked form, without the checks.
+
+        For rows this package makes from checked ones or from its own kernels (a concatenation,
+        a subset, a camera's force rows): ``segments`` intp (P,), ``points``, ``lines_n``,
+        ``lines_m`` float64 (P, 3), ``weights`` float64 (P,) >= 0. The checks cost ~10 us a
+        call, and the tracker makes ~50 such sets a frame.
+        """
+        out = object.__new__(cls)
+        object.__setattr__(out, 'segments', segments)
+        object.__setattr__(out, 'points', points)
+        object.__setattr__(out, 'lines_n', lines_n)
+        object.__setattr__(out, 'lines_m', lines_m)
+        object.__setattr__(out, 'weights', weights)
+        return out
+
+    @classmethod
     def from_rays(
         cls,
         segments: npt.ArrayLike,
@@ -119,7 +137,7 @@ class Correspondences:
 
     def subset(self, index: npt.ArrayLike) -> Correspondences:
         """The correspondences selected by a boolean mask or index array."""
-        return Correspondences(
+        return Correspondences.unchecked(
             self.segments[index], self.points[index], self.lines_n[index], self.lines_m[index],
             self.weights[index],
         )
@@ -129,7 +147,7 @@ class Correspondences:
         """Stack several sets (e.g. one per camera)."""
         if not parts:
             return Correspondences(np.zeros(0, np.intp), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
-        return Correspondences(
+        return Correspondences.unchecked(
             np.concatenate([p.segments for p in parts]),
             np.concatenate([p.points for p in parts]),
             np.concatenate([p.lines_n for p in parts]),
@@ -213,7 +231,7 @@ def clean_correspondences(corr: Correspondences, n_segments: int, kernels: str =
         norm = norm[ok]
     if np.any(np.abs(norm - 1.0) > 1e-12):
         inv = (1.0 / norm)[:, None]
-        corr = Correspondences(corr.segments, corr.points, corr.lines_n * inv, corr.lines_m * inv, corr.weights)
+        corr = Correspondences.unchecked(corr.segments, corr.points, corr.lines_n * inv, corr.lines_m * inv, corr.weights)
     return corr, dropped
 
 
