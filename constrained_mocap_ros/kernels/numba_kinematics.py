@@ -12,6 +12,18 @@ from .numba_types import _JIT, _F1, _F2, _F3, _I1, _fma
 __all__ = ['forward_kinematics']
 
 
+@numba.njit((_F3, _I1), **_JIT)
+def _gather(stack, position):  # pragma: no cover - compiled
+    """``stack[position]`` of (N, 4, 4) motions, element by element."""
+    out = np.empty((position.shape[0], 4, 4))
+    for k in range(position.shape[0]):
+        p = position[k]
+        for a in range(4):
+            for b in range(4):
+                out[k, a, b] = stack[p, a, b]
+    return out
+
+
 @numba.njit((_F1, _F1, _F3, _F3, _F2, _F2, _I1, _I1, _I1), **_JIT)
 def forward_kinematics(sin, cos, hat, hat2, q, model2world, pred, segment_position, joint_position):  # pragma: no cover - compiled
     """Segment and joint motions: ``KinematicTree._forward_uncached`` (numpy: the joints' exponentials
@@ -36,7 +48,9 @@ def forward_kinematics(sin, cos, hat, hat2, q, model2world, pred, segment_positi
     """
     n = sin.shape[0]
     stack = np.empty((n + 1, 4, 4))
-    stack[n] = model2world
+    for a in range(4):
+        for b in range(4):
+            stack[n, a, b] = model2world[a, b]
     exp = np.zeros((4, 4))
     exp[3, 3] = 1.0
     for i in range(n):  # depth order: a joint's predecessor is made before it
@@ -61,10 +75,4 @@ def forward_kinematics(sin, cos, hat, hat2, q, model2world, pred, segment_positi
                 acc = _fma(stack[p, a, 2], exp[2, b], acc)
                 acc = _fma(stack[p, a, 3], exp[3, b], acc)
                 stack[i, a, b] = acc
-    segments = np.empty((segment_position.shape[0], 4, 4))
-    for k in range(segment_position.shape[0]):
-        segments[k] = stack[segment_position[k]]
-    joints = np.empty((joint_position.shape[0], 4, 4))
-    for k in range(joint_position.shape[0]):
-        joints[k] = stack[joint_position[k]]
-    return segments, joints
+    return _gather(stack, segment_position), _gather(stack, joint_position)
