@@ -31,6 +31,8 @@ import numpy.typing as npt
 from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.model.types import Model
 
+from .errors import RegionError
+
 #: Near clipping plane (m): a part with a vertex closer to a camera's image plane is not drawn.
 #: A camera inside or touching the subject would otherwise project hull edges millions of pixels
 #: long, and the contour sampled along them at ``spacing_px`` needs gigabytes.
@@ -122,9 +124,15 @@ class PartTable:
         bit-equal here; ~6x faster than the loop over blocks, which cost ~0.3 ms a call).
         """
         if compiled(kernels):
+            seg2world = np.ascontiguousarray(seg2world, np.float64)
+            need = self._cached('_segments_needed', lambda: int(self.vertex_segment.max(initial=-1)) + 1)
+            if seg2world.ndim != 3 or seg2world.shape[1:] != (4, 4) or seg2world.shape[0] < need:
+                # The kernel does not check its indices: the numpy loop's IndexError, as a clear one.
+                msg = f'seg2world: shape {seg2world.shape}, the part table needs ({need}, 4, 4) segment motions'
+                raise RegionError(msg)
             return numba_kernels().posed_vertices(
                 self.vertices_c, self._cached('_vertex_segment_i64', lambda: np.ascontiguousarray(self.vertex_segment, np.int64)),
-                np.ascontiguousarray(seg2world, np.float64))
+                seg2world)
         out = self.vertices.copy()
         vs = self.vertex_segment
         if vs.shape[0] == 0:

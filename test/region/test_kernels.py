@@ -396,6 +396,9 @@ def test_posed_vertices_agree_with_numpy(model):
         got = table.posed_vertices(seg2world, kernels='numba')
         assert got.shape == want.shape
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    # The kernel does not check indices: too few segment motions are refused before it runs.
+    with pytest.raises(RegionError, match='seg2world'):
+        table.posed_vertices(np.zeros((1, 4, 4)), kernels='numba')
 
 
 def test_point_transform_agrees_with_the_tree(model):
