@@ -237,7 +237,7 @@ class KinematicTree:
         n = self.n_joints
         angle = (theta * self._axis_scale)[self._fk_order]
         kern = loaded_kernels() if self.kernels != 'numpy' and n else None
-        if kern is not None:
+        if kern is not None and np.shape(model2world) == (4, 4):  # (the kernel does not check shapes)
             hat, hat2, q, pred, seg_pos, joint_pos = self._fk_kernel_args
             return kern.forward_kinematics(np.sin(angle), np.cos(angle), hat, hat2, q,
                                            np.ascontiguousarray(model2world, np.float64), pred, seg_pos, joint_pos)
