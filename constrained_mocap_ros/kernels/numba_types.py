@@ -1,9 +1,7 @@
 """The compile options and array types every numba kernel module of this package shares."""
 from __future__ import annotations
 
-from llvmlite import ir
 from numba import types as nt
-from numba.core import cgutils
 from numba.extending import intrinsic
 
 #: ``cache=True``: compiled code on disk next to each module (see :func:`.set_cache_dir`).
@@ -22,8 +20,6 @@ def _fma(typingctx, a, b, c):  # pragma: no cover - compiled
     sig = nt.float64(nt.float64, nt.float64, nt.float64)
 
     def codegen(context, builder, signature, args):
-        f64 = ir.DoubleType()
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(f64, [f64, f64, f64]), 'llvm.fma.f64')
-        return builder.call(fn, args)
+        return builder.fma(*args)  # llvmlite's IRBuilder: a call of llvm.fma.f64
 
     return sig, codegen
