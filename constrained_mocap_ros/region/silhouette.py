@@ -31,6 +31,8 @@ import numpy.typing as npt
 from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.model.types import Model
 
+from .errors import RegionError
+
 #: Near clipping plane (m): a part with a vertex closer to a camera's image plane is not drawn.
 #: A camera inside or touching the subject would otherwise project hull edges millions of pixels
 #: long, and the contour sampled along them at ``spacing_px`` needs gigabytes.
@@ -112,12 +114,25 @@ class PartTable:
         """Number of parts P."""
         return int(self.part_segment.shape[0])
 
-    def posed_vertices(self, seg2world: FloatArray) -> FloatArray:
+    def posed_vertices(self, seg2world: FloatArray, kernels: str = 'numpy') -> FloatArray:
         """World positions of all vertices for segment motions ``seg2world`` (S, 4, 4) (m).
 
         Vertices are stored in contiguous blocks per segment: one small matmul per block is ~10x
-        faster than a per-point gather of 3x3 matrices. Occluder vertices are copied.
+        faster than a per-point gather of 3x3 matrices. Occluder vertices are copied. ``kernels``
+        (``TrackerConfig.kernels``) compiled: one loop over the vertices
+        (:func:`.kernels.numba_impl.posed_vertices`, the same fused products as numpy's BLAS:
+        bit-equal here; ~6x faster than the loop over blocks, which cost ~0.3 ms a call).
         """
+        if compiled(kernels):
+            seg2world = np.ascontiguousarray(seg2world, np.float64)
+            need = self._cached('_segments_needed', lambda: int(self.vertex_segment.max(initial=-1)) + 1)
+            if seg2world.ndim != 3 or seg2world.shape[1:] != (4, 4) or seg2world.shape[0] < need:
+                # The kernel does not check its indices: the numpy loop's IndexError, as a clear one.
+                msg = f'seg2world: shape {seg2world.shape}, the part table needs ({need}, 4, 4) segment motions'
+                raise RegionError(msg)
+            return numba_kernels().posed_vertices(
+                self.vertices_c, self._cached('_vertex_segment_i64', lambda: np.ascontiguousarray(self.vertex_segment, np.int64)),
+                seg2world)
         out = self.vertices.copy()
         vs = self.vertex_segment
         if vs.shape[0] == 0:
