@@ -27,7 +27,7 @@ tracker:
     density_level: 0
     # adapt the colour densities every this many confident frames.
     density_interval: 2
-    # contour sample spacing (px at ``reference_focal_px``, at each level).
+    # contour sample spacing (px at ``reference_focal_px``, at each level); a camera at or above the reference scales it by its pixel scale, a smaller one by the square of it (at least 1 px; :func:`.pixel_scale.scaled_spacing_px`): 1.25 px at 320x240, twice the samples per segment of 640x480, where each is twice as coarse on the body (snowboarder 320x240 JPEG 90, 300 frames: 8.99 mm with 2.5 px, 8.60 mm).
     contour_spacing_px: 5.0
     # re-render silhouettes every this many iterations (in between, the contour points are re-projected at the new pose). 3 renders twice in 6 iterations; on 300-frame VGA bags it was as accurate as 2 and 6 (snowboarder 6.03 / 6.08 / 6.06 mm, cyclist 6.01 / 6.05 / 6.05 mm for 3 / 2 / 6) and ~1.2x faster than 2.
     silhouette_every: 3

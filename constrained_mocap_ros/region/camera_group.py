@@ -27,7 +27,7 @@ from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .forces import ContourForces, ForceConfig, contour_rows
-from .pixel_scale import MIN_SPACING_PX, camera_pixel_scale, scaled_density_config, scaled_px, scaled_search_samples
+from .pixel_scale import camera_pixel_scale, scaled_density_config, scaled_px, scaled_search_samples, scaled_spacing_px
 from .silhouette import NEAR_PLANE_M, PartTable, Silhouette, project_vertices, projected_bbox, render_silhouette
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
@@ -294,7 +294,7 @@ class CameraGroup:
             sil = self._cached.get(key)
             if wv is not None or sil is None:
                 verts = wv if wv is not None else self.table.posed_vertices(seg2world)
-                spacing = scaled_px(self.settings.contour_spacing_px, self.pixel_scale[name], MIN_SPACING_PX)
+                spacing = scaled_spacing_px(self.settings.contour_spacing_px, self.pixel_scale[name])
                 sil = render_silhouette(view.camera, self.table, verts, spacing_px=spacing, clip_roi=view.crop,
                                         kernels=self.settings.kernels)
                 self._cached[key] = sil

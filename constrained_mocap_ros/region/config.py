@@ -47,7 +47,11 @@ class TrackerConfig:
         band_px: background band width (px at ``reference_focal_px``, full resolution).
         density_level: pyramid level the colour densities are estimated at (clipped to the levels).
         density_interval: adapt the colour densities every this many confident frames.
-        contour_spacing_px: contour sample spacing (px at ``reference_focal_px``, at each level).
+        contour_spacing_px: contour sample spacing (px at ``reference_focal_px``, at each level);
+            a camera at or above the reference scales it by its pixel scale, a smaller one by the
+            square of it (at least 1 px; :func:`.pixel_scale.scaled_spacing_px`): 1.25 px at
+            320x240, twice the samples per segment of 640x480, where each is twice as coarse on
+            the body (snowboarder 320x240 JPEG 90, 300 frames: 8.99 mm with 2.5 px, 8.60 mm).
         silhouette_every: re-render silhouettes every this many iterations (in between, the
             contour points are re-projected at the new pose). 3 renders twice in 6 iterations; on
             300-frame VGA bags it was as accurate as 2 and 6 (snowboarder 6.03 / 6.08 / 6.06 mm,

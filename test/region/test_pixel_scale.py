@@ -7,7 +7,12 @@ import pytest
 from constrained_mocap_ros.region import TrackerConfig, build_part_table
 from constrained_mocap_ros.region.camera_group import CameraGroup
 from constrained_mocap_ros.region.densities import DensityConfig
-from constrained_mocap_ros.region.pixel_scale import camera_pixel_scale, scaled_density_config, scaled_search_samples
+from constrained_mocap_ros.region.pixel_scale import (
+    camera_pixel_scale,
+    scaled_density_config,
+    scaled_search_samples,
+    scaled_spacing_px,
+)
 
 from .conftest import make_cameras, render
 
@@ -38,16 +43,23 @@ def _samples_per_segment(model, width, reference_focal_px):
     return np.bincount(out.forces.segments, minlength=len(model.segments)), group
 
 
-def test_a_half_size_camera_gets_as_many_contour_samples_per_segment(model):
+def test_a_half_size_camera_gets_twice_the_contour_samples_per_segment(model):
+    """Each sample's shift is read from whole pixels, which are twice as large on the body in a
+    half-size camera: it gives every segment twice the contour samples of the reference camera
+    (1.25 px instead of 5 px apart), which average the coarser shifts down."""
     # make_cameras' focal length is 1.1 x width: the reference is the 320 px camera.
     full, _ = _samples_per_segment(model, 320, 352.0)
     half, group = _samples_per_segment(model, 160, 352.0)
     assert group.pixel_scale == {'cam1': 0.5}
     assert group.densities['cam1'].config.band_px == 10
-    np.testing.assert_allclose(half, full, rtol=0.25)
+    # (Short hull edges get a sample each at any spacing: a little under twice.)
+    assert np.all(half > 1.4 * full) and 1.5 * full.sum() < half.sum() < 2.2 * full.sum()
     # Without scaling, the same spacing in pixels gives the half-size camera about half the samples.
     unscaled, _ = _samples_per_segment(model, 160, 0.0)
     assert unscaled.sum() < 0.7 * full.sum()
+    # At and above the reference the spacing follows the image; never below one pixel.
+    assert scaled_spacing_px(5.0, 1.0) == 5.0 and scaled_spacing_px(5.0, 2.0) == 10.0
+    assert scaled_spacing_px(5.0, 0.5) == 1.25 and scaled_spacing_px(5.0, 0.25) == 1.0
 
 
 def test_a_half_size_camera_bins_its_images_for_its_own_coarser_density(model):
