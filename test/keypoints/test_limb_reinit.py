@@ -79,12 +79,12 @@ def test_an_arm_started_90_degrees_off_is_refitted_where_silhouettes_keep_it_wro
     left arm started 90 degrees abducted. With ``keypoint_limb_reinit_frames`` 0 the arm ended the
     take 0.36 m off with the pinned versions (2026-12-23: the silhouettes pull it near at first, then
     lose it) but 0.03-0.09 m with the floor versions; with the default (3 frames beyond 0.1 m) the
-    arm is re-fitted to the keypoints where it was lost. Since the chroma bins follow the pixel
-    scale (8 x 8 at this 320x240, 2026-12-24) the silhouettes alone end it 0.43 m off and the re-fit
-    comes at frame 5: 0.03 m right after it, then the silhouettes pull the arm (its densities
-    forgotten, learnt afresh) up to 0.08 m and back to 0.06 m by the last frame (with 16 x 16 bins:
-    re-fit at frame 11, 0.03 m at the end). So: back on the keypoints at the re-fit, never lost
-    again (within the re-fit threshold), and ending far nearer the truth than without re-fits."""
+    arm is re-fitted to the keypoints where it was lost. With the chroma bins that follow the pixel
+    scale (8 x 8 at this 320x240) the silhouettes alone end it 0.4 m off. With the contour spacing
+    scaled by the square of the pixel scale (1.25 px here, 2026-12-24) the re-fit comes at frame 3
+    and the arm stays within 0.011 m of the truth from then on; with 2.5 px the re-fit came at
+    frame 5 and the silhouettes then pulled the arm (its densities forgotten, learnt afresh) from
+    0.03 m up to 0.084 m."""
     from constrained_mocap_ros.bag import BagReader
     from constrained_mocap_ros.keypoints.feed import open_keypoint_feed
     from constrained_mocap_ros.pipeline import resolve_tracking_inputs
@@ -125,8 +125,7 @@ def test_an_arm_started_90_degrees_off_is_refitted_where_silhouettes_keep_it_wro
     # the floor versions they bring it back); where they end with it off, the re-fit must bring it back.
     if off[-3:].min() > 0.1:
         assert refits and refits[0] <= len(on) - 3, refits
-        assert on[refits[0] + 1] < 0.05  # back on the arm at the re-fit
-        assert on[refits[0] + 1:].max() < 0.1  # and not lost again (the re-fit threshold)
+        assert on[refits[0] + 1:].max() < 0.05  # back on the arm from the re-fit on, and staying
         assert on[-1] < 0.25 * off[-1]  # the take ends far nearer the truth than without re-fits
-    assert on[-2:].max() < 0.1  # with re-fits the take ends with the arm near the truth
+    assert on[-2:].max() < 0.05  # with re-fits the take ends with the arm on the truth
     assert off_feed['reinitialisations'] == on_feed['reinitialisations'] == 0  # no whole-body reset involved
