@@ -27,6 +27,9 @@ Parameters (declared from :class:`~constrained_mocap_ros.pipeline.node_configs.C
     jpeg_quality (int, 1..100): Default 90.
     loop (bool): At the end of a file/folder start again; else stop. Default false.
     exit_at_eof (bool): Exit when the sources ended (and loop is off). Default true.
+    ack_topic (str): The tracker's frame-set answers; when set, exit at the end of the sources
+        only once the tracker answered the last set published (or after ``drain_timeout`` s,
+        default 10, logged). Default '' (exit at once); ``run --source`` sets it.
     preload (bool): Decode image-folder frames once at start (keeps file decoding out of
         benchmarks). Default false.
     reliable (bool): Publish images reliable instead of with sensor-data (best-effort)
@@ -59,9 +62,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+from std_msgs.msg import Header
 
 from constrained_mocap_ros.errors import MocapError
-from constrained_mocap_ros.nodes.common import NodeError, declare_config, exit_with, run_node
+from constrained_mocap_ros.nodes.bag_player import ACK_QOS
+from constrained_mocap_ros.nodes.common import NodeError, declare_config, exit_with, run_node, time_to_ns
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.node_configs import CameraIngestConfig
 from constrained_mocap_ros.pipeline.results import serialized
@@ -161,6 +166,12 @@ class CameraIngest(Node):
         self._sources_lock = threading.Lock()
         self.exit_status = 0
         self._waiting_since: float | None = time.monotonic() if cfg.wait_for_subscribers > 0 else None
+        # The end of the sources: the stamp of the last set published, the newest the tracker answered.
+        self._last_stamp_ns: int | None = None
+        self._answered_ns = -1
+        self._draining_since: float | None = None
+        if cfg.ack_topic:
+            self.create_subscription(Header, cfg.ack_topic, self._on_ack, ACK_QOS)
         self.create_timer(1.0 / float(self.rate), self._tick)
         # Own callback group: a saturated frame timer must not starve the diagnostics.
         self.create_timer(
@@ -211,10 +222,27 @@ class CameraIngest(Node):
             return False
         return True
 
+    def _on_ack(self, msg: Header) -> None:
+        if msg.frame_id in ('done', 'dropped'):
+            self._answered_ns = max(self._answered_ns, time_to_ns(msg.stamp))
+
     def _tick(self) -> None:
         with self._sources_lock:
-            if not self.done.is_set() and not self._subscribers_missing():
+            if self._draining_since is not None:
+                self._drain()
+            elif not self.done.is_set() and not self._subscribers_missing():
                 self._tick_locked()
+
+    def _drain(self) -> None:
+        """After the sources ended: exit once the tracker answered the last set, or on the timeout."""
+        waited = time.monotonic() - self._draining_since
+        if self._answered_ns >= self._last_stamp_ns:
+            self.get_logger().info(f'the tracker answered the last frame set after {waited:.1f} s; exiting')
+            self.done.set()
+        elif waited >= self.config.drain_timeout:
+            self.get_logger().warning(f'no answer on {self.config.ack_topic} to the last frame set after '
+                                      f'{waited:.1f} s (drain_timeout); exiting')
+            self.done.set()
 
     def _tick_locked(self) -> None:
         t_read = time.perf_counter()
@@ -239,7 +267,11 @@ class CameraIngest(Node):
                 else:
                     self.get_logger().info(f'end of {[self.names[i] for i in files]} after {self.frames} frame sets')
                     if self.exit_at_eof:
-                        self.done.set()
+                        if self.config.ack_topic and self._last_stamp_ns is not None:
+                            self._draining_since = time.monotonic()
+                            self._drain()
+                        else:
+                            self.done.set()
                     return
             else:
                 return  # lockstep: skip this tick rather than publish an incomplete set
@@ -262,6 +294,7 @@ class CameraIngest(Node):
                 info = self._info_to_msg(self.cameras[i], stamp)
                 self.pub_info[i].publish(bytes(self._ts.serialize_cdr(info, 'sensor_msgs/msg/CameraInfo')))
         self.frames += 1
+        self._last_stamp_ns = stamp
         done = time.perf_counter()
         self._read_ms.append((t_stamp - t_read) * 1e3)
         self._publish_ms.append((done - t_stamp) * 1e3)

@@ -295,6 +295,11 @@ class CameraIngestConfig:
             CameraInfo topic of every calibrated camera) has this many subscribers (0: at once); ``run --source`` waits for the tracker, so short
             sources are not played before it listens.
         subscriber_timeout: Seconds to wait for them; then publish anyway (logged).
+        ack_topic: The tracker's frame-set answers (std_msgs/Header, the tracker's ``ack_topic``).
+            When set, the node exits at the end of the sources only once the tracker has answered
+            (``done`` or ``dropped``) the last frame set published, so a run stopped after it does
+            not lose the set in progress; '' = exit at once. ``run --source`` sets it.
+        drain_timeout: Seconds to wait for that answer; then exit anyway (logged).
     """
 
     cameras: tuple[str, ...] = ()
@@ -313,6 +318,8 @@ class CameraIngestConfig:
     preload: bool = False
     wait_for_subscribers: int = dataclasses.field(default=0, metadata=_range(0, 100))
     subscriber_timeout: float = dataclasses.field(default=60.0, metadata=_range(0.0, 3600.0))
+    ack_topic: str = ''
+    drain_timeout: float = dataclasses.field(default=10.0, metadata=_range(0.0, 3600.0))
 
     def __post_init__(self) -> None:
         check_field_values(self, what='camera_ingest')

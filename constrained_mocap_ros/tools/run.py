@@ -333,6 +333,8 @@ def run(args: argparse.Namespace) -> int:
                 f'camera_info_urls:={_yaml_list([infos.get(n, "") for n in names])}',
                 # The tracker subscribes once it is up: sources shorter than its start-up are not lost.
                 'wait_for_subscribers:=' + str(1 + bool(detector_params)), 'subscriber_timeout:=60.0',
+                # At the end of the sources, exit once the tracker answered the last set (not mid-set).
+                f'ack_topic:={TRACKER_ACK_TOPIC}',
             ]
             source = pipe.start('camera_ingest', node_command('camera_ingest', ingest_params))
         # Wait for the source to finish (player: bag played and acknowledged), a signal,

@@ -103,8 +103,10 @@ def test_live_form_ingests_folders_and_tracks_until_the_sources_end(tmp_path: Pa
     rig_file = tmp_path / 'rig.yaml'
     rig_file.write_text(rig.to_yaml(), encoding='utf-8')
     out = tmp_path / 'live'
+    logs = tmp_path / 'logs'
     args = ['-m', 'constrained_mocap_ros', 'run', '--record', str(out), '--model', 'cyclist', '--rig', str(rig_file),
-            '--fps', '5', '--timeout', '120']
+            '--fps', '5', '--timeout', '120', '--log-dir', str(logs),
+            '--record-topics', '/joint_states', '/diagnostics', f'/{rig.names[0]}/image_raw']
     for item in sources:
         args += ['--source', item]
     done = run_python(args, timeout=150)
@@ -113,6 +115,18 @@ def test_live_form_ingests_folders_and_tracks_until_the_sources_end(tmp_path: Pa
     # Live mode may drop sets when the tracker is behind (they are counted); some are tracked.
     assert summary['recorded']['/joint_states'] >= 1
     assert summary['recorded']['/diagnostics'] >= 1
+    # The sources' end does not cut the tracker off mid-set: camera_ingest exits once the tracker
+    # answered the last set, so the newest image the recorder saw was tracked.
+    assert 'the tracker answered the last frame set' in (logs / 'camera_ingest.log').read_text()
+    from rosbags.highlevel import AnyReader
+
+    from constrained_mocap_ros.msgconv import header_stamp_ns
+
+    with AnyReader([out]) as reader:
+        stamps = {topic: [header_stamp_ns(raw) for _, _, raw in
+                          reader.messages(connections=[c for c in reader.connections if c.topic == topic])]
+                  for topic in ('/joint_states', f'/{rig.names[0]}/image_raw')}
+    assert stamps[f'/{rig.names[0]}/image_raw'] and max(stamps['/joint_states']) >= max(stamps[f'/{rig.names[0]}/image_raw'])
 
 
 def _write_bag_with_a_black_frame(path: Path, frames: int, black: int) -> list[int]:
