@@ -18,7 +18,7 @@ from constrained_mocap_ros.bag import BagWriter, camera_info_to_msg, image_to_ms
 from constrained_mocap_ros.camera import load_rig
 from constrained_mocap_ros.keypoints.message import keypoints_to_msg
 from constrained_mocap_ros.model.loader import load_model
-from node_procs import stop_node
+from node_procs import stop_node, wait_for_receipts
 
 T0 = 1_700_000_000_000_000_000
 PERIOD = 40_000_000
@@ -200,8 +200,9 @@ def test_detector_node_answers_every_image_and_counts_an_unusable_one(tmp_path: 
                     msg = dataclasses.replace(msg, encoding='rgb16')
                 writer.write(f'/{cam.name}/image_raw', msg, stamp)
     out = tmp_path / 'out'
+    receipts = tmp_path / 'receipts.log'
     procs = {
-        'recorder': subprocess.Popen(node('recorder', f'output:={out}', 'topics:=[/diagnostics]'),
+        'recorder': subprocess.Popen(node('recorder', f'output:={out}', 'topics:=[/diagnostics]', f'receive_log:={receipts}'),
                                      env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True),
         'keypoint_detector': subprocess.Popen(
             node('keypoint_detector', "cameras:=['cam0', 'cam1']", f'source:={folder}', 'every_k:=1', 'mode:=replay',
@@ -211,6 +212,9 @@ def test_detector_node_answers_every_image_and_counts_an_unusable_one(tmp_path: 
     logs = {}
     player = None
     try:
+        # The player waits for the detector only: play once the recorder takes the detector's
+        # diagnostics, or a slow recorder start misses all of them (CI, 2026-12-24).
+        wait_for_receipts(receipts, {'/diagnostics': 1}, timeout=120, procs=list(procs.values()))
         player = subprocess.Popen(
             node('bag_player', f'bag:={bag}', 'wait_for_subscribers:=1', 'subscriber_timeout:=60.0', 'reliable:=true',
                  'rate:=0.5'),
@@ -222,7 +226,9 @@ def test_detector_node_answers_every_image_and_counts_an_unusable_one(tmp_path: 
             time.sleep(0.1)
         logs['player'] = stop_node(player, timeout=10)
         assert player.returncode == 0, logs['player']
-        time.sleep(2.0)  # the last sets are detected, diagnostics published
+        time.sleep(2.0)  # the last sets are detected
+        played = wait_for_receipts(receipts, {}, timeout=0).get('/diagnostics', 0)
+        wait_for_receipts(receipts, {'/diagnostics': played + 3}, timeout=60, procs=list(procs.values()))
         assert procs['keypoint_detector'].poll() is None, 'keypoint_detector died'
     finally:
         if player is not None and player.poll() is None:
