@@ -71,3 +71,5 @@ tracker:
     source_rate: 30.0
     # Start the source files again at their end; else stop reading there.
     source_loop: false
+    # On SIGINT/SIGTERM, how long the tracker waits for the frame set in progress to be tracked and published before it exits (s; a second signal exits at once). Sets still waiting are dropped and acknowledged as such.
+    stop_timeout: 10.0

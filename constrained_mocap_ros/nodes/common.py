@@ -9,7 +9,9 @@ end the spin quietly, then the node's ``close()`` runs, so recorders flush.
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -20,6 +22,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import ns_to_sec_nsec, sec_nsec_to_ns
@@ -274,6 +277,41 @@ def make_executor(kind: str, threads: int = 2) -> Any:
     return SingleThreadedExecutor()
 
 
+class StopSignals:
+    """SIGINT/SIGTERM for a node that finishes its work in progress on a stop.
+
+    rclpy's own handlers shut the context down at the signal, so a node's ``close()`` can no
+    longer publish: the tracker lost the frame set it was tracking. Installed instead of them
+    (``rclpy.init(signal_handler_options=NO)``), the first signal while the node spins only asks
+    the spin loop to end (:attr:`requested`) and the context stays up through ``close()``; a
+    second signal sets :attr:`hurry` (``close()`` stops waiting) and a third, or any signal before
+    the node spins, raises KeyboardInterrupt as Python's default does.
+    """
+
+    def __init__(self) -> None:
+        self.requested = threading.Event()
+        self.hurry = threading.Event()
+        self.spinning = False
+        #: Name of the first signal received ('' before one came).
+        self.name = ''
+
+    def install(self) -> None:
+        """Handle SIGINT and SIGTERM in this process (call from the main thread)."""
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if not self.spinning and not self.requested.is_set():
+            raise KeyboardInterrupt
+        if not self.requested.is_set():
+            self.name = signal.Signals(signum).name
+            self.requested.set()
+        elif not self.hurry.is_set():
+            self.hurry.set()
+        else:
+            raise KeyboardInterrupt
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, threads: int = 2,
              executor: str = 'multi') -> int:
     """Run one node until shutdown: the ``main()`` of every executable.
@@ -287,19 +325,32 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, 
         executor: :func:`make_executor`'s kind when the node has no ``executor_kind`` (set by
             :func:`declare_config` from the node's ``executor`` parameter).
 
+    A factory with ``FINISH_ON_STOP = True`` gets :class:`StopSignals` (passed to it as
+    ``node.stop_signals`` before ``close()``): its ``close()`` runs with the context up after a
+    SIGINT/SIGTERM, so it can still publish what it was working on.
+
     Returns:
         Exit status: 0, 1 when the node could not start (the error is logged), else the node's
         ``exit_status`` after ``close()`` (e.g. :data:`~constrained_mocap_ros.pipeline.node_configs.NO_OUTPUT_STATUS`).
     """
-    rclpy.init(args=args)
+    stops = StopSignals() if getattr(factory, 'FINISH_ON_STOP', False) else None
+    if stops is None:
+        rclpy.init(args=args)
+    else:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        stops.install()
     node = None
     status = 0
     try:
         node = factory()
+        if stops is not None:
+            node.stop_signals = stops
         spinner = make_executor(getattr(node, 'executor_kind', executor), threads)
         spinner.add_node(node)
         done = getattr(node, 'done', None)
-        while rclpy.ok() and (done is None or not done.is_set()):
+        if stops is not None:
+            stops.spinning = True
+        while rclpy.ok() and (done is None or not done.is_set()) and (stops is None or not stops.requested.is_set()):
             spinner.spin_once(timeout_sec=0.1)
         status = int(getattr(node, 'exit_status', 0))
     except (KeyboardInterrupt, ExternalShutdownException):

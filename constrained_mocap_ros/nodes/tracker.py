@@ -19,7 +19,10 @@ Data flow (callbacks never block):
 * the core thread runs the core through :func:`run_core` and publishes (:meth:`TrackerNode._process`).
   In live mode it degrades in the named steps of :mod:`constrained_mocap_ros.pipeline.live` when
   it does not keep up with the input's frame period and steps back up when it does (logged;
-  counters ``effort_step_down`` / ``effort_step_up`` and ``sets_at_<step>`` on /diagnostics).
+  counters ``effort_step_down`` / ``effort_step_up`` and ``sets_at_<step>`` on /diagnostics);
+* a stop (SIGINT, SIGTERM) ends the spin but keeps the context up: the set being tracked is
+  published first (up to ``stop_timeout`` s; a second signal stops at once), the sets still
+  waiting are dropped, acknowledged and counted (:class:`~constrained_mocap_ros.nodes.common.StopSignals`).
 
 Outputs: ``/joint_states`` (sensor_msgs/JointState, every model joint),
 ``/mocap/root_pose`` (geometry_msgs/PoseStamped, model2world), with ``publish_tf`` ``tf_topic``
@@ -128,6 +131,8 @@ class TrackerNode(Node):
     #: load 3-6 (2026-12-23): 10.85 sets/s tracked, 14 ms receive -> publish, the ingest at its full
     #: 30 Hz, against 7.58 sets/s, 50 ms and an ingest held to 13 Hz with the MultiThreadedExecutor.
     EXECUTOR = 'events'
+    #: A stop (SIGINT/SIGTERM) lets the set in progress be published first (nodes.common.StopSignals).
+    FINISH_ON_STOP = True
 
     def __init__(self) -> None:
         super().__init__('tracker')
@@ -165,6 +170,8 @@ class TrackerNode(Node):
         self.counters = collections.Counter()
         self.effort = KeepUp()  # live: the effort step and the input period
         self._source: threading.Thread | None = None  # the in-process source's thread (parameter sources)
+        #: Set by run_node (FINISH_ON_STOP): the stop request a close() honours.
+        self.stop_signals: Any = None
         self._source_stop = threading.Event()
         self._latencies: collections.deque[float] = collections.deque(maxlen=200)
         self._pipeline_ms: collections.deque[float] = collections.deque(maxlen=200)
@@ -321,7 +328,8 @@ class TrackerNode(Node):
         def read() -> None:
             try:
                 sets = source.run(submit, self._source_stop, pace=live)
-                self.get_logger().info(f'in-process source: end of {list(cfg.sources)} after {sets} frame sets')
+                how = 'stopped reading' if self._source_stop.is_set() else 'end of'
+                self.get_logger().info(f'in-process source: {how} {list(cfg.sources)} after {sets} frame sets')
             except MocapError as err:
                 self.counters['processing_errors'] += 1
                 self.get_logger().error(f'in-process source stopped: {err}')
@@ -747,9 +755,33 @@ class TrackerNode(Node):
         self.pub_diag.publish(serialized(array))
 
     def close(self) -> None:
-        """Stop the worker (pending frame sets are abandoned) and log the totals."""
+        """Finish the frame set in progress, drop the waiting ones, and log the totals.
+
+        After a SIGINT/SIGTERM (:class:`~constrained_mocap_ros.nodes.common.StopSignals`) the
+        context is still up here: the set the core thread is tracking is published and
+        acknowledged (waited for up to ``stop_timeout`` s, or until a second signal).
+        """
         self._source_stop.set()
-        self.worker.close()
+        stops = self.stop_signals
+        log = closing_logger(self)
+        if stops is not None and stops.requested.is_set():
+            log.info(f'{stops.name}: stopping; the frame set in progress is finished first '
+                     f'(up to stop_timeout {self.node_cfg.stop_timeout:g} s; signal again to stop at once)')
+        summary = self.worker.close(timeout=self.node_cfg.stop_timeout,
+                                    give_up=stops.hurry if stops is not None else None)
+        if summary.in_progress is not None:
+            stamp = summary.in_progress.stamp_ns
+            if summary.finished:
+                log.info(f'stopped after the frame set in progress ({stamp}) was tracked and published')
+            else:
+                self.counters['sets_dropped'] += 1
+                self.counters['sets_unfinished_at_stop'] += 1
+                if self.context.ok():
+                    self._ack(stamp, 'dropped')
+                log.warning(f'frame set {stamp} was still being tracked at the stop: not published '
+                            f'(stop_timeout {self.node_cfg.stop_timeout:g} s, or a second signal)')
+        if summary.dropped:
+            log.info(f'{summary.dropped} frame sets waiting at the stop were dropped')
         if self._source is not None and self._source.is_alive():
             self._source.join(timeout=5.0)
         close_core(self.core)

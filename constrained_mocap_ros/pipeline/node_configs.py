@@ -111,6 +111,9 @@ class TrackerNodeConfig:
             to the image topics.
         source_rate: Frame rate of image-folder sources (Hz); videos have their own.
         source_loop: Start the source files again at their end; else stop reading there.
+        stop_timeout: On SIGINT/SIGTERM, how long the tracker waits for the frame set in progress
+            to be tracked and published before it exits (s; a second signal exits at once).
+            Sets still waiting are dropped and acknowledged as such.
     """
 
     model: str = ''
@@ -146,6 +149,7 @@ class TrackerNodeConfig:
     sources: tuple[str, ...] = ()
     source_rate: float = dataclasses.field(default=30.0, metadata=_range(0.1, 10000.0))
     source_loop: bool = False
+    stop_timeout: float = dataclasses.field(default=10.0, metadata=_range(0.0, 3600.0))
 
     def __post_init__(self) -> None:
         check_field_values(self, what='tracker')

@@ -16,17 +16,20 @@ core:
 
 Every dropped set is reported through ``on_drop`` (the node acknowledges it as ``dropped``). A set
 that raises in ``decode`` or ``process`` is counted (``processing_errors``), logged and dropped;
-the threads go on. Nothing here knows ROS: the node passes its logger and callbacks.
+the threads go on. :meth:`SetWorker.close` lets the set in progress on the core thread finish
+(a stop by hand must not lose it) and counts the sets still waiting as dropped. Nothing here knows
+ROS: the node passes its logger and callbacks.
 """
 from __future__ import annotations
 
 import collections
+import dataclasses
 import threading
 import time
 import traceback
 from typing import Any, Callable, Generic, MutableMapping, Protocol, TypeVar
 
-__all__ = ['SetWorker', 'Throttle']
+__all__ = ['SetWorker', 'StopSummary', 'Throttle']
 
 ItemT = TypeVar('ItemT')
 
@@ -50,6 +53,21 @@ class Throttle:
             self._last[key] = now
             return True
         return False
+
+
+@dataclasses.dataclass(frozen=True)
+class StopSummary:
+    """What :meth:`SetWorker.close` did with the sets it had.
+
+    Attributes:
+        in_progress: The set the core thread was processing when the stop came (None: idle).
+        finished: Whether that set's ``process`` returned before the threads were left.
+        dropped: Sets still waiting (work queue and slot) that were dropped.
+    """
+
+    in_progress: Any = None
+    finished: bool = False
+    dropped: int = 0
 
 
 class SetWorker(Generic[ItemT]):
@@ -98,6 +116,10 @@ class SetWorker(Generic[ItemT]):
         self._decoded: collections.deque[tuple[ItemT, float, Any]] = collections.deque()
         self._decoded_cv = threading.Condition()
         self._stop = threading.Event()
+        #: The item the core thread is processing (None between sets); guarded by ``_decoded_cv``.
+        self._current: ItemT | None = None
+        #: The last item whose ``process`` returned.
+        self._finished: ItemT | None = None
         self._decoder = threading.Thread(target=self._decode_loop, name=f'{name}_decode', daemon=True)
         self._worker = threading.Thread(target=self._work_loop, name=f'{name}_worker', daemon=True)
 
@@ -110,6 +132,11 @@ class SetWorker(Generic[ItemT]):
     def stopping(self) -> bool:
         """True once :meth:`close` was called."""
         return self._stop.is_set()
+
+    @property
+    def busy(self) -> bool:
+        """True while the core thread is processing a set."""
+        return self._current is not None
 
     @property
     def queue_depth(self) -> int:
@@ -152,14 +179,19 @@ class SetWorker(Generic[ItemT]):
             self._decoded.append((item, queued_at, images))
             self._decoded_cv.notify_all()
 
-    def _take(self, cv: threading.Condition, queue: collections.deque) -> Any:
-        """The oldest item of ``queue`` (guarded by ``cv``) once there is one; None when stopping."""
+    def _take(self, cv: threading.Condition, queue: collections.deque, *, current: bool = False) -> Any:
+        """The oldest item of ``queue`` (guarded by ``cv``) once there is one; None when stopping.
+
+        ``current``: the taken entry's item becomes :attr:`_current` (the core thread's set in progress).
+        """
         with cv:
             while not queue and not self._stop.is_set():
                 cv.wait(timeout=0.1)
             if self._stop.is_set():
                 return None
             item = queue.popleft()
+            if current:
+                self._current = item[0]
             cv.notify_all()
             return item
 
@@ -191,22 +223,45 @@ class SetWorker(Generic[ItemT]):
     def _work_loop(self) -> None:
         """Core thread: the slot -> ``process``."""
         while not self._stop.is_set():
-            entry = self._take(self._decoded_cv, self._decoded)
+            entry = self._take(self._decoded_cv, self._decoded, current=True)
             if entry is None:
                 return
             item, queued_at, images = entry
             try:
                 self._process(item, queued_at, images)
+                self._finished = item
             except Exception as err:  # noqa: BLE001 - survive anything one frame set does
                 if not self._failed(item, err, 'failed', trace=True):
                     return
+            finally:
+                with self._decoded_cv:
+                    self._current = None
 
-    def close(self, timeout: float = 5.0) -> None:
-        """Stop both threads (pending sets are abandoned) and wait for them up to ``timeout`` each."""
-        self._stop.set()
+    def close(self, timeout: float = 5.0, give_up: threading.Event | None = None) -> StopSummary:
+        """Stop both threads: the set in progress finishes, the waiting ones are dropped.
+
+        No new set is started. The core thread's set in progress may finish and publish (it is
+        waited for up to ``timeout`` s, or until ``give_up`` is set: a second Ctrl-C). The sets
+        still in the work queue and the slot are counted ``sets_dropped`` and reported through
+        ``on_drop`` while ``running()`` (the node can still acknowledge them). Idempotent.
+        """
+        with self._decoded_cv:
+            in_progress = self._current
+            self._stop.set()
         for cv in (self._work_cv, self._decoded_cv):
             with cv:
                 cv.notify_all()
+        deadline = time.monotonic() + timeout
         for thread in (self._decoder, self._worker):
-            if thread.is_alive():
-                thread.join(timeout=timeout)
+            while thread.is_alive() and time.monotonic() < deadline and not (give_up is not None and give_up.is_set()):
+                thread.join(timeout=min(0.1, max(0.0, deadline - time.monotonic())))
+        with self._work_cv, self._decoded_cv:
+            finished = in_progress is not None and self._finished is in_progress
+            waiting = [item for item, _ in self._work] + [item for item, _, _ in self._decoded]
+            self._work.clear()
+            self._decoded.clear()
+        for item in waiting:
+            self.counters['sets_dropped'] += 1
+            if self._running():
+                self._on_drop(item)
+        return StopSummary(in_progress, finished, len(waiting))

@@ -1,6 +1,8 @@
 """The tracker reading its cameras itself (parameter ``sources``): the offline ``track``'s numbers, no image topics."""
 from __future__ import annotations
 
+import ast
+import re
 import subprocess
 import sys
 import time
@@ -9,7 +11,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from rosbags.rosbag2 import Reader
+
 from constrained_mocap_ros.bag import BagReader
+from constrained_mocap_ros.msgconv import HEADER, message_stamp_ns
 from constrained_mocap_ros.bag.poses import read_pose_track
 from constrained_mocap_ros.pipeline import load_model_for_bag
 from node_procs import stop_node, wait_for_receipts
@@ -25,21 +30,26 @@ def _node(name: str, *params: str) -> list[str]:
     return args
 
 
-def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path: Path, run_python, ros_env):
-    bag = tmp_path / 'synth'
-    run_python(['-m', 'constrained_mocap_ros', 'synth', '--frames', str(FRAMES), '--resolution', '160x120',
-                '--out', str(bag), '--json'], timeout=180)
-    # The bag's images as one PNG folder per camera (lossless: the tracker sees the same pixels).
+def _png_folders(bag: Path, root: Path) -> tuple[list[str], object]:
+    """The bag's images as one PNG folder per camera (lossless: the tracker sees the same pixels); and its model."""
     folders = []
     with BagReader(bag) as reader:
         names = list(reader.rig().names)
         for name in names:
-            (tmp_path / name).mkdir()
-            folders.append(str(tmp_path / name))
+            (root / name).mkdir()
+            folders.append(str(root / name))
         for k, frame_set in enumerate(reader.iter_frame_sets()):
             for name, rgb in frame_set.messages.items():
-                cv2.imwrite(str(tmp_path / name / f'{k:04d}.png'), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+                cv2.imwrite(str(root / name / f'{k:04d}.png'), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
         model = load_model_for_bag(reader, None)
+    return folders, model
+
+
+def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path: Path, run_python, ros_env):
+    bag = tmp_path / 'synth'
+    run_python(['-m', 'constrained_mocap_ros', 'synth', '--frames', str(FRAMES), '--resolution', '160x120',
+                '--out', str(bag), '--json'], timeout=180)
+    folders, model = _png_folders(bag, tmp_path)
     offline = tmp_path / 'offline'
     run_python(['-m', 'constrained_mocap_ros', 'track', str(bag), '--out', str(offline), '--no-progress',
                 *[item for p in FAST for item in ('--set', p.replace(':=', '='))]], timeout=300)
@@ -79,3 +89,45 @@ def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path
     for a, b in zip(sorted(ours), sorted(theirs)):
         np.testing.assert_allclose(ours[a].theta, theirs[b].theta, rtol=0, atol=1e-9)
         np.testing.assert_allclose(ours[a].model2world, theirs[b].model2world, rtol=0, atol=1e-9)
+
+
+def test_a_stop_by_hand_publishes_the_set_being_tracked(tmp_path: Path, run_python, ros_env):
+    """SIGINT to a live tracker that is always busy: the set it was tracking is still published and
+    acknowledged, the waiting ones are dropped and counted, the exit is clean."""
+    bag = tmp_path / 'synth'
+    run_python(['-m', 'constrained_mocap_ros', 'synth', '--frames', str(FRAMES), '--resolution', '160x120',
+                '--out', str(bag), '--json'], timeout=180)
+    folders, _ = _png_folders(bag, tmp_path)
+    out = tmp_path / 'live'
+    receive_log = tmp_path / 'recorder.receive_log'
+    recorder = subprocess.Popen(_node('recorder', f'output:={out}', "topics:=['/joint_states']",
+                                      f'receive_log:={receive_log}'),
+                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    sources = ', '.join(repr(f) for f in folders)
+    tracker_log = tmp_path / 'tracker.log'
+    with tracker_log.open('w') as log:
+        # Sources far faster than the tracking (looped): a set is being tracked at any moment.
+        tracker = subprocess.Popen(
+            _node('tracker', f'description_bag:={bag}', f'sources:=[{sources}]', 'mode:=live', 'source_rate:=500.0',
+                  'source_loop:=true', 'wait_for_output_subscribers:=1'),
+            env=ros_env, stdout=log, stderr=subprocess.STDOUT, text=True)
+    try:
+        got = wait_for_receipts(receive_log, {'/joint_states': 3}, timeout=240, procs=[tracker, recorder])
+        assert got.get('/joint_states', 0) >= 3, tracker_log.read_text()
+        tracker_out = stop_node(tracker, timeout=60)
+        time.sleep(1.0)  # the last result reaches the recorder
+    finally:
+        stop_node(tracker, timeout=30)
+        recorder_log = stop_node(recorder, timeout=30)
+    log_text = tracker_log.read_text() + tracker_out
+    assert tracker.returncode == 0, log_text
+    assert 'SIGINT: stopping; the frame set in progress is finished first' in log_text, log_text
+    finished = re.search(r'stopped after the frame set in progress \((\d+)\) was tracked and published', log_text)
+    assert finished is not None, log_text
+    totals = ast.literal_eval(re.search(r'tracker totals: (\{.*?\})', log_text).group(1))
+    with Reader(out) as reader:
+        stamps = [message_stamp_ns(raw, HEADER) for _, _, raw in reader.messages()]
+    # The set in progress is among the published, and every tracked set reached the recorder.
+    assert int(finished.group(1)) in stamps, (finished.group(1), stamps[-3:])
+    assert len(stamps) == totals['sets_tracked'], (len(stamps), totals, recorder_log)
+    assert totals['sets_dropped'] >= 1  # the live source outran the tracker; the waiting sets were dropped

@@ -122,6 +122,47 @@ def test_a_source_that_decodes_itself_replaces_the_waiting_set_when_live():
     assert not h.worker.submit_decoded(Item(4), {'cam0': 4})  # closed: the source stops
 
 
+def test_a_stop_finishes_the_set_in_progress_and_drops_and_reports_the_waiting_ones():
+    # A stop by hand (the tracker's close on SIGINT) while set 1 is being tracked and 2, 3 wait.
+    h = Harness(live=False)
+    h.worker.submit(Item(1))
+    assert h.started.wait(10.0) and h.worker.busy
+    for stamp in (2, 3):
+        h.worker.submit(Item(stamp))
+    wait_until(lambda: h.worker.queue_depth == 2)
+    threading.Timer(0.3, h.release.set).start()  # the core finishes set 1 only after close() began
+    summary = h.worker.close(timeout=10.0)
+    assert summary.in_progress == Item(1) and summary.finished
+    assert h.tracked == [1]
+    assert summary.dropped == 2 and sorted(h.dropped) == [2, 3] and h.counters['sets_dropped'] == 2
+    assert h.worker.close(timeout=1.0).dropped == 0  # idempotent: nothing counted twice
+    assert h.counters['sets_dropped'] == 2
+
+
+def test_a_second_stop_signal_leaves_the_set_in_progress_unfinished():
+    h = Harness(live=True)
+    try:
+        h.worker.submit(Item(1))
+        assert h.started.wait(10.0)
+        give_up = threading.Event()
+        give_up.set()
+        start = time.monotonic()
+        summary = h.worker.close(timeout=60.0, give_up=give_up)
+        assert time.monotonic() - start < 30.0  # did not wait for the 60 s
+        assert summary.in_progress == Item(1) and not summary.finished and h.tracked == []
+    finally:
+        h.release.set()
+
+
+def test_a_stop_while_idle_has_nothing_in_progress():
+    h = Harness(live=True)
+    h.release.set()
+    h.worker.submit(Item(1))
+    wait_until(lambda: h.tracked == [1] and not h.worker.busy)
+    summary = h.worker.close()
+    assert summary.in_progress is None and summary.dropped == 0 and h.dropped == []
+
+
 def test_keep_up_counts_steps_and_estimates_the_period_over_dropped_sets():
     keep = KeepUp(EffortLadder(behind_after=1, recover_after=2))
     counters: collections.Counter = collections.Counter()
