@@ -10,6 +10,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 
 from rosbags.rosbag2 import Reader
 
@@ -45,11 +46,22 @@ def _png_folders(bag: Path, root: Path) -> tuple[list[str], object]:
     return folders, model
 
 
-def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path: Path, run_python, ros_env):
-    bag = tmp_path / 'synth'
-    run_python(['-m', 'constrained_mocap_ros', 'synth', '--frames', str(FRAMES), '--resolution', '160x120',
-                '--out', str(bag), '--json'], timeout=180)
-    folders, model = _png_folders(bag, tmp_path)
+@pytest.fixture(scope='module')
+def synthetic_folders(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[str], object]:
+    """A 6-frame 160x120 synthetic bag and its images as PNG folders (shared by this module's tests)."""
+    root = tmp_path_factory.mktemp('in_process')
+    bag = root / 'synth'
+    done = subprocess.run([sys.executable, '-m', 'constrained_mocap_ros', 'synth', '--frames', str(FRAMES),
+                           '--resolution', '160x120', '--out', str(bag), '--json'],
+                          capture_output=True, text=True, timeout=180, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    folders, model = _png_folders(bag, root)
+    return bag, folders, model
+
+
+def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path: Path, run_python, ros_env,
+                                                                         synthetic_folders):
+    bag, folders, model = synthetic_folders
     offline = tmp_path / 'offline'
     run_python(['-m', 'constrained_mocap_ros', 'track', str(bag), '--out', str(offline), '--no-progress',
                 *[item for p in FAST for item in ('--set', p.replace(':=', '='))]], timeout=300)
@@ -91,13 +103,10 @@ def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path
         np.testing.assert_allclose(ours[a].model2world, theirs[b].model2world, rtol=0, atol=1e-9)
 
 
-def test_a_stop_by_hand_publishes_the_set_being_tracked(tmp_path: Path, run_python, ros_env):
+def test_a_stop_by_hand_publishes_the_set_being_tracked(tmp_path: Path, ros_env, synthetic_folders):
     """SIGINT to a live tracker that is always busy: the set it was tracking is still published and
     acknowledged, the waiting ones are dropped and counted, the exit is clean."""
-    bag = tmp_path / 'synth'
-    run_python(['-m', 'constrained_mocap_ros', 'synth', '--frames', str(FRAMES), '--resolution', '160x120',
-                '--out', str(bag), '--json'], timeout=180)
-    folders, _ = _png_folders(bag, tmp_path)
+    bag, folders, _ = synthetic_folders
     out = tmp_path / 'live'
     receive_log = tmp_path / 'recorder.receive_log'
     recorder = subprocess.Popen(_node('recorder', f'output:={out}', "topics:=['/joint_states']",
