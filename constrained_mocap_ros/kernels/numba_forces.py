@@ -16,8 +16,9 @@ __all__ = ['force_lines', 'force_split', 'plucker_from_normalised', 'undistort_n
 
 
 @numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1],
-             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64), **_JIT)
-def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight):  # pragma: no cover - compiled
+             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64, nt.boolean), **_JIT)
+def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight,
+                mid_level):  # pragma: no cover - compiled
     """The force of every contour sample: :func:`.forces.contour_forces` (numpy) in one loop.
 
     Args:
@@ -32,6 +33,9 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
         k: samples each side of the contour.
         step: distance between samples (px).
         min_evidence, min_weight: the weight rule of :class:`.forces.ForceConfig`.
+        mid_level: the sub-pixel edge lies where the samples cross halfway between the two
+            sides' levels (``ForceConfig.split_level`` 'mid'); else where they cross 0 (the
+            parabola through the split scores).
 
     Returns:
         ``(shift (N,), weights (N,), evidence (N,), shifted (N, 2))``.
@@ -80,11 +84,29 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
                 best = j
         sh = best * step - k * step
         if best > 0 and best < kk:
-            sm, s0, sp = score[best - 1], score[best], score[best + 1]
-            den = sm - 2.0 * s0 + sp
-            if den < -1e-9:
-                delta = 0.5 * (sm - sp) / den
-                sh += min(max(delta, -0.5), 0.5) * step
+            if mid_level:
+                # The two sides' levels: their samples' means without the pair at the split
+                # (the blurred edge's mixed pixels), unless that leaves a side none.
+                hi = best - 1 if best >= 2 else best
+                lo = best + 1 if kk - best >= 2 else best
+                inner = 0.0
+                for j in range(hi):
+                    inner += s[j]
+                outer = 0.0
+                for j in range(lo, kk):
+                    outer += s[j]
+                level = 0.5 * (inner / hi + outer / (kk - lo))
+                above = s[best - 1] - level
+                below = s[best] - level
+                if above - below > 1e-9:
+                    delta = 0.5 * (above + below) / (above - below)
+                    sh += min(max(delta, -0.5), 0.5) * step
+            else:
+                sm, s0, sp = score[best - 1], score[best], score[best + 1]
+                den = sm - 2.0 * s0 + sp
+                if den < -1e-9:
+                    delta = 0.5 * (sm - sp) / den
+                    sh += min(max(delta, -0.5), 0.5) * step
         shift[i] = sh
         weights[i] = min(max((mag / kk) / den_evidence, min_weight), 1.0)
         evidence[i] = 0.5 * (s[k - 1] + s[k])
@@ -198,16 +220,16 @@ def undistort_normalised(pixels, fx, fy, cx, cy, dist, model, max_count, eps):  
 
 
 @numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1],
-             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64,
-             _F1, nt.int64, nt.int64, nt.float64, _F2, _F1), **_JIT)
+             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64, nt.boolean, nt.float64, nt.float64, nt.float64,
+             nt.float64, _F1, nt.int64, nt.int64, nt.float64, _F2, _F1), **_JIT)
 def force_lines(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight,
-                fx, fy, cx, cy, dist, model, max_count, eps, rot, centre):  # pragma: no cover - compiled
+                mid_level, fx, fy, cx, cy, dist, model, max_count, eps, rot, centre):  # pragma: no cover - compiled
     """One camera's forces and their Plücker lines in one call: :func:`force_split`, then
     :func:`undistort_normalised` of the shifted points and :func:`plucker_from_normalised` (the
     numpy reference: ``forces.contour_forces`` then ``forces.contour_correspondences``).
 
     Args:
-        q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight:
+        q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight, mid_level:
             as :func:`force_split`.
         fx, fy, cx, cy, dist, model, max_count, eps: as :func:`undistort_normalised`.
         rot, centre: as :func:`plucker_from_normalised` (camera-to-world rotation, camera centre).
@@ -216,7 +238,7 @@ def force_lines(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
         ``(shift, weights, evidence, shifted, n, m)``.
     """
     shift, weights, evidence, shifted = force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k,
-                                                    step, min_evidence, min_weight)
+                                                    step, min_evidence, min_weight, mid_level)
     xy = undistort_normalised(shifted, fx, fy, cx, cy, dist, model, max_count, eps)
     n, m = plucker_from_normalised(xy, rot, centre)
     return shift, weights, evidence, shifted, n, m

@@ -15,7 +15,7 @@ from constrained_mocap_ros.solver.config import SolverConfig
 from .camera_group import GroupSettings
 from .densities import DensityConfig
 from .errors import RegionError
-from .forces import ForceConfig
+from .forces import SPLIT_LEVELS, ForceConfig
 from constrained_mocap_ros.kernels import KERNELS
 from .limb_search import LimbSearchConfig
 
@@ -62,6 +62,14 @@ class TrackerConfig:
             image size: 3 at 320x240, where 5 px reach across a forearm (cyclist 320x240 JPEG,
             120 frames: 11.5 mm with 5, 9.6 mm with 3).
         sample_step_px: distance between normal samples (px, at each level).
+        split_level: where the force split puts the edge within the pixel: 'mid', where the two
+            samples next to it cross halfway between the object side's and the background side's
+            levels, or 'zero', where they cross 0 (region/forces.py). A lens blurs the two colours
+            into each other at the edge, and the more distinct side's evidence is the larger, so
+            its zero crossing lies toward the less distinct side. Snowboarder 320x240 JPEG 90 at
+            the true pose (30 frames): weighted mean shift +0.24 -> +0.20 px (head +0.68 -> +0.65,
+            forearms +0.60 / +0.47 -> +0.54 / +0.43, board +0.35 -> +0.27); tracked, 300 frames:
+            8.62 -> 8.38 mm.
         max_vertices_per_part: vertex cap per convex part for silhouettes.
         roi_margin_px: margin of the per-frame crop around the predicted silhouette (px at
             ``reference_focal_px``, full res).
@@ -161,6 +169,7 @@ class TrackerConfig:
     silhouette_every: int = 3
     search_samples: int = 5
     sample_step_px: float = 1.0
+    split_level: str = 'mid'
     max_vertices_per_part: int = 128
     roi_margin_px: int = 32
     reference_focal_px: float = 460.0
@@ -218,6 +227,7 @@ class TrackerConfig:
             'silhouette_every': self.silhouette_every >= 1,
             'search_samples': self.search_samples >= 1,
             'sample_step_px': self.sample_step_px > 0,
+            'split_level': self.split_level in SPLIT_LEVELS,
             'max_vertices_per_part': self.max_vertices_per_part >= 4,
             'roi_margin_px': self.roi_margin_px >= 0,
             'reference_focal_px': self.reference_focal_px >= 0,

@@ -9,6 +9,13 @@ maximises ``sum_{t_k < t} log(p1/p2) - sum_{t_k > t} log(p1/p2)`` (object inside
 outside). If the pixel at the contour looks like the object the best split lies outward, otherwise
 inward, so the direction is the paper's; the magnitude is where the evidence changes sign rather
 than a fixed step, which lets the forces cancel at the true contour.
+Within the pixel the boundary is placed where the two samples next to it cross halfway between the
+two sides' levels (``split_level`` 'mid'; each level the mean of that side's samples without that
+pair), not where they cross 0 ('zero', the parabola through the split scores): a lens blurs the
+object's and the background's colours into each other over the pixels at the edge, and when one
+side's colour is more distinct than the other's (a head against a pale fence, a boot on snow), the
+evidence is not symmetric about 0 and its zero crossing lies toward the less distinct side, so
+at the true contour the samples were pushed a third of a pixel out (or in).
 Each shifted point ``q' = q + t n`` back-projects to a Plücker line ``(n, m)`` through the camera;
 ``(s, x, n, m, weight)`` is one point-line correspondence (paper eq. 5-7), emitted as the solver's
 :class:`~constrained_mocap_ros.solver.data.Correspondences` (:func:`contour_correspondences`).
@@ -28,7 +35,7 @@ from .densities import ColourDensities
 from constrained_mocap_ros.kernels import compiled, numba_kernels
 from .silhouette import Silhouette, _projection_args
 
-__all__ = ['ContourForces', 'ForceConfig', 'contour_correspondences', 'contour_forces', 'contour_rows']
+__all__ = ['SPLIT_LEVELS', 'ContourForces', 'ForceConfig', 'contour_correspondences', 'contour_forces', 'contour_rows']
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -36,6 +43,8 @@ FloatArray = npt.NDArray[np.float64]
 #: iterations to 1e-14 for exact round trips (~1.0 ms per 300 points); 10 iterations agree with
 #: it to ~1e-9 px on the shipped plumb_bob rigs at ~0.16 ms (measured), far below a pixel force.
 UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 1e-9)
+#: Where the force split puts the sub-pixel edge (``ForceConfig.split_level``).
+SPLIT_LEVELS = ('mid', 'zero')
 
 
 @dataclass(frozen=True)
@@ -49,6 +58,8 @@ class ForceConfig:
         min_weight: weight of an undecided sample (keeps it from pulling, keeps it in the count).
         kernels: ``TrackerConfig.kernels``: the split and the back-projection run compiled
             (:mod:`constrained_mocap_ros.kernels.numba_impl`) unless it resolves to ``'numpy'`` (the reference below).
+        split_level: ``TrackerConfig.split_level``: the sub-pixel boundary where the evidence
+            crosses halfway between the two sides' levels ('mid') or where it crosses 0 ('zero').
     """
 
     search_samples: int = 6
@@ -56,6 +67,7 @@ class ForceConfig:
     min_evidence: float = 0.5
     min_weight: float = 0.1
     kernels: str = 'numpy'
+    split_level: str = 'mid'
 
 
 @dataclass(frozen=True)
@@ -113,7 +125,8 @@ def contour_forces(
         shift, weights, evidence, shifted = numba_kernels().force_split(
             np.ascontiguousarray(q, np.float64), np.ascontiguousarray(nrm, np.float64),
             np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]),
-            *densities.ratio_lookup_args(), int(k), float(step), float(config.min_evidence), float(config.min_weight))
+            *densities.ratio_lookup_args(), int(k), float(step), float(config.min_evidence), float(config.min_weight),
+            config.split_level == 'mid')
         return ContourForces(points=q, shifted=shifted, shift=shift, weights=weights, segments=silhouette.segments,
                              ref_points=silhouette.ref_points, evidence=evidence)
     t = (np.arange(-k, k) + 0.5) * step  # (2K,)
@@ -138,7 +151,18 @@ def contour_forces(
     # integer shifts quantise the forces to whole pixels (~6 mm at 3 m for VGA) so they never cancel.
     rows = np.arange(score.shape[0])
     inner = (best > 0) & (best < 2 * k)
-    if inner.any():
+    if inner.any() and config.split_level == 'mid':
+        r, b = rows[inner], best[inner]
+        # The two sides' levels: their samples' means without the pair at the split (the
+        # blurred edge's mixed pixels), unless that leaves a side none.
+        hi = np.where(b >= 2, b - 1, b)
+        lo = np.where(2 * k - b >= 2, b + 1, b)
+        level = 0.5 * (csum[r, hi] / hi + (csum[r, -1] - csum[r, lo]) / (2 * k - lo))
+        lo, hi = s[r, b - 1] - level, s[r, b] - level
+        ok = lo - hi > 1e-9
+        delta = np.where(ok, 0.5 * (lo + hi) / np.where(ok, lo - hi, 1.0), 0.0)
+        shift[inner] += np.clip(delta, -0.5, 0.5) * step
+    elif inner.any():
         r, b = rows[inner], best[inner]
         sm, s0, sp = score[r, b - 1], score[r, b], score[r, b + 1]
         den = sm - 2.0 * s0 + sp
@@ -209,7 +233,8 @@ def contour_rows(
         np.ascontiguousarray(silhouette.points, np.float64), np.ascontiguousarray(silhouette.normals, np.float64),
         np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]),
         *densities.ratio_lookup_args(), int(config.search_samples), float(config.sample_step_px),
-        float(config.min_evidence), float(config.min_weight), fx, fy, cx, cy, dist, model,
+        float(config.min_evidence), float(config.min_weight), config.split_level == 'mid',
+        fx, fy, cx, cy, dist, model,
         int(UNDISTORT_CRITERIA[1]), float(UNDISTORT_CRITERIA[2]),
         np.ascontiguousarray(c2w[:3, :3]), np.ascontiguousarray(c2w[:3, 3]))
     fc = ContourForces(points=silhouette.points, shifted=shifted, shift=shift, weights=weights,

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -66,7 +68,9 @@ def test_forces_point_outward_when_model_is_too_small(model, cameras):
     sil = render_silhouette(cam, table, wv, spacing_px=2.0)
     fc = contour_forces(sil, bins, (0, 0), dens, ForceConfig(search_samples=6))
     assert fc.n > 20
-    assert np.mean(fc.shift > 0) > 0.6 and np.mean(fc.shift < 0) < 0.1
+    # (Inward: more than a quarter pixel; the edge's sub-pixel position leaves some samples
+    # that sit on it a few hundredths of a pixel either side.)
+    assert np.mean(fc.shift > 0) > 0.6 and np.mean(fc.shift < -0.25) < 0.1
     # At the true pose the forces (nearly) cancel.
     wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
     fc0 = contour_forces(render_silhouette(cam, table, wv, spacing_px=2.0), bins, (0, 0), dens, ForceConfig())
@@ -135,3 +139,51 @@ def test_the_density_boundary_leaves_out_as_much_object_as_background(kernels, b
     background_cols = np.flatnonzero(dens.log_p2[0, :w] > np.log(1e-3))
     assert object_cols.size and background_cols.size
     assert edge - object_cols.max() == background_cols.min() - edge == boundary_px
+
+
+class _RatioTable:
+    """Colour evidence given directly: the clipped log-ratio of every (segment, bin) (what
+    :class:`ColourDensities` hands the force split, complete)."""
+
+    def __init__(self, table):
+        self.clipped_ratio_table = np.ascontiguousarray(table, np.float64)
+
+    def clipped_log_ratio(self, segments, bins):
+        return self.clipped_ratio_table[segments, bins]
+
+    def ratio_lookup_args(self):
+        none_weak = np.zeros(self.clipped_ratio_table.shape[0] - 1, np.uint8)
+        table = self.clipped_ratio_table
+        return table, table, table, none_weak, none_weak, 3.0
+
+
+@pytest.mark.parametrize('kernels', ['numpy', 'numba'])
+@pytest.mark.parametrize(('inside', 'outside'), [(3.0, -1.5), (1.5, -3.0)])
+def test_the_split_finds_a_blurred_edge_halfway_whichever_side_is_more_distinct(kernels, inside, outside):
+    # A straight vertical edge between columns 19 and 20, blurred over the two columns next to it
+    # (a lens blurs the object's and the background's colours into each other there: three
+    # quarters object in column 19, a quarter in column 20). Every column has its own colour bin
+    # and the evidence of a mixed column is the mix of the two sides'. One side's colour is more
+    # distinct than the other's (a bright head on a pale fence; a dark boot on snow): the evidence
+    # is not symmetric about 0, so its zero crossing lies toward the weaker side (0.33 px), and
+    # samples on the true contour were pushed out (or in) there. The split finds the edge halfway
+    # between the two sides' levels: at the true contour, no force.
+    from constrained_mocap_ros.region.silhouette import Silhouette
+
+    h, w, edge = 12, 40, 19
+    coverage = (np.arange(w) < edge).astype(float)
+    coverage[edge], coverage[edge + 1] = 0.75, 0.25
+    ratio = np.stack([outside + (inside - outside) * coverage] * 2)  # segment 0 and the pooled row
+    ys = np.arange(3.0, h - 3.0)
+    points = np.stack([np.full_like(ys, edge + 0.5), ys], axis=1)
+    sil = Silhouette(roi=(0, 0, w, h), labels=np.zeros((h, w), np.uint8), points=points,
+                     normals=np.tile([1.0, 0.0], (ys.size, 1)), segments=np.zeros(ys.size, np.intp),
+                     ref_points=np.zeros((ys.size, 3)), parts=np.zeros(ys.size, np.intp), area=h * (edge + 1))
+    bins = np.broadcast_to(np.arange(w, dtype=np.int32), (h, w)).copy()
+    for k in (3, 5):
+        fc = contour_forces(sil, bins, (0, 0), _RatioTable(ratio), ForceConfig(search_samples=k, kernels=kernels))
+        np.testing.assert_allclose(fc.shift, 0.0, atol=1e-9)
+        # A model contour a pixel inside is moved out onto the edge.
+        inside_by_one = replace(sil, points=points - [[1.0, 0.0]])
+        fc = contour_forces(inside_by_one, bins, (0, 0), _RatioTable(ratio), ForceConfig(search_samples=k, kernels=kernels))
+        np.testing.assert_allclose(fc.shift, 1.0, atol=1e-9)
