@@ -11,6 +11,8 @@ tracker:
     epsilon: 0.001
     # iterations per level before the epsilon test applies.
     min_iterations: 2
+    # a level whose first step moves a segment origin more than this (m) may run ``iterations`` more (the epsilon test still ends it early); 0: never. The first step is large where the constant-velocity prediction was far off: an abrupt start or stop (the snowboarder's take-offs and landings, where the error doubled for 2-4 frames). Snowboarder 320x240 JPEG 90, 300 frames: 8.38 -> 8.18 mm with 9 % of the frames given 12 iterations (the 4 frames after each such event 12.2 -> 10.9 mm; every frame 12 iterations: 8.50 from 8.62 at 1.7x the time); 12 mm: 8.23.
+    far_step_m: 0.009
     # number of image pyramid levels (1 = full resolution only).
     pyramid_levels: 1
     # pyramid level the refinement stops at (0: full resolution; 1: every frame is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples: the live tracker's ``coarse_level`` effort step, pipeline/live.py). The levels refined are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the residual are then in that level's pixels.

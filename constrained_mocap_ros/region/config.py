@@ -31,6 +31,13 @@ class TrackerConfig:
         epsilon: stop when the largest segment-origin displacement of an iteration, averaged
             over the last three iterations, is below this (m).
         min_iterations: iterations per level before the epsilon test applies.
+        far_step_m: a level whose first step moves a segment origin more than this (m) may run
+            ``iterations`` more (the epsilon test still ends it early); 0: never. The first step
+            is large where the constant-velocity prediction was far off: an abrupt start or stop
+            (the snowboarder's take-offs and landings, where the error doubled for 2-4 frames).
+            Snowboarder 320x240 JPEG 90, 300 frames: 8.38 -> 8.18 mm with 9 % of the frames
+            given 12 iterations (the 4 frames after each such event 12.2 -> 10.9 mm; every
+            frame 12 iterations: 8.50 from 8.62 at 1.7x the time); 12 mm: 8.23.
         pyramid_levels: number of image pyramid levels (1 = full resolution only).
         finest_level: pyramid level the refinement stops at (0: full resolution; 1: every frame
             is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples:
@@ -157,6 +164,7 @@ class TrackerConfig:
     iterations: int = 6
     epsilon: float = 1e-3
     min_iterations: int = 2
+    far_step_m: float = 0.009
     pyramid_levels: int = 1
     finest_level: int = 0
     density_bins: int = 16
@@ -215,6 +223,7 @@ class TrackerConfig:
             'iterations': self.iterations >= 1,
             'epsilon': self.epsilon > 0,
             'min_iterations': 1 <= self.min_iterations <= self.iterations,
+            'far_step_m': self.far_step_m >= 0,
             'pyramid_levels': 1 <= self.pyramid_levels <= 5,
             'finest_level': 0 <= self.finest_level <= 3,
             'density_bins': 2 <= self.density_bins <= 64,

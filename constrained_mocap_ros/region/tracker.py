@@ -10,7 +10,8 @@ the ROS tracker node run. Per frame set:
    compute contour forces against the colour densities, turn shifted points into Plücker lines and
    solve one step of all cameras' point-line rows plus the enabled soft constraints; iterate until
    the average pose change over the last (up to) three iterations is below ``epsilon`` (mean
-   displacement of the segment origins, m) or ``iterations`` is reached;
+   displacement of the segment origins, m) or ``iterations`` is reached (twice that where the
+   level's first step moved a segment more than ``far_step_m``: the prediction was far off);
 4. confidence = silhouette agreement (fraction of contour samples whose inner neighbour looks like
    the object and outer neighbour like the background) times a constraint-violation factor; below
    ``confidence_threshold`` the frame is *lost*: densities are not updated, the velocity is reset,
@@ -659,7 +660,10 @@ class Tracker:
         for lev in levels:
             changes: list[float] = []
             converged = False
-            for it in range(cfg.iterations):
+            budget = cfg.iterations
+            it = -1
+            while it + 1 < budget:
+                it += 1
                 # Re-render the silhouettes every `silhouette_every` iterations; in between, the
                 # same contour generators are re-projected at the new pose (their normals kept):
                 # contour generators move little within one frame's iterations.
@@ -687,6 +691,9 @@ class Tracker:
                 pose = new_pose
                 total_iters += 1
                 changes.append(change)
+                if it == 0 and cfg.far_step_m > 0 and change > cfg.far_step_m:
+                    # The prediction was far off (an abrupt start or stop): more iterations.
+                    budget = 2 * cfg.iterations
                 # Paper: stop when the average pose change over (up to) three iterations is
                 # below epsilon; we require the three (min_iterations) before testing.
                 if len(changes) >= cfg.min_iterations and np.mean(changes[-3:]) < cfg.epsilon:

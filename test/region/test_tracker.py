@@ -205,3 +205,29 @@ def test_tracking_one_level_coarser_halves_the_samples_and_stays_on_the_model(mo
     assert errors[0] < 15.0 and errors[1] < 15.0
     with pytest.raises(RegionError, match='finest_level'):
         TrackerConfig(finest_level=4)
+
+
+def _stops(i: int) -> Pose:
+    """Moving 22 mm a frame until frame 5, then standing still."""
+    k = min(i, 5)
+    return Pose(exp_se3(np.array([0, 0, 0, 0.02 * k, 0.01 * k, 0])), np.array([0.1, 0.2, 0.3]))
+
+
+def test_a_frame_whose_prediction_overshoots_gets_more_iterations(model, cameras):
+    # At an abrupt stop the constant-velocity prediction is a frame's motion (22 mm) past the body:
+    # the first step moves a segment more than far_step_m, and the frame may run `iterations`
+    # more, which ends it nearer the body than the fixed budget does.
+    rng = np.random.default_rng(3)
+    frames = [{c.name: render(model, c, _stops(i), rng) for c in cameras} for i in range(7)]
+    errors, iterations = {}, {}
+    for far in (TrackerConfig().far_step_m, 0.0):
+        tracker = Tracker(model, cameras, TrackerConfig(use_constraints=False, far_step_m=far, workers=0), _stops(0))
+        results = [tracker.process(f, i * 10_000_000) for i, f in enumerate(frames)]
+        errors[far] = _err_mm(model, results[6].pose, _stops(6))
+        iterations[far] = [r.iterations for r in results]
+    far = TrackerConfig().far_step_m
+    assert far > 0
+    assert iterations[far][6] > TrackerConfig().iterations >= max(iterations[0.0])
+    # While it moves steadily the prediction is near: no more iterations than the budget.
+    assert max(iterations[far][2:6]) <= TrackerConfig().iterations
+    assert errors[far] < 0.95 * errors[0.0]
