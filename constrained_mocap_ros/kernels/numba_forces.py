@@ -99,8 +99,10 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
                 above = s[best - 1] - level
                 below = s[best] - level
                 if above - below > 1e-9:
+                    # Up to a sample either way: with one side's evidence far the larger, the
+                    # zero split lands more than half a sample off the halfway crossing.
                     delta = 0.5 * (above + below) / (above - below)
-                    sh += min(max(delta, -0.5), 0.5) * step
+                    sh += min(max(delta, -1.0), 1.0) * step
             else:
                 sm, s0, sp = score[best - 1], score[best], score[best + 1]
                 den = sm - 2.0 * s0 + sp

@@ -9,13 +9,13 @@ maximises ``sum_{t_k < t} log(p1/p2) - sum_{t_k > t} log(p1/p2)`` (object inside
 outside). If the pixel at the contour looks like the object the best split lies outward, otherwise
 inward, so the direction is the paper's; the magnitude is where the evidence changes sign rather
 than a fixed step, which lets the forces cancel at the true contour.
-Within the pixel the boundary is placed where the two samples next to it cross halfway between the
-two sides' levels (``split_level`` 'mid'; each level the mean of that side's samples without that
-pair), not where they cross 0 ('zero', the parabola through the split scores): a lens blurs the
-object's and the background's colours into each other over the pixels at the edge, and when one
-side's colour is more distinct than the other's (a head against a pale fence, a boot on snow), the
-evidence is not symmetric about 0 and its zero crossing lies toward the less distinct side, so
-at the true contour the samples were pushed a third of a pixel out (or in).
+Near the split (up to a sample either way) the boundary is placed where the two samples next to it
+cross halfway between the two sides' levels (``split_level`` 'mid'; each level the mean of that
+side's samples without that pair), not where they cross 0 ('zero', the parabola through the split
+scores): a lens blurs the object's and the background's colours into each other over the pixels at
+the edge, and when one side's colour is more distinct than the other's (a head against a pale
+fence, a boot on snow), the evidence is not symmetric about 0 and its zero crossing lies toward the
+less distinct side, so at the true contour the samples were pushed a third of a pixel out (or in).
 Each shifted point ``q' = q + t n`` back-projects to a Plücker line ``(n, m)`` through the camera;
 ``(s, x, n, m, weight)`` is one point-line correspondence (paper eq. 5-7), emitted as the solver's
 :class:`~constrained_mocap_ros.solver.data.Correspondences` (:func:`contour_correspondences`).
@@ -161,7 +161,9 @@ def contour_forces(
         lo, hi = s[r, b - 1] - level, s[r, b] - level
         ok = lo - hi > 1e-9
         delta = np.where(ok, 0.5 * (lo + hi) / np.where(ok, lo - hi, 1.0), 0.0)
-        shift[inner] += np.clip(delta, -0.5, 0.5) * step
+        # Up to a sample either way: with one side's evidence far the larger, the zero split
+        # lands more than half a sample off the halfway crossing.
+        shift[inner] += np.clip(delta, -1.0, 1.0) * step
     elif inner.any():
         r, b = rows[inner], best[inner]
         sm, s0, sp = score[r, b - 1], score[r, b], score[r, b + 1]

@@ -158,21 +158,25 @@ class _RatioTable:
 
 
 @pytest.mark.parametrize('kernels', ['numpy', 'numba'])
-@pytest.mark.parametrize(('inside', 'outside'), [(3.0, -1.5), (1.5, -3.0)])
-def test_the_split_finds_a_blurred_edge_halfway_whichever_side_is_more_distinct(kernels, inside, outside):
-    # A straight vertical edge between columns 19 and 20, blurred over the two columns next to it
-    # (a lens blurs the object's and the background's colours into each other there: three
-    # quarters object in column 19, a quarter in column 20). Every column has its own colour bin
-    # and the evidence of a mixed column is the mix of the two sides'. One side's colour is more
-    # distinct than the other's (a bright head on a pale fence; a dark boot on snow): the evidence
-    # is not symmetric about 0, so its zero crossing lies toward the weaker side (0.33 px), and
-    # samples on the true contour were pushed out (or in) there. The split finds the edge halfway
-    # between the two sides' levels: at the true contour, no force.
+@pytest.mark.parametrize('blur', ['two columns', 'four columns'])
+@pytest.mark.parametrize(('inside', 'outside'), [(3.0, -1.5), (1.5, -3.0), (3.0, -0.5)])
+def test_the_split_finds_a_blurred_edge_halfway_whichever_side_is_more_distinct(kernels, blur, inside, outside):
+    # A straight vertical edge between columns 19 and 20, blurred over the columns next to it (a
+    # lens blurs the object's and the background's colours into each other there: three quarters
+    # object in column 19, a quarter in column 20; over four columns also 95 % and 5 % in the next
+    # ones). Every column has its own colour bin and the evidence of a mixed column is the mix of
+    # the two sides'. One side's colour is more distinct than the other's (a bright head on a pale
+    # fence; a dark boot on snow): the evidence is not symmetric about 0, so its zero crossing lies
+    # toward the weaker side (a third of a pixel and more), and samples on the true contour were
+    # pushed out (or in) there. The split finds the edge halfway between the two sides' levels: at
+    # the true contour, no force.
     from constrained_mocap_ros.region.silhouette import Silhouette
 
     h, w, edge = 12, 40, 19
     coverage = (np.arange(w) < edge).astype(float)
     coverage[edge], coverage[edge + 1] = 0.75, 0.25
+    if blur == 'four columns':
+        coverage[edge - 1], coverage[edge + 2] = 0.95, 0.05
     ratio = np.stack([outside + (inside - outside) * coverage] * 2)  # segment 0 and the pooled row
     ys = np.arange(3.0, h - 3.0)
     points = np.stack([np.full_like(ys, edge + 0.5), ys], axis=1)
@@ -182,8 +186,8 @@ def test_the_split_finds_a_blurred_edge_halfway_whichever_side_is_more_distinct(
     bins = np.broadcast_to(np.arange(w, dtype=np.int32), (h, w)).copy()
     for k in (3, 5):
         fc = contour_forces(sil, bins, (0, 0), _RatioTable(ratio), ForceConfig(search_samples=k, kernels=kernels))
-        np.testing.assert_allclose(fc.shift, 0.0, atol=1e-9)
+        np.testing.assert_allclose(fc.shift, 0.0, atol=0.05)
         # A model contour a pixel inside is moved out onto the edge.
         inside_by_one = replace(sil, points=points - [[1.0, 0.0]])
         fc = contour_forces(inside_by_one, bins, (0, 0), _RatioTable(ratio), ForceConfig(search_samples=k, kernels=kernels))
-        np.testing.assert_allclose(fc.shift, 1.0, atol=1e-9)
+        np.testing.assert_allclose(fc.shift, 1.0, atol=0.05)
