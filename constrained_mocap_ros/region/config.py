@@ -15,7 +15,7 @@ from constrained_mocap_ros.solver.config import SolverConfig
 from .camera_group import GroupSettings
 from .densities import DensityConfig
 from .errors import RegionError
-from .forces import ForceConfig
+from .forces import SPLIT_LEVELS, ForceConfig
 from constrained_mocap_ros.kernels import KERNELS
 from .limb_search import LimbSearchConfig
 
@@ -31,6 +31,13 @@ class TrackerConfig:
         epsilon: stop when the largest segment-origin displacement of an iteration, averaged
             over the last three iterations, is below this (m).
         min_iterations: iterations per level before the epsilon test applies.
+        far_step_m: a level whose first step moves a segment origin more than this (m) may run
+            ``iterations`` more (the epsilon test still ends it early); 0: never. The first step
+            is large where the constant-velocity prediction was far off: an abrupt start or stop
+            (the snowboarder's take-offs and landings, where the error doubled for 2-4 frames).
+            Snowboarder 320x240 JPEG 90, 300 frames: 8.38 -> 8.18 mm with 9 % of the frames
+            given 12 iterations (the 4 frames after each such event 12.2 -> 10.9 mm; every
+            frame 12 iterations: 8.50 from 8.62 at 1.7x the time); 12 mm: 8.23.
         pyramid_levels: number of image pyramid levels (1 = full resolution only).
         finest_level: pyramid level the refinement stops at (0: full resolution; 1: every frame
             is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples:
@@ -62,6 +69,14 @@ class TrackerConfig:
             image size: 3 at 320x240, where 5 px reach across a forearm (cyclist 320x240 JPEG,
             120 frames: 11.5 mm with 5, 9.6 mm with 3).
         sample_step_px: distance between normal samples (px, at each level).
+        split_level: where the force split puts the edge within the pixel: 'mid', where the two
+            samples next to it cross halfway between the object side's and the background side's
+            levels, or 'zero', where they cross 0 (region/forces.py). A lens blurs the two colours
+            into each other at the edge, and the more distinct side's evidence is the larger, so
+            its zero crossing lies toward the less distinct side. Snowboarder 320x240 JPEG 90 at
+            the true pose (30 frames): weighted mean shift +0.24 -> +0.20 px (head +0.68 -> +0.65,
+            forearms +0.60 / +0.47 -> +0.54 / +0.43, board +0.35 -> +0.27); tracked, 300 frames:
+            8.62 -> 8.38 mm.
         max_vertices_per_part: vertex cap per convex part for silhouettes.
         roi_margin_px: margin of the per-frame crop around the predicted silhouette (px at
             ``reference_focal_px``, full res).
@@ -149,6 +164,7 @@ class TrackerConfig:
     iterations: int = 6
     epsilon: float = 1e-3
     min_iterations: int = 2
+    far_step_m: float = 0.009
     pyramid_levels: int = 1
     finest_level: int = 0
     density_bins: int = 16
@@ -161,6 +177,7 @@ class TrackerConfig:
     silhouette_every: int = 3
     search_samples: int = 5
     sample_step_px: float = 1.0
+    split_level: str = 'mid'
     max_vertices_per_part: int = 128
     roi_margin_px: int = 32
     reference_focal_px: float = 460.0
@@ -206,6 +223,7 @@ class TrackerConfig:
             'iterations': self.iterations >= 1,
             'epsilon': self.epsilon > 0,
             'min_iterations': 1 <= self.min_iterations <= self.iterations,
+            'far_step_m': self.far_step_m >= 0,
             'pyramid_levels': 1 <= self.pyramid_levels <= 5,
             'finest_level': 0 <= self.finest_level <= 3,
             'density_bins': 2 <= self.density_bins <= 64,
@@ -218,6 +236,7 @@ class TrackerConfig:
             'silhouette_every': self.silhouette_every >= 1,
             'search_samples': self.search_samples >= 1,
             'sample_step_px': self.sample_step_px > 0,
+            'split_level': self.split_level in SPLIT_LEVELS,
             'max_vertices_per_part': self.max_vertices_per_part >= 4,
             'roi_margin_px': self.roi_margin_px >= 0,
             'reference_focal_px': self.reference_focal_px >= 0,
