@@ -11,7 +11,8 @@ from numba import types as nt
 
 from .numba_types import _JIT, _F1, _F2, _F3, _I1
 
-__all__ = ['point_line_residuals', 'point_line_jacobian', 'segment_normal_equations', 'row_norms', 'line_row_checks']
+__all__ = ['point_line_residuals', 'point_line_jacobian', 'segment_normal_equations', 'row_norms', 'line_row_checks',
+           'data_normal_equations', 'data_distances']
 
 
 @numba.njit((_F3, _I1, _F2, _F2, _F2), **_JIT)
@@ -67,38 +68,23 @@ def point_line_jacobian(world, lines_n):  # pragma: no cover - compiled
     return out
 
 
-@numba.njit((_F3, _F2, _F1, _I1, _F3), **_JIT)
-def segment_normal_equations(jacobian, residual, weights, segments, twist_map):  # pragma: no cover - compiled
-    """``H = sum_s T_s^T (sum_i w_i L_i^T L_i) T_s`` and ``g = sum_s T_s^T (sum_i w_i L_i^T b_i)`` of
-    one factored row block: the factored branch of ``solver.Problem.normal_equations`` (numpy).
+@numba.njit(**_JIT)
+def _accumulate_rows(h6, g6, rows, res, w, r):  # pragma: no cover - compiled
+    """``h6 += w L^T L`` (upper triangle) and ``g6 += w L^T b`` of one item's ``r`` rows ``L`` (r, 6)."""
+    for a in range(r):
+        wb = w * res[a]
+        for c in range(6):
+            lc = rows[a, c]
+            g6[c] += lc * wb
+            wl = w * lc
+            for d in range(c, 6):
+                h6[c, d] += wl * rows[a, d]
 
-    Args:
-        jacobian: shape (K, R, 6), rows ``L_i`` per correspondence in segment-twist coordinates.
-        residual: shape (K, R), residuals ``b_i``.
-        weights: shape (K,), row weights ``w_i``.
-        segments: shape (K,), segment of each correspondence.
-        twist_map: shape (S, 6, D), ``T_s`` (segment twist from the D parameters).
 
-    Returns:
-        ``(H (D, D), g (D,))``.
-    """
+@numba.njit(**_JIT)
+def _map_segments(h6, g6, used, twist_map):  # pragma: no cover - compiled
+    """``H = sum_s T_s^T H_s T_s``, ``g = sum_s T_s^T g_s`` over the used segments (``h6``: upper triangles)."""
     n_seg, _, dof = twist_map.shape
-    k, r, _ = jacobian.shape
-    h6 = np.zeros((n_seg, 6, 6))
-    g6 = np.zeros((n_seg, 6))
-    used = np.zeros(n_seg, np.bool_)
-    for i in range(k):
-        s = segments[i]
-        used[s] = True
-        w = weights[i]
-        for a in range(r):
-            wb = w * residual[i, a]
-            for c in range(6):
-                lc = jacobian[i, a, c]
-                g6[s, c] += lc * wb
-                wl = w * lc
-                for d in range(c, 6):
-                    h6[s, c, d] += wl * jacobian[i, a, d]
     hess = np.zeros((dof, dof))
     grad = np.zeros(dof)
     tmp = np.empty((6, dof))
@@ -134,6 +120,174 @@ def segment_normal_equations(jacobian, residual, weights, segments, twist_map): 
                     acc += twist_map[s, c, j] * tmp[c, l]
                 hess[j, l] += acc
     return hess, grad
+
+
+@numba.njit(**_JIT)
+def _robust_weight(d, loss, scale):  # pragma: no cover - compiled
+    """``solver.robust.robust_weights`` of one distance (the same formulas)."""
+    if loss == 1:
+        return min(1.0, scale / max(d, 1e-300))
+    if loss == 2:
+        q = d / scale
+        return 1.0 / (1.0 + q * q)
+    return 1.0
+
+
+@numba.njit(**_JIT)
+def _moved(seg2world, s, px, py, pz):  # pragma: no cover - compiled
+    """``R_s x + t_s``, summed as :func:`point_line_residuals` does."""
+    x = seg2world[s, 0, 0] * px + seg2world[s, 0, 1] * py + seg2world[s, 0, 2] * pz + seg2world[s, 0, 3]
+    y = seg2world[s, 1, 0] * px + seg2world[s, 1, 1] * py + seg2world[s, 1, 2] * pz + seg2world[s, 1, 3]
+    z = seg2world[s, 2, 0] * px + seg2world[s, 2, 1] * py + seg2world[s, 2, 2] * pz + seg2world[s, 2, 3]
+    return x, y, z
+
+
+@numba.njit((_F3, _F2, _F1, _I1, _F3), **_JIT)
+def segment_normal_equations(jacobian, residual, weights, segments, twist_map):  # pragma: no cover - compiled
+    """``H = sum_s T_s^T (sum_i w_i L_i^T L_i) T_s`` and ``g = sum_s T_s^T (sum_i w_i L_i^T b_i)`` of
+    one factored row block: the factored branch of ``solver.Problem.normal_equations`` (numpy).
+
+    Args:
+        jacobian: shape (K, R, 6), rows ``L_i`` per correspondence in segment-twist coordinates.
+        residual: shape (K, R), residuals ``b_i``.
+        weights: shape (K,), row weights ``w_i``.
+        segments: shape (K,), segment of each correspondence.
+        twist_map: shape (S, 6, D), ``T_s`` (segment twist from the D parameters).
+
+    Returns:
+        ``(H (D, D), g (D,))``.
+    """
+    n_seg = twist_map.shape[0]
+    k, r, _ = jacobian.shape
+    h6 = np.zeros((n_seg, 6, 6))
+    g6 = np.zeros((n_seg, 6))
+    used = np.zeros(n_seg, np.bool_)
+    for i in range(k):
+        s = segments[i]
+        used[s] = True
+        _accumulate_rows(h6[s], g6[s], jacobian[i], residual[i], weights[i], r)
+    return _map_segments(h6, g6, used, twist_map)
+
+
+@numba.njit(**_JIT)
+def _moved_as_einsum(seg2world, s, px, py, pz):  # pragma: no cover - compiled
+    """``R_s x + t_s`` summed as ``KinematicTree.transform_points`` (numpy's einsum over a 3-long
+    axis adds the first and last products first, here; any order agrees to round-off)."""
+    x = (seg2world[s, 0, 0] * px + seg2world[s, 0, 2] * pz) + seg2world[s, 0, 1] * py + seg2world[s, 0, 3]
+    y = (seg2world[s, 1, 0] * px + seg2world[s, 1, 2] * pz) + seg2world[s, 1, 1] * py + seg2world[s, 1, 3]
+    z = (seg2world[s, 2, 0] * px + seg2world[s, 2, 2] * pz) + seg2world[s, 2, 1] * py + seg2world[s, 2, 3]
+    return x, y, z
+
+
+@numba.njit((_F3, _F3, _I1, _F2, _F2, _F2, _F1, _I1, _F2, _F2, _F1, nt.int64, nt.float64, nt.float64), **_JIT)
+def data_normal_equations(seg2world, twist_map, l_segments, l_points, lines_n, lines_m, l_weights,
+                          t_segments, t_points, t_targets, t_weights, loss, scale, data_scale):  # pragma: no cover - compiled
+    """The normal equations of the solver's data rows, point-line and point-target, in one call:
+    what ``solver.Problem.row_blocks`` and ``normal_equations`` do for these two blocks (residuals,
+    their norms, robust IRLS weights times ``data_scale``, the factored rows, the per-segment
+    accumulation), the same operations in the same order, so the same numbers.
+
+    Args:
+        seg2world: shape (S, 4, 4), segment motions at the pose.
+        twist_map: shape (S, 6, D), ``solver.rows.segment_twist_map`` at the pose.
+        l_segments, l_points, lines_n, lines_m, l_weights: the point-line rows (unit ``n``).
+        t_segments, t_points, t_targets, t_weights: the point-target rows.
+        loss: robust loss code (``solver.robust.LOSS_CODES``: 0 none, 1 huber, 2 cauchy); scale: its scale (m); data_scale: the data normalisation.
+
+    Returns:
+        ``(dist (K + T,), H (D, D), g (D,))``: the distances (point-line first), and
+        ``H_lines + H_targets``, ``g_lines + g_targets``.
+    """
+    n_seg, _, dof = twist_map.shape
+    k = l_points.shape[0]
+    nt_ = t_points.shape[0]
+    dist = np.empty(k + nt_)
+    h6 = np.zeros((n_seg, 6, 6))
+    g6 = np.zeros((n_seg, 6))
+    used = np.zeros(n_seg, np.bool_)
+    rows = np.empty((3, 6))
+    res = np.empty(3)
+    for i in range(k):
+        s = l_segments[i]
+        x, y, z = _moved(seg2world, s, l_points[i, 0], l_points[i, 1], l_points[i, 2])
+        n0, n1, n2 = lines_n[i, 0], lines_n[i, 1], lines_n[i, 2]
+        res[0] = y * n2 - z * n1 - lines_m[i, 0]
+        res[1] = z * n0 - x * n2 - lines_m[i, 1]
+        res[2] = x * n1 - y * n0 - lines_m[i, 2]
+        d = np.sqrt(res[0] * res[0] + res[1] * res[1] + res[2] * res[2])
+        dist[i] = d
+        # [n]x G(X), G = [-[X]x, I] (point_line_jacobian's products).
+        rows[0, 0] = n1 * y - n2 * (-z)
+        rows[0, 1] = n1 * (-x) - n2 * 0.0
+        rows[0, 2] = n1 * 0.0 - n2 * x
+        rows[0, 3] = n1 * 0.0 - n2 * 0.0
+        rows[0, 4] = n1 * 0.0 - n2 * 1.0
+        rows[0, 5] = n1 * 1.0 - n2 * 0.0
+        rows[1, 0] = n2 * 0.0 - n0 * y
+        rows[1, 1] = n2 * z - n0 * (-x)
+        rows[1, 2] = n2 * (-y) - n0 * 0.0
+        rows[1, 3] = n2 * 1.0 - n0 * 0.0
+        rows[1, 4] = n2 * 0.0 - n0 * 0.0
+        rows[1, 5] = n2 * 0.0 - n0 * 1.0
+        rows[2, 0] = n0 * (-z) - n1 * 0.0
+        rows[2, 1] = n0 * 0.0 - n1 * z
+        rows[2, 2] = n0 * x - n1 * (-y)
+        rows[2, 3] = n0 * 0.0 - n1 * 1.0
+        rows[2, 4] = n0 * 1.0 - n1 * 0.0
+        rows[2, 5] = n0 * 0.0 - n1 * 0.0
+        used[s] = True
+        _accumulate_rows(h6[s], g6[s], rows, res, l_weights[i] * (_robust_weight(d, loss, scale) * data_scale), 3)
+    hess, grad = _map_segments(h6, g6, used, twist_map)
+    if nt_ == 0:
+        return dist, hess, grad
+    h6[...] = 0.0
+    g6[...] = 0.0
+    used[...] = False
+    for i in range(nt_):
+        s = t_segments[i]
+        x, y, z = _moved_as_einsum(seg2world, s, t_points[i, 0], t_points[i, 1], t_points[i, 2])
+        res[0] = t_targets[i, 0] - x
+        res[1] = t_targets[i, 1] - y
+        res[2] = t_targets[i, 2] - z
+        d = np.sqrt(res[0] * res[0] + res[1] * res[1] + res[2] * res[2])
+        dist[k + i] = d
+        # G(X) = [-[X]x, I] (solver.rows.point_twist_jacobian).
+        rows[...] = 0.0
+        rows[0, 1], rows[0, 2] = z, -y
+        rows[1, 0], rows[1, 2] = -z, x
+        rows[2, 0], rows[2, 1] = y, -x
+        rows[0, 3] = rows[1, 4] = rows[2, 5] = 1.0
+        used[s] = True
+        _accumulate_rows(h6[s], g6[s], rows, res, t_weights[i] * (_robust_weight(d, loss, scale) * data_scale), 3)
+    h_t, g_t = _map_segments(h6, g6, used, twist_map)
+    for j in range(dof):
+        grad[j] += g_t[j]
+        for l in range(dof):
+            hess[j, l] += h_t[j, l]
+    return dist, hess, grad
+
+
+@numba.njit((_F3, _I1, _F2, _F2, _F2, _I1, _F2, _F2), **_JIT)
+def data_distances(seg2world, l_segments, l_points, lines_n, lines_m, t_segments, t_points, t_targets):  # pragma: no cover - compiled
+    """The distances of :func:`data_normal_equations` alone (``solver.Problem.data_distances``):
+    point-line distances, then point-target distances (m)."""
+    k = l_points.shape[0]
+    nt_ = t_points.shape[0]
+    dist = np.empty(k + nt_)
+    for i in range(k):
+        x, y, z = _moved(seg2world, l_segments[i], l_points[i, 0], l_points[i, 1], l_points[i, 2])
+        n0, n1, n2 = lines_n[i, 0], lines_n[i, 1], lines_n[i, 2]
+        r0 = y * n2 - z * n1 - lines_m[i, 0]
+        r1 = z * n0 - x * n2 - lines_m[i, 1]
+        r2 = x * n1 - y * n0 - lines_m[i, 2]
+        dist[i] = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    for i in range(nt_):
+        x, y, z = _moved_as_einsum(seg2world, t_segments[i], t_points[i, 0], t_points[i, 1], t_points[i, 2])
+        r0 = t_targets[i, 0] - x
+        r1 = t_targets[i, 1] - y
+        r2 = t_targets[i, 2] - z
+        dist[k + i] = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    return dist
 
 
 @numba.njit((_F2,), **_JIT)

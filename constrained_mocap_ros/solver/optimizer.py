@@ -34,7 +34,7 @@ from constrained_mocap_ros.kinematics import KinematicTree, Pose
 from .config import SolverConfig
 from .data import Correspondences, PointTargets, clean_correspondences, clean_targets
 from .errors import SolverError
-from .robust import robust_cost, robust_weights
+from .robust import LOSS_CODES, robust_cost, robust_weights
 from .rows import (
     ConstraintArrays,
     RowBlock,
@@ -195,6 +195,7 @@ class Problem:
             self.targets = self.targets.subset(np.argsort(self.targets.segments, kind='stable'))
             self.n_dropped += dropped
         self.cons = cons
+        self._kernel_args: tuple[tuple, tuple] | None = None
         n_lines = len(self.corr) if self.corr is not None else 0
         n_targets = len(self.targets) if self.targets is not None else 0
         self.n_data = n_lines + n_targets
@@ -273,7 +274,11 @@ class Problem:
 
     def cost(self, pose: Pose) -> tuple[float, float]:
         """Total cost and RMS data distance (m) at ``pose``."""
-        _, dist = self.data_distances(pose)
+        if self._fused_data():
+            lines, targets = self._data_kernel_args()
+            dist = numba_kernels().data_distances(self.tree.segment_transforms(pose), *lines[:4], *targets[:3])
+        else:
+            _, dist = self.data_distances(pose)
         rms = float(np.sqrt(np.mean(dist**2))) if dist.size else float('nan')
         return self.data_cost(dist) + self.keypoint_cost(pose) + self.constraint_cost(pose), rms
 
@@ -328,17 +333,102 @@ class Problem:
         cost += self.constraint_cost(pose) if soft_constraints else self.limit_cost(pose)
         return blocks, cost, rms
 
-    def normal_equations(self, blocks: Sequence[RowBlock]) -> tuple[FloatArray, FloatArray]:
+    def _fused_data(self) -> bool:
+        """Whether :meth:`normal_system` and :meth:`cost` take the data rows through the compiled
+        data kernels (compiled kernels and at least one point-line or point-target row)."""
+        return compiled(self.config.kernels) and (self.corr is not None or self.targets is not None)
+
+    def _data_kernel_args(self) -> tuple[tuple, tuple]:
+        """The point-line and point-target arrays as the data kernels take them (made once)."""
+        if self._kernel_args is None:
+            c, t = self.corr, self.targets
+            if c is None:
+                lines = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+            else:
+                lines = tuple(np.ascontiguousarray(a, dt) for a, dt in (
+                    (c.segments, np.int64), (c.points, np.float64), (c.lines_n, np.float64), (c.lines_m, np.float64),
+                    (c.weights, np.float64)))
+            if t is None:
+                targets = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+            else:
+                targets = tuple(np.ascontiguousarray(a, dt) for a, dt in (
+                    (t.segments, np.int64), (t.points, np.float64), (t.targets, np.float64), (t.weights, np.float64)))
+            self._kernel_args = (lines, targets)
+        return self._kernel_args
+
+    def normal_system(self, pose: Pose, *, soft_constraints: bool = True) -> tuple[FloatArray, FloatArray, float, float]:
+        """``H``, ``g`` (:meth:`normal_equations` of :meth:`row_blocks`), the cost and the RMS data
+        distance (m) at ``pose``.
+
+        With compiled kernels the point-line and point-target blocks go through one call of
+        :func:`constrained_mocap_ros.kernels.numba_impl.data_normal_equations` (residuals, robust
+        weights, rows and their per-segment sums; no row arrays), and the relative constraint
+        rows' residuals give their cost: the same operations in the same order as the blocks, so
+        the same numbers (test/solver/test_kernels.py).
+        """
+        if not self._fused_data():
+            blocks, cost, rms = self.row_blocks(pose, soft_constraints=soft_constraints)
+            hess, grad = self.normal_equations(blocks)
+            return hess, grad, cost, rms
+        cfg = self.config
+        tmap = segment_twist_map(self.tree, pose)
+        lines, targets = self._data_kernel_args()
+        dist, hess, grad = numba_kernels().data_normal_equations(
+            self.tree.segment_transforms(pose), tmap, *lines, *targets, LOSS_CODES[cfg.robust_loss],
+            float(cfg.robust_scale), float(self.data_scale))
+        cost = self.data_cost(dist)
+        rms = float(np.sqrt(np.mean(dist**2))) if dist.size else float('nan')
+        blocks: list[RowBlock] = []
+        if self.keypoints is not None:
+            kp = self.keypoints
+            world, res = point_line_residuals(self.tree, pose, kp)
+            blk = point_line_rows(self.tree, pose, kp, world_points=world, twist_map=tmap, residual=res)
+            kp_dist = np.linalg.norm(res, axis=1)
+            robust_kp = robust_weights(kp_dist, cfg.keypoint_robust_loss, cfg.keypoint_robust_scale)
+            blocks.append(blk._replace(name='keypoints', weights=blk.weights * robust_kp * self.keypoint_scale))
+            cost += self._keypoint_cost(kp_dist)
+        cons_residual = None
+        if soft_constraints and len(self.cons):
+            if cfg.constraint_rows == 'paper':
+                blocks.append(constraint_rows(self.tree, pose, self.cons))
+            else:
+                blk = relative_constraint_rows(self.tree, pose, self.cons)
+                blocks.append(blk)
+                cons_residual = blk.residual  # -(P_a - P_b): the same squares
+        if cfg.joint_limits == 'soft':
+            limits = joint_limit_rows(self.tree, pose, cfg.joint_limit_weight)
+            if limits is not None:
+                blocks.append(limits)
+        if not soft_constraints:
+            cost += self.limit_cost(pose)
+        elif cons_residual is not None:
+            c = self.limit_cost(pose)
+            c += float(np.dot(self.cons.weights, np.einsum('ij,ij->i', cons_residual, cons_residual)))
+            cost += c
+        else:
+            cost += self.constraint_cost(pose)
+        hess, grad = self.normal_equations(blocks, start=(hess, grad))
+        return hess, grad, cost, rms
+
+    def normal_equations(self, blocks: Sequence[RowBlock],
+                         start: tuple[FloatArray, FloatArray] | None = None) -> tuple[FloatArray, FloatArray]:
         """``H = A^T W A`` (D, D) and ``g = A^T W b`` (D,) of the stacked blocks.
 
         Factored blocks (rows through segment twists) are accumulated per segment as 6 x 6
         matrices and mapped once: ``H += T_s^T (sum_i w_i L_i^T L_i) T_s`` — O(k) work instead of
         O(k D^2), the same numbers. With compiled kernels (``config.kernels``) the factored blocks
         are accumulated by :func:`constrained_mocap_ros.kernels.numba_impl.segment_normal_equations`.
+
+        Args:
+            blocks: the row blocks.
+            start: ``(H, g)`` of blocks already summed, added to in place (default zeros).
         """
         dof = self.tree.n_dof
-        hess = np.zeros((dof, dof))
-        grad = np.zeros(dof)
+        if start is None:
+            hess = np.zeros((dof, dof))
+            grad = np.zeros(dof)
+        else:
+            hess, grad = start
         use_kernel = compiled(self.config.kernels)
         for blk in blocks:
             k, r, cols = blk.jacobian.shape
@@ -447,8 +537,7 @@ def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
     """One accepted (or given-up) damped Gauss-Newton step on ``problem``."""
     cfg = problem.config
     dof = problem.tree.n_dof
-    blocks, cost, rms = problem.row_blocks(pose)
-    hess, grad = problem.normal_equations(blocks)
+    hess, grad, cost, rms = problem.normal_system(pose)
     diag = np.diag(hess).copy()
     common = dict(cost=cost, data_residual_rms=rms, n_data=problem.n_data, n_dropped=problem.n_dropped)
     zero = np.zeros(dof)

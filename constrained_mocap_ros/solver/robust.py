@@ -10,9 +10,12 @@ import numpy.typing as npt
 
 from .errors import SolverError
 
-__all__ = ['robust_cost', 'robust_weights']
+__all__ = ['LOSS_CODES', 'robust_cost', 'robust_weights']
 
 FloatArray = npt.NDArray[np.float64]
+
+#: The losses by the code the compiled data kernels take (``kernels.numba_solver.data_normal_equations``).
+LOSS_CODES = {'none': 0, 'huber': 1, 'cauchy': 2}
 
 
 def robust_weights(distance: FloatArray, loss: str, scale: float) -> FloatArray:
