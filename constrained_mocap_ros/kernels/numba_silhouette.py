@@ -13,7 +13,7 @@ from .numba_densities import ratio_entry
 from .numba_types import _JIT, _F1, _F2, _F3, _I1, _fma
 
 __all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_points', 'region_log_ratio_sum',
-           'posed_vertices']
+           'posed_vertices', 'camera_view_box']
 
 
 @numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64), **_JIT)
@@ -59,6 +59,69 @@ def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma
         pixels[i, 0] = fx * x + cx
         pixels[i, 1] = fy * y + cy
     return pixels, depth
+
+
+@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, _I1, _I1, nt.float64, nt.int64,
+             nt.int64), **_JIT)
+def camera_view_box(points, world2camera, fx, fy, cx, cy, dist, model, offsets, part_segment, near, width,
+                    height):  # pragma: no cover - compiled
+    """What a frame's crop needs of one camera, in one pass over the posed vertices: whether the
+    camera is inside (or within ``near`` of) a body part's bounding box in the camera frame
+    (``region.camera_group._inside_reason``), and the pixel box of the parts wholly in front
+    (``region.silhouette.projected_bbox``: the pixels of :func:`project_points`, so the same box).
+
+    Args:
+        points: shape (V, 3), the posed vertices (m).
+        world2camera, fx, fy, cx, cy, dist, model: as :func:`project_points`.
+        offsets: shape (P + 1,), each part's first vertex; part_segment: shape (P,), -1 occluders.
+        near: ``NEAR_PLANE_M`` (m); width, height: the image size (px).
+
+    Returns:
+        ``(inside, nearest, status, x0, y0, w, h)``: ``inside`` the camera test, ``nearest`` the
+        smallest distance of a body vertex to the camera (m; for the message); ``status`` 1 with
+        the box, 0 when no body part is wholly in front or the box is empty.
+    """
+    n_parts = offsets.shape[0] - 1
+    pixels, depth = project_points(points, world2camera, fx, fy, cx, cy, dist, model)
+    inside = False
+    nearest = np.inf
+    minx, miny, maxx, maxy = np.inf, np.inf, -np.inf, -np.inf
+    any_front = False
+    for p in range(n_parts):
+        lo, hi = offsets[p], offsets[p + 1]
+        body = part_segment[p] >= 0
+        mn0, mn1, mn2 = np.inf, np.inf, np.inf
+        mx0, mx1, mx2 = -np.inf, -np.inf, -np.inf
+        front = True
+        for i in range(lo, hi):
+            px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+            xc = world2camera[0, 0] * px + world2camera[0, 1] * py + world2camera[0, 2] * pz + world2camera[0, 3]
+            yc = world2camera[1, 0] * px + world2camera[1, 1] * py + world2camera[1, 2] * pz + world2camera[1, 3]
+            zc = depth[i]
+            mn0, mx0 = min(mn0, xc), max(mx0, xc)
+            mn1, mx1 = min(mn1, yc), max(mx1, yc)
+            mn2, mx2 = min(mn2, zc), max(mx2, zc)
+            if body:
+                nearest = min(nearest, np.sqrt(xc * xc + yc * yc + zc * zc))
+            if not zc > near:
+                front = False
+        if body and hi > lo and (mn0 - near <= 0.0 and mx0 + near >= 0.0 and mn1 - near <= 0.0 and mx1 + near >= 0.0
+                                 and mn2 - near <= 0.0 and mx2 + near >= 0.0):
+            inside = True
+        if body and front and hi > lo:
+            any_front = True
+            for i in range(lo, hi):
+                minx, maxx = min(minx, pixels[i, 0]), max(maxx, pixels[i, 0])
+                miny, maxy = min(miny, pixels[i, 1]), max(maxy, pixels[i, 1])
+    if not any_front:
+        return inside, nearest, 0, 0, 0, 0, 0
+    x0 = max(np.int64(np.floor(minx)), 0)
+    y0 = max(np.int64(np.floor(miny)), 0)
+    x1 = min(np.int64(np.ceil(maxx)) + 1, width)
+    y1 = min(np.int64(np.ceil(maxy)) + 1, height)
+    if x1 <= x0 or y1 <= y0:
+        return inside, nearest, 0, 0, 0, 0, 0
+    return inside, nearest, 1, x0, y0, x1 - x0, y1 - y0
 
 
 @numba.njit((_F1, _F1, nt.int64, nt.int64, _I1), **_JIT)

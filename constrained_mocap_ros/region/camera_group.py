@@ -28,7 +28,8 @@ from constrained_mocap_ros.solver.data import Correspondences
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .forces import ContourForces, ForceConfig, contour_rows
 from .pixel_scale import camera_pixel_scale, scaled_density_config, scaled_search_samples, scaled_spacing_px
-from .silhouette import NEAR_PLANE_M, PartTable, Silhouette, project_vertices, projected_bbox, render_silhouette
+from .silhouette import (NEAR_PLANE_M, PartTable, Silhouette, _projection_args, project_vertices, projected_bbox,
+                         render_silhouette)
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
 
@@ -238,11 +239,10 @@ class CameraGroup:
         for cam in self.cameras:
             if cam.name not in images:
                 continue
-            inside = _inside_reason(cam, self.table, wv)
+            inside, bbox = self._view_box(cam, wv)
             if inside:
                 reasons.append(inside)
                 continue
-            bbox = projected_bbox(cam, self.table, wv, cfg.kernels)
             if bbox is None:
                 reasons.append(_not_in_view_reason(cam, wv))
                 continue
@@ -270,6 +270,23 @@ class CameraGroup:
                                                        kernels=cfg.kernels),
                             self.table.part_segment, dv.scale, kernels=cfg.kernels)
         return list(self._views), reasons
+
+    def _view_box(self, cam: Camera, wv: FloatArray) -> tuple[str, tuple[int, int, int, int] | None]:
+        """``(_inside_reason, projected_bbox)`` of ``cam`` for the posed vertices ``wv``; compiled
+        (and a distortion model the kernels know): one call of
+        :func:`constrained_mocap_ros.kernels.numba_impl.camera_view_box` (the same box; the inside test on
+        the kernel's camera-frame coordinates, which agree with numpy's to round-off)."""
+        args = _projection_args(cam) if compiled(self.settings.kernels) else None
+        if args is None:
+            inside = _inside_reason(cam, self.table, wv)
+            return inside, (None if inside else projected_bbox(cam, self.table, wv, self.settings.kernels))
+        inside, nearest, status, x0, y0, w, h = numba_kernels().camera_view_box(
+            np.ascontiguousarray(wv, np.float64), *args, self.table.offsets_i64, self.table.part_segment_i64,
+            NEAR_PLANE_M, int(cam.width), int(cam.height))
+        if inside:
+            return (f'{cam.name}: camera inside or within {NEAR_PLANE_M} m of the model (nearest vertex '
+                    f'{nearest:.3f} m away); not used'), None
+        return '', ((int(x0), int(y0), int(w), int(h)) if status else None)
 
     def forces(self, level: int, seg2world: FloatArray, render: bool, force_cfg: ForceConfig) -> list[CameraForces]:
         """Contour forces of every ready camera at pyramid ``level`` for the pose ``seg2world``.

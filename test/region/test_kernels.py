@@ -303,6 +303,42 @@ def test_projection_agrees_with_numpy_for_each_distortion_model(cameras):
         np.testing.assert_allclose(pix, ref.pixels, rtol=1e-12, atol=PX_TOL)
 
 
+def test_camera_view_box_is_the_inside_test_and_the_projected_box(model, cameras):
+    # The frame's crop: the box of the parts in front and the camera-inside test, one compiled pass
+    # (camera_group._view_box) against their numpy forms, over poses that put the model in view,
+    # partly and wholly behind the camera, around the camera and off the image; with an occluder.
+    from constrained_mocap_ros.kernels import numba_kernels
+    from constrained_mocap_ros.region.camera_group import _inside_reason
+    from constrained_mocap_ros.region.silhouette import NEAR_PLANE_M, projected_bbox
+
+    table = build_part_table(model)
+    body = table.part_segment >= 0
+    occluded = type(table)(**{**vars(table), 'part_segment': np.where(np.arange(table.n_parts) == 0, -1, table.part_segment),
+                              'vertex_segment': np.where(table.vertex_part == 0, -1, table.vertex_segment)})
+    rng = np.random.default_rng(41)
+    seen = {'box': 0, 'none': 0, 'inside': 0}
+    for cam in (cameras[0], _distorted(cameras[1])):
+        centre = cam.camera2world[:3, 3]
+        for k, pose in enumerate(_poses(model, 24, 9)):
+            wv = table.posed_vertices(model.tree.segment_transforms(pose), 'numpy')
+            if k % 4 == 1:  # around the camera: the model moved onto it
+                wv = wv - wv[body[table.vertex_part]].mean(axis=0) + centre + rng.normal(0, 0.02, 3)
+            elif k % 4 == 2:  # behind it or far to the side
+                wv = wv + (centre - wv.mean(axis=0)) * rng.uniform(1.5, 3.0) + rng.normal(0, 1.0, 3)
+            for tab in (table, occluded):
+                inside, nearest, status, x0, y0, w, h = numba_kernels().camera_view_box(
+                    np.ascontiguousarray(wv), *_projection_args(cam), tab.offsets_i64, tab.part_segment_i64,
+                    NEAR_PLANE_M, cam.width, cam.height)
+                assert bool(inside) == bool(_inside_reason(cam, tab, wv))
+                want = projected_bbox(cam, tab, wv, 'numpy')
+                assert (tuple(int(v) for v in (x0, y0, w, h)) if status else None) == want
+                seen['inside' if inside else ('box' if want else 'none')] += 1
+                if inside:
+                    local = wv[tab.vertex_segment >= 0] @ cam.world2camera[:3, :3].T + cam.world2camera[:3, 3]
+                    assert nearest == pytest.approx(np.linalg.norm(local, axis=1).min(), abs=1e-12)
+    assert min(seen.values()) > 0, seen
+
+
 def test_region_energy_sum_agrees_with_numpy(model, cameras):
     from constrained_mocap_ros.kernels import numba_kernels
 
