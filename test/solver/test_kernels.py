@@ -37,6 +37,41 @@ def test_normal_equations_agree_with_numpy(models, name):
 
 
 @pytest.mark.parametrize('name', SHIPPED)
+def test_fused_data_normal_equations_are_the_row_blocks(models, name):
+    # Problem.normal_system with compiled kernels sums the point-line and point-target rows in one
+    # kernel (data_normal_equations) and takes the constraint cost from the relative rows'
+    # residuals; the row blocks and normal_equations are the reference: the same operations in the
+    # same order (bit-equal on this machine; asserted to 1e-13 relative, as numpy's einsum order of
+    # the target transform is numpy's choice). Every loss, keypoint rows, soft joint limits, both
+    # constraint row kinds, and a cost evaluation at the same pose.
+    from constrained_mocap_ros.solver import PointTargets
+    from constrained_mocap_ros.solver.problems import surface_samples
+
+    model = models[name]
+    rng = np.random.default_rng(24)
+    truth = consistent_pose(model, rng)
+    corr, _ = observe(model, truth, rng, 300, pixel_noise=0.5)
+    kp, _ = observe(model, truth, rng, 20, pixel_noise=3.0)
+    seg, pts = surface_samples(model, rng, 40)
+    targets = PointTargets(seg, pts, model.tree.transform_points(truth, seg, pts) + rng.normal(0, 0.01, (40, 3)),
+                           rng.uniform(0.1, 2.0, 40))
+    start = perturbed(model, truth, rng, joint_sigma=0.3)  # some joints past their limits
+    cases = [dict(robust_loss=loss) for loss in ('huber', 'cauchy', 'none')]
+    cases += [dict(constraint_rows='paper', joint_limits='soft', keypoint_weight=0.5), dict(use_constraints=False)]
+    for extra in cases:
+        for data in (dict(correspondences=corr, targets=targets), dict(targets=targets), dict(correspondences=corr, keypoints=kp)):
+            problem = PoseSolver(model, config=SolverConfig(kernels='numba', **extra)).problem(**data)
+            blocks, cost, rms = problem.row_blocks(start)
+            hess, grad = problem.normal_equations(blocks)
+            h, g, c, r = problem.normal_system(start)
+            assert problem._fused_data()
+            np.testing.assert_allclose(h, hess, rtol=0, atol=1e-13 * np.abs(hess).max())
+            np.testing.assert_allclose(g, grad, rtol=0, atol=1e-13 * np.abs(grad).max())
+            assert c == pytest.approx(cost, rel=1e-13) and r == pytest.approx(rms, rel=1e-13)
+            assert problem.cost(start)[0] == pytest.approx(cost, rel=1e-13)
+
+
+@pytest.mark.parametrize('name', SHIPPED)
 def test_point_line_residuals_and_rows_agree_with_numpy(models, name):
     from constrained_mocap_ros.solver.rows import point_line_residuals, point_line_rows
 
