@@ -192,7 +192,8 @@ class Problem:
             self.n_dropped += dropped
         if targets is not None and len(targets):
             self.targets, dropped = clean_targets(targets, len(tree.segment_names))
-            self.targets = self.targets.subset(np.argsort(self.targets.segments, kind='stable'))
+            if np.any(self.targets.segments[1:] < self.targets.segments[:-1]):  # (the tracker's prior is sorted)
+                self.targets = self.targets.subset(np.argsort(self.targets.segments, kind='stable'))
             self.n_dropped += dropped
         self.cons = cons
         self._kernel_args: tuple[tuple, tuple] | None = None
@@ -607,6 +608,7 @@ class PoseSolver:
         if self.config.enabled_constraints is not None:
             self._check_names(self.config.enabled_constraints, 'SolverConfig.enabled_constraints')
         self._all = prepare_constraints(self.constraint_sets, len(self.tree.segment_names))
+        self._default_cons: tuple[tuple[str, ...], ConstraintArrays] | None = None  # problem() without overrides
 
     def _check_names(self, names: Sequence[str], where: str) -> None:
         for name in names:
@@ -640,8 +642,17 @@ class PoseSolver:
     ) -> Problem:
         """Clean the data and stack the active constraint sets (done once per frame by ``solve``)."""
         active = self.active_constraint_sets(enabled_constraints)
-        cons = prepare_constraints(active, len(self.tree.segment_names), weights=constraint_weights,
-                                   scale=self.config.constraint_weight_scale)
+        if constraint_weights is None and enabled_constraints is None:
+            # The tracker's steps: the same sets every call; their stacked arrays are made once
+            # (the sets are the solver's own, fixed at construction; keyed by which are active).
+            key = tuple(c.name for c in active)
+            if self._default_cons is None or self._default_cons[0] != key:
+                self._default_cons = (key, prepare_constraints(active, len(self.tree.segment_names),
+                                                               scale=self.config.constraint_weight_scale))
+            cons = self._default_cons[1]
+        else:
+            cons = prepare_constraints(active, len(self.tree.segment_names), weights=constraint_weights,
+                                       scale=self.config.constraint_weight_scale)
         return Problem(self.tree, self.config, correspondences, targets, cons, keypoints)
 
     def constraint_distances_mm(self, pose: Pose) -> dict[str, FloatArray]:
