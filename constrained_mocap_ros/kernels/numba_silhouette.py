@@ -13,7 +13,7 @@ from .numba_densities import ratio_entry
 from .numba_types import _JIT, _F1, _F2, _F3, _I1, _fma
 
 __all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_points', 'region_log_ratio_sum',
-           'posed_vertices', 'camera_view_box']
+           'posed_vertices', 'camera_view_box', 'silhouette_labels_reusing_hulls']
 
 
 @numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64), **_JIT)
@@ -303,36 +303,11 @@ def _fill_grown_convex(labels, hx, hy, m, value, grow, xl, xr):  # pragma: no co
             labels[row, col] = value
 
 
-@numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
-             nt.float64, nt.float64), **_JIT)
-def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
-                      grow):  # pragma: no cover - compiled
-    """The region of interest, label image and hull edges of the posed parts: the head of
-    :func:`.silhouette.render_silhouette` (numpy: ``cv2.convexHull`` and ``cv2.fillConvexPoly`` per part)
-    for all parts in one call.
-
-    Parts are drawn far to near by mean depth; a part is drawn only with every vertex deeper than
-    ``near``. Hulls are taken of the float32 ROI coordinates (as the reference passes them to OpenCV),
-    filled at vertices rounded to ``1 / fill_scale`` px, grown by ``grow`` (:func:`_fill_grown_convex`).
-
-    Args:
-        pix: shape (V, 2), projected vertices (px).
-        depth: shape (V,), their depths (m).
-        offsets: shape (P + 1,), vertices of part p are ``offsets[p]:offsets[p + 1]``.
-        part_segment: shape (P,), segment of every part (-1: occluder).
-        margin: ROI margin around the projected model (px).
-        bx0, by0, bx1, by1: the box the ROI is clipped to (px, exclusive upper bounds).
-        background: the label of background pixels.
-        near: near plane (m).
-        fill_scale: vertex rounding of the fill (``1 << FILL_SHIFT``).
-        grow: the fill's growth (px; see :func:`_fill_grown_convex`).
-
-    Returns:
-        ``(status, roi (4,), labels (h, w) uint8, ea, eb, epart, area, occluders)``: status 0 nothing
-        in front or the ROI is empty (roi zeros), 1 no model part was drawn, 2 drawn; ``ea``, ``eb``
-        the first and second vertex of every hull edge of the drawn model parts, ``epart`` their part;
-        ``area`` the model's pixels; ``occluders`` the occluder parts in front, far to near.
-    """
+@numba.njit(**_JIT)
+def _silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
+                       grow, reuse, hull_idx, hull_n, hull_ok, origin):  # pragma: no cover - compiled
+    """:func:`silhouette_labels`; with ``reuse``, the hulls kept from an earlier call as
+    :func:`silhouette_labels_reusing_hulls` describes (otherwise the last four arguments are unused)."""
     n_parts = part_segment.shape[0]
     nv = pix.shape[0]
     front = np.zeros(n_parts, np.bool_)
@@ -367,6 +342,10 @@ def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, 
     w, h = x1 - x0, y1 - y0
     roi[0], roi[1], roi[2], roi[3] = x0, y0, w, h
     labels = np.full((h, w), background, np.uint8)
+    if reuse and (origin[0] != x0 or origin[1] != y0):
+        # The hulls are of the ROI's float32 coordinates: kept ones hold only at the same origin.
+        hull_ok[:] = False
+        origin[0], origin[1] = x0, y0
     lx = np.empty(nv)
     ly = np.empty(nv)
     for v in range(nv):
@@ -395,7 +374,17 @@ def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, 
             n_occ += 1
             is_occ[p] = True
         lo, hi = offsets[p], offsets[p + 1]
-        m = _convex_hull(lx, ly, lo, hi, hull)
+        if reuse and hull_ok[p]:
+            m = hull_n[p]
+            for i in range(m):
+                hull[i] = hull_idx[p, i]
+        else:
+            m = _convex_hull(lx, ly, lo, hi, hull)
+            if reuse:
+                for i in range(m):
+                    hull_idx[p, i] = hull[i]
+                hull_n[p] = m
+                hull_ok[p] = True
         if m < 3:
             continue
         for i in range(m):
@@ -419,6 +408,64 @@ def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, 
             if lab != background and not is_occ[lab]:
                 area += 1
     return 2, roi, labels, ea[:ne], eb[:ne], ep[:ne], area, occluders[:n_occ]
+
+
+
+
+@numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
+             nt.float64, nt.float64), **_JIT)
+def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
+                      grow):  # pragma: no cover - compiled
+    """The region of interest, label image and hull edges of the posed parts: the head of
+    :func:`.silhouette.render_silhouette` (numpy: ``cv2.convexHull`` and ``cv2.fillConvexPoly`` per part)
+    for all parts in one call.
+
+    Parts are drawn far to near by mean depth; a part is drawn only with every vertex deeper than
+    ``near``. Hulls are taken of the float32 ROI coordinates (as the reference passes them to OpenCV),
+    filled at vertices rounded to ``1 / fill_scale`` px, grown by ``grow`` (:func:`_fill_grown_convex`).
+
+    Args:
+        pix: shape (V, 2), projected vertices (px).
+        depth: shape (V,), their depths (m).
+        offsets: shape (P + 1,), vertices of part p are ``offsets[p]:offsets[p + 1]``.
+        part_segment: shape (P,), segment of every part (-1: occluder).
+        margin: ROI margin around the projected model (px).
+        bx0, by0, bx1, by1: the box the ROI is clipped to (px, exclusive upper bounds).
+        background: the label of background pixels.
+        near: near plane (m).
+        fill_scale: vertex rounding of the fill (``1 << FILL_SHIFT``).
+        grow: the fill's growth (px; see :func:`_fill_grown_convex`).
+
+    Returns:
+        ``(status, roi (4,), labels (h, w) uint8, ea, eb, epart, area, occluders)``: status 0 nothing
+        in front or the ROI is empty (roi zeros), 1 no model part was drawn, 2 drawn; ``ea``, ``eb``
+        the first and second vertex of every hull edge of the drawn model parts, ``epart`` their part;
+        ``area`` the model's pixels; ``occluders`` the occluder parts in front, far to near.
+    """
+    none_i = np.zeros(0, np.int64)
+    return _silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
+                              grow, False, np.zeros((0, 0), np.int64), none_i, np.zeros(0, np.bool_), none_i)
+
+
+@numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
+             nt.float64, nt.float64, nt.int64[:, ::1], _I1, nt.boolean[::1], _I1), **_JIT)
+def silhouette_labels_reusing_hulls(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near,
+                                    fill_scale, grow, hull_idx, hull_n, hull_ok, origin):  # pragma: no cover - compiled
+    """:func:`silhouette_labels`, keeping each part's hull for the next call: a part with
+    ``hull_ok[p]`` set takes ``hull_idx[p, :hull_n[p]]`` instead of computing its hull, the others
+    compute it and store it there (and set ``hull_ok``). The caller clears ``hull_ok`` of every part
+    whose vertices moved since; the kernel clears all when the ROI's origin differs from ``origin``
+    (the hulls are of coordinates relative to it) and stores the new one. A kept hull is the one
+    the part's same coordinates give, so the result is :func:`silhouette_labels`'.
+
+    Args:
+        pix ... grow: as :func:`silhouette_labels`.
+        hull_idx: shape (P, max part vertices + 1), the kept hulls (vertex indices).
+        hull_n: shape (P,), their sizes; hull_ok: shape (P,), which are kept.
+        origin: shape (2,), the ROI origin the kept hulls are relative to.
+    """
+    return _silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
+                              grow, True, hull_idx, hull_n, hull_ok, origin)
 
 
 @numba.njit((_F2, _F2, _I1, _I1, _I1, nt.int64, nt.uint8[:, ::1], nt.int64, nt.int64, nt.float64, nt.int64,

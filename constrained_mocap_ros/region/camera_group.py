@@ -28,8 +28,8 @@ from constrained_mocap_ros.solver.data import Correspondences
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .forces import ContourForces, ForceConfig, contour_rows
 from .pixel_scale import camera_pixel_scale, scaled_density_config, scaled_search_samples, scaled_spacing_px
-from .silhouette import (NEAR_PLANE_M, PartTable, Silhouette, _projection_args, project_vertices, projected_bbox,
-                         render_silhouette)
+from .silhouette import (BACKGROUND_LABEL, FILL_GROW_PX, FILL_SHIFT, NEAR_PLANE_M, ROI_MARGIN_PX, PartTable, Silhouette,
+                         _projection_args, project_vertices, projected_bbox, render_silhouette)
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
 
@@ -145,6 +145,26 @@ def _density_view(per_level: Sequence[View | None], density_level: int) -> View:
     return per_level[min(max(density_level, first), len(per_level) - 1)]
 
 
+@dataclass
+class _KeptHulls:
+    """One camera's part hulls kept between the region energies of a frame (:meth:`CameraGroup._energy_labels`)."""
+
+    index: npt.NDArray[np.int64]  # (P, max part vertices + 1) hull vertex indices
+    size: npt.NDArray[np.int64]  # (P,)
+    ok: npt.NDArray[np.bool_]  # (P,) kept
+    origin: npt.NDArray[np.int64]  # (2,) ROI origin they are relative to
+    part_segment_clipped: npt.NDArray[np.intp]  # (P,) segment of each part, 0 for occluders
+    body: npt.NDArray[np.bool_]  # (P,) not an occluder (occluders never move)
+    seg2world: FloatArray | None = None  # the motions the kept hulls were made at
+
+    @staticmethod
+    def empty(table: PartTable) -> _KeptHulls:
+        n = table.n_parts
+        longest = int(np.diff(table.offsets).max(initial=0))
+        return _KeptHulls(np.zeros((n, longest + 1), np.int64), np.zeros(n, np.int64), np.zeros(n, np.bool_),
+                          np.full(2, -1, np.int64), np.maximum(table.part_segment, 0), table.part_segment >= 0)
+
+
 class CameraGroup:
     """Per-camera state and work of the tracker for a subset of the rig's cameras.
 
@@ -167,6 +187,8 @@ class CameraGroup:
         self._levels: dict[tuple[str, int], Camera] = {}
         self._views: dict[str, list[View]] = {}
         self._cached: dict[str, Silhouette] = {}
+        #: Per camera, the region energy's kept part hulls (:meth:`_energy_labels`), for this frame's views.
+        self._hulls: dict[str, _KeptHulls] = {}
         self._pool = None
         if settings.threads > 1:
             from concurrent.futures import ThreadPoolExecutor
@@ -235,6 +257,7 @@ class CameraGroup:
         align = 1 << (levels - 1)
         self._views = {}
         self._cached = {}
+        self._hulls = {}
         reasons = []
         for cam in self.cameras:
             if cam.name not in images:
@@ -352,6 +375,14 @@ class CameraGroup:
             dens = self.densities[name]
             if not dens.ready:
                 continue
+            kept = self._energy_labels(name, view, seg2world, wv)
+            if kept is not None:
+                area, (x0, y0), labels = kept
+                if area:
+                    ox, oy = view.origin
+                    total += numba_kernels().region_log_ratio_sum(
+                        labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, *dens.ratio_lookup_args())
+                continue
             sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True,
                                     kernels=self.settings.kernels)
             if sil.area == 0:
@@ -367,6 +398,42 @@ class CameraGroup:
             b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]
             total += float(dens.clipped_log_ratio(seg[inside], b).sum())
         return total
+
+    def _energy_labels(self, name: str, view: View, seg2world: FloatArray,
+                       wv: FloatArray) -> tuple[int, tuple[int, int], npt.NDArray[np.uint8]] | None:
+        """The labels-only silhouette of :meth:`region_energy` for camera ``name``, with each part's
+        hull kept from the camera's previous energy of this frame while the part did not move
+        (:func:`constrained_mocap_ros.kernels.numba_impl.silhouette_labels_reusing_hulls`: the same
+        labels as :func:`.silhouette.render_silhouette`). The limb search evaluates ~20 poses a
+        frame that differ in one limb, so most parts keep their hulls.
+
+        Returns:
+            ``(model area, ROI origin, labels)``, or None where the kernels do not run (numpy, or a
+            distortion model the kernels do not know): the caller renders.
+        """
+        kernels = self.settings.kernels
+        if not compiled(kernels) or _projection_args(view.camera) is None:
+            return None
+        table = self.table
+        kept = self._hulls.get(name)
+        if kept is None:
+            kept = _KeptHulls.empty(table)
+            self._hulls[name] = kept
+        elif kept.seg2world is not None:
+            # Bit for bit: a part keeps its hull only if its segment's motion is the same bytes.
+            now = np.ascontiguousarray(seg2world, np.float64).reshape(len(seg2world), 16).view(np.uint64)
+            moved = np.any(now != kept.seg2world.reshape(len(seg2world), 16).view(np.uint64), axis=1)
+            kept.ok &= ~(moved[kept.part_segment_clipped] & kept.body)
+        kept.seg2world = np.array(seg2world, np.float64)
+        pix, depth = project_vertices(view.camera, wv, kernels)
+        cx, cy, cw, ch = view.crop
+        status, roi, labels, _, _, _, area, _ = numba_kernels().silhouette_labels_reusing_hulls(
+            np.ascontiguousarray(pix, np.float64), np.ascontiguousarray(depth, np.float64), table.offsets_i64,
+            table.part_segment_i64, ROI_MARGIN_PX, int(cx), int(cy), int(cx + cw), int(cy + ch), BACKGROUND_LABEL, NEAR_PLANE_M,
+            float(1 << FILL_SHIFT), FILL_GROW_PX, kept.index, kept.size, kept.ok, kept.origin)
+        if status != 2:
+            return 0, (0, 0), labels
+        return int(area), (int(roi[0]), int(roi[1])), labels
 
     def update_densities(self, seg2world: FloatArray, trusted: npt.NDArray[np.bool_] | None) -> None:
         """Blend the segmentation at ``seg2world`` into every viewed camera's colour densities.

@@ -59,6 +59,8 @@ FILL_SHIFT = 2
 #: Growth of the compiled fill (px, L1): a pixel is inside a part when its centre is within this of
 #: the part's hull, which is what an 8-connected outline plus the inside (OpenCV's LINE_8 fill) covers.
 FILL_GROW_PX = 0.5
+#: Default margin of a silhouette's ROI around the projected model (px).
+ROI_MARGIN_PX = 8
 #: Visibility test offsets (px) along the inward / outward normal of a contour sample.
 INSIDE_PX = 1.5
 OUTSIDE_PX = 1.5
@@ -399,7 +401,7 @@ def render_silhouette(
     world_vertices: FloatArray,
     *,
     spacing_px: float = 4.0,
-    margin_px: int = 8,
+    margin_px: int = ROI_MARGIN_PX,
     clip_roi: tuple[int, int, int, int] | None = None,
     labels_only: bool = False,
     kernels: str = 'numpy',

@@ -367,6 +367,54 @@ def test_region_energy_sum_agrees_with_numpy(model, cameras):
     assert checked == 3 * len(cameras)
 
 
+def test_region_energy_with_kept_hulls_is_the_fresh_render(model, cameras):
+    # The limb search's energies: each camera keeps its parts' hulls between the energies of a
+    # frame while a part does not move. A sequence like the search's (one joint at a time, back
+    # and forth, the root moved so the ROI's origin changes, the crop clipping the model) gives
+    # the labels and energies of a fresh render at every pose, and a new frame starts afresh.
+    from constrained_mocap_ros.region.camera_group import CameraGroup, GroupSettings
+
+    rng = np.random.default_rng(12)
+    table = build_part_table(model)
+    truth = model.tree.zero_pose()
+    group = CameraGroup(cameras, table, len(model.segments), GroupSettings(
+        DensityConfig(), contour_spacing_px=4.0, roi_margin_px=6, band_px=8, density_level=0, kernels='numba'))
+    images = {c.name: render(model, c, truth, rng) for c in cameras}
+    poses = [truth]
+    for j in (0, 0, 2, 1, 2):
+        for d in (0.2, -0.2, 0.0):
+            theta = poses[-1].theta.copy()
+            theta[j] += d
+            poses.append(Pose(poses[-1].model2world, theta))
+    shifted = truth.model2world.copy()
+    shifted[:3, 3] += (0.07, 0.0, -0.05)
+    poses += [Pose(shifted, truth.theta), Pose(shifted, poses[3].theta), truth]
+    kept_parts = 0
+    for search_scale in (1.0, 0.2):  # the second frame's crop is tight: the ROI is clipped
+        group.prepare(images, model.tree.segment_transforms(truth), 1, search_scale)
+        assert group._hulls == {}
+        group.update_densities(model.tree.segment_transforms(truth), None)
+        previous = None
+        for pose in poses:
+            seg2world = model.tree.segment_transforms(pose)
+            if previous is not None:  # parts whose segment did not move keep their hulls
+                still = ~np.any(seg2world != previous, axis=(1, 2))[np.maximum(table.part_segment, 0)]
+                kept_parts += sum(int((h.ok & still).sum()) for h in group._hulls.values())
+            got = group.region_energy(seg2world)
+            wv = table.posed_vertices(seg2world, 'numba')
+            for name, per_level in group._views.items():
+                view = per_level[0]
+                area, origin, labels = group._energy_labels(name, view, seg2world, wv)  # kept: same pose
+                sil = render_silhouette(view.camera, table, wv, clip_roi=view.crop, labels_only=True, kernels='numba')
+                assert area == sil.area and (not area or (origin == sil.roi[:2] and np.array_equal(labels, sil.labels)))
+            kept = group._hulls
+            group._hulls = {}
+            assert group.region_energy(seg2world) == got  # every hull computed afresh
+            group._hulls = kept
+            previous = seg2world
+    assert kept_parts > 0
+
+
 def test_ratio_entries_are_made_where_looked_up_and_equal_the_whole_table(model, cameras):
     from constrained_mocap_ros.kernels import numba_kernels
     from constrained_mocap_ros.region.densities import LOG_RATIO_CLIP
