@@ -16,25 +16,11 @@ __all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_
            'posed_vertices', 'camera_view_box', 'silhouette_labels_reusing_hulls']
 
 
-@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64), **_JIT)
-def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma: no cover - compiled
-    """Pixels and depths of world points: :meth:`Camera.project_with_depth` (numpy) in one loop.
-
-    Args:
-        points: shape (N, 3), world points (m).
-        world2camera: shape (4, 4).
-        fx, fy, cx, cy: the intrinsics (px).
-        dist: shape (8,), ``k1 k2 p1 p2 k3 k4 k5 k6`` (zeros past the model's coefficients).
-        model: 0 no distortion, 1 plumb_bob, 2 rational_polynomial.
-
-    Returns:
-        ``(pixels (N, 2), NaN where not in front; depth (N,))``.
-    """
-    n = points.shape[0]
-    pixels = np.empty((n, 2))
-    depth = np.empty(n)
+@numba.njit(**_JIT)
+def _project_into(points, lo, hi, world2camera, fx, fy, cx, cy, dist, model, pixels, depth):  # pragma: no cover - compiled
+    """:func:`project_points` of the points ``lo:hi``, written into ``pixels`` and ``depth``."""
     k1, k2, p1, p2, k3, k4, k5, k6 = dist[0], dist[1], dist[2], dist[3], dist[4], dist[5], dist[6], dist[7]
-    for i in range(n):
+    for i in range(lo, hi):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
         xc = world2camera[0, 0] * px + world2camera[0, 1] * py + world2camera[0, 2] * pz + world2camera[0, 3]
         yc = world2camera[1, 0] * px + world2camera[1, 1] * py + world2camera[1, 2] * pz + world2camera[1, 3]
@@ -58,6 +44,26 @@ def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma
             x, y = xd, yd
         pixels[i, 0] = fx * x + cx
         pixels[i, 1] = fy * y + cy
+
+
+@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64), **_JIT)
+def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma: no cover - compiled
+    """Pixels and depths of world points: :meth:`Camera.project_with_depth` (numpy) in one loop.
+
+    Args:
+        points: shape (N, 3), world points (m).
+        world2camera: shape (4, 4).
+        fx, fy, cx, cy: the intrinsics (px).
+        dist: shape (8,), ``k1 k2 p1 p2 k3 k4 k5 k6`` (zeros past the model's coefficients).
+        model: 0 no distortion, 1 plumb_bob, 2 rational_polynomial.
+
+    Returns:
+        ``(pixels (N, 2), NaN where not in front; depth (N,))``.
+    """
+    n = points.shape[0]
+    pixels = np.empty((n, 2))
+    depth = np.empty(n)
+    _project_into(points, 0, n, world2camera, fx, fy, cx, cy, dist, model, pixels, depth)
     return pixels, depth
 
 
@@ -447,25 +453,44 @@ def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, 
                               grow, False, np.zeros((0, 0), np.int64), none_i, np.zeros(0, np.bool_), none_i)
 
 
-@numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
-             nt.float64, nt.float64, nt.int64[:, ::1], _I1, nt.boolean[::1], _I1), **_JIT)
-def silhouette_labels_reusing_hulls(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near,
-                                    fill_scale, grow, hull_idx, hull_n, hull_ok, origin):  # pragma: no cover - compiled
-    """:func:`silhouette_labels`, keeping each part's hull for the next call: a part with
-    ``hull_ok[p]`` set takes ``hull_idx[p, :hull_n[p]]`` instead of computing its hull, the others
-    compute it and store it there (and set ``hull_ok``). The caller clears ``hull_ok`` of every part
-    whose vertices moved since; the kernel clears all when the ROI's origin differs from ``origin``
-    (the hulls are of coordinates relative to it) and stores the new one. A kept hull is the one
-    the part's same coordinates give, so the result is :func:`silhouette_labels`'.
+@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, _F2, _F1, nt.boolean[::1],
+             _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64, nt.float64, nt.float64,
+             nt.int64[:, ::1], _I1, nt.boolean[::1], _I1), **_JIT)
+def silhouette_labels_reusing_hulls(points, world2camera, fx, fy, cx, cy, dist, model, pix, depth, moved, offsets,
+                                    part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale, grow,
+                                    hull_idx, hull_n, hull_ok, origin):  # pragma: no cover - compiled
+    """:func:`project_points` and :func:`silhouette_labels`, keeping each part's projection and hull
+    for the next call (labels only: its edges are not returned).
+
+    The parts flagged in ``moved`` and those without a kept hull (``hull_ok`` unset) are projected
+    into ``pix`` and ``depth`` (kept between calls; the others' pixels are those of their same
+    vertices); a part with ``hull_ok[p]`` set after ``moved`` takes ``hull_idx[p, :hull_n[p]]``
+    instead of computing its hull, the others compute and store it there. All are computed afresh
+    when the ROI's origin differs from ``origin`` (the hulls are of coordinates relative to it),
+    which then stores the new one. Kept values are the ones the same inputs give, so the labels
+    are :func:`silhouette_labels`' of :func:`project_points`.
 
     Args:
-        pix ... grow: as :func:`silhouette_labels`.
+        points, world2camera, fx, fy, cx, cy, dist, model: as :func:`project_points`.
+        pix, depth: shape (V, 2), (V,), the kept projection (updated in place).
+        moved: shape (P,), parts whose vertices changed since the previous call.
+        offsets ... grow: as :func:`silhouette_labels`.
         hull_idx: shape (P, max part vertices + 1), the kept hulls (vertex indices).
         hull_n: shape (P,), their sizes; hull_ok: shape (P,), which are kept.
         origin: shape (2,), the ROI origin the kept hulls are relative to.
+
+    Returns:
+        ``(status, roi (4,), labels, area)`` as :func:`silhouette_labels`.
     """
-    return _silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
-                              grow, True, hull_idx, hull_n, hull_ok, origin)
+    n_parts = part_segment.shape[0]
+    for p in range(n_parts):
+        if moved[p] or not hull_ok[p]:
+            hull_ok[p] = False
+            _project_into(points, offsets[p], offsets[p + 1], world2camera, fx, fy, cx, cy, dist, model, pix, depth)
+    status, roi, labels, _, _, _, area, _ = _silhouette_labels(
+        pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale, grow, True,
+        hull_idx, hull_n, hull_ok, origin)
+    return status, roi, labels, area
 
 
 @numba.njit((_F2, _F2, _I1, _I1, _I1, nt.int64, nt.uint8[:, ::1], nt.int64, nt.int64, nt.float64, nt.int64,

@@ -147,22 +147,22 @@ def _density_view(per_level: Sequence[View | None], density_level: int) -> View:
 
 @dataclass
 class _KeptHulls:
-    """One camera's part hulls kept between the region energies of a frame (:meth:`CameraGroup._energy_labels`)."""
+    """One camera's part projections and hulls kept between the region energies of a frame
+    (:meth:`CameraGroup._energy_labels`)."""
 
+    pix: FloatArray  # (V, 2) projected vertices
+    depth: FloatArray  # (V,)
     index: npt.NDArray[np.int64]  # (P, max part vertices + 1) hull vertex indices
     size: npt.NDArray[np.int64]  # (P,)
     ok: npt.NDArray[np.bool_]  # (P,) kept
-    origin: npt.NDArray[np.int64]  # (2,) ROI origin they are relative to
-    part_segment_clipped: npt.NDArray[np.intp]  # (P,) segment of each part, 0 for occluders
-    body: npt.NDArray[np.bool_]  # (P,) not an occluder (occluders never move)
-    seg2world: FloatArray | None = None  # the motions the kept hulls were made at
+    origin: npt.NDArray[np.int64]  # (2,) ROI origin the hulls are relative to
 
     @staticmethod
     def empty(table: PartTable) -> _KeptHulls:
-        n = table.n_parts
+        n, nv = table.n_parts, table.vertices.shape[0]
         longest = int(np.diff(table.offsets).max(initial=0))
-        return _KeptHulls(np.zeros((n, longest + 1), np.int64), np.zeros(n, np.int64), np.zeros(n, np.bool_),
-                          np.full(2, -1, np.int64), np.maximum(table.part_segment, 0), table.part_segment >= 0)
+        return _KeptHulls(np.zeros((nv, 2)), np.zeros(nv), np.zeros((n, longest + 1), np.int64), np.zeros(n, np.int64),
+                          np.zeros(n, np.bool_), np.full(2, -1, np.int64))
 
 
 class CameraGroup:
@@ -189,6 +189,9 @@ class CameraGroup:
         self._cached: dict[str, Silhouette] = {}
         #: Per camera, the region energy's kept part hulls (:meth:`_energy_labels`), for this frame's views.
         self._hulls: dict[str, _KeptHulls] = {}
+        self._energy_motion: FloatArray | None = None  # the segment motions of the previous energy
+        self._part_segment_clipped = np.maximum(table.part_segment, 0)
+        self._body_parts = table.part_segment >= 0
         self._pool = None
         if settings.threads > 1:
             from concurrent.futures import ThreadPoolExecutor
@@ -258,6 +261,7 @@ class CameraGroup:
         self._views = {}
         self._cached = {}
         self._hulls = {}
+        self._energy_motion = None
         reasons = []
         for cam in self.cameras:
             if cam.name not in images:
@@ -369,13 +373,15 @@ class CameraGroup:
         constant this is minus the energy of paper eq. 8, so larger is better. Full resolution.
         """
         wv = self.table.posed_vertices(seg2world, self.settings.kernels)
+        moved = self._moved_parts(seg2world)
         total = 0.0
         for name, per_level in self._views.items():
             view = next(v for v in per_level if v is not None)  # full resolution unless tracking coarse
             dens = self.densities[name]
             if not dens.ready:
+                self._hulls.pop(name, None)  # (kept state follows every energy, or none)
                 continue
-            kept = self._energy_labels(name, view, seg2world, wv)
+            kept = self._energy_labels(name, view, wv, moved)
             if kept is not None:
                 area, (x0, y0), labels = kept
                 if area:
@@ -399,41 +405,52 @@ class CameraGroup:
             total += float(dens.clipped_log_ratio(seg[inside], b).sum())
         return total
 
-    def _energy_labels(self, name: str, view: View, seg2world: FloatArray,
-                       wv: FloatArray) -> tuple[int, tuple[int, int], npt.NDArray[np.uint8]] | None:
+    def _energy_labels(self, name: str, view: View, wv: FloatArray,
+                       moved: npt.NDArray[np.bool_] | None) -> tuple[int, tuple[int, int], npt.NDArray[np.uint8]] | None:
         """The labels-only silhouette of :meth:`region_energy` for camera ``name``, with each part's
-        hull kept from the camera's previous energy of this frame while the part did not move
-        (:func:`constrained_mocap_ros.kernels.numba_impl.silhouette_labels_reusing_hulls`: the same
-        labels as :func:`.silhouette.render_silhouette`). The limb search evaluates ~20 poses a
-        frame that differ in one limb, so most parts keep their hulls.
+        projection and hull kept from the camera's previous energy of this frame while the part
+        did not move (:func:`constrained_mocap_ros.kernels.numba_impl.silhouette_labels_reusing_hulls`:
+        the same labels as :func:`.silhouette.render_silhouette`). The limb search evaluates ~20
+        poses a frame that differ in one limb, so most parts keep theirs.
+
+        Args:
+            moved: shape (P,), parts moved since the previous energy (None: all).
 
         Returns:
             ``(model area, ROI origin, labels)``, or None where the kernels do not run (numpy, or a
             distortion model the kernels do not know): the caller renders.
         """
-        kernels = self.settings.kernels
-        if not compiled(kernels) or _projection_args(view.camera) is None:
+        args = _projection_args(view.camera) if compiled(self.settings.kernels) else None
+        if args is None:
             return None
         table = self.table
         kept = self._hulls.get(name)
-        if kept is None:
+        if kept is None or moved is None:
             kept = _KeptHulls.empty(table)
             self._hulls[name] = kept
-        elif kept.seg2world is not None:
-            # Bit for bit: a part keeps its hull only if its segment's motion is the same bytes.
-            now = np.ascontiguousarray(seg2world, np.float64).reshape(len(seg2world), 16).view(np.uint64)
-            moved = np.any(now != kept.seg2world.reshape(len(seg2world), 16).view(np.uint64), axis=1)
-            kept.ok &= ~(moved[kept.part_segment_clipped] & kept.body)
-        kept.seg2world = np.array(seg2world, np.float64)
-        pix, depth = project_vertices(view.camera, wv, kernels)
+            moved = np.zeros(table.n_parts, np.bool_)  # (nothing kept yet)
+        pts = np.ascontiguousarray(wv, np.float64)
+        if not pts.flags.writeable:  # the kernel's signature takes writeable arrays
+            pts = pts.copy()
         cx, cy, cw, ch = view.crop
-        status, roi, labels, _, _, _, area, _ = numba_kernels().silhouette_labels_reusing_hulls(
-            np.ascontiguousarray(pix, np.float64), np.ascontiguousarray(depth, np.float64), table.offsets_i64,
-            table.part_segment_i64, ROI_MARGIN_PX, int(cx), int(cy), int(cx + cw), int(cy + ch), BACKGROUND_LABEL, NEAR_PLANE_M,
-            float(1 << FILL_SHIFT), FILL_GROW_PX, kept.index, kept.size, kept.ok, kept.origin)
+        status, roi, labels, area = numba_kernels().silhouette_labels_reusing_hulls(
+            pts, *args, kept.pix, kept.depth, moved, table.offsets_i64, table.part_segment_i64, ROI_MARGIN_PX,
+            int(cx), int(cy), int(cx + cw), int(cy + ch), BACKGROUND_LABEL, NEAR_PLANE_M, float(1 << FILL_SHIFT),
+            FILL_GROW_PX, kept.index, kept.size, kept.ok, kept.origin)
         if status != 2:
             return 0, (0, 0), labels
         return int(area), (int(roi[0]), int(roi[1])), labels
+
+    def _moved_parts(self, seg2world: FloatArray) -> npt.NDArray[np.bool_] | None:
+        """Parts whose segment motion differs (bit for bit) from the previous region energy's, None
+        at the frame's first; remembers ``seg2world``. Occluders never move."""
+        now = np.array(seg2world, np.float64)
+        before, self._energy_motion = self._energy_motion, now
+        if before is None or before.shape != now.shape:
+            return None
+        n = now.shape[0]
+        moved = np.any(now.reshape(n, 16).view(np.uint64) != before.reshape(n, 16).view(np.uint64), axis=1)
+        return moved[self._part_segment_clipped] & self._body_parts
 
     def update_densities(self, seg2world: FloatArray, trusted: npt.NDArray[np.bool_] | None) -> None:
         """Blend the segmentation at ``seg2world`` into every viewed camera's colour densities.

@@ -392,26 +392,23 @@ def test_region_energy_with_kept_hulls_is_the_fresh_render(model, cameras):
     kept_parts = 0
     for search_scale in (1.0, 0.2):  # the second frame's crop is tight: the ROI is clipped
         group.prepare(images, model.tree.segment_transforms(truth), 1, search_scale)
-        assert group._hulls == {}
+        assert group._hulls == {} and group._energy_motion is None
         group.update_densities(model.tree.segment_transforms(truth), None)
-        previous = None
         for pose in poses:
             seg2world = model.tree.segment_transforms(pose)
-            if previous is not None:  # parts whose segment did not move keep their hulls
-                still = ~np.any(seg2world != previous, axis=(1, 2))[np.maximum(table.part_segment, 0)]
-                kept_parts += sum(int((h.ok & still).sum()) for h in group._hulls.values())
+            kept_parts += sum(int(h.ok.sum()) for h in group._hulls.values())
             got = group.region_energy(seg2world)
+            state = (group._hulls, group._energy_motion)
+            group._hulls, group._energy_motion = {}, None
+            assert group.region_energy(seg2world) == got  # every projection and hull afresh
+            group._hulls, group._energy_motion = state
             wv = table.posed_vertices(seg2world, 'numba')
             for name, per_level in group._views.items():
                 view = per_level[0]
-                area, origin, labels = group._energy_labels(name, view, seg2world, wv)  # kept: same pose
+                still = np.zeros(table.n_parts, bool)
+                area, origin, labels = group._energy_labels(name, view, wv, still)  # everything kept
                 sil = render_silhouette(view.camera, table, wv, clip_roi=view.crop, labels_only=True, kernels='numba')
                 assert area == sil.area and (not area or (origin == sil.roi[:2] and np.array_equal(labels, sil.labels)))
-            kept = group._hulls
-            group._hulls = {}
-            assert group.region_energy(seg2world) == got  # every hull computed afresh
-            group._hulls = kept
-            previous = seg2world
     assert kept_parts > 0
 
 
