@@ -179,133 +179,6 @@ def _moved_as_einsum(seg2world, s, px, py, pz):  # pragma: no cover - compiled
     return x, y, z
 
 
-@numba.njit(**_JIT)
-def _segment_sums_of_rows(kind, segments, seg2world, points, lines_n, lines_m, targets, weights, loss, scale, data_scale,
-                          dist, offset, h6, g6, used):  # pragma: no cover - compiled
-    """The per-segment sums ``h6[s] += w L^T L`` (upper triangle), ``g6[s] += w L^T b`` of
-    :func:`data_normal_equations`' point-line (``kind`` 0) or point-target (1) rows, and their
-    distances into ``dist[offset:]``: the products and sums of ``segment_normal_equations`` on the
-    rows of ``point_line_jacobian`` / ``solver.rows.point_twist_jacobian``, in the same order per
-    sum, with a run of items on one segment summed in local variables (the sums through memory
-    were bound by their store-to-load latency: ~7x slower).
-    """
-    k = points.shape[0]
-    cur = -1
-    h00 = h01 = h02 = h03 = h04 = h05 = h11 = h12 = h13 = h14 = h15 = h22 = h23 = h24 = h25 = 0.0
-    h33 = h34 = h35 = h44 = h45 = h55 = 0.0
-    g0 = g1 = g2 = g3 = g4 = g5 = 0.0
-    for i in range(k):
-        s = segments[i]
-        if s != cur:
-            if cur >= 0:
-                h6[cur, 0, 0], h6[cur, 0, 1], h6[cur, 0, 2], h6[cur, 0, 3] = h00, h01, h02, h03
-                h6[cur, 0, 4], h6[cur, 0, 5], h6[cur, 1, 1] = h04, h05, h11
-                h6[cur, 1, 2], h6[cur, 1, 3], h6[cur, 1, 4], h6[cur, 1, 5] = h12, h13, h14, h15
-                h6[cur, 2, 2], h6[cur, 2, 3], h6[cur, 2, 4] = h22, h23, h24
-                h6[cur, 2, 5], h6[cur, 3, 3], h6[cur, 3, 4], h6[cur, 3, 5] = h25, h33, h34, h35
-                h6[cur, 4, 4], h6[cur, 4, 5], h6[cur, 5, 5] = h44, h45, h55
-                g6[cur, 0], g6[cur, 1], g6[cur, 2], g6[cur, 3], g6[cur, 4], g6[cur, 5] = g0, g1, g2, g3, g4, g5
-            h00, h01, h02, h03 = h6[s, 0, 0], h6[s, 0, 1], h6[s, 0, 2], h6[s, 0, 3]
-            h04, h05, h11 = h6[s, 0, 4], h6[s, 0, 5], h6[s, 1, 1]
-            h12, h13, h14, h15 = h6[s, 1, 2], h6[s, 1, 3], h6[s, 1, 4], h6[s, 1, 5]
-            h22, h23, h24 = h6[s, 2, 2], h6[s, 2, 3], h6[s, 2, 4]
-            h25, h33, h34, h35 = h6[s, 2, 5], h6[s, 3, 3], h6[s, 3, 4], h6[s, 3, 5]
-            h44, h45, h55 = h6[s, 4, 4], h6[s, 4, 5], h6[s, 5, 5]
-            g0, g1, g2, g3, g4, g5 = g6[s, 0], g6[s, 1], g6[s, 2], g6[s, 3], g6[s, 4], g6[s, 5]
-            cur = s
-            used[s] = True
-        if kind == 0:
-            x, y, z = _moved(seg2world, s, points[i, 0], points[i, 1], points[i, 2])
-            n0, n1, n2 = lines_n[i, 0], lines_n[i, 1], lines_n[i, 2]
-            b0 = y * n2 - z * n1 - lines_m[i, 0]
-            b1 = z * n0 - x * n2 - lines_m[i, 1]
-            b2 = x * n1 - y * n0 - lines_m[i, 2]
-            # [n]x G(X), G = [-[X]x, I] (point_line_jacobian's products).
-            r00, r01, r02 = n1 * y - n2 * (-z), n1 * (-x) - n2 * 0.0, n1 * 0.0 - n2 * x
-            r03, r04, r05 = n1 * 0.0 - n2 * 0.0, n1 * 0.0 - n2 * 1.0, n1 * 1.0 - n2 * 0.0
-            r10, r11, r12 = n2 * 0.0 - n0 * y, n2 * z - n0 * (-x), n2 * (-y) - n0 * 0.0
-            r13, r14, r15 = n2 * 1.0 - n0 * 0.0, n2 * 0.0 - n0 * 0.0, n2 * 0.0 - n0 * 1.0
-            r20, r21, r22 = n0 * (-z) - n1 * 0.0, n0 * 0.0 - n1 * z, n0 * x - n1 * (-y)
-            r23, r24, r25 = n0 * 0.0 - n1 * 1.0, n0 * 1.0 - n1 * 0.0, n0 * 0.0 - n1 * 0.0
-        else:
-            x, y, z = _moved_as_einsum(seg2world, s, points[i, 0], points[i, 1], points[i, 2])
-            b0 = targets[i, 0] - x
-            b1 = targets[i, 1] - y
-            b2 = targets[i, 2] - z
-            # G(X) = [-[X]x, I] (solver.rows.point_twist_jacobian).
-            r00, r01, r02, r03, r04, r05 = 0.0, z, -y, 1.0, 0.0, 0.0
-            r10, r11, r12, r13, r14, r15 = -z, 0.0, x, 0.0, 1.0, 0.0
-            r20, r21, r22, r23, r24, r25 = y, -x, 0.0, 0.0, 0.0, 1.0
-        d = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
-        dist[offset + i] = d
-        w = weights[i] * (_robust_weight(d, loss, scale) * data_scale)
-        wb = w * b0
-        g0 += r00 * wb
-        wl = w * r00
-        h00 += wl * r00; h01 += wl * r01; h02 += wl * r02; h03 += wl * r03; h04 += wl * r04; h05 += wl * r05
-        g1 += r01 * wb
-        wl = w * r01
-        h11 += wl * r01; h12 += wl * r02; h13 += wl * r03; h14 += wl * r04; h15 += wl * r05
-        g2 += r02 * wb
-        wl = w * r02
-        h22 += wl * r02; h23 += wl * r03; h24 += wl * r04; h25 += wl * r05
-        g3 += r03 * wb
-        wl = w * r03
-        h33 += wl * r03; h34 += wl * r04; h35 += wl * r05
-        g4 += r04 * wb
-        wl = w * r04
-        h44 += wl * r04; h45 += wl * r05
-        g5 += r05 * wb
-        wl = w * r05
-        h55 += wl * r05
-        wb = w * b1
-        g0 += r10 * wb
-        wl = w * r10
-        h00 += wl * r10; h01 += wl * r11; h02 += wl * r12; h03 += wl * r13; h04 += wl * r14; h05 += wl * r15
-        g1 += r11 * wb
-        wl = w * r11
-        h11 += wl * r11; h12 += wl * r12; h13 += wl * r13; h14 += wl * r14; h15 += wl * r15
-        g2 += r12 * wb
-        wl = w * r12
-        h22 += wl * r12; h23 += wl * r13; h24 += wl * r14; h25 += wl * r15
-        g3 += r13 * wb
-        wl = w * r13
-        h33 += wl * r13; h34 += wl * r14; h35 += wl * r15
-        g4 += r14 * wb
-        wl = w * r14
-        h44 += wl * r14; h45 += wl * r15
-        g5 += r15 * wb
-        wl = w * r15
-        h55 += wl * r15
-        wb = w * b2
-        g0 += r20 * wb
-        wl = w * r20
-        h00 += wl * r20; h01 += wl * r21; h02 += wl * r22; h03 += wl * r23; h04 += wl * r24; h05 += wl * r25
-        g1 += r21 * wb
-        wl = w * r21
-        h11 += wl * r21; h12 += wl * r22; h13 += wl * r23; h14 += wl * r24; h15 += wl * r25
-        g2 += r22 * wb
-        wl = w * r22
-        h22 += wl * r22; h23 += wl * r23; h24 += wl * r24; h25 += wl * r25
-        g3 += r23 * wb
-        wl = w * r23
-        h33 += wl * r23; h34 += wl * r24; h35 += wl * r25
-        g4 += r24 * wb
-        wl = w * r24
-        h44 += wl * r24; h45 += wl * r25
-        g5 += r25 * wb
-        wl = w * r25
-        h55 += wl * r25
-    if cur >= 0:
-        h6[cur, 0, 0], h6[cur, 0, 1], h6[cur, 0, 2], h6[cur, 0, 3] = h00, h01, h02, h03
-        h6[cur, 0, 4], h6[cur, 0, 5], h6[cur, 1, 1] = h04, h05, h11
-        h6[cur, 1, 2], h6[cur, 1, 3], h6[cur, 1, 4], h6[cur, 1, 5] = h12, h13, h14, h15
-        h6[cur, 2, 2], h6[cur, 2, 3], h6[cur, 2, 4] = h22, h23, h24
-        h6[cur, 2, 5], h6[cur, 3, 3], h6[cur, 3, 4], h6[cur, 3, 5] = h25, h33, h34, h35
-        h6[cur, 4, 4], h6[cur, 4, 5], h6[cur, 5, 5] = h44, h45, h55
-        g6[cur, 0], g6[cur, 1], g6[cur, 2], g6[cur, 3], g6[cur, 4], g6[cur, 5] = g0, g1, g2, g3, g4, g5
-
-
 @numba.njit((_F3, _F3, _I1, _F2, _F2, _F2, _F1, _I1, _F2, _F2, _F1, nt.int64, nt.float64, nt.float64), **_JIT)
 def data_normal_equations(seg2world, twist_map, l_segments, l_points, lines_n, lines_m, l_weights,
                           t_segments, t_points, t_targets, t_weights, loss, scale, data_scale):  # pragma: no cover - compiled
@@ -332,16 +205,60 @@ def data_normal_equations(seg2world, twist_map, l_segments, l_points, lines_n, l
     h6 = np.zeros((n_seg, 6, 6))
     g6 = np.zeros((n_seg, 6))
     used = np.zeros(n_seg, np.bool_)
-    _segment_sums_of_rows(0, l_segments, seg2world, l_points, lines_n, lines_m, lines_m, l_weights, loss, scale,
-                          data_scale, dist, 0, h6, g6, used)
+    rows = np.empty((3, 6))
+    res = np.empty(3)
+    for i in range(k):
+        s = l_segments[i]
+        x, y, z = _moved(seg2world, s, l_points[i, 0], l_points[i, 1], l_points[i, 2])
+        n0, n1, n2 = lines_n[i, 0], lines_n[i, 1], lines_n[i, 2]
+        res[0] = y * n2 - z * n1 - lines_m[i, 0]
+        res[1] = z * n0 - x * n2 - lines_m[i, 1]
+        res[2] = x * n1 - y * n0 - lines_m[i, 2]
+        d = np.sqrt(res[0] * res[0] + res[1] * res[1] + res[2] * res[2])
+        dist[i] = d
+        # [n]x G(X), G = [-[X]x, I] (point_line_jacobian's products).
+        rows[0, 0] = n1 * y - n2 * (-z)
+        rows[0, 1] = n1 * (-x) - n2 * 0.0
+        rows[0, 2] = n1 * 0.0 - n2 * x
+        rows[0, 3] = n1 * 0.0 - n2 * 0.0
+        rows[0, 4] = n1 * 0.0 - n2 * 1.0
+        rows[0, 5] = n1 * 1.0 - n2 * 0.0
+        rows[1, 0] = n2 * 0.0 - n0 * y
+        rows[1, 1] = n2 * z - n0 * (-x)
+        rows[1, 2] = n2 * (-y) - n0 * 0.0
+        rows[1, 3] = n2 * 1.0 - n0 * 0.0
+        rows[1, 4] = n2 * 0.0 - n0 * 0.0
+        rows[1, 5] = n2 * 0.0 - n0 * 1.0
+        rows[2, 0] = n0 * (-z) - n1 * 0.0
+        rows[2, 1] = n0 * 0.0 - n1 * z
+        rows[2, 2] = n0 * x - n1 * (-y)
+        rows[2, 3] = n0 * 0.0 - n1 * 1.0
+        rows[2, 4] = n0 * 1.0 - n1 * 0.0
+        rows[2, 5] = n0 * 0.0 - n1 * 0.0
+        used[s] = True
+        _accumulate_rows(h6[s], g6[s], rows, res, l_weights[i] * (_robust_weight(d, loss, scale) * data_scale), 3)
     hess, grad = _map_segments(h6, g6, used, twist_map)
     if nt_ == 0:
         return dist, hess, grad
     h6[...] = 0.0
     g6[...] = 0.0
     used[...] = False
-    _segment_sums_of_rows(1, t_segments, seg2world, t_points, t_points, t_points, t_targets, t_weights, loss, scale,
-                          data_scale, dist, k, h6, g6, used)
+    for i in range(nt_):
+        s = t_segments[i]
+        x, y, z = _moved_as_einsum(seg2world, s, t_points[i, 0], t_points[i, 1], t_points[i, 2])
+        res[0] = t_targets[i, 0] - x
+        res[1] = t_targets[i, 1] - y
+        res[2] = t_targets[i, 2] - z
+        d = np.sqrt(res[0] * res[0] + res[1] * res[1] + res[2] * res[2])
+        dist[k + i] = d
+        # G(X) = [-[X]x, I] (solver.rows.point_twist_jacobian).
+        rows[...] = 0.0
+        rows[0, 1], rows[0, 2] = z, -y
+        rows[1, 0], rows[1, 2] = -z, x
+        rows[2, 0], rows[2, 1] = y, -x
+        rows[0, 3] = rows[1, 4] = rows[2, 5] = 1.0
+        used[s] = True
+        _accumulate_rows(h6[s], g6[s], rows, res, t_weights[i] * (_robust_weight(d, loss, scale) * data_scale), 3)
     h_t, g_t = _map_segments(h6, g6, used, twist_map)
     for j in range(dof):
         grad[j] += g_t[j]
