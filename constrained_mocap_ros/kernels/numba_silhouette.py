@@ -13,7 +13,7 @@ from .numba_densities import ratio_entry
 from .numba_types import _JIT, _F1, _F2, _F3, _I1, _fma
 
 __all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_points', 'region_log_ratio_sum',
-           'posed_vertices', 'camera_view_box', 'silhouette_labels_reusing_hulls']
+           'posed_vertices', 'camera_view_box', 'silhouette_labels_kept', 'project_parts']
 
 
 @numba.njit(**_JIT)
@@ -309,11 +309,29 @@ def _fill_grown_convex(labels, hx, hy, m, value, grow, xl, xr):  # pragma: no co
             labels[row, col] = value
 
 
-@numba.njit(**_JIT)
-def _silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
-                       grow, reuse, hull_idx, hull_n, hull_ok, origin):  # pragma: no cover - compiled
-    """:func:`silhouette_labels`; with ``reuse``, the hulls kept from an earlier call as
-    :func:`silhouette_labels_reusing_hulls` describes (otherwise the last four arguments are unused)."""
+@numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
+             nt.float64, nt.float64, nt.boolean, nt.int64[:, ::1], _I1, nt.boolean[::1], _I1), **_JIT)
+def silhouette_labels_kept(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
+                           grow, reuse, hull_idx, hull_n, hull_ok, origin):  # pragma: no cover - compiled
+    """:func:`silhouette_labels` (the one compiled body of both), with ``reuse`` keeping each part's
+    hull for the next call: a part with ``hull_ok[p]`` set takes ``hull_idx[p, :hull_n[p]]``
+    instead of computing its hull, the others compute it and store it there (and set ``hull_ok``).
+    The caller clears ``hull_ok`` of the parts whose vertices moved (:func:`project_parts`); all
+    are computed afresh when the ROI's origin differs from ``origin`` (the hulls are of coordinates
+    relative to it), which then stores the new one. A kept hull is the one the part's same
+    coordinates give, so the result is :func:`silhouette_labels`'. Without ``reuse`` the last four
+    arguments are not touched.
+
+    Args:
+        pix ... grow: as :func:`silhouette_labels`.
+        reuse: keep and take hulls.
+        hull_idx: shape (P, max part vertices + 1), the kept hulls (vertex indices).
+        hull_n: shape (P,), their sizes; hull_ok: shape (P,), which are kept.
+        origin: shape (2,), the ROI origin the kept hulls are relative to.
+
+    Returns:
+        As :func:`silhouette_labels`.
+    """
     n_parts = part_segment.shape[0]
     nv = pix.shape[0]
     front = np.zeros(n_parts, np.bool_)
@@ -418,10 +436,8 @@ def _silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1,
 
 
 
-@numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
-             nt.float64, nt.float64), **_JIT)
 def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
-                      grow):  # pragma: no cover - compiled
+                      grow):
     """The region of interest, label image and hull edges of the posed parts: the head of
     :func:`.silhouette.render_silhouette` (numpy: ``cv2.convexHull`` and ``cv2.fillConvexPoly`` per part)
     for all parts in one call.
@@ -448,49 +464,32 @@ def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, 
         the first and second vertex of every hull edge of the drawn model parts, ``epart`` their part;
         ``area`` the model's pixels; ``occluders`` the occluder parts in front, far to near.
     """
-    none_i = np.zeros(0, np.int64)
-    return _silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
-                              grow, False, np.zeros((0, 0), np.int64), none_i, np.zeros(0, np.bool_), none_i)
+    return silhouette_labels_kept(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near,
+                                  fill_scale, grow, False, *_NO_KEPT_HULLS)
+
+
+#: The unused hull arguments of :func:`silhouette_labels_kept` without reuse.
+_NO_KEPT_HULLS = (np.zeros((0, 0), np.int64), np.zeros(0, np.int64), np.zeros(0, np.bool_), np.zeros(2, np.int64))
 
 
 @numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, _F2, _F1, nt.boolean[::1],
-             _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64, nt.float64, nt.float64,
-             nt.int64[:, ::1], _I1, nt.boolean[::1], _I1), **_JIT)
-def silhouette_labels_reusing_hulls(points, world2camera, fx, fy, cx, cy, dist, model, pix, depth, moved, offsets,
-                                    part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale, grow,
-                                    hull_idx, hull_n, hull_ok, origin):  # pragma: no cover - compiled
-    """:func:`project_points` and :func:`silhouette_labels`, keeping each part's projection and hull
-    for the next call (labels only: its edges are not returned).
-
-    The parts flagged in ``moved`` and those without a kept hull (``hull_ok`` unset) are projected
-    into ``pix`` and ``depth`` (kept between calls; the others' pixels are those of their same
-    vertices); a part with ``hull_ok[p]`` set after ``moved`` takes ``hull_idx[p, :hull_n[p]]``
-    instead of computing its hull, the others compute and store it there. All are computed afresh
-    when the ROI's origin differs from ``origin`` (the hulls are of coordinates relative to it),
-    which then stores the new one. Kept values are the ones the same inputs give, so the labels
-    are :func:`silhouette_labels`' of :func:`project_points`.
+             _I1, nt.boolean[::1]), **_JIT)
+def project_parts(points, world2camera, fx, fy, cx, cy, dist, model, pix, depth, moved, offsets,
+                  hull_ok):  # pragma: no cover - compiled
+    """:func:`project_points` of the parts flagged in ``moved`` and of those without a kept hull,
+    into the kept projection ``pix``, ``depth`` (the others' are those of their same vertices);
+    their ``hull_ok`` is cleared (for :func:`silhouette_labels_kept`).
 
     Args:
         points, world2camera, fx, fy, cx, cy, dist, model: as :func:`project_points`.
         pix, depth: shape (V, 2), (V,), the kept projection (updated in place).
         moved: shape (P,), parts whose vertices changed since the previous call.
-        offsets ... grow: as :func:`silhouette_labels`.
-        hull_idx: shape (P, max part vertices + 1), the kept hulls (vertex indices).
-        hull_n: shape (P,), their sizes; hull_ok: shape (P,), which are kept.
-        origin: shape (2,), the ROI origin the kept hulls are relative to.
-
-    Returns:
-        ``(status, roi (4,), labels, area)`` as :func:`silhouette_labels`.
+        offsets: shape (P + 1,), each part's first vertex; hull_ok: shape (P,), which hulls are kept.
     """
-    n_parts = part_segment.shape[0]
-    for p in range(n_parts):
+    for p in range(moved.shape[0]):
         if moved[p] or not hull_ok[p]:
             hull_ok[p] = False
             _project_into(points, offsets[p], offsets[p + 1], world2camera, fx, fy, cx, cy, dist, model, pix, depth)
-    status, roi, labels, _, _, _, area, _ = _silhouette_labels(
-        pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale, grow, True,
-        hull_idx, hull_n, hull_ok, origin)
-    return status, roi, labels, area
 
 
 @numba.njit((_F2, _F2, _I1, _I1, _I1, nt.int64, nt.uint8[:, ::1], nt.int64, nt.int64, nt.float64, nt.int64,

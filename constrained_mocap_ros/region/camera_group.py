@@ -409,7 +409,7 @@ class CameraGroup:
                        moved: npt.NDArray[np.bool_] | None) -> tuple[int, tuple[int, int], npt.NDArray[np.uint8]] | None:
         """The labels-only silhouette of :meth:`region_energy` for camera ``name``, with each part's
         projection and hull kept from the camera's previous energy of this frame while the part
-        did not move (:func:`constrained_mocap_ros.kernels.numba_impl.silhouette_labels_reusing_hulls`:
+        did not move (:func:`~constrained_mocap_ros.kernels.numba_impl.project_parts` and ``silhouette_labels_kept``:
         the same labels as :func:`.silhouette.render_silhouette`). The limb search evaluates ~20
         poses a frame that differ in one limb, so most parts keep theirs.
 
@@ -432,11 +432,13 @@ class CameraGroup:
         pts = np.ascontiguousarray(wv, np.float64)
         if not pts.flags.writeable:  # the kernel's signature takes writeable arrays
             pts = pts.copy()
+        kern = numba_kernels()
+        kern.project_parts(pts, *args, kept.pix, kept.depth, moved, table.offsets_i64, kept.ok)
         cx, cy, cw, ch = view.crop
-        status, roi, labels, area = numba_kernels().silhouette_labels_reusing_hulls(
-            pts, *args, kept.pix, kept.depth, moved, table.offsets_i64, table.part_segment_i64, ROI_MARGIN_PX,
-            int(cx), int(cy), int(cx + cw), int(cy + ch), BACKGROUND_LABEL, NEAR_PLANE_M, float(1 << FILL_SHIFT),
-            FILL_GROW_PX, kept.index, kept.size, kept.ok, kept.origin)
+        status, roi, labels, _, _, _, area, _ = kern.silhouette_labels_kept(
+            kept.pix, kept.depth, table.offsets_i64, table.part_segment_i64, ROI_MARGIN_PX, int(cx), int(cy),
+            int(cx + cw), int(cy + ch), BACKGROUND_LABEL, NEAR_PLANE_M, float(1 << FILL_SHIFT), FILL_GROW_PX, True,
+            kept.index, kept.size, kept.ok, kept.origin)
         if status != 2:
             return 0, (0, 0), labels
         return int(area), (int(roi[0]), int(roi[1])), labels
