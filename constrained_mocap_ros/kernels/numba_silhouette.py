@@ -13,28 +13,14 @@ from .numba_densities import ratio_entry
 from .numba_types import _JIT, _F1, _F2, _F3, _I1, _fma
 
 __all__ = ['project_points', 'silhouette_labels', 'contour_samples', 'transform_points', 'region_log_ratio_sum',
-           'posed_vertices']
+           'posed_vertices', 'camera_view_box', 'silhouette_labels_kept', 'project_parts']
 
 
-@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64), **_JIT)
-def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma: no cover - compiled
-    """Pixels and depths of world points: :meth:`Camera.project_with_depth` (numpy) in one loop.
-
-    Args:
-        points: shape (N, 3), world points (m).
-        world2camera: shape (4, 4).
-        fx, fy, cx, cy: the intrinsics (px).
-        dist: shape (8,), ``k1 k2 p1 p2 k3 k4 k5 k6`` (zeros past the model's coefficients).
-        model: 0 no distortion, 1 plumb_bob, 2 rational_polynomial.
-
-    Returns:
-        ``(pixels (N, 2), NaN where not in front; depth (N,))``.
-    """
-    n = points.shape[0]
-    pixels = np.empty((n, 2))
-    depth = np.empty(n)
+@numba.njit(**_JIT)
+def _project_into(points, lo, hi, world2camera, fx, fy, cx, cy, dist, model, pixels, depth):  # pragma: no cover - compiled
+    """:func:`project_points` of the points ``lo:hi``, written into ``pixels`` and ``depth``."""
     k1, k2, p1, p2, k3, k4, k5, k6 = dist[0], dist[1], dist[2], dist[3], dist[4], dist[5], dist[6], dist[7]
-    for i in range(n):
+    for i in range(lo, hi):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
         xc = world2camera[0, 0] * px + world2camera[0, 1] * py + world2camera[0, 2] * pz + world2camera[0, 3]
         yc = world2camera[1, 0] * px + world2camera[1, 1] * py + world2camera[1, 2] * pz + world2camera[1, 3]
@@ -58,7 +44,90 @@ def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma
             x, y = xd, yd
         pixels[i, 0] = fx * x + cx
         pixels[i, 1] = fy * y + cy
+
+
+@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64), **_JIT)
+def project_points(points, world2camera, fx, fy, cx, cy, dist, model):  # pragma: no cover - compiled
+    """Pixels and depths of world points: :meth:`Camera.project_with_depth` (numpy) in one loop.
+
+    Args:
+        points: shape (N, 3), world points (m).
+        world2camera: shape (4, 4).
+        fx, fy, cx, cy: the intrinsics (px).
+        dist: shape (8,), ``k1 k2 p1 p2 k3 k4 k5 k6`` (zeros past the model's coefficients).
+        model: 0 no distortion, 1 plumb_bob, 2 rational_polynomial.
+
+    Returns:
+        ``(pixels (N, 2), NaN where not in front; depth (N,))``.
+    """
+    n = points.shape[0]
+    pixels = np.empty((n, 2))
+    depth = np.empty(n)
+    _project_into(points, 0, n, world2camera, fx, fy, cx, cy, dist, model, pixels, depth)
     return pixels, depth
+
+
+@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, _I1, _I1, nt.float64, nt.int64,
+             nt.int64), **_JIT)
+def camera_view_box(points, world2camera, fx, fy, cx, cy, dist, model, offsets, part_segment, near, width,
+                    height):  # pragma: no cover - compiled
+    """What a frame's crop needs of one camera, in one pass over the posed vertices: whether the
+    camera is inside (or within ``near`` of) a body part's bounding box in the camera frame
+    (``region.camera_group._inside_reason``), and the pixel box of the parts wholly in front
+    (``region.silhouette.projected_bbox``: the pixels of :func:`project_points`, so the same box).
+
+    Args:
+        points: shape (V, 3), the posed vertices (m).
+        world2camera, fx, fy, cx, cy, dist, model: as :func:`project_points`.
+        offsets: shape (P + 1,), each part's first vertex; part_segment: shape (P,), -1 occluders.
+        near: ``NEAR_PLANE_M`` (m); width, height: the image size (px).
+
+    Returns:
+        ``(inside, nearest, status, x0, y0, w, h)``: ``inside`` the camera test, ``nearest`` the
+        smallest distance of a body vertex to the camera (m; for the message); ``status`` 1 with
+        the box, 0 when no body part is wholly in front or the box is empty.
+    """
+    n_parts = offsets.shape[0] - 1
+    pixels, depth = project_points(points, world2camera, fx, fy, cx, cy, dist, model)
+    inside = False
+    nearest = np.inf
+    minx, miny, maxx, maxy = np.inf, np.inf, -np.inf, -np.inf
+    any_front = False
+    for p in range(n_parts):
+        lo, hi = offsets[p], offsets[p + 1]
+        body = part_segment[p] >= 0
+        mn0, mn1, mn2 = np.inf, np.inf, np.inf
+        mx0, mx1, mx2 = -np.inf, -np.inf, -np.inf
+        front = True
+        for i in range(lo, hi):
+            px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+            xc = world2camera[0, 0] * px + world2camera[0, 1] * py + world2camera[0, 2] * pz + world2camera[0, 3]
+            yc = world2camera[1, 0] * px + world2camera[1, 1] * py + world2camera[1, 2] * pz + world2camera[1, 3]
+            zc = depth[i]
+            mn0, mx0 = min(mn0, xc), max(mx0, xc)
+            mn1, mx1 = min(mn1, yc), max(mx1, yc)
+            mn2, mx2 = min(mn2, zc), max(mx2, zc)
+            if body:
+                nearest = min(nearest, np.sqrt(xc * xc + yc * yc + zc * zc))
+            if not zc > near:
+                front = False
+        if body and hi > lo and (mn0 - near <= 0.0 and mx0 + near >= 0.0 and mn1 - near <= 0.0 and mx1 + near >= 0.0
+                                 and mn2 - near <= 0.0 and mx2 + near >= 0.0):
+            inside = True
+        if body and front and hi > lo:
+            any_front = True
+            for i in range(lo, hi):
+                minx, maxx = min(minx, pixels[i, 0]), max(maxx, pixels[i, 0])
+                miny, maxy = min(miny, pixels[i, 1]), max(maxy, pixels[i, 1])
+    if not any_front:
+        return inside, nearest, 0, 0, 0, 0, 0
+    x0 = max(np.int64(np.floor(minx)), 0)
+    y0 = max(np.int64(np.floor(miny)), 0)
+    x1 = min(np.int64(np.ceil(maxx)) + 1, width)
+    y1 = min(np.int64(np.ceil(maxy)) + 1, height)
+    if x1 <= x0 or y1 <= y0:
+        return inside, nearest, 0, 0, 0, 0, 0
+    return inside, nearest, 1, x0, y0, x1 - x0, y1 - y0
 
 
 @numba.njit((_F1, _F1, nt.int64, nt.int64, _I1), **_JIT)
@@ -241,34 +310,27 @@ def _fill_grown_convex(labels, hx, hy, m, value, grow, xl, xr):  # pragma: no co
 
 
 @numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
-             nt.float64, nt.float64), **_JIT)
-def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
-                      grow):  # pragma: no cover - compiled
-    """The region of interest, label image and hull edges of the posed parts: the head of
-    :func:`.silhouette.render_silhouette` (numpy: ``cv2.convexHull`` and ``cv2.fillConvexPoly`` per part)
-    for all parts in one call.
-
-    Parts are drawn far to near by mean depth; a part is drawn only with every vertex deeper than
-    ``near``. Hulls are taken of the float32 ROI coordinates (as the reference passes them to OpenCV),
-    filled at vertices rounded to ``1 / fill_scale`` px, grown by ``grow`` (:func:`_fill_grown_convex`).
+             nt.float64, nt.float64, nt.boolean, nt.int64[:, ::1], _I1, nt.boolean[::1], _I1), **_JIT)
+def silhouette_labels_kept(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
+                           grow, reuse, hull_idx, hull_n, hull_ok, origin):  # pragma: no cover - compiled
+    """:func:`silhouette_labels` (the one compiled body of both), with ``reuse`` keeping each part's
+    hull for the next call: a part with ``hull_ok[p]`` set takes ``hull_idx[p, :hull_n[p]]``
+    instead of computing its hull, the others compute it and store it there (and set ``hull_ok``).
+    The caller clears ``hull_ok`` of the parts whose vertices moved (:func:`project_parts`); all
+    are computed afresh when the ROI's origin differs from ``origin`` (the hulls are of coordinates
+    relative to it), which then stores the new one. A kept hull is the one the part's same
+    coordinates give, so the result is :func:`silhouette_labels`'. Without ``reuse`` the last four
+    arguments are not touched.
 
     Args:
-        pix: shape (V, 2), projected vertices (px).
-        depth: shape (V,), their depths (m).
-        offsets: shape (P + 1,), vertices of part p are ``offsets[p]:offsets[p + 1]``.
-        part_segment: shape (P,), segment of every part (-1: occluder).
-        margin: ROI margin around the projected model (px).
-        bx0, by0, bx1, by1: the box the ROI is clipped to (px, exclusive upper bounds).
-        background: the label of background pixels.
-        near: near plane (m).
-        fill_scale: vertex rounding of the fill (``1 << FILL_SHIFT``).
-        grow: the fill's growth (px; see :func:`_fill_grown_convex`).
+        pix ... grow: as :func:`silhouette_labels`.
+        reuse: keep and take hulls.
+        hull_idx: shape (P, max part vertices + 1), the kept hulls (vertex indices).
+        hull_n: shape (P,), their sizes; hull_ok: shape (P,), which are kept.
+        origin: shape (2,), the ROI origin the kept hulls are relative to.
 
     Returns:
-        ``(status, roi (4,), labels (h, w) uint8, ea, eb, epart, area, occluders)``: status 0 nothing
-        in front or the ROI is empty (roi zeros), 1 no model part was drawn, 2 drawn; ``ea``, ``eb``
-        the first and second vertex of every hull edge of the drawn model parts, ``epart`` their part;
-        ``area`` the model's pixels; ``occluders`` the occluder parts in front, far to near.
+        As :func:`silhouette_labels`.
     """
     n_parts = part_segment.shape[0]
     nv = pix.shape[0]
@@ -304,6 +366,10 @@ def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, 
     w, h = x1 - x0, y1 - y0
     roi[0], roi[1], roi[2], roi[3] = x0, y0, w, h
     labels = np.full((h, w), background, np.uint8)
+    if reuse and (origin[0] != x0 or origin[1] != y0):
+        # The hulls are of the ROI's float32 coordinates: kept ones hold only at the same origin.
+        hull_ok[:] = False
+        origin[0], origin[1] = x0, y0
     lx = np.empty(nv)
     ly = np.empty(nv)
     for v in range(nv):
@@ -332,7 +398,17 @@ def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, 
             n_occ += 1
             is_occ[p] = True
         lo, hi = offsets[p], offsets[p + 1]
-        m = _convex_hull(lx, ly, lo, hi, hull)
+        if reuse and hull_ok[p]:
+            m = hull_n[p]
+            for i in range(m):
+                hull[i] = hull_idx[p, i]
+        else:
+            m = _convex_hull(lx, ly, lo, hi, hull)
+            if reuse:
+                for i in range(m):
+                    hull_idx[p, i] = hull[i]
+                hull_n[p] = m
+                hull_ok[p] = True
         if m < 3:
             continue
         for i in range(m):
@@ -356,6 +432,64 @@ def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, 
             if lab != background and not is_occ[lab]:
                 area += 1
     return 2, roi, labels, ea[:ne], eb[:ne], ep[:ne], area, occluders[:n_occ]
+
+
+
+
+def silhouette_labels(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
+                      grow):
+    """The region of interest, label image and hull edges of the posed parts: the head of
+    :func:`.silhouette.render_silhouette` (numpy: ``cv2.convexHull`` and ``cv2.fillConvexPoly`` per part)
+    for all parts in one call.
+
+    Parts are drawn far to near by mean depth; a part is drawn only with every vertex deeper than
+    ``near``. Hulls are taken of the float32 ROI coordinates (as the reference passes them to OpenCV),
+    filled at vertices rounded to ``1 / fill_scale`` px, grown by ``grow`` (:func:`_fill_grown_convex`).
+
+    Args:
+        pix: shape (V, 2), projected vertices (px).
+        depth: shape (V,), their depths (m).
+        offsets: shape (P + 1,), vertices of part p are ``offsets[p]:offsets[p + 1]``.
+        part_segment: shape (P,), segment of every part (-1: occluder).
+        margin: ROI margin around the projected model (px).
+        bx0, by0, bx1, by1: the box the ROI is clipped to (px, exclusive upper bounds).
+        background: the label of background pixels.
+        near: near plane (m).
+        fill_scale: vertex rounding of the fill (``1 << FILL_SHIFT``).
+        grow: the fill's growth (px; see :func:`_fill_grown_convex`).
+
+    Returns:
+        ``(status, roi (4,), labels (h, w) uint8, ea, eb, epart, area, occluders)``: status 0 nothing
+        in front or the ROI is empty (roi zeros), 1 no model part was drawn, 2 drawn; ``ea``, ``eb``
+        the first and second vertex of every hull edge of the drawn model parts, ``epart`` their part;
+        ``area`` the model's pixels; ``occluders`` the occluder parts in front, far to near.
+    """
+    return silhouette_labels_kept(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near,
+                                  fill_scale, grow, False, *_NO_KEPT_HULLS)
+
+
+#: The unused hull arguments of :func:`silhouette_labels_kept` without reuse.
+_NO_KEPT_HULLS = (np.zeros((0, 0), np.int64), np.zeros(0, np.int64), np.zeros(0, np.bool_), np.zeros(2, np.int64))
+
+
+@numba.njit((_F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, _F2, _F1, nt.boolean[::1],
+             _I1, nt.boolean[::1]), **_JIT)
+def project_parts(points, world2camera, fx, fy, cx, cy, dist, model, pix, depth, moved, offsets,
+                  hull_ok):  # pragma: no cover - compiled
+    """:func:`project_points` of the parts flagged in ``moved`` and of those without a kept hull,
+    into the kept projection ``pix``, ``depth`` (the others' are those of their same vertices);
+    their ``hull_ok`` is cleared (for :func:`silhouette_labels_kept`).
+
+    Args:
+        points, world2camera, fx, fy, cx, cy, dist, model: as :func:`project_points`.
+        pix, depth: shape (V, 2), (V,), the kept projection (updated in place).
+        moved: shape (P,), parts whose vertices changed since the previous call.
+        offsets: shape (P + 1,), each part's first vertex; hull_ok: shape (P,), which hulls are kept.
+    """
+    for p in range(moved.shape[0]):
+        if moved[p] or not hull_ok[p]:
+            hull_ok[p] = False
+            _project_into(points, offsets[p], offsets[p + 1], world2camera, fx, fy, cx, cy, dist, model, pix, depth)
 
 
 @numba.njit((_F2, _F2, _I1, _I1, _I1, nt.int64, nt.uint8[:, ::1], nt.int64, nt.int64, nt.float64, nt.int64,

@@ -28,7 +28,8 @@ from constrained_mocap_ros.solver.data import Correspondences
 from .densities import ColourDensities, DensityConfig, lab_bins
 from .forces import ContourForces, ForceConfig, contour_rows
 from .pixel_scale import camera_pixel_scale, scaled_density_config, scaled_search_samples, scaled_spacing_px
-from .silhouette import NEAR_PLANE_M, PartTable, Silhouette, project_vertices, projected_bbox, render_silhouette
+from .silhouette import (BACKGROUND_LABEL, FILL_GROW_PX, FILL_SHIFT, NEAR_PLANE_M, ROI_MARGIN_PX, PartTable, Silhouette,
+                         _projection_args, project_vertices, projected_bbox, render_silhouette)
 
 __all__ = ['CameraForces', 'CameraGroup', 'GroupSettings', 'View']
 
@@ -144,6 +145,26 @@ def _density_view(per_level: Sequence[View | None], density_level: int) -> View:
     return per_level[min(max(density_level, first), len(per_level) - 1)]
 
 
+@dataclass
+class _KeptHulls:
+    """One camera's part projections and hulls kept between the region energies of a frame
+    (:meth:`CameraGroup._energy_labels`)."""
+
+    pix: FloatArray  # (V, 2) projected vertices
+    depth: FloatArray  # (V,)
+    index: npt.NDArray[np.int64]  # (P, max part vertices + 1) hull vertex indices
+    size: npt.NDArray[np.int64]  # (P,)
+    ok: npt.NDArray[np.bool_]  # (P,) kept
+    origin: npt.NDArray[np.int64]  # (2,) ROI origin the hulls are relative to
+
+    @staticmethod
+    def empty(table: PartTable) -> _KeptHulls:
+        n, nv = table.n_parts, table.vertices.shape[0]
+        longest = int(np.diff(table.offsets).max(initial=0))
+        return _KeptHulls(np.zeros((nv, 2)), np.zeros(nv), np.zeros((n, longest + 1), np.int64), np.zeros(n, np.int64),
+                          np.zeros(n, np.bool_), np.full(2, -1, np.int64))
+
+
 class CameraGroup:
     """Per-camera state and work of the tracker for a subset of the rig's cameras.
 
@@ -166,6 +187,11 @@ class CameraGroup:
         self._levels: dict[tuple[str, int], Camera] = {}
         self._views: dict[str, list[View]] = {}
         self._cached: dict[str, Silhouette] = {}
+        #: Per camera, the region energy's kept part hulls (:meth:`_energy_labels`), for this frame's views.
+        self._hulls: dict[str, _KeptHulls] = {}
+        self._energy_motion: FloatArray | None = None  # the segment motions of the previous energy
+        self._part_segment_clipped = np.maximum(table.part_segment, 0)
+        self._body_parts = table.part_segment >= 0
         self._pool = None
         if settings.threads > 1:
             from concurrent.futures import ThreadPoolExecutor
@@ -234,15 +260,16 @@ class CameraGroup:
         align = 1 << (levels - 1)
         self._views = {}
         self._cached = {}
+        self._hulls = {}
+        self._energy_motion = None
         reasons = []
         for cam in self.cameras:
             if cam.name not in images:
                 continue
-            inside = _inside_reason(cam, self.table, wv)
+            inside, bbox = self._view_box(cam, wv)
             if inside:
                 reasons.append(inside)
                 continue
-            bbox = projected_bbox(cam, self.table, wv, cfg.kernels)
             if bbox is None:
                 reasons.append(_not_in_view_reason(cam, wv))
                 continue
@@ -270,6 +297,23 @@ class CameraGroup:
                                                        kernels=cfg.kernels),
                             self.table.part_segment, dv.scale, kernels=cfg.kernels)
         return list(self._views), reasons
+
+    def _view_box(self, cam: Camera, wv: FloatArray) -> tuple[str, tuple[int, int, int, int] | None]:
+        """``(_inside_reason, projected_bbox)`` of ``cam`` for the posed vertices ``wv``; compiled
+        (and a distortion model the kernels know): one call of
+        :func:`constrained_mocap_ros.kernels.numba_impl.camera_view_box` (the same box; the inside test on
+        the kernel's camera-frame coordinates, which agree with numpy's to round-off)."""
+        args = _projection_args(cam) if compiled(self.settings.kernels) else None
+        if args is None:
+            inside = _inside_reason(cam, self.table, wv)
+            return inside, (None if inside else projected_bbox(cam, self.table, wv, self.settings.kernels))
+        inside, nearest, status, x0, y0, w, h = numba_kernels().camera_view_box(
+            np.ascontiguousarray(wv, np.float64), *args, self.table.offsets_i64, self.table.part_segment_i64,
+            NEAR_PLANE_M, int(cam.width), int(cam.height))
+        if inside:
+            return (f'{cam.name}: camera inside or within {NEAR_PLANE_M} m of the model (nearest vertex '
+                    f'{nearest:.3f} m away); not used'), None
+        return '', ((int(x0), int(y0), int(w), int(h)) if status else None)
 
     def forces(self, level: int, seg2world: FloatArray, render: bool, force_cfg: ForceConfig) -> list[CameraForces]:
         """Contour forces of every ready camera at pyramid ``level`` for the pose ``seg2world``.
@@ -329,11 +373,21 @@ class CameraGroup:
         constant this is minus the energy of paper eq. 8, so larger is better. Full resolution.
         """
         wv = self.table.posed_vertices(seg2world, self.settings.kernels)
+        moved = self._moved_parts(seg2world)
         total = 0.0
         for name, per_level in self._views.items():
             view = next(v for v in per_level if v is not None)  # full resolution unless tracking coarse
             dens = self.densities[name]
             if not dens.ready:
+                self._hulls.pop(name, None)  # (kept state follows every energy, or none)
+                continue
+            kept = self._energy_labels(name, view, wv, moved)
+            if kept is not None:
+                area, (x0, y0), labels = kept
+                if area:
+                    ox, oy = view.origin
+                    total += numba_kernels().region_log_ratio_sum(
+                        labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, *dens.ratio_lookup_args())
                 continue
             sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True,
                                     kernels=self.settings.kernels)
@@ -350,6 +404,55 @@ class CameraGroup:
             b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]
             total += float(dens.clipped_log_ratio(seg[inside], b).sum())
         return total
+
+    def _energy_labels(self, name: str, view: View, wv: FloatArray,
+                       moved: npt.NDArray[np.bool_] | None) -> tuple[int, tuple[int, int], npt.NDArray[np.uint8]] | None:
+        """The labels-only silhouette of :meth:`region_energy` for camera ``name``, with each part's
+        projection and hull kept from the camera's previous energy of this frame while the part
+        did not move (:func:`~constrained_mocap_ros.kernels.numba_impl.project_parts` and ``silhouette_labels_kept``:
+        the same labels as :func:`.silhouette.render_silhouette`). The limb search evaluates ~20
+        poses a frame that differ in one limb, so most parts keep theirs.
+
+        Args:
+            moved: shape (P,), parts moved since the previous energy (None: all).
+
+        Returns:
+            ``(model area, ROI origin, labels)``, or None where the kernels do not run (numpy, or a
+            distortion model the kernels do not know): the caller renders.
+        """
+        args = _projection_args(view.camera) if compiled(self.settings.kernels) else None
+        if args is None:
+            return None
+        table = self.table
+        kept = self._hulls.get(name)
+        if kept is None or moved is None:
+            kept = _KeptHulls.empty(table)
+            self._hulls[name] = kept
+            moved = np.zeros(table.n_parts, np.bool_)  # (nothing kept yet)
+        pts = np.ascontiguousarray(wv, np.float64)
+        if not pts.flags.writeable:  # the kernel's signature takes writeable arrays
+            pts = pts.copy()
+        kern = numba_kernels()
+        kern.project_parts(pts, *args, kept.pix, kept.depth, moved, table.offsets_i64, kept.ok)
+        cx, cy, cw, ch = view.crop
+        status, roi, labels, _, _, _, area, _ = kern.silhouette_labels_kept(
+            kept.pix, kept.depth, table.offsets_i64, table.part_segment_i64, ROI_MARGIN_PX, int(cx), int(cy),
+            int(cx + cw), int(cy + ch), BACKGROUND_LABEL, NEAR_PLANE_M, float(1 << FILL_SHIFT), FILL_GROW_PX, True,
+            kept.index, kept.size, kept.ok, kept.origin)
+        if status != 2:
+            return 0, (0, 0), labels
+        return int(area), (int(roi[0]), int(roi[1])), labels
+
+    def _moved_parts(self, seg2world: FloatArray) -> npt.NDArray[np.bool_] | None:
+        """Parts whose segment motion differs (bit for bit) from the previous region energy's, None
+        at the frame's first; remembers ``seg2world``. Occluders never move."""
+        now = np.array(seg2world, np.float64)
+        before, self._energy_motion = self._energy_motion, now
+        if before is None or before.shape != now.shape:
+            return None
+        n = now.shape[0]
+        moved = np.any(now.reshape(n, 16).view(np.uint64) != before.reshape(n, 16).view(np.uint64), axis=1)
+        return moved[self._part_segment_clipped] & self._body_parts
 
     def update_densities(self, seg2world: FloatArray, trusted: npt.NDArray[np.bool_] | None) -> None:
         """Blend the segmentation at ``seg2world`` into every viewed camera's colour densities.

@@ -306,6 +306,42 @@ def test_projection_agrees_with_numpy_for_each_distortion_model(cameras):
         np.testing.assert_allclose(pix, ref.pixels, rtol=1e-12, atol=PX_TOL)
 
 
+def test_camera_view_box_is_the_inside_test_and_the_projected_box(model, cameras):
+    # The frame's crop: the box of the parts in front and the camera-inside test, one compiled pass
+    # (camera_group._view_box) against their numpy forms, over poses that put the model in view,
+    # partly and wholly behind the camera, around the camera and off the image; with an occluder.
+    from constrained_mocap_ros.kernels import numba_kernels
+    from constrained_mocap_ros.region.camera_group import _inside_reason
+    from constrained_mocap_ros.region.silhouette import NEAR_PLANE_M, projected_bbox
+
+    table = build_part_table(model)
+    body = table.part_segment >= 0
+    occluded = type(table)(**{**vars(table), 'part_segment': np.where(np.arange(table.n_parts) == 0, -1, table.part_segment),
+                              'vertex_segment': np.where(table.vertex_part == 0, -1, table.vertex_segment)})
+    rng = np.random.default_rng(41)
+    seen = {'box': 0, 'none': 0, 'inside': 0}
+    for cam in (cameras[0], _distorted(cameras[1])):
+        centre = cam.camera2world[:3, 3]
+        for k, pose in enumerate(_poses(model, 24, 9)):
+            wv = table.posed_vertices(model.tree.segment_transforms(pose), 'numpy')
+            if k % 4 == 1:  # around the camera: the model moved onto it
+                wv = wv - wv[body[table.vertex_part]].mean(axis=0) + centre + rng.normal(0, 0.02, 3)
+            elif k % 4 == 2:  # behind it or far to the side
+                wv = wv + (centre - wv.mean(axis=0)) * rng.uniform(1.5, 3.0) + rng.normal(0, 1.0, 3)
+            for tab in (table, occluded):
+                inside, nearest, status, x0, y0, w, h = numba_kernels().camera_view_box(
+                    np.ascontiguousarray(wv), *_projection_args(cam), tab.offsets_i64, tab.part_segment_i64,
+                    NEAR_PLANE_M, cam.width, cam.height)
+                assert bool(inside) == bool(_inside_reason(cam, tab, wv))
+                want = projected_bbox(cam, tab, wv, 'numpy')
+                assert (tuple(int(v) for v in (x0, y0, w, h)) if status else None) == want
+                seen['inside' if inside else ('box' if want else 'none')] += 1
+                if inside:
+                    local = wv[tab.vertex_segment >= 0] @ cam.world2camera[:3, :3].T + cam.world2camera[:3, 3]
+                    assert nearest == pytest.approx(np.linalg.norm(local, axis=1).min(), abs=1e-12)
+    assert min(seen.values()) > 0, seen
+
+
 def test_region_energy_sum_agrees_with_numpy(model, cameras):
     from constrained_mocap_ros.kernels import numba_kernels
 
@@ -332,6 +368,51 @@ def test_region_energy_sum_agrees_with_numpy(model, cameras):
             assert got == pytest.approx(want, rel=1e-12, abs=1e-9) and inside.sum() > 100
             checked += 1
     assert checked == 3 * len(cameras)
+
+
+def test_region_energy_with_kept_hulls_is_the_fresh_render(model, cameras):
+    # The limb search's energies: each camera keeps its parts' hulls between the energies of a
+    # frame while a part does not move. A sequence like the search's (one joint at a time, back
+    # and forth, the root moved so the ROI's origin changes, the crop clipping the model) gives
+    # the labels and energies of a fresh render at every pose, and a new frame starts afresh.
+    from constrained_mocap_ros.region.camera_group import CameraGroup, GroupSettings
+
+    rng = np.random.default_rng(12)
+    table = build_part_table(model)
+    truth = model.tree.zero_pose()
+    group = CameraGroup(cameras, table, len(model.segments), GroupSettings(
+        DensityConfig(), contour_spacing_px=4.0, roi_margin_px=6, band_px=8, density_level=0, kernels='numba'))
+    images = {c.name: render(model, c, truth, rng) for c in cameras}
+    poses = [truth]
+    for j in (0, 0, 2, 1, 2):
+        for d in (0.2, -0.2, 0.0):
+            theta = poses[-1].theta.copy()
+            theta[j] += d
+            poses.append(Pose(poses[-1].model2world, theta))
+    shifted = truth.model2world.copy()
+    shifted[:3, 3] += (0.07, 0.0, -0.05)
+    poses += [Pose(shifted, truth.theta), Pose(shifted, poses[3].theta), truth]
+    kept_parts = 0
+    for search_scale in (1.0, 0.2):  # the second frame's crop is tight: the ROI is clipped
+        group.prepare(images, model.tree.segment_transforms(truth), 1, search_scale)
+        assert group._hulls == {} and group._energy_motion is None
+        group.update_densities(model.tree.segment_transforms(truth), None)
+        for pose in poses:
+            seg2world = model.tree.segment_transforms(pose)
+            kept_parts += sum(int(h.ok.sum()) for h in group._hulls.values())
+            got = group.region_energy(seg2world)
+            state = (group._hulls, group._energy_motion)
+            group._hulls, group._energy_motion = {}, None
+            assert group.region_energy(seg2world) == got  # every projection and hull afresh
+            group._hulls, group._energy_motion = state
+            wv = table.posed_vertices(seg2world, 'numba')
+            for name, per_level in group._views.items():
+                view = per_level[0]
+                still = np.zeros(table.n_parts, bool)
+                area, origin, labels = group._energy_labels(name, view, wv, still)  # everything kept
+                sil = render_silhouette(view.camera, table, wv, clip_roi=view.crop, labels_only=True, kernels='numba')
+                assert area == sil.area and (not area or (origin == sil.roi[:2] and np.array_equal(labels, sil.labels)))
+    assert kept_parts > 0
 
 
 def test_ratio_entries_are_made_where_looked_up_and_equal_the_whole_table(model, cameras):
