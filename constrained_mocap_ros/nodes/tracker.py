@@ -774,10 +774,6 @@ class TrackerNode(Node):
             if summary.finished:
                 log.info(f'stopped after the frame set in progress ({stamp}) was tracked and published')
             else:
-                self.counters['sets_dropped'] += 1
-                self.counters['sets_unfinished_at_stop'] += 1
-                if self.context.ok():
-                    self._ack(stamp, 'dropped')
                 log.warning(f'frame set {stamp} was still being tracked at the stop: not published '
                             f'(stop_timeout {self.node_cfg.stop_timeout:g} s, or a second signal)')
         if summary.dropped:
@@ -785,14 +781,13 @@ class TrackerNode(Node):
         if self._source is not None and self._source.is_alive():
             self._source.join(timeout=5.0)
         close_core(self.core)
-        closing_logger(self).info(f'tracker totals: {dict(self.counters)}')
+        log.info(f'tracker totals: {dict(self.counters)}')
         if self.node_cfg.keypoint_set:
             values = keypoint_values(self.node_cfg.keypoint_set, self._keypoints, self.sync, self._keypoint_problem,
                                      unreadable=self.counters['keypoint_messages_bad'])
-            closing_logger(self).info(f'keypoint totals: {values}')
+            log.info(f'keypoint totals: {values}')
         if self.counters['processing_errors'] and not self.counters['sets_tracked']:
-            closing_logger(self).error(
-                f'no pose published: all {self.counters["processing_errors"]} frame sets failed (see the errors above)')
+            log.error(f'no pose published: all {self.counters["processing_errors"]} frame sets failed (see the errors above)')
             self.exit_status = NO_OUTPUT_STATUS
 
 

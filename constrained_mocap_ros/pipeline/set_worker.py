@@ -241,9 +241,10 @@ class SetWorker(Generic[ItemT]):
         """Stop both threads: the set in progress finishes, the waiting ones are dropped.
 
         No new set is started. The core thread's set in progress may finish and publish (it is
-        waited for up to ``timeout`` s, or until ``give_up`` is set: a second Ctrl-C). The sets
-        still in the work queue and the slot are counted ``sets_dropped`` and reported through
-        ``on_drop`` while ``running()`` (the node can still acknowledge them). Idempotent.
+        waited for up to ``timeout`` s, or until ``give_up`` is set: a second Ctrl-C); if it does
+        not, it is dropped too (also counted ``sets_unfinished_at_stop``). The sets still in the
+        work queue and the slot are counted ``sets_dropped`` and reported through ``on_drop``
+        while ``running()`` (the node can still acknowledge them). Idempotent.
         """
         with self._decoded_cv:
             in_progress = self._current
@@ -260,8 +261,12 @@ class SetWorker(Generic[ItemT]):
             waiting = [item for item, _ in self._work] + [item for item, _, _ in self._decoded]
             self._work.clear()
             self._decoded.clear()
+        summary = StopSummary(in_progress, finished, len(waiting))
+        if in_progress is not None and not finished:
+            self.counters['sets_unfinished_at_stop'] += 1
+            waiting.insert(0, in_progress)
         for item in waiting:
             self.counters['sets_dropped'] += 1
             if self._running():
                 self._on_drop(item)
-        return StopSummary(in_progress, finished, len(waiting))
+        return summary

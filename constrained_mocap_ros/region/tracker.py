@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -50,6 +50,7 @@ from .camera_worker import CameraWorker
 from .confidence import agreement_fraction, frame_score, segment_agreement
 from .config import TrackerConfig
 from .errors import CameraWorkerError, RegionError
+from .frame_result import FrameResult
 from .forces import ContourForces, ForceConfig
 from .group_calls import Forces, GroupHost, LocalGroup, Prepare, RegionEnergy, Reset, UpdateDensities, call_all, call_each
 from .limb_search import LimbSearch
@@ -75,71 +76,6 @@ KEYPOINT_START_MAX_STEP = 0.3
 #: keeps the distance at the true pose well above 0, and a fit to one frame's keypoints is that
 #: noisy too, so only a prediction clearly worse than the keypoints is replaced.
 KEYPOINT_START_GAIN = 0.6
-
-
-@dataclass(frozen=True)
-class FrameResult:
-    """Result of one frame set.
-
-    Attributes:
-        stamp_ns: stamp of the frame set (ns).
-        pose: the estimated pose.
-        joint_names: the model's joint names.
-        joint_angles: shape (n,), rad.
-        segment_frames: shape (S, 4, 4), segment frame to world (for TF).
-        converged: the epsilon criterion was met at the finest level.
-        iterations: total solver iterations over all levels.
-        data_residual_px: mean |shift| of the contour forces at the last iteration (px, full res).
-        constraint_distances_mm: mean distance per constraint set name (mm) at the estimate.
-        confidence: in [0, 1].
-        lost: confidence below the threshold (or no usable camera).
-        recovering: the frame was processed on the recovery path.
-        levels: pyramid levels the frame was refined over (one more on the recovery path or
-            after a gap of more than ``gap_level_ms``).
-        cameras_used: names of cameras that contributed.
-        cameras_missing: names of cameras without a (usable) image.
-        reasons: human-readable reasons for bad cameras / frames.
-        n_correspondences: point-line correspondences at the last iteration.
-        timings_ms: time per stage (ms).
-    """
-
-    stamp_ns: int
-    pose: Pose
-    joint_names: tuple[str, ...]
-    joint_angles: FloatArray
-    segment_frames: FloatArray
-    converged: bool
-    iterations: int
-    data_residual_px: float
-    constraint_distances_mm: dict[str, float]
-    confidence: float
-    lost: bool
-    recovering: bool = False
-    levels: int = 1
-    cameras_used: tuple[str, ...] = ()
-    cameras_missing: tuple[str, ...] = ()
-    reasons: tuple[str, ...] = ()
-    n_correspondences: int = 0
-    timings_ms: dict[str, float] = field(default_factory=dict)
-
-    def diagnostics(self) -> dict[str, Any]:
-        """JSON-serialisable per-frame diagnostics (what the track command writes)."""
-        return {
-            'stamp_ns': int(self.stamp_ns),
-            'converged': bool(self.converged),
-            'iterations': int(self.iterations),
-            'data_residual_px': round(float(self.data_residual_px), 4),
-            'constraint_distances_mm': {k: round(float(v), 3) for k, v in self.constraint_distances_mm.items()},
-            'confidence': round(float(self.confidence), 4),
-            'lost': bool(self.lost),
-            'recovering': bool(self.recovering),
-            'levels': int(self.levels),
-            'cameras_used': list(self.cameras_used),
-            'cameras_missing': list(self.cameras_missing),
-            'reasons': list(self.reasons),
-            'n_correspondences': int(self.n_correspondences),
-            'timings_ms': {k: round(float(v), 3) for k, v in self.timings_ms.items()},
-        }
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,21 @@ def _png_folders(bag: Path, root: Path) -> tuple[list[str], object]:
     return folders, model
 
 
+def _sources(folders: list[str]) -> str:
+    return f"sources:=[{', '.join(repr(f) for f in folders)}]"
+
+
+def _recorder_and_tracker(out: Path, receive_log: Path, topics: str, tracker_log: Path, env: dict[str, str],
+                          *tracker_params: str) -> tuple[subprocess.Popen, subprocess.Popen]:
+    """A recorder of ``topics`` (with a receive log) and a tracker it waits for, its output in ``tracker_log``."""
+    recorder = subprocess.Popen(_node('recorder', f'output:={out}', f'topics:={topics}', f'receive_log:={receive_log}'),
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    with tracker_log.open('w') as log:
+        tracker = subprocess.Popen(_node('tracker', *tracker_params, 'wait_for_output_subscribers:=1'),
+                                   env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
+    return recorder, tracker
+
+
 @pytest.fixture(scope='module')
 def synthetic_folders(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[str], object]:
     """A 6-frame 160x120 synthetic bag and its images as PNG folders (shared by this module's tests)."""
@@ -66,18 +81,10 @@ def test_in_process_source_tracks_every_frame_as_the_offline_track_does(tmp_path
     run_python(['-m', 'constrained_mocap_ros', 'track', str(bag), '--out', str(offline), '--no-progress',
                 *[item for p in FAST for item in ('--set', p.replace(':=', '='))]], timeout=300)
 
-    out = tmp_path / 'live'
-    receive_log = tmp_path / 'recorder.receive_log'
-    recorder = subprocess.Popen(_node('recorder', f'output:={out}', "topics:=['/joint_states', '/mocap/tf']",
-                                      f'receive_log:={receive_log}'),
-                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    sources = ', '.join(repr(f) for f in folders)
-    tracker_log = tmp_path / 'tracker.log'
-    with tracker_log.open('w') as log:
-        tracker = subprocess.Popen(
-            _node('tracker', f'description_bag:={bag}', f'sources:=[{sources}]', 'mode:=replay', 'source_rate:=50.0',
-                  'wait_for_output_subscribers:=1', *FAST),
-            env=ros_env, stdout=log, stderr=subprocess.STDOUT, text=True)
+    out, receive_log, tracker_log = tmp_path / 'live', tmp_path / 'recorder.receive_log', tmp_path / 'tracker.log'
+    recorder, tracker = _recorder_and_tracker(out, receive_log, "['/joint_states', '/mocap/tf']", tracker_log, ros_env,
+                                              f'description_bag:={bag}', _sources(folders), 'mode:=replay',
+                                              'source_rate:=50.0', *FAST)
     try:
         # Replay: the source hands a set over once the core took the previous one; at its end at
         # most the last set is still being tracked.
@@ -107,19 +114,11 @@ def test_a_stop_by_hand_publishes_the_set_being_tracked(tmp_path: Path, ros_env,
     """SIGINT to a live tracker that is always busy: the set it was tracking is still published and
     acknowledged, the waiting ones are dropped and counted, the exit is clean."""
     bag, folders, _ = synthetic_folders
-    out = tmp_path / 'live'
-    receive_log = tmp_path / 'recorder.receive_log'
-    recorder = subprocess.Popen(_node('recorder', f'output:={out}', "topics:=['/joint_states']",
-                                      f'receive_log:={receive_log}'),
-                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    sources = ', '.join(repr(f) for f in folders)
-    tracker_log = tmp_path / 'tracker.log'
-    with tracker_log.open('w') as log:
-        # Sources far faster than the tracking (looped): a set is being tracked at any moment.
-        tracker = subprocess.Popen(
-            _node('tracker', f'description_bag:={bag}', f'sources:=[{sources}]', 'mode:=live', 'source_rate:=500.0',
-                  'source_loop:=true', 'wait_for_output_subscribers:=1'),
-            env=ros_env, stdout=log, stderr=subprocess.STDOUT, text=True)
+    out, receive_log, tracker_log = tmp_path / 'live', tmp_path / 'recorder.receive_log', tmp_path / 'tracker.log'
+    # Sources far faster than the tracking (looped): a set is being tracked at any moment.
+    recorder, tracker = _recorder_and_tracker(out, receive_log, "['/joint_states']", tracker_log, ros_env,
+                                              f'description_bag:={bag}', _sources(folders), 'mode:=live',
+                                              'source_rate:=500.0', 'source_loop:=true')
     try:
         got = wait_for_receipts(receive_log, {'/joint_states': 3}, timeout=240, procs=[tracker, recorder])
         assert got.get('/joint_states', 0) >= 3, tracker_log.read_text()

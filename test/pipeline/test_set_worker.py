@@ -150,6 +150,8 @@ def test_a_second_stop_signal_leaves_the_set_in_progress_unfinished():
         summary = h.worker.close(timeout=60.0, give_up=give_up)
         assert time.monotonic() - start < 30.0  # did not wait for the 60 s
         assert summary.in_progress == Item(1) and not summary.finished and h.tracked == []
+        # Not published: dropped, acknowledged as such and counted.
+        assert h.dropped == [1] and h.counters['sets_dropped'] == 1 and h.counters['sets_unfinished_at_stop'] == 1
     finally:
         h.release.set()
 
