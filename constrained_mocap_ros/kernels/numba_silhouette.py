@@ -309,6 +309,25 @@ def _fill_grown_convex(labels, hx, hy, m, value, grow, xl, xr):  # pragma: no co
             labels[row, col] = value
 
 
+@numba.njit((_F1,), **_JIT)
+def _far_to_near(depth):  # pragma: no cover - compiled
+    """Indices of ``depth`` from the largest to the smallest value; equal values keep their index order.
+
+    An insertion sort: the parts of a model are tens, and numba's ``np.argsort`` (its quicksort)
+    cost ~5 s of the first compile. Up to 15 values numba's quicksort is this same insertion
+    sort, so the order is the one ``np.argsort(-depth)`` gave there.
+    """
+    n = depth.shape[0]
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        j = i
+        while j > 0 and depth[order[j - 1]] < depth[i]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = i
+    return order
+
+
 @numba.njit((_F2, _F1, _I1, _I1, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.float64,
              nt.float64, nt.float64, nt.boolean, nt.int64[:, ::1], _I1, nt.boolean[::1], _I1), **_JIT)
 def silhouette_labels_kept(pix, depth, offsets, part_segment, margin, bx0, by0, bx1, by1, background, near, fill_scale,
@@ -375,7 +394,7 @@ def silhouette_labels_kept(pix, depth, offsets, part_segment, margin, bx0, by0, 
     for v in range(nv):
         lx[v] = np.float32(pix[v, 0] - x0)
         ly[v] = np.float32(pix[v, 1] - y0)
-    order = np.argsort(-pdepth)
+    order = _far_to_near(pdepth)
     ea = np.empty(nv, np.int64)
     eb = np.empty(nv, np.int64)
     ep = np.empty(nv, np.int64)
