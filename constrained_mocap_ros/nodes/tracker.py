@@ -327,9 +327,11 @@ class TrackerNode(Node):
 
         def read() -> None:
             try:
-                sets = source.run(submit, self._source_stop, pace=live)
+                sets = source.run(submit, self._source_stop, pace=live,
+                                  skipped=lambda n: self.counters.update(source_sets_skipped=n))
                 how = 'stopped reading' if self._source_stop.is_set() else 'end of'
-                self.get_logger().info(f'in-process source: {how} {list(cfg.sources)} after {sets} frame sets')
+                behind = f' ({source.skipped} skipped unread while behind the frame rate)' if source.skipped else ''
+                self.get_logger().info(f'in-process source: {how} {list(cfg.sources)} after {sets} frame sets{behind}')
             except MocapError as err:
                 self.counters['processing_errors'] += 1
                 self.get_logger().error(f'in-process source stopped: {err}')

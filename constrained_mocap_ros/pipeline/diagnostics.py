@@ -147,6 +147,7 @@ def _pipeline_values(h: TrackerHealth) -> dict[str, str]:
         'sets_incomplete': str(c.get('sets_incomplete', 0)),
         'sets_dropped': str(c.get('sets_dropped', 0)),
         'sets_dropped_waiting': str(c.get('sets_dropped_waiting', 0)),
+        'source_sets_skipped': str(c.get('source_sets_skipped', 0)),
         'sync_messages_dropped': str(h.sync_messages_dropped),
         'processing_errors': str(c.get('processing_errors', 0)),
         'queue_depth': str(h.queue_depth),
@@ -222,6 +223,8 @@ def tracker_diagnostics(health: TrackerHealth, stamp_ns: int) -> Any:
         messages.append(f'cameras stale: {",".join(stale)}; tracking with the others')
     if c.get('sets_partial', 0):
         messages.append(f'{c["sets_partial"]} partial sets')
+    if c.get('source_sets_skipped', 0):
+        messages.append(f'in-process source behind its frame rate: {c["source_sets_skipped"]} sets skipped unread')
     kp = health.keypoints or {}
     if int(kp.get('keypoint_messages_bad', 0)):
         level = max(level, WARN)

@@ -11,7 +11,10 @@ stamps them: by video time after the wall clock at the first set for files and f
 source continues one frame period after its last frame), by the wall clock for devices. Live
 (``pace``), a set is handed over when it is due at the source's frame rate, as a camera would
 deliver it, and :class:`~.set_worker.SetWorker` keeps only the newest; in replay every set is
-handed over as soon as the core took the previous one.
+handed over as soon as the core took the previous one. A live file source that falls behind its
+frame rate (decoding 7 images a set competes with the tracker for the cores) goes past the sets
+already overdue without decoding them, as a camera would have delivered and dropped them, so its
+stamps stay with the wall clock; they are counted (``skipped``) and reported.
 """
 from __future__ import annotations
 
@@ -35,7 +38,8 @@ class SourceSet:
 
     Attributes:
         stamp_ns: the set's stamp (ns).
-        index: the set's number from 0.
+        index: the set's place in the sources from 0 (sets skipped while behind count; a looped
+            source goes on counting).
         complete: every camera has an image (a device without a frame leaves the set incomplete).
         missing: the cameras without one.
     """
@@ -78,6 +82,8 @@ class InProcessSource:
         self.fps = self.sources[0].fps if self.sources else float(fps)
         self.video_time = all(s.kind != 'device' for s in self.sources)
         self.sets = 0
+        #: Sets gone past unread because a live (paced) run was behind their due time.
+        self.skipped = 0
         self._base_ns: int | None = None
 
     def close(self) -> None:
@@ -94,15 +100,16 @@ class InProcessSource:
             raise VideoError(msg)
         return rgb
 
-    def read(self) -> tuple[SourceSet, dict[str, np.ndarray]] | None:
-        """The next set, or None when the files ended (and ``loop`` is off).
+    def _advance(self, take: Callable[[FrameSource], Any]) -> list[Any] | None:
+        """Every source one frame on through ``take`` (read or skip); None when the files ended.
 
-        Raises:
-            VideoError: a frame's size is not the rig camera's.
+        At the end of the files a looped run starts them again, one frame period after the last.
         """
-        frames = [src.read() for src in self.sources]
-        ended = [i for i, f in enumerate(frames) if f is None and self.sources[i].kind != 'device']
-        if ended:
+        def ended(got: list[Any]) -> bool:
+            return any((g is None or g is False) and s.kind != 'device' for g, s in zip(got, self.sources))
+
+        got = [take(src) for src in self.sources]
+        if ended(got):
             if not self.loop:
                 return None
             first = self.sources[0]
@@ -110,9 +117,28 @@ class InProcessSource:
                 self._base_ns += first.time_ns + video_time_ns(1, first.fps)
             for src in self.sources:
                 src.rewind()
-            frames = [src.read() for src in self.sources]
-            if any(f is None and s.kind != 'device' for f, s in zip(frames, self.sources)):
+            got = [take(src) for src in self.sources]
+            if ended(got):
                 return None
+        return got
+
+    def skip(self, count: int) -> int:
+        """Go past ``count`` sets without decoding their images; returns how many (fewer at the end)."""
+        done = 0
+        while done < count and self._advance(FrameSource.skip) is not None:
+            done += 1
+        self.skipped += done
+        return done
+
+    def read(self) -> tuple[SourceSet, dict[str, np.ndarray]] | None:
+        """The next set, or None when the files ended (and ``loop`` is off).
+
+        Raises:
+            VideoError: a frame's size is not the rig camera's.
+        """
+        frames = self._advance(FrameSource.read)
+        if frames is None:
+            return None
         now = time.time_ns()
         if self.video_time:
             if self._base_ns is None:
@@ -122,22 +148,32 @@ class InProcessSource:
             stamp = now
         images = {self.names[i]: self._rgb(i, f) for i, f in enumerate(frames) if f is not None}
         missing = tuple(n for n in self.names if n not in images)
-        item = SourceSet(int(stamp), self.sets, not missing, missing)
+        item = SourceSet(int(stamp), self.sets + self.skipped, not missing, missing)
         self.sets += 1
         return item, images
 
     def run(self, submit: Callable[[SourceSet, dict[str, np.ndarray]], Any], stop: threading.Event, *,
-            pace: bool) -> int:
+            pace: bool, skipped: Callable[[int], Any] | None = None) -> int:
         """Read sets until the files end or ``stop`` is set; hand each to ``submit``. Returns the sets read.
 
         Args:
             submit: called with each set and its images (the worker's ``submit_decoded``).
             stop: set to end the loop.
             pace: hand a set over when it is due at the source's frame rate (live); otherwise at once.
+                A paced file source behind its rate goes past the overdue sets (:meth:`skip`) and
+                reads the newest one due.
+            skipped: called with the number of sets each such catch-up went past.
         """
         t0 = time.monotonic()
         period = 1.0 / self.fps if self.fps > 0 else 0.0
         while not stop.is_set():
+            if pace and period > 0 and self.video_time:
+                # The newest set due now; the ones before it are overdue (a camera would have dropped them).
+                late = int((time.monotonic() - t0) / period) - (self.sets + self.skipped)
+                if late > 0:
+                    done = self.skip(late)
+                    if done and skipped is not None:
+                        skipped(done)
             got = self.read()
             if got is None:
                 break

@@ -290,8 +290,10 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
             result.setdefault('tracker_diagnostics', {})[key] = last_diag[key]
     if ingest_diag:
         result['ingest'] = {k: ingest_diag[k] for k in ('read_ms', 'publish_ms') if k in ingest_diag}
-    if in_process:  # no CameraInfo on DDS: what the tracker read itself
-        published = [0] * (int(last_diag.get('sets_complete', 0)) + int(last_diag.get('sets_partial', 0)))
+    if in_process:  # no CameraInfo on DDS: what the tracker read itself, and what its source went past unread
+        skipped = int(last_diag.get('source_sets_skipped', 0))
+        result['source_sets_skipped'] = skipped
+        published = [0] * (int(last_diag.get('sets_complete', 0)) + int(last_diag.get('sets_partial', 0)) + skipped)
     result['sets_published'] = len(published)
     result['sets_tracked'] = len(recv)
     result['sets_dropped'] = max(0, len(published) - len(recv))

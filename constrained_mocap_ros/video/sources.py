@@ -87,6 +87,26 @@ class FrameSource:
         ok, frame = self.capture.read()
         return frame if ok else None
 
+    def skip(self) -> bool:
+        """Go past the next frame without using it; False at the end / on a read failure.
+
+        An image folder's file is not even read (its video time still advances); a video's frame is
+        read past (its container time sets the next one's); a device's frame is grabbed, not decoded.
+        """
+        if self.files is not None:
+            if self.index >= len(self.files):
+                return False
+            self.index += 1
+            self.time_ns = video_time_ns(self.index - 1, self.fps)
+            return True
+        if self.video is not None:
+            frame = self.video.read()
+            if frame is None:
+                return False
+            self.time_ns = frame.time_ns
+            return True
+        return bool(self.capture.grab())
+
     def _imread(self, path: str) -> np.ndarray:
         frame = cv2.imread(path, cv2.IMREAD_COLOR)
         if frame is None:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 import cv2
 import numpy as np
@@ -63,3 +64,39 @@ def test_a_wrong_frame_size_or_source_count_is_a_clear_error(tmp_path):
         InProcessSource(['cam0', 'cam1'], folders[:1])
     with pytest.raises(VideoError, match='camera cam1: no image files'):
         InProcessSource(['cam0', 'cam1'], [folders[0], str(tmp_path / 'empty*')])
+
+
+def test_a_live_source_behind_its_frame_rate_skips_the_overdue_sets_unread_and_counts_them(tmp_path):
+    """Paced (live), a set handed over late makes the next read go past the sets already due, as a
+    camera drops frames; every frame of the take is either handed over or counted skipped, and the
+    stamps stay the frames' own video times."""
+    n = 12
+    source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path, n), fps=50.0)
+    got, reported = [], []
+
+    def slow_core(item, images):
+        got.append((item, images))
+        time.sleep(0.1)  # five frame periods: the next sets are overdue when it returns
+
+    try:
+        sets = source.run(slow_core, threading.Event(), pace=True, skipped=reported.append)
+    finally:
+        source.close()
+    indices = [item.index for item, _ in got]
+    assert source.skipped > 0 and sum(reported) == source.skipped
+    assert sets == len(got) and sets + source.skipped == n
+    assert indices[0] == 0 and all(b - a > 1 for a, b in zip(indices, indices[1:]))
+    base = got[0][0].stamp_ns
+    assert [item.stamp_ns - base for item, _ in got] == [k * 20_000_000 for k in indices]
+    for k, (_, images) in zip(indices, got):
+        assert images['cam0'][0, 0].tolist() == [10 * k, 0, 200]  # the image of frame k, not of the one read next
+
+
+def test_a_replay_never_skips(tmp_path):
+    source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path, 4), fps=50.0)
+    got = []
+    try:
+        source.run(lambda item, images: (got.append(item.index), time.sleep(0.1)), threading.Event(), pace=False)
+    finally:
+        source.close()
+    assert got == [0, 1, 2, 3] and source.skipped == 0
