@@ -65,7 +65,7 @@ tracker:
     keypoint_map: ''
     # Lost frame sets in a row whose keypoints disagree with the estimate before the whole body is re-initialised from the keypoints (a full keypoint fit on the core thread: seconds of CPU); 0 = never.
     keypoint_reinit_frames: 2
-    # In-process source (pipeline/video_source.py): one per tracked camera, in camera order, a V4L2 index or device, a video file, an image folder or glob, read by the tracker itself (no image topics; only the results cross DDS); empty = subscribe to the image topics.
+    # In-process source (pipeline/video_source.py): one per tracked camera, in camera order, a V4L2 index or device, a video file, an image folder or glob, read by the tracker itself (no image topics; only the results cross DDS); empty = subscribe to the image topics. In ``live`` mode files are played at their frame rate and the sets already overdue when the source is behind are skipped unread (counted ``source_sets_skipped``); in ``replay`` every set is tracked.
     sources: []
     # Frame rate of image-folder sources (Hz); videos have their own.
     source_rate: 30.0

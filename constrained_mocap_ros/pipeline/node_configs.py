@@ -108,7 +108,9 @@ class TrackerNodeConfig:
         sources: In-process source (pipeline/video_source.py): one per tracked camera, in
             camera order, a V4L2 index or device, a video file, an image folder or glob, read
             by the tracker itself (no image topics; only the results cross DDS); empty = subscribe
-            to the image topics.
+            to the image topics. In ``live`` mode files are played at their frame rate and the
+            sets already overdue when the source is behind are skipped unread (counted
+            ``source_sets_skipped``); in ``replay`` every set is tracked.
         source_rate: Frame rate of image-folder sources (Hz); videos have their own.
         source_loop: Start the source files again at their end; else stop reading there.
         stop_timeout: On SIGINT/SIGTERM, how long the tracker waits for the frame set in progress
