@@ -14,6 +14,10 @@ temporary bag; ``--jpeg-quality Q`` writes JPEG CompressedImage at quality Q, as
 * frames lost, and where in the take (frame index ranges);
 * time per frame (ms, wall time of :meth:`Tracker.process`; on a loaded machine a rough number).
 
+``--stride K`` / ``--gaps G1,G2,...`` track only every K-th frame set, or the sets at those gaps
+(cycled; :mod:`._frame_drops`), as a live tracker that falls behind does; the numbers are over the
+tracked sets, and ``gaps`` is in the JSON.
+
 Prints one row per case and, with ``--json FILE``, writes every number. Rendering is most of the
 time of a long take (a 1500-frame 7 x 320x240 snowboarder: ~42 min to render, ~10 min to track on a
 loaded 2-core machine):
@@ -31,6 +35,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ._frame_drops import frame_gaps, gaps_arg, tracked_indices
 from .tracker import resolution_arg
 
 __all__ = ['add_parser', 'bench', 'frame_ranges', 'kept_bag_name', 'pose_metrics', 'run', 'track_case']
@@ -56,6 +61,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='override a tracker parameter (YAML value), repeatable')
     p.add_argument('--json', help='write the result JSON to this file')
+    p.add_argument('--stride', type=int, default=1, metavar='K',
+                   help='track every K-th frame set only (the drops of a live tracker that falls behind; default 1)')
+    p.add_argument('--gaps', type=gaps_arg, default=None, metavar='G1,G2,...',
+                   help='track the frame sets at these gaps (frames, cycled) instead of --stride, e.g. 10,13,17')
     p.add_argument('--keep-bags', metavar='DIR',
                    help='keep the rendered takes in DIR and reuse a take already there for the same case')
     return p
@@ -89,7 +98,7 @@ def _render(scene: str, rig: Any, resolution: tuple[int, int], frames: int, seed
 
 def track_case(
     scene: str, rig: Any, resolution: tuple[int, int], frames: int, seed: int, config: Any,
-    jpeg_quality: int | None = None, keep: Path | None = None,
+    jpeg_quality: int | None = None, keep: Path | None = None, gaps: tuple[int, ...] = (1,),
 ) -> dict[str, Any]:
     """Render one take, track it and measure it.
 
@@ -103,6 +112,8 @@ def track_case(
         jpeg_quality: JPEG quality of the images (None: raw).
         keep: the take's bag directory to keep (rendered there unless it exists; then tracked as
             it is). None: rendered into a temporary directory.
+        gaps: track the frame sets at these gaps (cycled; :func:`._frame_drops.tracked_indices`),
+            the others are skipped as a live tracker drops them. ``(1,)``: every set.
 
     Returns:
         The case's numbers (see the module docstring).
@@ -133,10 +144,13 @@ def track_case(
         truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
         synth_s = time.perf_counter() - t0
         estimates, truths, lost, latency = [], [], [], []
+        tracked = set(tracked_indices(frames, gaps))
         # The frame sets are decoded as they are tracked: a 1500-frame 7 x VGA take decoded at
         # once would hold ~10 GB of images.
         with Tracker(model, cameras, config, truth[min(truth)]) as tracker, BagReader(bag_path) as bag:
-            for fs in bag.iter_frame_sets(complete_only=False):
+            for index, fs in enumerate(bag.iter_frame_sets(complete_only=False)):
+                if index not in tracked:
+                    continue
                 t = time.perf_counter()
                 res = tracker.process(dict(fs.messages), fs.stamp_ns)
                 latency.append((time.perf_counter() - t) * 1e3)
@@ -155,6 +169,7 @@ def track_case(
         'resolution': f'{resolution[0]}x{resolution[1]}',
         'seed': seed,
         'jpeg_quality': jpeg_quality,
+        'gaps': list(gaps),
         **{k: v for k, v in numbers.items() if k != 'mpjpe_per_frame_mm'},
         'gear_distance_lost_mm': lost_gear,
         'lost_ranges': frame_ranges(lost_idx),
@@ -212,14 +227,20 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
             return None
         return keep_dir / kept_bag_name(args.scene, rig_name, res, args.frames, seed, args.jpeg_quality)
 
-    cases = [track_case(args.scene, rig, tuple(res), args.frames, seed, config, args.jpeg_quality, kept(tuple(res), seed))
+    gaps = frame_gaps(args.stride, args.gaps)
+    cases = [track_case(args.scene, rig, tuple(res), args.frames, seed, config, args.jpeg_quality, kept(tuple(res), seed),
+                        gaps)
              for res in args.resolution for seed in args.seeds]
-    return {'benchmark': 'accuracy', 'scene': args.scene, 'rig': rig_name, 'overrides': overrides, 'cases': cases}
+    return {'benchmark': 'accuracy', 'scene': args.scene, 'rig': rig_name, 'overrides': overrides, 'gaps': list(gaps),
+            'cases': cases}
 
 
 def run(args: argparse.Namespace) -> int:
     """Run, print one row per case and write ``--json``."""
     result = bench(args)
+    gaps = result['gaps']
+    if gaps != [1]:
+        print(f"tracked every {gaps[0]}-th frame set" if len(gaps) == 1 else f"tracked at gaps of {gaps} frame sets (cycled)")
     print(f"{'scene':>9} {'size':>9} {'seed':>4} {'jpeg':>4} {'frames':>6} {'mpjpe':>6} {'p95':>6} {'ang_rmse':>8} "
           f"{'gear_mm':>7} {'gear_lost':>9} {'lost':>4} {'ms/frame':>8}  lost frames")
     for c in result['cases']:

@@ -32,6 +32,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ._frame_drops import frame_gaps, frames_for, gaps_arg, tracked_indices
+
 __all__ = ['add_arguments', 'add_parser', 'bench', 'main', 'resolution_arg', 'run']
 
 #: The camera rate the benchmark compares against (frame sets per second).
@@ -56,6 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument('--stride', type=int, default=1, metavar='K',
                         help='track every K-th frame set of a K times longer sequence (a slower rig, or a '
                         'live tracker that keeps up with every K-th set; default 1)')
+    parser.add_argument('--gaps', type=gaps_arg, default=None, metavar='G1,G2,...',
+                        help='track frame sets at these gaps (frames, cycled) instead of --stride: the irregular '
+                        'drops of a live tracker that falls behind, e.g. 10,13,17 at 100 Hz')
     parser.add_argument('--scene', choices=('snowboard', 'cyclist'), default='snowboard')
     parser.add_argument('--no-constraints', action='store_true')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
@@ -107,10 +112,9 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     if not 1 <= k <= len(rig):
         raise SystemExit(f'--cameras must be 1..{len(rig)} for {rig_name}, got {k}')
     rig = rig.subset(rig.names[:k])
-    stride = int(args.stride)
-    if stride < 1:
-        raise SystemExit(f'--stride must be >= 1, got {stride}')
-    frames = int(args.frames) * stride + 1
+    gaps = frame_gaps(args.stride, getattr(args, 'gaps', None))
+    frames = frames_for(int(args.frames), gaps)
+    keep = set(tracked_indices(frames, gaps))
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         bag_path = Path(tmp) / 'bench_bag'
@@ -119,7 +123,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
             model = load_model_text(bag.description()[0], source=f'{bag_path}:/mocap/model')
             stored_rig = bag.rig()
             sets = [(fs.stamp_ns, dict(fs.messages))
-                    for i, fs in enumerate(bag.iter_frame_sets()) if i % stride == 0]
+                    for i, fs in enumerate(bag.iter_frame_sets()) if i in keep]
         truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
     synth_s = time.perf_counter() - t0
     overrides = _overrides(args.set, '--set')
@@ -146,7 +150,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         'rig': rig_name,
         'cameras': k,
         'resolution': f'{args.resolution[0]}x{args.resolution[1]}',
-        'stride': stride,
+        'stride': gaps[0] if len(gaps) == 1 else None,
+        'gaps': list(gaps),
         **runs[0],
         'constraints': [c.name for c in trackers[0].constraint_sets],
         'synth_seconds': synth_s,
@@ -391,6 +396,8 @@ def run(args: argparse.Namespace) -> int:
     for line in result['profile_top']:
         print(line)
     short = {k: v for k, v in result.items() if k != 'profile_top'}
+    gaps = result['gaps']
+    print(f"tracked every {gaps[0]}-th frame set" if len(gaps) == 1 else f"tracked at gaps of {gaps} frame sets (cycled)")
     print(f"{'run':>8} {'cameras':>7} {'size':>9} {'fps':>6} {'fps_cpu':>7} {'lat_ms':>7} {'med_ms':>7} "
           f"{'p95_ms':>7} {'iters':>5} {'mpjpe':>6} {'lost':>5}")
     rows = [('set', result)] + ([('compare', result['compare'])] if 'compare' in result else [])

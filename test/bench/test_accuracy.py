@@ -63,3 +63,34 @@ def test_kept_takes_are_tracked_again_without_rendering(tmp_path, monkeypatch):
     # Another case (here another JPEG quality) is its own take, rendered.
     with pytest.raises(AssertionError, match='rendered again'):
         main([*args, '--jpeg-quality', '70'])  # the last --jpeg-quality holds
+
+
+def test_frame_drops_track_the_sets_at_the_given_gaps():
+    import argparse
+
+    from constrained_mocap_ros.bench._frame_drops import frame_gaps, frames_for, gaps_arg, tracked_indices
+
+    assert tracked_indices(12, (2, 3)) == [0, 2, 5, 7, 10]
+    assert tracked_indices(7, (1,)) == list(range(7))
+    assert frames_for(4, (2, 3)) == 11 and tracked_indices(11, (2, 3))[1:] == [2, 5, 7, 10]
+    assert gaps_arg('10,13,17') == (10, 13, 17) and frame_gaps(4, None) == (4,) and frame_gaps(4, (2, 3)) == (2, 3)
+    for bad in ('10,x', '3,0', ''):
+        with pytest.raises(argparse.ArgumentTypeError, match='--gaps'):
+            gaps_arg(bad)
+    with pytest.raises(SystemExit, match='--stride'):
+        frame_gaps(0, None)
+
+
+def test_bench_accuracy_tracks_only_the_sets_at_the_gaps(tmp_path, capsys):
+    keep = tmp_path / 'bags'
+    args = ['bench', 'accuracy', '--scene', 'cyclist', '--resolution', '160x120', '--frames', '6', '--seeds', '1',
+            '--set', 'workers=0', '--keep-bags', str(keep)]
+    assert main([*args, '--gaps', '2,3', '--json', str(tmp_path / 'gaps.json')]) == 0
+    result = json.loads((tmp_path / 'gaps.json').read_text(encoding='utf-8'))
+    case = result['cases'][0]
+    assert result['gaps'] == case['gaps'] == [2, 3]
+    assert case['frames'] == 3 and len(case['mpjpe_per_frame_mm']) == 3  # sets 0, 2 and 5 of 6
+    assert 'gaps of [2, 3]' in capsys.readouterr().out
+    assert main([*args, '--stride', '4', '--json', str(tmp_path / 'stride.json')]) == 0
+    case = json.loads((tmp_path / 'stride.json').read_text(encoding='utf-8'))['cases'][0]
+    assert case['gaps'] == [4] and case['frames'] == 2  # sets 0 and 4

@@ -13,7 +13,7 @@ def test_bench_tracker_writes_fps_compare_and_stride(tmp_path, capsys):
                  '--compare', 'workers=0', '--json', str(out)])
     assert code == 0
     result = json.loads(out.read_text(encoding='utf-8'))
-    assert result['stride'] == 2 and result['frames'] == 2 and result['cameras'] == 2
+    assert result['stride'] == 2 and result['gaps'] == [2] and result['frames'] == 2 and result['cameras'] == 2
     assert result['fps'] > 0 and math.isfinite(result['latency_ms_median'])
     assert result['frames_lost'] >= 0 and math.isfinite(result['mpjpe_mm'])
     assert sorted(n for g in result['camera_groups'] for n in g) == ['cam0', 'cam1']
@@ -28,3 +28,15 @@ def test_bench_tracker_rejects_a_malformed_override(capsys):
 
     with pytest.raises(SystemExit, match='--compare'):
         main(['bench', 'tracker', '--cameras', '1', '--resolution', '160x120', '--frames', '1', '--compare', 'workers'])
+
+
+def test_bench_tracker_tracks_at_irregular_gaps(tmp_path, capsys):
+    out = tmp_path / 'bt.json'
+    code = main(['bench', 'tracker', '--cameras', '1', '--resolution', '160x120', '--frames', '2', '--gaps', '2,3',
+                 '--set', 'workers=0', '--json', str(out)])
+    assert code == 0
+    result = json.loads(out.read_text(encoding='utf-8'))
+    # Sets 0 (densities), 2 and 5 of a 6-set take: two timed, at gaps of 2 and 3 sets.
+    assert result['gaps'] == [2, 3] and result['stride'] is None and result['frames'] == 2
+    assert math.isfinite(result['mpjpe_mm'])
+    assert 'gaps of [2, 3]' in capsys.readouterr().out
