@@ -300,7 +300,9 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     if mode == 'core' and published and recv:
         # The k-th published set is frame k only if every set's CameraInfo was recorded.
         if len(published) == sent:
-            result['mpjpe_mm'] = _live_mpjpe(out, published, work / f'synth_{n_cams}')
+            # The frames' bag: --bag's, else the one rendered here.
+            truth_bag = Path(args.bag) if args.bag else work / f'synth_{n_cams}'
+            result['mpjpe_mm'] = _live_mpjpe(out, published, truth_bag)
         else:
             result['mpjpe_note'] = f'{len(published)} CameraInfo recorded for {sent} sets: frames not matched'
     return result
