@@ -124,10 +124,21 @@ class TrackerConfig:
             image gets weight 0 (not used) until it changes; every repeat is flagged in the reasons
             and counted (``repeated_images``, ``frozen_camera``). 0: never.
         constant_velocity: use constant-velocity prediction (else the last pose).
+        prediction_horizon_ms: the constant-velocity prediction extrapolates the velocity of the
+            last two tracked frame sets (their change over their stamps' difference) over the time
+            since the last one, at most this long (ms); 0, or stamps that do not increase: the last
+            change once more, per processed frame. The same for every frame at a fixed rate; after
+            dropped sets the guess follows the time, not the frame count (region/prediction.py).
         gap_level_ms: a frame more than this after the previous tracked one (dropped sets, a
             slower rig) gets one more pyramid level, as the recovery path does (ms; 0: never).
             Every 4th frame of the 100 Hz snowboarder (40 ms): 133.5 mm and 34 of 75 frames lost
             with one level, 14.7 mm and none lost with two; every 2nd (20 ms) tracks with one.
+        gap_max_levels: levels a gap may add: one above ``gap_level_ms``, one more each time the
+            gap doubles (50, 100 ms ...), at most this many (0: none, whatever ``gap_level_ms``),
+            and beyond the first only while the coarsest level keeps the narrowest camera 80 px
+            wide (Tracker's MIN_LEVEL_WIDTH_PX: 3 at 640x480, 2 at 320x240, 1 at 160x120).
+        gap_prior_factor: the temporal prior's weight is multiplied by this for every level a gap
+            adds: the prediction it pulls toward is worse the longer the gap (1: unchanged).
         clamp_joint_limits: clamp joint angles to the model's limits after each step.
         limb_search: run the limb hypothesis search for limbs whose contour disagrees.
         limb_agreement: contour agreement of a segment below which its limb is searched.
@@ -200,7 +211,10 @@ class TrackerConfig:
     recovery_search_scale: float = 2.0
     frozen_after_frames: int = 3
     constant_velocity: bool = True
+    prediction_horizon_ms: float = 40.0
     gap_level_ms: float = 25.0
+    gap_max_levels: int = 3
+    gap_prior_factor: float = 0.5
     clamp_joint_limits: bool = True
     limb_search: bool = True
     limb_agreement: float = 0.4
@@ -257,6 +271,9 @@ class TrackerConfig:
             'recovery_search_scale': self.recovery_search_scale >= 1,
             'frozen_after_frames': self.frozen_after_frames >= 0,
             'gap_level_ms': self.gap_level_ms >= 0,
+            'prediction_horizon_ms': self.prediction_horizon_ms >= 0,
+            'gap_max_levels': 0 <= self.gap_max_levels <= 5,
+            'gap_prior_factor': 0 < self.gap_prior_factor <= 1,
             'blas_threads': self.blas_threads >= 0,
             'limb_retry_interval': self.limb_retry_interval >= 1,
             'threads': 1 <= self.threads <= 16,

@@ -35,8 +35,9 @@ class FrameResult:
         confidence: in [0, 1].
         lost: confidence below the threshold (or no usable camera).
         recovering: the frame was processed on the recovery path.
-        levels: pyramid levels the frame was refined over (one more on the recovery path or
-            after a gap of more than ``gap_level_ms``).
+        levels: pyramid levels the frame was refined over (one more on the recovery path; after
+            a gap of more than ``gap_level_ms`` one more, and one per doubling of the gap, up to
+            ``gap_max_levels``).
         cameras_used: names of cameras that contributed.
         cameras_missing: names of cameras without a (usable) image.
         reasons: human-readable reasons for bad cameras / frames.

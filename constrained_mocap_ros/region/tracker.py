@@ -4,8 +4,11 @@ One :class:`Tracker` is the core object both the offline ``constrained-mocap tra
 the ROS tracker node run. Per frame set:
 
 1. check each image (missing camera, wrong size, all black -> that camera is skipped and counted);
-2. predict the pose (constant velocity in pose space: the last root motion and joint-angle change
-   applied once more);
+2. predict the pose (constant velocity in pose space: the root motion and joint-angle change
+   between the last two tracked frame sets, per unit time of their stamps, extrapolated over the
+   time since the last one, at most ``prediction_horizon_ms``; :mod:`.prediction`); after a gap of
+   more than ``gap_level_ms`` the frame gets more pyramid levels (:func:`.prediction.gap_levels`)
+   and a weaker temporal prior (``gap_prior_factor``);
 3. coarse to fine over ``pyramid_levels`` (factor 2 each): render the silhouettes of all cameras,
    compute contour forces against the colour densities, turn shifted points into Plücker lines and
    solve one step of all cameras' point-line rows plus the enabled soft constraints; iterate until
@@ -54,6 +57,7 @@ from .frame_result import FrameResult
 from .forces import ContourForces, ForceConfig
 from .group_calls import Forces, GroupHost, LocalGroup, Prepare, RegionEnergy, Reset, UpdateDensities, call_all, call_each
 from .limb_search import LimbSearch
+from .prediction import extrapolate, gap_levels, velocity_scale
 from .silhouette import PartTable, build_part_table
 from .step import PoseStepper
 
@@ -76,6 +80,10 @@ KEYPOINT_START_MAX_STEP = 0.3
 #: keeps the distance at the true pose well above 0, and a fit to one frame's keypoints is that
 #: noisy too, so only a prediction clearly worse than the keypoints is replaced.
 KEYPOINT_START_GAIN = 0.6
+#: A gap adds pyramid levels only while the coarsest level keeps the narrowest camera at least this
+#: wide (px): at 160x120 a frame refined over 4 levels (down to 20x15 px) after a 130 ms gap stayed
+#: where it started (244 mm off, 262 mm of motion), over 2 levels it came within 26 mm.
+MIN_LEVEL_WIDTH_PX = 80
 
 
 @dataclass(frozen=True)
@@ -98,6 +106,8 @@ class _Frame:
         keypoints: point-line rows of the frame's detected 2D keypoints, or None.
         keypoint_start: the frame started from its keypoints (:meth:`Tracker._keypoint_start`),
             not from the prediction: the pose before it is no velocity reference.
+        prior_scale: multiplier of the temporal prior's weight (``gap_prior_factor`` per level
+            added after a gap).
     """
 
     stamp_ns: int
@@ -113,6 +123,7 @@ class _Frame:
     keypoints: Correspondences | None = None
     finest: int = 0
     keypoint_start: bool = False
+    prior_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -215,6 +226,8 @@ class Tracker:
         self._prior_segments = np.array(segs, dtype=np.intp)
         self._prior_points = np.array(pts, dtype=np.float64)
         self._group_settings = self.config.group_settings()
+        # The coarsest pyramid level that keeps the narrowest camera MIN_LEVEL_WIDTH_PX wide.
+        self._coarsest_level = int(np.floor(np.log2(min(c.width for c in self.cameras) / MIN_LEVEL_WIDTH_PX)))
         self._groups: list[GroupHost] = []
         #: Problems of the camera workers (start failures, fall-backs), newest last.
         self.notes: list[str] = []
@@ -314,8 +327,10 @@ class Tracker:
         self.pose = pose.copy()
         self.last_good = pose.copy()
         self._previous: Pose | None = None
-        # Stamp (ns) of the frame self.pose was tracked in (None: unknown), for gap_level_ms.
+        # Stamp (ns) of the frame self.pose was tracked in (None: unknown), for gap_level_ms, and
+        # of self._previous's frame (the velocity's time base).
         self._pose_stamp: int | None = None
+        self._previous_stamp: int | None = None
         self._recovering = False
         self._frames_since_density = 0
         call_all(self._groups, Reset())
@@ -339,18 +354,15 @@ class Tracker:
             return []
         return [c for c in self.model.constraints if c.enabled and c.name not in self.config.disabled_constraints]
 
-    def _predict(self) -> Pose:
+    def _predict(self, stamp_ns: int = 0) -> Pose:
+        """The start pose of the frame set stamped ``stamp_ns`` (module docstring, step 2)."""
         if self._recovering or not self.config.constant_velocity or self._previous is None:
             return self.pose.copy()
-        prev, cur = self._previous, self.pose
-        delta = cur.model2world @ np.linalg.inv(prev.model2world)
-        # Constant velocity in pose space: root motion delta and joint-angle change once more.
-        twist = log_se3(delta)
-        m2w = exp_se3(twist) @ cur.model2world
-        theta = cur.theta + (cur.theta - prev.theta)
+        scale = velocity_scale(self._previous_stamp, self._pose_stamp, stamp_ns, self.config.prediction_horizon_ms)
+        pose = extrapolate(self._previous, self.pose, scale)
         if self.config.clamp_joint_limits:
-            theta = np.clip(theta, self.model.tree.lower, self.model.tree.upper)
-        return Pose(m2w, theta)
+            pose = Pose(pose.model2world, np.clip(pose.theta, self.model.tree.lower, self.model.tree.upper))
+        return pose
 
     def _check_image(self, camera: Camera, image: Any) -> tuple[npt.NDArray[np.uint8] | None, str]:
         if image is None:
@@ -439,19 +451,23 @@ class Tracker:
         if extra:
             reasons.append(f'ignored unknown cameras {extra}')
 
-        pose = self._predict()
+        pose = self._predict(stamp_ns)
         recovering = self._recovering
-        gap = self._pose_stamp is not None and cfg.gap_level_ms > 0 and stamp_ns - self._pose_stamp > cfg.gap_level_ms * 1e6
+        # Levels the gap adds: up to the coarsest level above, but always the one of gap_level_ms
+        # (the live effort steps change finest_level, so this is per frame).
+        room = max(1, self._coarsest_level - (cfg.finest_level + cfg.pyramid_levels - 1))
+        added = min(gap_levels(self._pose_stamp, stamp_ns, cfg.gap_level_ms, cfg.gap_max_levels), room)
+        gap = added > 0
         search_scale = cfg.recovery_search_scale if recovering else 1.0
         predicted = pose
         if (gap or recovering) and keypoints is not None and len(keypoints) and cfg.keypoint_weight > 0:
             pose = self._keypoint_start(pose, keypoints, reasons)
         frame = _Frame(
             stamp_ns=int(stamp_ns), t_start=t_start, recovering=recovering,
-            levels=cfg.pyramid_levels + (1 if recovering or gap else 0), search_scale=search_scale,
+            levels=cfg.pyramid_levels + max(int(recovering), added), search_scale=search_scale,
             force_cfg=cfg.force_config(search_scale), constraint_sets=tuple(self.constraint_sets),
             missing=tuple(missing), reasons=reasons, timings=timings, keypoints=keypoints, finest=cfg.finest_level,
-            keypoint_start=pose is not predicted,
+            keypoint_start=pose is not predicted, prior_scale=cfg.gap_prior_factor ** added,
         )
 
         if not images:
@@ -621,7 +637,8 @@ class Tracker:
                 # The rows of the solve: every camera's contour correspondences, the prior and the
                 # frame's keypoint rows (their own weight and robust loss in the solver).
                 corr = Correspondences.concatenate(rows)
-                stepped = self.stepper.step(pose, corr, self._prior(corr, prior_targets), frame.keypoints)
+                stepped = self.stepper.step(pose, corr, self._prior(corr, prior_targets, frame.prior_scale),
+                                           frame.keypoints)
                 new_pose, change = self._apply(pose, stepped)
                 timings['solve'] += (time.perf_counter() - t0) * 1e3
                 pose = new_pose
@@ -660,15 +677,15 @@ class Tracker:
         frame.timings['solve'] += (time.perf_counter() - t0) * 1e3
         return held
 
-    def _prior(self, corr: Correspondences, prior_targets: FloatArray) -> PointTargets | None:
-        """The temporal prior's point targets (None with ``prior_weight`` 0).
+    def _prior(self, corr: Correspondences, prior_targets: FloatArray, scale: float = 1.0) -> PointTargets | None:
+        """The temporal prior's point targets (None with ``prior_weight`` 0), weight times ``scale``.
 
         The image term is a weighted mean over all cameras' correspondences, so the prior's (and
         the constraints') weights mean the same for 1 or 7 cameras and any resolution.
         """
         if self.config.prior_weight <= 0:
             return None
-        w = self.config.prior_weight * float(corr.weights.sum()) / self._prior_points.shape[0]
+        w = scale * self.config.prior_weight * float(corr.weights.sum()) / self._prior_points.shape[0]
         return PointTargets(self._prior_segments, self._prior_points, prior_targets,
                             np.full(self._prior_points.shape[0], w))
 
@@ -713,6 +730,7 @@ class Tracker:
             else:
                 self._recovering = False
                 self._previous = None if frame.keypoint_start else self.pose
+                self._previous_stamp = None if frame.keypoint_start else self._pose_stamp
                 self.pose = pose.copy()
                 self._pose_stamp = frame.stamp_ns
                 self.last_good = pose.copy()
