@@ -298,8 +298,10 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     result['tracker_rss_mb'] = rss_mb
     sent = int(last_diag.get('sets_tracked', 0)) + int(last_diag.get('sets_dropped', 0))
     if mode == 'core' and published and recv:
-        # The k-th published set is frame k only if every set's CameraInfo was recorded.
-        if len(published) == sent:
+        # The k-th published set is frame k only if every set's CameraInfo was recorded: the
+        # recorder has at least the sets the tracker counted (one more is usual: the last set
+        # published while the nodes stop reaches the recorder, not the tracker's count).
+        if len(published) >= sent:
             # The frames' bag: --bag's, else the one rendered here.
             truth_bag = Path(args.bag) if args.bag else work / f'synth_{n_cams}'
             result['mpjpe_mm'] = _live_mpjpe(out, published, truth_bag)
