@@ -83,14 +83,14 @@ tracker:
     frozen_after_frames: 3
     # use constant-velocity prediction (else the last pose).
     constant_velocity: true
-    # the constant-velocity prediction extrapolates the velocity of the last two tracked frame sets (their change over their stamps' difference) over the time since the last one, at most this long (ms); 0, or stamps that do not increase: the last change once more, per processed frame. The same for every frame at a fixed rate; after dropped sets the guess follows the time, not the frame count (region/prediction.py).
-    prediction_horizon_ms: 40.0
+    # the constant-velocity prediction extrapolates the velocity of the last two tracked frame sets (their change over their stamps' difference) over the time since the last one, at most this long (ms); 0, or stamps that do not increase: the last change once more, per processed frame. The same for every frame at a fixed rate; after dropped sets the guess follows the time, not the frame count (region/prediction.py). Kept 100 Hz VGA cyclist (seed 99), sets at gaps of 10,13,17 frames: 31.1 mm per frame, 12.8 mm per unit time. 200 keeps every gap up to 200 ms a full constant velocity (a fixed stride as before); 40 suits the hopping snowboarder together with ``gap_max_levels`` 3 (see there).
+    prediction_horizon_ms: 200.0
     # a frame more than this after the previous tracked one (dropped sets, a slower rig) gets one more pyramid level, as the recovery path does (ms; 0: never). Every 4th frame of the 100 Hz snowboarder (40 ms): 133.5 mm and 34 of 75 frames lost with one level, 14.7 mm and none lost with two; every 2nd (20 ms) tracks with one.
     gap_level_ms: 25.0
-    # levels a gap may add: one above ``gap_level_ms``, one more each time the gap doubles (50, 100 ms ...), at most this many (0: none, whatever ``gap_level_ms``), and beyond the first only while the coarsest level keeps the narrowest camera 80 px wide (Tracker's MIN_LEVEL_WIDTH_PX: 3 at 640x480, 2 at 320x240, 1 at 160x120).
-    gap_max_levels: 3
+    # levels a gap may add: one above ``gap_level_ms``, one more each time the gap doubles (50, 100 ms ...), at most this many (0: none, whatever ``gap_level_ms``), and beyond the first only while the coarsest level keeps the narrowest camera 80 px wide (Tracker's MIN_LEVEL_WIDTH_PX: 3 at 640x480, 2 at 320x240, 1 at 160x120). Every 13th set of the kept 100 Hz VGA snowboarder (130 ms): 362 mm, 10 of 24 lost with 1; 90 mm, none lost with 3, ``prediction_horizon_ms`` 40 and ``gap_prior_factor`` 0.5 (the cyclist: 13.0 -> 31.6 mm). The added levels cost ~2x per set, so live, where the gap is the time a set takes, they make the gaps longer (bench-nodes 7 x VGA at 30 Hz: 1.9 sets/s tracked instead of 5.1); 1 (the default) adds no cost: for offline replays of a slow rig.
+    gap_max_levels: 1
     # the temporal prior's weight is multiplied by this for every level a gap adds: the prediction it pulls toward is worse the longer the gap (1: unchanged).
-    gap_prior_factor: 0.5
+    gap_prior_factor: 1.0
     # clamp joint angles to the model's limits after each step.
     clamp_joint_limits: true
     # run the limb hypothesis search for limbs whose contour disagrees.

@@ -7,8 +7,9 @@ the ROS tracker node run. Per frame set:
 2. predict the pose (constant velocity in pose space: the root motion and joint-angle change
    between the last two tracked frame sets, per unit time of their stamps, extrapolated over the
    time since the last one, at most ``prediction_horizon_ms``; :mod:`.prediction`); after a gap of
-   more than ``gap_level_ms`` the frame gets more pyramid levels (:func:`.prediction.gap_levels`)
-   and a weaker temporal prior (``gap_prior_factor``);
+   more than ``gap_level_ms`` the frame gets one more pyramid level (more with ``gap_max_levels``:
+   :func:`.prediction.gap_levels`) and the temporal prior ``gap_prior_factor`` times its weight
+   per added level;
 3. coarse to fine over ``pyramid_levels`` (factor 2 each): render the silhouettes of all cameras,
    compute contour forces against the colour densities, turn shifted points into Plücker lines and
    solve one step of all cameras' point-line rows plus the enabled soft constraints; iterate until

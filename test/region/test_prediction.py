@@ -49,6 +49,20 @@ def test_extrapolate_lands_on_a_steady_motion_after_any_gap():
     assert _close(extrapolate(_steady(30), _steady(40), scale), _steady(80))
 
 
+def test_more_levels_after_a_long_gap_stop_at_80_px(model, cameras):
+    # gap_max_levels 3: a 130 ms gap asks for 3 more levels, the 160x120 cameras have room for one
+    # (the coarsest level 80 px wide); at 320x240 for two.
+    from .conftest import make_cameras
+
+    rng = np.random.default_rng(22)
+    for cams, added in ((cameras, 1), (make_cameras(320, 240), 2)):
+        frames = [{c.name: render(model, c, _steady(t), rng) for c in cams} for t in (0, 10, 140)]
+        cfg = TrackerConfig(use_constraints=False, workers=0, gap_max_levels=3)
+        with Tracker(model, cams, cfg, _steady(0)) as tracker:
+            levels = [tracker.process(f, t * MS).levels for f, t in zip(frames, (0, 10, 140))]
+        assert levels == [1, 1, 1 + added]
+
+
 def test_gap_levels_double_with_the_gap():
     levels = [gap_levels(0, gap * MS, 25.0, 3) for gap in (10, 25, 30, 40, 55, 90, 130, 400)]
     assert levels == [0, 0, 1, 1, 2, 2, 3, 3]
@@ -59,20 +73,20 @@ def test_gap_levels_double_with_the_gap():
 
 def test_the_tracker_keeps_a_steady_motion_across_a_long_gap(model, cameras):
     # Sets at 0, 10, 20 ms, then 130 ms later (26 cm of motion, far beyond the contour search), then
-    # every 10 ms again: the frame after the gap gets one more level (at 160x120 the coarsest level
-    # stays 80 px wide), its start is the velocity over the 40 ms horizon, and the sets after it
-    # start from the velocity across the gap. Per processed frame (horizon 0) the set after the gap
-    # starts 13 frames of motion ahead and the track drifts off.
+    # every 10 ms again: the frame after the gap gets one more level, its start is the velocity over
+    # the 130 ms (within the 200 ms horizon), and the sets after it start from the velocity across
+    # the gap. Per processed frame (horizon 0) the gap's set starts 12 frames of motion short and
+    # the next one 13 frames ahead: the track drifts off.
     rng = np.random.default_rng(21)
     stamps = [0, 10, 20, 150, 160, 170]
     frames = [{c.name: render(model, c, _steady(t), rng) for c in cameras} for t in stamps]
     errors = {}
-    for horizon in (TrackerConfig().prediction_horizon_ms, 0.0):
+    for horizon in (200.0, 0.0):
         cfg = TrackerConfig(use_constraints=False, workers=0, prediction_horizon_ms=horizon)
         with Tracker(model, cameras, cfg, _steady(0)) as tracker:
             results = [tracker.process(f, t * MS) for f, t in zip(frames, stamps)]
         assert [r.levels for r in results] == [1, 1, 1, 2, 1, 1]
         errors[horizon] = [_err_mm(model, r.pose, _steady(t)) for r, t in zip(results, stamps)]
     assert _err_mm(model, _steady(20), _steady(150)) > 200.0
-    assert max(errors[40.0]) < 15.0
+    assert max(errors[200.0]) < 15.0
     assert min(errors[0.0][4:]) > 40.0
