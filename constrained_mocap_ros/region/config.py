@@ -131,7 +131,7 @@ class TrackerConfig:
             dropped sets the guess follows the time, not the frame count (region/prediction.py).
             Kept 100 Hz VGA cyclist (seed 99), sets at gaps of 10,13,17 frames: 31.1 mm per frame,
             12.8 mm per unit time. 200 keeps every gap up to 200 ms a full constant velocity (a
-            fixed stride as before); 40 suits the hopping snowboarder together with
+            fixed stride as before until a set is lost); 40 suits the hopping snowboarder together with
             ``gap_max_levels`` 3 (see there).
         gap_level_ms: a frame more than this after the previous tracked one (dropped sets, a
             slower rig) gets one more pyramid level, as the recovery path does (ms; 0: never).
