@@ -223,6 +223,12 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     ]))
     time.sleep(4.0)  # let the tracker load the model and build its core
     if in_process:
+        # The source starts reading once the core is built (its camera workers started, the
+        # kernels loaded, compiled on a fresh cache): the measured time starts there.
+        tracker_log = logs / f'tracker_{n_cams}_{mode}.log'
+        deadline = time.monotonic() + 180.0
+        while time.monotonic() < deadline and procs[1].poll() is None and 'in-process source:' not in tracker_log.read_text():
+            time.sleep(0.2)
         time.sleep(args.warmup + args.seconds + 2.0)
     ingest = None if in_process else start('camera_ingest', _node('camera_ingest', [
         f"cameras:=[{', '.join(repr(n) for n in names)}]", f"sources:=[{', '.join(repr(f) for f in folders)}]",
