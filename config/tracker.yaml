@@ -37,8 +37,10 @@ tracker:
     search_samples: 5
     # distance between normal samples (px, at each level).
     sample_step_px: 1.0
-    # where the force split puts the edge within the pixel: 'mid', where the two samples next to it cross halfway between the object side's and the background side's levels, or 'zero', where they cross 0 (region/forces.py). A lens blurs the two colours into each other at the edge, and the more distinct side's evidence is the larger, so its zero crossing lies toward the less distinct side. Snowboarder 320x240 JPEG 90 at the true pose (30 frames): weighted mean shift +0.24 -> +0.20 px (head +0.68 -> +0.65, forearms +0.60 / +0.47 -> +0.54 / +0.43, board +0.35 -> +0.27); tracked, 300 frames: 8.62 -> 8.38 mm.
-    split_level: mid
+    # where the force split puts the edge within the pixel: 'mid', where the two samples next to it cross halfway between the object side's and the background side's levels, or 'zero', where they cross 0 (region/forces.py). A lens blurs the two colours into each other at the edge, and the more distinct side's evidence is the larger, so its zero crossing lies toward the less distinct side. Snowboarder 320x240 JPEG 90 at the true pose (30 frames): weighted mean shift +0.24 -> +0.20 px (head +0.68 -> +0.65, forearms +0.60 / +0.47 -> +0.54 / +0.43, board +0.35 -> +0.27); tracked, 300 frames: 8.62 -> 8.38 mm. 'luma' (default): where the two samples' linear-light luminance crosses halfway between the two sides' luminance levels, where they differ enough (``luma_contrast``), else as 'mid'. The lens blurs radiance and the camera's gamma then bends the blur, so in display values (and in colour bins) a bright segment on a darker background reads large and a dark one small: at the true pose (snowboarder 320x240 JPEG 90, 60 frames) the display-luminance crossing lies +0.25 px out for the head and -0.16 px in for the pelvis, the linear one +0.08 / +0.08 px; tracked the body read stretched (head, arms, torso 3-6 mm high in the pelvis frame).
+    split_level: luma
+    # the 'luma' split places the edge from the luminance where the two sides' luminance levels differ by at least this fraction of the brighter one (a ratio, the same at any image size); elsewhere (red against green of equal luminance) the colour evidence's 'mid' crossing.
+    luma_contrast: 0.3
     # vertex cap per convex part for silhouettes.
     max_vertices_per_part: 128
     # margin of the per-frame crop around the predicted silhouette (px at ``reference_focal_px``, full res).

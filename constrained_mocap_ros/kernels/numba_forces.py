@@ -16,9 +16,9 @@ __all__ = ['force_lines', 'force_split', 'plucker_from_normalised', 'undistort_n
 
 
 @numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1],
-             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64, nt.boolean), **_JIT)
+             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64, nt.boolean, nt.float32[:, :], nt.float64), **_JIT)
 def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight,
-                mid_level):  # pragma: no cover - compiled
+                mid_level, luma, luma_contrast):  # pragma: no cover - compiled
     """The force of every contour sample: :func:`.forces.contour_forces` (numpy) in one loop.
 
     Args:
@@ -36,6 +36,13 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
         mid_level: the sub-pixel edge lies where the samples cross halfway between the two
             sides' levels (``ForceConfig.split_level`` 'mid'); else where they cross 0 (the
             parabola through the split scores).
+        luma: shape (H, W) float32, the crop's linear-light luminance (``forces.linear_luminance``),
+            or any other shape for none: with it and ``luma_contrast`` > 0, the sub-pixel edge
+            lies where the luminance of the two samples next to the split crosses halfway between
+            the two sides' luminance levels, where those differ by at least ``luma_contrast``
+            times the brighter level and the pair falls from the object's level to the
+            background's (``ForceConfig.split_level`` 'luma'); elsewhere the rule above.
+        luma_contrast: see ``luma``.
 
     Returns:
         ``(shift (N,), weights (N,), evidence (N,), shifted (N, 2))``.
@@ -48,13 +55,16 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
     evidence = np.empty(n)
     shifted = np.empty((n, 2))
     s = np.empty(kk)
+    y = np.empty(kk)
     score = np.empty(kk + 1)
     den_evidence = max(min_evidence, 1e-9)
+    use_luma = luma_contrast > 0.0 and luma.shape[0] == h and luma.shape[1] == w
     for i in range(n):
         seg = segments[i]
         qx, qy, nx, ny = q[i, 0], q[i, 1], nrm[i, 0], nrm[i, 1]
         total = 0.0
         mag = 0.0
+        luma_ok = use_luma
         for j in range(kk):
             t = (j - k + 0.5) * step
             ix = np.int64(np.rint(qx + t * nx)) - ox
@@ -64,8 +74,11 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
                 v = ratio[seg, b]
                 if v != v:  # not made yet
                     v = ratio_entry(ratio, seg, b, p1, p2, weak1, weak2, clip)
+                if use_luma:
+                    y[j] = luma[iy, ix]
             else:
                 v = 0.0
+                luma_ok = False
             s[j] = v
             total += v
             mag += abs(v)
@@ -98,11 +111,28 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
                 level = 0.5 * (inner / hi + outer / (kk - lo))
                 above = s[best - 1] - level
                 below = s[best] - level
+                delta = 0.0
                 if above - below > 1e-9:
                     # Up to a sample either way: with one side's evidence far the larger, the
                     # zero split lands more than half a sample off the halfway crossing.
                     delta = 0.5 * (above + below) / (above - below)
-                    sh += min(max(delta, -1.0), 1.0) * step
+                if luma_ok:
+                    # The same crossing in linear light (the lens blurs radiance, not its display values).
+                    y_in = 0.0
+                    for j in range(hi):
+                        y_in += y[j]
+                    y_in /= hi
+                    y_out = 0.0
+                    for j in range(lo, kk):
+                        y_out += y[j]
+                    y_out /= kk - lo
+                    c = y_in - y_out
+                    if abs(c) > luma_contrast * max(abs(y_in), abs(y_out)):
+                        a0 = (y[best - 1] - y_out) / c
+                        a1 = (y[best] - y_out) / c
+                        if a0 - a1 > 1e-6:
+                            delta = (a0 - 0.5) / (a0 - a1) - 0.5
+                sh += min(max(delta, -1.0), 1.0) * step
             else:
                 sm, s0, sp = score[best - 1], score[best], score[best + 1]
                 den = sm - 2.0 * s0 + sp
@@ -222,17 +252,17 @@ def undistort_normalised(pixels, fx, fy, cx, cy, dist, model, max_count, eps):  
 
 
 @numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1],
-             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64, nt.boolean, nt.float64, nt.float64, nt.float64,
-             nt.float64, _F1, nt.int64, nt.int64, nt.float64, _F2, _F1), **_JIT)
+             nt.float64, nt.int64, nt.float64, nt.float64, nt.float64, nt.boolean, nt.float32[:, :], nt.float64,
+             nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, nt.int64, nt.float64, _F2, _F1), **_JIT)
 def force_lines(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight,
-                mid_level, fx, fy, cx, cy, dist, model, max_count, eps, rot, centre):  # pragma: no cover - compiled
+                mid_level, luma, luma_contrast, fx, fy, cx, cy, dist, model, max_count, eps, rot, centre):  # pragma: no cover - compiled
     """One camera's forces and their Plücker lines in one call: :func:`force_split`, then
     :func:`undistort_normalised` of the shifted points and :func:`plucker_from_normalised` (the
     numpy reference: ``forces.contour_forces`` then ``forces.contour_correspondences``).
 
     Args:
-        q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight, mid_level:
-            as :func:`force_split`.
+        q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight, mid_level,
+        luma, luma_contrast: as :func:`force_split`.
         fx, fy, cx, cy, dist, model, max_count, eps: as :func:`undistort_normalised`.
         rot, centre: as :func:`plucker_from_normalised` (camera-to-world rotation, camera centre).
 
@@ -240,7 +270,7 @@ def force_lines(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
         ``(shift, weights, evidence, shifted, n, m)``.
     """
     shift, weights, evidence, shifted = force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k,
-                                                    step, min_evidence, min_weight, mid_level)
+                                                    step, min_evidence, min_weight, mid_level, luma, luma_contrast)
     xy = undistort_normalised(shifted, fx, fy, cx, cy, dist, model, max_count, eps)
     n, m = plucker_from_normalised(xy, rot, centre)
     return shift, weights, evidence, shifted, n, m

@@ -26,7 +26,7 @@ from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
-from .forces import ContourForces, ForceConfig, contour_rows
+from .forces import ContourForces, ForceConfig, contour_rows, linear_luminance
 from .pixel_scale import camera_pixel_scale, scaled_density_config, scaled_search_samples, scaled_spacing_px
 from .silhouette import (BACKGROUND_LABEL, FILL_GROW_PX, FILL_SHIFT, NEAR_PLANE_M, ROI_MARGIN_PX, PartTable, Silhouette,
                          _projection_args, project_vertices, projected_bbox, render_silhouette)
@@ -56,6 +56,8 @@ class GroupSettings:
         reference_focal_px: focal length the px settings are given at; each camera scales them
             by ``fx / reference_focal_px`` (:mod:`.pixel_scale`; 0: not scaled).
         kernels: compiled or numpy silhouettes, forces and back-projection (:mod:`constrained_mocap_ros.kernels`).
+        split_level: ``TrackerConfig.split_level``; 'luma': each view also carries its crop's
+            linear-light luminance (:func:`.forces.linear_luminance`) for the forces.
     """
 
     density: DensityConfig
@@ -66,6 +68,7 @@ class GroupSettings:
     threads: int = 1
     reference_focal_px: float = 0.0
     kernels: str = 'numpy'
+    split_level: str = 'mid'
 
 
 @dataclass
@@ -78,6 +81,7 @@ class View:
         bins: shape (h, w), colour bin indices of the crop.
         origin: ``(x, y)`` of ``bins[0, 0]`` in this level's pixels.
         crop: ``(x0, y0, w, h)`` of the crop in this level's pixels.
+        luma: shape (h, w), the crop's linear-light luminance (``split_level`` 'luma'), else None.
     """
 
     camera: Camera
@@ -85,6 +89,7 @@ class View:
     bins: npt.NDArray[np.int32]
     origin: tuple[int, int]
     crop: tuple[int, int, int, int]
+    luma: npt.NDArray[np.float32] | None = None
 
 
 @dataclass(frozen=True)
@@ -282,14 +287,19 @@ class CameraGroup:
             cy1 = min(cam.height, y0 + h + margin)
             crop_img = images[cam.name][cy0:cy1, cx0:cx1]
             dens = self.densities[cam.name]
+            # Linear light (what the lens blurred) is averaged down the pyramid, not display values.
+            luma0 = linear_luminance(crop_img) if cfg.split_level == 'luma' else None
             per_level: list[View | None] = [None] * min(finest, levels - 1)
             for lev in range(len(per_level), levels):
                 s = 0.5**lev
                 lcam = self._level_camera(cam, lev)
                 img_l = crop_img if lev == 0 else cv2.resize(crop_img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+                luma = luma0 if lev == 0 or luma0 is None else cv2.resize(luma0, (img_l.shape[1], img_l.shape[0]),
+                                                                           interpolation=cv2.INTER_AREA)
                 ox, oy = int(round(cx0 * s)), int(round(cy0 * s))
                 # Binned with the camera's own density settings (its chroma bins follow its pixel scale).
-                per_level.append(View(lcam, s, lab_bins(img_l, dens.config, cfg.kernels), (ox, oy), (ox, oy, img_l.shape[1], img_l.shape[0])))
+                per_level.append(View(lcam, s, lab_bins(img_l, dens.config, cfg.kernels), (ox, oy),
+                                      (ox, oy, img_l.shape[1], img_l.shape[0]), luma))
             self._views[cam.name] = per_level
             if not dens.ready:
                 dv = _density_view(per_level, cfg.density_level)
@@ -354,7 +364,7 @@ class CameraGroup:
             if sil.points.shape[0] == 0:
                 return CameraForces(name, None, _NO_ROWS, (t1 - t0) * 1e3, 0.0)
             fc, rows = contour_rows(sil, view.bins, view.origin, self.densities[name],
-                                    self.camera_force_config(name, force_cfg), view.camera)
+                                    self.camera_force_config(name, force_cfg), view.camera, view.luma)
             return CameraForces(name, fc, rows, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3)
 
         return self._map(one, jobs)

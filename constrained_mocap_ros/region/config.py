@@ -76,7 +76,18 @@ class TrackerConfig:
             its zero crossing lies toward the less distinct side. Snowboarder 320x240 JPEG 90 at
             the true pose (30 frames): weighted mean shift +0.24 -> +0.20 px (head +0.68 -> +0.65,
             forearms +0.60 / +0.47 -> +0.54 / +0.43, board +0.35 -> +0.27); tracked, 300 frames:
-            8.62 -> 8.38 mm.
+            8.62 -> 8.38 mm. 'luma' (default): where the two samples' linear-light luminance
+            crosses halfway between the two sides' luminance levels, where they differ enough
+            (``luma_contrast``), else as 'mid'. The lens blurs radiance and the camera's gamma
+            then bends the blur, so in display values (and in colour bins) a bright segment on a
+            darker background reads large and a dark one small: at the true pose (snowboarder
+            320x240 JPEG 90, 60 frames) the display-luminance crossing lies +0.25 px out for the
+            head and -0.16 px in for the pelvis, the linear one +0.08 / +0.08 px; tracked the body
+            read stretched (head, arms, torso 3-6 mm high in the pelvis frame).
+        luma_contrast: the 'luma' split places the edge from the luminance where the two sides'
+            luminance levels differ by at least this fraction of the brighter one (a ratio, the
+            same at any image size); elsewhere (red against green of equal luminance) the colour
+            evidence's 'mid' crossing.
         max_vertices_per_part: vertex cap per convex part for silhouettes.
         roi_margin_px: margin of the per-frame crop around the predicted silhouette (px at
             ``reference_focal_px``, full res).
@@ -177,7 +188,8 @@ class TrackerConfig:
     silhouette_every: int = 3
     search_samples: int = 5
     sample_step_px: float = 1.0
-    split_level: str = 'mid'
+    split_level: str = 'luma'
+    luma_contrast: float = 0.3
     max_vertices_per_part: int = 128
     roi_margin_px: int = 32
     reference_focal_px: float = 460.0
@@ -237,6 +249,7 @@ class TrackerConfig:
             'search_samples': self.search_samples >= 1,
             'sample_step_px': self.sample_step_px > 0,
             'split_level': self.split_level in SPLIT_LEVELS,
+            'luma_contrast': 0 <= self.luma_contrast < 1,
             'max_vertices_per_part': self.max_vertices_per_part >= 4,
             'roi_margin_px': self.roi_margin_px >= 0,
             'reference_focal_px': self.reference_focal_px >= 0,

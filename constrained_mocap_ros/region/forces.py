@@ -16,6 +16,13 @@ scores): a lens blurs the object's and the background's colours into each other 
 the edge, and when one side's colour is more distinct than the other's (a head against a pale
 fence, a boot on snow), the evidence is not symmetric about 0 and its zero crossing lies toward the
 less distinct side, so at the true contour the samples were pushed a third of a pixel out (or in).
+With ``split_level`` 'luma' (the default) the pair's crossing is read from the image's linear-light
+luminance instead, where it is distinct enough (``luma_contrast``): the lens blurs radiance, and the
+camera's gamma then bends the blurred edge, so in display values (and in the colour bins read from
+them) a bright segment's edge lies outside its contour and a dark one's inside (the synthetic
+snowboarder at 320x240 at the true pose: the halfway crossing of the display luminance +0.25 px
+for the head, -0.16 px for the pelvis; of the linear luminance +0.08 / +0.08 px). The bright skin
+and the dark trousers then read as a stretched body: head, arms and torso a few mm high.
 Each shifted point ``q' = q + t n`` back-projects to a Plücker line ``(n, m)`` through the camera;
 ``(s, x, n, m, weight)`` is one point-line correspondence (paper eq. 5-7), emitted as the solver's
 :class:`~constrained_mocap_ros.solver.data.Correspondences` (:func:`contour_correspondences`).
@@ -32,10 +39,12 @@ from constrained_mocap_ros.camera import Camera
 from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities
+from .errors import RegionError
 from constrained_mocap_ros.kernels import compiled, numba_kernels
 from .silhouette import Silhouette, _projection_args
 
-__all__ = ['SPLIT_LEVELS', 'ContourForces', 'ForceConfig', 'contour_correspondences', 'contour_forces', 'contour_rows']
+__all__ = ['DISPLAY_GAMMA', 'SPLIT_LEVELS', 'ContourForces', 'ForceConfig', 'contour_correspondences', 'contour_forces',
+           'contour_rows', 'linear_luminance']
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -44,7 +53,28 @@ FloatArray = npt.NDArray[np.float64]
 #: it to ~1e-9 px on the shipped plumb_bob rigs at ~0.16 ms (measured), far below a pixel force.
 UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 1e-9)
 #: Where the force split puts the sub-pixel edge (``ForceConfig.split_level``).
-SPLIT_LEVELS = ('mid', 'zero')
+SPLIT_LEVELS = ('luma', 'mid', 'zero')
+#: The display gamma :func:`linear_luminance` undoes (sRGB's power-law approximation; the synthetic
+#: renderer's ``synth.render.GAMMA``).
+DISPLAY_GAMMA = 2.2
+#: Rec. 709 / sRGB luminance weights of linear R, G, B.
+_LUMA_WEIGHTS = np.array([0.2126, 0.7152, 0.0722], np.float32)
+_LINEAR_LUT = ((np.arange(256, dtype=np.float64) / 255.0) ** DISPLAY_GAMMA).astype(np.float32)
+#: No luminance (the kernels take a float32 2-D array; a shape unlike the bins' means none).
+_NO_LUMA = np.zeros((0, 0), np.float32)
+
+
+def linear_luminance(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+    """Linear-light luminance of an RGB image, shape (H, W, 3) uint8 -> (H, W) float32 in [0, 1].
+
+    Each channel through the inverse display gamma (:data:`DISPLAY_GAMMA`), then the Rec. 709 weights:
+    the radiance the lens blurred, up to the camera's gain.
+    """
+    img = np.asarray(rgb)
+    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+        msg = f'linear_luminance: expected an (H, W, 3) uint8 RGB image, got shape {img.shape} {img.dtype}'
+        raise RegionError(msg)
+    return _LINEAR_LUT[img] @ _LUMA_WEIGHTS
 
 
 @dataclass(frozen=True)
@@ -59,7 +89,11 @@ class ForceConfig:
         kernels: ``TrackerConfig.kernels``: the split and the back-projection run compiled
             (:mod:`constrained_mocap_ros.kernels.numba_impl`) unless it resolves to ``'numpy'`` (the reference below).
         split_level: ``TrackerConfig.split_level``: the sub-pixel boundary where the evidence
-            crosses halfway between the two sides' levels ('mid') or where it crosses 0 ('zero').
+            crosses halfway between the two sides' levels ('mid') or where it crosses 0 ('zero');
+            'luma': where the linear luminance does, as 'mid' where it cannot tell (no luminance
+            given, or ``luma_contrast`` not met).
+        luma_contrast: ``TrackerConfig.luma_contrast``: the two sides' luminance levels must differ
+            by this times the brighter one for 'luma' to place the edge.
     """
 
     search_samples: int = 6
@@ -68,6 +102,7 @@ class ForceConfig:
     min_weight: float = 0.1
     kernels: str = 'numpy'
     split_level: str = 'mid'
+    luma_contrast: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -104,6 +139,7 @@ def contour_forces(
     bins_origin: tuple[int, int],
     densities: ColourDensities,
     config: ForceConfig,
+    luma: npt.NDArray[np.float32] | None = None,
 ) -> ContourForces:
     """Compute the shift of every contour sample.
 
@@ -113,6 +149,8 @@ def contour_forces(
         bins_origin: ``(x, y)`` of ``bins[0, 0]`` in image pixels.
         densities: the camera's colour densities (must be :attr:`~ColourDensities.ready`).
         config: the force parameters.
+        luma: shape (H, W), the crop's :func:`linear_luminance`, used with ``split_level`` 'luma'
+            (None: that split works as 'mid').
 
     Returns:
         The forces (possibly empty).
@@ -121,12 +159,13 @@ def contour_forces(
     nrm = silhouette.normals
     k = config.search_samples
     step = config.sample_step_px
+    luma_arr, luma_contrast = _luma_args(config, luma, bins)
     if compiled(config.kernels):
         shift, weights, evidence, shifted = numba_kernels().force_split(
             np.ascontiguousarray(q, np.float64), np.ascontiguousarray(nrm, np.float64),
             np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]),
             *densities.ratio_lookup_args(), int(k), float(step), float(config.min_evidence), float(config.min_weight),
-            config.split_level == 'mid')
+            config.split_level != 'zero', luma_arr, luma_contrast)
         return ContourForces(points=q, shifted=shifted, shift=shift, weights=weights, segments=silhouette.segments,
                              ref_points=silhouette.ref_points, evidence=evidence)
     t = (np.arange(-k, k) + 0.5) * step  # (2K,)
@@ -151,16 +190,29 @@ def contour_forces(
     # integer shifts quantise the forces to whole pixels (~6 mm at 3 m for VGA) so they never cancel.
     rows = np.arange(score.shape[0])
     inner = (best > 0) & (best < 2 * k)
-    if inner.any() and config.split_level == 'mid':
+    if inner.any() and config.split_level != 'zero':
         r, b = rows[inner], best[inner]
         # The two sides' levels: their samples' means without the pair at the split (the
         # blurred edge's mixed pixels), unless that leaves a side none.
         hi = np.where(b >= 2, b - 1, b)
         lo = np.where(2 * k - b >= 2, b + 1, b)
         level = 0.5 * (csum[r, hi] / hi + (csum[r, -1] - csum[r, lo]) / (2 * k - lo))
-        lo, hi = s[r, b - 1] - level, s[r, b] - level
-        ok = lo - hi > 1e-9
-        delta = np.where(ok, 0.5 * (lo + hi) / np.where(ok, lo - hi, 1.0), 0.0)
+        above, below = s[r, b - 1] - level, s[r, b] - level
+        ok = above - below > 1e-9
+        delta = np.where(ok, 0.5 * (above + below) / np.where(ok, above - below, 1.0), 0.0)
+        if luma_contrast > 0:
+            # The same crossing in linear light, where the two sides' luminance differs enough and
+            # the pair falls from the object's level to the background's (all samples in the crop).
+            y = luma_arr[np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)].astype(np.float64)
+            ycs = np.concatenate([np.zeros((y.shape[0], 1)), np.cumsum(y, axis=1)], axis=1)
+            y_in = ycs[r, hi] / hi
+            y_out = (ycs[r, -1] - ycs[r, lo]) / (2 * k - lo)
+            c = y_in - y_out
+            usable = np.all(inside[r], axis=1) & (np.abs(c) > luma_contrast * np.maximum(np.abs(y_in), np.abs(y_out)))
+            c = np.where(usable, c, 1.0)
+            a0, a1 = (y[r, b - 1] - y_out) / c, (y[r, b] - y_out) / c
+            usable &= a0 - a1 > 1e-6
+            delta = np.where(usable, (a0 - 0.5) / np.where(usable, a0 - a1, 1.0) - 0.5, delta)
         # Up to a sample either way: with one side's evidence far the larger, the zero split
         # lands more than half a sample off the halfway crossing.
         shift[inner] += np.clip(delta, -1.0, 1.0) * step
@@ -182,6 +234,17 @@ def contour_forces(
         ref_points=silhouette.ref_points,
         evidence=0.5 * (s[:, k - 1] + s[:, k]) if s.shape[0] else np.zeros(0),
     )
+
+
+def _luma_args(config: ForceConfig, luma: npt.NDArray[np.float32] | None,
+               bins: npt.NDArray[np.int32]) -> tuple[npt.NDArray[np.float32], float]:
+    """The luminance and its contrast threshold as the split takes them (none: ``(_NO_LUMA, 0.0)``)."""
+    if config.split_level != 'luma' or luma is None:
+        return _NO_LUMA, 0.0
+    if luma.shape != bins.shape:
+        msg = f'contour forces: luma has shape {luma.shape}, the bins {bins.shape}'
+        raise RegionError(msg)
+    return np.ascontiguousarray(luma, np.float32), float(config.luma_contrast)
 
 
 def contour_correspondences(forces: ContourForces, camera: Camera, kernels: str = 'numpy') -> Correspondences:
@@ -217,25 +280,28 @@ def contour_rows(
     densities: ColourDensities,
     config: ForceConfig,
     camera: Camera,
+    luma: npt.NDArray[np.float32] | None = None,
 ) -> tuple[ContourForces, Correspondences]:
     """:func:`contour_forces` and :func:`contour_correspondences` of one camera.
 
     Compiled (``config.kernels``) and for a distortion model the kernels know (none, plumb_bob,
     rational_polynomial): one call of :func:`.kernels.numba_impl.force_lines` (the split, OpenCV's
     undistortion iteration with :data:`UNDISTORT_CRITERIA` and the lines; the same numbers as the
-    two calls, without their per-call array handling). Otherwise the two functions.
+    two calls, without their per-call array handling). Otherwise the two functions. ``luma``: as
+    :func:`contour_forces`.
     """
     args = _projection_args(camera) if compiled(config.kernels) else None
     if args is None or silhouette.points.shape[0] == 0:
-        fc = contour_forces(silhouette, bins, bins_origin, densities, config)
+        fc = contour_forces(silhouette, bins, bins_origin, densities, config, luma)
         return fc, contour_correspondences(fc, camera, config.kernels)
+    luma_arr, luma_contrast = _luma_args(config, luma, bins)
     _, fx, fy, cx, cy, dist, model = args
     c2w = camera.camera2world
     shift, weights, evidence, shifted, n, m = numba_kernels().force_lines(
         np.ascontiguousarray(silhouette.points, np.float64), np.ascontiguousarray(silhouette.normals, np.float64),
         np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]),
         *densities.ratio_lookup_args(), int(config.search_samples), float(config.sample_step_px),
-        float(config.min_evidence), float(config.min_weight), config.split_level == 'mid',
+        float(config.min_evidence), float(config.min_weight), config.split_level != 'zero', luma_arr, luma_contrast,
         fx, fy, cx, cy, dist, model,
         int(UNDISTORT_CRITERIA[1]), float(UNDISTORT_CRITERIA[2]),
         np.ascontiguousarray(c2w[:3, :3]), np.ascontiguousarray(c2w[:3, 3]))

@@ -191,3 +191,55 @@ def test_the_split_finds_a_blurred_edge_halfway_whichever_side_is_more_distinct(
         inside_by_one = replace(sil, points=points - [[1.0, 0.0]])
         fc = contour_forces(inside_by_one, bins, (0, 0), _RatioTable(ratio), ForceConfig(search_samples=k, kernels=kernels))
         np.testing.assert_allclose(fc.shift, 1.0, atol=0.05)
+
+
+@pytest.mark.parametrize('kernels', ['numpy', 'numba'])
+@pytest.mark.parametrize(('object_radiance', 'background_radiance'), [(0.8, 0.04), (0.04, 0.8)])
+def test_the_luma_split_finds_an_edge_blurred_in_linear_light_where_display_values_put_it_off(
+        kernels, object_radiance, background_radiance):
+    # A camera's lens blurs radiance; its gamma is applied after. A straight vertical edge at
+    # x = 19.5 between a bright (or dark) object and a dark (or bright) background, blurred by a
+    # Gaussian of 0.6 px in linear light, then through the display gamma to 8 bits. The colour
+    # evidence of a column follows its display value (the bins are read from it): the halfway
+    # crossing of the display values lies toward the darker side, so at the true contour a bright
+    # segment's samples were pushed out and a dark one's in, by a fifth of a pixel or more ('mid')
+    # -- the stretched body of the 320x240 snowboarder. Read in linear light ('luma'), the
+    # crossing is the edge.
+    from scipy.stats import norm
+
+    from constrained_mocap_ros.region.forces import DISPLAY_GAMMA, linear_luminance
+    from constrained_mocap_ros.region.silhouette import Silhouette
+
+    h, w, edge = 12, 40, 19.5
+    coverage = norm.cdf((edge - np.arange(w)) / 0.6)
+    radiance = background_radiance + (object_radiance - background_radiance) * coverage
+    display = np.round(255.0 * radiance ** (1.0 / DISPLAY_GAMMA))
+    img = np.broadcast_to(display[None, :, None], (h, w, 3)).astype(np.uint8).copy()
+    d_obj, d_bg = display[0], display[-1]
+    inside, outside = 3.0, -3.0
+    mix = (display - d_bg) / (d_obj - d_bg)  # what the colour bins see: the display-value mix
+    ratio = np.stack([outside + (inside - outside) * mix] * 2)
+    ys = np.arange(3.0, h - 3.0)
+    points = np.stack([np.full_like(ys, edge), ys], axis=1)
+    sil = Silhouette(roi=(0, 0, w, h), labels=np.zeros((h, w), np.uint8), points=points,
+                     normals=np.tile([1.0, 0.0], (ys.size, 1)), segments=np.zeros(ys.size, np.intp),
+                     ref_points=np.zeros((ys.size, 3)), parts=np.zeros(ys.size, np.intp), area=h * 20)
+    bins = np.broadcast_to(np.arange(w, dtype=np.int32), (h, w)).copy()
+    luma = linear_luminance(img)
+    outward = 1.0 if object_radiance > background_radiance else -1.0  # the darker side
+    for k in (3, 5):
+        mid = contour_forces(sil, bins, (0, 0), _RatioTable(ratio),
+                             ForceConfig(search_samples=k, kernels=kernels, split_level='mid'), luma)
+        assert np.all(outward * mid.shift > 0.15)
+        fc = contour_forces(sil, bins, (0, 0), _RatioTable(ratio),
+                            ForceConfig(search_samples=k, kernels=kernels, split_level='luma'), luma)
+        np.testing.assert_allclose(fc.shift, 0.0, atol=0.05)
+        # Without the luminance the split is the 'mid' one.
+        no_luma = contour_forces(sil, bins, (0, 0), _RatioTable(ratio),
+                                 ForceConfig(search_samples=k, kernels=kernels, split_level='luma'))
+        np.testing.assert_array_equal(no_luma.shift, mid.shift)
+        # A model contour a pixel inside is moved out onto the edge.
+        in_by_one = replace(sil, points=points - [[1.0, 0.0]])
+        fc = contour_forces(in_by_one, bins, (0, 0), _RatioTable(ratio),
+                            ForceConfig(search_samples=k, kernels=kernels, split_level='luma'), luma)
+        np.testing.assert_allclose(fc.shift, 1.0, atol=0.05)

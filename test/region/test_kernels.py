@@ -27,7 +27,8 @@ from constrained_mocap_ros.region import (
     lab_bins,
     render_silhouette,
 )
-from constrained_mocap_ros.region.forces import SPLIT_LEVELS, UNDISTORT_CRITERIA, contour_correspondences, contour_rows
+from constrained_mocap_ros.region.forces import (SPLIT_LEVELS, UNDISTORT_CRITERIA, contour_correspondences, contour_rows,
+                                                 linear_luminance)
 from constrained_mocap_ros.region.silhouette import _projection_args
 from constrained_mocap_ros.kernels import compiled, resolve_kernels, set_cache_dir
 
@@ -183,12 +184,13 @@ def test_forces_and_lines_agree_with_numpy(model, cameras):
         dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment)
         # An offset crop origin and a pose off the truth: samples leave the crop, shifts are non-zero.
         crop = bins[5:, 3:]
+        luma = linear_luminance(img)[5:, 3:]
         for pose in _poses(model, 3, seed=11):
             wv = model.tree.transform_points(pose, table.vertex_segment, table.vertices)
             sil = render_silhouette(cam, table, wv, spacing_px=2.0)
             for k, level in itertools.product((3, 6), SPLIT_LEVELS):
-                ref = contour_forces(sil, crop, (3, 5), dens, ForceConfig(search_samples=k, kernels='numpy', split_level=level))
-                out = contour_forces(sil, crop, (3, 5), dens, ForceConfig(search_samples=k, kernels='numba', split_level=level))
+                ref = contour_forces(sil, crop, (3, 5), dens, ForceConfig(search_samples=k, kernels='numpy', split_level=level), luma)
+                out = contour_forces(sil, crop, (3, 5), dens, ForceConfig(search_samples=k, kernels='numba', split_level=level), luma)
                 for name in ('shift', 'weights', 'evidence', 'shifted'):
                     np.testing.assert_allclose(getattr(out, name), getattr(ref, name), rtol=0, atol=PX_TOL, err_msg=name)
                 assert np.any(np.abs(ref.shift) > 0.5)
@@ -199,7 +201,7 @@ def test_forces_and_lines_agree_with_numpy(model, cameras):
                 np.testing.assert_array_equal(rows_out.weights, rows_ref.weights)
                 # The fused call (split, undistortion, lines in one kernel) gives the same rows.
                 fused, rows_fused = contour_rows(sil, crop, (3, 5), dens,
-                                                 ForceConfig(search_samples=k, kernels='numba', split_level=level), cam)
+                                                 ForceConfig(search_samples=k, kernels='numba', split_level=level), cam, luma)
                 np.testing.assert_allclose(fused.shifted, ref.shifted, rtol=0, atol=PX_TOL)
                 np.testing.assert_allclose(rows_fused.lines_n, rows_ref.lines_n, rtol=0, atol=LINE_TOL)
                 np.testing.assert_allclose(rows_fused.lines_m, rows_ref.lines_m, rtol=0, atol=LINE_TOL)
