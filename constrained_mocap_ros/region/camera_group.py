@@ -68,7 +68,7 @@ class GroupSettings:
     threads: int = 1
     reference_focal_px: float = 0.0
     kernels: str = 'numpy'
-    split_level: str = 'mid'
+    split_level: str = 'luma'
 
 
 @dataclass

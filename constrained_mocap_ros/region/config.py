@@ -103,6 +103,10 @@ class TrackerConfig:
         damping_mode: the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
         prior_weight: total weight of the temporal prior (three points per segment toward the
             predicted pose) relative to the total weight of the image correspondences (0: off).
+            0.1 since the 'luma' split: with its forces the cyclist's weakly seen right foot (dark
+            shoe on the dark floor, behind the frame) drifted off over frames 310-345 of the
+            320x240 1500-frame take at 0.05 and 0.07 and that frame was lost; at 0.1 none
+            (cyclist 6.09 -> 6.04 mm, joint angles 4.87 -> 3.99 deg; snowboarder 6.70 -> 7.17 mm).
         keypoint_weight: weight of the 2D keypoint rows (``keypoints=`` of ``process``) relative
             to the contour rows (the solver's ``keypoint_weight``; 0: keypoints ignored, exactly
             the tracker without them).
@@ -199,7 +203,7 @@ class TrackerConfig:
     robust_scale: float = 0.02
     damping: float = 1e-3
     damping_mode: str = 'adaptive'
-    prior_weight: float = 0.05
+    prior_weight: float = 0.1
     keypoint_weight: float = 0.0
     keypoint_robust_scale: float = 0.3
     keypoint_reset_m: float = 0.05

@@ -101,7 +101,7 @@ class ForceConfig:
     min_evidence: float = 0.5
     min_weight: float = 0.1
     kernels: str = 'numpy'
-    split_level: str = 'mid'
+    split_level: str = 'luma'
     luma_contrast: float = 0.3
 
 
