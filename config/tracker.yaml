@@ -59,8 +59,8 @@ tracker:
     damping: 0.001
     # the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
     damping_mode: adaptive
-    # total weight of the temporal prior (three points per segment toward the predicted pose) relative to the total weight of the image correspondences (0: off). 0.1 since the 'luma' split: with its forces the cyclist's weakly seen right foot (dark shoe on the dark floor, behind the frame) drifted off over frames 310-345 of the 320x240 1500-frame take at 0.05 and 0.07 and that frame was lost; at 0.1 none (cyclist 6.09 -> 6.04 mm, joint angles 4.87 -> 3.99 deg; snowboarder 6.70 -> 7.17 mm).
-    prior_weight: 0.1
+    # total weight of the temporal prior (three points per segment toward the predicted pose) relative to the total weight of the image correspondences (0: off), at ``reference_focal_px``; a rig of smaller images weighs it ``1 / pixel scale`` times more (the mean over its cameras; :func:`.pixel_scale.prior_weight_factor`): 0.1 at 320x240, where the contour rows are twice as coarse on the body.
+    prior_weight: 0.05
     # weight of the 2D keypoint rows (``keypoints=`` of ``process``) relative to the contour rows (the solver's ``keypoint_weight``; 0: keypoints ignored, exactly the tracker without them).
     keypoint_weight: 0.0
     # distance (m) at which the keypoint rows' robust loss (Cauchy) down-weights a keypoint: keypoints much farther than this from the model barely pull (at 0.05 a start 0.3 m off stayed 0.2 m off; a detector's landmark is some cm from the model point even when right).

@@ -102,11 +102,10 @@ class TrackerConfig:
         damping: initial Levenberg-Marquardt lambda ('adaptive') or Tikhonov weight ('fixed').
         damping_mode: the solver's 'adaptive' (cost-checked LM) or 'fixed' (one damped solve).
         prior_weight: total weight of the temporal prior (three points per segment toward the
-            predicted pose) relative to the total weight of the image correspondences (0: off).
-            0.1 since the 'luma' split: with its forces the cyclist's weakly seen right foot (dark
-            shoe on the dark floor, behind the frame) drifted off over frames 310-345 of the
-            320x240 1500-frame take at 0.05 and 0.07 and that frame was lost; at 0.1 none
-            (cyclist 6.09 -> 6.04 mm, joint angles 4.87 -> 3.99 deg; snowboarder 6.70 -> 7.17 mm).
+            predicted pose) relative to the total weight of the image correspondences (0: off), at
+            ``reference_focal_px``; a rig of smaller images weighs it ``1 / pixel scale`` times more
+            (the mean over its cameras; :func:`.pixel_scale.prior_weight_factor`): 0.1 at 320x240,
+            where the contour rows are twice as coarse on the body.
         keypoint_weight: weight of the 2D keypoint rows (``keypoints=`` of ``process``) relative
             to the contour rows (the solver's ``keypoint_weight``; 0: keypoints ignored, exactly
             the tracker without them).
@@ -203,7 +202,7 @@ class TrackerConfig:
     robust_scale: float = 0.02
     damping: float = 1e-3
     damping_mode: str = 'adaptive'
-    prior_weight: float = 0.1
+    prior_weight: float = 0.05
     keypoint_weight: float = 0.0
     keypoint_robust_scale: float = 0.3
     keypoint_reset_m: float = 0.05

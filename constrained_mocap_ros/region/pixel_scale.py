@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Sequence
 
 from .densities import DensityConfig
 
@@ -27,6 +28,7 @@ __all__ = [
     'MIN_SPACING_PX',
     'PIXEL_SCALE_STEP',
     'camera_pixel_scale',
+    'prior_weight_factor',
     'scaled_density_config',
     'scaled_px',
     'scaled_search_samples',
@@ -117,3 +119,23 @@ def scaled_spacing_px(spacing_px: float, scale: float) -> float:
     """
     s = float(scale)
     return max(MIN_SPACING_PX, float(spacing_px) * s * min(s, 1.0))
+
+
+def prior_weight_factor(scales: Sequence[float]) -> float:
+    """What the temporal prior's weight (``TrackerConfig.prior_weight``) is multiplied by on a rig
+    whose cameras have the pixel scales ``scales``: ``1 / mean(scales)`` below the reference, 1 at or
+    above it.
+
+    The contour rows' point-line distances (m) are read from whole-pixel samples, ``1 / scale``
+    times coarser on the body in a smaller image, so their noise in metres grows as much, and the
+    prior that holds the weakly seen freedoms must weigh as much more against them (the image term
+    is a robust, Huber, mean: linear in the distance beyond its scale). At 320x240 (scale 0.5) the
+    prior is twice its reference weight: the cyclist's right foot (a dark shoe on the dark floor,
+    behind the bike frame) drifted off over frames 310-345 of the 1500-frame JPEG 90 take with the
+    'luma' split at the reference weight 0.05 (frame 345 lost; also at 0.07), and held at 0.1;
+    at 640x480 0.1 cost the cyclist (raw, 300 frames) 3.28 -> 3.60 mm.
+    """
+    values = [float(v) for v in scales]
+    if not values:
+        return 1.0
+    return 1.0 / min(1.0, sum(values) / len(values))

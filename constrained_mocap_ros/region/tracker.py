@@ -54,6 +54,7 @@ from .frame_result import FrameResult
 from .forces import ContourForces, ForceConfig
 from .group_calls import Forces, GroupHost, LocalGroup, Prepare, RegionEnergy, Reset, UpdateDensities, call_all, call_each
 from .limb_search import LimbSearch
+from .pixel_scale import camera_pixel_scale, prior_weight_factor
 from .silhouette import PartTable, build_part_table
 from .step import PoseStepper
 
@@ -214,6 +215,9 @@ class Tracker:
             pts += [org, cen, verts[int(np.argmax(off))]]
         self._prior_segments = np.array(segs, dtype=np.intp)
         self._prior_points = np.array(pts, dtype=np.float64)
+        # The prior weighs more on a rig of smaller images (coarser contour rows).
+        self._prior_factor = prior_weight_factor(
+            [camera_pixel_scale(c.fx, self.config.reference_focal_px) for c in self.cameras])
         self._group_settings = self.config.group_settings()
         self._groups: list[GroupHost] = []
         #: Problems of the camera workers (start failures, fall-backs), newest last.
@@ -664,11 +668,12 @@ class Tracker:
         """The temporal prior's point targets (None with ``prior_weight`` 0).
 
         The image term is a weighted mean over all cameras' correspondences, so the prior's (and
-        the constraints') weights mean the same for 1 or 7 cameras and any resolution.
+        the constraints') weights mean the same for 1 or 7 cameras; a rig of smaller images weighs
+        the prior more (:func:`.pixel_scale.prior_weight_factor`).
         """
         if self.config.prior_weight <= 0:
             return None
-        w = self.config.prior_weight * float(corr.weights.sum()) / self._prior_points.shape[0]
+        w = self.config.prior_weight * self._prior_factor * float(corr.weights.sum()) / self._prior_points.shape[0]
         return PointTargets(self._prior_segments, self._prior_points, prior_targets,
                             np.full(self._prior_points.shape[0], w))
 

@@ -9,6 +9,7 @@ from constrained_mocap_ros.region.camera_group import CameraGroup
 from constrained_mocap_ros.region.densities import DensityConfig
 from constrained_mocap_ros.region.pixel_scale import (
     camera_pixel_scale,
+    prior_weight_factor,
     scaled_density_config,
     scaled_search_samples,
     scaled_spacing_px,
@@ -99,3 +100,23 @@ def test_the_normal_search_spans_the_same_distance_on_the_body_at_half_size(mode
     # Never so short that a disagreeing sample could stay within the confidence's 2.5 px.
     assert scaled_search_samples(5, 0.125) == 3 and scaled_search_samples(5, 1.0) == 5
     assert scaled_search_samples(10, 0.5) == 5  # the recovery path's doubled search
+
+
+def test_a_rig_of_half_size_cameras_weighs_the_temporal_prior_twice(model):
+    # Its contour rows are read from pixels twice as coarse on the body; at or above the
+    # reference the prior keeps its weight.
+    from constrained_mocap_ros.region import Tracker
+    from constrained_mocap_ros.solver import Correspondences
+
+    assert prior_weight_factor([0.5, 0.5, 0.5, 0.5]) == 2.0
+    assert prior_weight_factor([1.0, 1.0]) == prior_weight_factor([2.0]) == prior_weight_factor([]) == 1.0
+    rows = Correspondences(np.zeros(4, np.intp), np.zeros((4, 3)), np.tile([1.0, 0.0, 0.0], (4, 1)), np.zeros((4, 3)),
+                           np.full(4, 0.5))
+    weights = {}
+    for width in (418, 209):  # fx 460 (the reference) and 230 px
+        cams = make_cameras(width, width * 3 // 4)
+        with Tracker(model, cams, TrackerConfig(workers=0)) as tracker:
+            targets = np.zeros((tracker._prior_points.shape[0], 3))
+            weights[width] = tracker._prior(rows, targets).weights
+    np.testing.assert_allclose(weights[418], 0.05 * 2.0 / weights[418].size)
+    np.testing.assert_allclose(weights[209], 2.0 * weights[418])
