@@ -7,6 +7,7 @@ import pytest
 
 from constrained_mocap_ros.kinematics import Pose, exp_se3
 from constrained_mocap_ros.region import RegionError, Tracker, TrackerConfig
+from constrained_mocap_ros.region.pixel_scale import prior_weight_factor
 
 from .conftest import render
 
@@ -216,12 +217,16 @@ def _stops(i: int) -> Pose:
 def test_a_frame_whose_prediction_overshoots_gets_more_iterations(model, cameras):
     # At an abrupt stop the constant-velocity prediction is a frame's motion (22 mm) past the body:
     # the first step moves a segment more than far_step_m, and the frame may run `iterations`
-    # more, which ends it nearer the body than the fixed budget does.
+    # more, which ends it nearer the body than the fixed budget does. (The temporal prior at its
+    # reference weight: these 160x120 cameras, pixel scale 0.375, would weigh it 2.7 times, and
+    # its pull toward the overshooting prediction keeps the first step below far_step_m.)
     rng = np.random.default_rng(3)
     frames = [{c.name: render(model, c, _stops(i), rng) for c in cameras} for i in range(7)]
     errors, iterations = {}, {}
+    prior = TrackerConfig().prior_weight * prior_weight_factor([1.0]) / prior_weight_factor([0.375])
     for far in (TrackerConfig().far_step_m, 0.0):
-        tracker = Tracker(model, cameras, TrackerConfig(use_constraints=False, far_step_m=far, workers=0), _stops(0))
+        tracker = Tracker(model, cameras, TrackerConfig(use_constraints=False, far_step_m=far, workers=0, prior_weight=prior),
+                          _stops(0))
         results = [tracker.process(f, i * 10_000_000) for i, f in enumerate(frames)]
         errors[far] = _err_mm(model, results[6].pose, _stops(6))
         iterations[far] = [r.iterations for r in results]
