@@ -6,6 +6,7 @@ import pytest
 
 from constrained_mocap_ros.kinematics import Pose, exp_se3
 from constrained_mocap_ros.region import Tracker, TrackerConfig
+from constrained_mocap_ros.region.pixel_scale import prior_weight_factor
 from constrained_mocap_ros.region.prediction import extrapolate, gap_levels, velocity_scale
 
 from .conftest import render
@@ -76,13 +77,16 @@ def test_the_tracker_keeps_a_steady_motion_across_a_long_gap(model, cameras):
     # every 10 ms again: the frame after the gap gets one more level, its start is the velocity over
     # the 130 ms (within the 200 ms horizon), and the sets after it start from the velocity across
     # the gap. Per processed frame (horizon 0) the gap's set starts 12 frames of motion short and
-    # the next one 13 frames ahead: the track drifts off.
+    # the next one 13 frames ahead: the track drifts off. (The temporal prior at its reference
+    # weight, as in test_tracker's overshoot test: these 160x120 cameras would weigh it 2.7 times,
+    # and its pull toward the first sets' lagging predictions is not what this test is about.)
     rng = np.random.default_rng(21)
     stamps = [0, 10, 20, 150, 160, 170]
     frames = [{c.name: render(model, c, _steady(t), rng) for c in cameras} for t in stamps]
     errors = {}
+    prior = TrackerConfig().prior_weight * prior_weight_factor([1.0]) / prior_weight_factor([0.375])
     for horizon in (200.0, 0.0):
-        cfg = TrackerConfig(use_constraints=False, workers=0, prediction_horizon_ms=horizon)
+        cfg = TrackerConfig(use_constraints=False, workers=0, prediction_horizon_ms=horizon, prior_weight=prior)
         with Tracker(model, cameras, cfg, _steady(0)) as tracker:
             results = [tracker.process(f, t * MS) for f, t in zip(frames, stamps)]
         assert [r.levels for r in results] == [1, 1, 1, 2, 1, 1]
