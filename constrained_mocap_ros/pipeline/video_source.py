@@ -13,8 +13,9 @@ source continues one frame period after its last frame), by the wall clock for d
 deliver it, and :class:`~.set_worker.SetWorker` keeps only the newest; in replay every set is
 handed over as soon as the core took the previous one. A live file source that falls behind its
 frame rate (decoding 7 images a set competes with the tracker for the cores) goes past the sets
-already overdue without decoding them, as a camera would have delivered and dropped them, so its
-stamps stay with the wall clock; they are counted (``skipped``) and reported.
+already overdue without converting them (an image folder's files are not even read), as a camera
+would have delivered and dropped them, so its stamps stay with the wall clock; they are counted
+(``skipped``) and reported.
 """
 from __future__ import annotations
 
@@ -123,7 +124,8 @@ class InProcessSource:
         return got
 
     def skip(self, count: int) -> int:
-        """Go past ``count`` sets without decoding their images; returns how many (fewer at the end)."""
+        """Go past ``count`` sets without using them (:meth:`FrameSource.skip`: a folder's files are not
+        read, a video's frames are read past); returns how many (fewer at the end)."""
         done = 0
         while done < count and self._advance(FrameSource.skip) is not None:
             done += 1
