@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ['frame_gaps', 'frames_for', 'gaps_arg', 'tracked_indices']
+__all__ = ['describe_gaps', 'frame_gaps', 'frames_for', 'gaps_arg', 'tracked_indices']
 
 
 def gaps_arg(text: str) -> tuple[int, ...]:
@@ -51,3 +51,8 @@ def tracked_indices(frames: int, gaps: tuple[int, ...]) -> list[int]:
 def frames_for(tracked: int, gaps: tuple[int, ...]) -> int:
     """Frame sets a take needs so that ``tracked`` sets are tracked after the first (``bench tracker``)."""
     return 1 + sum(gaps[k % len(gaps)] for k in range(tracked))
+
+
+def describe_gaps(gaps: list[int] | tuple[int, ...]) -> str:
+    """The line the benchmarks print for the frame sets tracked."""
+    return f'tracked every {gaps[0]}-th frame set' if len(gaps) == 1 else f'tracked at gaps of {list(gaps)} frame sets (cycled)'

@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ._frame_drops import frame_gaps, gaps_arg, tracked_indices
+from ._frame_drops import describe_gaps, frame_gaps, gaps_arg, tracked_indices
 from .tracker import resolution_arg
 
 __all__ = ['add_parser', 'bench', 'frame_ranges', 'kept_bag_name', 'pose_metrics', 'run', 'track_case']
@@ -240,7 +240,7 @@ def run(args: argparse.Namespace) -> int:
     result = bench(args)
     gaps = result['gaps']
     if gaps != [1]:
-        print(f"tracked every {gaps[0]}-th frame set" if len(gaps) == 1 else f"tracked at gaps of {gaps} frame sets (cycled)")
+        print(describe_gaps(gaps))
     print(f"{'scene':>9} {'size':>9} {'seed':>4} {'jpeg':>4} {'frames':>6} {'mpjpe':>6} {'p95':>6} {'ang_rmse':>8} "
           f"{'gear_mm':>7} {'gear_lost':>9} {'lost':>4} {'ms/frame':>8}  lost frames")
     for c in result['cases']:

@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ._frame_drops import frame_gaps, frames_for, gaps_arg, tracked_indices
+from ._frame_drops import describe_gaps, frame_gaps, frames_for, gaps_arg, tracked_indices
 
 __all__ = ['add_arguments', 'add_parser', 'bench', 'main', 'resolution_arg', 'run']
 
@@ -397,7 +397,7 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     short = {k: v for k, v in result.items() if k != 'profile_top'}
     gaps = result['gaps']
-    print(f"tracked every {gaps[0]}-th frame set" if len(gaps) == 1 else f"tracked at gaps of {gaps} frame sets (cycled)")
+    print(describe_gaps(gaps))
     print(f"{'run':>8} {'cameras':>7} {'size':>9} {'fps':>6} {'fps_cpu':>7} {'lat_ms':>7} {'med_ms':>7} "
           f"{'p95_ms':>7} {'iters':>5} {'mpjpe':>6} {'lost':>5}")
     rows = [('set', result)] + ([('compare', result['compare'])] if 'compare' in result else [])

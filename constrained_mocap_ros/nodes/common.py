@@ -33,6 +33,7 @@ __all__ = [
     'closing_logger',
     'declare_config',
     'declare_parameters',
+    'finish_on_stop',
     'parameter_descriptor',
     'message_class',
     'ns_to_time',
@@ -310,6 +311,32 @@ class StopSignals:
             self.hurry.set()
         else:
             raise KeyboardInterrupt
+
+
+def finish_on_stop(worker: Any, stops: StopSignals | None, timeout: float, log: Any) -> Any:
+    """Close a node's :class:`~constrained_mocap_ros.pipeline.set_worker.SetWorker` at its stop, and log it.
+
+    After a signal (``stops.requested``) the set in progress is finished first, up to ``timeout``
+    s or until a second signal (``stops.hurry``); the sets still waiting are dropped. Logs the
+    request, whether the set in progress was published, and how many sets were dropped.
+
+    Returns:
+        The worker's :class:`~constrained_mocap_ros.pipeline.set_worker.StopSummary`.
+    """
+    if stops is not None and stops.requested.is_set():
+        log.info(f'{stops.name}: stopping; the frame set in progress is finished first '
+                 f'(up to stop_timeout {timeout:g} s; signal again to stop at once)')
+    summary = worker.close(timeout=timeout, give_up=stops.hurry if stops is not None else None)
+    if summary.in_progress is not None:
+        stamp = summary.in_progress.stamp_ns
+        if summary.finished:
+            log.info(f'stopped after the frame set in progress ({stamp}) was tracked and published')
+        else:
+            log.warning(f'frame set {stamp} was still being tracked at the stop: not published '
+                        f'(stop_timeout {timeout:g} s, or a second signal)')
+    if summary.dropped:
+        log.info(f'{summary.dropped} frame sets waiting at the stop were dropped')
+    return summary
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, threads: int = 2,

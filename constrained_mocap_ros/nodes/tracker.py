@@ -91,7 +91,8 @@ from visualization_msgs.msg import MarkerArray
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import MsgconvError, header_stamp_ns
 from constrained_mocap_ros.nodes.bag_player import ACK_QOS
-from constrained_mocap_ros.nodes.common import NodeError, closing_logger, declare_config, declare_parameters, exit_with, ns_to_time, run_node
+from constrained_mocap_ros.nodes.common import (NodeError, closing_logger, declare_config, declare_parameters, exit_with,
+                                                finish_on_stop, ns_to_time, run_node)
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.camera_input import build_core, camera_info_problem, close_core, decode_camera_image, run_core
 from constrained_mocap_ros.pipeline.inputs import DescriptionInputs
@@ -764,22 +765,8 @@ class TrackerNode(Node):
         acknowledged (waited for up to ``stop_timeout`` s, or until a second signal).
         """
         self._source_stop.set()
-        stops = self.stop_signals
         log = closing_logger(self)
-        if stops is not None and stops.requested.is_set():
-            log.info(f'{stops.name}: stopping; the frame set in progress is finished first '
-                     f'(up to stop_timeout {self.node_cfg.stop_timeout:g} s; signal again to stop at once)')
-        summary = self.worker.close(timeout=self.node_cfg.stop_timeout,
-                                    give_up=stops.hurry if stops is not None else None)
-        if summary.in_progress is not None:
-            stamp = summary.in_progress.stamp_ns
-            if summary.finished:
-                log.info(f'stopped after the frame set in progress ({stamp}) was tracked and published')
-            else:
-                log.warning(f'frame set {stamp} was still being tracked at the stop: not published '
-                            f'(stop_timeout {self.node_cfg.stop_timeout:g} s, or a second signal)')
-        if summary.dropped:
-            log.info(f'{summary.dropped} frame sets waiting at the stop were dropped')
+        finish_on_stop(self.worker, self.stop_signals, self.node_cfg.stop_timeout, log)
         if self._source is not None and self._source.is_alive():
             self._source.join(timeout=5.0)
         close_core(self.core)
