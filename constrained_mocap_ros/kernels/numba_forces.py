@@ -12,7 +12,7 @@ from numba import types as nt
 from .numba_densities import ratio_entry
 from .numba_types import _JIT, _F1, _F2, _I1
 
-__all__ = ['force_lines', 'force_split', 'plucker_from_normalised', 'undistort_normalised']
+__all__ = ['force_lines', 'force_split', 'linear_luminance', 'plucker_from_normalised', 'undistort_normalised']
 
 
 @numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1],
@@ -145,6 +145,33 @@ def force_split(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
         shifted[i, 0] = qx + sh * nx
         shifted[i, 1] = qy + sh * ny
     return shift, weights, evidence, shifted
+
+
+@numba.njit((nt.Array(nt.uint8, 3, 'A', readonly=True), nt.float32[::1], nt.float32[::1]), **_JIT)
+def linear_luminance(rgb, lut, weights):  # pragma: no cover - compiled
+    """Linear-light luminance of an RGB crop: :func:`.forces.linear_luminance` (numpy: the gamma table
+    of each channel, then ``@`` the Rec. 709 weights) in one loop, without numpy's (H, W, 3) float32
+    intermediate.
+
+    The same float32 products summed left to right, each rounded (no fused multiply-add): bit-equal
+    to numpy's on this package's x86-64 builds, checked on all 2**24 colours.
+
+    Args:
+        rgb: shape (H, W, 3) uint8, any strides (a crop of a larger image), writable or not
+            (a frame in shared memory or a message buffer).
+        lut: shape (256,) float32, the channel value -> linear light table.
+        weights: shape (3,) float32, the R, G, B weights.
+
+    Returns:
+        shape (H, W) float32.
+    """
+    h, w = rgb.shape[0], rgb.shape[1]
+    out = np.empty((h, w), np.float32)
+    w0, w1, w2 = weights[0], weights[1], weights[2]
+    for i in range(h):
+        for j in range(w):
+            out[i, j] = (lut[rgb[i, j, 0]] * w0 + lut[rgb[i, j, 1]] * w1) + lut[rgb[i, j, 2]] * w2
+    return out
 
 
 @numba.njit((_F2, _F2, _F1), **_JIT)

@@ -288,7 +288,7 @@ class CameraGroup:
             crop_img = images[cam.name][cy0:cy1, cx0:cx1]
             dens = self.densities[cam.name]
             # Linear light (what the lens blurred) is averaged down the pyramid, not display values.
-            luma0 = linear_luminance(crop_img) if cfg.split_level == 'luma' else None
+            luma0 = linear_luminance(crop_img, cfg.kernels) if cfg.split_level == 'luma' else None
             per_level: list[View | None] = [None] * min(finest, levels - 1)
             for lev in range(len(per_level), levels):
                 s = 0.5**lev

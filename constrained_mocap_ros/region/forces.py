@@ -64,16 +64,19 @@ _LINEAR_LUT = ((np.arange(256, dtype=np.float64) / 255.0) ** DISPLAY_GAMMA).asty
 _NO_LUMA = np.zeros((0, 0), np.float32)
 
 
-def linear_luminance(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+def linear_luminance(rgb: npt.NDArray[np.uint8], kernels: str = 'numpy') -> npt.NDArray[np.float32]:
     """Linear-light luminance of an RGB image, shape (H, W, 3) uint8 -> (H, W) float32 in [0, 1].
 
     Each channel through the inverse display gamma (:data:`DISPLAY_GAMMA`), then the Rec. 709 weights:
-    the radiance the lens blurred, up to the camera's gain.
+    the radiance the lens blurred, up to the camera's gain. ``kernels``: as ``ForceConfig.kernels``;
+    compiled, one loop over the pixels (the same float32 bits, ~4x faster on a VGA crop).
     """
     img = np.asarray(rgb)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         msg = f'linear_luminance: expected an (H, W, 3) uint8 RGB image, got shape {img.shape} {img.dtype}'
         raise RegionError(msg)
+    if compiled(kernels):
+        return numba_kernels().linear_luminance(img, _LINEAR_LUT, _LUMA_WEIGHTS)
     return _LINEAR_LUT[img] @ _LUMA_WEIGHTS
 
 

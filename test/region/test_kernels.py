@@ -287,6 +287,21 @@ def test_colour_bins_agree_with_numpy_on_every_lab_value_and_a_crop():
             assert np.array_equal(lab_bins(img, cfg, 'numba'), lab_bins(img, cfg, 'numpy'))
 
 
+def test_linear_luminance_agrees_with_numpy_on_every_colour_and_a_crop():
+    # All 2**24 RGB colours (the result depends on the colour alone), then a strided crop of a frame.
+    colours = np.arange(1 << 24, dtype=np.uint32)
+    every = np.stack([colours >> 16, (colours >> 8) & 255, colours & 255], -1).astype(np.uint8).reshape(4096, 4096, 3)
+    crop = np.random.default_rng(6).integers(0, 256, (120, 160, 3), dtype=np.uint8)[7:101, 13:150]
+    frame = np.random.default_rng(7).integers(0, 256, (120, 160, 3), dtype=np.uint8)
+    frame.flags.writeable = False  # a frame in shared memory or a message buffer
+    for img in (every[:1024], every[1024:2048], every[2048:3072], every[3072:], crop, frame[2:90, 5:70]):
+        out, ref = linear_luminance(img, 'numba'), linear_luminance(img, 'numpy')
+        assert out.dtype == np.float32 and out.shape == img.shape[:2]
+        # Bit-equal on this package's x86-64 builds; a numpy whose BLAS fuses the multiply-adds
+        # would differ by the one rounding (<= 1 float32 ulp of values in [0, 1]).
+        np.testing.assert_allclose(out, ref, rtol=0, atol=2.0**-23)
+
+
 def test_projection_agrees_with_numpy_for_each_distortion_model(cameras):
     from constrained_mocap_ros.region.silhouette import project_vertices
 
