@@ -15,7 +15,7 @@ tracker:
     far_step_m: 0.009
     # number of image pyramid levels (1 = full resolution only).
     pyramid_levels: 1
-    # pyramid level the refinement stops at (0: full resolution; 1: every frame is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples: the live tracker's ``coarse_level`` effort step, pipeline/live.py). The levels refined are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the residual are then in that level's pixels.
+    # pyramid level the refinement stops at (0: full resolution; 1: every frame is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples, but on the 30 Hz 7 x VGA snowboarder slower and less accurate: 129 against 95 ms a set, 21.4 against 6.0 mm, with more iterations; pipeline/live.py). The levels refined are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the residual are then in that level's pixels.
     finest_level: 0
     # CIELab a/b bins at ``reference_focal_px``; each camera scales them by its pixel scale (8 at 320x240; region/pixel_scale.py).
     density_bins: 16
@@ -117,6 +117,8 @@ tracker:
     include_gear: true
     # the model's static world objects (bike frame) hide model contours.
     world_occluders: true
+    # track each frame set with at most this many of its usable cameras, spread over the rig (0: all). The live tracker's ``camera_subset`` effort step; see :func:`.camera_choice.spread_cameras` for which ones. The others' images are not used that frame (a reason says so; not counted missing); their colour densities wait.
+    camera_subset: 0
     # worker threads for the per-camera silhouettes and forces (1: none).
     threads: 1
     # worker processes for the per-camera work (silhouettes, forces, region energies, densities); the cameras are split between them and the tracker's own process. -1: one per usable core beyond the first (at most one per camera beyond the tracker's own share; 1 on a 2-core machine); 0: all cameras in this process.

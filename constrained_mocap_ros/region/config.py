@@ -40,8 +40,9 @@ class TrackerConfig:
             frame 12 iterations: 8.50 from 8.62 at 1.7x the time); 12 mm: 8.23.
         pyramid_levels: number of image pyramid levels (1 = full resolution only).
         finest_level: pyramid level the refinement stops at (0: full resolution; 1: every frame
-            is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples:
-            the live tracker's ``coarse_level`` effort step, pipeline/live.py). The levels refined
+            is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples,
+            but on the 30 Hz 7 x VGA snowboarder slower and less accurate: 129 against 95 ms a
+            set, 21.4 against 6.0 mm, with more iterations; pipeline/live.py). The levels refined
             are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the
             residual are then in that level's pixels.
         density_bins: CIELab a/b bins at ``reference_focal_px``; each camera scales them by its
@@ -179,6 +180,10 @@ class TrackerConfig:
             samples (hidden limbs); 0 never.
         include_gear: track gear segments' silhouettes too.
         world_occluders: the model's static world objects (bike frame) hide model contours.
+        camera_subset: track each frame set with at most this many of its usable cameras, spread
+            over the rig (0: all). The live tracker's ``camera_subset`` effort step; see
+            :func:`.camera_choice.spread_cameras` for which ones. The others' images are not
+            used that frame (a reason says so; not counted missing); their colour densities wait.
         threads: worker threads for the per-camera silhouettes and forces (1: none).
         workers: worker processes for the per-camera work (silhouettes, forces, region energies,
             densities); the cameras are split between them and the tracker's own process.
@@ -252,6 +257,7 @@ class TrackerConfig:
     limb_hidden_interval: int = 0
     include_gear: bool = True
     world_occluders: bool = True
+    camera_subset: int = 0
     threads: int = 1
     workers: int = -1
     blas_threads: int = 1
@@ -302,6 +308,7 @@ class TrackerConfig:
             'gap_prior_factor': 0 < self.gap_prior_factor <= 1,
             'blas_threads': self.blas_threads >= 0,
             'limb_retry_interval': self.limb_retry_interval >= 1,
+            'camera_subset': self.camera_subset >= 0,
             'threads': 1 <= self.threads <= 16,
             'workers': -1 <= self.workers <= 16,
             'kernels': self.kernels in KERNELS,

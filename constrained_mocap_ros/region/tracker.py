@@ -49,6 +49,7 @@ from constrained_mocap_ros.solver import Correspondences, PointTargets, SolverCo
 from constrained_mocap_ros.solver.rays import ray_intersections
 
 from .blas import set_blas_threads
+from .camera_choice import spread_cameras
 from .camera_group import CameraGroup
 from .camera_worker import CameraWorker
 from .confidence import agreement_fraction, frame_score, segment_agreement
@@ -247,7 +248,7 @@ class Tracker:
             'frames': 0, 'frames_lost': 0, 'frames_no_data': 0, 'bad_images': 0,
             'missing_camera': 0, 'wrong_size': 0, 'all_black': 0, 'recoveries': 0, 'limb_searches': 0,
             'worker_failures': 0, 'repeated_images': 0, 'frozen_camera': 0, 'keypoint_resets': 0,
-            'limb_reinitialisations': 0, 'keypoint_starts': 0,
+            'limb_reinitialisations': 0, 'keypoint_starts': 0, 'frames_camera_subset': 0,
         }
         #: Per camera: a copy of its last image and how many frames in a row it repeated.
         self._last_image: dict[str, tuple[npt.NDArray[np.uint8], int]] = {}
@@ -455,6 +456,14 @@ class Tracker:
         extra = sorted(set(frame_set) - {c.name for c in self.cameras})
         if extra:
             reasons.append(f'ignored unknown cameras {extra}')
+        if 0 < cfg.camera_subset < len(images):
+            chosen = spread_cameras(list(images), {c.name: c.center for c in self.cameras}, cfg.camera_subset,
+                                    self.group_cameras)
+            rested = [n for n in images if n not in chosen]
+            images = {n: images[n] for n in chosen}
+            reasons.append(f'tracked with {len(chosen)} of {len(chosen) + len(rested)} cameras (camera_subset '
+                           f'{cfg.camera_subset}): {", ".join(rested)} not used')
+            self.counters['frames_camera_subset'] += 1
 
         pose = self._predict(stamp_ns)
         recovering = self._recovering
