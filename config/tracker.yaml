@@ -15,7 +15,7 @@ tracker:
     far_step_m: 0.009
     # number of image pyramid levels (1 = full resolution only).
     pyramid_levels: 1
-    # pyramid level the refinement stops at (0: full resolution; 1: every frame is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples, but on the 30 Hz 7 x VGA snowboarder slower and less accurate: 129 against 95 ms a set, 21.4 against 6.0 mm, with more iterations; pipeline/live.py). The levels refined are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the residual are then in that level's pixels.
+    # pyramid level the refinement stops at (0: full resolution; 1: every frame is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples, but on the 30 Hz 7 x VGA snowboarder slower and less accurate: 1.41x the time a set, 21.6 against 6.0 mm, with more iterations; pipeline/live.py). The levels refined are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the residual are then in that level's pixels.
     finest_level: 0
     # CIELab a/b bins at ``reference_focal_px``; each camera scales them by its pixel scale (8 at 320x240; region/pixel_scale.py).
     density_bins: 16

@@ -62,6 +62,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         help='track frame sets at these gaps (frames, cycled) instead of --stride: the irregular '
                         'drops of a live tracker that falls behind, e.g. 10,13,17 at 100 Hz')
     parser.add_argument('--scene', choices=('snowboard', 'cyclist'), default='snowboard')
+    parser.add_argument('--bag', help='take the frame sets, rig and model from this synthetic bag (it has the ground truth) '
+                        'instead of rendering them, e.g. one `synth` or `bench-nodes --keep` wrote at another '
+                        'rate; --cameras then picks the first cameras of its rig, --resolution and --scene do '
+                        'not apply')
     parser.add_argument('--no-constraints', action='store_true')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help='override a tracker parameter (YAML value)')
@@ -106,25 +110,45 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     from constrained_mocap_ros.region import Tracker, TrackerConfig
     from constrained_mocap_ros.synth.scene import synthesize
 
+    given = getattr(args, 'bag', None)
     rig_name = 'outdoor7' if args.scene == 'snowboard' else 'lab4'
     rig = load_rig(rig_name)
     k = int(args.cameras)
-    if not 1 <= k <= len(rig):
-        raise SystemExit(f'--cameras must be 1..{len(rig)} for {rig_name}, got {k}')
-    rig = rig.subset(rig.names[:k])
     gaps = frame_gaps(args.stride, getattr(args, 'gaps', None))
     frames = frames_for(int(args.frames), gaps)
     keep = set(tracked_indices(frames, gaps))
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        bag_path = Path(tmp) / 'bench_bag'
-        synthesize(args.scene, rig, frames, tuple(args.resolution), bag_path, seed=1)
+        if given:
+            bag_path = Path(given)
+        else:
+            if not 1 <= k <= len(rig):
+                raise SystemExit(f'--cameras must be 1..{len(rig)} for {rig_name}, got {k}')
+            bag_path = Path(tmp) / 'bench_bag'
+            synthesize(args.scene, rig.subset(rig.names[:k]), frames, tuple(args.resolution), bag_path, seed=1)
         with BagReader(bag_path) as bag:
             model = load_model_text(bag.description()[0], source=f'{bag_path}:/mocap/model')
             stored_rig = bag.rig()
-            sets = [(fs.stamp_ns, dict(fs.messages))
-                    for i, fs in enumerate(bag.iter_frame_sets()) if i in keep]
+            if given:
+                if not 1 <= k <= len(stored_rig):
+                    raise SystemExit(f'--cameras must be 1..{len(stored_rig)} for {bag_path}, got {k}')
+                stored_rig = stored_rig.subset(stored_rig.names[:k])
+            names = set(stored_rig.names)
+            sets, n_sets = [], 0
+            for i, fs in enumerate(bag.iter_frame_sets()):
+                n_sets = i + 1
+                if i in keep:
+                    sets.append((fs.stamp_ns, {n: m for n, m in fs.messages.items() if n in names}))
         truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
+    if not truth:
+        raise SystemExit(f'bench tracker --bag {bag_path}: no ground truth ({GROUND_TRUTH_JOINT_STATES_TOPIC}); '
+                         'give a synthetic bag')
+    if len(sets) < len(keep):
+        raise SystemExit(f'bench tracker --bag {bag_path}: the bag is too short: --frames {args.frames} at these gaps '
+                         f'needs {frames} frame sets, it has {n_sets}')
+    if given:
+        rig_name = str(bag_path)
+        args.resolution = (stored_rig.cameras[0].width, stored_rig.cameras[0].height)
     synth_s = time.perf_counter() - t0
     overrides = _overrides(args.set, '--set')
     if getattr(args, 'keypoints', None) and 'keypoint_weight' not in overrides:
@@ -146,7 +170,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
             t.close()
     result = {
         'benchmark': 'tracker',
-        'scene': args.scene,
+        'scene': None if given else args.scene,
+        'bag': str(given) if given else None,
         'rig': rig_name,
         'cameras': k,
         'resolution': f'{args.resolution[0]}x{args.resolution[1]}',

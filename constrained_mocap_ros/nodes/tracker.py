@@ -170,6 +170,9 @@ class TrackerNode(Node):
         self.descriptions = DescriptionInputs(model, rig, sources)
         self.counters = collections.Counter()
         self.effort = KeepUp()  # live: the effort step and the input period
+        #: Set once the first frame set is done: a paced in-process file source starts its frame clock then.
+        self._first_result = threading.Event()
+        self._source_clock_logged = False
         self._source: threading.Thread | None = None  # the in-process source's thread (parameter sources)
         #: Set by run_node (FINISH_ON_STOP): the stop request a close() honours.
         self.stop_signals: Any = None
@@ -315,9 +318,19 @@ class TrackerNode(Node):
             self._source = threading.Thread(target=lambda: None, name='tracker_source_failed')
             return
         live = cfg.mode == 'live'
+        if source.video_time and source.fps > 0:
+            self.effort.known_period_s = 1.0 / source.fps  # the files' rate, not an estimate from stamps
 
         def submit(item: Any, images: dict[str, np.ndarray]) -> None:
             now = time.monotonic()
+            if item.index == 0 and source.video_time:
+                # What maps a result back to its frame: frame k's stamp is this one + k's video time
+                # (+ the wait for the first result, logged with the next set).
+                self.get_logger().info(f'in-process source: frame 0 stamped {item.stamp_ns} ns (frame k: + its video time)')
+            elif not self._source_clock_logged and source.video_time:
+                self._source_clock_logged = True
+                self.get_logger().info(f'in-process source: frame clock started at the first result, frames after 0 '
+                                       f'stamped {source.start_shift_ns} ns later')
             for name in images:
                 self.cam_stats[name].received += 1
                 self.cam_stats[name].last_arrival = now
@@ -329,7 +342,8 @@ class TrackerNode(Node):
         def read() -> None:
             try:
                 sets = source.run(submit, self._source_stop, pace=live,
-                                  skipped=lambda n: self.counters.update(source_sets_skipped=n))
+                                  skipped=lambda n: self.counters.update(source_sets_skipped=n),
+                                  started=self._first_result)
                 how = 'stopped reading' if self._source_stop.is_set() else 'end of'
                 behind = f' ({source.skipped} skipped unread while behind the frame rate)' if source.skipped else ''
                 self.get_logger().info(f'in-process source: {how} {list(cfg.sources)} after {sets} frame sets{behind}')
@@ -636,6 +650,12 @@ class TrackerNode(Node):
         return images
 
     def _process(self, frame_set: FrameSet[str], queued_at: float, images: dict[str, np.ndarray]) -> None:
+        try:
+            self._track_set(frame_set, queued_at, images)
+        finally:
+            self._first_result.set()  # the in-process source's frame clock starts (tracked or failed)
+
+    def _track_set(self, frame_set: FrameSet[str], queued_at: float, images: dict[str, np.ndarray]) -> None:
         if self._rebuild is not None:
             values, self._rebuild = self._rebuild, None
             pose = getattr(self.core, 'pose', self.initial_pose)

@@ -5,17 +5,26 @@ one); it must also spend less per set until it keeps up again. :class:`EffortLad
 step from what the node measures per tracked set (its processing time against the input's frame
 period, and whether sets were dropped meanwhile), with hysteresis so it does not flicker:
 
-===================  ========================================================================
-step                 tracker settings (overrides of the node's TrackerConfig)
-===================  ========================================================================
-``full``             as configured
-``fewer_iterations`` ``iterations`` halved (at least ``min_iterations``, at least 2)
-``no_limb_search``   and no limb hypothesis search
-``render_once``      and silhouettes rendered once per pyramid level (``silhouette_every``)
-``coarse_level``     and tracked one pyramid level coarser (``finest_level`` + 1: half-size
-                     images, ~4x fewer pixels to bin, 2x fewer contour samples; the colour
-                     densities carry over, they are histograms of colours, not of pixels)
-===================  ========================================================================
+====================  =======================================================================
+step                  tracker settings (overrides of the node's TrackerConfig)
+====================  =======================================================================
+``full``              as configured
+``render_once``       silhouettes rendered once per pyramid level (``silhouette_every``)
+``camera_subset``     and at most :data:`LIVE_CAMERAS` cameras a set, spread around the rig
+                      (``camera_subset``; region/camera_choice.py)
+``fewer_iterations``  and ``iterations`` halved (at least ``min_iterations``, at least 2)
+``no_limb_search``    and no limb hypothesis search
+====================  =======================================================================
+
+The order is by what each step costs in accuracy for what it saves, measured on the 30 Hz
+7 x VGA snowboarder (100 sets, each setting interleaved frame by frame with the defaults in one
+process: ``bench tracker --bag B --cameras 7 --frames 100 --compare KEY=VALUE``, 2026-12-24; the
+defaults 6.03 mm, 76-94 ms a set): ``silhouette_every`` 6 5.71 mm at 0.97x the time; 4 of the 7
+cameras 8.18 mm at 0.82x; 3 iterations 9.58 mm at 0.67x; the steps together down to
+``fewer_iterations`` 42 mm, ``no_limb_search`` 99 mm (separate runs: at 30 Hz motion the cheap
+steps do not keep this track). Tracking one pyramid level coarser (the former last step,
+``finest_level`` + 1) was slower *and* worse there (21.6 mm at 1.41x: more iterations on
+half-size images), so it is no step any more.
 
 Every override is a field the tracker reads per frame, so a step change needs no rebuild (the
 colour densities, the velocity and the worker processes are kept): :func:`apply_effort` replaces
@@ -26,13 +35,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-__all__ = ['EFFORT_STEPS', 'EffortChange', 'EffortLadder', 'KeepUp', 'apply_effort', 'effort_overrides']
+__all__ = ['EFFORT_STEPS', 'LIVE_CAMERAS', 'EffortChange', 'EffortLadder', 'KeepUp', 'apply_effort', 'effort_overrides']
 
-#: The coarsest level ``coarse_level`` goes to (TrackerConfig's bound of ``finest_level``).
-FINEST_LEVEL_MAX = 3
+#: The cameras a set is tracked with from the ``camera_subset`` step on (fewer if so configured).
+LIVE_CAMERAS = 4
 
 #: The steps, least degraded first.
-EFFORT_STEPS = ('full', 'fewer_iterations', 'no_limb_search', 'render_once', 'coarse_level')
+EFFORT_STEPS = ('full', 'render_once', 'camera_subset', 'fewer_iterations', 'no_limb_search')
 
 
 def effort_overrides(config: Any, step: str) -> dict[str, Any]:
@@ -46,16 +55,17 @@ def effort_overrides(config: Any, step: str) -> dict[str, Any]:
         raise ValueError(msg)
     level = EFFORT_STEPS.index(step)
     out: dict[str, Any] = {}
-    if level >= 1:
-        iterations = max(2, config.min_iterations, config.iterations // 2)
-        out['iterations'] = min(iterations, config.iterations)
-        out['min_iterations'] = min(config.min_iterations, out['iterations'])
-    if level >= 2:
-        out['limb_search'] = False
+    iterations = config.iterations
     if level >= 3:
-        out['silhouette_every'] = max(config.silhouette_every, out['iterations'])
+        iterations = min(max(2, config.min_iterations, config.iterations // 2), config.iterations)
+        out['iterations'] = iterations
+        out['min_iterations'] = min(config.min_iterations, iterations)
+    if level >= 1:
+        out['silhouette_every'] = max(config.silhouette_every, iterations)
+    if level >= 2:
+        out['camera_subset'] = LIVE_CAMERAS if config.camera_subset == 0 else min(config.camera_subset, LIVE_CAMERAS)
     if level >= 4:
-        out['finest_level'] = min(config.finest_level + 1, FINEST_LEVEL_MAX)
+        out['limb_search'] = False
     return out
 
 
@@ -149,6 +159,9 @@ class KeepUp:
 
     ladder: EffortLadder = field(default_factory=EffortLadder)
     period_s: float | None = None
+    #: The input's frame period when the node knows it (an in-process file source's rate; s):
+    #: used instead of the estimate, which the wait for the first result would inflate.
+    known_period_s: float | None = None
     _last_stamp_ns: int | None = None
     _dropped_seen: int = 0
 
@@ -163,11 +176,14 @@ class KeepUp:
         Args:
             stamp_ns: the set's stamp (ns).
             process_s: time from its arrival to the published result (s).
-            counters: the node's counters (reads ``sets_dropped``; counts the steps).
+            counters: the node's counters (reads ``sets_dropped`` and ``source_sets_skipped``; counts the steps).
         """
-        dropped_total = counters['sets_dropped']
+        # Sets dropped waiting and sets an in-process source went past unread: both are frames of the input.
+        dropped_total = counters['sets_dropped'] + counters.get('source_sets_skipped', 0)
         dropped = dropped_total - self._dropped_seen
-        if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
+        if self.known_period_s is not None:
+            self.period_s = self.known_period_s
+        elif self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
             gap = (stamp_ns - self._last_stamp_ns) / 1e9 / (1 + dropped)
             self.period_s = gap if self.period_s is None else 0.9 * self.period_s + 0.1 * gap
         self._dropped_seen = dropped_total

@@ -86,6 +86,8 @@ class InProcessSource:
         #: Sets gone past unread because a live (paced) run was behind their due time.
         self.skipped = 0
         self._base_ns: int | None = None
+        #: How much later than frame 0's stamp the frame clock started (``run``'s ``started``; ns).
+        self.start_shift_ns = 0
 
     def close(self) -> None:
         """Release every source."""
@@ -155,7 +157,8 @@ class InProcessSource:
         return item, images
 
     def run(self, submit: Callable[[SourceSet, dict[str, np.ndarray]], Any], stop: threading.Event, *,
-            pace: bool, skipped: Callable[[int], Any] | None = None) -> int:
+            pace: bool, skipped: Callable[[int], Any] | None = None, started: threading.Event | None = None,
+            start_timeout_s: float = 60.0) -> int:
         """Read sets until the files end or ``stop`` is set; hand each to ``submit``. Returns the sets read.
 
         Args:
@@ -165,9 +168,18 @@ class InProcessSource:
                 A paced file source behind its rate goes past the overdue sets (:meth:`skip`) and
                 reads the newest one due.
             skipped: called with the number of sets each such catch-up went past.
+            started: paced files: after the first set, wait for this (the tracker's first result,
+                at most ``start_timeout_s``) and start the frame clock then, so the take plays
+                from the tracker's first pose. The first set costs a tracker several frame periods
+                (it estimates the colour densities): without the wait a 30 Hz take went past frames
+                1-8 and the tracker lost the athlete in the 300 ms between frames 0 and 9. The
+                stamps of the frames after the first move on by the wait (:attr:`start_shift_ns`),
+                so they stay the wall-clock times the frames are due. A device does not wait (a
+                camera does not pause).
         """
         t0 = time.monotonic()
         period = 1.0 / self.fps if self.fps > 0 else 0.0
+        wait_first = pace and period > 0 and self.video_time and started is not None
         while not stop.is_set():
             if pace and period > 0 and self.video_time:
                 # The newest set due now; the ones before it are overdue (a camera would have dropped them).
@@ -185,4 +197,14 @@ class InProcessSource:
                 if wait > 0 and stop.wait(wait):
                     break
             submit(*got)
+            if wait_first:
+                wait_first = False
+                deadline = time.monotonic() + start_timeout_s
+                while not started.wait(0.05) and not stop.is_set() and time.monotonic() < deadline:
+                    pass
+                shift = time.monotonic() - t0
+                t0 += shift  # the next set is due one period on ...
+                if self._base_ns is not None:
+                    self._base_ns += round(shift * 1e9)  # ... and stamped so
+                self.start_shift_ns = round(shift * 1e9)
         return self.sets

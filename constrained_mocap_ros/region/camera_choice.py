@@ -3,11 +3,12 @@
 A live tracker that cannot keep up with all of a rig's cameras (``TrackerConfig.camera_subset``,
 the live ``camera_subset`` effort step) tracks with some of them. Which ones matters: the views
 must still surround the athlete (two cameras side by side see nearly the same silhouette and little
-depth between them). Measured on the 30 Hz 7 x VGA snowboarder (every set, 100 frames, this 2-core
-machine): all 7 cameras 6.0 mm at 95 ms a set; 4 spread around the ring (cam0, 2, 4, 6, what this
-module picks) 6.2 mm at 41-47 ms; 4 chosen to split evenly between the tracker's two processes
-(cam0, 3, 5, 6: a 154 degree gap) 9.0 mm at 52-75 ms, no faster; 3 cameras 11.8-15.2 mm and slower
-(more iterations).
+depth between them), and the tracker's camera groups compute in parallel. Measured on the 30 Hz
+7 x VGA snowboarder (100 sets; ``bench tracker --bag B --cameras 7 --frames 100 --compare
+camera_subset=4``, interleaved with all cameras): 8.18 against 6.03 mm at 0.82x the time (the
+solve and the limb search do not shrink with the cameras). In separate runs of 4-camera rigs: the
+subset spread around the ring (cam0, 2, 4, 6) 6.1-6.2 mm, one with a 154 degree gap (cam0, 3, 5,
+6) 8.6-9.0 mm; 3 cameras 11.8-15.2 mm and slower (more iterations).
 """
 from __future__ import annotations
 

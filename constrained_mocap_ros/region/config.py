@@ -41,8 +41,8 @@ class TrackerConfig:
         pyramid_levels: number of image pyramid levels (1 = full resolution only).
         finest_level: pyramid level the refinement stops at (0: full resolution; 1: every frame
             is tracked on half-size images, ~4x fewer pixels to bin and 2x fewer contour samples,
-            but on the 30 Hz 7 x VGA snowboarder slower and less accurate: 129 against 95 ms a
-            set, 21.4 against 6.0 mm, with more iterations; pipeline/live.py). The levels refined
+            but on the 30 Hz 7 x VGA snowboarder slower and less accurate: 1.41x the time a set,
+            21.6 against 6.0 mm, with more iterations; pipeline/live.py). The levels refined
             are ``finest_level .. finest_level + pyramid_levels - 1``; the confidence and the
             residual are then in that level's pixels.
         density_bins: CIELab a/b bins at ``reference_focal_px``; each camera scales them by its

@@ -32,7 +32,9 @@ Prints a table and writes JSON (``--json FILE``, also ``--json-out``). Not a tes
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -42,6 +44,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from constrained_mocap_ros.video import video_time_ns
 
 __all__ = ['add_parser', 'run']
 
@@ -70,6 +74,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument('--param', action='append', default=[], metavar='NODE:NAME:=VALUE',
                    help='an extra ROS parameter of one node (camera_ingest, tracker, recorder), repeatable; '
                    'e.g. tracker:executor:=events')
+    p.add_argument('--keep', metavar='DIR',
+                   help='keep the frames, the nodes\' logs and the recorded bags in this new directory '
+                        '(default: a temporary one, removed)')
     p.add_argument('--json', '--json-out', dest='json_out', default='bench_nodes.json', metavar='FILE',
                    help='JSON result file (default bench_nodes.json); --json as for bench solver|tracker')
     return p
@@ -304,17 +311,23 @@ def _one_run(n_cams: int, mode: str, rig_path: Path, args: argparse.Namespace, w
     result['sets_tracked'] = len(recv)
     result['sets_dropped'] = max(0, len(published) - len(recv))
     result['tracker_rss_mb'] = rss_mb
-    sent = int(last_diag.get('sets_tracked', 0)) + int(last_diag.get('sets_dropped', 0))
-    if mode == 'core' and published and recv:
-        # The k-th published set is frame k only if every set's CameraInfo was recorded: the
-        # recorder has at least the sets the tracker counted (one more is usual: the last set
-        # published while the nodes stop reaches the recorder, not the tracker's count).
-        if len(published) >= sent:
-            # The frames' bag: --bag's, else the one rendered here.
-            truth_bag = Path(args.bag) if args.bag else work / f'synth_{n_cams}'
-            result['mpjpe_mm'] = _live_mpjpe(out, published, truth_bag)
+    # Frame k of the take is stamped base + its video time, by the ingest (its first set's stamp: the
+    # earliest CameraInfo) or by the tracker's own source (which logs frame 0's stamp).
+    base_ns, shift_ns = None, 0
+    if in_process:  # the frames after the first one are stamped later by the wait for its result
+        text = (logs / f'tracker_{n_cams}_{mode}.log').read_text()
+        found = re.search(r'frame 0 stamped (\d+) ns', text)
+        base_ns = int(found.group(1)) if found else None
+        found = re.search(r'frames after 0 stamped (\d+) ns later', text)
+        shift_ns = int(found.group(1)) if found else 0
+    elif published:
+        base_ns = min(published)
+    if mode != 'transport' and recv:
+        truth_bag = Path(args.bag) if args.bag else work / f'synth_{n_cams}'  # --bag's, else the one rendered here
+        if base_ns is None:
+            result['mpjpe_note'] = 'no stamp of the first frame set recorded: frames not matched'
         else:
-            result['mpjpe_note'] = f'{len(published)} CameraInfo recorded for {sent} sets: frames not matched'
+            result.update(_live_mpjpe(out, base_ns, float(args.fps), truth_bag, shift_ns))
     return result
 
 
@@ -339,30 +352,44 @@ def _rss_mb(pid: int) -> float:
     return round(total / 1024, 1)
 
 
-def _live_mpjpe(result_bag: Path, published: list[int], truth_bag: Path) -> float | None:
-    """MPJPE (mm) of the recorded live poses against the bag's truth: k-th published set = frame k."""
+def frame_index(stamp_ns: int, base_ns: int, fps: float) -> int | None:
+    """The frame a stamp of a take stamped ``base_ns`` + video time belongs to; None off the grid
+    (more than 1 ms from every frame's stamp)."""
+    k = round((stamp_ns - base_ns) * fps / 1e9)
+    return k if k >= 0 and abs(stamp_ns - base_ns - video_time_ns(k, fps)) <= 1_000_000 else None
+
+
+def _live_mpjpe(result_bag: Path, base_ns: int, fps: float, truth_bag: Path, shift_ns: int = 0) -> dict[str, Any]:
+    """``mpjpe_mm`` of the recorded live poses against the bag's truth (frame k of the take = the
+    truth's k-th pose) and ``mpjpe_frames``, the poses matched; a ``mpjpe_note`` when none was.
+    ``shift_ns``: how much later than ``base_ns`` + video time the frames after frame 0 are stamped."""
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
     from constrained_mocap_ros.bag.poses import read_pose_track
     from constrained_mocap_ros.eval.metrics import joint_position_errors_mm
     from constrained_mocap_ros.model.loader import load_model_text
 
     if not truth_bag.is_dir():
-        return None
+        return {'mpjpe_note': f'no ground truth: {truth_bag} is not a bag'}
     with BagReader(truth_bag) as reader:
         model = load_model_text(reader.description()[0], source=f'{truth_bag}:/mocap/model')
     truth = read_pose_track(truth_bag, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
     live = read_pose_track(result_bag, model, joint_topic='/joint_states', tf_topic='/tf')
-    frame_of = {stamp: k for k, stamp in enumerate(sorted(published))}
     truth_stamps = sorted(truth)
-    est, ref = [], []
+    est, ref, off_grid = [], [], 0
     for stamp, pose in live.items():
-        k = frame_of.get(stamp)
-        if k is not None and k < len(truth_stamps):
-            est.append(pose)
-            ref.append(truth[truth_stamps[k]])
+        k = 0 if stamp == base_ns else frame_index(stamp - shift_ns, base_ns, fps)
+        if k is None or k >= len(truth_stamps):
+            off_grid += 1
+            continue
+        est.append(pose)
+        ref.append(truth[truth_stamps[k]])
     if not est:
-        return None
-    return round(float(np.mean(joint_position_errors_mm(model, est, ref))), 2)
+        return {'mpjpe_note': f'none of {len(live)} live poses is on the frames\' stamps: frames not matched'}
+    out: dict[str, Any] = {'mpjpe_mm': round(float(np.mean(joint_position_errors_mm(model, est, ref))), 2),
+                           'mpjpe_frames': len(est)}
+    if off_grid:
+        out['mpjpe_note'] = f'{off_grid} of {len(live)} live poses not on a frame\'s stamp'
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -371,8 +398,11 @@ def run(args: argparse.Namespace) -> int:
     w, _, h = args.resolution.partition('x')
     size = (int(w), int(h))
     results = []
-    with tempfile.TemporaryDirectory(prefix='bench_nodes_') as tmp:
+    if args.keep and Path(args.keep).exists():
+        raise SystemExit(f'bench-nodes: --keep {args.keep} exists; give a new directory')
+    with contextlib.nullcontext(args.keep) if args.keep else tempfile.TemporaryDirectory(prefix='bench_nodes_') as tmp:
         work = Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
         frames = int(args.frames) or int(np.ceil(args.fps * (args.warmup + args.seconds))) + 1
         for n in args.cameras:
             rig_path, source = _frames(n, size, frames, args.bag, work, fps=args.fps)

@@ -40,3 +40,24 @@ def test_bench_tracker_tracks_at_irregular_gaps(tmp_path, capsys):
     assert result['gaps'] == [2, 3] and result['stride'] is None and result['frames'] == 2
     assert math.isfinite(result['mpjpe_mm'])
     assert 'gaps of [2, 3]' in capsys.readouterr().out
+
+
+def test_bench_tracker_takes_its_frames_from_a_given_bag(tmp_path, capsys):
+    import pytest
+
+    bag = tmp_path / 'take'
+    assert main(['synth', '--scene', 'snowboard', '--frames', '4', '--resolution', '160x120', '--out', str(bag)]) == 0
+    out = tmp_path / 'bt.json'
+    code = main(['bench', 'tracker', '--bag', str(bag), '--cameras', '2', '--frames', '2', '--set', 'workers=0',
+                 '--json', str(out)])
+    assert code == 0
+    result = json.loads(out.read_text(encoding='utf-8'))
+    # The bag's rig (its first two cameras) and image size, not the rendered defaults' 640x480.
+    assert result['bag'] == str(bag) and result['rig'] == str(bag) and result['scene'] is None
+    assert result['cameras'] == 2 and result['resolution'] == '160x120' and result['frames'] == 2
+    assert sorted(n for g in result['camera_groups'] for n in g) == ['cam0', 'cam1']
+    assert math.isfinite(result['mpjpe_mm'])
+    with pytest.raises(SystemExit, match='too short'):
+        main(['bench', 'tracker', '--bag', str(bag), '--cameras', '1', '--frames', '9'])
+    with pytest.raises(SystemExit, match='--cameras must be 1..7'):
+        main(['bench', 'tracker', '--bag', str(bag), '--cameras', '8', '--frames', '2'])

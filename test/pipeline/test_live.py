@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, apply_effort, effort_overrides
+from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, LIVE_CAMERAS, EffortLadder, apply_effort, effort_overrides
 from constrained_mocap_ros.region import TrackerConfig
 
 
@@ -12,29 +12,30 @@ def test_steps_down_when_behind_and_recovers_when_in_time():
     period = 0.010
     assert ladder.update(0.005, None, 0) is None  # period unknown: no decision
     assert ladder.update(0.012, period, 0) is None  # one late set is not yet "behind"
-    assert ladder.update(0.012, period, 0) == 'fewer_iterations'
-    assert ladder.update(0.009, period, 3) == 'no_limb_search'  # dropped sets: at once
-    assert ladder.update(0.009, period, 1) == 'render_once'
-    assert ladder.update(0.009, period, 1) == 'coarse_level'
+    assert ladder.update(0.012, period, 0) == 'render_once'
+    assert ladder.update(0.009, period, 3) == 'camera_subset'  # dropped sets: at once
+    assert ladder.update(0.009, period, 1) == 'fewer_iterations'
+    assert ladder.update(0.009, period, 1) == 'no_limb_search'
     assert ladder.update(0.030, period, 5) is None  # the last step holds
     # A set inside the period but above the headroom neither degrades nor counts toward recovery.
     for _ in range(10):
         assert ladder.update(0.0095, period, 0) is None
     changes = [ladder.update(0.004, period, 0) for _ in range(20)]
-    assert [c for c in changes if c] == ['render_once', 'no_limb_search', 'fewer_iterations', 'full']
-    assert changes.index('render_once') == 4 and ladder.name == 'full'
+    assert [c for c in changes if c] == ['fewer_iterations', 'camera_subset', 'render_once', 'full']
+    assert changes.index('fewer_iterations') == 4 and ladder.name == 'full'
 
 
 def test_each_step_cuts_per_frame_work_and_keeps_the_rest():
     cfg = TrackerConfig(iterations=6, min_iterations=2, silhouette_every=3)
     assert effort_overrides(cfg, 'full') == {}
-    assert effort_overrides(cfg, 'fewer_iterations') == {'iterations': 3, 'min_iterations': 2}
-    assert effort_overrides(cfg, 'no_limb_search') == {'iterations': 3, 'min_iterations': 2, 'limb_search': False}
-    once = effort_overrides(cfg, 'render_once')
-    assert once['silhouette_every'] == 3 and once['iterations'] == 3 and 'finest_level' not in once
-    last = effort_overrides(cfg, EFFORT_STEPS[-1])
-    assert EFFORT_STEPS[-1] == 'coarse_level' and last == {**once, 'finest_level': 1}
-    assert effort_overrides(TrackerConfig(finest_level=3), 'coarse_level')['finest_level'] == 3  # the bound holds
+    assert effort_overrides(cfg, 'render_once') == {'silhouette_every': 6}
+    assert effort_overrides(cfg, 'camera_subset') == {'silhouette_every': 6, 'camera_subset': LIVE_CAMERAS}
+    fewer = effort_overrides(cfg, 'fewer_iterations')
+    assert fewer == {'iterations': 3, 'min_iterations': 2, 'silhouette_every': 3, 'camera_subset': LIVE_CAMERAS}
+    assert effort_overrides(cfg, 'no_limb_search') == {**fewer, 'limb_search': False}
+    assert EFFORT_STEPS[-1] == 'no_limb_search'
+    # A configured subset smaller than the step's is kept.
+    assert effort_overrides(TrackerConfig(camera_subset=2), 'camera_subset')['camera_subset'] == 2
     # Never more iterations than configured, and a valid TrackerConfig at every step.
     tiny = TrackerConfig(iterations=1, min_iterations=1)
     for step in EFFORT_STEPS:
@@ -47,7 +48,8 @@ def test_each_step_cuts_per_frame_work_and_keeps_the_rest():
 
     core = Core()
     apply_effort(core, cfg, 'no_limb_search')
-    assert core.config.iterations == 3 and not core.config.limb_search and core.config.band_px == cfg.band_px
+    assert core.config.iterations == 3 and not core.config.limb_search and core.config.camera_subset == LIVE_CAMERAS
+    assert core.config.band_px == cfg.band_px
     apply_effort(core, cfg, 'full')
     assert core.config == cfg
     with pytest.raises(ValueError, match='effort step'):

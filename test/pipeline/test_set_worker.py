@@ -172,10 +172,19 @@ def test_keep_up_counts_steps_and_estimates_the_period_over_dropped_sets():
     counters['sets_dropped'] += 1  # one set dropped between the two tracked ones: period 10 ms, not 20
     change = keep.tracked(20_000_000, 0.015, counters)
     assert abs(keep.period_s - 0.010) < 1e-12
-    assert change is not None and change.down and (change.before, change.after) == ('full', 'fewer_iterations')
-    assert 'effort full -> fewer_iterations: 15 ms per set, input period 10 ms, 1 set(s) dropped' == change.message()
+    assert change is not None and change.down and (change.before, change.after) == ('full', 'render_once')
+    assert 'effort full -> render_once: 15 ms per set, input period 10 ms, 1 set(s) dropped' == change.message()
     assert keep.tracked(30_000_000, 0.001, counters) is None
     up = keep.tracked(40_000_000, 0.001, counters)
     assert up is not None and not up.down and keep.step == 'full'
     assert counters['effort_step_down'] == 1 and counters['effort_step_up'] == 1
-    assert counters['sets_at_full'] == 2 and counters['sets_at_fewer_iterations'] == 2
+    assert counters['sets_at_full'] == 2 and counters['sets_at_render_once'] == 2
+    # Sets an in-process source went past unread are input frames too: two of them, period 10 ms.
+    counters['source_sets_skipped'] += 2
+    keep.tracked(70_000_000, 0.001, counters)
+    assert abs(keep.period_s - 0.010) < 1e-12
+    # A known input rate (an in-process file source) is used as it is, whatever the stamps say.
+    known = KeepUp(known_period_s=1 / 30)
+    known.tracked(0, 0.001, counters)
+    known.tracked(500_000_000, 0.001, counters)
+    assert known.period_s == 1 / 30

@@ -100,3 +100,36 @@ def test_a_replay_never_skips(tmp_path):
     finally:
         source.close()
     assert got == [0, 1, 2, 3] and source.skipped == 0
+
+
+def test_a_paced_file_source_starts_its_frame_clock_at_the_trackers_first_result(tmp_path):
+    """The first set is slow for a tracker (it estimates its colour densities); a take from files
+    waits for that first result instead of going past the frames due meanwhile."""
+    source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path, 6), fps=50.0)
+    first_done = threading.Event()
+    got = []
+
+    def core(item, images):
+        got.append((item.index, time.monotonic(), item.stamp_ns))
+        if item.index == 0:  # the first result comes after ten frame periods
+            threading.Timer(0.2, first_done.set).start()
+
+    try:
+        source.run(core, threading.Event(), pace=True, started=first_done)
+    finally:
+        source.close()
+    assert [k for k, _, _ in got] == list(range(6)) and source.skipped == 0
+    assert got[1][1] - got[0][1] >= 0.2  # frame 1 waited for the first result
+    # ... and is stamped so: the frames after the first one by the wait later than their video time.
+    assert source.start_shift_ns >= 200_000_000
+    assert [stamp - got[0][2] for _, _, stamp in got[1:]] == [k * 20_000_000 + source.start_shift_ns for k in range(1, 6)]
+    # Without the wait the same slow start goes past the frames due meanwhile.
+    (tmp_path / 'again').mkdir()
+    source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path / 'again', 20), fps=50.0)
+    got = []
+    try:
+        source.run(lambda item, images: (got.append((item.index, 0)), item.index == 0 and time.sleep(0.2)),
+                   threading.Event(), pace=True)
+    finally:
+        source.close()
+    assert source.skipped > 0 and got[1][0] > 1
