@@ -97,7 +97,7 @@ from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.camera_input import build_core, camera_info_problem, close_core, decode_camera_image, run_core
 from constrained_mocap_ros.pipeline.inputs import DescriptionInputs
 from constrained_mocap_ros.pipeline.keypoint_input import keypoint_values
-from constrained_mocap_ros.pipeline.live import KeepUp, apply_effort
+from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, KeepUp, apply_effort
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import SkippedImages, description_messages, frame_messages, serialized
 from constrained_mocap_ros.pipeline.set_worker import SetWorker, Throttle
@@ -169,7 +169,8 @@ class TrackerNode(Node):
         inputs, model, rig, sources = self._load_inputs()
         self.descriptions = DescriptionInputs(model, rig, sources)
         self.counters = collections.Counter()
-        self.effort = KeepUp()  # live: the effort step and the input period
+        # Live: the effort step (down to effort_floor) and the input period.
+        self.effort = KeepUp(EffortLadder(floor=EFFORT_STEPS.index(self.node_cfg.effort_floor)))
         #: Set once the first frame set is done: a paced in-process file source starts its frame clock then.
         self._first_result = threading.Event()
         self._source_clock_logged = False
@@ -327,7 +328,7 @@ class TrackerNode(Node):
                 # What maps a result back to its frame: frame k's stamp is this one + k's video time
                 # (+ the wait for the first result, logged with the next set).
                 self.get_logger().info(f'in-process source: frame 0 stamped {item.stamp_ns} ns (frame k: + its video time)')
-            elif not self._source_clock_logged and source.video_time:
+            elif live and not self._source_clock_logged and source.video_time:
                 self._source_clock_logged = True
                 self.get_logger().info(f'in-process source: frame clock started at the first result, frames after 0 '
                                        f'stamped {source.start_shift_ns} ns later')

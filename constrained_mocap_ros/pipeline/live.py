@@ -83,12 +83,14 @@ class EffortLadder:
         behind_after: consecutive late sets (or one with dropped sets) before one step down.
         recover_after: consecutive in-time sets before one step back up.
         step: index into :data:`EFFORT_STEPS` (0: full).
+        floor: the lowest step it goes down to (index; default the last).
     """
 
     headroom: float = 0.8
     behind_after: int = 2
     recover_after: int = 30
     step: int = 0
+    floor: int = len(EFFORT_STEPS) - 1
     _late: int = 0
     _in_time: int = 0
 
@@ -111,7 +113,7 @@ class EffortLadder:
         in_time = dropped == 0 and process_s <= self.headroom * period_s
         self._late = self._late + 1 if late else 0
         self._in_time = self._in_time + 1 if in_time else 0
-        if (dropped > 0 or self._late >= self.behind_after) and self.step < len(EFFORT_STEPS) - 1:
+        if (dropped > 0 or self._late >= self.behind_after) and self.step < self.floor:
             self.step += 1
             self._late = self._in_time = 0
             return self.name

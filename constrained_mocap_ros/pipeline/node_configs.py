@@ -23,6 +23,7 @@ from constrained_mocap_ros.bag.topics import (
     TRACKER_TF_STATIC_TOPIC,
     TRACKER_TF_TOPIC,
 )
+from .live import EFFORT_STEPS
 from .results import TF_MODES
 
 __all__ = [
@@ -73,6 +74,9 @@ class TrackerNodeConfig:
         min_cameras: Fewest cameras a partial set needs.
         work_queue_size: Frame sets waiting for the worker in live mode (1: only the newest;
             an older waiting set is dropped, so the tracker never works through stale ones).
+        effort_floor: The lowest effort step live mode goes down to when behind
+            (pipeline/live.py: ``full``, ``render_once``, ``camera_subset``, ``fewer_iterations``,
+            ``no_limb_search``); a higher floor keeps accuracy and tracks fewer sets.
         stale_timeout: A camera silent this long is reported stale (s).
         world_frame: Parent frame of the published poses.
         publish_tf: Publish the poses as transforms (tf_topic, and /tf where tf2_msgs is
@@ -131,6 +135,7 @@ class TrackerNodeConfig:
     partial_timeout: float = dataclasses.field(default=DEFAULT_PARTIAL_TIMEOUT_S, metadata=_range(0.0, 60.0))
     min_cameras: int = dataclasses.field(default=1, metadata=_range(1, 64))
     work_queue_size: int = dataclasses.field(default=1, metadata=_range(1, 1000))
+    effort_floor: str = dataclasses.field(default=EFFORT_STEPS[-1], metadata=_choices(*EFFORT_STEPS))
     stale_timeout: float = dataclasses.field(default=1.0, metadata=_range(0.01, 3600.0))
     world_frame: str = 'world'
     publish_tf: bool = True

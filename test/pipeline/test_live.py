@@ -54,3 +54,11 @@ def test_each_step_cuts_per_frame_work_and_keeps_the_rest():
     assert core.config == cfg
     with pytest.raises(ValueError, match='effort step'):
         effort_overrides(cfg, 'turbo')
+
+
+def test_the_ladder_goes_no_lower_than_its_floor():
+    ladder = EffortLadder(behind_after=1, recover_after=2, floor=EFFORT_STEPS.index('camera_subset'))
+    for _ in range(10):  # behind all the time, sets dropped every time
+        ladder.update(0.05, 0.010, 2)
+    assert ladder.name == 'camera_subset'
+    assert [ladder.update(0.004, 0.010, 0) for _ in range(4)] == [None, 'render_once', None, 'full']
