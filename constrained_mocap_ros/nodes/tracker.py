@@ -169,11 +169,9 @@ class TrackerNode(Node):
         inputs, model, rig, sources = self._load_inputs()
         self.descriptions = DescriptionInputs(model, rig, sources)
         self.counters = collections.Counter()
-        # Live: the effort step (down to effort_floor) and the input period.
-        self.effort = KeepUp(EffortLadder(floor=EFFORT_STEPS.index(self.node_cfg.effort_floor)))
+        self.effort = KeepUp(EffortLadder(floor=EFFORT_STEPS.index(cfg.effort_floor)))  # live: step, input period
         #: Set once the first frame set is done: a paced in-process file source starts its frame clock then.
         self._first_result = threading.Event()
-        self._source_clock_logged = False
         self._source: threading.Thread | None = None  # the in-process source's thread (parameter sources)
         #: Set by run_node (FINISH_ON_STOP): the stop request a close() honours.
         self.stop_signals: Any = None
@@ -324,14 +322,6 @@ class TrackerNode(Node):
 
         def submit(item: Any, images: dict[str, np.ndarray]) -> None:
             now = time.monotonic()
-            if item.index == 0 and source.video_time:
-                # What maps a result back to its frame: frame k's stamp is this one + k's video time
-                # (+ the wait for the first result, logged with the next set).
-                self.get_logger().info(f'in-process source: frame 0 stamped {item.stamp_ns} ns (frame k: + its video time)')
-            elif live and not self._source_clock_logged and source.video_time:
-                self._source_clock_logged = True
-                self.get_logger().info(f'in-process source: frame clock started at the first result, frames after 0 '
-                                       f'stamped {source.start_shift_ns} ns later')
             for name in images:
                 self.cam_stats[name].received += 1
                 self.cam_stats[name].last_arrival = now
@@ -344,7 +334,7 @@ class TrackerNode(Node):
             try:
                 sets = source.run(submit, self._source_stop, pace=live,
                                   skipped=lambda n: self.counters.update(source_sets_skipped=n),
-                                  started=self._first_result)
+                                  started=self._first_result, note=self.get_logger().info)
                 how = 'stopped reading' if self._source_stop.is_set() else 'end of'
                 behind = f' ({source.skipped} skipped unread while behind the frame rate)' if source.skipped else ''
                 self.get_logger().info(f'in-process source: {how} {list(cfg.sources)} after {sets} frame sets{behind}')

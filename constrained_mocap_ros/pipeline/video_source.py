@@ -158,7 +158,7 @@ class InProcessSource:
 
     def run(self, submit: Callable[[SourceSet, dict[str, np.ndarray]], Any], stop: threading.Event, *,
             pace: bool, skipped: Callable[[int], Any] | None = None, started: threading.Event | None = None,
-            start_timeout_s: float = 60.0) -> int:
+            start_timeout_s: float = 60.0, note: Callable[[str], Any] | None = None) -> int:
         """Read sets until the files end or ``stop`` is set; hand each to ``submit``. Returns the sets read.
 
         Args:
@@ -176,6 +176,8 @@ class InProcessSource:
                 stamps of the frames after the first move on by the wait (:attr:`start_shift_ns`),
                 so they stay the wall-clock times the frames are due. A device does not wait (a
                 camera does not pause).
+            note: called with the lines that map a stamp back to its frame (frame 0's stamp, the
+                clock's shift): files only, e.g. the node's logger.
         """
         t0 = time.monotonic()
         period = 1.0 / self.fps if self.fps > 0 else 0.0
@@ -197,6 +199,8 @@ class InProcessSource:
                 if wait > 0 and stop.wait(wait):
                     break
             submit(*got)
+            if note is not None and self.video_time and got[0].index == 0:
+                note(f'in-process source: frame 0 stamped {got[0].stamp_ns} ns (frame k: + its video time)')
             if wait_first:
                 wait_first = False
                 deadline = time.monotonic() + start_timeout_s
@@ -207,4 +211,7 @@ class InProcessSource:
                 if self._base_ns is not None:
                     self._base_ns += round(shift * 1e9)  # ... and stamped so
                 self.start_shift_ns = round(shift * 1e9)
+                if note is not None:
+                    note(f'in-process source: frame clock started at the first result, frames after 0 stamped '
+                         f'{self.start_shift_ns} ns later')
         return self.sets

@@ -6,9 +6,10 @@ must still surround the athlete (two cameras side by side see nearly the same si
 depth between them), and the tracker's camera groups compute in parallel. Measured on the 30 Hz
 7 x VGA snowboarder (100 sets; ``bench tracker --bag B --cameras 7 --frames 100 --compare
 camera_subset=4``, interleaved with all cameras): 8.18 against 6.03 mm at 0.82x the time (the
-solve and the limb search do not shrink with the cameras). In separate runs of 4-camera rigs: the
-subset spread around the ring (cam0, 2, 4, 6) 6.1-6.2 mm, one with a 154 degree gap (cam0, 3, 5,
-6) 8.6-9.0 mm; 3 cameras 11.8-15.2 mm and slower (more iterations).
+solve and the limb search do not shrink with the cameras). With the bag's rig cut to a subset (a
+measurement script, not a CLI command; separate runs): the subset spread around the ring (cam0, 2,
+4, 6) 6.1-6.2 mm, one with a 154 degree gap (cam0, 3, 5, 6) 8.6-9.0 mm; 3 cameras 11.8-15.2 mm and
+slower (more iterations).
 """
 from __future__ import annotations
 

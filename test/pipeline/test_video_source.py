@@ -115,7 +115,8 @@ def test_a_paced_file_source_starts_its_frame_clock_at_the_trackers_first_result
             threading.Timer(0.2, first_done.set).start()
 
     try:
-        source.run(core, threading.Event(), pace=True, started=first_done)
+        lines = []
+        source.run(core, threading.Event(), pace=True, started=first_done, note=lines.append)
     finally:
         source.close()
     assert [k for k, _, _ in got] == list(range(6)) and source.skipped == 0
@@ -123,6 +124,10 @@ def test_a_paced_file_source_starts_its_frame_clock_at_the_trackers_first_result
     # ... and is stamped so: the frames after the first one by the wait later than their video time.
     assert source.start_shift_ns >= 200_000_000
     assert [stamp - got[0][2] for _, _, stamp in got[1:]] == [k * 20_000_000 + source.start_shift_ns for k in range(1, 6)]
+    # What maps a stamp back to its frame (bench-nodes reads these lines from the tracker's log).
+    assert lines == [f'in-process source: frame 0 stamped {got[0][2]} ns (frame k: + its video time)',
+                     f'in-process source: frame clock started at the first result, frames after 0 stamped '
+                     f'{source.start_shift_ns} ns later']
     # Without the wait the same slow start goes past the frames due meanwhile.
     (tmp_path / 'again').mkdir()
     source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path / 'again', 20), fps=50.0)
