@@ -37,6 +37,8 @@ WITNESS = Path(__file__).with_name('joint_witness.py')
 TOPIC = '/faults/joints'
 FLUSH_PERIOD_S = 0.5
 RATE_HZ = 50.0
+#: Rate and padding (zeros after the index) of the publisher in the transport-loss test.
+LOSS_RATE_HZ, LOSS_PAD = 200.0, 256
 #: The issue's bound: everything received up to at most the last second is in the bag. Causes of the
 #: misses seen in clean-clone runs before 2026-12-23 (1.19 s once): sqlite3 commits that fsynced (up to
 #: 0.8 s each while other tests wrote files; bag.crash_safe.prepare), and a recorder process that itself
@@ -233,16 +235,19 @@ def test_messages_lost_in_transport_are_reported_not_silent(tmp_path: Path, ros_
         [sys.executable, '-m', 'constrained_mocap_ros.nodes.recorder', '--ros-args', '-p', f'output:={out}',
          '-p', f"topics:=['{TOPIC}', '/diagnostics']", '-p', 'diagnostics_period:=0.2', '-p', f'receive_log:={log}'],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    publisher = subprocess.Popen([sys.executable, str(PUBLISHER), str(RATE_HZ)], env=env,
+    # 200 Hz of 2 KiB messages: 5 s stopped is ~1000 messages, ~2 MiB. The publisher keeps 100 of them
+    # (0.5 s); the rest must not fit in what the transport holds for a stopped reader either. At 50 Hz
+    # of 1-value messages a clean-clone CI run on 2026-12-24 lost none (they all waited in the
+    # shared-memory port or socket buffer), while this machine lost ~142 of the ~250.
+    publisher = subprocess.Popen([sys.executable, str(PUBLISHER), str(LOSS_RATE_HZ), str(LOSS_PAD)], env=env,
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         before = wait_for_receipts(log, {TOPIC: 20}, procs=[recorder, publisher]).get(TOPIC, 0)
         assert before >= 20, 'the recorder received nothing'
-        # The publisher keeps 100 messages (2 s at 50 Hz); 5 s stopped loses at least 3 s of them.
         recorder.send_signal(signal.SIGSTOP)
         time.sleep(5.0)
         recorder.send_signal(signal.SIGCONT)
-        wait_for_receipts(log, {TOPIC: before + 150}, timeout=60, procs=[recorder, publisher])
+        wait_for_receipts(log, {TOPIC: before + 600}, timeout=60, procs=[recorder, publisher])
         time.sleep(1.0)  # at least one more diagnostics period after the loss was reported
     finally:
         recorder.send_signal(signal.SIGCONT)
@@ -255,6 +260,7 @@ def test_messages_lost_in_transport_are_reported_not_silent(tmp_path: Path, ros_
     assert row_crc == got.crc  # closed cleanly: everything received is in the bag, in order
     indices = [i for i, _ in rows]
     missing = indices[-1] - indices[0] + 1 - len(indices)
+    print(f'stopped 5 s: {missing} messages never arrived, {got.lost} reported lost, {len(rows)} recorded')
     assert missing > 0, 'the stop lost nothing: the test did not test anything'
     assert got.lost > 0, f'{missing} messages never arrived, no loss reported'
     assert 'lost in transport' in output and TOPIC in output
