@@ -9,6 +9,8 @@ tracker:
     iterations: 6
     # stop when the largest segment-origin displacement of an iteration, averaged over the last three iterations, is below this (m).
     epsilon: 0.001
+    # the level ``k`` levels above the finest refined one stops at ``epsilon * epsilon_level_factor**k``: a coarse level is there for the capture range, and its pixels are ``2**k`` times larger, so the finest level's tolerance asks more of it than its images resolve. The snowboarder at 30 Hz (two levels a set, 7 x VGA, 100 sets interleaved): 2 gave 17.0 iterations a set against 19.3, 1.13x faster, MPJPE 6.0 mm either way; 3: 16.2, 1.10x, 6.0 mm. 1: every level the same tolerance (before 2026-12-24).
+    epsilon_level_factor: 2.0
     # iterations per level before the epsilon test applies.
     min_iterations: 2
     # a level whose first step moves a segment origin more than this (m) may run ``iterations`` more (the epsilon test still ends it early); 0: never. The first step is large where the constant-velocity prediction was far off: an abrupt start or stop (the snowboarder's take-offs and landings, where the error doubled for 2-4 frames). Snowboarder 320x240 JPEG 90, 300 frames: 8.38 -> 8.18 mm with 9 % of the frames given 12 iterations (the 4 frames after each such event 12.2 -> 10.9 mm; every frame 12 iterations: 8.50 from 8.62 at 1.7x the time); 12 mm: 8.23.

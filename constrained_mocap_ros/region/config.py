@@ -30,6 +30,13 @@ class TrackerConfig:
         iterations: maximum solver iterations per pyramid level.
         epsilon: stop when the largest segment-origin displacement of an iteration, averaged
             over the last three iterations, is below this (m).
+        epsilon_level_factor: the level ``k`` levels above the finest refined one stops at
+            ``epsilon * epsilon_level_factor**k``:
+            a coarse level is there for the capture range, and its pixels are ``2**k`` times
+            larger, so the finest level's tolerance asks more of it than its images resolve. The
+            snowboarder at 30 Hz (two levels a set, 7 x VGA, 100 sets interleaved): 2 gave 17.0
+            iterations a set against 19.3, 1.13x faster, MPJPE 6.0 mm either way; 3: 16.2, 1.10x,
+            6.0 mm. 1: every level the same tolerance (before 2026-12-24).
         min_iterations: iterations per level before the epsilon test applies.
         far_step_m: a level whose first step moves a segment origin more than this (m) may run
             ``iterations`` more (the epsilon test still ends it early); 0: never. The first step
@@ -203,6 +210,7 @@ class TrackerConfig:
 
     iterations: int = 6
     epsilon: float = 1e-3
+    epsilon_level_factor: float = 2.0
     min_iterations: int = 2
     far_step_m: float = 0.009
     pyramid_levels: int = 1
@@ -267,6 +275,7 @@ class TrackerConfig:
         checks = {
             'iterations': self.iterations >= 1,
             'epsilon': self.epsilon > 0,
+            'epsilon_level_factor': self.epsilon_level_factor >= 1,
             'min_iterations': 1 <= self.min_iterations <= self.iterations,
             'far_step_m': self.far_step_m >= 0,
             'pyramid_levels': 1 <= self.pyramid_levels <= 5,

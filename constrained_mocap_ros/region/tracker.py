@@ -13,9 +13,10 @@ the ROS tracker node run. Per frame set:
 3. coarse to fine over ``pyramid_levels`` (factor 2 each): render the silhouettes of all cameras,
    compute contour forces against the colour densities, turn shifted points into Plücker lines and
    solve one step of all cameras' point-line rows plus the enabled soft constraints; iterate until
-   the average pose change over the last (up to) three iterations is below ``epsilon`` (mean
-   displacement of the segment origins, m) or ``iterations`` is reached (twice that where the
-   level's first step moved a segment more than ``far_step_m``: the prediction was far off);
+   the average pose change over the last (up to) three iterations is below ``epsilon`` (largest
+   displacement of a segment origin, m; ``epsilon_level_factor`` times that per level above the
+   finest) or ``iterations`` is reached (twice that where the level's first step moved a segment
+   more than ``far_step_m``: the prediction was far off);
 4. confidence = silhouette agreement (fraction of contour samples whose inner neighbour looks like
    the object and outer neighbour like the background) times a constraint-violation factor; below
    ``confidence_threshold`` the frame is *lost*: densities are not updated, the velocity is reset,
@@ -663,7 +664,8 @@ class Tracker:
                     budget = 2 * cfg.iterations
                 # Paper: stop when the average pose change over (up to) three iterations is
                 # below epsilon; we require the three (min_iterations) before testing.
-                if len(changes) >= cfg.min_iterations and np.mean(changes[-3:]) < cfg.epsilon:
+                tolerance = cfg.epsilon * cfg.epsilon_level_factor ** (lev - frame.finest)
+                if len(changes) >= cfg.min_iterations and np.mean(changes[-3:]) < tolerance:
                     converged = True
                     break
 

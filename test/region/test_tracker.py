@@ -238,3 +238,30 @@ def test_a_frame_whose_prediction_overshoots_gets_more_iterations(model, cameras
     # While it moves steadily the prediction is near: no more iterations than the budget.
     assert max(iterations[far][2:6]) <= TrackerConfig().iterations
     assert errors[far] < 0.95 * errors[0.0]
+
+
+def test_a_coarse_level_stops_at_its_own_looser_tolerance(model):
+    # Two levels a frame. The coarse level stops at epsilon * epsilon_level_factor: with a factor
+    # so large that any step passes, it ends at min_iterations, and the fine level still brings
+    # the pose to the accuracy of a full coarse budget. With factor 1 both levels share epsilon.
+    from .conftest import make_cameras
+
+    cameras = make_cameras(320, 240)
+    rng = np.random.default_rng(8)
+    frames = [{c.name: render(model, c, _truth(i), rng) for c in cameras} for i in range(6)]
+    iterations, errors = {}, {}
+    for factor in (1.0, 1e6):
+        cfg = TrackerConfig(use_constraints=False, pyramid_levels=2, epsilon_level_factor=factor, workers=0)
+        with Tracker(model, cameras, cfg, _truth(0)) as tracker:
+            results = [tracker.process(f, i * 10_000_000) for i, f in enumerate(frames)]
+        assert not any(r.lost for r in results)
+        iterations[factor] = [r.iterations for r in results]
+        errors[factor] = max(_err_mm(model, r.pose, _truth(i)) for i, r in enumerate(results))
+    cfg = TrackerConfig()
+    fine_most = 2 * cfg.iterations  # the fine level's budget, doubled after a far first step
+    assert all(n <= cfg.min_iterations + fine_most for n in iterations[1e6])
+    assert sum(iterations[1e6]) < sum(iterations[1.0])
+    assert errors[1e6] < 10.0 and errors[1.0] < 10.0  # 7.2 and 6.2 mm here
+    assert TrackerConfig().epsilon_level_factor == 2.0
+    with pytest.raises(RegionError, match='epsilon_level_factor'):
+        TrackerConfig(epsilon_level_factor=0.5)
