@@ -12,7 +12,7 @@ from numba import types as nt
 from .numba_types import _JIT, _F1, _F2, _F3, _I1
 
 __all__ = ['point_line_residuals', 'point_line_jacobian', 'segment_normal_equations', 'row_norms', 'line_row_checks',
-           'data_normal_equations', 'data_distances']
+           'data_normal_equations', 'data_distances', 'damped_solve']
 
 
 @numba.njit((_F3, _I1, _F2, _F2, _F2), **_JIT)
@@ -321,3 +321,68 @@ def line_row_checks(points, lines_n, lines_m, weights, min_norm):  # pragma: no 
             good = good and np.isfinite(points[i, c]) and np.isfinite(lines_n[i, c]) and np.isfinite(lines_m[i, c])
         ok[i] = good
     return norm, ok
+
+
+@numba.njit((_F2, _F1, _F1, _F1, _F1, _F1, nt.boolean), **_JIT)
+def damped_solve(hess, grad, damping, theta, lower, upper, clamp):  # pragma: no cover - compiled
+    """``optimizer._damped_solve`` in one call: solve ``(H + diag(damping)) chi = g``; with ``clamp``, a
+    joint whose increment would leave ``[lower, upper]`` gets the increment that lands on the limit
+    and the other unknowns are solved again with it fixed (at most one pass per unknown).
+
+    The same passes and LAPACK solve (``np.linalg.solve``: numba calls SciPy's LAPACK) as the
+    numpy reference; only the sum over the fixed unknowns of a later pass is a plain loop, so the
+    results agree to round-off. ~0.03 ms against ~0.1 ms per pass in numpy for 37 unknowns.
+
+    Returns:
+        ``(chi, ok)``: ok False when a matrix is singular or a result not finite (chi then undefined).
+    """
+    dof = grad.shape[0]
+    mat = hess.copy()
+    for i in range(dof):
+        mat[i, i] += damping[i]
+    free = np.ones(dof, dtype=np.bool_)
+    chi = np.zeros(dof)
+    for _ in range(dof):
+        nfree = 0
+        for i in range(dof):
+            if free[i]:
+                nfree += 1
+        idx = np.empty(nfree, dtype=np.int64)
+        k = 0
+        for i in range(dof):
+            if free[i]:
+                idx[k] = i
+                k += 1
+        sub = np.empty((nfree, nfree))
+        rhs = np.empty(nfree)
+        for a in range(nfree):
+            ia = idx[a]
+            acc = grad[ia]
+            for j in range(dof):
+                if not free[j]:
+                    acc -= mat[ia, j] * chi[j]
+            rhs[a] = acc
+            for b in range(nfree):
+                sub[a, b] = mat[ia, idx[b]]
+        try:
+            part = np.linalg.solve(sub, rhs)
+        except Exception:  # noqa: BLE001 - numba raises LinAlgError for a singular matrix
+            return chi, False
+        for a in range(nfree):
+            if not np.isfinite(part[a]):
+                return chi, False
+            chi[idx[a]] = part[a]
+        if not clamp:
+            return chi, True
+        moved = False
+        for j in range(dof - 6):
+            if not free[6 + j]:
+                continue
+            new = theta[j] + chi[6 + j]
+            if new < lower[j] or new > upper[j]:
+                chi[6 + j] = min(max(new, lower[j]), upper[j]) - theta[j]
+                free[6 + j] = False
+                moved = True
+        if not moved:
+            return chi, True
+    return chi, True

@@ -490,6 +490,7 @@ def _damped_solve(
     grad: FloatArray,
     damping: FloatArray,
     limits: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+    kernels: str = 'numpy',
 ) -> FloatArray | None:
     """Solve ``(H + diag(damping)) chi = g``; None if singular or non-finite.
 
@@ -499,8 +500,18 @@ def _damped_solve(
             and the other unknowns are re-solved with it fixed, so the step the linear model
             predicts is the step the clamp lets through (otherwise the damping would creep towards
             an active limit in ever smaller steps).
+        kernels: ``SolverConfig.kernels``; compiled: the same passes in one call
+            (:func:`constrained_mocap_ros.kernels.numba_impl.damped_solve`, equal to round-off).
     """
     dof = grad.shape[0]
+    if compiled(kernels):
+        none = np.zeros(0)
+        theta, lower, upper = limits if limits is not None else (none, none, none)
+        chi, ok = numba_kernels().damped_solve(
+            np.ascontiguousarray(hess, np.float64), np.ascontiguousarray(grad, np.float64),
+            np.ascontiguousarray(damping, np.float64), np.ascontiguousarray(theta, np.float64),
+            np.ascontiguousarray(lower, np.float64), np.ascontiguousarray(upper, np.float64), limits is not None)
+        return chi if ok else None
     mat = hess + np.diag(damping)
     free = np.ones(dof, dtype=bool)
     chi = np.zeros(dof)
@@ -544,7 +555,8 @@ def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
     zero = np.zeros(dof)
     if cfg.damping_mode == 'fixed':
         limits = _limits(problem, pose)
-        chi = _damped_solve(hess, grad, np.full(dof, cfg.damping + DIAGONAL_FLOOR * max(diag.max(), 1.0)), limits)
+        chi = _damped_solve(hess, grad, np.full(dof, cfg.damping + DIAGONAL_FLOOR * max(diag.max(), 1.0)), limits,
+                            cfg.kernels)
         if chi is None:
             return pose, StepInfo(zero, 0.0, False, False, lam, cost_after=cost, attempts=1,
                                   status='linear solve failed', **common)
@@ -558,7 +570,7 @@ def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
     attempts = 0
     while True:
         attempts += 1
-        chi = _damped_solve(hess, grad, lam * scale, limits)
+        chi = _damped_solve(hess, grad, lam * scale, limits, cfg.kernels)
         if chi is None:
             lam *= cfg.damping_factor
         else:
