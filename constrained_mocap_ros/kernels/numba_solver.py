@@ -12,7 +12,7 @@ from numba import types as nt
 from .numba_types import _JIT, _F1, _F2, _F3, _I1
 
 __all__ = ['point_line_residuals', 'point_line_jacobian', 'segment_normal_equations', 'row_norms', 'line_row_checks',
-           'data_normal_equations', 'data_distances', 'damped_solve']
+           'data_normal_equations', 'data_distances', 'damped_solve', 'pair_residuals', 'pair_normal_equations']
 
 
 @numba.njit((_F3, _I1, _F2, _F2, _F2), **_JIT)
@@ -386,3 +386,70 @@ def damped_solve(hess, grad, damping, theta, lower, upper, clamp):  # pragma: no
         if not moved:
             return chi, True
     return chi, True
+
+
+@numba.njit(**_JIT)
+def _pair_point(seg2world, s, px, py, pz):  # pragma: no cover - compiled
+    """A constraint side's world point: segment ``s``'s motion of (px, py, pz), or the world point itself (s < 0)."""
+    if s < 0:
+        return px, py, pz
+    return _moved(seg2world, s, px, py, pz)
+
+
+@numba.njit((_F3, _I1, _F2, _I1, _F2), **_JIT)
+def pair_residuals(seg2world, seg_a, pts_a, seg_b, pts_b):  # pragma: no cover - compiled
+    """``P_a - P_b`` of every constraint pair (``rows.constraint_residuals``), shape (k, 3): side b on
+    segment ``seg_b`` or, where it is -1, the world point ``pts_b``."""
+    k = seg_a.shape[0]
+    out = np.empty((k, 3))
+    for i in range(k):
+        ax, ay, az = _pair_point(seg2world, seg_a[i], pts_a[i, 0], pts_a[i, 1], pts_a[i, 2])
+        bx, by, bz = _pair_point(seg2world, seg_b[i], pts_b[i, 0], pts_b[i, 1], pts_b[i, 2])
+        out[i, 0] = ax - bx
+        out[i, 1] = ay - by
+        out[i, 2] = az - bz
+    return out
+
+
+@numba.njit((_F3, _F3, _I1, _F2, _I1, _F2, _F1, _F2, _F1), **_JIT)
+def pair_normal_equations(seg2world, twist_map, seg_a, pts_a, seg_b, pts_b, weights, hess, grad):  # pragma: no cover - compiled
+    """The relative constraint rows (``rows.relative_constraint_rows``: ``(J_a - J_b) chi = P_b - P_a``,
+    both sides moving, weight ``w`` per pair) added to ``hess += w J^T J`` and ``grad += w J^T (P_b - P_a)``
+    in place; returns ``P_a - P_b`` (k, 3).
+
+    A side's point Jacobian is ``G(X) T_s`` with ``G(X) = [-[X]x, I]`` and the segment's twist map
+    ``T_s`` (``rows.segment_twist_map``); a world point (segment -1) does not move.
+    """
+    k = seg_a.shape[0]
+    dof = twist_map.shape[2]
+    c = np.empty((k, 3))
+    jac = np.zeros((3, dof))
+    for i in range(k):
+        sa, sb = seg_a[i], seg_b[i]
+        ax, ay, az = _pair_point(seg2world, sa, pts_a[i, 0], pts_a[i, 1], pts_a[i, 2])
+        bx, by, bz = _pair_point(seg2world, sb, pts_b[i, 0], pts_b[i, 1], pts_b[i, 2])
+        c[i, 0] = ax - bx
+        c[i, 1] = ay - by
+        c[i, 2] = az - bz
+        t = twist_map[sa]
+        u = twist_map[max(sb, 0)]
+        for d in range(dof):
+            # G(a) T: rows (z w1 - y w2 + v0, x w2 - z w0 + v1, y w0 - x w1 + v2) of the column's twist.
+            jac[0, d] = az * t[1, d] - ay * t[2, d] + t[3, d]
+            jac[1, d] = ax * t[2, d] - az * t[0, d] + t[4, d]
+            jac[2, d] = ay * t[0, d] - ax * t[1, d] + t[5, d]
+            if sb >= 0:
+                jac[0, d] -= bz * u[1, d] - by * u[2, d] + u[3, d]
+                jac[1, d] -= bx * u[2, d] - bz * u[0, d] + u[4, d]
+                jac[2, d] -= by * u[0, d] - bx * u[1, d] + u[5, d]
+        w = weights[i]
+        for r in range(3):
+            res = -c[i, r]
+            for p in range(dof):
+                jp = w * jac[r, p]
+                if jp == 0.0:
+                    continue
+                grad[p] += jp * res
+                for q in range(dof):
+                    hess[p, q] += jp * jac[r, q]
+    return c

@@ -197,6 +197,7 @@ class Problem:
             self.n_dropped += dropped
         self.cons = cons
         self._kernel_args: tuple[tuple, tuple] | None = None
+        self._pair_args: tuple | None = None
         n_lines = len(self.corr) if self.corr is not None else 0
         n_targets = len(self.targets) if self.targets is not None else 0
         self.n_data = n_lines + n_targets
@@ -269,7 +270,10 @@ class Problem:
         """Constraint energy ``sum w |P_a - P_b|^2`` plus the soft joint-limit cost at ``pose``."""
         cost = self.limit_cost(pose)
         if len(self.cons):
-            c = constraint_residuals(self.tree, pose, self.cons)
+            if compiled(self.config.kernels):
+                c = numba_kernels().pair_residuals(self.tree.segment_transforms(pose), *self._pair_kernel_args()[:4])
+            else:
+                c = constraint_residuals(self.tree, pose, self.cons)
             cost += float(np.dot(self.cons.weights, np.einsum('ij,ij->i', c, c)))
         return cost
 
@@ -339,6 +343,15 @@ class Problem:
         data kernels (compiled kernels and at least one point-line or point-target row)."""
         return compiled(self.config.kernels) and (self.corr is not None or self.targets is not None)
 
+    def _pair_kernel_args(self) -> tuple:
+        """The constraint pairs as the pair kernels take them: sides a and b, weights (made once)."""
+        if self._pair_args is None:
+            c = self.cons
+            self._pair_args = tuple(np.ascontiguousarray(a, dt) for a, dt in (
+                (c.segments_a, np.int64), (c.points_a, np.float64), (np.where(c.moving_b, c.segments_b, -1), np.int64),
+                (c.points_b, np.float64), (c.weights, np.float64)))
+        return self._pair_args
+
     def _data_kernel_args(self) -> tuple[tuple, tuple]:
         """The point-line and point-target arrays as the data kernels take them (made once)."""
         if self._kernel_args is None:
@@ -393,9 +406,10 @@ class Problem:
             if cfg.constraint_rows == 'paper':
                 blocks.append(constraint_rows(self.tree, pose, self.cons))
             else:
-                blk = relative_constraint_rows(self.tree, pose, self.cons)
-                blocks.append(blk)
-                cons_residual = blk.residual  # -(P_a - P_b): the same squares
+                # The relative rows straight into H and g (numba_impl.pair_normal_equations: the
+                # rows of relative_constraint_rows, summed in another order); c = P_a - P_b.
+                cons_residual = numba_kernels().pair_normal_equations(
+                    self.tree.segment_transforms(pose), tmap, *self._pair_kernel_args(), hess, grad)
         if cfg.joint_limits == 'soft':
             limits = joint_limit_rows(self.tree, pose, cfg.joint_limit_weight)
             if limits is not None:

@@ -39,10 +39,11 @@ def test_normal_equations_agree_with_numpy(models, name):
 @pytest.mark.parametrize('name', SHIPPED)
 def test_fused_data_normal_equations_are_the_row_blocks(models, name):
     # Problem.normal_system with compiled kernels sums the point-line and point-target rows in one
-    # kernel (data_normal_equations) and takes the constraint cost from the relative rows'
-    # residuals; the row blocks and normal_equations are the reference: the same operations in the
-    # same order (bit-equal on this machine; asserted to 1e-13 relative, as numpy's einsum order of
-    # the target transform is numpy's choice). Every loss, keypoint rows, soft joint limits, both
+    # kernel (data_normal_equations) and the relative constraint rows in another
+    # (pair_normal_equations, which also gives their residuals for the cost); the row blocks and
+    # normal_equations are the reference: the same operations, the constraint rows summed in
+    # another order (asserted to 1e-13 relative, as numpy's einsum order of the target transform
+    # is numpy's choice). Every loss, keypoint rows, soft joint limits, both
     # constraint row kinds, and a cost evaluation at the same pose.
     from constrained_mocap_ros.solver import PointTargets
     from constrained_mocap_ros.solver.problems import surface_samples
