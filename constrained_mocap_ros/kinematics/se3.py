@@ -156,8 +156,9 @@ def exp_se3(xi: npt.ArrayLike) -> FloatArray:
 
 def _exp_se3_one(x: FloatArray) -> FloatArray:
     """:func:`exp_se3` of one twist in scalar arithmetic (a pose increment; the batched form's
-    dozen array operations cost more than the arithmetic): the same formulas."""
-    wx, wy, wz, vx, vy, vz = (float(c) for c in x)
+    dozen array operations cost more than the arithmetic): the same formulas, ``k @ k`` of
+    ``k = hat(omega)`` written out entry by entry (~6 us a call against ~25 us with 3 x 3 arrays)."""
+    wx, wy, wz, vx, vy, vz = x.tolist()
     theta = math.sqrt(wx * wx + wy * wy + wz * wz)
     if theta < SMALL_ANGLE:
         t2 = theta * theta
@@ -165,12 +166,19 @@ def _exp_se3_one(x: FloatArray) -> FloatArray:
     else:
         s, t2 = math.sin(theta), theta * theta
         a, b, c = s / theta, (1.0 - math.cos(theta)) / t2, (theta - s) / (t2 * theta)
-    k = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
-    k2 = k @ k
-    out = np.eye(4)
-    out[:3, :3] += a * k + b * k2
-    out[:3, 3] = (np.eye(3) + b * k + c * k2) @ np.array([vx, vy, vz])
-    return out
+    # k2 = k @ k: the symmetric w w^T - |w|^2 I, each entry summed as the matrix product does.
+    q00, q11, q22 = -wz * wz - wy * wy, -wz * wz - wx * wx, -wy * wy - wx * wx
+    q01, q02, q12 = wy * wx, wz * wx, wz * wy
+    q10, q20, q21 = wx * wy, wx * wz, wy * wz
+    v0 = (1.0 + c * q00) * vx + (-b * wz + c * q01) * vy + (b * wy + c * q02) * vz
+    v1 = (b * wz + c * q10) * vx + (1.0 + c * q11) * vy + (-b * wx + c * q12) * vz
+    v2 = (-b * wy + c * q20) * vx + (b * wx + c * q21) * vy + (1.0 + c * q22) * vz
+    return np.array([
+        [1.0 + b * q00, -a * wz + b * q01, a * wy + b * q02, v0],
+        [a * wz + b * q10, 1.0 + b * q11, -a * wx + b * q12, v1],
+        [-a * wy + b * q20, a * wx + b * q21, 1.0 + b * q22, v2],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
 
 
 def log_se3(transform: npt.ArrayLike) -> FloatArray:

@@ -198,6 +198,7 @@ class Problem:
         self.cons = cons
         self._kernel_args: tuple[tuple, tuple] | None = None
         self._pair_args: tuple | None = None
+        self._data_weights: FloatArray | None = None
         n_lines = len(self.corr) if self.corr is not None else 0
         n_targets = len(self.targets) if self.targets is not None else 0
         self.n_data = n_lines + n_targets
@@ -232,13 +233,16 @@ class Problem:
         return parts, dist
 
     def data_weights(self) -> FloatArray:
-        """User weights of all data items, stacked like :meth:`data_distances`."""
-        w = []
-        if self.corr is not None:
-            w.append(self.corr.weights)
-        if self.targets is not None:
-            w.append(self.targets.weights)
-        return np.concatenate(w) if w else np.zeros(0)
+        """User weights of all data items, stacked like :meth:`data_distances` (made once: a step
+        evaluates the cost two or three times)."""
+        if self._data_weights is None:
+            w = []
+            if self.corr is not None:
+                w.append(self.corr.weights)
+            if self.targets is not None:
+                w.append(self.targets.weights)
+            self._data_weights = np.concatenate(w) if w else np.zeros(0)
+        return self._data_weights
 
     def data_cost(self, dist: FloatArray) -> float:
         """Normalised robust data cost of the stacked distances (m) of :meth:`data_distances`."""
