@@ -92,7 +92,7 @@ demo-real: venv
 bench: venv
 	mkdir -p out/bench
 	$(VENV)/bin/constrained-mocap bench solver --json out/bench/solver.json
-	$(VENV)/bin/constrained-mocap bench tracker --cameras 7 --resolution 640x480 --compare workers=0 --json out/bench/tracker.json
+	$(VENV)/bin/constrained-mocap bench tracker --cameras 7 --resolution 640x480 --compare workers=-1 --json out/bench/tracker.json
 
 # Removes build products only; .venv stays (delete it by hand to start over).
 clean:

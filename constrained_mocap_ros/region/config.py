@@ -195,7 +195,13 @@ class TrackerConfig:
         workers: worker processes for the per-camera work (silhouettes, forces, region energies,
             densities); the cameras are split between them and the tracker's own process.
             -1: one per usable core beyond the first (at most one per camera beyond the tracker's
-            own share; 1 on a 2-core machine); 0: all cameras in this process.
+            own share; 1 on a 2-core machine); 0 (default): all cameras in this process. On the
+            2-core machine of 2026-12-24 one worker was no faster offline (7 x VGA snowboarder at
+            30 Hz, interleaved: 1.00x) and slowed the live tracker, whose in-process source then
+            had no core of its own (cyclist 4 x VGA at 30 Hz: 23.0-23.9 sets/s, 13.1-17.8 mm with
+            one worker; 28.0-29.0 sets/s, 7.0-10.8 mm without). Earlier, on a loaded 2-core
+            machine, one worker gave 1.2x offline; with more cores it may pay: measure with
+            ``bench tracker --compare workers=-1``.
         blas_threads: OpenBLAS threads of the process set by the tracker (0: leave unchanged);
             1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).
         kernels: the per-camera hot path (contour sampling, force split, back-projection) as
@@ -267,7 +273,7 @@ class TrackerConfig:
     world_occluders: bool = True
     camera_subset: int = 0
     threads: int = 1
-    workers: int = -1
+    workers: int = 0
     blas_threads: int = 1
     kernels: str = 'auto'
 
