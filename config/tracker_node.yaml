@@ -61,7 +61,7 @@ tracker:
     dry_run: false
     # Keypoint set of ``/<camera>/keypoints`` (geometry_msgs/PolygonStamped, keypoints/message.py; e.g. blazepose33, halpe26); '' = no keypoint input (the node does not subscribe them and tracks as without keypoints). With it, each frame set waits up to keypoint_timeout for its cameras' keypoints, which give keypoint rows (weight keypoint_weight) and re-initialisation.
     keypoint_set: ''
-    # Longest wait of a frame set for its keypoint messages (s); sets whose keypoints do not come in time are tracked without them and counted.
+    # Longest wait of a frame set for its keypoint messages (s); sets whose keypoints do not come in time are tracked without them and counted. Also the longest the node's ``ready`` (which starts a flow-controlled replay) waits for every camera's keypoint topic to have a publisher (pipeline.keypoint_input.KeypointPublishersWait).
     keypoint_timeout: 0.3
     # Keypoint map YAML (``keypoints:`` list); '' = the model's own section.
     keypoint_map: ''

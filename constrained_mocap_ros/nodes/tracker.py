@@ -96,7 +96,7 @@ from constrained_mocap_ros.nodes.common import (NodeError, closing_logger, decla
 from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.camera_input import build_core, camera_info_problem, close_core, decode_camera_image, run_core
 from constrained_mocap_ros.pipeline.inputs import DescriptionInputs
-from constrained_mocap_ros.pipeline.keypoint_input import keypoint_values
+from constrained_mocap_ros.pipeline.keypoint_input import KeypointPublishersWait, keypoint_values
 from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, KeepUp, apply_effort
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import SkippedImages, description_messages, frame_messages, serialized
@@ -208,7 +208,7 @@ class TrackerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, ROS_DIAGNOSTICS_TOPIC, 10)
         self.pub_frame_diag = self.create_publisher(String, DIAGNOSTICS_TOPIC, 100)
         self.pub_ack = self.create_publisher(Header, cfg.ack_topic, ACK_QOS) if cfg.ack_topic else None
-        self._ready_sent = False
+        self._ready_sent, self._keypoint_publishers = False, KeypointPublishersWait(cfg.keypoint_timeout)
         outputs = {
             JOINT_STATES_TOPIC: self.pub_joints, ROOT_POSE_TOPIC: self.pub_root, cfg.tf_topic: self.pub_tf,
             MARKERS_TOPIC: self.pub_markers, CONSTRAINT_RESIDUALS_TOPIC: self.pub_residuals,
@@ -297,9 +297,8 @@ class TrackerNode(Node):
                 from geometry_msgs.msg import PolygonStamped
 
                 from constrained_mocap_ros.bag.topics import keypoints_topic
-
-                self.create_subscription(PolygonStamped, keypoints_topic(name), self._keypoint_callback(name),
-                                         self._image_qos, raw=True)
+                self._keypoint_publishers.add(keypoints_topic(name), self.create_subscription(
+                    PolygonStamped, keypoints_topic(name), self._keypoint_callback(name), self._image_qos, raw=True))
 
     def _start_source(self) -> None:
         """The in-process source (parameter ``sources``): a thread reading the cameras into the worker."""
@@ -595,11 +594,11 @@ class TrackerNode(Node):
                 self._start_source()
             else:
                 self._subscribe_cameras()
-        if self._ready_sent or self.pub_ack is None:
-            return
-        self._ready_sent = True
+        if self._ready_sent or self.pub_ack is None or self._keypoint_publishers.pending():
+            return  # (a replay starts at ready: keypoints published before their topic matched would be lost)
+        self._ready_sent, missing = True, self._keypoint_publishers.without_publisher()
         self.pub_ack.publish(Header(frame_id='ready'))
-        self.get_logger().info('ready')
+        self.get_logger().info('ready' + (f' (no keypoint publisher on {missing} yet)' if missing else ''))
 
     def _ack(self, stamp_ns: int, what: str) -> None:
         if self.pub_ack is not None:

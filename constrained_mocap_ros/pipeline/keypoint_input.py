@@ -22,7 +22,8 @@ when they and the silhouettes keep disagreeing), and counts what it got:
 from __future__ import annotations
 
 import collections
-from typing import Any, Mapping, Sequence
+import time
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -35,7 +36,7 @@ from constrained_mocap_ros.keypoints.sets import KeypointSet, keypoint_set
 
 from .errors import PipelineError
 
-__all__ = ['FrameSetKeypoints', 'TopicKeypoints', 'keypoint_values']
+__all__ = ['FrameSetKeypoints', 'KeypointPublishersWait', 'TopicKeypoints', 'keypoint_values']
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -138,6 +139,46 @@ class TopicKeypoints:
         """:meth:`decode` then :meth:`rows`: ``(rows or None, problems)``."""
         people, problems = self.decode(companions, missing)
         return self.rows(people, stamp_ns, pose), problems
+
+
+class KeypointPublishersWait:
+    """Whether the tracker's ``ready`` still waits for its keypoint topics to have publishers.
+
+    A flow-controlled replay starts when the tracker says ``ready``. Its keypoint subscriptions
+    are made with its image subscriptions, but they match the detector's publishers later, and
+    keypoints published before that are lost to the tracker (volatile topics): a CI run of
+    ``run --keypoints simulated`` had 16 of the detector's 24 messages, none for the first two
+    frame sets. So ``ready`` waits until every keypoint subscription has a matched publisher, at
+    most ``timeout_s`` from the first subscription (then it is sent anyway and the ones without
+    are named).
+
+    Args:
+        timeout_s: the longest wait (s; the node's ``keypoint_timeout``).
+        clock: monotonic seconds (tests pass their own).
+    """
+
+    def __init__(self, timeout_s: float, clock: Callable[[], float] = time.monotonic) -> None:
+        self.timeout_s = float(timeout_s)
+        self._clock = clock
+        self._subs: list[tuple[str, Any]] = []
+        self._since: float | None = None
+
+    def add(self, topic: str, subscription: Any) -> Any:
+        """Watch ``subscription`` (of ``topic``); returns it."""
+        if self._since is None:
+            self._since = self._clock()
+        self._subs.append((topic, subscription))
+        return subscription
+
+    def without_publisher(self) -> list[str]:
+        """The watched topics with no matched publisher yet."""
+        return [topic for topic, sub in self._subs if sub.get_publisher_count() < 1]
+
+    def pending(self) -> bool:
+        """True while some watched topic has no publisher and the wait has not timed out."""
+        if self._since is None or not self.without_publisher():
+            return False
+        return self._clock() - self._since < self.timeout_s
 
 
 def keypoint_values(set_name: str, keypoints: TopicKeypoints | None, grouper: Any, last_problem: str, *,

@@ -104,7 +104,9 @@ class TrackerNodeConfig:
             frame set waits up to keypoint_timeout for its cameras' keypoints, which give
             keypoint rows (weight keypoint_weight) and re-initialisation.
         keypoint_timeout: Longest wait of a frame set for its keypoint messages (s); sets
-            whose keypoints do not come in time are tracked without them and counted.
+            whose keypoints do not come in time are tracked without them and counted. Also the
+            longest the node's ``ready`` (which starts a flow-controlled replay) waits for every
+            camera's keypoint topic to have a publisher (pipeline.keypoint_input.KeypointPublishersWait).
         keypoint_map: Keypoint map YAML (``keypoints:`` list); '' = the model's own section.
         keypoint_reinit_frames: Lost frame sets in a row whose keypoints disagree with the
             estimate before the whole body is re-initialised from the keypoints (a full

@@ -126,3 +126,37 @@ def test_run_gives_detector_and_tracker_the_keypoint_parameters(tmp_path):
     args.keypoints = 'simulated'
     with pytest.raises(RunError, match='--keypoints simulated .* needs --bag'):
         keypoint_detector_parameters(args, [])
+
+
+def test_ready_waits_for_every_keypoint_topic_to_have_a_publisher():
+    # The tracker's ready (which starts a flow-controlled replay) waits until each camera's
+    # keypoint subscription has matched a publisher, at most keypoint_timeout; then it is sent
+    # anyway, naming the topics without one.
+    from constrained_mocap_ros.pipeline.keypoint_input import KeypointPublishersWait
+
+    class Sub:
+        publishers = 0
+
+        def get_publisher_count(self) -> int:
+            return self.publishers
+
+    now = [100.0]
+    wait = KeypointPublishersWait(2.0, clock=lambda: now[0])
+    assert not wait.pending()  # no keypoint input: nothing to wait for
+    a, b = Sub(), Sub()
+    assert wait.add('/cam0/keypoints', a) is a
+    wait.add('/cam1/keypoints', b)
+    assert wait.pending() and wait.without_publisher() == ['/cam0/keypoints', '/cam1/keypoints']
+    a.publishers = 1
+    now[0] += 1.0
+    assert wait.pending() and wait.without_publisher() == ['/cam1/keypoints']
+    b.publishers = 1
+    assert not wait.pending() and wait.without_publisher() == []
+    # A topic nobody publishes holds ready for timeout_s only.
+    c = Sub()
+    late = KeypointPublishersWait(2.0, clock=lambda: now[0])
+    late.add('/cam2/keypoints', c)
+    now[0] += 1.9
+    assert late.pending()
+    now[0] += 0.2
+    assert not late.pending() and late.without_publisher() == ['/cam2/keypoints']
