@@ -325,7 +325,7 @@ def line_row_checks(points, lines_n, lines_m, weights, min_norm):  # pragma: no 
 
 @numba.njit((_F2, _F1, _F1, _F1, _F1, _F1, nt.boolean), **_JIT)
 def damped_solve(hess, grad, damping, theta, lower, upper, clamp):  # pragma: no cover - compiled
-    """``optimizer._damped_solve`` in one call: solve ``(H + diag(damping)) chi = g``; with ``clamp``, a
+    """``solver.damped.damped_solve`` in one call: solve ``(H + diag(damping)) chi = g``; with ``clamp``, a
     joint whose increment would leave ``[lower, upper]`` gets the increment that lands on the limit
     and the other unknowns are solved again with it fixed (at most one pass per unknown).
 

@@ -33,6 +33,7 @@ from constrained_mocap_ros.kinematics import KinematicTree, Pose
 
 from .config import SolverConfig
 from .data import Correspondences, PointTargets, clean_correspondences, clean_targets
+from .damped import bounded, damped_solve
 from .errors import SolverError
 from .robust import LOSS_CODES, robust_cost, robust_weights
 from .rows import (
@@ -497,66 +498,6 @@ def _row_norms(rows: FloatArray, kernels: str) -> FloatArray:
     return np.linalg.norm(rows, axis=1)
 
 
-def _bounded(chi: FloatArray, radius: float) -> FloatArray:
-    """Scale ``chi`` onto the trust radius if it is longer (an ill-posed frame cannot blow up)."""
-    norm = float(np.linalg.norm(chi))
-    return chi * (radius / norm) if norm > radius else chi
-
-
-def _damped_solve(
-    hess: FloatArray,
-    grad: FloatArray,
-    damping: FloatArray,
-    limits: tuple[FloatArray, FloatArray, FloatArray] | None = None,
-    kernels: str = 'numpy',
-) -> FloatArray | None:
-    """Solve ``(H + diag(damping)) chi = g``; None if singular or non-finite.
-
-    Args:
-        limits: ``(theta, lower, upper)`` in 'clamp' mode. A joint whose increment would leave its
-            range gets the increment that lands exactly on the limit (zero if it is already there),
-            and the other unknowns are re-solved with it fixed, so the step the linear model
-            predicts is the step the clamp lets through (otherwise the damping would creep towards
-            an active limit in ever smaller steps).
-        kernels: ``SolverConfig.kernels``; compiled: the same passes in one call
-            (:func:`constrained_mocap_ros.kernels.numba_impl.damped_solve`, equal to round-off).
-    """
-    dof = grad.shape[0]
-    if compiled(kernels):
-        none = np.zeros(0)
-        theta, lower, upper = limits if limits is not None else (none, none, none)
-        chi, ok = numba_kernels().damped_solve(
-            np.ascontiguousarray(hess, np.float64), np.ascontiguousarray(grad, np.float64),
-            np.ascontiguousarray(damping, np.float64), np.ascontiguousarray(theta, np.float64),
-            np.ascontiguousarray(lower, np.float64), np.ascontiguousarray(upper, np.float64), limits is not None)
-        return chi if ok else None
-    mat = hess + np.diag(damping)
-    free = np.ones(dof, dtype=bool)
-    chi = np.zeros(dof)
-    for _ in range(dof):
-        try:
-            if free.all():  # the first pass: nothing clamped yet
-                chi = np.linalg.solve(mat, grad)
-            else:
-                rhs = grad[free] - mat[np.ix_(free, ~free)] @ chi[~free]
-                chi[free] = np.linalg.solve(mat[np.ix_(free, free)], rhs)
-        except np.linalg.LinAlgError:
-            return None
-        if not np.all(np.isfinite(chi)):
-            return None
-        if limits is None:
-            return chi
-        theta, lower, upper = limits
-        new = theta + chi[6:]
-        out = free[6:] & ((new < lower) | (new > upper))
-        if not out.any():
-            return chi
-        idx = 6 + np.flatnonzero(out)
-        chi[idx] = np.clip(new[out], lower[out], upper[out]) - theta[out]
-        free[idx] = False
-    return chi
-
-
 def _limits(problem: Problem, pose: Pose) -> tuple[FloatArray, FloatArray, FloatArray] | None:
     if problem.config.joint_limits != 'clamp' or problem.tree.n_joints == 0:
         return None
@@ -573,12 +514,12 @@ def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
     zero = np.zeros(dof)
     if cfg.damping_mode == 'fixed':
         limits = _limits(problem, pose)
-        chi = _damped_solve(hess, grad, np.full(dof, cfg.damping + DIAGONAL_FLOOR * max(diag.max(), 1.0)), limits,
+        chi = damped_solve(hess, grad, np.full(dof, cfg.damping + DIAGONAL_FLOOR * max(diag.max(), 1.0)), limits,
                             cfg.kernels)
         if chi is None:
             return pose, StepInfo(zero, 0.0, False, False, lam, cost_after=cost, attempts=1,
                                   status='linear solve failed', **common)
-        chi = _bounded(chi, cfg.max_step)
+        chi = bounded(chi, cfg.max_step)
         norm = float(np.linalg.norm(chi))
         return problem.apply(pose, chi), StepInfo(
             chi, norm, True, norm < cfg.pose_change_tolerance, lam, cost_after=float('nan'), attempts=1,
@@ -588,11 +529,11 @@ def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
     attempts = 0
     while True:
         attempts += 1
-        chi = _damped_solve(hess, grad, lam * scale, limits, cfg.kernels)
+        chi = damped_solve(hess, grad, lam * scale, limits, cfg.kernels)
         if chi is None:
             lam *= cfg.damping_factor
         else:
-            chi = _bounded(chi, cfg.max_step)
+            chi = bounded(chi, cfg.max_step)
             norm = float(np.linalg.norm(chi))
             new_pose = problem.apply(pose, chi)
             if norm < cfg.pose_change_tolerance:

@@ -187,17 +187,27 @@ def test_a_gap_between_frames_adds_a_pyramid_level(model, cameras):
     assert levels == [1, 1, 1, 1]
 
 
-def test_tracking_one_level_coarser_halves_the_samples_and_stays_on_the_model(model):
+def _qvga_take(model, seed: int, n: int):
+    """Four 320x240 cameras and ``n`` frames of the :func:`_truth` motion rendered for them."""
     from .conftest import make_cameras
 
     cameras = make_cameras(320, 240)
-    rng = np.random.default_rng(5)
-    frames = [{c.name: render(model, c, _truth(i), rng) for c in cameras} for i in range(8)]
+    rng = np.random.default_rng(seed)
+    return cameras, [{c.name: render(model, c, _truth(i), rng) for c in cameras} for i in range(n)]
+
+
+def _track_at_100_hz(model, cameras, cfg, frames):
+    """Every frame set's result, one set per 10 ms, from the true first pose."""
+    with Tracker(model, cameras, cfg, _truth(0)) as tracker:
+        return [tracker.process(f, i * 10_000_000) for i, f in enumerate(frames)]
+
+
+def test_tracking_one_level_coarser_halves_the_samples_and_stays_on_the_model(model):
+    cameras, frames = _qvga_take(model, 5, 8)
     samples, errors = {}, {}
     for finest in (0, 1):
-        cfg = TrackerConfig(use_constraints=False, finest_level=finest, workers=0)
-        with Tracker(model, cameras, cfg, _truth(0)) as tracker:
-            results = [tracker.process(f, i * 10_000_000) for i, f in enumerate(frames)]
+        results = _track_at_100_hz(model, cameras, TrackerConfig(use_constraints=False, finest_level=finest, workers=0),
+                                   frames)
         assert not any(r.lost for r in results)
         samples[finest] = np.mean([r.n_correspondences for r in results])
         errors[finest] = max(_err_mm(model, r.pose, _truth(i)) for i, r in enumerate(results))
@@ -244,16 +254,11 @@ def test_a_coarse_level_stops_at_its_own_looser_tolerance(model):
     # Two levels a frame. The coarse level stops at epsilon * epsilon_level_factor: with a factor
     # so large that any step passes, it ends at min_iterations, and the fine level still brings
     # the pose to the accuracy of a full coarse budget. With factor 1 both levels share epsilon.
-    from .conftest import make_cameras
-
-    cameras = make_cameras(320, 240)
-    rng = np.random.default_rng(8)
-    frames = [{c.name: render(model, c, _truth(i), rng) for c in cameras} for i in range(6)]
+    cameras, frames = _qvga_take(model, 8, 6)
     iterations, errors = {}, {}
     for factor in (1.0, 1e6):
         cfg = TrackerConfig(use_constraints=False, pyramid_levels=2, epsilon_level_factor=factor, workers=0)
-        with Tracker(model, cameras, cfg, _truth(0)) as tracker:
-            results = [tracker.process(f, i * 10_000_000) for i, f in enumerate(frames)]
+        results = _track_at_100_hz(model, cameras, cfg, frames)
         assert not any(r.lost for r in results)
         iterations[factor] = [r.iterations for r in results]
         errors[factor] = max(_err_mm(model, r.pose, _truth(i)) for i, r in enumerate(results))

@@ -106,7 +106,7 @@ def test_solves_agree_between_kernels(models):
 def test_the_damped_solve_with_joint_limits_agrees_with_numpy():
     # The clamped Levenberg-Marquardt solve: unknowns whose step leaves the joint range are put on
     # the limit and the rest solved again; the compiled one takes the same passes.
-    from constrained_mocap_ros.solver.optimizer import _damped_solve
+    from constrained_mocap_ros.solver.damped import damped_solve
 
     rng = np.random.default_rng(7)
     dof = 37
@@ -120,20 +120,20 @@ def test_the_damped_solve_with_joint_limits_agrees_with_numpy():
         half = rng.uniform(0.0, 0.2, dof - 6) if trial % 2 else np.full(dof - 6, 10.0)
         limits = (theta, theta - half, theta + half)
         for lim in (limits, None):
-            ref = _damped_solve(hess, grad, damping, lim)
-            got = _damped_solve(hess, grad, damping, lim, 'numba')
+            ref = damped_solve(hess, grad, damping, lim)
+            got = damped_solve(hess, grad, damping, lim, 'numba')
             assert ref is not None and got is not None
             np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
-        free = _damped_solve(hess, grad, damping, None)
+        free = damped_solve(hess, grad, damping, None)
         if np.any(np.abs(free[6:]) > half):
             clamped_any = True
-            new = theta + _damped_solve(hess, grad, damping, limits, 'numba')[6:]
+            new = theta + damped_solve(hess, grad, damping, limits, 'numba')[6:]
             assert np.all(new >= limits[1] - 1e-12) and np.all(new <= limits[2] + 1e-12)
     assert clamped_any  # some trials put joints on their limits
     # A singular system is refused by both.
     hess = np.zeros((dof, dof))
-    assert _damped_solve(hess, np.ones(dof), np.zeros(dof), None) is None
-    assert _damped_solve(hess, np.ones(dof), np.zeros(dof), None, 'numba') is None
+    assert damped_solve(hess, np.ones(dof), np.zeros(dof), None) is None
+    assert damped_solve(hess, np.ones(dof), np.zeros(dof), None, 'numba') is None
 
 
 def test_unknown_kernels_name_is_an_error():
