@@ -196,8 +196,9 @@ class TrackerConfig:
             densities); the cameras are split between them and the tracker's own process.
             -1: one per usable core beyond the first (at most one per camera beyond the tracker's
             own share; 1 on a 2-core machine); 0 (default): all cameras in this process. On the
-            2-core machine of 2026-12-24 one worker was no faster offline (7 x VGA snowboarder at
-            30 Hz, interleaved: 1.00x) and slowed the live tracker, whose in-process source then
+            2-core machine of 2026-12-24 one worker (holding the smaller share) gave 1.10-1.14x
+            offline (7 x VGA at 100 Hz, the 30 Hz snowboarder and cyclist, interleaved) and slowed
+            the live tracker, whose in-process source then
             had no core of its own (cyclist 4 x VGA at 30 Hz: 23.0-23.9 sets/s, 13.1-17.8 mm with
             one worker; 28.0-29.0 sets/s, 7.0-10.8 mm without). Earlier, on a loaded 2-core
             machine, one worker gave 1.2x offline; with more cores it may pay: measure with

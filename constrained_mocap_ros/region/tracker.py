@@ -258,8 +258,12 @@ class Tracker:
     def _start_groups(self) -> None:
         """Split the cameras between the worker processes and this process.
 
-        Round robin, workers first, so this process (which also solves) gets the smaller share; the
-        workers start while this process builds its group. If a worker cannot start, every camera
+        Round robin, this process first, so it gets the larger share: every call waits for all
+        groups before the solve, and a worker's share costs more than its computing (the call and
+        its answer pickled through a socket), while the solve runs between calls, not during them.
+        (Workers first, as before: 0.97x with one worker, 7 x VGA at 100 Hz; this way 1.11x,
+        ``bench tracker --cameras 7 --frames 30 --compare workers=-1``.) The workers start while
+        this process builds its group. If a worker cannot start, every camera
         runs here and the reason is reported with the next frame (``reasons``) and in :attr:`notes`.
         """
         n = self.config.workers
@@ -274,10 +278,10 @@ class Tracker:
         nseg = len(self.model.segments)
         workers: list[CameraWorker] = []
         try:
-            for share in shares[:n]:
+            for share in shares[1:]:
                 workers.append(CameraWorker(share, self.table, nseg, self._group_settings, self.config.blas_threads,
                                             wait=False))
-            local = LocalGroup(CameraGroup(shares[n], self.table, nseg, self._group_settings))
+            local = LocalGroup(CameraGroup(shares[0], self.table, nseg, self._group_settings))
             for w in workers:
                 w.wait_started()
         except BaseException as err:
