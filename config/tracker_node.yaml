@@ -71,6 +71,8 @@ tracker:
     sources: []
     # Frame rate of image-folder sources (Hz); videos have their own.
     source_rate: 30.0
+    # The in-process source's frames and the rig's cameras are tracked at this factor on the calibrated size, as ``ingest --scale`` makes a bag (the frames resized with ``cv2.INTER_AREA`` on the source's thread, the intrinsics with them: ``Camera.scaled``): e.g. 0.125 tracks 1080x1920 phone videos at 135x240. The frames must still have the calibrated size. 1 = as calibrated. Not with ``keypoint_set`` (keypoint messages are pixels of the detector's images, not of the scaled ones).
+    source_scale: 1.0
     # Start the source files again at their end; else stop reading there.
     source_loop: false
     # On SIGINT/SIGTERM, how long the tracker waits for the frame set in progress to be tracked and published before it exits (s; a second signal exits at once). Sets still waiting are dropped and acknowledged as such.

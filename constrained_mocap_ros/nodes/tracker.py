@@ -101,17 +101,9 @@ from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, Keep
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import SkippedImages, description_messages, frame_messages, serialized
 from constrained_mocap_ros.pipeline.set_worker import SetWorker, Throttle
-from constrained_mocap_ros.bag.topics import (
-    CONSTRAINT_RESIDUALS_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    JOINT_STATES_TOPIC,
-    MARKERS_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    ROOT_POSE_TOPIC,
-    ROS_DIAGNOSTICS_TOPIC,
-    TF_STATIC_TOPIC,
-    TF_TOPIC,
-)
+from constrained_mocap_ros.bag.topics import (CONSTRAINT_RESIDUALS_TOPIC, DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC,
+                                              MARKERS_TOPIC, ROBOT_DESCRIPTION_TOPIC, ROOT_POSE_TOPIC,
+                                              ROS_DIAGNOSTICS_TOPIC, TF_STATIC_TOPIC, TF_TOPIC)
 from constrained_mocap_ros.sync import FrameGrouper, FrameSet
 
 __all__ = ['TrackerNode', 'TrackerNodeConfig', 'build_core', 'main', 'run_core']
@@ -153,6 +145,7 @@ class TrackerNode(Node):
         # later from /mocap/model and /mocap/rig. Until then frame sets are dropped (and counted).
         self.model: Any = None
         self.cameras: list[Any] = []
+        self._calibrated: list[Any] = []  # the rig cameras as calibrated (self.cameras: as tracked)
         self.initial_pose: Any = None
         self.core: Any = None
         self._camera_by_name: dict[str, Any] = {}
@@ -308,7 +301,7 @@ class TrackerNode(Node):
         self.cam_stats = {name: diag.CameraStats() for name in self.camera_names}
         try:
             source = InProcessSource(self.camera_names, cfg.sources, fps=cfg.source_rate, loop=cfg.source_loop,
-                                     sizes=[(c.width, c.height) for c in self.cameras])
+                                     sizes=[c.size for c in self._calibrated], resize=[c.size for c in self.cameras])
         except MocapError as err:
             # Reported on /diagnostics (ERROR) and logged once; the node stays up without images.
             self.descriptions.build_error = f'in-process source (parameter sources): {err}'
@@ -347,7 +340,9 @@ class TrackerNode(Node):
         self._source.start()
         self.get_logger().info(
             f'in-process source: {dict(zip(self.camera_names, cfg.sources))} at {source.fps:.1f} Hz '
-            f'({"paced, newest set tracked" if live else "every set tracked"}); no image subscriptions')
+            f'({"paced, newest set tracked" if live else "every set tracked"}), tracked at '
+            f'{", ".join(f"{c.width}x{c.height}" for c in self.cameras)} (source_scale {cfg.source_scale:g}); '
+            'no image subscriptions')
 
     def _resolve(self, model: Any, rig: Any) -> Any:
         """The run's TrackingInputs from ``model``/``rig`` (names, files, loaded objects or None)."""
@@ -366,7 +361,9 @@ class TrackerNode(Node):
         from constrained_mocap_ros.pipeline.markers import marker_geometry
 
         cfg = self.node_cfg
-        cameras = list(inputs.cameras)
+        self._calibrated = list(inputs.cameras)  # the in-process source's frames must have their sizes
+        scale = cfg.source_scale if cfg.sources else 1.0
+        cameras = [c.scaled(scale) for c in inputs.cameras] if scale != 1.0 else list(inputs.cameras)
         try:
             core = build_core(inputs.model, cameras, self.core_values, inputs.initial_pose)
         except MocapError as err:

@@ -118,6 +118,12 @@ class TrackerNodeConfig:
             sets already overdue when the source is behind are skipped unread (counted
             ``source_sets_skipped``); in ``replay`` every set is tracked.
         source_rate: Frame rate of image-folder sources (Hz); videos have their own.
+        source_scale: The in-process source's frames and the rig's cameras are tracked at this
+            factor on the calibrated size, as ``ingest --scale`` makes a bag (the frames resized
+            with ``cv2.INTER_AREA`` on the source's thread, the intrinsics with them:
+            ``Camera.scaled``): e.g. 0.125 tracks 1080x1920 phone videos at 135x240. The frames
+            must still have the calibrated size. 1 = as calibrated. Not with ``keypoint_set``
+            (keypoint messages are pixels of the detector's images, not of the scaled ones).
         source_loop: Start the source files again at their end; else stop reading there.
         stop_timeout: On SIGINT/SIGTERM, how long the tracker waits for the frame set in progress
             to be tracked and published before it exits (s; a second signal exits at once).
@@ -157,6 +163,7 @@ class TrackerNodeConfig:
     keypoint_reinit_frames: int = dataclasses.field(default=2, metadata=_range(0, 100000))
     sources: tuple[str, ...] = ()
     source_rate: float = dataclasses.field(default=30.0, metadata=_range(0.1, 10000.0))
+    source_scale: float = dataclasses.field(default=1.0, metadata=_range(0.01, 1.0))
     source_loop: bool = False
     stop_timeout: float = dataclasses.field(default=10.0, metadata=_range(0.0, 3600.0))
 
@@ -168,6 +175,14 @@ class TrackerNodeConfig:
             if self.keypoint_set not in KEYPOINT_SETS:
                 msg = f'tracker: keypoint_set {self.keypoint_set!r} is not a keypoint set (known: {", ".join(KEYPOINT_SETS)})'
                 raise PipelineError(msg)
+            if self.source_scale != 1.0:
+                msg = (f'tracker: source_scale {self.source_scale} with keypoint_set {self.keypoint_set!r}: keypoint '
+                       'messages are pixels of the detector\'s images, not of the scaled ones; use source_scale 1')
+                raise PipelineError(msg)
+        if self.source_scale != 1.0 and not self.sources:
+            msg = (f'tracker: source_scale {self.source_scale} needs the in-process source (parameter sources; '
+                   '`run --in-process`): images from topics are tracked at the size they come in')
+            raise PipelineError(msg)
         object.__setattr__(self, 'cameras', tuple(self.cameras))
         object.__setattr__(self, 'sources', tuple(self.sources))
         object.__setattr__(self, 'wait_for_outputs', tuple(self.wait_for_outputs))

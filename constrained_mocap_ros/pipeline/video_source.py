@@ -57,7 +57,11 @@ class InProcessSource:
     Args:
         names: camera names (the tracker's cameras, in order).
         specs: one source per camera: a V4L2 index or device, a video file, an image folder or glob.
-        sizes: per camera ``(width, height)`` the tracker expects (None: not checked).
+        sizes: per camera ``(width, height)`` of the calibrated camera, which the frames must have
+            (None: not checked).
+        resize: per camera ``(width, height)`` the tracker tracks at (None: the frame's own size);
+            each frame is resized to it (``cv2.INTER_AREA``, as ``ingest --scale`` resizes) after
+            the size check, on the source's thread.
         fps: frame rate of image folders (Hz); videos have their own.
         loop: start again at the end of the files.
 
@@ -66,12 +70,13 @@ class InProcessSource:
     """
 
     def __init__(self, names: Sequence[str], specs: Sequence[str], *, sizes: Sequence[tuple[int, int] | None] | None = None,
-                 fps: float = 30.0, loop: bool = False) -> None:
+                 resize: Sequence[tuple[int, int] | None] | None = None, fps: float = 30.0, loop: bool = False) -> None:
         if len(names) != len(specs):
             msg = f'{len(names)} cameras {list(names)} but {len(specs)} sources {list(specs)}'
             raise VideoError(msg)
         self.names = list(names)
         self.sizes = list(sizes) if sizes is not None else [None] * len(self.names)
+        self.resize = list(resize) if resize is not None else [None] * len(self.names)
         self.loop = loop
         self.sources: list[FrameSource] = []
         try:
@@ -95,13 +100,18 @@ class InProcessSource:
             src.close()
 
     def _rgb(self, i: int, frame: np.ndarray) -> np.ndarray:
-        rgb = cv2.cvtColor(frame, cv2.COLOR_GRAY2RGB if frame.ndim == 2 else cv2.COLOR_BGR2RGB)
+        """Camera ``i``'s frame checked against its calibrated size, resized to :attr:`resize`, as RGB
+        (resized first: the colour conversion then has fewer pixels; per channel, so the same)."""
+        width, height = frame.shape[1], frame.shape[0]
         size = self.sizes[i]
-        if size is not None and (rgb.shape[1], rgb.shape[0]) != tuple(size):
-            msg = (f'camera {self.names[i]}: source {self.sources[i].spec!r} gives {rgb.shape[1]}x{rgb.shape[0]} '
+        if size is not None and (width, height) != tuple(size):
+            msg = (f'camera {self.names[i]}: source {self.sources[i].spec!r} gives {width}x{height} '
                    f'frames, the rig camera is {size[0]}x{size[1]}')
             raise VideoError(msg)
-        return rgb
+        target = self.resize[i]
+        if target is not None and (width, height) != tuple(target):
+            frame = cv2.resize(frame, tuple(target), interpolation=cv2.INTER_AREA)
+        return cv2.cvtColor(frame, cv2.COLOR_GRAY2RGB if frame.ndim == 2 else cv2.COLOR_BGR2RGB)
 
     def _advance(self, take: Callable[[FrameSource], Any]) -> list[Any] | None:
         """Every source one frame on through ``take`` (read or skip); None when the files ended.

@@ -465,13 +465,17 @@ def tracker_parameters(args: argparse.Namespace) -> list[str]:
             params.append('compressed:=true')
     if args.use_sim_time:
         params.append('use_sim_time:=true')
-    if getattr(args, 'keypoints', None):
-        params.append(f'keypoint_set:={_keypoint_set(args)}')
+    kset = _keypoint_set(args) if getattr(args, 'keypoints', None) else ''
+    if kset:
+        params.append(f'keypoint_set:={kset}')
         if args.bag:
             params.append(f'keypoint_timeout:={REPLAY_KEYPOINT_TIMEOUT_S}')
         if not any(item.partition('=')[0].partition(':')[0].strip() == 'keypoint_weight' for item in args.set):
             params.append(f'keypoint_weight:={RUN_KEYPOINT_WEIGHT}')
-    return params + tracker_overrides(args.set)
+    # What the command line gives the node besides --set, for the checks that span parameters.
+    given = {'sources': tuple(i.partition('=')[2] for i in args.source) if getattr(args, 'in_process', False) else (),
+             'keypoint_set': kset}
+    return params + tracker_overrides(args.set, given)
 
 
 def _run_cameras(args: argparse.Namespace) -> list[str]:
@@ -524,12 +528,14 @@ def keypoint_detector_parameters(args: argparse.Namespace, params_files: list[st
     return params
 
 
-def tracker_overrides(items: list[str]) -> list[str]:
+def tracker_overrides(items: list[str], given: dict[str, Any] | None = None) -> list[str]:
     """The ``-p name:=value`` items of ``--set KEY=VALUE`` items, in each parameter's ROS type.
 
     Keys are the tracker core's (TrackerConfig, as on ``track --set``) and the tracker node's
     (TrackerNodeConfig) parameters; the values are checked by those dataclasses here, so a bad
-    one fails before any node starts.
+    one fails before any node starts. ``given``: node parameters the command line sets otherwise
+    (e.g. ``sources`` of ``--in-process``), under the ``--set`` ones for the checks that span
+    parameters (``source_scale`` needs ``sources``).
 
     Raises:
         PipelineError: an unknown key or a value of the wrong type.
@@ -551,7 +557,7 @@ def tracker_overrides(items: list[str]) -> list[str]:
     node_keys = {f.name for f in dataclasses.fields(TrackerNodeConfig)}
     TrackerConfig.from_mapping({**TrackerConfig().to_dict(), **{k: v for k, v in over.items() if k not in node_keys}},
                                source='--set')
-    TrackerNodeConfig(**{k: v for k, v in over.items() if k in node_keys})
+    TrackerNodeConfig(**{**(given or {}), **{k: v for k, v in over.items() if k in node_keys}})
     return ros_parameter_arguments(over, specs)
 
 

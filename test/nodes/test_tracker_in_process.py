@@ -139,3 +139,40 @@ def test_a_stop_by_hand_publishes_the_set_being_tracked(tmp_path: Path, ros_env,
     assert int(finished.group(1)) in stamps, (finished.group(1), stamps[-3:])
     assert len(stamps) == totals['sets_tracked'], (len(stamps), totals, recorder_log)
     assert totals['sets_dropped'] >= 1  # the live source outran the tracker; the waiting sets were dropped
+
+
+def test_source_scale_tracks_the_resized_frames_with_the_scaled_cameras(tmp_path: Path, ros_env, synthetic_folders):
+    """``source_scale`` 0.5: the node tracks the frames resized as ``ingest --scale`` resizes them
+    (INTER_AREA) with ``Camera.scaled`` cameras, so its poses are those of the core given exactly that."""
+    from constrained_mocap_ros.pipeline import resolve_tracking_inputs
+    from constrained_mocap_ros.region import Tracker, TrackerConfig
+
+    bag, folders, model = synthetic_folders
+    out, receive_log, tracker_log = tmp_path / 'live', tmp_path / 'recorder.receive_log', tmp_path / 'tracker.log'
+    recorder, tracker = _recorder_and_tracker(out, receive_log, "['/joint_states', '/mocap/tf']", tracker_log, ros_env,
+                                              f'description_bag:={bag}', _sources(folders), 'mode:=replay',
+                                              'source_rate:=50.0', 'source_scale:=0.5', *FAST)
+    try:
+        wait_for_receipts(receive_log, {'/joint_states': FRAMES}, timeout=240, procs=[tracker, recorder])
+    finally:
+        stop_node(tracker, timeout=30)
+        time.sleep(0.5)
+        stop_node(recorder, timeout=30)
+    log = tracker_log.read_text()
+    assert 'tracked at 80x60, 80x60' in log and '(source_scale 0.5)' in log, log
+    ours = read_pose_track(out, model, joint_topic='/joint_states', tf_topic='/tf')
+
+    inputs = resolve_tracking_inputs(bag=str(bag))
+    cameras = [c.scaled(0.5) for c in inputs.cameras]
+    config = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), 'iterations': 2, 'min_iterations': 1,
+                                         'limb_search': False})
+    with Tracker(inputs.model, cameras, config, inputs.initial_pose) as core:
+        for k, stamp in enumerate(sorted(ours)):
+            images = {}
+            for cam, folder in zip(cameras, folders):
+                frame = cv2.imread(str(Path(folder) / f'{k:04d}.png'))
+                images[cam.name] = cv2.cvtColor(cv2.resize(frame, cam.size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
+            pose = core.process(images, stamp).pose
+            np.testing.assert_allclose(ours[stamp].theta, pose.theta, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(ours[stamp].model2world, pose.model2world, rtol=0, atol=1e-9)
+    assert len(ours) == FRAMES

@@ -42,6 +42,20 @@ def test_node_config_rejects_out_of_range_values():
         TrackerNodeConfig(slop=-1.0)
     with pytest.raises(PipelineError, match='mode'):
         TrackerNodeConfig(mode='fast')
+    with pytest.raises(PipelineError, match='source_scale'):
+        TrackerNodeConfig(sources=('clip.mp4',), source_scale=0.0)
+
+
+def test_source_scale_is_refused_where_it_cannot_apply():
+    """Only the in-process source's frames are resized: images from topics come at their own size,
+    and keypoint messages are pixels of the detector's images, so a scale there would be silently wrong."""
+    import pytest
+
+    assert TrackerNodeConfig(sources=('a.mp4',), source_scale=0.125).source_scale == 0.125
+    with pytest.raises(PipelineError, match=r'source_scale 0.5 needs the in-process source \(parameter sources'):
+        TrackerNodeConfig(source_scale=0.5)
+    with pytest.raises(PipelineError, match=r"source_scale 0.5 with keypoint_set 'body25'"):
+        TrackerNodeConfig(sources=('a.mp4',), source_scale=0.5, keypoint_set='body25')
 
 
 def test_shipped_files_are_the_generated_defaults(repo_root: Path):

@@ -43,6 +43,29 @@ def test_sets_are_read_in_lockstep_as_rgb_and_stamped_by_video_time(tmp_path):
         assert images['cam1'][0, 0].tolist() == [10 * k + 1, 0, 200]  # RGB, cam1's frame k
 
 
+def test_frames_are_checked_at_the_calibrated_size_and_tracked_resized(tmp_path):
+    """``source_scale``: the frame must have the calibrated size, then it is resized as ``ingest --scale``
+    resizes (INTER_AREA), so a live run sees the pixels an ingested bag of the same videos holds."""
+    folders = _folders(tmp_path, 1, size=(32, 24))
+    frame = cv2.imread(str(next((tmp_path / 'cam0').iterdir())))
+    frame[5:9, 3:20] = (0, 255, 30)  # an edge to average
+    cv2.imwrite(str(next((tmp_path / 'cam0').iterdir())), frame)
+    source = InProcessSource(['cam0', 'cam1'], folders, sizes=[(32, 24), (32, 24)], resize=[(16, 12), None])
+    try:
+        _, images = source.read()
+    finally:
+        source.close()
+    expected = cv2.cvtColor(cv2.resize(frame, (16, 12), interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
+    assert images['cam0'].shape == (12, 16, 3) and np.array_equal(images['cam0'], expected)
+    assert images['cam1'].shape == (24, 32, 3)  # no resize asked
+    wrong = InProcessSource(['cam0', 'cam1'], folders, sizes=[(64, 48), (32, 24)], resize=[(32, 24), None])
+    try:
+        with pytest.raises(VideoError, match=r'camera cam0: .* gives 32x24 frames, the rig camera is 64x48'):
+            wrong.read()  # the check is on the calibrated size, not the tracked one
+    finally:
+        wrong.close()
+
+
 def test_looped_sources_continue_one_period_after_the_last_frame(tmp_path):
     source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path, 2), fps=10.0, loop=True)
     try:

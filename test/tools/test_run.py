@@ -61,6 +61,17 @@ def test_jpeg_bags_make_the_tracker_subscribe_to_compressed_images(tmp_path: Pat
     assert not any(p.startswith('compressed') for p in tracker_parameters(parse('--source', 'cam0=0')))
 
 
+def test_source_scale_is_checked_against_the_in_process_sources_of_the_command_line():
+    """``--set source_scale=...`` scales the frames the tracker reads itself: accepted with
+    ``--in-process``; without it (images from camera_ingest's topics) refused before any node starts."""
+    from constrained_mocap_ros.pipeline.errors import PipelineError
+
+    params = tracker_parameters(parse('--in-process', '--source', 'cam0=a.mp4', '--set', 'source_scale=0.125'))
+    assert 'source_scale:=0.125' in params
+    with pytest.raises(PipelineError, match='source_scale 0.125 needs the in-process source'):
+        tracker_parameters(parse('--source', 'cam0=a.mp4', '--set', 'source_scale=0.125'))
+
+
 def test_a_bag_mixing_raw_only_and_jpeg_only_cameras_is_refused_before_any_node_starts(tmp_path: Path, monkeypatch):
     mixed = write_bag(tmp_path / 'mixed', {'cam0': ('raw',), 'cam1': ('jpeg',), 'cam2': ('raw', 'jpeg'), 'cam3': ('raw',)})
     with pytest.raises(RunError, match=r"\['cam0', 'cam3'\] have only raw .*\['cam1'\] only JPEG"):
