@@ -32,7 +32,10 @@ robot_state_publisher; the recorder writes them as tf2_msgs/TFMessage on /tf, si
 tf2_msgs cannot be imported here; where it can, the node also publishes /tf), with
 ``publish_description`` once model and rig are known the URDF on ``/robot_description``
 (std_msgs/String) and the cameras on ``tf_static_topic`` (TransformStamped world ->
-``<camera>_optical``; and /tf_static where tf2_msgs is installed), all latched, ``/mocap/markers`` (visualization_msgs/MarkerArray of the posed
+``<camera>_optical``; and /tf_static where tf2_msgs is installed), all latched, and without
+``description_bag`` the model and rig that ``model``/``rig`` gave on ``/mocap/model`` and
+``/mocap/rig`` (latched, as a replayed bag's player does: a live recording then describes itself,
+as ``track``'s result bag does), ``/mocap/markers`` (visualization_msgs/MarkerArray of the posed
 model), ``/mocap/constraint_residuals`` (sensor_msgs/JointState used as a named,
 stamped vector: ``name`` = constraint set, ``position`` = mean distance in m),
 ``/mocap/diagnostics`` (std_msgs/String, one JSON object per tracked frame set: the core's
@@ -190,6 +193,7 @@ class TrackerNode(Node):
             self.pub_tf = self.create_publisher(TransformStamped, cfg.tf_topic, 1000)
             self.pub_real_tf = self.create_publisher(TFMessage, TF_TOPIC, 100) if TFMessage else None
         self.pub_description = self.pub_tf_static = self.pub_real_tf_static = None
+        self._description_pubs: list[Any] = []  # /mocap/model and /mocap/rig of a run without description_bag
         if cfg.publish_description:
             self.pub_description = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, DESCRIPTION_QOS)
             # Latched, one TransformStamped per camera: keep them all for late subscribers.
@@ -240,10 +244,8 @@ class TrackerNode(Node):
             for kind, topic in (('model', MODEL_TOPIC), ('rig', RIG_TOPIC)):
                 if self.descriptions.values[kind] is None:
                     self.create_subscription(String, topic, self._description_callback(kind, topic), DESCRIPTION_QOS)
-            self.get_logger().info(
-                f'{self.descriptions.waiting_text()} (std_msgs/String, transient local), which parameters model, rig '
-                'and description_bag leave open; frame sets are dropped until then'
-            )
+            self.get_logger().info(f'{self.descriptions.waiting_text()} (std_msgs/String, transient local), which '
+                                   'parameters model, rig and description_bag leave open; frame sets are dropped until then')
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Wall-clock timers: with use_sim_time the node clock stands still until /clock runs,
@@ -392,8 +394,7 @@ class TrackerNode(Node):
             f'tracking model {inputs.model.name!r} ({self.descriptions.sources["model"]}) with cameras '
             f'{list(self.camera_names)} of rig {getattr(inputs.rig, "name", "")!r} ({self.descriptions.sources["rig"]}) '
             f'(mode {cfg.mode}, slop {cfg.slop * 1e3:.1f} ms, partial_timeout {cfg.partial_timeout:.3f} s, '
-            f'initial pose: {inputs.initial_pose_source})'
-        )
+            f'initial pose: {inputs.initial_pose_source})')
 
     def _description_callback(self, kind: str, topic: str) -> Any:
         """Callback of ``/mocap/model`` or ``/mocap/rig``: load, report a rejection, build when complete."""
@@ -405,9 +406,8 @@ class TrackerNode(Node):
                 return  # the same description again (a looping player, a second publisher)
             if self.core is not None:
                 if self._throttle(f'{topic}/ignored'):
-                    self.get_logger().warning(
-                        f'{topic}: a different {kind} arrived while tracking; ignored (restart the node to change it)'
-                    )
+                    self.get_logger().warning(f'{topic}: a different {kind} arrived while tracking; ignored '
+                                              '(restart the node to change it)')
                 return
             if not descriptions.receive(kind, text, topic):
                 self.counters[f'{kind}_rejected'] += 1
@@ -507,10 +507,8 @@ class TrackerNode(Node):
             elif order == 'late':
                 stats.out_of_order += 1
                 if self._throttle(f'{name}/order'):
-                    self.get_logger().warning(
-                        f'{name}: image stamp {stamp} ns not after the previous {previous} ns; dropped '
-                        f'({stats.out_of_order} so far)'
-                    )
+                    self.get_logger().warning(f'{name}: image stamp {stamp} ns not after the previous {previous} ns; '
+                                              f'dropped ({stats.out_of_order} so far)')
             else:
                 stats.last_arrival = arrival
             self._enqueue(sets)
@@ -570,10 +568,8 @@ class TrackerNode(Node):
                 self.counters['sets_dropped_waiting'] += 1
                 self._ack(frame_set.stamp_ns, 'dropped')
                 if self._throttle('waiting'):
-                    self.get_logger().warning(
-                        f'frame set {frame_set.stamp_ns} dropped: {self.descriptions.waiting_text()} '
-                        f'({self.counters["sets_dropped_waiting"]} so far)'
-                    )
+                    self.get_logger().warning(f'frame set {frame_set.stamp_ns} dropped: {self.descriptions.waiting_text()} '
+                                              f'({self.counters["sets_dropped_waiting"]} so far)')
                 continue
             self.worker.submit(frame_set, now)
 
@@ -698,9 +694,17 @@ class TrackerNode(Node):
 
     # ------------------------------------------------------------------ outputs
     def _publish_description(self, inputs: Any) -> None:
-        """Publish the URDF and the camera transforms once (latched; pipeline.description_messages)."""
+        """Publish the URDF and the camera transforms once (latched; pipeline.description_messages), and
+        the model and rig of parameters ``model``/``rig`` (no ``description_bag``: its player has them)."""
         if self.pub_description is None or inputs.rig is None:
             return
+        from constrained_mocap_ros.bag.topics import MODEL_TOPIC, RIG_TOPIC
+
+        cfg = self.node_cfg
+        for topic, given, text in ((MODEL_TOPIC, cfg.model, inputs.model.yaml_text), (RIG_TOPIC, cfg.rig, inputs.rig.to_yaml())):
+            if given and text and not cfg.description_bag:
+                self._description_pubs.append(self.create_publisher(String, topic, DESCRIPTION_QOS))
+                self._description_pubs[-1].publish(String(data=text))
         msgs = description_messages(inputs.model, inputs.rig, world_frame=self.node_cfg.world_frame,
                                     stamp_ns=self.get_clock().now().nanoseconds)
         self.pub_description.publish(serialized(msgs.robot_description))

@@ -176,3 +176,41 @@ def test_source_scale_tracks_the_resized_frames_with_the_scaled_cameras(tmp_path
             np.testing.assert_allclose(ours[stamp].theta, pose.theta, rtol=0, atol=1e-9)
             np.testing.assert_allclose(ours[stamp].model2world, pose.model2world, rtol=0, atol=1e-9)
     assert len(ours) == FRAMES
+
+
+def test_a_run_given_model_and_rig_records_them_so_its_result_describes_itself(tmp_path: Path, ros_env, run_python,
+                                                                                 synthetic_folders):
+    """Without a description bag (a live run: ``run --source ... --model M --rig R``) nobody else
+    publishes /mocap/model and /mocap/rig: the tracker does, latched, so the recording can be
+    exported and evaluated without naming model and rig again, as ``track``'s result bag can."""
+    from constrained_mocap_ros.bag.reader import read_bag_description
+
+    bag, folders, model = synthetic_folders
+    with BagReader(bag) as reader:
+        rig_yaml = reader.rig().to_yaml()
+    (tmp_path / 'model.yaml').write_text(model.yaml_text)
+    (tmp_path / 'rig.yaml').write_text(rig_yaml)
+    out, receive_log, tracker_log = tmp_path / 'live', tmp_path / 'recorder.receive_log', tmp_path / 'tracker.log'
+    recorder, tracker = _recorder_and_tracker(out, receive_log, "['/joint_states', '/mocap/tf', '/mocap/model', '/mocap/rig']",
+                                              tracker_log, ros_env, f'model:={tmp_path / "model.yaml"}',
+                                              f'rig:={tmp_path / "rig.yaml"}', _sources(folders), 'mode:=replay',
+                                              'source_rate:=50.0', *FAST)
+    try:
+        wait_for_receipts(receive_log, {'/joint_states': FRAMES, '/mocap/model': 1, '/mocap/rig': 1}, timeout=240,
+                          procs=[tracker, recorder])
+    finally:
+        stop_node(tracker, timeout=30)
+        time.sleep(0.5)
+        stop_node(recorder, timeout=30)
+    model_yaml, rig_text = read_bag_description(out)
+    assert rig_text == rig_yaml, tracker_log.read_text()
+    # The model's text as loaded from the file (its leading comment names where it was loaded from).
+    def body(text: str) -> list[str]:
+        lines = text.splitlines()
+        return lines[next(i for i, line in enumerate(lines) if not line.startswith('#')):]
+
+    assert model_yaml is not None and body(model_yaml) == body(model.yaml_text)
+    # The recording exports with no --model (the model is in it).
+    run_python(['-m', 'constrained_mocap_ros', 'export', str(out), '--format', 'csv', '--out', str(tmp_path / 'take.csv')],
+               timeout=120)
+    assert len((tmp_path / 'take.csv').read_text().splitlines()) == FRAMES + 1
