@@ -111,8 +111,10 @@ tracker:
     limb_search_max_segments: 4
     # segments of a searched limb chain (the segment and its ancestors).
     limb_chain_depth: 2
-    # while a segment keeps disagreeing, search it again after this many frames (it is searched at once when its agreement drops). 1 (every frame) is needed to recover the snowboarder's arms (100 frames: 6.8 mm; 2: 34.7 mm); 10 suits the cyclist, whose hands/feet disagree chronically (60 frames: 3.8 mm at 64 instead of ~150 ms).
+    # while a segment keeps disagreeing, search it again after this many frames (it is searched at once when its agreement drops, unless backed off: ``limb_retry_max_interval``). 1 (every frame) is needed to recover the snowboarder's arms (100 frames: 6.8 mm; 2: 34.7 mm); 10 suits the cyclist, whose hands/feet disagree chronically (60 frames: 3.8 mm at 64 instead of ~150 ms).
     limb_retry_interval: 1
+    # a search that moves nothing doubles its segment's retry interval (from ``limb_retry_interval``) up to this many frames, also across drops of its agreement; one that moves it sets it back. So a chronic disagreement that searches cannot fix (the cyclist's foot on the pedal) costs little, while a limb the search does bring back (the snowboarder's arms) keeps being searched every frame. 1: no back-off.
+    limb_retry_max_interval: 8
     # every this many frames also search segments with too few contour samples (hidden limbs); 0 never.
     limb_hidden_interval: 0
     # track gear segments' silhouettes too.

@@ -180,9 +180,15 @@ class TrackerConfig:
         limb_search_max_segments: segments searched per frame (worst first).
         limb_chain_depth: segments of a searched limb chain (the segment and its ancestors).
         limb_retry_interval: while a segment keeps disagreeing, search it again after this many
-            frames (it is searched at once when its agreement drops). 1 (every frame) is needed to
-            recover the snowboarder's arms (100 frames: 6.8 mm; 2: 34.7 mm); 10 suits the cyclist,
-            whose hands/feet disagree chronically (60 frames: 3.8 mm at 64 instead of ~150 ms).
+            frames (it is searched at once when its agreement drops, unless backed off:
+            ``limb_retry_max_interval``). 1 (every frame) is needed to recover the snowboarder's
+            arms (100 frames: 6.8 mm; 2: 34.7 mm); 10 suits the cyclist, whose hands/feet disagree
+            chronically (60 frames: 3.8 mm at 64 instead of ~150 ms).
+        limb_retry_max_interval: a search that moves nothing doubles its segment's retry interval
+            (from ``limb_retry_interval``) up to this many frames, also across drops of its
+            agreement; one that moves it sets it back. So a chronic disagreement that searches
+            cannot fix (the cyclist's foot on the pedal) costs little, while a limb the search does
+            bring back (the snowboarder's arms) keeps being searched every frame. 1: no back-off.
         limb_hidden_interval: every this many frames also search segments with too few contour
             samples (hidden limbs); 0 never.
         include_gear: track gear segments' silhouettes too.
@@ -269,6 +275,7 @@ class TrackerConfig:
     limb_search_max_segments: int = 4
     limb_chain_depth: int = 2
     limb_retry_interval: int = 1
+    limb_retry_max_interval: int = 8
     limb_hidden_interval: int = 0
     include_gear: bool = True
     world_occluders: bool = True
@@ -324,6 +331,7 @@ class TrackerConfig:
             'gap_prior_factor': 0 < self.gap_prior_factor <= 1,
             'blas_threads': self.blas_threads >= 0,
             'limb_retry_interval': self.limb_retry_interval >= 1,
+            'limb_retry_max_interval': self.limb_retry_max_interval >= 1,
             'camera_subset': self.camera_subset >= 0,
             'threads': 1 <= self.threads <= 16,
             'workers': -1 <= self.workers <= 16,

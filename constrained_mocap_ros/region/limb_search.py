@@ -34,8 +34,8 @@ class LimbSearchConfig:
 
     ``limb_agreement`` (agreement below which a segment is searched), ``limb_min_samples`` (samples
     needed to judge a segment), ``limb_search_deltas`` (rad), ``limb_energy_gain`` (per contour
-    sample), ``limb_search_max_segments``, ``limb_chain_depth``, ``limb_retry_interval`` and
-    ``limb_hidden_interval`` (frames).
+    sample), ``limb_search_max_segments``, ``limb_chain_depth``, ``limb_retry_interval``,
+    ``limb_retry_max_interval`` and ``limb_hidden_interval`` (frames).
     """
 
     limb_agreement: float
@@ -46,6 +46,7 @@ class LimbSearchConfig:
     limb_chain_depth: int
     limb_retry_interval: int
     limb_hidden_interval: int
+    limb_retry_max_interval: int
 
 
 class LimbSearch:
@@ -64,6 +65,7 @@ class LimbSearch:
         nseg = len(tree.segment_names)
         self._low = np.zeros(nseg, bool)
         self._last = np.full(nseg, -10**9)
+        self._interval = np.full(nseg, config.limb_retry_interval)
 
     def search(
         self, pose: Pose, forces: Mapping[str, ContourForces], frame: int, region_energy: Callable[[Pose], float],
@@ -93,8 +95,12 @@ class LimbSearch:
         low = frac < cfg.limb_agreement
         # Hysteresis: a segment is searched when its agreement drops, then again only every
         # limb_retry_interval frames while it stays low (some segments disagree chronically,
-        # e.g. a hand on the handlebar, where searching every frame only costs time).
-        due = low & (~self._low | (frame - self._last >= cfg.limb_retry_interval))
+        # e.g. a hand on the handlebar, where searching every frame only costs time). A search
+        # that moves nothing doubles the segment's interval, up to limb_retry_max_interval (also
+        # when its agreement drops again: a chronic disagreement comes and goes); one that moves
+        # it sets the interval back.
+        backoff = self._interval > cfg.limb_retry_interval
+        due = low & (((~self._low) & ~backoff) | (frame - self._last >= self._interval))
         self._low = low
         candidates = [s for s in np.argsort(frac) if due[s] and tree.segment_joints[s]]
         for c in candidates[: cfg.limb_search_max_segments]:
@@ -134,6 +140,9 @@ class LimbSearch:
             if e_best > base + gain_needed and m_best:
                 best_pose, base = p_best, e_best
                 moved += m_best
+                self._interval[s] = cfg.limb_retry_interval
+            else:
+                self._interval[s] = min(2 * self._interval[s], max(cfg.limb_retry_max_interval, cfg.limb_retry_interval))
         if not moved:
             return None
         return best_pose, ', '.join(moved)

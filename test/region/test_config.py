@@ -16,7 +16,7 @@ CHANGED = TrackerConfig(
     roi_margin_px=20, threads=2, search_samples=7, sample_step_px=0.5, damping=0.01, damping_mode='fixed',
     robust_scale=0.05, constraint_weight_scale=2.0, max_step_m=0.03, limb_agreement=0.3, limb_min_samples=9,
     limb_search_deltas=(0.2, 0.5), limb_energy_gain=2.0, limb_search_max_segments=2, limb_chain_depth=3,
-    limb_retry_interval=5, limb_hidden_interval=7,
+    limb_retry_interval=5, limb_retry_max_interval=20, limb_hidden_interval=7,
 )
 
 

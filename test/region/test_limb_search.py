@@ -46,7 +46,7 @@ def test_a_chronically_disagreeing_segment_is_retried_only_every_interval(model)
         evaluations.append(1)
         return 0.0  # no hypothesis ever gains: nothing moves
 
-    cfg = TrackerConfig(limb_retry_interval=3).limb_search_config()
+    cfg = TrackerConfig(limb_retry_interval=3, limb_retry_max_interval=3).limb_search_config()
     search = LimbSearch(model.tree, np.zeros(3), cfg)
     searched = []
     for frame in range(1, 8):
@@ -54,6 +54,33 @@ def test_a_chronically_disagreeing_segment_is_retried_only_every_interval(model)
         assert search.search(Pose(np.eye(4), np.zeros(3)), _forces([0, 1], [2]), frame, energy) is None
         searched.append(bool(evaluations))
     assert searched == [True, False, False, True, False, False, True]
+
+
+def test_a_segment_whose_searches_move_nothing_is_searched_ever_less_often_until_one_moves_it(model):
+    gaining = set()  # frames whose energy has a peak away from the current angles
+    evaluations = []
+
+    def energy(pose: Pose) -> float:
+        evaluations.append(1)
+        if frame in gaining:
+            return -1e3 * float(np.sum((pose.theta - np.array([0.0, 0.0, 0.4])) ** 2))
+        return 0.0
+
+    cfg = TrackerConfig(limb_retry_interval=1, limb_retry_max_interval=4).limb_search_config()
+    search = LimbSearch(model.tree, np.zeros(3), cfg)
+    searched = []
+    for frame in range(1, 20):
+        evaluations.clear()
+        if frame == 15:
+            gaining.add(frame)
+        # Agreement recovers at frame 9 only: its drop at 10 does not search before the interval is up.
+        agreeing, disagreeing = ([0, 1, 2], []) if frame == 9 else ([0, 1], [2])
+        found = search.search(Pose(np.eye(4), np.zeros(3)), _forces(agreeing, disagreeing), frame, energy)
+        assert (found is not None) == (frame == 15)
+        if evaluations:
+            searched.append(frame)
+    # Intervals 2, 4, 4 (the cap), ... after searches that move nothing; 1 after frame 15's, which moves it.
+    assert searched == [1, 3, 7, 11, 15, 16, 18]
 
 
 def test_the_root_segment_is_never_searched(model):
