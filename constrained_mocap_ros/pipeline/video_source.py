@@ -189,6 +189,11 @@ class InProcessSource:
             note: called with the lines that map a stamp back to its frame (frame 0's stamp, the
                 clock's shift): files only, e.g. the node's logger.
         """
+        if self.video_time and self._base_ns is None:
+            # Frame k is due at t0 + its video time: stamped so, not from when frame 0 was read
+            # (opening and decoding the first frames can take tens of ms, which made the stamps
+            # that much later than the sets' due times and the measured latency that much shorter).
+            self._base_ns = time.time_ns()
         t0 = time.monotonic()
         period = 1.0 / self.fps if self.fps > 0 else 0.0
         wait_first = pace and period > 0 and self.video_time and started is not None

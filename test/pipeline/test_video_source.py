@@ -115,6 +115,32 @@ def test_a_live_source_behind_its_frame_rate_skips_the_overdue_sets_unread_and_c
         assert images['cam0'][0, 0].tolist() == [10 * k, 0, 200]  # the image of frame k, not of the one read next
 
 
+def test_a_paced_set_is_stamped_with_its_due_time_however_long_the_first_read_takes(tmp_path):
+    """Stamps are when the sets are due (what latency is measured from), so a set is never handed
+    over before its stamp, also when opening and decoding the first frames is slow."""
+    source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path, 5), fps=50.0)
+    advance = source._advance
+    calls = []
+
+    def slow_first(step):
+        calls.append(1)
+        if len(calls) == 1:
+            time.sleep(0.05)  # a slow first decode: 2.5 frame periods
+        return advance(step)
+
+    source._advance = slow_first
+    handed = []
+    try:
+        source.run(lambda item, images: handed.append((item, time.time_ns())), threading.Event(), pace=True)
+    finally:
+        source.close()
+    assert handed and source.sets + source.skipped == 5
+    for item, at_ns in handed:
+        assert item.stamp_ns <= at_ns + 1_000_000, (item.index, (item.stamp_ns - at_ns) / 1e6)  # 1 ms: timer slack
+    base = handed[0][0].stamp_ns
+    assert [item.stamp_ns - base for item, _ in handed] == [k * 20_000_000 for k in (i.index for i, _ in handed)]
+
+
 def test_a_replay_never_skips(tmp_path):
     source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path, 4), fps=50.0)
     got = []
