@@ -113,8 +113,8 @@ tracker:
     limb_chain_depth: 2
     # while a segment keeps disagreeing, search it again after this many frames (it is searched at once when its agreement drops, unless backed off: ``limb_retry_max_interval``). 1 (every frame) is needed to recover the snowboarder's arms (100 frames: 6.8 mm; 2: 34.7 mm); 10 suits the cyclist, whose hands/feet disagree chronically (60 frames: 3.8 mm at 64 instead of ~150 ms).
     limb_retry_interval: 1
-    # a search that moves nothing doubles its segment's retry interval (from ``limb_retry_interval``) up to this many frames, also across drops of its agreement; one that moves it sets it back. So a chronic disagreement that searches cannot fix (the cyclist's foot on the pedal) costs little, while a limb the search does bring back (the snowboarder's arms) keeps being searched every frame. 1: no back-off.
-    limb_retry_max_interval: 8
+    # a search that moves nothing doubles its segment's retry interval (from ``limb_retry_interval``) up to this many frames, also across drops of its agreement; one that moves it sets it back. So a chronic disagreement that searches cannot fix (the cyclist's foot on the pedal) costs little, while a limb the search does bring back (the snowboarder's arms) keeps being searched every frame. 1: no back-off. The 30 Hz 4 x VGA cyclist, 390 sets interleaved against 1: 4 1.12x the frame rate at 5.13 against 5.01 mm, 8 1.16x at 5.21 mm; the 300-frame VGA snowboarder is the same to the micrometre (3.312 mm; every 3rd set: 5.177 mm).
+    limb_retry_max_interval: 4
     # every this many frames also search segments with too few contour samples (hidden limbs); 0 never.
     limb_hidden_interval: 0
     # track gear segments' silhouettes too.

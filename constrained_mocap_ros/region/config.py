@@ -189,6 +189,9 @@ class TrackerConfig:
             agreement; one that moves it sets it back. So a chronic disagreement that searches
             cannot fix (the cyclist's foot on the pedal) costs little, while a limb the search does
             bring back (the snowboarder's arms) keeps being searched every frame. 1: no back-off.
+            The 30 Hz 4 x VGA cyclist, 390 sets interleaved against 1: 4 1.12x the frame rate
+            at 5.13 against 5.01 mm, 8 1.16x at 5.21 mm; the 300-frame VGA snowboarder is the
+            same to the micrometre (3.312 mm; every 3rd set: 5.177 mm).
         limb_hidden_interval: every this many frames also search segments with too few contour
             samples (hidden limbs); 0 never.
         include_gear: track gear segments' silhouettes too.
@@ -275,7 +278,7 @@ class TrackerConfig:
     limb_search_max_segments: int = 4
     limb_chain_depth: int = 2
     limb_retry_interval: int = 1
-    limb_retry_max_interval: int = 8
+    limb_retry_max_interval: int = 4
     limb_hidden_interval: int = 0
     include_gear: bool = True
     world_occluders: bool = True
