@@ -464,16 +464,21 @@ class CameraGroup:
         moved = np.any(now.reshape(n, 16).view(np.uint64) != before.reshape(n, 16).view(np.uint64), axis=1)
         return moved[self._part_segment_clipped] & self._body_parts
 
-    def update_densities(self, seg2world: FloatArray, trusted: npt.NDArray[np.bool_] | None) -> None:
+    def update_densities(self, seg2world: FloatArray, trusted: npt.NDArray[np.bool_] | None,
+                         cameras: Sequence[str] | None = None) -> None:
         """Blend the segmentation at ``seg2world`` into every viewed camera's colour densities.
 
         Args:
             seg2world: shape (S, 4, 4), the frame's final segment motions.
             trusted: shape (S,), segments whose densities may be updated (None: all).
+            cameras: only these cameras (None: every viewed one; names not viewed are ignored).
         """
+        views = self._views if cameras is None else {n: self._views[n] for n in cameras if n in self._views}
+        if not views:
+            return
         wv = self.table.posed_vertices(seg2world, self.settings.kernels)
         cfg = self.settings
-        for name, per_level in self._views.items():
+        for name, per_level in views.items():
             view = _density_view(per_level, cfg.density_level)
             sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True, kernels=cfg.kernels)
             self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale, trusted=trusted,

@@ -61,7 +61,9 @@ class TrackerConfig:
         forgetting: weight of the newest frame in the colour densities, (0, 1].
         band_px: background band width (px at ``reference_focal_px``, full resolution).
         density_level: pyramid level the colour densities are estimated at (clipped to the levels).
-        density_interval: adapt the colour densities every this many confident frames.
+        density_interval: adapt each camera's colour densities every this many confident
+            frames; the rig's cameras take turns (:meth:`Tracker._density_turn`), so each frame
+            updates about 1/``density_interval`` of them.
         contour_spacing_px: contour sample spacing (px at ``reference_focal_px``, at each level);
             a camera at or above the reference scales it by its pixel scale, a smaller one by the
             square of it (at least 1 px; :func:`.pixel_scale.scaled_spacing_px`): 1.25 px at

@@ -111,14 +111,16 @@ class UpdateDensities:
     Attributes:
         seg2world: shape (S, 4, 4), the frame's final segment motions.
         trusted: shape (S,), segments whose densities may be updated (None: all).
+        cameras: the cameras to update (None: every viewed one; others' names are ignored).
     """
 
     what: ClassVar[str] = 'update_densities'
     seg2world: FloatArray
     trusted: npt.NDArray[np.bool_] | None
+    cameras: tuple[str, ...] | None = None
 
     def run(self, group: CameraGroup) -> None:
-        group.update_densities(self.seg2world, self.trusted)
+        group.update_densities(self.seg2world, self.trusted, self.cameras)
 
 
 @dataclass(frozen=True)

@@ -343,7 +343,7 @@ class Tracker:
         self._pose_stamp: int | None = None
         self._previous_stamp: int | None = None
         self._recovering = False
-        self._frames_since_density = 0
+        self._confident_frames = 0  # since the reset: the clock of the cameras' density turns
         call_all(self._groups, Reset())
 
     def reinitialise_limb(self, pose: Pose, segments: Sequence[int], note: str) -> None:
@@ -600,19 +600,32 @@ class Tracker:
             pose = self._hold_constraints(pose, frame)
         elif self._recovering:
             self.counters['recoveries'] += 1
-        self._frames_since_density += 1
-        if not lost and self._frames_since_density >= cfg.density_interval:
-            self._frames_since_density = 0
+        due = () if lost else self._density_turn(views)
+        if due:
             # Adapt the densities to the final segmentation (at density_level: 4x fewer pixels
             # per level, and colour statistics need no sub-pixel accuracy).
             trusted = segment_agreement(last_forces, len(self.model.segments), cfg.limb_min_samples) >= cfg.limb_agreement
-            call_all(self._groups, UpdateDensities(tree.segment_transforms(pose), trusted))
+            call_all(self._groups, UpdateDensities(tree.segment_transforms(pose), trusted, due))
         timings['densities'] += (time.perf_counter() - t0) * 1e3
         return self._result(frame, _Estimate(
             pose, converged=refined.converged, iterations=total_iters, residual_px=score.residual_px,
             confidence=score.confidence, lost=lost, cameras_used=tuple(views), n_correspondences=score.n_samples,
             levels=frame.levels, keypoints_agree=keypoints_agree,
         ))
+
+    def _density_turn(self, views: Sequence[str]) -> tuple[str, ...]:
+        """The cameras of ``views`` whose colour densities this confident frame updates.
+
+        Each camera updates every ``density_interval`` confident frames, the rig's cameras in
+        turn (camera ``i`` of the rig at the frames ``n`` with ``(n + i) % density_interval == 0``),
+        so every frame carries about the same share of the updates: at the default 2, half the
+        cameras a frame instead of all of them every second frame, whose sets took ~2 ms a
+        camera longer (7 x VGA: 14 ms) and were the ones a live tracker ran late on.
+        """
+        self._confident_frames += 1
+        n, k = self._confident_frames, self.config.density_interval
+        order = {c.name: i for i, c in enumerate(self.cameras)}
+        return tuple(name for name in views if (n + order[name]) % k == 0)
 
     def _refine(self, pose: Pose, prior_targets: FloatArray, frame: _Frame, levels: Sequence[int]) -> _Refined:
         """The force / solve iterations over the given pyramid levels (coarse first).

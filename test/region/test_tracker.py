@@ -187,6 +187,26 @@ def test_a_gap_between_frames_adds_a_pyramid_level(model, cameras):
     assert levels == [1, 1, 1, 1]
 
 
+def test_the_cameras_take_turns_updating_their_colour_densities(model):
+    """Every camera's densities are updated every density_interval confident frames, and the
+    cameras take turns, so each frame updates the same share of them (no frame carries them all)."""
+    from .conftest import make_cameras
+
+    cameras = make_cameras(n=4)
+    rng = np.random.default_rng(22)
+    frames = [{c.name: render(model, c, _truth(i), rng) for c in cameras} for i in range(7)]
+    with Tracker(model, cameras, TrackerConfig(use_constraints=False, density_interval=2), _truth(0)) as tracker:
+        group = tracker._groups[0].group
+        counts = []
+        for i, frame in enumerate(frames):
+            assert not tracker.process(frame, i * 10_000_000).lost
+            counts.append([group.densities[c.name].updates for c in cameras])
+    steps = np.diff(np.array(counts), axis=0)  # updates per camera and frame after the first
+    assert steps.sum(axis=1).tolist() == [2] * 6  # half the cameras each frame
+    assert steps.sum(axis=0).tolist() == [3] * 4  # each camera every second frame
+    assert all(row.tolist() in ([1, 0, 1, 0], [0, 1, 0, 1]) for row in steps)  # in turns around the rig
+
+
 def _qvga_take(model, seed: int, n: int):
     """Four 320x240 cameras and ``n`` frames of the :func:`_truth` motion rendered for them."""
     from .conftest import make_cameras
