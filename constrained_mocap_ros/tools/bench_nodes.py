@@ -93,7 +93,14 @@ def _env() -> dict[str, str]:
 
 def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, work: Path,
             fps: float = 100.0) -> tuple[Path, str]:
-    """Write per-camera PNG folders; return (rig yaml path, image source description).
+    """Write per-camera image folders; return (rig yaml path, image source description).
+
+    The images are uncompressed BMP files: a camera hands its driver raw frames, so the readers
+    (``camera_ingest``, the tracker's in-process source) should not pay a decoder the rig does
+    not have. PNG, as written before, took 8.0 ms to read (``cv2.imread`` + BGR to RGB) a VGA
+    image of the cyclist here, BMP 1.4 ms (2026-12-25, 40 images, from the page cache). At 7
+    cameras and 100 Hz the PNG reads held the in-process tracker to 19.1 sets/s (p50 95 ms);
+    with BMP it tracked 36.9 sets/s (p50 31 ms). At 4 cameras and 30 Hz it made no difference.
 
     With a synthetic bag, also writes ``initial_pose_<n>.yaml`` (its first ground-truth pose) for
     the tracker, which otherwise starts from the model's neutral pose, never locks on to the
@@ -142,7 +149,7 @@ def _frames(n_cams: int, size: tuple[int, int], frames: int, bag: str | None, wo
         folder = work / 'frames' / str(n_cams) / name
         folder.mkdir(parents=True, exist_ok=True)
         for i, img in enumerate(imgs[:frames]):
-            cv2.imwrite(str(folder / f'{i:05d}.png'), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+            cv2.imwrite(str(folder / f'{i:05d}.bmp'), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     return rig_path, source
 
 
