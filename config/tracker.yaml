@@ -29,7 +29,7 @@ tracker:
     band_px: 20
     # pyramid level the colour densities are estimated at (clipped to the levels).
     density_level: 0
-    # adapt the colour densities every this many confident frames.
+    # adapt each camera's colour densities every this many confident frames; the rig's cameras take turns (:meth:`Tracker._density_turn`), so each frame updates about 1/``density_interval`` of them.
     density_interval: 2
     # contour sample spacing (px at ``reference_focal_px``, at each level); a camera at or above the reference scales it by its pixel scale, a smaller one by the square of it (at least 1 px; :func:`.pixel_scale.scaled_spacing_px`): 1.25 px at 320x240, twice the samples per segment of 640x480, where each is twice as coarse on the body (snowboarder 320x240 JPEG 90, 300 frames: 8.99 mm with 2.5 px, 8.60 mm).
     contour_spacing_px: 5.0

@@ -617,15 +617,18 @@ class Tracker:
         """The cameras of ``views`` whose colour densities this confident frame updates.
 
         Each camera updates every ``density_interval`` confident frames, the rig's cameras in
-        turn (camera ``i`` of the rig at the frames ``n`` with ``(n + i) % density_interval == 0``),
-        so every frame carries about the same share of the updates: at the default 2, half the
-        cameras a frame instead of all of them every second frame, whose sets took ~2 ms a
-        camera longer (7 x VGA: 14 ms) and were the ones a live tracker ran late on.
+        turn, so every frame carries about the same share of the updates: at the default 2, half
+        the cameras a frame instead of all of them every second frame, whose sets took ~2 ms a
+        camera longer (7 x VGA: 14 ms) and were the ones a live tracker ran late on. Camera ``i``
+        of the rig updates at the ``n``-th confident frame since the reset (from 0) when ``n >= 1``
+        and ``(n - 1 - i) % density_interval == 0``: the first camera at the frames the whole rig
+        updated at before, the others one to ``density_interval - 1`` frames later, and none in
+        the frame whose prepare estimated its densities (they restart with the reset).
         """
-        self._confident_frames += 1
         n, k = self._confident_frames, self.config.density_interval
+        self._confident_frames += 1
         order = {c.name: i for i, c in enumerate(self.cameras)}
-        return tuple(name for name in views if (n + order[name]) % k == 0)
+        return tuple(name for name in views if n >= 1 and (n - 1 - order[name]) % k == 0)
 
     def _refine(self, pose: Pose, prior_targets: FloatArray, frame: _Frame, levels: Sequence[int]) -> _Refined:
         """The force / solve iterations over the given pyramid levels (coarse first).
