@@ -338,9 +338,12 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
 
     if keypoints is not None:
         keypoints.detect(0, sets[0][0], sets[0][1], False, timed=False)
+    first_ms = []
     for i, tracker in enumerate(trackers):
         rows = keypoints.rows(i, 0, sets[0][0], tracker.pose, timed=False) if keypoints is not None else None
+        t = time.perf_counter()
         res = tracker.process(sets[0][1], sets[0][0], rows)
+        first_ms.append((time.perf_counter() - t) * 1e3)
         if keypoints is not None:
             keypoints.after(i, res, tracker, timed=False)
     was_lost = False
@@ -396,6 +399,9 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
         out.append({
             'frames': n,
             'fps': fps,
+            # The untimed first set (it estimates the densities); the first tracker's also
+            # carries what the process does once, the second's does not.
+            'first_set_ms': first_ms[i],
             'latency_ms_mean': float(np.mean(lat[i])) if n else float('nan'),
             'latency_ms_median': float(np.median(lat[i])) if n else float('nan'),
             'latency_ms_p95': float(np.percentile(lat[i], 95)) if n else float('nan'),

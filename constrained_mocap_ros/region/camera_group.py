@@ -203,8 +203,11 @@ class CameraGroup:
 
             # OpenCV and the larger numpy operations release the GIL: cameras overlap partly.
             self._pool = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix='region')
-        # Load (or compile) the kernels now, not in the first frame.
+        # Load (or compile) the kernels now, not in the first frame; and make OpenCV build its
+        # Lab conversion tables (its first RGB -> Lab call took ~60 ms, cyclist 4 x VGA, 2026-12-25).
         compiled(settings.kernels)
+        if self.densities:
+            lab_bins(np.zeros((2, 2, 3), np.uint8), next(iter(self.densities.values())).config, settings.kernels)
         self._seg_lut = np.full(256, -1, np.intp)
         self._seg_lut[: table.n_parts] = table.part_segment
         self._seg_lut_i64 = self._seg_lut.astype(np.int64)

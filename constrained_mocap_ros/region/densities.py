@@ -165,6 +165,10 @@ class ColourDensities:
         self._p = [None, None]  # running p1, p2 tables, each (S + 1, n_bins)
         self._seen = [np.zeros(n_segments + 1), np.zeros(n_segments + 1)]
         self.updates = 0
+        # The smoothing's per-axis filters, made now rather than in the first frame (the first
+        # imports scipy.ndimage: ~130 ms); writable copies, which the compiled signature takes.
+        self._filters = tuple(np.array(_smoothing_matrix(n, config.smoothing)) if config.smoothing > 0 else np.eye(n)
+                              for n in self.shape)
 
     @property
     def ready(self) -> bool:
@@ -208,11 +212,8 @@ class ColourDensities:
         counts = hist.sum(axis=1)
         fast = compiled(kernels)
         if fast:
-            # Writable copies: the compiled signature takes mutable arrays (the cached ones are read-only).
-            m_l, m_a, m_b = (np.array(_smoothing_matrix(n, cfg.smoothing)) if cfg.smoothing > 0 else np.eye(n)
-                             for n in self.shape)
             new = numba_kernels().smooth_histograms(np.ascontiguousarray(hist, np.float64), *self.shape,
-                                                    m_l, m_a, m_b, DENSITY_FLOOR)
+                                                    *self._filters, DENSITY_FLOOR)
         else:
             new = _smooth(hist, self.shape, cfg.smoothing)
         seen = counts >= cfg.min_segment_pixels
