@@ -100,7 +100,7 @@ from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.camera_input import build_core, camera_info_problem, close_core, decode_camera_image, run_core
 from constrained_mocap_ros.pipeline.inputs import DescriptionInputs
 from constrained_mocap_ros.pipeline.keypoint_input import KeypointPublishersWait, keypoint_values
-from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, KeepUp, apply_effort
+from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, KeepUp, apply_effort, idle_steps
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import SkippedImages, description_messages, frame_messages, serialized
 from constrained_mocap_ros.pipeline.set_worker import SetWorker, Throttle
@@ -389,6 +389,7 @@ class TrackerNode(Node):
             self.camera_names = tuple(c.name for c in cameras)
         self.descriptions.build_error = ''
         self._publish_description(inputs)
+        self.effort.ladder.idle = idle_steps(core.config, len(cameras))  # (steps that change nothing here)
         self.core = core  # last: from here on frame sets are tracked
         self.get_logger().info(
             f'tracking model {inputs.model.name!r} ({self.descriptions.sources["model"]}) with cameras '
@@ -644,6 +645,7 @@ class TrackerNode(Node):
             pose = getattr(self.core, 'pose', self.initial_pose)
             old, self.core = self.core, build_core(self.model, self.cameras, values, pose)
             close_core(old)
+            self.effort.ladder.idle = idle_steps(self.core.config, len(self.cameras))
             if self.effort.ladder.step:
                 self._apply_effort()
         stamp = frame_set.stamp_ns

@@ -26,6 +26,10 @@ steps do not keep this track). Tracking one pyramid level coarser (the former la
 ``finest_level`` + 1) was slower *and* worse there (21.6 mm at 1.41x: more iterations on
 half-size images), so it is no step any more.
 
+A step that changes nothing for the tracker at hand (:func:`idle_steps`: ``camera_subset`` on a
+rig of at most :data:`LIVE_CAMERAS` cameras, ``render_once`` where the silhouettes are rendered
+once per level already) is gone past without stopping, down and up.
+
 Every override is a field the tracker reads per frame, so a step change needs no rebuild (the
 colour densities, the velocity and the worker processes are kept): :func:`apply_effort` replaces
 the tracker's ``config`` by the configured one with the step's overrides.
@@ -35,7 +39,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-__all__ = ['EFFORT_STEPS', 'LIVE_CAMERAS', 'EffortChange', 'EffortLadder', 'KeepUp', 'apply_effort', 'effort_overrides']
+__all__ = ['EFFORT_STEPS', 'LIVE_CAMERAS', 'EffortChange', 'EffortLadder', 'KeepUp', 'apply_effort', 'effort_overrides',
+           'idle_steps']
 
 #: The cameras a set is tracked with from the ``camera_subset`` step on (fewer if so configured).
 LIVE_CAMERAS = 4
@@ -74,6 +79,23 @@ def apply_effort(tracker: Any, config: Any, step: str) -> None:
     tracker.config = replace(config, **effort_overrides(config, step))
 
 
+def idle_steps(config: Any, cameras: int) -> frozenset[str]:
+    """The steps that would change nothing for the configured ``config`` on a rig of ``cameras``.
+
+    A step is idle when the tracker it leaves behaves as the one of the step before it: e.g.
+    ``camera_subset`` on a rig of at most :data:`LIVE_CAMERAS` cameras (the 4-camera cyclist), or
+    ``render_once`` when ``silhouette_every`` already renders once per level. A ladder passing
+    through one would spend its late sets on it for nothing (:attr:`EffortLadder.idle`).
+    """
+    def behaviour(step: str) -> Any:
+        cfg = replace(config, **effort_overrides(config, step))
+        # A subset of at least the rig's cameras tracks with all of them, as 0 does.
+        return replace(cfg, camera_subset=0) if cfg.camera_subset >= cameras else cfg
+
+    seen = [behaviour(step) for step in EFFORT_STEPS]
+    return frozenset(step for i, step in enumerate(EFFORT_STEPS) if i and seen[i] == seen[i - 1])
+
+
 @dataclass
 class EffortLadder:
     """Which effort step a live tracker runs at.
@@ -84,6 +106,8 @@ class EffortLadder:
         recover_after: consecutive in-time sets before one step back up.
         step: index into :data:`EFFORT_STEPS` (0: full).
         floor: the lowest step it goes down to (index; default the last).
+        idle: names of steps that change nothing for this tracker (:func:`idle_steps`): gone past
+            without stopping, down and up; an idle floor stops at the step above it.
     """
 
     headroom: float = 0.8
@@ -91,6 +115,7 @@ class EffortLadder:
     recover_after: int = 30
     step: int = 0
     floor: int = len(EFFORT_STEPS) - 1
+    idle: frozenset[str] = frozenset()
     _late: int = 0
     _in_time: int = 0
 
@@ -113,15 +138,24 @@ class EffortLadder:
         in_time = dropped == 0 and process_s <= self.headroom * period_s
         self._late = self._late + 1 if late else 0
         self._in_time = self._in_time + 1 if in_time else 0
-        if (dropped > 0 or self._late >= self.behind_after) and self.step < self.floor:
-            self.step += 1
+        down = self._next(+1)
+        if (dropped > 0 or self._late >= self.behind_after) and down is not None:
+            self.step = down
             self._late = self._in_time = 0
             return self.name
-        if self._in_time >= self.recover_after and self.step > 0:
-            self.step -= 1
+        up = self._next(-1)
+        if self._in_time >= self.recover_after and up is not None:
+            self.step = up
             self._late = self._in_time = 0
             return self.name
         return None
+
+    def _next(self, direction: int) -> int | None:
+        """The next step that is not idle, down (+1, no lower than the floor) or up (-1); None: none."""
+        step = self.step + direction
+        while 0 < step <= self.floor and EFFORT_STEPS[step] in self.idle:
+            step += direction
+        return step if 0 <= step <= self.floor and step != self.step else None
 
 
 @dataclass(frozen=True)

@@ -62,3 +62,22 @@ def test_the_ladder_goes_no_lower_than_its_floor():
         ladder.update(0.05, 0.010, 2)
     assert ladder.name == 'camera_subset'
     assert [ladder.update(0.004, 0.010, 0) for _ in range(4)] == [None, 'render_once', None, 'full']
+
+
+def test_steps_that_change_nothing_for_the_rig_are_gone_past():
+    """A 4-camera rig: ``camera_subset`` (at most 4 cameras) tracks as ``render_once`` does, so
+    the ladder goes from ``render_once`` to ``fewer_iterations`` and back without stopping there."""
+    from constrained_mocap_ros.pipeline.live import idle_steps
+
+    cfg = TrackerConfig()
+    assert idle_steps(cfg, LIVE_CAMERAS) == {'camera_subset'}
+    assert idle_steps(cfg, 7) == frozenset()
+    assert idle_steps(TrackerConfig(silhouette_every=cfg.iterations), 7) == {'render_once'}  # renders once already
+    assert idle_steps(TrackerConfig(limb_search=False), 7) == {'no_limb_search'}
+    ladder = EffortLadder(behind_after=1, recover_after=2, idle=idle_steps(cfg, LIVE_CAMERAS))
+    assert [ladder.update(0.05, 0.010, 1) for _ in range(4)] == ['render_once', 'fewer_iterations', 'no_limb_search', None]
+    assert [ladder.update(0.004, 0.010, 0) for _ in range(6)] == [None, 'fewer_iterations', None, 'render_once',
+                                                                  None, 'full']
+    # An idle floor: the ladder stops at the step above it.
+    ladder = EffortLadder(behind_after=1, floor=EFFORT_STEPS.index('camera_subset'), idle=frozenset({'camera_subset'}))
+    assert [ladder.update(0.05, 0.010, 1) for _ in range(3)] == ['render_once', None, None]
