@@ -100,10 +100,11 @@ from constrained_mocap_ros.pipeline import diagnostics as diag
 from constrained_mocap_ros.pipeline.camera_input import build_core, camera_info_problem, close_core, decode_camera_image, run_core
 from constrained_mocap_ros.pipeline.inputs import DescriptionInputs
 from constrained_mocap_ros.pipeline.keypoint_input import KeypointPublishersWait, keypoint_values
-from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, KeepUp, apply_effort, idle_steps
+from constrained_mocap_ros.pipeline.live import EFFORT_STEPS, EffortLadder, KeepUp
 from constrained_mocap_ros.pipeline.node_configs import NO_OUTPUT_STATUS, TrackerNodeConfig
 from constrained_mocap_ros.pipeline.results import SkippedImages, description_messages, frame_messages, serialized
 from constrained_mocap_ros.pipeline.set_worker import SetWorker, Throttle
+from constrained_mocap_ros.region import TrackerConfig
 from constrained_mocap_ros.bag.topics import (CONSTRAINT_RESIDUALS_TOPIC, DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC,
                                               MARKERS_TOPIC, ROBOT_DESCRIPTION_TOPIC, ROOT_POSE_TOPIC,
                                               ROS_DIAGNOSTICS_TOPIC, TF_STATIC_TOPIC, TF_TOPIC)
@@ -389,7 +390,7 @@ class TrackerNode(Node):
             self.camera_names = tuple(c.name for c in cameras)
         self.descriptions.build_error = ''
         self._publish_description(inputs)
-        self.effort.ladder.idle = idle_steps(core.config, len(cameras))  # (steps that change nothing here)
+        self._apply_effort(core)  # the ladder's step (a rebuild from descriptions keeps it)
         self.core = core  # last: from here on frame sets are tracked
         self.get_logger().info(
             f'tracking model {inputs.model.name!r} ({self.descriptions.sources["model"]}) with cameras '
@@ -428,8 +429,6 @@ class TrackerNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _declare_core_params(self) -> dict[str, Any]:
-        from constrained_mocap_ros.region import TrackerConfig
-
         values = declare_parameters(self, TrackerConfig)
         # Validate now: a bad value in the YAML is a start-up error naming the parameter.
         TrackerConfig.from_mapping(values, source='tracker parameters')
@@ -444,8 +443,6 @@ class TrackerNode(Node):
             return SetParametersResult(successful=True)
         values = {**self.core_values, **{k: (tuple(v) if isinstance(v, (list, tuple)) else v) for k, v in changes.items()}}
         try:
-            from constrained_mocap_ros.region import TrackerConfig
-
             TrackerConfig.from_mapping(values, source='parameter change')
         except MocapError as err:
             return SetParametersResult(successful=False, reason=str(err))
@@ -645,9 +642,7 @@ class TrackerNode(Node):
             pose = getattr(self.core, 'pose', self.initial_pose)
             old, self.core = self.core, build_core(self.model, self.cameras, values, pose)
             close_core(old)
-            self.effort.ladder.idle = idle_steps(self.core.config, len(self.cameras))
-            if self.effort.ladder.step:
-                self._apply_effort()
+            self._apply_effort()
         stamp = frame_set.stamp_ns
         if self.node_cfg.dry_run:
             result = self._last_result
@@ -688,11 +683,11 @@ class TrackerNode(Node):
             self._apply_effort()
             self.get_logger().info(change.message())
 
-    def _apply_effort(self) -> None:
-        from constrained_mocap_ros.region import TrackerConfig
-
-        if self.core is not None:
-            apply_effort(self.core, TrackerConfig.from_mapping(self.core_values, source='tracker parameters'), self.effort.step)
+    def _apply_effort(self, core: Any = None) -> None:
+        """The ladder's step on ``core`` (default the node's), built from the node's parameters."""
+        core = self.core if core is None else core
+        if core is not None:
+            self.effort.apply(core, TrackerConfig.from_mapping(self.core_values, source='tracker parameters'), len(self.cameras))
 
     # ------------------------------------------------------------------ outputs
     def _publish_description(self, inputs: Any) -> None:

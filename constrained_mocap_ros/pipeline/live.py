@@ -206,6 +206,12 @@ class KeepUp:
         """The current step's name."""
         return self.ladder.name
 
+    def apply(self, core: Any, config: Any, cameras: int) -> None:
+        """Run ``core`` (built from the configured ``config``, on ``cameras`` cameras) at the
+        current step; the steps that change nothing for it (:func:`idle_steps`) are gone past."""
+        self.ladder.idle = idle_steps(config, cameras)
+        apply_effort(core, config, self.step)
+
     def tracked(self, stamp_ns: int, process_s: float, counters: Any) -> EffortChange | None:
         """Account for one tracked set; returns the change when the step changed.
 

@@ -204,7 +204,7 @@ class CameraGroup:
             # OpenCV and the larger numpy operations release the GIL: cameras overlap partly.
             self._pool = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix='region')
         # Load (or compile) the kernels now, not in the first frame; and make OpenCV build its
-        # Lab conversion tables (its first RGB -> Lab call took ~60 ms, cyclist 4 x VGA, 2026-12-25).
+        # Lab conversion tables (its first RGB -> Lab call took ~50 ms here, 2026-12-25).
         compiled(settings.kernels)
         if self.densities:
             lab_bins(np.zeros((2, 2, 3), np.uint8), next(iter(self.densities.values())).config, settings.kernels)

@@ -197,6 +197,7 @@ class Tracker:
     ) -> None:
         self.model = model
         self.cameras = list(cameras)
+        self._camera_order = {c.name: i for i, c in enumerate(self.cameras)}  # (the density turns)
         if not self.cameras:
             raise RegionError('tracker needs at least one camera')
         self.config = config or TrackerConfig()
@@ -623,12 +624,13 @@ class Tracker:
         of the rig updates at the ``n``-th confident frame since the reset (from 0) when ``n >= 1``
         and ``(n - 1 - i) % density_interval == 0``: the first camera at the frames the whole rig
         updated at before, the others one to ``density_interval - 1`` frames later, and none in
-        the frame whose prepare estimated its densities (they restart with the reset).
+        the first frame after a reset, whose prepare estimated the densities afresh.
         """
         n, k = self._confident_frames, self.config.density_interval
         self._confident_frames += 1
-        order = {c.name: i for i, c in enumerate(self.cameras)}
-        return tuple(name for name in views if n >= 1 and (n - 1 - order[name]) % k == 0)
+        if n == 0:
+            return ()
+        return tuple(name for name in views if (n - 1 - self._camera_order[name]) % k == 0)
 
     def _refine(self, pose: Pose, prior_targets: FloatArray, frame: _Frame, levels: Sequence[int]) -> _Refined:
         """The force / solve iterations over the given pyramid levels (coarse first).
