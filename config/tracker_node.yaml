@@ -31,8 +31,8 @@ tracker:
     min_cameras: 1
     # Frame sets waiting for the worker in live mode (1: only the newest; an older waiting set is dropped, so the tracker never works through stale ones).
     work_queue_size: 1
-    # The lowest effort step live mode goes down to when behind (pipeline/live.py: ``full``, ``render_once``, ``camera_subset``, ``fewer_iterations``, ``no_limb_search``); a higher floor keeps accuracy and tracks fewer sets.
-    effort_floor: no_limb_search
+    # The lowest effort step live mode goes down to when behind (pipeline/live.py: ``full``, ``render_once``, ``camera_subset``, ``fewer_iterations``, ``no_limb_search``, ``fewest_iterations``); a higher floor keeps accuracy and tracks fewer sets.
+    effort_floor: fewest_iterations
     # A camera silent this long is reported stale (s).
     stale_timeout: 1.0
     # Parent frame of the published poses.

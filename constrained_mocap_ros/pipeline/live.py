@@ -3,7 +3,9 @@
 A live tracker that falls behind must not queue frame sets (the tracker node keeps only the newest
 one); it must also spend less per set until it keeps up again. :class:`EffortLadder` decides the
 step from what the node measures per tracked set (its processing time against the input's frame
-period, and whether sets were dropped meanwhile), with hysteresis so it does not flicker:
+period, and whether sets were dropped meanwhile), with hysteresis so it does not flicker: a step
+down after two late sets or one with sets dropped, a step up after thirty sets without drops of
+which nine in ten took at most 80 % of the period:
 
 ====================  =======================================================================
 step                  tracker settings (overrides of the node's TrackerConfig)
@@ -12,8 +14,9 @@ step                  tracker settings (overrides of the node's TrackerConfig)
 ``render_once``       silhouettes rendered once per pyramid level (``silhouette_every``)
 ``camera_subset``     and at most :data:`LIVE_CAMERAS` cameras a set, spread around the rig
                       (``camera_subset``; region/camera_choice.py)
-``fewer_iterations``  and ``iterations`` halved (at least ``min_iterations``, at least 2)
+``fewer_iterations``  and two thirds of the ``iterations`` (at least ``min_iterations``, at least 2)
 ``no_limb_search``    and no limb hypothesis search
+``fewest_iterations`` and half the ``iterations`` (at least ``min_iterations``, at least 2)
 ====================  =======================================================================
 
 The order is by what each step costs in accuracy for what it saves, measured on the 30 Hz
@@ -26,6 +29,14 @@ steps do not keep this track). Tracking one pyramid level coarser (the former la
 ``finest_level`` + 1) was slower *and* worse there (21.6 mm at 1.41x: more iterations on
 half-size images), so it is no step any more.
 
+Iterations are cut in two steps, two thirds first and half last, because one cut to half cost the
+4-camera 30 Hz cyclist, which the ladder takes to its bottom live, more than its time was worth
+(2026-12-25, 200 sets, no limb search, interleaved: ``bench tracker --bag B --cameras 4 --frames 200
+--set limb_search=false --set iterations=3 --set silhouette_every=3 --compare iterations=4 --compare
+silhouette_every=4``): 3 iterations 7.0 mm, 4 iterations rendered once per level 5.7 mm at 0.96x the
+speed (median 31.8 -> 33.0 ms a set). The limb search there cost 0.90x (p95 43 -> 81 ms) for 5.7 ->
+5.6 mm.
+
 A step that changes nothing for the tracker at hand (:func:`idle_steps`: ``camera_subset`` on a
 rig of at most :data:`LIVE_CAMERAS` cameras, ``render_once`` where the silhouettes are rendered
 once per level already) is gone past without stopping, down and up.
@@ -36,6 +47,7 @@ the tracker's ``config`` by the configured one with the step's overrides.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -46,7 +58,7 @@ __all__ = ['EFFORT_STEPS', 'LIVE_CAMERAS', 'EffortChange', 'EffortLadder', 'Keep
 LIVE_CAMERAS = 4
 
 #: The steps, least degraded first.
-EFFORT_STEPS = ('full', 'render_once', 'camera_subset', 'fewer_iterations', 'no_limb_search')
+EFFORT_STEPS = ('full', 'render_once', 'camera_subset', 'fewer_iterations', 'no_limb_search', 'fewest_iterations')
 
 
 def effort_overrides(config: Any, step: str) -> dict[str, Any]:
@@ -62,7 +74,8 @@ def effort_overrides(config: Any, step: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     iterations = config.iterations
     if level >= 3:
-        iterations = min(max(2, config.min_iterations, config.iterations // 2), config.iterations)
+        kept = config.iterations // 2 if level >= 5 else -(-2 * config.iterations // 3)  # half, else two thirds up
+        iterations = min(max(2, config.min_iterations, kept), config.iterations)
         out['iterations'] = iterations
         out['min_iterations'] = min(config.min_iterations, iterations)
     if level >= 1:
@@ -103,7 +116,14 @@ class EffortLadder:
     Attributes:
         headroom: a set counts as "in time" when it took at most this fraction of the frame period.
         behind_after: consecutive late sets (or one with dropped sets) before one step down.
-        recover_after: consecutive in-time sets before one step back up.
+        recover_after: sets tracked at a step, none with dropped sets, before one step back up,
+            when at least ``recover_share`` of them were in time.
+        recover_share: the share of the last ``recover_after`` sets that must be in time to step
+            up. All of them (1.0) kept the 4-camera 30 Hz cyclist at its lowest step for the whole
+            take: one set in thirty above 80 % of the period (27 ms) restarted the count, and
+            the sets at the start, slow while the velocity is not known yet, had taken it there
+            (2026-12-25, ``bench-nodes --cameras 4 --modes in_process --resolution 640x480 --fps
+            30 --bag B``: 375-379 of 391 sets at the lowest step in three runs).
         step: index into :data:`EFFORT_STEPS` (0: full).
         floor: the lowest step it goes down to (index; default the last).
         idle: names of steps that change nothing for this tracker (:func:`idle_steps`): gone past
@@ -113,11 +133,13 @@ class EffortLadder:
     headroom: float = 0.8
     behind_after: int = 2
     recover_after: int = 30
+    recover_share: float = 0.9
     step: int = 0
     floor: int = len(EFFORT_STEPS) - 1
     idle: frozenset[str] = frozenset()
     _late: int = 0
-    _in_time: int = 0
+    #: In time or not, of the sets tracked since the last change or dropped set (the last ``recover_after``).
+    _recent: deque = field(default_factory=deque)
 
     @property
     def name(self) -> str:
@@ -135,18 +157,25 @@ class EffortLadder:
         if period_s is None or period_s <= 0:
             return None
         late = dropped > 0 or process_s > period_s
-        in_time = dropped == 0 and process_s <= self.headroom * period_s
         self._late = self._late + 1 if late else 0
-        self._in_time = self._in_time + 1 if in_time else 0
+        if dropped > 0:
+            self._recent.clear()
+        else:
+            self._recent.append(process_s <= self.headroom * period_s)
+            while len(self._recent) > self.recover_after:
+                self._recent.popleft()
         down = self._next(+1)
         if (dropped > 0 or self._late >= self.behind_after) and down is not None:
             self.step = down
-            self._late = self._in_time = 0
+            self._late = 0
+            self._recent.clear()
             return self.name
         up = self._next(-1)
-        if self._in_time >= self.recover_after and up is not None:
+        if (len(self._recent) >= self.recover_after and sum(self._recent) >= self.recover_share * self.recover_after
+                and up is not None):
             self.step = up
-            self._late = self._in_time = 0
+            self._late = 0
+            self._recent.clear()
             return self.name
         return None
 

@@ -76,7 +76,7 @@ class TrackerNodeConfig:
             an older waiting set is dropped, so the tracker never works through stale ones).
         effort_floor: The lowest effort step live mode goes down to when behind
             (pipeline/live.py: ``full``, ``render_once``, ``camera_subset``, ``fewer_iterations``,
-            ``no_limb_search``); a higher floor keeps accuracy and tracks fewer sets.
+            ``no_limb_search``, ``fewest_iterations``); a higher floor keeps accuracy and tracks fewer sets.
         stale_timeout: A camera silent this long is reported stale (s).
         world_frame: Parent frame of the published poses.
         publish_tf: Publish the poses as transforms (tf_topic, and /tf where tf2_msgs is
