@@ -376,25 +376,52 @@ def string_from_msg(msg: Any) -> str:
 # Transforms
 
 
+def _rigid_parts(poses: npt.ArrayLike, whats: Sequence[str]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Translations (n, 3) and quaternions (n, 4; kinematics.rotations, ``w >= 0``) of checked rigid
+    4x4 transforms, in one pass for all of them (a TF message carries one per segment: one at a
+    time, the checks and scipy's conversion took 1.6 ms a set for 18 segments, 2026-12-25).
+
+    Raises:
+        BagError: one of them is not a finite rigid 4x4 transform (its ``whats`` entry names it).
+    """
+    pose = np.asarray(poses, dtype=np.float64)
+    if pose.ndim != 3 or pose.shape[1:] != (4, 4) or pose.shape[0] != len(whats):
+        what = whats[0] if len(whats) == 1 else f'{len(whats)} transforms'
+        msg = f'{what}: expected a finite 4x4 matrix, got shape {pose.shape[1:] if pose.ndim == 3 else pose.shape}'
+        raise BagError(msg)
+    finite = np.all(np.isfinite(pose.reshape(len(whats), 16)), axis=1)
+    if not finite.all():
+        msg = f'{whats[int(np.argmin(finite))]}: expected a finite 4x4 matrix, got shape (4, 4)'
+        raise BagError(msg)
+    rot = pose[:, :3, :3]
+    off = np.max(np.abs(np.swapaxes(rot, 1, 2) @ rot - np.eye(3)), axis=(1, 2))
+    bad = (off > 1e-6) | (np.linalg.det(rot) < 0)
+    if bad.any():
+        i = int(np.argmax(bad))
+        msg = f'{whats[i]}: rotation is not orthonormal: {rot[i].tolist()!r}'
+        raise BagError(msg)
+    return pose[:, :3, 3], quaternion_from_matrix(rot)
+
+
 def _rigid(child2parent: npt.ArrayLike, what: str, vector_type: str) -> tuple[Any, Any]:
     """Translation (a ``vector_type`` message: Vector3 or Point) and Quaternion message of a checked
-    rigid 4x4 transform (quaternion from kinematics.rotations, ``w >= 0``).
+    rigid 4x4 transform (:func:`_rigid_parts`).
 
     Raises:
         BagError: not a finite rigid 4x4 transform (``what`` names it).
     """
     pose = np.asarray(child2parent, dtype=np.float64)
-    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+    if pose.shape != (4, 4):
         msg = f'{what}: expected a finite 4x4 matrix, got shape {pose.shape}'
         raise BagError(msg)
-    rot = pose[:3, :3]
-    if np.max(np.abs(rot.T @ rot - np.eye(3))) > 1e-6 or np.linalg.det(rot) < 0:
-        msg = f'{what}: rotation is not orthonormal: {rot.tolist()!r}'
-        raise BagError(msg)
-    tx, ty, tz = pose[:3, 3]
-    qx, qy, qz, qw = quaternion_from_matrix(rot)
-    return (_t(vector_type)(x=float(tx), y=float(ty), z=float(tz)),
-            _t('geometry_msgs/msg/Quaternion')(x=float(qx), y=float(qy), z=float(qz), w=float(qw)))
+    (t,), (q,) = _rigid_parts(pose[None], [what])
+    return _vector_quaternion(t, q, vector_type)
+
+
+def _vector_quaternion(t: npt.NDArray[np.float64], q: npt.NDArray[np.float64], vector_type: str) -> tuple[Any, Any]:
+    """The ``vector_type`` and Quaternion messages of a translation and an ``(x, y, z, w)`` quaternion."""
+    return (_t(vector_type)(x=float(t[0]), y=float(t[1]), z=float(t[2])),
+            _t('geometry_msgs/msg/Quaternion')(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
 
 
 def transform_to_msg(child2parent: npt.ArrayLike, parent: str, child: str, stamp_ns: int) -> Any:
@@ -409,12 +436,21 @@ def transform_to_msg(child2parent: npt.ArrayLike, parent: str, child: str, stamp
     Raises:
         BagError: not a finite rigid 4x4 transform.
     """
-    translation, rotation = _rigid(child2parent, f'transform {parent} -> {child}', 'geometry_msgs/msg/Vector3')
-    return _t(TRANSFORM_STAMPED)(
-        header=header_to_msg(stamp_ns, parent),
-        child_frame_id=child,
-        transform=_t('geometry_msgs/msg/Transform')(translation=translation, rotation=rotation),
-    )
+    pose = np.asarray(child2parent, dtype=np.float64)
+    what = f'transform {parent} -> {child}'
+    if pose.shape != (4, 4):
+        msg = f'{what}: expected a finite 4x4 matrix, got shape {pose.shape}'
+        raise BagError(msg)
+    (t,), (q,) = _rigid_parts(pose[None], [what])
+    return _transform_stamped(t, q, parent, child, stamp_ns)
+
+
+def _transform_stamped(t: npt.NDArray[np.float64], q: npt.NDArray[np.float64], parent: str, child: str,
+                       stamp_ns: int) -> Any:
+    """geometry_msgs/TransformStamped of a checked translation and quaternion."""
+    translation, rotation = _vector_quaternion(t, q, 'geometry_msgs/msg/Vector3')
+    return _t(TRANSFORM_STAMPED)(header=header_to_msg(stamp_ns, parent), child_frame_id=child,
+                                 transform=_t('geometry_msgs/msg/Transform')(translation=translation, rotation=rotation))
 
 
 def pose_stamped_to_msg(pose2frame: npt.ArrayLike, frame_id: str, stamp_ns: int) -> Any:
@@ -475,7 +511,15 @@ def tf_message_from_transforms(
         if parent is None or stamp_ns is None:
             msg = 'tf_message_from_transforms: a child -> pose mapping needs parent and stamp_ns'
             raise BagError(msg)
-        items = [transform_to_msg(pose, parent, child, stamp_ns) for child, pose in transforms.items()]
+        children = list(transforms)
+        poses = [np.asarray(transforms[c], dtype=np.float64) for c in children]
+        for child, pose in zip(children, poses):
+            if pose.shape != (4, 4):
+                msg = f'transform {parent} -> {child}: expected a finite 4x4 matrix, got shape {pose.shape}'
+                raise BagError(msg)
+        translations, quats = _rigid_parts(np.array(poses).reshape(-1, 4, 4),
+                                           [f'transform {parent} -> {c}' for c in children])
+        items = [_transform_stamped(t, q, parent, child, stamp_ns) for child, t, q in zip(children, translations, quats)]
     else:
         items = list(transforms)
     return _t(TF_MESSAGE)(transforms=items)

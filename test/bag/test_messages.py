@@ -149,6 +149,18 @@ def test_tf_round_trip() -> None:
         transform_to_msg(np.diag([1.0, 2.0, 1.0, 1.0]), 'world', 'x', 0)
     with pytest.raises(BagError, match='needs parent and stamp_ns'):
         tf_message_from_transforms(poses)
+    # The mapping form converts all poses at once: the same messages as one by one, and a bad
+    # pose among them is named.
+    one_by_one = tf_message_from_transforms([transform_to_msg(p, 'world', c, 42) for c, p in poses.items()])
+    assert tf_message_from_transforms(poses, parent='world', stamp_ns=42) == one_by_one
+    bad = {**poses, 'seg3': np.diag([1.0, 1.0, -1.0, 1.0])}
+    with pytest.raises(BagError, match='world -> seg3: rotation is not orthonormal'):
+        tf_message_from_transforms(bad, parent='world', stamp_ns=42)
+    bad['seg3'] = np.full((4, 4), np.nan)
+    with pytest.raises(BagError, match='world -> seg3: expected a finite'):
+        tf_message_from_transforms(bad, parent='world', stamp_ns=42)
+    with pytest.raises(BagError, match='world -> seg1: expected a finite 4x4 matrix, got shape \\(3, 3\\)'):
+        tf_message_from_transforms({**poses, 'seg1': np.eye(3)}, parent='world', stamp_ns=42)
 
 
 def test_string_round_trip() -> None:
