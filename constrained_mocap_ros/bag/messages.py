@@ -385,6 +385,8 @@ def _rigid_parts(poses: npt.ArrayLike, whats: Sequence[str]) -> tuple[npt.NDArra
         BagError: one of them is not a finite rigid 4x4 transform (its ``whats`` entry names it).
     """
     pose = np.asarray(poses, dtype=np.float64)
+    if not len(whats):
+        return np.zeros((0, 3)), np.zeros((0, 4))
     if pose.ndim != 3 or pose.shape[1:] != (4, 4) or pose.shape[0] != len(whats):
         what = whats[0] if len(whats) == 1 else f'{len(whats)} transforms'
         msg = f'{what}: expected a finite 4x4 matrix, got shape {pose.shape[1:] if pose.ndim == 3 else pose.shape}'

@@ -119,11 +119,13 @@ class EffortLadder:
         recover_after: sets tracked at a step, none with dropped sets, before one step back up,
             when at least ``recover_share`` of them were in time.
         recover_share: the share of the last ``recover_after`` sets that must be in time to step
-            up. All of them (1.0) kept the 4-camera 30 Hz cyclist at its lowest step for the whole
-            take: one set in thirty above 80 % of the period (27 ms) restarted the count, and
-            the sets at the start, slow while the velocity is not known yet, had taken it there
-            (2026-12-25, ``bench-nodes --cameras 4 --modes in_process --resolution 640x480 --fps
-            30 --bag B``: 375-379 of 391 sets at the lowest step in three runs).
+            up (before 2026-12-25: all of them, in a row). One set in thirty above 80 % of the
+            period then restarted the count. In six live runs of the 4-camera 30 Hz cyclist
+            (``bench-nodes --cameras 4 --modes in_process --resolution 640x480 --fps 30 --bag B``)
+            that ladder stepped up 0-2 times a run; the sets at the start, slow while the
+            velocity is not known yet, had taken it to its lowest step (338-381 of 391 sets
+            there). With 0.9, in three runs, it went up once and came back down: live on that
+            machine, the step above was too slow for the rig.
         step: index into :data:`EFFORT_STEPS` (0: full).
         floor: the lowest step it goes down to (index; default the last).
         idle: names of steps that change nothing for this tracker (:func:`idle_steps`): gone past
