@@ -161,6 +161,7 @@ def test_tf_round_trip() -> None:
         tf_message_from_transforms(bad, parent='world', stamp_ns=42)
     with pytest.raises(BagError, match='world -> seg1: expected a finite 4x4 matrix, got shape \\(3, 3\\)'):
         tf_message_from_transforms({**poses, 'seg1': np.eye(3)}, parent='world', stamp_ns=42)
+    assert tf_message_from_transforms({}, parent='world', stamp_ns=42).transforms == []
 
 
 def test_string_round_trip() -> None:
