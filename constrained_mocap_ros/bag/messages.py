@@ -376,7 +376,8 @@ def string_from_msg(msg: Any) -> str:
 # Transforms
 
 
-def _rigid_parts(poses: npt.ArrayLike, whats: Sequence[str]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+def _rigid_parts(poses: Sequence[npt.ArrayLike], whats: Sequence[str]) -> tuple[npt.NDArray[np.float64],
+                                                                                npt.NDArray[np.float64]]:
     """Translations (n, 3) and quaternions (n, 4; kinematics.rotations, ``w >= 0``) of checked rigid
     4x4 transforms, in one pass for all of them (a TF message carries one per segment: one at a
     time, the checks and scipy's conversion took 1.6 ms a set for 18 segments, 2026-12-25).
@@ -384,14 +385,15 @@ def _rigid_parts(poses: npt.ArrayLike, whats: Sequence[str]) -> tuple[npt.NDArra
     Raises:
         BagError: one of them is not a finite rigid 4x4 transform (its ``whats`` entry names it).
     """
-    pose = np.asarray(poses, dtype=np.float64)
-    if not len(whats):
+    arrays = [np.asarray(p, dtype=np.float64) for p in poses]
+    for what, a in zip(whats, arrays):
+        if a.shape != (4, 4):
+            msg = f'{what}: expected a finite 4x4 matrix, got shape {a.shape}'
+            raise BagError(msg)
+    if not arrays:
         return np.zeros((0, 3)), np.zeros((0, 4))
-    if pose.ndim != 3 or pose.shape[1:] != (4, 4) or pose.shape[0] != len(whats):
-        what = whats[0] if len(whats) == 1 else f'{len(whats)} transforms'
-        msg = f'{what}: expected a finite 4x4 matrix, got shape {pose.shape[1:] if pose.ndim == 3 else pose.shape}'
-        raise BagError(msg)
-    finite = np.all(np.isfinite(pose.reshape(len(whats), 16)), axis=1)
+    pose = np.stack(arrays)
+    finite = np.all(np.isfinite(pose.reshape(-1, 16)), axis=1)
     if not finite.all():
         msg = f'{whats[int(np.argmin(finite))]}: expected a finite 4x4 matrix, got shape (4, 4)'
         raise BagError(msg)
@@ -412,11 +414,7 @@ def _rigid(child2parent: npt.ArrayLike, what: str, vector_type: str) -> tuple[An
     Raises:
         BagError: not a finite rigid 4x4 transform (``what`` names it).
     """
-    pose = np.asarray(child2parent, dtype=np.float64)
-    if pose.shape != (4, 4):
-        msg = f'{what}: expected a finite 4x4 matrix, got shape {pose.shape}'
-        raise BagError(msg)
-    (t,), (q,) = _rigid_parts(pose[None], [what])
+    (t,), (q,) = _rigid_parts([child2parent], [what])
     return _vector_quaternion(t, q, vector_type)
 
 
@@ -438,12 +436,7 @@ def transform_to_msg(child2parent: npt.ArrayLike, parent: str, child: str, stamp
     Raises:
         BagError: not a finite rigid 4x4 transform.
     """
-    pose = np.asarray(child2parent, dtype=np.float64)
-    what = f'transform {parent} -> {child}'
-    if pose.shape != (4, 4):
-        msg = f'{what}: expected a finite 4x4 matrix, got shape {pose.shape}'
-        raise BagError(msg)
-    (t,), (q,) = _rigid_parts(pose[None], [what])
+    (t,), (q,) = _rigid_parts([child2parent], [f'transform {parent} -> {child}'])
     return _transform_stamped(t, q, parent, child, stamp_ns)
 
 
@@ -514,12 +507,7 @@ def tf_message_from_transforms(
             msg = 'tf_message_from_transforms: a child -> pose mapping needs parent and stamp_ns'
             raise BagError(msg)
         children = list(transforms)
-        poses = [np.asarray(transforms[c], dtype=np.float64) for c in children]
-        for child, pose in zip(children, poses):
-            if pose.shape != (4, 4):
-                msg = f'transform {parent} -> {child}: expected a finite 4x4 matrix, got shape {pose.shape}'
-                raise BagError(msg)
-        translations, quats = _rigid_parts(np.array(poses).reshape(-1, 4, 4),
+        translations, quats = _rigid_parts([transforms[c] for c in children],
                                            [f'transform {parent} -> {c}' for c in children])
         items = [_transform_stamped(t, q, parent, child, stamp_ns) for child, t, q in zip(children, translations, quats)]
     else:
