@@ -131,3 +131,5 @@ tracker:
     blas_threads: 1
     # the per-camera hot path (contour sampling, force split, back-projection) as compiled numba kernels ('numba'), the numpy reference ('numpy'), or numba when it imports ('auto'); see kernels/__init__.py.
     kernels: auto
+    # with compiled kernels, each solver step as one compiled call (the same sequence as the step composed in Python, equal to round-off; False: composed).
+    fused_step: true

@@ -118,6 +118,7 @@ class KinematicTree:
         self.kernels = 'auto'
         self._fk_cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
         self._twist_cache: dict[bytes, FloatArray] = {}
+        self._step_args: tuple[FloatArray, ...] | None = None
         self.n_dof = 6 + self.n_joints
         self.joint_names = tuple(j.name for j in self.joints)
         self.axes = np.array([j.axis for j in self.joints], dtype=np.float64).reshape(-1, 3)
@@ -228,6 +229,18 @@ class KinematicTree:
             np.ascontiguousarray(self.points[order]), np.ascontiguousarray(position[pred[order]], np.int64),
             np.ascontiguousarray(self._fk_segment_position, np.int64), np.ascontiguousarray(self._fk_joint_position, np.int64),
         )
+
+    def step_kernel_args(self) -> tuple[FloatArray, ...]:
+        """The tree's arrays as the compiled solver step takes them
+        (:func:`constrained_mocap_ros.kernels.numba_impl.lm_step`, made once): the axis norms, the
+        depth order, the forward kinematics' arrays (:meth:`_prepare_forward`), the unit axes, the
+        joint twists' linear parts and ``affects`` as 0 / 1."""
+        if self._step_args is None:
+            self._step_args = (
+                np.ascontiguousarray(self._axis_scale, np.float64), np.ascontiguousarray(self._fk_order, np.int64),
+                *self._fk_kernel_args, np.ascontiguousarray(self.axes, np.float64),
+                np.ascontiguousarray(self.twists[:, 3:], np.float64), np.ascontiguousarray(self.affects, np.float64))
+        return self._step_args
 
     def _forward_uncached(self, model2world: FloatArray, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The motions of :meth:`_forward`: numpy, or where the compiled kernels are loaded

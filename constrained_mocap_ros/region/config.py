@@ -219,6 +219,8 @@ class TrackerConfig:
         kernels: the per-camera hot path (contour sampling, force split, back-projection) as
             compiled numba kernels ('numba'), the numpy reference ('numpy'), or numba when it
             imports ('auto'); see kernels/__init__.py.
+        fused_step: with compiled kernels, each solver step as one compiled call (the same
+            sequence as the step composed in Python, equal to round-off; False: composed).
 
     The parts of the tracker take their settings from here by field name (:meth:`density_config`,
     :meth:`group_settings`, :meth:`force_config`, :meth:`solver_config`,
@@ -289,6 +291,7 @@ class TrackerConfig:
     workers: int = 0
     blas_threads: int = 1
     kernels: str = 'auto'
+    fused_step: bool = True
 
     def __post_init__(self) -> None:
         checks = {

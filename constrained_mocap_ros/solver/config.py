@@ -76,6 +76,10 @@ class SolverConfig:
         kernels: the normal-equation assembly of the point rows as a compiled kernel ('numba'),
             numpy ('numpy', the reference) or numba when it imports ('auto');
             see :mod:`constrained_mocap_ros.kernels`.
+        fused_step: with compiled kernels, a whole Levenberg-Marquardt step as one compiled call
+            (the same sequence, equal to round-off; ~0.2 instead of ~0.6 ms a step at 7 x VGA)
+            where the step allows it (adaptive damping, no keypoint or soft joint-limit rows,
+            relative constraint rows); False composes it in Python from the compiled pieces.
     """
 
     max_iterations: int = 30
@@ -103,6 +107,7 @@ class SolverConfig:
     hard_constraint_tolerance: float = 1e-9
     rank_tolerance: float = 1e-9
     kernels: str = 'numpy'
+    fused_step: bool = True
 
     def __post_init__(self) -> None:
         choices = {

@@ -343,6 +343,16 @@ class Problem:
         cost += self.constraint_cost(pose) if soft_constraints else self.limit_cost(pose)
         return blocks, cost, rms
 
+    def fused_step(self) -> bool:
+        """Whether a step on this problem runs as one compiled call (``_fused_step``): compiled
+        kernels with ``config.fused_step``, adaptive damping, no keypoint rows, no soft joint-limit
+        rows, no 'paper' constraint rows, a tree with joints and at least one data row. Elsewhere the
+        step is composed in Python (each piece still compiled where :meth:`_fused_data`)."""
+        cfg = self.config
+        return (cfg.fused_step and cfg.damping_mode == 'adaptive' and self.keypoints is None
+                and cfg.joint_limits != 'soft' and not (len(self.cons) and cfg.constraint_rows == 'paper')
+                and self.tree.n_joints > 0 and self._fused_data())
+
     def _fused_data(self) -> bool:
         """Whether :meth:`normal_system` and :meth:`cost` take the data rows through the compiled
         data kernels (compiled kernels and at least one point-line or point-target row)."""
@@ -507,6 +517,8 @@ def _limits(problem: Problem, pose: Pose) -> tuple[FloatArray, FloatArray, Float
 def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
     """One accepted (or given-up) damped Gauss-Newton step on ``problem``."""
     cfg = problem.config
+    if problem.fused_step():
+        return _fused_step(problem, pose, lam)
     dof = problem.tree.n_dof
     hess, grad, cost, rms = problem.normal_system(pose)
     diag = np.diag(hess).copy()
@@ -551,6 +563,33 @@ def _step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
         if lam > cfg.max_damping:
             return pose, StepInfo(zero, 0.0, False, False, cfg.max_damping, cost_after=cost, attempts=attempts,
                                   status=f'no step lowers the cost (damping above {cfg.max_damping:g})', **common)
+
+
+def _fused_step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInfo]:
+    """:func:`_step` as one compiled call (:func:`constrained_mocap_ros.kernels.numba_impl.lm_step`:
+    the same sequence, equal to round-off); only where :meth:`Problem.fused_step` says it applies."""
+    cfg = problem.config
+    tree = problem.tree
+    lines, targets = problem._data_kernel_args()
+    pairs = problem._pair_kernel_args() if len(problem.cons) else _NO_PAIRS
+    kern = numba_kernels()
+    m2w, theta, chi, status, damping, cost, cost_after, rms, attempts, norm = kern.lm_step(
+        np.ascontiguousarray(pose.model2world, np.float64), np.ascontiguousarray(pose.theta, np.float64),
+        *tree.step_kernel_args(), *lines, *targets, *pairs, LOSS_CODES[cfg.robust_loss], float(cfg.robust_scale),
+        float(problem.data_scale), float(lam), float(cfg.damping_factor), float(cfg.min_damping), float(cfg.max_damping),
+        float(cfg.max_step), float(cfg.pose_change_tolerance), float(cfg.cost_tolerance), DIAGONAL_FLOOR,
+        cfg.joint_limits == 'clamp', tree.lower, tree.upper)
+    common = dict(cost=cost, data_residual_rms=rms, n_data=problem.n_data, n_dropped=problem.n_dropped)
+    name = kern.STEP_STATUS[status]
+    if name == 'rejected':
+        return pose, StepInfo(chi, 0.0, False, False, damping, cost_after=cost, attempts=attempts,
+                              status=f'no step lowers the cost (damping above {cfg.max_damping:g})', **common)
+    return Pose(m2w, theta), StepInfo(chi, norm, True, name != 'step', damping, cost_after=cost_after,
+                                      attempts=attempts, status=name, **common)
+
+
+#: The constraint pairs of a problem without any (the step kernel's arguments).
+_NO_PAIRS = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0))
 
 
 class PoseSolver:
