@@ -17,7 +17,8 @@ from .numba_forces import force_lines, force_split, linear_luminance, plucker_fr
 from .numba_silhouette import (camera_view_box, contour_samples, posed_vertices, project_points, region_log_ratio_sum, silhouette_labels,
                                silhouette_labels_kept, project_parts, transform_points)
 from .numba_solver import (damped_solve, data_distances, data_normal_equations, line_row_checks, pair_normal_equations,
-                           pair_residuals, point_line_jacobian, point_line_residuals, row_norms, segment_normal_equations)
+                           pair_residuals, point_line_jacobian, point_line_residuals, row_norms, segment_normal_equations,
+                           target_row_checks)
 from .numba_step import STEP_STATUS, lm_step
 
 __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_normalised', 'project_points',
@@ -25,4 +26,4 @@ __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_norm
            'silhouette_labels', 'transform_points', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table', 'row_norms', 'line_row_checks',
            'force_lines', 'linear_luminance', 'undistort_normalised', 'posed_vertices', 'forward_kinematics', 'data_normal_equations',
            'data_distances', 'camera_view_box', 'silhouette_labels_kept', 'project_parts', 'damped_solve',
-           'pair_residuals', 'pair_normal_equations', 'STEP_STATUS', 'lm_step']
+           'pair_residuals', 'pair_normal_equations', 'STEP_STATUS', 'lm_step', 'target_row_checks']

@@ -12,7 +12,8 @@ from numba import types as nt
 from .numba_types import _JIT, _F1, _F2, _F3, _I1
 
 __all__ = ['point_line_residuals', 'point_line_jacobian', 'segment_normal_equations', 'row_norms', 'line_row_checks',
-           'data_normal_equations', 'data_distances', 'damped_solve', 'pair_residuals', 'pair_normal_equations']
+           'data_normal_equations', 'data_distances', 'damped_solve', 'pair_residuals', 'pair_normal_equations',
+           'target_row_checks']
 
 
 @numba.njit((_F3, _I1, _F2, _F2, _F2), **_JIT)
@@ -301,18 +302,34 @@ def row_norms(a):  # pragma: no cover - compiled
     return out
 
 
-@numba.njit((_F2, _F2, _F2, _F1, nt.float64), **_JIT)
-def line_row_checks(points, lines_n, lines_m, weights, min_norm):  # pragma: no cover - compiled
-    """``solver.data.clean_correspondences``' checks in one pass: the direction norms (bit-equal to
-    ``np.linalg.norm``) and which rows are usable (all numbers finite, direction norm above
-    ``min_norm``).
+@numba.njit(**_JIT)
+def _first_bad_segment(segments, n_segments):  # pragma: no cover - compiled
+    """Position of the first segment index outside ``[0, n_segments)``, -1 if none."""
+    for i in range(segments.shape[0]):
+        if segments[i] < 0 or segments[i] >= n_segments:
+            return i
+    return -1
+
+
+@numba.njit((_I1, _F2, _F2, _F2, _F1, nt.float64, nt.int64), **_JIT)
+def line_row_checks(segments, points, lines_n, lines_m, weights, min_norm, n_segments):  # pragma: no cover - compiled
+    """``solver.data.clean_correspondences``' checks in one pass: the segment indices, the direction
+    norms (bit-equal to ``np.linalg.norm``), which rows are usable (all numbers finite, direction
+    norm above ``min_norm``) and whether the usable rows' directions are unit (within 1e-12).
 
     Returns:
-        ``(norm (N,), ok (N,) bool)``.
+        ``(norm (N,), ok (N,) bool, bad, dropped, unit)``: ``bad`` the position of the first
+        segment index outside ``[0, n_segments)`` (-1: none; the other outputs are then incomplete),
+        ``dropped`` the rows not ok.
     """
     n = points.shape[0]
     norm = np.empty(n)
     ok = np.empty(n, np.bool_)
+    bad = _first_bad_segment(segments, n_segments)
+    if bad >= 0:
+        return norm, ok, bad, 0, False
+    dropped = 0
+    unit = True
     for i in range(n):
         d = np.sqrt(lines_n[i, 0] * lines_n[i, 0] + lines_n[i, 1] * lines_n[i, 1] + lines_n[i, 2] * lines_n[i, 2])
         norm[i] = d
@@ -320,7 +337,35 @@ def line_row_checks(points, lines_n, lines_m, weights, min_norm):  # pragma: no 
         for c in range(3):
             good = good and np.isfinite(points[i, c]) and np.isfinite(lines_n[i, c]) and np.isfinite(lines_m[i, c])
         ok[i] = good
-    return norm, ok
+        if not good:
+            dropped += 1
+        elif abs(d - 1.0) > 1e-12:
+            unit = False
+    return norm, ok, bad, dropped, unit
+
+
+@numba.njit((_I1, _F2, _F2, _F1, nt.int64), **_JIT)
+def target_row_checks(segments, points, targets, weights, n_segments):  # pragma: no cover - compiled
+    """``solver.data.clean_targets``' checks in one pass: the segment indices and which rows are
+    usable (all numbers finite).
+
+    Returns:
+        ``(ok (N,) bool, bad, dropped)``: as :func:`line_row_checks`.
+    """
+    n = points.shape[0]
+    ok = np.empty(n, np.bool_)
+    bad = _first_bad_segment(segments, n_segments)
+    if bad >= 0:
+        return ok, bad, 0
+    dropped = 0
+    for i in range(n):
+        good = np.isfinite(weights[i])
+        for c in range(3):
+            good = good and np.isfinite(points[i, c]) and np.isfinite(targets[i, c])
+        ok[i] = good
+        if not good:
+            dropped += 1
+    return ok, bad, dropped
 
 
 @numba.njit((_F2, _F1, _F1, _F1, _F1, _F1, nt.boolean), **_JIT)

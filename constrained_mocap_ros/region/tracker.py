@@ -725,8 +725,9 @@ class Tracker:
         if self.config.prior_weight <= 0:
             return None
         w = scale * self.config.prior_weight * self._prior_factor * float(corr.weights.sum()) / self._prior_points.shape[0]
-        return PointTargets(self._prior_segments, self._prior_points, prior_targets,
-                            np.full(self._prior_points.shape[0], w))
+        # (The tracker's own arrays, in the checked form: no checks every step.)
+        return PointTargets.unchecked(self._prior_segments, self._prior_points, prior_targets,
+                                      np.full(self._prior_points.shape[0], w))
 
     def _region_energy(self, pose: Pose) -> float:
         """Sum over the model's pixels in all cameras of ``log p1_s - log p2_s`` (clipped).

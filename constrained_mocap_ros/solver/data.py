@@ -188,6 +188,18 @@ class PointTargets:
         object.__setattr__(self, 'targets', _as_points(targets, 'PointTargets.targets', count))
         object.__setattr__(self, 'weights', _as_weights(weights, 'PointTargets.weights', count))
 
+    @classmethod
+    def unchecked(cls, segments: IntArray, points: FloatArray, targets: FloatArray, weights: FloatArray) -> PointTargets:
+        """Targets from arrays already in the checked form, without the checks (as
+        :meth:`Correspondences.unchecked`: ``segments`` intp (P,), ``points``, ``targets`` float64
+        (P, 3), ``weights`` float64 (P,) >= 0); the tracker makes its prior's every step."""
+        out = object.__new__(cls)
+        object.__setattr__(out, 'segments', segments)
+        object.__setattr__(out, 'points', points)
+        object.__setattr__(out, 'targets', targets)
+        object.__setattr__(out, 'weights', weights)
+        return out
+
     def __len__(self) -> int:
         return int(self.segments.shape[0])
 
@@ -211,12 +223,15 @@ def clean_correspondences(corr: Correspondences, n_segments: int, kernels: str =
     Raises:
         SolverError: a segment index out of range.
     """
-    _check_segments(corr.segments, n_segments, 'Correspondences.segments')
     if compiled(kernels):
-        norm, ok = numba_kernels().line_row_checks(
-            np.ascontiguousarray(corr.points), np.ascontiguousarray(corr.lines_n), np.ascontiguousarray(corr.lines_m),
-            np.ascontiguousarray(corr.weights), MIN_DIRECTION_NORM)
+        norm, ok, bad, dropped, unit = numba_kernels().line_row_checks(
+            np.ascontiguousarray(corr.segments, np.int64), np.ascontiguousarray(corr.points),
+            np.ascontiguousarray(corr.lines_n), np.ascontiguousarray(corr.lines_m), np.ascontiguousarray(corr.weights),
+            MIN_DIRECTION_NORM, int(n_segments))
+        if bad >= 0:
+            _segment_error(corr.segments[bad], n_segments, 'Correspondences.segments')
     else:
+        _check_segments(corr.segments, n_segments, 'Correspondences.segments')
         norm = np.linalg.norm(corr.lines_n, axis=1)
         ok = (
             np.isfinite(corr.points).all(axis=1)
@@ -225,30 +240,48 @@ def clean_correspondences(corr: Correspondences, n_segments: int, kernels: str =
             & np.isfinite(corr.weights)
             & (norm > MIN_DIRECTION_NORM)
         )
-    dropped = int(ok.size - np.count_nonzero(ok))
+        dropped = int(ok.size - np.count_nonzero(ok))
+        unit = None
     if dropped:
         corr = corr.subset(ok)
         norm = norm[ok]
-    if np.any(np.abs(norm - 1.0) > 1e-12):
+    if unit is None:
+        unit = not np.any(np.abs(norm - 1.0) > 1e-12)
+    if not unit:
         inv = (1.0 / norm)[:, None]
         corr = Correspondences.unchecked(corr.segments, corr.points, corr.lines_n * inv, corr.lines_m * inv, corr.weights)
     return corr, dropped
 
 
-def clean_targets(targets: PointTargets, n_segments: int) -> tuple[PointTargets, int]:
-    """Drop non-finite rows; check segment indices. Returns the usable targets and the number dropped."""
-    _check_segments(targets.segments, n_segments, 'PointTargets.segments')
-    ok = (
-        np.isfinite(targets.points).all(axis=1)
-        & np.isfinite(targets.targets).all(axis=1)
-        & np.isfinite(targets.weights)
-    )
-    dropped = int(ok.size - np.count_nonzero(ok))
+def clean_targets(targets: PointTargets, n_segments: int, kernels: str = 'numpy') -> tuple[PointTargets, int]:
+    """Drop non-finite rows; check segment indices. Returns the usable targets and the number dropped.
+
+    ``kernels``: as :func:`clean_correspondences`; compiled, the checks run in one pass
+    (:func:`constrained_mocap_ros.kernels.numba_impl.target_row_checks`, the same rows).
+    """
+    if compiled(kernels):
+        ok, bad, dropped = numba_kernels().target_row_checks(
+            np.ascontiguousarray(targets.segments, np.int64), np.ascontiguousarray(targets.points),
+            np.ascontiguousarray(targets.targets), np.ascontiguousarray(targets.weights), int(n_segments))
+        if bad >= 0:
+            _segment_error(targets.segments[bad], n_segments, 'PointTargets.segments')
+    else:
+        _check_segments(targets.segments, n_segments, 'PointTargets.segments')
+        ok = (
+            np.isfinite(targets.points).all(axis=1)
+            & np.isfinite(targets.targets).all(axis=1)
+            & np.isfinite(targets.weights)
+        )
+        dropped = int(ok.size - np.count_nonzero(ok))
     return (targets.subset(ok) if dropped else targets), dropped
 
 
 def _check_segments(segments: IntArray, n_segments: int, name: str) -> None:
     if segments.size and (segments.min() < 0 or segments.max() >= n_segments):
-        bad = segments[(segments < 0) | (segments >= n_segments)][0]
-        msg = f'{name}: segment index {int(bad)} out of range (the tree has {n_segments} segments)'
-        raise SolverError(msg)
+        _segment_error(segments[(segments < 0) | (segments >= n_segments)][0], n_segments, name)
+
+
+def _segment_error(bad: int, n_segments: int, name: str) -> None:
+    """Raise the SolverError naming the first segment index out of range."""
+    msg = f'{name}: segment index {int(bad)} out of range (the tree has {n_segments} segments)'
+    raise SolverError(msg)

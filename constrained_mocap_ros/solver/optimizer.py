@@ -192,7 +192,7 @@ class Problem:
                 self.corr = self.corr.subset(np.argsort(self.corr.segments, kind='stable'))
             self.n_dropped += dropped
         if targets is not None and len(targets):
-            self.targets, dropped = clean_targets(targets, len(tree.segment_names))
+            self.targets, dropped = clean_targets(targets, len(tree.segment_names), config.kernels)
             if np.any(self.targets.segments[1:] < self.targets.segments[:-1]):  # (the tracker's prior is sorted)
                 self.targets = self.targets.subset(np.argsort(self.targets.segments, kind='stable'))
             self.n_dropped += dropped

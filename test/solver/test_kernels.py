@@ -166,6 +166,36 @@ def test_row_cleaning_agrees_with_numpy_on_bad_rows(models):
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
     r = rng.normal(0, 0.01, (500, 3))
     np.testing.assert_array_equal(numba_kernels().row_norms(r), np.linalg.norm(r, axis=1))
+    # Unit directions are kept as they are (no normalising copy), in both paths.
+    unit, _ = clean_correspondences(corr, n_seg, 'numba')
+    assert unit.lines_n is corr.lines_n and clean_correspondences(corr, n_seg, 'numpy')[0].lines_n is corr.lines_n
+    # A segment index out of range is the same error, naming the first bad index.
+    seg = corr.segments.copy()
+    seg[[7, 9]] = [n_seg, -1]
+    wrong = type(corr)(seg, corr.points, corr.lines_n, corr.lines_m, corr.weights)
+    for kernels in ('numba', 'numpy'):
+        with pytest.raises(SolverError, match=rf'Correspondences.segments: segment index {n_seg} out of range'):
+            clean_correspondences(wrong, n_seg, kernels)
+
+
+def test_target_cleaning_agrees_with_numpy_on_bad_rows(models):
+    from constrained_mocap_ros.solver import PointTargets
+    from constrained_mocap_ros.solver.data import clean_targets
+
+    n_seg = len(models[SHIPPED[0]].tree.segment_names)
+    rng = np.random.default_rng(25)
+    seg = rng.integers(0, n_seg, 50)
+    pts, tgt, w = rng.normal(size=(50, 3)), rng.normal(size=(50, 3)), rng.uniform(0.1, 1.0, 50)
+    pts[0, 2], tgt[1, 0], w[2] = np.nan, np.inf, np.nan
+    targets = PointTargets(seg, pts, tgt, w)
+    (got, dropped), (want, dropped_ref) = (clean_targets(targets, n_seg, k) for k in ('numba', 'numpy'))
+    assert dropped == dropped_ref == 3
+    for name in ('segments', 'points', 'targets', 'weights'):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    seg[4] = n_seg + 2
+    for kernels in ('numba', 'numpy'):
+        with pytest.raises(SolverError, match=rf'PointTargets.segments: segment index {n_seg + 2} out of range'):
+            clean_targets(PointTargets(seg, pts, tgt, w), n_seg, kernels)
 
 
 @pytest.mark.parametrize('name', SHIPPED)
