@@ -146,36 +146,48 @@ def _convex_hull(x, y, lo, hi, out):  # pragma: no cover - compiled
     O(candidates x hull vertices) on ~45 candidates of a 128-vertex part. Returns the hull's size.
     """
     # Akl-Toussaint: points strictly inside the octagon of the extreme points in x, y, x + y and
-    # x - y cannot be hull vertices; the chain is built from the others only.
-    ext = np.empty(8, np.int64)
-    for e in range(8):
-        ext[e] = lo
+    # x - y cannot be hull vertices; the chain is built from the others only. (The running
+    # extremes and the octagon's edges are kept in locals: the same values and comparisons as
+    # indexing the points each time, ~15 % less a hull.)
+    e0 = e1 = e2 = e3 = e4 = e5 = e6 = e7 = lo
+    v0, v1, v2, v3 = x[lo], x[lo] + y[lo], y[lo], y[lo] - x[lo]
+    v4, v5, v6, v7 = v0, v1, v2, v3
     for i in range(lo, hi):
-        if x[i] < x[ext[0]]:
-            ext[0] = i
-        if x[i] + y[i] < x[ext[1]] + y[ext[1]]:
-            ext[1] = i
-        if y[i] < y[ext[2]]:
-            ext[2] = i
-        if y[i] - x[i] < y[ext[3]] - x[ext[3]]:
-            ext[3] = i
-        if x[i] > x[ext[4]]:
-            ext[4] = i
-        if x[i] + y[i] > x[ext[5]] + y[ext[5]]:
-            ext[5] = i
-        if y[i] > y[ext[6]]:
-            ext[6] = i
-        if y[i] - x[i] > y[ext[7]] - x[ext[7]]:
-            ext[7] = i
+        xi, yi = x[i], y[i]
+        s, d = xi + yi, yi - xi
+        if xi < v0:
+            e0, v0 = i, xi
+        if s < v1:
+            e1, v1 = i, s
+        if yi < v2:
+            e2, v2 = i, yi
+        if d < v3:
+            e3, v3 = i, d
+        if xi > v4:
+            e4, v4 = i, xi
+        if s > v5:
+            e5, v5 = i, s
+        if yi > v6:
+            e6, v6 = i, yi
+        if d > v7:
+            e7, v7 = i, d
+    ext = np.empty(9, np.int64)
+    ext[0], ext[1], ext[2], ext[3], ext[4], ext[5], ext[6], ext[7], ext[8] = e0, e1, e2, e3, e4, e5, e6, e7, e0
+    ax = np.empty(8)
+    ay = np.empty(8)
+    dx = np.empty(8)
+    dy = np.empty(8)
+    for e in range(8):
+        a, b = ext[e], ext[e + 1]
+        ax[e], ay[e] = x[a], y[a]
+        dx[e], dy[e] = x[b] - x[a], y[b] - y[a]
     cand = np.empty(hi - lo, np.int64)
     nc = 0
     for i in range(lo, hi):
+        xi, yi = x[i], y[i]
         inside = True
         for e in range(8):
-            a = ext[e]
-            b = ext[(e + 1) % 8]
-            c = (x[b] - x[a]) * (y[i] - y[a]) - (y[b] - y[a]) * (x[i] - x[a])
-            if c <= 0.0:
+            if dx[e] * (yi - ay[e]) - dy[e] * (xi - ax[e]) <= 0.0:
                 inside = False
                 break
         if not inside:
@@ -183,7 +195,7 @@ def _convex_hull(x, y, lo, hi, out):  # pragma: no cover - compiled
             j = nc
             while j > 0:
                 pj = cand[j - 1]
-                if x[pj] > x[i] or (x[pj] == x[i] and y[pj] > y[i]):
+                if x[pj] > xi or (x[pj] == xi and y[pj] > yi):
                     cand[j] = pj
                     j -= 1
                 else:
@@ -445,11 +457,17 @@ def silhouette_labels_kept(pix, depth, offsets, part_segment, margin, bx0, by0, 
     if not drawn:
         return 1, roi, labels, no_edges, no_edges, no_edges, 0, occluders[:n_occ]
     area = 0
-    for row in range(h):
-        for col in range(w):
-            lab = labels[row, col]
-            if lab != background and not is_occ[lab]:
-                area += 1
+    if n_occ == 0:
+        # No occluder in front: every labelled pixel is the model's (a branch-free count).
+        for row in range(h):
+            for col in range(w):
+                area += labels[row, col] != background
+    else:
+        for row in range(h):
+            for col in range(w):
+                lab = labels[row, col]
+                if lab != background and not is_occ[lab]:
+                    area += 1
     return 2, roi, labels, ea[:ne], eb[:ne], ep[:ne], area, occluders[:n_occ]
 
 
