@@ -10,9 +10,11 @@ import numpy as np
 from numba import types as nt
 
 from .numba_densities import ratio_entry
-from .numba_types import _JIT, _F1, _F2, _I1
+from .numba_silhouette import project_points, transform_points
+from .numba_types import _JIT, _F1, _F2, _F3, _I1
 
-__all__ = ['force_lines', 'force_split', 'linear_luminance', 'plucker_from_normalised', 'undistort_normalised']
+__all__ = ['force_lines', 'force_split', 'linear_luminance', 'plucker_from_normalised', 'reprojected_force_lines',
+           'undistort_normalised']
 
 
 @numba.njit((_F2, _F2, _I1, nt.int32[:, :], nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1],
@@ -317,3 +319,34 @@ def force_lines(q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, cli
     xy = undistort_normalised(shifted, fx, fy, cx, cy, dist, model, max_count, eps)
     n, m = plucker_from_normalised(xy, rot, centre)
     return shift, weights, evidence, shifted, n, m
+
+
+@numba.njit((_F3, _I1, _F2, _F2, nt.float64, nt.float64, nt.float64, nt.float64, _F1, nt.int64, _F2, nt.int32[:, :],
+             nt.int64, nt.int64, _F2, _F2, _F2, nt.uint8[::1], nt.uint8[::1], nt.float64, nt.int64, nt.float64,
+             nt.float64, nt.float64, nt.boolean, nt.float32[:, :], nt.float64, nt.int64, nt.float64, _F2, _F1), **_JIT)
+def reprojected_force_lines(seg2world, segments, ref_points, world2camera, fx, fy, cx, cy, dist, model, nrm, bins, ox, oy,
+                            ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight, mid_level, luma,
+                            luma_contrast, max_count, eps, rot, centre):  # pragma: no cover - compiled
+    """The forces of a kept silhouette's contour at a new pose, in one call: its reference points
+    posed (:func:`.numba_silhouette.transform_points`) and projected
+    (:func:`.numba_silhouette.project_points`), then :func:`force_lines` at them (the numpy
+    reference: ``CameraGroup.forces`` re-projecting, then ``forces.contour_rows``; the same numbers).
+
+    Args:
+        seg2world: shape (S, 4, 4), the segment motions.
+        segments, ref_points: shape (N,), (N, 3), the contour samples' segments and points in them.
+        world2camera, fx, fy, cx, cy, dist, model: as :func:`.numba_silhouette.project_points`
+            (``fx .. model`` also the undistortion's).
+        nrm ... luma_contrast: as :func:`force_split` (``nrm`` the kept normals).
+        max_count, eps, rot, centre: as :func:`force_lines`.
+
+    Returns:
+        ``(points (N, 2), shift, weights, evidence, shifted, n, m)``: the projected samples, then as
+        :func:`force_lines`.
+    """
+    world = transform_points(seg2world, segments, ref_points)
+    q, _ = project_points(world, world2camera, fx, fy, cx, cy, dist, model)
+    shift, weights, evidence, shifted, n, m = force_lines(
+        q, nrm, segments, bins, ox, oy, ratio, p1, p2, weak1, weak2, clip, k, step, min_evidence, min_weight, mid_level,
+        luma, luma_contrast, fx, fy, cx, cy, dist, model, max_count, eps, rot, centre)
+    return q, shift, weights, evidence, shifted, n, m

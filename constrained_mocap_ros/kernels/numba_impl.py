@@ -13,7 +13,8 @@ from __future__ import annotations
 
 from .numba_densities import blend_density_rows, density_histograms, density_ratio_table, lab_bin_index, smooth_histograms
 from .numba_kinematics import forward_kinematics
-from .numba_forces import force_lines, force_split, linear_luminance, plucker_from_normalised, undistort_normalised
+from .numba_forces import (force_lines, force_split, linear_luminance, plucker_from_normalised, reprojected_force_lines,
+                           undistort_normalised)
 from .numba_silhouette import (camera_view_box, contour_samples, posed_vertices, project_points, region_log_ratio_sum, silhouette_labels,
                                silhouette_labels_kept, project_parts, transform_points)
 from .numba_solver import (damped_solve, data_distances, data_normal_equations, line_row_checks, pair_normal_equations,
@@ -26,4 +27,4 @@ __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_norm
            'silhouette_labels', 'transform_points', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table', 'row_norms', 'line_row_checks',
            'force_lines', 'linear_luminance', 'undistort_normalised', 'posed_vertices', 'forward_kinematics', 'data_normal_equations',
            'data_distances', 'camera_view_box', 'silhouette_labels_kept', 'project_parts', 'damped_solve',
-           'pair_residuals', 'pair_normal_equations', 'STEP_STATUS', 'lm_step', 'target_row_checks']
+           'pair_residuals', 'pair_normal_equations', 'STEP_STATUS', 'lm_step', 'target_row_checks', 'reprojected_force_lines']

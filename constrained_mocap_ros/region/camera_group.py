@@ -26,7 +26,7 @@ from constrained_mocap_ros.kernels import compiled, numba_kernels
 from constrained_mocap_ros.solver.data import Correspondences
 
 from .densities import ColourDensities, DensityConfig, lab_bins
-from .forces import ContourForces, ForceConfig, contour_rows, linear_luminance
+from .forces import ContourForces, ForceConfig, contour_rows, linear_luminance, reprojected_contour_rows
 from .pixel_scale import camera_pixel_scale, scaled_density_config, scaled_search_samples, scaled_spacing_px
 from .silhouette import (BACKGROUND_LABEL, FILL_GROW_PX, FILL_SHIFT, NEAR_PLANE_M, ROI_MARGIN_PX, PartTable, Silhouette,
                          _projection_args, project_vertices, projected_bbox, render_silhouette)
@@ -100,7 +100,8 @@ class CameraForces:
         name: camera name.
         forces: the contour forces (shifts, weights, segments, reference points); None: no contour.
         correspondences: the forces' point-line rows for the solver (empty without forces).
-        silhouette_ms: time spent rendering / re-projecting the silhouette (ms).
+        silhouette_ms: time spent rendering / re-projecting the silhouette (ms; a re-projection made
+            in the forces' compiled call, :func:`.forces.reprojected_contour_rows`, counts as forces_ms).
         forces_ms: time spent on the forces and the back-projection (ms).
     """
 
@@ -356,6 +357,11 @@ class CameraGroup:
                                         kernels=self.settings.kernels)
                 self._cached[key] = sil
             elif compiled(self.settings.kernels):
+                # Re-posed, projected and split in one compiled call; its time counts as the forces'.
+                fused = reprojected_contour_rows(sil, seg2world, view.bins, view.origin, self.densities[name],
+                                                 self.camera_force_config(name, force_cfg), view.camera, view.luma)
+                if fused is not None:
+                    return CameraForces(name, fused[0], fused[1], 0.0, (time.perf_counter() - t0) * 1e3)
                 world = numba_kernels().transform_points(
                     np.ascontiguousarray(seg2world, np.float64), np.ascontiguousarray(sil.segments, np.int64),
                     np.ascontiguousarray(sil.ref_points, np.float64))

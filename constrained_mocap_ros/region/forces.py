@@ -312,3 +312,38 @@ def contour_rows(
                        segments=silhouette.segments, ref_points=silhouette.ref_points, evidence=evidence)
     # Kernel output (float64, weights in [min_weight, 1]) and the silhouette's arrays: no checks.
     return fc, Correspondences.unchecked(silhouette.segments, silhouette.ref_points, n, m, weights)
+
+
+def reprojected_contour_rows(
+    silhouette: Silhouette,
+    seg2world: npt.NDArray[np.float64],
+    bins: npt.NDArray[np.int32],
+    bins_origin: tuple[int, int],
+    densities: ColourDensities,
+    config: ForceConfig,
+    camera: Camera,
+    luma: npt.NDArray[np.float32] | None = None,
+) -> tuple[ContourForces, Correspondences] | None:
+    """:func:`contour_rows` of a rendered silhouette's contour samples re-posed by ``seg2world``
+    (their reference points moved with their segments and projected; normals kept), as one call of
+    :func:`.kernels.numba_impl.reprojected_force_lines`: the same numbers as re-projecting the
+    points and calling :func:`contour_rows`, without the calls between. None where that does not
+    run (``config.kernels`` numpy, a distortion model the kernels do not know, no samples): the
+    caller re-projects and calls :func:`contour_rows`.
+    """
+    args = _projection_args(camera) if compiled(config.kernels) else None
+    if args is None or silhouette.points.shape[0] == 0:
+        return None
+    luma_arr, luma_contrast = _luma_args(config, luma, bins)
+    c2w = camera.camera2world
+    segments = np.ascontiguousarray(silhouette.segments, np.int64)
+    points, shift, weights, evidence, shifted, n, m = numba_kernels().reprojected_force_lines(
+        np.ascontiguousarray(seg2world, np.float64), segments, np.ascontiguousarray(silhouette.ref_points, np.float64),
+        *args, np.ascontiguousarray(silhouette.normals, np.float64), bins, int(bins_origin[0]), int(bins_origin[1]),
+        *densities.ratio_lookup_args(), int(config.search_samples), float(config.sample_step_px),
+        float(config.min_evidence), float(config.min_weight), config.split_level != 'zero', luma_arr, luma_contrast,
+        int(UNDISTORT_CRITERIA[1]), float(UNDISTORT_CRITERIA[2]),
+        np.ascontiguousarray(c2w[:3, :3]), np.ascontiguousarray(c2w[:3, 3]))
+    fc = ContourForces(points=points, shifted=shifted, shift=shift, weights=weights,
+                       segments=silhouette.segments, ref_points=silhouette.ref_points, evidence=evidence)
+    return fc, Correspondences.unchecked(silhouette.segments, silhouette.ref_points, n, m, weights)

@@ -28,7 +28,7 @@ from constrained_mocap_ros.region import (
     render_silhouette,
 )
 from constrained_mocap_ros.region.forces import (SPLIT_LEVELS, UNDISTORT_CRITERIA, contour_correspondences, contour_rows,
-                                                 linear_luminance)
+                                                 linear_luminance, reprojected_contour_rows)
 from constrained_mocap_ros.region.silhouette import _projection_args
 from constrained_mocap_ros.kernels import compiled, resolve_kernels, set_cache_dir
 
@@ -210,6 +210,53 @@ def test_forces_and_lines_agree_with_numpy(model, cameras):
                 np.testing.assert_array_equal(rows_fused.weights, rows_ref.weights)
                 n_forces += ref.n
     assert n_forces > 300
+
+
+def test_reposed_contour_forces_are_the_reprojected_rows(model, cameras):
+    """Between renders the tracker re-poses the last render's contour samples: one compiled call
+    (reprojected_contour_rows) gives the rows of re-projecting the points and calling
+    contour_rows, and the numpy reference's, to round-off."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(5)
+    table = build_part_table(model)
+    truth = model.tree.zero_pose()
+    n_forces = 0
+    for cam in [cameras[0], _distorted(cameras[-1])]:
+        img = render(model, cam, truth, rng)
+        bins = lab_bins(img, DensityConfig())
+        dens = ColourDensities(len(model.segments), DensityConfig())
+        wv = model.tree.transform_points(truth, table.vertex_segment, table.vertices)
+        dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment)
+        crop, luma = bins[5:, 3:], linear_luminance(img)[5:, 3:]
+        rendered, moved = _poses(model, 2, seed=21)
+        wv = model.tree.transform_points(rendered, table.vertex_segment, table.vertices)
+        sil = render_silhouette(cam, table, wv, spacing_px=2.0)
+        seg2world = model.tree.segment_transforms(moved)
+        world = model.tree.transform_points(moved, sil.segments, sil.ref_points)
+        for level in SPLIT_LEVELS:
+            cfg = ForceConfig(kernels='numba', split_level=level)
+            moved_sil = replace(sil, points=cam.project_with_depth(world).pixels)
+            want, want_rows = contour_rows(moved_sil, crop, (3, 5), dens, cfg, cam, luma)
+            got, got_rows = reprojected_contour_rows(sil, seg2world, crop, (3, 5), dens, cfg, cam, luma)
+            np.testing.assert_allclose(got.points, moved_sil.points, rtol=0, atol=PX_TOL)
+            # The same arithmetic from the same kernel inputs as contour_rows (its points from the
+            # compiled projection, here numpy's: equal to round-off).
+            for name in ('shift', 'weights', 'evidence', 'shifted'):
+                np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=0, atol=PX_TOL, err_msg=name)
+            np.testing.assert_allclose(got_rows.lines_n, want_rows.lines_n, rtol=0, atol=LINE_TOL)
+            np.testing.assert_allclose(got_rows.lines_m, want_rows.lines_m, rtol=0, atol=LINE_TOL)
+            np.testing.assert_array_equal(got_rows.segments, want_rows.segments)
+            ref = contour_forces(moved_sil, crop, (3, 5), dens, replace(cfg, kernels='numpy'), luma)
+            np.testing.assert_allclose(got.shifted, ref.shifted, rtol=0, atol=PX_TOL)
+            assert np.any(np.abs(got.shift) > 0.5)
+            n_forces += got.n
+        # The numpy path and an empty contour are left to the caller.
+        assert reprojected_contour_rows(sil, seg2world, crop, (3, 5), dens, ForceConfig(kernels='numpy'), cam, luma) is None
+        empty = replace(sil, points=sil.points[:0], normals=sil.normals[:0], segments=sil.segments[:0],
+                        ref_points=sil.ref_points[:0])
+        assert reprojected_contour_rows(empty, seg2world, crop, (3, 5), dens, ForceConfig(kernels='numba'), cam, luma) is None
+    assert n_forces > 200
 
 
 def test_undistortion_kernel_is_opencvs_iteration(cameras):
