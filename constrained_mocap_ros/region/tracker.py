@@ -253,7 +253,7 @@ class Tracker:
             'limb_reinitialisations': 0, 'keypoint_starts': 0, 'frames_camera_subset': 0,
         }
         #: Per camera: a copy of its last image and how many frames in a row it repeated.
-        self._last_image: dict[str, tuple[npt.NDArray[np.uint8], int]] = {}
+        self._last_image: dict[str, tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8], int]] = {}
 
     # ----------------------------------------------------------------------------- camera groups
     def _start_groups(self) -> None:
@@ -399,20 +399,17 @@ class Tracker:
         """Flag an image identical to the camera's previous one; True once the camera counts as frozen.
 
         A real sensor's noise makes two consecutive frames differ, so byte equality means the
-        driver repeats a frame. It is tested against a copy of the previous image (copy and
-        compare ~0.13 ms per VGA image, 13x less than the BLAKE2 digest used before, and exact).
+        driver repeats a frame. Kept per camera: a copy of every 7th row of its previous image and
+        a reference to that image (no copy of the whole image: ~0.1 ms a VGA image). A repeat has
+        those rows equal to the copy and the whole image equal to the referenced one; where the
+        caller refilled the same buffer (the reference is the image itself), the rows decide.
         """
-        previous, repeats = self._last_image.get(name, (None, 0))
-        # Every 7th row first (exact either way): a sensor's frames differ there already, so a
-        # full comparison runs only for a repeated (or nearly repeated) image.
-        same = (previous is not None and previous.shape == image.shape and np.array_equal(previous[::7], image[::7])
-                and np.array_equal(previous, image))
+        previous, rows, repeats = self._last_image.get(name, (None, None, 0))
+        sampled = image[::7]
+        same = (rows is not None and rows.shape == sampled.shape and np.array_equal(rows, sampled)
+                and (np.may_share_memory(previous, image) or np.array_equal(previous, image)))
         repeats = repeats + 1 if same else 0
-        if previous is None or previous.shape != image.shape:
-            previous = np.empty_like(image)
-        if not same:
-            np.copyto(previous, image)
-        self._last_image[name] = (previous, repeats)
+        self._last_image[name] = (image, rows if same else sampled.copy(), repeats)
         if not repeats:
             return False
         self.counters['repeated_images'] += 1

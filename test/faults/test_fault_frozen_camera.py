@@ -37,3 +37,36 @@ def test_repeated_images_are_flagged_and_the_frozen_camera_is_left_out() -> None
         assert not any(r for res in results for r in res.reasons if r.startswith(('cam0', 'cam1', 'cam3')) and 'identical' in r)
     finally:
         tracker.close()
+
+
+def test_a_refilled_buffer_is_flagged_only_when_its_frame_repeats() -> None:
+    """A driver that writes every frame into the same buffer: new frames are not repeats (the
+    tracker keeps a copy of every 7th row, not of the image), the same frame written again is one;
+    a new array equal to the previous image but in a row the copy does not hold is compared in full."""
+    rig = load_rig('lab4').scaled_to(80, 60)
+    model = load_model('cyclist')
+    cfg = TrackerConfig(iterations=1, min_iterations=1, limb_search=False, workers=0, frozen_after_frames=0)
+    tracker = Tracker(model, list(rig.cameras), cfg)
+    rng = np.random.default_rng(6)
+    buffers = {c.name: np.zeros((60, 80, 3), np.uint8) for c in rig.cameras}
+    repeated = rng.integers(0, 256, (60, 80, 3), dtype=np.uint8)
+
+    def identical(frame: dict, k: int) -> list[str]:
+        return [r for r in tracker.process(frame, 1_000 + k).reasons if 'identical' in r]
+
+    try:
+        flagged = []
+        for k in range(5):
+            for name, buf in buffers.items():
+                buf[...] = repeated if (name == 'cam1' and k in (2, 3)) else rng.integers(0, 256, buf.shape, dtype=np.uint8)
+            flagged.append(identical(dict(buffers), k))
+        assert flagged == [[], [], [], ['cam1: image identical to the previous one (1 in a row)'], []]
+        last = buffers['cam3'].copy()
+        changed = last.copy()
+        changed[1] += 1  # row 1: not one of every 7th
+        fresh = {c.name: rng.integers(0, 256, (60, 80, 3), dtype=np.uint8) for c in rig.cameras}
+        assert identical({**fresh, 'cam3': changed}, 5) == []
+        fresh = {c.name: rng.integers(0, 256, (60, 80, 3), dtype=np.uint8) for c in rig.cameras}
+        assert identical({**fresh, 'cam3': changed.copy()}, 6) == ['cam3: image identical to the previous one (1 in a row)']
+    finally:
+        tracker.close()
