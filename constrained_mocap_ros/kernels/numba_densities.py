@@ -9,10 +9,10 @@ import numba
 import numpy as np
 from numba import types as nt
 
-from .numba_types import _JIT, _F2
+from .numba_types import _JIT, _F2, _I1
 
-__all__ = ['lab_bin_index', 'density_histograms', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table',
-           'ratio_entry']
+__all__ = ['lab_bin_index', 'density_histograms', 'density_masks', 'smooth_histograms', 'blend_density_rows',
+           'density_ratio_table', 'ratio_entry']
 
 
 @numba.njit((nt.uint8[:, :, ::1], nt.int32[::1], nt.int32[::1], nt.int32[::1]), **_JIT)
@@ -33,6 +33,40 @@ def lab_bin_index(lab, lut_l, lut_a, lut_b):  # pragma: no cover - compiled
         for x in range(w):
             out[y, x] = lut_l[lab[y, x, 0]] + lut_a[lab[y, x, 1]] + lut_b[lab[y, x, 2]]
     return out
+
+
+@numba.njit((nt.uint8[:, ::1], nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, nt.int64, _I1),
+             **_JIT)
+def density_masks(labels, ly0, lx0, ey0, ex0, sh, sw, h, w, part_segment):  # pragma: no cover - compiled
+    """The segmentation images of ``ColourDensities.update`` in one pass (numpy: the label image
+    pasted into a background canvas, a segment lookup and three masks): the same values.
+
+    Args:
+        labels: shape (H, W), a silhouette's part labels (255 background).
+        ly0, lx0: first row and column of ``labels`` to take; ``sh`` x ``sw`` pixels from there
+            go to rows ``ey0 ..`` and columns ``ex0 ..`` of the (h, w) images (the rest is background).
+        part_segment: shape (P,), segment of every part (-1 occluder).
+
+    Returns:
+        ``(seg_img (h, w) int64: segment per pixel, >= 0 model, -1 background, -2 occluder;
+        obj (h, w) uint8: 1 on the model; src (h, w) uint8: 1 - obj; the model's pixel count)``.
+    """
+    lut = np.full(256, -1, np.int64)
+    for p in range(min(part_segment.shape[0], 256)):
+        lut[p] = part_segment[p] if part_segment[p] >= 0 else -2
+    seg_img = np.full((h, w), lut[255], np.int64)
+    obj = np.zeros((h, w), np.uint8)
+    src = np.ones((h, w), np.uint8)
+    n_obj = 0
+    for y in range(sh):
+        for x in range(sw):
+            s = lut[labels[ly0 + y, lx0 + x]]
+            seg_img[ey0 + y, ex0 + x] = s
+            if s >= 0:
+                obj[ey0 + y, ex0 + x] = 1
+                src[ey0 + y, ex0 + x] = 0
+                n_obj += 1
+    return seg_img, obj, src, n_obj
 
 
 @numba.njit((nt.int64[:, ::1], nt.uint8[:, ::1], nt.float32[:, ::1], nt.int32[:, ::1], nt.int32[:, :], nt.int64,

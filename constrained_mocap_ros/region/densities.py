@@ -107,6 +107,12 @@ def _luts(config: DensityConfig) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.
     return lut_l, (lut_c * nb).astype(np.int32), lut_c  # cached: shared by every call with this config
 
 
+@lru_cache(maxsize=8)
+def _ellipse(radius: int) -> npt.NDArray[np.uint8]:
+    """The elliptic structuring element of the density update's erosion (``2 radius + 1`` wide)."""
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+
+
 @lru_cache(maxsize=32)
 def _smoothing_matrix(n: int, sigma: float) -> FloatArray:
     """The (n, n) operator of a 1-D Gaussian filter (``mode='nearest'``, scipy's default truncation).
@@ -286,22 +292,32 @@ class ColourDensities:
         ex1, ey1 = min(x0 + w + band, bx + bw), min(y0 + h + band, by + bh)
         if ex1 <= ex0 or ey1 <= ey0:
             return
-        labels = np.full((ey1 - ey0, ex1 - ex0), BACKGROUND_LABEL, np.uint8)
         sx0, sy0 = max(x0, ex0), max(y0, ey0)
         sx1, sy1 = min(x0 + w, ex1), min(y0 + h, ey1)
-        if sx1 > sx0 and sy1 > sy0:
-            labels[sy0 - ey0:sy1 - ey0, sx0 - ex0:sx1 - ex0] = silhouette.labels[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
         crop = bins[ey0 - by:ey1 - by, ex0 - bx:ex1 - bx]
-        # Segment per pixel: >= 0 model, -1 background, -2 occluder.
-        seg_lut = np.full(256, -1, np.intp)
-        seg_lut[: part_segment.shape[0]] = np.where(part_segment >= 0, part_segment, -2)
-        seg_img = seg_lut[labels]
-        obj = seg_img >= 0
-        if not obj.any():
-            return
         bpx = max(1, int(round(cfg.boundary_px * max(scale, 0.5))))
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * bpx + 1, 2 * bpx + 1))
-        inner = cv2.erode(obj.astype(np.uint8), kernel) > 0
+        kernel = _ellipse(bpx)
+        if compiled(kernels):
+            # The canvas, the segment lookup and the masks in one pass (the same images).
+            seg_img, obj_u8, src, n_obj = numba_kernels().density_masks(
+                np.ascontiguousarray(silhouette.labels, np.uint8), sy0 - y0, sx0 - x0, sy0 - ey0, sx0 - ex0,
+                max(sy1 - sy0, 0), max(sx1 - sx0, 0), ey1 - ey0, ex1 - ex0, part_segment.astype(np.int64, copy=False))
+            if n_obj == 0:
+                return
+            inner = cv2.erode(obj_u8, kernel)
+        else:
+            labels = np.full((ey1 - ey0, ex1 - ex0), BACKGROUND_LABEL, np.uint8)
+            if sx1 > sx0 and sy1 > sy0:
+                labels[sy0 - ey0:sy1 - ey0, sx0 - ex0:sx1 - ex0] = silhouette.labels[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
+            # Segment per pixel: >= 0 model, -1 background, -2 occluder.
+            seg_lut = np.full(256, -1, np.intp)
+            seg_lut[: part_segment.shape[0]] = np.where(part_segment >= 0, part_segment, -2)
+            seg_img = seg_lut[labels]
+            obj = seg_img >= 0
+            if not obj.any():
+                return
+            inner = cv2.erode(obj.astype(np.uint8), kernel) > 0
+            src = np.where(obj, 0, 1).astype(np.uint8)
         # The label image's edge pixels straddle the model's contour (silhouette.FILL_GROW_PX): the
         # erosion keeps object pixels from bpx px inside the last labelled pixel, and background
         # pixels count from bpx px beyond it (a distance above bpx - 0.5; the distance transform's
@@ -310,12 +326,11 @@ class ColourDensities:
         # its p2 and pushed its contour outward (320x240 JPEG 90, cyclist at the true pose, 30
         # frames: mean weighted shift +0.41 px, +0.25 px with this).
         ring_from = bpx - 0.5
-        src = np.where(obj, 0, 1).astype(np.uint8)
         dist, lab = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
         nb, ns = self.n_bins, self.n_segments
         if compiled(kernels):
             hist1, hist2 = numba_kernels().density_histograms(
-                np.ascontiguousarray(seg_img, np.int64), np.ascontiguousarray(inner, np.uint8),
+                seg_img, inner,
                 np.ascontiguousarray(dist, np.float32), np.ascontiguousarray(lab, np.int32), crop, ns, nb,
                 float(ring_from), float(band))
             self._blend_histograms(hist1, hist2, trusted, kernels)
