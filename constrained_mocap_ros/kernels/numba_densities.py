@@ -9,7 +9,7 @@ import numba
 import numpy as np
 from numba import types as nt
 
-from .numba_types import _JIT, _F2, _I1
+from .numba_types import _JIT, _F1, _F2, _I1
 
 __all__ = ['lab_bin_index', 'density_histograms', 'density_masks', 'smooth_histograms', 'blend_density_rows',
            'density_ratio_table', 'ratio_entry']
@@ -135,11 +135,45 @@ def _band(m):  # pragma: no cover - compiled
     return lo, hi
 
 
+@numba.njit(nt.float64(_F1), **_JIT)
+def _pairwise_sum(a):  # pragma: no cover - compiled
+    """``a.sum()`` as numpy adds a contiguous float64 array (its pairwise summation: blocks of up
+    to 128 with eight running sums, halves above that), the same bits."""
+    n = a.shape[0]
+    if n < 8:
+        s = 0.0
+        for i in range(n):
+            s += a[i]
+        return s
+    if n <= 128:
+        r0, r1, r2, r3, r4, r5, r6, r7 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]
+        i = 8
+        while i < n - n % 8:
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+            i += 8
+        s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            s += a[i]
+            i += 1
+        return s
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise_sum(a[:n2]) + _pairwise_sum(a[n2:])
+
+
 @numba.njit((_F2, nt.int64, nt.int64, nt.int64, _F2, _F2, _F2, nt.float64), **_JIT)
 def smooth_histograms(hist, nl, na, nb, m_l, m_a, m_b, floor):  # pragma: no cover - compiled
     """Gaussian-smoothed, floored and normalised histograms: ``region.densities._smooth`` (numpy:
     three batched matrix products, one per axis of the (L, a, b) table) as three banded passes per
-    row over the same filter matrices (their zero entries skipped), the same numbers to round-off.
+    row over the same filter matrices (their zero entries and the histogram's skipped), the same
+    numbers to round-off; each row's total is numpy's pairwise sum of it.
 
     Args:
         hist: shape (K, nl * na * nb), counts; row-major (L, a, b) bins.
@@ -157,41 +191,44 @@ def smooth_histograms(hist, nl, na, nb, m_l, m_a, m_b, floor):  # pragma: no cov
     t1 = np.empty(nbins)
     t2 = np.empty(nbins)
     lo_l, hi_l = _band(m_l)
-    lo_a, hi_a = _band(m_a)
-    lo_b, hi_b = _band(m_b)
+    clo_b, chi_b = _band(np.ascontiguousarray(m_b.T))  # per input bin, the outputs its column reaches
+    clo_a, chi_a = _band(np.ascontiguousarray(m_a.T))
     line_nz = np.zeros(nl * na, np.bool_)  # (L, a) lines of the table that are not all zero
     plane_nz = np.zeros(nl, np.bool_)  # L planes of the a-smoothed table that are not all zero
     for r in range(k):
-        # Along b (contiguous): short dot products per output bin; a segment's histogram is
-        # sparse, so all-zero lines (and below, planes) are skipped: adding zeros changes nothing.
+        # Along b (contiguous), scattered from each non-zero bin of a line into the outputs its
+        # filter column reaches: a segment's histogram is sparse. Each output gets the same
+        # non-zero products in the same order (ascending input bin) as the banded dot product
+        # of every output, and the terms left out are exact zeros, so the same sums.
         for row in range(nl * na):
             base = row * nb
             nz = False
             for i in range(nb):
-                if hist[r, base + i] != 0.0:
+                v = hist[r, base + i]
+                if v == 0.0:
+                    continue
+                if not nz:
                     nz = True
-                    break
+                    for j in range(nb):
+                        t1[base + j] = 0.0
+                for j in range(clo_b[i], chi_b[i]):
+                    t1[base + j] += m_b[j, i] * v
             line_nz[row] = nz
-            if not nz:
-                continue
-            for j in range(nb):
-                acc = 0.0
-                for i in range(lo_b[j], hi_b[j]):
-                    acc += m_b[j, i] * hist[r, base + i]
-                t1[base + j] = acc
-        # Along a and along L: whole contiguous lines scaled and added.
+        # Along a: each non-zero line scaled into the lines its filter column reaches (the same
+        # order per output line as summing the banded rows; zero lines add nothing). Then along L:
+        # whole planes scaled and added, all-zero planes skipped.
         for l in range(nl):
             plane_nz[l] = False
-            for j in range(na):
-                dst = (l * na + j) * nb
-                for b in range(nb):
-                    t2[dst + b] = 0.0
-                for i in range(lo_a[j], hi_a[j]):
-                    if not line_nz[l * na + i]:
-                        continue
-                    plane_nz[l] = True
+            for q in range(l * plane, (l + 1) * plane):
+                t2[q] = 0.0
+            for i in range(na):
+                if not line_nz[l * na + i]:
+                    continue
+                plane_nz[l] = True
+                src = (l * na + i) * nb
+                for j in range(clo_a[i], chi_a[i]):
                     w = m_a[j, i]
-                    src = (l * na + i) * nb
+                    dst = (l * na + j) * nb
                     for b in range(nb):
                         t2[dst + b] += w * t1[src + b]
         for q in range(nbins):
@@ -203,11 +240,11 @@ def smooth_histograms(hist, nl, na, nb, m_l, m_a, m_b, floor):  # pragma: no cov
                 w = m_l[j, i]
                 for q in range(plane):
                     out[r, j * plane + q] += w * t2[i * plane + q]
-        total = 0.0
         for q in range(nbins):
-            v = out[r, q] + floor
-            out[r, q] = v
-            total += v
+            out[r, q] += floor
+        # numpy's pairwise sum (as the reference's ``h.sum(axis=1)``): 8 running sums, not one
+        # chain of 4096 dependent additions.
+        total = _pairwise_sum(out[r])
         for q in range(nbins):
             out[r, q] /= total
     return out

@@ -613,6 +613,17 @@ def _gift_wrapping(x, y):
     return out
 
 
+def test_density_totals_are_numpys_pairwise_sums():
+    """The smoothing normalises each row by numpy's own sum of it (pairwise summation), bit for bit."""
+    from constrained_mocap_ros.kernels.numba_densities import _pairwise_sum
+
+    rng = np.random.default_rng(8)
+    for n in [*range(0, 140), 255, 256, 1000, 4096, 4099]:
+        a = rng.normal(size=(2, n)) * 10.0 ** rng.uniform(-6, 6, (2, n))
+        want = a.sum(axis=1)
+        assert [_pairwise_sum(a[0]), _pairwise_sum(a[1])] == [want[0], want[1]], n
+
+
 def test_convex_hull_is_the_gift_wrapping_on_parts_and_degenerate_sets(model, cameras):
     """The compiled hull (monotone chain) gives the march's indices in its order: on the fixture's
     parts in every camera and on random, collinear, gridded and repeated points (float32 values,
