@@ -12,7 +12,7 @@ from numba import types as nt
 from .numba_types import _JIT, _F1, _F2, _I1
 
 __all__ = ['lab_bin_index', 'density_histograms', 'density_masks', 'smooth_histograms', 'blend_density_rows',
-           'density_ratio_table', 'ratio_entry']
+           'density_ratio_table', 'ratio_entry', 'seen_ratio_table']
 
 
 @numba.njit((nt.uint8[:, :, ::1], nt.int32[::1], nt.int32[::1], nt.int32[::1]), **_JIT)
@@ -289,6 +289,33 @@ def density_ratio_table(p1, p2, weak1, weak2, clip):  # pragma: no cover - compi
         for q in range(nbins):
             d = np.log(p1[r1, q] / p2[r2, q])
             ratio[r, q] = -clip if d < -clip else (clip if d > clip else d)
+    return ratio
+
+
+@numba.njit((_F2, _F2, nt.uint8[::1], nt.uint8[::1], nt.float64, _F2, _F2), **_JIT)
+def seen_ratio_table(p1, p2, weak1, weak2, clip, hist1, hist2):  # pragma: no cover - compiled
+    """The table the compiled density update leaves: NaN (made when looked up, :func:`ratio_entry`)
+    except the entries of the bins the update counted for each row (``hist1`` or ``hist2`` non-zero),
+    made now, while ``p1`` and ``p2`` are in cache: the next frame's forces look up mostly those
+    (a segment's colours and its background's), each of which cost a cache miss made lazily.
+
+    Args:
+        p1, p2, weak1, weak2, clip: as :func:`density_ratio_table`.
+        hist1, hist2: shape (S + 1, B), the update's counts.
+
+    Returns:
+        shape (S + 1, B): entries equal to :func:`density_ratio_table`'s or NaN.
+    """
+    k, nbins = p1.shape
+    ns = k - 1
+    ratio = np.full((k, nbins), np.nan)
+    for r in range(k):
+        r1 = ns if r < ns and weak1[r] else r
+        r2 = ns if r < ns and weak2[r] else r
+        for q in range(nbins):
+            if hist1[r, q] != 0.0 or hist2[r, q] != 0.0:
+                d = np.log(p1[r1, q] / p2[r2, q])
+                ratio[r, q] = -clip if d < -clip else (clip if d > clip else d)
     return ratio
 
 

@@ -12,7 +12,7 @@ package calls them through (``kernels.numba_kernels().<name>``).
 from __future__ import annotations
 
 from .numba_densities import (blend_density_rows, density_histograms, density_masks, density_ratio_table, lab_bin_index,
-                              smooth_histograms)
+                              seen_ratio_table, smooth_histograms)
 from .numba_kinematics import forward_kinematics
 from .numba_forces import (force_lines, force_split, linear_luminance, plucker_from_normalised, reprojected_force_lines,
                            undistort_normalised)
@@ -28,4 +28,4 @@ __all__ = ['contour_samples', 'force_split', 'lab_bin_index', 'plucker_from_norm
            'silhouette_labels', 'transform_points', 'smooth_histograms', 'blend_density_rows', 'density_ratio_table', 'row_norms', 'line_row_checks',
            'force_lines', 'linear_luminance', 'undistort_normalised', 'posed_vertices', 'forward_kinematics', 'data_normal_equations',
            'data_distances', 'camera_view_box', 'silhouette_labels_kept', 'project_parts', 'damped_solve',
-           'pair_residuals', 'pair_normal_equations', 'STEP_STATUS', 'lm_step', 'target_row_checks', 'reprojected_force_lines', 'density_masks']
+           'pair_residuals', 'pair_normal_equations', 'STEP_STATUS', 'lm_step', 'target_row_checks', 'reprojected_force_lines', 'density_masks', 'seen_ratio_table']

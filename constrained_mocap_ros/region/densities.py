@@ -362,10 +362,12 @@ class ColourDensities:
         if compiled(kernels):
             # Only the ratio table is used while tracking: log_p1 / log_p2 are made when asked.
             # The kernels make the entries they look up (a frame's forces use a few thousand
-            # of the ~70k); :attr:`clipped_ratio_table` makes the rest when asked for.
+            # of the ~70k), those of the bins just counted are made now (kernel docstring);
+            # :attr:`clipped_ratio_table` makes the rest when asked for.
             w1, w2 = (np.ascontiguousarray(seen[:ns] < cfg.min_segment_pixels, np.uint8) for seen in self._seen)
             self._weak = (w1, w2)
-            self._clipped_ratio = np.full(self._p[0].shape, np.nan)
+            self._clipped_ratio = numba_kernels().seen_ratio_table(self._p[0], self._p[1], w1, w2, LOG_RATIO_CLIP,
+                                                                   hist1, hist2)
             self._ratio_pending = True
             self._log_p1 = self._log_p2 = None
             self._logs_pending = True

@@ -493,14 +493,21 @@ def test_ratio_entries_are_made_where_looked_up_and_equal_the_whole_table(model,
     for _ in range(2):  # the first update and a blend
         dens.update(bins, (0, 0), render_silhouette(cam, table, wv), table.part_segment, kernels='numba')
     lazy, p1, p2, w1, w2, clip = dens.ratio_lookup_args()
-    assert np.isnan(lazy).all() and clip == LOG_RATIO_CLIP
+    assert clip == LOG_RATIO_CLIP
     whole = numba_kernels().density_ratio_table(p1, p2, w1, w2, clip)
+    # The update made the entries of the bins it counted (each segment's own colours and its
+    # background's), and those are the whole table's, bit for bit.
+    counted = ~np.isnan(lazy)
+    in_crop = np.zeros(whole.shape[1], bool)
+    in_crop[np.unique(bins)] = True
+    assert 0 < counted.sum() < 0.1 * counted.size and not counted[:, ~in_crop].any()
+    np.testing.assert_array_equal(lazy[counted], whole[counted])
     pose = _poses(model, 1, seed=13)[0]
     sil = render_silhouette(cam, table, model.tree.transform_points(pose, table.vertex_segment, table.vertices))
     ref = contour_forces(sil, bins, (0, 0), dens, ForceConfig(kernels='numba'))
     made = ~np.isnan(lazy)
-    # Only what the forces looked up, and those entries are the whole table's, bit for bit.
-    assert 0 < made.sum() < 0.2 * made.size
+    # Then what the forces looked up, and those entries are the whole table's too.
+    assert counted.sum() < made.sum() < 0.2 * made.size and made[counted].all()
     np.testing.assert_array_equal(lazy[made], whole[made])
     # The forces are the same with the table made in full first; so is the table asked for.
     full = ColourDensities(len(model.segments), DensityConfig())
