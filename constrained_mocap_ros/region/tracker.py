@@ -252,7 +252,8 @@ class Tracker:
             'worker_failures': 0, 'repeated_images': 0, 'frozen_camera': 0, 'keypoint_resets': 0,
             'limb_reinitialisations': 0, 'keypoint_starts': 0, 'frames_camera_subset': 0,
         }
-        #: Per camera: a copy of its last image and how many frames in a row it repeated.
+        #: Per camera: its last image (a reference), a copy of every 7th row of it, and how many
+        #: frames in a row it repeated (:meth:`_frozen`).
         self._last_image: dict[str, tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8], int]] = {}
 
     # ----------------------------------------------------------------------------- camera groups
