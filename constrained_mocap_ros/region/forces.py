@@ -162,15 +162,13 @@ def contour_forces(
     nrm = silhouette.normals
     k = config.search_samples
     step = config.sample_step_px
-    luma_arr, luma_contrast = _luma_args(config, luma, bins)
     if compiled(config.kernels):
         shift, weights, evidence, shifted = numba_kernels().force_split(
             np.ascontiguousarray(q, np.float64), np.ascontiguousarray(nrm, np.float64),
-            np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]),
-            *densities.ratio_lookup_args(), int(k), float(step), float(config.min_evidence), float(config.min_weight),
-            config.split_level != 'zero', luma_arr, luma_contrast)
+            np.ascontiguousarray(silhouette.segments, np.int64), *_split_args(bins, bins_origin, densities, config, luma))
         return ContourForces(points=q, shifted=shifted, shift=shift, weights=weights, segments=silhouette.segments,
                              ref_points=silhouette.ref_points, evidence=evidence)
+    luma_arr, luma_contrast = _luma_args(config, luma, bins)
     t = (np.arange(-k, k) + 0.5) * step  # (2K,)
     pos = q[:, None, :] + t[None, :, None] * nrm[:, None, :]  # (N, 2K, 2)
     ix = np.round(pos[..., 0]).astype(np.intp) - bins_origin[0]
@@ -297,21 +295,11 @@ def contour_rows(
     if args is None or silhouette.points.shape[0] == 0:
         fc = contour_forces(silhouette, bins, bins_origin, densities, config, luma)
         return fc, contour_correspondences(fc, camera, config.kernels)
-    luma_arr, luma_contrast = _luma_args(config, luma, bins)
-    _, fx, fy, cx, cy, dist, model = args
-    c2w = camera.camera2world
     shift, weights, evidence, shifted, n, m = numba_kernels().force_lines(
         np.ascontiguousarray(silhouette.points, np.float64), np.ascontiguousarray(silhouette.normals, np.float64),
-        np.ascontiguousarray(silhouette.segments, np.int64), bins, int(bins_origin[0]), int(bins_origin[1]),
-        *densities.ratio_lookup_args(), int(config.search_samples), float(config.sample_step_px),
-        float(config.min_evidence), float(config.min_weight), config.split_level != 'zero', luma_arr, luma_contrast,
-        fx, fy, cx, cy, dist, model,
-        int(UNDISTORT_CRITERIA[1]), float(UNDISTORT_CRITERIA[2]),
-        np.ascontiguousarray(c2w[:3, :3]), np.ascontiguousarray(c2w[:3, 3]))
-    fc = ContourForces(points=silhouette.points, shifted=shifted, shift=shift, weights=weights,
-                       segments=silhouette.segments, ref_points=silhouette.ref_points, evidence=evidence)
-    # Kernel output (float64, weights in [min_weight, 1]) and the silhouette's arrays: no checks.
-    return fc, Correspondences.unchecked(silhouette.segments, silhouette.ref_points, n, m, weights)
+        np.ascontiguousarray(silhouette.segments, np.int64),
+        *_split_args(bins, bins_origin, densities, config, luma), *args[1:], *_line_args(camera))
+    return _kernel_rows(silhouette, silhouette.points, shift, weights, evidence, shifted, n, m)
 
 
 def reprojected_contour_rows(
@@ -334,16 +322,34 @@ def reprojected_contour_rows(
     args = _projection_args(camera) if compiled(config.kernels) else None
     if args is None or silhouette.points.shape[0] == 0:
         return None
-    luma_arr, luma_contrast = _luma_args(config, luma, bins)
-    c2w = camera.camera2world
-    segments = np.ascontiguousarray(silhouette.segments, np.int64)
     points, shift, weights, evidence, shifted, n, m = numba_kernels().reprojected_force_lines(
-        np.ascontiguousarray(seg2world, np.float64), segments, np.ascontiguousarray(silhouette.ref_points, np.float64),
-        *args, np.ascontiguousarray(silhouette.normals, np.float64), bins, int(bins_origin[0]), int(bins_origin[1]),
-        *densities.ratio_lookup_args(), int(config.search_samples), float(config.sample_step_px),
-        float(config.min_evidence), float(config.min_weight), config.split_level != 'zero', luma_arr, luma_contrast,
-        int(UNDISTORT_CRITERIA[1]), float(UNDISTORT_CRITERIA[2]),
-        np.ascontiguousarray(c2w[:3, :3]), np.ascontiguousarray(c2w[:3, 3]))
-    fc = ContourForces(points=points, shifted=shifted, shift=shift, weights=weights,
-                       segments=silhouette.segments, ref_points=silhouette.ref_points, evidence=evidence)
+        np.ascontiguousarray(seg2world, np.float64), np.ascontiguousarray(silhouette.segments, np.int64),
+        np.ascontiguousarray(silhouette.ref_points, np.float64), *args, np.ascontiguousarray(silhouette.normals, np.float64),
+        *_split_args(bins, bins_origin, densities, config, luma), *_line_args(camera))
+    return _kernel_rows(silhouette, points, shift, weights, evidence, shifted, n, m)
+
+
+def _split_args(bins: npt.NDArray[np.int32], bins_origin: tuple[int, int], densities: ColourDensities,
+                config: ForceConfig, luma: npt.NDArray[np.float32] | None) -> tuple:
+    """``bins .. luma_contrast``: the split's arguments of the compiled force calls (:func:`.kernels.numba_impl.force_split`)."""
+    return (bins, int(bins_origin[0]), int(bins_origin[1]), *densities.ratio_lookup_args(), int(config.search_samples),
+            float(config.sample_step_px), float(config.min_evidence), float(config.min_weight),
+            config.split_level != 'zero', *_luma_args(config, luma, bins))
+
+
+def _line_args(camera: Camera) -> tuple:
+    """``max_count, eps, rot, centre``: the undistortion criteria and the camera-to-world rotation and
+    centre the compiled force calls make the lines with."""
+    c2w = camera.camera2world
+    return (int(UNDISTORT_CRITERIA[1]), float(UNDISTORT_CRITERIA[2]), np.ascontiguousarray(c2w[:3, :3]),
+            np.ascontiguousarray(c2w[:3, 3]))
+
+
+def _kernel_rows(silhouette: Silhouette, points: FloatArray, shift: FloatArray, weights: FloatArray,
+                 evidence: FloatArray, shifted: FloatArray, n: FloatArray, m: FloatArray
+                 ) -> tuple[ContourForces, Correspondences]:
+    """A compiled force call's output as the forces and rows of ``silhouette``'s samples (at ``points``)."""
+    fc = ContourForces(points=points, shifted=shifted, shift=shift, weights=weights, segments=silhouette.segments,
+                       ref_points=silhouette.ref_points, evidence=evidence)
+    # Kernel output (float64, weights in [min_weight, 1]) and the silhouette's arrays: no checks.
     return fc, Correspondences.unchecked(silhouette.segments, silhouette.ref_points, n, m, weights)

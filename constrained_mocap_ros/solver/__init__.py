@@ -29,6 +29,7 @@ Public API::
 * :class:`PoseSolver` / :func:`solve` / :func:`step`: soft constraints (eq. 6, 18, 19 stacked).
 * :func:`solve_explicit`: the constraints as equalities (feasible null-space LM), also an IK solver.
 * :mod:`.rows`: the residual-row producers; :mod:`.optimizer`: assembly and damped solves;
+  :mod:`.results`: what a step and a solve return;
   :mod:`.problems`: synthetic cameras and data; :mod:`.planar`: the section 3.1 example with its
   closed form.
 
@@ -43,7 +44,8 @@ from .config import SolverConfig
 from .data import Correspondences, PointTargets
 from .errors import SolverError
 from .explicit import solve_explicit
-from .optimizer import PoseSolver, SolveResult, StepInfo, solve, step
+from .optimizer import PoseSolver, solve, step
+from .results import SolveResult, StepInfo
 
 __all__ = [
     'Correspondences',

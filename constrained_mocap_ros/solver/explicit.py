@@ -39,7 +39,8 @@ from constrained_mocap_ros.kinematics import Pose
 from .config import SolverConfig
 from .data import Correspondences, PointTargets
 from .errors import SolverError
-from .optimizer import DIAGONAL_FLOOR, PoseSolver, Problem, SolveResult, check_pose
+from .optimizer import DIAGONAL_FLOOR, PoseSolver, Problem, check_pose
+from .results import SolveResult
 from .rows import constraint_jacobian
 
 __all__ = ['solve_explicit']
