@@ -202,8 +202,9 @@ class CameraGroup:
         if settings.threads > 1:
             from concurrent.futures import ThreadPoolExecutor
 
-            # OpenCV and the larger numpy operations release the GIL: cameras overlap partly.
-            self._pool = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix='region')
+            # The kernels, OpenCV and the larger numpy operations release the GIL: cameras overlap
+            # partly. The calling thread takes a share too (:meth:`_map`), so threads - 1 helpers.
+            self._pool = ThreadPoolExecutor(max_workers=settings.threads - 1, thread_name_prefix='region')
         # Load (or compile) the kernels now, not in the first frame; and make OpenCV build its
         # Lab conversion tables (its first RGB -> Lab call took ~50 ms here, 2026-12-25).
         compiled(settings.kernels)
@@ -242,7 +243,20 @@ class CameraGroup:
         return cam
 
     def _map(self, fn: Callable[[ItemT], ResultT], items: Sequence[ItemT]) -> list[ResultT]:
-        return list(self._pool.map(fn, items)) if self._pool is not None else [fn(i) for i in items]
+        """``[fn(i) for i in items]``, with ``threads``: the items dealt out in turn to the calling
+        thread and the ``threads - 1`` helpers, one task each. A task per item (before 2026-12-25)
+        paid the pool's hand-over per camera (~0.15 ms of work each): 7 x VGA at 100 Hz, 100 sets,
+        threads=2 against 1 interleaved, 1.04x slower; this way 0.93x the time a set, the same poses
+        (``bench tracker --bag B --cameras 7 --frames 100 --compare threads=2``)."""
+        n = min(self.settings.threads, len(items))
+        if self._pool is None or n < 2:
+            return [fn(i) for i in items]
+        helpers = [self._pool.submit(lambda share=list(items[k::n]): [fn(i) for i in share]) for k in range(1, n)]
+        shares = [[fn(i) for i in items[0::n]]] + [h.result() for h in helpers]
+        out: list[ResultT] = [None] * len(items)  # type: ignore[list-item]
+        for k, share in enumerate(shares):
+            out[k::n] = share
+        return out
 
     # ------------------------------------------------------------------------- per frame
     def prepare(

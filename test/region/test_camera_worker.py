@@ -17,7 +17,7 @@ from constrained_mocap_ros.region.camera_worker import CameraWorker, CameraWorke
 from constrained_mocap_ros.region.group_calls import Prepare, Reset
 from constrained_mocap_ros.region.silhouette import build_part_table
 
-from .conftest import render
+from .conftest import make_cameras, render
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -46,6 +46,23 @@ def test_worker_processes_give_the_single_process_result(model, cameras):
         np.testing.assert_allclose(b.joint_angles, a.joint_angles, atol=1e-9)
         assert b.n_correspondences == a.n_correspondences
         assert b.cameras_used == a.cameras_used
+
+
+@pytest.mark.parametrize('threads', [2, 3, 5])
+def test_threads_give_the_single_thread_result(model, threads):
+    # Threads split a frame's cameras between the caller and its helpers (CameraGroup._map): the
+    # same forces in the same camera order, so the same poses; 5 threads for 4 cameras: one each.
+    cameras = make_cameras(n=4)
+    frames = _frames(model, cameras, 5, seed=13)
+    results = {}
+    for n in (1, threads):
+        with Tracker(model, cameras, TrackerConfig(threads=n), _truth(0)) as tracker:
+            results[n] = [tracker.process(f, i * 10_000_000) for i, f in enumerate(frames)]
+    for a, b in zip(results[1], results[threads]):
+        assert not a.lost and a.iterations == b.iterations
+        np.testing.assert_array_equal(b.pose.model2world, a.pose.model2world)
+        np.testing.assert_array_equal(b.joint_angles, a.joint_angles)
+        assert b.n_correspondences == a.n_correspondences and b.cameras_used == a.cameras_used
 
 
 def test_dead_worker_moves_its_cameras_into_the_tracker_process(model, cameras):
