@@ -133,3 +133,5 @@ tracker:
     kernels: auto
     # with compiled kernels, each solver step as one compiled call (the same sequence as the step composed in Python, equal to round-off; False: composed).
     fused_step: true
+    # the colour density update of a frame (the cameras of the tracker's own process) runs on a helper thread while :meth:`Tracker.process` returns and the next frame prepares its images; the next frame's forces wait for it, so the poses are the same (region/group_calls.py ``LocalGroup``). The time the next frame waits is its ``density_wait``. Read when the tracker is built.
+    background_densities: true

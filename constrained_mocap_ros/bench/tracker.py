@@ -331,7 +331,13 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
 
     With ``keypoints`` the frame sets get keypoint rows; detection, rows and re-initialisation are
     timed apart from :meth:`Tracker.process` (the frame time).
+
+    With more than one tracker, each one's background density update (``background_densities``)
+    is waited for right after its frame and timed as part of it, so it never runs during another
+    tracker's frame (which would slow that one and hide its own cost); a lone tracker overlaps it
+    with its next frame's preparation, as live.
     """
+    interleaved = len(trackers) > 1
     import numpy as np
 
     from constrained_mocap_ros.eval.metrics import joint_centres
@@ -343,6 +349,7 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
         rows = keypoints.rows(i, 0, sets[0][0], tracker.pose, timed=False) if keypoints is not None else None
         t = time.perf_counter()
         res = tracker.process(sets[0][1], sets[0][0], rows)
+        tracker.wait_background()
         first_ms.append((time.perf_counter() - t) * 1e3)
         if keypoints is not None:
             keypoints.after(i, res, tracker, timed=False)
@@ -368,6 +375,8 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
             c = time.process_time()
             t = time.perf_counter()
             res = tracker.process(frame, stamp, rows)
+            if interleaved:
+                tracker.wait_background()
             lat[i].append((time.perf_counter() - t) * 1e3)
             cpu[i] += time.process_time() - c
             if prof is not None and i == 0:

@@ -145,6 +145,10 @@ def _not_in_view_reason(camera: Camera, world_vertices: npt.NDArray[np.float64])
                 f'{np.min(np.abs(depth)):.3f} m from its image plane); not used')
     return f'{camera.name}: model not in view'
 
+def _nothing() -> None:
+    """A density job with no camera to update."""
+
+
 def _density_view(per_level: Sequence[View | None], density_level: int) -> View:
     """The view the colour densities are estimated at: ``density_level``, clipped to the prepared levels."""
     first = next(i for i, v in enumerate(per_level) if v is not None)
@@ -496,13 +500,27 @@ class CameraGroup:
             trusted: shape (S,), segments whose densities may be updated (None: all).
             cameras: only these cameras (None: every viewed one; names not viewed are ignored).
         """
+        self.density_job(seg2world, trusted, cameras)()
+
+    def density_job(self, seg2world: FloatArray, trusted: npt.NDArray[np.bool_] | None,
+                    cameras: Sequence[str] | None = None) -> Callable[[], None]:
+        """:meth:`update_densities` as a function to run later, on any thread: it keeps this frame's
+        views (the next :meth:`prepare` replaces them) and touches only the due cameras' densities,
+        which :meth:`prepare` does not read (it reads their settings, and updates only cameras whose
+        densities are not ready, which no update is due for)."""
         views = self._views if cameras is None else {n: self._views[n] for n in cameras if n in self._views}
         if not views:
-            return
-        wv = self.table.posed_vertices(seg2world, self.settings.kernels)
+            return _nothing
         cfg = self.settings
-        for name, per_level in views.items():
-            view = _density_view(per_level, cfg.density_level)
-            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True, kernels=cfg.kernels)
-            self.densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale, trusted=trusted,
+        densities = {name: self.densities[name] for name in views}
+
+        def job() -> None:
+            wv = self.table.posed_vertices(seg2world, cfg.kernels)
+            for name, per_level in views.items():
+                view = _density_view(per_level, cfg.density_level)
+                sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True,
                                         kernels=cfg.kernels)
+                densities[name].update(view.bins, view.origin, sil, self.table.part_segment, view.scale,
+                                       trusted=trusted, kernels=cfg.kernels)
+
+        return job

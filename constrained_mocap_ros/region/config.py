@@ -221,6 +221,11 @@ class TrackerConfig:
             imports ('auto'); see kernels/__init__.py.
         fused_step: with compiled kernels, each solver step as one compiled call (the same
             sequence as the step composed in Python, equal to round-off; False: composed).
+        background_densities: the colour density update of a frame (the cameras of the tracker's
+            own process) runs on a helper thread while :meth:`Tracker.process` returns and the next
+            frame prepares its images; the next frame's forces wait for it, so the poses are the
+            same (region/group_calls.py ``LocalGroup``). The time the next frame waits is its
+            ``density_wait``. Read when the tracker is built.
 
     The parts of the tracker take their settings from here by field name (:meth:`density_config`,
     :meth:`group_settings`, :meth:`force_config`, :meth:`solver_config`,
@@ -292,6 +297,7 @@ class TrackerConfig:
     blas_threads: int = 1
     kernels: str = 'auto'
     fused_step: bool = True
+    background_densities: bool = True
 
     def __post_init__(self) -> None:
         checks = {

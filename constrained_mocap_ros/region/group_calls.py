@@ -10,8 +10,10 @@ collects the answers after, so the groups compute at the same time.
 """
 from __future__ import annotations
 
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar, Mapping, Protocol, Sequence, TypeVar
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Mapping, Protocol, Sequence, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -62,6 +64,8 @@ class Prepare:
     """
 
     what: ClassVar[str] = 'prepare'
+    #: May run while a background density update of the group is pending (:class:`LocalGroup`).
+    overlaps_density_update: ClassVar[bool] = True
     images: Mapping[str, npt.NDArray[np.uint8]]
     seg2world: FloatArray
     levels: int
@@ -122,6 +126,10 @@ class UpdateDensities:
     def run(self, group: CameraGroup) -> None:
         group.update_densities(self.seg2world, self.trusted, self.cameras)
 
+    def job(self, group: CameraGroup) -> Callable[[], None]:
+        """The update as a function to run later (:meth:`CameraGroup.density_job`)."""
+        return group.density_job(self.seg2world, self.trusted, self.cameras)
+
 
 @dataclass(frozen=True)
 class Reset:
@@ -175,13 +183,27 @@ class GroupHost(Protocol):
 
 
 class LocalGroup:
-    """A camera group in the tracker's own process (a :class:`GroupHost`)."""
+    """A camera group in the tracker's own process (a :class:`GroupHost`).
+
+    With ``background_densities`` an :class:`UpdateDensities` call returns at once and runs on a
+    helper thread, while the caller goes on: it returns the frame's result, and the next frame
+    checks its images, predicts and prepares (:class:`Prepare` runs alongside the update: it does
+    not read the densities being updated). Any other call waits for the update first, so every
+    force and energy sees the densities exactly as without the thread. The update's kernels and
+    OpenCV calls release the GIL, so on two cores it overlaps with the next frame's preparation.
+
+    Attributes:
+        waited_s: time calls spent waiting for a background update, since the last :meth:`take_waited_s`.
+    """
 
     in_process = True
 
-    def __init__(self, group: CameraGroup) -> None:
+    def __init__(self, group: CameraGroup, background_densities: bool = False) -> None:
         self.group = group
         self._pending: GroupCall[Any] | None = None
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix='densities') if background_densities else None
+        self._update: Future[None] | None = None
+        self.waited_s = 0.0
 
     @property
     def names(self) -> list[str]:
@@ -193,13 +215,39 @@ class LocalGroup:
         self._pending = call
 
     def result(self) -> Any:
-        """Run the remembered call and return its result."""
+        """Run the remembered call and return its result (a background update: start it, None)."""
         call, self._pending = self._pending, None
+        if not getattr(call, 'overlaps_density_update', False):
+            self.settle()
+        if self._pool is not None and isinstance(call, UpdateDensities):
+            self._update = self._pool.submit(call.job(self.group))
+            return None
         return call.run(self.group)
 
+    def settle(self) -> None:
+        """Wait for a background density update to finish (its error, if any, is raised here)."""
+        update, self._update = self._update, None
+        if update is not None:
+            t0 = time.perf_counter()
+            try:
+                update.result()
+            finally:
+                self.waited_s += time.perf_counter() - t0
+
+    def take_waited_s(self) -> float:
+        """:attr:`waited_s`, reset to 0."""
+        waited, self.waited_s = self.waited_s, 0.0
+        return waited
+
     def close(self) -> None:
-        """Release the group's threads."""
-        self.group.close()
+        """Finish a background update, release the group's threads."""
+        try:
+            self.settle()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+                self._pool = None
+            self.group.close()
 
 
 def call_each(hosts: Sequence[GroupHost], calls: Sequence[GroupCall[ResultT]]) -> list[ResultT]:

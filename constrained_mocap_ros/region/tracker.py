@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -57,7 +56,8 @@ from .confidence import agreement_fraction, frame_score, segment_agreement
 from .config import TrackerConfig
 from .errors import CameraWorkerError, RegionError
 from .frame_result import FrameResult
-from .forces import ContourForces, ForceConfig
+from .frame_state import Estimate, FrameRun, Refined
+from .forces import ContourForces
 from .group_calls import Forces, GroupHost, LocalGroup, Prepare, RegionEnergy, Reset, UpdateDensities, call_all, call_each
 from .limb_search import LimbSearch
 from .pixel_scale import camera_pixel_scale, prior_weight_factor
@@ -88,93 +88,6 @@ KEYPOINT_START_GAIN = 0.6
 #: wide (px): at 160x120 a frame refined over 4 levels (down to 20x15 px) after a 130 ms gap stayed
 #: where it started (244 mm off, 262 mm of motion), over 2 levels it came within 26 mm.
 MIN_LEVEL_WIDTH_PX = 80
-
-
-@dataclass(frozen=True)
-class _Frame:
-    """One frame set's settings and bookkeeping, shared by the steps of :meth:`Tracker.process`.
-
-    Attributes:
-        stamp_ns: the frame set's stamp (ns).
-        t_start: ``time.perf_counter()`` at the start of the frame (s).
-        recovering: the frame runs on the recovery path.
-        levels: pyramid levels of the frame.
-        finest: the finest level refined (``TrackerConfig.finest_level``); the refinement runs
-            over levels ``finest .. finest + levels - 1``.
-        search_scale: search-range multiplier of the frame.
-        force_cfg: the contour-force settings of the frame.
-        constraint_sets: the enabled constraint sets.
-        missing: cameras without a usable image.
-        reasons: reasons for bad cameras / frames (grows while the frame is tracked).
-        timings: time per stage (ms; grows while the frame is tracked).
-        keypoints: point-line rows of the frame's detected 2D keypoints, or None.
-        keypoint_start: the frame started from its keypoints (:meth:`Tracker._keypoint_start`),
-            not from the prediction: the pose before it is no velocity reference.
-        prior_scale: multiplier of the temporal prior's weight (``gap_prior_factor`` per level
-            added after a gap).
-    """
-
-    stamp_ns: int
-    t_start: float
-    recovering: bool
-    levels: int
-    search_scale: float
-    force_cfg: ForceConfig
-    constraint_sets: tuple[ConstraintSet, ...]
-    missing: tuple[str, ...]
-    reasons: list[str]
-    timings: dict[str, float]
-    keypoints: Correspondences | None = None
-    finest: int = 0
-    keypoint_start: bool = False
-    prior_scale: float = 1.0
-
-
-@dataclass(frozen=True)
-class _Refined:
-    """The outcome of the refinement iterations over some pyramid levels.
-
-    Attributes:
-        pose: the refined pose.
-        iterations: solver iterations run.
-        converged: the epsilon criterion was met at the last level.
-        forces: the contour forces by camera at the last iteration.
-    """
-
-    pose: Pose
-    iterations: int
-    converged: bool
-    forces: dict[str, ContourForces]
-
-
-@dataclass(frozen=True)
-class _Estimate:
-    """A frame's estimate, as the result reports it.
-
-    Attributes:
-        pose: the estimated pose.
-        converged: the epsilon criterion was met at the finest level.
-        iterations: total solver iterations.
-        residual_px: mean |shift| of the final contour forces (px).
-        confidence: in [0, 1].
-        lost: confidence below the threshold (or no usable camera).
-        cameras_used: names of the cameras that contributed.
-        n_correspondences: contour samples at the last iteration.
-        levels: pyramid levels the frame was refined over (0: not refined).
-        keypoints_agree: the frame's keypoint rows fit the estimate (median point-line distance
-            below ``keypoint_reset_m``).
-    """
-
-    pose: Pose
-    converged: bool = False
-    iterations: int = 0
-    residual_px: float = 0.0
-    confidence: float = 0.0
-    lost: bool = True
-    cameras_used: tuple[str, ...] = ()
-    n_correspondences: int = 0
-    levels: int = 0
-    keypoints_agree: bool = False
 
 
 class Tracker:
@@ -283,7 +196,8 @@ class Tracker:
             for share in shares[1:]:
                 workers.append(CameraWorker(share, self.table, nseg, self._group_settings, self.config.blas_threads,
                                             wait=False))
-            local = LocalGroup(CameraGroup(shares[0], self.table, nseg, self._group_settings))
+            local = LocalGroup(CameraGroup(shares[0], self.table, nseg, self._group_settings),
+                               self.config.background_densities)
             for w in workers:
                 w.wait_started()
         except BaseException as err:
@@ -292,7 +206,8 @@ class Tracker:
             if not isinstance(err, CameraWorkerError):
                 raise  # this process's own group failed
             workers = []
-            local = LocalGroup(CameraGroup(self.cameras, self.table, nseg, self._group_settings))
+            local = LocalGroup(CameraGroup(self.cameras, self.table, nseg, self._group_settings),
+                               self.config.background_densities)
             self.notes.append(f'{str(err).splitlines()[0]}; tracking every camera in the tracker process')
             self._pending_reasons.append(self.notes[-1])
         self._groups = [*workers, local]
@@ -306,7 +221,8 @@ class Tracker:
             g.close()
             self._groups.remove(g)
             self._groups.insert(0, LocalGroup(CameraGroup(
-                [c for c in self.cameras if c.name in g.names], self.table, len(self.model.segments), self._group_settings)))
+                [c for c in self.cameras if c.name in g.names], self.table, len(self.model.segments), self._group_settings),
+                self.config.background_densities))
         first = str(err).splitlines()[0]
         self.notes.append(f'{first}; its cameras {list(err.names)} now run in the tracker process')
         return self.notes[-1]
@@ -315,6 +231,13 @@ class Tracker:
     def group_cameras(self) -> list[list[str]]:
         """Camera names per group: one list per worker process, then this process's."""
         return [list(g.names) for g in self._groups]
+
+    def wait_background(self) -> None:
+        """Wait for the last frame's colour density update (``background_densities``): what a
+        benchmark timing one tracker after another calls, so none runs during the other's frame."""
+        for g in self._groups:
+            if isinstance(g, LocalGroup):
+                g.settle()
 
     def close(self) -> None:
         """Stop the worker processes and threads (the tracker cannot process frames after this)."""
@@ -480,7 +403,7 @@ class Tracker:
         predicted = pose
         if (gap or recovering) and keypoints is not None and len(keypoints) and cfg.keypoint_weight > 0:
             pose = self._keypoint_start(pose, keypoints, reasons)
-        frame = _Frame(
+        frame = FrameRun(
             stamp_ns=int(stamp_ns), t_start=t_start, recovering=recovering,
             levels=cfg.pyramid_levels + max(int(recovering), added), search_scale=search_scale,
             force_cfg=cfg.force_config(search_scale), constraint_sets=tuple(self.constraint_sets),
@@ -491,7 +414,7 @@ class Tracker:
         if not images:
             self.counters['frames_no_data'] += 1
             reasons.append('no usable camera image')
-            return self._result(frame, _Estimate(pose), keep_state=True)
+            return self._result(frame, Estimate(pose), keep_state=True)
 
         # A worker that fails moves its cameras into this process and the frame is tracked again
         # from the same prediction; every fall-back removes a worker, so this loop ends.
@@ -542,7 +465,7 @@ class Tracker:
         reasons.append(f'started from the keypoints ({before * 1e3:.0f} -> {after * 1e3:.0f} mm median ray distance)')
         return fitted
 
-    def _track(self, pose: Pose, images: Mapping[str, npt.NDArray[np.uint8]], frame: _Frame) -> FrameResult:
+    def _track(self, pose: Pose, images: Mapping[str, npt.NDArray[np.uint8]], frame: FrameRun) -> FrameResult:
         """Steps 3-5 of the module docstring for one frame set with at least one usable image."""
         cfg = self.config
         tree = self.model.tree
@@ -606,7 +529,9 @@ class Tracker:
             trusted = segment_agreement(last_forces, len(self.model.segments), cfg.limb_min_samples) >= cfg.limb_agreement
             call_all(self._groups, UpdateDensities(tree.segment_transforms(pose), trusted, due))
         timings['densities'] += (time.perf_counter() - t0) * 1e3
-        return self._result(frame, _Estimate(
+        # The time this frame's calls waited for the previous frame's background density update.
+        timings['density_wait'] = sum(g.take_waited_s() for g in self._groups if isinstance(g, LocalGroup)) * 1e3
+        return self._result(frame, Estimate(
             pose, converged=refined.converged, iterations=total_iters, residual_px=score.residual_px,
             confidence=score.confidence, lost=lost, cameras_used=tuple(views), n_correspondences=score.n_samples,
             levels=frame.levels, keypoints_agree=keypoints_agree,
@@ -630,7 +555,7 @@ class Tracker:
             return ()
         return tuple(name for name in views if (n - 1 - self._camera_order[name]) % k == 0)
 
-    def _refine(self, pose: Pose, prior_targets: FloatArray, frame: _Frame, levels: Sequence[int]) -> _Refined:
+    def _refine(self, pose: Pose, prior_targets: FloatArray, frame: FrameRun, levels: Sequence[int]) -> Refined:
         """The force / solve iterations over the given pyramid levels (coarse first).
 
         Args:
@@ -689,9 +614,9 @@ class Tracker:
                     converged = True
                     break
 
-        return _Refined(pose, total_iters, converged, last_forces)
+        return Refined(pose, total_iters, converged, last_forces)
 
-    def _hold_constraints(self, pose: Pose, frame: _Frame) -> Pose:
+    def _hold_constraints(self, pose: Pose, frame: FrameRun) -> Pose:
         """The pose nearest ``pose`` that satisfies the frame's constraint sets (a lost frame's report).
 
         While the image evidence is not trusted, the soft constraints are the one thing known: a
@@ -749,7 +674,7 @@ class Tracker:
             disp = np.linalg.norm(after - before, axis=1)
         return new, float(disp.max())
 
-    def _result(self, frame: _Frame, estimate: _Estimate, *, keep_state: bool = False) -> FrameResult:
+    def _result(self, frame: FrameRun, estimate: Estimate, *, keep_state: bool = False) -> FrameResult:
         """The frame's result; unless ``keep_state``, also the tracker's state after the frame."""
         pose, lost = estimate.pose, estimate.lost
         if lost:

@@ -65,6 +65,49 @@ def test_threads_give_the_single_thread_result(model, threads):
         assert b.n_correspondences == a.n_correspondences and b.cameras_used == a.cameras_used
 
 
+def test_a_background_density_update_gives_the_poses_of_the_update_in_line(model, cameras):
+    # The update runs while the next frame prepares; its forces wait for it. With a lost frame (a
+    # black set: no update), a reset, and with a worker holding some cameras, the same poses too.
+    frames = _frames(model, cameras, 8, seed=14)
+    frames[4] = {name: np.zeros_like(img) for name, img in frames[4].items()}
+    results = {}
+    for background in (False, True):
+        for workers in (0, 1):
+            with Tracker(model, cameras, TrackerConfig(background_densities=background, workers=workers),
+                         _truth(0)) as tracker:
+                out = []
+                for i, f in enumerate(frames):
+                    if i == 6:
+                        tracker.reset(out[-1].pose)
+                    out.append(tracker.process(f, i * 10_000_000))
+                results[background, workers] = out
+    for workers in (0, 1):  # (a worker sums in another order than one process: 1e-14 apart)
+        for a, b in zip(results[False, workers], results[True, workers]):
+            assert a.lost == b.lost and a.iterations == b.iterations
+            np.testing.assert_array_equal(b.pose.model2world, a.pose.model2world)
+            np.testing.assert_array_equal(b.joint_angles, a.joint_angles)
+    assert results[True, 0][4].lost and not results[True, 0][3].lost
+    assert 'density_wait' in results[True, 0][2].timings_ms
+
+
+def test_a_failed_background_density_update_is_raised_by_the_next_frame(model, cameras, monkeypatch):
+    from constrained_mocap_ros.region.densities import ColourDensities
+
+    frames = _frames(model, cameras, 4, seed=15)
+    with Tracker(model, cameras, TrackerConfig(background_densities=True), _truth(0)) as tracker:
+        tracker.process(frames[0], 0)
+        tracker.process(frames[1], 10_000_000)
+        tracker.wait_background()
+
+        def broken(self, *args, **kwargs):
+            raise MemoryError('density update failed')
+
+        monkeypatch.setattr(ColourDensities, 'update', broken)
+        tracker.process(frames[2], 20_000_000)  # returns before its update ran
+        with pytest.raises(MemoryError, match='density update failed'):
+            tracker.process(frames[3], 30_000_000)
+
+
 def test_dead_worker_moves_its_cameras_into_the_tracker_process(model, cameras):
     frames = _frames(model, cameras, 6, seed=12)
     with Tracker(model, cameras, TrackerConfig(workers=1), _truth(0)) as tracker:

@@ -200,6 +200,7 @@ def test_the_cameras_take_turns_updating_their_colour_densities(model):
         counts = []
         for i, frame in enumerate(frames):
             assert not tracker.process(frame, i * 10_000_000).lost
+            tracker.wait_background()  # the frame's density update (background_densities)
             counts.append([group.densities[c.name].updates for c in cameras])
     steps = np.diff(np.array(counts), axis=0)  # updates per camera and frame after the first
     assert steps.sum(axis=1).tolist() == [2] * 6  # half the cameras each frame
