@@ -30,7 +30,7 @@ import json
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 from ._frame_drops import describe_gaps, frame_gaps, frames_for, gaps_arg, tracked_indices
 
@@ -71,6 +71,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         help='override a tracker parameter (YAML value)')
     parser.add_argument('--compare', action='append', default=[], metavar='KEY=VALUE',
                         help='also time a tracker with these overrides, interleaved frame by frame (YAML value)')
+    parser.add_argument('--blocks', type=int, default=1, metavar='K',
+                        help='with --compare: interleave blocks of K frame sets, not single sets (the order of '
+                        'the trackers alternating block to block), so each tracker\'s background density '
+                        'update overlaps its own next set, as live, and is waited for only at the end of its '
+                        'block; default 1: each tracker\'s update is waited for after each of its sets')
     parser.add_argument('--keypoints', choices=('simulated', 'blazepose'), default=None,
                         help='add keypoint rows from this detector and time it per image (default: none)')
     parser.add_argument('--keypoint-every', type=int, default=1, metavar='K',
@@ -111,6 +116,9 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     from constrained_mocap_ros.synth.scene import synthesize
 
     given = getattr(args, 'bag', None)
+    if getattr(args, 'blocks', 1) > 1 and getattr(args, 'keypoints', None):
+        raise SystemExit('bench tracker: --blocks applies without --keypoints only (each set\'s keypoints are '
+                         'detected once, before the trackers track it)')
     rig_name = 'outdoor7' if args.scene == 'snowboard' else 'lab4'
     rig = load_rig(rig_name)
     k = int(args.cameras)
@@ -164,7 +172,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     keypoints = (_KeypointRun(args, model, list(stored_rig), truth, len(trackers))
                  if getattr(args, 'keypoints', None) else None)
     try:
-        runs = _time_trackers(trackers, sets, truth, model, args.profile, keypoints)
+        runs = _time_trackers(trackers, sets, truth, model, args.profile, keypoints, max(1, int(args.blocks)))
     finally:
         for t in trackers:
             t.close()
@@ -177,6 +185,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         'resolution': f'{args.resolution[0]}x{args.resolution[1]}',
         'stride': gaps[0] if len(gaps) == 1 else None,
         'gaps': list(gaps),
+        'blocks': max(1, int(getattr(args, 'blocks', 1))),
         **runs[0],
         'constraints': [c.name for c in trackers[0].constraint_sets],
         'synth_seconds': synth_s,
@@ -325,8 +334,24 @@ class _KeypointRun:
         }
 
 
+def _schedule(n_sets: int, n_trackers: int, block: int) -> Iterator[tuple[int, int, bool]]:
+    """``(set index, tracker index, last of the tracker's block)`` over sets ``1 .. n_sets - 1`` in
+    the order they are tracked: set by set, every tracker in turn (``block`` 1), or in blocks of
+    ``block`` sets, each tracker one block, the trackers' order reversed every other block."""
+    if block <= 1:
+        for index in range(1, n_sets):
+            for i in range(n_trackers):
+                yield index, i, True
+        return
+    for k, start in enumerate(range(1, n_sets, block)):
+        stop = min(start + block, n_sets)
+        for i in (range(n_trackers) if k % 2 == 0 else reversed(range(n_trackers))):
+            for index in range(start, stop):
+                yield index, i, index == stop - 1
+
+
 def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dict, model: Any,
-                   profile: bool, keypoints: _KeypointRun | None = None) -> list[dict[str, Any]]:
+                   profile: bool, keypoints: _KeypointRun | None = None, block: int = 1) -> list[dict[str, Any]]:
     """Time each tracker over ``sets[1:]`` (after a density-estimating first set), interleaved.
 
     With ``keypoints`` the frame sets get keypoint rows; detection, rows and re-initialisation are
@@ -335,7 +360,8 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
     With more than one tracker, each one's background density update (``background_densities``)
     is waited for right after its frame and timed as part of it, so it never runs during another
     tracker's frame (which would slow that one and hide its own cost); a lone tracker overlaps it
-    with its next frame's preparation, as live.
+    with its next frame's preparation, as live. With ``block`` > 1 the trackers take turns in
+    blocks of that many sets and the wait is at the end of each block (:func:`_schedule`).
     """
     interleaved = len(trackers) > 1
     import numpy as np
@@ -365,33 +391,34 @@ def _time_trackers(trackers: list[Any], sets: list[tuple[int, dict]], truth: dic
 
         prof = cProfile.Profile()
     cpu = [0.0 for _ in trackers]
-    for index, (stamp, frame) in enumerate(sets[1:], start=1):
-        if keypoints is not None:
+    for index, i, last in _schedule(len(sets), len(trackers), block):
+        stamp, frame = sets[index]
+        tracker = trackers[i]
+        if keypoints is not None and i == 0:  # (block 1 with keypoints: every set's detection first)
             keypoints.detect(index, stamp, frame, was_lost, timed=True)
-        for i, tracker in enumerate(trackers):
-            rows = keypoints.rows(i, index, stamp, tracker.pose, timed=True) if keypoints is not None else None
-            if prof is not None and i == 0:
-                prof.enable()
-            c = time.process_time()
-            t = time.perf_counter()
-            res = tracker.process(frame, stamp, rows)
-            if interleaved:
-                tracker.wait_background()
-            lat[i].append((time.perf_counter() - t) * 1e3)
-            cpu[i] += time.process_time() - c
-            if prof is not None and i == 0:
-                prof.disable()
-            if keypoints is not None:
-                keypoints.after(i, res, tracker, timed=True)
-            if i == 0:
-                was_lost = bool(res.lost)
-            iters[i].append(res.iterations)
-            lost[i] += int(res.lost)
-            for key, value in res.timings_ms.items():
-                stages[i][key] = stages[i].get(key, 0.0) + value
-            if stamp in truth:
-                errors[i].append(float(np.mean(np.linalg.norm(
-                    joint_centres(model, res.pose) - joint_centres(model, truth[stamp]), axis=1))) * 1e3)
+        rows = keypoints.rows(i, index, stamp, tracker.pose, timed=True) if keypoints is not None else None
+        if prof is not None and i == 0:
+            prof.enable()
+        c = time.process_time()
+        t = time.perf_counter()
+        res = tracker.process(frame, stamp, rows)
+        if interleaved and last:
+            tracker.wait_background()
+        lat[i].append((time.perf_counter() - t) * 1e3)
+        cpu[i] += time.process_time() - c
+        if prof is not None and i == 0:
+            prof.disable()
+        if keypoints is not None:
+            keypoints.after(i, res, tracker, timed=True)
+        if i == 0:
+            was_lost = bool(res.lost)
+        iters[i].append(res.iterations)
+        lost[i] += int(res.lost)
+        for key, value in res.timings_ms.items():
+            stages[i][key] = stages[i].get(key, 0.0) + value
+        if stamp in truth:
+            errors[i].append(float(np.mean(np.linalg.norm(
+                joint_centres(model, res.pose) - joint_centres(model, truth[stamp]), axis=1))) * 1e3)
     top = []
     if prof is not None:
         import io

@@ -61,3 +61,31 @@ def test_bench_tracker_takes_its_frames_from_a_given_bag(tmp_path, capsys):
         main(['bench', 'tracker', '--bag', str(bag), '--cameras', '1', '--frames', '9'])
     with pytest.raises(SystemExit, match='--cameras must be 1..7'):
         main(['bench', 'tracker', '--bag', str(bag), '--cameras', '8', '--frames', '2'])
+
+
+def test_bench_tracker_blocks_give_each_tracker_every_set_in_turns():
+    from constrained_mocap_ros.bench.tracker import _schedule
+
+    # Sets 1..5, two trackers, blocks of 2: each tracker tracks every set once and in order, the
+    # trackers' order alternates, and each block's last set is marked (where its update is waited for).
+    order = list(_schedule(6, 2, 2))
+    assert order == [(1, 0, False), (2, 0, True), (1, 1, False), (2, 1, True),
+                     (3, 1, False), (4, 1, True), (3, 0, False), (4, 0, True),
+                     (5, 0, True), (5, 1, True)]
+    assert list(_schedule(3, 2, 1)) == [(1, 0, True), (1, 1, True), (2, 0, True), (2, 1, True)]
+
+
+def test_bench_tracker_compares_in_blocks(tmp_path):
+    import pytest
+
+    out = tmp_path / 'bt.json'
+    code = main(['bench', 'tracker', '--cameras', '2', '--resolution', '160x120', '--frames', '4', '--blocks', '2',
+                 '--compare', 'background_densities=false', '--json', str(out)])
+    assert code == 0
+    result = json.loads(out.read_text(encoding='utf-8'))
+    assert result['blocks'] == 2 and result['frames'] == 4 and result['compare']['frames'] == 4
+    # The background update changes when the work is done, not the poses.
+    assert result['mpjpe_mm'] == result['compare']['mpjpe_mm']
+    with pytest.raises(SystemExit, match='--blocks'):
+        main(['bench', 'tracker', '--cameras', '1', '--resolution', '160x120', '--frames', '2', '--blocks', '2',
+              '--keypoints', 'simulated'])
