@@ -24,7 +24,9 @@ the ROS tracker node run. Per frame set:
    search range and one more pyramid level (the recovery path); the lost frame's reported pose is
    its estimate with the gear constraints held (:meth:`Tracker._hold_constraints`): the body is
    uncertain, but the feet stay on the pedals;
-5. if confident, blend the new segmentation into the colour densities.
+5. if confident, blend the new segmentation into the colour densities (``background_densities``:
+   on a helper thread, while the result is returned and the next frame prepares its images; its
+   first force call waits for it, so the poses are those of the update in line).
 
 Everything done camera by camera in 3-5 (crops, bins, silhouettes, forces, region energies,
 densities) runs in :class:`~.camera_group.CameraGroup` objects, one in this process and, with
