@@ -250,8 +250,9 @@ class CameraGroup:
         """``[fn(i) for i in items]``, with ``threads``: the items dealt out in turn to the calling
         thread and the ``threads - 1`` helpers, one task each. A task per item (before 2026-12-25)
         paid the pool's hand-over per camera (~0.15 ms of work each): 7 x VGA at 100 Hz, 100 sets,
-        threads=2 against 1 interleaved, 1.04x slower; this way 0.93x the time a set, the same poses
-        (``bench tracker --bag B --cameras 7 --frames 100 --compare threads=2``)."""
+        threads=2 against 1 interleaved, 1.04x slower; this way 0.97-1.01x the time a set in four
+        runs, the same poses (``bench tracker --bag B --cameras 7 --frames 100 --compare threads=2``):
+        the Python between a camera's kernels holds the GIL, so two threads barely overlap."""
         n = min(self.settings.threads, len(items))
         if self._pool is None or n < 2:
             return [fn(i) for i in items]
