@@ -116,7 +116,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     from constrained_mocap_ros.synth.scene import synthesize
 
     given = getattr(args, 'bag', None)
-    if getattr(args, 'blocks', 1) > 1 and getattr(args, 'keypoints', None):
+    blocks = max(1, int(getattr(args, 'blocks', 1)))
+    if blocks > 1 and getattr(args, 'keypoints', None):
         raise SystemExit('bench tracker: --blocks applies without --keypoints only (each set\'s keypoints are '
                          'detected once, before the trackers track it)')
     rig_name = 'outdoor7' if args.scene == 'snowboard' else 'lab4'
@@ -172,7 +173,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     keypoints = (_KeypointRun(args, model, list(stored_rig), truth, len(trackers))
                  if getattr(args, 'keypoints', None) else None)
     try:
-        runs = _time_trackers(trackers, sets, truth, model, args.profile, keypoints, max(1, int(args.blocks)))
+        runs = _time_trackers(trackers, sets, truth, model, args.profile, keypoints, blocks)
     finally:
         for t in trackers:
             t.close()
@@ -185,7 +186,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         'resolution': f'{args.resolution[0]}x{args.resolution[1]}',
         'stride': gaps[0] if len(gaps) == 1 else None,
         'gaps': list(gaps),
-        'blocks': max(1, int(getattr(args, 'blocks', 1))),
+        'blocks': blocks,
         **runs[0],
         'constraints': [c.name for c in trackers[0].constraint_sets],
         'synth_seconds': synth_s,
