@@ -123,8 +123,8 @@ tracker:
     world_occluders: true
     # track each frame set with at most this many of its usable cameras, spread over the rig (0: all). The live tracker's ``camera_subset`` effort step; see :func:`.camera_choice.spread_cameras` for which ones. The others' images are not used that frame (a reason says so; not counted missing); their colour densities wait.
     camera_subset: 0
-    # worker threads for the per-camera silhouettes and forces (1: none).
-    threads: 1
+    # threads for the per-camera work of a frame (crops and bins, silhouettes and forces; 1: the calling thread only). Default 2: the kernels and OpenCV release the GIL, so a second core overlaps them (2-core machine, 2026-12-25: 0.86-0.91x the time of ``threads: 1`` over 150 sets of the 7-camera snowboarder and 4-camera cyclist takes, the same poses; see the README's kernels section).
+    threads: 2
     # worker processes for the per-camera work (silhouettes, forces, region energies, densities); the cameras are split between them and the tracker's own process. -1: one per usable core beyond the first (at most one per camera beyond the tracker's own share; 1 on a 2-core machine); 0 (default): all cameras in this process. On the 2-core machine of 2026-12-24 one worker (holding the smaller share) gave 1.10-1.14x offline (7 x VGA at 100 Hz, the 30 Hz snowboarder and cyclist, interleaved) and slowed the live tracker, whose in-process source then had no core of its own (cyclist 4 x VGA at 30 Hz: 23.0-23.9 sets/s, 13.1-17.8 mm with one worker; 28.0-29.0 sets/s, 7.0-10.8 mm without). Earlier, on a loaded 2-core machine, one worker gave 1.2x offline; with more cores it may pay: measure with ``bench tracker --compare workers=-1``.
     workers: 0
     # OpenBLAS threads of the process set by the tracker (0: leave unchanged); 1 is fastest for its small systems on a shared 2-core machine (see region/blas.py).

@@ -13,6 +13,7 @@ a group needs no kinematics, only the model's part table.
 """
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, replace
 from typing import Callable, Mapping, Sequence, TypeVar
@@ -247,20 +248,31 @@ class CameraGroup:
         return cam
 
     def _map(self, fn: Callable[[ItemT], ResultT], items: Sequence[ItemT]) -> list[ResultT]:
-        """``[fn(i) for i in items]``, with ``threads``: the items dealt out in turn to the calling
-        thread and the ``threads - 1`` helpers, one task each. A task per item (before 2026-12-25)
-        paid the pool's hand-over per camera (~0.15 ms of work each): 7 x VGA at 100 Hz, 100 sets,
-        threads=2 against 1 interleaved, 1.04x slower; this way 0.97-1.01x the time a set in four
-        runs, the same poses (``bench tracker --bag B --cameras 7 --frames 100 --compare threads=2``):
-        the Python between a camera's kernels holds the GIL, so two threads barely overlap."""
+        """``[fn(i) for i in items]``, with ``threads``: the calling thread and the ``threads - 1``
+        helpers each take the next item not yet taken until none is left (cameras differ in cost,
+        and a helper starts later than the caller), one pool task per helper. A task per item
+        (before 2026-12-25) paid the pool's hand-over per camera (~0.15 ms of work each). The
+        kernels and OpenCV release the GIL; the Python between them does not."""
         n = min(self.settings.threads, len(items))
         if self._pool is None or n < 2:
             return [fn(i) for i in items]
-        helpers = [self._pool.submit(lambda share=list(items[k::n]): [fn(i) for i in share]) for k in range(1, n)]
-        shares = [[fn(i) for i in items[0::n]]] + [h.result() for h in helpers]
         out: list[ResultT] = [None] * len(items)  # type: ignore[list-item]
-        for k, share in enumerate(shares):
-            out[k::n] = share
+        taken = itertools.count()  # next() of a count is atomic under the GIL
+
+        def take() -> None:
+            for k in iter(taken.__next__, None):
+                if k >= len(items):
+                    return
+                out[k] = fn(items[k])
+
+        helpers = [self._pool.submit(take) for _ in range(n - 1)]
+        try:
+            take()
+        finally:
+            errors = [h.exception() for h in helpers]  # every helper done before returning or raising
+        for err in errors:
+            if err is not None:
+                raise err
         return out
 
     # ------------------------------------------------------------------------- per frame
@@ -283,53 +295,62 @@ class CameraGroup:
             ``(cameras with a view, reasons)``: the reasons name cameras that see no model, or
             that are inside or touching it (not used).
         """
-        cfg = self.settings
         wv = self.table.posed_vertices(seg2world, self.settings.kernels)
-        align = 1 << (levels - 1)
         self._views = {}
         self._cached = {}
         self._hulls = {}
         self._energy_motion = None
+        jobs = [(cam, images[cam.name]) for cam in self.cameras if cam.name in images]
         reasons = []
-        for cam in self.cameras:
-            if cam.name not in images:
-                continue
-            inside, bbox = self._view_box(cam, wv)
-            if inside:
-                reasons.append(inside)
-                continue
-            if bbox is None:
-                reasons.append(_not_in_view_reason(cam, wv))
-                continue
-            x0, y0, w, h = bbox
-            ps = self.pixel_scale[cam.name]
-            margin = int(cfg.roi_margin_px * ps * search_scale) + self.densities[cam.name].config.band_px
-            cx0 = max(0, (x0 - margin) // align * align)
-            cy0 = max(0, (y0 - margin) // align * align)
-            cx1 = min(cam.width, x0 + w + margin)
-            cy1 = min(cam.height, y0 + h + margin)
-            crop_img = images[cam.name][cy0:cy1, cx0:cx1]
-            dens = self.densities[cam.name]
-            # Linear light (what the lens blurred) is averaged down the pyramid, not display values.
-            luma0 = linear_luminance(crop_img, cfg.kernels) if cfg.split_level == 'luma' else None
-            per_level: list[View | None] = [None] * min(finest, levels - 1)
-            for lev in range(len(per_level), levels):
-                s = 0.5**lev
-                lcam = self._level_camera(cam, lev)
-                img_l = crop_img if lev == 0 else cv2.resize(crop_img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
-                luma = luma0 if lev == 0 or luma0 is None else cv2.resize(luma0, (img_l.shape[1], img_l.shape[0]),
-                                                                           interpolation=cv2.INTER_AREA)
-                ox, oy = int(round(cx0 * s)), int(round(cy0 * s))
-                # Binned with the camera's own density settings (its chroma bins follow its pixel scale).
-                per_level.append(View(lcam, s, lab_bins(img_l, dens.config, cfg.kernels), (ox, oy),
-                                      (ox, oy, img_l.shape[1], img_l.shape[0]), luma))
-            self._views[cam.name] = per_level
-            if not dens.ready:
-                dv = _density_view(per_level, cfg.density_level)
-                dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True,
-                                                       kernels=cfg.kernels),
-                            self.table.part_segment, dv.scale, kernels=cfg.kernels)
+        # One camera's crop, pyramid and bins are independent of the others' (and OpenCV and the
+        # kernels release the GIL): dealt out to the threads as the forces are.
+        for name, per_level, reason in self._map(
+                lambda job: self._prepare_camera(job[0], job[1], wv, levels, search_scale, finest), jobs):
+            if per_level is None:
+                reasons.append(reason)
+            else:
+                self._views[name] = per_level
         return list(self._views), reasons
+
+    def _prepare_camera(self, cam: Camera, image: npt.NDArray[np.uint8], wv: FloatArray, levels: int,
+                        search_scale: float, finest: int) -> tuple[str, list[View | None] | None, str]:
+        """:meth:`prepare` of one camera: ``(name, its views per level, '')``, or ``(name, None,
+        reason)`` when it sees no model or is inside it. Touches only this camera's densities."""
+        cfg = self.settings
+        align = 1 << (levels - 1)
+        inside, bbox = self._view_box(cam, wv)
+        if inside:
+            return cam.name, None, inside
+        if bbox is None:
+            return cam.name, None, _not_in_view_reason(cam, wv)
+        x0, y0, w, h = bbox
+        ps = self.pixel_scale[cam.name]
+        margin = int(cfg.roi_margin_px * ps * search_scale) + self.densities[cam.name].config.band_px
+        cx0 = max(0, (x0 - margin) // align * align)
+        cy0 = max(0, (y0 - margin) // align * align)
+        cx1 = min(cam.width, x0 + w + margin)
+        cy1 = min(cam.height, y0 + h + margin)
+        crop_img = image[cy0:cy1, cx0:cx1]
+        dens = self.densities[cam.name]
+        # Linear light (what the lens blurred) is averaged down the pyramid, not display values.
+        luma0 = linear_luminance(crop_img, cfg.kernels) if cfg.split_level == 'luma' else None
+        per_level: list[View | None] = [None] * min(finest, levels - 1)
+        for lev in range(len(per_level), levels):
+            s = 0.5**lev
+            lcam = self._level_camera(cam, lev)
+            img_l = crop_img if lev == 0 else cv2.resize(crop_img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+            luma = luma0 if lev == 0 or luma0 is None else cv2.resize(luma0, (img_l.shape[1], img_l.shape[0]),
+                                                                       interpolation=cv2.INTER_AREA)
+            ox, oy = int(round(cx0 * s)), int(round(cy0 * s))
+            # Binned with the camera's own density settings (its chroma bins follow its pixel scale).
+            per_level.append(View(lcam, s, lab_bins(img_l, dens.config, cfg.kernels), (ox, oy),
+                                  (ox, oy, img_l.shape[1], img_l.shape[0]), luma))
+        if not dens.ready:
+            dv = _density_view(per_level, cfg.density_level)
+            dens.update(dv.bins, dv.origin, render_silhouette(dv.camera, self.table, wv, clip_roi=dv.crop, labels_only=True,
+                                                   kernels=cfg.kernels),
+                        self.table.part_segment, dv.scale, kernels=cfg.kernels)
+        return cam.name, per_level, ''
 
     def _view_box(self, cam: Camera, wv: FloatArray) -> tuple[str, tuple[int, int, int, int] | None]:
         """``(_inside_reason, projected_bbox)`` of ``cam`` for the posed vertices ``wv``; compiled
@@ -412,36 +433,42 @@ class CameraGroup:
         """
         wv = self.table.posed_vertices(seg2world, self.settings.kernels)
         moved = self._moved_parts(seg2world)
+        # Each camera's term on the threads (its kept hulls are its own); summed in camera order,
+        # as one loop summed them (the same bits).
         total = 0.0
-        for name, per_level in self._views.items():
-            view = next(v for v in per_level if v is not None)  # full resolution unless tracking coarse
-            dens = self.densities[name]
-            if not dens.ready:
-                self._hulls.pop(name, None)  # (kept state follows every energy, or none)
-                continue
-            kept = self._energy_labels(name, view, wv, moved)
-            if kept is not None:
-                area, (x0, y0), labels = kept
-                if area:
-                    ox, oy = view.origin
-                    total += numba_kernels().region_log_ratio_sum(
-                        labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, *dens.ratio_lookup_args())
-                continue
-            sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True,
-                                    kernels=self.settings.kernels)
-            if sil.area == 0:
-                continue
-            x0, y0, w, h = sil.roi
-            ox, oy = view.origin
-            if compiled(self.settings.kernels):
-                total += numba_kernels().region_log_ratio_sum(
-                    sil.labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, *dens.ratio_lookup_args())
-                continue
-            seg = self._seg_lut[sil.labels]
-            inside = seg >= 0
-            b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]
-            total += float(dens.clipped_log_ratio(seg[inside], b).sum())
+        for term in self._map(lambda item: self._camera_energy(item[0], item[1], wv, moved), list(self._views.items())):
+            total += term
         return total
+
+    def _camera_energy(self, name: str, per_level: list[View | None], wv: FloatArray,
+                       moved: npt.NDArray[np.bool_] | None) -> float:
+        """One camera's term of :meth:`region_energy` (0.0: no densities yet, or no model pixel)."""
+        view = next(v for v in per_level if v is not None)  # full resolution unless tracking coarse
+        dens = self.densities[name]
+        if not dens.ready:
+            self._hulls.pop(name, None)  # (kept state follows every energy, or none)
+            return 0.0
+        kept = self._energy_labels(name, view, wv, moved)
+        if kept is not None:
+            area, (x0, y0), labels = kept
+            if not area:
+                return 0.0
+            ox, oy = view.origin
+            return float(numba_kernels().region_log_ratio_sum(
+                labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, *dens.ratio_lookup_args()))
+        sil = render_silhouette(view.camera, self.table, wv, clip_roi=view.crop, labels_only=True,
+                                kernels=self.settings.kernels)
+        if sil.area == 0:
+            return 0.0
+        x0, y0, w, h = sil.roi
+        ox, oy = view.origin
+        if compiled(self.settings.kernels):
+            return float(numba_kernels().region_log_ratio_sum(
+                sil.labels, self._seg_lut_i64, view.bins, x0 - ox, y0 - oy, *dens.ratio_lookup_args()))
+        seg = self._seg_lut[sil.labels]
+        inside = seg >= 0
+        b = view.bins[y0 - oy:y0 - oy + h, x0 - ox:x0 - ox + w][inside]
+        return float(dens.clipped_log_ratio(seg[inside], b).sum())
 
     def _energy_labels(self, name: str, view: View, wv: FloatArray,
                        moved: npt.NDArray[np.bool_] | None) -> tuple[int, tuple[int, int], npt.NDArray[np.uint8]] | None:

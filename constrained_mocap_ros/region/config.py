@@ -202,7 +202,11 @@ class TrackerConfig:
             over the rig (0: all). The live tracker's ``camera_subset`` effort step; see
             :func:`.camera_choice.spread_cameras` for which ones. The others' images are not
             used that frame (a reason says so; not counted missing); their colour densities wait.
-        threads: worker threads for the per-camera silhouettes and forces (1: none).
+        threads: threads for the per-camera work of a frame (crops and bins, silhouettes and
+            forces; 1: the calling thread only). Default 2: the kernels and OpenCV release the
+            GIL, so a second core overlaps them (2-core machine, 2026-12-25: 0.86-0.91x the time
+            of ``threads: 1`` over 150 sets of the 7-camera snowboarder and 4-camera cyclist
+            takes, the same poses; see the README's kernels section).
         workers: worker processes for the per-camera work (silhouettes, forces, region energies,
             densities); the cameras are split between them and the tracker's own process.
             -1: one per usable core beyond the first (at most one per camera beyond the tracker's
@@ -292,7 +296,7 @@ class TrackerConfig:
     include_gear: bool = True
     world_occluders: bool = True
     camera_subset: int = 0
-    threads: int = 1
+    threads: int = 2
     workers: int = 0
     blas_threads: int = 1
     kernels: str = 'auto'

@@ -54,15 +54,55 @@ def test_threads_give_the_single_thread_result(model, threads):
     # same forces in the same camera order, so the same poses; 5 threads for 4 cameras: one each.
     cameras = make_cameras(n=4)
     frames = _frames(model, cameras, 5, seed=13)
-    results = {}
+    results, energies = {}, {}
     for n in (1, threads):
         with Tracker(model, cameras, TrackerConfig(threads=n), _truth(0)) as tracker:
             results[n] = [tracker.process(f, i * 10_000_000) for i, f in enumerate(frames)]
+            # The region energy (the limb search's score) summed over the cameras' threads.
+            energies[n] = [tracker._region_energy(_truth(k)) for k in (0, 2, 4)]
+    assert energies[threads] == energies[1] and all(e != 0.0 for e in energies[1])
     for a, b in zip(results[1], results[threads]):
         assert not a.lost and a.iterations == b.iterations
         np.testing.assert_array_equal(b.pose.model2world, a.pose.model2world)
         np.testing.assert_array_equal(b.joint_angles, a.joint_angles)
         assert b.n_correspondences == a.n_correspondences and b.cameras_used == a.cameras_used
+
+
+def test_threads_keep_the_camera_order_and_raise_a_camera_error(model):
+    # The caller and its helper take the next camera not yet taken: a slow first camera must not
+    # reorder the results, and an error in any camera's work reaches the caller after every other
+    # camera's work is done (none left running into the next call).
+    import threading
+    import time
+
+    from constrained_mocap_ros.region.camera_group import CameraGroup
+
+    group = CameraGroup(make_cameras(n=4), build_part_table(model), len(model.segments),
+                        TrackerConfig(threads=2).group_settings())
+    try:
+        seen = set()
+
+        def work(i: int) -> int:
+            seen.add(threading.get_ident())
+            time.sleep(0.05 if i == 0 else 0.001)
+            return 10 * i
+
+        assert group._map(work, list(range(7))) == [0, 10, 20, 30, 40, 50, 60]
+        assert len(seen) == 2  # the caller and the helper both took cameras
+        done = []
+
+        def fail(i: int) -> int:
+            if i == 1:
+                raise ValueError('camera 1 failed')
+            time.sleep(0.01)
+            done.append(i)
+            return i
+
+        with pytest.raises(ValueError, match='camera 1 failed'):
+            group._map(fail, list(range(6)))
+        assert sorted(done) == [0, 2, 3, 4, 5]
+    finally:
+        group.close()
 
 
 def test_a_background_density_update_gives_the_poses_of_the_update_in_line(model, cameras):
