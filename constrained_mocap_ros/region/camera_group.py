@@ -53,7 +53,7 @@ class GroupSettings:
             reference focal length, full res).
         band_px: background band width (px at the reference focal length, full resolution).
         density_level: pyramid level the colour densities are estimated at.
-        threads: worker threads for this group's cameras (1: none).
+        threads: threads for this group's per-camera work (prepare, forces, region energy; 1: none).
         reference_focal_px: focal length the px settings are given at; each camera scales them
             by ``fx / reference_focal_px`` (:mod:`.pixel_scale`; 0: not scaled).
         kernels: compiled or numpy silhouettes, forces and back-projection (:mod:`constrained_mocap_ros.kernels`).
@@ -303,7 +303,7 @@ class CameraGroup:
         jobs = [(cam, images[cam.name]) for cam in self.cameras if cam.name in images]
         reasons = []
         # One camera's crop, pyramid and bins are independent of the others' (and OpenCV and the
-        # kernels release the GIL): dealt out to the threads as the forces are.
+        # kernels release the GIL): taken by the threads as the forces are (:meth:`_map`).
         for name, per_level, reason in self._map(
                 lambda job: self._prepare_camera(job[0], job[1], wv, levels, search_scale, finest), jobs):
             if per_level is None:

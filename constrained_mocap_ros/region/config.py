@@ -204,9 +204,10 @@ class TrackerConfig:
             used that frame (a reason says so; not counted missing); their colour densities wait.
         threads: threads for the per-camera work of a frame (crops and bins, silhouettes and
             forces; 1: the calling thread only). Default 2: the kernels and OpenCV release the
-            GIL, so a second core overlaps them (2-core machine, 2026-12-25: 0.86-0.91x the time
-            of ``threads: 1`` over 150 sets of the 7-camera snowboarder and 4-camera cyclist
-            takes, the same poses; see the README's kernels section).
+            GIL, so a second core overlaps them (2-core machine, 2026-12-25: 0.86-0.92x the time
+            of ``threads: 1`` offline on the 7-camera snowboarder and 4-camera cyclist takes, the
+            same poses; live at 100 Hz 0.93-0.96x the rate, the in-process source's decoding
+            needing that core; see the README's kernels section).
         workers: worker processes for the per-camera work (silhouettes, forces, region energies,
             densities); the cameras are split between them and the tracker's own process.
             -1: one per usable core beyond the first (at most one per camera beyond the tracker's
