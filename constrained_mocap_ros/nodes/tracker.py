@@ -648,7 +648,7 @@ class TrackerNode(Node):
             result = self._last_result
         else:
             rows = self._keypoint_rows(frame_set) if self._keypoints is not None else None
-            result = run_core(self.core, images, stamp, rows)
+            result = run_core(self.core, images, stamp, rows, clock_ns=getattr(frame_set, 'clock_ns', None))
             if self._keypoints is not None:
                 note = self._keypoints.after(result, self.core)
                 if note:

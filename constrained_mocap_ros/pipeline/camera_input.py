@@ -8,6 +8,8 @@
 """
 from __future__ import annotations
 
+import dataclasses
+
 from collections.abc import Sequence
 from typing import Any
 
@@ -81,6 +83,16 @@ def close_core(core: Any) -> None:
         close()
 
 
-def run_core(core: Any, images: dict[str, np.ndarray], stamp_ns: int, keypoints: Any = None) -> Any:
-    """Track one frame set (camera -> RGB uint8 (H, W, 3)) with its keypoint rows (or None); returns the FrameResult."""
-    return core.process(images, stamp_ns, keypoints) if keypoints is not None else core.process(images, stamp_ns)
+def run_core(core: Any, images: dict[str, np.ndarray], stamp_ns: int, keypoints: Any = None,
+             clock_ns: int | None = None) -> Any:
+    """Track one frame set (camera -> RGB uint8 (H, W, 3)) with its keypoint rows (or None); returns the FrameResult.
+
+    ``clock_ns``: the set's time on its take's own clock when that is not its stamp (an in-process
+    file source's ``SourceSet.clock_ns``: the stamp without the source's wait for the first
+    result); the core predicts the motion with it, the result keeps ``stamp_ns``.
+    """
+    at = stamp_ns if clock_ns is None else clock_ns
+    result = core.process(images, at, keypoints) if keypoints is not None else core.process(images, at)
+    if at != stamp_ns and dataclasses.is_dataclass(result):
+        result = dataclasses.replace(result, stamp_ns=stamp_ns)
+    return result

@@ -43,12 +43,16 @@ class SourceSet:
             source goes on counting).
         complete: every camera has an image (a device without a frame leaves the set incomplete).
         missing: the cameras without one.
+        clock_ns: files: the set's time on the take's own clock, frame 0's stamp plus the frame's
+            video time (the stamp without the wait for the first result, ``start_shift_ns``):
+            what the tracker predicts the motion with; None: the stamp (devices).
     """
 
     stamp_ns: int
     index: int
     complete: bool = True
     missing: tuple[str, ...] = ()
+    clock_ns: int | None = None
 
 
 class InProcessSource:
@@ -162,7 +166,8 @@ class InProcessSource:
             stamp = now
         images = {self.names[i]: self._rgb(i, f) for i, f in enumerate(frames) if f is not None}
         missing = tuple(n for n in self.names if n not in images)
-        item = SourceSet(int(stamp), self.sets + self.skipped, not missing, missing)
+        clock = int(stamp) - self.start_shift_ns if self.video_time else None
+        item = SourceSet(int(stamp), self.sets + self.skipped, not missing, missing, clock)
         self.sets += 1
         return item, images
 
@@ -184,8 +189,11 @@ class InProcessSource:
                 (it estimates the colour densities): without the wait a 30 Hz take went past frames
                 1-8 and the tracker lost the athlete in the 300 ms between frames 0 and 9. The
                 stamps of the frames after the first move on by the wait (:attr:`start_shift_ns`),
-                so they stay the wall-clock times the frames are due. A device does not wait (a
-                camera does not pause).
+                so they stay the wall-clock times the frames are due; their ``clock_ns`` does not
+                (the tracker predicts with it: a wait of 122 ms seen as the time between frames 0
+                and 1 of a 100 Hz take made it expect a tenth of the motion, and the next sets took
+                30 iterations where 18 had done; 7 x VGA live, it never caught up). A device does
+                not wait (a camera does not pause).
             note: called with the lines that map a stamp back to its frame (frame 0's stamp, the
                 clock's shift): files only, e.g. the node's logger.
         """

@@ -214,3 +214,45 @@ def test_a_run_given_model_and_rig_records_them_so_its_result_describes_itself(t
     run_python(['-m', 'constrained_mocap_ros', 'export', str(out), '--format', 'csv', '--out', str(tmp_path / 'take.csv')],
                timeout=120)
     assert len((tmp_path / 'take.csv').read_text().splitlines()) == FRAMES + 1
+
+
+def test_a_live_take_is_tracked_on_its_own_clock_and_published_at_the_due_times(tmp_path: Path, ros_env,
+                                                                                synthetic_folders):
+    """Live, a take from files waits for the tracker's first result and stamps the frames after
+    frame 0 by that wait later (their wall-clock due times). The tracker must not see the wait as
+    time between frames 0 and 1 (it would expect a fraction of the motion): its poses are those of
+    the core given the take's own clock, while the messages keep the due times."""
+    import re
+
+    from constrained_mocap_ros.pipeline import resolve_tracking_inputs
+    from constrained_mocap_ros.region import Tracker, TrackerConfig
+
+    bag, folders, model = synthetic_folders
+    period_ns = 100_000_000  # 10 Hz: the 160x120 sets take a few ms, none is dropped
+    out, receive_log, tracker_log = tmp_path / 'live', tmp_path / 'recorder.receive_log', tmp_path / 'tracker.log'
+    recorder, tracker = _recorder_and_tracker(out, receive_log, "['/joint_states', '/mocap/tf']", tracker_log, ros_env,
+                                              f'description_bag:={bag}', _sources(folders), 'mode:=live',
+                                              'source_rate:=10.0', *FAST)
+    try:
+        wait_for_receipts(receive_log, {'/joint_states': FRAMES}, timeout=240, procs=[tracker, recorder])
+    finally:
+        stop_node(tracker, timeout=30)
+        time.sleep(0.5)
+        stop_node(recorder, timeout=30)
+    log = tracker_log.read_text()
+    base = int(re.search(r'frame 0 stamped (\d+) ns', log).group(1))
+    shift = int(re.search(r'frames after 0 stamped (\d+) ns later', log).group(1))
+    assert shift > 0, log
+    ours = read_pose_track(out, model, joint_topic='/joint_states', tf_topic='/tf')
+    assert sorted(ours) == [base] + [base + k * period_ns + shift for k in range(1, FRAMES)], (sorted(ours), log)
+
+    inputs = resolve_tracking_inputs(bag=str(bag))
+    config = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), 'iterations': 2, 'min_iterations': 1,
+                                         'limb_search': False})
+    with Tracker(inputs.model, inputs.cameras, config, inputs.initial_pose) as core:
+        for k, stamp in enumerate(sorted(ours)):
+            images = {cam.name: cv2.cvtColor(cv2.imread(str(Path(folder) / f'{k:04d}.png')), cv2.COLOR_BGR2RGB)
+                      for cam, folder in zip(inputs.cameras, folders)}
+            pose = core.process(images, base + k * period_ns).pose
+            np.testing.assert_allclose(ours[stamp].theta, pose.theta, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(ours[stamp].model2world, pose.model2world, rtol=0, atol=1e-9)

@@ -156,10 +156,11 @@ def test_a_paced_file_source_starts_its_frame_clock_at_the_trackers_first_result
     waits for that first result instead of going past the frames due meanwhile."""
     source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path, 6), fps=50.0)
     first_done = threading.Event()
-    got = []
+    got, clocks = [], []
 
     def core(item, images):
         got.append((item.index, time.monotonic(), item.stamp_ns))
+        clocks.append(item.clock_ns)
         if item.index == 0:  # the first result comes after ten frame periods
             threading.Timer(0.2, first_done.set).start()
 
@@ -173,6 +174,9 @@ def test_a_paced_file_source_starts_its_frame_clock_at_the_trackers_first_result
     # ... and is stamped so: the frames after the first one by the wait later than their video time.
     assert source.start_shift_ns >= 200_000_000
     assert [stamp - got[0][2] for _, _, stamp in got[1:]] == [k * 20_000_000 + source.start_shift_ns for k in range(1, 6)]
+    # The take's own clock does not pause: what the tracker predicts the motion with (a 100 Hz
+    # take's frame 1 stamped 132 ms after frame 0 made it expect a tenth of the motion).
+    assert [c - got[0][2] for c in clocks] == [k * 20_000_000 for k in range(6)]
     # What maps a stamp back to its frame (bench-nodes reads these lines from the tracker's log).
     assert lines == [f'in-process source: frame 0 stamped {got[0][2]} ns (frame k: + its video time)',
                      f'in-process source: frame clock started at the first result, frames after 0 stamped '
