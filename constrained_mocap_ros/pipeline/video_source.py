@@ -196,10 +196,9 @@ class InProcessSource:
                 1-8 and the tracker lost the athlete in the 300 ms between frames 0 and 9. The
                 stamps of the frames after the first move on by the wait (:attr:`start_shift_ns`),
                 so they stay the wall-clock times the frames are due; their ``clock_ns`` does not
-                (the tracker predicts with it: a wait of 122 ms seen as the time between frames 0
-                and 1 of a 100 Hz take made it expect a tenth of the motion, and the next sets took
-                30 iterations where 18 had done; 7 x VGA live, it never caught up). A device does
-                not wait (a camera does not pause).
+                (the tracker predicts with it: a wait of 122 ms seen as time between frames 0 and 1
+                of a 100 Hz take makes it expect a thirteenth of the motion). A device does not wait
+                (a camera does not pause).
             note: called with the lines that map a stamp back to its frame (frame 0's stamp, the
                 clock's shift): files only, e.g. the node's logger.
             free_at: paced files: when the core is expected to be free

@@ -175,7 +175,7 @@ def test_a_paced_file_source_starts_its_frame_clock_at_the_trackers_first_result
     assert source.start_shift_ns >= 200_000_000
     assert [stamp - got[0][2] for _, _, stamp in got[1:]] == [k * 20_000_000 + source.start_shift_ns for k in range(1, 6)]
     # The take's own clock does not pause: what the tracker predicts the motion with (a 100 Hz
-    # take's frame 1 stamped 132 ms after frame 0 made it expect a tenth of the motion).
+    # take's frame 1 stamped 132 ms after frame 0 makes it expect a thirteenth of the motion).
     assert [c - got[0][2] for c in clocks] == [k * 20_000_000 for k in range(6)]
     # What maps a stamp back to its frame (bench-nodes reads these lines from the tracker's log).
     assert lines == [f'in-process source: frame 0 stamped {got[0][2]} ns (frame k: + its video time)',
