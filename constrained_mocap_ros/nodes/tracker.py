@@ -329,8 +329,7 @@ class TrackerNode(Node):
             try:
                 sets = source.run(submit, self._source_stop, pace=live,
                                   skipped=lambda n: self.counters.update(source_sets_skipped=n),
-                                  started=self._first_result, note=self.get_logger().info,
-                                  free_at=self.worker.clock.free_at if live else None)
+                                  started=self._first_result, note=self.get_logger().info)
                 how = 'stopped reading' if self._source_stop.is_set() else 'end of'
                 behind = f' ({source.skipped} skipped unread while behind the frame rate)' if source.skipped else ''
                 self.get_logger().info(f'in-process source: {how} {list(cfg.sources)} after {sets} frame sets{behind}')

@@ -12,9 +12,7 @@ core:
   and hands it to the core thread through a one-set slot. Live, a newer decoded set replaces a
   waiting one (counted as dropped); in replay it waits for the slot. A source that decodes itself
   (:meth:`SetWorker.submit_decoded`) puts its sets straight into that slot;
-* the *core thread* calls ``process`` with each set, its arrival time and its images; its
-  :class:`CoreClock` (``SetWorker.clock``) says when it is expected to be free, so that an
-  in-process source does not read the sets that would be replaced before the core takes one.
+* the *core thread* calls ``process`` with each set, its arrival time and its images.
 
 Every dropped set is reported through ``on_drop`` (the node acknowledges it as ``dropped``). A set
 that raises in ``decode`` or ``process`` is counted (``processing_errors``), logged and dropped;
@@ -31,7 +29,7 @@ import time
 import traceback
 from typing import Any, Callable, Generic, MutableMapping, Protocol, TypeVar
 
-__all__ = ['CoreClock', 'SetWorker', 'StopSummary', 'Throttle']
+__all__ = ['SetWorker', 'StopSummary', 'Throttle']
 
 ItemT = TypeVar('ItemT')
 
@@ -70,56 +68,6 @@ class StopSummary:
     in_progress: Any = None
     finished: bool = False
     dropped: int = 0
-
-
-class CoreClock:
-    """When the core thread is expected to be free, for an in-process source that reads only the
-    sets the core will take.
-
-    The estimate is the start of the set in progress plus the shortest of the last ``keep`` sets'
-    times, the first set not counted (the earliest the core is likely to finish: a source that
-    trusts it rather waits for the core than makes the core wait); a set handed over and not yet
-    taken runs after it (from when it was handed over, at the earliest), so the core is free one
-    more shortest time later.
-
-    :class:`SetWorker` calls :meth:`handed` when a set goes into the core thread's slot, and
-    :meth:`start` and :meth:`done` around each set on the core thread; an in-process source's
-    thread reads :meth:`free_at` (floats and a deque: no lock needed under the GIL).
-    """
-
-    def __init__(self, keep: int = 10) -> None:
-        self._started: float | None = None
-        self._handed: float | None = None
-        self._times: collections.deque[float] = collections.deque(maxlen=keep)
-        self._first = True  # the first set is not timed: it also estimates the colour densities
-
-    def handed(self, now: float | None = None) -> None:
-        """A set was handed to the core thread (``time.monotonic()``)."""
-        self._handed = time.monotonic() if now is None else now
-
-    def start(self, now: float | None = None) -> None:
-        """The core took the handed set and began it."""
-        self._started = time.monotonic() if now is None else now
-        self._handed = None
-
-    def done(self, now: float | None = None) -> None:
-        """The core finished its set."""
-        started, self._started = self._started, None
-        if started is not None and not self._first:
-            self._times.append((time.monotonic() if now is None else now) - started)
-        self._first = False
-
-    def free_at(self) -> float | None:
-        """The ``time.monotonic()`` the core is expected to be free at; None: idle, nothing handed,
-        or no set timed yet."""
-        started, handed, times = self._started, self._handed, list(self._times)
-        if not times or (started is None and handed is None):
-            return None
-        shortest = min(times)
-        free = None if started is None else started + shortest
-        if handed is not None:  # waits for the set in progress, then runs
-            free = max(handed, free if free is not None else handed) + shortest
-        return free
 
 
 class SetWorker(Generic[ItemT]):
@@ -172,8 +120,6 @@ class SetWorker(Generic[ItemT]):
         self._current: ItemT | None = None
         #: The last item whose ``process`` returned.
         self._finished: ItemT | None = None
-        #: When the core thread is expected to be free (an in-process source reads only what it will take).
-        self.clock = CoreClock()
         self._decoder = threading.Thread(target=self._decode_loop, name=f'{name}_decode', daemon=True)
         self._worker = threading.Thread(target=self._work_loop, name=f'{name}_worker', daemon=True)
 
@@ -231,7 +177,6 @@ class SetWorker(Generic[ItemT]):
                 while self._decoded and not self._stop.is_set():
                     self._decoded_cv.wait(timeout=0.1)
             self._decoded.append((item, queued_at, images))
-            self.clock.handed(queued_at)
             self._decoded_cv.notify_all()
 
     def _take(self, cv: threading.Condition, queue: collections.deque, *, current: bool = False) -> Any:
@@ -247,7 +192,6 @@ class SetWorker(Generic[ItemT]):
             item = queue.popleft()
             if current:
                 self._current = item[0]
-                self.clock.start()
             cv.notify_all()
             return item
 
@@ -290,7 +234,6 @@ class SetWorker(Generic[ItemT]):
                 if not self._failed(item, err, 'failed', trace=True):
                     return
             finally:
-                self.clock.done()
                 with self._decoded_cv:
                     self._current = None
 

@@ -15,12 +15,7 @@ handed over as soon as the core took the previous one. A live file source that f
 frame rate (decoding 7 images a set competes with the tracker for the cores) goes past the sets
 already overdue without converting them (an image folder's files are not even read), as a camera
 would have delivered and dropped them, so its stamps stay with the wall clock; they are counted
-(``skipped``) and reported. It also goes past the sets the core would not take: given when the
-core is expected to be free (:class:`~.set_worker.CoreClock`), the sets due before the newest one
-due then would be replaced in the slot unused, so they are not read either. 7 x VGA at 100 Hz, a
-core at ~30 ms a set does not take two of every three sets, and reading a VGA BMP took ~1.5 ms
-here: 700 a second are about one of the two cores (live, ``bench-nodes --cameras 7 --fps 100``,
-two alternated pairs: 66.5 / 60.8 sets/s tracked against 53.1 / 59.1 reading every set).
+(``skipped``) and reported.
 """
 from __future__ import annotations
 
@@ -178,8 +173,7 @@ class InProcessSource:
 
     def run(self, submit: Callable[[SourceSet, dict[str, np.ndarray]], Any], stop: threading.Event, *,
             pace: bool, skipped: Callable[[int], Any] | None = None, started: threading.Event | None = None,
-            start_timeout_s: float = 60.0, note: Callable[[str], Any] | None = None,
-            free_at: Callable[[], float | None] | None = None) -> int:
+            start_timeout_s: float = 60.0, note: Callable[[str], Any] | None = None) -> int:
         """Read sets until the files end or ``stop`` is set; hand each to ``submit``. Returns the sets read.
 
         Args:
@@ -201,10 +195,6 @@ class InProcessSource:
                 (a camera does not pause).
             note: called with the lines that map a stamp back to its frame (frame 0's stamp, the
                 clock's shift): files only, e.g. the node's logger.
-            free_at: paced files: when the core is expected to be free
-                (:meth:`.set_worker.CoreClock.free_at`); the sets due before the newest one due
-                then are gone past unread (counted with the overdue ones): the core would not
-                take them.
         """
         if self.video_time and self._base_ns is None:
             # Frame k is due at t0 + its video time: stamped so, not from when frame 0 was read
@@ -218,11 +208,6 @@ class InProcessSource:
             if pace and period > 0 and self.video_time:
                 # The newest set due now; the ones before it are overdue (a camera would have dropped them).
                 late = int((time.monotonic() - t0) / period) - (self.sets + self.skipped)
-                free = free_at() if free_at is not None else None
-                if free is not None:
-                    # The set the core takes when free is the newest due then; the ones before it
-                    # would be replaced in the slot unused.
-                    late = max(late, int((free - t0) / period) - (self.sets + self.skipped))
                 if late > 0:
                     done = self.skip(late)
                     if done and skipped is not None:

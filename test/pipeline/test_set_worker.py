@@ -188,32 +188,3 @@ def test_keep_up_counts_steps_and_estimates_the_period_over_dropped_sets():
     known.tracked(0, 0.001, counters)
     known.tracked(500_000_000, 0.001, counters)
     assert known.period_s == 1 / 30
-
-
-def test_the_core_clock_says_when_the_core_is_expected_to_be_free():
-    # The earliest the core is likely to finish: its set's start plus the shortest recent set time
-    # (the first set, which estimates the densities, not counted); a handed set runs after it.
-    from pytest import approx
-
-    from constrained_mocap_ros.pipeline.set_worker import CoreClock
-
-    clock = CoreClock(keep=2)
-    assert clock.free_at() is None  # nothing timed yet
-    clock.start(0.0)
-    clock.done(0.300)  # the first set: not a measure of the next ones
-    clock.start(0.5)
-    assert clock.free_at() is None
-    clock.done(0.530)
-    for start, took in ((1.0, 0.030), (2.0, 0.020), (3.0, 0.050)):
-        clock.handed(start - 0.001)
-        clock.start(start)
-        clock.done(start + took)
-    assert clock.free_at() is None  # idle, nothing handed
-    clock.handed(4.0)
-    assert clock.free_at() == approx(4.0 + 0.020)  # idle: the handed set, from when it was handed
-    clock.start(4.001)
-    assert clock.free_at() == approx(4.001 + 0.020)
-    clock.handed(4.010)  # waits for the set in progress, then runs
-    assert clock.free_at() == approx(4.021 + 0.020)
-    clock.done(4.101)  # 0.1 s: the last two are 0.050 and 0.100 now
-    assert clock.free_at() == approx(4.010 + 0.050)

@@ -191,17 +191,3 @@ def test_a_paced_file_source_starts_its_frame_clock_at_the_trackers_first_result
     finally:
         source.close()
     assert source.skipped > 0 and got[1][0] > 1
-
-
-def test_a_live_source_does_not_read_the_sets_the_busy_core_would_not_take(tmp_path):
-    """With the core expected to be free 0.1 s from now (five periods at 50 Hz), the sets due
-    before the newest one due then would be replaced unused: they are gone past unread."""
-    source = InProcessSource(['cam0', 'cam1'], _folders(tmp_path, 25), fps=50.0)
-    got = []
-    try:
-        source.run(lambda item, images: got.append(item.index), threading.Event(), pace=True,
-                   free_at=lambda: time.monotonic() + 0.1)
-    finally:
-        source.close()
-    assert len(got) >= 3 and np.diff(got).min() >= 4, got  # one set in five or fewer read
-    assert source.skipped + len(got) == 25, (source.skipped, got)  # every other set gone past, counted
