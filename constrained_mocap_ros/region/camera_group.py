@@ -257,10 +257,10 @@ class CameraGroup:
         if self._pool is None or n < 2:
             return [fn(i) for i in items]
         out: list[ResultT] = [None] * len(items)  # type: ignore[list-item]
-        taken = itertools.count()  # next() of a count is atomic under the GIL
+        taken = itertools.count()  # shared by the threads: next() of a count is atomic under the GIL
 
         def take() -> None:
-            for k in iter(taken.__next__, None):
+            for k in taken:
                 if k >= len(items):
                     return
                 out[k] = fn(items[k])

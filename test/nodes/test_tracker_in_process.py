@@ -61,6 +61,47 @@ def _recorder_and_tracker(out: Path, receive_log: Path, topics: str, tracker_log
     return recorder, tracker
 
 
+def _tracked_to_the_end(tmp_path: Path, env: dict[str, str], *tracker_params: str,
+                        topics: str = "['/joint_states', '/mocap/tf']", receipts: dict[str, int] | None = None,
+                        ) -> tuple[Path, str]:
+    """A recorder of ``topics`` and a tracker with ``tracker_params`` until ``receipts`` arrived
+    (default: all FRAMES results), both stopped: ``(result bag, tracker log)``."""
+    out, receive_log, tracker_log = tmp_path / 'live', tmp_path / 'recorder.receive_log', tmp_path / 'tracker.log'
+    recorder, tracker = _recorder_and_tracker(out, receive_log, topics, tracker_log, env, *tracker_params)
+    try:
+        wait_for_receipts(receive_log, receipts or {'/joint_states': FRAMES}, timeout=240, procs=[tracker, recorder])
+    finally:
+        stop_node(tracker, timeout=30)
+        time.sleep(0.5)
+        stop_node(recorder, timeout=30)
+    return out, tracker_log.read_text()
+
+
+def _assert_poses_of_the_core(ours: dict, bag: Path, folders: list[str], core_stamps: list[int],
+                              scale: float = 1.0) -> None:
+    """The node's poses (stamp -> Pose) are, in stamp order, those of a core with the FAST settings
+    given frame k of the folders at ``core_stamps[k]``; with ``scale``, each frame resized as
+    ``ingest --scale`` does (INTER_AREA) and tracked with ``Camera.scaled`` cameras."""
+    from constrained_mocap_ros.pipeline import resolve_tracking_inputs
+    from constrained_mocap_ros.region import Tracker, TrackerConfig
+
+    inputs = resolve_tracking_inputs(bag=str(bag))
+    cameras = [c.scaled(scale) for c in inputs.cameras] if scale != 1.0 else list(inputs.cameras)
+    config = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), 'iterations': 2, 'min_iterations': 1,
+                                         'limb_search': False})
+    with Tracker(inputs.model, cameras, config, inputs.initial_pose) as core:
+        for k, stamp in enumerate(sorted(ours)):
+            images = {}
+            for cam, folder in zip(cameras, folders):
+                frame = cv2.imread(str(Path(folder) / f'{k:04d}.png'))
+                if scale != 1.0:
+                    frame = cv2.resize(frame, cam.size, interpolation=cv2.INTER_AREA)
+                images[cam.name] = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+            pose = core.process(images, core_stamps[k]).pose
+            np.testing.assert_allclose(ours[stamp].theta, pose.theta, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(ours[stamp].model2world, pose.model2world, rtol=0, atol=1e-9)
+
+
 @pytest.fixture(scope='module')
 def synthetic_folders(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[str], object]:
     """A 6-frame 160x120 synthetic bag and its images as PNG folders (shared by this module's tests)."""
@@ -144,37 +185,12 @@ def test_a_stop_by_hand_publishes_the_set_being_tracked(tmp_path: Path, ros_env,
 def test_source_scale_tracks_the_resized_frames_with_the_scaled_cameras(tmp_path: Path, ros_env, synthetic_folders):
     """``source_scale`` 0.5: the node tracks the frames resized as ``ingest --scale`` resizes them
     (INTER_AREA) with ``Camera.scaled`` cameras, so its poses are those of the core given exactly that."""
-    from constrained_mocap_ros.pipeline import resolve_tracking_inputs
-    from constrained_mocap_ros.region import Tracker, TrackerConfig
-
     bag, folders, model = synthetic_folders
-    out, receive_log, tracker_log = tmp_path / 'live', tmp_path / 'recorder.receive_log', tmp_path / 'tracker.log'
-    recorder, tracker = _recorder_and_tracker(out, receive_log, "['/joint_states', '/mocap/tf']", tracker_log, ros_env,
-                                              f'description_bag:={bag}', _sources(folders), 'mode:=replay',
-                                              'source_rate:=50.0', 'source_scale:=0.5', *FAST)
-    try:
-        wait_for_receipts(receive_log, {'/joint_states': FRAMES}, timeout=240, procs=[tracker, recorder])
-    finally:
-        stop_node(tracker, timeout=30)
-        time.sleep(0.5)
-        stop_node(recorder, timeout=30)
-    log = tracker_log.read_text()
+    out, log = _tracked_to_the_end(tmp_path, ros_env, f'description_bag:={bag}', _sources(folders), 'mode:=replay',
+                                   'source_rate:=50.0', 'source_scale:=0.5', *FAST)
     assert 'tracked at 80x60, 80x60' in log and '(source_scale 0.5)' in log, log
     ours = read_pose_track(out, model, joint_topic='/joint_states', tf_topic='/tf')
-
-    inputs = resolve_tracking_inputs(bag=str(bag))
-    cameras = [c.scaled(0.5) for c in inputs.cameras]
-    config = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), 'iterations': 2, 'min_iterations': 1,
-                                         'limb_search': False})
-    with Tracker(inputs.model, cameras, config, inputs.initial_pose) as core:
-        for k, stamp in enumerate(sorted(ours)):
-            images = {}
-            for cam, folder in zip(cameras, folders):
-                frame = cv2.imread(str(Path(folder) / f'{k:04d}.png'))
-                images[cam.name] = cv2.cvtColor(cv2.resize(frame, cam.size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
-            pose = core.process(images, stamp).pose
-            np.testing.assert_allclose(ours[stamp].theta, pose.theta, rtol=0, atol=1e-9)
-            np.testing.assert_allclose(ours[stamp].model2world, pose.model2world, rtol=0, atol=1e-9)
+    _assert_poses_of_the_core(ours, bag, folders, sorted(ours), scale=0.5)
     assert len(ours) == FRAMES
 
 
@@ -190,20 +206,12 @@ def test_a_run_given_model_and_rig_records_them_so_its_result_describes_itself(t
         rig_yaml = reader.rig().to_yaml()
     (tmp_path / 'model.yaml').write_text(model.yaml_text)
     (tmp_path / 'rig.yaml').write_text(rig_yaml)
-    out, receive_log, tracker_log = tmp_path / 'live', tmp_path / 'recorder.receive_log', tmp_path / 'tracker.log'
-    recorder, tracker = _recorder_and_tracker(out, receive_log, "['/joint_states', '/mocap/tf', '/mocap/model', '/mocap/rig']",
-                                              tracker_log, ros_env, f'model:={tmp_path / "model.yaml"}',
-                                              f'rig:={tmp_path / "rig.yaml"}', _sources(folders), 'mode:=replay',
-                                              'source_rate:=50.0', *FAST)
-    try:
-        wait_for_receipts(receive_log, {'/joint_states': FRAMES, '/mocap/model': 1, '/mocap/rig': 1}, timeout=240,
-                          procs=[tracker, recorder])
-    finally:
-        stop_node(tracker, timeout=30)
-        time.sleep(0.5)
-        stop_node(recorder, timeout=30)
+    out, log = _tracked_to_the_end(tmp_path, ros_env, f'model:={tmp_path / "model.yaml"}', f'rig:={tmp_path / "rig.yaml"}',
+                                   _sources(folders), 'mode:=replay', 'source_rate:=50.0', *FAST,
+                                   topics="['/joint_states', '/mocap/tf', '/mocap/model', '/mocap/rig']",
+                                   receipts={'/joint_states': FRAMES, '/mocap/model': 1, '/mocap/rig': 1})
     model_yaml, rig_text = read_bag_description(out)
-    assert rig_text == rig_yaml, tracker_log.read_text()
+    assert rig_text == rig_yaml, log
     # The model's text as loaded from the file (its leading comment names where it was loaded from).
     def body(text: str) -> list[str]:
         lines = text.splitlines()
@@ -224,35 +232,14 @@ def test_a_live_take_is_tracked_on_its_own_clock_and_published_at_the_due_times(
     the core given the take's own clock, while the messages keep the due times."""
     import re
 
-    from constrained_mocap_ros.pipeline import resolve_tracking_inputs
-    from constrained_mocap_ros.region import Tracker, TrackerConfig
-
     bag, folders, model = synthetic_folders
     period_ns = 100_000_000  # 10 Hz: the 160x120 sets take a few ms, none is dropped
-    out, receive_log, tracker_log = tmp_path / 'live', tmp_path / 'recorder.receive_log', tmp_path / 'tracker.log'
-    recorder, tracker = _recorder_and_tracker(out, receive_log, "['/joint_states', '/mocap/tf']", tracker_log, ros_env,
-                                              f'description_bag:={bag}', _sources(folders), 'mode:=live',
-                                              'source_rate:=10.0', *FAST)
-    try:
-        wait_for_receipts(receive_log, {'/joint_states': FRAMES}, timeout=240, procs=[tracker, recorder])
-    finally:
-        stop_node(tracker, timeout=30)
-        time.sleep(0.5)
-        stop_node(recorder, timeout=30)
-    log = tracker_log.read_text()
+    out, log = _tracked_to_the_end(tmp_path, ros_env, f'description_bag:={bag}', _sources(folders), 'mode:=live',
+                                   'source_rate:=10.0', *FAST)
     base = int(re.search(r'frame 0 stamped (\d+) ns', log).group(1))
     shift = int(re.search(r'frames after 0 stamped (\d+) ns later', log).group(1))
     assert shift > 0, log
     ours = read_pose_track(out, model, joint_topic='/joint_states', tf_topic='/tf')
     assert sorted(ours) == [base] + [base + k * period_ns + shift for k in range(1, FRAMES)], (sorted(ours), log)
 
-    inputs = resolve_tracking_inputs(bag=str(bag))
-    config = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), 'iterations': 2, 'min_iterations': 1,
-                                         'limb_search': False})
-    with Tracker(inputs.model, inputs.cameras, config, inputs.initial_pose) as core:
-        for k, stamp in enumerate(sorted(ours)):
-            images = {cam.name: cv2.cvtColor(cv2.imread(str(Path(folder) / f'{k:04d}.png')), cv2.COLOR_BGR2RGB)
-                      for cam, folder in zip(inputs.cameras, folders)}
-            pose = core.process(images, base + k * period_ns).pose
-            np.testing.assert_allclose(ours[stamp].theta, pose.theta, rtol=0, atol=1e-9)
-            np.testing.assert_allclose(ours[stamp].model2world, pose.model2world, rtol=0, atol=1e-9)
+    _assert_poses_of_the_core(ours, bag, folders, [base + k * period_ns for k in range(FRAMES)])
