@@ -10,7 +10,10 @@ stepping down when behind and back up when in time), without DDS, decoding or th
 the core's own part of the live result.
 
 A set's *latency* here is its arrival to its result (the wait for the core, then its tracking), its
-*core time* the tracking alone. MPJPE is over the tracked sets against the bag's ground truth.
+*core time* the tracking alone. MPJPE is over the tracked sets against the bag's ground truth; a
+recording without one (``ingest``) is replayed the same way (``--model``, ``--initial-pose``,
+``--config`` as for ``track``), with its confidence and lost sets; ``--reference RESULT_BAG`` (a
+``track`` result of the same bag) adds the live poses' MPJPE against it: live against offline.
 The first set (it estimates the colour densities) is tracked before the take's clock starts.
 
 Live, the outcome is decided early and is not the same from run to run on a shared machine (a set
@@ -92,8 +95,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     from constrained_mocap_ros.pipeline.live import EFFORT_STEPS
 
     parser.add_argument('--bag', required=True,
-                        help='synthetic bag to replay (it has the ground truth), e.g. one `synth` or `bench-nodes --keep` '
-                        'wrote at the rig\'s rate')
+                        help='bag to replay: a synthetic one (its ground truth gives the start and the MPJPE), e.g. one '
+                        '`synth` or `bench-nodes --keep` wrote at the rig\'s rate, or a recording (`ingest`)')
+    parser.add_argument('--model', help='model name or YAML file (default: the bag\'s), as for `track`')
+    parser.add_argument('--initial-pose', help='initial-pose YAML file (default: the first ground-truth frame, else '
+                        'the model\'s initial pose), as for `track`')
+    parser.add_argument('--reference', metavar='RESULT_BAG',
+                        help='also give the MPJPE of the live poses against this `track` result of the same bag '
+                        '(matched by stamp): live against offline, for a recording without ground truth too')
+    parser.add_argument('--config', help='tracker parameter file (config/tracker.yaml form; default: the defaults)')
     parser.add_argument('--cameras', type=int, default=0, help='track with the first K cameras of its rig (default all)')
     parser.add_argument('--sets', type=int, default=0, help='replay the first N frame sets (default all)')
     parser.add_argument('--fps', type=float, default=0.0,
@@ -124,8 +134,12 @@ def _take_period_s(stamps: list[int]) -> float:
 
 
 def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: list[tuple[int, dict]],
-                 truth: dict, period_s: float) -> dict[str, Any]:
-    """One live replay of ``sets`` with a fresh tracker; the run's numbers."""
+                 references: dict[str, dict], period_s: float, initial: Any) -> dict[str, Any]:
+    """One live replay of ``sets`` with a fresh tracker; the run's numbers.
+
+    ``references``: result key (``mpjpe_mm``, ``mpjpe_to_reference_mm``) -> poses by stamp the
+    tracked sets' poses are compared with (mean joint-centre distance, over the sets that have one).
+    """
     from collections import Counter
 
     import numpy as np
@@ -136,13 +150,14 @@ def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: li
 
     counters: Counter = Counter()
     keep_up = KeepUp(EffortLadder(), known_period_s=period_s)
-    errors: list[float] = []
+    errors: dict[str, list[float]] = {key: [] for key in references}
     core_ms: list[float] = []
     iterations: list[int] = []
     stages: dict[str, float] = {}
     lost = 0
     changes: list[str] = []
-    with Tracker(model, cameras, cfg, truth[min(truth)]) as tracker:
+    confidence: list[float] = []
+    with Tracker(model, cameras, cfg, initial) as tracker:
         if effort == 'ladder':
             keep_up.apply(tracker, cfg, len(cameras))
         else:
@@ -159,11 +174,13 @@ def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: li
             core_ms.append((done - t) * 1e3)
             lost += int(res.lost)
             iterations.append(res.iterations)
+            confidence.append(res.confidence)
             for key, value in res.timings_ms.items():
                 stages[key] = stages.get(key, 0.0) + value
-            if stamp in truth:
-                errors.append(float(np.mean(np.linalg.norm(
-                    joint_centres(model, res.pose) - joint_centres(model, truth[stamp]), axis=1))) * 1e3)
+            for key, poses in references.items():
+                if stamp in poses:
+                    errors[key].append(float(np.mean(np.linalg.norm(
+                        joint_centres(model, res.pose) - joint_centres(model, poses[stamp]), axis=1))) * 1e3)
             if effort == 'ladder':
                 change = keep_up.tracked(stamp, waited_s + done - t, counters)
                 if change is not None:
@@ -187,8 +204,9 @@ def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: li
         'core_ms_p95': float(np.percentile(core_ms, 95)) if n else float('nan'),
         'latency_ms_median': float(np.median(latency)) if n else float('nan'),
         'latency_ms_p95': float(np.percentile(latency, 95)) if n else float('nan'),
-        'mpjpe_mm': float(np.mean(errors)) if errors else float('nan'),
+        **{key: float(np.mean(errors[key])) if errors[key] else float('nan') for key in references},
         'frames_lost': lost,
+        'confidence_median': float(np.median(confidence)) if n else float('nan'),
         'iterations_mean': float(np.mean(iterations)) if n else float('nan'),
         # Where the core's time went: ms per tracked set and stage (Tracker timings_ms).
         'stage_ms_per_set': {key: v / n for key, v in stages.items()} if n else {},
@@ -203,7 +221,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
 
     from constrained_mocap_ros.bag import GROUND_TRUTH_JOINT_STATES_TOPIC, GROUND_TRUTH_TF_TOPIC, BagReader
     from constrained_mocap_ros.bag.poses import read_pose_track
-    from constrained_mocap_ros.model.loader import load_model_text
+    from constrained_mocap_ros.bag.topics import JOINT_STATES_TOPIC, TF_TOPIC
+    from constrained_mocap_ros.pipeline import resolve_tracking_inputs
     from constrained_mocap_ros.region import TrackerConfig
 
     from .tracker import _overrides
@@ -212,29 +231,38 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     runs = int(args.runs)
     if runs < 1:
         raise SystemExit(f'bench live: --runs must be >= 1, got {runs}')
+    # Model, rig and start as `track` takes them (the bag's, --model, --initial-pose, the first
+    # ground-truth frame).
+    inputs = resolve_tracking_inputs(model=args.model, bag=bag_path, initial_pose_file=args.initial_pose)
+    model, rig = inputs.model, inputs.rig
+    k = int(args.cameras) or len(rig)
+    if not 1 <= k <= len(rig):
+        raise SystemExit(f'bench live: --cameras must be 1..{len(rig)} for {bag_path}, got {k}')
+    rig = rig.subset(rig.names[:k])
+    sets = []
     with BagReader(bag_path) as bag:
-        model = load_model_text(bag.description()[0], source=f'{bag_path}:/mocap/model')
-        rig = bag.rig()
-        k = int(args.cameras) or len(rig)
-        if not 1 <= k <= len(rig):
-            raise SystemExit(f'bench live: --cameras must be 1..{len(rig)} for {bag_path}, got {k}')
-        rig = rig.subset(rig.names[:k])
-        names = set(rig.names)
-        sets = []
-        for fs in bag.iter_frame_sets():
+        for fs in bag.iter_frame_sets(list(rig.names)):
             if args.sets and len(sets) >= args.sets:
                 break
-            sets.append((fs.stamp_ns, {n: m for n, m in fs.messages.items() if n in names}))
-    truth = read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
-    if not truth:
-        raise SystemExit(f'bench live --bag {bag_path}: no ground truth ({GROUND_TRUTH_JOINT_STATES_TOPIC}); '
-                         'give a synthetic bag')
+            sets.append((fs.stamp_ns, dict(fs.messages)))
+        has_truth = GROUND_TRUTH_JOINT_STATES_TOPIC in bag.topics
+    truth = (read_pose_track(bag_path, model, joint_topic=GROUND_TRUTH_JOINT_STATES_TOPIC, tf_topic=GROUND_TRUTH_TF_TOPIC)
+             if has_truth else {})
     if len(sets) < 2:
         raise SystemExit(f'bench live --bag {bag_path}: {len(sets)} frame set(s); a replay needs at least 2')
+    references = {'mpjpe_mm': truth}
+    if args.reference:
+        references['mpjpe_to_reference_mm'] = read_pose_track(args.reference, model, joint_topic=JOINT_STATES_TOPIC,
+                                                               tf_topic=TF_TOPIC)
+        if not set(references['mpjpe_to_reference_mm']) & {stamp for stamp, _ in sets}:
+            raise SystemExit(f'bench live --reference {args.reference}: none of its poses has the stamp of a frame set '
+                             f'of {bag_path}; give a `track` result of that bag')
     period_s = 1.0 / args.fps if args.fps > 0 else _take_period_s([s for s, _ in sets])
     if not period_s > 0:
         raise SystemExit(f'bench live --bag {bag_path}: its stamps do not increase; give the rate with --fps')
-    base = TrackerConfig.from_mapping({**TrackerConfig().to_dict(), **_overrides(args.set, '--set')}, source='--set')
+    base = TrackerConfig.from_yaml(args.config) if args.config else TrackerConfig()
+    base = TrackerConfig.from_mapping({**base.to_dict(), **_overrides(args.set, '--set')}, source='--set')
+    initial = inputs.initial_pose or model.tree.zero_pose()
     configs = [('set', {}, base)]
     compare = _overrides(args.compare, '--compare')
     if compare:
@@ -242,12 +270,13 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     results: dict[str, list[dict[str, Any]]] = {label: [] for label, _, _ in configs}
     for r in range(runs):
         for label, _, cfg in configs if r % 2 == 0 else configs[::-1]:
-            results[label].append(_replay_once(model, list(rig), cfg, args.effort, sets, truth, period_s))
-    summary_keys = ('tracked_per_s', 'dropped_share', 'core_ms_median', 'latency_ms_median', 'latency_ms_p95', 'mpjpe_mm')
+            results[label].append(_replay_once(model, list(rig), cfg, args.effort, sets, references, period_s, initial))
+    summary_keys = ('tracked_per_s', 'dropped_share', 'core_ms_median', 'latency_ms_median', 'latency_ms_p95', *references)
     out: dict[str, Any] = {
         'benchmark': 'live', 'bag': str(bag_path), 'cameras': k,
         'resolution': f'{rig.cameras[0].width}x{rig.cameras[0].height}', 'fps': 1.0 / period_s, 'sets': len(sets),
-        'effort': args.effort, 'runs_per_configuration': runs,
+        'effort': args.effort, 'runs_per_configuration': runs, 'truth': bool(truth),
+        'initial_pose': inputs.initial_pose_source,
     }
     for label, overrides, _ in configs:
         out[label] = {
@@ -270,7 +299,8 @@ def run(args: argparse.Namespace) -> int:
             steps = ', '.join(f'{s} {c}' for s, c in x['sets_at_step'].items())
             print(f"{label:>8} {i + 1:>2} {x['tracked_per_s']:6.1f} {100 * x['dropped_share']:6.1f}% {x['gap_median']:4.0f} "
                   f"{x['core_ms_median']:7.1f} {x['core_ms_p95']:6.1f} {x['latency_ms_median']:7.1f} "
-                  f"{x['latency_ms_p95']:6.1f} {x['mpjpe_mm']:7.1f} {x['frames_lost']:5d}  {steps}")
+                  f"{x['latency_ms_p95']:6.1f} {x['mpjpe_mm']:7.1f} {x['frames_lost']:5d}  {steps}"
+                  + (f"; {x['mpjpe_to_reference_mm']:.1f} mm from the reference" if 'mpjpe_to_reference_mm' in x else ''))
     print(json.dumps(result, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2), encoding='utf-8')

@@ -89,6 +89,46 @@ def test_bench_live_replays_a_bag_at_its_rate_and_alternates_the_configurations(
     assert code == 0 and set(x['sets_at_step']) == {'camera_subset'} and not x['effort_changes']
 
 
+def _recording(take, path, shift_ns: int = 0):
+    """The take's images and descriptions only (stamps moved by ``shift_ns``), as `ingest` writes a recording."""
+    from constrained_mocap_ros.bag import BagReader, BagWriter
+
+    with BagReader(take) as src, BagWriter(path) as dst:
+        model_yaml, rig_yaml = src.description()
+        rig = src.rig()
+        dst.write_description(0, model_yaml=model_yaml, rig_yaml=rig_yaml)
+        for fs in src.iter_frame_sets():
+            for cam in rig:
+                dst.write_camera_frame(cam, fs.messages[cam.name], fs.stamp_ns + shift_ns)
+    return path
+
+
+def test_bench_live_replays_a_recording_without_ground_truth_against_an_offline_result(tmp_path, capsys):
+    take = tmp_path / 'take'
+    assert main(['synth', '--scene', 'snowboard', '--frames', '4', '--resolution', '160x120', '--out', str(take)]) == 0
+    recording = _recording(take, tmp_path / 'recording')
+    out = tmp_path / 'live.json'
+    assert main(['bench', 'live', '--bag', str(recording), '--cameras', '1', '--fps', '10', '--json', str(out)]) == 0
+    result = json.loads(out.read_text(encoding='utf-8'))
+    x = result['set']['runs'][0]
+    assert result['truth'] is False and result['initial_pose'] == 'model initial_pose'
+    assert x['tracked'] + x['dropped'] == 3 and math.isnan(x['mpjpe_mm']) and 0.0 <= x['confidence_median'] <= 1.0
+    assert 'mpjpe_to_reference_mm' not in x
+    # Against an offline result of the same recording: its poses, matched by stamp.
+    offline = tmp_path / 'offline'
+    assert main(['track', str(recording), '--cameras', 'cam0', '--out', str(offline)]) == 0
+    assert main(['bench', 'live', '--bag', str(recording), '--cameras', '1', '--fps', '10', '--reference', str(offline),
+                 '--json', str(out)]) == 0
+    x = json.loads(out.read_text(encoding='utf-8'))['set']['runs'][0]
+    assert math.isfinite(x['mpjpe_to_reference_mm']) and x['mpjpe_to_reference_mm'] >= 0.0
+    later = _recording(take, tmp_path / 'later', shift_ns=10**9)
+    with pytest.raises(SystemExit, match='none of its poses has the stamp'):
+        main(['bench', 'live', '--bag', str(later), '--cameras', '1', '--reference', str(offline)])
+    capsys.readouterr()
+    assert main(['bench', 'live', '--bag', str(recording), '--cameras', '1', '--reference', str(take)]) == 1
+    assert 'no topic /joint_states' in capsys.readouterr().err
+
+
 def test_bench_live_names_the_option_it_cannot_use(tmp_path):
     bag = tmp_path / 'take'
     assert main(['synth', '--scene', 'snowboard', '--frames', '2', '--resolution', '160x120', '--out', str(bag)]) == 0
