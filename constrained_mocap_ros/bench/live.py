@@ -13,7 +13,9 @@ A set's *latency* here is its arrival to its result (the wait for the core, then
 *core time* the tracking alone. MPJPE is over the tracked sets against the bag's ground truth; a
 recording without one (``ingest``) is replayed the same way (``--model``, ``--initial-pose``,
 ``--config`` as for ``track``), with its confidence and lost sets; ``--reference RESULT_BAG`` (a
-``track`` result of the same bag) adds the live poses' MPJPE against it: live against offline.
+``track`` result of the same bag) adds the live poses' MPJPE against it: live against offline;
+``--record RESULT_BAG`` writes the first run's live poses as ``track`` writes its result (for
+``eval``: overlays, keypoint agreement).
 The first set (it estimates the colour densities) is tracked before the take's clock starts.
 
 Live, the outcome is decided early and is not the same from run to run on a shared machine (a set
@@ -103,6 +105,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument('--reference', metavar='RESULT_BAG',
                         help='also give the MPJPE of the live poses against this `track` result of the same bag '
                         '(matched by stamp): live against offline, for a recording without ground truth too')
+    parser.add_argument('--record', metavar='RESULT_BAG',
+                        help='write the first run\'s live poses as a result bag, as `track` writes its (for `eval`, '
+                        '`export`; written after the run, not timed)')
+    parser.add_argument('--keypoints', metavar='DIR|simulated|DETECTOR',
+                        help='keypoint rows in every solve, as `track --set keypoint_weight=W --keypoints` (weight 0.3 '
+                        'unless --set gives one): detected beforehand (OpenPose JSON per camera, `simulated`), as a '
+                        'keypoint_detector node in its own process delivers them; the rows and re-initialisations '
+                        'are timed with the set')
+    parser.add_argument('--keypoint-rig', metavar='RIG',
+                        help='rig YAML whose pixels the --keypoints files are in (default: the bag\'s), as for `track`')
     parser.add_argument('--config', help='tracker parameter file (config/tracker.yaml form; default: the defaults)')
     parser.add_argument('--cameras', type=int, default=0, help='track with the first K cameras of its rig (default all)')
     parser.add_argument('--sets', type=int, default=0, help='replay the first N frame sets (default all)')
@@ -134,11 +146,14 @@ def _take_period_s(stamps: list[int]) -> float:
 
 
 def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: list[tuple[int, dict]],
-                 references: dict[str, dict], period_s: float, initial: Any) -> dict[str, Any]:
+                 references: dict[str, dict], period_s: float, initial: Any,
+                 results: list[Any] | None = None, make_feed: Callable[[], Any] | None = None) -> dict[str, Any]:
     """One live replay of ``sets`` with a fresh tracker; the run's numbers.
 
     ``references``: result key (``mpjpe_mm``, ``mpjpe_to_reference_mm``) -> poses by stamp the
     tracked sets' poses are compared with (mean joint-centre distance, over the sets that have one).
+    ``results``: a list that gets every tracked set's FrameResult (None: not kept).
+    ``make_feed``: makes the run's keypoint feed (:class:`~constrained_mocap_ros.keypoints.feed.KeypointFeed`), or None.
     """
     from collections import Counter
 
@@ -157,21 +172,33 @@ def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: li
     lost = 0
     changes: list[str] = []
     confidence: list[float] = []
+    feed = make_feed() if make_feed is not None else None
+
+    def tracked(tracker: Any, index: int) -> Any:
+        stamp, images = sets[index]
+        if feed is None:
+            return tracker.process(images, stamp)
+        res = tracker.process(images, stamp, feed.rows(index, stamp, images, tracker.pose))
+        feed.after(res, tracker)
+        return res
+
     with Tracker(model, cameras, cfg, initial) as tracker:
         if effort == 'ladder':
             keep_up.apply(tracker, cfg, len(cameras))
         else:
             apply_effort(tracker, cfg, effort)
-        tracker.process(sets[0][1], sets[0][0])
+        tracked(tracker, 0)
 
         def track(index: int, dropped: int, waited_s: float) -> None:
             nonlocal lost
-            stamp, images = sets[index]
+            stamp = sets[index][0]
             counters['sets_dropped'] += dropped
             t = time.perf_counter()
-            res = tracker.process(images, stamp)
+            res = tracked(tracker, index)
             done = time.perf_counter()
             core_ms.append((done - t) * 1e3)
+            if results is not None:
+                results.append(res)
             lost += int(res.lost)
             iterations.append(res.iterations)
             confidence.append(res.confidence)
@@ -212,7 +239,28 @@ def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: li
         'stage_ms_per_set': {key: v / n for key, v in stages.items()} if n else {},
         'sets_at_step': {s: int(counters[f'sets_at_{s}']) for s in EFFORT_STEPS if counters[f'sets_at_{s}']},
         'effort_changes': changes,
+        'keypoints': dict(feed.counters) if feed is not None else None,
     }
+
+
+def _write_results(path: Path, model: Any, rig: Any, results: list[Any], start_ns: int) -> None:
+    """The live results as a result bag: what ``track`` writes per frame set (pipeline.frame_messages)
+    and the model and rig; under a temporary name until complete."""
+    import shutil
+
+    from constrained_mocap_ros.bag import BagWriter
+    from constrained_mocap_ros.pipeline import frame_messages
+
+    partial = path.with_name(f'.{path.name}.partial')
+    try:
+        with BagWriter(partial) as writer:
+            writer.write_description(start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
+            for res in results:
+                writer.write_all(frame_messages(res, model, world_frame=rig.world_frame).by_topic(), res.stamp_ns)
+        partial.rename(path)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
 
 
 def bench(args: argparse.Namespace) -> dict[str, Any]:
@@ -225,7 +273,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     from constrained_mocap_ros.pipeline import resolve_tracking_inputs
     from constrained_mocap_ros.region import TrackerConfig
 
-    from .tracker import _overrides
+    from .tracker import BENCH_KEYPOINT_WEIGHT, _overrides
 
     bag_path = Path(args.bag)
     runs = int(args.runs)
@@ -261,22 +309,47 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
     if not period_s > 0:
         raise SystemExit(f'bench live --bag {bag_path}: its stamps do not increase; give the rate with --fps')
     base = TrackerConfig.from_yaml(args.config) if args.config else TrackerConfig()
-    base = TrackerConfig.from_mapping({**base.to_dict(), **_overrides(args.set, '--set')}, source='--set')
+    overrides = _overrides(args.set, '--set')
+    if args.keypoints and 'keypoint_weight' not in overrides:
+        overrides['keypoint_weight'] = BENCH_KEYPOINT_WEIGHT
+    base = TrackerConfig.from_mapping({**base.to_dict(), **overrides}, source='--set')
+    make_feed: Callable[[], Any] | None = None
+    if args.keypoints:
+        from constrained_mocap_ros.keypoints.feed import open_keypoint_feed
+
+        kp_cameras = list(rig)
+        if args.keypoint_rig:
+            from constrained_mocap_ros.camera import load_rig
+            from constrained_mocap_ros.keypoints.source import keypoint_cameras
+
+            kp_cameras = keypoint_cameras(list(rig), load_rig(args.keypoint_rig))
+
+        def open_feed() -> Any:
+            return open_keypoint_feed(args.keypoints, model, kp_cameras, bag_path=str(bag_path))
+
+        make_feed = open_feed
     initial = inputs.initial_pose or model.tree.zero_pose()
     configs = [('set', {}, base)]
     compare = _overrides(args.compare, '--compare')
     if compare:
         configs.append(('compare', compare, TrackerConfig.from_mapping({**base.to_dict(), **compare}, source='--compare')))
+    if args.record and Path(args.record).exists():
+        raise SystemExit(f'bench live --record {args.record}: already exists')
     results: dict[str, list[dict[str, Any]]] = {label: [] for label, _, _ in configs}
+    recorded: list[Any] = []
     for r in range(runs):
         for label, _, cfg in configs if r % 2 == 0 else configs[::-1]:
-            results[label].append(_replay_once(model, list(rig), cfg, args.effort, sets, references, period_s, initial))
+            keep = recorded if args.record and label == 'set' and r == 0 else None
+            results[label].append(_replay_once(model, list(rig), cfg, args.effort, sets, references, period_s, initial,
+                                               keep, make_feed))
+    if args.record:
+        _write_results(Path(args.record), model, rig, recorded, sets[0][0])
     summary_keys = ('tracked_per_s', 'dropped_share', 'core_ms_median', 'latency_ms_median', 'latency_ms_p95', *references)
     out: dict[str, Any] = {
         'benchmark': 'live', 'bag': str(bag_path), 'cameras': k,
         'resolution': f'{rig.cameras[0].width}x{rig.cameras[0].height}', 'fps': 1.0 / period_s, 'sets': len(sets),
         'effort': args.effort, 'runs_per_configuration': runs, 'truth': bool(truth),
-        'initial_pose': inputs.initial_pose_source,
+        'initial_pose': inputs.initial_pose_source, 'record': args.record, 'keypoints': args.keypoints,
     }
     for label, overrides, _ in configs:
         out[label] = {

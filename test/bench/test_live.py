@@ -89,6 +89,21 @@ def test_bench_live_replays_a_bag_at_its_rate_and_alternates_the_configurations(
     assert code == 0 and set(x['sets_at_step']) == {'camera_subset'} and not x['effort_changes']
 
 
+def test_bench_live_adds_keypoint_rows_to_every_tracked_set(tmp_path):
+    take = tmp_path / 'take'
+    assert main(['synth', '--scene', 'snowboard', '--frames', '4', '--resolution', '160x120', '--out', str(take)]) == 0
+    out = tmp_path / 'live.json'
+    assert main(['bench', 'live', '--bag', str(take), '--cameras', '2', '--fps', '10', '--keypoints', 'simulated',
+                 '--json', str(out)]) == 0
+    result = json.loads(out.read_text(encoding='utf-8'))
+    x = result['set']['runs'][0]
+    assert result['keypoints'] == 'simulated'
+    # The rows of set 0 and of every tracked set; none without --keypoints.
+    assert x['keypoints']['frames'] == x['tracked'] + 1
+    assert main(['bench', 'live', '--bag', str(take), '--cameras', '2', '--fps', '10', '--json', str(out)]) == 0
+    assert json.loads(out.read_text(encoding='utf-8'))['set']['runs'][0]['keypoints'] is None
+
+
 def _recording(take, path, shift_ns: int = 0):
     """The take's images and descriptions only (stamps moved by ``shift_ns``), as `ingest` writes a recording."""
     from constrained_mocap_ros.bag import BagReader, BagWriter
@@ -117,10 +132,23 @@ def test_bench_live_replays_a_recording_without_ground_truth_against_an_offline_
     # Against an offline result of the same recording: its poses, matched by stamp.
     offline = tmp_path / 'offline'
     assert main(['track', str(recording), '--cameras', 'cam0', '--out', str(offline)]) == 0
+    live = tmp_path / 'live'
     assert main(['bench', 'live', '--bag', str(recording), '--cameras', '1', '--fps', '10', '--reference', str(offline),
-                 '--json', str(out)]) == 0
+                 '--record', str(live), '--json', str(out)]) == 0
     x = json.loads(out.read_text(encoding='utf-8'))['set']['runs'][0]
     assert math.isfinite(x['mpjpe_to_reference_mm']) and x['mpjpe_to_reference_mm'] >= 0.0
+    # The live poses, written as `track` writes its result: one pose per tracked set, at its stamp.
+    from constrained_mocap_ros.bag.poses import read_pose_track
+    from constrained_mocap_ros.model.loader import load_model_text
+    from constrained_mocap_ros.bag import BagReader
+
+    with BagReader(recording) as bag:
+        model = load_model_text(bag.description()[0])
+    poses = read_pose_track(live, model, joint_topic='/joint_states', tf_topic='/tf')
+    assert len(poses) == x['tracked'] and set(poses) <= set(read_pose_track(offline, model, joint_topic='/joint_states',
+                                                                             tf_topic='/tf'))
+    with pytest.raises(SystemExit, match='already exists'):
+        main(['bench', 'live', '--bag', str(recording), '--cameras', '1', '--record', str(live)])
     later = _recording(take, tmp_path / 'later', shift_ns=10**9)
     with pytest.raises(SystemExit, match='none of its poses has the stamp'):
         main(['bench', 'live', '--bag', str(later), '--cameras', '1', '--reference', str(offline)])
