@@ -20,7 +20,7 @@ For one frame set:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -274,7 +274,9 @@ def fit_model_to_points(model: Model, start: Pose, keypoint_map: KeypointMap, po
 
 
 def triangulate_person(cameras: Sequence, people: Mapping[str, FloatArray], perm: npt.NDArray[np.intp],
-                       config: InitConfig | None = None) -> tuple[FloatArray, Triangulation, list[str]]:
+                       config: InitConfig | None = None,
+                       labels: Callable[[FloatArray], npt.NDArray[np.bool_] | None] | None = None,
+                       ) -> tuple[FloatArray, Triangulation, list[str]]:
     """Steps 1-3 above: the wanted person's detections per camera, triangulated, mirrors repaired.
 
     Args:
@@ -282,6 +284,10 @@ def triangulate_person(cameras: Sequence, people: Mapping[str, FloatArray], perm
         people: camera name -> detections (P, K, 3).
         perm: the keypoint set's left/right swap permutation (K,).
         config: options (target, triangulation).
+        labels: given the chosen detections (V, K, 3), which cameras to mirror (shape (V,) bool), or
+            None to leave it to the cameras' consensus (the greedy search of ``_resolve_swaps``, which
+            triangulates every trial); None: always the consensus. The keypoint feed decides from
+            the tracked model while it tracks (:class:`~.feed.KeypointFeed`).
 
     Returns:
         The chosen detections (V, K, 3) after the repairs, their triangulation and the mirrored cameras.
@@ -297,7 +303,14 @@ def triangulate_person(cameras: Sequence, people: Mapping[str, FloatArray], perm
             det, tri = near, triangulate_keypoints(cameras, near, cfg.triangulation)
     swapped: list[str] = []
     if np.count_nonzero(tri.valid) >= 3:
-        det, tri, swapped = _resolve_swaps(cameras, det, perm, tri, cfg.triangulation)
+        flags = labels(det) if labels is not None else None
+        if flags is None:
+            det, tri, swapped = _resolve_swaps(cameras, det, perm, tri, cfg.triangulation)
+        elif flags.any():
+            det = det.copy()
+            det[flags] = det[flags][:, perm]
+            tri = triangulate_keypoints(cameras, det, cfg.triangulation)
+            swapped = [c.name for c, f in zip(cameras, flags) if f]
     return det, tri, swapped
 
 

@@ -2,7 +2,11 @@
 
 Per frame set the source's detections are triangulated as for the initialisation
 (:func:`~.autoinit.triangulate_person`: the person nearest the capture centre, cameras that report
-the person mirrored repaired by consensus), and the labels of the triangulated body are compared
+the person mirrored repaired: while the tracker tracks (its last frame not lost), by the tracked
+model, each camera's detections read as given or mirrored, whichever fits the model's keypoints
+clearly better (:data:`MODEL_LABEL_RATIO`); otherwise, or when a camera is not clear, by the
+cameras' consensus, whose search triangulates one trial per camera and round: on the real
+Pose2Sim clip 26 ms of a frame set's 35 ms of rows), and the labels of the triangulated body are compared
 with the tracked model's keypoints at the current pose as given and mirrored (the whole body; a
 tracker that holds the legs swapped is corrected, and one far off, e.g. a wrong start, still gets
 the cameras' consensus). The chosen detections become point-line rows
@@ -27,13 +31,20 @@ from constrained_mocap_ros.kinematics import Pose
 from constrained_mocap_ros.model.types import Model
 from constrained_mocap_ros.solver import Correspondences
 
-from .autoinit import InitConfig, initial_pose_from_keypoints, open_keypoint_source, triangulate_person
+from .autoinit import (InitConfig, check_views_left_right, initial_pose_from_keypoints, open_keypoint_source,
+                       triangulate_person)
 from .errors import KeypointError
 from .limbs import LimbWatch, refit_limb
 from .lines import keypoint_correspondences
 from .mapping import KeypointMap
 
-__all__ = ['KeypointFeed', 'open_keypoint_feed']
+__all__ = ['MODEL_LABEL_RATIO', 'KeypointFeed', 'open_keypoint_feed']
+
+#: While the tracker tracks, a camera's left/right labels follow the tracked model when one reading
+#: of its detections (as given, mirrored) fits the model's keypoints with at most this fraction of
+#: the other's median reprojection error; a frame with a camera between the two goes to the
+#: cameras' consensus (module docstring).
+MODEL_LABEL_RATIO = 0.5
 
 
 class KeypointFeed:
@@ -64,18 +75,20 @@ class KeypointFeed:
         self._perm = keypoint_map.keypoint_set.swap_permutation()
         self._last: tuple[int, int, dict, Correspondences | None, npt.NDArray[np.float64]] | None = None
         self._disagreeing = 0
+        self._tracking = False  # the last frame was tracked (not lost): its model decides the labels
         self.limbs = LimbWatch(model, keypoint_map)
         #: Frames whose labels were mirrored to match the tracked model, frames without rows,
         #: re-initialisations of the whole body and of single limbs.
         self.counters = {'frames': 0, 'mirrored_to_model': 0, 'mirrored_cameras': 0, 'no_keypoints': 0,
-                         'reinitialisations': 0, 'limb_reinitialisations': 0}
+                         'reinitialisations': 0, 'limb_reinitialisations': 0, 'labels_from_model': 0}
 
     def rows(self, frame: int, stamp_ns: int, images: dict[str, npt.NDArray[np.uint8]] | None, pose: Pose) -> Correspondences | None:
         """The point-line rows of frame set ``frame`` for the model at ``pose`` (None: no usable keypoint)."""
         self.counters['frames'] += 1
         images = images or {}
         people = {c.name: self.source.people(c.name, frame, stamp_ns, images.get(c.name)) for c in self.cameras}
-        det, tri, swapped = triangulate_person(self.cameras, people, self._perm, self.config)
+        labels = self._model_labels(pose) if self._tracking else None
+        det, tri, swapped = triangulate_person(self.cameras, people, self._perm, self.config, labels)
         self.counters['mirrored_cameras'] += len(swapped)
         kmap = self.keypoint_map
         points = tri.points[kmap.indices]
@@ -99,6 +112,29 @@ class KeypointFeed:
             return None
         return corr
 
+    def _model_labels(self, pose: Pose) -> Any:
+        """The cameras to mirror as the model at ``pose`` reads them (``triangulate_person``'s
+        ``labels``): per camera, the median reprojection error of its detections as given and
+        mirrored against the model's keypoints (:func:`~.autoinit.check_views_left_right`); None
+        (the consensus decides) as soon as one camera is not clear (:data:`MODEL_LABEL_RATIO`)."""
+        def decide(det: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:
+            errors = check_views_left_right(self.model, pose, self.cameras, det, self.keypoint_map)
+            flags = []
+            for cam in self.cameras:
+                given, mirrored = errors[cam.name]
+                if not (np.isfinite(given) or np.isfinite(mirrored)):  # no detection to read
+                    flags.append(False)
+                elif mirrored < MODEL_LABEL_RATIO * given:  # (a NaN on one side is no decision)
+                    flags.append(True)
+                elif given < MODEL_LABEL_RATIO * mirrored:
+                    flags.append(False)
+                else:
+                    return None
+            self.counters['labels_from_model'] += 1
+            return np.array(flags, dtype=bool)
+
+        return decide
+
     def after(self, result: Any, tracker: Any) -> str | None:
         """Re-initialise ``tracker`` from the keypoints if they and the silhouettes keep disagreeing.
 
@@ -109,6 +145,7 @@ class KeypointFeed:
         Returns:
             A description when the tracker was re-initialised, else None.
         """
+        self._tracking = not result.lost
         if self._last is None:
             return None
         frame, stamp_ns, people, corr, points = self._last
@@ -127,6 +164,7 @@ class KeypointFeed:
         except KeypointError:
             return None
         tracker.reset(init.pose)
+        self._tracking = False  # the next frame's labels by consensus again
         self.limbs.disagreeing[:] = 0
         self.counters['reinitialisations'] += 1
         return f'frame {frame}: re-initialised from keypoints ({init.describe()})'

@@ -128,3 +128,58 @@ def test_tracked_person_picks_the_tracked_one_and_unmirrors_it(scene):
     assert sorted(chosen) == ['cam0', 'cam1', 'cam3']
     for name in ('cam0', 'cam1', 'cam3'):
         assert np.array_equal(chosen[name], det[name], equal_nan=True)
+
+
+class _Frames:
+    """A keypoint source of fixed detections per camera (the feed's ``source``)."""
+
+    def __init__(self, people):
+        self.by_camera = people
+
+    def people(self, name, frame, stamp_ns, image):
+        return self.by_camera[name]
+
+
+def _rows_equal(a, b):
+    return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ('segments', 'points', 'lines_n', 'lines_m', 'weights'))
+
+
+def test_while_tracking_the_model_reads_a_mirrored_camera_and_gives_the_consensus_rows(scene):
+    from types import SimpleNamespace
+
+    from constrained_mocap_ros.keypoints.feed import KeypointFeed
+
+    model, truth, cams, kmap = scene
+    det = _detections(model, truth, cams, kmap, np.random.default_rng(5), 1.0)
+    perm = kmap.keypoint_set.swap_permutation()
+    people = {c.name: det[c.name][None] for c in cams}
+    people['cam1'] = people['cam1'][:, perm]  # this camera reports the person mirrored
+    consensus = KeypointFeed(_Frames(people), kmap, model, cams)
+    tracking = KeypointFeed(_Frames(people), kmap, model, cams)
+    tracking.after(SimpleNamespace(lost=False), None)  # its last frame was tracked
+    by_consensus = consensus.rows(0, 0, None, truth)
+    by_model = tracking.rows(0, 0, None, truth)
+    assert consensus.counters['labels_from_model'] == 0 and tracking.counters['labels_from_model'] == 1
+    assert consensus.counters['mirrored_cameras'] == tracking.counters['mirrored_cameras'] == 1
+    assert _rows_equal(by_model, by_consensus)
+    # After a lost frame the model is not trusted: the consensus again.
+    tracking.after(SimpleNamespace(lost=True, pose=truth), None)
+    assert _rows_equal(tracking.rows(1, 0, None, truth), by_consensus)
+    assert tracking.counters['labels_from_model'] == 1 and tracking.counters['mirrored_cameras'] == 2
+
+
+def test_a_camera_the_model_cannot_read_leaves_the_labels_to_the_consensus(scene):
+    from constrained_mocap_ros.keypoints.feed import KeypointFeed
+
+    model, truth, cams, kmap = scene
+    det = _detections(model, truth, cams, kmap)
+    decide = KeypointFeed(_Frames({}), kmap, model, cams)._model_labels(truth)
+    stacked = np.stack([det[c.name] for c in cams])
+    perm = kmap.keypoint_set.swap_permutation()
+    mirrored = stacked.copy()
+    mirrored[2] = stacked[2, perm]
+    assert decide(stacked).tolist() == [False] * 4 and decide(mirrored).tolist() == [False, False, True, False]
+    # Every keypoint of cam0 at one pixel: as given and mirrored fit the model equally badly.
+    blurred = stacked.copy()
+    blurred[0, kmap.indices, :2] = [320.0, 240.0]
+    assert decide(blurred) is None
