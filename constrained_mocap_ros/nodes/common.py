@@ -18,6 +18,7 @@ from typing import Any
 import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -27,6 +28,9 @@ from rclpy.signals import SignalHandlerOptions
 from constrained_mocap_ros.errors import MocapError
 from constrained_mocap_ros.msgconv import ns_to_sec_nsec, sec_nsec_to_ns
 from constrained_mocap_ros.pipeline.parameters import ParameterSpec, parameter_specs
+
+#: The error rclpy's C layer raises (e.g. a wait on a context already shut down).
+RCLError = _rclpy.RCLError
 
 __all__ = [
     'NodeError',
@@ -378,7 +382,14 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *, 
         if stops is not None:
             stops.spinning = True
         while rclpy.ok() and (done is None or not done.is_set()) and (stops is None or not stops.requested.is_set()):
-            spinner.spin_once(timeout_sec=0.1)
+            try:
+                spinner.spin_once(timeout_sec=0.1)
+            except RCLError:
+                # SIGINT/SIGTERM shut the context down between the check and the spin (its wait
+                # could not make its timer: "the given context is not valid"): that is the stop.
+                if rclpy.ok():
+                    raise
+                break
         status = int(getattr(node, 'exit_status', 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
