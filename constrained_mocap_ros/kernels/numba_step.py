@@ -135,18 +135,24 @@ def _exp_twist(x):  # pragma: no cover - compiled
     _F2, _F2, _F2,                              # joint axes (n, 3), joint twist v parts (n, 3), affects (S, n)
     _I1, _F2, _F2, _F2, _F1,                    # point-line rows
     _I1, _F2, _F2, _F1,                         # point targets
+    _I1, _F2, _F2, _F2, _F1,                    # keypoint point-line rows (none: zero rows)
     _I1, _F2, _I1, _F2, _F1,                    # constraint pairs (side b -1: a world point)
     nt.int64, nt.float64, nt.float64,           # robust loss code, its scale, the data normalisation
+    nt.int64, nt.float64, nt.float64,           # the keypoint rows' loss code, scale and normalisation
     nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64,
     nt.boolean, _F1, _F1,                       # clamp to the joint limits, lower, upper
 ), **_JIT)
 def lm_step(m2w, theta, axis_scale, order, hat, hat2, q, pred, seg_pos, joint_pos, axes, twist_v, affects,
             l_segments, l_points, lines_n, lines_m, l_weights, t_segments, t_points, t_targets, t_weights,
-            seg_a, pts_a, seg_b, pts_b, pair_weights, loss, scale, data_scale,
+            k_segments, k_points, k_lines_n, k_lines_m, k_weights,
+            seg_a, pts_a, seg_b, pts_b, pair_weights, loss, scale, data_scale, k_loss, k_scale, k_data_scale,
             lam, damping_factor, min_damping, max_damping, max_step, pose_tolerance, cost_tolerance, diagonal_floor,
             clamp, lower, upper):  # pragma: no cover - compiled
     """One adaptive Levenberg-Marquardt step: ``solver.optimizer._step`` (adaptive damping, the
-    relative constraint rows, no keypoint rows, no soft joint-limit rows) in one call.
+    relative constraint rows, no soft joint-limit rows) in one call.
+
+    The keypoint rows are point-line rows with their own robust loss and normalisation
+    (``Problem.keypoint_scale``): their normal equations and cost are added to the data rows'.
 
     At the pose: the normal equations of the data rows and the constraint pairs and the cost; then
     ``(H + lambda diag(H)) chi = g`` (diagonal floored at ``diagonal_floor`` times its largest
@@ -168,6 +174,16 @@ def lm_step(m2w, theta, axis_scale, order, hat, hat2, q, pred, seg_pos, joint_po
     dist, hess, grad = data_normal_equations(seg, tmap, l_segments, l_points, lines_n, lines_m, l_weights,
                                              t_segments, t_points, t_targets, t_weights, loss, scale, data_scale)
     cost = _data_cost(dist, l_weights, t_weights, loss, scale, data_scale)
+    no_t_segments = np.zeros(0, np.int64)
+    no_t_points = np.zeros((0, 3))
+    no_t_weights = np.zeros(0)
+    if k_points.shape[0]:
+        k_dist, k_hess, k_grad = data_normal_equations(seg, tmap, k_segments, k_points, k_lines_n, k_lines_m, k_weights,
+                                                       no_t_segments, no_t_points, no_t_points, no_t_weights,
+                                                       k_loss, k_scale, k_data_scale)
+        hess += k_hess
+        grad += k_grad
+        cost += _data_cost(k_dist, k_weights, no_t_weights, k_loss, k_scale, k_data_scale)
     rms = np.nan
     if dist.shape[0]:
         acc = 0.0
@@ -214,6 +230,10 @@ def lm_step(m2w, theta, axis_scale, order, hat, hat2, q, pred, seg_pos, joint_po
             seg1, _ = _motions(new_m2w, new_theta, axis_scale, order, hat, hat2, q, pred, seg_pos, joint_pos)
             cost_after = _data_cost(data_distances(seg1, l_segments, l_points, lines_n, lines_m, t_segments, t_points,
                                                    t_targets), l_weights, t_weights, loss, scale, data_scale)
+            if k_points.shape[0]:
+                cost_after += _data_cost(data_distances(seg1, k_segments, k_points, k_lines_n, k_lines_m, no_t_segments,
+                                                        no_t_points, no_t_points), k_weights, no_t_weights, k_loss,
+                                         k_scale, k_data_scale)
             if seg_a.shape[0]:
                 cost_after += _pair_cost(pair_residuals(seg1, seg_a, pts_a, seg_b, pts_b), pair_weights)
             down = max(lam / damping_factor, min_damping)

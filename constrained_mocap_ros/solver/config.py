@@ -78,8 +78,8 @@ class SolverConfig:
             see :mod:`constrained_mocap_ros.kernels`.
         fused_step: with compiled kernels, a whole Levenberg-Marquardt step as one compiled call
             (the same sequence, equal to round-off; ~0.2 instead of ~0.6 ms a step at 7 x VGA)
-            where the step allows it (adaptive damping, no keypoint or soft joint-limit rows,
-            relative constraint rows); False composes it in Python from the compiled pieces.
+            where the step allows it (adaptive damping, no soft joint-limit rows, relative constraint
+            rows; keypoint rows go along); False composes it in Python from the compiled pieces.
     """
 
     max_iterations: int = 30

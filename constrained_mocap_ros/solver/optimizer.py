@@ -276,11 +276,11 @@ class Problem:
 
     def fused_step(self) -> bool:
         """Whether a step on this problem runs as one compiled call (``_fused_step``): compiled
-        kernels with ``config.fused_step``, adaptive damping, no keypoint rows, no soft joint-limit
-        rows, no 'paper' constraint rows, a tree with joints and at least one data row. Elsewhere the
-        step is composed in Python (each piece still compiled where :meth:`_fused_data`)."""
+        kernels with ``config.fused_step``, adaptive damping, no soft joint-limit rows, no 'paper'
+        constraint rows, a tree with joints and at least one data row (keypoint rows go along).
+        Elsewhere the step is composed in Python (each piece still compiled where :meth:`_fused_data`)."""
         cfg = self.config
-        return (cfg.fused_step and cfg.damping_mode == 'adaptive' and self.keypoints is None
+        return (cfg.fused_step and cfg.damping_mode == 'adaptive'
                 and cfg.joint_limits != 'soft' and not (len(self.cons) and cfg.constraint_rows == 'paper')
                 and self.tree.n_joints > 0 and self._fused_data())
 
@@ -315,6 +315,15 @@ class Problem:
                     (t.segments, np.int64), (t.points, np.float64), (t.targets, np.float64), (t.weights, np.float64)))
             self._kernel_args = (lines, targets)
         return self._kernel_args
+
+    def _keypoint_kernel_args(self) -> tuple:
+        """The keypoint rows as the fused step takes them (zero rows without keypoints)."""
+        kp = self.keypoints
+        if kp is None:
+            return _NO_LINES
+        return tuple(np.ascontiguousarray(a, dt) for a, dt in (
+            (kp.segments, np.int64), (kp.points, np.float64), (kp.lines_n, np.float64), (kp.lines_m, np.float64),
+            (kp.weights, np.float64)))
 
     def normal_system(self, pose: Pose, *, soft_constraints: bool = True) -> tuple[FloatArray, FloatArray, float, float]:
         """``H``, ``g`` (:meth:`normal_equations` of :meth:`row_blocks`), the cost and the RMS data
@@ -502,12 +511,14 @@ def _fused_step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInf
     cfg = problem.config
     tree = problem.tree
     lines, targets = problem._data_kernel_args()
+    keypoints = problem._keypoint_kernel_args()
     pairs = problem._pair_kernel_args() if len(problem.cons) else _NO_PAIRS
     kern = numba_kernels()
     m2w, theta, chi, status, damping, cost, cost_after, rms, attempts, norm = kern.lm_step(
         np.ascontiguousarray(pose.model2world, np.float64), np.ascontiguousarray(pose.theta, np.float64),
-        *tree.step_kernel_args(), *lines, *targets, *pairs, LOSS_CODES[cfg.robust_loss], float(cfg.robust_scale),
-        float(problem.data_scale), float(lam), float(cfg.damping_factor), float(cfg.min_damping), float(cfg.max_damping),
+        *tree.step_kernel_args(), *lines, *targets, *keypoints, *pairs, LOSS_CODES[cfg.robust_loss],
+        float(cfg.robust_scale), float(problem.data_scale), LOSS_CODES[cfg.keypoint_robust_loss],
+        float(cfg.keypoint_robust_scale), float(problem.keypoint_scale), float(lam), float(cfg.damping_factor), float(cfg.min_damping), float(cfg.max_damping),
         float(cfg.max_step), float(cfg.pose_change_tolerance), float(cfg.cost_tolerance), DIAGONAL_FLOOR,
         cfg.joint_limits == 'clamp', tree.lower, tree.upper)
     common = dict(cost=cost, data_residual_rms=rms, n_data=problem.n_data, n_dropped=problem.n_dropped)
@@ -521,6 +532,7 @@ def _fused_step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInf
 
 #: The constraint pairs of a problem without any (the step kernel's arguments).
 _NO_PAIRS = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0))
+_NO_LINES = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
 
 
 class PoseSolver:

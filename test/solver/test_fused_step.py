@@ -58,13 +58,16 @@ def test_the_fused_step_is_the_composed_step(models, name):
     seg, pts = surface_samples(model, rng, 30)
     targets = PointTargets(seg, pts, model.tree.transform_points(truth, seg, pts) + rng.normal(0, 0.01, (30, 3)),
                            rng.uniform(0.1, 2.0, 30))
+    # Keypoint rows (their own loss and weight), drawn apart so the other draws stay as they were.
+    keypoints, _ = observe(model, truth, np.random.default_rng(131), 40, pixel_noise=3.0)
     clamped = 0
     for joint_sigma in (0.05, 0.4):
         start = perturbed(model, truth, rng, joint_sigma=joint_sigma)
-        for extra in (dict(robust_loss='huber'), dict(robust_loss='cauchy'), dict(robust_loss='none'),
-                      dict(use_constraints=False), dict(joint_limits='none')):
-            config = SolverConfig(kernels='numba', **extra)
-            for data in (dict(correspondences=corr, targets=targets), dict(correspondences=corr), dict(targets=targets)):
+        for extra in (dict(robust_loss='huber'), dict(robust_loss='cauchy', keypoint_robust_loss='huber'),
+                      dict(robust_loss='none'), dict(use_constraints=False), dict(joint_limits='none')):
+            config = SolverConfig(kernels='numba', keypoint_weight=0.3, **extra)
+            for data in (dict(correspondences=corr, targets=targets), dict(correspondences=corr), dict(targets=targets),
+                         dict(correspondences=corr, keypoints=keypoints)):
                 for lam in (1e-4, 1e3):
                     fused, composed, ran = _steps(model, config, data, start, lam)
                     assert ran
@@ -108,7 +111,13 @@ def test_whole_solves_agree_and_the_fused_step_is_taken_only_where_it_applies(mo
                          (SolverConfig(kernels='numba', fused_step=False), dict(correspondences=corr)),
                          (SolverConfig(kernels='numba', damping_mode='fixed'), dict(correspondences=corr)),
                          (SolverConfig(kernels='numba', joint_limits='soft'), dict(correspondences=corr)),
-                         (SolverConfig(kernels='numba', constraint_rows='paper'), dict(correspondences=corr)),
-                         (SolverConfig(kernels='numba', keypoint_weight=0.5), dict(correspondences=corr, keypoints=kp))):
+                         (SolverConfig(kernels='numba', constraint_rows='paper'), dict(correspondences=corr))):
         assert not PoseSolver(model, config=config).problem(**data).fused_step(), config
     assert PoseSolver(model, config=SolverConfig(kernels='numba')).problem(corr).fused_step()
+    # Keypoint rows go along in the fused step, and whole solves with them agree too.
+    config = SolverConfig(kernels='numba', keypoint_weight=0.5, max_iterations=10)
+    assert PoseSolver(model, config=config).problem(corr, keypoints=kp).fused_step()
+    poses = [PoseSolver(model, config=dataclasses.replace(config, fused_step=f)).solve(start, corr, keypoints=kp).pose
+             for f in (True, False)]
+    diff = np.linalg.norm(joint_positions(model, poses[0]) - joint_positions(model, poses[1]), axis=1)
+    assert diff.max() * 1e3 < 1e-6  # mm
