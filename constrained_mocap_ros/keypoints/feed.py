@@ -135,6 +135,11 @@ class KeypointFeed:
 
         return decide
 
+    def tracked(self, result: Any) -> None:
+        """Note the frame's result (a FrameResult, or None: none): the next frame's labels follow the
+        model only after a frame that was tracked, not lost (:meth:`after` notes it too)."""
+        self._tracking = result is not None and not result.lost
+
     def after(self, result: Any, tracker: Any) -> str | None:
         """Re-initialise ``tracker`` from the keypoints if they and the silhouettes keep disagreeing.
 
@@ -145,7 +150,7 @@ class KeypointFeed:
         Returns:
             A description when the tracker was re-initialised, else None.
         """
-        self._tracking = not result.lost
+        self.tracked(result)
         if self._last is None:
             return None
         frame, stamp_ns, people, corr, points = self._last

@@ -126,6 +126,8 @@ class TopicKeypoints:
 
     def after(self, result: Any, core: Any) -> str | None:
         """After the core tracked the set: re-initialise it from the keypoints if they keep disagreeing."""
+        # Also without keypoints or re-initialisation: whether the next set's labels may follow the model.
+        self.feed.tracked(result)
         if not self.source.current or not self.reinit:
             return None
         before = dict(self.feed.counters)

@@ -65,6 +65,22 @@ def test_topic_keypoints_count_limb_and_whole_body_reinitialisations_apart(scene
     assert kp.after(None, None) is None and dict(kp.counters) == {'keypoint_limb_reinitialisations': 1}
 
 
+def test_topic_keypoints_read_the_labels_from_the_tracked_model_also_without_reinitialisation(scene):
+    from types import SimpleNamespace
+
+    model, cams, sim = scene
+    kp = TopicKeypoints(model, cams, 'coco17', reinit_frames=0)
+    companions = {c.name: keypoints_to_cdr(sim.people(c.name, 0), 5, f'{c.name}_optical') for c in cams}
+    kp.frame(companions, [], 5, model.initial_pose)
+    assert kp.feed.counters['labels_from_model'] == 0  # the first set: by the cameras' consensus
+    kp.after(SimpleNamespace(lost=False), None)
+    kp.frame(companions, [], 6, model.initial_pose)
+    assert kp.feed.counters['labels_from_model'] == 1  # after a tracked set: read from the model
+    kp.after(SimpleNamespace(lost=True), None)
+    kp.frame(companions, [], 7, model.initial_pose)
+    assert kp.feed.counters['labels_from_model'] == 1  # after a lost one: the consensus again
+
+
 def test_unknown_set_or_unmapped_model_is_an_error_naming_the_parameter(scene):
     model, cams, _ = scene
     with pytest.raises(PipelineError, match="parameter keypoint_set 'coco18'"):
