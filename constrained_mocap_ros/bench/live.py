@@ -172,6 +172,7 @@ def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: li
     lost = 0
     changes: list[str] = []
     confidence: list[float] = []
+    tracked_poses: list[tuple[int, Any]] = []
     feed = make_feed() if make_feed is not None else None
 
     def tracked(tracker: Any, index: int) -> Any:
@@ -204,10 +205,7 @@ def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: li
             confidence.append(res.confidence)
             for key, value in res.timings_ms.items():
                 stages[key] = stages.get(key, 0.0) + value
-            for key, poses in references.items():
-                if stamp in poses:
-                    errors[key].append(float(np.mean(np.linalg.norm(
-                        joint_centres(model, res.pose) - joint_centres(model, poses[stamp]), axis=1))) * 1e3)
+            tracked_poses.append((stamp, res.pose))  # (compared after the replay, not in its time)
             if effort == 'ladder':
                 change = keep_up.tracked(stamp, waited_s + done - t, counters)
                 if change is not None:
@@ -217,6 +215,11 @@ def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: li
                 counters[f'sets_at_{effort}'] += 1
 
         taken = replay(track, len(sets), period_s)
+    for stamp, pose in tracked_poses:
+        for key, poses in references.items():
+            if stamp in poses:
+                errors[key].append(float(np.mean(np.linalg.norm(
+                    joint_centres(model, pose) - joint_centres(model, poses[stamp]), axis=1))) * 1e3)
     n = len(taken)
     wall = len(sets) * period_s
     latency = [(t.done - t.arrival) * 1e3 for t in taken]
