@@ -6,8 +6,8 @@ the person mirrored repaired: while the tracker tracks (its last frame not lost)
 model, each camera's detections read as given or mirrored, whichever fits the model's keypoints
 clearly better (:data:`MODEL_LABEL_RATIO`); otherwise, or when a camera is not clear, by the
 cameras' consensus, whose search triangulates one trial per camera and round: on the real
-Pose2Sim clip 26 ms of a frame set's 35 ms of rows), and the labels of the triangulated body are compared
-with the tracked model's keypoints at the current pose as given and mirrored (the whole body; a
+Pose2Sim clip the rows took ~3x as long with it every frame), and the labels of the triangulated
+body are compared with the tracked model's keypoints at the current pose as given and mirrored (the whole body; a
 tracker that holds the legs swapped is corrected, and one far off, e.g. a wrong start, still gets
 the cameras' consensus). The chosen detections become point-line rows
 (:func:`~.lines.keypoint_correspondences`), given to :meth:`region.Tracker.process`.

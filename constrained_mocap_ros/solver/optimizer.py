@@ -518,8 +518,8 @@ def _fused_step(problem: Problem, pose: Pose, lam: float) -> tuple[Pose, StepInf
         np.ascontiguousarray(pose.model2world, np.float64), np.ascontiguousarray(pose.theta, np.float64),
         *tree.step_kernel_args(), *lines, *targets, *keypoints, *pairs, LOSS_CODES[cfg.robust_loss],
         float(cfg.robust_scale), float(problem.data_scale), LOSS_CODES[cfg.keypoint_robust_loss],
-        float(cfg.keypoint_robust_scale), float(problem.keypoint_scale), float(lam), float(cfg.damping_factor), float(cfg.min_damping), float(cfg.max_damping),
-        float(cfg.max_step), float(cfg.pose_change_tolerance), float(cfg.cost_tolerance), DIAGONAL_FLOOR,
+        float(cfg.keypoint_robust_scale), float(problem.keypoint_scale), float(lam), float(cfg.damping_factor),
+        float(cfg.min_damping), float(cfg.max_damping), float(cfg.max_step), float(cfg.pose_change_tolerance), float(cfg.cost_tolerance), DIAGONAL_FLOOR,
         cfg.joint_limits == 'clamp', tree.lower, tree.upper)
     common = dict(cost=cost, data_residual_rms=rms, n_data=problem.n_data, n_dropped=problem.n_dropped)
     name = kern.STEP_STATUS[status]
