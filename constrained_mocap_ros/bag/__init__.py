@@ -49,7 +49,7 @@ from .topics import (
     camera_info_topic,
     image_topic,
 )
-from .writer import STORAGES, BagWriter
+from .writer import STORAGES, BagWriter, complete_bag
 
 __all__ = [
     'CAMERA_INFO',
@@ -78,6 +78,7 @@ __all__ = [
     'StampedTransform',
     'camera_info_to_msg',
     'camera_info_topic',
+    'complete_bag',
     'compressed_image_to_msg',
     'default_qos',
     'header_to_msg',

@@ -1,7 +1,10 @@
 """Writing rosbag2 bags (mcap or sqlite3) with rosbags, no ROS install needed."""
 from __future__ import annotations
 
-from collections.abc import Iterable
+import os
+import shutil
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -25,7 +28,7 @@ from .messages import (
 from .qos import LATCHED_QOS, default_qos
 from .topics import MODEL_TOPIC, RIG_TOPIC, camera_info_topic, image_topic
 
-__all__ = ['STORAGES', 'BagWriter']
+__all__ = ['STORAGES', 'BagWriter', 'complete_bag']
 
 #: Storage plugins by their rosbag2 names.
 STORAGES: dict[str, StoragePlugin] = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -222,3 +225,22 @@ class BagWriter:
         self.write(image_topic(camera.name, compressed=compressed), img, when)
         if camera_info:
             self.write(camera_info_topic(camera.name), camera_info_to_msg(camera, stamp_ns), when)
+
+
+@contextmanager
+def complete_bag(path: Path | str, *, storage: str = 'mcap') -> Iterator[BagWriter]:
+    """A :class:`BagWriter` whose bag appears at ``path`` only when complete.
+
+    It is written under a temporary name beside ``path`` and renamed when the block ends without an
+    error; on an error (or an interrupt) the partial bag is removed, so a failed run leaves nothing
+    at ``path`` that would block the rerun.
+    """
+    path = Path(path)
+    partial = path.with_name(f'.{path.name}.partial-{os.getpid()}')
+    try:
+        with BagWriter(partial, storage=storage) as writer:
+            yield writer
+        partial.rename(path)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise

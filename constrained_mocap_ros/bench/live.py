@@ -248,22 +248,14 @@ def _replay_once(model: Any, cameras: list[Any], cfg: Any, effort: str, sets: li
 
 def _write_results(path: Path, model: Any, rig: Any, results: list[Any], start_ns: int) -> None:
     """The live results as a result bag: what ``track`` writes per frame set (pipeline.frame_messages)
-    and the model and rig; under a temporary name until complete."""
-    import shutil
-
-    from constrained_mocap_ros.bag import BagWriter
+    and the model and rig; the bag appears at ``path`` when complete (bag.complete_bag)."""
+    from constrained_mocap_ros.bag import complete_bag
     from constrained_mocap_ros.pipeline import frame_messages
 
-    partial = path.with_name(f'.{path.name}.partial')
-    try:
-        with BagWriter(partial) as writer:
-            writer.write_description(start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
-            for res in results:
-                writer.write_all(frame_messages(res, model, world_frame=rig.world_frame).by_topic(), res.stamp_ns)
-        partial.rename(path)
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
+    with complete_bag(path) as writer:
+        writer.write_description(start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
+        for res in results:
+            writer.write_all(frame_messages(res, model, world_frame=rig.world_frame).by_topic(), res.stamp_ns)
 
 
 def bench(args: argparse.Namespace) -> dict[str, Any]:

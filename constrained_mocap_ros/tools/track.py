@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
 import sys
 from pathlib import Path
 from typing import Any
@@ -144,7 +142,7 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
     """Run the tracker as the command does; returns a summary dict."""
     from dataclasses import replace
 
-    from constrained_mocap_ros.bag import BagReader, BagWriter
+    from constrained_mocap_ros.bag import BagReader, complete_bag
     from constrained_mocap_ros.pipeline import SkippedImages, description_messages, frame_messages, resolve_tracking_inputs
     from constrained_mocap_ros.pipeline.markers import marker_geometry
     from constrained_mocap_ros.region import Tracker, TrackerConfig, write_initial_pose
@@ -211,11 +209,9 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
         conf_sum = 0.0
         world = rig.world_frame
         skipped = SkippedImages()
-        # Written under a temporary name and renamed when complete: a failed run leaves no
-        # partial bag at --out that would block the rerun.
-        partial = out.with_name(f'.{out.name}.partial-{os.getpid()}')
+        # Renamed to --out when complete: a failed run leaves no partial bag there (bag.complete_bag).
         try:
-            with BagWriter(partial) as writer:
+            with complete_bag(out) as writer:
                 writer.write_description(bag.start_ns, model_yaml=model.yaml_text or None, rig_yaml=rig.to_yaml())
                 if node.publish_description:
                     writer.write_all(description_messages(model, rig, world_frame=world, stamp_ns=bag.start_ns)
@@ -241,10 +237,6 @@ def track_bag(args: argparse.Namespace) -> dict[str, Any]:
                         bar.set_postfix(conf=f'{res.confidence:.2f}', lost=lost)
                     if args.max_frames and n >= args.max_frames:
                         break
-            partial.rename(out)
-        except BaseException:
-            shutil.rmtree(partial, ignore_errors=True)
-            raise
         finally:
             groups = tracker.group_cameras
             tracker.close()  # its camera worker processes

@@ -280,3 +280,22 @@ def test_writer_errors(tmp_path: Path) -> None:
         BagReader(tmp_path / 'missing')
     with BagReader(path) as bag, pytest.raises(BagError, match=r"no topic\(s\) \['/y'\]"):
         list(bag.messages(['/y']))
+
+
+def test_complete_bag_appears_only_when_written_to_the_end(tmp_path):
+    import pytest
+
+    from constrained_mocap_ros.bag import BagReader, complete_bag
+    from constrained_mocap_ros.bag.messages import string_to_msg
+
+    out = tmp_path / 'result'
+    with pytest.raises(RuntimeError, match='stopped'):
+        with complete_bag(out) as writer:
+            writer.write('/note', string_to_msg('first'), 1)
+            raise RuntimeError('stopped half way')
+    assert list(tmp_path.iterdir()) == []  # neither the bag nor its partial copy
+    with complete_bag(out) as writer:
+        writer.write('/note', string_to_msg('first'), 1)
+    assert [p.name for p in tmp_path.iterdir()] == ['result']
+    with BagReader(out) as bag:
+        assert bag.message_count == 1
